@@ -1,0 +1,48 @@
+"""Numba set-up: where the compiled-function cache lives, and the one decorator used everywhere.
+
+Numba writes its cache beside the source files. In a read-only install (system site-packages,
+a container image) that fails, so before numba is imported we point ``NUMBA_CACHE_DIR`` to a
+per-user cache directory; if that is not writable either, caching is switched off. A user who
+sets ``NUMBA_CACHE_DIR`` themselves is left alone.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+
+def _writable(directory: Path) -> bool:
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=directory):
+            pass
+    except OSError:
+        return False
+    return True
+
+
+def _configure_cache() -> bool:
+    """Return whether numba may cache compiled functions."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return True
+    package_dir = Path(__file__).resolve().parent
+    if _writable(package_dir / "__pycache__"):
+        return True
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    user_dir = Path(base) / "lugretool" / "numba"
+    if _writable(user_dir):
+        os.environ["NUMBA_CACHE_DIR"] = str(user_dir)
+        return True
+    return False
+
+
+CACHE = _configure_cache()
+
+import numba  # noqa: E402  (must come after the cache directory is chosen)
+
+
+def jit(function):
+    """Compile ``function`` in nopython mode; the plain Python version stays at ``.py_func``."""
+    return numba.njit(cache=CACHE, fastmath=False, error_model="numpy")(function)

@@ -1,0 +1,36 @@
+"""The exceptions lugretool raises for anything a user can cause.
+
+Every error carries one line that says what went wrong, where (file, field, channel, row or
+time) and what was expected. The CLI prints that line and exits with ``exit_code``.
+"""
+
+from __future__ import annotations
+
+
+class LugretoolError(Exception):
+    """Base of every error a user can cause. The CLI turns it into a message and exit code."""
+
+    #: process exit code the CLI uses: 1 for bad input, 2 for bad usage
+    exit_code = 1
+
+
+class UsageError(LugretoolError):
+    """Options that contradict each other or name something that does not exist."""
+
+    exit_code = 2
+
+
+class ParameterError(LugretoolError):
+    """A parameter value or a parameter file is invalid."""
+
+
+class LogError(LugretoolError):
+    """A bench log cannot be read, mapped or validated."""
+
+
+class SimulationError(LugretoolError):
+    """A simulation diverged or could not be set up."""
+
+
+class IdentificationError(LugretoolError):
+    """The data cannot determine what was asked to be identified."""

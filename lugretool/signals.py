@@ -1,0 +1,84 @@
+"""Canonical signal names and their SI units: the one vocabulary every lugretool module uses.
+
+Logs are mapped onto these names when they are read; the simulator, replay, identification and
+reports use nothing else. Pressures are absolute. ``time`` is kept as int64 nanoseconds in a
+:class:`~lugretool.logs.BenchLog` and as float seconds in simulation results.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Signal:
+    name: str
+    unit: str
+    description: str
+
+
+_SIGNALS = (
+    Signal("time", "s", "time since the start of the record"),
+    Signal("position", "m", "measured piston position"),
+    Signal("velocity", "m/s", "piston velocity (measured or differentiated)"),
+    Signal("acceleration", "m/s^2", "piston acceleration (measured or differentiated)"),
+    Signal("pressure_1", "Pa", "absolute pressure in chamber 1"),
+    Signal("pressure_2", "Pa", "absolute pressure in chamber 2"),
+    Signal("valve_command", "1", "normalized servovalve command, -1..1 (0 = closed)"),
+    Signal("position_ref", "m", "reference position"),
+    Signal("velocity_ref", "m/s", "reference velocity"),
+    Signal("acceleration_ref", "m/s^2", "reference acceleration"),
+    Signal("jerk_ref", "m/s^3", "reference jerk"),
+    Signal("force", "N", "measured force on the piston (load cell)"),
+    Signal("mode", "1", "compensation mode: 0 none, 1 fixed estimates, 2 adaptive"),
+    Signal("sigma0_hat", "N/m", "estimated bristle stiffness"),
+    Signal("sigma1_hat", "N s/m", "estimated bristle damping"),
+    Signal("sigma2_hat", "N s/m", "estimated viscous coefficient"),
+    Signal("z_hat", "m", "observer estimate of the bristle deflection"),
+    Signal("friction_hat", "N", "estimated friction force"),
+    Signal("true_position", "m", "simulated true piston position"),
+    Signal("true_velocity", "m/s", "simulated true piston velocity"),
+    Signal("true_pressure_1", "Pa", "simulated true absolute pressure in chamber 1"),
+    Signal("true_pressure_2", "Pa", "simulated true absolute pressure in chamber 2"),
+    Signal("true_z", "m", "simulated true bristle deflection"),
+    Signal("true_friction", "N", "simulated true friction force"),
+)
+
+SIGNALS: dict[str, Signal] = {s.name: s for s in _SIGNALS}
+UNITS: dict[str, str] = {s.name: s.unit for s in _SIGNALS}
+
+TIME = "time"
+POSITION = "position"
+VELOCITY = "velocity"
+ACCELERATION = "acceleration"
+PRESSURE_1 = "pressure_1"
+PRESSURE_2 = "pressure_2"
+VALVE_COMMAND = "valve_command"
+POSITION_REF = "position_ref"
+VELOCITY_REF = "velocity_ref"
+ACCELERATION_REF = "acceleration_ref"
+JERK_REF = "jerk_ref"
+FORCE = "force"
+MODE = "mode"
+SIGMA0_HAT = "sigma0_hat"
+SIGMA1_HAT = "sigma1_hat"
+SIGMA2_HAT = "sigma2_hat"
+Z_HAT = "z_hat"
+FRICTION_HAT = "friction_hat"
+TRUE_POSITION = "true_position"
+TRUE_VELOCITY = "true_velocity"
+TRUE_PRESSURE_1 = "true_pressure_1"
+TRUE_PRESSURE_2 = "true_pressure_2"
+TRUE_Z = "true_z"
+TRUE_FRICTION = "true_friction"
+
+#: the estimates an adaptive observer produces, in the order the kernels store them
+ESTIMATES = (SIGMA0_HAT, SIGMA1_HAT, SIGMA2_HAT)
+
+#: modes of the paper's schedule
+MODE_NONE, MODE_FIXED, MODE_ADAPTIVE = 0, 1, 2
+
+
+def unit_of(name: str) -> str:
+    """Return the SI unit of canonical signal ``name``; raise ``KeyError`` for unknown names."""
+    return UNITS[name]
