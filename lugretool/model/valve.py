@@ -1,0 +1,201 @@
+"""Servovalve mass flows (MODEL.md section 2, the paper's Appendix A) and their inversion.
+
+A proportional 5/3 servovalve with normalized command ``ub`` in [-1, 1]: ``ub > 0`` fills
+chamber 1 and exhausts chamber 2, ``ub < 0`` the reverse. Each of the four processes has
+
+    qm = qmax * fp(pb) * max(fu(|ub|), 0)            (A.1)-(A.3)
+
+with ``pb = (p - P0) / (Ps - P0)`` clipped to [0, 1] and fp, fu cubics. ``fu`` is negative near
+zero (spool overlap), which is the dead zone. A fill stops once the chamber reaches supply
+pressure and an exhaust once it reaches atmosphere: the cubics do not vanish there on their own.
+
+Coefficient arrays have shape (4, 4): one row per process in the order of ``PROCESSES``, the
+coefficients of x^3, x^2, x, 1 in each row. ``max_flow`` has shape (4,). [kg/s]
+"""
+
+from __future__ import annotations
+
+
+
+from lugretool._jit import jit
+
+#: process order of every coefficient array
+PROCESSES = ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
+FILL_1, EXHAUST_1, FILL_2, EXHAUST_2 = 0, 1, 2, 3
+
+
+@jit
+def cubic(coefficients, x):
+    """Evaluate c[0] x^3 + c[1] x^2 + c[2] x + c[3] (Horner)."""
+    return ((coefficients[0] * x + coefficients[1]) * x + coefficients[2]) * x + coefficients[3]
+
+
+@jit
+def cubic_slope(coefficients, x):
+    """Derivative of :func:`cubic` with respect to x."""
+    return (3.0 * coefficients[0] * x + 2.0 * coefficients[1]) * x + coefficients[2]
+
+
+@jit
+def normalized_pressure(pressure, supply_pressure, atmospheric_pressure):
+    """pb = (p - P0) / (Ps - P0), clipped to [0, 1]. [-]"""
+    pb = (pressure - atmospheric_pressure) / (supply_pressure - atmospheric_pressure)
+    return min(max(pb, 0.0), 1.0)
+
+
+@jit
+def pressure_factor(process, pressure, pressure_coefficients, supply_pressure,
+                    atmospheric_pressure):
+    """fp(pb) of one process, zero once its source is exhausted. [-]
+
+    Fill processes (0, 2) stop at ``p >= Ps``, exhaust processes (1, 3) at ``p <= P0``.
+    A negative polynomial value is clipped to zero (flow never reverses inside a process).
+    """
+    is_fill = process == FILL_1 or process == FILL_2
+    if is_fill and pressure >= supply_pressure:
+        return 0.0
+    if (not is_fill) and pressure <= atmospheric_pressure:
+        return 0.0
+    pb = normalized_pressure(pressure, supply_pressure, atmospheric_pressure)
+    return max(cubic(pressure_coefficients[process], pb), 0.0)
+
+
+@jit
+def command_factor(process, command_magnitude, command_coefficients):
+    """max(fu(|ub|), 0) of one process: the dead zone of the spool overlap. [-]"""
+    return max(cubic(command_coefficients[process], command_magnitude), 0.0)
+
+
+@jit
+def chamber_flows(command, pressure_1, pressure_2, max_flow, pressure_coefficients,
+                  command_coefficients, supply_pressure, atmospheric_pressure):
+    """Mass flows into chambers 1 and 2 for a normalized command, eqs. (A.1)-(A.3). [kg/s]
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub, clipped to [-1, 1]. [-]
+    pressure_1, pressure_2 : float
+        Absolute chamber pressures. [Pa]
+    max_flow : array (4,)
+        Largest mass flow of each process. [kg/s]
+    pressure_coefficients, command_coefficients : array (4, 4)
+        Cubics fp and fu of each process.
+    supply_pressure, atmospheric_pressure : float
+        Ps and P0, absolute. [Pa]
+
+    Returns
+    -------
+    (qm1, qm2) : tuple of float
+        Signed mass flows, positive into the chamber. [kg/s]
+    """
+    ub = min(max(command, -1.0), 1.0)
+    magnitude = abs(ub)
+    if ub > 0.0:
+        q1 = max_flow[FILL_1] * pressure_factor(
+            FILL_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
+        ) * command_factor(FILL_1, magnitude, command_coefficients)
+        q2 = -max_flow[EXHAUST_2] * pressure_factor(
+            EXHAUST_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
+        ) * command_factor(EXHAUST_2, magnitude, command_coefficients)
+        return q1, q2
+    if ub < 0.0:
+        q1 = -max_flow[EXHAUST_1] * pressure_factor(
+            EXHAUST_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
+        ) * command_factor(EXHAUST_1, magnitude, command_coefficients)
+        q2 = max_flow[FILL_2] * pressure_factor(
+            FILL_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
+        ) * command_factor(FILL_2, magnitude, command_coefficients)
+        return q1, q2
+    return 0.0, 0.0
+
+
+@jit
+def _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coefficients):
+    """a max(fuA(x), 0) + b max(fuB(x), 0) and its slope in x."""
+    fa = cubic(command_coefficients[process_a], x)
+    fb = cubic(command_coefficients[process_b], x)
+    value = 0.0
+    slope = 0.0
+    if fa > 0.0:
+        value += weight_a * fa
+        slope += weight_a * cubic_slope(command_coefficients[process_a], x)
+    if fb > 0.0:
+        value += weight_b * fb
+        slope += weight_b * cubic_slope(command_coefficients[process_b], x)
+    return value, slope
+
+
+@jit
+def command_for_demand(demand, pressure_1, pressure_2, volume_1, volume_2, max_flow,
+                       pressure_coefficients, command_coefficients, supply_pressure,
+                       atmospheric_pressure):
+    """Invert the flow model: the command ub in [-1, 1] that delivers a pressure-loop demand.
+
+    The demand is ``uh* / (r R T)`` [kg/(s m^3)], i.e. the wanted ``qm1/V1 - qm2/V2``. Its sign
+    picks the process pair; then ``a fuA(ub) + b fuB(ub) = |demand|`` with
+    ``a = qmaxA fpA / V1`` and ``b = qmaxB fpB / V2`` is solved for ub in [0, 1] by a
+    safeguarded Newton iteration on the bracket (the dead-zone clipped sum is continuous and,
+    for identified cubics with one real root in [0, 1], increasing). A demand beyond what
+    ``ub = 1`` delivers saturates at 1; a demand inside the dead zone gives 0; a non-finite
+    demand other than +-inf gives 0.
+
+    Returns
+    -------
+    float
+        Normalized command in [-1, 1]. [-]
+    """
+    if not (demand == demand) or demand == 0.0:
+        return 0.0
+    if demand > 0.0:
+        direction = 1.0
+        process_a, process_b = FILL_1, EXHAUST_2
+    else:
+        direction = -1.0
+        process_a, process_b = EXHAUST_1, FILL_2
+    target = abs(demand)
+    weight_a = max_flow[process_a] * pressure_factor(
+        process_a, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
+    ) / volume_1
+    weight_b = max_flow[process_b] * pressure_factor(
+        process_b, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
+    ) / volume_2
+    full, _ = _paired_flow_sum(1.0, weight_a, process_a, weight_b, process_b,
+                               command_coefficients)
+    if not (target < full):
+        return direction
+    low, high = 0.0, 1.0
+    zero, _ = _paired_flow_sum(0.0, weight_a, process_a, weight_b, process_b,
+                               command_coefficients)
+    if zero >= target:
+        return 0.0
+    x = 0.5
+    for _ in range(200):
+        value, slope = _paired_flow_sum(x, weight_a, process_a, weight_b, process_b,
+                                        command_coefficients)
+        residual = value - target
+        if residual > 0.0:
+            high = x
+        else:
+            low = x
+        if abs(residual) <= 1e-14 * target or high - low <= 1e-16:
+            break
+        # Newton step if it stays inside the bracket, else bisect
+        step_ok = slope > 0.0
+        candidate = x - residual / slope if step_ok else 0.5 * (low + high)
+        if not (low < candidate < high):
+            candidate = 0.5 * (low + high)
+        x = candidate
+    return direction * x
+
+
+@jit
+def command_from_volts(voltage, closed_voltage, half_span_voltage):
+    """Normalized command from a valve voltage: ub = (u - u_closed) / u_half_span. [-]
+
+    The paper's valve takes 0-10 V with 5 V closed, i.e. ``closed_voltage = 5``,
+    ``half_span_voltage = 5``.
+    """
+    return (voltage - closed_voltage) / half_span_voltage
+
+
