@@ -1,0 +1,97 @@
+"""``log_info``: what a log holds, for ``lugretool logs info``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lugretool.errors import LogError
+from lugretool.logs.align import find_gaps
+from lugretool.logs.read import open_source
+
+
+def _rate(t: np.ndarray) -> float | None:
+    if t.size < 2:
+        return None
+    med = float(np.median(np.diff(t)))
+    return 1e9 / med if med > 0 else None
+
+
+def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
+    """Channels (encoding, schema, message count, rate, duration, gaps, numeric fields), the
+    mapping the file implies, its parameters' top-level keys and any recovery."""
+    src = open_source(path, ignore_crc=ignore_crc)
+    channels = []
+    for key, st in src.streams.items():
+        entry: dict = {"name": key or "(table)", "messages": st.length, **st.info}
+        t = st.time_ns
+        if t is None and src.self_mapping and "time" in src.self_mapping.sources:
+            try:
+                vals = st.column(src.self_mapping.sources["time"]).astype(np.float64)
+                u = src.self_mapping.unit("time", st.header_units.get(
+                    src.self_mapping.sources["time"]))
+                t = np.rint(vals * (u.factor if u else 1.0) * 1e9).astype(np.int64)
+            except (KeyError, LogError, ValueError):
+                t = None
+        if t is not None and t.size:
+            entry["start_ns"] = int(t[0])
+            entry["duration_s"] = float((t[-1] - t[0]) / 1e9)
+            entry["rate_hz"] = _rate(t)
+            if t.size > 1 and np.all(np.diff(t) > 0):
+                entry["gaps"] = find_gaps(t)
+        try:
+            entry["fields"] = st.paths()
+        except LogError as err:
+            entry["fields"] = []
+            entry["error"] = str(err)
+        channels.append(entry)
+    sm = src.self_mapping
+    return {"path": str(path), "format": src.kind, **src.info, "channels": channels,
+            "mapping": dict(sm.sources) if sm else {},
+            "mapping_units": dict(sm.units) if sm else {},
+            "parameters": sorted(src.parameters), "recovered": src.recovered,
+            "warnings": list(src.warnings)}
+
+
+def format_info(info: dict) -> str:
+    lines = [f"{info['path']}: {info['format']}"]
+    for k in ("delimiter", "header", "rows", "profile", "library", "chunks", "messages",
+              "finished", "attachments"):
+        if k in info and info[k] not in ("", None):
+            lines.append(f"  {k}: {info[k]}")
+    if info.get("metadata"):
+        lines.append(f"  metadata records: {', '.join(info['metadata'])}")
+    lines.append("  channels:")
+    for ch in info["channels"]:
+        parts = [f"{ch['messages']} messages"]
+        if ch.get("encoding"):
+            parts.insert(0, f"{ch['encoding']}"
+                         + (f" / {ch['schema']}" if ch.get("schema") else ""))
+        if ch.get("rate_hz"):
+            parts.append(f"{ch['rate_hz']:.6g} Hz")
+        if "duration_s" in ch:
+            parts.append(f"{ch['duration_s']:.6g} s")
+        if ch.get("gaps"):
+            parts.append(f"{len(ch['gaps'])} gaps")
+        lines.append(f"    {ch['name']}: {', '.join(parts)}")
+        if ch.get("fields"):
+            lines.append(f"      fields: {', '.join(ch['fields'])}")
+        if ch.get("error"):
+            lines.append(f"      cannot decode: {ch['error']}")
+    if info["mapping"]:
+        lines.append("  mapping (from the file):")
+        for k, v in info["mapping"].items():
+            u = info["mapping_units"].get(k)
+            lines.append(f"    {k} = {v}" + (f" [{u}]" if u else ""))
+    else:
+        lines.append("  mapping: none (the file does not map itself; give one)")
+    if info["parameters"]:
+        lines.append(f"  parameters: {', '.join(info['parameters'])}")
+    if info["recovered"]:
+        r = info["recovered"]
+        lines.append(f"  cut off: {r['messages']} messages readable, up to byte "
+                     f"{r['end_offset']} of {r['file_size']}")
+    for w in info["warnings"]:
+        lines.append(f"  warning: {w}")
+    return "\n".join(lines)

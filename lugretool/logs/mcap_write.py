@@ -1,0 +1,307 @@
+"""Writing finished, indexed MCAP files.
+
+A small writer of its own (the stock one spends most of its time per message in Python): JSON
+messages are formatted column-wise, records are packed with ``struct`` and joined per chunk.
+Output is always complete: header, chunks with message indexes, data end, a summary with
+schemas, channels, statistics, chunk and metadata indexes, summary offsets and the footer.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+
+from lugretool.errors import LogError
+from lugretool.logs.atomic import atomic_write_with
+from lugretool.logs.mcap_read import (
+    MAGIC,
+    OP_ATTACHMENT,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    OP_SUMMARY_OFFSET,
+)
+from lugretool.signals import SIGNALS, UNITS
+
+SAMPLES_TOPIC = "/lugretool/samples"
+SCHEMA_NAME = "lugretool.Sample"
+META_PARAMETERS = "lugretool.parameters"
+META_LOG = "lugretool.log"
+DEFAULT_CHUNK_SIZE = 1 << 20
+LIBRARY = "lugretool"
+
+
+def _s(text: str) -> bytes:
+    b = text.encode()
+    return struct.pack("<I", len(b)) + b
+
+
+def _map(d: dict[str, str]) -> bytes:
+    body = b"".join(_s(k) + _s(v) for k, v in d.items())
+    return struct.pack("<I", len(body)) + body
+
+
+def _rec(op: int, content: bytes) -> bytes:
+    return struct.pack("<BQ", op, len(content)) + content
+
+
+@dataclass
+class McapChannelSpec:
+    topic: str
+    message_encoding: str
+    schema_name: str = ""
+    schema_encoding: str = ""
+    schema_data: bytes = b""
+    metadata: dict[str, str] = field(default_factory=dict)
+
+
+def write_mcap_messages(
+    f: BinaryIO,
+    channels: Sequence[McapChannelSpec],
+    messages: Sequence[tuple[int, int, int, bytes]] | None = None,
+    *,
+    channel_ids: np.ndarray | None = None,
+    log_times: np.ndarray | None = None,
+    publish_times: np.ndarray | None = None,
+    payloads: Sequence[bytes] | None = None,
+    sequences: np.ndarray | None = None,
+    metadata: Sequence[tuple[str, dict[str, str]]] = (),
+    attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
+    compression: str = "zstd",
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    profile: str = "",
+) -> None:
+    """Write a complete MCAP to ``f``.
+
+    Messages are given either as ``(channel_index, log_time, publish_time, payload)`` tuples or
+    as parallel arrays; ``channel_index`` indexes ``channels`` (ids are assigned from 1).
+    Sequence numbers count per channel from 0 unless ``sequences`` is given. Attachments are
+    ``(log_time, create_time, name,
+    media_type, data)``.
+    """
+    if messages is not None:
+        channel_ids = np.array([m[0] for m in messages], np.int64)
+        log_times = np.array([m[1] for m in messages], np.uint64)
+        publish_times = np.array([m[2] for m in messages], np.uint64)
+        payloads = [m[3] for m in messages]
+    assert channel_ids is not None and log_times is not None and payloads is not None
+    if publish_times is None:
+        publish_times = log_times
+    n = len(payloads)
+    if compression not in ("zstd", "lz4", ""):
+        raise LogError(f"unsupported MCAP compression {compression!r} (zstd, lz4 or none)")
+    if compression == "zstd":
+        import zstandard
+
+        compress = zstandard.ZstdCompressor(level=3).compress
+    elif compression == "lz4":
+        import lz4.frame
+
+        compress = lz4.frame.compress
+    else:
+        compress = bytes
+
+    out: list[bytes] = []
+    pos = 0
+
+    def emit(b: bytes) -> None:
+        nonlocal pos
+        out.append(b)
+        pos += len(b)
+
+    emit(MAGIC)
+    emit(_rec(OP_HEADER, _s(profile) + _s(LIBRARY)))
+    schema_recs, channel_recs = [], []
+    schema_ids: dict[tuple, int] = {}
+    for i, ch in enumerate(channels):
+        sid = 0
+        if ch.schema_encoding or ch.schema_name:
+            key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
+            if key not in schema_ids:
+                schema_ids[key] = len(schema_ids) + 1
+                schema_recs.append(_rec(OP_SCHEMA, struct.pack("<H", schema_ids[key])
+                                        + _s(ch.schema_name) + _s(ch.schema_encoding)
+                                        + struct.pack("<I", len(ch.schema_data))
+                                        + ch.schema_data))
+            sid = schema_ids[key]
+        channel_recs.append(_rec(OP_CHANNEL, struct.pack("<HH", i + 1, sid) + _s(ch.topic)
+                                 + _s(ch.message_encoding) + _map(ch.metadata)))
+    for r in schema_recs + channel_recs:
+        emit(r)
+
+    meta_index = []
+    for name, values in metadata:
+        rec = _rec(OP_METADATA, _s(name) + _map(values))
+        meta_index.append(_rec(OP_METADATA_INDEX, struct.pack("<QQ", pos, len(rec)) + _s(name)))
+        emit(rec)
+    for lt, ct, name, media, data in attachments:
+        body = (struct.pack("<QQ", lt, ct) + _s(name) + _s(media)
+                + struct.pack("<Q", len(data)) + data)
+        emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
+
+    seq = np.zeros(len(channels), np.int64)
+    counts = np.zeros(len(channels), np.int64)
+    chunk_index = []
+    pack_head = struct.Struct("<BQHIQQ").pack
+    cids_l = (np.asarray(channel_ids, np.int64) + 1).tolist()
+    lts = np.asarray(log_times, np.uint64).tolist()
+    pts = np.asarray(publish_times, np.uint64).tolist()
+    seqs = None if sequences is None else np.asarray(sequences, np.int64).tolist()
+    i = 0
+    while i < n:
+        parts, idx, size, t_min, t_max = [], {}, 0, None, None
+        while i < n and (size < chunk_size or not parts):
+            c = cids_l[i]
+            p = payloads[i]
+            lt = lts[i]
+            if seqs is None:
+                s = int(seq[c - 1])
+                seq[c - 1] = s + 1
+            else:
+                s = seqs[i]
+            counts[c - 1] += 1
+            idx.setdefault(c, []).append((lt, size))
+            rec = pack_head(OP_MESSAGE, 22 + len(p), c, s & 0xFFFFFFFF, lt, pts[i])
+            parts.append(rec)
+            parts.append(p)
+            size += 31 + len(p)
+            t_min = lt if t_min is None or lt < t_min else t_min
+            t_max = lt if t_max is None or lt > t_max else t_max
+            i += 1
+        raw = b"".join(parts)
+        data = compress(raw)
+        chunk_start = pos
+        emit(_rec(OP_CHUNK, struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
+                  + _s(compression) + struct.pack("<Q", len(data)) + data))
+        chunk_length = pos - chunk_start
+        mi_offsets = {}
+        mi_start = pos
+        for c in sorted(idx):
+            entries = np.array(idx[c], np.uint64).astype("<u8").tobytes()
+            mi_offsets[c] = pos
+            emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(entries)) + entries))
+        mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())
+        chunk_index.append(_rec(OP_CHUNK_INDEX, struct.pack("<QQQQ", t_min, t_max, chunk_start,
+                                                            chunk_length)
+                                + struct.pack("<I", len(mi_body)) + mi_body
+                                + struct.pack("<Q", pos - mi_start) + _s(compression)
+                                + struct.pack("<QQ", len(data), len(raw))))
+
+    data_crc = 0
+    for b in out:
+        data_crc = zlib.crc32(b, data_crc)
+    emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
+
+    summary_start = pos
+    groups = []
+
+    def group(op: int, recs: list[bytes]) -> None:
+        if recs:
+            start = pos
+            for r in recs:
+                emit(r)
+            groups.append((op, start, pos - start))
+
+    cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(len(channels)))
+    lt_arr = np.asarray(log_times, np.uint64)
+    stats = _rec(OP_STATISTICS, struct.pack(
+        "<QHIIIIQQ", n, len(schema_recs), len(channel_recs), len(attachments), len(metadata),
+        len(chunk_index), int(lt_arr.min()) if n else 0, int(lt_arr.max()) if n else 0)
+        + struct.pack("<I", len(cmc)) + cmc)
+    group(OP_SCHEMA, schema_recs)
+    group(OP_CHANNEL, channel_recs)
+    group(OP_STATISTICS, [stats])
+    group(OP_CHUNK_INDEX, chunk_index)
+    group(OP_METADATA_INDEX, meta_index)
+    summary_offset_start = pos
+    for op, start, length in groups:
+        emit(_rec(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, start, length)))
+    summary = b"".join(out)[summary_start:]
+    footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
+    crc = zlib.crc32(footer_head, zlib.crc32(summary))
+    emit(footer_head + struct.pack("<I", crc))
+    emit(MAGIC)
+    for b in out:
+        f.write(b)
+
+
+def _json_strings(col: np.ndarray, name: str, path) -> list[str]:
+    col = np.asarray(col, np.float64)
+    if np.isinf(col).any():
+        i = int(np.flatnonzero(np.isinf(col))[0])
+        raise LogError(f"{path}: column {name!r}, sample {i}: {col[i]} cannot be written "
+                       f"(expected a finite number or NaN)")
+    s = list(map(repr, col.tolist()))
+    if np.isnan(col).any():
+        for i in np.flatnonzero(np.isnan(col)).tolist():
+            s[i] = "null"
+    return s
+
+
+def samples_schema(names: Sequence[str]) -> bytes:
+    props = {}
+    for n in names:
+        p: dict = {"type": ["number", "null"]}
+        if n in SIGNALS:
+            p["description"] = SIGNALS[n].description
+            p["unit"] = UNITS[n]
+        props[n] = p
+    return json.dumps({"title": SCHEMA_NAME, "type": "object", "properties": props},
+                      separators=(",", ":")).encode()
+
+
+def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
+    """One compact JSON object per sample, floats in repr precision, NaN as null."""
+    names = list(columns)
+    if not names:
+        n = 0
+        return []
+    strs = [_json_strings(columns[k], k, path) for k in names]
+    template = "{" + ",".join(json.dumps(k) + ":%s" for k in names) + "}"
+    n = len(strs[0])
+    return [(template % row).encode() for row in zip(*strs, strict=True)] if n else []
+
+
+def write_mcap(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path,
+               parameters: dict | None = None, *, compression: str = "zstd",
+               chunk_size: int = DEFAULT_CHUNK_SIZE, topic: str = SAMPLES_TOPIC) -> None:
+    """One JSON message per sample on ``topic`` (all columns as fields, log time =
+    publish time = ``time_ns``), jsonschema schema, zstd chunks, parameters as the metadata
+    record ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
+    t = np.asarray(time_ns, np.int64)
+    if t.size and t.min() < 0:
+        raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
+    payloads = json_payloads(columns, path)
+    if not columns:
+        payloads = [b"{}"] * len(t)
+    units = {k: UNITS.get(k, "1") for k in columns}
+    ch = McapChannelSpec(topic=topic, message_encoding="json", schema_name=SCHEMA_NAME,
+                         schema_encoding="jsonschema", schema_data=samples_schema(list(columns)),
+                         metadata={"lugretool.units": json.dumps(units)})
+    from lugretool import __version__
+
+    meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time"})]
+    if parameters:
+        try:
+            meta.append((META_PARAMETERS, {"json": json.dumps(parameters, allow_nan=False)}))
+        except (TypeError, ValueError) as err:
+            raise LogError(f"{path}: parameters are not JSON-able: {err}") from None
+    atomic_write_with(path, lambda f: write_mcap_messages(
+        f, [ch], channel_ids=np.zeros(len(t), np.int64), log_times=t.astype(np.uint64),
+        payloads=payloads, metadata=meta, compression=compression, chunk_size=chunk_size))

@@ -1,0 +1,315 @@
+"""``read_log``: any supported file -> one :class:`BenchLog` under canonical names in SI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from lugretool.errors import LogError, UsageError
+from lugretool.logs import align
+from lugretool.logs.benchlog import BenchLog, log_warning
+from lugretool.logs.mapping import Mapping, convert, load_mapping
+from lugretool.logs.mcap_read import McapScan, channel_data, scan_mcap
+from lugretool.logs.mcap_write import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
+from lugretool.logs.source import Source, Stream
+from lugretool.logs.validate import MAX_NAN_RUN, check_physics, check_time, check_values
+from lugretool.signals import SIGNALS, UNITS
+
+
+def _csv(path, **_):
+    from lugretool.logs.csv import read_csv_source
+
+    return read_csv_source(path)
+
+
+def _parquet(path, **_):
+    from lugretool.logs.parquet import read_parquet_source
+
+    return read_parquet_source(path)
+
+
+def _mcap(path, ignore_crc=False, **_):
+    return mcap_source(path, ignore_crc=ignore_crc)
+
+
+#: suffix -> reader; every reader returns a :class:`Source`
+READERS = {".csv": _csv, ".tsv": _csv, ".txt": _csv, ".parquet": _parquet, ".mcap": _mcap}
+
+
+def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
+    p = Path(path)
+    suffix = p.suffix.lower()
+    reader = READERS.get(suffix)
+    if reader is None:
+        raise LogError(f"{p}: unsupported log format {suffix or '(no suffix)'!r} "
+                       f"(supported: {', '.join(READERS)})")
+    if not p.exists():
+        raise LogError(f"{p}: no such file")
+    if p.is_dir():
+        raise LogError(f"{p}: is a directory, expected a log file")
+    return reader(str(p), ignore_crc=ignore_crc)
+
+
+# ------------------------------------------------------------------------------------ MCAP
+
+def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = None) -> Source:
+    scan = scan or scan_mcap(path, ignore_crc=ignore_crc)
+    chans = channel_data(scan)
+    streams: dict[str, Stream] = {}
+    for key, cd in chans.items():
+        t = cd.log_time
+
+        def locate(i, t=t):
+            return f"message {i} (log time {int(t[i])} ns)"
+
+        streams[key] = Stream(name=key, time_ns=t, column=cd.column, paths=cd.paths,
+                              locate=locate, length=len(t),
+                              info={"encoding": cd.channel.message_encoding,
+                                    "schema": cd.schema.name if cd.schema else "",
+                                    "schema_encoding": cd.schema.encoding if cd.schema else ""})
+        streams[key].data = cd  # type: ignore[attr-defined]
+    parameters: dict = {}
+    own_topic = None
+    for name, values in scan.metadata:
+        if name == META_PARAMETERS:
+            try:
+                if "json" in values:
+                    parameters = json.loads(values["json"])
+                elif "toml" in values:
+                    import tomllib
+
+                    parameters = tomllib.loads(values["toml"])
+            except ValueError as err:
+                raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: {err}") \
+                    from None
+            if not isinstance(parameters, dict):
+                raise LogError(f"{path}: metadata {META_PARAMETERS!r} must hold a table")
+        elif name == META_LOG:
+            own_topic = values.get("channel")
+    self_map = None
+    topic = own_topic or (SAMPLES_TOPIC if SAMPLES_TOPIC in streams else None)
+    if topic in streams:
+        self_map = Mapping(where=path)
+        ch = chans[topic].channel
+        fields = None
+        sch = chans[topic].schema
+        if sch is not None and sch.encoding == "jsonschema":
+            try:
+                fields = list(json.loads(sch.data).get("properties", {}))
+            except (ValueError, AttributeError, UnicodeDecodeError):
+                fields = None
+        if fields is None:
+            fields = streams[topic].paths()
+        for f in fields:
+            if f in SIGNALS and f != "time":
+                self_map.sources[f] = f"{topic}.{f}"
+        try:
+            units = json.loads(ch.metadata.get("lugretool.units", "{}"))
+        except ValueError:
+            units = {}
+        for k, u in units.items() if isinstance(units, dict) else ():
+            if k in self_map.sources:
+                self_map.units[k] = str(u)
+        if not self_map.sources:
+            self_map = None
+    recovered = None
+    if scan.truncated:
+        recovered = {"messages": scan.message_count, "chunks": len(scan.chunks),
+                     "end_offset": scan.end_offset, "file_size": scan.size}
+    src = Source(path=path, kind="mcap", streams=streams, parameters=parameters,
+                 self_mapping=self_map, recovered=recovered, warnings=list(scan.warnings),
+                 info={"profile": scan.profile, "library": scan.library,
+                       "chunks": len(scan.chunks), "metadata": [n for n, _ in scan.metadata],
+                       "attachments": scan.attachments, "messages": scan.message_count,
+                       "finished": scan.finished})
+    if recovered is not None:
+        src.warnings.append(
+            f"{path}: the recording is cut off (no footer): recovered "
+            f"{recovered['messages']} messages from {recovered['chunks']} complete chunks; the "
+            f"readable part ends at byte {recovered['end_offset']} of {recovered['file_size']}")
+    return src
+
+
+def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:
+    """Source spec -> (stream key, path within the stream)."""
+    if src.kind != "mcap":
+        stream = src.streams[""]
+        h = stream.resolve(spec)  # type: ignore[attr-defined]
+        if h is None:
+            raise LogError(f"{src.path}: {canonical} is mapped to column {spec!r}, which the "
+                           f"file does not have (columns: {', '.join(stream.paths())})")
+        return "", h
+    for topic in sorted(src.streams, key=len, reverse=True):
+        if spec.startswith(topic) and len(spec) > len(topic) and spec[len(topic)] in ".[":
+            rest = spec[len(topic):].lstrip(".")
+            return topic, rest
+    raise LogError(f"{src.path}: {canonical} is mapped to {spec!r}, but no channel (topic) "
+                   f"of the file matches (topics: {', '.join(src.streams) or 'none'}; write "
+                   f"topic.field, e.g. /joint_states.position[0])")
+
+
+def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str,
+               locate) -> np.ndarray:
+    unit = m.unit("time", header_unit)
+    if unit is not None and unit.dimension != "s":
+        raise LogError(f"{where}: unit {unit.text!r} does not fit time")
+    if values.dtype.kind in "iu" and unit is not None and unit.text.lower() == "ns":
+        return values.astype(np.int64)
+    factor = 1.0 if unit is None else unit.factor
+    v = values.astype(np.float64)
+    check_values(v, "time", where, locate, max_nan_run=0)
+    ns = v * (factor * 1e9)
+    if np.abs(ns).max(initial=0) > 9.2e18:
+        raise LogError(f"{where}: time values do not fit int64 nanoseconds")
+    return np.rint(ns).astype(np.int64)
+
+
+def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = None,
+             rate: float | None = None, gap_threshold: float | None = None,
+             stroke: float | None = None, ignore_crc: bool = False,
+             max_nan_run: int = MAX_NAN_RUN) -> BenchLog:
+    """Read a CSV/TSV/TXT, Parquet or MCAP bench log into a :class:`BenchLog`.
+
+    ``mapping``: TOML path, dict, ``name=value`` strings or a Mapping; files lugretool wrote and
+    tables with canonical headers map themselves (a given mapping is merged on top).
+    ``required``: canonical names that must be present. ``base``: a canonical name or topic
+    whose samples become the time base when several channels are mapped (default: the stream
+    with most samples); ``rate`` [Hz] resamples onto a fixed grid instead. Columns are
+    interpolated linearly inside the span all streams cover, never extrapolated.
+    ``gap_threshold`` [s]: intervals longer than this are reported in ``gaps`` (default 5 x
+    the median sample interval). ``stroke`` [m]: positions beyond 1.5 x stroke are an error.
+    """
+    path = str(path)
+    src = open_source(path, ignore_crc=ignore_crc)
+    wlist: list[str] = []
+    for w in src.warnings:
+        log_warning(w, wlist)
+    user = load_mapping(mapping)
+    m = _merge(src.self_mapping, user, path)
+    if m is None or not [k for k in m.sources if k != "time"]:
+        raise LogError(f"{path}: no mapping given and the file does not map itself; map "
+                       f"canonical signals to its channels, e.g. position=<channel> "
+                       f"(channels: {_channel_list(src)})")
+    for name in required:
+        if name not in m.sources and name != "time":
+            raise LogError(f"{path}: channel {name!r} is required but the mapping has no "
+                           f"source for it (mapped: {', '.join(m.sources)}; channels: "
+                           f"{_channel_list(src)})")
+    # resolve every signal to (stream, path)
+    resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
+    stream_times: dict[str, np.ndarray] = {}
+    for key in dict.fromkeys(s for s, _ in resolved.values()):
+        st = src.streams[key]
+        where = _where(path, key)
+        if "time" in resolved and resolved["time"][0] == key:
+            raw = _col(st, resolved["time"][1], where)
+            t = _time_from(raw, m, st.header_units.get(resolved["time"][1]), where, st.locate)
+        elif st.time_ns is not None:
+            t = st.time_ns
+        elif rate is not None:
+            t = np.rint(np.arange(st.length) * (1e9 / rate)).astype(np.int64)
+        else:
+            raise LogError(f"{where}: no time column; map one (e.g. time=col0 and time=ms), "
+                           f"or give a sample rate (columns: {', '.join(st.paths())})")
+        check_time(t, where, st.locate)
+        stream_times[key] = t
+    raw_cols: dict[str, np.ndarray] = {}
+    units: dict[str, str] = {}
+    channel_map: dict[str, str] = {}
+    for name, (key, p) in resolved.items():
+        if name == "time":
+            continue
+        st = src.streams[key]
+        where = _where(path, key)
+        unit = m.unit(name, st.header_units.get(p))
+        vals = convert(_col(st, p, where), name, unit,
+                       atmospheric_pressure=m.atmospheric_pressure,
+                       where=f"{where}: channel {p!r}")
+        check_values(vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run)
+        raw_cols[name] = vals
+        units[name] = unit.text if unit is not None else UNITS[name]
+        channel_map[name] = m.sources[name]
+    if "time" in resolved:
+        channel_map["time"] = m.sources["time"]
+        tu = m.unit("time", src.streams[resolved["time"][0]].header_units.get(resolved["time"][1]))
+        units["time"] = tu.text if tu else "s"
+    # align
+    used = list(dict.fromkeys(resolved[n][0] for n in raw_cols)) or list(stream_times)
+    if len(used) == 1 and rate is None:
+        t_base = stream_times[used[0]]
+        columns = raw_cols
+    else:
+        if base is not None:
+            if base in resolved:
+                bkey = resolved[base][0]
+            elif base in src.streams:
+                bkey = base
+            else:
+                raise UsageError(f"{path}: base {base!r} is neither a mapped signal nor a "
+                                 f"channel (signals: {', '.join(raw_cols)}; channels: "
+                                 f"{_channel_list(src)})")
+            if bkey not in used:
+                used.append(bkey)
+        else:
+            bkey = max(used, key=lambda k: len(stream_times[k]))
+        times = [stream_times[k] for k in used]
+        t_base = align.base_times(times, used.index(bkey), rate, path)
+        if t_base.size == 0:
+            raise LogError(f"{path}: no messages inside the span all mapped channels cover")
+        columns = {n: align.interpolate(t_base, stream_times[resolved[n][0]], v)
+                   for n, v in raw_cols.items()}
+    gaps: list[tuple[int, int]] = []
+    for k in used:
+        gaps.extend(align.find_gaps(stream_times[k], gap_threshold))
+    gaps = align.merge_gaps(gaps)
+    check_physics(columns, t_base, path, units, wlist, stroke)
+    log = BenchLog(time_ns=t_base, columns=columns, source=path, channel_map=channel_map,
+                   units=units, gaps=gaps, parameters=src.parameters, warnings=wlist,
+                   recovered=src.recovered)
+    return log
+
+
+def _col(st: Stream, p: str, where: str) -> np.ndarray:
+    try:
+        a = st.column(p)
+    except KeyError:
+        raise LogError(f"{where}: no column {p!r} (columns: {', '.join(st.paths())})") from None
+    a = np.asarray(a)
+    if a.dtype.kind not in "iufb":
+        raise LogError(f"{where}: column {p!r} is not numeric")
+    return a
+
+
+def _where(path: str, key: str) -> str:
+    return f"{path}: channel {key!r}" if key else path
+
+
+def _channel_list(src: Source) -> str:
+    if src.kind != "mcap":
+        return ", ".join(src.streams[""].paths()) or "none"
+    out = []
+    for k, st in src.streams.items():
+        try:
+            fields = st.paths()[:6]
+        except LogError:
+            fields = []
+        out.append(f"{k} ({', '.join(fields)})" if fields else k)
+    return "; ".join(out) or "none"
+
+
+def _merge(own: Mapping | None, user: Mapping | None, path: str) -> Mapping | None:
+    if user is None:
+        return own
+    if own is None:
+        return user
+    m = Mapping(sources=dict(own.sources), units=dict(own.units), gauge=dict(own.gauge),
+                atmospheric_pressure=user.atmospheric_pressure, where=user.where)
+    m.sources.update(user.sources)
+    for k in user.sources:  # a re-pointed signal does not keep the file's own unit
+        m.units.pop(k, None)
+        m.gauge.pop(k, None)
+    m.units.update(user.units)
+    m.gauge.update(user.gauge)
+    return m

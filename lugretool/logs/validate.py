@@ -1,0 +1,86 @@
+"""Checks a log must pass before anything uses it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lugretool.errors import LogError
+from lugretool.logs.benchlog import log_warning
+
+#: longest run of NaN samples a column may hold (isolated dropouts are kept as NaN)
+MAX_NAN_RUN = 2
+
+
+def check_time(time_ns: np.ndarray, where: str, locate) -> None:
+    if time_ns.size == 0:
+        raise LogError(f"{where}: no messages")
+    dt = np.diff(time_ns)
+    bad = np.flatnonzero(dt <= 0)
+    if bad.size:
+        i = int(bad[0]) + 1
+        kind = "duplicate" if dt[bad[0]] == 0 else "decreasing"
+        raise LogError(f"{where}, {locate(i)}: {kind} timestamp {int(time_ns[i])} ns after "
+                       f"{int(time_ns[i - 1])} ns (expected strictly increasing time)")
+
+
+def check_values(values: np.ndarray, name: str, where: str, locate,
+                 max_nan_run: int = MAX_NAN_RUN) -> None:
+    inf = np.flatnonzero(np.isinf(values))
+    if inf.size:
+        i = int(inf[0])
+        raise LogError(f"{where}: channel {name!r}, {locate(i)}: {values[i]} (expected a "
+                       f"finite number)")
+    nan = np.isnan(values)
+    if nan.any():
+        # length of NaN runs
+        d = np.diff(np.concatenate(([0], nan.view(np.int8), [0])))
+        starts = np.flatnonzero(d == 1)
+        ends = np.flatnonzero(d == -1)
+        lengths = ends - starts
+        long = np.flatnonzero(lengths > max_nan_run)
+        if long.size:
+            i = int(starts[long[0]])
+            n = int(lengths[long[0]])
+            raise LogError(f"{where}: channel {name!r}, {locate(i)}: a run of {n} NaN samples "
+                           f"(expected numbers; at most {max_nan_run} missing in a row)")
+
+
+def check_physics(columns: dict[str, np.ndarray], time_ns: np.ndarray, where: str,
+                  units: dict[str, str], warnings_sink: list[str],
+                  stroke: float | None = None) -> None:
+    def at(i: int) -> str:
+        return f"t = {(time_ns[i] - time_ns[0]) / 1e9:.6g} s (sample {i})"
+
+    for name, v in columns.items():
+        if name.startswith("pressure") or name.startswith("true_pressure"):
+            finite = v[np.isfinite(v)]
+            if finite.size == 0:
+                continue
+            neg = np.flatnonzero(v < 0)
+            if neg.size:
+                i = int(neg[0])
+                raise LogError(f"{where}: channel {name!r} at {at(i)}: absolute pressure "
+                               f"{v[i]:.6g} Pa is negative (gauge pressure mapped as absolute? "
+                               f"use unit '<unit>_gauge')")
+            med = float(np.median(finite))
+            if med < 100:
+                log_warning(f"{where}: channel {name!r}: median {med:.6g} Pa looks like bar "
+                            f"or another unit, not Pa (source unit "
+                            f"{units.get(name, 'Pa')!r}); state the unit in the mapping",
+                            warnings_sink, stacklevel=5)
+        elif name in ("position", "position_ref", "true_position"):
+            finite = v[np.isfinite(v)]
+            if finite.size == 0:
+                continue
+            if stroke is not None:
+                far = np.flatnonzero(np.abs(v) > 1.5 * stroke)
+                if far.size:
+                    i = int(far[0])
+                    raise LogError(f"{where}: channel {name!r} at {at(i)}: position "
+                                   f"{v[i]:.6g} m is far outside the {stroke:.6g} m stroke "
+                                   f"(expected |position| <= 1.5 x stroke; wrong unit?)")
+            elif float(np.median(np.abs(finite))) > 5.0:
+                log_warning(f"{where}: channel {name!r}: median |position| "
+                            f"{float(np.median(np.abs(finite))):.6g} m looks like mm, not m "
+                            f"(source unit {units.get(name, 'm')!r})", warnings_sink,
+                            stacklevel=5)

@@ -1,0 +1,92 @@
+"""``write_log`` and ``convert_log``: CSV, Parquet and MCAP by suffix, always atomic."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lugretool.errors import LogError, UsageError
+from lugretool.logs.benchlog import BenchLog
+from lugretool.signals import SIGNALS
+
+WRITERS = (".csv", ".tsv", ".txt", ".parquet", ".mcap")
+
+
+def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+    if isinstance(obj, BenchLog):
+        return obj.time_ns, dict(obj.columns), dict(obj.parameters)
+    try:
+        import pandas as pd
+
+        if isinstance(obj, pd.DataFrame):
+            obj = {str(c): obj[c].to_numpy() for c in obj.columns}
+    except ImportError:  # pragma: no cover
+        pass
+    if not isinstance(obj, dict):
+        raise LogError(f"write_log: expected a BenchLog, a dict of columns or a DataFrame, got "
+                       f"{type(obj).__name__}")
+    cols = dict(obj)
+    if "time_ns" in cols:
+        t = np.asarray(cols.pop("time_ns"))
+        if t.dtype.kind not in "iu":
+            raise LogError("write_log: time_ns must be integer nanoseconds")
+        t = t.astype(np.int64)
+    elif "time" in cols:
+        t = np.rint(np.asarray(cols.pop("time"), np.float64) * 1e9).astype(np.int64)
+    else:
+        raise LogError("write_log: the columns need 'time' [s] or 'time_ns' [ns]")
+    out = {}
+    for k, v in cols.items():
+        if k not in SIGNALS:
+            raise LogError(f"write_log: {k!r} is not a canonical signal (known: "
+                           f"{', '.join(SIGNALS)})")
+        a = np.asarray(v, np.float64)
+        if a.shape != t.shape:
+            raise LogError(f"write_log: column {k!r} has {a.size} samples, time has {t.size}")
+        out[k] = a
+    return t, out, {}
+
+
+def write_log(log_or_columns, path: str | Path, parameters: dict | None = None, *,
+              compression: str = "zstd", chunk_size: int | None = None) -> Path:
+    """Write a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``) to ``path``;
+    the format follows the suffix. ``parameters`` (default: the log's own) travel with the
+    file: MCAP metadata record, Parquet key-value metadata, or ``<name>.params.toml`` beside
+    a CSV. The file appears under its name only once it is complete."""
+    path = Path(path)
+    t, cols, own = _columns_of(log_or_columns)
+    params = own if parameters is None else parameters
+    if t.size > 1 and np.any(np.diff(t) <= 0):
+        i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
+        raise LogError(f"{path}: time at sample {i} is not after the one before (expected "
+                       f"strictly increasing time)")
+    suffix = path.suffix.lower()
+    if suffix in (".csv", ".tsv", ".txt"):
+        from lugretool.logs.csv import write_csv
+
+        write_csv(t, cols, path, params)
+    elif suffix == ".parquet":
+        from lugretool.logs.parquet import write_parquet
+
+        write_parquet(t, cols, path, params)
+    elif suffix == ".mcap":
+        from lugretool.logs.mcap_write import DEFAULT_CHUNK_SIZE, write_mcap
+
+        write_mcap(t, cols, path, params, compression=compression,
+                   chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
+    else:
+        raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: "
+                       f"{', '.join(WRITERS)})")
+    return path
+
+
+def convert_log(src: str | Path, dst: str | Path, mapping=None, **read_options) -> Path:
+    """Read ``src`` (mapped, validated) and write it to ``dst``; formats by suffix."""
+    from lugretool.logs.read import read_log
+
+    if Path(dst).exists() and os.path.samefile(src, dst):
+        raise UsageError(f"{dst}: output is the input file; inputs are never overwritten")
+    log = read_log(src, mapping, **read_options)
+    return write_log(log, dst)
