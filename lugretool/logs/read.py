@@ -186,6 +186,12 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
     wlist: list[str] = []
     for w in src.warnings:
         log_warning(w, wlist)
+    if not src.streams or all(st.length == 0 for st in src.streams.values()):
+        cut = ""
+        if src.recovered:
+            cut = (f" (the file is cut off: readable up to byte {src.recovered['end_offset']} "
+                   f"of {src.recovered['file_size']}, no complete chunk before that)")
+        raise LogError(f"{path}: no messages{cut}")
     user = load_mapping(mapping)
     m = _merge(src.self_mapping, user, path)
     if m is None or not [k for k in m.sources if k != "time"]:

@@ -1,0 +1,72 @@
+"""``lugretool logs``: inspect, convert and recover bench logs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from lugretool._cli_util import echo, reports_errors, warn
+
+logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).",
+                       no_args_is_help=True)
+
+_IgnoreCrc = Annotated[bool, typer.Option("--ignore-crc",
+                                          help="read chunks whose CRC does not match")]
+
+
+@logs_app.command("info")
+@reports_errors
+def info(
+    file: Annotated[Path, typer.Argument(help="CSV/TSV/TXT, Parquet or MCAP log")],
+    ignore_crc: _IgnoreCrc = False,
+) -> None:
+    """Channels, encodings, message counts, rates, duration, gaps and the implied mapping."""
+    from lugretool.logs import format_info, log_info
+
+    echo(format_info(log_info(file, ignore_crc=ignore_crc)))
+
+
+@logs_app.command("convert")
+@reports_errors
+def convert(
+    src: Annotated[Path, typer.Argument(metavar="IN", help="log to read")],
+    dst: Annotated[Path, typer.Argument(metavar="OUT", help="log to write; format by suffix")],
+    mapping: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
+        "--map", "-m", help="name=channel or name=unit; repeatable")] = None,
+    mapping_file: Annotated[Optional[Path], typer.Option(  # noqa: UP045
+        "--mapping", help="TOML mapping file")] = None,
+    rate: Annotated[Optional[float], typer.Option(  # noqa: UP045
+        "--rate", help="resample onto a fixed rate [Hz]")] = None,
+) -> None:
+    """Convert between CSV, Parquet and MCAP (mapped to canonical signals in SI)."""
+    import warnings
+
+    from lugretool.logs import LogWarning, convert_log
+
+    spec = mapping_file if mapping_file is not None else (mapping or None)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        out = convert_log(src, dst, spec, rate=rate)
+    for w in caught:
+        warn(str(w.message))
+    echo(f"wrote {out}")
+
+
+@logs_app.command("recover")
+@reports_errors
+def recover(
+    src: Annotated[Path, typer.Argument(metavar="IN", help="cut-off MCAP recording")],
+    dst: Annotated[Path, typer.Argument(metavar="OUT", help="finished MCAP to write")],
+    ignore_crc: _IgnoreCrc = False,
+) -> None:
+    """Rewrite a crashed MCAP recording as a valid indexed file."""
+    from lugretool.logs import recover_mcap
+
+    r = recover_mcap(src, dst, ignore_crc=ignore_crc)
+    for w in r["warnings"]:
+        warn(w)
+    state = "cut off" if r["truncated"] else "intact"
+    echo(f"{src}: {state}; recovered {r['messages']} messages from {r['chunks']} chunks "
+         f"(readable up to byte {r['end_offset']} of {r['file_size']}); wrote {dst}")

@@ -1,0 +1,1 @@
+"""Reports: window metrics, plots, and the HTML/Markdown pages."""

@@ -1,0 +1,191 @@
+"""Numba kernels of the simulated bench: the plant's right-hand side, RK4, and the whole loop.
+
+The plant state is ``(y, v, p1, p2, z)``: position [m], velocity [m/s], absolute chamber
+pressures [Pa] and bristle deflection [m]. Within a control period the command is held
+(zero-order hold) and the plant is advanced by ``substeps`` fixed RK4 steps. End stops at 0 and
+L are inelastic: a step that crosses one puts the piston on it with zero velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lugretool._jit import jit
+from lugretool.control import controller_step, scheduled_mode
+from lugretool.filters import differentiate_step
+from lugretool.model.lugre import lugre_force, z_rate
+from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
+from lugretool.model.valve import chamber_flows
+
+#: plant state layout
+Y, V, P1, P2, Z = 0, 1, 2, 3, 4
+PLANT_STATE_SIZE = 5
+
+#: controller kinds of the loop kernel
+CASCADE, VELOCITY_PI, OPEN_LOOP = 0, 1, 2
+
+#: recorded columns of the loop kernel, in order
+COLUMNS = (
+    "position", "velocity", "acceleration", "pressure_1", "pressure_2", "valve_command",
+    "sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat",
+    "true_position", "true_velocity", "true_pressure_1", "true_pressure_2", "true_z",
+    "true_friction", "mode",
+)
+N_COLUMNS = len(COLUMNS)
+
+#: kernel status codes
+OK, DIVERGED = 0, 1
+
+
+@jit
+def friction_force(plant, velocity, z):
+    """True friction force and bristle rate of the bench's model. [N], [m/s]"""
+    rate = z_rate(int(plant.friction_model), velocity, z, plant.sigma0, plant.coulomb,
+                  plant.static, plant.stribeck_velocity, plant.kv)
+    return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
+
+
+@jit
+def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1,
+                p2, z):
+    """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10). Returns the five rates."""
+    flow_1, flow_2 = chamber_flows(command, p1, p2, max_flow, pressure_cubics, command_cubics,
+                                   plant.supply_pressure, plant.atmospheric_pressure)
+    p1_rate, p2_rate = chamber_pressure_rates(
+        y, v, p1, p2, flow_1, flow_2, plant.area, plant.stroke, plant.dead_volume_1,
+        plant.dead_volume_2, plant.heat_ratio, plant.gas_constant, plant.temperature)
+    if blocked:
+        return 0.0, 0.0, p1_rate, p2_rate, 0.0
+    friction, bristle_rate = friction_force(plant, v, z)
+    accel = piston_acceleration(p1, p2, friction, plant.area, plant.mass)
+    # resting on an end stop with the net force pushing into it: the stop holds the piston
+    if (y <= 0.0 and v <= 0.0 and accel < 0.0) or (y >= plant.stroke and v >= 0.0
+                                                   and accel > 0.0):
+        accel = 0.0 if v == 0.0 else accel
+    return v, accel, p1_rate, p2_rate, bristle_rate
+
+
+@jit
+def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
+    """Advance the plant ``state`` (5,) in place by one RK4 step of length ``h``. [s]"""
+    y, v, p1, p2, z = state[0], state[1], state[2], state[3], state[4]
+    k1 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
+                     y, v, p1, p2, z)
+    k2 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
+                     y + 0.5 * h * k1[0], v + 0.5 * h * k1[1], p1 + 0.5 * h * k1[2],
+                     p2 + 0.5 * h * k1[3], z + 0.5 * h * k1[4])
+    k3 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
+                     y + 0.5 * h * k2[0], v + 0.5 * h * k2[1], p1 + 0.5 * h * k2[2],
+                     p2 + 0.5 * h * k2[3], z + 0.5 * h * k2[4])
+    k4 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
+                     y + h * k3[0], v + h * k3[1], p1 + h * k3[2], p2 + h * k3[3],
+                     z + h * k3[4])
+    for i in range(PLANT_STATE_SIZE):
+        state[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    # inelastic end stops
+    if state[Y] < 0.0:
+        state[Y] = 0.0
+        state[V] = max(state[V], 0.0)
+    elif state[Y] > plant.stroke:
+        state[Y] = plant.stroke
+        state[V] = min(state[V], 0.0)
+
+
+@jit
+def _quantize(value, step):
+    if step > 0.0:
+        return step * np.round(value / step)
+    return value
+
+
+@jit
+def _finite_state(state, plant):
+    for i in range(PLANT_STATE_SIZE):
+        if not np.isfinite(state[i]):
+            return False
+    upper = 2.0 * plant.supply_pressure
+    return 0.0 <= state[P1] <= upper and 0.0 <= state[P2] <= upper
+
+
+@jit
+def closed_loop(plant, ctrl, max_flow, pressure_cubics, command_cubics, filter_coefficients,
+                kind, pi_gains, substeps, position_noise, position_resolution, pressure_noise,
+                times, references, modes, noise, plant_state, observer_state, filter_state,
+                loop_state, out):
+    """Run the bench loop over ``times`` (n,) and write the records into ``out`` (n, N_COLUMNS).
+
+    Parameters
+    ----------
+    kind : int
+        ``CASCADE`` (the paper's controller), ``VELOCITY_PI`` (ub = kp (v_ref - v) + ki int, the
+        static-map experiment) or ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
+    references : array (n, 4)
+        position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
+    modes : int array (n,)
+        Compensation mode per sample; a negative entry means "use the schedule".
+    noise : array (n, 3)
+        Standard normal draws for position, pressure 1 and pressure 2 noise.
+    plant_state, observer_state, filter_state, loop_state : arrays (5,), (4,), (4,), (1,)
+        Initial states of plant, observer, differentiator and velocity-loop integrator,
+        advanced in place (so that a long run can be done in chunks).
+
+    Returns
+    -------
+    (status, index) : tuple of int
+        ``OK`` and n, or ``DIVERGED`` and the sample at which the plant state left its bounds.
+    """
+    n = times.shape[0]
+    period = ctrl.control_period
+    h = period / substeps
+    integral = loop_state[0]
+    blocked = kind == OPEN_LOOP
+    for k in range(n):
+        if not _finite_state(plant_state, plant):
+            return DIVERGED, k
+        # sensors, sampled once per period
+        position = _quantize(plant_state[Y] + position_noise * noise[k, 0], position_resolution)
+        pressure_1 = plant_state[P1] + pressure_noise * noise[k, 1]
+        pressure_2 = plant_state[P2] + pressure_noise * noise[k, 2]
+        velocity, acceleration = differentiate_step(filter_state, filter_coefficients, position)
+        mode = modes[k]
+        if mode < 0:
+            mode = scheduled_mode(times[k], ctrl.compensation_start, ctrl.adaptation_start)
+        out[k, 6] = observer_state[1]
+        out[k, 7] = observer_state[2]
+        out[k, 8] = observer_state[3]
+        out[k, 9] = observer_state[0]
+        if kind == CASCADE:
+            command, friction_hat, _ = controller_step(
+                observer_state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode,
+                position, velocity, acceleration, pressure_1, pressure_2, references[k, 0],
+                references[k, 1], references[k, 2], references[k, 3])
+        elif kind == VELOCITY_PI:
+            error = references[k, 1] - velocity
+            integral += error * period
+            command = min(max(pi_gains[0] * error + pi_gains[1] * integral, -1.0), 1.0)
+            friction_hat = 0.0
+        else:
+            command = min(max(references[k, 0], -1.0), 1.0)
+            friction_hat = 0.0
+        true_friction, _ = friction_force(plant, plant_state[V], plant_state[Z])
+        out[k, 0] = position
+        out[k, 1] = velocity
+        out[k, 2] = acceleration
+        out[k, 3] = pressure_1
+        out[k, 4] = pressure_2
+        out[k, 5] = command
+        out[k, 10] = friction_hat
+        out[k, 11] = plant_state[Y]
+        out[k, 12] = plant_state[V]
+        out[k, 13] = plant_state[P1]
+        out[k, 14] = plant_state[P2]
+        out[k, 15] = plant_state[Z]
+        out[k, 16] = 0.0 if blocked else true_friction
+        out[k, 17] = mode
+        for _ in range(substeps):
+            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command,
+                     blocked, h)
+    loop_state[0] = integral
+    if not _finite_state(plant_state, plant):
+        return DIVERGED, n
+    return OK, n

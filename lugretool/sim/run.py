@@ -1,0 +1,148 @@
+"""The simulate API: one contract for every scenario, and a result object with ``to_pandas()``."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from lugretool.control import (
+    controller_vector,
+    initial_observer_state,
+    plant_vector,
+    valve_arrays,
+)
+from lugretool.errors import SimulationError
+from lugretool.filters import STATE_SIZE, differentiator_coefficients
+from lugretool.params import Setup
+from lugretool.sim.kernel import COLUMNS, DIVERGED, N_COLUMNS, closed_loop
+from lugretool.sim.scenarios import Scenario
+
+REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
+#: simulated time per kernel call, so that progress can be reported on long runs [s]
+CHUNK_SECONDS = 10.0
+
+
+@dataclass
+class SimulationResult:
+    """Labelled output of :func:`simulate`.
+
+    ``data`` maps every canonical signal name of the run to a float array on ``time`` [s]:
+    measured (``position``, ``velocity``, ``acceleration``, ``pressure_1``, ``pressure_2``),
+    the command, the references, the estimates and the true plant state.
+    """
+
+    setup: Setup
+    scenario: Scenario
+    seed: int
+    noise: bool
+    time: np.ndarray
+    data: dict[str, np.ndarray]
+    success: bool = True
+    message: str = "ok"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.time if name == "time" else self.data[name]
+
+    def to_pandas(self):
+        """A DataFrame indexed by ``time`` [s], one column per signal."""
+        import pandas as pd
+
+        frame = pd.DataFrame(self.data, index=pd.Index(self.time, name="time"))
+        return frame
+
+    @property
+    def tracking_error(self) -> np.ndarray:
+        """Measured position minus reference. [m]"""
+        return self.data["position"] - self.data["position_ref"]
+
+
+def _kernel_inputs(setup: Setup, noise: bool):
+    plant, controller, sensors = setup.plant, setup.controller, setup.plant.sensors
+    filt = differentiator_coefficients(sensors.differentiator, controller.control_period,
+                                       sensors.cutoff_frequency, sensors.damping_ratio)
+    amplitudes = ((sensors.position_noise, sensors.position_resolution, sensors.pressure_noise)
+                  if noise else (0.0, 0.0, 0.0))
+    return plant_vector(plant), controller_vector(controller), valve_arrays(plant), filt, amplitudes
+
+
+def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
+    """At rest at ``position`` with both chambers at mid pressure (zero net force). [m, Pa]"""
+    air = setup.plant.air
+    middle = 0.5 * (air.supply_pressure + air.atmospheric_pressure)
+    return np.array([position, 0.0, middle, middle, 0.0])
+
+
+def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True,
+             progress: Callable[[float], None] | None = None) -> SimulationResult:
+    """Run ``scenario`` on the simulated bench of ``setup``.
+
+    Parameters
+    ----------
+    setup : Setup
+        Bench (true friction, sensors), controller and numerical settings.
+    scenario : Scenario
+        Programme on the control grid (see :mod:`lugretool.sim.scenarios`).
+    seed : int
+        Seed of the sensor-noise generator; a run is deterministic for a given seed.
+    noise : bool
+        False gives ideal sensors (no noise, no quantization).
+    progress : callable, optional
+        Called with the simulated time [s] reached after each chunk.
+
+    Raises
+    ------
+    SimulationError
+        If the plant state becomes non-finite or a pressure leaves [0, 2 Ps]; the message gives
+        the simulated time and the state.
+    """
+    period = setup.controller.control_period
+    times = scenario.times
+    if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
+        raise SimulationError(
+            f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
+    pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise) = _kernel_inputs(setup, noise)
+    n = times.size
+    rng = np.random.default_rng(seed)
+    draws = rng.standard_normal((n, 3)) if noise else np.zeros((n, 3))
+    modes = np.full(n, -1, dtype=np.int64)
+    out = np.empty((n, N_COLUMNS))
+    plant_state = initial_plant_state(setup, scenario.initial_position)
+    observer_state = initial_observer_state(setup.controller)
+    filter_state = np.zeros(STATE_SIZE)
+    loop_state = np.zeros(1)
+    gains = np.array(scenario.pi_gains, dtype=float)
+    chunk = max(1, int(round(CHUNK_SECONDS / period)))
+    for start in range(0, n, chunk):
+        stop = min(start + chunk, n)
+        status, index = closed_loop(
+            pv, cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
+            pos_noise, resolution, p_noise, times[start:stop], scenario.references[start:stop],
+            modes[start:stop], draws[start:stop], plant_state, observer_state, filter_state,
+            loop_state, out[start:stop])
+        if status == DIVERGED:
+            k = start + index
+            t = times[k] if k < n else times[-1] + period
+            y, v, p1, p2, z = plant_state
+            raise SimulationError(
+                f"simulation diverged at t = {t:.4f} s: position {y:.6g} m, velocity {v:.6g} m/s, "
+                f"pressure_1 {p1:.6g} Pa, pressure_2 {p2:.6g} Pa, z {z:.6g} m (pressures must stay "
+                f"within [0, {2 * setup.plant.air.supply_pressure:g}] Pa); try more substeps or "
+                "smaller gains")
+        if progress is not None:
+            progress(times[stop - 1] + period)
+    data = {name: out[:, i].copy() for i, name in enumerate(COLUMNS)}
+    for i, name in enumerate(REFERENCE_COLUMNS):
+        data[name] = scenario.references[:, i].copy()
+    for name, values in data.items():
+        if not np.all(np.isfinite(values)):  # the state checks above should make this impossible
+            raise SimulationError(f"simulation produced non-finite values in {name}")
+    return SimulationResult(setup=setup, scenario=scenario, seed=seed, noise=noise, time=times.copy(),
+                            data=data)
+
+
+def replace_substeps(setup: Setup, substeps: int) -> Setup:
+    return dataclasses.replace(setup, simulation=dataclasses.replace(setup.simulation,
+                                                                     substeps=substeps))

@@ -1,0 +1,195 @@
+"""Scenarios of the simulated bench: reference trajectories and command programmes.
+
+A scenario yields, on the control grid, the four reference columns (position, velocity,
+acceleration and jerk), the controller kind the loop runs, and the initial plant state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import expm
+
+from lugretool.errors import UsageError
+from lugretool.sim.kernel import CASCADE, OPEN_LOOP, VELOCITY_PI
+
+SCENARIOS = ("tracking", "friction-sweep", "valve-test")
+TRAJECTORIES = ("sine", "step", "csv")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A programme for the bench loop on a uniform grid ``times``. [s]"""
+
+    name: str
+    times: np.ndarray
+    references: np.ndarray  # (n, 4): position_ref [m], velocity_ref [m/s], accel [m/s^2], jerk
+    kind: int
+    initial_position: float
+    #: (kp [1/(m/s)], ki [1/m]) of the velocity loop, for friction sweeps
+    pi_gains: tuple[float, float] = (0.0, 0.0)
+    description: str = ""
+    #: samples at which a plateau of constant reference speed begins and ends (friction sweep)
+    segments: list[tuple[int, int]] = field(default_factory=list)
+
+
+def _grid(duration: float, period: float) -> np.ndarray:
+    if not (duration > 0 and math.isfinite(duration)):
+        raise UsageError(f"duration {duration!r} s must be a positive number")
+    n = int(round(duration / period))
+    if n < 2:
+        raise UsageError(f"duration {duration:g} s is shorter than two control periods")
+    return np.arange(n) * period
+
+
+def sine_trajectory(times, offset=0.5, amplitude=0.4, angular_frequency=2.0) -> np.ndarray:
+    """The paper's test, y_ref = 0.5 + 0.4 sin(2 t) [m], with its analytic derivatives."""
+    w = angular_frequency
+    s, c = np.sin(w * times), np.cos(w * times)
+    return np.column_stack([offset + amplitude * s, amplitude * w * c,
+                            -amplitude * w * w * s, -amplitude * w ** 3 * c])
+
+
+def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarray:
+    """Steps between ``levels`` [m], each held ``hold_time`` [s], filtered by ``w^4/(s+w)^4``.
+
+    The filter output has continuous position, velocity and acceleration and a bounded jerk
+    (the paper asks a reference with bounded jerk). Exact discretization for the piecewise
+    constant step input; the four filter states are position and its first three derivatives.
+    """
+    levels = np.asarray(levels, dtype=float)
+    w = float(bandwidth)
+    a = np.zeros((4, 4))
+    a[0, 1] = a[1, 2] = a[2, 3] = 1.0
+    a[3] = [-w ** 4, -4 * w ** 3, -6 * w ** 2, -4 * w]
+    b = np.array([0.0, 0.0, 0.0, w ** 4])
+    period = times[1] - times[0]
+    augmented = np.zeros((5, 5))
+    augmented[:4, :4] = a * period
+    augmented[:4, 4] = b * period
+    phi = expm(augmented)
+    ad, bd = phi[:4, :4], phi[:4, 4]
+    first = levels[0] if start is None else float(start)
+    state = np.array([first, 0.0, 0.0, 0.0])
+    out = np.empty((times.size, 4))
+    for k, t in enumerate(times):
+        target = levels[min(int(t // hold_time), levels.size - 1)]
+        out[k] = state
+        state = ad @ state + bd * target
+    return out
+
+
+def csv_trajectory(times, path: Path) -> np.ndarray:
+    """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
+
+    Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
+    not extrapolated: the requested duration must lie within the file's time span.
+    """
+    import pandas as pd
+    from scipy.interpolate import make_interp_spline
+
+    from lugretool.errors import LogError
+
+    try:
+        frame = pd.read_csv(path, sep=None, engine="python")
+    except (OSError, ValueError, pd.errors.ParserError) as err:
+        raise LogError(f"cannot read trajectory {path}: {err}") from None
+    columns = {c.split("[")[0].strip(): c for c in frame.columns}
+    for name in ("time", "position_ref"):
+        if name not in columns:
+            raise LogError(f"trajectory {path} has no column {name!r}; columns: "
+                           f"{', '.join(map(str, frame.columns))}")
+    t = frame[columns["time"]].to_numpy(float)
+    y = frame[columns["position_ref"]].to_numpy(float)
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
+        raise LogError(f"trajectory {path} holds non-numeric or missing values")
+    if t.size < 6 or np.any(np.diff(t) <= 0):
+        raise LogError(f"trajectory {path}: time must increase strictly, with at least 6 rows")
+    if times[-1] > t[-1] - t[0] + 1e-12:
+        raise UsageError(f"duration {times[-1]:g} s exceeds the trajectory {path} "
+                         f"({t[-1] - t[0]:g} s)")
+    spline = make_interp_spline(t - t[0], y, k=5)
+    return np.column_stack([spline(times, nu) for nu in range(4)])
+
+
+def tracking(duration=300.0, period=1e-3, trajectory="sine", csv_path=None,
+             step_levels=(0.3, 0.7), step_hold=3.0, step_bandwidth=8.0) -> Scenario:
+    """Closed-loop position tracking with the cascade controller."""
+    times = _grid(duration, period)
+    if trajectory == "sine":
+        references = sine_trajectory(times)
+        text = "y_ref = 0.5 + 0.4 sin(2 t) m (the paper's test)"
+    elif trajectory == "step":
+        levels = np.resize(np.asarray(step_levels, float), int(duration // step_hold) + 1)
+        references = smoothed_steps(times, levels, step_hold, step_bandwidth)
+        text = f"smoothed steps between {step_levels} m every {step_hold:g} s"
+    elif trajectory == "csv":
+        if csv_path is None:
+            raise UsageError("the csv trajectory needs a --trajectory-file")
+        references = csv_trajectory(times, Path(csv_path))
+        text = f"trajectory from {csv_path}"
+    else:
+        raise UsageError(f"unknown trajectory {trajectory!r}; expected one of "
+                         f"{', '.join(TRAJECTORIES)}")
+    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]),
+                    description=text)
+
+
+DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)
+
+
+def friction_sweep(speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_plateau=4.0,
+                   pause=1.0, kp=4.0, ki=60.0, start=0.2) -> Scenario:
+    """Constant-speed plateaus in both directions under a velocity PI loop (static map test).
+
+    For each speed, the piston runs up at +v over ``travel`` [m] (or ``max_plateau`` [s],
+    whichever is shorter), pauses, runs back at -v and pauses again.
+    """
+    speeds = [float(v) for v in speeds]
+    if not speeds or any(not (v > 0 and math.isfinite(v)) for v in speeds):
+        raise UsageError(f"sweep speeds {speeds} must be positive numbers [m/s]")
+    pieces, segments, k = [], [], int(round(pause / period))
+    pieces.append(np.zeros(k))
+    for v in speeds:
+        run = min(travel / v, max_plateau)
+        m = int(round(run / period))
+        for direction in (1.0, -1.0):
+            segments.append((k, k + m))
+            pieces.append(np.full(m, direction * v))
+            pieces.append(np.zeros(int(round(pause / period))))
+            k += m + int(round(pause / period))
+    velocity_ref = np.concatenate(pieces)
+    times = np.arange(velocity_ref.size) * period
+    references = np.zeros((times.size, 4))
+    references[:, 1] = velocity_ref
+    references[:, 0] = start + np.concatenate([[0.0], np.cumsum(velocity_ref[:-1]) * period])
+    return Scenario("friction-sweep", times, references, VELOCITY_PI, start, (kp, ki),
+                    description=f"velocity plateaus at +-{', '.join(f'{v:g}' for v in speeds)} m/s",
+                    segments=segments)
+
+
+DEFAULT_VALVE_COMMANDS = (0.12, 0.18, 0.25, 0.35, 0.5, 0.7, 1.0)
+
+
+def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, position=0.5) -> Scenario:
+    """Blocked piston, stepped commands +u then -u for each magnitude: flow identification.
+
+    Each step starts from the pressures the previous one left, so the chambers sweep the whole
+    range between atmosphere and supply at several command magnitudes.
+    """
+    commands = [float(u) for u in commands]
+    if not commands or any(not (0 < u <= 1) for u in commands):
+        raise UsageError(f"valve-test commands {commands} must lie in (0, 1]")
+    m = int(round(step_time / period))
+    program = [np.zeros(m // 4)]
+    for u in commands:
+        program += [np.full(m, u), np.full(m, -u)]
+    command = np.concatenate(program)
+    times = np.arange(command.size) * period
+    references = np.zeros((times.size, 4))
+    references[:, 0] = command
+    return Scenario("valve-test", times, references, OPEN_LOOP, position,
+                    description=f"blocked piston at {position:g} m, command steps +-{commands}")
