@@ -75,12 +75,18 @@ def read_csv_source(path: str | Path) -> Source:
     first = [f.strip().strip('"') for f in _fields(lines[0], delim)]
     headerless = all(_NUMBER.match(f) for f in first if f) and any(first)
     sep = r"\s+" if delim == "ws" else delim
-    kwargs = dict(sep=sep, decimal=decimal, skiprows=skip, skip_blank_lines=True,
-                  float_precision="round_trip")
+    # pandas' default float parser round-trips repr-formatted float64 exactly
+    kwargs = dict(sep=sep, decimal=decimal, skiprows=skip, skip_blank_lines=True)
     if headerless:
         kwargs["header"] = None
     else:
         kwargs["header"] = 0
+        if delim == "ws" and len(lines) > 1:
+            n_data = len(lines[1].split())
+            if len(first) != n_data:  # "time [s]  position [mm]": names with single spaces
+                names = [h.strip() for h in re.split(r"\s{2,}|\t", lines[0].strip())]
+                if len(names) == n_data:
+                    kwargs.update(header=None, names=names, skiprows=skip + 1)
     try:
         df = pd.read_csv(path, **kwargs)
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeError,
