@@ -26,6 +26,8 @@ def atomic_path(path: Path) -> Iterator[Path]:
         raise LugretoolError(f"cannot write {path}: {err.strerror or err}") from None
     temporary = Path(name)
     try:
+        # mkstemp creates the file private (0600); give it the permissions a plain open() would
+        os.chmod(temporary, 0o666 & ~_umask())
         yield temporary
         os.replace(temporary, path)
     except OSError as err:
@@ -34,6 +36,12 @@ def atomic_path(path: Path) -> Iterator[Path]:
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_text(path: Path, text: str) -> Path:

@@ -272,11 +272,20 @@ def controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubic
     demand, _ = pressure_demand(plant, ctrl, position, velocity, pressure_1, pressure_2,
                                 error_rate, error_accel, sliding, sliding_rate,
                                 acceleration_ref, jerk_ref, compensation, compensation_rate)
+    command = valve_command(plant, max_flow, pressure_cubics, command_cubics, position,
+                            pressure_1, pressure_2, demand)
+    return command, friction_hat, z_hat_rate
+
+
+@jit
+def valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1,
+                  pressure_2, demand):
+    """The normalized command that delivers the pressure-loop demand uh* [Pa/s]: eq. (6)
+    inverted through the valve model at the measured state."""
     y = min(max(position, 0.0), plant.stroke)
     volume_1, volume_2 = chamber_volumes(y, plant.area, plant.stroke, plant.dead_volume_1,
                                          plant.dead_volume_2)
     rrt = plant.heat_ratio * plant.gas_constant * plant.temperature
-    command = command_for_demand(demand / rrt, pressure_1, pressure_2, volume_1, volume_2,
-                                 max_flow, pressure_cubics, command_cubics,
-                                 plant.supply_pressure, plant.atmospheric_pressure)
-    return command, friction_hat, z_hat_rate
+    return command_for_demand(demand / rrt, pressure_1, pressure_2, volume_1, volume_2,
+                              max_flow, pressure_cubics, command_cubics,
+                              plant.supply_pressure, plant.atmospheric_pressure)

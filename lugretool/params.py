@@ -342,6 +342,8 @@ def record_from_dict(cls, data: Any, where: str):
         if dataclasses.is_dataclass(kind):
             kwargs[name] = record_from_dict(kind, value, f"{where}.{name}")
         elif kind is float:
+            if value in ("inf", "-inf"):  # JSON (MCAP metadata) has no infinity
+                value = float(value)
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ParameterError(f"{place} must be a number, got {value!r}")
             kwargs[name] = float(value)
@@ -387,6 +389,18 @@ def setup_to_dict(setup: Setup, groups: tuple[str, ...] = ALL_GROUPS) -> dict[st
         record = getattr(setup.plant, group) if group in PLANT_GROUPS else getattr(setup, group)
         out[group] = record_to_dict(record)
     return out
+
+
+def json_safe(data: Any) -> Any:
+    """``data`` with infinite floats as the strings ``"inf"``/``"-inf"``, which
+    :func:`setup_from_dict` reads back; JSON has no infinity. NaN is never a parameter."""
+    if isinstance(data, float) and math.isinf(data):
+        return "inf" if data > 0 else "-inf"
+    if isinstance(data, dict):
+        return {key: json_safe(value) for key, value in data.items()}
+    if isinstance(data, list | tuple):
+        return [json_safe(value) for value in data]
+    return data
 
 
 def setup_from_dict(data: dict[str, Any], base: Setup, where: str) -> Setup:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from lugretool._jit import jit
-from lugretool.control import controller_step, scheduled_mode
+from lugretool.control import controller_step, pressure_demand, scheduled_mode, valve_command
 from lugretool.filters import differentiate_step
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
@@ -108,7 +108,27 @@ def _finite_state(state, plant):
 
 
 @jit
-def closed_loop(plant, ctrl, max_flow, pressure_cubics, command_cubics, filter_coefficients,
+def velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics, command_cubics,
+                          pi_gains, position, velocity, acceleration, pressure_1, pressure_2,
+                          velocity_ref, integral):
+    """Velocity PI loop of the static-map experiment, through the paper's pressure law (22).
+
+    The force demand is ``-kp (v - v_ref) - ki int(v - v_ref)``: the mechanical law (21) with
+    lambda = 0, KD = kp and the integral in place of the friction estimate. ``velocity_ctrl``
+    is the controller vector with those gains.
+    """
+    error_rate = velocity - velocity_ref
+    force = -pi_gains[1] * integral
+    force_rate = -pi_gains[1] * error_rate
+    demand, _ = pressure_demand(plant, velocity_ctrl, position, velocity, pressure_1, pressure_2,
+                                error_rate, acceleration, error_rate, acceleration, 0.0, 0.0,
+                                force, force_rate)
+    return valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1,
+                         pressure_2, demand)
+
+
+@jit
+def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_cubics, filter_coefficients,
                 kind, pi_gains, substeps, position_noise, position_resolution, pressure_noise,
                 times, references, modes, noise, plant_state, observer_state, filter_state,
                 loop_state, out):
@@ -117,8 +137,8 @@ def closed_loop(plant, ctrl, max_flow, pressure_cubics, command_cubics, filter_c
     Parameters
     ----------
     kind : int
-        ``CASCADE`` (the paper's controller), ``VELOCITY_PI`` (ub = kp (v_ref - v) + ki int, the
-        static-map experiment) or ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
+        ``CASCADE`` (the paper's controller), ``VELOCITY_PI`` (the static-map experiment, see
+        :func:`velocity_loop_command`, gains ``pi_gains`` = (kp [N s/m], ki [N/m])) or ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
     references : array (n, 4)
         position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
     modes : int array (n,)
@@ -160,9 +180,11 @@ def closed_loop(plant, ctrl, max_flow, pressure_cubics, command_cubics, filter_c
                 position, velocity, acceleration, pressure_1, pressure_2, references[k, 0],
                 references[k, 1], references[k, 2], references[k, 3])
         elif kind == VELOCITY_PI:
-            error = references[k, 1] - velocity
-            integral += error * period
-            command = min(max(pi_gains[0] * error + pi_gains[1] * integral, -1.0), 1.0)
+            command = velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics,
+                                            command_cubics, pi_gains, position, velocity,
+                                            acceleration, pressure_1, pressure_2,
+                                            references[k, 1], integral)
+            integral += (velocity - references[k, 1]) * period
             friction_hat = 0.0
         else:
             command = min(max(references[k, 0], -1.0), 1.0)

@@ -114,11 +114,13 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
     filter_state = np.zeros(STATE_SIZE)
     loop_state = np.zeros(1)
     gains = np.array(scenario.pi_gains, dtype=float)
+    # the velocity loop is the mechanical law with lambda = 0 and KD = kp (kernel docstring)
+    velocity_cv = cv._replace(sliding_gain=0.0, damping_gain=float(gains[0]))
     chunk = max(1, int(round(CHUNK_SECONDS / period)))
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         status, index = closed_loop(
-            pv, cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
+            pv, cv, velocity_cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
             pos_noise, resolution, p_noise, times[start:stop], scenario.references[start:stop],
             modes[start:stop], draws[start:stop], plant_state, observer_state, filter_state,
             loop_state, out[start:stop])

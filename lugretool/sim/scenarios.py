@@ -29,7 +29,7 @@ class Scenario:
     references: np.ndarray  # (n, 4): position_ref [m], velocity_ref [m/s], accel [m/s^2], jerk
     kind: int
     initial_position: float
-    #: (kp [1/(m/s)], ki [1/m]) of the velocity loop, for friction sweeps
+    #: (kp [N s/m], ki [N/m]) of the velocity loop, for friction sweeps
     pi_gains: tuple[float, float] = (0.0, 0.0)
     description: str = ""
     #: samples at which a plateau of constant reference speed begins and ends (friction sweep)
@@ -142,7 +142,7 @@ DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)
 
 
 def friction_sweep(speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_plateau=4.0,
-                   pause=1.0, kp=4.0, ki=60.0, start=0.2) -> Scenario:
+                   pause=1.0, kp=550.0, ki=15000.0, start=0.2) -> Scenario:
     """Constant-speed plateaus in both directions under a velocity PI loop (static map test).
 
     For each speed, the piston runs up at +v over ``travel`` [m] (or ``max_plateau`` [s],
