@@ -272,7 +272,7 @@ class Simulation:
     substeps: int = _param("1", "RK4 steps of the plant in each control period")
 
     def __post_init__(self):
-        if not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10_000):
+        if isinstance(self.substeps, bool) or not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10_000):
             raise ParameterError(
                 f"simulation.substeps {self.substeps!r} must be an integer in 1..10000")
 

@@ -189,17 +189,20 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
     for n in numbers:
         r = results[n]
         settled = r.time >= r.time[0] + np.pi
+        if np.count_nonzero(settled) < 100:
+            continue
         speed = np.abs(r["velocity_ref"][settled])
         error = np.abs(r.tracking_error[settled])
         worst = error >= np.quantile(error, 0.99)
         at_reversal.append(float(np.mean(speed[worst] < 0.5 * speed.max())))
-    findings.append({
-        "finding": "largest errors occur at reversals",
-        "paper": "qualitative (Sec. 5)",
-        "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
-                     + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
-        "holds": bool(min(at_reversal) > 0.5),
-    })
+    if at_reversal:
+        findings.append({
+            "finding": "largest errors occur at reversals",
+            "paper": "qualitative (Sec. 5)",
+            "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
+                         + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
+            "holds": bool(min(at_reversal) > 0.5),
+        })
     # 5. sigma1_hat rises monotonically in every gain set
     fractions = [metrics[n]["estimates"]["sigma1_hat"]["rising_window_fraction"] for n in numbers]
     adaptive = [f for f in fractions if f == f]
