@@ -27,16 +27,17 @@ def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
         entry: dict = {"name": key or "(table)", "messages": st.length, **st.info}
         t = st.time_ns
         if t is None and src.self_mapping and "time" in src.self_mapping.sources:
+            from lugretool.logs.read import _time_from
+
+            spec = src.self_mapping.sources["time"]
             try:
-                vals = st.column(src.self_mapping.sources["time"]).astype(np.float64)
-                u = src.self_mapping.unit("time", st.header_units.get(
-                    src.self_mapping.sources["time"]))
-                t = np.rint(vals * (u.factor if u else 1.0) * 1e9).astype(np.int64)
-            except (KeyError, LogError, ValueError):
+                t = _time_from(np.asarray(st.column(spec)), src.self_mapping,
+                               st.header_units.get(spec), str(path), st.locate)
+            except (KeyError, LogError):
                 t = None
         if t is not None and t.size:
             entry["start_ns"] = int(t[0])
-            entry["duration_s"] = float((t[-1] - t[0]) / 1e9)
+            entry["duration_s"] = (float(t[-1]) - float(t[0])) / 1e9
             entry["rate_hz"] = _rate(t)
             if t.size > 1 and np.all(np.diff(t) > 0):
                 entry["gaps"] = find_gaps(t)

@@ -135,13 +135,16 @@ class McapScan:
                 np.concatenate(pos))
 
     def payloads(self, block_index: np.ndarray, position: np.ndarray) -> list[bytes]:
-        out = []
-        blocks = self.blocks
-        for bi, p in zip(block_index.tolist(), position.tolist(), strict=True):
-            b = blocks[bi]
-            s = int(b.offsets[p]) + _MSG_HEAD_SIZE
-            out.append(b.buf[s: int(b.offsets[p]) + int(b.lengths[p])])
-        return out
+        if len(block_index) == 0:
+            return []
+        bufs = [b.buf for b in self.blocks]
+        starts = np.concatenate([b.offsets for b in self.blocks])
+        ends = starts + np.concatenate([b.lengths for b in self.blocks])
+        base = np.cumsum([0] + [len(b.offsets) for b in self.blocks])[:-1]
+        flat = base[block_index] + position
+        s = (starts[flat] + _MSG_HEAD_SIZE).tolist()
+        e = ends[flat].tolist()
+        return [bufs[b][i:j] for b, i, j in zip(block_index.tolist(), s, e, strict=True)]
 
 
 def _gather(buf: bytes, offsets: np.ndarray, at: int, dtype: str) -> np.ndarray:
@@ -341,6 +344,11 @@ class _Walker:
                                    f"{actual:#010x}); pass ignore_crc to read it anyway")
                 scan.warnings.append(f"{where}: CRC mismatch ignored")
         before = len(scan.blocks)
+        block = self._indexed(raw, b, ce)
+        if block is not None:
+            scan.blocks.append(block)
+            scan.chunks.append(ChunkInfo(start, ce - start, comp, len(block.offsets)))
+            return
         try:
             self.records(raw, 0, len(raw), top=False)
         except LogError:
@@ -349,6 +357,38 @@ class _Walker:
             scan.warnings.append(f"{where}: malformed records inside; rest of chunk skipped")
         n = int(sum(len(bl.offsets) for bl in scan.blocks[before:]))
         scan.chunks.append(ChunkInfo(start, ce - start, comp, n))
+
+
+    def _indexed(self, raw: bytes, b: bytes, p: int) -> MessageBlock | None:
+        """Message offsets from the MessageIndex records right after a chunk, if they account
+        for every byte of the chunk's records (then no per-record walk is needed)."""
+        end = len(b)
+        offs = []
+        while p + 15 <= end and b[p] == OP_MESSAGE_INDEX:
+            (ln,) = _Q.unpack_from(b, p + 1)
+            if p + 9 + ln > end or ln < 6:
+                return None
+            (alen,) = struct.unpack_from("<I", b, p + 11)
+            if alen % 16 or 15 + alen > 9 + ln:
+                return None
+            offs.append(np.frombuffer(b, "<u8", alen // 16 * 2, p + 15)[1::2])
+            p += 9 + ln
+        if not offs:
+            return None
+        o = np.sort(np.concatenate(offs)).astype(np.int64)
+        n = len(raw)
+        if o.size == 0 or o[0] != 0 or o[-1] + 9 + _MSG_HEAD_SIZE > n:
+            return None
+        rawa = np.frombuffer(raw, np.uint8)
+        if not np.all(rawa[o] == OP_MESSAGE):
+            return None
+        lens = _gather(raw, o, 1, "<u8").astype(np.int64)
+        if np.any(lens < _MSG_HEAD_SIZE) or np.any(lens > n):
+            return None
+        nxt = o + 9 + lens
+        if nxt[-1] != n or not np.array_equal(nxt[:-1], o[1:]):
+            return None
+        return MessageBlock(raw, o + 9, lens)
 
 
 def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None = None) -> McapScan:
@@ -495,7 +535,7 @@ class ChannelData:
 
     def _fixed_layout(self):
         if self._fixed is None:
-            self._fixed = _ros2_fixed_columns(self) or {}
+            self._fixed = _ros2_fixed_columns(self) or _json_flat_columns(self) or {}
         return self._fixed or None
 
     def column(self, path: str) -> np.ndarray:
@@ -680,3 +720,64 @@ def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
         col = raw[:, 4 + off: 4 + off + dt.itemsize].copy().view(dt).reshape(-1)
         out[name] = col.astype(np.float64)
     return out
+
+
+_JSON_VALUE_CHARS = b"0123456789+-.eEnul"
+
+
+def _json_flat_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
+    """Compact flat JSON objects with the same keys in the same order and only numbers or
+    null as values (what lugretool writes), parsed without building a dict per message.
+
+    Every key is replaced by a one-byte marker; the file is accepted only if what is left
+    besides number characters is exactly the marker sequence repeated once per message.
+    Anything else falls back to json.loads.
+    """
+    if cd.channel.message_encoding != "json" or not cd.payloads:
+        return None
+    try:
+        first = json.loads(cd.payloads[0])
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        return None
+    if not isinstance(first, dict) or not 0 < len(first) < 30 or not all(
+            v is None or type(v) in (int, float) for v in first.values()):
+        return None
+    keys = [json.dumps(k).encode() for k in first]
+    n = len(cd.payloads)
+    m = len(keys)
+    j = b"".join(cd.payloads)
+    j = j.replace(b"{" + keys[0] + b":", b"\x01")
+    for i, k in enumerate(keys[1:], 2):
+        j = j.replace(b"," + k + b":", bytes([i]))
+    j = j.replace(b"}", b"\x00")
+    skeleton = bytes(range(1, m + 1)) + b"\x00"
+    if j.translate(None, _JSON_VALUE_CHARS) != skeleton * n:
+        return None
+    # one CSV row per message: the first marker vanishes, the others become commas
+    table = bytearray(range(256))
+    for c in range(2, m + 1):
+        table[c] = ord(",")
+    table[0] = ord("\n")
+    body = j.translate(bytes(table), b"\x01")
+    vals = _parse_rows(body, n, m)
+    if vals is None:
+        return None
+    return {json.loads(k): np.ascontiguousarray(vals[:, i]) for i, k in enumerate(keys)}
+
+
+def _parse_rows(body: bytes, n: int, m: int) -> np.ndarray | None:
+    """``n`` lines of ``m`` comma-separated numbers (``null`` = NaN) -> (n, m) float64, or
+    None if any field is not a number. pandas' C parser round-trips repr floats exactly."""
+    import io
+
+    import pandas as pd
+
+    try:
+        df = pd.read_csv(io.BytesIO(body), header=None, names=list(range(m)), sep=",",
+                         keep_default_na=False, na_values=["null"], skip_blank_lines=False,
+                         dtype=None, engine="c")
+    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
+        return None
+    if df.shape != (n, m) or not all(dt.kind in "fi" for dt in df.dtypes):
+        return None
+    return df.to_numpy(np.float64)

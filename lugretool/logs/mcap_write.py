@@ -155,36 +155,46 @@ def write_mcap_messages(
                 + struct.pack("<Q", len(data)) + data)
         emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
 
-    seq = np.zeros(len(channels), np.int64)
-    counts = np.zeros(len(channels), np.int64)
+    cids = np.asarray(channel_ids, np.int64) + 1
+    lt_all = np.asarray(log_times, np.uint64)
+    pt_all = np.asarray(publish_times, np.uint64)
+    counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(
+        len(channels), np.int64)
+    if sequences is None:  # per-channel running count
+        seq_all = np.zeros(n, np.int64)
+        for c in range(1, len(channels) + 1):
+            sel = cids == c
+            seq_all[sel] = np.arange(int(sel.sum()))
+    else:
+        seq_all = np.asarray(sequences, np.int64)
+    plen = np.fromiter(map(len, payloads), np.int64, n)
+    heads = np.empty(n, np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"),
+                                  ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]))
+    heads["op"] = OP_MESSAGE
+    heads["len"] = plen + 22
+    heads["cid"] = cids
+    heads["seq"] = seq_all & 0xFFFFFFFF
+    heads["lt"] = lt_all
+    heads["pt"] = pt_all
+    hb = heads.tobytes()
+    rec_size = plen + 31
+    ends = np.cumsum(rec_size)
+    # chunk boundaries: close a chunk once it reaches chunk_size
+    bounds = [0]
+    while bounds[-1] < n:
+        base = int(ends[bounds[-1] - 1]) if bounds[-1] else 0
+        k = int(np.searchsorted(ends, base + chunk_size, side="left")) + 1
+        bounds.append(min(max(k, bounds[-1] + 1), n))
     chunk_index = []
-    pack_head = struct.Struct("<BQHIQQ").pack
-    cids_l = (np.asarray(channel_ids, np.int64) + 1).tolist()
-    lts = np.asarray(log_times, np.uint64).tolist()
-    pts = np.asarray(publish_times, np.uint64).tolist()
-    seqs = None if sequences is None else np.asarray(sequences, np.int64).tolist()
-    i = 0
-    while i < n:
-        parts, idx, size, t_min, t_max = [], {}, 0, None, None
-        while i < n and (size < chunk_size or not parts):
-            c = cids_l[i]
-            p = payloads[i]
-            lt = lts[i]
-            if seqs is None:
-                s = int(seq[c - 1])
-                seq[c - 1] = s + 1
-            else:
-                s = seqs[i]
-            counts[c - 1] += 1
-            idx.setdefault(c, []).append((lt, size))
-            rec = pack_head(OP_MESSAGE, 22 + len(p), c, s & 0xFFFFFFFF, lt, pts[i])
-            parts.append(rec)
-            parts.append(p)
-            size += 31 + len(p)
-            t_min = lt if t_min is None or lt < t_min else t_min
-            t_max = lt if t_max is None or lt > t_max else t_max
-            i += 1
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        parts: list = [None] * (2 * (b - a))
+        parts[0::2] = [hb[31 * i: 31 * i + 31] for i in range(a, b)]
+        parts[1::2] = payloads[a:b]
         raw = b"".join(parts)
+        base = int(ends[a - 1]) if a else 0
+        rel = np.concatenate(([0], ends[a:b - 1] - base)).astype(np.uint64)
+        lt = lt_all[a:b]
+        t_min, t_max = int(lt.min()), int(lt.max())
         data = compress(raw)
         chunk_start = pos
         emit(_rec(OP_CHUNK, struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
@@ -192,10 +202,15 @@ def write_mcap_messages(
         chunk_length = pos - chunk_start
         mi_offsets = {}
         mi_start = pos
-        for c in sorted(idx):
-            entries = np.array(idx[c], np.uint64).astype("<u8").tobytes()
+        cc = cids[a:b]
+        for c in np.unique(cc).tolist():
+            sel = cc == c
+            entries = np.empty((int(sel.sum()), 2), "<u8")
+            entries[:, 0] = lt[sel]
+            entries[:, 1] = rel[sel]
+            eb = entries.tobytes()
             mi_offsets[c] = pos
-            emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(entries)) + entries))
+            emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(eb)) + eb))
         mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())
         chunk_index.append(_rec(OP_CHUNK_INDEX, struct.pack("<QQQQ", t_min, t_max, chunk_start,
                                                             chunk_length)
@@ -219,7 +234,7 @@ def write_mcap_messages(
             groups.append((op, start, pos - start))
 
     cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(len(channels)))
-    lt_arr = np.asarray(log_times, np.uint64)
+    lt_arr = lt_all
     stats = _rec(OP_STATISTICS, struct.pack(
         "<QHIIIIQQ", n, len(schema_recs), len(channel_recs), len(attachments), len(metadata),
         len(chunk_index), int(lt_arr.min()) if n else 0, int(lt_arr.max()) if n else 0)
@@ -247,7 +262,10 @@ def _json_strings(col: np.ndarray, name: str, path) -> list[str]:
         i = int(np.flatnonzero(np.isinf(col))[0])
         raise LogError(f"{path}: column {name!r}, sample {i}: {col[i]} cannot be written "
                        f"(expected a finite number or NaN)")
-    s = list(map(repr, col.tolist()))
+    if col.size == 0:
+        return []
+    # json.dumps formats floats with repr (shortest round-trip) in C
+    s = json.dumps(col.tolist())[1:-1].split(", ")
     if np.isnan(col).any():
         for i in np.flatnonzero(np.isnan(col)).tolist():
             s[i] = "null"

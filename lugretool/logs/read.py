@@ -150,19 +150,25 @@ def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:
                    f"topic.field, e.g. /joint_states.position[0])")
 
 
+#: time values are kept within this many ns of zero so that differences fit int64
+_MAX_NS = 4.0e18
+
+
 def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str,
                locate) -> np.ndarray:
     unit = m.unit("time", header_unit)
     if unit is not None and unit.dimension != "s":
         raise LogError(f"{where}: unit {unit.text!r} does not fit time")
     if values.dtype.kind in "iu" and unit is not None and unit.text.lower() == "ns":
+        if values.size and (values.max() > _MAX_NS or values.min() < -_MAX_NS):
+            raise LogError(f"{where}: time values beyond +-{_MAX_NS:.1e} ns")
         return values.astype(np.int64)
     factor = 1.0 if unit is None else unit.factor
     v = values.astype(np.float64)
     check_values(v, "time", where, locate, max_nan_run=0)
     ns = v * (factor * 1e9)
-    if np.abs(ns).max(initial=0) > 9.2e18:
-        raise LogError(f"{where}: time values do not fit int64 nanoseconds")
+    if np.abs(ns).max(initial=0) > _MAX_NS:
+        raise LogError(f"{where}: time values beyond +-{_MAX_NS:.1e} ns")
     return np.rint(ns).astype(np.int64)
 
 
