@@ -386,3 +386,80 @@ def test_duplicate_log_times(tmp_path):
         write_mcap_messages(f, [McapChannelSpec("/x", "json")], msgs)
     with pytest.raises(LogError, match=r"/x.*duplicate timestamp 2 ns"):
         read_log(p, ["position=/x.position"])
+
+
+# ------------------------------------------------------------------ JSON bulk-decoding paths
+
+@pytest.mark.parametrize("payloads, expected", [
+    # compact, same keys: the bulk path
+    ([b'{"x":1.5,"y":null}', b'{"x":-2e-3,"y":4}'], [1.5, -2e-3]),
+    # keys in another order in one message: must not be read positionally
+    ([b'{"x":1.5,"y":2}', b'{"y":3,"x":7.25}'], [1.5, 7.25]),
+    # whitespace, nested values, strings: the generic path
+    ([b'{"x": 1.0, "y": 2}', b'{"x": 3.0, "y": 2}'], [1.0, 3.0]),
+    ([b'{"x":1,"s":"a,b"}', b'{"x":2,"s":"c"}'], [1.0, 2.0]),
+    ([b'{"x":1,"y":[1,2]}', b'{"x":2,"y":[3]}'], [1.0, 2.0]),
+])
+def test_json_paths_agree_with_json_loads(tmp_path, payloads, expected):
+    p = tmp_path / "j.mcap"
+    with open(p, "wb") as f:
+        write_mcap_messages(f, [McapChannelSpec("/j", "json")],
+                            [(0, 10 + i, 0, d) for i, d in enumerate(payloads)])
+    log = read_log(p, ["position=/j.x"])
+    assert log["position"].tolist() == expected
+
+
+def test_json_bulk_path_is_bit_exact_on_awkward_floats(tmp_path):
+    rng = np.random.default_rng(11)
+    x = rng.standard_normal(3000) * 10.0 ** rng.integers(-300, 300, 3000)
+    x[:4] = [5e-324, -0.0, 1.7976931348623157e308, 0.1 + 0.2]
+    p = tmp_path / "f.mcap"
+    write_log({"time_ns": np.arange(x.size, dtype=np.int64) + 1, "force": x}, p)
+    got = read_log(p)["force"]
+    assert got.view(np.int64).tolist() == x.view(np.int64).tolist()
+
+
+SEP = "=" * 80
+FLUID_PRESSURE = (
+    "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n"
+    f"{SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+JOINT_STATE = (
+    "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
+    "float64[] effort\n"
+    f"{SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+
+
+def test_ros2_sensor_msgs_fluid_pressure_and_joint_state(tmp_path):
+    from mcap_ros2.writer import Writer
+
+    p = tmp_path / "bench.mcap"
+    with open(p, "wb") as f:
+        w = Writer(f)
+        fp = w.register_msgdef("sensor_msgs/msg/FluidPressure", FLUID_PRESSURE)
+        js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
+        for i in range(50):  # 500 Hz joint states, 100 Hz pressure
+            t = 2_000_000 * i
+            w.write_message("/joint_states", js, {
+                "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": "rod"},
+                "name": ["rod"], "position": [1e-4 * i], "velocity": [0.05], "effort": []},
+                log_time=t, publish_time=t)
+            if i % 5 == 0:
+                w.write_message("/chamber1", fp, {
+                    "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": ""},
+                    "fluid_pressure": 2e5 + 1e3 * i, "variance": 0.0},
+                    log_time=t, publish_time=t)
+        w.finish()
+    log = read_log(p, ["position=/joint_states.position[0]",
+                       "pressure_1=/chamber1.fluid_pressure"])
+    # base: the 500 Hz joint states inside the pressure's span (0 .. 90 ms)
+    assert log.time_ns[0] == 0 and log.time_ns[-1] == 90_000_000
+    assert log["position"][10] == pytest.approx(1e-3)
+    # pressure 2.00e5 Pa at 0 ms, 2.05e5 Pa at 10 ms -> 2.01e5 Pa at 2 ms
+    assert log["pressure_1"][1] == pytest.approx(2.01e5)
+    assert log.channel_map["position"] == "/joint_states.position[0]"
+    info = log_info(p)
+    fields = {c["name"]: c["fields"] for c in info["channels"]}
+    assert "position[0]" in fields["/joint_states"]
+    assert "header.stamp.sec" in fields["/chamber1"]
