@@ -637,7 +637,9 @@ def _decode_json(payloads: list[bytes], where: str) -> list:
 
 
 def _decode_with(cd: ChannelData, module: str) -> list:
+    import contextlib
     import importlib
+    import io
     import warnings
 
     from mcap.records import Schema as McapSchema
@@ -646,7 +648,8 @@ def _decode_with(cd: ChannelData, module: str) -> list:
     s = cd.schema
     try:
         factory = importlib.import_module(module).DecoderFactory()
-        with warnings.catch_warnings():
+        # the ROS 2 schema parser prints its complaints to stderr; the LogError carries them
+        with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
             warnings.simplefilter("ignore")
             dec = factory.decoder_for(cd.channel.message_encoding,
                                       McapSchema(id=s.id, name=s.name, encoding=s.encoding,
