@@ -112,5 +112,41 @@ def simulate(
     echo(f"wrote {len(summary['files'])} files under {out}")
 
 
+@app.command()
+@reports_errors
+def replay(
+    logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
+    out: Annotated[Path, typer.Option(help="Output directory (report, replay.json, results MCAP).")] = Path("replay-out"),
+    controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML); overrides the log's own.")] = None,  # noqa: UP045
+    plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (area, mass, sensors) for logs that carry none.")] = None,  # noqa: UP045
+    preset: Annotated[str, typer.Option(help="Built-in parameter set used for what neither the log nor a file gives.")] = "sobczyk2016",
+    law: Annotated[Optional[str], typer.Option(help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width).")] = None,  # noqa: UP045
+    compare: Annotated[Optional[str], typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,  # noqa: UP045
+    leakage_rate: Annotated[Optional[float], typer.Option(help="Leakage law rate [1/s].")] = None,  # noqa: UP045
+    deadzone_width: Annotated[Optional[float], typer.Option(help="Deadzone law width on |s| [m/s].")] = None,  # noqa: UP045
+    upper_bounds: Annotated[Optional[str], typer.Option(help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200.")] = None,  # noqa: UP045
+    window: Annotated[float, typer.Option(help="Window of the statistics [s].")] = 15.0,
+    map_: Annotated[Optional[list[str]], typer.Option("--map", help="Channel mapping, e.g. position=/joint_states.position[0] (repeatable).")] = None,  # noqa: UP045
+    unit: Annotated[Optional[list[str]], typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")] = None,  # noqa: UP045
+    jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
+    ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
+) -> None:
+    """Run recorded logs through the adaptive LuGre friction observer and report how the
+    estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
+    from lugretool.replay import replay_command
+
+    outcome = replay_command(
+        logs, out, preset_name=preset, plant_file=plant, controller_file=controller, law=law,
+        compare=compare, leakage_rate=leakage_rate, deadzone_width=deadzone_width,
+        upper_bounds=upper_bounds, window=window, mapping=map_ or [],
+        units=unit or [], jobs=jobs, use_log_parameters=not ignore_log_parameters)
+    for row in outcome.overview:
+        drifting = [n for n in ("sigma0_hat", "sigma1_hat", "sigma2_hat") if row[f"{n}_monotonic"]]
+        echo(f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "
+             f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
+             f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}")
+    echo(f"wrote {len(outcome.files)} files under {out}")
+
+
 def main() -> None:
     app()

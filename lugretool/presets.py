@@ -51,7 +51,7 @@ def _sobczyk2016() -> Setup:
                                 coulomb_friction=64.3, static_friction=75.0,
                                 stribeck_velocity=0.02, kv=1000.0)
     sensors = Sensors(position_noise=2e-5, position_resolution=1.0 / 65536.0,
-                      pressure_noise=300.0, differentiator="lowpass", cutoff_frequency=25.0,
+                      pressure_noise=300.0, differentiator="lowpass", cutoff_frequency=60.0,
                       damping_ratio=0.7071067811865476)
     controller = Controller(
         friction=nominal_friction,

@@ -36,6 +36,7 @@ _SIGNALS = (
     Signal("sigma2_hat", "N s/m", "estimated viscous coefficient"),
     Signal("z_hat", "m", "observer estimate of the bristle deflection"),
     Signal("friction_hat", "N", "estimated friction force"),
+    Signal("measured_friction", "N", "friction from a log, A (p1 - p2) - M a (or force - M a)"),
     Signal("true_position", "m", "simulated true piston position"),
     Signal("true_velocity", "m/s", "simulated true piston velocity"),
     Signal("true_pressure_1", "Pa", "simulated true absolute pressure in chamber 1"),
@@ -65,6 +66,7 @@ SIGMA1_HAT = "sigma1_hat"
 SIGMA2_HAT = "sigma2_hat"
 Z_HAT = "z_hat"
 FRICTION_HAT = "friction_hat"
+MEASURED_FRICTION = "measured_friction"
 TRUE_POSITION = "true_position"
 TRUE_VELOCITY = "true_velocity"
 TRUE_PRESSURE_1 = "true_pressure_1"

@@ -61,6 +61,9 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
     time, error = result.time, result.tracking_error
     edges = window_edges(time)
     windows = tracking_windows(time, error, {n: result[n] for n in ESTIMATES})
+    saturated = np.abs(result["valve_command"]) >= 0.999
+    for row, (start, stop) in zip(windows, edges, strict=True):
+        row["valve_saturation_fraction"] = float(np.mean(saturated[start:stop]))
     controller, truth = setup.controller, setup.plant.friction
     stability = {
         "bench_truth": stability_conditions(

@@ -1,0 +1,422 @@
+"""Replay recorded logs through the adaptive friction observer, offline.
+
+The observer-and-adaptation step is :func:`lugretool.control.observer_step`, the very function
+the simulated controller calls; so is :func:`lugretool.control.tracking_errors`. Replaying a
+log written by ``lugretool simulate`` therefore reproduces the simulator's estimates.
+
+Inputs taken from the log: ``position``, ``position_ref`` (its derivatives from the log or by
+central differences), ``velocity`` and ``acceleration`` (from the log, or derived by the
+simulator's differentiation filter), ``mode`` (or the controller's schedule), and
+``pressure_1``/``pressure_2`` or ``force`` for the measured friction. A log sampled at another
+rate than the controller's period, or unevenly, is resampled onto the control grid by linear
+interpolation (never extrapolated); the report says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from lugretool._jit import jit
+from lugretool.control import (
+    OBSERVER_STATE_SIZE,
+    controller_vector,
+    initial_observer_state,
+    observer_step,
+    scheduled_mode,
+    tracking_errors,
+)
+from lugretool.errors import LogError, UsageError
+from lugretool.filters import differentiate, differentiator_coefficients
+from lugretool.params import ADAPTATION_LAWS, Controller, Setup, setup_from_dict
+from lugretool.report.metrics import window_edges
+
+ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
+OUTPUTS = ("sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat")
+#: relative tolerance of "the log is sampled at the control period"
+RATE_TOLERANCE = 1e-6
+
+
+@jit
+def replay_kernel(ctrl, modes, position, velocity, acceleration, position_ref, velocity_ref,
+                  acceleration_ref, state, out):
+    """Observer and adaptation over a log; ``out`` (n, 5) gets the estimates used at each
+    sample (before that sample's update, as the simulator records them) and friction_hat."""
+    for k in range(position.shape[0]):
+        _, _, _, sliding, sliding_rate = tracking_errors(
+            ctrl, position[k], velocity[k], acceleration[k], position_ref[k], velocity_ref[k],
+            acceleration_ref[k])
+        out[k, 0] = state[1]
+        out[k, 1] = state[2]
+        out[k, 2] = state[3]
+        out[k, 3] = state[0]
+        friction_hat, _, _ = observer_step(state, ctrl, modes[k], velocity[k], acceleration[k],
+                                           sliding, sliding_rate)
+        out[k, 4] = friction_hat
+
+
+@dataclass
+class ReplayInputs:
+    """A log brought onto the control grid: what the observer needs, in SI."""
+
+    source: str
+    time_ns: np.ndarray
+    time: np.ndarray  # [s] from the first sample
+    columns: dict[str, np.ndarray]
+    modes: np.ndarray
+    setup: Setup
+    notes: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ReplayResult:
+    """Estimates of one law over one log, with the measured friction and diagnostics."""
+
+    law: str
+    inputs: ReplayInputs
+    estimates: dict[str, np.ndarray]
+    measured_friction: np.ndarray | None
+    windows: list[dict]
+    drift: dict[str, dict]
+
+    @property
+    def time(self) -> np.ndarray:
+        return self.inputs.time
+
+    def to_pandas(self):
+        import pandas as pd
+
+        data = dict(self.estimates)
+        if self.measured_friction is not None:
+            data["measured_friction"] = self.measured_friction
+        data["mode"] = self.inputs.modes.astype(float)
+        return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
+
+
+def _log_setup(log, base: Setup) -> tuple[Setup, bool]:
+    """The parameters a log carries (written by simulate), on top of ``base``."""
+    parameters = {k: v for k, v in (log.parameters or {}).items() if k != "run"}
+    if not parameters:
+        return base, False
+    try:
+        return setup_from_dict(parameters, base, f"{log.source} parameters"), True
+    except Exception as err:  # a log's parameters are input: report, don't crash
+        from lugretool.errors import ParameterError
+
+        if isinstance(err, ParameterError):
+            raise LogError(f"{log.source}: the parameters stored in the log are invalid: "
+                           f"{err}") from None
+        raise
+
+
+def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
+    return np.gradient(values, dt)
+
+
+def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
+                   controller_override: Controller | None = None) -> ReplayInputs:
+    """Check and align a log for replay; raise ``LogError`` naming what is missing."""
+    notes: list[str] = []
+    if use_log_parameters:
+        setup, found = _log_setup(log, setup)
+        if found:
+            notes.append("controller and plant parameters taken from the log")
+    if controller_override is not None:
+        setup = dataclasses.replace(setup, controller=controller_override)
+        notes.append("controller parameters from the --controller file")
+    if "position_ref" not in log.columns:
+        raise LogError(f"{log.source}: replay needs the reference trajectory: no channel "
+                       "'position_ref' (map it with --map position_ref=<channel>)")
+    if "position" not in log.columns:
+        raise LogError(f"{log.source}: replay needs the measured position: no channel 'position'")
+    period = setup.controller.control_period
+    t_ns = np.asarray(log.time_ns, dtype=np.int64)
+    if t_ns.size < 3:
+        raise LogError(f"{log.source}: {t_ns.size} samples are too few to replay")
+    t = (t_ns - t_ns[0]) * 1e-9
+    steps = np.diff(t)
+    uniform = np.all(np.abs(steps - period) <= RATE_TOLERANCE * period)
+    columns = {name: np.asarray(values, dtype=float) for name, values in log.columns.items()}
+    if not uniform:
+        grid = np.arange(0.0, t[-1] + 0.5 * period, period)
+        grid = grid[grid <= t[-1]]
+        if grid.size < 3:
+            raise LogError(f"{log.source}: the log spans {t[-1]:g} s, shorter than three control "
+                           f"periods of {period:g} s")
+        median = float(np.median(steps))
+        notes.append(f"resampled from a median interval of {1e3 * median:.4g} ms onto the control "
+                     f"period {1e3 * period:g} ms by linear interpolation")
+        columns = {name: np.interp(grid, t, values) for name, values in columns.items()}
+        if "mode" in columns:  # a mode is a level, not a signal: hold the previous value
+            index = np.searchsorted(t, grid, side="right") - 1
+            columns["mode"] = np.asarray(log.columns["mode"], dtype=float)[index]
+        t_ns = t_ns[0] + np.rint(grid * 1e9).astype(np.int64)
+        t = grid
+        for name in ("velocity", "acceleration"):  # re-derive on the new grid
+            columns.pop(name, None)
+    sensors = setup.plant.sensors
+    if "velocity" not in columns or "acceleration" not in columns:
+        coefficients = differentiator_coefficients(sensors.differentiator, period,
+                                                   sensors.cutoff_frequency,
+                                                   sensors.damping_ratio)
+        velocity, acceleration = differentiate(columns["position"], coefficients)
+        columns.setdefault("velocity", velocity)
+        columns.setdefault("acceleration", acceleration)
+        notes.append(f"velocity and acceleration derived by the {sensors.differentiator} "
+                     "differentiator of the simulator")
+    if "velocity_ref" not in columns:
+        columns["velocity_ref"] = _central_derivative(columns["position_ref"], period)
+        notes.append("velocity_ref from central differences of position_ref")
+    if "acceleration_ref" not in columns:
+        columns["acceleration_ref"] = _central_derivative(columns["velocity_ref"], period)
+        notes.append("acceleration_ref from central differences of velocity_ref")
+    if "mode" in columns:
+        mode = columns["mode"]
+        if not np.all(np.isin(mode, (0.0, 1.0, 2.0))):
+            bad = int(np.nonzero(~np.isin(mode, (0.0, 1.0, 2.0)))[0][0])
+            raise LogError(f"{log.source}: channel 'mode' must hold 0, 1 or 2; row {bad} has "
+                           f"{mode[bad]!r}")
+        modes = mode.astype(np.int64)
+        notes.append("schedule from the log's mode channel")
+    else:
+        c = setup.controller
+        modes = np.array([scheduled_mode(x, c.compensation_start, c.adaptation_start) for x in t],
+                         dtype=np.int64)
+        notes.append(f"schedule from the controller: adaptive from {c.adaptation_start:g} s")
+    for name in ("position", "velocity", "acceleration", "position_ref", "velocity_ref",
+                 "acceleration_ref"):
+        bad = ~np.isfinite(columns[name])
+        if np.any(bad):
+            row = int(np.nonzero(bad)[0][0])
+            raise LogError(f"{log.source}: channel {name!r} is not finite at row {row} "
+                           f"(t = {t[row]:.6g} s)")
+    return ReplayInputs(log.source, t_ns, t, columns, modes, setup, notes)
+
+
+def measured_friction(inputs: ReplayInputs) -> np.ndarray | None:
+    """A (p1 - p2) - M a, or force - M a when the log has a force channel. [N]"""
+    cylinder = inputs.setup.plant.cylinder
+    c = inputs.columns
+    inertia = cylinder.moving_mass * c["acceleration"]
+    if "force" in c:
+        return c["force"] - inertia
+    if "pressure_1" in c and "pressure_2" in c:
+        return cylinder.area * (c["pressure_1"] - c["pressure_2"]) - inertia
+    return None
+
+
+def controller_for_law(controller: Controller, law: str, **options) -> Controller:
+    """``controller`` with adaptation law ``law`` and any of ``leakage_rate``,
+    ``deadzone_width``, ``upper_bounds`` changed."""
+    if law not in ADAPTATION_LAWS:
+        raise UsageError(f"unknown adaptation law {law!r}; expected one of "
+                         f"{', '.join(ADAPTATION_LAWS)}")
+    changes = {k: v for k, v in options.items() if v is not None}
+    return dataclasses.replace(controller, law=law, **changes)
+
+
+def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float,
+                      window: float) -> dict:
+    """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial."""
+    adaptive = modes == 2
+    edges = [(a, b) for a, b in window_edges(time, window) if np.any(adaptive[a:b])]
+    slopes = []
+    for a, b in edges:
+        sel = slice(a, b)
+        if b - a >= 2:
+            slopes.append(float(np.polyfit(time[sel] - time[a], values[sel], 1)[0]))
+    means = np.array([values[a:b].mean() for a, b in edges])
+    steps = np.diff(means)
+    rising = int(np.sum(steps > 0))
+    falling = int(np.sum(steps < 0))
+    monotonic = bool(steps.size >= 2 and (rising == steps.size or falling == steps.size))
+    at_bound = np.nonzero((values <= lower) | (values >= upper))[0]
+    initial, final = float(values[0]), float(values[-1])
+    return {
+        "initial": initial,
+        "final": final,
+        "change": final - initial,
+        "relative_change": (final - initial) / initial if initial != 0 else None,
+        "slope_per_window": slopes,  # [unit/s], linear fit inside each adaptive window
+        "monotonic_drift": monotonic,
+        "direction": "rising" if rising > falling else ("falling" if falling > rising else "none"),
+        "first_time_at_bound": float(time[at_bound[0]]) if at_bound.size else None,
+    }
+
+
+def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 15.0,
+                  **law_options) -> ReplayResult:
+    """Run the observer over prepared inputs with ``law`` (default: the controller's own)."""
+    controller = inputs.setup.controller
+    if law is not None or law_options:
+        controller = controller_for_law(controller, law or controller.law, **law_options)
+    ctrl = controller_vector(controller)
+    c = inputs.columns
+    n = inputs.time.size
+    out = np.empty((n, len(OUTPUTS)))
+    state = initial_observer_state(controller)
+    assert state.size == OBSERVER_STATE_SIZE
+    replay_kernel(ctrl, inputs.modes, c["position"], c["velocity"], c["acceleration"],
+                  c["position_ref"], c["velocity_ref"], c["acceleration_ref"], state, out)
+    if not np.all(np.isfinite(out)):
+        row = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
+        raise LogError(f"{inputs.source}: the observer diverged at t = {inputs.time[row]:.6g} s "
+                       f"with the {controller.law} law; check the controller parameters")
+    estimates = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
+    measured = measured_friction(inputs)
+    windows = []
+    for a, b in window_edges(inputs.time, window):
+        row = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
+        for name in ESTIMATES:
+            v = estimates[name][a:b]
+            row[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
+        if measured is not None:
+            gap = estimates["friction_hat"][a:b] - measured[a:b]
+            row["friction_rms_gap"] = float(np.sqrt(np.mean(gap * gap)))
+        windows.append(row)
+    drift = {
+        name: drift_diagnostics(inputs.time, estimates[name], inputs.modes,
+                                controller.lower_bounds[i], controller.upper_bounds[i], window)
+        for i, name in enumerate(ESTIMATES)
+    }
+    return ReplayResult(controller.law, inputs, estimates, measured, windows, drift)
+
+
+@dataclass
+class ReplayOutcome:
+    results: dict[str, dict[str, ReplayResult]]  # log path -> law -> result
+    overview: list[dict]
+    files: list[Path]
+
+
+def _replay_one(args):
+    path, mapping, setup, controller_override, laws, law_options, window, out, use_log = args
+    from lugretool.logs import read_log
+
+    log = read_log(path, mapping, required=("position", "position_ref"))
+    inputs = prepare_inputs(log, setup, use_log, controller_override)
+    results = {}
+    for law in laws:
+        result = replay_inputs(inputs, law, window, **law_options)
+        results[result.law] = result
+    from lugretool.report.replayreport import write_replay_outputs
+
+    files = write_replay_outputs(results, Path(out))
+    return str(path), results, files
+
+
+def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[str] | None = None,
+                controller_override: Controller | None = None, mapping=None, window: float = 15.0,
+                jobs: int = 1, use_log_parameters: bool = True, **law_options) -> ReplayOutcome:
+    """Replay each log with each law; write per-log reports and one overview.
+
+    With one log the outputs go to ``out``; with several, to ``out/<log stem>/`` each, and
+    ``out/overview.md`` / ``overview.json`` compare them.
+    """
+    if not paths:
+        raise UsageError("give at least one log to replay")
+    if jobs < 1:
+        raise UsageError(f"--jobs {jobs} must be >= 1")
+    law_list = list(laws) if laws else [None]
+    for law in law_list:
+        if law is not None and law not in ADAPTATION_LAWS:
+            raise UsageError(f"unknown adaptation law {law!r}; expected one of "
+                             f"{', '.join(ADAPTATION_LAWS)}")
+    if window <= 0:
+        raise UsageError(f"--window {window:g} s must be > 0")
+    out = Path(out)
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    tasks = []
+    for path, stem in zip(paths, stems, strict=True):
+        target = out if len(paths) == 1 else out / stem
+        tasks.append((path, mapping, setup, controller_override, law_list, law_options, window,
+                      target, use_log_parameters))
+    results: dict[str, dict[str, ReplayResult]] = {}
+    files: list[Path] = []
+    if jobs > 1 and len(tasks) > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            outputs = list(pool.map(_replay_one, tasks))
+    else:
+        outputs = [_replay_one(task) for task in tasks]
+    for index, (path, per_law, written) in enumerate(outputs):
+        # the same file given twice still gets two entries
+        label = path if path not in results else f"{path}#{index + 1}"
+        results[label] = per_law
+        files.extend(written)
+    overview = []
+    for path, per_law in results.items():
+        for law, result in per_law.items():
+            row = {"log": path, "law": law, "samples": int(result.time.size)}
+            for name in ESTIMATES:
+                d = result.drift[name]
+                row[f"{name}_initial"] = d["initial"]
+                row[f"{name}_final"] = d["final"]
+                row[f"{name}_monotonic"] = d["monotonic_drift"]
+                row[f"{name}_at_bound"] = d["first_time_at_bound"]
+            if result.windows and "friction_rms_gap" in result.windows[-1]:
+                row["friction_rms_gap_last_window"] = result.windows[-1]["friction_rms_gap"]
+            overview.append(row)
+    if len(paths) > 1:
+        from lugretool.report.replayreport import write_overview
+
+        files.extend(write_overview(overview, out))
+    return ReplayOutcome(results, overview, files)
+
+
+def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2016",
+                   plant_file: Path | None = None, controller_file: Path | None = None,
+                   law: str | None = None, compare: str | None = None,
+                   leakage_rate: float | None = None, deadzone_width: float | None = None,
+                   upper_bounds: str | None = None, window: float = 15.0, mapping=(),
+                   units=(), jobs: int = 1, use_log_parameters: bool = True) -> ReplayOutcome:
+    """Everything ``lugretool replay`` does, from its option values."""
+    from lugretool.params import load_setup, preset
+
+    setup = preset(preset_name)
+    if plant_file is not None:
+        setup = load_setup(plant_file, base=setup)
+    override = load_setup(controller_file, base=setup).controller if controller_file else None
+    if law is not None and compare is not None:
+        raise UsageError("give either --law or --compare, not both")
+    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else (
+        [law] if law else None)
+    bounds = None
+    if upper_bounds is not None:
+        try:
+            bounds = tuple(float(part) for part in upper_bounds.split(","))
+        except ValueError:
+            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
+        if len(bounds) != 3:
+            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
+    mapping_spec = mapping_strings(list(mapping), list(units))
+    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width,
+               "upper_bounds": bounds}
+    from lugretool.errors import ParameterError
+
+    try:
+        return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec,
+                           window, jobs, use_log_parameters,
+                           **{k: v for k, v in options.items() if v is not None})
+    except ParameterError:
+        raise
+    except ValueError as err:  # e.g. a record rejected a law option
+        raise UsageError(str(err)) from None
+
+
+def mapping_strings(maps: list[str], units: list[str]) -> list[str] | None:
+    """``--map name=channel`` and ``--unit name=unit`` options as the strings
+    :func:`lugretool.logs.load_mapping` takes (``name.unit=unit`` for units), or None."""
+    entries = list(maps)
+    for text in units:
+        name, _, unit = text.partition("=")
+        if not unit.strip():
+            raise UsageError(f"--unit {text!r} must look like pressure_1=bar")
+        entries.append(f"{name.strip()}.unit={unit.strip()}")
+    return entries or None

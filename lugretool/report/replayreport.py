@@ -1,0 +1,173 @@
+"""Files of a replay: replay.json, a Markdown summary, an HTML report with plots, result MCAPs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lugretool.report import plots
+from lugretool.report.pages import Page
+
+ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
+UNITS = {"sigma0_hat": "N/m", "sigma1_hat": "N s/m", "sigma2_hat": "N s/m"}
+
+
+def _plot_estimates(results: dict, path: Path) -> Path:
+    plt = plots._pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    for law, result in results.items():
+        for ax, name in zip(axes, ESTIMATES, strict=True):
+            ax.plot(result.time, result.estimates[name], lw=1, label=law)
+    for ax, name in zip(axes, ESTIMATES, strict=True):
+        ax.set_ylabel(f"{name} [{UNITS[name]}]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
+    plt = plots._pyplot()
+    first = next(iter(results.values()))
+    t = first.time
+    sel = t >= t[-1] - seconds
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
+    if first.measured_friction is not None:
+        axes[0].plot(t[sel], first.measured_friction[sel], color="0.6", lw=0.8,
+                     label="measured A(p1-p2) - M a")
+    for law, result in results.items():
+        axes[0].plot(t[sel], result.estimates["friction_hat"][sel], lw=1, label=f"{law}")
+        if result.measured_friction is not None:
+            velocity = result.inputs.columns["velocity"]
+            step = max(1, t.size // 4000)
+            axes[1].plot(velocity[::step], result.estimates["friction_hat"][::step], ".", ms=1,
+                         label=law)
+    if first.measured_friction is not None:
+        velocity = first.inputs.columns["velocity"]
+        step = max(1, t.size // 4000)
+        axes[1].plot(velocity[::step], first.measured_friction[::step], ".", ms=1, color="0.6",
+                     label="measured")
+    axes[0].set_title(f"friction, last {seconds:g} s")
+    axes[0].set_xlabel("time [s]")
+    axes[0].set_ylabel("[N]")
+    axes[1].set_title("friction against velocity")
+    axes[1].set_xlabel("velocity [m/s]")
+    axes[0].legend(fontsize=7)
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def _plot_drift(results: dict, path: Path) -> Path:
+    plt = plots._pyplot()
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
+    for law, result in results.items():
+        mid = [0.5 * (w["start"] + w["stop"]) for w in result.windows]
+        for ax, name in zip(axes, ESTIMATES, strict=True):
+            ax.plot(mid, [w[name]["mean"] for w in result.windows], "o-", ms=3, label=law)
+    for ax, name in zip(axes, ESTIMATES, strict=True):
+        ax.set_title(f"window mean of {name}")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"[{UNITS[name]}]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    return plots.save_figure(fig, path)
+
+
+def _summary(result) -> dict:
+    inputs = result.inputs
+    return {
+        "log": inputs.source,
+        "law": result.law,
+        "samples": int(result.time.size),
+        "duration": float(result.time[-1] - result.time[0]),
+        "notes": inputs.notes,
+        "controller": {
+            "law": result.law,
+            "adaptation_gains": [inputs.setup.controller.adaptation_gain_sigma0,
+                                 inputs.setup.controller.adaptation_gain_sigma1,
+                                 inputs.setup.controller.adaptation_gain_sigma2],
+            "observer_gain": inputs.setup.controller.observer_gain,
+        },
+        "windows": result.windows,
+        "drift": result.drift,
+    }
+
+
+def write_replay_outputs(results: dict, out: Path) -> list[Path]:
+    """Write everything for one log replayed with one or more laws."""
+    from lugretool.logs import write_log
+    from lugretool.sim.protocol import write_json
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    figures = out / "figures"
+    files = []
+    for law, result in results.items():
+        name = "results.mcap" if len(results) == 1 else f"results_{law}.mcap"
+        columns = {"time_ns": result.inputs.time_ns, **result.estimates}
+        if result.measured_friction is not None:
+            columns["measured_friction"] = result.measured_friction
+        columns["mode"] = result.inputs.modes.astype(float)
+        files.append(write_log(columns, out / name))
+    files.append(write_json({law: _summary(r) for law, r in results.items()}, out / "replay.json"))
+    first = next(iter(results.values()))
+    page = Page(f"lugretool replay: {Path(first.inputs.source).name}")
+    page.text(f"Log {first.inputs.source}, {first.time.size} samples over "
+              f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes) + ".")
+    page.heading("Drift diagnostics")
+    rows = []
+    for law, result in results.items():
+        for name in ESTIMATES:
+            d = result.drift[name]
+            slopes = d["slope_per_window"]
+            rows.append([law, name, f"{d['initial']:.5g}", f"{d['final']:.5g}",
+                         f"{100 * d['relative_change']:+.1f} %" if d["relative_change"] is not None
+                         else "n/a",
+                         f"{np.median(slopes):.3g}" if slopes else "n/a",
+                         "yes" if d["monotonic_drift"] else "no", d["direction"],
+                         f"{d['first_time_at_bound']:.4g} s" if d["first_time_at_bound"] is not None
+                         else "never"])
+    page.table(["law", "estimate", "initial", "final", "change", "median slope [1/s]",
+                "monotonic", "direction", "at a bound"], rows)
+    page.heading("Windows")
+    for law, result in results.items():
+        page.heading(f"law {law}", 3)
+        rows = []
+        for w in result.windows:
+            cells = [f"{w['start']:.4g}-{w['stop']:.4g}"]
+            for name in ESTIMATES:
+                cells.append(f"{w[name]['mean']:.5g} [{w[name]['min']:.4g}, {w[name]['max']:.4g}]")
+            cells.append(f"{w['friction_rms_gap']:.3g}" if "friction_rms_gap" in w else "n/a")
+            rows.append(cells)
+        page.table(["window [s]", "sigma0_hat mean [min, max]", "sigma1_hat mean [min, max]",
+                    "sigma2_hat mean [min, max]", "rms(friction_hat - measured) [N]"], rows)
+    page.heading("Plots")
+    page.image(_plot_estimates(results, figures / "estimates.png"), "estimates against time")
+    page.image(_plot_friction(results, figures / "friction.png"),
+               "estimated against measured friction")
+    page.image(_plot_drift(results, figures / "drift.png"), "window means: drift")
+    files.extend(page.write(out, stem="report"))
+    return files
+
+
+def write_overview(rows: list[dict], out: Path) -> list[Path]:
+    """One table over several logs (and laws)."""
+    from lugretool.sim.protocol import write_json
+
+    page = Page("lugretool replay: overview")
+    header = ["log", "law"] + [f"{n} final" for n in ESTIMATES] + ["monotonic drift", "at bound"]
+    table = []
+    for r in rows:
+        monotonic = ", ".join(n for n in ESTIMATES if r[f"{n}_monotonic"]) or "none"
+        bound = ", ".join(n for n in ESTIMATES if r[f"{n}_at_bound"] is not None) or "none"
+        table.append([Path(r["log"]).name, r["law"]] + [f"{r[f'{n}_final']:.5g}" for n in ESTIMATES]
+                     + [monotonic, bound])
+    page.table(header, table)
+    out = Path(out)
+    return [write_json({"runs": rows}, out / "overview.json"),
+            *page.write(out, stem="overview")]

@@ -1,0 +1,143 @@
+"""Replay: the simulator's own estimates reproduced offline, laws, diagnostics, bad logs."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from lugretool import control, replay
+from lugretool.errors import LogError, UsageError
+from lugretool.logs import read_log, write_log
+from lugretool.params import preset, save_setup
+from lugretool.sim.protocol import simulate_command
+
+
+@pytest.fixture(scope="module")
+def short_schedule(tmp_path_factory):
+    """A controller file whose schedule compensates from 1 s and adapts from 2 s, so that a
+    6 s run exercises all three modes."""
+    base = preset("sobczyk2016")
+    controller = dataclasses.replace(base.controller, compensation_start=1.0, adaptation_start=2.0)
+    path = tmp_path_factory.mktemp("ctrl") / "controller.toml"
+    save_setup(dataclasses.replace(base, controller=controller), path, groups=("controller",))
+    return path
+
+
+@pytest.fixture(scope="module")
+def simulated_log(tmp_path_factory, short_schedule):
+    out = tmp_path_factory.mktemp("sim")
+    simulate_command(out, gain_set="5", duration=6.0, controller_file=short_schedule, seed=2)
+    return out / "gain_set_5" / "log.mcap"
+
+
+def test_replay_reproduces_the_simulators_estimates(simulated_log):
+    """Issue 6 acceptance: replaying a simulate log gives its sigma-hat series to 1e-9 relative.
+    This holds only because replay and controller call the same observer step on the same
+    measured signals."""
+    log = read_log(simulated_log)
+    inputs = replay.prepare_inputs(log, preset("sobczyk2016"))
+    result = replay.replay_inputs(inputs)
+    assert np.count_nonzero(inputs.modes == 2) > 3000  # adaptation really ran
+    for name in ("sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat"):
+        np.testing.assert_allclose(result.estimates[name], log[name], rtol=1e-9, atol=0.0)
+    assert result.estimates["sigma1_hat"][-1] != 93.1
+    assert replay.observer_step is control.observer_step
+
+
+def test_laws_behave_as_documented(simulated_log):
+    log = read_log(simulated_log)
+    inputs = replay.prepare_inputs(log, preset("sobczyk2016"))
+    paper = replay.replay_inputs(inputs, "paper")
+    frozen = replay.replay_inputs(inputs, "deadzone", deadzone_width=1e9)
+    for name, nominal in zip(replay.ESTIMATES, (4500.0, 93.1, 89.9), strict=True):
+        assert np.all(frozen.estimates[name] == nominal)  # |s| never exceeds the dead zone
+    leak = replay.replay_inputs(inputs, "leakage", leakage_rate=50.0)
+    assert abs(leak.estimates["sigma1_hat"][-1] - 93.1) < abs(paper.estimates["sigma1_hat"][-1] - 93.1)
+    # caps between the initial values and what the paper law reaches (sigma1_hat: 93.1 -> 93.6)
+    cap = (4500.2, 93.3, 89.91)
+    bounded = replay.replay_inputs(inputs, "projection", upper_bounds=cap)
+    for name, upper in zip(replay.ESTIMATES, cap, strict=True):
+        assert bounded.estimates[name].max() <= upper
+    assert bounded.drift["sigma1_hat"]["first_time_at_bound"] is not None
+    with pytest.raises(UsageError, match="unknown adaptation law"):
+        replay.replay_inputs(inputs, "nope")
+
+
+def test_drift_diagnostics_by_hand():
+    """A ramp rising 2 per second over 60 s in 15 s windows: slope 2, monotonic, hits the
+    upper bound 100 at t = 50 s, final - initial = 118."""
+    time = np.arange(0.0, 60.0, 0.01)
+    values = 1.0 + 2.0 * time
+    modes = np.full(time.size, 2)
+    d = replay.drift_diagnostics(time, values, modes, 0.0, 100.0, 15.0)
+    assert d["slope_per_window"] == pytest.approx([2.0] * 4)
+    assert d["monotonic_drift"] is True and d["direction"] == "rising"
+    assert d["first_time_at_bound"] == pytest.approx(49.5, abs=0.011)
+    assert d["change"] == pytest.approx(2.0 * time[-1])
+    wobble = replay.drift_diagnostics(time, np.sin(time), modes, -2.0, 2.0, 15.0)
+    assert wobble["monotonic_drift"] is False and wobble["first_time_at_bound"] is None
+
+
+def _columns(log, names):
+    return {"time_ns": log.time_ns, **{n: np.array(log[n]) for n in names}}
+
+
+def test_log_without_reference_is_a_clear_error(simulated_log, tmp_path):
+    log = read_log(simulated_log)
+    path = tmp_path / "noref.csv"
+    write_log(_columns(log, ["position", "pressure_1", "pressure_2"]), path)
+    with pytest.raises(LogError, match="position_ref"):
+        replay.replay_logs([path], tmp_path / "out", preset("sobczyk2016"))
+    assert not (tmp_path / "out" / "report.html").exists()
+
+
+def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tmp_path):
+    """Documented handling: no pressures -> no measured friction; no velocity -> derived by the
+    simulator's differentiator; 500 Hz instead of the 1 kHz control rate -> resampled."""
+    log = read_log(simulated_log)
+    keep = slice(None, None, 2)
+    columns = {"time_ns": log.time_ns[keep],
+               **{n: np.array(log[n])[keep] for n in ("position", "position_ref", "mode")}}
+    path = tmp_path / "halfrate.csv"
+    write_log(columns, path)
+    outcome = replay.replay_logs([path], tmp_path / "out", preset("sobczyk2016"))
+    result = outcome.results[str(path)]["paper"]
+    assert result.measured_friction is None
+    assert any("resampled" in note for note in result.inputs.notes)
+    assert any("derived" in note for note in result.inputs.notes)
+    assert np.median(np.diff(result.time)) == pytest.approx(1e-3)
+    for values in result.estimates.values():
+        assert np.all(np.isfinite(values))
+    summary = json.loads((tmp_path / "out" / "replay.json").read_text())
+    assert "paper" in summary
+
+
+def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path):
+    outcome = replay.replay_logs([simulated_log, simulated_log], tmp_path, preset("sobczyk2016"),
+                                 laws=["paper", "leakage"], jobs=2)
+    assert len(outcome.overview) == 4
+    overview = json.loads((tmp_path / "overview.json").read_text())
+    assert len(overview["runs"]) == 4
+    results = read_log(tmp_path / "1_log" / "results_paper.mcap")
+    original = read_log(simulated_log)
+    np.testing.assert_array_equal(results.time_ns, original.time_ns)  # the log's own stamps
+    np.testing.assert_allclose(results["sigma1_hat"], original["sigma1_hat"], rtol=1e-9)
+
+
+def test_cli_replay_smoke(simulated_log, tmp_path):
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+
+    runner = CliRunner()
+    ok = runner.invoke(app, ["replay", str(simulated_log), "--compare", "paper,deadzone",
+                             "--out", str(tmp_path / "r")])
+    assert ok.exit_code == 0, ok.output
+    assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "results_deadzone.mcap").exists()
+    bad = runner.invoke(app, ["replay", str(simulated_log), "--law", "x", "--out", str(tmp_path / "s")])
+    assert bad.exit_code == 2 and "unknown adaptation law" in bad.output
+    missing = runner.invoke(app, ["replay", str(tmp_path / "none.mcap")])
+    assert missing.exit_code == 1 and "none.mcap" in missing.output
