@@ -172,7 +172,7 @@ def test_stroke_and_nan_dropout(tmp_path):
     assert np.isnan(log["position"][1])
 
 
-@pytest.mark.parametrize("suffix", [".csv", ".parquet", ".mcap"])
+@pytest.mark.parametrize("suffix", [".csv", ".tsv", ".parquet", ".mcap"])
 def test_round_trips(tmp_path, suffix):
     t, cols = _log_columns(500, seed=5)
     params = {"plant": {"area": 8.04e-4, "name": "bench A"}, "controller": {"kp": 2.0}}

@@ -189,7 +189,8 @@ def _fmt(col: np.ndarray) -> list[str]:
 
 def write_csv(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path,
               parameters: dict | None = None) -> None:
-    """Canonical names with SI units in the header (``position [m]``); time in seconds when
+    """Canonical names with SI units in the header (``position [m]``), comma-separated (tab
+    for ``.tsv``); time in seconds when
     that round-trips to the nanosecond, else ``time [ns]``; parameters in the sibling
     ``<name>.params.toml``."""
     path = Path(path)
@@ -204,8 +205,9 @@ def write_csv(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | P
     for name, col in columns.items():
         header.append(f"{name} [{UNITS.get(name, '1')}]")
         cols.append(_fmt(np.asarray(col, np.float64)))
-    lines = [",".join(header)]
-    lines.extend(",".join(row) for row in zip(*cols, strict=True))
+    sep = "\t" if path.suffix.lower() == ".tsv" else ","
+    lines = [sep.join(header)]
+    lines.extend(sep.join(row) for row in zip(*cols, strict=True))
     data = ("\n".join(lines) + "\n").encode()
     atomic_write(path, data)
     if parameters:
