@@ -220,16 +220,29 @@ def controller_for_law(controller: Controller, law: str, **options) -> Controlle
     return dataclasses.replace(controller, law=law, **changes)
 
 
+def window_slopes(time: np.ndarray, values: np.ndarray, edges: list[tuple[int, int]]) -> np.ndarray:
+    """Least-squares slope of ``values`` against ``time`` inside each window. [unit/s]"""
+    starts = np.array([a for a, _ in edges])
+    counts = np.array([b - a for a, b in edges], dtype=float)
+    t = time - time[0]
+    st, sv = np.add.reduceat(t, starts), np.add.reduceat(values, starts)
+    stt, stv = np.add.reduceat(t * t, starts), np.add.reduceat(t * values, starts)
+    spread = stt - st * st / counts
+    with np.errstate(invalid="ignore", divide="ignore"):
+        slopes = (stv - st * sv / counts) / spread
+    return np.where(spread > 0, slopes, 0.0)
+
+
 def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float,
                       window: float) -> dict:
-    """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial."""
+    """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial.
+
+    Only windows in which adaptation ran (mode 2) count. The drift is monotonic when the window
+    means rise (or fall) from each adaptive window to the next, over at least three windows.
+    """
     adaptive = modes == 2
     edges = [(a, b) for a, b in window_edges(time, window) if np.any(adaptive[a:b])]
-    slopes = []
-    for a, b in edges:
-        sel = slice(a, b)
-        if b - a >= 2:
-            slopes.append(float(np.polyfit(time[sel] - time[a], values[sel], 1)[0]))
+    slopes = [float(x) for x in window_slopes(time, values, edges)] if edges else []
     means = np.array([values[a:b].mean() for a, b in edges])
     steps = np.diff(means)
     rising = int(np.sum(steps > 0))
@@ -242,7 +255,7 @@ def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float,
         "final": final,
         "change": final - initial,
         "relative_change": (final - initial) / initial if initial != 0 else None,
-        "slope_per_window": slopes,  # [unit/s], linear fit inside each adaptive window
+        "slope_per_window": slopes,
         "monotonic_drift": monotonic,
         "direction": "rising" if rising > falling else ("falling" if falling > rising else "none"),
         "first_time_at_bound": float(time[at_bound[0]]) if at_bound.size else None,

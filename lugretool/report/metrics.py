@@ -18,12 +18,11 @@ def window_edges(time: np.ndarray, window: float = WINDOW_SECONDS) -> list[tuple
     """
     if time.size == 0:
         return []
-    index = np.floor((time - time[0]) / window + 1e-9).astype(np.int64)
-    edges = []
-    for w in range(int(index[-1]) + 1):
-        members = np.nonzero(index == w)[0]
-        if members.size:
-            edges.append((int(members[0]), int(members[-1]) + 1))
+    count = int(np.floor((time[-1] - time[0]) / window + 1e-9)) + 1
+    # first sample of each window; the small margin keeps t = k * window in window k
+    bounds = np.searchsorted(time - time[0], np.arange(count) * window - 1e-9 * window)
+    starts = list(bounds) + [time.size]
+    edges = [(int(a), int(b)) for a, b in zip(starts[:-1], starts[1:], strict=True) if b > a]
     if len(edges) > 1:
         span = time[edges[-1][1] - 1] - time[edges[-1][0]]
         if span < 0.5 * window:

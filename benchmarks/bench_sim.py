@@ -1,0 +1,93 @@
+"""Speed of the simulated bench, measured side by side in one run (medians of repeats).
+
+Prints:
+- the real-time factor of the full protocol (Table 1's five gain sets, 300 s each, simulation
+  only: no files) after warm-up; target >= 1000 (1500 simulated s in <= 1.5 s);
+- the ratio against the scipy solve_ivp reference on the same 10 s scenario; target >= 100;
+- the time a fresh process takes to its first simulated step, with a cold and a warm numba
+  cache; target <= 2 s warm.
+
+Run: python benchmarks/bench_sim.py [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+FIRST_STEP = (
+    "import time; t0 = time.perf_counter();"
+    "from lugretool.params import preset; from lugretool.sim import scenarios;"
+    "from lugretool.sim.run import simulate;"
+    "simulate(preset('sobczyk2016'), scenarios.tracking(duration=0.002));"
+    "print(time.perf_counter() - t0)"
+)
+
+
+def median_time(function, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def first_step_seconds(cache_dir: str) -> float:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", FIRST_STEP], check=True, env=env,
+                   capture_output=True, text=True)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+
+    from lugretool.params import preset
+    from lugretool.presets import GAIN_SETS, with_gain_set
+    from lugretool.sim import scenarios
+    from lugretool.sim.reference import reference_trajectory
+    from lugretool.sim.run import initial_plant_state, simulate
+
+    setup = preset("sobczyk2016")
+    simulate(setup, scenarios.tracking(duration=1.0))  # warm-up: compile
+
+    tracking = scenarios.tracking(duration=300.0)
+
+    def protocol():
+        for number in range(1, len(GAIN_SETS) + 1):
+            simulate(with_gain_set(setup, number), tracking)
+
+    protocol_seconds = median_time(protocol, args.repeats)
+    simulated = 300.0 * len(GAIN_SETS)
+    print(f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
+          f"{args.repeats}), real-time factor {simulated / protocol_seconds:.0f} (target >= 1000)")
+
+    short = scenarios.tracking(duration=10.0)
+    result = simulate(setup, short)
+    kernel_seconds = median_time(lambda: simulate(setup, short), max(args.repeats, 5))
+    initial = initial_plant_state(setup, short.initial_position)
+    commands = result["valve_command"]
+    reference_seconds = median_time(lambda: reference_trajectory(setup, commands, initial), 1)
+    print(f"10 s scenario: kernel {kernel_seconds * 1e3:.1f} ms, scipy solve_ivp reference "
+          f"{reference_seconds:.2f} s, ratio {reference_seconds / kernel_seconds:.0f} "
+          "(target >= 100)")
+
+    with tempfile.TemporaryDirectory() as cache:
+        cold = first_step_seconds(cache)
+        warm = statistics.median(first_step_seconds(cache) for _ in range(args.repeats))
+    print(f"fresh process to first simulated step: cold cache {cold:.2f} s, warm cache "
+          f"{warm:.2f} s (median of {args.repeats}; target <= 2 s warm); compile share "
+          f"{cold - warm:.2f} s")
+
+
+if __name__ == "__main__":
+    main()
