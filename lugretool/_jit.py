@@ -43,6 +43,16 @@ CACHE = _configure_cache()
 import numba  # noqa: E402  (must come after the cache directory is chosen)
 
 
-def jit(function):
-    """Compile ``function`` in nopython mode; the plain Python version stays at ``.py_func``."""
-    return numba.njit(cache=CACHE, fastmath=False, error_model="numpy")(function)
+def jit(function=None, *, inline: bool = False):
+    """Compile ``function`` in nopython mode; the plain Python version stays at ``.py_func``.
+
+    ``inline=True`` inlines the function into jitted callers at numba's IR level, which
+    removes the per-call overhead (argument structs, array reference counting) from the
+    innermost loops; use it for the small scalar equations.
+    """
+    options = {"cache": CACHE, "fastmath": False, "error_model": "numpy"}
+    if inline:
+        options["inline"] = "always"
+    if function is None:
+        return lambda f: numba.njit(**options)(f)
+    return numba.njit(**options)(function)

@@ -21,7 +21,7 @@ import math
 from lugretool._jit import jit
 
 
-@jit
+@jit(inline=True)
 def stribeck_curve(velocity, coulomb, static, stribeck_velocity):
     """Steady-state sliding friction magnitude Fc + (Fs - Fc) exp(-(v/vs)^2). [N]
 
@@ -38,7 +38,7 @@ def stribeck_curve(velocity, coulomb, static, stribeck_velocity):
     return coulomb + (static - coulomb) * math.exp(-ratio * ratio)
 
 
-@jit
+@jit(inline=True)
 def static_friction_map(velocity, coulomb, static, stribeck_velocity, sigma2):
     """Static friction map F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v. [N]
 
@@ -51,13 +51,13 @@ def static_friction_map(velocity, coulomb, static, stribeck_velocity, sigma2):
     return sign * stribeck_curve(velocity, coulomb, static, stribeck_velocity) + sigma2 * velocity
 
 
-@jit
+@jit(inline=True)
 def lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity):
     """g(v) = (Fc + (Fs - Fc) exp(-(v/vs)^2)) / sigma0, eq. (8). [m]"""
     return stribeck_curve(velocity, coulomb, static, stribeck_velocity) / sigma0
 
 
-@jit
+@jit(inline=True)
 def lugre_g_rate(velocity, acceleration, sigma0, coulomb, static, stribeck_velocity):
     """d g / dt along a trajectory, eq. (18). [m/s]"""
     ratio = velocity / stribeck_velocity
@@ -67,33 +67,33 @@ def lugre_g_rate(velocity, acceleration, sigma0, coulomb, static, stribeck_veloc
     )
 
 
-@jit
+@jit(inline=True)
 def lugre_z_rate(velocity, z, sigma0, coulomb, static, stribeck_velocity):
     """Bristle deflection rate of the original LuGre model, zd = v - |v| z / g(v), eq. (7). [m/s]"""
     g = lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity)
     return velocity - abs(velocity) * z / g
 
 
-@jit
+@jit(inline=True)
 def lugre_force(z, z_rate, velocity, sigma0, sigma1, sigma2):
     """Friction force f = sigma0 z + sigma1 zd + sigma2 v, eq. (9). [N]"""
     return sigma0 * z + sigma1 * z_rate + sigma2 * velocity
 
 
-@jit
+@jit(inline=True)
 def smooth_sign(velocity, kv):
     """S0(v) = (2/pi) atan(kv v), the continuous sign of eq. (10). [-]"""
     return 2.0 / math.pi * math.atan(kv * velocity)
 
 
-@jit
+@jit(inline=True)
 def smooth_sign_rate(velocity, acceleration, kv):
     """dS0/dt = 2 kv vd / (pi (1 + (kv v)^2)), eq. (15). [1/s]"""
     kvv = kv * velocity
     return 2.0 * kv * acceleration / (math.pi * (1.0 + kvv * kvv))
 
 
-@jit
+@jit(inline=True)
 def continuous_z_rate(velocity, z, sigma0, coulomb, static, stribeck_velocity, kv):
     """Bristle deflection rate of the continuous LuGre model, eq. (10)-(11). [m/s]
 
@@ -104,7 +104,7 @@ def continuous_z_rate(velocity, z, sigma0, coulomb, static, stribeck_velocity, k
     return velocity * s0 * s0 - velocity * s0 / g * z
 
 
-@jit
+@jit(inline=True)
 def continuous_z_accel(
     velocity, acceleration, z, z_rate, sigma0, coulomb, static, stribeck_velocity, kv
 ):
@@ -127,13 +127,13 @@ def continuous_z_accel(
     return s1_rate * velocity + s1 * acceleration - (big_g_rate * z + big_g * z_rate)
 
 
-@jit
+@jit(inline=True)
 def continuous_force_rate(z_rate, z_accel, acceleration, sigma0, sigma1, sigma2):
     """Friction force rate fd = sigma0 zd + sigma1 zdd + sigma2 vd, eq. (12). [N/s]"""
     return sigma0 * z_rate + sigma1 * z_accel + sigma2 * acceleration
 
 
-@jit
+@jit(inline=True)
 def z_rate(model, velocity, z, sigma0, coulomb, static, stribeck_velocity, kv):
     """Bristle rate of either model: ``model`` 0 is the original LuGre, 1 the continuous one."""
     if model == 0:

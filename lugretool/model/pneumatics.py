@@ -10,13 +10,13 @@ from __future__ import annotations
 from lugretool._jit import jit
 
 
-@jit
+@jit(inline=True)
 def chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2):
     """V1 = V10 + A y and V2 = V20 + A (L - y). [m^3]"""
     return dead_volume_1 + area * position, dead_volume_2 + area * (stroke - position)
 
 
-@jit
+@jit(inline=True)
 def chamber_pressure_rates(position, velocity, pressure_1, pressure_2, flow_1, flow_2, area,
                            stroke, dead_volume_1, dead_volume_2, heat_ratio, gas_constant,
                            temperature):
@@ -31,7 +31,7 @@ def chamber_pressure_rates(position, velocity, pressure_1, pressure_2, flow_1, f
     return p1_rate, p2_rate
 
 
-@jit
+@jit(inline=True)
 def motion_pressure_term(position, velocity, pressure_1, pressure_2, area, stroke,
                          dead_volume_1, dead_volume_2, heat_ratio):
     """h = -r A yd (p1/V1 + p2/V2), the motion part of the differential pressure rate (5). [Pa/s]"""
@@ -39,7 +39,7 @@ def motion_pressure_term(position, velocity, pressure_1, pressure_2, area, strok
     return -heat_ratio * area * velocity * (pressure_1 / v1 + pressure_2 / v2)
 
 
-@jit
+@jit(inline=True)
 def flow_pressure_term(position, flow_1, flow_2, area, stroke, dead_volume_1, dead_volume_2,
                        heat_ratio, gas_constant, temperature):
     """uh = r R T (qm1/V1 - qm2/V2), the flow part of the differential pressure rate (6). [Pa/s]"""
@@ -47,13 +47,13 @@ def flow_pressure_term(position, flow_1, flow_2, area, stroke, dead_volume_1, de
     return heat_ratio * gas_constant * temperature * (flow_1 / v1 - flow_2 / v2)
 
 
-@jit
+@jit(inline=True)
 def piston_acceleration(pressure_1, pressure_2, friction, area, mass):
     """ydd from M ydd + f = A (p1 - p2), eq. (1). [m/s^2]"""
     return (area * (pressure_1 - pressure_2) - friction) / mass
 
 
-@jit
+@jit(inline=True)
 def chamber_flow_from_pressure(position, velocity, pressure, pressure_rate, chamber, area, stroke,
                                dead_volume_1, dead_volume_2, heat_ratio, gas_constant,
                                temperature):

@@ -15,8 +15,6 @@ coefficients of x^3, x^2, x, 1 in each row. ``max_flow`` has shape (4,). [kg/s]
 
 from __future__ import annotations
 
-
-
 from lugretool._jit import jit
 
 #: process order of every coefficient array
@@ -24,26 +22,40 @@ PROCESSES = ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
 FILL_1, EXHAUST_1, FILL_2, EXHAUST_2 = 0, 1, 2, 3
 
 
-@jit
+@jit(inline=True)
 def cubic(coefficients, x):
     """Evaluate c[0] x^3 + c[1] x^2 + c[2] x + c[3] (Horner)."""
     return ((coefficients[0] * x + coefficients[1]) * x + coefficients[2]) * x + coefficients[3]
 
 
-@jit
+@jit(inline=True)
 def cubic_slope(coefficients, x):
     """Derivative of :func:`cubic` with respect to x."""
     return (3.0 * coefficients[0] * x + 2.0 * coefficients[1]) * x + coefficients[2]
 
 
-@jit
+@jit(inline=True)
+def cubic_row(coefficients, row, x):
+    """:func:`cubic` of row ``row`` of a (4, 4) coefficient array (no row view is made)."""
+    return (((coefficients[row, 0] * x + coefficients[row, 1]) * x + coefficients[row, 2]) * x
+            + coefficients[row, 3])
+
+
+@jit(inline=True)
+def cubic_row_slope(coefficients, row, x):
+    """:func:`cubic_slope` of row ``row`` of a (4, 4) coefficient array."""
+    return ((3.0 * coefficients[row, 0] * x + 2.0 * coefficients[row, 1]) * x
+            + coefficients[row, 2])
+
+
+@jit(inline=True)
 def normalized_pressure(pressure, supply_pressure, atmospheric_pressure):
     """pb = (p - P0) / (Ps - P0), clipped to [0, 1]. [-]"""
     pb = (pressure - atmospheric_pressure) / (supply_pressure - atmospheric_pressure)
     return min(max(pb, 0.0), 1.0)
 
 
-@jit
+@jit(inline=True)
 def pressure_factor(process, pressure, pressure_coefficients, supply_pressure,
                     atmospheric_pressure):
     """fp(pb) of one process, zero once its source is exhausted. [-]
@@ -57,16 +69,16 @@ def pressure_factor(process, pressure, pressure_coefficients, supply_pressure,
     if (not is_fill) and pressure <= atmospheric_pressure:
         return 0.0
     pb = normalized_pressure(pressure, supply_pressure, atmospheric_pressure)
-    return max(cubic(pressure_coefficients[process], pb), 0.0)
+    return max(cubic_row(pressure_coefficients, process, pb), 0.0)
 
 
-@jit
+@jit(inline=True)
 def command_factor(process, command_magnitude, command_coefficients):
     """max(fu(|ub|), 0) of one process: the dead zone of the spool overlap. [-]"""
-    return max(cubic(command_coefficients[process], command_magnitude), 0.0)
+    return max(cubic_row(command_coefficients, process, command_magnitude), 0.0)
 
 
-@jit
+@jit(inline=True)
 def chamber_flows(command, pressure_1, pressure_2, max_flow, pressure_coefficients,
                   command_coefficients, supply_pressure, atmospheric_pressure):
     """Mass flows into chambers 1 and 2 for a normalized command, eqs. (A.1)-(A.3). [kg/s]
@@ -110,23 +122,23 @@ def chamber_flows(command, pressure_1, pressure_2, max_flow, pressure_coefficien
     return 0.0, 0.0
 
 
-@jit
+@jit(inline=True)
 def _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coefficients):
     """a max(fuA(x), 0) + b max(fuB(x), 0) and its slope in x."""
-    fa = cubic(command_coefficients[process_a], x)
-    fb = cubic(command_coefficients[process_b], x)
+    fa = cubic_row(command_coefficients, process_a, x)
+    fb = cubic_row(command_coefficients, process_b, x)
     value = 0.0
     slope = 0.0
     if fa > 0.0:
         value += weight_a * fa
-        slope += weight_a * cubic_slope(command_coefficients[process_a], x)
+        slope += weight_a * cubic_row_slope(command_coefficients, process_a, x)
     if fb > 0.0:
         value += weight_b * fb
-        slope += weight_b * cubic_slope(command_coefficients[process_b], x)
+        slope += weight_b * cubic_row_slope(command_coefficients, process_b, x)
     return value, slope
 
 
-@jit
+@jit(inline=True)
 def command_for_demand(demand, pressure_1, pressure_2, volume_1, volume_2, max_flow,
                        pressure_coefficients, command_coefficients, supply_pressure,
                        atmospheric_pressure):
@@ -185,11 +197,15 @@ def command_for_demand(demand, pressure_1, pressure_2, volume_1, volume_2, max_f
         candidate = x - residual / slope if step_ok else 0.5 * (low + high)
         if not (low < candidate < high):
             candidate = 0.5 * (low + high)
+        elif abs(candidate - x) <= 1e-15:
+            # converged to rounding: further Newton steps only shuffle the last bits
+            x = candidate
+            break
         x = candidate
     return direction * x
 
 
-@jit
+@jit(inline=True)
 def command_from_volts(voltage, closed_voltage, half_span_voltage):
     """Normalized command from a valve voltage: ub = (u - u_closed) / u_half_span. [-]
 
