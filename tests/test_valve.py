@@ -321,6 +321,8 @@ def _jit_table(arrays):
     return {
         "cubic": [(c, x) for x in (-0.5, 0.0, 0.3, 1.0)],
         "cubic_slope": [(c, x) for x in (-0.5, 0.0, 0.3, 1.0)],
+        "cubic_row": [(cc, k, x) for k in range(4) for x in (0.0, 0.3, 1.0)],
+        "cubic_row_slope": [(cc, k, x) for k in range(4) for x in (0.0, 0.3, 1.0)],
         "normalized_pressure": [(p, PS, P0) for p in pressures],
         "pressure_factor": [(k, p, pc, PS, P0) for k in range(4) for p in pressures],
         "command_factor": [(k, u, cc) for k in range(4) for u in (0.0, 0.05, 0.1, 0.6, 1.0)],
@@ -359,3 +361,12 @@ def test_jitted_equals_python(valve_arrays):
         for args in rows:
             compiled, plain = function(*args), function.py_func(*args)
             assert _same(compiled, plain), (name, args, compiled, plain)
+
+
+def test_cubic_row_equals_cubic_of_the_row(valve_arrays):
+    """cubic_row(c, k, x) is cubic(c[k], x), written without a row view for the hot loops."""
+    _, _, cc = valve_arrays
+    for k in range(4):
+        for x in (0.0, 0.25, 0.8, 1.0):
+            assert valve.cubic_row(cc, k, x) == valve.cubic(cc[k], x)
+            assert valve.cubic_row_slope(cc, k, x) == valve.cubic_slope(cc[k], x)
