@@ -1057,8 +1057,8 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
     method : str
         ``plateau`` (static map from constant-velocity plateaus, the paper's), ``idim``
         (inverse dynamics over all samples) or ``levels`` (Coulomb level per direction and log,
-        Zillen's method; writes no plant file unless ``out`` is given, then the mean level of the
-        last log is Fc).
+        Zillen's method; the plant file gets the mean Coulomb level of all logs as Fc, with the
+        drive ``force+pneumatic`` unless another is given).
     out : path, optional
         Plant parameter file to write (the PLANT_GROUPS, ``lugretool simulate --plant``).
     report : path, optional
