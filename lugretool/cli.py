@@ -11,6 +11,7 @@ import typer
 
 from lugretool import __version__
 from lugretool._cli_util import echo, reports_errors
+from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 
 app = typer.Typer(
@@ -26,6 +27,8 @@ app = typer.Typer(
 params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
 app.add_typer(logs_app, name="logs", help="Inspect, convert and recover bench logs.")
+app.add_typer(identify_app, name="identify",
+              help="Identify the static friction map and the servovalve flows from bench logs.")
 
 
 def _version(value: bool) -> None:
