@@ -10,6 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from lugretool import __version__
+from lugretool.errors import LugretoolError
 from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
@@ -151,6 +152,29 @@ def replay(
              f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
              f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}")
     echo(f"wrote {len(outcome.files)} files under {out}")
+
+
+@app.command()
+def check(
+    manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
+    junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
+    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
+    update: Annotated[bool, typer.Option(help="Show how the expected values would change to the current results.")] = False,
+    yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
+) -> None:
+    """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
+    results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
+    input."""
+    from lugretool.check import check_command
+
+    try:
+        outcome, text = check_command(manifest, junit, json_out, update, yes,
+                                      progress=lambda name: typer.echo(f"checking {name} ...", err=True))
+    except LugretoolError as err:
+        typer.echo(f"error: {err}", err=True)
+        raise typer.Exit(2) from None
+    echo(text)
+    raise typer.Exit(outcome.exit_code)
 
 
 def main() -> None:
