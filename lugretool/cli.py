@@ -126,7 +126,7 @@ def replay(
     controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML); overrides the log's own.")] = None,  # noqa: UP045
     plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (area, mass, sensors) for logs that carry none.")] = None,  # noqa: UP045
     preset: Annotated[str, typer.Option(help="Built-in parameter set used for what neither the log nor a file gives.")] = "sobczyk2016",
-    law: Annotated[Optional[str], typer.Option(help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width).")] = None,  # noqa: UP045
+    law: Annotated[Optional[str], typer.Option(help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds.")] = None,  # noqa: UP045
     compare: Annotated[Optional[str], typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,  # noqa: UP045
     leakage_rate: Annotated[Optional[float], typer.Option(help="Leakage law rate [1/s].")] = None,  # noqa: UP045
     deadzone_width: Annotated[Optional[float], typer.Option(help="Deadzone law width on |s| [m/s].")] = None,  # noqa: UP045

@@ -168,7 +168,8 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
     Computes, from the state at the start of the period, the estimated friction and its rate,
     then advances ``state`` (z_hat, sigma0_hat, sigma1_hat, sigma2_hat) in place by forward
     Euler over ``ctrl.control_period``. Estimates move only in ``mode`` 2 and are projected onto
-    their bounds (lower bounds only for the ``paper`` law).
+    their bounds: the lower bounds for every law, the upper bounds too for every law but
+    ``paper`` (whose projection is onto >= 0 only, as in the paper).
 
     Parameters
     ----------

@@ -292,9 +292,11 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
             gap = estimates["friction_hat"][a:b] - measured[a:b]
             row["friction_rms_gap"] = float(np.sqrt(np.mean(gap * gap)))
         windows.append(row)
+    # the paper law projects onto the lower bounds only (observer_step), so only they count
+    uppers = (np.inf,) * 3 if controller.law == "paper" else controller.upper_bounds
     drift = {
         name: drift_diagnostics(inputs.time, estimates[name], inputs.modes,
-                                controller.lower_bounds[i], controller.upper_bounds[i], window)
+                                controller.lower_bounds[i], uppers[i], window)
         for i, name in enumerate(ESTIMATES)
     }
     return ReplayResult(controller.law, inputs, estimates, measured, windows, drift)
