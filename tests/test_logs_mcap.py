@@ -247,7 +247,6 @@ def test_schemaless_json_and_alignment(tmp_path):
 
 
 def test_protobuf_messages(tmp_path):
-    pytest.importorskip("mcap_protobuf")
     from google.protobuf.wrappers_pb2 import DoubleValue
     from mcap_protobuf.writer import Writer
 

@@ -37,7 +37,7 @@ N_COLUMNS = len(COLUMNS)
 OK, DIVERGED = 0, 1
 
 
-@jit
+@jit(inline=True)
 def friction_force(plant, velocity, z):
     """True friction force and bristle rate of the bench's model. [N], [m/s]"""
     rate = z_rate(int(plant.friction_model), velocity, z, plant.sigma0, plant.coulomb,
@@ -45,7 +45,7 @@ def friction_force(plant, velocity, z):
     return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
 
 
-@jit
+@jit(inline=True)
 def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1,
                 p2, z):
     """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10). Returns the five rates."""
@@ -69,26 +69,34 @@ def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, block
 def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
     """Advance the plant ``state`` (5,) in place by one RK4 step of length ``h``. [s]"""
     y, v, p1, p2, z = state[0], state[1], state[2], state[3], state[4]
-    k1 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
-                     y, v, p1, p2, z)
-    k2 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
-                     y + 0.5 * h * k1[0], v + 0.5 * h * k1[1], p1 + 0.5 * h * k1[2],
-                     p2 + 0.5 * h * k1[3], z + 0.5 * h * k1[4])
-    k3 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
-                     y + 0.5 * h * k2[0], v + 0.5 * h * k2[1], p1 + 0.5 * h * k2[2],
-                     p2 + 0.5 * h * k2[3], z + 0.5 * h * k2[4])
-    k4 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked,
-                     y + h * k3[0], v + h * k3[1], p1 + h * k3[2], p2 + h * k3[3],
-                     z + h * k3[4])
-    for i in range(PLANT_STATE_SIZE):
-        state[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    # stages unpacked by hand: indexing tuples in a loop is slow in numba
+    a1, b1, c1, d1, e1 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
+                                     blocked, y, v, p1, p2, z)
+    hh = 0.5 * h
+    a2, b2, c2, d2, e2 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
+                                     blocked, y + hh * a1, v + hh * b1, p1 + hh * c1,
+                                     p2 + hh * d1, z + hh * e1)
+    a3, b3, c3, d3, e3 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
+                                     blocked, y + hh * a2, v + hh * b2, p1 + hh * c2,
+                                     p2 + hh * d2, z + hh * e2)
+    a4, b4, c4, d4, e4 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
+                                     blocked, y + h * a3, v + h * b3, p1 + h * c3, p2 + h * d3,
+                                     z + h * e3)
+    sixth = h / 6.0
+    y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+    v += sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+    state[P1] = p1 + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
+    state[P2] = p2 + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
+    state[Z] = z + sixth * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
     # inelastic end stops
-    if state[Y] < 0.0:
-        state[Y] = 0.0
-        state[V] = max(state[V], 0.0)
-    elif state[Y] > plant.stroke:
-        state[Y] = plant.stroke
-        state[V] = min(state[V], 0.0)
+    if y < 0.0:
+        y = 0.0
+        v = max(v, 0.0)
+    elif y > plant.stroke:
+        y = plant.stroke
+        v = min(v, 0.0)
+    state[Y] = y
+    state[V] = v
 
 
 @jit
