@@ -1,41 +1,19 @@
-"""Atomic output: write to a temporary file beside the target, then rename over it."""
+"""Atomic output: write to a temporary file beside the target, then rename over it.
+
+A crash, a full disk or an exception while writing never leaves a half-written file under the
+final name, and never touches an existing file there until the new one is complete.
+"""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 from lugretool.errors import LugretoolError
-
-
-@contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
-    """Yield a temporary path in ``path``'s directory; rename it to ``path`` on success.
-
-    On any exception the temporary file is removed and ``path`` is left as it was.
-    """
-    path = Path(path)
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-        os.close(handle)
-    except OSError as err:
-        raise LugretoolError(f"cannot write {path}: {err.strerror or err}") from None
-    temporary = Path(name)
-    try:
-        # mkstemp creates the file private (0600); give it the permissions a plain open() would
-        os.chmod(temporary, 0o666 & ~_umask())
-        yield temporary
-        os.replace(temporary, path)
-    except OSError as err:
-        temporary.unlink(missing_ok=True)
-        raise LugretoolError(f"cannot write {path}: {err.strerror or err}") from None
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
 
 
 def _umask() -> int:
@@ -44,13 +22,65 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write_text(path: Path, text: str) -> Path:
-    with atomic_path(path) as temporary:
-        temporary.write_text(text, encoding="utf-8")
-    return Path(path)
+def _temporary_beside(path: Path, error: type[LugretoolError]) -> tuple[int, Path]:
+    directory = path.parent if str(path.parent) else Path(".")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        handle, name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=directory)
+        # mkstemp creates the file private (0600); give it the permissions open() would
+        os.chmod(name, 0o666 & ~_umask())
+    except OSError as err:
+        raise error(f"cannot write {path}: {err.strerror or err}") from None
+    return handle, Path(name)
 
 
-def atomic_write_bytes(path: Path, data: bytes) -> Path:
-    with atomic_path(path) as temporary:
-        temporary.write_bytes(data)
-    return Path(path)
+@contextlib.contextmanager
+def atomic_path(path: Path, error: type[LugretoolError] = LugretoolError) -> Iterator[Path]:
+    """Yield a temporary path in ``path``'s directory; rename it to ``path`` on success.
+
+    For writers that want a file name (matplotlib's ``savefig``). On any exception the
+    temporary file is removed and ``path`` is left as it was.
+    """
+    path = Path(path)
+    handle, temporary = _temporary_beside(path, error)
+    os.close(handle)
+    try:
+        yield temporary
+        os.replace(temporary, path)
+    except OSError as err:
+        temporary.unlink(missing_ok=True)
+        raise error(f"cannot write {path}: {err.strerror or err}") from None
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_with(path: str | Path, write: Callable[[BinaryIO], object],
+                      error: type[LugretoolError] = LugretoolError) -> Path:
+    """Call ``write(f)`` on a temporary binary file beside ``path``, fsync it, then rename it
+    onto ``path``. On any failure the temporary file is removed."""
+    path = Path(path)
+    handle, temporary = _temporary_beside(path, error)
+    try:
+        with os.fdopen(handle, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(temporary, path)
+    except OSError as err:
+        temporary.unlink(missing_ok=True)
+        raise error(f"cannot write {path}: {err.strerror or err}") from None
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_bytes(path: str | Path, data: bytes,
+                       error: type[LugretoolError] = LugretoolError) -> Path:
+    return atomic_write_with(path, lambda f: f.write(data), error)
+
+
+def atomic_write_text(path: str | Path, text: str,
+                      error: type[LugretoolError] = LugretoolError) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"), error)
