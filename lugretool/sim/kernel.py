@@ -140,7 +140,8 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
                 kind, pi_gains, substeps, position_noise, position_resolution, pressure_noise,
                 times, references, modes, noise, plant_state, observer_state, filter_state,
                 loop_state, out):
-    """Run the bench loop over ``times`` (n,) and write the records into ``out`` (n, N_COLUMNS).
+    """Run the bench loop over ``times`` (n,) and write the records into ``out`` (N_COLUMNS, n),
+    one contiguous row per signal of ``COLUMNS``.
 
     Parameters
     ----------
@@ -178,10 +179,10 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
         mode = modes[k]
         if mode < 0:
             mode = scheduled_mode(times[k], ctrl.compensation_start, ctrl.adaptation_start)
-        out[k, 6] = observer_state[1]
-        out[k, 7] = observer_state[2]
-        out[k, 8] = observer_state[3]
-        out[k, 9] = observer_state[0]
+        out[6, k] = observer_state[1]
+        out[7, k] = observer_state[2]
+        out[8, k] = observer_state[3]
+        out[9, k] = observer_state[0]
         if kind == CASCADE:
             command, friction_hat, _ = controller_step(
                 observer_state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode,
@@ -198,20 +199,20 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
             command = min(max(references[k, 0], -1.0), 1.0)
             friction_hat = 0.0
         true_friction, _ = friction_force(plant, plant_state[V], plant_state[Z])
-        out[k, 0] = position
-        out[k, 1] = velocity
-        out[k, 2] = acceleration
-        out[k, 3] = pressure_1
-        out[k, 4] = pressure_2
-        out[k, 5] = command
-        out[k, 10] = friction_hat
-        out[k, 11] = plant_state[Y]
-        out[k, 12] = plant_state[V]
-        out[k, 13] = plant_state[P1]
-        out[k, 14] = plant_state[P2]
-        out[k, 15] = plant_state[Z]
-        out[k, 16] = 0.0 if blocked else true_friction
-        out[k, 17] = mode
+        out[0, k] = position
+        out[1, k] = velocity
+        out[2, k] = acceleration
+        out[3, k] = pressure_1
+        out[4, k] = pressure_2
+        out[5, k] = command
+        out[10, k] = friction_hat
+        out[11, k] = plant_state[Y]
+        out[12, k] = plant_state[V]
+        out[13, k] = plant_state[P1]
+        out[14, k] = plant_state[P2]
+        out[15, k] = plant_state[Z]
+        out[16, k] = 0.0 if blocked else true_friction
+        out[17, k] = mode
         for _ in range(substeps):
             rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command,
                      blocked, h)

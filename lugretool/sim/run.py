@@ -108,7 +108,7 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal((n, 3)) if noise else np.zeros((n, 3))
     modes = np.full(n, -1, dtype=np.int64)
-    out = np.empty((n, N_COLUMNS))
+    out = np.empty((N_COLUMNS, n))  # one contiguous row per signal: no copies afterwards
     plant_state = initial_plant_state(setup, scenario.initial_position)
     observer_state = initial_observer_state(setup.controller)
     filter_state = np.zeros(STATE_SIZE)
@@ -123,7 +123,7 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
             pv, cv, velocity_cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
             pos_noise, resolution, p_noise, times[start:stop], scenario.references[start:stop],
             modes[start:stop], draws[start:stop], plant_state, observer_state, filter_state,
-            loop_state, out[start:stop])
+            loop_state, out[:, start:stop])
         if status == DIVERGED:
             k = start + index
             t = times[k] if k < n else times[-1] + period
@@ -135,7 +135,7 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
                 "smaller gains")
         if progress is not None:
             progress(times[stop - 1] + period)
-    data = {name: out[:, i].copy() for i, name in enumerate(COLUMNS)}
+    data = dict(zip(COLUMNS, out, strict=True))
     for i, name in enumerate(REFERENCE_COLUMNS):
         data[name] = scenario.references[:, i].copy()
     for name, values in data.items():
