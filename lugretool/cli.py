@@ -109,7 +109,8 @@ def simulate(
 
     summary = simulate_command(
         out, scenario, preset, plant, controller, gain_set, duration, seed, not no_noise, jobs,
-        log_format, trajectory, trajectory_file, speeds, commands, progress_factory=_progress)
+        log_format, trajectory, trajectory_file, speeds, commands, progress_factory=_progress,
+        status=lambda message: typer.echo(message, err=True))
     for finding in summary["findings"]:
         verdict = "holds" if finding["holds"] else "does not hold"
         echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")

@@ -231,13 +231,15 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
 def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.0,
                  seed: int = 0, noise: bool = True, jobs: int = 1, log_format: str = "mcap",
                  trajectory: str = "sine", progress: Callable[[float], None] | None = None,
-                 write_report: bool = True) -> ProtocolOutcome:
+                 write_report: bool = True,
+                 status: Callable[[str], None] | None = None) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
 
     Files: ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
     ``<out>/metrics.json`` (all runs and the findings) and the report
-    ``<out>/report.html`` / ``report.md`` with PNGs.
+    ``<out>/report.html`` / ``report.md`` with PNGs. ``status`` is told what is being written.
     """
+    say = status or (lambda message: None)
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
     numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
@@ -275,6 +277,7 @@ def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.
     for n in numbers:
         metrics[n] = run_metrics(results[n], gain_set=n)
         directory = out / f"gain_set_{n}"
+        say(f"writing {directory / f'log.{log_format}'}")
         files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
         files.append(write_json(metrics[n], directory / "metrics.json"))
     findings = paper_findings(metrics, results)
@@ -284,6 +287,7 @@ def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.
     if write_report:
         from lugretool.report.simreport import write_protocol_report
 
+        say(f"writing the report under {out}")
         report_files = write_protocol_report(results, metrics, findings, out)
         files.extend(report_files)
         report = report_files[0]
@@ -381,7 +385,7 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
                      noise: bool = True, jobs: int = 1, log_format: str = "mcap",
                      trajectory: str = "sine", trajectory_file: Path | None = None,
                      speeds: str | None = None, commands: str | None = None,
-                     progress_factory=None) -> dict:
+                     progress_factory=None, status: Callable[[str], None] | None = None) -> dict:
     """Everything ``lugretool simulate`` does; returns a summary for the terminal.
 
     ``progress_factory(total_seconds)`` returns a context manager whose value is called with
@@ -407,7 +411,7 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
         length = 300.0 if duration is None else duration
         with bar(length * len(numbers)) as advance:
             outcome = run_protocol(setup, out, numbers, length, seed, noise, jobs, log_format,
-                                   trajectory, progress=advance)
+                                   trajectory, progress=advance, status=status)
         return {"report": outcome.report, "files": outcome.files, "findings": outcome.findings,
                 "metrics": outcome.metrics}
     if scenario == "tracking":
