@@ -169,7 +169,13 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     assert "Stability conditions (33)" in html and "data:image/png;base64," in html
     assert (tmp_path / "report.md").exists() and (tmp_path / "figures" / "tracking.png").exists()
     assert (tmp_path / "gain_set_5" / "log.csv").exists()
-    assert len(outcome.findings) >= 5 and all(isinstance(f["holds"], bool) for f in outcome.findings)
+    names = [f["finding"] for f in outcome.findings]
+    assert all(isinstance(f["holds"], bool) for f in outcome.findings)
+    assert any("stops the piston short" in n for n in names)
+    assert any("gain set 5" in n for n in names)
+    # 32 s give no window with adaptation throughout (15-32 s is one merged window), so the
+    # monotonic-drift finding cannot be judged and is left out rather than called false
+    assert not any("monotonically" in n for n in names)
     leftovers = [p for p in tmp_path.rglob("*") if p.name.startswith(".")]
     assert not leftovers  # no temporary files left behind
 

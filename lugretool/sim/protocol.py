@@ -76,6 +76,8 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
             controller.friction.static_friction, controller.friction.stribeck_velocity,
             controller.friction.kv, controller.observer_gain, controller.damping_gain),
     }
+    # drift is judged over the windows in which adaptation ran throughout
+    adaptive_edges = [(a, b) for a, b in edges if np.all(result["mode"][a:b] == 2)]
     estimates = {}
     for name in ESTIMATES:
         values = result[name]
@@ -87,7 +89,7 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
             "final": float(values[-1]),
             "min": float(values.min()),
             "max": float(values.max()),
-            "rising_window_fraction": monotonic_fraction(values, edges),
+            "rising_window_fraction": monotonic_fraction(values, adaptive_edges),
             "first_time_at_lower_bound": float(time[at_lower[0]]) if at_lower.size else None,
         }
     return {
@@ -208,14 +210,14 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
         })
     # 5. sigma1_hat rises monotonically in every gain set
     fractions = [metrics[n]["estimates"]["sigma1_hat"]["rising_window_fraction"] for n in numbers]
-    adaptive = [f for f in fractions if f == f]
-    findings.append({
-        "finding": "sigma1_hat rises monotonically in every gain set",
-        "paper": "monotonic rise (Fig. 6)",
-        "simulated": "share of windows in which the mean rose: "
-                     + ", ".join(f"{100 * f:.0f} %" if f == f else "n/a" for f in fractions),
-        "holds": bool(adaptive and min(adaptive) >= 0.9),
-    })
+    if all(f == f for f in fractions):  # NaN: fewer than two adaptive windows to compare
+        findings.append({
+            "finding": "sigma1_hat rises monotonically in every gain set",
+            "paper": "monotonic rise (Fig. 6)",
+            "simulated": "share of adaptive windows whose mean rose over the previous one: "
+                         + ", ".join(f"{100 * f:.0f} %" for f in fractions),
+            "holds": bool(min(fractions) == 1.0),
+        })
     # 6. gain set 5: sigma2_hat falls to its lower bound
     if 5 in metrics:
         est = metrics[5]["estimates"]["sigma2_hat"]
