@@ -399,6 +399,8 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
     period = setup.controller.control_period
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise UsageError(f"--duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of "
                          f"{', '.join(scenarios.SCENARIOS)}")
