@@ -345,7 +345,8 @@ def check(manifest: Path, progress=None) -> CheckOutcome:
                 continue
             value = got[quantity]
             passed = expectation.passes(value)
-            message = "" if passed else f"{quantity}: expected {expectation.value!r} ({expectation.describe()}), got {value!r}"
+            message = "" if passed else (f"{quantity}: expected {expectation.value!r} "
+                                         f"({expectation.describe()}), got {value!r}")
             outcome.verdicts.append(Verdict(entry.name, quantity, expectation.value, value,
                                             expectation.describe(), passed, message))
     return outcome
@@ -444,7 +445,8 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
         new_value = ("true" if got else "false") if isinstance(got, bool) else repr(float(got))
         rest = q.group(4)
         if rest.lstrip().startswith("{"):
-            replaced = re.sub(r"(value\s*=\s*)([^,}\s]+)", lambda mm: mm.group(1) + new_value, rest, count=1)
+            replaced = re.sub(r"(value\s*=\s*)([^,}\s]+)",
+                              lambda mm, new=new_value: mm.group(1) + new, rest, count=1)
         else:
             replaced = re.sub(r"^([^#\s]+)", new_value, rest, count=1)
         new_line = line[: q.start(4)] + replaced + ("\n" if line.endswith("\n") else "")

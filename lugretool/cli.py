@@ -10,10 +10,10 @@ from typing import Annotated, Optional
 import typer
 
 from lugretool import __version__
-from lugretool.errors import LugretoolError
 from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
+from lugretool.errors import LugretoolError
 
 app = typer.Typer(
     name="lugretool",

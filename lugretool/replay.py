@@ -31,7 +31,7 @@ from lugretool.control import (
     scheduled_mode,
     tracking_errors,
 )
-from lugretool.errors import LogError, UsageError
+from lugretool.errors import LogError, ParameterError, UsageError
 from lugretool.filters import differentiate, differentiator_coefficients
 from lugretool.params import ADAPTATION_LAWS, Controller, Setup, setup_from_dict
 from lugretool.report.metrics import window_edges
@@ -105,13 +105,8 @@ def _log_setup(log, base: Setup) -> tuple[Setup, bool]:
         return base, False
     try:
         return setup_from_dict(parameters, base, f"{log.source} parameters"), True
-    except Exception as err:  # a log's parameters are input: report, don't crash
-        from lugretool.errors import ParameterError
-
-        if isinstance(err, ParameterError):
-            raise LogError(f"{log.source}: the parameters stored in the log are invalid: "
-                           f"{err}") from None
-        raise
+    except ParameterError as err:  # a log's parameters are input: report, don't crash
+        raise LogError(f"{log.source}: the parameters stored in the log are invalid: {err}") from None
 
 
 def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
@@ -413,16 +408,8 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
     mapping_spec = mapping_strings(list(mapping), list(units))
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width,
                "upper_bounds": bounds}
-    from lugretool.errors import ParameterError
-
-    try:
-        return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec,
-                           window, jobs, use_log_parameters,
-                           **{k: v for k, v in options.items() if v is not None})
-    except ParameterError:
-        raise
-    except ValueError as err:  # e.g. a record rejected a law option
-        raise UsageError(str(err)) from None
+    return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec, window,
+                       jobs, use_log_parameters, **{k: v for k, v in options.items() if v is not None})
 
 
 def mapping_strings(maps: list[str], units: list[str]) -> list[str] | None:

@@ -147,7 +147,8 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
     ----------
     kind : int
         ``CASCADE`` (the paper's controller), ``VELOCITY_PI`` (the static-map experiment, see
-        :func:`velocity_loop_command`, gains ``pi_gains`` = (kp [N s/m], ki [N/m])) or ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
+        :func:`velocity_loop_command`, gains ``pi_gains`` = (kp [N s/m], ki [N/m])) or
+        ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
     references : array (n, 4)
         position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
     modes : int array (n,)
