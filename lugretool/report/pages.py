@@ -4,9 +4,18 @@ from __future__ import annotations
 
 import base64
 import html
+import re
 from pathlib import Path
 
 from lugretool._io import atomic_write_text
+
+
+_NUMBER = re.compile(r"^[-+]?[0-9.,eE+\- %\[\]]+$")
+
+
+def _cell(text: str) -> str:
+    css = " class='num'" if _NUMBER.match(text) else ""
+    return f"<td{css}>{html.escape(text)}</td>"
 
 
 class Page:
@@ -53,8 +62,8 @@ class Page:
             f"<title>{html.escape(self.title)}</title>",
             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
             "table{border-collapse:collapse;margin:1em 0;font-size:90%}"
-            "td,th{border:1px solid #bbb;padding:3px 8px;text-align:right}"
-            "th{background:#eee}td:first-child{text-align:left}"
+            "td,th{border:1px solid #bbb;padding:3px 8px;text-align:left}"
+            "th{background:#eee}td.num{text-align:right;font-variant-numeric:tabular-nums}"
             "img{max-width:100%}figcaption{color:#555;font-size:90%}</style></head><body>",
             f"<h1>{html.escape(self.title)}</h1>",
         ]
@@ -69,8 +78,7 @@ class Page:
                 parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header)
                              + "</tr>")
                 for row in rows:
-                    parts.append("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in row)
-                                 + "</tr>")
+                    parts.append("<tr>" + "".join(_cell(c) for c in row) + "</tr>")
                 parts.append("</table>")
             elif kind == "image":
                 path, caption = value

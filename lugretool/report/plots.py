@@ -60,7 +60,8 @@ def window_metrics(table: dict[str, list[dict]], path: Path) -> Path:
         ax.set_title(title)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("[mm]")
-        ax.grid(alpha=0.3)
+        ax.set_yscale("log")  # errors span orders of magnitude across the schedule
+        ax.grid(alpha=0.3, which="both")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     return save_figure(fig, path)

@@ -72,10 +72,12 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
     for n in numbers:
         rows = [[f"{w['start']:g}-{w['stop']:g}", _mm(w["peak_error"]), _mm(w["rms_error"]),
                  f"{w['mean_sigma0_hat']:.5g}", f"{w['mean_sigma1_hat']:.5g}",
-                 f"{w['mean_sigma2_hat']:.5g}"] for w in metrics[n]["windows"]]
+                 f"{w['mean_sigma2_hat']:.5g}", f"{100 * w['valve_saturation_fraction']:.0f}"]
+                for w in metrics[n]["windows"]]
         page.heading(f"Gain set {n}", 3)
         page.table(["window [s]", "peak [mm]", "rms [mm]", "mean sigma0_hat [N/m]",
-                    "mean sigma1_hat [N s/m]", "mean sigma2_hat [N s/m]"], rows)
+                    "mean sigma1_hat [N s/m]", "mean sigma2_hat [N s/m]",
+                    "valve saturated [% of time]"], rows)
     page.heading("Tracking, first and last cycles (Fig. 4)")
     page.image(plots.tracking_cycles(labelled, figures / "tracking.png"),
                "position and reference over the first and the last cycle")
