@@ -445,6 +445,7 @@ _S0, _S1, _S2, _FC, _FS, _VS = PAPER_NOMINAL
 _VELS = (-0.3, -0.02, -1e-4, 0.0, 3e-5, 0.015, 0.4)
 JIT_TABLE = {
     "stribeck_curve": [(v, _FC, _FS, _VS) for v in _VELS],
+    "stribeck_decay": [(v, _VS) for v in _VELS + (27.3 * _VS, 27.4 * _VS, -30 * _VS)],
     "static_friction_map": [(v, _FC, _FS, _VS, _S2) for v in _VELS],
     "lugre_g": [(v, _S0, _FC, _FS, _VS) for v in _VELS],
     "lugre_g_rate": [(v, 1.7, _S0, _FC, _FS, _VS) for v in _VELS],
@@ -494,3 +495,14 @@ def test_stribeck_and_map_by_hand():
         -(64.3 + 10.7 * e1) - 89.9 * 0.02, rel=1e-15)
     assert static_friction_map(0.0, 64.3, 75.0, 0.02, 89.9) == 0.0
     assert lugre_g(0.0, 4500.0, 64.3, 75.0, 0.02) == pytest.approx(75.0 / 4500.0, rel=1e-15)
+
+
+def test_stribeck_decay_equals_exp_across_the_underflow():
+    """The shortcut past (v/vs)^2 = 746 returns exactly what exp returns there (0.0), and
+    agrees with math.exp bit for bit on both sides of the subnormal range."""
+    import math
+
+    from lugretool.model.lugre import stribeck_decay
+
+    for ratio in np.linspace(0.0, 40.0, 4001):
+        assert stribeck_decay(ratio * 0.02, 0.02) == math.exp(-((ratio * 0.02 / 0.02) ** 2))

@@ -21,6 +21,22 @@ import math
 from lugretool._jit import jit
 
 
+#: exp(-x) is exactly 0.0 in double precision for every x beyond this (it underflows past the
+#: subnormals near 745.13); libm's underflow path is several times slower than a normal exp,
+#: and sliding at v >> vs lands there on every call
+_EXP_ZERO_BEYOND = 746.0
+
+
+@jit(inline=True)
+def stribeck_decay(velocity, stribeck_velocity):
+    """exp(-(v/vs)^2), computed exactly (the shortcut returns the 0.0 exp itself would). [-]"""
+    ratio = velocity / stribeck_velocity
+    square = ratio * ratio
+    if square > _EXP_ZERO_BEYOND:
+        return 0.0
+    return math.exp(-square)
+
+
 @jit(inline=True)
 def stribeck_curve(velocity, coulomb, static, stribeck_velocity):
     """Steady-state sliding friction magnitude Fc + (Fs - Fc) exp(-(v/vs)^2). [N]
@@ -34,8 +50,7 @@ def stribeck_curve(velocity, coulomb, static, stribeck_velocity):
     stribeck_velocity : float
         Stribeck velocity. [m/s]
     """
-    ratio = velocity / stribeck_velocity
-    return coulomb + (static - coulomb) * math.exp(-ratio * ratio)
+    return coulomb + (static - coulomb) * stribeck_decay(velocity, stribeck_velocity)
 
 
 @jit(inline=True)
@@ -60,10 +75,9 @@ def lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity):
 @jit(inline=True)
 def lugre_g_rate(velocity, acceleration, sigma0, coulomb, static, stribeck_velocity):
     """d g / dt along a trajectory, eq. (18). [m/s]"""
-    ratio = velocity / stribeck_velocity
     return (
         -2.0 * (static - coulomb) / (sigma0 * stribeck_velocity * stribeck_velocity)
-        * velocity * acceleration * math.exp(-ratio * ratio)
+        * velocity * acceleration * stribeck_decay(velocity, stribeck_velocity)
     )
 
 
