@@ -102,6 +102,7 @@ def simulate(
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
     commands: Annotated[Optional[str], typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,  # noqa: UP045
+    substeps: Annotated[Optional[int], typer.Option(help="RK4 steps of the plant per control period (default: the parameter file's simulation.substeps).")] = None,  # noqa: UP045
 ) -> None:
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
@@ -110,7 +111,7 @@ def simulate(
     summary = simulate_command(
         out, scenario, preset, plant, controller, gain_set, duration, seed, not no_noise, jobs,
         log_format, trajectory, trajectory_file, speeds, commands, progress_factory=_progress,
-        status=lambda message: typer.echo(message, err=True))
+        status=lambda message: typer.echo(message, err=True), substeps=substeps)
     for finding in summary["findings"]:
         verdict = "holds" if finding["holds"] else "does not hold"
         echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")

@@ -73,7 +73,7 @@ def _sobczyk2016() -> Setup:
         control_period=1e-3,
     )
     plant = Plant(cylinder=cylinder, air=air, valve=valve, friction=bench_friction, sensors=sensors)
-    return Setup(plant=plant, controller=controller, simulation=Simulation(substeps=4))
+    return Setup(plant=plant, controller=controller, simulation=Simulation(substeps=2))
 
 
 _PAPER = {

@@ -31,8 +31,9 @@ def main() -> None:
                header="Controller of the reference tracking dataset: the sobczyk2016 preset\n"
                       "with the schedule compressed (compensation from 4 s, adaptation from 8 s).")
     with tempfile.TemporaryDirectory() as scratch:
+        # 4 RK4 substeps: the default when this dataset was made (now 2)
         simulate_command(Path(scratch), gain_set="5", duration=16.0, seed=0,
-                         controller_file=controller_file)
+                         controller_file=controller_file, substeps=4)
         log = read_log(Path(scratch) / "gain_set_5" / "log.mcap")
         columns = {"time_ns": log.time_ns, **{name: log[name] for name in CHANNELS}}
         write_log(columns, HERE / "log.mcap", parameters=log.parameters)

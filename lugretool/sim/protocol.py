@@ -387,7 +387,8 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
                      noise: bool = True, jobs: int = 1, log_format: str = "mcap",
                      trajectory: str = "sine", trajectory_file: Path | None = None,
                      speeds: str | None = None, commands: str | None = None,
-                     progress_factory=None, status: Callable[[str], None] | None = None) -> dict:
+                     progress_factory=None, status: Callable[[str], None] | None = None,
+                     substeps: int | None = None) -> dict:
     """Everything ``lugretool simulate`` does; returns a summary for the terminal.
 
     ``progress_factory(total_seconds)`` returns a context manager whose value is called with
@@ -396,6 +397,10 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
     import contextlib
 
     setup = load_run_setup(preset_name, plant_file, controller_file)
+    if substeps is not None:
+        from lugretool.sim.run import replace_substeps
+
+        setup = replace_substeps(setup, substeps)
     period = setup.controller.control_period
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
