@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from jit_equivalence import assert_jit_matches_python, public_jitted
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -460,31 +461,14 @@ JIT_TABLE = {
 }
 
 
-def _public_jitted(module):
-    return sorted(
-        name for name, obj in vars(module).items()
-        if not name.startswith("_") and isinstance(obj, numba.core.registry.CPUDispatcher)
-        and obj.py_func.__module__ == module.__name__
-    )
-
-
-def _same(a, b):
-    if isinstance(a, tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    return a == b or abs(a - b) <= 1e-15 * max(abs(a), abs(b))
-
-
 def test_jit_table_covers_every_public_function():
-    assert sorted(JIT_TABLE) == _public_jitted(lugre)
+    assert sorted(JIT_TABLE) == public_jitted(lugre)
 
 
 @pytest.mark.parametrize("name", sorted(JIT_TABLE))
 def test_jitted_equals_python(name):
     """numba (fastmath off) and the interpreter evaluate the same IEEE operations."""
-    function = getattr(lugre, name)
-    for args in JIT_TABLE[name]:
-        compiled, plain = function(*args), function.py_func(*args)
-        assert _same(compiled, plain), (name, args, compiled, plain)
+    assert_jit_matches_python(lugre, name, JIT_TABLE[name])
 
 
 def test_stribeck_and_map_by_hand():

@@ -5,10 +5,10 @@ R = 286.9 J/(kg K), T = 293.15 K.
 
 from __future__ import annotations
 
-import numba
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from jit_equivalence import assert_jit_matches_python, public_jitted
 
 from lugretool.model import pneumatics
 from lugretool.model.pneumatics import (
@@ -144,27 +144,10 @@ JIT_TABLE = {
 }
 
 
-def _public_jitted(module):
-    return sorted(
-        name for name, obj in vars(module).items()
-        if not name.startswith("_") and isinstance(obj, numba.core.registry.CPUDispatcher)
-        and obj.py_func.__module__ == module.__name__
-    )
-
-
-def _same(a, b):
-    if isinstance(a, tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    return a == b or abs(a - b) <= 1e-15 * max(abs(a), abs(b))
-
-
 def test_jit_table_covers_every_public_function():
-    assert sorted(JIT_TABLE) == _public_jitted(pneumatics)
+    assert sorted(JIT_TABLE) == public_jitted(pneumatics)
 
 
 @pytest.mark.parametrize("name", sorted(JIT_TABLE))
 def test_jitted_equals_python(name):
-    function = getattr(pneumatics, name)
-    for args in JIT_TABLE[name]:
-        compiled, plain = function(*args), function.py_func(*args)
-        assert _same(compiled, plain), (name, args, compiled, plain)
+    assert_jit_matches_python(pneumatics, name, JIT_TABLE[name])

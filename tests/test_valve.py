@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from jit_equivalence import assert_jit_matches_python, public_jitted
 
 from lugretool.model import valve
 from lugretool.model.pneumatics import chamber_volumes, flow_pressure_term
@@ -335,32 +335,15 @@ def _jit_table(arrays):
     }
 
 
-def _public_jitted(module):
-    return sorted(
-        name for name, obj in vars(module).items()
-        if not name.startswith("_") and isinstance(obj, numba.core.registry.CPUDispatcher)
-        and obj.py_func.__module__ == module.__name__
-    )
-
-
-def _same(a, b):
-    if isinstance(a, tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    return a == b or abs(a - b) <= 1e-15 * max(abs(a), abs(b))
-
-
 def test_jit_table_covers_every_public_function(valve_arrays):
-    assert sorted(_jit_table(valve_arrays)) == _public_jitted(valve)
+    assert sorted(_jit_table(valve_arrays)) == public_jitted(valve)
 
 
 def test_jitted_equals_python(valve_arrays):
     """numba (fastmath off) and the interpreter give the same numbers (the inversion's Newton
     iteration takes the same path, so its result agrees too)."""
     for name, rows in _jit_table(valve_arrays).items():
-        function = getattr(valve, name)
-        for args in rows:
-            compiled, plain = function(*args), function.py_func(*args)
-            assert _same(compiled, plain), (name, args, compiled, plain)
+        assert_jit_matches_python(valve, name, rows)
 
 
 def test_cubic_row_equals_cubic_of_the_row(valve_arrays):
