@@ -398,6 +398,10 @@ def test_duplicate_log_times(tmp_path):
     ([b'{"x": 1.0, "y": 2}', b'{"x": 3.0, "y": 2}'], [1.0, 3.0]),
     ([b'{"x":1,"s":"a,b"}', b'{"x":2,"s":"c"}'], [1.0, 2.0]),
     ([b'{"x":1,"y":[1,2]}', b'{"x":2,"y":[3]}'], [1.0, 2.0]),
+    # a key that only looks like another, a colon inside a key, a bool among numbers
+    ([b'{"x":1,"y":2}', b'{"x":2,"yy":3}'], [1.0, 2.0]),
+    ([b'{"x":1,"a:b":2}', b'{"x":4,"a:b":5}'], [1.0, 4.0]),
+    ([b'{"x":1,"y":2}', b'{"x":6,"y":true}'], [1.0, 6.0]),
 ])
 def test_json_paths_agree_with_json_loads(tmp_path, payloads, expected):
     p = tmp_path / "j.mcap"

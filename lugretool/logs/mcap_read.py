@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._jit import jit
 from lugretool.errors import LogError
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -732,9 +733,8 @@ def _json_flat_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
     """Compact flat JSON objects with the same keys in the same order and only numbers or
     null as values (what lugretool writes), parsed without building a dict per message.
 
-    Every key is replaced by a one-byte marker; the file is accepted only if what is left
-    besides number characters is exactly the marker sequence repeated once per message.
-    Anything else falls back to json.loads.
+    The key bytes are checked against the first message's keys, in order, for every message
+    (:func:`_flat_json_rows`). Anything else falls back to json.loads.
     """
     if cd.channel.message_encoding != "json" or not cd.payloads:
         return None
@@ -748,24 +748,80 @@ def _json_flat_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
     keys = [json.dumps(k).encode() for k in first]
     n = len(cd.payloads)
     m = len(keys)
-    j = b"".join(cd.payloads)
-    j = j.replace(b"{" + keys[0] + b":", b"\x01")
-    for i, k in enumerate(keys[1:], 2):
-        j = j.replace(b"," + k + b":", bytes([i]))
-    j = j.replace(b"}", b"\x00")
-    skeleton = bytes(range(1, m + 1)) + b"\x00"
-    if j.translate(None, _JSON_VALUE_CHARS) != skeleton * n:
-        return None
-    # one CSV row per message: the first marker vanishes, the others become commas
-    table = bytearray(range(256))
-    for c in range(2, m + 1):
-        table[c] = ord(",")
-    table[0] = ord("\n")
-    body = j.translate(bytes(table), b"\x01")
+    template = b"{" + b",".join(k + b":" for k in keys) + b"}"
+    bodies = []
+    for start in range(0, n, _JSON_BATCH):
+        batch = cd.payloads[start:start + _JSON_BATCH]
+        body = _flat_json_rows(b"".join(batch), template, len(batch))
+        if body is None:
+            return None
+        bodies.append(body)
+    body = b"".join(bodies)
     vals = _parse_rows(body, n, m)
     if vals is None:
         return None
     return {json.loads(k): np.ascontiguousarray(vals[:, i]) for i, k in enumerate(keys)}
+
+
+_JSON_BATCH = 50_000
+_VALUE_BYTE = np.zeros(256, dtype=np.bool_)
+_VALUE_BYTE[np.frombuffer(_JSON_VALUE_CHARS, dtype=np.uint8)] = True
+
+
+@jit
+def _flat_json_kernel(raw, template, is_value_byte, out):
+    """Walk concatenated flat JSON objects once: every byte outside the values must follow
+    ``template`` (``{"k1":,"k2":}``) cyclically; value bytes (after ``:``, up to ``,`` or
+    ``}``) must be number characters and are copied to ``out``, with ``,`` between values and
+    a newline per object. Returns (bytes written, objects seen), or (-1, -1) on any deviation.
+    """
+    size = template.shape[0]
+    t = 0
+    written = 0
+    objects = 0
+    in_value = False
+    value_length = 0
+    for i in range(raw.shape[0]):
+        c = raw[i]
+        if in_value:
+            if c == 44 or c == 125:  # "," or "}" ends the value
+                if value_length == 0 or template[t] != c:
+                    return -1, -1
+                in_value = False
+                out[written] = 10 if c == 125 else 44
+                written += 1
+                t += 1
+                if t == size:
+                    t = 0
+                    objects += 1
+            elif is_value_byte[c]:
+                out[written] = c
+                written += 1
+                value_length += 1
+            else:
+                return -1, -1
+        else:
+            if template[t] != c:
+                return -1, -1
+            t += 1
+            if c == 58:  # ":" starts a value
+                in_value = True
+                value_length = 0
+    if in_value or t != 0:
+        return -1, -1
+    return written, objects
+
+
+def _flat_json_rows(joined: bytes, template: bytes, count: int) -> bytes | None:
+    """``count`` concatenated flat JSON objects -> CSV rows of their values, or None when
+    any object differs from ``template`` (same keys, same order, numbers or null only)."""
+    raw = np.frombuffer(joined, dtype=np.uint8)
+    out = np.empty(raw.size, dtype=np.uint8)
+    written, objects = _flat_json_kernel(raw, np.frombuffer(template, dtype=np.uint8),
+                                         _VALUE_BYTE, out)
+    if written < 0 or objects != count:
+        return None
+    return out[:written].tobytes()
 
 
 def _parse_rows(body: bytes, n: int, m: int) -> np.ndarray | None:
