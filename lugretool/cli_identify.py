@@ -33,10 +33,9 @@ _Preset = Annotated[str, typer.Option(help="base preset when neither the logs no
 
 
 def _mapping(mapping_file, mapping, units):
-    if mapping_file is not None:
-        return mapping_file
-    entries = list(mapping or []) + list(units or [])
-    return entries or None
+    from lugretool.logs import mapping_from_options
+
+    return mapping_from_options(mapping, units, mapping_file)
 
 
 def _print(result) -> None:

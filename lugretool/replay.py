@@ -405,20 +405,10 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
             raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
         if len(bounds) != 3:
             raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
-    mapping_spec = mapping_strings(list(mapping), list(units))
+    from lugretool.logs import mapping_from_options
+
+    mapping_spec = mapping_from_options(mapping, units)
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width,
                "upper_bounds": bounds}
     return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec, window,
                        jobs, use_log_parameters, **{k: v for k, v in options.items() if v is not None})
-
-
-def mapping_strings(maps: list[str], units: list[str]) -> list[str] | None:
-    """``--map name=channel`` and ``--unit name=unit`` options as the strings
-    :func:`lugretool.logs.load_mapping` takes (``name.unit=unit`` for units), or None."""
-    entries = list(maps)
-    for text in units:
-        name, _, unit = text.partition("=")
-        if not unit.strip():
-            raise UsageError(f"--unit {text!r} must look like pressure_1=bar")
-        entries.append(f"{name.strip()}.unit={unit.strip()}")
-    return entries or None

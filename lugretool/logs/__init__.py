@@ -4,7 +4,13 @@ SI units, one time base), validate them, write and convert them, recover cut-off
 
 from lugretool.logs.benchlog import BenchLog, LogWarning
 from lugretool.logs.info import format_info, log_info
-from lugretool.logs.mapping import ATMOSPHERIC_PRESSURE, Mapping, load_mapping, parse_unit
+from lugretool.logs.mapping import (
+    ATMOSPHERIC_PRESSURE,
+    Mapping,
+    load_mapping,
+    mapping_from_options,
+    parse_unit,
+)
 from lugretool.logs.mcap_read import RawMessage, iter_raw_messages, scan_mcap
 from lugretool.logs.read import READERS, read_log
 from lugretool.logs.recover import recover_mcap
@@ -21,6 +27,7 @@ __all__ = [
     "format_info",
     "iter_raw_messages",
     "load_mapping",
+    "mapping_from_options",
     "log_info",
     "parse_unit",
     "read_log",

@@ -301,3 +301,24 @@ def _validate(m: Mapping) -> None:
         m.unit(name)  # raises for unknown units
     if not np.isfinite(m.atmospheric_pressure) or m.atmospheric_pressure <= 0:
         raise LogError(f"{m.where}: atmospheric_pressure must be a positive number of Pa")
+
+
+def mapping_from_options(maps=(), units=(), mapping_file=None):
+    """What ``--map name=channel``, ``--unit name=unit`` and ``--mapping FILE`` options mean,
+    in the form :func:`load_mapping` (and ``read_log``) take: the file, or the strings with
+    each unit written ``name.unit=unit``; None when nothing was given."""
+    if mapping_file is not None:
+        if maps or units:
+            from lugretool.errors import UsageError
+
+            raise UsageError("give either --mapping FILE or --map/--unit options, not both")
+        return str(mapping_file)
+    entries = list(maps or [])
+    for text in units or []:
+        name, _, unit = text.partition("=")
+        if not name.strip() or not unit.strip():
+            from lugretool.errors import UsageError
+
+            raise UsageError(f"--unit {text!r} must look like pressure_1=bar")
+        entries.append(f"{name.strip()}.unit={unit.strip()}")
+    return entries or None

@@ -20,7 +20,6 @@ import math
 
 from lugretool._jit import jit
 
-
 #: exp(-x) is exactly 0.0 in double precision for every x beyond this (it underflows past the
 #: subnormals near 745.13); libm's underflow path is several times slower than a normal exp,
 #: and sliding at v >> vs lands there on every call

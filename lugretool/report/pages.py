@@ -9,7 +9,6 @@ from pathlib import Path
 
 from lugretool._io import atomic_write_text
 
-
 _NUMBER = re.compile(r"^[-+]?[0-9.,eE+\- %\[\]]+$")
 
 
