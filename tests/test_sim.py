@@ -217,3 +217,15 @@ def test_cli_simulate_smoke(tmp_path):
     missing = runner.invoke(app, ["simulate", "--plant", str(tmp_path / "none.toml"),
                                   "--out", str(tmp_path / "y")])
     assert missing.exit_code == 1 and "none.toml" in missing.output
+
+
+def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path):
+    """--jobs 2 runs gain sets in separate processes; for a seed the results are the same."""
+    serial = run_protocol(setup, tmp_path / "serial", gain_sets=[1, 2], duration=2.0,
+                          log_format="parquet", write_report=False)
+    parallel = run_protocol(setup, tmp_path / "parallel", gain_sets=[1, 2], duration=2.0,
+                            log_format="parquet", jobs=2, write_report=False)
+    for number in (1, 2):
+        for name in ("position", "valve_command", "sigma1_hat"):
+            np.testing.assert_array_equal(serial.results[number][name],
+                                          parallel.results[number][name])
