@@ -138,6 +138,8 @@ def replay(
     unit: Annotated[Optional[list[str]], typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")] = None,  # noqa: UP045
     jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
     ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
+    compensation_start: Annotated[Optional[float], typer.Option(help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel.")] = None,  # noqa: UP045
+    adaptation_start: Annotated[Optional[float], typer.Option(help="Schedule: adaptation from this time [s].")] = None,  # noqa: UP045
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
@@ -147,7 +149,8 @@ def replay(
         logs, out, preset_name=preset, plant_file=plant, controller_file=controller, law=law,
         compare=compare, leakage_rate=leakage_rate, deadzone_width=deadzone_width,
         upper_bounds=upper_bounds, window=window, mapping=map_ or [],
-        units=unit or [], jobs=jobs, use_log_parameters=not ignore_log_parameters)
+        units=unit or [], jobs=jobs, use_log_parameters=not ignore_log_parameters,
+        compensation_start=compensation_start, adaptation_start=adaptation_start)
     for row in outcome.overview:
         drifting = [n for n in ("sigma0_hat", "sigma1_hat", "sigma2_hat") if row[f"{n}_monotonic"]]
         echo(f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "

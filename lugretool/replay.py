@@ -114,8 +114,13 @@ def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
 
 
 def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
-                   controller_override: Controller | None = None) -> ReplayInputs:
-    """Check and align a log for replay; raise ``LogError`` naming what is missing."""
+                   controller_override: Controller | None = None,
+                   schedule: tuple[float, float] | None = None) -> ReplayInputs:
+    """Check and align a log for replay; raise ``LogError`` naming what is missing.
+
+    ``schedule`` (compensation start, adaptation start) [s] replaces the log's ``mode``
+    channel and the controller's schedule.
+    """
     notes: list[str] = []
     if use_log_parameters:
         setup, found = _log_setup(log, setup)
@@ -124,6 +129,10 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
     if controller_override is not None:
         setup = dataclasses.replace(setup, controller=controller_override)
         notes.append("controller parameters from the --controller file")
+    if schedule is not None:
+        controller = dataclasses.replace(setup.controller, compensation_start=schedule[0],
+                                         adaptation_start=schedule[1])
+        setup = dataclasses.replace(setup, controller=controller)
     if "position_ref" not in log.columns:
         raise LogError(f"{log.source}: replay needs the reference trajectory: no channel "
                        "'position_ref' (map it with --map position_ref=<channel>)")
@@ -170,7 +179,7 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
     if "acceleration_ref" not in columns:
         columns["acceleration_ref"] = _central_derivative(columns["velocity_ref"], period)
         notes.append("acceleration_ref from central differences of velocity_ref")
-    if "mode" in columns:
+    if "mode" in columns and schedule is None:
         mode = columns["mode"]
         if not np.all(np.isin(mode, (0.0, 1.0, 2.0))):
             bad = int(np.nonzero(~np.isin(mode, (0.0, 1.0, 2.0)))[0][0])
@@ -305,11 +314,12 @@ class ReplayOutcome:
 
 
 def _replay_one(args):
-    path, mapping, setup, controller_override, laws, law_options, window, out, use_log = args
+    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log,
+     schedule) = args
     from lugretool.logs import read_log
 
     log = read_log(path, mapping, required=("position", "position_ref"))
-    inputs = prepare_inputs(log, setup, use_log, controller_override)
+    inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
     results = {}
     for law in laws:
         result = replay_inputs(inputs, law, window, **law_options)
@@ -322,7 +332,8 @@ def _replay_one(args):
 
 def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[str] | None = None,
                 controller_override: Controller | None = None, mapping=None, window: float = 15.0,
-                jobs: int = 1, use_log_parameters: bool = True, **law_options) -> ReplayOutcome:
+                jobs: int = 1, use_log_parameters: bool = True,
+                schedule: tuple[float, float] | None = None, **law_options) -> ReplayOutcome:
     """Replay each log with each law; write per-log reports and one overview.
 
     With one log the outputs go to ``out``; with several, to ``out/<log stem>/`` each, and
@@ -347,7 +358,7 @@ def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[s
     for path, stem in zip(paths, stems, strict=True):
         target = out if len(paths) == 1 else out / stem
         tasks.append((path, mapping, setup, controller_override, law_list, law_options, window,
-                      target, use_log_parameters))
+                      target, use_log_parameters, schedule))
     results: dict[str, dict[str, ReplayResult]] = {}
     files: list[Path] = []
     if jobs > 1 and len(tasks) > 1:
@@ -385,7 +396,9 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
                    law: str | None = None, compare: str | None = None,
                    leakage_rate: float | None = None, deadzone_width: float | None = None,
                    upper_bounds: str | None = None, window: float = 15.0, mapping=(),
-                   units=(), jobs: int = 1, use_log_parameters: bool = True) -> ReplayOutcome:
+                   units=(), jobs: int = 1, use_log_parameters: bool = True,
+                   compensation_start: float | None = None,
+                   adaptation_start: float | None = None) -> ReplayOutcome:
     """Everything ``lugretool replay`` does, from its option values."""
     from lugretool.params import load_setup, preset
 
@@ -410,5 +423,15 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
     mapping_spec = mapping_from_options(mapping, units)
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width,
                "upper_bounds": bounds}
+    schedule = None
+    if compensation_start is not None or adaptation_start is not None:
+        if compensation_start is None or adaptation_start is None:
+            raise UsageError("give both --compensation-start and --adaptation-start")
+        if not 0.0 <= compensation_start <= adaptation_start:
+            raise UsageError(f"the schedule needs 0 <= --compensation-start "
+                             f"({compensation_start:g} s) <= --adaptation-start "
+                             f"({adaptation_start:g} s)")
+        schedule = (compensation_start, adaptation_start)
     return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec, window,
-                       jobs, use_log_parameters, **{k: v for k, v in options.items() if v is not None})
+                       jobs, use_log_parameters, schedule,
+                       **{k: v for k, v in options.items() if v is not None})

@@ -141,3 +141,17 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
     assert bad.exit_code == 2 and "unknown adaptation law" in bad.output
     missing = runner.invoke(app, ["replay", str(tmp_path / "none.mcap")])
     assert missing.exit_code == 1 and "none.mcap" in missing.output
+
+
+def test_schedule_options_replace_the_mode_channel(simulated_log, tmp_path):
+    """--compensation-start/--adaptation-start: adapting from 0 s moves the estimates earlier
+    than the logged schedule (adaptation from 2 s) did."""
+    outcome = replay.replay_command([simulated_log], tmp_path, compensation_start=0.0,
+                                    adaptation_start=0.0)
+    result = outcome.results[str(simulated_log)]["paper"]
+    assert np.all(result.inputs.modes == 2)
+    assert result.estimates["sigma1_hat"][1500] != 93.1  # 1.5 s: the log's schedule had not adapted yet
+    with pytest.raises(UsageError, match="both"):
+        replay.replay_command([simulated_log], tmp_path, adaptation_start=3.0)
+    with pytest.raises(UsageError, match="schedule"):
+        replay.replay_command([simulated_log], tmp_path, compensation_start=4.0, adaptation_start=3.0)
