@@ -135,11 +135,25 @@ class ProtocolOutcome:
     files: list[Path]
 
 
-def _simulate_gain_set(args):
+def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
     setup, number, duration, seed, noise, trajectory = args
     scenario = scenarios.tracking(duration=duration, period=setup.controller.control_period,
                                   trajectory=trajectory)
-    return number, simulate(with_gain_set(setup, number), scenario, seed=seed, noise=noise)
+    return number, simulate(with_gain_set(setup, number), scenario, seed=seed, noise=noise,
+                            progress=_increments(progress))
+
+
+def _increments(progress: Callable[[float], None] | None):
+    """Turn a callback of simulated seconds done so far into one of increments."""
+    if progress is None:
+        return None
+    done = [0.0]
+
+    def step(t: float) -> None:
+        progress(t - done[0])
+        done[0] = t
+
+    return step
 
 
 def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult]) -> list[dict]:
@@ -258,22 +272,8 @@ def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.
                     progress(duration)
     else:
         for task in tasks:
-            if progress is not None:
-                done = [0.0]
-
-                def step(t, done=done):
-                    progress(t - done[0])
-                    done[0] = t
-
-                scenario = scenarios.tracking(duration=duration,
-                                              period=setup.controller.control_period,
-                                              trajectory=trajectory)
-                number = task[1]
-                results[number] = simulate(with_gain_set(setup, number), scenario, seed=seed,
-                                           noise=noise, progress=step)
-            else:
-                number, result = _simulate_gain_set(task)
-                results[number] = result
+            number, result = _simulate_gain_set(task, progress)
+            results[number] = result
     files: list[Path] = []
     metrics = {}
     for n in numbers:
@@ -302,14 +302,7 @@ def run_scenario(setup: Setup, scenario: scenarios.Scenario, out: Path, seed: in
     """Run one scenario and write ``<out>/log.<format>`` and ``<out>/metrics.json``."""
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
-    last = [0.0]
-
-    def step(t):
-        if progress is not None:
-            progress(t - last[0])
-        last[0] = t
-
-    result = simulate(setup, scenario, seed=seed, noise=noise, progress=step)
+    result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(progress))
     out = Path(out)
     files = [write_run_log(result, out / f"log.{log_format}")]
     metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
