@@ -139,9 +139,10 @@ def velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics, comma
 def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_cubics, filter_coefficients,
                 kind, pi_gains, substeps, position_noise, position_resolution, pressure_noise,
                 times, references, modes, noise, plant_state, observer_state, filter_state,
-                loop_state, out):
-    """Run the bench loop over ``times`` (n,) and write the records into ``out`` (N_COLUMNS, n),
-    one contiguous row per signal of ``COLUMNS``.
+                loop_state, out, offset):
+    """Run the bench loop over ``times`` (n,) and write the records into columns
+    ``offset .. offset + n`` of ``out`` (N_COLUMNS, total), one contiguous row per signal of
+    ``COLUMNS`` (a C-contiguous array: the writes need no generic strides).
 
     Parameters
     ----------
@@ -180,10 +181,10 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
         mode = modes[k]
         if mode < 0:
             mode = scheduled_mode(times[k], ctrl.compensation_start, ctrl.adaptation_start)
-        out[6, k] = observer_state[1]
-        out[7, k] = observer_state[2]
-        out[8, k] = observer_state[3]
-        out[9, k] = observer_state[0]
+        out[6, offset + k] = observer_state[1]
+        out[7, offset + k] = observer_state[2]
+        out[8, offset + k] = observer_state[3]
+        out[9, offset + k] = observer_state[0]
         if kind == CASCADE:
             command, friction_hat, _ = controller_step(
                 observer_state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode,
@@ -200,20 +201,20 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
             command = min(max(references[k, 0], -1.0), 1.0)
             friction_hat = 0.0
         true_friction, _ = friction_force(plant, plant_state[V], plant_state[Z])
-        out[0, k] = position
-        out[1, k] = velocity
-        out[2, k] = acceleration
-        out[3, k] = pressure_1
-        out[4, k] = pressure_2
-        out[5, k] = command
-        out[10, k] = friction_hat
-        out[11, k] = plant_state[Y]
-        out[12, k] = plant_state[V]
-        out[13, k] = plant_state[P1]
-        out[14, k] = plant_state[P2]
-        out[15, k] = plant_state[Z]
-        out[16, k] = 0.0 if blocked else true_friction
-        out[17, k] = mode
+        out[0, offset + k] = position
+        out[1, offset + k] = velocity
+        out[2, offset + k] = acceleration
+        out[3, offset + k] = pressure_1
+        out[4, offset + k] = pressure_2
+        out[5, offset + k] = command
+        out[10, offset + k] = friction_hat
+        out[11, offset + k] = plant_state[Y]
+        out[12, offset + k] = plant_state[V]
+        out[13, offset + k] = plant_state[P1]
+        out[14, offset + k] = plant_state[P2]
+        out[15, offset + k] = plant_state[Z]
+        out[16, offset + k] = 0.0 if blocked else true_friction
+        out[17, offset + k] = mode
         for _ in range(substeps):
             rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command,
                      blocked, h)

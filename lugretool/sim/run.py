@@ -123,7 +123,7 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
             pv, cv, velocity_cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
             pos_noise, resolution, p_noise, times[start:stop], scenario.references[start:stop],
             modes[start:stop], draws[start:stop], plant_state, observer_state, filter_state,
-            loop_state, out[:, start:stop])
+            loop_state, out, start)
         if status == DIVERGED:
             k = start + index
             t = times[k] if k < n else times[-1] + period
