@@ -59,21 +59,11 @@ def atomic_write_with(path: str | Path, write: Callable[[BinaryIO], object],
                       error: type[LugretoolError] = LugretoolError) -> Path:
     """Call ``write(f)`` on a temporary binary file beside ``path``, fsync it, then rename it
     onto ``path``. On any failure the temporary file is removed."""
-    path = Path(path)
-    handle, temporary = _temporary_beside(path, error)
-    try:
-        with os.fdopen(handle, "wb") as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(temporary, path)
-    except OSError as err:
-        temporary.unlink(missing_ok=True)
-        raise error(f"cannot write {path}: {err.strerror or err}") from None
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    return path
+    with atomic_path(Path(path), error) as temporary, open(temporary, "wb") as f:
+        write(f)
+        f.flush()
+        os.fsync(f.fileno())
+    return Path(path)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes,

@@ -289,16 +289,18 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 
 def _mapping(entry: Entry, where: str, base: Path):
+    from lugretool.logs import mapping_from_options
+
     o = entry.options
-    if "mapping" in o:
-        if not isinstance(o["mapping"], str):
-            raise ManifestError(f"{where}: option mapping must be a path")
-        return str(base / o["mapping"])
-    if "map" in o:
-        if not isinstance(o["map"], list):
-            raise ManifestError(f"{where}: option map must be a list of name=channel strings")
-        return list(o["map"])
-    return None
+    if "mapping" in o and not isinstance(o["mapping"], str):
+        raise ManifestError(f"{where}: option mapping must be a path")
+    if "map" in o and not (isinstance(o["map"], list) and all(isinstance(x, str) for x in o["map"])):
+        raise ManifestError(f"{where}: option map must be a list of name=channel strings")
+    mapping_file = base / o["mapping"] if "mapping" in o else None
+    try:
+        return mapping_from_options(o.get("map", []), (), mapping_file)
+    except UsageError as err:
+        raise ManifestError(f"{where}: {err}") from None
 
 
 _RUNNERS = {

@@ -16,7 +16,7 @@ from lugretool._jit import jit
 from lugretool.model.lugre import MODEL_CODES, continuous_z_accel, continuous_z_rate
 from lugretool.model.pneumatics import chamber_volumes, motion_pressure_term
 from lugretool.model.valve import command_for_demand
-from lugretool.params import Controller, Plant
+from lugretool.params import Controller, Plant, Valve
 
 LAW_CODES = {"paper": 0, "projection": 1, "leakage": 2, "deadzone": 3}
 MODE_NONE, MODE_FIXED, MODE_ADAPTIVE = 0, 1, 2
@@ -91,9 +91,9 @@ def plant_vector(plant: Plant) -> PlantVector:
     )
 
 
-def valve_arrays(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def valve_arrays(valve: Valve) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(max_flow (4,), pressure cubics (4, 4), command cubics (4, 4)) in process order."""
-    processes = plant.valve.processes
+    processes = valve.processes
     max_flow = np.array([p.max_flow for p in processes])
     pressure = np.array([p.pressure_cubic for p in processes])
     command = np.array([p.command_cubic for p in processes])

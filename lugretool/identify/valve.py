@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from lugretool._jit import jit
+from lugretool.control import valve_arrays
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.friction import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.model.pneumatics import chamber_flow_from_pressure
@@ -99,10 +100,7 @@ def process_flow(valve: Valve, process: str, pressure, command_magnitude, air) -
     :func:`~lugretool.model.valve.command_factor`, i.e. exactly as the simulator does
     (dead zone, no flow once the source is exhausted).
     """
-    procs = valve.processes
-    max_flow = np.array([p.max_flow for p in procs])
-    pc = np.array([p.pressure_cubic for p in procs])
-    cc = np.array([p.command_cubic for p in procs])
+    max_flow, pc, cc = valve_arrays(valve)
     p = np.ascontiguousarray(pressure, dtype=np.float64)
     u = np.ascontiguousarray(command_magnitude, dtype=np.float64)
     out = np.empty_like(p)

@@ -30,7 +30,7 @@ def reference_trajectory(setup: Setup, commands: np.ndarray, initial_state: np.n
         y [m], v [m/s], p1 [Pa], p2 [Pa], z [m] at t = 0.
     """
     pv = plant_vector(setup.plant)
-    max_flow, fp, fu = valve_arrays(setup.plant)
+    max_flow, fp, fu = valve_arrays(setup.plant.valve)
     period = setup.controller.control_period
     if atol is None:
         atol = np.array([1e-12, 1e-11, 1e-6, 1e-6, 1e-15])

@@ -65,7 +65,7 @@ def _kernel_inputs(setup: Setup, noise: bool):
                                        sensors.cutoff_frequency, sensors.damping_ratio)
     amplitudes = ((sensors.position_noise, sensors.position_resolution, sensors.pressure_noise)
                   if noise else (0.0, 0.0, 0.0))
-    return plant_vector(plant), controller_vector(controller), valve_arrays(plant), filt, amplitudes
+    return plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt, amplitudes
 
 
 def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
