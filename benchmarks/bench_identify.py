@@ -62,32 +62,44 @@ def main() -> None:
 
         def friction_in_memory():
             plateaus = plateaus_of_log(sweep, mass=cyl.moving_mass, area=cyl.area)
-            fit_static_friction([p.velocity for p in plateaus], [p.friction for p in plateaus],
-                                prior=setup.plant.friction)
+            fit_static_friction(
+                [p.velocity for p in plateaus], [p.friction for p in plateaus], prior=setup.plant.friction
+            )
 
         def valve_in_memory():
-            samples = flow_samples(valve.time_s, valve["pressure_1"], valve["pressure_2"],
-                                   valve["valve_command"], cylinder=cyl, air=air,
-                                   position=valve["position"])
+            samples = flow_samples(
+                valve.time_s,
+                valve["pressure_1"],
+                valve["pressure_2"],
+                valve["valve_command"],
+                cylinder=cyl,
+                air=air,
+                position=valve["position"],
+            )
             fit_valve_flows(samples, base=setup.plant.valve)
 
         friction_in_memory()  # compile the jitted helpers once
         valve_in_memory()
         rows = [
-            ("friction, 300 s log in memory", _median(friction_in_memory, args.repeats),
-             FRICTION_TARGET),
+            ("friction, 300 s log in memory", _median(friction_in_memory, args.repeats), FRICTION_TARGET),
             ("valve, 60 s test in memory", _median(valve_in_memory, args.repeats), VALVE_TARGET),
             ("read 300 s MCAP", _median(lambda: read_log(sweep_path), args.repeats), None),
             ("read 60 s MCAP", _median(lambda: read_log(valve_path), args.repeats), None),
-            ("identify_friction (read + fit + write)",
-             _median(lambda: identify_friction([sweep_path], out=tmp / "f.toml"), args.repeats),
-             None),
-            ("identify_valve (read + fit + write)",
-             _median(lambda: identify_valve([valve_path], out=tmp / "v.toml"), args.repeats),
-             None),
+            (
+                "identify_friction (read + fit + write)",
+                _median(lambda: identify_friction([sweep_path], out=tmp / "f.toml"), args.repeats),
+                None,
+            ),
+            (
+                "identify_valve (read + fit + write)",
+                _median(lambda: identify_valve([valve_path], out=tmp / "v.toml"), args.repeats),
+                None,
+            ),
         ]
-        print(f"samples: sweep {len(sweep)} ({sweep.duration_s:.0f} s), valve {len(valve)} "
-              f"({valve.duration_s:.0f} s); median of {args.repeats}")
+        print(
+            f"samples: sweep {len(sweep)} ({sweep.duration_s:.0f} s), valve {len(valve)} "
+            f"({valve.duration_s:.0f} s); median of {args.repeats}"
+        )
         for label, seconds, target in rows:
             ratio = f"{seconds / target:.2f} of the {target:g} s target" if target else ""
             print(f"{label:42s} {seconds:8.3f} s  {ratio}")

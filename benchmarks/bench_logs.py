@@ -29,9 +29,14 @@ MSGDEF = "\n".join(f"float64 {f}" for f in FIELDS)
 def make_data(n: int) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     rng = np.random.default_rng(0)
     t = np.arange(n, dtype=np.int64) * 1_000_000 + 1_700_000_000_000_000_000
-    cols = {"position": rng.uniform(0, 0.2, n), "velocity": rng.normal(0, 0.1, n),
-            "pressure_1": rng.uniform(1e5, 7e5, n), "pressure_2": rng.uniform(1e5, 7e5, n),
-            "valve_command": rng.uniform(-1, 1, n), "force": rng.normal(0, 50, n)}
+    cols = {
+        "position": rng.uniform(0, 0.2, n),
+        "velocity": rng.normal(0, 0.1, n),
+        "pressure_1": rng.uniform(1e5, 7e5, n),
+        "pressure_2": rng.uniform(1e5, 7e5, n),
+        "valve_command": rng.uniform(-1, 1, n),
+        "force": rng.normal(0, 50, n),
+    }
     return t, cols
 
 
@@ -43,8 +48,7 @@ def write_cdr(path: Path, t: np.ndarray, cols: dict[str, np.ndarray]) -> None:
         schema = w.register_msgdef("lugretool_msgs/msg/Sample", MSGDEF)
         rows = np.column_stack([cols[k] for k in FIELDS]).tolist()
         for ti, row in zip(t.tolist(), rows, strict=True):
-            w.write_message("/sample", schema, dict(zip(FIELDS, row, strict=True)),
-                            log_time=ti, publish_time=ti)
+            w.write_message("/sample", schema, dict(zip(FIELDS, row, strict=True)), log_time=ti, publish_time=ti)
         w.finish()
 
 
@@ -116,8 +120,10 @@ def main() -> None:
     print(f"median of {rep} repeats, {n} samples")
     for what, ours_s, other, other_s, ratio, target in rows:
         label = "speed-up" if what != "CSV" else "slowdown"
-        print(f"  {what:15s} read_log {ours_s:7.3f} s   {other} {other_s:7.3f} s   "
-              f"{label} {ratio:5.2f}x   target {target}")
+        print(
+            f"  {what:15s} read_log {ours_s:7.3f} s   {other} {other_s:7.3f} s   "
+            f"{label} {ratio:5.2f}x   target {target}"
+        )
 
 
 if __name__ == "__main__":

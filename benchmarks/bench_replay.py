@@ -28,11 +28,27 @@ def main() -> None:
 
     setup = preset("sobczyk2016")
     result = simulate(setup, scenarios.tracking(duration=300.0))
-    columns = {name: result[name] for name in ("position", "velocity", "acceleration",
-                                               "position_ref", "velocity_ref",
-                                               "acceleration_ref", "pressure_1", "pressure_2")}
-    inputs = ReplayInputs("benchmark", np.rint(result.time * 1e9).astype(np.int64), result.time,
-                          columns, result["mode"].astype(np.int64), setup)
+    columns = {
+        name: result[name]
+        for name in (
+            "position",
+            "velocity",
+            "acceleration",
+            "position_ref",
+            "velocity_ref",
+            "acceleration_ref",
+            "pressure_1",
+            "pressure_2",
+        )
+    }
+    inputs = ReplayInputs(
+        "benchmark",
+        np.rint(result.time * 1e9).astype(np.int64),
+        result.time,
+        columns,
+        result["mode"].astype(np.int64),
+        setup,
+    )
     replay_inputs(inputs)  # warm-up: compile
     times = []
     for _ in range(args.repeats):
@@ -41,14 +57,18 @@ def main() -> None:
         times.append(time.perf_counter() - start)
     seconds = statistics.median(times)
     n = result.time.size
-    print(f"replay of {n} samples: {seconds * 1e3:.1f} ms (median of {args.repeats}), "
-          f"{n / seconds / 1e6:.1f} million samples/s (target >= 5), including window "
-          "statistics and drift diagnostics")
+    print(
+        f"replay of {n} samples: {seconds * 1e3:.1f} ms (median of {args.repeats}), "
+        f"{n / seconds / 1e6:.1f} million samples/s (target >= 5), including window "
+        "statistics and drift diagnostics"
+    )
     start = time.perf_counter()
     simulate(setup, scenarios.tracking(duration=300.0))
     sim_seconds = time.perf_counter() - start
-    print(f"simulator on the same scenario: {n / sim_seconds / 1e6:.2f} million samples/s; "
-          f"replay/simulate speed ratio {sim_seconds / seconds:.1f}")
+    print(
+        f"simulator on the same scenario: {n / sim_seconds / 1e6:.2f} million samples/s; "
+        f"replay/simulate speed ratio {sim_seconds / seconds:.1f}"
+    )
 
 
 if __name__ == "__main__":

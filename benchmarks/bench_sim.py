@@ -41,8 +41,7 @@ def median_time(function, repeats: int) -> float:
 def first_step_seconds(cache_dir: str) -> float:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", FIRST_STEP], check=True, env=env,
-                   capture_output=True, text=True)
+    subprocess.run([sys.executable, "-c", FIRST_STEP], check=True, env=env, capture_output=True, text=True)
     return time.perf_counter() - start
 
 
@@ -68,8 +67,10 @@ def main() -> None:
 
     protocol_seconds = median_time(protocol, args.repeats)
     simulated = 300.0 * len(GAIN_SETS)
-    print(f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
-          f"{args.repeats}), real-time factor {simulated / protocol_seconds:.0f} (target >= 1000)")
+    print(
+        f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
+        f"{args.repeats}), real-time factor {simulated / protocol_seconds:.0f} (target >= 1000)"
+    )
 
     short = scenarios.tracking(duration=10.0)
     result = simulate(setup, short)
@@ -77,16 +78,20 @@ def main() -> None:
     initial = initial_plant_state(setup, short.initial_position)
     commands = result["valve_command"]
     reference_seconds = median_time(lambda: reference_trajectory(setup, commands, initial), 1)
-    print(f"10 s scenario: kernel {kernel_seconds * 1e3:.1f} ms, scipy solve_ivp reference "
-          f"{reference_seconds:.2f} s, ratio {reference_seconds / kernel_seconds:.0f} "
-          "(target >= 100)")
+    print(
+        f"10 s scenario: kernel {kernel_seconds * 1e3:.1f} ms, scipy solve_ivp reference "
+        f"{reference_seconds:.2f} s, ratio {reference_seconds / kernel_seconds:.0f} "
+        "(target >= 100)"
+    )
 
     with tempfile.TemporaryDirectory() as cache:
         cold = first_step_seconds(cache)
         warm = statistics.median(first_step_seconds(cache) for _ in range(args.repeats))
-    print(f"fresh process to first simulated step: cold cache {cold:.2f} s, warm cache "
-          f"{warm:.2f} s (median of {args.repeats}; target <= 2 s warm); compile share "
-          f"{cold - warm:.2f} s")
+    print(
+        f"fresh process to first simulated step: cold cache {cold:.2f} s, warm cache "
+        f"{warm:.2f} s (median of {args.repeats}; target <= 2 s warm); compile share "
+        f"{cold - warm:.2f} s"
+    )
 
 
 if __name__ == "__main__":

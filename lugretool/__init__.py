@@ -2,7 +2,7 @@
 
 __version__ = "0.1.0.dev0"
 
-from lugretool.errors import (  # noqa: E402
+from lugretool.errors import (
     LogError,
     LugretoolError,
     ParameterError,

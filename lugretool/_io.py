@@ -55,8 +55,9 @@ def atomic_path(path: Path, error: type[LugretoolError] = LugretoolError) -> Ite
         raise
 
 
-def atomic_write_with(path: str | Path, write: Callable[[BinaryIO], object],
-                      error: type[LugretoolError] = LugretoolError) -> Path:
+def atomic_write_with(
+    path: str | Path, write: Callable[[BinaryIO], object], error: type[LugretoolError] = LugretoolError
+) -> Path:
     """Call ``write(f)`` on a temporary binary file beside ``path``, fsync it, then rename it
     onto ``path``. On any failure the temporary file is removed."""
     with atomic_path(Path(path), error) as temporary, open(temporary, "wb") as f:
@@ -66,11 +67,9 @@ def atomic_write_with(path: str | Path, write: Callable[[BinaryIO], object],
     return Path(path)
 
 
-def atomic_write_bytes(path: str | Path, data: bytes,
-                       error: type[LugretoolError] = LugretoolError) -> Path:
+def atomic_write_bytes(path: str | Path, data: bytes, error: type[LugretoolError] = LugretoolError) -> Path:
     return atomic_write_with(path, lambda f: f.write(data), error)
 
 
-def atomic_write_text(path: str | Path, text: str,
-                      error: type[LugretoolError] = LugretoolError) -> Path:
+def atomic_write_text(path: str | Path, text: str, error: type[LugretoolError] = LugretoolError) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"), error)

@@ -215,7 +215,8 @@ def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> d
     if len(result.levels) > 1:
         ordered = sorted(result.levels, key=lambda lv: lv.pressure)
         quantities["friction_rises_with_pressure"] = bool(
-            all(b.coulomb > a.coulomb for a, b in zip(ordered[:-1], ordered[1:], strict=True)))
+            all(b.coulomb > a.coulomb for a, b in zip(ordered[:-1], ordered[1:], strict=True))
+        )
     return quantities
 
 
@@ -236,15 +237,23 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     from lugretool.params import preset
     from lugretool.replay import replay_logs
 
-    _check_options(entry.options, {"law", "leakage_rate", "deadzone_width", "upper_bounds", "window", "map",
-                                   "mapping"}, where)
+    _check_options(
+        entry.options, {"law", "leakage_rate", "deadzone_width", "upper_bounds", "window", "map", "mapping"}, where
+    )
     o = entry.options
     law = _option(o, "law", str, None, where)
     extras = {k: o[k] for k in ("leakage_rate", "deadzone_width") if k in o}
     if "upper_bounds" in o:
         extras["upper_bounds"] = tuple(o["upper_bounds"])
-    outcome = replay_logs(list(entry.logs), scratch, preset("sobczyk2016"), [law] if law else None,
-                          mapping=_mapping(entry, where, base), window=float(o.get("window", 15.0)), **extras)
+    outcome = replay_logs(
+        list(entry.logs),
+        scratch,
+        preset("sobczyk2016"),
+        [law] if law else None,
+        mapping=_mapping(entry, where, base),
+        window=float(o.get("window", 15.0)),
+        **extras,
+    )
     quantities: dict[str, Any] = {}
     single = len(outcome.results) == 1
     for label, per_law in outcome.results.items():
@@ -268,10 +277,17 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         if key in o:
             o[key] = base / _option(o, key, str, None, where)
     summary = simulate_command(
-        scratch, scenario=o.get("scenario", "tracking"), plant_file=o.get("plant"),
-        controller_file=o.get("controller"), gain_set=str(o.get("gain_set", "all")),
-        duration=o.get("duration"), seed=int(o.get("seed", 0)), noise=bool(o.get("noise", True)),
-        trajectory=o.get("trajectory", "sine"), log_format="parquet")
+        scratch,
+        scenario=o.get("scenario", "tracking"),
+        plant_file=o.get("plant"),
+        controller_file=o.get("controller"),
+        gain_set=str(o.get("gain_set", "all")),
+        duration=o.get("duration"),
+        seed=int(o.get("seed", 0)),
+        noise=bool(o.get("noise", True)),
+        trajectory=o.get("trajectory", "sine"),
+        log_format="parquet",
+    )
     quantities: dict[str, Any] = {}
     for number, metrics in summary.get("metrics", {}).items():
         prefix = f"gain_set_{number}."
@@ -340,17 +356,28 @@ def check(manifest: Path, progress=None) -> CheckOutcome:
         outcome.results[entry.name] = got
         for quantity, expectation in entry.expect.items():
             if quantity not in got:
-                outcome.verdicts.append(Verdict(entry.name, quantity, expectation.value, None,
-                                                expectation.describe(), False,
-                                                f"{entry.operation} gives no quantity {quantity!r}; it gives: "
-                                                + ", ".join(sorted(got))))
+                outcome.verdicts.append(
+                    Verdict(
+                        entry.name,
+                        quantity,
+                        expectation.value,
+                        None,
+                        expectation.describe(),
+                        False,
+                        f"{entry.operation} gives no quantity {quantity!r}; it gives: " + ", ".join(sorted(got)),
+                    )
+                )
                 continue
             value = got[quantity]
             passed = expectation.passes(value)
-            message = "" if passed else (f"{quantity}: expected {expectation.value!r} "
-                                         f"({expectation.describe()}), got {value!r}")
-            outcome.verdicts.append(Verdict(entry.name, quantity, expectation.value, value,
-                                            expectation.describe(), passed, message))
+            message = (
+                ""
+                if passed
+                else (f"{quantity}: expected {expectation.value!r} ({expectation.describe()}), got {value!r}")
+            )
+            outcome.verdicts.append(
+                Verdict(entry.name, quantity, expectation.value, value, expectation.describe(), passed, message)
+            )
     return outcome
 
 
@@ -365,8 +392,7 @@ def format_table(outcome: CheckOutcome) -> str:
 
     rows = [("entry", "quantity", "expected", "got", "tolerance", "verdict")]
     for v in outcome.verdicts:
-        rows.append((v.entry, v.quantity, show(v.expected), show(v.got), v.tolerance,
-                     "pass" if v.passed else "FAIL"))
+        rows.append((v.entry, v.quantity, show(v.expected), show(v.got), v.tolerance, "pass" if v.passed else "FAIL"))
     for name in outcome.errors:
         rows.append((name, "-", "-", "-", "-", "ERROR"))
     widths = [max(len(r[i]) for r in rows) for i in range(6)]
@@ -374,17 +400,24 @@ def format_table(outcome: CheckOutcome) -> str:
     lines.extend(f"error: {message}" for message in outcome.errors.values())
     failed = sum(not v.passed for v in outcome.verdicts)
     total = len(outcome.verdicts)
-    lines.append(f"{total - failed} of {total} quantities within tolerance; {failed} regressions; "
-                 f"{len(outcome.errors)} broken entries")
+    lines.append(
+        f"{total - failed} of {total} quantities within tolerance; {failed} regressions; "
+        f"{len(outcome.errors)} broken entries"
+    )
     return "\n".join(lines)
 
 
 def junit_xml(outcome: CheckOutcome, manifest: Path) -> str:
     """JUnit XML: one testsuite, one testcase per quantity (and per broken entry)."""
     failures = sum(not v.passed for v in outcome.verdicts)
-    suite = ET.Element("testsuite", name=f"lugretool check {Path(manifest).name}",
-                       tests=str(len(outcome.verdicts) + len(outcome.errors)),
-                       failures=str(failures), errors=str(len(outcome.errors)), skipped="0")
+    suite = ET.Element(
+        "testsuite",
+        name=f"lugretool check {Path(manifest).name}",
+        tests=str(len(outcome.verdicts) + len(outcome.errors)),
+        failures=str(failures),
+        errors=str(len(outcome.errors)),
+        skipped="0",
+    )
     for v in outcome.verdicts:
         case = ET.SubElement(suite, "testcase", classname=v.entry, name=v.quantity)
         if not v.passed:
@@ -447,8 +480,7 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
         new_value = ("true" if got else "false") if isinstance(got, bool) else repr(float(got))
         rest = q.group(4)
         if rest.lstrip().startswith("{"):
-            replaced = re.sub(r"(value\s*=\s*)([^,}\s]+)",
-                              lambda mm, new=new_value: mm.group(1) + new, rest, count=1)
+            replaced = re.sub(r"(value\s*=\s*)([^,}\s]+)", lambda mm, new=new_value: mm.group(1) + new, rest, count=1)
         else:
             replaced = re.sub(r"^([^#\s]+)", new_value, rest, count=1)
         new_line = line[: q.start(4)] + replaced + ("\n" if line.endswith("\n") else "")
@@ -458,8 +490,14 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
     return "".join(lines), changes
 
 
-def check_command(manifest: Path, junit: Path | None = None, json_path: Path | None = None,
-                  update: bool = False, yes: bool = False, progress=None) -> tuple[CheckOutcome, str]:
+def check_command(
+    manifest: Path,
+    junit: Path | None = None,
+    json_path: Path | None = None,
+    update: bool = False,
+    yes: bool = False,
+    progress=None,
+) -> tuple[CheckOutcome, str]:
     """Everything ``lugretool check`` does; returns the outcome and the text to print."""
     outcome = check(manifest, progress=progress)
     text = format_table(outcome)
@@ -479,6 +517,5 @@ def check_command(manifest: Path, junit: Path | None = None, json_path: Path | N
             atomic_write_text(Path(manifest), new_text)
             text += "\nupdate: wrote " + str(manifest) + "\n" + "\n".join(changes)
         else:
-            text += ("\nupdate: these expected values would change (pass --yes to write them):\n"
-                     + "\n".join(changes))
+            text += "\nupdate: these expected values would change (pass --yes to write them):\n" + "\n".join(changes)
     return outcome, text

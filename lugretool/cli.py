@@ -28,8 +28,9 @@ app = typer.Typer(
 params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
 app.add_typer(logs_app, name="logs", help="Inspect, convert and recover bench logs.")
-app.add_typer(identify_app, name="identify",
-              help="Identify the static friction map and the servovalve flows from bench logs.")
+app.add_typer(
+    identify_app, name="identify", help="Identify the static friction map and the servovalve flows from bench logs."
+)
 
 
 def _version(value: bool) -> None:
@@ -77,8 +78,7 @@ def params_init(
 @contextlib.contextmanager
 def _progress(total: float):
     """A progress bar over simulated seconds (hidden when stderr is not a terminal)."""
-    with typer.progressbar(length=max(int(round(total)), 1), label="simulating",
-                           file=sys.stderr, show_pos=True) as bar:
+    with typer.progressbar(length=max(int(round(total)), 1), label="simulating", file=sys.stderr, show_pos=True) as bar:
         yield lambda seconds: bar.update(int(round(seconds)))
 
 
@@ -86,14 +86,20 @@ def _progress(total: float):
 @reports_errors
 def simulate(
     out: Annotated[Path, typer.Option(help="Output directory (logs, metrics.json, report).")] = Path("simulate-out"),
-    scenario: Annotated[str, typer.Option(
-        help="tracking (the paper's test), friction-sweep (static map logs for identify "
-             "friction) or valve-test (blocked piston logs for identify valve).")] = "tracking",
+    scenario: Annotated[
+        str,
+        typer.Option(
+            help="tracking (the paper's test), friction-sweep (static map logs for identify "
+            "friction) or valve-test (blocked piston logs for identify valve)."
+        ),
+    ] = "tracking",
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
     plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (TOML), e.g. from identify.")] = None,  # noqa: UP045
     controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML).")] = None,  # noqa: UP045
     gain_set: Annotated[str, typer.Option(help="Table 1 gain sets: all, or e.g. 1,3,5.")] = "all",
-    duration: Annotated[Optional[float], typer.Option(help="Simulated seconds per run [s] (tracking default 300).")] = None,  # noqa: UP045
+    duration: Annotated[
+        float | None, typer.Option(help="Simulated seconds per run [s] (tracking default 300).")
+    ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
@@ -102,16 +108,37 @@ def simulate(
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
     commands: Annotated[Optional[str], typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,  # noqa: UP045
-    substeps: Annotated[Optional[int], typer.Option(help="RK4 steps of the plant per control period (default: the parameter file's simulation.substeps).")] = None,  # noqa: UP045
+    substeps: Annotated[
+        int | None,
+        typer.Option(
+            help="RK4 steps of the plant per control period (default: the parameter file's simulation.substeps)."
+        ),
+    ] = None,
 ) -> None:
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
     from lugretool.sim.protocol import simulate_command
 
     summary = simulate_command(
-        out, scenario, preset, plant, controller, gain_set, duration, seed, not no_noise, jobs,
-        log_format, trajectory, trajectory_file, speeds, commands, progress_factory=_progress,
-        status=lambda message: typer.echo(message, err=True), substeps=substeps)
+        out,
+        scenario,
+        preset,
+        plant,
+        controller,
+        gain_set,
+        duration,
+        seed,
+        not no_noise,
+        jobs,
+        log_format,
+        trajectory,
+        trajectory_file,
+        speeds,
+        commands,
+        progress_factory=_progress,
+        status=lambda message: typer.echo(message, err=True),
+        substeps=substeps,
+    )
     for finding in summary["findings"]:
         verdict = "holds" if finding["holds"] else "does not hold"
         echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
@@ -124,21 +151,47 @@ def simulate(
 @reports_errors
 def replay(
     logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
-    out: Annotated[Path, typer.Option(help="Output directory (report, replay.json, results MCAP).")] = Path("replay-out"),
-    controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML); overrides the log's own.")] = None,  # noqa: UP045
-    plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (area, mass, sensors) for logs that carry none.")] = None,  # noqa: UP045
-    preset: Annotated[str, typer.Option(help="Built-in parameter set used for what neither the log nor a file gives.")] = "sobczyk2016",
-    law: Annotated[Optional[str], typer.Option(help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds.")] = None,  # noqa: UP045
-    compare: Annotated[Optional[str], typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,  # noqa: UP045
+    out: Annotated[Path, typer.Option(help="Output directory (report, replay.json, results MCAP).")] = Path(
+        "replay-out"
+    ),
+    controller: Annotated[
+        Path | None, typer.Option(help="Controller parameter file (TOML); overrides the log's own.")
+    ] = None,
+    plant: Annotated[
+        Path | None, typer.Option(help="Plant parameter file (area, mass, sensors) for logs that carry none.")
+    ] = None,
+    preset: Annotated[
+        str, typer.Option(help="Built-in parameter set used for what neither the log nor a file gives.")
+    ] = "sobczyk2016",
+    law: Annotated[
+        str | None,
+        typer.Option(
+            help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds."
+        ),
+    ] = None,
+    compare: Annotated[str | None, typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,
     leakage_rate: Annotated[Optional[float], typer.Option(help="Leakage law rate [1/s].")] = None,  # noqa: UP045
     deadzone_width: Annotated[Optional[float], typer.Option(help="Deadzone law width on |s| [m/s].")] = None,  # noqa: UP045
-    upper_bounds: Annotated[Optional[str], typer.Option(help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200.")] = None,  # noqa: UP045
+    upper_bounds: Annotated[
+        str | None,
+        typer.Option(help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200."),
+    ] = None,
     window: Annotated[float, typer.Option(help="Window of the statistics [s].")] = 15.0,
-    map_: Annotated[Optional[list[str]], typer.Option("--map", help="Channel mapping, e.g. position=/joint_states.position[0] (repeatable).")] = None,  # noqa: UP045
-    unit: Annotated[Optional[list[str]], typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")] = None,  # noqa: UP045
+    map_: Annotated[
+        list[str] | None,
+        typer.Option("--map", help="Channel mapping, e.g. position=/joint_states.position[0] (repeatable)."),
+    ] = None,
+    unit: Annotated[
+        list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
+    ] = None,
     jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
     ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
-    compensation_start: Annotated[Optional[float], typer.Option(help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel.")] = None,  # noqa: UP045
+    compensation_start: Annotated[
+        float | None,
+        typer.Option(
+            help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel."
+        ),
+    ] = None,
     adaptation_start: Annotated[Optional[float], typer.Option(help="Schedule: adaptation from this time [s].")] = None,  # noqa: UP045
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
@@ -146,16 +199,31 @@ def replay(
     from lugretool.replay import replay_command
 
     outcome = replay_command(
-        logs, out, preset_name=preset, plant_file=plant, controller_file=controller, law=law,
-        compare=compare, leakage_rate=leakage_rate, deadzone_width=deadzone_width,
-        upper_bounds=upper_bounds, window=window, mapping=map_ or [],
-        units=unit or [], jobs=jobs, use_log_parameters=not ignore_log_parameters,
-        compensation_start=compensation_start, adaptation_start=adaptation_start)
+        logs,
+        out,
+        preset_name=preset,
+        plant_file=plant,
+        controller_file=controller,
+        law=law,
+        compare=compare,
+        leakage_rate=leakage_rate,
+        deadzone_width=deadzone_width,
+        upper_bounds=upper_bounds,
+        window=window,
+        mapping=map_ or [],
+        units=unit or [],
+        jobs=jobs,
+        use_log_parameters=not ignore_log_parameters,
+        compensation_start=compensation_start,
+        adaptation_start=adaptation_start,
+    )
     for row in outcome.overview:
         drifting = [n for n in ("sigma0_hat", "sigma1_hat", "sigma2_hat") if row[f"{n}_monotonic"]]
-        echo(f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "
-             f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
-             f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}")
+        echo(
+            f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "
+            f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
+            f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
+        )
     echo(f"wrote {len(outcome.files)} files under {out}")
 
 
@@ -164,7 +232,9 @@ def check(
     manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
-    update: Annotated[bool, typer.Option(help="Show how the expected values would change to the current results.")] = False,
+    update: Annotated[
+        bool, typer.Option(help="Show how the expected values would change to the current results.")
+    ] = False,
     yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
@@ -173,8 +243,9 @@ def check(
     from lugretool.check import check_command
 
     try:
-        outcome, text = check_command(manifest, junit, json_out, update, yes,
-                                      progress=lambda name: typer.echo(f"checking {name} ...", err=True))
+        outcome, text = check_command(
+            manifest, junit, json_out, update, yes, progress=lambda name: typer.echo(f"checking {name} ...", err=True)
+        )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None

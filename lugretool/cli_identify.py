@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
@@ -11,25 +11,35 @@ from lugretool._cli_util import echo, reports_errors, warn
 
 identify_app = typer.Typer(
     help="Identify friction and valve flows from bench logs; write a plant parameter file "
-         "for 'lugretool simulate --plant'.",
-    no_args_is_help=True)
+    "for 'lugretool simulate --plant'.",
+    no_args_is_help=True,
+)
 
-_Logs = Annotated[list[Path], typer.Argument(metavar="LOG...", help="bench logs (CSV/TSV/TXT, "
-                                                                    "Parquet, MCAP)")]
-_Map = Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-    "--map", "-m", help="name=channel (or name=unit); repeatable, e.g. -m position=col4")]
-_Unit = Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-    "--unit", help="name=unit of a channel, e.g. --unit position=mm --unit "
-                   "pressure_1=bar_gauge; repeatable")]
-_MappingFile = Annotated[Optional[Path], typer.Option(  # noqa: UP045
-    "--mapping", help="TOML mapping file (instead of --map/--unit)")]
+_Logs = Annotated[list[Path], typer.Argument(metavar="LOG...", help="bench logs (CSV/TSV/TXT, Parquet, MCAP)")]
+_Map = Annotated[
+    list[str] | None,
+    typer.Option("--map", "-m", help="name=channel (or name=unit); repeatable, e.g. -m position=col4"),
+]
+_Unit = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--unit", help="name=unit of a channel, e.g. --unit position=mm --unit pressure_1=bar_gauge; repeatable"
+    ),
+]
+_MappingFile = Annotated[
+    Path | None,
+    typer.Option("--mapping", help="TOML mapping file (instead of --map/--unit)"),
+]
 _Out = Annotated[Path, typer.Option("--out", "-o", help="plant parameter file to write (TOML)")]
-_Report = Annotated[Optional[Path], typer.Option(  # noqa: UP045
-    help="directory for the report (HTML, Markdown, PNG, JSON)")]
-_Plant = Annotated[Optional[Path], typer.Option(  # noqa: UP045
-    help="base plant file for the values not identified, when the logs carry no parameters")]
-_Preset = Annotated[str, typer.Option(help="base preset when neither the logs nor --plant give "
-                                           "one")]
+_Report = Annotated[
+    Path | None,
+    typer.Option(help="directory for the report (HTML, Markdown, PNG, JSON)"),
+]
+_Plant = Annotated[
+    Path | None,
+    typer.Option(help="base plant file for the values not identified, when the logs carry no parameters"),
+]
+_Preset = Annotated[str, typer.Option(help="base preset when neither the logs nor --plant give one")]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -56,32 +66,52 @@ def friction(
     mapping: _Map = None,
     units: _Unit = None,
     mapping_file: _MappingFile = None,
-    method: Annotated[str, typer.Option(
-        help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
-             "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass); "
-             "levels: one Coulomb level per direction and log, the mean of the friction "
-             "samples above and below their mean (Zillen's O-ring method; use with "
-             "--drive force+pneumatic)")] = "plateau",
-    asymmetric: Annotated[bool, typer.Option(
-        "--asymmetric", help="fit the positive and negative branches separately")] = False,
+    method: Annotated[
+        str,
+        typer.Option(
+            help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
+            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass); "
+            "levels: one Coulomb level per direction and log, the mean of the friction "
+            "samples above and below their mean (Zillen's O-ring method; use with "
+            "--drive force+pneumatic)"
+        ),
+    ] = "plateau",
+    asymmetric: Annotated[
+        bool, typer.Option("--asymmetric", help="fit the positive and negative branches separately")
+    ] = False,
     offset: Annotated[bool, typer.Option("--offset", help="fit a constant force offset")] = False,
     loss: Annotated[str, typer.Option(help="linear, soft_l1 or huber (plateau fit)")] = "linear",
-    segments: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        help="CSV of plateaus: start, stop (seconds since each log's start), optional log "
-             "(name or index); skips the detection")] = None,
-    mass: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="moving mass in kg (default: base setup; idim fits it when not given)")] = None,
-    area: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="piston area in m^2 (default: base setup)")] = None,
-    drive: Annotated[str, typer.Option(
-        help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), "
-             "pneumatic, force, force+pneumatic (force + A (p1 - p2), a missing chamber at "
-             "atmosphere)")] = "auto",
-    min_speed: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="slowest plateau / idim sample in m/s (default 1e-3; idim: 2 % of the top "
-             "speed)")] = None,
-    cutoff: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="zero-phase filter cutoff of the derivatives in Hz (plateau 20, idim 10)")] = None,
+    segments: Annotated[
+        Path | None,
+        typer.Option(
+            help="CSV of plateaus: start, stop (seconds since each log's start), optional log "
+            "(name or index); skips the detection"
+        ),
+    ] = None,
+    mass: Annotated[
+        float | None,
+        typer.Option(help="moving mass in kg (default: base setup; idim fits it when not given)"),
+    ] = None,
+    area: Annotated[
+        float | None,
+        typer.Option(help="piston area in m^2 (default: base setup)"),
+    ] = None,
+    drive: Annotated[
+        str,
+        typer.Option(
+            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), "
+            "pneumatic, force, force+pneumatic (force + A (p1 - p2), a missing chamber at "
+            "atmosphere)"
+        ),
+    ] = "auto",
+    min_speed: Annotated[
+        float | None,
+        typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: 2 % of the top speed)"),
+    ] = None,
+    cutoff: Annotated[
+        float | None,
+        typer.Option(help="zero-phase filter cutoff of the derivatives in Hz (plateau 20, idim 10)"),
+    ] = None,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
@@ -91,10 +121,23 @@ def friction(
     from lugretool.identify.friction import identify_friction
 
     result = identify_friction(
-        logs, _mapping(mapping_file, mapping, units), method=method, out=out, report=report,
-        plant_file=plant, preset_name=preset, asymmetric=asymmetric, offset=offset, loss=loss,
-        segments=segments, mass=mass, area=area, drive=drive, min_speed=min_speed,
-        cutoff=cutoff)
+        logs,
+        _mapping(mapping_file, mapping, units),
+        method=method,
+        out=out,
+        report=report,
+        plant_file=plant,
+        preset_name=preset,
+        asymmetric=asymmetric,
+        offset=offset,
+        loss=loss,
+        segments=segments,
+        mass=mass,
+        area=area,
+        drive=drive,
+        min_speed=min_speed,
+        cutoff=cutoff,
+    )
     _print(result)
 
 
@@ -106,13 +149,15 @@ def valve(
     mapping: _Map = None,
     units: _Unit = None,
     mapping_file: _MappingFile = None,
-    cutoff: Annotated[float, typer.Option(
-        help="zero-phase filter cutoff for the pressure rates in Hz")] = 40.0,
-    max_motion: Annotated[float, typer.Option(
-        help="largest piston motion accepted in m; within it the motion term is used")] = 1e-3,
+    cutoff: Annotated[float, typer.Option(help="zero-phase filter cutoff for the pressure rates in Hz")] = 40.0,
+    max_motion: Annotated[
+        float, typer.Option(help="largest piston motion accepted in m; within it the motion term is used")
+    ] = 1e-3,
     min_samples: Annotated[int, typer.Option(help="fewest usable samples per process")] = 200,
-    blocked_position: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        help="piston position in m when the log has no position channel")] = None,
+    blocked_position: Annotated[
+        float | None,
+        typer.Option(help="piston position in m when the log has no position channel"),
+    ] = None,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
@@ -121,7 +166,15 @@ def valve(
     from lugretool.identify.valve import identify_valve
 
     result = identify_valve(
-        logs, _mapping(mapping_file, mapping, units), out=out, report=report, plant_file=plant,
-        preset_name=preset, cutoff=cutoff, max_motion=max_motion, min_samples=min_samples,
-        blocked_position=blocked_position)
+        logs,
+        _mapping(mapping_file, mapping, units),
+        out=out,
+        report=report,
+        plant_file=plant,
+        preset_name=preset,
+        cutoff=cutoff,
+        max_motion=max_motion,
+        min_samples=min_samples,
+        blocked_position=blocked_position,
+    )
     _print(result)

@@ -3,17 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
 from lugretool._cli_util import echo, reports_errors, warn
 
-logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).",
-                       no_args_is_help=True)
+logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True)
 
-_IgnoreCrc = Annotated[bool, typer.Option("--ignore-crc",
-                                          help="read chunks whose CRC does not match")]
+_IgnoreCrc = Annotated[bool, typer.Option("--ignore-crc", help="read chunks whose CRC does not match")]
 
 
 @logs_app.command("info")
@@ -33,12 +31,18 @@ def info(
 def convert(
     src: Annotated[Path, typer.Argument(metavar="IN", help="log to read")],
     dst: Annotated[Path, typer.Argument(metavar="OUT", help="log to write; format by suffix")],
-    mapping: Annotated[Optional[list[str]], typer.Option(  # noqa: UP045
-        "--map", "-m", help="name=channel or name=unit; repeatable")] = None,
-    mapping_file: Annotated[Optional[Path], typer.Option(  # noqa: UP045
-        "--mapping", help="TOML mapping file")] = None,
-    rate: Annotated[Optional[float], typer.Option(  # noqa: UP045
-        "--rate", help="resample onto a fixed rate [Hz]")] = None,
+    mapping: Annotated[
+        list[str] | None,
+        typer.Option("--map", "-m", help="name=channel or name=unit; repeatable"),
+    ] = None,
+    mapping_file: Annotated[
+        Path | None,
+        typer.Option("--mapping", help="TOML mapping file"),
+    ] = None,
+    rate: Annotated[
+        float | None,
+        typer.Option("--rate", help="resample onto a fixed rate [Hz]"),
+    ] = None,
 ) -> None:
     """Convert between CSV, Parquet and MCAP (mapped to canonical signals in SI)."""
     import warnings
@@ -68,5 +72,7 @@ def recover(
     for w in r["warnings"]:
         warn(w)
     state = "cut off" if r["truncated"] else "intact"
-    echo(f"{src}: {state}; recovered {r['messages']} messages from {r['chunks']} chunks "
-         f"(readable up to byte {r['end_offset']} of {r['file_size']}); wrote {dst}")
+    echo(
+        f"{src}: {state}; recovered {r['messages']} messages from {r['chunks']} chunks "
+        f"(readable up to byte {r['end_offset']} of {r['file_size']}); wrote {dst}"
+    )

@@ -84,10 +84,24 @@ class ControllerVector(NamedTuple):
 def plant_vector(plant: Plant) -> PlantVector:
     c, a, f = plant.cylinder, plant.air, plant.friction
     return PlantVector(
-        c.area, c.stroke, c.dead_volume_1, c.dead_volume_2, c.moving_mass, a.heat_ratio,
-        a.gas_constant, a.temperature, a.supply_pressure, a.atmospheric_pressure,
-        float(MODEL_CODES[f.model]), f.sigma0, f.sigma1, f.sigma2, f.coulomb_friction,
-        f.static_friction, f.stribeck_velocity, f.kv,
+        c.area,
+        c.stroke,
+        c.dead_volume_1,
+        c.dead_volume_2,
+        c.moving_mass,
+        a.heat_ratio,
+        a.gas_constant,
+        a.temperature,
+        a.supply_pressure,
+        a.atmospheric_pressure,
+        float(MODEL_CODES[f.model]),
+        f.sigma0,
+        f.sigma1,
+        f.sigma2,
+        f.coulomb_friction,
+        f.static_friction,
+        f.stribeck_velocity,
+        f.kv,
     )
 
 
@@ -103,12 +117,29 @@ def valve_arrays(valve: Valve) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def controller_vector(controller: Controller) -> ControllerVector:
     c, f = controller, controller.friction
     return ControllerVector(
-        c.sliding_gain, c.damping_gain, c.pressure_gain, c.observer_gain,
-        c.adaptation_gain_sigma0, c.adaptation_gain_sigma1, c.adaptation_gain_sigma2,
-        float(LAW_CODES[c.law]), *c.lower_bounds, *c.upper_bounds, c.leakage_rate,
-        c.deadzone_width, f.sigma0, f.sigma1, f.sigma2, f.coulomb_friction, f.static_friction,
-        f.stribeck_velocity, f.kv, 1.0 if c.adaptation_rate_terms else 0.0, c.control_period,
-        c.compensation_start, c.adaptation_start,
+        c.sliding_gain,
+        c.damping_gain,
+        c.pressure_gain,
+        c.observer_gain,
+        c.adaptation_gain_sigma0,
+        c.adaptation_gain_sigma1,
+        c.adaptation_gain_sigma2,
+        float(LAW_CODES[c.law]),
+        *c.lower_bounds,
+        *c.upper_bounds,
+        c.leakage_rate,
+        c.deadzone_width,
+        f.sigma0,
+        f.sigma1,
+        f.sigma2,
+        f.coulomb_friction,
+        f.static_friction,
+        f.stribeck_velocity,
+        f.kv,
+        1.0 if c.adaptation_rate_terms else 0.0,
+        c.control_period,
+        c.compensation_start,
+        c.adaptation_start,
     )
 
 
@@ -137,8 +168,7 @@ def _bounded(value, lower, upper, use_upper):
 
 
 @jit
-def adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, sigma0_hat, sigma1_hat,
-                     sigma2_hat):
+def adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, sigma0_hat, sigma1_hat, sigma2_hat):
     """Rates of the estimates, eq. (25) and its alternatives. [N/(m s)], [N/m], [N/m]
 
     ``paper`` and ``projection``: s0h_d = -gamma zh s, s1h_d = -beta zhd s, s2h_d = -chi v s.
@@ -193,19 +223,27 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
     s1h = state[SIGMA1_HAT]
     s2h = state[SIGMA2_HAT]
     # g inside the observer uses the nominal sigma0, held fixed (MODEL.md section 4)
-    z_hat_rate = continuous_z_rate(velocity, z_hat, ctrl.nominal_sigma0, ctrl.coulomb,
-                                   ctrl.static, ctrl.stribeck_velocity, ctrl.kv)
+    z_hat_rate = continuous_z_rate(
+        velocity, z_hat, ctrl.nominal_sigma0, ctrl.coulomb, ctrl.static, ctrl.stribeck_velocity, ctrl.kv
+    )
     z_hat_rate -= ctrl.observer_gain * sliding
-    z_hat_accel = continuous_z_accel(velocity, acceleration, z_hat, z_hat_rate,
-                                     ctrl.nominal_sigma0, ctrl.coulomb, ctrl.static,
-                                     ctrl.stribeck_velocity, ctrl.kv)
+    z_hat_accel = continuous_z_accel(
+        velocity,
+        acceleration,
+        z_hat,
+        z_hat_rate,
+        ctrl.nominal_sigma0,
+        ctrl.coulomb,
+        ctrl.static,
+        ctrl.stribeck_velocity,
+        ctrl.kv,
+    )
     z_hat_accel -= ctrl.observer_gain * sliding_rate
     friction_hat = s0h * z_hat + s1h * z_hat_rate + s2h * velocity
     friction_hat_rate = s0h * z_hat_rate + s1h * z_hat_accel + s2h * acceleration
     rate0, rate1, rate2 = 0.0, 0.0, 0.0
     if mode == MODE_ADAPTIVE:
-        rate0, rate1, rate2 = adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding,
-                                               s0h, s1h, s2h)
+        rate0, rate1, rate2 = adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, s0h, s1h, s2h)
         if ctrl.rate_terms != 0.0:
             friction_hat_rate += rate0 * z_hat + rate1 * z_hat_rate + rate2 * velocity
     dt = ctrl.control_period
@@ -218,21 +256,32 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
 
 
 @jit
-def tracking_errors(ctrl, position, velocity, acceleration, position_ref, velocity_ref,
-                    acceleration_ref):
+def tracking_errors(ctrl, position, velocity, acceleration, position_ref, velocity_ref, acceleration_ref):
     """(e, ed, edd, s, sd) of eqs. (19)-(20). [m], [m/s], [m/s^2], [m/s], [m/s^2]"""
     error = position - position_ref
     error_rate = velocity - velocity_ref
     error_accel = acceleration - acceleration_ref
     lam = ctrl.sliding_gain
-    return (error, error_rate, error_accel, error_rate + lam * error,
-            error_accel + lam * error_rate)
+    return (error, error_rate, error_accel, error_rate + lam * error, error_accel + lam * error_rate)
 
 
 @jit
-def pressure_demand(plant, ctrl, position, velocity, pressure_1, pressure_2, error_rate,
-                    error_accel, sliding, sliding_rate, acceleration_ref, jerk_ref,
-                    friction_hat, friction_hat_rate):
+def pressure_demand(
+    plant,
+    ctrl,
+    position,
+    velocity,
+    pressure_1,
+    pressure_2,
+    error_rate,
+    error_accel,
+    sliding,
+    sliding_rate,
+    acceleration_ref,
+    jerk_ref,
+    friction_hat,
+    friction_hat_rate,
+):
     """Flow demand uh* of the pressure law (22), with pDd_ref from (21). [Pa/s]
 
     A pDd_ref = -KD s + M (a_ref - lambda ed) + fh, and its analytic rate
@@ -242,22 +291,43 @@ def pressure_demand(plant, ctrl, position, velocity, pressure_1, pressure_2, err
     area = plant.area
     lam = ctrl.sliding_gain
     kd = ctrl.damping_gain
-    reference = (-kd * sliding + plant.mass * (acceleration_ref - lam * error_rate)
-                 + friction_hat) / area
-    reference_rate = (-kd * sliding_rate + plant.mass * (jerk_ref - lam * error_accel)
-                      + friction_hat_rate) / area
+    reference = (-kd * sliding + plant.mass * (acceleration_ref - lam * error_rate) + friction_hat) / area
+    reference_rate = (-kd * sliding_rate + plant.mass * (jerk_ref - lam * error_accel) + friction_hat_rate) / area
     y = min(max(position, 0.0), plant.stroke)
-    h = motion_pressure_term(y, velocity, pressure_1, pressure_2, area, plant.stroke,
-                             plant.dead_volume_1, plant.dead_volume_2, plant.heat_ratio)
-    demand = (-h - area * sliding - ctrl.pressure_gain * (pressure_1 - pressure_2 - reference)
-              + reference_rate)
+    h = motion_pressure_term(
+        y,
+        velocity,
+        pressure_1,
+        pressure_2,
+        area,
+        plant.stroke,
+        plant.dead_volume_1,
+        plant.dead_volume_2,
+        plant.heat_ratio,
+    )
+    demand = -h - area * sliding - ctrl.pressure_gain * (pressure_1 - pressure_2 - reference) + reference_rate
     return demand, reference
 
 
 @jit
-def controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode,
-                    position, velocity, acceleration, pressure_1, pressure_2, position_ref,
-                    velocity_ref, acceleration_ref, jerk_ref):
+def controller_step(
+    state,
+    plant,
+    ctrl,
+    max_flow,
+    pressure_cubics,
+    command_cubics,
+    mode,
+    position,
+    velocity,
+    acceleration,
+    pressure_1,
+    pressure_2,
+    position_ref,
+    velocity_ref,
+    acceleration_ref,
+    jerk_ref,
+):
     """One control period of the cascade controller; returns (command, friction_hat, z_hat_rate).
 
     Runs the observer (always) and applies the compensation in modes 1 and 2, computes the
@@ -265,28 +335,49 @@ def controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubic
     ``state`` is the observer state, advanced in place.
     """
     _, error_rate, error_accel, sliding, sliding_rate = tracking_errors(
-        ctrl, position, velocity, acceleration, position_ref, velocity_ref, acceleration_ref)
+        ctrl, position, velocity, acceleration, position_ref, velocity_ref, acceleration_ref
+    )
     friction_hat, friction_hat_rate, z_hat_rate = observer_step(
-        state, ctrl, mode, velocity, acceleration, sliding, sliding_rate)
+        state, ctrl, mode, velocity, acceleration, sliding, sliding_rate
+    )
     compensation = friction_hat if mode != MODE_NONE else 0.0
     compensation_rate = friction_hat_rate if mode != MODE_NONE else 0.0
-    demand, _ = pressure_demand(plant, ctrl, position, velocity, pressure_1, pressure_2,
-                                error_rate, error_accel, sliding, sliding_rate,
-                                acceleration_ref, jerk_ref, compensation, compensation_rate)
-    command = valve_command(plant, max_flow, pressure_cubics, command_cubics, position,
-                            pressure_1, pressure_2, demand)
+    demand, _ = pressure_demand(
+        plant,
+        ctrl,
+        position,
+        velocity,
+        pressure_1,
+        pressure_2,
+        error_rate,
+        error_accel,
+        sliding,
+        sliding_rate,
+        acceleration_ref,
+        jerk_ref,
+        compensation,
+        compensation_rate,
+    )
+    command = valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1, pressure_2, demand)
     return command, friction_hat, z_hat_rate
 
 
 @jit
-def valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1,
-                  pressure_2, demand):
+def valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1, pressure_2, demand):
     """The normalized command that delivers the pressure-loop demand uh* [Pa/s]: eq. (6)
     inverted through the valve model at the measured state."""
     y = min(max(position, 0.0), plant.stroke)
-    volume_1, volume_2 = chamber_volumes(y, plant.area, plant.stroke, plant.dead_volume_1,
-                                         plant.dead_volume_2)
+    volume_1, volume_2 = chamber_volumes(y, plant.area, plant.stroke, plant.dead_volume_1, plant.dead_volume_2)
     rrt = plant.heat_ratio * plant.gas_constant * plant.temperature
-    return command_for_demand(demand / rrt, pressure_1, pressure_2, volume_1, volume_2,
-                              max_flow, pressure_cubics, command_cubics,
-                              plant.supply_pressure, plant.atmospheric_pressure)
+    return command_for_demand(
+        demand / rrt,
+        pressure_1,
+        pressure_2,
+        volume_1,
+        volume_2,
+        max_flow,
+        pressure_cubics,
+        command_cubics,
+        plant.supply_pressure,
+        plant.atmospheric_pressure,
+    )

@@ -29,8 +29,9 @@ _KIND, _A00, _A01, _A10, _A11, _B0, _B1, _C0, _C1, _WC2, _TWO_ZETA_WC, _DT = ran
 STATE_SIZE = 4
 
 
-def differentiator_coefficients(kind: str, sample_period: float, cutoff_frequency: float = 25.0,
-                                damping_ratio: float = 1.0 / math.sqrt(2.0)) -> np.ndarray:
+def differentiator_coefficients(
+    kind: str, sample_period: float, cutoff_frequency: float = 25.0, damping_ratio: float = 1.0 / math.sqrt(2.0)
+) -> np.ndarray:
     """Coefficients of the differentiator ``kind`` (``backward`` or ``lowpass``).
 
     Parameters
@@ -62,7 +63,7 @@ def differentiator_coefficients(kind: str, sample_period: float, cutoff_frequenc
     augmented[2, 3] = 1.0
     phi = expm(augmented * sample_period)
     coefficients[_KIND] = LOWPASS
-    coefficients[_A00:_A11 + 1] = phi[:2, :2].ravel()
+    coefficients[_A00 : _A11 + 1] = phi[:2, :2].ravel()
     coefficients[_B0], coefficients[_B1] = phi[0, 2], phi[1, 2]
     # multiplies the slope w = (y_k - y_{k-1}) / dt
     coefficients[_C0], coefficients[_C1] = phi[0, 3], phi[1, 3]
@@ -98,10 +99,18 @@ def differentiate_step(state, coefficients, position):
         return 0.0, 0.0
     previous = state[3]
     slope = (position - previous) / coefficients[_DT]
-    x1 = (coefficients[_A00] * state[0] + coefficients[_A01] * state[1]
-          + coefficients[_B0] * previous + coefficients[_C0] * slope)
-    x2 = (coefficients[_A10] * state[0] + coefficients[_A11] * state[1]
-          + coefficients[_B1] * previous + coefficients[_C1] * slope)
+    x1 = (
+        coefficients[_A00] * state[0]
+        + coefficients[_A01] * state[1]
+        + coefficients[_B0] * previous
+        + coefficients[_C0] * slope
+    )
+    x2 = (
+        coefficients[_A10] * state[0]
+        + coefficients[_A11] * state[1]
+        + coefficients[_B1] * previous
+        + coefficients[_C1] * slope
+    )
     state[0] = x1
     state[1] = x2
     state[3] = position
@@ -113,8 +122,7 @@ def differentiate_step(state, coefficients, position):
 def _differentiate_series(positions, coefficients, velocity_out, acceleration_out):
     state = np.zeros(STATE_SIZE)
     for k in range(positions.shape[0]):
-        velocity_out[k], acceleration_out[k] = differentiate_step(state, coefficients,
-                                                                  positions[k])
+        velocity_out[k], acceleration_out[k] = differentiate_step(state, coefficients, positions[k])
 
 
 def differentiate(positions, coefficients) -> tuple[np.ndarray, np.ndarray]:
@@ -123,6 +131,5 @@ def differentiate(positions, coefficients) -> tuple[np.ndarray, np.ndarray]:
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     velocity = np.empty_like(positions)
     acceleration = np.empty_like(positions)
-    _differentiate_series(positions, np.ascontiguousarray(coefficients, dtype=np.float64),
-                          velocity, acceleration)
+    _differentiate_series(positions, np.ascontiguousarray(coefficients, dtype=np.float64), velocity, acceleration)
     return velocity, acceleration

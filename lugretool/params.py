@@ -42,9 +42,7 @@ def _unit(record, name: str) -> str:
 def _check(record, name: str, condition: bool, expectation: str) -> None:
     if not condition:
         value = getattr(record, name)
-        raise ParameterError(
-            f"{type(record).GROUP}.{name} {_fmt(value, _unit(record, name))} must be {expectation}"
-        )
+        raise ParameterError(f"{type(record).GROUP}.{name} {_fmt(value, _unit(record, name))} must be {expectation}")
 
 
 def _positive(record, *names: str) -> None:
@@ -104,8 +102,7 @@ class Air:
     atmospheric_pressure: float = _param("Pa", "absolute atmospheric pressure P0")
 
     def __post_init__(self):
-        _positive(self, "heat_ratio", "gas_constant", "temperature", "supply_pressure",
-                  "atmospheric_pressure")
+        _positive(self, "heat_ratio", "gas_constant", "temperature", "supply_pressure", "atmospheric_pressure")
         _compare(self, "supply_pressure", "atmospheric_pressure", ">")
 
 
@@ -130,10 +127,8 @@ class ValveProcess:
 
     def __post_init__(self):
         _positive(self, "max_flow")
-        object.__setattr__(self, "pressure_cubic",
-                           _cubic_tuple(self.pressure_cubic, "valve pressure_cubic"))
-        object.__setattr__(self, "command_cubic",
-                           _cubic_tuple(self.command_cubic, "valve command_cubic"))
+        object.__setattr__(self, "pressure_cubic", _cubic_tuple(self.pressure_cubic, "valve pressure_cubic"))
+        object.__setattr__(self, "command_cubic", _cubic_tuple(self.command_cubic, "valve command_cubic"))
 
 
 @dataclass(frozen=True)
@@ -240,15 +235,22 @@ class Controller:
                 raise ParameterError(f"controller.{name} must be 3 numbers, got {values!r}")
             object.__setattr__(self, name, values)
         _positive(self, "sliding_gain", "damping_gain", "pressure_gain", "control_period")
-        _non_negative(self, "observer_gain", "adaptation_gain_sigma0", "adaptation_gain_sigma1",
-                      "adaptation_gain_sigma2", "leakage_rate", "deadzone_width",
-                      "compensation_start", "adaptation_start")
+        _non_negative(
+            self,
+            "observer_gain",
+            "adaptation_gain_sigma0",
+            "adaptation_gain_sigma1",
+            "adaptation_gain_sigma2",
+            "leakage_rate",
+            "deadzone_width",
+            "compensation_start",
+            "adaptation_start",
+        )
         _one_of(self, "law", ADAPTATION_LAWS)
         for i, label in enumerate(("sigma0", "sigma1", "sigma2")):
             low, high = self.lower_bounds[i], self.upper_bounds[i]
             if not (low <= high):
-                raise ParameterError(
-                    f"controller.lower_bounds {label} {low:g} must be <= upper_bounds {high:g}")
+                raise ParameterError(f"controller.lower_bounds {label} {low:g} must be <= upper_bounds {high:g}")
             if low < 0.0:
                 raise ParameterError(f"controller.lower_bounds {label} {low:g} must be >= 0")
         initial = (self.friction.sigma0, self.friction.sigma1, self.friction.sigma2)
@@ -256,11 +258,13 @@ class Controller:
             if not (self.lower_bounds[i] <= initial[i] <= self.upper_bounds[i]):
                 raise ParameterError(
                     f"controller.friction.{label} {initial[i]:g} must lie within the bounds "
-                    f"[{self.lower_bounds[i]:g}, {self.upper_bounds[i]:g}]")
+                    f"[{self.lower_bounds[i]:g}, {self.upper_bounds[i]:g}]"
+                )
         if self.friction.model != "continuous":
             raise ParameterError(
                 f"controller.friction.model {self.friction.model} must be continuous "
-                "(the observer is the continuous LuGre model, eq. 24)")
+                "(the observer is the continuous LuGre model, eq. 24)"
+            )
         _compare(self, "adaptation_start", "compensation_start", ">=")
 
 
@@ -273,8 +277,7 @@ class Simulation:
 
     def __post_init__(self):
         if isinstance(self.substeps, bool) or not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10_000):
-            raise ParameterError(
-                f"simulation.substeps {self.substeps!r} must be an integer in 1..10000")
+            raise ParameterError(f"simulation.substeps {self.substeps!r} must be an integer in 1..10000")
 
 
 @dataclass(frozen=True)
@@ -330,8 +333,7 @@ def record_from_dict(cls, data: Any, where: str):
     names = [f.name for f in dataclasses.fields(cls)]
     unknown = [key for key in data if key not in names]
     if unknown:
-        raise ParameterError(
-            f"unknown key {unknown[0]!r} in {where}; expected one of: {', '.join(names)}")
+        raise ParameterError(f"unknown key {unknown[0]!r} in {where}; expected one of: {', '.join(names)}")
     missing = [name for name in names if name not in data]
     if missing:
         raise ParameterError(f"missing key {missing[0]!r} in {where}")
@@ -407,8 +409,7 @@ def setup_from_dict(data: dict[str, Any], base: Setup, where: str) -> Setup:
     """Replace the groups of ``base`` that ``data`` holds; each group must be complete."""
     unknown = [key for key in data if key not in ALL_GROUPS]
     if unknown:
-        raise ParameterError(
-            f"unknown group [{unknown[0]}] in {where}; expected any of: {', '.join(ALL_GROUPS)}")
+        raise ParameterError(f"unknown group [{unknown[0]}] in {where}; expected any of: {', '.join(ALL_GROUPS)}")
     plant_changes = {}
     changes = {}
     for group, value in data.items():
@@ -486,8 +487,9 @@ def _emit(lines: list[str], table: str, record, sources: dict[str, str]) -> None
         _emit(lines, f"{table}.{name}", value, sources)
 
 
-def setup_to_toml(setup: Setup, groups: tuple[str, ...] = ALL_GROUPS,
-                  sources: dict[str, str] | None = None, header: str = "") -> str:
+def setup_to_toml(
+    setup: Setup, groups: tuple[str, ...] = ALL_GROUPS, sources: dict[str, str] | None = None, header: str = ""
+) -> str:
     """TOML text of ``setup`` with unit, meaning and source of each value as comments."""
     lines = []
     if header:
@@ -499,8 +501,13 @@ def setup_to_toml(setup: Setup, groups: tuple[str, ...] = ALL_GROUPS,
     return "\n".join(lines)
 
 
-def save_setup(setup: Setup, path: str | Path, groups: tuple[str, ...] = ALL_GROUPS,
-               sources: dict[str, str] | None = None, header: str = "") -> Path:
+def save_setup(
+    setup: Setup,
+    path: str | Path,
+    groups: tuple[str, ...] = ALL_GROUPS,
+    sources: dict[str, str] | None = None,
+    header: str = "",
+) -> Path:
     """Write a parameter file atomically (temporary file, then rename)."""
     from lugretool._io import atomic_write_text
 

@@ -32,10 +32,10 @@ _QMAX = 7.0e-3
 
 
 def _sobczyk2016() -> Setup:
-    cylinder = Cylinder(area=4.19e-4, stroke=1.0, dead_volume_1=1.96e-6, dead_volume_2=4.91e-6,
-                        moving_mass=3.66)
-    air = Air(heat_ratio=1.4, gas_constant=286.9, temperature=293.15, supply_pressure=7.0e5,
-              atmospheric_pressure=1.013e5)
+    cylinder = Cylinder(area=4.19e-4, stroke=1.0, dead_volume_1=1.96e-6, dead_volume_2=4.91e-6, moving_mass=3.66)
+    air = Air(
+        heat_ratio=1.4, gas_constant=286.9, temperature=293.15, supply_pressure=7.0e5, atmospheric_pressure=1.013e5
+    )
     valve = Valve(
         fill_1=ValveProcess(_QMAX, (-1.888, 1.157, -0.191, 1.007), (1.2, -3.5, 3.58, -0.3)),
         exhaust_1=ValveProcess(_QMAX, (0.346, -1.747, 2.312, 0.09), (1.265, -3.282, 3.148, -0.112)),
@@ -44,15 +44,34 @@ def _sobczyk2016() -> Setup:
         closed_voltage=5.0,
         half_span_voltage=5.0,
     )
-    bench_friction = Friction(model="lugre", sigma0=5.0e4, sigma1=150.0, sigma2=89.9,
-                              coulomb_friction=64.3, static_friction=75.0,
-                              stribeck_velocity=0.02, kv=1000.0)
-    nominal_friction = Friction(model="continuous", sigma0=4500.0, sigma1=93.1, sigma2=89.9,
-                                coulomb_friction=64.3, static_friction=75.0,
-                                stribeck_velocity=0.02, kv=1000.0)
-    sensors = Sensors(position_noise=2e-5, position_resolution=1.0 / 65536.0,
-                      pressure_noise=300.0, differentiator="lowpass", cutoff_frequency=60.0,
-                      damping_ratio=0.7071067811865476)
+    bench_friction = Friction(
+        model="lugre",
+        sigma0=5.0e4,
+        sigma1=150.0,
+        sigma2=89.9,
+        coulomb_friction=64.3,
+        static_friction=75.0,
+        stribeck_velocity=0.02,
+        kv=1000.0,
+    )
+    nominal_friction = Friction(
+        model="continuous",
+        sigma0=4500.0,
+        sigma1=93.1,
+        sigma2=89.9,
+        coulomb_friction=64.3,
+        static_friction=75.0,
+        stribeck_velocity=0.02,
+        kv=1000.0,
+    )
+    sensors = Sensors(
+        position_noise=2e-5,
+        position_resolution=1.0 / 65536.0,
+        pressure_noise=300.0,
+        differentiator="lowpass",
+        cutoff_frequency=60.0,
+        damping_ratio=0.7071067811865476,
+    )
     controller = Controller(
         friction=nominal_friction,
         sliding_gain=GAIN_SETS[0][0],
@@ -77,20 +96,40 @@ def _sobczyk2016() -> Setup:
 
 
 _PAPER = {
-    "cylinder.area", "cylinder.stroke", "cylinder.dead_volume_1", "cylinder.dead_volume_2",
-    "cylinder.moving_mass", "air.heat_ratio", "air.gas_constant", "air.temperature",
-    "friction.sigma2", "friction.coulomb_friction", "friction.static_friction",
+    "cylinder.area",
+    "cylinder.stroke",
+    "cylinder.dead_volume_1",
+    "cylinder.dead_volume_2",
+    "cylinder.moving_mass",
+    "air.heat_ratio",
+    "air.gas_constant",
+    "air.temperature",
+    "friction.sigma2",
+    "friction.coulomb_friction",
+    "friction.static_friction",
     "friction.stribeck_velocity",
-    "controller.friction.sigma0", "controller.friction.sigma1", "controller.friction.sigma2",
-    "controller.friction.coulomb_friction", "controller.friction.static_friction",
-    "controller.friction.stribeck_velocity", "controller.friction.model",
-    "controller.sliding_gain", "controller.damping_gain", "controller.pressure_gain",
-    "controller.law", "controller.lower_bounds", "controller.compensation_start",
-    "controller.adaptation_start", "controller.adaptation_rate_terms",
+    "controller.friction.sigma0",
+    "controller.friction.sigma1",
+    "controller.friction.sigma2",
+    "controller.friction.coulomb_friction",
+    "controller.friction.static_friction",
+    "controller.friction.stribeck_velocity",
+    "controller.friction.model",
+    "controller.sliding_gain",
+    "controller.damping_gain",
+    "controller.pressure_gain",
+    "controller.law",
+    "controller.lower_bounds",
+    "controller.compensation_start",
+    "controller.adaptation_start",
+    "controller.adaptation_rate_terms",
     "controller.control_period",
 }
-_PAPER |= {f"valve.{p}.{c}" for p in ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
-           for c in ("pressure_cubic", "command_cubic")}
+_PAPER |= {
+    f"valve.{p}.{c}"
+    for p in ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
+    for c in ("pressure_cubic", "command_cubic")
+}
 
 _PRESETS = {"sobczyk2016": _sobczyk2016}
 NAMES = tuple(_PRESETS)

@@ -43,20 +43,20 @@ RATE_TOLERANCE = 1e-6
 
 
 @jit
-def replay_kernel(ctrl, modes, position, velocity, acceleration, position_ref, velocity_ref,
-                  acceleration_ref, state, out):
+def replay_kernel(
+    ctrl, modes, position, velocity, acceleration, position_ref, velocity_ref, acceleration_ref, state, out
+):
     """Observer and adaptation over a log; ``out`` (n, 5) gets the estimates used at each
     sample (before that sample's update, as the simulator records them) and friction_hat."""
     for k in range(position.shape[0]):
         _, _, _, sliding, sliding_rate = tracking_errors(
-            ctrl, position[k], velocity[k], acceleration[k], position_ref[k], velocity_ref[k],
-            acceleration_ref[k])
+            ctrl, position[k], velocity[k], acceleration[k], position_ref[k], velocity_ref[k], acceleration_ref[k]
+        )
         out[k, 0] = state[1]
         out[k, 1] = state[2]
         out[k, 2] = state[3]
         out[k, 3] = state[0]
-        friction_hat, _, _ = observer_step(state, ctrl, modes[k], velocity[k], acceleration[k],
-                                           sliding, sliding_rate)
+        friction_hat, _, _ = observer_step(state, ctrl, modes[k], velocity[k], acceleration[k], sliding, sliding_rate)
         out[k, 4] = friction_hat
 
 
@@ -113,9 +113,13 @@ def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(values, dt)
 
 
-def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
-                   controller_override: Controller | None = None,
-                   schedule: tuple[float, float] | None = None) -> ReplayInputs:
+def prepare_inputs(
+    log,
+    setup: Setup,
+    use_log_parameters: bool = True,
+    controller_override: Controller | None = None,
+    schedule: tuple[float, float] | None = None,
+) -> ReplayInputs:
     """Check and align a log for replay; raise ``LogError`` naming what is missing.
 
     ``schedule`` (compensation start, adaptation start) [s] replaces the log's ``mode``
@@ -130,12 +134,13 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
         setup = dataclasses.replace(setup, controller=controller_override)
         notes.append("controller parameters from the --controller file")
     if schedule is not None:
-        controller = dataclasses.replace(setup.controller, compensation_start=schedule[0],
-                                         adaptation_start=schedule[1])
+        controller = dataclasses.replace(setup.controller, compensation_start=schedule[0], adaptation_start=schedule[1])
         setup = dataclasses.replace(setup, controller=controller)
     if "position_ref" not in log.columns:
-        raise LogError(f"{log.source}: replay needs the reference trajectory: no channel "
-                       "'position_ref' (map it with --map position_ref=<channel>)")
+        raise LogError(
+            f"{log.source}: replay needs the reference trajectory: no channel "
+            "'position_ref' (map it with --map position_ref=<channel>)"
+        )
     if "position" not in log.columns:
         raise LogError(f"{log.source}: replay needs the measured position: no channel 'position'")
     period = setup.controller.control_period
@@ -150,11 +155,14 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
         grid = np.arange(0.0, t[-1] + 0.5 * period, period)
         grid = grid[grid <= t[-1]]
         if grid.size < 3:
-            raise LogError(f"{log.source}: the log spans {t[-1]:g} s, shorter than three control "
-                           f"periods of {period:g} s")
+            raise LogError(
+                f"{log.source}: the log spans {t[-1]:g} s, shorter than three control periods of {period:g} s"
+            )
         median = float(np.median(steps))
-        notes.append(f"resampled from a median interval of {1e3 * median:.4g} ms onto the control "
-                     f"period {1e3 * period:g} ms by linear interpolation")
+        notes.append(
+            f"resampled from a median interval of {1e3 * median:.4g} ms onto the control "
+            f"period {1e3 * period:g} ms by linear interpolation"
+        )
         columns = {name: np.interp(grid, t, values) for name, values in columns.items()}
         if "mode" in columns:  # a mode is a level, not a signal: hold the previous value
             index = np.searchsorted(t, grid, side="right") - 1
@@ -165,14 +173,15 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
             columns.pop(name, None)
     sensors = setup.plant.sensors
     if "velocity" not in columns or "acceleration" not in columns:
-        coefficients = differentiator_coefficients(sensors.differentiator, period,
-                                                   sensors.cutoff_frequency,
-                                                   sensors.damping_ratio)
+        coefficients = differentiator_coefficients(
+            sensors.differentiator, period, sensors.cutoff_frequency, sensors.damping_ratio
+        )
         velocity, acceleration = differentiate(columns["position"], coefficients)
         columns.setdefault("velocity", velocity)
         columns.setdefault("acceleration", acceleration)
-        notes.append(f"velocity and acceleration derived by the {sensors.differentiator} "
-                     "differentiator of the simulator")
+        notes.append(
+            f"velocity and acceleration derived by the {sensors.differentiator} differentiator of the simulator"
+        )
     if "velocity_ref" not in columns:
         columns["velocity_ref"] = _central_derivative(columns["position_ref"], period)
         notes.append("velocity_ref from central differences of position_ref")
@@ -183,22 +192,18 @@ def prepare_inputs(log, setup: Setup, use_log_parameters: bool = True,
         mode = columns["mode"]
         if not np.all(np.isin(mode, (0.0, 1.0, 2.0))):
             bad = int(np.nonzero(~np.isin(mode, (0.0, 1.0, 2.0)))[0][0])
-            raise LogError(f"{log.source}: channel 'mode' must hold 0, 1 or 2; row {bad} has "
-                           f"{mode[bad]!r}")
+            raise LogError(f"{log.source}: channel 'mode' must hold 0, 1 or 2; row {bad} has {mode[bad]!r}")
         modes = mode.astype(np.int64)
         notes.append("schedule from the log's mode channel")
     else:
         c = setup.controller
-        modes = np.array([scheduled_mode(x, c.compensation_start, c.adaptation_start) for x in t],
-                         dtype=np.int64)
+        modes = np.array([scheduled_mode(x, c.compensation_start, c.adaptation_start) for x in t], dtype=np.int64)
         notes.append(f"schedule from the controller: adaptive from {c.adaptation_start:g} s")
-    for name in ("position", "velocity", "acceleration", "position_ref", "velocity_ref",
-                 "acceleration_ref"):
+    for name in ("position", "velocity", "acceleration", "position_ref", "velocity_ref", "acceleration_ref"):
         bad = ~np.isfinite(columns[name])
         if np.any(bad):
             row = int(np.nonzero(bad)[0][0])
-            raise LogError(f"{log.source}: channel {name!r} is not finite at row {row} "
-                           f"(t = {t[row]:.6g} s)")
+            raise LogError(f"{log.source}: channel {name!r} is not finite at row {row} (t = {t[row]:.6g} s)")
     return ReplayInputs(log.source, t_ns, t, columns, modes, setup, notes)
 
 
@@ -218,8 +223,7 @@ def controller_for_law(controller: Controller, law: str, **options) -> Controlle
     """``controller`` with adaptation law ``law`` and any of ``leakage_rate``,
     ``deadzone_width``, ``upper_bounds`` changed."""
     if law not in ADAPTATION_LAWS:
-        raise UsageError(f"unknown adaptation law {law!r}; expected one of "
-                         f"{', '.join(ADAPTATION_LAWS)}")
+        raise UsageError(f"unknown adaptation law {law!r}; expected one of {', '.join(ADAPTATION_LAWS)}")
     changes = {k: v for k, v in options.items() if v is not None}
     return dataclasses.replace(controller, law=law, **changes)
 
@@ -237,8 +241,7 @@ def window_slopes(time: np.ndarray, values: np.ndarray, edges: list[tuple[int, i
     return np.where(spread > 0, slopes, 0.0)
 
 
-def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float,
-                      window: float) -> dict:
+def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float, window: float) -> dict:
     """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial.
 
     Only windows in which adaptation ran (mode 2) count. The drift is monotonic when the window
@@ -266,8 +269,7 @@ def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float,
     }
 
 
-def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 15.0,
-                  **law_options) -> ReplayResult:
+def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 15.0, **law_options) -> ReplayResult:
     """Run the observer over prepared inputs with ``law`` (default: the controller's own)."""
     controller = inputs.setup.controller
     if law is not None or law_options:
@@ -278,12 +280,24 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
     out = np.empty((n, len(OUTPUTS)))
     state = initial_observer_state(controller)
     assert state.size == OBSERVER_STATE_SIZE
-    replay_kernel(ctrl, inputs.modes, c["position"], c["velocity"], c["acceleration"],
-                  c["position_ref"], c["velocity_ref"], c["acceleration_ref"], state, out)
+    replay_kernel(
+        ctrl,
+        inputs.modes,
+        c["position"],
+        c["velocity"],
+        c["acceleration"],
+        c["position_ref"],
+        c["velocity_ref"],
+        c["acceleration_ref"],
+        state,
+        out,
+    )
     if not np.all(np.isfinite(out)):
         row = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
-        raise LogError(f"{inputs.source}: the observer diverged at t = {inputs.time[row]:.6g} s "
-                       f"with the {controller.law} law; check the controller parameters")
+        raise LogError(
+            f"{inputs.source}: the observer diverged at t = {inputs.time[row]:.6g} s "
+            f"with the {controller.law} law; check the controller parameters"
+        )
     estimates = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
     measured = measured_friction(inputs)
     windows = []
@@ -299,8 +313,9 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
     # the paper law projects onto the lower bounds only (observer_step), so only they count
     uppers = (np.inf,) * 3 if controller.law == "paper" else controller.upper_bounds
     drift = {
-        name: drift_diagnostics(inputs.time, estimates[name], inputs.modes,
-                                controller.lower_bounds[i], uppers[i], window)
+        name: drift_diagnostics(
+            inputs.time, estimates[name], inputs.modes, controller.lower_bounds[i], uppers[i], window
+        )
         for i, name in enumerate(ESTIMATES)
     }
     return ReplayResult(controller.law, inputs, estimates, measured, windows, drift)
@@ -314,8 +329,7 @@ class ReplayOutcome:
 
 
 def _replay_one(args):
-    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log,
-     schedule) = args
+    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule) = args
     from lugretool.logs import read_log
 
     log = read_log(path, mapping, required=("position", "position_ref"))
@@ -330,10 +344,19 @@ def _replay_one(args):
     return str(path), results, files
 
 
-def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[str] | None = None,
-                controller_override: Controller | None = None, mapping=None, window: float = 15.0,
-                jobs: int = 1, use_log_parameters: bool = True,
-                schedule: tuple[float, float] | None = None, **law_options) -> ReplayOutcome:
+def replay_logs(
+    paths: Sequence[Path],
+    out: Path,
+    setup: Setup,
+    laws: Sequence[str] | None = None,
+    controller_override: Controller | None = None,
+    mapping=None,
+    window: float = 15.0,
+    jobs: int = 1,
+    use_log_parameters: bool = True,
+    schedule: tuple[float, float] | None = None,
+    **law_options,
+) -> ReplayOutcome:
     """Replay each log with each law; write per-log reports and one overview.
 
     With one log the outputs go to ``out``; with several, to ``out/<log stem>/`` each, and
@@ -346,8 +369,7 @@ def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[s
     law_list = list(laws) if laws else [None]
     for law in law_list:
         if law is not None and law not in ADAPTATION_LAWS:
-            raise UsageError(f"unknown adaptation law {law!r}; expected one of "
-                             f"{', '.join(ADAPTATION_LAWS)}")
+            raise UsageError(f"unknown adaptation law {law!r}; expected one of {', '.join(ADAPTATION_LAWS)}")
     if window <= 0:
         raise UsageError(f"--window {window:g} s must be > 0")
     out = Path(out)
@@ -357,8 +379,20 @@ def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[s
     tasks = []
     for path, stem in zip(paths, stems, strict=True):
         target = out if len(paths) == 1 else out / stem
-        tasks.append((path, mapping, setup, controller_override, law_list, law_options, window,
-                      target, use_log_parameters, schedule))
+        tasks.append(
+            (
+                path,
+                mapping,
+                setup,
+                controller_override,
+                law_list,
+                law_options,
+                window,
+                target,
+                use_log_parameters,
+                schedule,
+            )
+        )
     results: dict[str, dict[str, ReplayResult]] = {}
     files: list[Path] = []
     if jobs > 1 and len(tasks) > 1:
@@ -391,14 +425,25 @@ def replay_logs(paths: Sequence[Path], out: Path, setup: Setup, laws: Sequence[s
     return ReplayOutcome(results, overview, files)
 
 
-def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2016",
-                   plant_file: Path | None = None, controller_file: Path | None = None,
-                   law: str | None = None, compare: str | None = None,
-                   leakage_rate: float | None = None, deadzone_width: float | None = None,
-                   upper_bounds: str | None = None, window: float = 15.0, mapping=(),
-                   units=(), jobs: int = 1, use_log_parameters: bool = True,
-                   compensation_start: float | None = None,
-                   adaptation_start: float | None = None) -> ReplayOutcome:
+def replay_command(
+    logs: Sequence[Path],
+    out: Path,
+    preset_name: str = "sobczyk2016",
+    plant_file: Path | None = None,
+    controller_file: Path | None = None,
+    law: str | None = None,
+    compare: str | None = None,
+    leakage_rate: float | None = None,
+    deadzone_width: float | None = None,
+    upper_bounds: str | None = None,
+    window: float = 15.0,
+    mapping=(),
+    units=(),
+    jobs: int = 1,
+    use_log_parameters: bool = True,
+    compensation_start: float | None = None,
+    adaptation_start: float | None = None,
+) -> ReplayOutcome:
     """Everything ``lugretool replay`` does, from its option values."""
     from lugretool.params import load_setup, preset
 
@@ -408,8 +453,7 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
     override = load_setup(controller_file, base=setup).controller if controller_file else None
     if law is not None and compare is not None:
         raise UsageError("give either --law or --compare, not both")
-    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else (
-        [law] if law else None)
+    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else ([law] if law else None)
     bounds = None
     if upper_bounds is not None:
         try:
@@ -421,17 +465,28 @@ def replay_command(logs: Sequence[Path], out: Path, preset_name: str = "sobczyk2
     from lugretool.logs import mapping_from_options
 
     mapping_spec = mapping_from_options(mapping, units)
-    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width,
-               "upper_bounds": bounds}
+    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
     schedule = None
     if compensation_start is not None or adaptation_start is not None:
         if compensation_start is None or adaptation_start is None:
             raise UsageError("give both --compensation-start and --adaptation-start")
         if not 0.0 <= compensation_start <= adaptation_start:
-            raise UsageError(f"the schedule needs 0 <= --compensation-start "
-                             f"({compensation_start:g} s) <= --adaptation-start "
-                             f"({adaptation_start:g} s)")
+            raise UsageError(
+                f"the schedule needs 0 <= --compensation-start "
+                f"({compensation_start:g} s) <= --adaptation-start "
+                f"({adaptation_start:g} s)"
+            )
         schedule = (compensation_start, adaptation_start)
-    return replay_logs([Path(p) for p in logs], out, setup, laws, override, mapping_spec, window,
-                       jobs, use_log_parameters, schedule,
-                       **{k: v for k, v in options.items() if v is not None})
+    return replay_logs(
+        [Path(p) for p in logs],
+        out,
+        setup,
+        laws,
+        override,
+        mapping_spec,
+        window,
+        jobs,
+        use_log_parameters,
+        schedule,
+        **{k: v for k, v in options.items() if v is not None},
+    )

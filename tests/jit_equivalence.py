@@ -8,8 +8,10 @@ import numba
 def public_jitted(module) -> list[str]:
     """Names of the public numba functions defined in ``module``."""
     return sorted(
-        name for name, obj in vars(module).items()
-        if not name.startswith("_") and isinstance(obj, numba.core.registry.CPUDispatcher)
+        name
+        for name, obj in vars(module).items()
+        if not name.startswith("_")
+        and isinstance(obj, numba.core.registry.CPUDispatcher)
         and obj.py_func.__module__ == module.__name__
     )
 

@@ -73,15 +73,20 @@ def test_corrupt_log_exits_2_naming_the_file(workspace):
     assert "O-ring257_7bar.csv" in result.output and "zillen" in result.output
 
 
-@pytest.mark.parametrize("text, message", [
-    ("[[entry]]\nname = 'a'\noperation = 'dance'\nlogs = ['x']\n[entry.expect]\nq = 1\n", "operation"),
-    ("[[entry]]\nname = 'a'\noperation = 'replay'\n[entry.expect]\nq = 1\n", "needs at least one log"),
-    ("[[entry]]\nname = 'a'\noperation = 'replay'\nlogs = ['x']\n", "expect"),
-    ("[[entry]]\nname = 'a'\noperation = 'replay'\nlogs = ['x']\n[entry.expect]\nq = { value = 1, rel = -1 }\n",
-     "rel must be"),
-    ("nonsense = 1\n", "unknown top-level key"),
-    ("[[entry\n", "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("[[entry]]\nname = 'a'\noperation = 'dance'\nlogs = ['x']\n[entry.expect]\nq = 1\n", "operation"),
+        ("[[entry]]\nname = 'a'\noperation = 'replay'\n[entry.expect]\nq = 1\n", "needs at least one log"),
+        ("[[entry]]\nname = 'a'\noperation = 'replay'\nlogs = ['x']\n", "expect"),
+        (
+            "[[entry]]\nname = 'a'\noperation = 'replay'\nlogs = ['x']\n[entry.expect]\nq = { value = 1, rel = -1 }\n",
+            "rel must be",
+        ),
+        ("nonsense = 1\n", "unknown top-level key"),
+        ("[[entry\n", "not valid TOML"),
+    ],
+)
 def test_broken_manifest_names_the_problem(tmp_path, text, message):
     manifest = tmp_path / "m.toml"
     manifest.write_text(text)
@@ -93,8 +98,9 @@ def test_broken_manifest_names_the_problem(tmp_path, text, message):
 
 def test_missing_log_is_broken_input(tmp_path):
     manifest = tmp_path / "m.toml"
-    manifest.write_text("[[entry]]\nname = 'gone'\noperation = 'replay'\nlogs = ['none.mcap']\n"
-                        "[entry.expect]\nsigma1_hat_final = 1.0\n")
+    manifest.write_text(
+        "[[entry]]\nname = 'gone'\noperation = 'replay'\nlogs = ['none.mcap']\n[entry.expect]\nsigma1_hat_final = 1.0\n"
+    )
     outcome = check(manifest)
     assert outcome.exit_code == 2 and "none.mcap" in outcome.errors["gone"]
 

@@ -52,6 +52,7 @@ def sweep(tmp_path_factory):
 
 # ------------------------------------------------------------------------------ acceptance
 
+
 def test_plateau_fit_recovers_the_bench_truth(sweep):
     f = sweep.friction
     assert f.coulomb_friction == pytest.approx(TRUTH.coulomb_friction, rel=0.02)
@@ -83,8 +84,7 @@ def test_written_plant_file_keeps_the_rest_of_the_log_parameters(sweep):
     written = load_setup(sweep.out)
     assert written.plant.friction == sweep.friction
     log = read_log(SWEEP)
-    own = setup_from_dict({k: v for k, v in log.parameters.items() if k != "run"},
-                          preset("sobczyk2016"), "log")
+    own = setup_from_dict({k: v for k, v in log.parameters.items() if k != "run"}, preset("sobczyk2016"), "log")
     assert written.plant.valve == own.plant.valve
     assert written.plant.cylinder == own.plant.cylinder
     assert written.plant.sensors == own.plant.sensors
@@ -92,8 +92,7 @@ def test_written_plant_file_keeps_the_rest_of_the_log_parameters(sweep):
 
 def test_report_files(sweep):
     names = {p.name for p in sweep.files}
-    assert {"static_map.png", "residuals.png", "report.html", "report.md",
-            "friction.json"} <= names
+    assert {"static_map.png", "residuals.png", "report.html", "report.md", "friction.json"} <= names
     md = (sweep.out.parent / "report" / "report.md").read_text()
     assert "95 % CI" in md and "static_map.png" in md
 
@@ -101,8 +100,7 @@ def test_report_files(sweep):
 def test_identified_plant_simulates(sweep, tmp_path):
     from lugretool.sim.protocol import simulate_command
 
-    summary = simulate_command(tmp_path / "sim", scenario="friction-sweep", plant_file=sweep.out,
-                               duration=2.0)
+    summary = simulate_command(tmp_path / "sim", scenario="friction-sweep", plant_file=sweep.out, duration=2.0)
     result = summary["result"]
     assert result.success
     assert result.setup.plant.friction == sweep.friction
@@ -110,22 +108,25 @@ def test_identified_plant_simulates(sweep, tmp_path):
 
 # ------------------------------------------------------------------------------ the fit itself
 
+
 def _points(speeds, friction=TRUTH, offset=0.0, noise=0.0, seed=1):
     v = np.concatenate([np.asarray(speeds), -np.asarray(speeds)])
-    f = static_map(v, friction.coulomb_friction, friction.static_friction,
-                   friction.stribeck_velocity, friction.sigma2) + offset
+    f = (
+        static_map(v, friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+        + offset
+    )
     return v, f + np.random.default_rng(seed).normal(0.0, noise, v.size)
 
 
 def test_static_map_is_the_model_function():
     # hand value: v = vs gives Fc + (Fs - Fc)/e + sigma2 vs = 64.3 + 10.7/e + 1.798
     assert static_map(np.array([0.02]), 64.3, 75.0, 0.02, 89.9)[0] == pytest.approx(
-        64.3 + 10.7 / math.e + 89.9 * 0.02, rel=1e-12)
+        64.3 + 10.7 / math.e + 89.9 * 0.02, rel=1e-12
+    )
 
 
 def test_exact_points_give_the_truth_back():
-    prior = dataclasses.replace(TRUTH, coulomb_friction=50.0, static_friction=90.0,
-                                stribeck_velocity=0.05, sigma2=20.0)
+    prior = dataclasses.replace(TRUTH, coulomb_friction=50.0, static_friction=90.0, stribeck_velocity=0.05, sigma2=20.0)
     v, f = _points([0.005, 0.01, 0.02, 0.03, 0.05, 0.1, 0.2, 0.4])
     fit = fit_static_friction(v, f, prior=prior)
     assert fit.friction.coulomb_friction == pytest.approx(64.3, rel=1e-6)
@@ -192,6 +193,7 @@ def test_single_direction_and_single_speed_are_errors():
 
 # ------------------------------------------------------------------------------ plateaus
 
+
 def test_plateau_detection_on_a_staircase():
     # 1 kHz; 0 for 1 s, +0.05 m/s for 2 s, +0.1 for 2 s, 0 for 1 s, -0.05 for 2 s
     t = np.arange(8000) * 1e-3
@@ -220,8 +222,7 @@ def test_bad_input_errors(tmp_path):
 def test_explicit_segments(tmp_path):
     # the friction-sweep scenario's plateaus at 0.2 and 0.35 m/s (its segments, settled part)
     segments = tmp_path / "segments.csv"
-    segments.write_text("start [s],stop [s],log\n21.6,23.8,log.mcap\n25.6,27.8,0\n"
-                        "29.7,30.5,0\n32.3,33.2,0\n")
+    segments.write_text("start [s],stop [s],log\n21.6,23.8,log.mcap\n25.6,27.8,0\n29.7,30.5,0\n32.3,33.2,0\n")
     r = identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments)
     assert len(r.plateaus) == 4
     # all above 2 vs: Stribeck part kept, Coulomb and viscous from four plateaus
@@ -260,15 +261,28 @@ def test_inverse_dynamics_on_an_emps_like_axis():
 
 
 def test_inverse_dynamics_on_zillen_agrees_with_the_levels(tmp_path):
-    r = identify_friction([ZILLEN / "O-ring257_1bar.csv"], ZILLEN / "mapping.toml",
-                          method="idim", drive="force+pneumatic", area=ZILLEN_AREA, mass=0.1,
-                          out=tmp_path / "z.toml")
+    r = identify_friction(
+        [ZILLEN / "O-ring257_1bar.csv"],
+        ZILLEN / "mapping.toml",
+        method="idim",
+        drive="force+pneumatic",
+        area=ZILLEN_AREA,
+        mass=0.1,
+        out=tmp_path / "z.toml",
+    )
     # mean of the upstream levels: (5.813 + 3.358) / 2 = 4.5855 N
     assert r.friction.coulomb_friction == pytest.approx(4.5855, rel=0.05)
     # with an offset term, the offset takes the asymmetry (5.813 - 3.358) / 2 = 1.2275 N
-    r = identify_friction([ZILLEN / "O-ring257_1bar.csv"], ZILLEN / "mapping.toml",
-                          method="idim", drive="force+pneumatic", area=ZILLEN_AREA, mass=0.1,
-                          offset=True, out=tmp_path / "z.toml")
+    r = identify_friction(
+        [ZILLEN / "O-ring257_1bar.csv"],
+        ZILLEN / "mapping.toml",
+        method="idim",
+        drive="force+pneumatic",
+        area=ZILLEN_AREA,
+        mass=0.1,
+        offset=True,
+        out=tmp_path / "z.toml",
+    )
     assert r.fit.offset == pytest.approx(1.2275, rel=0.10)
 
 
@@ -293,9 +307,14 @@ def test_coulomb_levels_match_upstream_on_the_raw_rows():
 
 
 def test_levels_method_through_the_reader(tmp_path):
-    r = identify_friction([ZILLEN / "O-ring257_1bar.csv", ZILLEN / "O-ring257_7bar.csv"],
-                          ZILLEN / "mapping.toml", method="levels", area=ZILLEN_AREA,
-                          out=tmp_path / "z.toml", report=tmp_path / "report")
+    r = identify_friction(
+        [ZILLEN / "O-ring257_1bar.csv", ZILLEN / "O-ring257_7bar.csv"],
+        ZILLEN / "mapping.toml",
+        method="levels",
+        area=ZILLEN_AREA,
+        out=tmp_path / "z.toml",
+        report=tmp_path / "report",
+    )
     for lv in r.levels:
         up, down = UPSTREAM[Path(lv.source).name]
         assert lv.positive == pytest.approx(up, rel=0.05)

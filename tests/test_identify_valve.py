@@ -41,8 +41,7 @@ def identified(tmp_path_factory):
 def test_flows_reproduce_the_truth_within_3_percent(identified):
     for name in PROCESSES:
         p = identified.fit.processes[name]
-        error = flow_error_against(TRUTH.valve, identified.valve, name, p.pressure, p.command,
-                                   TRUTH.air)
+        error = flow_error_against(TRUTH.valve, identified.valve, name, p.pressure, p.command, TRUTH.air)
         assert error < 0.03, name
 
 
@@ -75,8 +74,7 @@ def test_written_plant_file_and_simulation(identified, tmp_path):
     written = load_setup(identified.out)
     assert written.plant.valve == identified.valve
     assert written.plant.friction == TRUTH.friction  # from the log's own parameters
-    summary = simulate_command(tmp_path / "sim", scenario="valve-test",
-                               plant_file=identified.out, duration=2.0)
+    summary = simulate_command(tmp_path / "sim", scenario="valve-test", plant_file=identified.out, duration=2.0)
     assert summary["result"].success
     report = identified.out.parent / "report"
     assert (report / "valve_flows.png").exists() and (report / "report.html").exists()
@@ -108,8 +106,9 @@ def test_too_few_samples_per_process():
     log = read_log(VALVE)
     keep = log.time_s < 3.0  # only the +-0.12 step and the start of +0.18
     args = dict(cylinder=TRUTH.cylinder, air=TRUTH.air, position=log["position"][keep])
-    samples = flow_samples(log.time_s[keep], log["pressure_1"][keep], log["pressure_2"][keep],
-                           log["valve_command"][keep], **args)
+    samples = flow_samples(
+        log.time_s[keep], log["pressure_1"][keep], log["pressure_2"][keep], log["valve_command"][keep], **args
+    )
     with pytest.raises(IdentificationError, match="distinct command magnitude"):
         fit_valve_flows(samples, base=TRUTH.valve)
     with pytest.raises(IdentificationError, match=r"fill_1: \d+ usable samples \(need 100000\)"):

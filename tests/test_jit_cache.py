@@ -16,9 +16,9 @@ def test_user_cache_dir_when_package_dir_is_read_only(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     package_dir = Path(_jit.__file__).resolve().parent
     real = _jit._writable
-    monkeypatch.setattr(_jit, "_writable",
-                        lambda d: False if package_dir in Path(d).parents or Path(d) == package_dir
-                        else real(d))
+    monkeypatch.setattr(
+        _jit, "_writable", lambda d: False if package_dir in Path(d).parents or Path(d) == package_dir else real(d)
+    )
     assert _jit._configure_cache() is True
     assert os.environ["NUMBA_CACHE_DIR"] == str(tmp_path / "lugretool" / "numba")
 
@@ -41,10 +41,10 @@ def test_import_works_with_an_unwritable_cache_location(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     env = dict(os.environ, NUMBA_CACHE_DIR=str(blocker / "numba"))
-    code = ("from lugretool.model.lugre import static_friction_map;"
-            "print(static_friction_map(0.1, 64.3, 75.0, 0.02, 89.9))")
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
-                         timeout=300)
+    code = (
+        "from lugretool.model.lugre import static_friction_map;print(static_friction_map(0.1, 64.3, 75.0, 0.02, 89.9))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     # F(0.1) = 64.3 + 10.7 exp(-25) + 8.99 (MODEL.md section 7's map, by hand)
     assert abs(float(out.stdout) - (64.3 + 10.7 * 2.061153622438558e-11 + 8.99)) < 1e-9

@@ -18,8 +18,7 @@ runner = CliRunner()
 
 
 def test_info():
-    r = runner.invoke(app, ["logs", "info", str(DATA / "rosbag2" / "cdr_test" /
-                                                  "cdr_test_0.mcap")])
+    r = runner.invoke(app, ["logs", "info", str(DATA / "rosbag2" / "cdr_test" / "cdr_test_0.mcap")])
     assert r.exit_code == 0, r.output
     assert "/test_topic" in r.output and "3 messages" in r.output  # metadata.yaml
     r = runner.invoke(app, ["logs", "info", "missing.mcap"])
@@ -28,8 +27,21 @@ def test_info():
 
 def test_convert(tmp_path):
     out = tmp_path / "z.parquet"
-    r = runner.invoke(app, ["logs", "convert", str(DATA / "zillen" / "O-ring257_1bar.csv"),
-                            str(out), "-m", "time=col0", "-m", "time=ms", "-m", "force=col6"])
+    r = runner.invoke(
+        app,
+        [
+            "logs",
+            "convert",
+            str(DATA / "zillen" / "O-ring257_1bar.csv"),
+            str(out),
+            "-m",
+            "time=col0",
+            "-m",
+            "time=ms",
+            "-m",
+            "force=col6",
+        ],
+    )
     assert r.exit_code == 0, r.output
     assert read_log(out)["force"][0] == 49.660  # line 1 of the CSV, last column
 
@@ -37,8 +49,9 @@ def test_convert(tmp_path):
 def test_recover(tmp_path):
     n = 2000
     p = tmp_path / "a.mcap"
-    write_log({"time_ns": np.arange(n, dtype=np.int64) * 1_000_000,
-               "position": np.linspace(0, 0.1, n)}, p, chunk_size=4096)
+    write_log(
+        {"time_ns": np.arange(n, dtype=np.int64) * 1_000_000, "position": np.linspace(0, 0.1, n)}, p, chunk_size=4096
+    )
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
     out = tmp_path / "fixed.mcap"

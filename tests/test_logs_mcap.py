@@ -43,8 +43,7 @@ def _expected_messages(json_path: Path) -> list[tuple[str, int, bytes]]:
         if r["type"] == "Channel":
             topics[f["channel_id"] if "channel_id" in f else f["id"]] = f["topic"]
         elif r["type"] == "Message":
-            out.append((topics[f["channel_id"]], int(f["log_time"]),
-                        bytes(int(x) for x in f["data"])))
+            out.append((topics[f["channel_id"]], int(f["log_time"]), bytes(int(x) for x in f["data"])))
     return out
 
 
@@ -82,8 +81,7 @@ def _metadata(bag: Path) -> dict:
     return {"count": count, "start": start, "topics": {k: int(v) for k, v in per_topic.items()}}
 
 
-@pytest.mark.parametrize("bag", sorted(p for p in ROSBAG.iterdir() if p.is_dir()),
-                         ids=lambda p: p.name)
+@pytest.mark.parametrize("bag", sorted(p for p in ROSBAG.iterdir() if p.is_dir()), ids=lambda p: p.name)
 def test_rosbag2_counts_and_start(bag):
     meta = _metadata(bag)
     (mcap,) = bag.glob("*.mcap")
@@ -98,15 +96,15 @@ def test_rosbag2_counts_and_start(bag):
 
 def test_rosbag2_basic_types_mapped():
     path = ROSBAG / "cdr_test" / "cdr_test_0.mcap"
-    log = read_log(path, ["position=/test_topic.float64_value", "position=mm",
-                          "force=/test_topic.int32_value"])
+    log = read_log(path, ["position=/test_topic.float64_value", "position=mm", "force=/test_topic.int32_value"])
     # reference: the stock reader with the ROS 2 decoder on the same file
     from mcap_ros2.decoder import DecoderFactory
 
     ref = []
     with open(path, "rb") as f:
-        for _s, _ch, m, d in make_reader(f, decoder_factories=[DecoderFactory()]) \
-                .iter_decoded_messages(topics=["/test_topic"]):
+        for _s, _ch, m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/test_topic"]
+        ):
             ref.append((m.log_time, d.float64_value, d.int32_value))
     ref.sort()
     assert len(log) == 3  # metadata.yaml: /test_topic message_count 3
@@ -122,8 +120,9 @@ def test_rosbag2_arrays_generic_decoder():
 
     ref = []
     with open(path, "rb") as f:
-        for _s, _c, m, d in make_reader(f, decoder_factories=[DecoderFactory()]) \
-                .iter_decoded_messages(topics=["/array_topic"]):
+        for _s, _c, m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=["/array_topic"]
+        ):
             ref.append((m.log_time, d.float64_values[1]))
     ref.sort()
     log = read_log(path, ["force=/array_topic.float64_values[1]"])
@@ -143,13 +142,17 @@ def test_unknown_suffix():
 
 # ----------------------------------------------------------------------- writing, round trip
 
+
 def _log_columns(n=2000, seed=0):
     rng = np.random.default_rng(seed)
-    t = (1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, n))).astype(
-        np.int64)
-    cols = {"position": rng.uniform(0, 0.1, n), "pressure_1": rng.uniform(1e5, 6e5, n),
-            "pressure_2": rng.uniform(1e5, 6e5, n), "valve_command": rng.uniform(-1, 1, n),
-            "force": rng.standard_normal(n) * 1e-3}
+    t = (1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, n))).astype(np.int64)
+    cols = {
+        "position": rng.uniform(0, 0.1, n),
+        "pressure_1": rng.uniform(1e5, 6e5, n),
+        "pressure_2": rng.uniform(1e5, 6e5, n),
+        "valve_command": rng.uniform(-1, 1, n),
+        "force": rng.standard_normal(n) * 1e-3,
+    }
     cols["valve_command"][7] = np.nan
     return t, cols
 
@@ -163,8 +166,7 @@ def test_mcap_round_trip_exact_and_stock_reader(tmp_path):
     assert log.time_ns.tolist() == t.tolist()
     for k, v in cols.items():
         assert np.array_equal(log[k], v, equal_nan=True)
-        assert log[k].view(np.int64)[~np.isnan(v)].tolist() == \
-            v.view(np.int64)[~np.isnan(v)].tolist()  # bit-exact
+        assert log[k].view(np.int64)[~np.isnan(v)].tolist() == v.view(np.int64)[~np.isnan(v)].tolist()  # bit-exact
     assert log.parameters == params
     assert log.recovered is None and log.warnings == []
     # the stock reader, with CRC validation, reads the same messages and metadata
@@ -173,8 +175,7 @@ def test_mcap_round_trip_exact_and_stock_reader(tmp_path):
         summary = r.get_summary()
         assert summary.statistics.message_count == len(t)
         assert len(summary.chunk_indexes) > 1
-        got = [(m.log_time, m.publish_time, json.loads(m.data)) for _s, _c, m in
-               r.iter_messages(log_time_order=False)]
+        got = [(m.log_time, m.publish_time, json.loads(m.data)) for _s, _c, m in r.iter_messages(log_time_order=False)]
         meta = {m.name: m.metadata for m in r.iter_metadata()}
     assert [g[0] for g in got] == t.tolist()
     assert all(g[0] == g[1] for g in got)
@@ -212,24 +213,25 @@ def test_lz4_and_uncompressed_chunks(tmp_path):
 def test_unknown_encoding_names_channel(tmp_path):
     p = tmp_path / "u.mcap"
     with open(p, "wb") as f:
-        write_mcap_messages(f, [McapChannelSpec("/weird", "msgpack")],
-                            [(0, 1, 1, b"\x01")])
+        write_mcap_messages(f, [McapChannelSpec("/weird", "msgpack")], [(0, 1, 1, b"\x01")])
     with pytest.raises(LogError, match=r"/weird.*msgpack"):
         read_log(p, ["position=/weird.x"])
 
 
 def test_schemaless_json_and_alignment(tmp_path):
     p = tmp_path / "two.mcap"
-    fast = [(0, 1_000_000 * i, 1_000_000 * i, json.dumps({"q": [i * 1e-3, 0]}).encode())
-            for i in range(101)]  # 1 kHz
-    slow = [(1, 10_000_000 * i + 5_000_000, 0, json.dumps({"p": {"bar": 1.0 + i}}).encode())
-            for i in range(10)]  # 100 Hz, 5 ms offset
+    fast = [(0, 1_000_000 * i, 1_000_000 * i, json.dumps({"q": [i * 1e-3, 0]}).encode()) for i in range(101)]  # 1 kHz
+    slow = [
+        (1, 10_000_000 * i + 5_000_000, 0, json.dumps({"p": {"bar": 1.0 + i}}).encode()) for i in range(10)
+    ]  # 100 Hz, 5 ms offset
     with open(p, "wb") as f:
-        write_mcap_messages(f, [McapChannelSpec("/joint_states", "json"),
-                                McapChannelSpec("/pressure", "json", "P", "jsonschema", b"{}")],
-                            fast + slow, chunk_size=512)
-    log = read_log(p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar",
-                       "pressure_1=bar"])
+        write_mcap_messages(
+            f,
+            [McapChannelSpec("/joint_states", "json"), McapChannelSpec("/pressure", "json", "P", "jsonschema", b"{}")],
+            fast + slow,
+            chunk_size=512,
+        )
+    log = read_log(p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar", "pressure_1=bar"])
     # base: the 1 kHz stream, trimmed to the span the 100 Hz one covers (5 ms .. 95 ms)
     assert log.time_ns[0] == 5_000_000 and log.time_ns[-1] == 95_000_000
     assert len(log) == 91
@@ -238,11 +240,11 @@ def test_schemaless_json_and_alignment(tmp_path):
     i = int(np.flatnonzero(log.time_ns == 10_000_000)[0])
     assert log["pressure_1"][i] == pytest.approx(1.5e5)
     # fixed rate instead
-    log2 = read_log(p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar",
-                        "pressure_1=bar"], rate=50.0)
+    log2 = read_log(p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar", "pressure_1=bar"], rate=50.0)
     assert log2.time_ns.tolist() == [5_000_000 + 20_000_000 * k for k in range(5)]
-    log3 = read_log(p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar",
-                        "pressure_1=bar"], base="pressure_1")
+    log3 = read_log(
+        p, ["position=/joint_states.q[0]", "pressure_1=/pressure.p.bar", "pressure_1=bar"], base="pressure_1"
+    )
     assert len(log3) == 10
 
 
@@ -253,8 +255,7 @@ def test_protobuf_messages(tmp_path):
     p = tmp_path / "pb.mcap"
     with open(p, "wb") as f, Writer(f) as w:
         for i in range(20):
-            w.write_message("/force", DoubleValue(value=0.5 * i), log_time=i * 10_000_000,
-                            publish_time=i * 10_000_000)
+            w.write_message("/force", DoubleValue(value=0.5 * i), log_time=i * 10_000_000, publish_time=i * 10_000_000)
     log = read_log(p, ["force=/force.value", "force=kN"])
     assert log["force"].tolist() == [500.0 * i for i in range(20)]
 
@@ -267,8 +268,7 @@ def test_ros2_fast_path_matches_generic(tmp_path):
         w = Writer(f)
         s = w.register_msgdef("lugretool_msgs/msg/S", "float64 a\nint32 b\nfloat32 c\nuint8 d")
         for i in range(30):
-            w.write_message("/s", s, {"a": i * 0.1, "b": -i, "c": 0.25 * i, "d": i},
-                            log_time=1000 + i)
+            w.write_message("/s", s, {"a": i * 0.1, "b": -i, "c": 0.25 * i, "d": i}, log_time=1000 + i)
         w.finish()
     log = read_log(p, ["position=/s.a", "force=/s.b", "velocity=/s.c", "mode=/s.d"])
     assert log["position"].tolist() == [i * 0.1 for i in range(30)]
@@ -278,6 +278,7 @@ def test_ros2_fast_path_matches_generic(tmp_path):
 
 
 # ---------------------------------------------------------------------------- truncation
+
 
 def _intact(tmp_path, n=3000):
     t, cols = _log_columns(n, seed=3)
@@ -331,6 +332,7 @@ def test_truncated_recovers_complete_chunks(tmp_path, fraction):
 
 
 # ----------------------------------------------------------------------------------- CRC
+
 
 def test_chunk_crc_mismatch(tmp_path):
     p, t, cols = _intact(tmp_path, 1000)
@@ -389,25 +391,28 @@ def test_duplicate_log_times(tmp_path):
 
 # ------------------------------------------------------------------ JSON bulk-decoding paths
 
-@pytest.mark.parametrize("payloads, expected", [
-    # compact, same keys: the bulk path
-    ([b'{"x":1.5,"y":null}', b'{"x":-2e-3,"y":4}'], [1.5, -2e-3]),
-    # keys in another order in one message: must not be read positionally
-    ([b'{"x":1.5,"y":2}', b'{"y":3,"x":7.25}'], [1.5, 7.25]),
-    # whitespace, nested values, strings: the generic path
-    ([b'{"x": 1.0, "y": 2}', b'{"x": 3.0, "y": 2}'], [1.0, 3.0]),
-    ([b'{"x":1,"s":"a,b"}', b'{"x":2,"s":"c"}'], [1.0, 2.0]),
-    ([b'{"x":1,"y":[1,2]}', b'{"x":2,"y":[3]}'], [1.0, 2.0]),
-    # a key that only looks like another, a colon inside a key, a bool among numbers
-    ([b'{"x":1,"y":2}', b'{"x":2,"yy":3}'], [1.0, 2.0]),
-    ([b'{"x":1,"a:b":2}', b'{"x":4,"a:b":5}'], [1.0, 4.0]),
-    ([b'{"x":1,"y":2}', b'{"x":6,"y":true}'], [1.0, 6.0]),
-])
+
+@pytest.mark.parametrize(
+    "payloads, expected",
+    [
+        # compact, same keys: the bulk path
+        ([b'{"x":1.5,"y":null}', b'{"x":-2e-3,"y":4}'], [1.5, -2e-3]),
+        # keys in another order in one message: must not be read positionally
+        ([b'{"x":1.5,"y":2}', b'{"y":3,"x":7.25}'], [1.5, 7.25]),
+        # whitespace, nested values, strings: the generic path
+        ([b'{"x": 1.0, "y": 2}', b'{"x": 3.0, "y": 2}'], [1.0, 3.0]),
+        ([b'{"x":1,"s":"a,b"}', b'{"x":2,"s":"c"}'], [1.0, 2.0]),
+        ([b'{"x":1,"y":[1,2]}', b'{"x":2,"y":[3]}'], [1.0, 2.0]),
+        # a key that only looks like another, a colon inside a key, a bool among numbers
+        ([b'{"x":1,"y":2}', b'{"x":2,"yy":3}'], [1.0, 2.0]),
+        ([b'{"x":1,"a:b":2}', b'{"x":4,"a:b":5}'], [1.0, 4.0]),
+        ([b'{"x":1,"y":2}', b'{"x":6,"y":true}'], [1.0, 6.0]),
+    ],
+)
 def test_json_paths_agree_with_json_loads(tmp_path, payloads, expected):
     p = tmp_path / "j.mcap"
     with open(p, "wb") as f:
-        write_mcap_messages(f, [McapChannelSpec("/j", "json")],
-                            [(0, 10 + i, 0, d) for i, d in enumerate(payloads)])
+        write_mcap_messages(f, [McapChannelSpec("/j", "json")], [(0, 10 + i, 0, d) for i, d in enumerate(payloads)])
     log = read_log(p, ["position=/j.x"])
     assert log["position"].tolist() == expected
 
@@ -426,12 +431,14 @@ SEP = "=" * 80
 FLUID_PRESSURE = (
     "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n"
     f"{SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
-    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+)
 JOINT_STATE = (
     "std_msgs/Header header\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
     "float64[] effort\n"
     f"{SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
-    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n")
+    f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+)
 
 
 def test_ros2_sensor_msgs_fluid_pressure_and_joint_state(tmp_path):
@@ -444,18 +451,33 @@ def test_ros2_sensor_msgs_fluid_pressure_and_joint_state(tmp_path):
         js = w.register_msgdef("sensor_msgs/msg/JointState", JOINT_STATE)
         for i in range(50):  # 500 Hz joint states, 100 Hz pressure
             t = 2_000_000 * i
-            w.write_message("/joint_states", js, {
-                "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": "rod"},
-                "name": ["rod"], "position": [1e-4 * i], "velocity": [0.05], "effort": []},
-                log_time=t, publish_time=t)
+            w.write_message(
+                "/joint_states",
+                js,
+                {
+                    "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": "rod"},
+                    "name": ["rod"],
+                    "position": [1e-4 * i],
+                    "velocity": [0.05],
+                    "effort": [],
+                },
+                log_time=t,
+                publish_time=t,
+            )
             if i % 5 == 0:
-                w.write_message("/chamber1", fp, {
-                    "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": ""},
-                    "fluid_pressure": 2e5 + 1e3 * i, "variance": 0.0},
-                    log_time=t, publish_time=t)
+                w.write_message(
+                    "/chamber1",
+                    fp,
+                    {
+                        "header": {"stamp": {"sec": 0, "nanosec": t}, "frame_id": ""},
+                        "fluid_pressure": 2e5 + 1e3 * i,
+                        "variance": 0.0,
+                    },
+                    log_time=t,
+                    publish_time=t,
+                )
         w.finish()
-    log = read_log(p, ["position=/joint_states.position[0]",
-                       "pressure_1=/chamber1.fluid_pressure"])
+    log = read_log(p, ["position=/joint_states.position[0]", "pressure_1=/chamber1.fluid_pressure"])
     # base: the 500 Hz joint states inside the pressure's span (0 .. 90 ms)
     assert log.time_ns[0] == 0 and log.time_ns[-1] == 90_000_000
     assert log["position"][10] == pytest.approx(1e-3)

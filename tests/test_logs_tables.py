@@ -30,18 +30,20 @@ DATA = Path(__file__).parent / "data"
 
 def _log_columns(n=2000, seed=0):
     rng = np.random.default_rng(seed)
-    t = (1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, n))).astype(
-        np.int64)
-    cols = {"position": rng.uniform(0, 0.1, n), "pressure_1": rng.uniform(1e5, 6e5, n),
-            "pressure_2": rng.uniform(1e5, 6e5, n), "valve_command": rng.uniform(-1, 1, n),
-            "force": rng.standard_normal(n) * 1e-3}
+    t = (1_700_000_000_000_000_000 + np.cumsum(rng.integers(900_000, 1_100_000, n))).astype(np.int64)
+    cols = {
+        "position": rng.uniform(0, 0.1, n),
+        "pressure_1": rng.uniform(1e5, 6e5, n),
+        "pressure_2": rng.uniform(1e5, 6e5, n),
+        "valve_command": rng.uniform(-1, 1, n),
+        "force": rng.standard_normal(n) * 1e-3,
+    }
     cols["valve_command"][7] = np.nan
     return t, cols
 
 
 ZILLEN = DATA / "zillen"
-ZMAP = ["time=col0", "time=ms", "position=col4", "position=mm", "pressure_1=col5",
-        "pressure_1=bar_gauge", "force=col6"]
+ZMAP = ["time=col0", "time=ms", "position=col4", "position=mm", "pressure_1=col5", "pressure_1=bar_gauge", "force=col6"]
 
 
 def test_zillen_1bar_values_by_hand():
@@ -63,8 +65,7 @@ def test_zillen_1bar_values_by_hand():
     assert log["force"][99] == 59.052
     # 0 -> 276 ms between lines 1 and 2 is far more than 5 x the 10 ms median interval
     assert log.gaps[0] == (0, 276_000_000)
-    assert log.units == {"time": "ms", "position": "mm", "pressure_1": "bar_gauge",
-                         "force": "N"}
+    assert log.units == {"time": "ms", "position": "mm", "pressure_1": "bar_gauge", "force": "N"}
     assert log.channel_map["pressure_1"] == "col5"
     df = log.to_pandas()
     assert list(df.columns) == ["time", "position", "pressure_1", "force"]
@@ -73,11 +74,13 @@ def test_zillen_1bar_values_by_hand():
 
 def test_zillen_7bar_with_toml_mapping(tmp_path):
     m = tmp_path / "map.toml"
-    m.write_text('atmospheric_pressure = 100000.0\n'
-                 'time = { source = "col0", unit = "ms" }\n'
-                 'position = { source = "col4", unit = "mm" }\n'
-                 'pressure_1 = { source = "col5", unit = "bar", gauge = true }\n'
-                 'force = "col6"\n')
+    m.write_text(
+        "atmospheric_pressure = 100000.0\n"
+        'time = { source = "col0", unit = "ms" }\n'
+        'position = { source = "col4", unit = "mm" }\n'
+        'pressure_1 = { source = "col5", unit = "bar", gauge = true }\n'
+        'force = "col6"\n'
+    )
     log = read_log(ZILLEN / "O-ring257_7bar.csv", m, required=("position", "force"))
     assert len(log) == 8557
     # line 2: 11.000 4.483 3.501 7.879 0.004 6.991 366.157
@@ -96,14 +99,15 @@ def test_headerless_without_mapping_is_an_error():
 def test_gauge_as_absolute_is_an_error():
     # col5 is gauge bar; read as absolute Pa it is ~1 Pa: a warning
     with pytest.warns(LogWarning, match="looks like bar"):
-        log = read_log(ZILLEN / "O-ring257_1bar.csv",
-                       ["time=col0", "time=ms", "pressure_1=col5"])
+        log = read_log(ZILLEN / "O-ring257_1bar.csv", ["time=col0", "time=ms", "pressure_1=col5"])
     assert any("looks like bar" in w for w in log.warnings)
 
 
 @pytest.mark.parametrize("sep", [",", ";", "\t", "  "])
-@pytest.mark.parametrize("header", ["time [s]{s}position [mm]{s}pressure_1[bar]{s}force_kN",
-                                    "time (s){s}position_mm{s}pressure_1_bar{s}force [kN]"])
+@pytest.mark.parametrize(
+    "header",
+    ["time [s]{s}position [mm]{s}pressure_1[bar]{s}force_kN", "time (s){s}position_mm{s}pressure_1_bar{s}force [kN]"],
+)
 def test_csv_sniffing_and_header_units(tmp_path, sep, header):
     p = tmp_path / "a.txt"
     rows = [f"{0.01 * i!r}{sep}{i}{sep}{2 + 0.5 * i}{sep}{0.1 * i}" for i in range(20)]
@@ -137,24 +141,26 @@ def test_units():
 def test_valve_volts_and_unit_mismatch(tmp_path):
     p = tmp_path / "v.csv"
     p.write_text("t,u,p\n0,0,1\n1,5,2\n2,10,3\n")
-    log = read_log(p, ["time=t", "valve_command=u", "valve_command=V", "pressure_2=p",
-                       "pressure_2=psi"])
+    log = read_log(p, ["time=t", "valve_command=u", "valve_command=V", "pressure_2=p", "pressure_2=psi"])
     assert log["valve_command"].tolist() == [-1.0, 0.0, 1.0]  # (u - 5) / 5
     assert log["pressure_2"][0] == pytest.approx(6894.757293168)
     with pytest.raises(LogError, match="does not fit position"):
         read_log(p, ["time=t", "position=p", "position=bar"])
 
 
-@pytest.mark.parametrize("body, match", [
-    ("time,position\n0,1\n1,2\n1,3\n", r"line 4: duplicate timestamp"),
-    ("time,position\n0,1\n2,2\n1,3\n", r"line 4: decreasing timestamp"),
-    ("time,position\n0,1\n1,nan\n2,nan\n3,nan\n4,1\n", r"'position', line 3: a run of 3 NaN"),
-    ("time,position\n0,1\n1,inf\n2,1\n", r"'position', line 3: inf"),
-    ("time,pressure_1\n0,1e5\n1,-3\n2,1e5\n", r"negative"),
-    ("time,position\n", r"no messages"),
-    ("", r"no messages"),
-    ("time,position\n0,abc\n1,2\n", r"expected a number"),
-])
+@pytest.mark.parametrize(
+    "body, match",
+    [
+        ("time,position\n0,1\n1,2\n1,3\n", r"line 4: duplicate timestamp"),
+        ("time,position\n0,1\n2,2\n1,3\n", r"line 4: decreasing timestamp"),
+        ("time,position\n0,1\n1,nan\n2,nan\n3,nan\n4,1\n", r"'position', line 3: a run of 3 NaN"),
+        ("time,position\n0,1\n1,inf\n2,1\n", r"'position', line 3: inf"),
+        ("time,pressure_1\n0,1e5\n1,-3\n2,1e5\n", r"negative"),
+        ("time,position\n", r"no messages"),
+        ("", r"no messages"),
+        ("time,position\n0,abc\n1,2\n", r"expected a number"),
+    ],
+)
 def test_validation_errors(tmp_path, body, match):
     p = tmp_path / "bad.csv"
     p.write_text(body)
@@ -220,8 +226,7 @@ def test_convert_does_not_touch_input(tmp_path):
 def test_parquet_foreign_timestamp_column(tmp_path):
     import pandas as pd
 
-    df = pd.DataFrame({"time": pd.to_datetime([0, 10, 20], unit="ms"),
-                       "position [mm]": [1.0, 2.0, 3.0]})
+    df = pd.DataFrame({"time": pd.to_datetime([0, 10, 20], unit="ms"), "position [mm]": [1.0, 2.0, 3.0]})
     p = tmp_path / "f.parquet"
     df.to_parquet(p)
     log = read_log(p)

@@ -114,8 +114,23 @@ def trajectories(draw):
         zd0 = continuous_z_rate(v0, z0, sigma0, fc, fs, vs, kv)
     else:
         zd0 = draw(_signed(1e-9, 1.0)) * z_max * w2
-    return dict(sigma0=sigma0, sigma1=sigma1, sigma2=sigma2, fc=fc, fs=fs, vs=vs, kv=kv,
-                a0=a0, a1=a1, w=w, phi=phi, w2=w2, z0=z0, zd0=zd0, c=c)
+    return dict(
+        sigma0=sigma0,
+        sigma1=sigma1,
+        sigma2=sigma2,
+        fc=fc,
+        fs=fs,
+        vs=vs,
+        kv=kv,
+        a0=a0,
+        a1=a1,
+        w=w,
+        phi=phi,
+        w2=w2,
+        z0=z0,
+        zd0=zd0,
+        c=c,
+    )
 
 
 class _Trajectory:
@@ -134,8 +149,7 @@ class _Trajectory:
         return self.a0 + self.a1 * math.sin(self.w * s + self.phi)
 
     def z(self, s):
-        return (self.z0 + self.zd0 * math.sin(self.w2 * s) / self.w2
-                + self.c * (1.0 - math.cos(self.w2 * s)))
+        return self.z0 + self.zd0 * math.sin(self.w2 * s) / self.w2 + self.c * (1.0 - math.cos(self.w2 * s))
 
     def g_args(self):
         return self.sigma0, self.fc, self.fs, self.vs
@@ -156,8 +170,9 @@ def test_smooth_sign_rate_is_derivative_of_smooth_sign(d):
     """(15): S0d = 2 kv vd / (pi (1 + (kv v)^2)) = d/dt (2/pi) atan(kv v(t))."""
     tr = _Trajectory(d)
     exact = smooth_sign_rate(tr.v0, tr.vd0, tr.kv)
-    _assert_rate(exact, lambda s: smooth_sign(tr.v(s), tr.kv), tr.h, tr.time_scale,
-                 lambda s: abs(smooth_sign(tr.v(s), tr.kv)))
+    _assert_rate(
+        exact, lambda s: smooth_sign(tr.v(s), tr.kv), tr.h, tr.time_scale, lambda s: abs(smooth_sign(tr.v(s), tr.kv))
+    )
 
 
 @HYPOTHESIS
@@ -166,8 +181,9 @@ def test_lugre_g_rate_is_derivative_of_g(d):
     """(18): gd = d/dt g(v(t)) with g from (8)."""
     tr = _Trajectory(d)
     exact = lugre_g_rate(tr.v0, tr.vd0, *tr.g_args())
-    _assert_rate(exact, lambda s: lugre_g(tr.v(s), *tr.g_args()), tr.h, tr.time_scale,
-                 lambda s: lugre_g(tr.v(s), *tr.g_args()))
+    _assert_rate(
+        exact, lambda s: lugre_g(tr.v(s), *tr.g_args()), tr.h, tr.time_scale, lambda s: lugre_g(tr.v(s), *tr.g_args())
+    )
 
 
 @HYPOTHESIS
@@ -193,7 +209,7 @@ def test_continuous_force_rate_is_derivative_of_force(d):
         return lugre_force(tr.z(s), tr.z_rate(s), tr.v(s), tr.sigma0, s1, s2)
 
     def magnitude(s):
-        return (tr.sigma0 * abs(tr.z(s)) + s1 * tr.z_rate_magnitude(s) + s2 * abs(tr.v(s)))
+        return tr.sigma0 * abs(tr.z(s)) + s1 * tr.z_rate_magnitude(s) + s2 * abs(tr.v(s))
 
     _assert_rate(exact, force, tr.h, tr.time_scale, magnitude)
 
@@ -201,9 +217,25 @@ def test_continuous_force_rate_is_derivative_of_force(d):
 def test_derivative_check_detects_a_wrong_formula():
     """The tolerance of the finite-difference checks is tight enough to see a formula error:
     dropping the Gd z term of (13) is caught at a generic point."""
-    tr = _Trajectory(dict(sigma0=4500.0, sigma1=93.1, sigma2=89.9, fc=64.3, fs=75.0, vs=0.02,
-                          kv=1000.0, a0=0.01, a1=0.05, w=3.0, phi=0.4, w2=2.0,
-                          z0=0.01, zd0=0.003, c=0.0))
+    tr = _Trajectory(
+        dict(
+            sigma0=4500.0,
+            sigma1=93.1,
+            sigma2=89.9,
+            fc=64.3,
+            fs=75.0,
+            vs=0.02,
+            kv=1000.0,
+            a0=0.01,
+            a1=0.05,
+            w=3.0,
+            phi=0.4,
+            w2=2.0,
+            z0=0.01,
+            zd0=0.003,
+            c=0.0,
+        )
+    )
     exact = continuous_z_accel(tr.v0, tr.vd0, tr.z0, tr.zd0, *tr.g_args(), tr.kv)
     s0 = smooth_sign(tr.v0, tr.kv)
     g = lugre_g(tr.v0, *tr.g_args())
@@ -228,8 +260,9 @@ def test_derivative_check_detects_a_wrong_formula():
 
 
 @numba.njit(cache=False)
-def _rk4_peak_abs_z(model, z0, durations, offsets, amplitudes, omegas, phases,
-                    sigma0, coulomb, static, stribeck_velocity, kv, dt_max):
+def _rk4_peak_abs_z(
+    model, z0, durations, offsets, amplitudes, omegas, phases, sigma0, coulomb, static, stribeck_velocity, kv, dt_max
+):
     """RK4 of zd = z_rate(model, v(t), z) with v piecewise v_k(t) = c0 + c1 sin(w t + phi)
     (jumps between pieces; steps end on piece boundaries). Returns max |z| over the steps."""
     z = z0
@@ -243,10 +276,8 @@ def _rk4_peak_abs_z(model, z0, durations, offsets, amplitudes, omegas, phases,
             vm = offsets[k] + amplitudes[k] * math.sin(omegas[k] * (t + 0.5 * dt) + phases[k])
             vb = offsets[k] + amplitudes[k] * math.sin(omegas[k] * (t + dt) + phases[k])
             k1 = z_rate(model, va, z, sigma0, coulomb, static, stribeck_velocity, kv)
-            k2 = z_rate(model, vm, z + 0.5 * dt * k1, sigma0, coulomb, static,
-                        stribeck_velocity, kv)
-            k3 = z_rate(model, vm, z + 0.5 * dt * k2, sigma0, coulomb, static,
-                        stribeck_velocity, kv)
+            k2 = z_rate(model, vm, z + 0.5 * dt * k1, sigma0, coulomb, static, stribeck_velocity, kv)
+            k3 = z_rate(model, vm, z + 0.5 * dt * k2, sigma0, coulomb, static, stribeck_velocity, kv)
             k4 = z_rate(model, vb, z + dt * k3, sigma0, coulomb, static, stribeck_velocity, kv)
             z += dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
             peak = max(peak, abs(z))
@@ -257,8 +288,13 @@ def _rk4_peak_abs_z(model, z0, durations, offsets, amplitudes, omegas, phases,
 def velocity_histories(draw):
     n = draw(st.integers(1, 6))
     pieces = [
-        (draw(st.floats(0.01, 0.2)), draw(st.floats(-0.5, 0.5)), draw(st.floats(0.0, 0.5)),
-         draw(st.floats(0.0, 60.0)), draw(st.floats(0.0, 2.0 * math.pi)))
+        (
+            draw(st.floats(0.01, 0.2)),
+            draw(st.floats(-0.5, 0.5)),
+            draw(st.floats(0.0, 0.5)),
+            draw(st.floats(0.0, 60.0)),
+            draw(st.floats(0.0, 2.0 * math.pi)),
+        )
         for _ in range(n)
     ]
     return tuple(np.array(column, dtype=np.float64) for column in zip(*pieces, strict=True))
@@ -275,17 +311,30 @@ def velocity_histories(draw):
     log_kv=st.floats(1.0, 5.0),
     start=st.one_of(st.sampled_from([-1.0, 1.0, 0.0]), st.floats(-1.0, 1.0)),
 )
-def test_bristle_deflection_stays_bounded(model, history, sigma0, coulomb, static_ratio,
-                                          stribeck_velocity, log_kv, start):
+def test_bristle_deflection_stays_bounded(
+    model, history, sigma0, coulomb, static_ratio, stribeck_velocity, log_kv, start
+):
     static = coulomb * static_ratio
     bound = static / sigma0
     durations, offsets, amplitudes, omegas, phases = history
     v_max = float(np.max(np.abs(offsets) + amplitudes))
     g_min = coulomb / sigma0
     dt_max = 1e-4 if v_max == 0.0 else min(1e-4, 0.2 * g_min / v_max)
-    peak = _rk4_peak_abs_z(MODEL_CODES[model], start * bound, durations, offsets, amplitudes,
-                           omegas, phases, sigma0, coulomb, static, stribeck_velocity,
-                           10.0 ** log_kv, dt_max)
+    peak = _rk4_peak_abs_z(
+        MODEL_CODES[model],
+        start * bound,
+        durations,
+        offsets,
+        amplitudes,
+        omegas,
+        phases,
+        sigma0,
+        coulomb,
+        static,
+        stribeck_velocity,
+        10.0**log_kv,
+        dt_max,
+    )
     assert peak <= bound * (1.0 + 1e-12)
 
 
@@ -304,8 +353,7 @@ def _canudas_map(v):
 def _steady_z(rate, v):
     """Integrate zd = rate(v, z) at constant v from z = 0 over 60 time constants g/|v|."""
     tau = lugre_g(v, SIGMA0, FC, FS, VS) / abs(v)
-    sol = solve_ivp(lambda t, y: [rate(v, y[0])], (0.0, 60.0 * tau), [0.0], method="LSODA",
-                    rtol=1e-12, atol=1e-20)
+    sol = solve_ivp(lambda t, y: [rate(v, y[0])], (0.0, 60.0 * tau), [0.0], method="LSODA", rtol=1e-12, atol=1e-20)
     assert sol.success
     return float(sol.y[0, -1])
 
@@ -389,8 +437,9 @@ def test_canudas_spring_pull_shows_stick_slip():
     """
     k, vp, t_end = 2.0, 0.1, 30.0
     rhs = _mass_with_friction(lambda t, x: k * (vp * t - x))
-    sol = solve_ivp(rhs, (0.0, t_end), [0.0, 0.0, 0.0], method="LSODA", rtol=1e-9,
-                    atol=[1e-11, 1e-11, 1e-13], dense_output=True)
+    sol = solve_ivp(
+        rhs, (0.0, t_end), [0.0, 0.0, 0.0], method="LSODA", rtol=1e-9, atol=[1e-11, 1e-11, 1e-13], dense_output=True
+    )
     assert sol.success
     t = np.linspace(0.0, t_end, 30001)  # 1 ms
     v = sol.sol(t)[1]
@@ -420,12 +469,12 @@ def test_continuous_steady_force_converges_to_original(params, v):
     sigma0, sigma1, sigma2, fc, fs, vs = params
     g = lugre_g(v, sigma0, fc, fs, vs)
     z_orig = math.copysign(g, v)
-    f_orig = lugre_force(z_orig, lugre_z_rate(v, z_orig, sigma0, fc, fs, vs), v,
-                         sigma0, sigma1, sigma2)
+    f_orig = lugre_force(z_orig, lugre_z_rate(v, z_orig, sigma0, fc, fs, vs), v, sigma0, sigma1, sigma2)
     assert f_orig == pytest.approx(static_friction_map(v, fc, fs, vs, sigma2), rel=1e-14)
     kvs = (1e2, 1e3, 1e4, 1e5)
     errors = []
     for kv in kvs:
+
         def rate(z, kv=kv):
             return continuous_z_rate(v, z, sigma0, fc, fs, vs, kv)
 
@@ -476,7 +525,8 @@ def test_stribeck_and_map_by_hand():
     e1 = 0.36787944117144233
     assert stribeck_curve(0.02, 64.3, 75.0, 0.02) == pytest.approx(64.3 + 10.7 * e1, rel=1e-15)
     assert static_friction_map(-0.02, 64.3, 75.0, 0.02, 89.9) == pytest.approx(
-        -(64.3 + 10.7 * e1) - 89.9 * 0.02, rel=1e-15)
+        -(64.3 + 10.7 * e1) - 89.9 * 0.02, rel=1e-15
+    )
     assert static_friction_map(0.0, 64.3, 75.0, 0.02, 89.9) == 0.0
     assert lugre_g(0.0, 4500.0, 64.3, 75.0, 0.02) == pytest.approx(75.0 / 4500.0, rel=1e-15)
 

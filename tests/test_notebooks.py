@@ -12,8 +12,7 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 
 
 def test_there_are_three_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_identify.ipynb", "02_replay.ipynb",
-                                           "03_simulate.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == ["01_identify.ipynb", "02_replay.ipynb", "03_simulate.ipynb"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
@@ -21,9 +20,15 @@ def test_notebook_runs(path):
     notebook = nbformat.read(path, as_version=4)
     # stored with outputs cleared
     assert all(not cell.get("outputs") for cell in notebook.cells if cell.cell_type == "code")
-    client = NotebookClient(notebook, timeout=600, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}})
+    client = NotebookClient(
+        notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+    )
     client.execute()  # raises CellExecutionError on the first failing cell
-    errors = [out for cell in notebook.cells if cell.cell_type == "code"
-              for out in cell.get("outputs", []) if out.get("output_type") == "error"]
+    errors = [
+        out
+        for cell in notebook.cells
+        if cell.cell_type == "code"
+        for out in cell.get("outputs", [])
+        if out.get("output_type") == "error"
+    ]
     assert not errors

@@ -29,8 +29,7 @@ def _with_awkward_floats(setup):
     cylinder = dataclasses.replace(plant.cylinder, area=0.1 + 0.2, moving_mass=3.66 * (1 + 2**-52))
     air = dataclasses.replace(plant.air, temperature=293.15 + 1.0 / 3.0)
     friction = dataclasses.replace(plant.friction, sigma1=150.0 / 7.0)
-    return setup.replace(plant=dataclasses.replace(plant, cylinder=cylinder, air=air,
-                                                   friction=friction))
+    return setup.replace(plant=dataclasses.replace(plant, cylinder=cylinder, air=air, friction=friction))
 
 
 @pytest.mark.parametrize("awkward", (False, True), ids=("preset", "awkward-floats"))
@@ -50,8 +49,7 @@ def test_toml_text_round_trip_is_exact(setup, awkward):
 
 def test_saved_file_round_trip_is_exact(setup, tmp_path):
     original = _with_awkward_floats(setup)
-    path = save_setup(original, tmp_path / "sub" / "bench.toml",
-                      sources=preset_sources("sobczyk2016"), header="bench")
+    path = save_setup(original, tmp_path / "sub" / "bench.toml", sources=preset_sources("sobczyk2016"), header="bench")
     assert path.read_text(encoding="utf-8").startswith("# bench\n")
     assert load_setup(path) == original
     assert load_setup(path).controller.upper_bounds == (math.inf,) * 3
@@ -70,18 +68,26 @@ def test_preset_values_are_model_md(setup):
     """The tables of MODEL.md sections 1, 3 and 4."""
     cyl, air, fr = setup.plant.cylinder, setup.plant.air, setup.plant.friction
     assert (cyl.area, cyl.stroke, cyl.dead_volume_1, cyl.dead_volume_2, cyl.moving_mass) == (
-        4.19e-4, 1.0, 1.96e-6, 4.91e-6, 3.66)
+        4.19e-4,
+        1.0,
+        1.96e-6,
+        4.91e-6,
+        3.66,
+    )
     assert (air.heat_ratio, air.gas_constant, air.temperature) == (1.4, 286.9, 293.15)
     assert (air.supply_pressure, air.atmospheric_pressure) == (7.0e5, 1.013e5)
-    assert (fr.coulomb_friction, fr.static_friction, fr.stribeck_velocity, fr.sigma2) == (
-        64.3, 75.0, 0.02, 89.9)
+    assert (fr.coulomb_friction, fr.static_friction, fr.stribeck_velocity, fr.sigma2) == (64.3, 75.0, 0.02, 89.9)
     assert (fr.sigma0, fr.sigma1, fr.kv) == (5.0e4, 150.0, 1000.0)
     nominal = setup.controller.friction
     assert (nominal.model, nominal.sigma0, nominal.sigma1) == ("continuous", 4500.0, 93.1)
     c = setup.controller
     assert (c.pressure_gain, c.sliding_gain, c.damping_gain) == (150.0, 50.0, 10.0)
-    assert (c.observer_gain, c.adaptation_gain_sigma0, c.adaptation_gain_sigma1,
-            c.adaptation_gain_sigma2) == (10.0, 1000.0, 20.0, 1.0)
+    assert (c.observer_gain, c.adaptation_gain_sigma0, c.adaptation_gain_sigma1, c.adaptation_gain_sigma2) == (
+        10.0,
+        1000.0,
+        20.0,
+        1.0,
+    )
     assert (c.compensation_start, c.adaptation_start, c.control_period) == (15.0, 30.0, 1e-3)
 
 
@@ -140,27 +146,29 @@ def _load_error(tmp_path, text):
 
 CASES = {
     # (group, key, new value text) -> parts the message must contain
-    "negative area": (("cylinder", "area", "-1.0"),
-                      ["[cylinder]", "cylinder.area -1 m^2 must be a finite number > 0"]),
-    "static below coulomb": (("friction", "static_friction", "50.0"),
-                             ["static_friction 50 N must be >= coulomb_friction 64.3 N"]),
+    "negative area": (("cylinder", "area", "-1.0"), ["[cylinder]", "cylinder.area -1 m^2 must be a finite number > 0"]),
+    "static below coulomb": (
+        ("friction", "static_friction", "50.0"),
+        ["static_friction 50 N must be >= coulomb_friction 64.3 N"],
+    ),
     "unknown key": (("air", "colour", '"blue"'), ["unknown key 'colour'", "[air]"]),
     "missing key": (("cylinder", "stroke", None), ["missing key 'stroke'", "[cylinder]"]),
     "wrong type": (("cylinder", "area", '"big"'), ["area must be a number, got 'big'"]),
-    "bool for integer": (("simulation", "substeps", "true"),
-                         ["substeps must be an integer, got True"]),
-    "unknown model": (("friction", "model", '"dahl"'),
-                      ["friction.model dahl must be one of lugre, continuous"]),
+    "bool for integer": (("simulation", "substeps", "true"), ["substeps must be an integer, got True"]),
+    "unknown model": (("friction", "model", '"dahl"'), ["friction.model dahl must be one of lugre, continuous"]),
     "initial estimate outside bounds": (
         ("controller", "upper_bounds", "[100.0, inf, inf]"),
-        ["controller.friction.sigma0 4500 must lie within the bounds [0, 100]"]),
+        ["controller.friction.sigma0 4500 must lie within the bounds [0, 100]"],
+    ),
     "initial estimate below lower bound": (
         ("controller", "lower_bounds", "[0.0, 200.0, 0.0]"),
-        ["controller.friction.sigma1 93.1 must lie within the bounds [200, inf]"]),
-    "substeps 0": (("simulation", "substeps", "0"),
-                   ["simulation.substeps 0 must be an integer in 1..10000"]),
-    "negative supply": (("air", "supply_pressure", "-7e5"),
-                        ["air.supply_pressure -700000 Pa must be a finite number > 0"]),
+        ["controller.friction.sigma1 93.1 must lie within the bounds [200, inf]"],
+    ),
+    "substeps 0": (("simulation", "substeps", "0"), ["simulation.substeps 0 must be an integer in 1..10000"]),
+    "negative supply": (
+        ("air", "supply_pressure", "-7e5"),
+        ["air.supply_pressure -700000 Pa must be a finite number > 0"],
+    ),
 }
 
 

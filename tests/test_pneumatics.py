@@ -58,8 +58,7 @@ UH = 1119767.8542800283
 
 def test_chamber_pressure_rates_by_hand():
     s = STATE
-    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"],
-                                      *GEOMETRY, *GAS)
+    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"], *GEOMETRY, *GAS)
     assert p1d == pytest.approx(P1_RATE, rel=1e-12)
     assert p2d == pytest.approx(P2_RATE, rel=1e-12)
 
@@ -75,15 +74,20 @@ def test_h_and_uh_by_hand():
 
 def test_piston_acceleration_by_hand():
     """(1): ydd = (A (p1 - p2) - f) / M = (4.19e-4 * 1e5 - 20) / 3.66 = 21.9 / 3.66."""
-    assert piston_acceleration(4.0e5, 3.0e5, 20.0, A, M) == pytest.approx(5.9836065573770485,
-                                                                           rel=1e-14)
+    assert piston_acceleration(4.0e5, 3.0e5, 20.0, A, M) == pytest.approx(5.9836065573770485, rel=1e-14)
     assert piston_acceleration(2.0e5, 2.0e5, -7.32, A, M) == pytest.approx(2.0, rel=1e-14)
 
 
-states = st.fixed_dictionaries(dict(
-    y=st.floats(0.0, L), yd=st.floats(-2.0, 2.0), p1=st.floats(5e4, 1e6), p2=st.floats(5e4, 1e6),
-    q1=st.floats(-0.02, 0.02), q2=st.floats(-0.02, 0.02),
-))
+states = st.fixed_dictionaries(
+    dict(
+        y=st.floats(0.0, L),
+        yd=st.floats(-2.0, 2.0),
+        p1=st.floats(5e4, 1e6),
+        p2=st.floats(5e4, 1e6),
+        q1=st.floats(-0.02, 0.02),
+        q2=st.floats(-0.02, 0.02),
+    )
+)
 
 
 @settings(max_examples=100, deadline=None)
@@ -92,14 +96,12 @@ def test_differential_pressure_rate_splits_into_h_and_uh(s):
     """(4)-(6): p1d - p2d = h + uh. Both sides are sums of the same four terms
     -r A yd p1/V1, -r A yd p2/V2, r R T qm1/V1, -r R T qm2/V2, so they agree to rounding of the
     largest term (tolerance 1e-13 of the sum of their magnitudes)."""
-    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"],
-                                      *GEOMETRY, *GAS)
+    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"], *GEOMETRY, *GAS)
     h = motion_pressure_term(s["y"], s["yd"], s["p1"], s["p2"], *GEOMETRY, R_HEAT)
     uh = flow_pressure_term(s["y"], s["q1"], s["q2"], *GEOMETRY, *GAS)
     v1, v2 = chamber_volumes(s["y"], *GEOMETRY)
     rrt = R_HEAT * R_GAS * TEMP
-    scale = (abs(R_HEAT * A * s["yd"]) * (s["p1"] / v1 + s["p2"] / v2)
-             + rrt * (abs(s["q1"]) / v1 + abs(s["q2"]) / v2))
+    scale = abs(R_HEAT * A * s["yd"]) * (s["p1"] / v1 + s["p2"] / v2) + rrt * (abs(s["q1"]) / v1 + abs(s["q2"]) / v2)
     assert abs((p1d - p2d) - (h + uh)) <= 1e-13 * scale
 
 
@@ -108,12 +110,10 @@ def test_differential_pressure_rate_splits_into_h_and_uh(s):
 def test_flow_from_pressure_inverts_pressure_rates(s):
     """chamber_flow_from_pressure solves (2)-(3) for qm: the round trip qm -> pd -> qm returns the
     flows, to rounding of the motion and flow terms (1e-12 of their magnitudes / (r R T))."""
-    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"],
-                                      *GEOMETRY, *GAS)
+    p1d, p2d = chamber_pressure_rates(s["y"], s["yd"], s["p1"], s["p2"], s["q1"], s["q2"], *GEOMETRY, *GAS)
     rrt = R_HEAT * R_GAS * TEMP
     for chamber, pressure, rate, flow in ((1, s["p1"], p1d, s["q1"]), (2, s["p2"], p2d, s["q2"])):
-        back = chamber_flow_from_pressure(s["y"], s["yd"], pressure, rate, chamber, *GEOMETRY,
-                                          *GAS)
+        back = chamber_flow_from_pressure(s["y"], s["yd"], pressure, rate, chamber, *GEOMETRY, *GAS)
         scale = abs(flow) + abs(R_HEAT * A * s["yd"] * pressure) / rrt
         assert abs(back - flow) <= 1e-12 * scale
 
@@ -133,14 +133,15 @@ def test_blocked_piston_flow_by_hand():
 _YS = (0.0, 0.3, 0.77, 1.0)
 JIT_TABLE = {
     "chamber_volumes": [(y, *GEOMETRY) for y in _YS],
-    "chamber_pressure_rates": [(y, yd, 4e5, 2.5e5, 1e-3, -2e-3, *GEOMETRY, *GAS)
-                               for y in _YS for yd in (-0.4, 0.0, 0.9)],
-    "motion_pressure_term": [(y, yd, 4e5, 2.5e5, *GEOMETRY, R_HEAT)
-                             for y in _YS for yd in (-0.4, 0.0, 0.9)],
+    "chamber_pressure_rates": [
+        (y, yd, 4e5, 2.5e5, 1e-3, -2e-3, *GEOMETRY, *GAS) for y in _YS for yd in (-0.4, 0.0, 0.9)
+    ],
+    "motion_pressure_term": [(y, yd, 4e5, 2.5e5, *GEOMETRY, R_HEAT) for y in _YS for yd in (-0.4, 0.0, 0.9)],
     "flow_pressure_term": [(y, 1e-3, -2e-3, *GEOMETRY, *GAS) for y in _YS],
     "piston_acceleration": [(4e5, p2, f, A, M) for p2 in (1e5, 6e5) for f in (-30.0, 0.0, 75.0)],
-    "chamber_flow_from_pressure": [(y, yd, 3.1e5, 2e6, c, *GEOMETRY, *GAS)
-                                   for y in _YS for yd in (-0.4, 0.9) for c in (1, 2)],
+    "chamber_flow_from_pressure": [
+        (y, yd, 3.1e5, 2e6, c, *GEOMETRY, *GAS) for y in _YS for yd in (-0.4, 0.9) for c in (1, 2)
+    ],
 }
 
 

@@ -99,8 +99,10 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
     simulator's differentiator; 500 Hz instead of the 1 kHz control rate -> resampled."""
     log = read_log(simulated_log)
     keep = slice(None, None, 2)
-    columns = {"time_ns": log.time_ns[keep],
-               **{n: np.array(log[n])[keep] for n in ("position", "position_ref", "mode")}}
+    columns = {
+        "time_ns": log.time_ns[keep],
+        **{n: np.array(log[n])[keep] for n in ("position", "position_ref", "mode")},
+    }
     path = tmp_path / "halfrate.csv"
     write_log(columns, path)
     outcome = replay.replay_logs([path], tmp_path / "out", preset("sobczyk2016"))
@@ -116,8 +118,9 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
 
 
 def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path):
-    outcome = replay.replay_logs([simulated_log, simulated_log], tmp_path, preset("sobczyk2016"),
-                                 laws=["paper", "leakage"], jobs=2)
+    outcome = replay.replay_logs(
+        [simulated_log, simulated_log], tmp_path, preset("sobczyk2016"), laws=["paper", "leakage"], jobs=2
+    )
     assert len(outcome.overview) == 4
     overview = json.loads((tmp_path / "overview.json").read_text())
     assert len(overview["runs"]) == 4
@@ -133,8 +136,7 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
     from lugretool.cli import app
 
     runner = CliRunner()
-    ok = runner.invoke(app, ["replay", str(simulated_log), "--compare", "paper,deadzone",
-                             "--out", str(tmp_path / "r")])
+    ok = runner.invoke(app, ["replay", str(simulated_log), "--compare", "paper,deadzone", "--out", str(tmp_path / "r")])
     assert ok.exit_code == 0, ok.output
     assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "results_deadzone.mcap").exists()
     bad = runner.invoke(app, ["replay", str(simulated_log), "--law", "x", "--out", str(tmp_path / "s")])
@@ -146,8 +148,7 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
 def test_schedule_options_replace_the_mode_channel(simulated_log, tmp_path):
     """--compensation-start/--adaptation-start: adapting from 0 s moves the estimates earlier
     than the logged schedule (adaptation from 2 s) did."""
-    outcome = replay.replay_command([simulated_log], tmp_path, compensation_start=0.0,
-                                    adaptation_start=0.0)
+    outcome = replay.replay_command([simulated_log], tmp_path, compensation_start=0.0, adaptation_start=0.0)
     result = outcome.results[str(simulated_log)]["paper"]
     assert np.all(result.inputs.modes == 2)
     assert result.estimates["sigma1_hat"][1500] != 93.1  # 1.5 s: the log's schedule had not adapted yet

@@ -34,8 +34,7 @@ def test_kernel_matches_solve_ivp_reference_over_10_s(setup):
     """
     scenario = scenarios.tracking(duration=10.0)
     result = simulate(setup, scenario, seed=3)
-    states = reference_trajectory(setup, result["valve_command"],
-                                  initial_plant_state(setup, scenario.initial_position))
+    states = reference_trajectory(setup, result["valve_command"], initial_plant_state(setup, scenario.initial_position))
     assert np.max(np.abs(states[:-1, 0] - result["true_position"])) < 1e-6
     assert np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])) < 1.0
     assert np.max(np.abs(states[:-1, 3] - result["true_pressure_2"])) < 1.0
@@ -51,8 +50,9 @@ def test_rk4_converges_at_fourth_order(setup):
     errors = []
     for substeps in (1, 2, 4):
         result = simulate(replace_substeps(smooth, substeps), scenario, noise=False)
-        states = reference_trajectory(smooth, result["valve_command"],
-                                      initial_plant_state(smooth, scenario.initial_position))
+        states = reference_trajectory(
+            smooth, result["valve_command"], initial_plant_state(smooth, scenario.initial_position)
+        )
         errors.append(np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])))
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios
@@ -63,8 +63,7 @@ def test_divergence_stops_with_time_and_state(setup):
     of 1 ms (omega h = 16.5, beyond RK4's stability limit of about 2.8) blows up. The run must
     stop with an error that gives the simulated time and the state, not write NaN."""
     stiff = dataclasses.replace(setup.plant.friction, sigma0=1e9, sigma1=0.0)
-    bad = replace_substeps(dataclasses.replace(setup, plant=dataclasses.replace(setup.plant,
-                                                                                friction=stiff)), 1)
+    bad = replace_substeps(dataclasses.replace(setup, plant=dataclasses.replace(setup.plant, friction=stiff)), 1)
     with pytest.raises(SimulationError, match=r"diverged at t = \d+\.\d+ s: position .* pressure_1"):
         simulate(bad, scenarios.tracking(duration=5.0), noise=False)
 
@@ -104,8 +103,7 @@ def test_schedule_modes_and_frozen_estimates(setup):
     assert np.all(mode[t < 15.0] == 0) and np.all(mode[(t >= 15.0) & (t < 30.0)] == 1)
     assert np.all(mode[t >= 30.0] == 2)
     before = t <= 30.0
-    for name, initial in zip(("sigma0_hat", "sigma1_hat", "sigma2_hat"), (4500.0, 93.1, 89.9),
-                             strict=True):
+    for name, initial in zip(("sigma0_hat", "sigma1_hat", "sigma2_hat"), (4500.0, 93.1, 89.9), strict=True):
         assert np.all(result[name][before] == initial)
         assert result[name][-1] != initial
 
@@ -148,9 +146,8 @@ def test_smoothed_step_derivatives_are_consistent():
     times = np.arange(0.0, 6.0, dt)
     ref = scenarios.smoothed_steps(times, [0.2, 0.8], hold_time=3.0, bandwidth=w)
     for i in range(3):
-        np.testing.assert_allclose(np.gradient(ref[:, i], times)[5:-5], ref[5:-5, i + 1],
-                                   atol=dt * w ** (i + 2) * h)
-    assert np.abs(ref[:, 3]).max() < w ** 3 * h
+        np.testing.assert_allclose(np.gradient(ref[:, i], times)[5:-5], ref[5:-5, i + 1], atol=dt * w ** (i + 2) * h)
+    assert np.abs(ref[:, 3]).max() < w**3 * h
     assert ref[-1, 0] == pytest.approx(0.8, abs=1e-6)
 
 
@@ -163,7 +160,7 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     first = error[result.time < 15.0]
     window = summary["runs"]["5"]["windows"][0]
     assert window["peak_error"] == pytest.approx(np.abs(first).max(), rel=1e-12)
-    assert window["rms_error"] == pytest.approx(np.sqrt(np.mean(first ** 2)), rel=1e-12)
+    assert window["rms_error"] == pytest.approx(np.sqrt(np.mean(first**2)), rel=1e-12)
     assert window["mean_sigma1_hat"] == pytest.approx(93.1, rel=1e-12)
     html = (tmp_path / "report.html").read_text()
     assert "Stability conditions (33)" in html and "data:image/png;base64," in html
@@ -186,7 +183,7 @@ def test_stability_condition_by_hand():
 
     v, sigma0, sigma1, fc, fs, vs, kv, mu0 = 0.1, 5e4, 150.0, 64.3, 75.0, 0.02, 1000.0, 10.0
     s0 = 2 / np.pi * np.arctan(kv * v)
-    stribeck = fc + (fs - fc) * np.exp(-(v / vs) ** 2)
+    stribeck = fc + (fs - fc) * np.exp(-((v / vs) ** 2))
     needed = sigma1 * (v * s0 * sigma0 / (2 * stribeck) - mu0)
     out = stability_conditions(np.array([v, -v, 0.0]), sigma0, sigma1, fc, fs, vs, kv, mu0, 10.0)
     assert out["damping_gain_needed"] == pytest.approx(needed, rel=1e-12)
@@ -208,24 +205,26 @@ def test_cli_simulate_smoke(tmp_path):
     from lugretool.cli import app
 
     runner = CliRunner()
-    ok = runner.invoke(app, ["simulate", "--gain-set", "2", "--duration", "2", "--log-format",
-                             "parquet", "--out", str(tmp_path / "run")])
+    ok = runner.invoke(
+        app,
+        ["simulate", "--gain-set", "2", "--duration", "2", "--log-format", "parquet", "--out", str(tmp_path / "run")],
+    )
     assert ok.exit_code == 0, ok.output
     assert (tmp_path / "run" / "report.html").exists()
     bad = runner.invoke(app, ["simulate", "--gain-set", "9", "--out", str(tmp_path / "x")])
     assert bad.exit_code == 2 and "gain set 9" in bad.output
-    missing = runner.invoke(app, ["simulate", "--plant", str(tmp_path / "none.toml"),
-                                  "--out", str(tmp_path / "y")])
+    missing = runner.invoke(app, ["simulate", "--plant", str(tmp_path / "none.toml"), "--out", str(tmp_path / "y")])
     assert missing.exit_code == 1 and "none.toml" in missing.output
 
 
 def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path):
     """--jobs 2 runs gain sets in separate processes; for a seed the results are the same."""
-    serial = run_protocol(setup, tmp_path / "serial", gain_sets=[1, 2], duration=2.0,
-                          log_format="parquet", write_report=False)
-    parallel = run_protocol(setup, tmp_path / "parallel", gain_sets=[1, 2], duration=2.0,
-                            log_format="parquet", jobs=2, write_report=False)
+    serial = run_protocol(
+        setup, tmp_path / "serial", gain_sets=[1, 2], duration=2.0, log_format="parquet", write_report=False
+    )
+    parallel = run_protocol(
+        setup, tmp_path / "parallel", gain_sets=[1, 2], duration=2.0, log_format="parquet", jobs=2, write_report=False
+    )
     for number in (1, 2):
         for name in ("position", "valve_command", "sigma1_hat"):
-            np.testing.assert_array_equal(serial.results[number][name],
-                                          parallel.results[number][name])
+            np.testing.assert_array_equal(serial.results[number][name], parallel.results[number][name])

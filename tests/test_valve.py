@@ -49,14 +49,24 @@ def test_preset_valve_is_the_papers(setup, valve_arrays):
     max_flow, pc, cc = valve_arrays
     assert setup.plant.air.supply_pressure == PS and setup.plant.air.atmospheric_pressure == P0
     np.testing.assert_array_equal(max_flow, [7.0e-3] * 4)
-    np.testing.assert_array_equal(pc, [[-1.888, 1.157, -0.191, 1.007],
-                                       [0.346, -1.747, 2.312, 0.09],
-                                       [-2.395, 1.851, -0.362, 1.014],
-                                       [-0.029, -0.857, 1.88, 0.109]])
-    np.testing.assert_array_equal(cc, [[1.2, -3.5, 3.58, -0.3],
-                                       [1.265, -3.282, 3.148, -0.112],
-                                       [1.198, -3.446, 3.42, -0.161],
-                                       [1.2, -3.5, 3.6, -0.3]])
+    np.testing.assert_array_equal(
+        pc,
+        [
+            [-1.888, 1.157, -0.191, 1.007],
+            [0.346, -1.747, 2.312, 0.09],
+            [-2.395, 1.851, -0.362, 1.014],
+            [-0.029, -0.857, 1.88, 0.109],
+        ],
+    )
+    np.testing.assert_array_equal(
+        cc,
+        [
+            [1.2, -3.5, 3.58, -0.3],
+            [1.265, -3.282, 3.148, -0.112],
+            [1.198, -3.446, 3.42, -0.161],
+            [1.2, -3.5, 3.6, -0.3],
+        ],
+    )
 
 
 def test_cubic_by_hand():
@@ -76,8 +86,7 @@ def test_pressure_factor(valve_arrays):
     """fp of (A.4) at pb = 0.5 is 0.96475 (by hand, see test_flow_value_by_hand); zero once the
     source is exhausted; a negative polynomial value is clipped to zero."""
     _, pc, _ = valve_arrays
-    assert pressure_factor(FILL_1, P0 + 0.5 * SPAN, pc, PS, P0) == pytest.approx(0.96475,
-                                                                                rel=1e-14)
+    assert pressure_factor(FILL_1, P0 + 0.5 * SPAN, pc, PS, P0) == pytest.approx(0.96475, rel=1e-14)
     assert pressure_factor(FILL_1, PS, pc, PS, P0) == 0.0
     assert pressure_factor(FILL_2, 2.0 * PS, pc, PS, P0) == 0.0
     assert pressure_factor(EXHAUST_1, P0, pc, PS, P0) == 0.0
@@ -107,8 +116,7 @@ def test_flow_signs(flows, ub):
 #   (A.9)  exhaust 1: 1.265 x^3 - 3.282 x^2 + 3.148 x - 0.112  root 0.0369838447
 #   (A.10) fill 2:    1.198 x^3 - 3.446 x^2 + 3.42 x - 0.161   root 0.0495026749
 #   (A.11) exhaust 2: 1.2 x^3 - 3.5 x^2 + 3.6 x - 0.3          root 0.0911601491
-DEAD_ZONE_ROOTS = {FILL_1: 0.0917740534, EXHAUST_1: 0.0369838447, FILL_2: 0.0495026749,
-                   EXHAUST_2: 0.0911601491}
+DEAD_ZONE_ROOTS = {FILL_1: 0.0917740534, EXHAUST_1: 0.0369838447, FILL_2: 0.0495026749, EXHAUST_2: 0.0911601491}
 
 
 @pytest.mark.parametrize("process", sorted(DEAD_ZONE_ROOTS))
@@ -225,8 +233,13 @@ positions = st.floats(0.0, 1.0)
 
 
 @settings(max_examples=150, deadline=None)
-@given(p1=open_pressures, p2=open_pressures, y=positions,
-       fraction=st.one_of(st.floats(1e-9, 1.0), st.just(1.0)), direction=st.sampled_from([1, -1]))
+@given(
+    p1=open_pressures,
+    p2=open_pressures,
+    y=positions,
+    fraction=st.one_of(st.floats(1e-9, 1.0), st.just(1.0)),
+    direction=st.sampled_from([1, -1]),
+)
 @example(p1=P0 + 1.0, p2=PS - 1.0, y=0.0, fraction=1e-9, direction=1)
 @example(p1=PS - 1.0, p2=P0 + 1.0, y=1.0, fraction=0.5, direction=-1)
 def test_forward_of_inverse_returns_demand(inv, p1, p2, y, fraction, direction):
@@ -244,8 +257,13 @@ def test_forward_of_inverse_returns_demand(inv, p1, p2, y, fraction, direction):
 
 
 @settings(max_examples=100, deadline=None)
-@given(p1=open_pressures, p2=open_pressures, y=positions,
-       log_demand=st.floats(-6.0, 6.0), direction=st.sampled_from([1.0, -1.0]))
+@given(
+    p1=open_pressures,
+    p2=open_pressures,
+    y=positions,
+    log_demand=st.floats(-6.0, 6.0),
+    direction=st.sampled_from([1.0, -1.0]),
+)
 def test_inverse_of_absolute_demands(inv, p1, p2, y, log_demand, direction):
     """Demands of any size [kg/(s m^3)]: reproduced if reachable, else exactly +-1."""
     demand = direction * 10.0**log_demand
@@ -277,8 +295,9 @@ def test_inverse_of_zero_and_nan_is_closed(inv):
     assert inv.inverse(math.nan, 3e5, 4e5, 0.5) == 0.0
 
 
-special_demands = st.sampled_from([0.0, -0.0, 1e300, -1e300, 5e-324, -5e-324, 1e-300, -1e-300,
-                                   math.inf, -math.inf, math.nan, 1.7976931348623157e308])
+special_demands = st.sampled_from(
+    [0.0, -0.0, 1e300, -1e300, 5e-324, -5e-324, 1e-300, -1e-300, math.inf, -math.inf, math.nan, 1.7976931348623157e308]
+)
 
 
 @settings(max_examples=200, deadline=None)
@@ -300,8 +319,7 @@ def test_inverse_inside_dead_zone_and_cut_off(inv):
     """Tiny demand: the command lies just past the first dead-zone root (table above); with both
     processes of the pair cut off (p1 = Ps, p2 = P0 for a positive demand) nothing is reachable
     and the command saturates (still within [-1, 1])."""
-    for demand, root in ((1e-12, DEAD_ZONE_ROOTS[EXHAUST_2]),
-                         (-1e-12, -DEAD_ZONE_ROOTS[EXHAUST_1])):
+    for demand, root in ((1e-12, DEAD_ZONE_ROOTS[EXHAUST_2]), (-1e-12, -DEAD_ZONE_ROOTS[EXHAUST_1])):
         ub = inv.inverse(demand, 3e5, 4e5, 0.5)
         assert abs(ub - root) < 1e-9  # the root is given to 1e-10
         assert inv.forward(ub, 3e5, 4e5, 0.5) == pytest.approx(demand, rel=1e-9)
@@ -326,11 +344,12 @@ def _jit_table(arrays):
         "normalized_pressure": [(p, PS, P0) for p in pressures],
         "pressure_factor": [(k, p, pc, PS, P0) for k in range(4) for p in pressures],
         "command_factor": [(k, u, cc) for k in range(4) for u in (0.0, 0.05, 0.1, 0.6, 1.0)],
-        "chamber_flows": [(u, p, 3.3e5, max_flow, pc, cc, PS, P0) for u in commands
-                          for p in pressures],
-        "command_for_demand": [(d, 2.5e5, p, 1.3e-4, 2.9e-4, max_flow, pc, cc, PS, P0)
-                               for d in (-1e9, -40.0, -0.3, 0.0, 1e-7, 5.0, 60.0, math.inf)
-                               for p in pressures],
+        "chamber_flows": [(u, p, 3.3e5, max_flow, pc, cc, PS, P0) for u in commands for p in pressures],
+        "command_for_demand": [
+            (d, 2.5e5, p, 1.3e-4, 2.9e-4, max_flow, pc, cc, PS, P0)
+            for d in (-1e9, -40.0, -0.3, 0.0, 1e-7, 5.0, 60.0, math.inf)
+            for p in pressures
+        ],
         "command_from_volts": [(u, 5.0, 5.0) for u in (0.0, 3.3, 5.0, 9.99)],
     }
 

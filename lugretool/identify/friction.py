@@ -50,14 +50,22 @@ DRIVES = ("auto", "pneumatic", "force", "force+pneumatic")
 
 #: the parameters of the static map, in the order of the fit vector
 MAP_PARAMETERS = ("coulomb_friction", "static_friction", "stribeck_velocity", "sigma2")
-_UNITS = {"coulomb_friction": "N", "static_friction": "N", "stribeck_velocity": "m/s",
-          "sigma2": "N s/m", "offset": "N", "mass": "kg", "viscous": "N s/m"}
+_UNITS = {
+    "coulomb_friction": "N",
+    "static_friction": "N",
+    "stribeck_velocity": "m/s",
+    "sigma2": "N s/m",
+    "offset": "N",
+    "mass": "kg",
+    "viscous": "N s/m",
+}
 
 #: a Stribeck hump is only seen by plateaus slower than this many Stribeck velocities
 STRIBECK_REACH = 2.0
 
 
 # ------------------------------------------------------------------------------ filtering
+
 
 def sample_rate(time: np.ndarray) -> float:
     """Median sample rate of ``time`` [s]. [Hz]"""
@@ -91,8 +99,9 @@ def zero_phase_lowpass(values: np.ndarray, cutoff: float, rate: float, order: in
     return signal.sosfiltfilt(sos, values, padlen=padlen)
 
 
-def zero_phase_derivatives(time: np.ndarray, position: np.ndarray, cutoff: float,
-                           order: int = 2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def zero_phase_derivatives(
+    time: np.ndarray, position: np.ndarray, cutoff: float, order: int = 2
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Filtered position, velocity and acceleration of a position record (zero phase).
 
     The position is low-passed by :func:`zero_phase_lowpass`, then differentiated twice by
@@ -108,32 +117,34 @@ def zero_phase_derivatives(time: np.ndarray, position: np.ndarray, cutoff: float
 
 # ------------------------------------------------------------------------------ the map
 
+
 @jit
 def _map_into(velocity, coulomb, static, stribeck_velocity, sigma2, out):
     for i in range(velocity.size):
         out[i] = static_friction_map(velocity[i], coulomb, static, stribeck_velocity, sigma2)
 
 
-def static_map(velocity, coulomb: float, static: float, stribeck_velocity: float,
-               sigma2: float) -> np.ndarray:
+def static_map(velocity, coulomb: float, static: float, stribeck_velocity: float, sigma2: float) -> np.ndarray:
     """:func:`lugretool.model.lugre.static_friction_map` over an array of velocities. [N]"""
     v = np.ascontiguousarray(velocity, dtype=np.float64)
     out = np.empty_like(v)
-    _map_into(v.ravel(), float(coulomb), float(static), float(stribeck_velocity), float(sigma2),
-              out.ravel())
+    _map_into(v.ravel(), float(coulomb), float(static), float(stribeck_velocity), float(sigma2), out.ravel())
     return out
 
 
 def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
     """Columns of the map that are linear in (Fc, Fs - Fc, sigma2) for a fixed vs."""
-    return np.column_stack([
-        static_map(velocity, 1.0, 1.0, stribeck_velocity, 0.0),   # sign(v)
-        static_map(velocity, 0.0, 1.0, stribeck_velocity, 0.0),   # sign(v) exp(-(v/vs)^2)
-        static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),   # v
-    ])
+    return np.column_stack(
+        [
+            static_map(velocity, 1.0, 1.0, stribeck_velocity, 0.0),  # sign(v)
+            static_map(velocity, 0.0, 1.0, stribeck_velocity, 0.0),  # sign(v) exp(-(v/vs)^2)
+            static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),  # v
+        ]
+    )
 
 
 # ------------------------------------------------------------------------------ results
+
 
 @dataclass(frozen=True)
 class Estimate:
@@ -203,18 +214,29 @@ class FrictionFit:
         return {
             "friction": dataclasses.asdict(self.friction),
             "estimates": [_estimate_dict(e) for e in self.estimates],
-            "r_squared": self.r_squared, "rms_residual": self.rms_residual,
-            "condition_number": self.condition_number, "loss": self.loss, "offset": self.offset,
+            "r_squared": self.r_squared,
+            "rms_residual": self.rms_residual,
+            "condition_number": self.condition_number,
+            "loss": self.loss,
+            "offset": self.offset,
             "warnings": list(self.warnings),
         }
 
 
 def _estimate_dict(e: Estimate) -> dict:
-    return {"name": e.name, "branch": e.branch, "value": e.value, "unit": e.unit,
-            "std_error": e.std_error, "ci95": list(e.ci95), "identified": e.identified}
+    return {
+        "name": e.name,
+        "branch": e.branch,
+        "value": e.value,
+        "unit": e.unit,
+        "std_error": e.std_error,
+        "ci95": list(e.ci95),
+        "identified": e.identified,
+    }
 
 
 # ------------------------------------------------------------------------------ map fit
+
 
 def _t95(dof: int) -> float:
     return float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
@@ -228,8 +250,16 @@ def _scaled_condition(jacobian: np.ndarray, scale: np.ndarray) -> float:
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
 
 
-def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offset: bool,
-                loss: str, f_scale: float | None, notes: list[str]) -> tuple[BranchFit, np.ndarray, np.ndarray]:
+def _fit_branch(
+    v: np.ndarray,
+    f: np.ndarray,
+    prior: Friction,
+    branch: str,
+    offset: bool,
+    loss: str,
+    f_scale: float | None,
+    notes: list[str],
+) -> tuple[BranchFit, np.ndarray, np.ndarray]:
     """Fit one branch; returns the fit, the Jacobian of the free parameters and their scale."""
     speeds = np.abs(v)
     distinct = np.unique(np.round(speeds, 12)).size
@@ -241,19 +271,22 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
     if distinct < 2:
         raise IdentificationError(
             f"{distinct} distinct plateau speed{where}: need at least 2 to separate Coulomb "
-            f"friction from viscous friction (sigma2)")
+            f"friction from viscous friction (sigma2)"
+        )
     if not free_hump:
         notes.append(
             f"no plateau below {STRIBECK_REACH:g} x vs = {STRIBECK_REACH * prior.stribeck_velocity:g} "
             f"m/s{where} (slowest {speeds.min():.4g} m/s): the data cannot determine the Stribeck "
             f"velocity vs nor the static friction Fs; kept the prior values "
-            f"vs = {prior.stribeck_velocity:g} m/s, Fs = {prior.static_friction:g} N")
+            f"vs = {prior.stribeck_velocity:g} m/s, Fs = {prior.static_friction:g} N"
+        )
     if distinct < n_free - (1 if offset else 0) or v.size < n_free:
         if free_hump:
             notes.append(
                 f"only {distinct} distinct plateau speeds{where} for 4 map parameters: the "
                 f"Stribeck velocity vs and Fs cannot be separated; kept the prior values "
-                f"vs = {prior.stribeck_velocity:g} m/s, Fs = {prior.static_friction:g} N")
+                f"vs = {prior.stribeck_velocity:g} m/s, Fs = {prior.static_friction:g} N"
+            )
             free_hump = False
             n_free = 2 + (1 if offset else 0)
         if v.size < n_free:
@@ -283,18 +316,14 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
             if best is None or cost < best[0]:
                 best = (cost, vs, coef)
         if best is None:
-            best = (0.0, prior.stribeck_velocity,
-                    np.linalg.lstsq(design(prior.stribeck_velocity), f, rcond=None)[0])
+            best = (0.0, prior.stribeck_velocity, np.linalg.lstsq(design(prior.stribeck_velocity), f, rcond=None)[0])
             best[2][1] = 0.0
         _, vs0, coef0 = best
-        theta0 = np.array([coef0[0], max(coef0[1], 0.0), vs0, coef0[2]]
-                          + ([coef0[3]] if offset else []))
+        theta0 = np.array([coef0[0], max(coef0[1], 0.0), vs0, coef0[2]] + ([coef0[3]] if offset else []))
     else:
-        x = np.column_stack([_map_basis(v, prior.stribeck_velocity)[:, 0], v]
-                            + ([ones] if offset else []))
+        x = np.column_stack([_map_basis(v, prior.stribeck_velocity)[:, 0], v] + ([ones] if offset else []))
         # keep the prior hump (Fs - Fc of the prior) while fitting Fc, sigma2
-        hump = static_map(v, 0.0, prior.static_friction - prior.coulomb_friction,
-                          prior.stribeck_velocity, 0.0)
+        hump = static_map(v, 0.0, prior.static_friction - prior.coulomb_friction, prior.stribeck_velocity, 0.0)
         coef0, *_ = np.linalg.lstsq(x, f - hump, rcond=None)
         theta0 = np.array(list(coef0))
 
@@ -325,22 +354,31 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
     theta0 = np.clip(theta0, np.array(lower) + 1e-12 * (np.array(lower) > -np.inf), upper)
     theta0[~np.isfinite(theta0)] = 0.0
     scale = f_scale if f_scale is not None else max(float(np.std(f - np.sign(v) * np.median(np.abs(f)))), 1e-3)
-    result = optimize.least_squares(residual, theta0, bounds=(lower, upper), loss=loss,
-                                    f_scale=scale, jac="3-point", x_scale="jac",
-                                    xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
+    result = optimize.least_squares(
+        residual,
+        theta0,
+        bounds=(lower, upper),
+        loss=loss,
+        f_scale=scale,
+        jac="3-point",
+        x_scale="jac",
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+        max_nfev=2000,
+    )
     theta = result.x
     fc, dfs, vs, s2, off = unpack(theta)
     jac = result.jac
     res = residual(theta)
     dof = v.size - theta.size
-    sigma2_res = float(np.sum(res ** 2) / dof) if dof > 0 else math.nan
+    sigma2_res = float(np.sum(res**2) / dof) if dof > 0 else math.nan
     try:
         cov = np.linalg.pinv(jac.T @ jac) * sigma2_res
     except np.linalg.LinAlgError:  # pragma: no cover - pinv of a finite matrix converges
         cov = np.full((theta.size, theta.size), math.nan)
     t = _t95(dof)
-    names = ["coulomb_friction", "hump", "stribeck_velocity", "sigma2"] if free_hump else \
-        ["coulomb_friction", "sigma2"]
+    names = ["coulomb_friction", "hump", "stribeck_velocity", "sigma2"] if free_hump else ["coulomb_friction", "sigma2"]
     if offset:
         names.append("offset")
     index = {n: i for i, n in enumerate(names)}
@@ -354,8 +392,7 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
 
     def add(name, value, std, identified=True):
         ci = (value - t * std, value + t * std) if identified else (math.nan, math.nan)
-        est.append(Estimate(name, value, _UNITS[name], std if identified else math.nan, ci,
-                            identified, tag))
+        est.append(Estimate(name, value, _UNITS[name], std if identified else math.nan, ci, identified, tag))
 
     add("coulomb_friction", fc, se("coulomb_friction"))
     hump_zero = False
@@ -365,17 +402,20 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
         var_fs = cov[i, i] + cov[k, k] + 2 * cov[i, k]
         hump_zero = dfs <= 1e-9 * max(fc, 1.0)
         vs_se = se("stribeck_velocity")
-        vs_ok = (not hump_zero and vs >= 0.5 * speeds.min() / STRIBECK_REACH
-                 and math.isfinite(vs_se) and t * vs_se < vs)
+        vs_ok = not hump_zero and vs >= 0.5 * speeds.min() / STRIBECK_REACH and math.isfinite(vs_se) and t * vs_se < vs
         if hump_zero:
-            notes.append(f"the plateaus show no Stribeck hump{where} (Fs = Fc fits best): "
-                         f"the Stribeck velocity vs cannot be determined; kept the prior "
-                         f"vs = {prior.stribeck_velocity:g} m/s")
+            notes.append(
+                f"the plateaus show no Stribeck hump{where} (Fs = Fc fits best): "
+                f"the Stribeck velocity vs cannot be determined; kept the prior "
+                f"vs = {prior.stribeck_velocity:g} m/s"
+            )
         elif not vs_ok:
-            notes.append(f"the fitted Stribeck velocity vs = {vs:.4g} m/s{where} is not "
-                         f"determined by the plateaus (95 % interval wider than the value, or "
-                         f"below the slowest plateau {speeds.min():.4g} m/s); kept the prior "
-                         f"vs = {prior.stribeck_velocity:g} m/s")
+            notes.append(
+                f"the fitted Stribeck velocity vs = {vs:.4g} m/s{where} is not "
+                f"determined by the plateaus (95 % interval wider than the value, or "
+                f"below the slowest plateau {speeds.min():.4g} m/s); kept the prior "
+                f"vs = {prior.stribeck_velocity:g} m/s"
+            )
         add("static_friction", fc + dfs, math.sqrt(var_fs) if var_fs >= 0 else math.nan)
         add("stribeck_velocity", vs if vs_ok else prior.stribeck_velocity, vs_se, vs_ok)
         if not vs_ok:
@@ -383,13 +423,14 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
     else:
         fs = prior.static_friction
         if fs < fc:
-            notes.append(f"the prior static friction Fs = {fs:g} N is below the identified "
-                         f"Coulomb friction Fc = {fc:.4g} N{where}: Fs set to Fc (no hump)")
+            notes.append(
+                f"the prior static friction Fs = {fs:g} N is below the identified "
+                f"Coulomb friction Fc = {fc:.4g} N{where}: Fs set to Fc (no hump)"
+            )
             fs = fc
         dfs = fs - fc
         est.append(Estimate("static_friction", fs, "N", identified=False, branch=tag))
-        est.append(Estimate("stribeck_velocity", prior.stribeck_velocity, "m/s", identified=False,
-                            branch=tag))
+        est.append(Estimate("stribeck_velocity", prior.stribeck_velocity, "m/s", identified=False, branch=tag))
     add("sigma2", s2, se("sigma2"))
     if offset:
         add("offset", off, se("offset"))
@@ -399,9 +440,16 @@ def _fit_branch(v: np.ndarray, f: np.ndarray, prior: Friction, branch: str, offs
     return fit, jac, scale_vec
 
 
-def fit_static_friction(velocity, friction, *, prior: Friction, asymmetric: bool = False,
-                        offset: bool = False, loss: str = "linear",
-                        f_scale: float | None = None) -> FrictionFit:
+def fit_static_friction(
+    velocity,
+    friction,
+    *,
+    prior: Friction,
+    asymmetric: bool = False,
+    offset: bool = False,
+    loss: str = "linear",
+    f_scale: float | None = None,
+) -> FrictionFit:
     """Fit the static friction map to steady-state (velocity, friction) pairs.
 
     Parameters
@@ -459,8 +507,10 @@ def fit_static_friction(velocity, friction, *, prior: Friction, asymmetric: bool
     if loss not in LOSSES:
         raise UsageError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
     if asymmetric and offset:
-        raise UsageError("an offset cannot be identified with separate branches (asymmetric): "
-                         "it is confounded with the two Coulomb levels; drop one of them")
+        raise UsageError(
+            "an offset cannot be identified with separate branches (asymmetric): "
+            "it is confounded with the two Coulomb levels; drop one of them"
+        )
     moving = v != 0.0
     v, f = v[moving], f[moving]
     positive, negative = v > 0, v < 0
@@ -469,13 +519,12 @@ def fit_static_friction(velocity, friction, *, prior: Friction, asymmetric: bool
         raise IdentificationError(
             f"all {v.size} plateaus are in the {side} direction: the static map needs plateaus "
             f"in both directions (a single direction cannot separate friction from a force "
-            f"offset)")
+            f"offset)"
+        )
     notes: list[str] = []
     if asymmetric:
-        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss,
-                                 f_scale, notes)
-        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss,
-                                 f_scale, notes)
+        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes)
+        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes)
         branches = (fp, fn)
         est = fp.estimates + fn.estimates
         cond = max(_scaled_condition(jp, sp), _scaled_condition(jn, sn))
@@ -491,26 +540,40 @@ def fit_static_friction(velocity, friction, *, prior: Friction, asymmetric: bool
         branches = (fb,)
         est = fb.estimates
         cond = _scaled_condition(jb, sb)
-        fc, fs, vs, s2, off = (fb.coulomb_friction, fb.static_friction, fb.stribeck_velocity,
-                               fb.sigma2, fb.offset)
+        fc, fs, vs, s2, off = (fb.coulomb_friction, fb.static_friction, fb.stribeck_velocity, fb.sigma2, fb.offset)
         fitted = fb.fitted
     residuals = f - fitted
     ss_tot = float(np.sum((f - f.mean()) ** 2))
-    r2 = 1.0 - float(np.sum(residuals ** 2)) / ss_tot if ss_tot > 0 else math.nan
+    r2 = 1.0 - float(np.sum(residuals**2)) / ss_tot if ss_tot > 0 else math.nan
     try:
-        record = dataclasses.replace(prior, coulomb_friction=fc, static_friction=max(fs, fc),
-                                     stribeck_velocity=vs, sigma2=s2)
+        record = dataclasses.replace(
+            prior, coulomb_friction=fc, static_friction=max(fs, fc), stribeck_velocity=vs, sigma2=s2
+        )
     except Exception as err:  # ParameterError: a fitted value outside the record's range
-        raise IdentificationError(f"the fitted friction map is not a valid parameter set: {err}") \
-            from None
+        raise IdentificationError(f"the fitted friction map is not a valid parameter set: {err}") from None
     if fc <= 0:
-        raise IdentificationError(f"the fitted Coulomb friction is {fc:g} N: the plateaus show no "
-                                  f"friction (check the sign of the force and the mapping)")
-    return FrictionFit(record, tuple(est), branches, v, f, residuals, r2,
-                       float(np.sqrt(np.mean(residuals ** 2))), cond, loss, off, tuple(notes))
+        raise IdentificationError(
+            f"the fitted Coulomb friction is {fc:g} N: the plateaus show no "
+            f"friction (check the sign of the force and the mapping)"
+        )
+    return FrictionFit(
+        record,
+        tuple(est),
+        branches,
+        v,
+        f,
+        residuals,
+        r2,
+        float(np.sqrt(np.mean(residuals**2))),
+        cond,
+        loss,
+        off,
+        tuple(notes),
+    )
 
 
 # ------------------------------------------------------------------------------ plateaus
+
 
 @dataclass(frozen=True)
 class Plateau:
@@ -539,9 +602,16 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def detect_plateaus(time, velocity, *, min_speed: float = 1e-3, min_duration: float = 0.5,
-                    settle: float = 0.3, tolerance: float = 0.04, cutoff: float = 2.0
-                    ) -> list[tuple[int, int]]:
+def detect_plateaus(
+    time,
+    velocity,
+    *,
+    min_speed: float = 1e-3,
+    min_duration: float = 0.5,
+    settle: float = 0.3,
+    tolerance: float = 0.04,
+    cutoff: float = 2.0,
+) -> list[tuple[int, int]]:
     """Find stretches of constant velocity; return their (start, stop) sample indices.
 
     The velocity is smoothed by a zero-phase low-pass (``cutoff`` [Hz]); within each run of one
@@ -580,8 +650,9 @@ def detect_plateaus(time, velocity, *, min_speed: float = 1e-3, min_duration: fl
     return found
 
 
-def drive_force(log, area: float, drive: str = "auto", atmospheric_pressure: float | None = None
-                ) -> tuple[np.ndarray, str]:
+def drive_force(
+    log, area: float, drive: str = "auto", atmospheric_pressure: float | None = None
+) -> tuple[np.ndarray, str]:
     """The force that drives the piston, and a description of it. [N]
 
     ``pneumatic``: ``A (p1 - p2)``; ``force``: the ``force`` channel (a load cell);
@@ -600,8 +671,7 @@ def drive_force(log, area: float, drive: str = "auto", atmospheric_pressure: flo
         log.require("force", command="to take friction from the load cell (drive force)")
         return np.asarray(log["force"], float), "force"
     if drive == "pneumatic":
-        log.require("pressure_1", "pressure_2",
-                    command="for the pneumatic force A (p1 - p2) (or map a force channel)")
+        log.require("pressure_1", "pressure_2", command="for the pneumatic force A (p1 - p2) (or map a force channel)")
         return area * (log["pressure_1"] - log["pressure_2"]), "A (p1 - p2)"
     log.require("force", command="for the drive force + pneumatic")
     if "pressure_1" not in log.columns and "pressure_2" not in log.columns:
@@ -630,10 +700,21 @@ def log_motion(log, cutoff: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return t, v, a
 
 
-def plateaus_of_log(log, *, mass: float, area: float, segments=None, drive: str = "auto",
-                    min_speed: float = 1e-3, min_duration: float = 0.5, settle: float = 0.3,
-                    tolerance: float = 0.04, cutoff: float = 20.0, max_variation: float = 0.15,
-                    rejected: list | None = None) -> list[Plateau]:
+def plateaus_of_log(
+    log,
+    *,
+    mass: float,
+    area: float,
+    segments=None,
+    drive: str = "auto",
+    min_speed: float = 1e-3,
+    min_duration: float = 0.5,
+    settle: float = 0.3,
+    tolerance: float = 0.04,
+    cutoff: float = 20.0,
+    max_variation: float = 0.15,
+    rejected: list | None = None,
+) -> list[Plateau]:
     """Plateaus of one log with their friction ``drive - M a`` (see :func:`drive_force`).
 
     ``segments``: (start, stop) times [s since the first sample] to use instead of detecting
@@ -647,22 +728,32 @@ def plateaus_of_log(log, *, mass: float, area: float, segments=None, drive: str 
     friction = force - mass * a
     if segments is None:
         # the steady test runs on the measured velocity, smoothed independently
-        spans = detect_plateaus(t, v, min_speed=min_speed, min_duration=min_duration,
-                                settle=settle, tolerance=tolerance)
+        spans = detect_plateaus(
+            t, v, min_speed=min_speed, min_duration=min_duration, settle=settle, tolerance=tolerance
+        )
     else:
         spans = []
         for t0, t1 in segments:
             i0, i1 = int(np.searchsorted(t, t0)), int(np.searchsorted(t, t1))
             if not (0 <= t0 < t1) or i1 - i0 < 3:
-                raise IdentificationError(f"{log.source}: segment {t0:g}-{t1:g} s holds fewer than "
-                                          f"3 samples (the log spans 0-{t[-1]:g} s)")
+                raise IdentificationError(
+                    f"{log.source}: segment {t0:g}-{t1:g} s holds fewer than 3 samples (the log spans 0-{t[-1]:g} s)"
+                )
             spans.append((i0, i1))
     out = []
     for s, e in spans:
-        plateau = Plateau(s, e, float(t[s]), float(t[e - 1]), float(v[s:e].mean()),
-                          float(v[s:e].std()), float(friction[s:e].mean()),
-                          float(friction[s:e].std()), float(np.sqrt(np.mean(a[s:e] ** 2))),
-                          log.source)
+        plateau = Plateau(
+            s,
+            e,
+            float(t[s]),
+            float(t[e - 1]),
+            float(v[s:e].mean()),
+            float(v[s:e].std()),
+            float(friction[s:e].mean()),
+            float(friction[s:e].std()),
+            float(np.sqrt(np.mean(a[s:e] ** 2))),
+            log.source,
+        )
         if segments is None and plateau.velocity_std > max_variation * abs(plateau.velocity):
             if rejected is not None:
                 rejected.append(plateau)
@@ -672,6 +763,7 @@ def plateaus_of_log(log, *, mass: float, area: float, segments=None, drive: str 
 
 
 # ------------------------------------------------------------------------------ inverse dynamics
+
 
 @dataclass(frozen=True)
 class InverseDynamicsFit:
@@ -708,18 +800,34 @@ class InverseDynamicsFit:
         return self.drive - self.fitted
 
     def to_dict(self) -> dict:
-        return {"friction": dataclasses.asdict(self.friction),
-                "estimates": [_estimate_dict(e) for e in self.estimates], "mass": self.mass,
-                "offset": self.offset, "r_squared": self.r_squared,
-                "rms_residual": self.rms_residual, "condition_number": self.condition_number,
-                "samples": self.samples, "cutoff": self.cutoff, "decimation": self.decimation,
-                "warnings": list(self.warnings)}
+        return {
+            "friction": dataclasses.asdict(self.friction),
+            "estimates": [_estimate_dict(e) for e in self.estimates],
+            "mass": self.mass,
+            "offset": self.offset,
+            "r_squared": self.r_squared,
+            "rms_residual": self.rms_residual,
+            "condition_number": self.condition_number,
+            "samples": self.samples,
+            "cutoff": self.cutoff,
+            "decimation": self.decimation,
+            "warnings": list(self.warnings),
+        }
 
 
-def fit_inverse_dynamics(time, position, drive, *, prior: Friction, mass: float | None = None,
-                         offset: bool = True, asymmetric: bool = False, cutoff: float = 10.0,
-                         decimation: int | None = None, min_speed: float | None = None
-                         ) -> InverseDynamicsFit:
+def fit_inverse_dynamics(
+    time,
+    position,
+    drive,
+    *,
+    prior: Friction,
+    mass: float | None = None,
+    offset: bool = True,
+    asymmetric: bool = False,
+    cutoff: float = 10.0,
+    decimation: int | None = None,
+    min_speed: float | None = None,
+) -> InverseDynamicsFit:
     """Inverse-dynamics identification: ``drive = M a + Fv v + Fc sign(v) + F0``.
 
     Parameters
@@ -779,11 +887,14 @@ def fit_inverse_dynamics(time, position, drive, *, prior: Friction, mass: float 
     keep = np.abs(v) > min_speed
     if keep.sum() < 20:
         raise IdentificationError(
-            f"only {int(keep.sum())} samples faster than {min_speed:g} m/s: the axis barely moves")
+            f"only {int(keep.sum())} samples faster than {min_speed:g} m/s: the axis barely moves"
+        )
     v, a, df = v[keep], a[keep], df[keep]
     if not (np.any(v > 0) and np.any(v < 0)):
-        raise IdentificationError("the axis moves in one direction only: Coulomb friction and "
-                                  "a force offset cannot be separated; move both ways")
+        raise IdentificationError(
+            "the axis moves in one direction only: Coulomb friction and "
+            "a force offset cannot be separated; move both ways"
+        )
     names, cols = [], []
     target = df.copy()
     if mass is None:
@@ -803,8 +914,9 @@ def fit_inverse_dynamics(time, position, drive, *, prior: Friction, mass: float 
         names.append("offset")
         cols.append(np.ones_like(v))
     elif offset and asymmetric:
-        raise UsageError("an offset cannot be identified with separate Coulomb levels "
-                         "(asymmetric): they are confounded")
+        raise UsageError(
+            "an offset cannot be identified with separate Coulomb levels (asymmetric): they are confounded"
+        )
     x = np.column_stack(cols)
     coef, *_ = np.linalg.lstsq(x, target, rcond=None)
     fitted = x @ coef
@@ -823,16 +935,28 @@ def fit_inverse_dynamics(time, position, drive, *, prior: Friction, mass: float 
     values = dict(zip(names, coef.tolist(), strict=True))
     for i, name in enumerate(names):
         se = float(math.sqrt(max(cov[i, i], 0.0)))
-        base, branch = (name[:-1], "positive" if name.endswith("+") else "negative") \
-            if name.endswith(("+", "-")) else (name, "")
+        base, branch = (
+            (name[:-1], "positive" if name.endswith("+") else "negative") if name.endswith(("+", "-")) else (name, "")
+        )
         unit = _UNITS.get(base, "N")
-        est.append(Estimate(base if base != "viscous" else "sigma2", coef[i], unit, se,
-                            (coef[i] - tq * se, coef[i] + tq * se), True, branch))
+        est.append(
+            Estimate(
+                base if base != "viscous" else "sigma2",
+                coef[i],
+                unit,
+                se,
+                (coef[i] - tq * se, coef[i] + tq * se),
+                True,
+                branch,
+            )
+        )
     notes = []
     fitted_mass = values.get("mass", mass)
     if "mass" in values and values["mass"] <= 0:
-        notes.append(f"the fitted mass {values['mass']:.4g} kg is not positive: the motion does "
-                     f"not excite the inertia (too little acceleration); pass the mass")
+        notes.append(
+            f"the fitted mass {values['mass']:.4g} kg is not positive: the motion does "
+            f"not excite the inertia (too little acceleration); pass the mass"
+        )
     if asymmetric:
         fc = 0.5 * (values["coulomb_friction+"] + values["coulomb_friction-"])
     else:
@@ -841,20 +965,36 @@ def fit_inverse_dynamics(time, position, drive, *, prior: Friction, mass: float 
     if fc <= 0 or fv < 0:
         raise IdentificationError(
             f"inverse dynamics gives Fc = {fc:.4g} N, Fv = {fv:.4g} N s/m: not a friction "
-            f"(check the sign of the drive force and the mapping)")
+            f"(check the sign of the drive force and the mapping)"
+        )
     fs = prior.static_friction if prior.static_friction >= fc else fc
-    notes.append("inverse dynamics identifies Coulomb and viscous friction only: the static "
-                 f"friction Fs = {fs:g} N and the Stribeck velocity vs = "
-                 f"{prior.stribeck_velocity:g} m/s are kept from the prior"
-                 + (" (Fs raised to Fc)" if fs == fc and prior.static_friction < fc else ""))
-    record = dataclasses.replace(prior, coulomb_friction=float(fc), static_friction=float(fs),
-                                 sigma2=float(fv))
-    return InverseDynamicsFit(record, tuple(est), float(fitted_mass), float(values.get("offset", 0.0)),
-                              r2, float(np.sqrt(np.mean(res ** 2))), cond, int(n), float(cutoff),
-                              int(decimation), v, target, fitted, tuple(notes))
+    notes.append(
+        "inverse dynamics identifies Coulomb and viscous friction only: the static "
+        f"friction Fs = {fs:g} N and the Stribeck velocity vs = "
+        f"{prior.stribeck_velocity:g} m/s are kept from the prior"
+        + (" (Fs raised to Fc)" if fs == fc and prior.static_friction < fc else "")
+    )
+    record = dataclasses.replace(prior, coulomb_friction=float(fc), static_friction=float(fs), sigma2=float(fv))
+    return InverseDynamicsFit(
+        record,
+        tuple(est),
+        float(fitted_mass),
+        float(values.get("offset", 0.0)),
+        r2,
+        float(np.sqrt(np.mean(res**2))),
+        cond,
+        int(n),
+        float(cutoff),
+        int(decimation),
+        v,
+        target,
+        fitted,
+        tuple(notes),
+    )
 
 
 # ------------------------------------------------------------------------------ levels
+
 
 @dataclass(frozen=True)
 class CoulombLevels:
@@ -901,19 +1041,26 @@ def coulomb_levels(friction, *, drop: int = 15, pressure=None, source: str = "")
     """
     f = np.asarray(friction, float)[drop:]
     if f.size < 4:
-        raise IdentificationError(f"{source}: {f.size} friction samples after dropping {drop}: "
-                                  f"too few for two levels")
+        raise IdentificationError(f"{source}: {f.size} friction samples after dropping {drop}: too few for two levels")
     mean = f.mean()
     up, down = f[f > mean], f[f < mean]
     if up.size == 0 or down.size == 0:
-        raise IdentificationError(f"{source}: the friction is constant: no motion in two "
-                                  f"directions")
+        raise IdentificationError(f"{source}: the friction is constant: no motion in two directions")
     p = math.nan if pressure is None else float(np.mean(np.asarray(pressure, float)[drop:]))
-    return CoulombLevels(float(up.mean()), float(down.mean()), float(up.std()),
-                         float(down.std()), int(up.size), int(down.size), p, source)
+    return CoulombLevels(
+        float(up.mean()),
+        float(down.mean()),
+        float(up.std()),
+        float(down.std()),
+        int(up.size),
+        int(down.size),
+        p,
+        source,
+    )
 
 
 # ------------------------------------------------------------------------------ library entry
+
 
 @dataclass
 class FrictionIdentification:
@@ -946,16 +1093,18 @@ class FrictionIdentification:
         if self.fit is not None:
             for e in self.fit.estimates:
                 if e.identified:
-                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  "
-                                 f"(95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
+                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
                 else:
                     lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified: prior kept)")
-            lines.append(f"R^2 = {self.fit.r_squared:.6f}, condition number "
-                         f"{self.fit.condition_number:.3g}, rms residual "
-                         f"{self.fit.rms_residual:.4g} N")
+            lines.append(
+                f"R^2 = {self.fit.r_squared:.6f}, condition number "
+                f"{self.fit.condition_number:.3g}, rms residual "
+                f"{self.fit.rms_residual:.4g} N"
+            )
         for lv in self.levels:
-            lines.append(f"{Path(lv.source).name}: {lv.pressure / 1e5:.3g} bar gauge: "
-                         f"+{lv.positive:.4f} N / {lv.negative:.4f} N")
+            lines.append(
+                f"{Path(lv.source).name}: {lv.pressure / 1e5:.3g} bar gauge: +{lv.positive:.4f} N / {lv.negative:.4f} N"
+            )
         if len(self.levels) > 1:
             lines.append(levels_trend(self.levels))
         return "\n".join(lines)
@@ -967,8 +1116,7 @@ def levels_trend(levels: Sequence[CoulombLevels]) -> str:
     mags = [lv.coulomb for lv in ordered]
     rising = all(b > a for a, b in zip(mags, mags[1:], strict=False))
     text = ", ".join(f"{lv.pressure / 1e5:.3g} bar: {lv.coulomb:.3f} N" for lv in ordered)
-    return (f"friction {'rises' if rising else 'does not rise monotonically'} with pressure "
-            f"({text})")
+    return f"friction {'rises' if rising else 'does not rise monotonically'} with pressure ({text})"
 
 
 def _read(path, mapping, required=()):
@@ -992,8 +1140,10 @@ def base_setup(logs, plant_file=None, preset_name: str = "sobczyk2016"):
         if params:
             setup = setup_from_dict(params, base, f"{log.source} parameters")
             if plant_file is not None:
-                notes.append(f"the log {log.source} carries its own parameters: they are the base; "
-                             f"--plant {plant_file} is not used")
+                notes.append(
+                    f"the log {log.source} carries its own parameters: they are the base; "
+                    f"--plant {plant_file} is not used"
+                )
             return setup, f"the parameters stored in {Path(log.source).name}", notes
     if plant_file is not None:
         return load_setup(plant_file, base=base), f"plant file {Path(plant_file).name}", notes
@@ -1012,9 +1162,11 @@ def _segments_from_file(path: Path, sources: list[str]) -> dict[int, list[tuple[
     cols = {str(c).split("[")[0].strip().lower(): c for c in frame.columns}
     for name in ("start", "stop"):
         if name not in cols:
-            raise LogError(f"segments file {path} has no column {name!r} (columns: "
-                           f"{', '.join(map(str, frame.columns))}); expected start, stop [s] "
-                           f"and optionally log")
+            raise LogError(
+                f"segments file {path} has no column {name!r} (columns: "
+                f"{', '.join(map(str, frame.columns))}); expected start, stop [s] "
+                f"and optionally log"
+            )
     out: dict[int, list[tuple[float, float]]] = {}
     names = [Path(s).name for s in sources]
     for row, (_, r) in enumerate(frame.iterrows()):
@@ -1026,26 +1178,39 @@ def _segments_from_file(path: Path, sources: list[str]) -> dict[int, list[tuple[
             elif key.isdigit() and int(key) < len(sources):
                 index = int(key)
             else:
-                raise LogError(f"segments file {path} row {row + 1}: log {key!r} is none of "
-                               f"{', '.join(names)}")
+                raise LogError(f"segments file {path} row {row + 1}: log {key!r} is none of {', '.join(names)}")
         try:
             t0, t1 = float(r[cols["start"]]), float(r[cols["stop"]])
         except (TypeError, ValueError):
-            raise LogError(f"segments file {path} row {row + 1}: start and stop must be "
-                           f"numbers [s]") from None
+            raise LogError(f"segments file {path} row {row + 1}: start and stop must be numbers [s]") from None
         out.setdefault(index, []).append((t0, t1))
     return out
 
 
-def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str = "plateau",
-                      out: str | Path | None = None, report: str | Path | None = None,
-                      plant_file: str | Path | None = None, preset_name: str = "sobczyk2016",
-                      asymmetric: bool = False, offset: bool = False, loss: str = "linear",
-                      segments=None, mass: float | None = None, area: float | None = None,
-                      drive: str = "auto", min_speed: float | None = None,
-                      min_duration: float = 0.5, settle: float = 0.3, tolerance: float = 0.04,
-                      cutoff: float | None = None, max_variation: float = 0.15,
-                      drop: int = 15) -> FrictionIdentification:
+def identify_friction(
+    paths: Sequence[str | Path],
+    mapping=None,
+    *,
+    method: str = "plateau",
+    out: str | Path | None = None,
+    report: str | Path | None = None,
+    plant_file: str | Path | None = None,
+    preset_name: str = "sobczyk2016",
+    asymmetric: bool = False,
+    offset: bool = False,
+    loss: str = "linear",
+    segments=None,
+    mass: float | None = None,
+    area: float | None = None,
+    drive: str = "auto",
+    min_speed: float | None = None,
+    min_duration: float = 0.5,
+    settle: float = 0.3,
+    tolerance: float = 0.04,
+    cutoff: float | None = None,
+    max_variation: float = 0.15,
+    drop: int = 15,
+) -> FrictionIdentification:
     """Identify friction from bench logs and write a plant parameter file (and a report).
 
     Parameters
@@ -1105,8 +1270,7 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
         if not (value > 0 and math.isfinite(value)):
             raise UsageError(f"--{name} {value:g} must be a positive number")
     prior = setup.plant.friction
-    result = FrictionIdentification(method, paths, base_text, setup, None, mass=m, area=a_,
-                                    warnings=notes, prior=prior)
+    result = FrictionIdentification(method, paths, base_text, setup, None, mass=m, area=a_, warnings=notes, prior=prior)
     if method == "levels":
         for log in logs:
             force, text = drive_force(log, a_, "force+pneumatic" if drive == "auto" else drive)
@@ -1117,8 +1281,7 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
                     from lugretool.logs import ATMOSPHERIC_PRESSURE
 
                     gauge = log[name] - ATMOSPHERIC_PRESSURE
-            result.levels.append(coulomb_levels(force, drop=drop, pressure=gauge,
-                                                source=log.source))
+            result.levels.append(coulomb_levels(force, drop=drop, pressure=gauge, source=log.source))
         mean_level = float(np.mean([lv.coulomb for lv in result.levels]))
         try:
             fs = max(prior.static_friction, mean_level)
@@ -1127,8 +1290,10 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
             raise IdentificationError(f"the Coulomb levels give no valid friction: {err}") from None
         result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=friction))
         if len(result.levels) > 1:
-            notes.append("levels: the plant file holds the mean Coulomb level of all logs "
-                         "(one per supply pressure in the report)")
+            notes.append(
+                "levels: the plant file holds the mean Coulomb level of all logs "
+                "(one per supply pressure in the report)"
+            )
     elif method == "plateau":
         explicit: dict[int, list[tuple[float, float]]] = {}
         if isinstance(segments, str | Path):
@@ -1142,26 +1307,36 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
             if explicit and given is None:
                 continue
             result.plateaus += plateaus_of_log(
-                log, mass=m, area=a_, segments=given, drive=drive,
-                min_speed=1e-3 if min_speed is None else min_speed, min_duration=min_duration,
-                settle=settle, tolerance=tolerance, cutoff=20.0 if cutoff is None else cutoff,
-                max_variation=max_variation, rejected=result.rejected)
+                log,
+                mass=m,
+                area=a_,
+                segments=given,
+                drive=drive,
+                min_speed=1e-3 if min_speed is None else min_speed,
+                min_duration=min_duration,
+                settle=settle,
+                tolerance=tolerance,
+                cutoff=20.0 if cutoff is None else cutoff,
+                max_variation=max_variation,
+                rejected=result.rejected,
+            )
         if result.rejected:
             notes.append(
                 f"left out {len(result.rejected)} unsteady plateau(s) (velocity varying by more "
                 f"than {100 * max_variation:g} % of its mean: stick-slip?) at "
-                + ", ".join(f"{p.velocity:.4g} m/s" for p in result.rejected))
+                + ", ".join(f"{p.velocity:.4g} m/s" for p in result.rejected)
+            )
         result.drive = drive_force(logs[0], a_, drive)[1]
         if not result.plateaus:
             raise IdentificationError(
                 f"no constant-velocity plateaus found in {', '.join(paths)} (steady for "
                 f"{settle + min_duration:g} s within {100 * tolerance:g} % of its speed, faster "
                 f"than {1e-3 if min_speed is None else min_speed:g} m/s): hold constant speeds in "
-                f"both directions, or give the plateaus with --segments")
+                f"both directions, or give the plateaus with --segments"
+            )
         v = np.array([p.velocity for p in result.plateaus])
         f = np.array([p.friction for p in result.plateaus])
-        fit = fit_static_friction(v, f, prior=prior, asymmetric=asymmetric, offset=offset,
-                                  loss=loss)
+        fit = fit_static_friction(v, f, prior=prior, asymmetric=asymmetric, offset=offset, loss=loss)
         result.fit = fit
         notes += list(fit.warnings)
         result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
@@ -1174,9 +1349,17 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
             ts.append(log.time_s)
             ys.append(log["position"])
             ds.append(force)
-        fit = fit_inverse_dynamics(ts, ys, ds, prior=prior, mass=mass, offset=offset,
-                                   asymmetric=asymmetric, cutoff=10.0 if cutoff is None else cutoff,
-                                   min_speed=min_speed)
+        fit = fit_inverse_dynamics(
+            ts,
+            ys,
+            ds,
+            prior=prior,
+            mass=mass,
+            offset=offset,
+            asymmetric=asymmetric,
+            cutoff=10.0 if cutoff is None else cutoff,
+            min_speed=min_speed,
+        )
         result.fit = fit
         result.mass = fit.mass
         notes += list(fit.warnings)
@@ -1185,8 +1368,7 @@ def identify_friction(paths: Sequence[str | Path], mapping=None, *, method: str 
         out = Path(out)
         header = _header(result)
         sources = _sources(result)
-        result.files.append(save_setup(result.setup, out, groups=PLANT_GROUPS, sources=sources,
-                                       header=header))
+        result.files.append(save_setup(result.setup, out, groups=PLANT_GROUPS, sources=sources, header=header))
         result.out = out
     if report is not None:
         from lugretool.identify.report import write_friction_report
@@ -1207,16 +1389,14 @@ def _pieces(time, position, drive) -> list[tuple[np.ndarray, np.ndarray, np.ndar
         if not (t.size == y.size == d.size):
             raise IdentificationError("time, position and drive must have the same length")
         if t.size < 50:
-            raise IdentificationError(f"{t.size} samples are too few for inverse dynamics "
-                                      f"(need 50)")
+            raise IdentificationError(f"{t.size} samples are too few for inverse dynamics (need 50)")
         out.append((t, y, d))
     return out
 
 
 def _header(result: FrictionIdentification) -> str:
     names = ", ".join(Path(s).name for s in result.sources)
-    lines = [f"Plant identified by lugretool identify friction --method {result.method}",
-             f"from {names}."]
+    lines = [f"Plant identified by lugretool identify friction --method {result.method}", f"from {names}."]
     if result.fit is not None:
         ided = [e.label for e in result.fit.estimates if e.identified and e.name in MAP_PARAMETERS]
         kept = [e.label for e in result.fit.estimates if not e.identified]
@@ -1226,12 +1406,10 @@ def _header(result: FrictionIdentification) -> str:
         if isinstance(result.fit, FrictionFit) and len(result.fit.branches) == 2:
             lines.append("Branches fitted separately; the file holds their mean.")
         if result.fit.offset:
-            lines.append(f"Force offset {result.fit.offset:.4g} N identified (not a model "
-                         f"parameter, not written).")
+            lines.append(f"Force offset {result.fit.offset:.4g} N identified (not a model parameter, not written).")
     if result.levels:
         lines.append("Identified: friction.coulomb_friction (mean Coulomb level).")
-    lines.append(f"Base (every other value: sigma0, sigma1, kv, cylinder, air, valve, sensors): "
-                 f"{result.base}.")
+    lines.append(f"Base (every other value: sigma0, sigma1, kv, cylinder, air, valve, sensors): {result.base}.")
     return "\n".join(lines)
 
 
@@ -1244,8 +1422,7 @@ def _sources(result: FrictionIdentification) -> dict[str, str]:
         for e in result.fit.estimates:
             key = f"friction.{e.name}"
             if e.name in MAP_PARAMETERS and e.identified:
-                out[key] = (f"identified, {result.method}, 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}"
-                            f", from {names}")
+                out[key] = f"identified, {result.method}, 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}, from {names}"
             elif e.name in MAP_PARAMETERS:
                 out[key] = f"not determined by {names}: kept from the base"
         if isinstance(result.fit, InverseDynamicsFit):

@@ -35,6 +35,7 @@ def _write_json(data: dict, path: Path) -> Path:
 
 # ------------------------------------------------------------------------------ friction plots
 
+
 def static_map_plot(identification, path: Path) -> Path:
     """Plateau means with their spread, the fitted map and the prior (the paper's Fig. 2)."""
     from lugretool.identify.friction import FrictionFit, static_map
@@ -50,9 +51,13 @@ def static_map_plot(identification, path: Path) -> Path:
         s = np.array([p.friction_std for p in plateaus])
         ax.errorbar(v, f, yerr=s, fmt="o", ms=4, capsize=3, label="plateau mean +- std")
         if identification.rejected:
-            ax.plot([p.velocity for p in identification.rejected],
-                    [p.friction for p in identification.rejected], "x", color="0.5",
-                    label="unsteady plateau (left out)")
+            ax.plot(
+                [p.velocity for p in identification.rejected],
+                [p.friction for p in identification.rejected],
+                "x",
+                color="0.5",
+                label="unsteady plateau (left out)",
+            )
         vmax = 1.1 * float(np.max(np.abs(v)))
         for branch in fit.branches:
             if branch.branch == "positive":
@@ -61,19 +66,32 @@ def static_map_plot(identification, path: Path) -> Path:
                 grid = np.linspace(-vmax, -1e-6, 400)
             else:
                 grid = np.concatenate([np.linspace(-vmax, -1e-6, 400), np.linspace(1e-6, vmax, 400)])
-            curve = static_map(grid, branch.coulomb_friction, branch.static_friction,
-                               branch.stribeck_velocity, branch.sigma2) + branch.offset
+            curve = (
+                static_map(
+                    grid, branch.coulomb_friction, branch.static_friction, branch.stribeck_velocity, branch.sigma2
+                )
+                + branch.offset
+            )
             ax.plot(grid[grid < 0], curve[grid < 0], "C1-", lw=1.5)
-            ax.plot(grid[grid > 0], curve[grid > 0], "C1-", lw=1.5,
-                    label="fitted map" if branch is fit.branches[0] else None)
+            ax.plot(
+                grid[grid > 0],
+                curve[grid > 0],
+                "C1-",
+                lw=1.5,
+                label="fitted map" if branch is fit.branches[0] else None,
+            )
         grid = np.linspace(1e-6, vmax, 400)
         for sign in (1.0, -1.0):
-            ax.plot(sign * grid, static_map(sign * grid, prior.coulomb_friction,
-                                            prior.static_friction, prior.stribeck_velocity,
-                                            prior.sigma2), "k--", lw=0.8,
-                    label="prior" if sign > 0 else None)
-        ax.set_title("static friction map: F(v) = sign(v)(Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v",
-                     fontsize=9)
+            ax.plot(
+                sign * grid,
+                static_map(
+                    sign * grid, prior.coulomb_friction, prior.static_friction, prior.stribeck_velocity, prior.sigma2
+                ),
+                "k--",
+                lw=0.8,
+                label="prior" if sign > 0 else None,
+            )
+        ax.set_title("static friction map: F(v) = sign(v)(Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v", fontsize=9)
     else:
         v, d = fit.velocity, fit.drive
         order = np.argsort(v)
@@ -117,10 +135,22 @@ def levels_plot(levels, path: Path) -> Path:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6))
     p = np.array([lv.pressure / 1e5 for lv in levels])
-    ax.errorbar(p, [lv.positive for lv in levels], yerr=[lv.positive_std for lv in levels],
-                fmt="o-", capsize=3, label="positive direction")
-    ax.errorbar(p, [lv.negative for lv in levels], yerr=[lv.negative_std for lv in levels],
-                fmt="s-", capsize=3, label="negative direction")
+    ax.errorbar(
+        p,
+        [lv.positive for lv in levels],
+        yerr=[lv.positive_std for lv in levels],
+        fmt="o-",
+        capsize=3,
+        label="positive direction",
+    )
+    ax.errorbar(
+        p,
+        [lv.negative for lv in levels],
+        yerr=[lv.negative_std for lv in levels],
+        fmt="s-",
+        capsize=3,
+        label="negative direction",
+    )
     ax.axhline(0, color="0.7", lw=0.6)
     ax.set_xlabel("pressure [bar gauge]")
     ax.set_ylabel("Coulomb level [N]")
@@ -136,59 +166,114 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     page = Page(f"Friction identification ({identification.method})")
     page.text("Logs: " + ", ".join(identification.sources))
-    page.text(f"Values not identified are from {identification.base}. Moving mass "
-              f"{_num(identification.mass)} kg, piston area {_num(identification.area)} m^2, "
-              f"drive force {identification.drive}.")
+    page.text(
+        f"Values not identified are from {identification.base}. Moving mass "
+        f"{_num(identification.mass)} kg, piston area {_num(identification.area)} m^2, "
+        f"drive force {identification.drive}."
+    )
     files: list[Path] = []
     fit = identification.fit
-    data: dict = {"method": identification.method, "sources": identification.sources,
-                  "base": identification.base, "warnings": identification.warnings,
-                  "friction": {k: getattr(identification.friction, k) for k in
-                               ("model", "sigma0", "sigma1", "sigma2", "coulomb_friction",
-                                "static_friction", "stribeck_velocity", "kv")}}
+    data: dict = {
+        "method": identification.method,
+        "sources": identification.sources,
+        "base": identification.base,
+        "warnings": identification.warnings,
+        "friction": {
+            k: getattr(identification.friction, k)
+            for k in (
+                "model",
+                "sigma0",
+                "sigma1",
+                "sigma2",
+                "coulomb_friction",
+                "static_friction",
+                "stribeck_velocity",
+                "kv",
+            )
+        },
+    }
     if fit is not None:
         page.heading("Estimates")
         rows = []
         for e in fit.estimates:
-            rows.append([e.label, _num(e.value, 6), e.unit,
-                         f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}" if e.identified else "-",
-                         "yes" if e.identified else "no (prior kept)"])
+            rows.append(
+                [
+                    e.label,
+                    _num(e.value, 6),
+                    e.unit,
+                    f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}" if e.identified else "-",
+                    "yes" if e.identified else "no (prior kept)",
+                ]
+            )
         page.table(["parameter", "value", "unit", "95 % CI", "identified"], rows)
-        page.text(f"R^2 {fit.r_squared:.6f}; condition number {_num(fit.condition_number, 4)}; "
-                  f"rms residual {_num(fit.rms_residual, 4)} N.")
+        page.text(
+            f"R^2 {fit.r_squared:.6f}; condition number {_num(fit.condition_number, 4)}; "
+            f"rms residual {_num(fit.rms_residual, 4)} N."
+        )
         data["fit"] = fit.to_dict()
         files.append(static_map_plot(identification, directory / "static_map.png"))
-        page.image(files[-1], "static friction map: plateau means with spread, fitted curve "
-                              "(solid), prior (dashed)")
+        page.image(files[-1], "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)")
         files.append(residual_plot(identification, directory / "residuals.png"))
         page.image(files[-1], "residuals against velocity")
     if identification.plateaus:
         page.heading("Plateaus")
-        rows = [[f"{p.t_start:.2f}-{p.t_stop:.2f}", _num(p.velocity, 5), _num(p.velocity_std, 3),
-                 _num(p.friction, 6), _num(p.friction_std, 3), str(p.samples),
-                 Path(p.source).name] for p in identification.plateaus]
-        page.table(["time [s]", "velocity [m/s]", "std [m/s]", "friction [N]", "std [N]",
-                    "samples", "log"], rows)
-        data["plateaus"] = [{"source": p.source, "t_start": p.t_start, "t_stop": p.t_stop,
-                             "velocity": p.velocity, "velocity_std": p.velocity_std,
-                             "friction": p.friction, "friction_std": p.friction_std,
-                             "samples": p.samples} for p in identification.plateaus]
+        rows = [
+            [
+                f"{p.t_start:.2f}-{p.t_stop:.2f}",
+                _num(p.velocity, 5),
+                _num(p.velocity_std, 3),
+                _num(p.friction, 6),
+                _num(p.friction_std, 3),
+                str(p.samples),
+                Path(p.source).name,
+            ]
+            for p in identification.plateaus
+        ]
+        page.table(["time [s]", "velocity [m/s]", "std [m/s]", "friction [N]", "std [N]", "samples", "log"], rows)
+        data["plateaus"] = [
+            {
+                "source": p.source,
+                "t_start": p.t_start,
+                "t_stop": p.t_stop,
+                "velocity": p.velocity,
+                "velocity_std": p.velocity_std,
+                "friction": p.friction,
+                "friction_std": p.friction_std,
+                "samples": p.samples,
+            }
+            for p in identification.plateaus
+        ]
     if identification.levels:
         from lugretool.identify.friction import levels_trend
 
         page.heading("Coulomb levels per direction")
-        rows = [[Path(lv.source).name, _num(lv.pressure / 1e5, 4), _num(lv.positive, 5),
-                 _num(lv.negative, 5), _num(lv.coulomb, 5), _num(lv.offset, 4)]
-                for lv in identification.levels]
-        page.table(["log", "pressure [bar g]", "positive [N]", "negative [N]", "mean |Fc| [N]",
-                    "offset [N]"], rows)
+        rows = [
+            [
+                Path(lv.source).name,
+                _num(lv.pressure / 1e5, 4),
+                _num(lv.positive, 5),
+                _num(lv.negative, 5),
+                _num(lv.coulomb, 5),
+                _num(lv.offset, 4),
+            ]
+            for lv in identification.levels
+        ]
+        page.table(["log", "pressure [bar g]", "positive [N]", "negative [N]", "mean |Fc| [N]", "offset [N]"], rows)
         if len(identification.levels) > 1:
             page.text(levels_trend(identification.levels))
         files.append(levels_plot(identification.levels, directory / "levels.png"))
         page.image(files[-1], "Coulomb level per direction against pressure")
-        data["levels"] = [{"source": lv.source, "pressure": lv.pressure, "positive": lv.positive,
-                           "negative": lv.negative, "coulomb": lv.coulomb, "offset": lv.offset}
-                          for lv in identification.levels]
+        data["levels"] = [
+            {
+                "source": lv.source,
+                "pressure": lv.pressure,
+                "positive": lv.positive,
+                "negative": lv.negative,
+                "coulomb": lv.coulomb,
+                "offset": lv.offset,
+            }
+            for lv in identification.levels
+        ]
     if identification.warnings:
         page.heading("Warnings")
         for w in identification.warnings:
@@ -199,6 +284,7 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
 
 
 # ------------------------------------------------------------------------------ valve
+
 
 def valve_plot(identification, path: Path) -> Path:
     """Per process: flow against pb for each command (data and the fitted family), and fu."""
@@ -215,11 +301,9 @@ def valve_plot(identification, path: Path) -> Path:
         for k, level in enumerate(levels):
             color = cmap(k / max(len(levels) - 1, 1))
             sel = np.abs(np.round(p.command, 3) - level) < 5e-4
-            ax.plot(p.pb[sel][::step], 1e3 * p.flow[sel][::step], ".", ms=1.5, color=color,
-                    alpha=0.5)
+            ax.plot(p.pb[sel][::step], 1e3 * p.flow[sel][::step], ".", ms=1.5, color=color, alpha=0.5)
             fu = max(float(np.polyval(p.process.command_cubic, level)), 0.0)
-            ax.plot(grid, 1e3 * p.process.max_flow * fp * fu, "-", color=color, lw=1,
-                    label=f"|ub| = {level:g}")
+            ax.plot(grid, 1e3 * p.process.max_flow * fp * fu, "-", color=color, lw=1, label=f"|ub| = {level:g}")
         ax.set_title(f"{name}: qm = qmax fp(pb) fu(|ub|)", fontsize=9)
         ax.set_xlabel("normalized pressure pb")
         ax.set_ylabel("flow [g/s]")
@@ -230,16 +314,20 @@ def valve_plot(identification, path: Path) -> Path:
         ugrid = np.linspace(0.0, 1.0, 200)
         bx.plot(ugrid, np.polyval(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
         fps = np.maximum(np.polyval(p.process.pressure_cubic, p.pb), 1e-9)
-        implied = [float(np.median((p.flow / (p.process.max_flow * fps))[
-            np.abs(np.round(p.command, 3) - level) < 5e-4])) for level in levels]
+        implied = [
+            float(np.median((p.flow / (p.process.max_flow * fps))[np.abs(np.round(p.command, 3) - level) < 5e-4]))
+            for level in levels
+        ]
         bx.plot(levels, implied, "o", ms=4, label="data (median per command)")
         for r in p.command_roots:
             bx.axvline(r, color="0.5", lw=0.8, ls=":")
         bx.axhline(0, color="k", lw=0.6)
         bx.set_xlabel("|ub|")
         bx.set_ylabel("fu")
-        bx.set_title(f"{name}: fu, real roots in [0, 1]: "
-                     + (", ".join(f"{r:.3f}" for r in p.command_roots) or "none"), fontsize=9)
+        bx.set_title(
+            f"{name}: fu, real roots in [0, 1]: " + (", ".join(f"{r:.3f}" for r in p.command_roots) or "none"),
+            fontsize=9,
+        )
         bx.grid(alpha=0.3)
         if row == 0:
             bx.legend(fontsize=7)
@@ -256,29 +344,58 @@ def write_valve_report(identification, directory: Path) -> list[Path]:
     page.text(f"Cylinder, air and command scaling from {identification.base}.")
     rows = []
     for name, p in identification.fit.processes.items():
-        rows.append([name, _num(p.process.max_flow, 5), str(p.samples),
-                     f"{p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}",
-                     ", ".join(f"{c:g}" for c in p.commands),
-                     _num(100 * p.rms_relative, 3), _num(100 * p.worst_relative, 3),
-                     ", ".join(f"{r:.4f}" for r in p.command_roots) or "none",
-                     "yes" if p.one_root else "NO"])
+        rows.append(
+            [
+                name,
+                _num(p.process.max_flow, 5),
+                str(p.samples),
+                f"{p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}",
+                ", ".join(f"{c:g}" for c in p.commands),
+                _num(100 * p.rms_relative, 3),
+                _num(100 * p.worst_relative, 3),
+                ", ".join(f"{r:.4f}" for r in p.command_roots) or "none",
+                "yes" if p.one_root else "NO",
+            ]
+        )
     page.heading("Processes")
-    page.table(["process", "qmax [kg/s]", "samples", "pb range", "|ub| tested",
-                "rms error [% qmax]", "worst [% qmax]", "fu roots in [0, 1]", "one root"], rows)
-    rows = [[name, ", ".join(f"{c:.5g}" for c in p.process.pressure_cubic),
-             ", ".join(f"{c:.5g}" for c in p.process.command_cubic)]
-            for name, p in identification.fit.processes.items()]
+    page.table(
+        [
+            "process",
+            "qmax [kg/s]",
+            "samples",
+            "pb range",
+            "|ub| tested",
+            "rms error [% qmax]",
+            "worst [% qmax]",
+            "fu roots in [0, 1]",
+            "one root",
+        ],
+        rows,
+    )
+    rows = [
+        [
+            name,
+            ", ".join(f"{c:.5g}" for c in p.process.pressure_cubic),
+            ", ".join(f"{c:.5g}" for c in p.process.command_cubic),
+        ]
+        for name, p in identification.fit.processes.items()
+    ]
     page.heading("Cubics (x^3, x^2, x, 1)")
     page.table(["process", "fp(pb)", "fu(|ub|)"], rows)
     files = [valve_plot(identification, directory / "valve_flows.png")]
-    page.image(files[0], "flow against normalized pressure per command (data dots, fitted "
-                         "family lines) and fu against |ub|")
+    page.image(
+        files[0], "flow against normalized pressure per command (data dots, fitted family lines) and fu against |ub|"
+    )
     if identification.warnings:
         page.heading("Warnings")
         for w in identification.warnings:
             page.text(w)
-    data = {"sources": identification.sources, "base": identification.base,
-            "warnings": identification.warnings, **identification.fit.to_dict()}
+    data = {
+        "sources": identification.sources,
+        "base": identification.base,
+        "warnings": identification.warnings,
+        **identification.fit.to_dict(),
+    }
     files.append(_write_json(data, directory / "valve.json"))
     files += page.write(directory, "report")
     return files

@@ -48,13 +48,38 @@ CHAMBER = {"fill_1": 1, "exhaust_1": 1, "fill_2": 2, "exhaust_2": 2}
 
 # ------------------------------------------------------------------------------ kernels
 
+
 @jit
-def _flows_into(position, velocity, pressure, pressure_rate, chamber, area, stroke, dead_1,
-                dead_2, heat_ratio, gas_constant, temperature, out):
+def _flows_into(
+    position,
+    velocity,
+    pressure,
+    pressure_rate,
+    chamber,
+    area,
+    stroke,
+    dead_1,
+    dead_2,
+    heat_ratio,
+    gas_constant,
+    temperature,
+    out,
+):
     for i in range(pressure.size):
-        out[i] = chamber_flow_from_pressure(position[i], velocity[i], pressure[i],
-                                            pressure_rate[i], chamber, area, stroke, dead_1,
-                                            dead_2, heat_ratio, gas_constant, temperature)
+        out[i] = chamber_flow_from_pressure(
+            position[i],
+            velocity[i],
+            pressure[i],
+            pressure_rate[i],
+            chamber,
+            area,
+            stroke,
+            dead_1,
+            dead_2,
+            heat_ratio,
+            gas_constant,
+            temperature,
+        )
 
 
 @jit
@@ -64,16 +89,18 @@ def _normalized_into(pressure, supply, atmosphere, out):
 
 
 @jit
-def _process_flow_into(process, pressure, magnitude, max_flow, pressure_coefficients,
-                       command_coefficients, supply, atmosphere, out):
+def _process_flow_into(
+    process, pressure, magnitude, max_flow, pressure_coefficients, command_coefficients, supply, atmosphere, out
+):
     for i in range(pressure.size):
-        out[i] = max_flow[process] * pressure_factor(
-            process, pressure[i], pressure_coefficients, supply, atmosphere
-        ) * command_factor(process, magnitude[i], command_coefficients)
+        out[i] = (
+            max_flow[process]
+            * pressure_factor(process, pressure[i], pressure_coefficients, supply, atmosphere)
+            * command_factor(process, magnitude[i], command_coefficients)
+        )
 
 
-def chamber_mass_flow(position, velocity, pressure, pressure_rate, chamber: int, cylinder,
-                      air) -> np.ndarray:
+def chamber_mass_flow(position, velocity, pressure, pressure_rate, chamber: int, cylinder, air) -> np.ndarray:
     """Mass flow into ``chamber`` (1 or 2) from its pressure rate, eqs. (2)-(3). [kg/s]
 
     Parameters
@@ -85,11 +112,20 @@ def chamber_mass_flow(position, velocity, pressure, pressure_rate, chamber: int,
     cylinder, air : records
         :class:`lugretool.params.Cylinder` and :class:`lugretool.params.Air`.
     """
-    arrays = [np.ascontiguousarray(x, dtype=np.float64) for x in
-              (position, velocity, pressure, pressure_rate)]
+    arrays = [np.ascontiguousarray(x, dtype=np.float64) for x in (position, velocity, pressure, pressure_rate)]
     out = np.empty_like(arrays[2])
-    _flows_into(*arrays, int(chamber), cylinder.area, cylinder.stroke, cylinder.dead_volume_1,
-                cylinder.dead_volume_2, air.heat_ratio, air.gas_constant, air.temperature, out)
+    _flows_into(
+        *arrays,
+        int(chamber),
+        cylinder.area,
+        cylinder.stroke,
+        cylinder.dead_volume_1,
+        cylinder.dead_volume_2,
+        air.heat_ratio,
+        air.gas_constant,
+        air.temperature,
+        out,
+    )
     return out
 
 
@@ -104,12 +140,14 @@ def process_flow(valve: Valve, process: str, pressure, command_magnitude, air) -
     p = np.ascontiguousarray(pressure, dtype=np.float64)
     u = np.ascontiguousarray(command_magnitude, dtype=np.float64)
     out = np.empty_like(p)
-    _process_flow_into(PROCESSES.index(process), p, u, max_flow, pc, cc, air.supply_pressure,
-                       air.atmospheric_pressure, out)
+    _process_flow_into(
+        PROCESSES.index(process), p, u, max_flow, pc, cc, air.supply_pressure, air.atmospheric_pressure, out
+    )
     return out
 
 
 # ------------------------------------------------------------------------------ results
+
 
 @dataclass(frozen=True)
 class ProcessFit:
@@ -155,22 +193,28 @@ class ValveFit:
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
-        out = {"valve": dataclasses.asdict(self.valve), "warnings": list(self.warnings),
-               "processes": {}}
+        out = {"valve": dataclasses.asdict(self.valve), "warnings": list(self.warnings), "processes": {}}
         for name, p in self.processes.items():
             out["processes"][name] = {
-                "samples": p.samples, "pressure_range": list(p.pressure_range),
-                "commands": list(p.commands), "rms_error": p.rms_error,
-                "worst_error": p.worst_error, "rms_relative": p.rms_relative,
-                "worst_relative": p.worst_relative, "command_roots": list(p.command_roots),
-                "one_root": p.one_root, "iterations": p.iterations}
+                "samples": p.samples,
+                "pressure_range": list(p.pressure_range),
+                "commands": list(p.commands),
+                "rms_error": p.rms_error,
+                "worst_error": p.worst_error,
+                "rms_relative": p.rms_relative,
+                "worst_relative": p.worst_relative,
+                "command_roots": list(p.command_roots),
+                "one_root": p.one_root,
+                "iterations": p.iterations,
+            }
         return out
 
 
 # ------------------------------------------------------------------------------ fitting
 
+
 def _vander(x: np.ndarray) -> np.ndarray:
-    return np.column_stack([x ** 3, x ** 2, x, np.ones_like(x)])
+    return np.column_stack([x**3, x**2, x, np.ones_like(x)])
 
 
 def _cubic_values(coefficients, x) -> np.ndarray:
@@ -183,14 +227,15 @@ def real_roots(coefficients, low: float = 0.0, high: float = 1.0) -> tuple[float
     nz = np.flatnonzero(np.abs(c) > 0)
     if nz.size == 0:
         return ()
-    roots = np.roots(c[nz[0]:])
+    roots = np.roots(c[nz[0] :])
     scale = max(1.0, float(np.max(np.abs(roots)))) if roots.size else 1.0
     real = sorted(float(r.real) for r in roots if abs(r.imag) <= 1e-9 * scale)
     return tuple(r for r in real if low - 1e-12 <= r <= high + 1e-12)
 
 
-def fit_separable_cubics(pb, command, flow, *, iterations: int = 200, tol: float = 1e-12
-                         ) -> tuple[np.ndarray, np.ndarray, int]:
+def fit_separable_cubics(
+    pb, command, flow, *, iterations: int = 200, tol: float = 1e-12
+) -> tuple[np.ndarray, np.ndarray, int]:
     """Alternating least squares for ``flow = fp(pb) fu(command)``, fp and fu cubics.
 
     Returns the coefficients (x^3, x^2, x, 1) of fp and fu (their product is unique, the split
@@ -215,31 +260,34 @@ def fit_separable_cubics(pb, command, flow, *, iterations: int = 200, tol: float
     return cp, cu, done
 
 
-def _fit_process(name: str, pb, u, q, pressure, min_samples: int, notes: list[str]
-                 ) -> ProcessFit:
+def _fit_process(name: str, pb, u, q, pressure, min_samples: int, notes: list[str]) -> ProcessFit:
     levels = tuple(float(x) for x in np.unique(np.round(u, 3)))
     if q.size < min_samples:
         raise IdentificationError(
             f"valve process {name}: {q.size} usable samples (need {min_samples}): the log holds "
             f"too little of this process (command {'> 0' if name in ('fill_1', 'exhaust_2') else '< 0'}"
-            f", chamber {CHAMBER[name]} away from its source pressure); run longer or more steps")
+            f", chamber {CHAMBER[name]} away from its source pressure); run longer or more steps"
+        )
     if len(levels) < 4:
         raise IdentificationError(
             f"valve process {name}: {len(levels)} distinct command magnitude(s) "
             f"({', '.join(f'{x:g}' for x in levels)}): the cubic fu(|ub|) needs at least 4; the "
-            f"fit is singular")
+            f"fit is singular"
+        )
     span = float(pb.max() - pb.min())
     if span < 0.2:
         raise IdentificationError(
             f"valve process {name}: the normalized pressure covers only {pb.min():.3f}.."
             f"{pb.max():.3f}: the cubic fp(pb) is not determined (singular); let the chamber "
-            f"pressure sweep between atmosphere and supply")
+            f"pressure sweep between atmosphere and supply"
+        )
     cp, cu, its = fit_separable_cubics(pb, u, q)
     u_top = max(levels)
     top = float(_cubic_values(cu, u_top))
     if not (top > 0):
-        raise IdentificationError(f"valve process {name}: the fitted fu is not positive at the "
-                                  f"largest command {u_top:g} (no flow seen)")
+        raise IdentificationError(
+            f"valve process {name}: the fitted fu is not positive at the largest command {u_top:g} (no flow seen)"
+        )
     cu_n = cu / top
     fitted_raw = _cubic_values(cp, pb) * _cubic_values(cu, u)
     qmax = float(np.max(fitted_raw))
@@ -251,12 +299,27 @@ def _fit_process(name: str, pb, u, q, pressure, min_samples: int, notes: list[st
     err = q - fitted
     roots = real_roots(cu_n)
     if len(roots) != 1:
-        notes.append(f"valve process {name}: fu has {len(roots)} real roots in [0, 1] "
-                     f"({', '.join(f'{r:.4g}' for r in roots) or 'none'}); the inversion needs "
-                     f"exactly one")
-    return ProcessFit(name, process, int(q.size), (float(pb.min()), float(pb.max())), levels,
-                      float(np.sqrt(np.mean(err ** 2))), float(np.max(np.abs(err))), roots, pb,
-                      u, pressure, q, fitted, its)
+        notes.append(
+            f"valve process {name}: fu has {len(roots)} real roots in [0, 1] "
+            f"({', '.join(f'{r:.4g}' for r in roots) or 'none'}); the inversion needs "
+            f"exactly one"
+        )
+    return ProcessFit(
+        name,
+        process,
+        int(q.size),
+        (float(pb.min()), float(pb.max())),
+        levels,
+        float(np.sqrt(np.mean(err**2))),
+        float(np.max(np.abs(err))),
+        roots,
+        pb,
+        u,
+        pressure,
+        q,
+        fitted,
+        its,
+    )
 
 
 @dataclass(frozen=True)
@@ -270,11 +333,24 @@ class FlowSamples:
     motion: float  #: peak-to-peak filtered position [m]
 
 
-def flow_samples(time, pressure_1, pressure_2, command, *, cylinder, air, position=None,
-                 blocked_position: float | None = None, cutoff: float = 40.0,
-                 guard: float | None = None, saturation: float = 0.03,
-                 step_threshold: float = 0.01, dead_band: float = 1e-3,
-                 max_motion: float = 1e-3, source: str = "") -> FlowSamples:
+def flow_samples(
+    time,
+    pressure_1,
+    pressure_2,
+    command,
+    *,
+    cylinder,
+    air,
+    position=None,
+    blocked_position: float | None = None,
+    cutoff: float = 40.0,
+    guard: float | None = None,
+    saturation: float = 0.03,
+    step_threshold: float = 0.01,
+    dead_band: float = 1e-3,
+    max_motion: float = 1e-3,
+    source: str = "",
+) -> FlowSamples:
     """Chamber mass flows of a blocked-piston test, grouped by process.
 
     The pressures are differentiated by a zero-phase Butterworth filter (``cutoff`` [Hz]);
@@ -300,11 +376,13 @@ def flow_samples(time, pressure_1, pressure_2, command, *, cylinder, air, positi
                 f"{source}: the piston moves by {1e3 * motion:.3g} mm during the valve test "
                 f"(first beyond {1e3 * max_motion:g} mm at {t[i]:.3f} s): the flow "
                 f"identification needs a blocked piston; block it, or raise max_motion to use "
-                f"the motion term")
+                f"the motion term"
+            )
     else:
         if blocked_position is None:
-            raise IdentificationError(f"{source}: no position channel: give the blocked "
-                                      f"position (it sets the chamber volumes)")
+            raise IdentificationError(
+                f"{source}: no position channel: give the blocked position (it sets the chamber volumes)"
+            )
         y, v, motion = np.full(n, float(blocked_position)), np.zeros(n), 0.0
     guard = 2.0 / cutoff if guard is None else guard
     n_guard = max(int(round(guard * rate)), 0)
@@ -314,8 +392,7 @@ def flow_samples(time, pressure_1, pressure_2, command, *, cylinder, air, positi
     pbs = []
     for x in p:
         out = np.empty_like(x)
-        _normalized_into(np.ascontiguousarray(x), air.supply_pressure, air.atmospheric_pressure,
-                         out)
+        _normalized_into(np.ascontiguousarray(x), air.supply_pressure, air.atmospheric_pressure, out)
         pbs.append(out)
     u = np.asarray(command, float)
     step = np.zeros(n, bool)
@@ -344,12 +421,10 @@ def flow_samples(time, pressure_1, pressure_2, command, *, cylinder, air, positi
         samples["command"][name] = np.abs(u[keep])
         samples["pressure"][name] = p[chamber][keep]
         samples["flow"][name] = sign * q[chamber][keep]
-    return FlowSamples(samples["pb"], samples["command"], samples["pressure"], samples["flow"],
-                       motion)
+    return FlowSamples(samples["pb"], samples["command"], samples["pressure"], samples["flow"], motion)
 
 
-def fit_valve_flows(samples: FlowSamples | Sequence[FlowSamples], *, base: Valve,
-                    min_samples: int = 200) -> ValveFit:
+def fit_valve_flows(samples: FlowSamples | Sequence[FlowSamples], *, base: Valve, min_samples: int = 200) -> ValveFit:
     """Fit the four processes' cubics to flow samples (one or several logs).
 
     Parameters
@@ -383,6 +458,7 @@ def fit_valve_flows(samples: FlowSamples | Sequence[FlowSamples], *, base: Valve
 
 # ------------------------------------------------------------------------------ library entry
 
+
 @dataclass
 class ValveIdentification:
     """What :func:`identify_valve` found and wrote."""
@@ -403,20 +479,30 @@ class ValveIdentification:
         lines = []
         for name, p in self.fit.processes.items():
             root = ", ".join(f"{r:.3f}" for r in p.command_roots) or "none"
-            lines.append(f"{name}: qmax {p.process.max_flow:.4g} kg/s, {p.samples} samples, "
-                         f"pb {p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}, rms error "
-                         f"{100 * p.rms_relative:.2f} % of qmax, worst {100 * p.worst_relative:.2f} %"
-                         f", fu roots in [0, 1]: {root}"
-                         + ("" if p.one_root else " (expected exactly one)"))
+            lines.append(
+                f"{name}: qmax {p.process.max_flow:.4g} kg/s, {p.samples} samples, "
+                f"pb {p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}, rms error "
+                f"{100 * p.rms_relative:.2f} % of qmax, worst {100 * p.worst_relative:.2f} %"
+                f", fu roots in [0, 1]: {root}" + ("" if p.one_root else " (expected exactly one)")
+            )
         return "\n".join(lines)
 
 
-def identify_valve(paths: Sequence[str | Path], mapping=None, *, out: str | Path | None = None,
-                   report: str | Path | None = None, plant_file: str | Path | None = None,
-                   preset_name: str = "sobczyk2016", cutoff: float = 40.0,
-                   guard: float | None = None, saturation: float = 0.03,
-                   max_motion: float = 1e-3, min_samples: int = 200,
-                   blocked_position: float | None = None) -> ValveIdentification:
+def identify_valve(
+    paths: Sequence[str | Path],
+    mapping=None,
+    *,
+    out: str | Path | None = None,
+    report: str | Path | None = None,
+    plant_file: str | Path | None = None,
+    preset_name: str = "sobczyk2016",
+    cutoff: float = 40.0,
+    guard: float | None = None,
+    saturation: float = 0.03,
+    max_motion: float = 1e-3,
+    min_samples: int = 200,
+    blocked_position: float | None = None,
+) -> ValveIdentification:
     """Identify the valve flows from blocked-piston logs and write a plant parameter file.
 
     Each log needs ``pressure_1``, ``pressure_2`` and ``valve_command`` (normalized, or in V
@@ -449,14 +535,27 @@ def identify_valve(paths: Sequence[str | Path], mapping=None, *, out: str | Path
             raise IdentificationError(f"{log.source}: {len(log)} samples are too few")
         top = max(float(np.max(log["pressure_1"])), float(np.max(log["pressure_2"])))
         if top > 1.05 * air.supply_pressure:
-            notes.append(f"{log.source}: pressures reach {top:.4g} Pa, above the supply "
-                         f"pressure {air.supply_pressure:.4g} Pa of {base_text}")
-        samples.append(flow_samples(
-            log.time_s, log["pressure_1"], log["pressure_2"], log["valve_command"],
-            cylinder=cylinder, air=air,
-            position=log["position"] if "position" in log.columns else None,
-            blocked_position=blocked_position, cutoff=cutoff, guard=guard,
-            saturation=saturation, max_motion=max_motion, source=log.source))
+            notes.append(
+                f"{log.source}: pressures reach {top:.4g} Pa, above the supply "
+                f"pressure {air.supply_pressure:.4g} Pa of {base_text}"
+            )
+        samples.append(
+            flow_samples(
+                log.time_s,
+                log["pressure_1"],
+                log["pressure_2"],
+                log["valve_command"],
+                cylinder=cylinder,
+                air=air,
+                position=log["position"] if "position" in log.columns else None,
+                blocked_position=blocked_position,
+                cutoff=cutoff,
+                guard=guard,
+                saturation=saturation,
+                max_motion=max_motion,
+                source=log.source,
+            )
+        )
     fit = fit_valve_flows(samples, base=setup.plant.valve, min_samples=min_samples)
     notes += list(fit.warnings)
     new = setup.replace(plant=dataclasses.replace(setup.plant, valve=fit.valve))
@@ -470,14 +569,16 @@ def identify_valve(paths: Sequence[str | Path], mapping=None, *, out: str | Path
         for name, p in fit.processes.items():
             for key in ("max_flow", "pressure_cubic", "command_cubic"):
                 sources[f"valve.{name}.{key}"] = (
-                    f"identified from {names}, rms error {100 * p.rms_relative:.2f} % of qmax")
-        header = (f"Plant identified by lugretool identify valve from {names}.\n"
-                  f"Identified: valve.fill_1, exhaust_1, fill_2, exhaust_2 (max_flow, "
-                  f"pressure_cubic, command_cubic) from blocked-piston pressure rates.\n"
-                  f"Base (every other value: command scaling, cylinder, air, friction, "
-                  f"sensors): {base_text}.")
-        result.files.append(save_setup(new, out, groups=PLANT_GROUPS, sources=sources,
-                                       header=header))
+                    f"identified from {names}, rms error {100 * p.rms_relative:.2f} % of qmax"
+                )
+        header = (
+            f"Plant identified by lugretool identify valve from {names}.\n"
+            f"Identified: valve.fill_1, exhaust_1, fill_2, exhaust_2 (max_flow, "
+            f"pressure_cubic, command_cubic) from blocked-piston pressure rates.\n"
+            f"Base (every other value: command scaling, cylinder, air, friction, "
+            f"sensors): {base_text}."
+        )
+        result.files.append(save_setup(new, out, groups=PLANT_GROUPS, sources=sources, header=header))
         result.out = out
     if report is not None:
         from lugretool.identify.report import write_valve_report
@@ -486,12 +587,11 @@ def identify_valve(paths: Sequence[str | Path], mapping=None, *, out: str | Path
     return result
 
 
-def flow_error_against(truth: Valve, fitted: Valve, process: str, pressure, command_magnitude,
-                       air) -> float:
+def flow_error_against(truth: Valve, fitted: Valve, process: str, pressure, command_magnitude, air) -> float:
     """rms difference of two valves' flows of ``process`` over samples, relative to the rms of
     the first (``truth``) valve's flow there. [-]"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         a = process_flow(truth, process, pressure, command_magnitude, air)
         b = process_flow(fitted, process, pressure, command_magnitude, air)
-    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a ** 2)))
+    return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean(a**2)))

@@ -7,8 +7,7 @@ import numpy as np
 from lugretool.errors import LogError
 
 
-def find_gaps(time_ns: np.ndarray, threshold_s: float | None = None,
-              factor: float = 5.0) -> list[tuple[int, int]]:
+def find_gaps(time_ns: np.ndarray, threshold_s: float | None = None, factor: float = 5.0) -> list[tuple[int, int]]:
     """Intervals between consecutive samples longer than ``threshold_s`` (default: ``factor``
     times the median sample interval), as ``(start_ns, end_ns)``."""
     if time_ns.size < 3:
@@ -41,8 +40,7 @@ def common_span(times: list[np.ndarray]) -> tuple[int, int]:
     return start, end
 
 
-def base_times(times: list[np.ndarray], base: int | None, rate: float | None,
-               where: str) -> np.ndarray:
+def base_times(times: list[np.ndarray], base: int | None, rate: float | None, where: str) -> np.ndarray:
     """The target time axis: stream ``base``'s samples, or a fixed ``rate`` [Hz] grid, inside
     the span every stream covers (no extrapolation)."""
     start, end = common_span(times)

@@ -52,8 +52,7 @@ class BenchLog:
         for k, v in self.columns.items():
             a = np.ascontiguousarray(v, dtype=np.float64)
             if a.shape != t.shape:
-                raise LogError(f"{self.source}: column {k!r} has {a.size} samples, time has "
-                               f"{t.size}")
+                raise LogError(f"{self.source}: column {k!r} has {a.size} samples, time has {t.size}")
             a.flags.writeable = False
             cols[k] = a
         t.flags.writeable = False
@@ -73,8 +72,9 @@ class BenchLog:
         try:
             return self.columns[name]
         except KeyError:
-            raise LogError(f"{self.source}: no channel {name!r} in the log (it has "
-                           f"{', '.join(self.columns) or 'none'})") from None
+            raise LogError(
+                f"{self.source}: no channel {name!r} in the log (it has {', '.join(self.columns) or 'none'})"
+            ) from None
 
     @property
     def time_s(self) -> np.ndarray:
@@ -97,10 +97,12 @@ class BenchLog:
         missing = [n for n in names if n not in self.columns and n != "time"]
         if missing:
             what = f" {command}" if command else ""
-            raise LogError(f"{self.source}: channel {missing[0]!r} is required{what} but the "
-                           f"log has no such channel (it has "
-                           f"{', '.join(self.columns) or 'none'}); map it, e.g. "
-                           f"{missing[0]}=<source channel>")
+            raise LogError(
+                f"{self.source}: channel {missing[0]!r} is required{what} but the "
+                f"log has no such channel (it has "
+                f"{', '.join(self.columns) or 'none'}); map it, e.g. "
+                f"{missing[0]}=<source channel>"
+            )
         return self
 
     def to_pandas(self):

@@ -31,8 +31,7 @@ def sniff(lines: list[str]) -> tuple[str, str]:
         counts = [ln.count(cand) for ln in lines]
         if counts and counts[0] > 0 and len(set(counts)) == 1:
             decimal = "."
-            if cand == ";" and any(_NUMBER.match(f.strip()) and "," in f
-                                   for f in lines[-1].split(";")):
+            if cand == ";" and any(_NUMBER.match(f.strip()) and "," in f for f in lines[-1].split(";")):
                 decimal = ","
             if cand == "\t" and all(ln.strip(" \t") for ln in lines):
                 return "\t", decimal
@@ -65,10 +64,9 @@ def read_csv_source(path: str | Path) -> Source:
     if len(head) == 65536 and all_lines:
         all_lines = all_lines[:-1]
     skip = 0
-    while skip < len(all_lines) and (not all_lines[skip].strip()
-                                     or all_lines[skip].lstrip().startswith("#")):
+    while skip < len(all_lines) and (not all_lines[skip].strip() or all_lines[skip].lstrip().startswith("#")):
         skip += 1
-    lines = [ln for ln in all_lines[skip: skip + 50] if ln.strip()]
+    lines = [ln for ln in all_lines[skip : skip + 50] if ln.strip()]
     if not lines:
         raise LogError(f"{path}: empty file, no messages (no data rows)")
     delim, decimal = sniff(lines[:20])
@@ -89,8 +87,15 @@ def read_csv_source(path: str | Path) -> Source:
                     kwargs.update(header=None, names=names, skiprows=skip + 1)
     try:
         df = pd.read_csv(path, **kwargs)
-    except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeError,
-            OverflowError, IndexError, MemoryError) as err:
+    except (
+        ValueError,
+        pd.errors.ParserError,
+        pd.errors.EmptyDataError,
+        UnicodeError,
+        OverflowError,
+        IndexError,
+        MemoryError,
+    ) as err:
         msg = str(err).replace("\n", " ")
         raise LogError(f"{path}: cannot parse as delimited text ({delim!r}): {msg}") from None
     if headerless:
@@ -103,10 +108,19 @@ def read_csv_source(path: str | Path) -> Source:
         raise LogError(f"{path}: column {dup!r} appears twice in the header")
     arrays = {n: df.iloc[:, i].to_numpy() for i, n in enumerate(names)}
     first_line = skip + (1 if headerless else 2)
-    return table_source(path, "csv", arrays, header_units={}, parameters=_read_params(path),
-                        locate=lambda i: f"line {first_line + i}", info={
-                            "delimiter": {"ws": "whitespace", "\t": "tab"}.get(delim, delim),
-                            "header": not headerless, "rows": len(df)})
+    return table_source(
+        path,
+        "csv",
+        arrays,
+        header_units={},
+        parameters=_read_params(path),
+        locate=lambda i: f"line {first_line + i}",
+        info={
+            "delimiter": {"ws": "whitespace", "\t": "tab"}.get(delim, delim),
+            "header": not headerless,
+            "rows": len(df),
+        },
+    )
 
 
 def _read_params(path: str) -> dict:
@@ -122,8 +136,16 @@ def _read_params(path: str) -> dict:
         raise LogError(f"{p}: invalid TOML: {err}") from None
 
 
-def table_source(path: str, kind: str, arrays: dict[str, np.ndarray], *,
-                 header_units: dict[str, str], parameters: dict, locate, info: dict) -> Source:
+def table_source(
+    path: str,
+    kind: str,
+    arrays: dict[str, np.ndarray],
+    *,
+    header_units: dict[str, str],
+    parameters: dict,
+    locate,
+    info: dict,
+) -> Source:
     """A one-stream Source over named columns; canonical headers map themselves."""
     units = dict(header_units)
     bare: dict[str, str] = {}  # bare name (header without unit) -> header
@@ -151,8 +173,7 @@ def table_source(path: str, kind: str, arrays: dict[str, np.ndarray], *,
                 return a.astype(np.float64)
             except (TypeError, ValueError):
                 bad = next(i for i, v in enumerate(a) if not _is_float(v))
-                raise LogError(f"{path}: column {h!r}, {locate(bad)}: expected a number, got "
-                               f"{a[bad]!r}") from None
+                raise LogError(f"{path}: column {h!r}, {locate(bad)}: expected a number, got {a[bad]!r}") from None
         return a
 
     sm = Mapping(where=path)
@@ -166,13 +187,24 @@ def table_source(path: str, kind: str, arrays: dict[str, np.ndarray], *,
             elif h in units:
                 sm.units[canon] = units[h]
     n = len(next(iter(arrays.values()))) if arrays else 0
-    stream = Stream(name="", time_ns=None, column=column, paths=lambda: list(arrays),
-                    header_units={**units, **{k: units[v] for k, v in bare.items()
-                                              if v in units}},
-                    locate=locate, length=n)
+    stream = Stream(
+        name="",
+        time_ns=None,
+        column=column,
+        paths=lambda: list(arrays),
+        header_units={**units, **{k: units[v] for k, v in bare.items() if v in units}},
+        locate=locate,
+        length=n,
+    )
     stream.resolve = resolve  # type: ignore[attr-defined]
-    return Source(path=path, kind=kind, streams={"": stream}, parameters=parameters,
-                  self_mapping=sm if sm.sources else None, info=info)
+    return Source(
+        path=path,
+        kind=kind,
+        streams={"": stream},
+        parameters=parameters,
+        self_mapping=sm if sm.sources else None,
+        info=info,
+    )
 
 
 def _is_float(v) -> bool:
@@ -187,8 +219,9 @@ def _fmt(col: np.ndarray) -> list[str]:
     return list(map(repr, col.tolist()))
 
 
-def write_csv(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path,
-              parameters: dict | None = None) -> None:
+def write_csv(
+    time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path, parameters: dict | None = None
+) -> None:
     """Canonical names with SI units in the header (``position [m]``), comma-separated (tab
     for ``.tsv``); time in seconds when
     that round-trips to the nanosecond, else ``time [ns]``; parameters in the sibling

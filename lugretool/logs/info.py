@@ -31,8 +31,9 @@ def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
 
             spec = src.self_mapping.sources["time"]
             try:
-                t = _time_from(np.asarray(st.column(spec)), src.self_mapping,
-                               st.header_units.get(spec), str(path), st.locate)
+                t = _time_from(
+                    np.asarray(st.column(spec)), src.self_mapping, st.header_units.get(spec), str(path), st.locate
+                )
             except (KeyError, LogError):
                 t = None
         if t is not None and t.size:
@@ -48,17 +49,22 @@ def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
             entry["error"] = str(err)
         channels.append(entry)
     sm = src.self_mapping
-    return {"path": str(path), "format": src.kind, **src.info, "channels": channels,
-            "mapping": dict(sm.sources) if sm else {},
-            "mapping_units": dict(sm.units) if sm else {},
-            "parameters": sorted(src.parameters), "recovered": src.recovered,
-            "warnings": list(src.warnings)}
+    return {
+        "path": str(path),
+        "format": src.kind,
+        **src.info,
+        "channels": channels,
+        "mapping": dict(sm.sources) if sm else {},
+        "mapping_units": dict(sm.units) if sm else {},
+        "parameters": sorted(src.parameters),
+        "recovered": src.recovered,
+        "warnings": list(src.warnings),
+    }
 
 
 def format_info(info: dict) -> str:
     lines = [f"{info['path']}: {info['format']}"]
-    for k in ("delimiter", "header", "rows", "profile", "library", "chunks", "messages",
-              "finished", "attachments"):
+    for k in ("delimiter", "header", "rows", "profile", "library", "chunks", "messages", "finished", "attachments"):
         if k in info and info[k] not in ("", None):
             lines.append(f"  {k}: {info[k]}")
     if info.get("metadata"):
@@ -67,8 +73,7 @@ def format_info(info: dict) -> str:
     for ch in info["channels"]:
         parts = [f"{ch['messages']} messages"]
         if ch.get("encoding"):
-            parts.insert(0, f"{ch['encoding']}"
-                         + (f" / {ch['schema']}" if ch.get("schema") else ""))
+            parts.insert(0, f"{ch['encoding']}" + (f" / {ch['schema']}" if ch.get("schema") else ""))
         if ch.get("rate_hz"):
             parts.append(f"{ch['rate_hz']:.6g} Hz")
         if "duration_s" in ch:
@@ -91,8 +96,7 @@ def format_info(info: dict) -> str:
         lines.append(f"  parameters: {', '.join(info['parameters'])}")
     if info["recovered"]:
         r = info["recovered"]
-        lines.append(f"  cut off: {r['messages']} messages readable, up to byte "
-                     f"{r['end_offset']} of {r['file_size']}")
+        lines.append(f"  cut off: {r['messages']} messages readable, up to byte {r['end_offset']} of {r['file_size']}")
     for w in info["warnings"]:
         lines.append(f"  warning: {w}")
     return "\n".join(lines)

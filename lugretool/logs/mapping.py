@@ -40,18 +40,42 @@ ATMOSPHERIC_PRESSURE = 1.013e5
 
 # unit -> (dimension, factor to SI); time converts to seconds here (ns done by the caller)
 _UNITS: dict[str, tuple[str, float]] = {
-    "m": ("m", 1.0), "mm": ("m", 1e-3), "um": ("m", 1e-6), "µm": ("m", 1e-6),
+    "m": ("m", 1.0),
+    "mm": ("m", 1e-3),
+    "um": ("m", 1e-6),
+    "µm": ("m", 1e-6),
     "cm": ("m", 1e-2),
-    "pa": ("Pa", 1.0), "kpa": ("Pa", 1e3), "bar": ("Pa", 1e5), "mbar": ("Pa", 1e2),
-    "mpa": ("Pa", 1e6), "psi": ("Pa", 6894.757293168361),
-    "n": ("N", 1.0), "kn": ("N", 1e3), "mn": ("N", 1e-3), "un": ("N", 1e-6), "µn": ("N", 1e-6),
-    "s": ("s", 1.0), "ms": ("s", 1e-3), "us": ("s", 1e-6), "µs": ("s", 1e-6), "ns": ("s", 1e-9),
-    "m/s": ("m/s", 1.0), "mm/s": ("m/s", 1e-3), "m_s": ("m/s", 1.0), "mm_s": ("m/s", 1e-3),
-    "m/s^2": ("m/s^2", 1.0), "mm/s^2": ("m/s^2", 1e-3), "m/s2": ("m/s^2", 1.0),
+    "pa": ("Pa", 1.0),
+    "kpa": ("Pa", 1e3),
+    "bar": ("Pa", 1e5),
+    "mbar": ("Pa", 1e2),
+    "mpa": ("Pa", 1e6),
+    "psi": ("Pa", 6894.757293168361),
+    "n": ("N", 1.0),
+    "kn": ("N", 1e3),
+    "mn": ("N", 1e-3),
+    "un": ("N", 1e-6),
+    "µn": ("N", 1e-6),
+    "s": ("s", 1.0),
+    "ms": ("s", 1e-3),
+    "us": ("s", 1e-6),
+    "µs": ("s", 1e-6),
+    "ns": ("s", 1e-9),
+    "m/s": ("m/s", 1.0),
+    "mm/s": ("m/s", 1e-3),
+    "m_s": ("m/s", 1.0),
+    "mm_s": ("m/s", 1e-3),
+    "m/s^2": ("m/s^2", 1.0),
+    "mm/s^2": ("m/s^2", 1e-3),
+    "m/s2": ("m/s^2", 1.0),
     "mm/s2": ("m/s^2", 1e-3),
     "m/s^3": ("m/s^3", 1.0),
-    "n/m": ("N/m", 1.0), "n s/m": ("N s/m", 1.0), "ns/m": ("N s/m", 1.0),
-    "1": ("1", 1.0), "-": ("1", 1.0), "%": ("1", 1e-2),
+    "n/m": ("N/m", 1.0),
+    "n s/m": ("N s/m", 1.0),
+    "ns/m": ("N s/m", 1.0),
+    "1": ("1", 1.0),
+    "-": ("1", 1.0),
+    "%": ("1", 1e-2),
     "v": ("V", 1.0),
 }
 # case matters for these: mPa would be milli, MPa mega; mN vs MN -- keep the written spelling
@@ -99,8 +123,14 @@ def _dimension_of(canonical: str) -> str:
     return u
 
 
-def convert(values: np.ndarray, canonical: str, unit: Unit | None, *,
-            atmospheric_pressure: float = ATMOSPHERIC_PRESSURE, where: str = "") -> np.ndarray:
+def convert(
+    values: np.ndarray,
+    canonical: str,
+    unit: Unit | None,
+    *,
+    atmospheric_pressure: float = ATMOSPHERIC_PRESSURE,
+    where: str = "",
+) -> np.ndarray:
     """Convert ``values`` in ``unit`` to the SI unit of ``canonical`` (time: to seconds)."""
     values = np.asarray(values, np.float64)
     if unit is None:
@@ -109,8 +139,7 @@ def convert(values: np.ndarray, canonical: str, unit: Unit | None, *,
     if canonical == "valve_command" and unit.dimension == "V":
         return (values - 5.0) / 5.0
     if unit.dimension != target:
-        raise LogError(f"{where}: unit {unit.text!r} does not fit {canonical} "
-                       f"(its SI unit is {target})")
+        raise LogError(f"{where}: unit {unit.text!r} does not fit {canonical} (its SI unit is {target})")
     out = values * unit.factor if unit.factor != 1.0 else values.copy()
     if unit.gauge:
         out = out + atmospheric_pressure
@@ -133,8 +162,8 @@ def split_header(header: str) -> tuple[str, str | None]:
         return h, None
     # position_mm, pressure_1_bar_gauge, velocity_mm_s
     for i in range(len(h)):
-        if h[i] == "_" and h[:i].lower() in SIGNALS and is_unit(h[i + 1:]):
-            return h[:i], h[i + 1:]
+        if h[i] == "_" and h[:i].lower() in SIGNALS and is_unit(h[i + 1 :]):
+            return h[:i], h[i + 1 :]
     return h, None
 
 
@@ -144,6 +173,7 @@ def canonical_of(name: str) -> str | None:
 
 
 # ------------------------------------------------------------------------------- mapping
+
 
 @dataclass
 class Mapping:
@@ -163,12 +193,12 @@ class Mapping:
             return None
         u = parse_unit(text)
         if u is None:
-            raise LogError(f"{self.where}: unknown unit {text!r} for {canonical} "
-                           f"(supported: {', '.join(supported_units())})")
+            raise LogError(
+                f"{self.where}: unknown unit {text!r} for {canonical} (supported: {', '.join(supported_units())})"
+            )
         if self.gauge.get(canonical) and not u.gauge:
             if u.dimension != "Pa":
-                raise LogError(f"{self.where}: gauge is only meaningful for pressures, "
-                               f"not {canonical}")
+                raise LogError(f"{self.where}: gauge is only meaningful for pressures, not {canonical}")
             u = Unit(u.text + "_gauge", u.dimension, u.factor, True)
         return u
 
@@ -187,15 +217,38 @@ class Mapping:
 
 
 def supported_units() -> list[str]:
-    return ["m", "mm", "um", "cm", "Pa", "kPa", "bar", "mbar", "MPa", "psi", "N", "kN", "mN",
-            "uN", "s", "ms", "us", "ns", "m/s", "mm/s", "m/s^2", "1", "%", "V (valve_command)",
-            "<pressure unit>_gauge"]
+    return [
+        "m",
+        "mm",
+        "um",
+        "cm",
+        "Pa",
+        "kPa",
+        "bar",
+        "mbar",
+        "MPa",
+        "psi",
+        "N",
+        "kN",
+        "mN",
+        "uN",
+        "s",
+        "ms",
+        "us",
+        "ns",
+        "m/s",
+        "mm/s",
+        "m/s^2",
+        "1",
+        "%",
+        "V (valve_command)",
+        "<pressure unit>_gauge",
+    ]
 
 
 def _check_name(name: str, where: str) -> str:
     if name not in SIGNALS:
-        raise LogError(f"{where}: {name!r} is not a canonical signal (known: "
-                       f"{', '.join(SIGNALS)})")
+        raise LogError(f"{where}: {name!r} is not a canonical signal (known: {', '.join(SIGNALS)})")
     return name
 
 
@@ -227,8 +280,7 @@ def load_mapping(spec) -> Mapping | None:
         return _from_dict(dict(spec), "mapping")
     if isinstance(spec, Iterable):
         return _from_strings(list(spec))
-    raise LogError(f"mapping: expected a TOML path, a dict or name=value strings, "
-                   f"got {type(spec).__name__}")
+    raise LogError(f"mapping: expected a TOML path, a dict or name=value strings, got {type(spec).__name__}")
 
 
 def _from_strings(items: list) -> Mapping:
@@ -281,8 +333,7 @@ def _from_dict(data: dict, where: str) -> Mapping:
                 elif k == "atmospheric_pressure":
                     m.atmospheric_pressure = _float(v, k, where)
                 else:
-                    raise LogError(f"{where}: unknown key {key}.{k} (expected source, unit, "
-                                   f"gauge)")
+                    raise LogError(f"{where}: unknown key {key}.{k} (expected source, unit, gauge)")
         elif isinstance(value, str):
             _check_name(key, where)
             if is_unit(value):
@@ -290,8 +341,7 @@ def _from_dict(data: dict, where: str) -> Mapping:
             else:
                 m.sources[key] = value
         else:
-            raise LogError(f"{where}: {key} must be a source string or a table, got "
-                           f"{value!r}")
+            raise LogError(f"{where}: {key} must be a source string or a table, got {value!r}")
     _validate(m)
     return m
 

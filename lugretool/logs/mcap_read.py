@@ -132,8 +132,7 @@ class McapScan:
             times.append(_gather(b.buf, b.offsets, 6, "<u8"))
             bidx.append(np.full(len(b.offsets), i, np.int64))
             pos.append(np.arange(len(b.offsets), dtype=np.int64))
-        return (np.concatenate(cids), np.concatenate(times), np.concatenate(bidx),
-                np.concatenate(pos))
+        return (np.concatenate(cids), np.concatenate(times), np.concatenate(bidx), np.concatenate(pos))
 
     def payloads(self, block_index: np.ndarray, position: np.ndarray) -> list[bytes]:
         if len(block_index) == 0:
@@ -160,6 +159,7 @@ def _gather(buf: bytes, offsets: np.ndarray, at: int, dtype: str) -> np.ndarray:
 
 # --------------------------------------------------------------------------------- parsing
 
+
 def _u16(b, p, end):
     if p + 2 > end:
         raise _Truncated
@@ -169,13 +169,13 @@ def _u16(b, p, end):
 def _u32(b, p, end):
     if p + 4 > end:
         raise _Truncated
-    return int.from_bytes(b[p:p + 4], "little"), p + 4
+    return int.from_bytes(b[p : p + 4], "little"), p + 4
 
 
 def _u64(b, p, end):
     if p + 8 > end:
         raise _Truncated
-    return int.from_bytes(b[p:p + 8], "little"), p + 8
+    return int.from_bytes(b[p : p + 8], "little"), p + 8
 
 
 def _str(b, p, end):
@@ -183,7 +183,7 @@ def _str(b, p, end):
     if p + n > end:
         raise _Truncated
     try:
-        return bytes(b[p:p + n]).decode("utf-8"), p + n
+        return bytes(b[p : p + n]).decode("utf-8"), p + n
     except UnicodeDecodeError as err:
         raise _Truncated from err
 
@@ -192,7 +192,7 @@ def _bytes(b, p, end, width=4):
     n, p = (_u32 if width == 4 else _u64)(b, p, end)
     if p + n > end:
         raise _Truncated
-    return bytes(b[p:p + n]), p + n
+    return bytes(b[p : p + n]), p + n
 
 
 def _strmap(b, p, end):
@@ -233,8 +233,9 @@ class _Walker:
             if op == OP_MESSAGE:
                 if ln < _MSG_HEAD_SIZE:
                     self._flush(buf, offs, lens)
-                    raise LogError(f"{self.where}: message record at byte {p} is shorter "
-                                   f"than its {_MSG_HEAD_SIZE}-byte header")
+                    raise LogError(
+                        f"{self.where}: message record at byte {p} is shorter than its {_MSG_HEAD_SIZE}-byte header"
+                    )
                 offs.append(c)
                 lens.append(ln)
                 p = ce
@@ -244,8 +245,10 @@ class _Walker:
             try:
                 stop = self._record(op, buf, c, ce, p, top)
             except _Truncated:
-                raise LogError(f"{self.where}: record with opcode 0x{op:02x} at byte {p} is "
-                               f"malformed (a field runs past the record's end)") from None
+                raise LogError(
+                    f"{self.where}: record with opcode 0x{op:02x} at byte {p} is "
+                    f"malformed (a field runs past the record's end)"
+                ) from None
             p = ce
             if top:
                 scan.end_offset = p
@@ -256,8 +259,7 @@ class _Walker:
 
     def _flush(self, buf, offs, lens):
         if offs:
-            self.scan.blocks.append(MessageBlock(buf, np.array(offs, np.int64),
-                                                 np.array(lens, np.int64)))
+            self.scan.blocks.append(MessageBlock(buf, np.array(offs, np.int64), np.array(lens, np.int64)))
             if buf is self.top_buf:
                 self.scan.end_offset = offs[-1] + lens[-1]
             offs.clear()
@@ -326,8 +328,7 @@ class _Walker:
 
                 raw = lz4.frame.decompress(data)
             else:
-                raise LogError(f"{where}: unsupported compression {comp!r} "
-                               f"(supported: none, zstd, lz4)")
+                raise LogError(f"{where}: unsupported compression {comp!r} (supported: none, zstd, lz4)")
         except LogError:
             raise
         except Exception as err:  # zstd/lz4 raise their own error types
@@ -341,8 +342,10 @@ class _Walker:
             actual = zlib.crc32(raw)
             if actual != crc:
                 if not self.ignore_crc:
-                    raise LogError(f"{where}: CRC mismatch (stored {crc:#010x}, computed "
-                                   f"{actual:#010x}); pass ignore_crc to read it anyway")
+                    raise LogError(
+                        f"{where}: CRC mismatch (stored {crc:#010x}, computed "
+                        f"{actual:#010x}); pass ignore_crc to read it anyway"
+                    )
                 scan.warnings.append(f"{where}: CRC mismatch ignored")
         before = len(scan.blocks)
         block = self._indexed(raw, b, ce)
@@ -358,7 +361,6 @@ class _Walker:
             scan.warnings.append(f"{where}: malformed records inside; rest of chunk skipped")
         n = int(sum(len(bl.offsets) for bl in scan.blocks[before:]))
         scan.chunks.append(ChunkInfo(start, ce - start, comp, n))
-
 
     def _indexed(self, raw: bytes, b: bytes, p: int) -> MessageBlock | None:
         """Message offsets from the MessageIndex records right after a chunk, if they account
@@ -427,8 +429,7 @@ def iter_raw_messages(path: str | Path, *, ignore_crc: bool = False) -> Iterator
         for off, ln in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True):
             cid, seq, lt, pt = _MSG_HEAD.unpack_from(b.buf, off)
             ch = scan.channels.get(cid)
-            yield RawMessage(cid, ch.topic if ch else "", seq, lt, pt,
-                             bytes(b.buf[off + _MSG_HEAD_SIZE: off + ln]))
+            yield RawMessage(cid, ch.topic if ch else "", seq, lt, pt, bytes(b.buf[off + _MSG_HEAD_SIZE : off + ln]))
 
 
 # ------------------------------------------------------------------------------ field paths
@@ -475,8 +476,9 @@ def numeric_paths(obj, prefix: str = "", limit: int = 64) -> list[str]:
         elif isinstance(o, dict):
             for k, v in o.items():
                 walk(v, f"{p}.{k}" if p else str(k))
-        elif isinstance(o, list | tuple) or (hasattr(o, "__len__") and hasattr(o, "__getitem__")
-                                            and not isinstance(o, str | bytes)):
+        elif isinstance(o, list | tuple) or (
+            hasattr(o, "__len__") and hasattr(o, "__getitem__") and not isinstance(o, str | bytes)
+        ):
             try:
                 n = len(o)
             except TypeError:
@@ -503,6 +505,7 @@ def _to_float(v) -> float:
 
 
 # --------------------------------------------------------------------------------- decoding
+
 
 @dataclass
 class ChannelData:
@@ -548,8 +551,7 @@ class ChannelData:
         if fixed is not None:
             if len(tokens) == 1 and tokens[0] in fixed:
                 return fixed[tokens[0]]
-            raise LogError(f"{self.where}: no numeric field {path!r} (fields: "
-                           f"{', '.join(fixed)})")
+            raise LogError(f"{self.where}: no numeric field {path!r} (fields: {', '.join(fixed)})")
         dec = self.decoded()
         if len(tokens) == 1 and isinstance(tokens[0], str) and dec and isinstance(dec[0], dict):
             key = tokens[0]
@@ -565,9 +567,11 @@ class ChannelData:
                 out[i] = _to_float(_get(d, tokens))
             except (KeyError, IndexError, AttributeError, TypeError) as err:
                 if i == 0 or not isinstance(err, KeyError | IndexError):
-                    raise LogError(f"{self.where}: message {i} (log time "
-                                   f"{int(self.log_time[i])} ns) has no numeric field {path!r} "
-                                   f"({type(err).__name__}: {err})") from None
+                    raise LogError(
+                        f"{self.where}: message {i} (log time "
+                        f"{int(self.log_time[i])} ns) has no numeric field {path!r} "
+                        f"({type(err).__name__}: {err})"
+                    ) from None
                 out[i] = np.nan
         return out
 
@@ -579,23 +583,22 @@ def channel_data(scan: McapScan) -> dict[str, ChannelData]:
     for cid in np.unique(cids).tolist():
         ch = scan.channels.get(cid)
         if ch is None:
-            raise LogError(f"{scan.path}: messages on channel id {cid}, which no Channel "
-                           f"record defines")
+            raise LogError(f"{scan.path}: messages on channel id {cid}, which no Channel record defines")
         sel = np.flatnonzero(cids == cid)
         order = np.argsort(times[sel], kind="stable")
         sel = sel[order]
         schema = scan.schemas.get(ch.schema_id) if ch.schema_id else None
         if ch.schema_id and schema is None:
-            raise LogError(f"{scan.path}: channel {ch.topic!r} refers to schema id "
-                           f"{ch.schema_id}, which no Schema record defines")
+            raise LogError(
+                f"{scan.path}: channel {ch.topic!r} refers to schema id {ch.schema_id}, which no Schema record defines"
+            )
         t = times[sel]
         if len(t) and int(t.max()) > np.iinfo(np.int64).max:
             raise LogError(f"{scan.path}: channel {ch.topic!r}: log time beyond int64 ns")
         key = ch.topic
         if key in out:
             key = f"{ch.topic}#{cid}"
-        out[key] = ChannelData(scan, ch, schema, t.astype(np.int64),
-                               scan.payloads(bidx[sel], pos[sel]))
+        out[key] = ChannelData(scan, ch, schema, t.astype(np.int64), scan.payloads(bidx[sel], pos[sel]))
     return out
 
 
@@ -607,15 +610,15 @@ def decode_payloads(cd: ChannelData) -> list:
     if enc == "cdr":
         if cd.schema is None or cd.schema.encoding != "ros2msg":
             got = cd.schema.encoding if cd.schema else "none"
-            raise LogError(f"{where}: cdr messages need a ros2msg schema, the schema encoding "
-                           f"is {got!r}")
+            raise LogError(f"{where}: cdr messages need a ros2msg schema, the schema encoding is {got!r}")
         return _decode_with(cd, "mcap_ros2.decoder")
     if enc == "protobuf":
         if cd.schema is None or cd.schema.encoding != "protobuf":
             raise LogError(f"{where}: protobuf messages need a protobuf schema")
         return _decode_with(cd, "mcap_protobuf.decoder")
-    raise LogError(f"{where}: unsupported message encoding {enc!r} "
-                   f"(supported: json, cdr with ros2msg schemas, protobuf)")
+    raise LogError(
+        f"{where}: unsupported message encoding {enc!r} (supported: json, cdr with ros2msg schemas, protobuf)"
+    )
 
 
 def _decode_json(payloads: list[bytes], where: str) -> list:
@@ -652,36 +655,45 @@ def _decode_with(cd: ChannelData, module: str) -> list:
         # the ROS 2 schema parser prints its complaints to stderr; the LogError carries them
         with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
             warnings.simplefilter("ignore")
-            dec = factory.decoder_for(cd.channel.message_encoding,
-                                      McapSchema(id=s.id, name=s.name, encoding=s.encoding,
-                                                 data=s.data))
+            dec = factory.decoder_for(
+                cd.channel.message_encoding, McapSchema(id=s.id, name=s.name, encoding=s.encoding, data=s.data)
+            )
     except Exception as err:  # schema parsers raise many kinds of errors
         raise LogError(f"{where}: cannot parse schema {s.name!r}: {err}") from None
     if dec is None:
-        raise LogError(f"{where}: no decoder for {cd.channel.message_encoding!r} with schema "
-                       f"encoding {s.encoding!r}")
+        raise LogError(f"{where}: no decoder for {cd.channel.message_encoding!r} with schema encoding {s.encoding!r}")
     out = []
     for i, p in enumerate(cd.payloads):
         try:
             out.append(dec(p))
         except Exception as err:  # malformed payloads raise struct/index/unicode errors
-            raise LogError(f"{where}: message {i} (log time {int(cd.log_time[i])} ns) cannot "
-                           f"be decoded as {s.name}: {err}") from None
+            raise LogError(
+                f"{where}: message {i} (log time {int(cd.log_time[i])} ns) cannot be decoded as {s.name}: {err}"
+            ) from None
     return out
 
 
 # ROS 2 fixed-size messages: one numpy gather per field instead of one call per message
 _ROS_PRIM = {
-    "bool": "u1", "byte": "u1", "char": "u1", "uint8": "u1", "int8": "i1",
-    "int16": "i2", "uint16": "u2", "int32": "i4", "uint32": "u4", "float32": "f4",
-    "int64": "i8", "uint64": "u8", "float64": "f8",
+    "bool": "u1",
+    "byte": "u1",
+    "char": "u1",
+    "uint8": "u1",
+    "int8": "i1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "float32": "f4",
+    "int64": "i8",
+    "uint64": "u8",
+    "float64": "f8",
 }
 
 
 def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
     s = cd.schema
-    if (cd.channel.message_encoding != "cdr" or s is None or s.encoding != "ros2msg"
-            or not cd.payloads):
+    if cd.channel.message_encoding != "cdr" or s is None or s.encoding != "ros2msg" or not cd.payloads:
         return None
     try:
         text = s.data.decode("utf-8")
@@ -721,7 +733,7 @@ def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
     out = {}
     for name, code, off in fields:
         dt = np.dtype("<" + code)
-        col = raw[:, 4 + off: 4 + off + dt.itemsize].copy().view(dt).reshape(-1)
+        col = raw[:, 4 + off : 4 + off + dt.itemsize].copy().view(dt).reshape(-1)
         out[name] = col.astype(np.float64)
     return out
 
@@ -742,8 +754,11 @@ def _json_flat_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
         first = json.loads(cd.payloads[0])
     except (ValueError, UnicodeDecodeError, RecursionError):
         return None
-    if not isinstance(first, dict) or not 0 < len(first) < 30 or not all(
-            v is None or type(v) in (int, float) for v in first.values()):
+    if (
+        not isinstance(first, dict)
+        or not 0 < len(first) < 30
+        or not all(v is None or type(v) in (int, float) for v in first.values())
+    ):
         return None
     keys = [json.dumps(k).encode() for k in first]
     n = len(cd.payloads)
@@ -751,7 +766,7 @@ def _json_flat_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
     template = b"{" + b",".join(k + b":" for k in keys) + b"}"
     bodies = []
     for start in range(0, n, _JSON_BATCH):
-        batch = cd.payloads[start:start + _JSON_BATCH]
+        batch = cd.payloads[start : start + _JSON_BATCH]
         body = _flat_json_rows(b"".join(batch), template, len(batch))
         if body is None:
             return None
@@ -817,8 +832,7 @@ def _flat_json_rows(joined: bytes, template: bytes, count: int) -> bytes | None:
     any object differs from ``template`` (same keys, same order, numbers or null only)."""
     raw = np.frombuffer(joined, dtype=np.uint8)
     out = np.empty(raw.size, dtype=np.uint8)
-    written, objects = _flat_json_kernel(raw, np.frombuffer(template, dtype=np.uint8),
-                                         _VALUE_BYTE, out)
+    written, objects = _flat_json_kernel(raw, np.frombuffer(template, dtype=np.uint8), _VALUE_BYTE, out)
     if written < 0 or objects != count:
         return None
     return out[:written].tobytes()
@@ -832,9 +846,17 @@ def _parse_rows(body: bytes, n: int, m: int) -> np.ndarray | None:
     import pandas as pd
 
     try:
-        df = pd.read_csv(io.BytesIO(body), header=None, names=list(range(m)), sep=",",
-                         keep_default_na=False, na_values=["null"], skip_blank_lines=False,
-                         dtype=None, engine="c")
+        df = pd.read_csv(
+            io.BytesIO(body),
+            header=None,
+            names=list(range(m)),
+            sep=",",
+            keep_default_na=False,
+            na_values=["null"],
+            skip_blank_lines=False,
+            dtype=None,
+            engine="c",
+        )
     except (ValueError, pd.errors.ParserError, pd.errors.EmptyDataError):
         return None
     if df.shape != (n, m) or not all(dt.kind in "fi" for dt in df.dtypes):

@@ -135,13 +135,22 @@ def write_mcap_messages(
             key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
             if key not in schema_ids:
                 schema_ids[key] = len(schema_ids) + 1
-                schema_recs.append(_rec(OP_SCHEMA, struct.pack("<H", schema_ids[key])
-                                        + _s(ch.schema_name) + _s(ch.schema_encoding)
-                                        + struct.pack("<I", len(ch.schema_data))
-                                        + ch.schema_data))
+                schema_recs.append(
+                    _rec(
+                        OP_SCHEMA,
+                        struct.pack("<H", schema_ids[key])
+                        + _s(ch.schema_name)
+                        + _s(ch.schema_encoding)
+                        + struct.pack("<I", len(ch.schema_data))
+                        + ch.schema_data,
+                    )
+                )
             sid = schema_ids[key]
-        channel_recs.append(_rec(OP_CHANNEL, struct.pack("<HH", i + 1, sid) + _s(ch.topic)
-                                 + _s(ch.message_encoding) + _map(ch.metadata)))
+        channel_recs.append(
+            _rec(
+                OP_CHANNEL, struct.pack("<HH", i + 1, sid) + _s(ch.topic) + _s(ch.message_encoding) + _map(ch.metadata)
+            )
+        )
     for r in schema_recs + channel_recs:
         emit(r)
 
@@ -151,15 +160,13 @@ def write_mcap_messages(
         meta_index.append(_rec(OP_METADATA_INDEX, struct.pack("<QQ", pos, len(rec)) + _s(name)))
         emit(rec)
     for lt, ct, name, media, data in attachments:
-        body = (struct.pack("<QQ", lt, ct) + _s(name) + _s(media)
-                + struct.pack("<Q", len(data)) + data)
+        body = struct.pack("<QQ", lt, ct) + _s(name) + _s(media) + struct.pack("<Q", len(data)) + data
         emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
 
     cids = np.asarray(channel_ids, np.int64) + 1
     lt_all = np.asarray(log_times, np.uint64)
     pt_all = np.asarray(publish_times, np.uint64)
-    counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(
-        len(channels), np.int64)
+    counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(len(channels), np.int64)
     if sequences is None:  # per-channel running count
         seq_all = np.zeros(n, np.int64)
         for c in range(1, len(channels) + 1):
@@ -168,8 +175,9 @@ def write_mcap_messages(
     else:
         seq_all = np.asarray(sequences, np.int64)
     plen = np.fromiter(map(len, payloads), np.int64, n)
-    heads = np.empty(n, np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"),
-                                  ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]))
+    heads = np.empty(
+        n, np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
+    )
     heads["op"] = OP_MESSAGE
     heads["len"] = plen + 22
     heads["cid"] = cids
@@ -188,17 +196,24 @@ def write_mcap_messages(
     chunk_index = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
         parts: list = [None] * (2 * (b - a))
-        parts[0::2] = [hb[31 * i: 31 * i + 31] for i in range(a, b)]
+        parts[0::2] = [hb[31 * i : 31 * i + 31] for i in range(a, b)]
         parts[1::2] = payloads[a:b]
         raw = b"".join(parts)
         base = int(ends[a - 1]) if a else 0
-        rel = np.concatenate(([0], ends[a:b - 1] - base)).astype(np.uint64)
+        rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
         lt = lt_all[a:b]
         t_min, t_max = int(lt.min()), int(lt.max())
         data = compress(raw)
         chunk_start = pos
-        emit(_rec(OP_CHUNK, struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
-                  + _s(compression) + struct.pack("<Q", len(data)) + data))
+        emit(
+            _rec(
+                OP_CHUNK,
+                struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
+                + _s(compression)
+                + struct.pack("<Q", len(data))
+                + data,
+            )
+        )
         chunk_length = pos - chunk_start
         mi_offsets = {}
         mi_start = pos
@@ -212,11 +227,17 @@ def write_mcap_messages(
             mi_offsets[c] = pos
             emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(eb)) + eb))
         mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())
-        chunk_index.append(_rec(OP_CHUNK_INDEX, struct.pack("<QQQQ", t_min, t_max, chunk_start,
-                                                            chunk_length)
-                                + struct.pack("<I", len(mi_body)) + mi_body
-                                + struct.pack("<Q", pos - mi_start) + _s(compression)
-                                + struct.pack("<QQ", len(data), len(raw))))
+        chunk_index.append(
+            _rec(
+                OP_CHUNK_INDEX,
+                struct.pack("<QQQQ", t_min, t_max, chunk_start, chunk_length)
+                + struct.pack("<I", len(mi_body))
+                + mi_body
+                + struct.pack("<Q", pos - mi_start)
+                + _s(compression)
+                + struct.pack("<QQ", len(data), len(raw)),
+            )
+        )
 
     data_crc = 0
     for b in out:
@@ -235,10 +256,22 @@ def write_mcap_messages(
 
     cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(len(channels)))
     lt_arr = lt_all
-    stats = _rec(OP_STATISTICS, struct.pack(
-        "<QHIIIIQQ", n, len(schema_recs), len(channel_recs), len(attachments), len(metadata),
-        len(chunk_index), int(lt_arr.min()) if n else 0, int(lt_arr.max()) if n else 0)
-        + struct.pack("<I", len(cmc)) + cmc)
+    stats = _rec(
+        OP_STATISTICS,
+        struct.pack(
+            "<QHIIIIQQ",
+            n,
+            len(schema_recs),
+            len(channel_recs),
+            len(attachments),
+            len(metadata),
+            len(chunk_index),
+            int(lt_arr.min()) if n else 0,
+            int(lt_arr.max()) if n else 0,
+        )
+        + struct.pack("<I", len(cmc))
+        + cmc,
+    )
     group(OP_SCHEMA, schema_recs)
     group(OP_CHANNEL, channel_recs)
     group(OP_STATISTICS, [stats])
@@ -260,8 +293,9 @@ def _json_strings(col: np.ndarray, name: str, path) -> list[str]:
     col = np.asarray(col, np.float64)
     if np.isinf(col).any():
         i = int(np.flatnonzero(np.isinf(col))[0])
-        raise LogError(f"{path}: column {name!r}, sample {i}: {col[i]} cannot be written "
-                       f"(expected a finite number or NaN)")
+        raise LogError(
+            f"{path}: column {name!r}, sample {i}: {col[i]} cannot be written (expected a finite number or NaN)"
+        )
     if col.size == 0:
         return []
     # json.dumps formats floats with repr (shortest round-trip) in C
@@ -280,8 +314,7 @@ def samples_schema(names: Sequence[str]) -> bytes:
             p["description"] = SIGNALS[n].description
             p["unit"] = UNITS[n]
         props[n] = p
-    return json.dumps({"title": SCHEMA_NAME, "type": "object", "properties": props},
-                      separators=(",", ":")).encode()
+    return json.dumps({"title": SCHEMA_NAME, "type": "object", "properties": props}, separators=(",", ":")).encode()
 
 
 def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
@@ -296,9 +329,16 @@ def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
     return [(template % row).encode() for row in zip(*strs, strict=True)] if n else []
 
 
-def write_mcap(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path,
-               parameters: dict | None = None, *, compression: str = "zstd",
-               chunk_size: int = DEFAULT_CHUNK_SIZE, topic: str = SAMPLES_TOPIC) -> None:
+def write_mcap(
+    time_ns: np.ndarray,
+    columns: dict[str, np.ndarray],
+    path: str | Path,
+    parameters: dict | None = None,
+    *,
+    compression: str = "zstd",
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    topic: str = SAMPLES_TOPIC,
+) -> None:
     """One JSON message per sample on ``topic`` (all columns as fields, log time =
     publish time = ``time_ns``), jsonschema schema, zstd chunks, parameters as the metadata
     record ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
@@ -309,9 +349,14 @@ def write_mcap(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | 
     if not columns:
         payloads = [b"{}"] * len(t)
     units = {k: UNITS.get(k, "1") for k in columns}
-    ch = McapChannelSpec(topic=topic, message_encoding="json", schema_name=SCHEMA_NAME,
-                         schema_encoding="jsonschema", schema_data=samples_schema(list(columns)),
-                         metadata={"lugretool.units": json.dumps(units)})
+    ch = McapChannelSpec(
+        topic=topic,
+        message_encoding="json",
+        schema_name=SCHEMA_NAME,
+        schema_encoding="jsonschema",
+        schema_data=samples_schema(list(columns)),
+        metadata={"lugretool.units": json.dumps(units)},
+    )
     from lugretool import __version__
 
     meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time"})]
@@ -320,6 +365,16 @@ def write_mcap(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | 
             meta.append((META_PARAMETERS, {"json": json.dumps(parameters, allow_nan=False)}))
         except (TypeError, ValueError) as err:
             raise LogError(f"{path}: parameters are not JSON-able: {err}") from None
-    atomic_write_with(path, lambda f: write_mcap_messages(
-        f, [ch], channel_ids=np.zeros(len(t), np.int64), log_times=t.astype(np.uint64),
-        payloads=payloads, metadata=meta, compression=compression, chunk_size=chunk_size))
+    atomic_write_with(
+        path,
+        lambda f: write_mcap_messages(
+            f,
+            [ch],
+            channel_ids=np.zeros(len(t), np.int64),
+            log_times=t.astype(np.uint64),
+            payloads=payloads,
+            metadata=meta,
+            compression=compression,
+            chunk_size=chunk_size,
+        ),
+    )

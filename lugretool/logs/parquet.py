@@ -42,8 +42,7 @@ def read_parquet_source(path: str | Path) -> Source:
     for name, col in zip(table.column_names, table.columns, strict=True):
         typ = col.type
         if pa.types.is_timestamp(typ) or pa.types.is_duration(typ):
-            col = col.cast(pa.timestamp("ns") if pa.types.is_timestamp(typ)
-                           else pa.duration("ns"))
+            col = col.cast(pa.timestamp("ns") if pa.types.is_timestamp(typ) else pa.duration("ns"))
             arrays[name] = col.cast(pa.int64()).to_numpy()
             units.setdefault(name, "ns")
         elif pa.types.is_integer(typ) or pa.types.is_floating(typ) or pa.types.is_boolean(typ):
@@ -53,14 +52,20 @@ def read_parquet_source(path: str | Path) -> Source:
                 arrays[name] = col.to_numpy()
         else:
             arrays[name] = np.asarray(col.to_pylist(), dtype=object)
-    return table_source(path, "parquet", arrays, header_units={str(k): str(v)
-                                                                for k, v in units.items()},
-                        parameters=parameters, locate=lambda i: f"row {i}",
-                        info={"rows": table.num_rows})
+    return table_source(
+        path,
+        "parquet",
+        arrays,
+        header_units={str(k): str(v) for k, v in units.items()},
+        parameters=parameters,
+        locate=lambda i: f"row {i}",
+        info={"rows": table.num_rows},
+    )
 
 
-def write_parquet(time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path,
-                  parameters: dict | None = None) -> None:
+def write_parquet(
+    time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path, parameters: dict | None = None
+) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 

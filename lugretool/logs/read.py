@@ -43,8 +43,7 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
     suffix = p.suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:
-        raise LogError(f"{p}: unsupported log format {suffix or '(no suffix)'!r} "
-                       f"(supported: {', '.join(READERS)})")
+        raise LogError(f"{p}: unsupported log format {suffix or '(no suffix)'!r} (supported: {', '.join(READERS)})")
     if not p.exists():
         raise LogError(f"{p}: no such file")
     if p.is_dir():
@@ -53,6 +52,7 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
 
 
 # ------------------------------------------------------------------------------------ MCAP
+
 
 def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = None) -> Source:
     scan = scan or scan_mcap(path, ignore_crc=ignore_crc)
@@ -64,11 +64,19 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
         def locate(i, t=t):
             return f"message {i} (log time {int(t[i])} ns)"
 
-        streams[key] = Stream(name=key, time_ns=t, column=cd.column, paths=cd.paths,
-                              locate=locate, length=len(t),
-                              info={"encoding": cd.channel.message_encoding,
-                                    "schema": cd.schema.name if cd.schema else "",
-                                    "schema_encoding": cd.schema.encoding if cd.schema else ""})
+        streams[key] = Stream(
+            name=key,
+            time_ns=t,
+            column=cd.column,
+            paths=cd.paths,
+            locate=locate,
+            length=len(t),
+            info={
+                "encoding": cd.channel.message_encoding,
+                "schema": cd.schema.name if cd.schema else "",
+                "schema_encoding": cd.schema.encoding if cd.schema else "",
+            },
+        )
         streams[key].data = cd  # type: ignore[attr-defined]
     parameters: dict = {}
     own_topic = None
@@ -82,8 +90,7 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
 
                     parameters = tomllib.loads(values["toml"])
             except ValueError as err:
-                raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: {err}") \
-                    from None
+                raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: {err}") from None
             if not isinstance(parameters, dict):
                 raise LogError(f"{path}: metadata {META_PARAMETERS!r} must hold a table")
         elif name == META_LOG:
@@ -116,19 +123,36 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
             self_map = None
     recovered = None
     if scan.truncated:
-        recovered = {"messages": scan.message_count, "chunks": len(scan.chunks),
-                     "end_offset": scan.end_offset, "file_size": scan.size}
-    src = Source(path=path, kind="mcap", streams=streams, parameters=parameters,
-                 self_mapping=self_map, recovered=recovered, warnings=list(scan.warnings),
-                 info={"profile": scan.profile, "library": scan.library,
-                       "chunks": len(scan.chunks), "metadata": [n for n, _ in scan.metadata],
-                       "attachments": scan.attachments, "messages": scan.message_count,
-                       "finished": scan.finished})
+        recovered = {
+            "messages": scan.message_count,
+            "chunks": len(scan.chunks),
+            "end_offset": scan.end_offset,
+            "file_size": scan.size,
+        }
+    src = Source(
+        path=path,
+        kind="mcap",
+        streams=streams,
+        parameters=parameters,
+        self_mapping=self_map,
+        recovered=recovered,
+        warnings=list(scan.warnings),
+        info={
+            "profile": scan.profile,
+            "library": scan.library,
+            "chunks": len(scan.chunks),
+            "metadata": [n for n, _ in scan.metadata],
+            "attachments": scan.attachments,
+            "messages": scan.message_count,
+            "finished": scan.finished,
+        },
+    )
     if recovered is not None:
         src.warnings.append(
             f"{path}: the recording is cut off (no footer): recovered "
             f"{recovered['messages']} messages from {recovered['chunks']} complete chunks; the "
-            f"readable part ends at byte {recovered['end_offset']} of {recovered['file_size']}")
+            f"readable part ends at byte {recovered['end_offset']} of {recovered['file_size']}"
+        )
     return src
 
 
@@ -138,24 +162,27 @@ def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:
         stream = src.streams[""]
         h = stream.resolve(spec)  # type: ignore[attr-defined]
         if h is None:
-            raise LogError(f"{src.path}: {canonical} is mapped to column {spec!r}, which the "
-                           f"file does not have (columns: {', '.join(stream.paths())})")
+            raise LogError(
+                f"{src.path}: {canonical} is mapped to column {spec!r}, which the "
+                f"file does not have (columns: {', '.join(stream.paths())})"
+            )
         return "", h
     for topic in sorted(src.streams, key=len, reverse=True):
         if spec.startswith(topic) and len(spec) > len(topic) and spec[len(topic)] in ".[":
-            rest = spec[len(topic):].lstrip(".")
+            rest = spec[len(topic) :].lstrip(".")
             return topic, rest
-    raise LogError(f"{src.path}: {canonical} is mapped to {spec!r}, but no channel (topic) "
-                   f"of the file matches (topics: {', '.join(src.streams) or 'none'}; write "
-                   f"topic.field, e.g. /joint_states.position[0])")
+    raise LogError(
+        f"{src.path}: {canonical} is mapped to {spec!r}, but no channel (topic) "
+        f"of the file matches (topics: {', '.join(src.streams) or 'none'}; write "
+        f"topic.field, e.g. /joint_states.position[0])"
+    )
 
 
 #: time values are kept within this many ns of zero so that differences fit int64
 _MAX_NS = 4.0e18
 
 
-def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str,
-               locate) -> np.ndarray:
+def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str, locate) -> np.ndarray:
     unit = m.unit("time", header_unit)
     if unit is not None and unit.dimension != "s":
         raise LogError(f"{where}: unit {unit.text!r} does not fit time")
@@ -172,10 +199,18 @@ def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: s
     return np.rint(ns).astype(np.int64)
 
 
-def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = None,
-             rate: float | None = None, gap_threshold: float | None = None,
-             stroke: float | None = None, ignore_crc: bool = False,
-             max_nan_run: int = MAX_NAN_RUN) -> BenchLog:
+def read_log(
+    path: str | Path,
+    mapping=None,
+    *,
+    required=(),
+    base: str | None = None,
+    rate: float | None = None,
+    gap_threshold: float | None = None,
+    stroke: float | None = None,
+    ignore_crc: bool = False,
+    max_nan_run: int = MAX_NAN_RUN,
+) -> BenchLog:
     """Read a CSV/TSV/TXT, Parquet or MCAP bench log into a :class:`BenchLog`.
 
     ``mapping``: TOML path, dict, ``name=value`` strings or a Mapping; files lugretool wrote and
@@ -195,20 +230,26 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
     if not src.streams or all(st.length == 0 for st in src.streams.values()):
         cut = ""
         if src.recovered:
-            cut = (f" (the file is cut off: readable up to byte {src.recovered['end_offset']} "
-                   f"of {src.recovered['file_size']}, no complete chunk before that)")
+            cut = (
+                f" (the file is cut off: readable up to byte {src.recovered['end_offset']} "
+                f"of {src.recovered['file_size']}, no complete chunk before that)"
+            )
         raise LogError(f"{path}: no messages{cut}")
     user = load_mapping(mapping)
     m = _merge(src.self_mapping, user, path)
     if m is None or not [k for k in m.sources if k != "time"]:
-        raise LogError(f"{path}: no mapping given and the file does not map itself; map "
-                       f"canonical signals to its channels, e.g. position=<channel> "
-                       f"(channels: {_channel_list(src)})")
+        raise LogError(
+            f"{path}: no mapping given and the file does not map itself; map "
+            f"canonical signals to its channels, e.g. position=<channel> "
+            f"(channels: {_channel_list(src)})"
+        )
     for name in required:
         if name not in m.sources and name != "time":
-            raise LogError(f"{path}: channel {name!r} is required but the mapping has no "
-                           f"source for it (mapped: {', '.join(m.sources)}; channels: "
-                           f"{_channel_list(src)})")
+            raise LogError(
+                f"{path}: channel {name!r} is required but the mapping has no "
+                f"source for it (mapped: {', '.join(m.sources)}; channels: "
+                f"{_channel_list(src)})"
+            )
     # resolve every signal to (stream, path)
     resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
     stream_times: dict[str, np.ndarray] = {}
@@ -223,8 +264,10 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
         elif rate is not None:
             t = np.rint(np.arange(st.length) * (1e9 / rate)).astype(np.int64)
         else:
-            raise LogError(f"{where}: no time column; map one (e.g. time=col0 and time=ms), "
-                           f"or give a sample rate (columns: {', '.join(st.paths())})")
+            raise LogError(
+                f"{where}: no time column; map one (e.g. time=col0 and time=ms), "
+                f"or give a sample rate (columns: {', '.join(st.paths())})"
+            )
         check_time(t, where, st.locate)
         stream_times[key] = t
     raw_cols: dict[str, np.ndarray] = {}
@@ -236,9 +279,9 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
         st = src.streams[key]
         where = _where(path, key)
         unit = m.unit(name, st.header_units.get(p))
-        vals = convert(_col(st, p, where), name, unit,
-                       atmospheric_pressure=m.atmospheric_pressure,
-                       where=f"{where}: channel {p!r}")
+        vals = convert(
+            _col(st, p, where), name, unit, atmospheric_pressure=m.atmospheric_pressure, where=f"{where}: channel {p!r}"
+        )
         check_values(vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run)
         raw_cols[name] = vals
         units[name] = unit.text if unit is not None else UNITS[name]
@@ -259,9 +302,11 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
             elif base in src.streams:
                 bkey = base
             else:
-                raise UsageError(f"{path}: base {base!r} is neither a mapped signal nor a "
-                                 f"channel (signals: {', '.join(raw_cols)}; channels: "
-                                 f"{_channel_list(src)})")
+                raise UsageError(
+                    f"{path}: base {base!r} is neither a mapped signal nor a "
+                    f"channel (signals: {', '.join(raw_cols)}; channels: "
+                    f"{_channel_list(src)})"
+                )
             if bkey not in used:
                 used.append(bkey)
         else:
@@ -270,16 +315,23 @@ def read_log(path: str | Path, mapping=None, *, required=(), base: str | None = 
         t_base = align.base_times(times, used.index(bkey), rate, path)
         if t_base.size == 0:
             raise LogError(f"{path}: no messages inside the span all mapped channels cover")
-        columns = {n: align.interpolate(t_base, stream_times[resolved[n][0]], v)
-                   for n, v in raw_cols.items()}
+        columns = {n: align.interpolate(t_base, stream_times[resolved[n][0]], v) for n, v in raw_cols.items()}
     gaps: list[tuple[int, int]] = []
     for k in used:
         gaps.extend(align.find_gaps(stream_times[k], gap_threshold))
     gaps = align.merge_gaps(gaps)
     check_physics(columns, t_base, path, units, wlist, stroke)
-    log = BenchLog(time_ns=t_base, columns=columns, source=path, channel_map=channel_map,
-                   units=units, gaps=gaps, parameters=src.parameters, warnings=wlist,
-                   recovered=src.recovered)
+    log = BenchLog(
+        time_ns=t_base,
+        columns=columns,
+        source=path,
+        channel_map=channel_map,
+        units=units,
+        gaps=gaps,
+        parameters=src.parameters,
+        warnings=wlist,
+        recovered=src.recovered,
+    )
     return log
 
 
@@ -316,8 +368,13 @@ def _merge(own: Mapping | None, user: Mapping | None, path: str) -> Mapping | No
         return own
     if own is None:
         return user
-    m = Mapping(sources=dict(own.sources), units=dict(own.units), gauge=dict(own.gauge),
-                atmospheric_pressure=user.atmospheric_pressure, where=user.where)
+    m = Mapping(
+        sources=dict(own.sources),
+        units=dict(own.units),
+        gauge=dict(own.gauge),
+        atmospheric_pressure=user.atmospheric_pressure,
+        where=user.where,
+    )
     m.sources.update(user.sources)
     for k in user.sources:  # a re-pointed signal does not keep the file's own unit
         m.units.pop(k, None)

@@ -26,35 +26,58 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
         raise UsageError(f"{dst}: output is the input file; inputs are never overwritten")
     scan = scan_mcap(src, ignore_crc=ignore_crc)
     if scan.message_count == 0:
-        raise LogError(f"{src}: no messages to recover (the readable part ends at byte "
-                       f"{scan.end_offset} of {scan.size})")
+        raise LogError(
+            f"{src}: no messages to recover (the readable part ends at byte {scan.end_offset} of {scan.size})"
+        )
     ids = sorted(scan.channels)
     index = {cid: i for i, cid in enumerate(ids)}
     specs = []
     for cid in ids:
         ch = scan.channels[cid]
         s = scan.schemas.get(ch.schema_id)
-        specs.append(McapChannelSpec(ch.topic, ch.message_encoding,
-                                     s.name if s else "", s.encoding if s else "",
-                                     s.data if s else b"", dict(ch.metadata)))
+        specs.append(
+            McapChannelSpec(
+                ch.topic,
+                ch.message_encoding,
+                s.name if s else "",
+                s.encoding if s else "",
+                s.data if s else b"",
+                dict(ch.metadata),
+            )
+        )
     cids, lts, pts, seqs, payloads = [], [], [], [], []
     for b in scan.blocks:
         c = _gather(b.buf, b.offsets, 0, "<u2")
         for cid in np.unique(c).tolist():
             if cid not in index:
-                raise LogError(f"{src}: messages on channel id {cid}, which no Channel record "
-                               f"defines")
+                raise LogError(f"{src}: messages on channel id {cid}, which no Channel record defines")
         cids.append(np.array([index[x] for x in c.tolist()], np.int64))
         seqs.append(_gather(b.buf, b.offsets, 2, "<u4").astype(np.int64))
         lts.append(_gather(b.buf, b.offsets, 6, "<u8"))
         pts.append(_gather(b.buf, b.offsets, 14, "<u8"))
         buf = b.buf
-        payloads.extend(buf[o + _MSG_HEAD_SIZE: o + n]
-                        for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True))
-    atomic_write_with(dst, lambda f: write_mcap_messages(
-        f, specs, channel_ids=np.concatenate(cids), log_times=np.concatenate(lts),
-        publish_times=np.concatenate(pts), payloads=payloads,
-        sequences=np.concatenate(seqs), metadata=scan.metadata, profile=scan.profile))
-    return {"messages": scan.message_count, "chunks": len(scan.chunks),
-            "end_offset": scan.end_offset, "file_size": scan.size,
-            "truncated": scan.truncated, "warnings": list(scan.warnings)}
+        payloads.extend(
+            buf[o + _MSG_HEAD_SIZE : o + n] for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True)
+        )
+    atomic_write_with(
+        dst,
+        lambda f: write_mcap_messages(
+            f,
+            specs,
+            channel_ids=np.concatenate(cids),
+            log_times=np.concatenate(lts),
+            publish_times=np.concatenate(pts),
+            payloads=payloads,
+            sequences=np.concatenate(seqs),
+            metadata=scan.metadata,
+            profile=scan.profile,
+        ),
+    )
+    return {
+        "messages": scan.message_count,
+        "chunks": len(scan.chunks),
+        "end_offset": scan.end_offset,
+        "file_size": scan.size,
+        "truncated": scan.truncated,
+        "warnings": list(scan.warnings),
+    }

@@ -19,17 +19,17 @@ def check_time(time_ns: np.ndarray, where: str, locate) -> None:
     if bad.size:
         i = int(bad[0]) + 1
         kind = "duplicate" if dt[bad[0]] == 0 else "decreasing"
-        raise LogError(f"{where}, {locate(i)}: {kind} timestamp {int(time_ns[i])} ns after "
-                       f"{int(time_ns[i - 1])} ns (expected strictly increasing time)")
+        raise LogError(
+            f"{where}, {locate(i)}: {kind} timestamp {int(time_ns[i])} ns after "
+            f"{int(time_ns[i - 1])} ns (expected strictly increasing time)"
+        )
 
 
-def check_values(values: np.ndarray, name: str, where: str, locate,
-                 max_nan_run: int = MAX_NAN_RUN) -> None:
+def check_values(values: np.ndarray, name: str, where: str, locate, max_nan_run: int = MAX_NAN_RUN) -> None:
     inf = np.flatnonzero(np.isinf(values))
     if inf.size:
         i = int(inf[0])
-        raise LogError(f"{where}: channel {name!r}, {locate(i)}: {values[i]} (expected a "
-                       f"finite number)")
+        raise LogError(f"{where}: channel {name!r}, {locate(i)}: {values[i]} (expected a finite number)")
     nan = np.isnan(values)
     if nan.any():
         # length of NaN runs
@@ -41,13 +41,20 @@ def check_values(values: np.ndarray, name: str, where: str, locate,
         if long.size:
             i = int(starts[long[0]])
             n = int(lengths[long[0]])
-            raise LogError(f"{where}: channel {name!r}, {locate(i)}: a run of {n} NaN samples "
-                           f"(expected numbers; at most {max_nan_run} missing in a row)")
+            raise LogError(
+                f"{where}: channel {name!r}, {locate(i)}: a run of {n} NaN samples "
+                f"(expected numbers; at most {max_nan_run} missing in a row)"
+            )
 
 
-def check_physics(columns: dict[str, np.ndarray], time_ns: np.ndarray, where: str,
-                  units: dict[str, str], warnings_sink: list[str],
-                  stroke: float | None = None) -> None:
+def check_physics(
+    columns: dict[str, np.ndarray],
+    time_ns: np.ndarray,
+    where: str,
+    units: dict[str, str],
+    warnings_sink: list[str],
+    stroke: float | None = None,
+) -> None:
     def at(i: int) -> str:
         return f"t = {(time_ns[i] - time_ns[0]) / 1e9:.6g} s (sample {i})"
 
@@ -59,15 +66,20 @@ def check_physics(columns: dict[str, np.ndarray], time_ns: np.ndarray, where: st
             neg = np.flatnonzero(v < 0)
             if neg.size:
                 i = int(neg[0])
-                raise LogError(f"{where}: channel {name!r} at {at(i)}: absolute pressure "
-                               f"{v[i]:.6g} Pa is negative (gauge pressure mapped as absolute? "
-                               f"use unit '<unit>_gauge')")
+                raise LogError(
+                    f"{where}: channel {name!r} at {at(i)}: absolute pressure "
+                    f"{v[i]:.6g} Pa is negative (gauge pressure mapped as absolute? "
+                    f"use unit '<unit>_gauge')"
+                )
             med = float(np.median(finite))
             if med < 100:
-                log_warning(f"{where}: channel {name!r}: median {med:.6g} Pa looks like bar "
-                            f"or another unit, not Pa (source unit "
-                            f"{units.get(name, 'Pa')!r}); state the unit in the mapping",
-                            warnings_sink, stacklevel=5)
+                log_warning(
+                    f"{where}: channel {name!r}: median {med:.6g} Pa looks like bar "
+                    f"or another unit, not Pa (source unit "
+                    f"{units.get(name, 'Pa')!r}); state the unit in the mapping",
+                    warnings_sink,
+                    stacklevel=5,
+                )
         elif name in ("position", "position_ref", "true_position"):
             finite = v[np.isfinite(v)]
             if finite.size == 0:
@@ -76,11 +88,16 @@ def check_physics(columns: dict[str, np.ndarray], time_ns: np.ndarray, where: st
                 far = np.flatnonzero(np.abs(v) > 1.5 * stroke)
                 if far.size:
                     i = int(far[0])
-                    raise LogError(f"{where}: channel {name!r} at {at(i)}: position "
-                                   f"{v[i]:.6g} m is far outside the {stroke:.6g} m stroke "
-                                   f"(expected |position| <= 1.5 x stroke; wrong unit?)")
+                    raise LogError(
+                        f"{where}: channel {name!r} at {at(i)}: position "
+                        f"{v[i]:.6g} m is far outside the {stroke:.6g} m stroke "
+                        f"(expected |position| <= 1.5 x stroke; wrong unit?)"
+                    )
             elif float(np.median(np.abs(finite))) > 5.0:
-                log_warning(f"{where}: channel {name!r}: median |position| "
-                            f"{float(np.median(np.abs(finite))):.6g} m looks like mm, not m "
-                            f"(source unit {units.get(name, 'm')!r})", warnings_sink,
-                            stacklevel=5)
+                log_warning(
+                    f"{where}: channel {name!r}: median |position| "
+                    f"{float(np.median(np.abs(finite))):.6g} m looks like mm, not m "
+                    f"(source unit {units.get(name, 'm')!r})",
+                    warnings_sink,
+                    stacklevel=5,
+                )

@@ -25,8 +25,7 @@ def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     except ImportError:  # pragma: no cover
         pass
     if not isinstance(obj, dict):
-        raise LogError(f"write_log: expected a BenchLog, a dict of columns or a DataFrame, got "
-                       f"{type(obj).__name__}")
+        raise LogError(f"write_log: expected a BenchLog, a dict of columns or a DataFrame, got {type(obj).__name__}")
     cols = dict(obj)
     if "time_ns" in cols:
         t = np.asarray(cols.pop("time_ns"))
@@ -40,8 +39,7 @@ def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     out = {}
     for k, v in cols.items():
         if k not in SIGNALS:
-            raise LogError(f"write_log: {k!r} is not a canonical signal (known: "
-                           f"{', '.join(SIGNALS)})")
+            raise LogError(f"write_log: {k!r} is not a canonical signal (known: {', '.join(SIGNALS)})")
         a = np.asarray(v, np.float64)
         if a.shape != t.shape:
             raise LogError(f"write_log: column {k!r} has {a.size} samples, time has {t.size}")
@@ -49,8 +47,14 @@ def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     return t, out, {}
 
 
-def write_log(log_or_columns, path: str | Path, parameters: dict | None = None, *,
-              compression: str = "zstd", chunk_size: int | None = None) -> Path:
+def write_log(
+    log_or_columns,
+    path: str | Path,
+    parameters: dict | None = None,
+    *,
+    compression: str = "zstd",
+    chunk_size: int | None = None,
+) -> Path:
     """Write a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``) to ``path``;
     the format follows the suffix. ``parameters`` (default: the log's own) travel with the
     file: MCAP metadata record, Parquet key-value metadata, or ``<name>.params.toml`` beside
@@ -60,8 +64,7 @@ def write_log(log_or_columns, path: str | Path, parameters: dict | None = None, 
     params = own if parameters is None else parameters
     if t.size > 1 and np.any(np.diff(t) <= 0):
         i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
-        raise LogError(f"{path}: time at sample {i} is not after the one before (expected "
-                       f"strictly increasing time)")
+        raise LogError(f"{path}: time at sample {i} is not after the one before (expected strictly increasing time)")
     suffix = path.suffix.lower()
     if suffix in (".csv", ".tsv", ".txt"):
         from lugretool.logs.csv import write_csv
@@ -74,11 +77,9 @@ def write_log(log_or_columns, path: str | Path, parameters: dict | None = None, 
     elif suffix == ".mcap":
         from lugretool.logs.mcap_write import DEFAULT_CHUNK_SIZE, write_mcap
 
-        write_mcap(t, cols, path, params, compression=compression,
-                   chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
+        write_mcap(t, cols, path, params, compression=compression, chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
     else:
-        raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: "
-                       f"{', '.join(WRITERS)})")
+        raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: {', '.join(WRITERS)})")
     return path
 
 

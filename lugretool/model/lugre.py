@@ -75,8 +75,12 @@ def lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity):
 def lugre_g_rate(velocity, acceleration, sigma0, coulomb, static, stribeck_velocity):
     """d g / dt along a trajectory, eq. (18). [m/s]"""
     return (
-        -2.0 * (static - coulomb) / (sigma0 * stribeck_velocity * stribeck_velocity)
-        * velocity * acceleration * stribeck_decay(velocity, stribeck_velocity)
+        -2.0
+        * (static - coulomb)
+        / (sigma0 * stribeck_velocity * stribeck_velocity)
+        * velocity
+        * acceleration
+        * stribeck_decay(velocity, stribeck_velocity)
     )
 
 
@@ -118,9 +122,7 @@ def continuous_z_rate(velocity, z, sigma0, coulomb, static, stribeck_velocity, k
 
 
 @jit(inline=True)
-def continuous_z_accel(
-    velocity, acceleration, z, z_rate, sigma0, coulomb, static, stribeck_velocity, kv
-):
+def continuous_z_accel(velocity, acceleration, z, z_rate, sigma0, coulomb, static, stribeck_velocity, kv):
     """Second derivative of the bristle deflection, eqs. (13)-(18). [m/s^2]
 
     zdd = S1d v + S1 vd - (Gd z + G zd), with G = S2/g, S1d = 2 S0 S0d, S2d = S0d v + S0 vd and

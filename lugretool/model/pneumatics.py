@@ -17,9 +17,21 @@ def chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2):
 
 
 @jit(inline=True)
-def chamber_pressure_rates(position, velocity, pressure_1, pressure_2, flow_1, flow_2, area,
-                           stroke, dead_volume_1, dead_volume_2, heat_ratio, gas_constant,
-                           temperature):
+def chamber_pressure_rates(
+    position,
+    velocity,
+    pressure_1,
+    pressure_2,
+    flow_1,
+    flow_2,
+    area,
+    stroke,
+    dead_volume_1,
+    dead_volume_2,
+    heat_ratio,
+    gas_constant,
+    temperature,
+):
     """Pressure rates of both chambers, eqs. (2)-(3). [Pa/s]
 
     p1d = -r A yd p1 / V1 + r R T qm1 / V1 and p2d = r A yd p2 / V2 + r R T qm2 / V2.
@@ -32,16 +44,18 @@ def chamber_pressure_rates(position, velocity, pressure_1, pressure_2, flow_1, f
 
 
 @jit(inline=True)
-def motion_pressure_term(position, velocity, pressure_1, pressure_2, area, stroke,
-                         dead_volume_1, dead_volume_2, heat_ratio):
+def motion_pressure_term(
+    position, velocity, pressure_1, pressure_2, area, stroke, dead_volume_1, dead_volume_2, heat_ratio
+):
     """h = -r A yd (p1/V1 + p2/V2), the motion part of the differential pressure rate (5). [Pa/s]"""
     v1, v2 = chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2)
     return -heat_ratio * area * velocity * (pressure_1 / v1 + pressure_2 / v2)
 
 
 @jit(inline=True)
-def flow_pressure_term(position, flow_1, flow_2, area, stroke, dead_volume_1, dead_volume_2,
-                       heat_ratio, gas_constant, temperature):
+def flow_pressure_term(
+    position, flow_1, flow_2, area, stroke, dead_volume_1, dead_volume_2, heat_ratio, gas_constant, temperature
+):
     """uh = r R T (qm1/V1 - qm2/V2), the flow part of the differential pressure rate (6). [Pa/s]"""
     v1, v2 = chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2)
     return heat_ratio * gas_constant * temperature * (flow_1 / v1 - flow_2 / v2)
@@ -54,9 +68,20 @@ def piston_acceleration(pressure_1, pressure_2, friction, area, mass):
 
 
 @jit(inline=True)
-def chamber_flow_from_pressure(position, velocity, pressure, pressure_rate, chamber, area, stroke,
-                               dead_volume_1, dead_volume_2, heat_ratio, gas_constant,
-                               temperature):
+def chamber_flow_from_pressure(
+    position,
+    velocity,
+    pressure,
+    pressure_rate,
+    chamber,
+    area,
+    stroke,
+    dead_volume_1,
+    dead_volume_2,
+    heat_ratio,
+    gas_constant,
+    temperature,
+):
     """Mass flow into a chamber from its pressure rate: eqs. (2)-(3) solved for qm. [kg/s]
 
     qm = (V pd + r A yd p s) / (r R T), with s = +1 for chamber 1 and -1 for chamber 2: the

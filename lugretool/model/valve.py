@@ -37,15 +37,13 @@ def cubic_slope(coefficients, x):
 @jit(inline=True)
 def cubic_row(coefficients, row, x):
     """:func:`cubic` of row ``row`` of a (4, 4) coefficient array (no row view is made)."""
-    return (((coefficients[row, 0] * x + coefficients[row, 1]) * x + coefficients[row, 2]) * x
-            + coefficients[row, 3])
+    return ((coefficients[row, 0] * x + coefficients[row, 1]) * x + coefficients[row, 2]) * x + coefficients[row, 3]
 
 
 @jit(inline=True)
 def cubic_row_slope(coefficients, row, x):
     """:func:`cubic_slope` of row ``row`` of a (4, 4) coefficient array."""
-    return ((3.0 * coefficients[row, 0] * x + 2.0 * coefficients[row, 1]) * x
-            + coefficients[row, 2])
+    return (3.0 * coefficients[row, 0] * x + 2.0 * coefficients[row, 1]) * x + coefficients[row, 2]
 
 
 @jit(inline=True)
@@ -56,8 +54,7 @@ def normalized_pressure(pressure, supply_pressure, atmospheric_pressure):
 
 
 @jit(inline=True)
-def pressure_factor(process, pressure, pressure_coefficients, supply_pressure,
-                    atmospheric_pressure):
+def pressure_factor(process, pressure, pressure_coefficients, supply_pressure, atmospheric_pressure):
     """fp(pb) of one process, zero once its source is exhausted. [-]
 
     Fill processes (0, 2) stop at ``p >= Ps``, exhaust processes (1, 3) at ``p <= P0``.
@@ -79,8 +76,16 @@ def command_factor(process, command_magnitude, command_coefficients):
 
 
 @jit(inline=True)
-def chamber_flows(command, pressure_1, pressure_2, max_flow, pressure_coefficients,
-                  command_coefficients, supply_pressure, atmospheric_pressure):
+def chamber_flows(
+    command,
+    pressure_1,
+    pressure_2,
+    max_flow,
+    pressure_coefficients,
+    command_coefficients,
+    supply_pressure,
+    atmospheric_pressure,
+):
     """Mass flows into chambers 1 and 2 for a normalized command, eqs. (A.1)-(A.3). [kg/s]
 
     Parameters
@@ -104,20 +109,28 @@ def chamber_flows(command, pressure_1, pressure_2, max_flow, pressure_coefficien
     ub = min(max(command, -1.0), 1.0)
     magnitude = abs(ub)
     if ub > 0.0:
-        q1 = max_flow[FILL_1] * pressure_factor(
-            FILL_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
-        ) * command_factor(FILL_1, magnitude, command_coefficients)
-        q2 = -max_flow[EXHAUST_2] * pressure_factor(
-            EXHAUST_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
-        ) * command_factor(EXHAUST_2, magnitude, command_coefficients)
+        q1 = (
+            max_flow[FILL_1]
+            * pressure_factor(FILL_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure)
+            * command_factor(FILL_1, magnitude, command_coefficients)
+        )
+        q2 = (
+            -max_flow[EXHAUST_2]
+            * pressure_factor(EXHAUST_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure)
+            * command_factor(EXHAUST_2, magnitude, command_coefficients)
+        )
         return q1, q2
     if ub < 0.0:
-        q1 = -max_flow[EXHAUST_1] * pressure_factor(
-            EXHAUST_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
-        ) * command_factor(EXHAUST_1, magnitude, command_coefficients)
-        q2 = max_flow[FILL_2] * pressure_factor(
-            FILL_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
-        ) * command_factor(FILL_2, magnitude, command_coefficients)
+        q1 = (
+            -max_flow[EXHAUST_1]
+            * pressure_factor(EXHAUST_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure)
+            * command_factor(EXHAUST_1, magnitude, command_coefficients)
+        )
+        q2 = (
+            max_flow[FILL_2]
+            * pressure_factor(FILL_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure)
+            * command_factor(FILL_2, magnitude, command_coefficients)
+        )
         return q1, q2
     return 0.0, 0.0
 
@@ -139,9 +152,18 @@ def _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coeffi
 
 
 @jit(inline=True)
-def command_for_demand(demand, pressure_1, pressure_2, volume_1, volume_2, max_flow,
-                       pressure_coefficients, command_coefficients, supply_pressure,
-                       atmospheric_pressure):
+def command_for_demand(
+    demand,
+    pressure_1,
+    pressure_2,
+    volume_1,
+    volume_2,
+    max_flow,
+    pressure_coefficients,
+    command_coefficients,
+    supply_pressure,
+    atmospheric_pressure,
+):
     """Invert the flow model: the command ub in [-1, 1] that delivers a pressure-loop demand.
 
     The demand is ``uh* / (r R T)`` [kg/(s m^3)], i.e. the wanted ``qm1/V1 - qm2/V2``. Its sign
@@ -166,25 +188,26 @@ def command_for_demand(demand, pressure_1, pressure_2, volume_1, volume_2, max_f
         direction = -1.0
         process_a, process_b = EXHAUST_1, FILL_2
     target = abs(demand)
-    weight_a = max_flow[process_a] * pressure_factor(
-        process_a, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure
-    ) / volume_1
-    weight_b = max_flow[process_b] * pressure_factor(
-        process_b, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure
-    ) / volume_2
-    full, _ = _paired_flow_sum(1.0, weight_a, process_a, weight_b, process_b,
-                               command_coefficients)
+    weight_a = (
+        max_flow[process_a]
+        * pressure_factor(process_a, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure)
+        / volume_1
+    )
+    weight_b = (
+        max_flow[process_b]
+        * pressure_factor(process_b, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure)
+        / volume_2
+    )
+    full, _ = _paired_flow_sum(1.0, weight_a, process_a, weight_b, process_b, command_coefficients)
     if not (target < full):
         return direction
     low, high = 0.0, 1.0
-    zero, _ = _paired_flow_sum(0.0, weight_a, process_a, weight_b, process_b,
-                               command_coefficients)
+    zero, _ = _paired_flow_sum(0.0, weight_a, process_a, weight_b, process_b, command_coefficients)
     if zero >= target:
         return 0.0
     x = 0.5
     for _ in range(200):
-        value, slope = _paired_flow_sum(x, weight_a, process_a, weight_b, process_b,
-                                        command_coefficients)
+        value, slope = _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coefficients)
         residual = value - target
         if residual > 0.0:
             high = x
@@ -213,5 +236,3 @@ def command_from_volts(voltage, closed_voltage, half_span_voltage):
     ``half_span_voltage = 5``.
     """
     return (voltage - closed_voltage) / half_span_voltage
-
-

@@ -31,8 +31,7 @@ def window_edges(time: np.ndarray, window: float = WINDOW_SECONDS) -> list[tuple
     return edges
 
 
-def tracking_windows(time, error, estimates: dict[str, np.ndarray],
-                     window: float = WINDOW_SECONDS) -> list[dict]:
+def tracking_windows(time, error, estimates: dict[str, np.ndarray], window: float = WINDOW_SECONDS) -> list[dict]:
     """Peak and rms tracking error [m] and the mean of each estimate per window."""
     rows = []
     for start, stop in window_edges(time, window):
@@ -49,9 +48,17 @@ def tracking_windows(time, error, estimates: dict[str, np.ndarray],
     return rows
 
 
-def stability_conditions(velocities: np.ndarray, sigma0: float, sigma1: float, coulomb: float,
-                         static: float, stribeck_velocity: float, kv: float,
-                         observer_gain: float, damping_gain: float) -> dict:
+def stability_conditions(
+    velocities: np.ndarray,
+    sigma0: float,
+    sigma1: float,
+    coulomb: float,
+    static: float,
+    stribeck_velocity: float,
+    kv: float,
+    observer_gain: float,
+    damping_gain: float,
+) -> dict:
     """The sufficient conditions (33) of the paper, evaluated over the velocities of a run.
 
     ``mu0 < 2 sigma0 / sigma1`` and ``KD > sigma1 (S2 / (2 g) - mu0)``, the second over every
@@ -60,9 +67,9 @@ def stability_conditions(velocities: np.ndarray, sigma0: float, sigma1: float, c
     v = np.asarray(velocities, dtype=float)
     v = v[np.isfinite(v)]
     speeds = np.unique(np.round(np.abs(v), 6)) if v.size else np.zeros(1)
-    s2_over_2g = np.array([
-        s * smooth_sign(s, kv) / (2.0 * lugre_g(s, sigma0, coulomb, static, stribeck_velocity))
-        for s in speeds])
+    s2_over_2g = np.array(
+        [s * smooth_sign(s, kv) / (2.0 * lugre_g(s, sigma0, coulomb, static, stribeck_velocity)) for s in speeds]
+    )
     needed = float(np.max(sigma1 * (s2_over_2g - observer_gain))) if speeds.size else 0.0
     mu0_bound = 2.0 * sigma0 / sigma1 if sigma1 > 0 else math.inf
     return {

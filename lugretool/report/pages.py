@@ -74,17 +74,18 @@ class Page:
                 parts.append(f"<p>{html.escape(value)}</p>")
             elif kind == "table":
                 header, rows = value
-                parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header)
-                             + "</tr>")
+                parts.append("<table><tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in header) + "</tr>")
                 for row in rows:
                     parts.append("<tr>" + "".join(_cell(c) for c in row) + "</tr>")
                 parts.append("</table>")
             elif kind == "image":
                 path, caption = value
                 data = base64.b64encode(path.read_bytes()).decode("ascii")
-                parts.append(f"<figure><img alt='{html.escape(caption)}' "
-                             f"src='data:image/png;base64,{data}'>"
-                             f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+                parts.append(
+                    f"<figure><img alt='{html.escape(caption)}' "
+                    f"src='data:image/png;base64,{data}'>"
+                    f"<figcaption>{html.escape(caption)}</figcaption></figure>"
+                )
         parts.append("</body></html>")
         return "\n".join(parts)
 

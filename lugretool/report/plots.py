@@ -28,12 +28,10 @@ def save_figure(fig, path: Path) -> Path:
 def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = np.pi) -> Path:
     """First and last reference cycles of each run: position and reference (paper's Fig. 4)."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.2 * len(runs) + 0.6), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.2 * len(runs) + 0.6), squeeze=False, sharey=True)
     for row, (label, result) in enumerate(runs):
         t = result.time
-        for col, (name, start) in enumerate((("first cycle", t[0]),
-                                             ("last cycle", t[-1] - period))):
+        for col, (name, start) in enumerate((("first cycle", t[0]), ("last cycle", t[-1] - period))):
             sel = (t >= start) & (t <= start + period)
             ax = axes[row, col]
             ax.plot(t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
@@ -74,8 +72,9 @@ def estimates(runs: list[tuple[str, object]], path: Path) -> Path:
     for label, result in runs:
         for ax, name in zip(axes, ("sigma0_hat", "sigma1_hat", "sigma2_hat"), strict=True):
             ax.plot(result.time, result[name], lw=1, label=label)
-    for ax, (name, unit) in zip(axes, (("sigma0_hat", "N/m"), ("sigma1_hat", "N s/m"),
-                                       ("sigma2_hat", "N s/m")), strict=True):
+    for ax, (name, unit) in zip(
+        axes, (("sigma0_hat", "N/m"), ("sigma1_hat", "N s/m"), ("sigma2_hat", "N s/m")), strict=True
+    ):
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")

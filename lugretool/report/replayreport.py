@@ -35,20 +35,17 @@ def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
     sel = t >= t[-1] - seconds
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
     if first.measured_friction is not None:
-        axes[0].plot(t[sel], first.measured_friction[sel], color="0.6", lw=0.8,
-                     label="measured A(p1-p2) - M a")
+        axes[0].plot(t[sel], first.measured_friction[sel], color="0.6", lw=0.8, label="measured A(p1-p2) - M a")
     for law, result in results.items():
         axes[0].plot(t[sel], result.estimates["friction_hat"][sel], lw=1, label=f"{law}")
         if result.measured_friction is not None:
             velocity = result.inputs.columns["velocity"]
             step = max(1, t.size // 4000)
-            axes[1].plot(velocity[::step], result.estimates["friction_hat"][::step], ".", ms=1,
-                         label=law)
+            axes[1].plot(velocity[::step], result.estimates["friction_hat"][::step], ".", ms=1, label=law)
     if first.measured_friction is not None:
         velocity = first.inputs.columns["velocity"]
         step = max(1, t.size // 4000)
-        axes[1].plot(velocity[::step], first.measured_friction[::step], ".", ms=1, color="0.6",
-                     label="measured")
+        axes[1].plot(velocity[::step], first.measured_friction[::step], ".", ms=1, color="0.6", label="measured")
     axes[0].set_title(f"friction, last {seconds:g} s")
     axes[0].set_xlabel("time [s]")
     axes[0].set_ylabel("[N]")
@@ -88,9 +85,11 @@ def _summary(result) -> dict:
         "notes": inputs.notes,
         "controller": {
             "law": result.law,
-            "adaptation_gains": [inputs.setup.controller.adaptation_gain_sigma0,
-                                 inputs.setup.controller.adaptation_gain_sigma1,
-                                 inputs.setup.controller.adaptation_gain_sigma2],
+            "adaptation_gains": [
+                inputs.setup.controller.adaptation_gain_sigma0,
+                inputs.setup.controller.adaptation_gain_sigma1,
+                inputs.setup.controller.adaptation_gain_sigma2,
+            ],
             "observer_gain": inputs.setup.controller.observer_gain,
         },
         "windows": result.windows,
@@ -117,23 +116,33 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     files.append(write_json({law: _summary(r) for law, r in results.items()}, out / "replay.json"))
     first = next(iter(results.values()))
     page = Page(f"lugretool replay: {Path(first.inputs.source).name}")
-    page.text(f"Log {first.inputs.source}, {first.time.size} samples over "
-              f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes) + ".")
+    page.text(
+        f"Log {first.inputs.source}, {first.time.size} samples over "
+        f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes) + "."
+    )
     page.heading("Drift diagnostics")
     rows = []
     for law, result in results.items():
         for name in ESTIMATES:
             d = result.drift[name]
             slopes = d["slope_per_window"]
-            rows.append([law, name, f"{d['initial']:.5g}", f"{d['final']:.5g}",
-                         f"{100 * d['relative_change']:+.1f} %" if d["relative_change"] is not None
-                         else "n/a",
-                         f"{np.median(slopes):.3g}" if slopes else "n/a",
-                         "yes" if d["monotonic_drift"] else "no", d["direction"],
-                         f"{d['first_time_at_bound']:.4g} s" if d["first_time_at_bound"] is not None
-                         else "never"])
-    page.table(["law", "estimate", "initial", "final", "change", "median slope [1/s]",
-                "monotonic", "direction", "at a bound"], rows)
+            rows.append(
+                [
+                    law,
+                    name,
+                    f"{d['initial']:.5g}",
+                    f"{d['final']:.5g}",
+                    f"{100 * d['relative_change']:+.1f} %" if d["relative_change"] is not None else "n/a",
+                    f"{np.median(slopes):.3g}" if slopes else "n/a",
+                    "yes" if d["monotonic_drift"] else "no",
+                    d["direction"],
+                    f"{d['first_time_at_bound']:.4g} s" if d["first_time_at_bound"] is not None else "never",
+                ]
+            )
+    page.table(
+        ["law", "estimate", "initial", "final", "change", "median slope [1/s]", "monotonic", "direction", "at a bound"],
+        rows,
+    )
     page.heading("Windows")
     for law, result in results.items():
         page.heading(f"law {law}", 3)
@@ -144,12 +153,19 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
                 cells.append(f"{w[name]['mean']:.5g} [{w[name]['min']:.4g}, {w[name]['max']:.4g}]")
             cells.append(f"{w['friction_rms_gap']:.3g}" if "friction_rms_gap" in w else "n/a")
             rows.append(cells)
-        page.table(["window [s]", "sigma0_hat mean [min, max]", "sigma1_hat mean [min, max]",
-                    "sigma2_hat mean [min, max]", "rms(friction_hat - measured) [N]"], rows)
+        page.table(
+            [
+                "window [s]",
+                "sigma0_hat mean [min, max]",
+                "sigma1_hat mean [min, max]",
+                "sigma2_hat mean [min, max]",
+                "rms(friction_hat - measured) [N]",
+            ],
+            rows,
+        )
     page.heading("Plots")
     page.image(_plot_estimates(results, figures / "estimates.png"), "estimates against time")
-    page.image(_plot_friction(results, figures / "friction.png"),
-               "estimated against measured friction")
+    page.image(_plot_friction(results, figures / "friction.png"), "estimated against measured friction")
     page.image(_plot_drift(results, figures / "drift.png"), "window means: drift")
     files.extend(page.write(out, stem="report"))
     return files
@@ -165,9 +181,9 @@ def write_overview(rows: list[dict], out: Path) -> list[Path]:
     for r in rows:
         monotonic = ", ".join(n for n in ESTIMATES if r[f"{n}_monotonic"]) or "none"
         bound = ", ".join(n for n in ESTIMATES if r[f"{n}_at_bound"] is not None) or "none"
-        table.append([Path(r["log"]).name, r["law"]] + [f"{r[f'{n}_final']:.5g}" for n in ESTIMATES]
-                     + [monotonic, bound])
+        table.append(
+            [Path(r["log"]).name, r["law"]] + [f"{r[f'{n}_final']:.5g}" for n in ESTIMATES] + [monotonic, bound]
+        )
     page.table(header, table)
     out = Path(out)
-    return [write_json({"runs": rows}, out / "overview.json"),
-            *page.write(out, stem="overview")]
+    return [write_json({"runs": rows}, out / "overview.json"), *page.write(out, stem="overview")]

@@ -34,59 +34,115 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
         f"{c.friction.sigma2:g} N s/m."
     )
     page.heading("Findings of the paper, simulated")
-    page.text("Each finding the paper reports (MODEL.md section 6) with the simulated figure. "
-              "The bench is not tuned to agree.")
-    page.table(["finding", "paper", "simulated", "holds"],
-               [[f["finding"], f["paper"], f["simulated"], "yes" if f["holds"] else "no"]
-                for f in findings])
+    page.text(
+        "Each finding the paper reports (MODEL.md section 6) with the simulated figure. "
+        "The bench is not tuned to agree."
+    )
+    page.table(
+        ["finding", "paper", "simulated", "holds"],
+        [[f["finding"], f["paper"], f["simulated"], "yes" if f["holds"] else "no"] for f in findings],
+    )
     page.heading("Summary per gain set")
     rows = []
     for n in numbers:
         m = metrics[n]
         last = m["windows"][-1]
         est = m["estimates"]
-        rows.append([str(n), f"{m['sliding_gain']:g}", f"{m['damping_gain']:g}",
-                     _mm(m["peak_error"]), _mm(m["rms_error"]), _mm(last["peak_error"]),
-                     _mm(last["rms_error"]), f"{est['sigma0_hat']['final']:.4g}",
-                     f"{est['sigma1_hat']['final']:.4g}", f"{est['sigma2_hat']['final']:.4g}"])
-    page.table(["set", "lambda [1/s]", "KD [N s/m]", "peak [mm]", "rms [mm]",
-                "last peak [mm]", "last rms [mm]", "sigma0_hat end [N/m]",
-                "sigma1_hat end [N s/m]", "sigma2_hat end [N s/m]"], rows)
+        rows.append(
+            [
+                str(n),
+                f"{m['sliding_gain']:g}",
+                f"{m['damping_gain']:g}",
+                _mm(m["peak_error"]),
+                _mm(m["rms_error"]),
+                _mm(last["peak_error"]),
+                _mm(last["rms_error"]),
+                f"{est['sigma0_hat']['final']:.4g}",
+                f"{est['sigma1_hat']['final']:.4g}",
+                f"{est['sigma2_hat']['final']:.4g}",
+            ]
+        )
+    page.table(
+        [
+            "set",
+            "lambda [1/s]",
+            "KD [N s/m]",
+            "peak [mm]",
+            "rms [mm]",
+            "last peak [mm]",
+            "last rms [mm]",
+            "sigma0_hat end [N/m]",
+            "sigma1_hat end [N s/m]",
+            "sigma2_hat end [N s/m]",
+        ],
+        rows,
+    )
     page.heading("Stability conditions (33)")
     rows = []
     for n in numbers:
         for basis, s in metrics[n]["stability"].items():
-            rows.append([str(n), basis.replace("_", " "), f"{s['observer_gain']:g}",
-                         f"{s['observer_gain_bound']:.4g}",
-                         "yes" if s["observer_condition_holds"] else "no",
-                         f"{s['damping_gain']:g}", f"{s['damping_gain_needed']:.4g}",
-                         "yes" if s["damping_condition_holds"] else "no"])
-    page.text("mu0 < 2 sigma0/sigma1 and KD > sigma1 (S2/(2g) - mu0) over the velocities of the "
-              "run, with the bench's true sigma0, sigma1 and with the final estimates. The paper "
-              "(Remark 2) expects the KD bound to be of order 1e3 N s/m, far above Table 1.")
-    page.table(["set", "basis", "mu0 [1/s]", "mu0 bound [1/s]", "holds", "KD [N s/m]",
-                "KD needed [N s/m]", "holds"], rows)
+            rows.append(
+                [
+                    str(n),
+                    basis.replace("_", " "),
+                    f"{s['observer_gain']:g}",
+                    f"{s['observer_gain_bound']:.4g}",
+                    "yes" if s["observer_condition_holds"] else "no",
+                    f"{s['damping_gain']:g}",
+                    f"{s['damping_gain_needed']:.4g}",
+                    "yes" if s["damping_condition_holds"] else "no",
+                ]
+            )
+    page.text(
+        "mu0 < 2 sigma0/sigma1 and KD > sigma1 (S2/(2g) - mu0) over the velocities of the "
+        "run, with the bench's true sigma0, sigma1 and with the final estimates. The paper "
+        "(Remark 2) expects the KD bound to be of order 1e3 N s/m, far above Table 1."
+    )
+    page.table(
+        ["set", "basis", "mu0 [1/s]", "mu0 bound [1/s]", "holds", "KD [N s/m]", "KD needed [N s/m]", "holds"], rows
+    )
     page.heading("Tracking error and estimates per 15 s window (Figs. 5 and 6)")
-    page.image(plots.window_metrics({f"set {n}": metrics[n]["windows"] for n in numbers},
-                                    figures / "windows.png"), "peak and rms error per window")
+    page.image(
+        plots.window_metrics({f"set {n}": metrics[n]["windows"] for n in numbers}, figures / "windows.png"),
+        "peak and rms error per window",
+    )
     for n in numbers:
-        rows = [[f"{w['start']:g}-{w['stop']:g}", _mm(w["peak_error"]), _mm(w["rms_error"]),
-                 f"{w['mean_sigma0_hat']:.5g}", f"{w['mean_sigma1_hat']:.5g}",
-                 f"{w['mean_sigma2_hat']:.5g}", f"{100 * w['valve_saturation_fraction']:.0f}"]
-                for w in metrics[n]["windows"]]
+        rows = [
+            [
+                f"{w['start']:g}-{w['stop']:g}",
+                _mm(w["peak_error"]),
+                _mm(w["rms_error"]),
+                f"{w['mean_sigma0_hat']:.5g}",
+                f"{w['mean_sigma1_hat']:.5g}",
+                f"{w['mean_sigma2_hat']:.5g}",
+                f"{100 * w['valve_saturation_fraction']:.0f}",
+            ]
+            for w in metrics[n]["windows"]
+        ]
         page.heading(f"Gain set {n}", 3)
-        page.table(["window [s]", "peak [mm]", "rms [mm]", "mean sigma0_hat [N/m]",
-                    "mean sigma1_hat [N s/m]", "mean sigma2_hat [N s/m]",
-                    "valve saturated [% of time]"], rows)
+        page.table(
+            [
+                "window [s]",
+                "peak [mm]",
+                "rms [mm]",
+                "mean sigma0_hat [N/m]",
+                "mean sigma1_hat [N s/m]",
+                "mean sigma2_hat [N s/m]",
+                "valve saturated [% of time]",
+            ],
+            rows,
+        )
     page.heading("Tracking, first and last cycles (Fig. 4)")
-    page.image(plots.tracking_cycles(labelled, figures / "tracking.png"),
-               "position and reference over the first and the last cycle")
+    page.image(
+        plots.tracking_cycles(labelled, figures / "tracking.png"),
+        "position and reference over the first and the last cycle",
+    )
     page.heading("Estimates against time")
-    page.image(plots.estimates(labelled, figures / "estimates.png"),
-               "sigma0_hat, sigma1_hat, sigma2_hat")
+    page.image(plots.estimates(labelled, figures / "estimates.png"), "sigma0_hat, sigma1_hat, sigma2_hat")
     page.heading("Command and pressures")
     for n in numbers:
-        page.image(plots.command_and_pressures(f"gain set {n}", results[n],
-                                               figures / f"command_pressures_{n}.png"),
-                   f"gain set {n}: valve command and chamber pressures")
+        page.image(
+            plots.command_and_pressures(f"gain set {n}", results[n], figures / f"command_pressures_{n}.png"),
+            f"gain set {n}: valve command and chamber pressures",
+        )
     return page.write(out)

@@ -26,10 +26,24 @@ CASCADE, VELOCITY_PI, OPEN_LOOP = 0, 1, 2
 
 #: recorded columns of the loop kernel, in order
 COLUMNS = (
-    "position", "velocity", "acceleration", "pressure_1", "pressure_2", "valve_command",
-    "sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat",
-    "true_position", "true_velocity", "true_pressure_1", "true_pressure_2", "true_z",
-    "true_friction", "mode",
+    "position",
+    "velocity",
+    "acceleration",
+    "pressure_1",
+    "pressure_2",
+    "valve_command",
+    "sigma0_hat",
+    "sigma1_hat",
+    "sigma2_hat",
+    "z_hat",
+    "friction_hat",
+    "true_position",
+    "true_velocity",
+    "true_pressure_1",
+    "true_pressure_2",
+    "true_z",
+    "true_friction",
+    "mode",
 )
 N_COLUMNS = len(COLUMNS)
 
@@ -40,27 +54,46 @@ OK, DIVERGED = 0, 1
 @jit(inline=True)
 def friction_force(plant, velocity, z):
     """True friction force and bristle rate of the bench's model. [N], [m/s]"""
-    rate = z_rate(int(plant.friction_model), velocity, z, plant.sigma0, plant.coulomb,
-                  plant.static, plant.stribeck_velocity, plant.kv)
+    rate = z_rate(
+        int(plant.friction_model),
+        velocity,
+        z,
+        plant.sigma0,
+        plant.coulomb,
+        plant.static,
+        plant.stribeck_velocity,
+        plant.kv,
+    )
     return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
 
 
 @jit(inline=True)
-def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1,
-                p2, z):
+def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z):
     """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10). Returns the five rates."""
-    flow_1, flow_2 = chamber_flows(command, p1, p2, max_flow, pressure_cubics, command_cubics,
-                                   plant.supply_pressure, plant.atmospheric_pressure)
+    flow_1, flow_2 = chamber_flows(
+        command, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
+    )
     p1_rate, p2_rate = chamber_pressure_rates(
-        y, v, p1, p2, flow_1, flow_2, plant.area, plant.stroke, plant.dead_volume_1,
-        plant.dead_volume_2, plant.heat_ratio, plant.gas_constant, plant.temperature)
+        y,
+        v,
+        p1,
+        p2,
+        flow_1,
+        flow_2,
+        plant.area,
+        plant.stroke,
+        plant.dead_volume_1,
+        plant.dead_volume_2,
+        plant.heat_ratio,
+        plant.gas_constant,
+        plant.temperature,
+    )
     if blocked:
         return 0.0, 0.0, p1_rate, p2_rate, 0.0
     friction, bristle_rate = friction_force(plant, v, z)
     accel = piston_acceleration(p1, p2, friction, plant.area, plant.mass)
     # resting on an end stop with the net force pushing into it: the stop holds the piston
-    if (y <= 0.0 and v <= 0.0 and accel < 0.0) or (y >= plant.stroke and v >= 0.0
-                                                   and accel > 0.0):
+    if (y <= 0.0 and v <= 0.0 and accel < 0.0) or (y >= plant.stroke and v >= 0.0 and accel > 0.0):
         accel = 0.0 if v == 0.0 else accel
     return v, accel, p1_rate, p2_rate, bristle_rate
 
@@ -70,18 +103,49 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     """Advance the plant ``state`` (5,) in place by one RK4 step of length ``h``. [s]"""
     y, v, p1, p2, z = state[0], state[1], state[2], state[3], state[4]
     # stages unpacked by hand: indexing tuples in a loop is slow in numba
-    a1, b1, c1, d1, e1 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
-                                     blocked, y, v, p1, p2, z)
+    a1, b1, c1, d1, e1 = plant_rates(
+        plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z
+    )
     hh = 0.5 * h
-    a2, b2, c2, d2, e2 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
-                                     blocked, y + hh * a1, v + hh * b1, p1 + hh * c1,
-                                     p2 + hh * d1, z + hh * e1)
-    a3, b3, c3, d3, e3 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
-                                     blocked, y + hh * a2, v + hh * b2, p1 + hh * c2,
-                                     p2 + hh * d2, z + hh * e2)
-    a4, b4, c4, d4, e4 = plant_rates(plant, max_flow, pressure_cubics, command_cubics, command,
-                                     blocked, y + h * a3, v + h * b3, p1 + h * c3, p2 + h * d3,
-                                     z + h * e3)
+    a2, b2, c2, d2, e2 = plant_rates(
+        plant,
+        max_flow,
+        pressure_cubics,
+        command_cubics,
+        command,
+        blocked,
+        y + hh * a1,
+        v + hh * b1,
+        p1 + hh * c1,
+        p2 + hh * d1,
+        z + hh * e1,
+    )
+    a3, b3, c3, d3, e3 = plant_rates(
+        plant,
+        max_flow,
+        pressure_cubics,
+        command_cubics,
+        command,
+        blocked,
+        y + hh * a2,
+        v + hh * b2,
+        p1 + hh * c2,
+        p2 + hh * d2,
+        z + hh * e2,
+    )
+    a4, b4, c4, d4, e4 = plant_rates(
+        plant,
+        max_flow,
+        pressure_cubics,
+        command_cubics,
+        command,
+        blocked,
+        y + h * a3,
+        v + h * b3,
+        p1 + h * c3,
+        p2 + h * d3,
+        z + h * e3,
+    )
     sixth = h / 6.0
     y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
     v += sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
@@ -116,9 +180,21 @@ def _finite_state(state, plant):
 
 
 @jit
-def velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics, command_cubics,
-                          pi_gains, position, velocity, acceleration, pressure_1, pressure_2,
-                          velocity_ref, integral):
+def velocity_loop_command(
+    plant,
+    velocity_ctrl,
+    max_flow,
+    pressure_cubics,
+    command_cubics,
+    pi_gains,
+    position,
+    velocity,
+    acceleration,
+    pressure_1,
+    pressure_2,
+    velocity_ref,
+    integral,
+):
     """Velocity PI loop of the static-map experiment, through the paper's pressure law (22).
 
     The force demand is ``-kp (v - v_ref) - ki int(v - v_ref)``: the mechanical law (21) with
@@ -128,18 +204,51 @@ def velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics, comma
     error_rate = velocity - velocity_ref
     force = -pi_gains[1] * integral
     force_rate = -pi_gains[1] * error_rate
-    demand, _ = pressure_demand(plant, velocity_ctrl, position, velocity, pressure_1, pressure_2,
-                                error_rate, acceleration, error_rate, acceleration, 0.0, 0.0,
-                                force, force_rate)
-    return valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1,
-                         pressure_2, demand)
+    demand, _ = pressure_demand(
+        plant,
+        velocity_ctrl,
+        position,
+        velocity,
+        pressure_1,
+        pressure_2,
+        error_rate,
+        acceleration,
+        error_rate,
+        acceleration,
+        0.0,
+        0.0,
+        force,
+        force_rate,
+    )
+    return valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pressure_1, pressure_2, demand)
 
 
 @jit
-def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_cubics, filter_coefficients,
-                kind, pi_gains, substeps, position_noise, position_resolution, pressure_noise,
-                times, references, modes, noise, plant_state, observer_state, filter_state,
-                loop_state, out, offset):
+def closed_loop(
+    plant,
+    ctrl,
+    velocity_ctrl,
+    max_flow,
+    pressure_cubics,
+    command_cubics,
+    filter_coefficients,
+    kind,
+    pi_gains,
+    substeps,
+    position_noise,
+    position_resolution,
+    pressure_noise,
+    times,
+    references,
+    modes,
+    noise,
+    plant_state,
+    observer_state,
+    filter_state,
+    loop_state,
+    out,
+    offset,
+):
     """Run the bench loop over ``times`` (n,) and write the records into columns
     ``offset .. offset + n`` of ``out`` (N_COLUMNS, total), one contiguous row per signal of
     ``COLUMNS`` (a C-contiguous array: the writes need no generic strides).
@@ -187,14 +296,39 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
         out[9, offset + k] = observer_state[0]
         if kind == CASCADE:
             command, friction_hat, _ = controller_step(
-                observer_state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode,
-                position, velocity, acceleration, pressure_1, pressure_2, references[k, 0],
-                references[k, 1], references[k, 2], references[k, 3])
+                observer_state,
+                plant,
+                ctrl,
+                max_flow,
+                pressure_cubics,
+                command_cubics,
+                mode,
+                position,
+                velocity,
+                acceleration,
+                pressure_1,
+                pressure_2,
+                references[k, 0],
+                references[k, 1],
+                references[k, 2],
+                references[k, 3],
+            )
         elif kind == VELOCITY_PI:
-            command = velocity_loop_command(plant, velocity_ctrl, max_flow, pressure_cubics,
-                                            command_cubics, pi_gains, position, velocity,
-                                            acceleration, pressure_1, pressure_2,
-                                            references[k, 1], integral)
+            command = velocity_loop_command(
+                plant,
+                velocity_ctrl,
+                max_flow,
+                pressure_cubics,
+                command_cubics,
+                pi_gains,
+                position,
+                velocity,
+                acceleration,
+                pressure_1,
+                pressure_2,
+                references[k, 1],
+                integral,
+            )
             integral += (velocity - references[k, 1]) * period
             friction_hat = 0.0
         else:
@@ -216,8 +350,7 @@ def closed_loop(plant, ctrl, velocity_ctrl, max_flow, pressure_cubics, command_c
         out[16, offset + k] = 0.0 if blocked else true_friction
         out[17, offset + k] = mode
         for _ in range(substeps):
-            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command,
-                     blocked, h)
+            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h)
     loop_state[0] = integral
     if not _finite_state(plant_state, plant):
         return DIVERGED, n

@@ -67,14 +67,27 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
     controller, truth = setup.controller, setup.plant.friction
     stability = {
         "bench_truth": stability_conditions(
-            result["true_velocity"], truth.sigma0, truth.sigma1, truth.coulomb_friction,
-            truth.static_friction, truth.stribeck_velocity, controller.friction.kv,
-            controller.observer_gain, controller.damping_gain),
+            result["true_velocity"],
+            truth.sigma0,
+            truth.sigma1,
+            truth.coulomb_friction,
+            truth.static_friction,
+            truth.stribeck_velocity,
+            controller.friction.kv,
+            controller.observer_gain,
+            controller.damping_gain,
+        ),
         "final_estimates": stability_conditions(
-            result["velocity"], max(result["sigma0_hat"][-1], 1e-300),
-            result["sigma1_hat"][-1], controller.friction.coulomb_friction,
-            controller.friction.static_friction, controller.friction.stribeck_velocity,
-            controller.friction.kv, controller.observer_gain, controller.damping_gain),
+            result["velocity"],
+            max(result["sigma0_hat"][-1], 1e-300),
+            result["sigma1_hat"][-1],
+            controller.friction.coulomb_friction,
+            controller.friction.static_friction,
+            controller.friction.stribeck_velocity,
+            controller.friction.kv,
+            controller.observer_gain,
+            controller.damping_gain,
+        ),
     }
     # drift is judged over the windows in which adaptation ran throughout
     adaptive_edges = [(a, b) for a, b in edges if np.all(result["mode"][a:b] == 2)]
@@ -137,10 +150,10 @@ class ProtocolOutcome:
 
 def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
     setup, number, duration, seed, noise, trajectory = args
-    scenario = scenarios.tracking(duration=duration, period=setup.controller.control_period,
-                                  trajectory=trajectory)
-    return number, simulate(with_gain_set(setup, number), scenario, seed=seed, noise=noise,
-                            progress=_increments(progress))
+    scenario = scenarios.tracking(duration=duration, period=setup.controller.control_period, trajectory=trajectory)
+    return number, simulate(
+        with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=_increments(progress)
+    )
 
 
 def _increments(progress: Callable[[float], None] | None):
@@ -175,34 +188,41 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
         ref, pos = r["position_ref"][sel], r["position"][sel]
         shortfalls.append(float(max(ref.max() - pos.max(), pos.min() - ref.min())))
     if shortfalls:
-        findings.append({
-            "finding": "without compensation, stiction stops the piston short at reversals",
-            "paper": "qualitative (Sec. 5)",
-            "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
-                         f"{1e3 * max(shortfalls):.1f} mm (0-15 s)",
-            "holds": bool(min(shortfalls) > 1e-3),
-        })
+        findings.append(
+            {
+                "finding": "without compensation, stiction stops the piston short at reversals",
+                "paper": "qualitative (Sec. 5)",
+                "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
+                f"{1e3 * max(shortfalls):.1f} mm (0-15 s)",
+                "holds": bool(min(shortfalls) > 1e-3),
+            }
+        )
     # 2. nominal estimates overcompensate: errors grow in the fixed window
     if all(len(metrics[n]["windows"]) >= 2 for n in numbers):
         grow = [window(n, 1)["rms_error"] > window(n, 0)["rms_error"] for n in numbers]
-        findings.append({
-            "finding": "compensation with the nominal estimates overcompensates: errors grow",
-            "paper": "rms error grows from 0-15 s to 15-30 s",
-            "simulated": "; ".join(
-                f"set {n}: {1e3 * window(n, 0)['rms_error']:.1f} -> "
-                f"{1e3 * window(n, 1)['rms_error']:.1f} mm rms" for n in numbers),
-            "holds": bool(all(grow)),
-        })
+        findings.append(
+            {
+                "finding": "compensation with the nominal estimates overcompensates: errors grow",
+                "paper": "rms error grows from 0-15 s to 15-30 s",
+                "simulated": "; ".join(
+                    f"set {n}: {1e3 * window(n, 0)['rms_error']:.1f} -> {1e3 * window(n, 1)['rms_error']:.1f} mm rms"
+                    for n in numbers
+                ),
+                "holds": bool(all(grow)),
+            }
+        )
     # 3. smallest peak with adaptation (last window)
     if all(len(metrics[n]["windows"]) >= 3 for n in numbers):
         last_peaks = {n: window(n, -1)["peak_error"] for n in numbers}
         best = min(last_peaks, key=last_peaks.get)
-        findings.append({
-            "finding": "with adaptation, the smallest peak error is 2.9 cm (7.3 % of amplitude)",
-            "paper": "29 mm",
-            "simulated": f"{1e3 * last_peaks[best]:.1f} mm (gain set {best}, last window)",
-            "holds": bool(abs(last_peaks[best] - 0.029) <= 0.5 * 0.029),
-        })
+        findings.append(
+            {
+                "finding": "with adaptation, the smallest peak error is 2.9 cm (7.3 % of amplitude)",
+                "paper": "29 mm",
+                "simulated": f"{1e3 * last_peaks[best]:.1f} mm (gain set {best}, last window)",
+                "holds": bool(abs(last_peaks[best] - 0.029) <= 0.5 * 0.029),
+            }
+        )
     # 4. largest errors at reversals (the start-up transient of the first cycle left out)
     at_reversal = []
     for n in numbers:
@@ -215,40 +235,55 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
         worst = error >= np.quantile(error, 0.99)
         at_reversal.append(float(np.mean(speed[worst] < 0.5 * speed.max())))
     if at_reversal:
-        findings.append({
-            "finding": "largest errors occur at reversals",
-            "paper": "qualitative (Sec. 5)",
-            "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
-                         + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
-            "holds": bool(min(at_reversal) > 0.5),
-        })
+        findings.append(
+            {
+                "finding": "largest errors occur at reversals",
+                "paper": "qualitative (Sec. 5)",
+                "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
+                + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
+                "holds": bool(min(at_reversal) > 0.5),
+            }
+        )
     # 5. sigma1_hat rises monotonically in every gain set
     fractions = [metrics[n]["estimates"]["sigma1_hat"]["rising_window_fraction"] for n in numbers]
     if all(f == f for f in fractions):  # NaN: fewer than two adaptive windows to compare
-        findings.append({
-            "finding": "sigma1_hat rises monotonically in every gain set",
-            "paper": "monotonic rise (Fig. 6)",
-            "simulated": "share of adaptive windows whose mean rose over the previous one: "
-                         + ", ".join(f"{100 * f:.0f} %" for f in fractions),
-            "holds": bool(min(fractions) == 1.0),
-        })
+        findings.append(
+            {
+                "finding": "sigma1_hat rises monotonically in every gain set",
+                "paper": "monotonic rise (Fig. 6)",
+                "simulated": "share of adaptive windows whose mean rose over the previous one: "
+                + ", ".join(f"{100 * f:.0f} %" for f in fractions),
+                "holds": bool(min(fractions) == 1.0),
+            }
+        )
     # 6. gain set 5: sigma2_hat falls to its lower bound
     if 5 in metrics:
         est = metrics[5]["estimates"]["sigma2_hat"]
-        findings.append({
-            "finding": "for gain set 5, sigma2_hat falls to its lower bound 0",
-            "paper": "reaches 0",
-            "simulated": f"final {est['final']:.3g} N s/m, minimum {est['min']:.3g} N s/m",
-            "holds": bool(est["first_time_at_lower_bound"] is not None),
-        })
+        findings.append(
+            {
+                "finding": "for gain set 5, sigma2_hat falls to its lower bound 0",
+                "paper": "reaches 0",
+                "simulated": f"final {est['final']:.3g} N s/m, minimum {est['min']:.3g} N s/m",
+                "holds": bool(est["first_time_at_lower_bound"] is not None),
+            }
+        )
     return findings
 
 
-def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.0,
-                 seed: int = 0, noise: bool = True, jobs: int = 1, log_format: str = "mcap",
-                 trajectory: str = "sine", progress: Callable[[float], None] | None = None,
-                 write_report: bool = True,
-                 status: Callable[[str], None] | None = None) -> ProtocolOutcome:
+def run_protocol(
+    setup: Setup,
+    out: Path,
+    gain_sets=None,
+    duration: float = 300.0,
+    seed: int = 0,
+    noise: bool = True,
+    jobs: int = 1,
+    log_format: str = "mcap",
+    trajectory: str = "sine",
+    progress: Callable[[float], None] | None = None,
+    write_report: bool = True,
+    status: Callable[[str], None] | None = None,
+) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
 
     Files: ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
@@ -283,8 +318,9 @@ def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.
         files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
         files.append(write_json(metrics[n], directory / "metrics.json"))
     findings = paper_findings(metrics, results)
-    files.append(write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings},
-                            out / "metrics.json"))
+    files.append(
+        write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
+    )
     report = None
     if write_report:
         from lugretool.report.simreport import write_protocol_report
@@ -296,9 +332,15 @@ def run_protocol(setup: Setup, out: Path, gain_sets=None, duration: float = 300.
     return ProtocolOutcome(results, metrics, findings, report, files)
 
 
-def run_scenario(setup: Setup, scenario: scenarios.Scenario, out: Path, seed: int = 0,
-                 noise: bool = True, log_format: str = "mcap",
-                 progress: Callable[[float], None] | None = None) -> tuple[SimulationResult, list[Path]]:
+def run_scenario(
+    setup: Setup,
+    scenario: scenarios.Scenario,
+    out: Path,
+    seed: int = 0,
+    noise: bool = True,
+    log_format: str = "mcap",
+    progress: Callable[[float], None] | None = None,
+) -> tuple[SimulationResult, list[Path]]:
     """Run one scenario and write ``<out>/log.<format>`` and ``<out>/metrics.json``."""
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
@@ -319,25 +361,28 @@ def scenario_metrics(result: SimulationResult) -> dict:
         "duration": float(result.time[-1] + result.setup.controller.control_period),
         "seed": result.seed,
         "noise": result.noise,
-        "pressure_1_range": [float(data["true_pressure_1"].min()),
-                             float(data["true_pressure_1"].max())],
-        "pressure_2_range": [float(data["true_pressure_2"].min()),
-                             float(data["true_pressure_2"].max())],
+        "pressure_1_range": [float(data["true_pressure_1"].min()), float(data["true_pressure_1"].max())],
+        "pressure_2_range": [float(data["true_pressure_2"].min()), float(data["true_pressure_2"].max())],
     }
     if result.scenario.name == "friction-sweep":
         plateaus = []
         for start, stop in result.scenario.segments:
             settle = start + (stop - start) // 3  # drop the first third: transients
             v = data["true_velocity"][settle:stop]
-            plateaus.append({"velocity_ref": float(result["velocity_ref"][start]),
-                             "velocity_mean": float(v.mean()),
-                             "velocity_std": float(v.std())})
+            plateaus.append(
+                {
+                    "velocity_ref": float(result["velocity_ref"][start]),
+                    "velocity_mean": float(v.mean()),
+                    "velocity_std": float(v.std()),
+                }
+            )
         summary["plateaus"] = plateaus
     return summary
 
 
-def load_run_setup(preset_name: str = "sobczyk2016", plant_file: Path | None = None,
-                   controller_file: Path | None = None) -> Setup:
+def load_run_setup(
+    preset_name: str = "sobczyk2016", plant_file: Path | None = None, controller_file: Path | None = None
+) -> Setup:
     """The preset with the plant groups of ``plant_file`` and the controller of
     ``controller_file`` (either may hold any groups; the controller file is read last)."""
     from lugretool.params import load_setup, preset
@@ -374,14 +419,26 @@ def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
         raise UsageError(f"{option} {text!r} must be comma-separated numbers") from None
 
 
-def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "sobczyk2016",
-                     plant_file: Path | None = None, controller_file: Path | None = None,
-                     gain_set: str = "all", duration: float | None = None, seed: int = 0,
-                     noise: bool = True, jobs: int = 1, log_format: str = "mcap",
-                     trajectory: str = "sine", trajectory_file: Path | None = None,
-                     speeds: str | None = None, commands: str | None = None,
-                     progress_factory=None, status: Callable[[str], None] | None = None,
-                     substeps: int | None = None) -> dict:
+def simulate_command(
+    out: Path,
+    scenario: str = "tracking",
+    preset_name: str = "sobczyk2016",
+    plant_file: Path | None = None,
+    controller_file: Path | None = None,
+    gain_set: str = "all",
+    duration: float | None = None,
+    seed: int = 0,
+    noise: bool = True,
+    jobs: int = 1,
+    log_format: str = "mcap",
+    trajectory: str = "sine",
+    trajectory_file: Path | None = None,
+    speeds: str | None = None,
+    commands: str | None = None,
+    progress_factory=None,
+    status: Callable[[str], None] | None = None,
+    substeps: int | None = None,
+) -> dict:
     """Everything ``lugretool simulate`` does; returns a summary for the terminal.
 
     ``progress_factory(total_seconds)`` returns a context manager whose value is called with
@@ -400,8 +457,7 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UsageError(f"--duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
-        raise UsageError(f"unknown scenario {scenario!r}; expected one of "
-                         f"{', '.join(scenarios.SCENARIOS)}")
+        raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
 
     def bar(total):
         if progress_factory is None:
@@ -412,20 +468,27 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
         numbers = parse_gain_sets(gain_set)
         length = 300.0 if duration is None else duration
         with bar(length * len(numbers)) as advance:
-            outcome = run_protocol(setup, out, numbers, length, seed, noise, jobs, log_format,
-                                   trajectory, progress=advance, status=status)
-        return {"report": outcome.report, "files": outcome.files, "findings": outcome.findings,
-                "metrics": outcome.metrics}
+            outcome = run_protocol(
+                setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status
+            )
+        return {
+            "report": outcome.report,
+            "files": outcome.files,
+            "findings": outcome.findings,
+            "metrics": outcome.metrics,
+        }
     if scenario == "tracking":
         numbers = parse_gain_sets(gain_set)
         if len(numbers) != 1:
             numbers = [1] if gain_set == "all" else numbers
         if len(numbers) != 1:
             raise UsageError("a step or CSV trajectory runs one gain set; pass --gain-set N")
-        program = scenarios.tracking(duration=30.0 if duration is None else duration,
-                                     period=period,
-                                     trajectory="csv" if trajectory_file else trajectory,
-                                     csv_path=trajectory_file)
+        program = scenarios.tracking(
+            duration=30.0 if duration is None else duration,
+            period=period,
+            trajectory="csv" if trajectory_file else trajectory,
+            csv_path=trajectory_file,
+        )
         setup = with_gain_set(setup, numbers[0])
     elif scenario == "friction-sweep":
         values = _floats(speeds, "--speeds") or scenarios.DEFAULT_SWEEP_SPEEDS
@@ -437,12 +500,16 @@ def simulate_command(out: Path, scenario: str = "tracking", preset_name: str = "
         keep = int(round(duration / period))
         if keep < 2:
             raise UsageError(f"--duration {duration:g} s is shorter than two control periods")
-        program = scenarios.Scenario(program.name, program.times[:keep],
-                                     program.references[:keep], program.kind,
-                                     program.initial_position, program.pi_gains,
-                                     program.description,
-                                     [s for s in program.segments if s[1] <= keep])
+        program = scenarios.Scenario(
+            program.name,
+            program.times[:keep],
+            program.references[:keep],
+            program.kind,
+            program.initial_position,
+            program.pi_gains,
+            program.description,
+            [s for s in program.segments if s[1] <= keep],
+        )
     with bar(program.times.size * period) as advance:
-        result, files = run_scenario(setup, program, out, seed, noise, log_format,
-                                     progress=advance)
+        result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)
     return {"report": None, "files": files, "findings": [], "result": result}

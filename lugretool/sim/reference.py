@@ -17,9 +17,15 @@ from lugretool.params import Setup
 from lugretool.sim.kernel import plant_rates
 
 
-def reference_trajectory(setup: Setup, commands: np.ndarray, initial_state: np.ndarray,
-                         blocked: bool = False, rtol: float = 1e-11, atol=None,
-                         method: str = "DOP853") -> np.ndarray:
+def reference_trajectory(
+    setup: Setup,
+    commands: np.ndarray,
+    initial_state: np.ndarray,
+    blocked: bool = False,
+    rtol: float = 1e-11,
+    atol=None,
+    method: str = "DOP853",
+) -> np.ndarray:
     """Plant states (n + 1, 5) at the start of each control period and after the last one.
 
     Parameters
@@ -38,14 +44,13 @@ def reference_trajectory(setup: Setup, commands: np.ndarray, initial_state: np.n
     states[0] = initial_state
     state = np.array(initial_state, dtype=float)
     for k, command in enumerate(commands):
+
         def rhs(_t, x, command=float(command)):
-            return np.array(plant_rates(pv, max_flow, fp, fu, command, blocked, x[0], x[1],
-                                        x[2], x[3], x[4]))
+            return np.array(plant_rates(pv, max_flow, fp, fu, command, blocked, x[0], x[1], x[2], x[3], x[4]))
 
         solution = solve_ivp(rhs, (0.0, period), state, method=method, rtol=rtol, atol=atol)
         if not solution.success:
-            raise SimulationError(f"reference integration failed at t = {k * period:.4f} s: "
-                                  f"{solution.message}")
+            raise SimulationError(f"reference integration failed at t = {k * period:.4f} s: {solution.message}")
         state = solution.y[:, -1]
         states[k + 1] = state
     return states

@@ -61,10 +61,12 @@ class SimulationResult:
 
 def _kernel_inputs(setup: Setup, noise: bool):
     plant, controller, sensors = setup.plant, setup.controller, setup.plant.sensors
-    filt = differentiator_coefficients(sensors.differentiator, controller.control_period,
-                                       sensors.cutoff_frequency, sensors.damping_ratio)
-    amplitudes = ((sensors.position_noise, sensors.position_resolution, sensors.pressure_noise)
-                  if noise else (0.0, 0.0, 0.0))
+    filt = differentiator_coefficients(
+        sensors.differentiator, controller.control_period, sensors.cutoff_frequency, sensors.damping_ratio
+    )
+    amplitudes = (
+        (sensors.position_noise, sensors.position_resolution, sensors.pressure_noise) if noise else (0.0, 0.0, 0.0)
+    )
     return plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt, amplitudes
 
 
@@ -75,8 +77,9 @@ def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
     return np.array([position, 0.0, middle, middle, 0.0])
 
 
-def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True,
-             progress: Callable[[float], None] | None = None) -> SimulationResult:
+def simulate(
+    setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True, progress: Callable[[float], None] | None = None
+) -> SimulationResult:
     """Run ``scenario`` on the simulated bench of ``setup``.
 
     Parameters
@@ -101,8 +104,7 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
     period = setup.controller.control_period
     times = scenario.times
     if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
-        raise SimulationError(
-            f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
+        raise SimulationError(f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
     pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise) = _kernel_inputs(setup, noise)
     n = times.size
     rng = np.random.default_rng(seed)
@@ -120,10 +122,30 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)
         status, index = closed_loop(
-            pv, cv, velocity_cv, max_flow, fp, fu, filt, scenario.kind, gains, setup.simulation.substeps,
-            pos_noise, resolution, p_noise, times[start:stop], scenario.references[start:stop],
-            modes[start:stop], draws[start:stop], plant_state, observer_state, filter_state,
-            loop_state, out, start)
+            pv,
+            cv,
+            velocity_cv,
+            max_flow,
+            fp,
+            fu,
+            filt,
+            scenario.kind,
+            gains,
+            setup.simulation.substeps,
+            pos_noise,
+            resolution,
+            p_noise,
+            times[start:stop],
+            scenario.references[start:stop],
+            modes[start:stop],
+            draws[start:stop],
+            plant_state,
+            observer_state,
+            filter_state,
+            loop_state,
+            out,
+            start,
+        )
         if status == DIVERGED:
             k = start + index
             t = times[k] if k < n else times[-1] + period
@@ -132,7 +154,8 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
                 f"simulation diverged at t = {t:.4f} s: position {y:.6g} m, velocity {v:.6g} m/s, "
                 f"pressure_1 {p1:.6g} Pa, pressure_2 {p2:.6g} Pa, z {z:.6g} m (pressures must stay "
                 f"within [0, {2 * setup.plant.air.supply_pressure:g}] Pa); try more substeps or "
-                "smaller gains")
+                "smaller gains"
+            )
         if progress is not None:
             progress(times[stop - 1] + period)
     data = dict(zip(COLUMNS, out, strict=True))
@@ -141,10 +164,8 @@ def simulate(setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True
     for name, values in data.items():
         if not np.all(np.isfinite(values)):  # the state checks above should make this impossible
             raise SimulationError(f"simulation produced non-finite values in {name}")
-    return SimulationResult(setup=setup, scenario=scenario, seed=seed, noise=noise, time=times.copy(),
-                            data=data)
+    return SimulationResult(setup=setup, scenario=scenario, seed=seed, noise=noise, time=times.copy(), data=data)
 
 
 def replace_substeps(setup: Setup, substeps: int) -> Setup:
-    return dataclasses.replace(setup, simulation=dataclasses.replace(setup.simulation,
-                                                                     substeps=substeps))
+    return dataclasses.replace(setup, simulation=dataclasses.replace(setup.simulation, substeps=substeps))

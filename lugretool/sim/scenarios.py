@@ -49,8 +49,7 @@ def sine_trajectory(times, offset=0.5, amplitude=0.4, angular_frequency=2.0) -> 
     """The paper's test, y_ref = 0.5 + 0.4 sin(2 t) [m], with its analytic derivatives."""
     w = angular_frequency
     s, c = np.sin(w * times), np.cos(w * times)
-    return np.column_stack([offset + amplitude * s, amplitude * w * c,
-                            -amplitude * w * w * s, -amplitude * w ** 3 * c])
+    return np.column_stack([offset + amplitude * s, amplitude * w * c, -amplitude * w * w * s, -amplitude * w**3 * c])
 
 
 def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarray:
@@ -64,8 +63,8 @@ def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarra
     w = float(bandwidth)
     a = np.zeros((4, 4))
     a[0, 1] = a[1, 2] = a[2, 3] = 1.0
-    a[3] = [-w ** 4, -4 * w ** 3, -6 * w ** 2, -4 * w]
-    b = np.array([0.0, 0.0, 0.0, w ** 4])
+    a[3] = [-(w**4), -4 * w**3, -6 * w**2, -4 * w]
+    b = np.array([0.0, 0.0, 0.0, w**4])
     period = times[1] - times[0]
     augmented = np.zeros((5, 5))
     augmented[:4, :4] = a * period
@@ -100,8 +99,7 @@ def csv_trajectory(times, path: Path) -> np.ndarray:
     columns = {c.split("[")[0].strip(): c for c in frame.columns}
     for name in ("time", "position_ref"):
         if name not in columns:
-            raise LogError(f"trajectory {path} has no column {name!r}; columns: "
-                           f"{', '.join(map(str, frame.columns))}")
+            raise LogError(f"trajectory {path} has no column {name!r}; columns: {', '.join(map(str, frame.columns))}")
     t = frame[columns["time"]].to_numpy(float)
     y = frame[columns["position_ref"]].to_numpy(float)
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(y))):
@@ -109,14 +107,20 @@ def csv_trajectory(times, path: Path) -> np.ndarray:
     if t.size < 6 or np.any(np.diff(t) <= 0):
         raise LogError(f"trajectory {path}: time must increase strictly, with at least 6 rows")
     if times[-1] > t[-1] - t[0] + 1e-12:
-        raise UsageError(f"duration {times[-1]:g} s exceeds the trajectory {path} "
-                         f"({t[-1] - t[0]:g} s)")
+        raise UsageError(f"duration {times[-1]:g} s exceeds the trajectory {path} ({t[-1] - t[0]:g} s)")
     spline = make_interp_spline(t - t[0], y, k=5)
     return np.column_stack([spline(times, nu) for nu in range(4)])
 
 
-def tracking(duration=300.0, period=1e-3, trajectory="sine", csv_path=None,
-             step_levels=(0.3, 0.7), step_hold=3.0, step_bandwidth=8.0) -> Scenario:
+def tracking(
+    duration=300.0,
+    period=1e-3,
+    trajectory="sine",
+    csv_path=None,
+    step_levels=(0.3, 0.7),
+    step_hold=3.0,
+    step_bandwidth=8.0,
+) -> Scenario:
     """Closed-loop position tracking with the cascade controller."""
     times = _grid(duration, period)
     if trajectory == "sine":
@@ -132,17 +136,16 @@ def tracking(duration=300.0, period=1e-3, trajectory="sine", csv_path=None,
         references = csv_trajectory(times, Path(csv_path))
         text = f"trajectory from {csv_path}"
     else:
-        raise UsageError(f"unknown trajectory {trajectory!r}; expected one of "
-                         f"{', '.join(TRAJECTORIES)}")
-    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]),
-                    description=text)
+        raise UsageError(f"unknown trajectory {trajectory!r}; expected one of {', '.join(TRAJECTORIES)}")
+    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]), description=text)
 
 
 DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)
 
 
-def friction_sweep(speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_plateau=4.0,
-                   pause=1.0, kp=550.0, ki=15000.0, start=0.2) -> Scenario:
+def friction_sweep(
+    speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_plateau=4.0, pause=1.0, kp=550.0, ki=15000.0, start=0.2
+) -> Scenario:
     """Constant-speed plateaus in both directions under a velocity PI loop (static map test).
 
     For each speed, the piston runs up at +v over ``travel`` [m] (or ``max_plateau`` [s],
@@ -166,9 +169,16 @@ def friction_sweep(speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_pla
     references = np.zeros((times.size, 4))
     references[:, 1] = velocity_ref
     references[:, 0] = start + np.concatenate([[0.0], np.cumsum(velocity_ref[:-1]) * period])
-    return Scenario("friction-sweep", times, references, VELOCITY_PI, start, (kp, ki),
-                    description=f"velocity plateaus at +-{', '.join(f'{v:g}' for v in speeds)} m/s",
-                    segments=segments)
+    return Scenario(
+        "friction-sweep",
+        times,
+        references,
+        VELOCITY_PI,
+        start,
+        (kp, ki),
+        description=f"velocity plateaus at +-{', '.join(f'{v:g}' for v in speeds)} m/s",
+        segments=segments,
+    )
 
 
 DEFAULT_VALVE_COMMANDS = (0.12, 0.18, 0.25, 0.35, 0.5, 0.7, 1.0)
@@ -191,5 +201,11 @@ def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, posi
     times = np.arange(command.size) * period
     references = np.zeros((times.size, 4))
     references[:, 0] = command
-    return Scenario("valve-test", times, references, OPEN_LOOP, position,
-                    description=f"blocked piston at {position:g} m, command steps +-{commands}")
+    return Scenario(
+        "valve-test",
+        times,
+        references,
+        OPEN_LOOP,
+        position,
+        description=f"blocked piston at {position:g} m, command steps +-{commands}",
+    )
