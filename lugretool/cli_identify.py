@@ -118,9 +118,9 @@ def friction(
 ) -> None:
     """Identify friction (static map, inverse dynamics or Coulomb levels) and write a plant
     file; parameters the data cannot determine keep the base values, with a warning."""
-    from lugretool.identify.friction import identify_friction
+    from lugretool.commands.identify import friction_command
 
-    result = identify_friction(
+    result = friction_command(
         logs,
         _mapping(mapping_file, mapping, units),
         method=method,
@@ -163,9 +163,9 @@ def valve(
     report: _Report = None,
 ) -> None:
     """Identify the servovalve flow cubics from blocked-piston logs and write a plant file."""
-    from lugretool.identify.valve import identify_valve
+    from lugretool.commands.identify import valve_command
 
-    result = identify_valve(
+    result = valve_command(
         logs,
         _mapping(mapping_file, mapping, units),
         out=out,

@@ -33,6 +33,7 @@ from lugretool.control import (
 )
 from lugretool.errors import LogError, ParameterError, UsageError
 from lugretool.filters import differentiate, differentiator_coefficients
+from lugretool.model import pneumatics
 from lugretool.params import ADAPTATION_LAWS, Controller, Setup, setup_from_dict
 from lugretool.report.metrics import window_edges
 
@@ -211,11 +212,11 @@ def measured_friction(inputs: ReplayInputs) -> np.ndarray | None:
     """A (p1 - p2) - M a, or force - M a when the log has a force channel. [N]"""
     cylinder = inputs.setup.plant.cylinder
     c = inputs.columns
-    inertia = cylinder.moving_mass * c["acceleration"]
     if "force" in c:
-        return c["force"] - inertia
+        return pneumatics.measured_friction(c["force"], c["acceleration"], cylinder.moving_mass)
     if "pressure_1" in c and "pressure_2" in c:
-        return cylinder.area * (c["pressure_1"] - c["pressure_2"]) - inertia
+        drive = pneumatics.pneumatic_force(c["pressure_1"], c["pressure_2"], cylinder.area)
+        return pneumatics.measured_friction(drive, c["acceleration"], cylinder.moving_mass)
     return None
 
 

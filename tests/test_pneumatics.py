@@ -5,6 +5,7 @@ R = 286.9 J/(kg K), T = 293.15 K.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -16,8 +17,10 @@ from lugretool.model.pneumatics import (
     chamber_pressure_rates,
     chamber_volumes,
     flow_pressure_term,
+    measured_friction,
     motion_pressure_term,
     piston_acceleration,
+    pneumatic_force,
 )
 
 A, L, V10, V20, M = 4.19e-4, 1.0, 1.96e-6, 4.91e-6, 3.66
@@ -142,7 +145,20 @@ JIT_TABLE = {
     "chamber_flow_from_pressure": [
         (y, yd, 3.1e5, 2e6, c, *GEOMETRY, *GAS) for y in _YS for yd in (-0.4, 0.9) for c in (1, 2)
     ],
+    "pneumatic_force": [(4e5, p2, A) for p2 in (1e5, 4e5, 6e5)],
+    "measured_friction": [(f, a, M) for f in (-30.0, 0.0, 75.0) for a in (-2.0, 0.0, 3.5)],
 }
+
+
+def test_measured_friction_inverts_the_piston_equation():
+    """Eq. (1) solved for f gives back the friction that piston_acceleration was given; by hand
+    A (p1 - p2) = 4.19e-4 * 3e5 = 125.7 N."""
+    assert pneumatic_force(4e5, 1e5, 4.19e-4) == pytest.approx(125.7, rel=1e-12)
+    for f in (-30.0, 0.0, 75.0):
+        acc = piston_acceleration(4e5, 1e5, f, A, M)
+        assert measured_friction(pneumatic_force(4e5, 1e5, A), acc, M) == pytest.approx(f, abs=1e-9)
+    drive, acc = np.array([10.0, -4.0]), np.array([1.0, 2.0])
+    np.testing.assert_array_equal(measured_friction(drive, acc, 2.0), [8.0, -8.0])
 
 
 def test_jit_table_covers_every_public_function():

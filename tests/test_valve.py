@@ -30,6 +30,7 @@ from lugretool.model.valve import (
     cubic_slope,
     normalized_pressure,
     pressure_factor,
+    process_flow,
 )
 
 PS, P0 = 7.0e5, 1.013e5
@@ -181,6 +182,15 @@ def test_flow_value_by_hand(flows):
     q1, q2 = flows(-0.5, 400650.0, 250975.0)
     assert q1 == pytest.approx(-7e-3 * 0.8525 * 0.799625, rel=1e-13)
     assert q2 == pytest.approx(7e-3 * 1.001765625 * 0.83725, rel=1e-13)
+
+
+def test_process_flow_by_hand(valve_arrays):
+    """One process of (A.1): the fill-1 and exhaust-2 values of test_flow_value_by_hand."""
+    max_flow, pc, cc = valve_arrays
+    assert process_flow(FILL_1, 400650.0, 0.5, max_flow, pc, cc, PS, P0) == pytest.approx(5.16623625e-3, rel=1e-13)
+    q = process_flow(EXHAUST_2, 250975.0, 0.5, max_flow, pc, cc, PS, P0)
+    assert q == pytest.approx(2.848040234375e-3, rel=1e-13)
+    assert process_flow(FILL_1, PS, 0.5, max_flow, pc, cc, PS, P0) == 0.0  # source exhausted
 
 
 def test_command_is_clipped(flows):
@@ -345,6 +355,7 @@ def _jit_table(arrays):
         "pressure_factor": [(k, p, pc, PS, P0) for k in range(4) for p in pressures],
         "command_factor": [(k, u, cc) for k in range(4) for u in (0.0, 0.05, 0.1, 0.6, 1.0)],
         "chamber_flows": [(u, p, 3.3e5, max_flow, pc, cc, PS, P0) for u in commands for p in pressures],
+        "process_flow": [(k, p, u, max_flow, pc, cc, PS, P0) for k in range(4) for p in pressures for u in (0.0, 0.6)],
         "command_for_demand": [
             (d, 2.5e5, p, 1.3e-4, 2.9e-4, max_flow, pc, cc, PS, P0)
             for d in (-1e9, -40.0, -0.3, 0.0, 1e-7, 5.0, 60.0, math.inf)

@@ -92,3 +92,23 @@ def chamber_flow_from_pressure(
     if chamber == 1:
         return (v1 * pressure_rate + heat_ratio * area * velocity * pressure) / rrt
     return (v2 * pressure_rate - heat_ratio * area * velocity * pressure) / rrt
+
+
+@jit(inline=True)
+def pneumatic_force(pressure_1, pressure_2, area):
+    """A (p1 - p2), the pneumatic force that drives the piston in eq. (1). [N]
+
+    Works on scalars and, called from Python or jitted code, on arrays of equal shape.
+    """
+    return area * (pressure_1 - pressure_2)
+
+
+@jit(inline=True)
+def measured_friction(drive_force, acceleration, mass):
+    """f = F - M ydd: eq. (1) solved for the friction. [N]
+
+    ``drive_force`` is what drives the piston: ``A (p1 - p2)`` (:func:`pneumatic_force`) or a
+    load-cell force [N]; ``acceleration`` [m/s^2]; ``mass`` the moving mass M [kg]. Works on
+    scalars and on arrays of equal shape.
+    """
+    return drive_force - mass * acceleration

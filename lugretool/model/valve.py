@@ -76,6 +76,41 @@ def command_factor(process, command_magnitude, command_coefficients):
 
 
 @jit(inline=True)
+def process_flow(
+    process,
+    pressure,
+    command_magnitude,
+    max_flow,
+    pressure_coefficients,
+    command_coefficients,
+    supply_pressure,
+    atmospheric_pressure,
+):
+    """Flow magnitude of one process, qm = qmax fp(pb) max(fu(|ub|), 0), eq. (A.1). [kg/s]
+
+    Parameters
+    ----------
+    process : int
+        Index into :data:`PROCESSES`.
+    pressure : float
+        Absolute pressure of the chamber the process fills or exhausts. [Pa]
+    command_magnitude : float
+        |ub|. [-]
+    max_flow : array (4,)
+        Largest mass flow of each process. [kg/s]
+    pressure_coefficients, command_coefficients : array (4, 4)
+        Cubics fp and fu of each process.
+    supply_pressure, atmospheric_pressure : float
+        Ps and P0, absolute. [Pa]
+    """
+    return (
+        max_flow[process]
+        * pressure_factor(process, pressure, pressure_coefficients, supply_pressure, atmospheric_pressure)
+        * command_factor(process, command_magnitude, command_coefficients)
+    )
+
+
+@jit(inline=True)
 def chamber_flows(
     command,
     pressure_1,
@@ -109,27 +144,47 @@ def chamber_flows(
     ub = min(max(command, -1.0), 1.0)
     magnitude = abs(ub)
     if ub > 0.0:
-        q1 = (
-            max_flow[FILL_1]
-            * pressure_factor(FILL_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure)
-            * command_factor(FILL_1, magnitude, command_coefficients)
+        q1 = process_flow(
+            FILL_1,
+            pressure_1,
+            magnitude,
+            max_flow,
+            pressure_coefficients,
+            command_coefficients,
+            supply_pressure,
+            atmospheric_pressure,
         )
-        q2 = (
-            -max_flow[EXHAUST_2]
-            * pressure_factor(EXHAUST_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure)
-            * command_factor(EXHAUST_2, magnitude, command_coefficients)
+        q2 = -process_flow(
+            EXHAUST_2,
+            pressure_2,
+            magnitude,
+            max_flow,
+            pressure_coefficients,
+            command_coefficients,
+            supply_pressure,
+            atmospheric_pressure,
         )
         return q1, q2
     if ub < 0.0:
-        q1 = (
-            -max_flow[EXHAUST_1]
-            * pressure_factor(EXHAUST_1, pressure_1, pressure_coefficients, supply_pressure, atmospheric_pressure)
-            * command_factor(EXHAUST_1, magnitude, command_coefficients)
+        q1 = -process_flow(
+            EXHAUST_1,
+            pressure_1,
+            magnitude,
+            max_flow,
+            pressure_coefficients,
+            command_coefficients,
+            supply_pressure,
+            atmospheric_pressure,
         )
-        q2 = (
-            max_flow[FILL_2]
-            * pressure_factor(FILL_2, pressure_2, pressure_coefficients, supply_pressure, atmospheric_pressure)
-            * command_factor(FILL_2, magnitude, command_coefficients)
+        q2 = process_flow(
+            FILL_2,
+            pressure_2,
+            magnitude,
+            max_flow,
+            pressure_coefficients,
+            command_coefficients,
+            supply_pressure,
+            atmospheric_pressure,
         )
         return q1, q2
     return 0.0, 0.0

@@ -9,6 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from lugretool._io import atomic_write_text
+from lugretool.identify.levels import levels_trend
+from lugretool.identify.mapfit import FrictionFit, static_map
+from lugretool.identify.valve import cubic_values
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, save_figure
 
@@ -38,8 +41,6 @@ def _write_json(data: dict, path: Path) -> Path:
 
 def static_map_plot(identification, path: Path) -> Path:
     """Plateau means with their spread, the fitted map and the prior (the paper's Fig. 2)."""
-    from lugretool.identify.friction import FrictionFit, static_map
-
     plt = _pyplot()
     fit = identification.fit
     prior = identification.prior
@@ -111,8 +112,6 @@ def static_map_plot(identification, path: Path) -> Path:
 
 def residual_plot(identification, path: Path) -> Path:
     """Residuals (measured - fitted friction) against velocity."""
-    from lugretool.identify.friction import FrictionFit
-
     plt = _pyplot()
     fit = identification.fit
     fig, ax = plt.subplots(figsize=(7.5, 3.2))
@@ -244,8 +243,6 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
             for p in identification.plateaus
         ]
     if identification.levels:
-        from lugretool.identify.friction import levels_trend
-
         page.heading("Coulomb levels per direction")
         rows = [
             [
@@ -296,13 +293,13 @@ def valve_plot(identification, path: Path) -> Path:
         levels = np.array(p.commands)
         cmap = plt.get_cmap("viridis")
         grid = np.linspace(0.0, 1.0, 200)
-        fp = np.maximum(np.polyval(p.process.pressure_cubic, grid), 0.0)
+        fp = np.maximum(cubic_values(p.process.pressure_cubic, grid), 0.0)
         step = max(p.pb.size // 3000, 1)
         for k, level in enumerate(levels):
             color = cmap(k / max(len(levels) - 1, 1))
             sel = np.abs(np.round(p.command, 3) - level) < 5e-4
             ax.plot(p.pb[sel][::step], 1e3 * p.flow[sel][::step], ".", ms=1.5, color=color, alpha=0.5)
-            fu = max(float(np.polyval(p.process.command_cubic, level)), 0.0)
+            fu = max(float(cubic_values(p.process.command_cubic, level)), 0.0)
             ax.plot(grid, 1e3 * p.process.max_flow * fp * fu, "-", color=color, lw=1, label=f"|ub| = {level:g}")
         ax.set_title(f"{name}: qm = qmax fp(pb) fu(|ub|)", fontsize=9)
         ax.set_xlabel("normalized pressure pb")
@@ -312,8 +309,8 @@ def valve_plot(identification, path: Path) -> Path:
             ax.legend(fontsize=6, ncol=2)
         # fu: implied per-level value (median of q / (qmax fp)) against the cubic
         ugrid = np.linspace(0.0, 1.0, 200)
-        bx.plot(ugrid, np.polyval(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
-        fps = np.maximum(np.polyval(p.process.pressure_cubic, p.pb), 1e-9)
+        bx.plot(ugrid, cubic_values(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
+        fps = np.maximum(cubic_values(p.process.pressure_cubic, p.pb), 1e-9)
         implied = [
             float(np.median((p.flow / (p.process.max_flow * fps))[np.abs(np.round(p.command, 3) - level) < 5e-4]))
             for level in levels

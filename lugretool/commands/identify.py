@@ -1,0 +1,50 @@
+"""``lugretool identify friction`` and ``identify valve``: option checks that name the command
+line flags, then one library call each (:func:`lugretool.identify.friction.identify_friction`,
+:func:`lugretool.identify.valve.identify_valve`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from lugretool.errors import UsageError
+
+
+def _positive(flag: str, value: float | None, unit: str) -> None:
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
+
+
+def friction_command(logs: list[Path], mapping, **options: Any):
+    """Check the options of ``identify friction`` and run the identification.
+
+    ``options`` are the keyword arguments of
+    :func:`lugretool.identify.friction.identify_friction`. Returns its
+    :class:`~lugretool.identify.friction.FrictionIdentification`.
+    """
+    from lugretool.identify.friction import identify_friction
+
+    _positive("--mass", options.get("mass"), "kg")
+    _positive("--area", options.get("area"), "m^2")
+    _positive("--min-speed", options.get("min_speed"), "m/s")
+    _positive("--cutoff", options.get("cutoff"), "Hz")
+    if options.get("asymmetric") and options.get("offset"):
+        raise UsageError(
+            "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
+        )
+    return identify_friction(logs, mapping, **options)
+
+
+def valve_command(logs: list[Path], mapping, **options: Any):
+    """Check the options of ``identify valve`` and run the identification.
+
+    ``options`` are the keyword arguments of :func:`lugretool.identify.valve.identify_valve`.
+    """
+    from lugretool.identify.valve import identify_valve
+
+    _positive("--cutoff", options.get("cutoff"), "Hz")
+    _positive("--max-motion", options.get("max_motion"), "m")
+    if options.get("min_samples") is not None and options["min_samples"] < 1:
+        raise UsageError(f"--min-samples {options['min_samples']} must be at least 1")
+    return identify_valve(logs, mapping, **options)
