@@ -37,9 +37,12 @@ _Report = Annotated[
 ]
 _Plant = Annotated[
     Path | None,
-    typer.Option(help="base plant file for the values not identified, when the logs carry no parameters"),
+    typer.Option(
+        help="base plant file: every value not identified is kept from it (before the log's own "
+        "parameters and the preset); values it marks identified stay marked"
+    ),
 ]
-_Preset = Annotated[str, typer.Option(help="base preset when neither the logs nor --plant give one")]
+_Preset = Annotated[str, typer.Option(help="base preset when neither --plant nor the logs give the parameters")]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -112,6 +115,14 @@ def friction(
         float | None,
         typer.Option(help="zero-phase filter cutoff of the derivatives in Hz (plateau 20, idim 10)"),
     ] = None,
+    keep_undetermined: Annotated[
+        bool,
+        typer.Option(
+            "--keep-undetermined",
+            help="write the plant file even when the data do not determine some parameters; "
+            "those keep the base values (default: exit 1 naming them)",
+        ),
+    ] = False,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
@@ -137,6 +148,7 @@ def friction(
         drive=drive,
         min_speed=min_speed,
         cutoff=cutoff,
+        keep_undetermined=keep_undetermined,
     )
     _print(result)
 

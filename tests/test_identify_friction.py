@@ -25,6 +25,7 @@ import pytest
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.friction import (
+    UndeterminedError,
     coulomb_levels,
     detect_plateaus,
     fit_inverse_dynamics,
@@ -223,12 +224,18 @@ def test_explicit_segments(tmp_path):
     # the friction-sweep scenario's plateaus at 0.2 and 0.35 m/s (its segments, settled part)
     segments = tmp_path / "segments.csv"
     segments.write_text("start [s],stop [s],log\n21.6,23.8,log.mcap\n25.6,27.8,0\n29.7,30.5,0\n32.3,33.2,0\n")
-    r = identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments)
+    # all above 2 vs: the plateaus cannot determine Fs and vs, so nothing is written ...
+    with pytest.raises(UndeterminedError, match=r"static_friction, stribeck_velocity .*add plateaus between 0.5 vs"):
+        identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments)
+    assert not (tmp_path / "p.toml").exists()
+    # ... unless asked to keep the base values of those: Coulomb and viscous from four plateaus
+    r = identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments, keep_undetermined=True)
     assert len(r.plateaus) == 4
-    # all above 2 vs: Stribeck part kept, Coulomb and viscous from four plateaus
     assert r.friction.stribeck_velocity == TRUTH.stribeck_velocity
     assert r.friction.coulomb_friction == pytest.approx(64.3, rel=0.02)
     assert any("Stribeck" in w for w in r.warnings)
+    assert any(w.startswith("stribeck_velocity is not determined") and "kept the base value" in w for w in r.warnings)
+    assert "Not determined by the data (base value kept): static_friction, stribeck_velocity" in r.out.read_text()
 
 
 # ------------------------------------------------------------------------------ inverse dynamics
@@ -268,22 +275,19 @@ def test_inverse_dynamics_on_zillen_agrees_with_the_levels(tmp_path):
         drive="force+pneumatic",
         area=ZILLEN_AREA,
         mass=0.1,
-        out=tmp_path / "z.toml",
-    )
-    # mean of the upstream levels: (5.813 + 3.358) / 2 = 4.5855 N
-    assert r.friction.coulomb_friction == pytest.approx(4.5855, rel=0.05)
-    # with an offset term, the offset takes the asymmetry (5.813 - 3.358) / 2 = 1.2275 N
-    r = identify_friction(
-        [ZILLEN / "O-ring257_1bar.csv"],
-        ZILLEN / "mapping.toml",
-        method="idim",
-        drive="force+pneumatic",
-        area=ZILLEN_AREA,
-        mass=0.1,
         offset=True,
         out=tmp_path / "z.toml",
     )
+    # the levels are the whole friction at the test speed: Fc + Fv |v| at the median speed
+    # (14 mm/s) is the mean of the upstream levels, (5.813 + 3.358) / 2 = 4.5855 N
+    speed = float(np.median(np.abs(r.fit.velocity)))
+    assert r.friction.coulomb_friction + r.friction.sigma2 * speed == pytest.approx(4.5855, rel=0.05)
+    # and the offset takes the asymmetry (5.813 - 3.358) / 2 = 1.2275 N
     assert r.fit.offset == pytest.approx(1.2275, rel=0.10)
+    # area and mass given for this identification are written to the plant file
+    written = load_setup(r.out)
+    assert (written.plant.cylinder.area, written.plant.cylinder.moving_mass) == (ZILLEN_AREA, 0.1)
+    assert "Geometry: cylinder.moving_mass given" in r.out.read_text()
 
 
 def test_inverse_dynamics_needs_both_directions():

@@ -8,12 +8,24 @@ import math
 from pathlib import Path
 from typing import Any
 
-from lugretool.errors import UsageError
+from lugretool.errors import IdentificationError, UsageError
 
 
 def _positive(flag: str, value: float | None, unit: str) -> None:
     if value is not None and not (value > 0 and math.isfinite(value)):
         raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
+
+
+def _stated_units(call, *args, **options):
+    """Run ``call``; a channel whose unit the tool will not guess gets the flag that states it."""
+    from lugretool.identify.plantfile import UnitGuessError
+
+    try:
+        return call(*args, **options)
+    except UnitGuessError as err:
+        raise UnitGuessError(
+            err.channel, err.unit, f"{err} (on the command line: --unit {err.channel}={err.unit})"
+        ) from None
 
 
 def friction_command(logs: list[Path], mapping, **options: Any):
@@ -33,7 +45,13 @@ def friction_command(logs: list[Path], mapping, **options: Any):
         raise UsageError(
             "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
         )
-    return identify_friction(logs, mapping, **options)
+    from lugretool.identify.friction import UndeterminedError
+
+    try:
+        return _stated_units(identify_friction, logs, mapping, **options)
+    except UndeterminedError as err:
+        text = str(err).replace("keep_undetermined writes", "--keep-undetermined writes")
+        raise IdentificationError(text) from None
 
 
 def valve_command(logs: list[Path], mapping, **options: Any):
@@ -47,4 +65,4 @@ def valve_command(logs: list[Path], mapping, **options: Any):
     _positive("--max-motion", options.get("max_motion"), "m")
     if options.get("min_samples") is not None and options["min_samples"] < 1:
         raise UsageError(f"--min-samples {options['min_samples']} must be at least 1")
-    return identify_valve(logs, mapping, **options)
+    return _stated_units(identify_valve, logs, mapping, **options)

@@ -117,7 +117,8 @@ def matlab_decimate(values: np.ndarray, factor: int) -> np.ndarray:
 
     The signal is low-passed forward and backward by an 8th-order Chebyshev type I filter
     (0.05 dB ripple) with its edge at ``0.8 / factor`` of the Nyquist frequency (the filter of
-    :func:`scipy.signal.decimate` with ``ftype="iir"``), then every ``factor``-th sample is kept
+    :func:`scipy.signal.decimate` with ``ftype="iir"``, here in second-order sections so that
+    large factors stay stable; 24 samples of odd extension at each end), then every ``factor``-th sample is kept
     so that the last one is: MATLAB keeps samples ``nbeg, nbeg + r, ...`` (1-based) with
     ``nbeg = r - (r ceil(n / r) - n)``.
     """
@@ -127,11 +128,11 @@ def matlab_decimate(values: np.ndarray, factor: int) -> np.ndarray:
         raise IdentificationError(f"decimation factor {factor} must be >= 1")
     if r == 1:
         return y.copy()
-    b, a = signal.cheby1(8, 0.05, 0.8 / r)
-    padlen = 3 * (max(len(a), len(b)) - 1)
+    sos = signal.cheby1(8, 0.05, 0.8 / r, output="sos")  # sections: stable for any factor
+    padlen = 3 * 8
     if y.size <= padlen:
         raise IdentificationError(f"{y.size} samples are too few to decimate by {r} (need more than {padlen})")
-    filtered = signal.filtfilt(b, a, y, padlen=padlen)
+    filtered = signal.sosfiltfilt(sos, y, padlen=padlen)
     n = y.size
     first = r - (r * -(-n // r) - n) - 1  # 0-based
     return filtered[first::r]

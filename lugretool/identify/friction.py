@@ -42,10 +42,27 @@ from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, 
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, fit_inverse_dynamics
 from lugretool.identify.levels import CoulombLevels, coulomb_levels, levels_trend
-from lugretool.identify.mapfit import LOSSES, MAP_PARAMETERS, FrictionFit, check_loss, fit_static_friction, static_map
-from lugretool.identify.plantfile import base_setup, plant_sources, read_logs, source_names, write_plant
-from lugretool.identify.plateau import Plateau, detect_plateaus, plateaus_of_log
-from lugretool.identify.results import Estimate, FitResult
+from lugretool.identify.mapfit import (
+    LOSSES,
+    MAP_HINTS,
+    MAP_PARAMETERS,
+    FrictionFit,
+    check_loss,
+    fit_static_friction,
+    static_map,
+    stribeck_hint,
+)
+from lugretool.identify.plantfile import (
+    Base,
+    base_lines,
+    base_setup,
+    plant_sources,
+    read_logs,
+    source_names,
+    write_plant,
+)
+from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log
+from lugretool.identify.results import Estimate, FitResult, judged
 from lugretool.params import Friction, Setup
 
 __all__ = [
@@ -60,6 +77,7 @@ __all__ = [
     "FrictionIdentification",
     "InverseDynamicsFit",
     "Plateau",
+    "UndeterminedError",
     "coulomb_levels",
     "detect_plateaus",
     "drive_force",
@@ -90,6 +108,8 @@ class FrictionIdentification:
     #: detected but not steady enough (left out of the fit), each with its reason
     rejected: list[Plateau] = field(default_factory=list)
     levels: list[CoulombLevels] = field(default_factory=list)
+    #: (source, time [s], velocity [m/s]) of each log the plateaus came from
+    traces: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)
     mass: float = math.nan  #: moving mass used (or fitted by idim) [kg]
     area: float = math.nan  #: piston area used [m^2]
     drive: str = ""
@@ -98,19 +118,24 @@ class FrictionIdentification:
     out: Path | None = None
     #: the friction record of the base setup (start values and fall-backs)
     prior: Friction | None = None
+    #: the base the identification started from
+    base_record: Base | None = None
+    #: whether ``mass`` was identified (idim) rather than given or kept
+    mass_identified: bool = False
 
     @property
     def friction(self) -> Friction:
         return self.setup.plant.friction
 
     def summary(self) -> str:
-        lines = []
+        lines = [f"base: {self.base} (every value not identified)"]
         if self.fit is not None:
             for e in self.fit.estimates:
                 if e.identified:
                     lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
                 else:
-                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified: prior kept)")
+                    why = f": {e.reason}" if e.reason else ""
+                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified{why}; base value kept)")
             lines.append(
                 f"R^2 = {self.fit.r_squared:.6f}, condition number "
                 f"{self.fit.condition_number:.3g}, rms residual "
@@ -122,6 +147,8 @@ class FrictionIdentification:
             )
         if len(self.levels) > 1:
             lines.append(levels_trend(self.levels))
+        if self.mass_identified:
+            lines.append(f"moving mass {self.mass:.6g} kg identified (written to the plant file)")
         return "\n".join(lines)
 
 
@@ -208,12 +235,15 @@ def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _O
             cutoff=20.0 if o.cutoff is None else o.cutoff,
             max_variation=o.max_variation,
             rejected=result.rejected,
+            trace=result.traces,
         )
+    if not explicit:
+        result.plateaus, outliers = friction_outliers(result.plateaus, prior)
+        result.rejected += outliers
     if result.rejected:
         result.warnings.append(
-            f"left out {len(result.rejected)} unsteady plateau(s) (velocity varying by more "
-            f"than {100 * o.max_variation:g} % of its mean: stick-slip?) at "
-            + ", ".join(f"{p.velocity:.4g} m/s" for p in result.rejected)
+            f"left out {len(result.rejected)} unsteady plateau(s): "
+            + "; ".join(f"{p.velocity:.4g} m/s at {p.t_start:.2f} s ({p.reason})" for p in result.rejected)
         )
     result.drive = drive_force(logs[0], result.area, o.drive, atmospheric_pressure=p0)[1]
     if not result.plateaus:
@@ -256,6 +286,7 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
     )
     result.fit = fit
     result.mass = fit.mass
+    result.mass_identified = o.mass is None
     result.warnings += list(fit.warnings)
     result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
 
@@ -329,8 +360,9 @@ def identify_friction(
     settle: float = 0.3,
     tolerance: float = 0.04,
     cutoff: float | None = None,
-    max_variation: float = 0.15,
+    max_variation: float = 0.06,
     drop: int = 15,
+    keep_undetermined: bool = False,
 ) -> FrictionIdentification:
     """Identify friction from bench logs and write a plant parameter file (and a report).
 
@@ -350,7 +382,8 @@ def identify_friction(
     report : path, optional
         Directory for the report (Markdown, HTML, PNG plots, JSON).
     plant_file : path, optional
-        Base plant when the logs carry no parameters of their own.
+        Base plant: its values are kept where nothing is identified (it takes precedence over
+        the parameters a log carries, which take precedence over ``preset_name``).
     segments : path or list, optional
         Explicit plateaus: a CSV (``start``, ``stop`` [s], optional ``log``) or a list of
         (start, stop) [s] for the first log, or a dict {log index: [(start, stop), ...]}.
@@ -361,11 +394,25 @@ def identify_friction(
         What drives the piston: see :func:`lugretool.identify.drive.drive_force`.
     min_speed, min_duration, settle, tolerance, max_variation : float
         Plateau detection (see :func:`detect_plateaus` and :func:`plateaus_of_log`); min_speed
-        [m/s] also bounds the samples of ``idim``.
+        [m/s] also bounds the samples of ``idim``. Detected plateaus whose velocity ripple
+        exceeds ``max_variation`` (6 % of the mean; stick-slip) or whose friction is an outlier
+        against the others (:func:`lugretool.identify.plateau.friction_outliers`) are left out
+        and listed in ``rejected`` with their reasons.
     cutoff : float, optional
         Zero-phase filter cutoff [Hz] for the derivatives (plateau: 20, idim: 10).
     drop : int
         Samples dropped at the start of each log by ``levels``.
+    keep_undetermined : bool
+        When the data do not determine a parameter the method identifies (see
+        :func:`lugretool.identify.results.judged`), write the rest and keep the base's value
+        of it (with a warning) instead of raising :class:`UndeterminedError`.
+
+    Raises
+    ------
+    UndeterminedError
+        A parameter is not determined by the data and ``keep_undetermined`` is False; the
+        message names it, why, and what data would determine it. Nothing is written but the
+        report.
     """
     if method not in METHODS:
         raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
@@ -375,16 +422,32 @@ def identify_friction(
     if not logs_given:
         raise UsageError("give at least one log")
     logs, notes = read_logs(logs_given, mapping)
-    setup, base_text, more = base_setup(logs, plant_file, preset_name)
+    base, more = base_setup(logs, plant_file, preset_name)
     notes += more
+    setup = base.setup
     cyl = setup.plant.cylinder
     m = cyl.moving_mass if mass is None else float(mass)
     a_ = cyl.area if area is None else float(area)
     for name, value, unit in (("mass", m, "kg"), ("area", a_, "m^2")):
         if not (value > 0 and math.isfinite(value)):
             raise UsageError(f"{name} {value:g} {unit} must be a positive number")
+    if base.kind == "preset" and (mass is None or area is None):
+        given = [n for n, v in (("moving mass", mass), ("piston area", area)) if v is None]
+        notes.append(
+            f"the logs carry no parameters and no plant file is given: the {' and the '.join(given)} "
+            f"come from the {base.description} ({cyl.moving_mass:g} kg, {cyl.area:g} m^2)"
+        )
     result = FrictionIdentification(
-        method, logs_given, base_text, setup, None, mass=m, area=a_, warnings=notes, prior=setup.plant.friction
+        method,
+        logs_given,
+        base.description,
+        setup,
+        None,
+        mass=m,
+        area=a_,
+        warnings=notes,
+        prior=setup.plant.friction,
+        base_record=base,
     )
     options = _Options(
         asymmetric,
@@ -402,6 +465,16 @@ def identify_friction(
         drop,
     )
     IDENTIFIERS[method](result, logs, logs_given, options)
+    undetermined = _judge(result)
+    if undetermined and not keep_undetermined:
+        if report is not None:
+            from lugretool.report.identifyreport import write_friction_report
+
+            result.files += write_friction_report(result, Path(report))
+        raise UndeterminedError(undetermined, source_names(logs_given), report)
+    if undetermined:
+        _keep_priors(result, undetermined)
+    _apply_geometry(result, mass, area)
     if out is not None:
         result.files.append(write_plant(result.setup, out, _header(result), _sources(result)))
         result.out = Path(out)
@@ -412,6 +485,81 @@ def identify_friction(
     return result
 
 
+class UndeterminedError(IdentificationError):
+    """The data do not determine parameters the method identifies; ``.estimates`` lists them."""
+
+    def __init__(self, estimates: Sequence[Estimate], names: str, report=None):
+        self.estimates = tuple(estimates)
+        parts = [f"{e.label}: {e.reason}; {e.hint}" if e.hint else f"{e.label}: {e.reason}" for e in self.estimates]
+        text = (
+            f"{names}: the data do not determine {', '.join(e.label for e in self.estimates)} ("
+            + "; ".join(parts)
+            + "); no plant file written"
+            + (f" (report in {report})" if report is not None else "")
+            + "; keep_undetermined writes the rest and keeps the base values of these"
+        )
+        super().__init__(text)
+
+
+#: the parameters each method identifies, and what data determine them
+_JUDGED = {
+    "plateau": MAP_PARAMETERS,
+    "idim": ("coulomb_friction", "sigma2", "mass"),
+}
+_IDIM_HINTS = {
+    "coulomb_friction": "move in both directions at several steady speeds",
+    "sigma2": "move over a wider range of speeds (the viscous slope needs slow and fast motion)",
+    "mass": "excite the inertia: add accelerations (steps, or a sine sweep) or give the mass",
+}
+
+
+def _judge(result: FrictionIdentification) -> list[Estimate]:
+    """Mark what the data do not determine; return those estimates."""
+    fit = result.fit
+    if fit is None or result.method not in _JUDGED:
+        return []
+    names = _JUDGED[result.method]
+    if result.method == "plateau":
+        assert result.prior is not None
+        hints = {**MAP_HINTS, "static_friction": stribeck_hint(result.prior.stribeck_velocity)}
+        hints["stribeck_velocity"] = hints["static_friction"]
+    else:
+        hints = _IDIM_HINTS
+    estimates = judged(fit, names, hints)
+    result.fit = dataclasses.replace(fit, estimates=estimates)
+    return [e for e in estimates if e.name in names and not e.identified and e.reason]
+
+
+def _keep_priors(result: FrictionIdentification, undetermined: list[Estimate]) -> None:
+    """Write the base values of the undetermined parameters, and say so."""
+    prior = result.prior
+    assert prior is not None
+    friction = result.setup.plant.friction
+    changes = {e.name: getattr(prior, e.name) for e in undetermined if e.name in MAP_PARAMETERS}
+    values = {k: changes.get(k, getattr(friction, k)) for k in MAP_PARAMETERS}
+    values["static_friction"] = max(values["static_friction"], values["coulomb_friction"])
+    friction = dataclasses.replace(friction, **values)
+    result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, friction=friction))
+    if any(e.name == "mass" for e in undetermined):
+        result.mass = result.setup.plant.cylinder.moving_mass
+        result.mass_identified = False
+    for e in undetermined:
+        result.warnings.append(f"{e.label} is not determined ({e.reason}): kept the base value; {e.hint}")
+
+
+def _apply_geometry(result: FrictionIdentification, mass: float | None, area: float | None) -> None:
+    """Write the moving mass and the piston area used (given, or the idim mass) into the setup."""
+    cylinder = result.setup.plant.cylinder
+    changes = {}
+    if mass is not None or result.mass_identified:
+        changes["moving_mass"] = float(result.mass)
+    if area is not None:
+        changes["area"] = float(result.area)
+    if changes:
+        cylinder = dataclasses.replace(cylinder, **changes)
+        result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, cylinder=cylinder))
+
+
 def _header(result: FrictionIdentification) -> str:
     lines = [
         f"Plant identified by lugretool identify friction --method {result.method}",
@@ -419,33 +567,61 @@ def _header(result: FrictionIdentification) -> str:
     ]
     if result.fit is not None:
         ided = [e.label for e in result.fit.estimates if e.identified and e.name in MAP_PARAMETERS]
-        kept = [e.label for e in result.fit.estimates if not e.identified]
+        kept = [e.label for e in result.fit.estimates if not e.identified and e.name != "offset"]
         lines.append(f"Identified: {', '.join(ided) or 'none'} (friction group).")
         if kept:
-            lines.append(f"Not determined by the data (prior kept): {', '.join(kept)}.")
+            lines.append(f"Not determined by the data (base value kept): {', '.join(kept)}.")
         if isinstance(result.fit, FrictionFit) and len(result.fit.branches) == 2:
             lines.append("Branches fitted separately; the file holds their mean.")
         if result.fit.offset:
             lines.append(f"Force offset {result.fit.offset:.4g} N identified (not a model parameter, not written).")
     if result.levels:
         lines.append("Identified: friction.coulomb_friction (mean Coulomb level).")
-    lines.append(f"Base (every other value: sigma0, sigma1, kv, cylinder, air, valve, sensors): {result.base}.")
+    geometry = _geometry_sources(result)
+    if geometry:
+        lines.append("Geometry: " + "; ".join(f"{k} {v}" for k, v in geometry.items()) + ".")
+    if result.base_record is not None:
+        lines += base_lines(result.base_record)
+    lines.append(f"Base (every other value): {result.base}.")
     return "\n".join(lines)
+
+
+def _geometry_sources(result: FrictionIdentification) -> dict[str, str]:
+    out = {}
+    base = result.base_record.setup.plant.cylinder if result.base_record is not None else None
+    cylinder = result.setup.plant.cylinder
+    if result.mass_identified:
+        e = result.fit.estimate("mass") if result.fit is not None else None
+        ci = f", 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}" if e is not None else ""
+        out["cylinder.moving_mass"] = f"identified, idim{ci}, from {source_names(result.sources)}"
+    elif base is not None and cylinder.moving_mass != base.moving_mass:
+        out["cylinder.moving_mass"] = "given for this identification"
+    if base is not None and cylinder.area != base.area:
+        out["cylinder.area"] = "given for this identification"
+    return out
 
 
 def _sources(result: FrictionIdentification) -> dict[str, str]:
     names = source_names(result.sources)
+    base = result.base_record
+    earlier = base.sources if base is not None else {}
     changed: dict[str, str] = {}
+
+    def kept(key: str, text: str) -> None:
+        if key not in earlier:  # a value an earlier step identified keeps its source
+            changed[key] = text
+
     if result.fit is not None:
         for e in result.fit.estimates:
             key = f"friction.{e.name}"
             if e.name in MAP_PARAMETERS and e.identified:
                 changed[key] = f"identified, {result.method}, 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}, from {names}"
             elif e.name in MAP_PARAMETERS:
-                changed[key] = f"not determined by {names}: kept from the base"
+                kept(key, f"not determined by {names}: kept from the base")
         if isinstance(result.fit, InverseDynamicsFit):
-            changed["friction.static_friction"] = "not identified by idim: kept from the base"
-            changed["friction.stribeck_velocity"] = "not identified by idim: kept from the base"
+            kept("friction.static_friction", "not identified by idim: kept from the base")
+            kept("friction.stribeck_velocity", "not identified by idim: kept from the base")
     if result.levels:
         changed["friction.coulomb_friction"] = f"identified, mean Coulomb level of {names}"
-    return plant_sources(result.setup, changed)
+    changed.update(_geometry_sources(result))
+    return plant_sources(result.setup, changed, base)

@@ -1,13 +1,15 @@
 """Inverse-dynamics identification (IDIM-LS): linear least squares over all samples.
 
-``drive = M a + Fv v + Fc sign(v) + F0`` with the derivatives of a zero-phase Butterworth
-filter, parallel decimation, and samples below a speed threshold left out
-(:func:`fit_inverse_dynamics`).
+``drive = M a + Fv v + Fc sign(v) + F0`` to the recipe published with the EMPS benchmark
+(:func:`fit_inverse_dynamics`): Butterworth filter forward and backward, central differences,
+parallel decimation of the columns and the force, least squares.
 
 References
 ----------
 .. [1] M. Gautier, "Dynamic identification of robots with power model", Proc. IEEE ICRA 1997
    (inverse dynamics, filtering and parallel decimation of the identification model).
+.. [2] A. Janot, M. Gautier, M. Brunot, "Data set and reference models of EMPS", Workshop on
+   Nonlinear System Identification Benchmarks, 2019 (EMPS_Description.pdf, Script_IDIM_LS.m).
 """
 
 from __future__ import annotations
@@ -20,9 +22,10 @@ from typing import Any
 import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
-from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.identify.derivatives import matlab_decimate, published_idim_columns, sample_rate
 from lugretool.identify.results import UNITS, Estimate, FitResult, t95
 from lugretool.params import Friction
+from lugretool.scores import relative_error
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -35,6 +38,8 @@ class InverseDynamicsFit(FitResult):
     """
 
     mass: float
+    #: 100 ||y - X b|| / ||y|| of the decimated force y (the benchmark's figure) [%]
+    relative_error: float
     samples: int
     cutoff: float
     decimation: int
@@ -49,6 +54,7 @@ class InverseDynamicsFit(FitResult):
     def _extra(self) -> dict[str, Any]:
         return {
             "mass": self.mass,
+            "relative_error": self.relative_error,
             "samples": self.samples,
             "cutoff": self.cutoff,
             "decimation": self.decimation,
@@ -81,19 +87,21 @@ def fit_inverse_dynamics(
     mass: float | None = None,
     offset: bool = True,
     asymmetric: bool = False,
-    cutoff: float = 10.0,
+    cutoff: float | None = None,
     decimation: int | None = None,
     min_speed: float | None = None,
+    order: int = 4,
+    border: int = 50,
 ) -> InverseDynamicsFit:
-    """Inverse-dynamics identification: ``drive = M a + Fv v + Fc sign(v) + F0``.
+    """Inverse-dynamics identification, IDIM-LS: ``drive = M a + Fv v + Fc sign(v) + F0``.
 
     Parameters
     ----------
-    time : array
-        Sample times. [s]
-    position : array
+    time : array or list of arrays
+        Sample times, one array per record (each record is filtered on its own). [s]
+    position : array or list of arrays
         Measured position. [m]
-    drive : array
+    drive : array or list of arrays
         Force that drives the axis (e.g. ``A (p1 - p2)`` or a load cell). [N]
     prior : Friction
         Supplies what the model does not identify (vs, sigma0, sigma1, kv, model kind).
@@ -102,86 +110,102 @@ def fit_inverse_dynamics(
     offset : bool
         Fit a constant force offset F0. [N]
     asymmetric : bool
-        Separate Coulomb levels Fc+ and Fc- (the record holds their mean).
-    cutoff : float
-        Cutoff of the zero-phase Butterworth filter applied to the position and, identically,
-        to the drive force. [Hz]
+        Separate viscous and Coulomb friction per direction, Fv+, Fc+, Fv-, Fc- (the record
+        holds the means of both directions).
+    cutoff : float, optional
+        Cutoff of the Butterworth filter on the position (default: a tenth of the sample rate,
+        the published 100 Hz at 1 kHz). [Hz]
     decimation : int, optional
-        Keep every n-th filtered sample (default: down to about 5 x ``cutoff``).
+        Decimation factor of the columns and the force (default: ``round(rate / cutoff)``, the
+        published 10 at 1 kHz).
     min_speed : float, optional
-        Samples slower than this are left out (sign(v) undefined; stiction). Default:
-        max(2 % of the largest speed, 1e-3 m/s). [m/s]
+        Rows slower than this (after decimation) are left out. Default: none, as published. [m/s]
+    order : int
+        Order of the Butterworth filter (the published 4).
+    border : int
+        Samples dropped at the start of each record (the published 50).
 
     Notes
     -----
-    Gautier's IDIM-LS: the observation matrix and the force are filtered by the same zero-phase
-    low-pass and decimated in parallel, so the linear model is unchanged; ordinary least
-    squares then gives the estimates, ``s^2 (X^T X)^-1`` their covariance (standard errors,
-    95 % intervals with the t quantile), ``R^2`` and the condition number of ``X`` with columns
-    scaled to unit norm.
+    The recipe published with the EMPS benchmark (Janot, Gautier, Brunot 2019,
+    ``Script_IDIM_LS.m``): the position is filtered forward and backward by a Butterworth
+    low-pass (:func:`lugretool.identify.derivatives.butterworth_filtfilt`), differentiated by
+    central differences; each column of the observation matrix ``[a, v, sign(v), 1]`` and the
+    force are decimated in parallel as MATLAB's ``decimate`` does
+    (:func:`lugretool.identify.derivatives.matlab_decimate`), so the linear model is
+    unchanged; ordinary least squares then gives the estimates, ``s^2 (X^T X)^-1`` their
+    covariance (95 % intervals with the t quantile), ``R^2``, the relative error
+    ``100 ||y - X b|| / ||y||`` and the condition number of ``X`` with columns scaled to unit
+    norm.
     """
     if offset and asymmetric:
         raise UsageError(
             "an offset cannot be identified with separate Coulomb levels (asymmetric): they are confounded"
         )
-    pieces = _pieces(time, position, drive)
-    rows_v, rows_a, rows_d = [], [], []
-    decimation_used = 1
-    for t, y, d in pieces:
+    rows_v, rows_a, rows_y = [], [], []
+    rows_x: list[np.ndarray] = []
+    used_cutoff, used_step = math.nan, 1
+    for t, y, d in _pieces(time, position, drive):
         rate = sample_rate(t)
-        _, v, a = zero_phase_derivatives(t, y, cutoff)
-        df = zero_phase_lowpass(d, cutoff, rate)
-        step = decimation
-        if step is None:
-            step = max(int(rate // (5.0 * min(cutoff, 0.45 * 0.5 * rate))), 1)
+        fc = 0.1 * rate if cutoff is None else float(cutoff)
+        step = max(int(round(rate / fc)), 1) if decimation is None else int(decimation)
         if step < 1:
             raise UsageError(f"decimation {step} must be >= 1")
-        rows_v.append(v[::step])
-        rows_a.append(a[::step])
-        rows_d.append(df[::step])
-        decimation_used = step
-    v, a, df = np.concatenate(rows_v), np.concatenate(rows_a), np.concatenate(rows_d)
-    if min_speed is None:
-        min_speed = max(0.02 * float(np.max(np.abs(v))), 1e-3)
-    keep = np.abs(v) > min_speed
-    if keep.sum() < 20:
-        raise IdentificationError(
-            f"only {int(keep.sum())} samples faster than {min_speed:g} m/s: the axis barely moves"
-        )
-    v, a, df = v[keep], a[keep], df[keep]
-    return _least_squares_fit(v, a, df, prior, mass, offset, asymmetric, cutoff, decimation_used)
+        _, v, a, keep = published_idim_columns(y, rate, fc, order, border)
+        columns = _columns(v, a, asymmetric, offset)
+        rows_x.append(np.column_stack([matlab_decimate(c, step) for c in columns]))
+        rows_v.append(matlab_decimate(v, step))
+        rows_a.append(matlab_decimate(a, step))
+        rows_y.append(matlab_decimate(d[keep], step))
+        used_cutoff, used_step = fc, step
+    x = np.concatenate(rows_x)
+    v, a, target = np.concatenate(rows_v), np.concatenate(rows_a), np.concatenate(rows_y)
+    if min_speed is not None:
+        fast = np.abs(v) > min_speed
+        if fast.sum() < 20:
+            raise IdentificationError(
+                f"only {int(fast.sum())} samples faster than {min_speed:g} m/s: the axis barely moves"
+            )
+        x, v, a, target = x[fast], v[fast], a[fast], target[fast]
+    return _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step)
 
 
-def _regressors(v, a, target, mass, offset, asymmetric) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """Names, observation matrix and target of the linear model."""
+def _columns(v: np.ndarray, a: np.ndarray, asymmetric: bool, offset: bool) -> list[np.ndarray]:
+    """Undecimated columns [a, v, sign(v)] (or [a, v+, 1+, v-, -1-] for separate directions),
+    and a column of ones for the offset. The ones are decimated like every other column: the
+    decimation filter's gain at 0 Hz (0.9886 for the published Chebyshev filter, its ripple
+    applied twice) then scales the column as it scales the force, and the offset comes out in
+    newtons."""
+    if asymmetric:
+        pos, neg = (v > 0).astype(float), (v < 0).astype(float)
+        cols = [a, v * pos, pos, v * neg, -neg]
+    else:
+        cols = [a, v, np.sign(v)]
+    return cols + ([np.ones_like(v)] if offset else [])
+
+
+def _least_squares_fit(x_all, v, a, target, prior, mass, offset, asymmetric, cutoff, decimation) -> InverseDynamicsFit:
+    """Ordinary least squares on the decimated columns ``x_all`` (acceleration first)."""
     if not (np.any(v > 0) and np.any(v < 0)):
         raise IdentificationError(
             "the axis moves in one direction only: Coulomb friction and "
             "a force offset cannot be separated; move both ways"
         )
-    names, cols = [], []
-    target = np.asarray(target, float).copy()
+    names = (
+        ["viscous+", "coulomb_friction+", "viscous-", "coulomb_friction-"]
+        if asymmetric
+        else ["viscous", "coulomb_friction"]
+    )
+    cols = [x_all[:, i] for i in range(1, x_all.shape[1])]
+    y = np.asarray(target, float)
     if mass is None:
-        names.append("mass")
-        cols.append(a)
+        names.insert(0, "mass")
+        cols.insert(0, x_all[:, 0])
     else:
-        target = target - mass * a
-    names.append("viscous")
-    cols.append(v)
-    if asymmetric:
-        names += ["coulomb_friction+", "coulomb_friction-"]
-        cols += [(v > 0).astype(float), -(v < 0).astype(float)]
-    else:
-        names.append("coulomb_friction")
-        cols.append(np.sign(v))
+        target = y - mass * x_all[:, 0]
     if offset:
         names.append("offset")
-        cols.append(np.ones_like(v))
-    return names, np.column_stack(cols), target
-
-
-def _least_squares_fit(v, a, drive, prior, mass, offset, asymmetric, cutoff, decimation) -> InverseDynamicsFit:
-    names, x, target = _regressors(v, a, drive, mass, offset, asymmetric)
+    x = np.column_stack(cols)
     coef, *_ = np.linalg.lstsq(x, target, rcond=None)
     fitted = x @ coef
     res = target - fitted
@@ -195,6 +219,7 @@ def _least_squares_fit(v, a, drive, prior, mass, offset, asymmetric, cutoff, dec
     cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
     ss_tot = float(np.sum((target - target.mean()) ** 2))
     r2 = 1.0 - float(res @ res) / ss_tot if ss_tot > 0 else math.nan
+    rel = relative_error(y, y - res)
     est = []
     values = dict(zip(names, coef.tolist(), strict=True))
     for i, name in enumerate(names):
@@ -223,9 +248,9 @@ def _least_squares_fit(v, a, drive, prior, mass, offset, asymmetric, cutoff, dec
         )
     if asymmetric:
         fc = 0.5 * (values["coulomb_friction+"] + values["coulomb_friction-"])
+        fv = 0.5 * (values["viscous+"] + values["viscous-"])
     else:
-        fc = values["coulomb_friction"]
-    fv = values["viscous"]
+        fc, fv = values["coulomb_friction"], values["viscous"]
     if fc <= 0 or fv < 0:
         raise IdentificationError(
             f"inverse dynamics gives Fc = {fc:.4g} N, Fv = {fv:.4g} N s/m: not a friction "
@@ -245,6 +270,7 @@ def _least_squares_fit(v, a, drive, prior, mass, offset, asymmetric, cutoff, dec
         mass=float(fitted_mass),
         offset=float(values.get("offset", 0.0)),
         r_squared=r2,
+        relative_error=rel,
         rms_residual=float(np.sqrt(np.mean(res**2))),
         condition_number=cond,
         samples=int(n),

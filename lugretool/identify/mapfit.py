@@ -110,6 +110,8 @@ class _Parametrization:
     offset: bool
     prior: Friction
     top_speed: float
+    #: why the hump is not free ("" when it is)
+    hump_reason: str = ""
 
     @property
     def names(self) -> list[str]:
@@ -139,9 +141,11 @@ class _Parametrization:
         return float(fc), float(dfs), float(vs), float(s2), off
 
 
-def _free_parameters(speeds: np.ndarray, n: int, prior: Friction, offset: bool, where: str, notes: list[str]) -> bool:
-    """Whether the plateaus can determine the Stribeck hump (vs and Fs); raises when not even
-    Coulomb and viscous friction are."""
+def _free_parameters(
+    speeds: np.ndarray, n: int, prior: Friction, offset: bool, where: str, notes: list[str]
+) -> tuple[bool, str]:
+    """Whether the plateaus can determine the Stribeck hump (vs and Fs), and why not; raises
+    when not even Coulomb and viscous friction are."""
     distinct = np.unique(np.round(speeds, 12)).size
     if distinct < 2:
         raise IdentificationError(
@@ -150,7 +154,9 @@ def _free_parameters(speeds: np.ndarray, n: int, prior: Friction, offset: bool, 
         )
     free_hump = bool(np.any(speeds < STRIBECK_REACH * prior.stribeck_velocity))
     n_free = (4 if free_hump else 2) + (1 if offset else 0)
+    why = ""
     if not free_hump:
+        why = f"no plateau{where} is slower than {STRIBECK_REACH:g} vs, where the Stribeck hump shows"
         notes.append(
             f"no plateau below {STRIBECK_REACH:g} x vs = {STRIBECK_REACH * prior.stribeck_velocity:g} "
             f"m/s{where} (slowest {speeds.min():.4g} m/s): the data cannot determine the Stribeck "
@@ -159,6 +165,7 @@ def _free_parameters(speeds: np.ndarray, n: int, prior: Friction, offset: bool, 
         )
     if distinct < n_free - (1 if offset else 0) or n < n_free:
         if free_hump:
+            why = f"only {distinct} distinct plateau speeds{where} for the 4 map parameters"
             notes.append(
                 f"only {distinct} distinct plateau speeds{where} for 4 map parameters: the "
                 f"Stribeck velocity vs and Fs cannot be separated; kept the prior values "
@@ -168,7 +175,7 @@ def _free_parameters(speeds: np.ndarray, n: int, prior: Friction, offset: bool, 
             n_free = 2 + (1 if offset else 0)
         if n < n_free:
             raise IdentificationError(f"{n} plateaus{where} for {n_free} parameters")
-    return free_hump
+    return free_hump, why
 
 
 def _start_values(v: np.ndarray, f: np.ndarray, par: _Parametrization) -> np.ndarray:
@@ -274,6 +281,14 @@ def _branch_estimates(
         add("static_friction", fc + dfs, math.sqrt(var_fs) if var_fs >= 0 else math.nan)
         add("stribeck_velocity", vs if vs_ok else prior.stribeck_velocity, vs_se, vs_ok)
         if not vs_ok:
+            why = (
+                "the plateaus show no Stribeck hump (Fs = Fc fits best)"
+                if hump_zero
+                else f"the fitted value {vs:.4g} m/s has a 95 % interval wider than itself, or lies "
+                f"below the slowest plateau"
+            )
+            est[-1] = dataclasses.replace(est[-1], reason=why, hint=stribeck_hint(prior.stribeck_velocity))
+        if not vs_ok:
             vs = prior.stribeck_velocity
     else:
         fs = prior.static_friction
@@ -284,8 +299,21 @@ def _branch_estimates(
             )
             fs = fc
         dfs = fs - fc
-        est.append(Estimate("static_friction", fs, "N", identified=False, branch=tag))
-        est.append(Estimate("stribeck_velocity", prior.stribeck_velocity, "m/s", identified=False, branch=tag))
+        hint = stribeck_hint(prior.stribeck_velocity)
+        est.append(
+            Estimate("static_friction", fs, "N", identified=False, branch=tag, reason=par.hump_reason, hint=hint)
+        )
+        est.append(
+            Estimate(
+                "stribeck_velocity",
+                prior.stribeck_velocity,
+                "m/s",
+                identified=False,
+                branch=tag,
+                reason=par.hump_reason,
+                hint=hint,
+            )
+        )
     add("sigma2", s2, se("sigma2"))
     if par.offset:
         add("offset", off, se("offset"))
@@ -305,8 +333,8 @@ def _fit_branch(
     """Fit one branch; returns the fit, the Jacobian of the free parameters and their scale."""
     speeds = np.abs(v)
     where = "" if branch == "both" else f" ({branch} branch)"
-    free_hump = _free_parameters(speeds, v.size, prior, offset, where, notes)
-    par = _Parametrization(free_hump, offset, prior, float(speeds.max()))
+    free_hump, why = _free_parameters(speeds, v.size, prior, offset, where, notes)
+    par = _Parametrization(free_hump, offset, prior, float(speeds.max()), why)
     theta0 = _start_values(v, f, par)
     lower, upper = par.bounds()
     theta0 = np.clip(theta0, np.array(lower) + 1e-12 * (np.array(lower) > -np.inf), upper)
@@ -476,6 +504,22 @@ def fit_static_friction(
         offset=off,
         warnings=tuple(notes),
     )
+
+
+def stribeck_hint(stribeck_velocity: float) -> str:
+    """What data determine Fs and vs: plateaus around the Stribeck velocity."""
+    lo, hi = 0.5 * stribeck_velocity, 3.0 * stribeck_velocity
+    return (
+        f"add plateaus between 0.5 vs and 3 vs ({lo:.3g}..{hi:.3g} m/s for vs = {stribeck_velocity:g} m/s) "
+        f"in both directions"
+    )
+
+
+#: what data determine each parameter of the map (Fs and vs: :func:`stribeck_hint`)
+MAP_HINTS = {
+    "coulomb_friction": "add steady plateaus in both directions, slow and fast",
+    "sigma2": "add plateaus over a wider speed range (the viscous slope needs fast ones, up to the top speed)",
+}
 
 
 def check_loss(loss: str) -> None:

@@ -1,54 +1,148 @@
 """Plant files of an identification: the logs read, the base setup, the header and sources.
 
 Shared by ``identify friction`` and ``identify valve``: each starts from one base setup and
-changes only what it identified; the file's header says which base was used and what was
-identified, and the comment of each value its source.
+changes only what it identified. The base is, by precedence, a plant file, the parameters a
+log carries, or a preset. The file's header says which base was used and what was
+identified, and the comment of each value its source; a value marked identified in a base
+plant file stays marked so, which lets the steps chain (friction, then valve, into one file).
 """
 
 from __future__ import annotations
 
+import re
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from lugretool.errors import LogError
 from lugretool.params import PLANT_GROUPS, Setup, flatten, save_setup
 
 KEPT = "kept from the base"
 
 
-def read_logs(paths: Sequence[str], mapping) -> tuple[list, list[str]]:
-    """Read every log; returns the logs and the reader's warnings as text."""
-    from lugretool.logs import LogWarning, read_log
+class UnitGuessError(LogError):
+    """A channel looks like another unit than assumed and its unit is not stated."""
 
+    def __init__(self, channel: str, unit: str, message: str):
+        super().__init__(message)
+        self.channel, self.unit = channel, unit
+
+
+_WRONG_UNIT = re.compile(r"channel '(?P<name>[A-Za-z0-9_]+)': .* looks like (?P<unit>[A-Za-z]+)")
+
+
+def read_logs(paths: Sequence[str], mapping) -> tuple[list, list[str]]:
+    """Read every log; returns the logs and the reader's warnings as text.
+
+    Raises
+    ------
+    LogError
+        When the reader judges a channel to be in another unit than the one assumed (a position
+        that "looks like mm") and the mapping does not state that channel's unit: an
+        identification does not guess.
+    """
+    from lugretool.logs import LogWarning, read_log
+    from lugretool.logs.mapping import load_mapping
+
+    stated = getattr(load_mapping(mapping), "units", {}) or {}
     logs, notes = [], []
     for path in paths:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", LogWarning)
-            logs.append(read_log(path, mapping))
-        notes += [str(w.message) for w in caught]
+            log = read_log(path, mapping)
+        for message in (str(w.message) for w in caught):
+            m = _WRONG_UNIT.search(message)
+            if m and m.group("name") not in stated:
+                name = m.group("name")
+                raise UnitGuessError(
+                    name,
+                    m.group("unit"),
+                    f"{message}; the identification will not guess: state the unit of {name!r} in "
+                    f"the mapping (e.g. {name}={m.group('unit')}, or {name}={log.units.get(name, '')} "
+                    f"if it is right)",
+                )
+            notes.append(message)
+        logs.append(log)
     return logs, notes
 
 
-def base_setup(logs, plant_file=None, preset_name: str = "sobczyk2016") -> tuple[Setup, str, list[str]]:
-    """The setup whose values an identification keeps: the first log's own parameters, else
-    ``plant_file``, else the preset. Returns (setup, description, warnings)."""
+@dataclass(frozen=True)
+class Base:
+    """The setup an identification starts from, and where it came from.
+
+    ``sources`` are the per-value sources a base plant file recorded (so that a value an
+    earlier step identified stays marked identified), ``identified`` the header lines of that
+    file that say what was identified.
+    """
+
+    setup: Setup
+    description: str
+    kind: str  #: "plant file", "log" or "preset"
+    sources: dict[str, str] = field(default_factory=dict)
+    identified: tuple[str, ...] = ()
+
+
+def base_setup(logs, plant_file=None, preset_name: str = "sobczyk2016") -> tuple[Base, list[str]]:
+    """The setup whose values an identification keeps, by precedence: ``plant_file``, then the
+    parameters the first log carries, then the preset. Returns the base and notes."""
     from lugretool.params import load_setup, preset, setup_from_dict
 
-    notes = []
-    base = preset(preset_name)
+    notes: list[str] = []
+    default = preset(preset_name)
+    carried = None
     for log in logs:
         params = {k: v for k, v in (log.parameters or {}).items() if k != "run"}
         if params:
-            setup = setup_from_dict(params, base, f"{log.source} parameters")
-            if plant_file is not None:
-                notes.append(
-                    f"the log {log.source} carries its own parameters: they are the base; "
-                    f"the plant file {plant_file} is not used"
-                )
-            return setup, f"the parameters stored in {Path(log.source).name}", notes
+            carried = (log, params)
+            break
     if plant_file is not None:
-        return load_setup(plant_file, base=base), f"plant file {Path(plant_file).name}", notes
-    return base, f"preset {preset_name}", notes
+        path = Path(plant_file)
+        if carried is not None:
+            notes.append(
+                f"the base is the plant file {path.name}; the parameters stored in "
+                f"{Path(carried[0].source).name} are not used"
+            )
+        sources, identified = plant_file_record(path)
+        setup = load_setup(path, base=default)
+        return Base(setup, f"plant file {path.name}", "plant file", sources, identified), notes
+    if carried is not None:
+        log, params = carried
+        setup = setup_from_dict(params, default, f"{log.source} parameters")
+        return Base(setup, f"the parameters stored in {Path(log.source).name}", "log"), notes
+    return Base(default, f"preset {preset_name}", "preset"), notes
+
+
+_SOURCE = re.compile(r"^(?P<key>[A-Za-z_][A-Za-z0-9_]*) = .*#.*\((?P<source>identified[^()]*)\)\s*$")
+_TABLE = re.compile(r"^\[(?P<table>[A-Za-z0-9_.]+)\]\s*$")
+
+
+def plant_file_record(path: Path) -> tuple[dict[str, str], tuple[str, ...]]:
+    """The sources marked ``identified`` in a plant file that lugretool wrote, by dotted key,
+    and its header lines that say what was identified. Empty for a file without them."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError:
+        return {}, ()  # load_setup reports an unreadable file
+    sources: dict[str, str] = {}
+    identified: list[str] = []
+    table = ""
+    in_header = True
+    for line in text.splitlines():
+        if in_header and line.startswith("#"):
+            body = line.lstrip("# ").rstrip().removeprefix("From the base: ")
+            if body.startswith(("Identified:", "Geometry:", "Plant identified by")):
+                identified.append(body)
+            continue
+        in_header = False
+        m = _TABLE.match(line)
+        if m:
+            table = m.group("table")
+            continue
+        m = _SOURCE.match(line)
+        if m and table:
+            sources[f"{table}.{m.group('key')}"] = m.group("source")
+    return sources, tuple(identified)
 
 
 def source_names(paths: Sequence[str]) -> str:
@@ -56,11 +150,19 @@ def source_names(paths: Sequence[str]) -> str:
     return ", ".join(Path(s).name for s in paths)
 
 
-def plant_sources(setup: Setup, changed: dict[str, str]) -> dict[str, str]:
-    """Source of every plant value: ``changed`` where given, else kept from the base."""
+def plant_sources(setup: Setup, changed: dict[str, str], base: Base | None = None) -> dict[str, str]:
+    """Source of every plant value: ``changed`` where given, else what the base plant file
+    recorded as identified, else kept from the base."""
     out = {key: KEPT for key, _, _ in flatten(setup, PLANT_GROUPS)}
+    if base is not None:
+        out.update({k: v for k, v in base.sources.items() if k in out})
     out.update(changed)
     return out
+
+
+def base_lines(base: Base) -> list[str]:
+    """Header lines that carry over what an earlier identification in the base file did."""
+    return [f"From the base: {line}" for line in base.identified]
 
 
 def write_plant(setup: Setup, out: str | Path, header: str, sources: dict[str, str]) -> Path:

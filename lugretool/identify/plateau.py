@@ -127,8 +127,9 @@ def plateaus_of_log(
     settle: float = 0.3,
     tolerance: float = 0.04,
     cutoff: float = 20.0,
-    max_variation: float = 0.15,
+    max_variation: float = 0.06,
     rejected: list | None = None,
+    trace: list | None = None,
 ) -> list[Plateau]:
     """Plateaus of one log with their friction ``drive - M a`` (see :func:`drive_force`).
 
@@ -151,8 +152,12 @@ def plateaus_of_log(
         A detected plateau whose velocity varies by more than this fraction of its mean
         (std / |mean|: stick-slip, a velocity loop that does not hold the speed) is not steady
         and is left out; it is appended to ``rejected`` with its reason. [-]
+    trace : list, optional
+        Receives ``(source, time [s], velocity [m/s])`` of the log, for a plot of the sweep.
     """
     t, v, a = log_motion(log, cutoff)
+    if trace is not None:
+        trace.append((log.source, t, v))
     force, _ = drive_force(log, area, drive, atmospheric_pressure=atmospheric_pressure)
     friction = measured_friction(np.ascontiguousarray(force, dtype=np.float64), a, float(mass))
     if segments is None:
@@ -200,3 +205,53 @@ def _left_out(plateau: Plateau, reason: str) -> Plateau:
     from dataclasses import replace
 
     return replace(plateau, reason=reason)
+
+
+#: a plateau whose friction is further than this fraction off the map through the others is an outlier
+OUTLIER_FRACTION = 0.05
+
+
+def friction_outliers(plateaus: list[Plateau], prior) -> tuple[list[Plateau], list[Plateau]]:
+    """Split plateaus into those whose friction agrees with their neighbours and the outliers.
+
+    A robust fit of the static map (``soft_l1`` loss with a residual scale of 1 % of the median
+    friction) runs through all plateaus; one whose friction lies more than
+    :data:`OUTLIER_FRACTION` of its value and five robust standard deviations (1.4826 MAD) off
+    that map is an outlier (a plateau the loop did not hold, a disturbance). Needs six plateaus
+    or more; with fewer, or when the robust fit fails, none is judged.
+
+    Returns
+    -------
+    (kept, outliers) : lists of Plateau
+        The outliers carry their reason.
+    """
+    from lugretool.errors import LugretoolError
+    from lugretool.identify.mapfit import fit_static_friction
+
+    if len(plateaus) < 6:
+        return list(plateaus), []
+    v = np.array([p.velocity for p in plateaus])
+    f = np.array([p.friction for p in plateaus])
+    try:
+        fit = fit_static_friction(
+            v, f, prior=prior, loss="soft_l1", f_scale=max(0.01 * float(np.median(np.abs(f))), 1e-9)
+        )
+    except LugretoolError:
+        return list(plateaus), []
+    moving = v != 0.0
+    residual = np.zeros_like(f)
+    residual[moving] = fit.residuals
+    mad = 1.4826 * float(np.median(np.abs(residual - np.median(residual))))
+    kept, out = [], []
+    for p, r in zip(plateaus, residual, strict=True):
+        if abs(r) > OUTLIER_FRACTION * abs(p.friction) and abs(r) > 5.0 * mad:
+            out.append(
+                _left_out(
+                    p,
+                    f"friction {p.friction:.4g} N is {100 * abs(r) / abs(p.friction):.3g} % off the map "
+                    f"through the other plateaus (limit {100 * OUTLIER_FRACTION:g} %)",
+                )
+            )
+        else:
+            kept.append(p)
+    return kept, out

@@ -121,3 +121,48 @@ def scaled_condition(jacobian: np.ndarray, scale: np.ndarray) -> float:
     j = jacobian * np.where(np.abs(scale) > 0, np.abs(scale), 1.0)
     s = np.linalg.svd(j, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+# ------------------------------------------------------------------------------ refusing to guess
+
+#: a fit whose (scaled) condition number is above this does not determine its parameters
+CONDITION_LIMIT = 1e6
+#: a fit that explains less than this fraction of the variance does not determine them either
+R2_LIMIT = 0.8
+
+
+def interval_problem(e: Estimate) -> str:
+    """Why the 95 % interval of ``e`` says the data do not determine it ("" when they do):
+    the interval is NaN, contains 0, or is wider than the value."""
+    lo, hi = e.ci95
+    if not (math.isfinite(e.value) and math.isfinite(lo) and math.isfinite(hi)):
+        return "its 95 % interval is not finite (NaN)"
+    if lo <= 0.0 <= hi:
+        return f"its 95 % interval {lo:.4g}..{hi:.4g} {e.unit} contains 0"
+    if hi - lo > abs(e.value):
+        return f"its 95 % interval {lo:.4g}..{hi:.4g} {e.unit} is wider than the value {e.value:.4g}"
+    return ""
+
+
+def fit_problem(fit: FitResult) -> str:
+    """Why the fit as a whole determines nothing ("" when it is sound): a condition number
+    above :data:`CONDITION_LIMIT` or an R^2 below :data:`R2_LIMIT`."""
+    if not math.isfinite(fit.condition_number) or fit.condition_number > CONDITION_LIMIT:
+        return f"the condition number {fit.condition_number:.3g} is above the limit {CONDITION_LIMIT:g}"
+    if not math.isfinite(fit.r_squared) or fit.r_squared < R2_LIMIT:
+        return f"R^2 = {fit.r_squared:.4g} is below the limit {R2_LIMIT:g}"
+    return ""
+
+
+def judged(fit: FitResult, names: tuple[str, ...], hints: dict[str, str]) -> tuple[Estimate, ...]:
+    """The estimates of ``fit`` with every one of ``names`` that the data do not determine
+    marked ``identified=False``, with its reason and the ``hints`` entry for it."""
+    whole = fit_problem(fit)
+    out = []
+    for e in fit.estimates:
+        if e.name in names:
+            reason = e.reason if not e.identified else (whole or interval_problem(e))
+            if reason:
+                e = dataclasses.replace(e, identified=False, reason=reason, hint=e.hint or hints.get(e.name, ""))
+        out.append(e)
+    return tuple(out)

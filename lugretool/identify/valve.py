@@ -31,7 +31,7 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
-from lugretool.identify.plantfile import base_setup, plant_sources, read_logs, source_names, write_plant
+from lugretool.identify.plantfile import base_lines, base_setup, plant_sources, read_logs, source_names, write_plant
 from lugretool.identify.valvefit import (
     CHAMBER,
     FlowSamples,
@@ -256,7 +256,7 @@ class ValveIdentification:
         return self.setup.plant.valve
 
     def summary(self) -> str:
-        lines = []
+        lines = [f"base: {self.base} (every value not identified)"]
         for name, p in self.fit.processes.items():
             root = ", ".join(f"{r:.3f}" for r in p.command_roots) or "none"
             lines.append(
@@ -297,8 +297,14 @@ def identify_valve(
     if not (cutoff > 0):
         raise UsageError(f"cutoff {cutoff:g} Hz must be positive")
     logs, notes = read_logs(logs_given, mapping)
-    setup, base_text, more = base_setup(logs, plant_file, preset_name)
+    base, more = base_setup(logs, plant_file, preset_name)
     notes += more
+    setup, base_text = base.setup, base.description
+    if base.kind == "preset":
+        notes.append(
+            f"the logs carry no parameters and no plant file is given: the cylinder volumes and the "
+            f"air (Ps, P0, r, R, T) come from the {base_text}"
+        )
     cylinder, air = setup.plant.cylinder, setup.plant.air
     samples = []
     for log in logs:
@@ -341,14 +347,16 @@ def identify_valve(
                 changed[f"valve.{name}.{key}"] = (
                     f"identified from {names}, rms error {100 * p.rms_relative:.2f} % of qmax"
                 )
-        header = (
-            f"Plant identified by lugretool identify valve from {names}.\n"
-            f"Identified: valve.fill_1, exhaust_1, fill_2, exhaust_2 (max_flow, "
-            f"pressure_cubic, command_cubic) from blocked-piston pressure rates.\n"
-            f"Base (every other value: command scaling, cylinder, air, friction, "
-            f"sensors): {base_text}."
+        header = "\n".join(
+            [
+                f"Plant identified by lugretool identify valve from {names}.",
+                "Identified: valve.fill_1, exhaust_1, fill_2, exhaust_2 (max_flow, "
+                "pressure_cubic, command_cubic) from blocked-piston pressure rates.",
+                *base_lines(base),
+                f"Base (every other value): {base_text}.",
+            ]
         )
-        result.files.append(write_plant(new, out, header, plant_sources(new, changed)))
+        result.files.append(write_plant(new, out, header, plant_sources(new, changed, base)))
         result.out = out
     if report is not None:
         from lugretool.report.identifyreport import write_valve_report

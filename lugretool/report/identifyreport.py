@@ -11,6 +11,7 @@ import numpy as np
 from lugretool._io import atomic_write_text
 from lugretool.identify.levels import levels_trend
 from lugretool.identify.mapfit import FrictionFit, static_map
+from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT
 from lugretool.identify.valve import cubic_values
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, save_figure
@@ -129,6 +130,32 @@ def residual_plot(identification, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def sweep_plot(identification, path: Path) -> Path:
+    """Velocity against time of each log, with the plateaus used (green) and left out (red)."""
+    plt = _pyplot()
+    traces = identification.traces
+    fig, axes = plt.subplots(len(traces), 1, figsize=(9, 2.8 * len(traces)), squeeze=False)
+    for ax, (source, t, v) in zip(axes[:, 0], traces, strict=True):
+        step = max(t.size // 20000, 1)
+        ax.plot(t[::step], v[::step], "k-", lw=0.6)
+        for plateaus, color in ((identification.plateaus, "tab:green"), (identification.rejected, "tab:red")):
+            for p in plateaus:
+                if p.source == source:
+                    ax.axvspan(p.t_start, p.t_stop, color=color, alpha=0.3, lw=0)
+        for k, p in enumerate(p for p in identification.rejected if p.source == source):
+            ax.annotate(
+                f"{k + 1}", (0.5 * (p.t_start + p.t_stop), p.velocity), color="tab:red", fontsize=8, ha="center"
+            )
+        ax.set_title(
+            f"{Path(source).name}: plateaus used (green) and left out (red, numbered as in the table)", fontsize=9
+        )
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("velocity [m/s]")
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
 def levels_plot(levels, path: Path) -> Path:
     """Coulomb level per direction against supply pressure."""
     plt = _pyplot()
@@ -200,14 +227,17 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
                     e.label,
                     _num(e.value, 6),
                     e.unit,
-                    f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}" if e.identified else "-",
-                    "yes" if e.identified else "no (prior kept)",
+                    f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}",
+                    "yes" if e.identified else "no (base value kept)",
+                    "; ".join(x for x in (e.reason, e.hint) if x) or "-",
                 ]
             )
-        page.table(["parameter", "value", "unit", "95 % CI", "identified"], rows)
+        page.table(["parameter", "value", "unit", "95 % CI", "identified", "why not / what data would"], rows)
+        relative = getattr(fit, "relative_error", None)
         page.text(
-            f"R^2 {fit.r_squared:.6f}; condition number {_num(fit.condition_number, 4)}; "
-            f"rms residual {_num(fit.rms_residual, 4)} N."
+            f"R^2 {fit.r_squared:.6f} (limit {R2_LIMIT:g}); condition number {_num(fit.condition_number, 4)} "
+            f"(limit {CONDITION_LIMIT:g}); rms residual {_num(fit.rms_residual, 4)} N"
+            + (f"; relative error 100 ||y - X b|| / ||y|| = {relative:.4f} %." if relative is not None else ".")
         )
         data["fit"] = fit.to_dict()
         files.append(static_map_plot(identification, directory / "static_map.png"))
@@ -242,6 +272,36 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
             }
             for p in identification.plateaus
         ]
+    if identification.rejected:
+        page.heading("Plateaus left out")
+        rows = [
+            [
+                str(k + 1),
+                f"{p.t_start:.2f}-{p.t_stop:.2f}",
+                _num(p.velocity, 5),
+                _num(100 * p.velocity_std / abs(p.velocity), 3),
+                _num(p.friction, 6),
+                p.reason,
+                Path(p.source).name,
+            ]
+            for k, p in enumerate(identification.rejected)
+        ]
+        page.table(["#", "time [s]", "velocity [m/s]", "ripple [%]", "friction [N]", "reason", "log"], rows)
+        data["rejected"] = [
+            {
+                "source": p.source,
+                "t_start": p.t_start,
+                "t_stop": p.t_stop,
+                "velocity": p.velocity,
+                "velocity_std": p.velocity_std,
+                "friction": p.friction,
+                "reason": p.reason,
+            }
+            for p in identification.rejected
+        ]
+    if identification.traces:
+        files.append(sweep_plot(identification, directory / "sweep.png"))
+        page.image(files[-1], "velocity against time: plateaus used (green) and left out (red)")
     if identification.levels:
         page.heading("Coulomb levels per direction")
         rows = [
