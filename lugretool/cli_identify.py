@@ -109,11 +109,13 @@ def friction(
     ] = "auto",
     min_speed: Annotated[
         float | None,
-        typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: 2 % of the top speed)"),
+        typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: no limit, as published)"),
     ] = None,
     cutoff: Annotated[
         float | None,
-        typer.Option(help="zero-phase filter cutoff of the derivatives in Hz (plateau 20, idim 10)"),
+        typer.Option(
+            help="zero-phase filter cutoff of the derivatives in Hz (plateau 20; idim a tenth of the sample rate)"
+        ),
     ] = None,
     keep_undetermined: Annotated[
         bool,

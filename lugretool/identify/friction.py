@@ -281,7 +281,7 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
         mass=o.mass,
         offset=o.offset,
         asymmetric=o.asymmetric,
-        cutoff=10.0 if o.cutoff is None else o.cutoff,
+        cutoff=o.cutoff,
         min_speed=o.min_speed,
     )
     result.fit = fit
@@ -399,7 +399,7 @@ def identify_friction(
         against the others (:func:`lugretool.identify.plateau.friction_outliers`) are left out
         and listed in ``rejected`` with their reasons.
     cutoff : float, optional
-        Zero-phase filter cutoff [Hz] for the derivatives (plateau: 20, idim: 10).
+        Filter cutoff [Hz] for the derivatives (plateau: 20; idim: a tenth of the sample rate).
     drop : int
         Samples dropped at the start of each log by ``levels``.
     keep_undetermined : bool
@@ -431,11 +431,15 @@ def identify_friction(
     for name, value, unit in (("mass", m, "kg"), ("area", a_, "m^2")):
         if not (value > 0 and math.isfinite(value)):
             raise UsageError(f"{name} {value:g} {unit} must be a positive number")
-    if base.kind == "preset" and (mass is None or area is None):
-        given = [n for n, v in (("moving mass", mass), ("piston area", area)) if v is None]
+    needs_mass = mass is None and method == "plateau"  # idim fits the mass; levels has no inertia term
+    effective = "force+pneumatic" if (method == "levels" and drive == "auto") else drive
+    force_only = effective == "force" or (effective == "auto" and all("force" in g.columns for g in logs))
+    needs_area = area is None and not force_only
+    if base.kind == "preset" and (needs_mass or needs_area):
+        given = [n for n, needed in (("moving mass", needs_mass), ("piston area", needs_area)) if needed]
         notes.append(
             f"the logs carry no parameters and no plant file is given: the {' and the '.join(given)} "
-            f"come from the {base.description} ({cyl.moving_mass:g} kg, {cyl.area:g} m^2)"
+            f"come from the {base.description} (M = {cyl.moving_mass:g} kg, A = {cyl.area:g} m^2)"
         )
     result = FrictionIdentification(
         method,

@@ -1,0 +1,180 @@
+"""Fits refuse to guess, and plant files compose.
+
+- A parameter the data do not determine (95 % interval NaN, containing 0 or wider than the
+  value; condition number above CONDITION_LIMIT; R^2 below R2_LIMIT) is not written: the
+  command exits 1 naming it, why, and what data would determine it; ``--keep-undetermined``
+  writes the rest with the base values of those.
+- A channel the reader judges to be in another unit is an error unless its unit is stated.
+- Base precedence: ``--plant``, then the log's own parameters, then the preset; a friction step
+  followed by a valve step into the same file keeps both marked identified.
+
+The sweep at 0.02 and 0.2 m/s is the case of the issue: two speeds for four map parameters
+give a condition number of about 1e13 (Fc = 5.8e-7 N with a NaN interval before this check).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from lugretool.cli_identify import identify_app
+from lugretool.errors import LogError, UsageError
+from lugretool.identify.friction import identify_friction
+from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT, Estimate, FitResult, interval_problem, judged
+from lugretool.params import load_setup, preset
+from lugretool.sim.protocol import simulate_command
+
+DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+SWEEP = DATASETS / "friction-sweep" / "log.mcap"
+VALVE = DATASETS / "valve-test" / "log.mcap"
+TRUTH = preset("sobczyk2016").plant
+
+app = typer.Typer()
+app.add_typer(identify_app, name="identify")
+
+
+@pytest.fixture(scope="module")
+def two_speeds(tmp_path_factory):
+    out = tmp_path_factory.mktemp("two") / "sim"
+    simulate_command(out, scenario="friction-sweep", speeds="0.02,0.2", seed=4)
+    return out / "log.mcap"
+
+
+# ------------------------------------------------------------------------------ refusals
+
+
+def test_ill_conditioned_fit_exits_1_naming_the_parameters(two_speeds, tmp_path):
+    out = tmp_path / "p.toml"
+    res = CliRunner().invoke(app, ["identify", "friction", str(two_speeds), "--out", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "coulomb_friction" in res.output and "sigma2" in res.output
+    assert f"above the limit {CONDITION_LIMIT:g}" in res.output
+    assert "add plateaus between 0.5 vs and 3 vs" in res.output
+    assert "--keep-undetermined" in res.output and "Traceback" not in res.output
+    assert not out.exists()
+
+
+def test_keep_undetermined_writes_the_rest_with_the_base_values(two_speeds, tmp_path):
+    out = tmp_path / "p.toml"
+    res = CliRunner().invoke(app, ["identify", "friction", str(two_speeds), "--out", str(out), "--keep-undetermined"])
+    assert res.exit_code == 0, res.output
+    assert "kept the base value" in res.output
+    written = load_setup(out).plant.friction
+    # every map parameter undetermined: the log's own (the bench's) values are written
+    assert written == TRUTH.friction
+    text = out.read_text()
+    assert "Not determined by the data (base value kept): coulomb_friction" in text
+    assert "identified, plateau" not in text
+
+
+def _fit(estimates, r2=0.99, cond=10.0):
+    return FitResult(
+        friction=TRUTH.friction, estimates=tuple(estimates), r_squared=r2, rms_residual=0.1, condition_number=cond
+    )
+
+
+def test_interval_rules_by_hand():
+    e = Estimate("sigma2", 90.0, "N s/m", 1.0, (88.0, 92.0))
+    assert interval_problem(e) == ""
+    assert "contains 0" in interval_problem(dataclasses.replace(e, ci95=(-1.0, 181.0)))
+    assert "wider than the value" in interval_problem(dataclasses.replace(e, ci95=(10.0, 110.0)))
+    assert "NaN" in interval_problem(dataclasses.replace(e, ci95=(math.nan, math.nan)))
+    names = ("sigma2",)
+    assert judged(_fit([e]), names, {})[0].identified
+    low = judged(_fit([e], r2=R2_LIMIT - 0.01), names, {"sigma2": "hint"})[0]
+    assert not low.identified and f"below the limit {R2_LIMIT:g}" in low.reason and low.hint == "hint"
+    bad = judged(_fit([e], cond=2 * CONDITION_LIMIT), names, {})[0]
+    assert not bad.identified and "condition number" in bad.reason
+    # the offset is no model parameter: not judged
+    off = Estimate("offset", 0.01, "N", 1.0, (-2.0, 2.0))
+    assert judged(_fit([off]), names, {})[0].identified
+
+
+def test_channel_in_a_guessed_unit_is_an_error_unless_stated(tmp_path):
+    t = np.arange(0.0, 3.0, 1e-3)
+    y = 300.0 + 100.0 * np.sin(2 * np.pi * 0.5 * t)  # mm, under a header without a unit
+    csv = tmp_path / "mm.csv"
+    np.savetxt(
+        csv,
+        np.column_stack([t, y, 3e5 + 0 * t, 2e5 + 0 * t]),
+        delimiter=",",
+        header="time,position,pressure_1,pressure_2",
+        comments="",
+    )
+    with pytest.raises(LogError, match=r"looks like mm.*will not guess"):
+        identify_friction([csv], out=tmp_path / "p.toml")
+    res = CliRunner().invoke(app, ["identify", "friction", str(csv), "--out", str(tmp_path / "p.toml")])
+    assert res.exit_code == 1 and "--unit position=mm" in res.output
+    # with the unit stated, the reader converts and the identification goes on (and finds
+    # what this record lacks: plateaus in steady motion)
+    res = CliRunner().invoke(
+        app, ["identify", "friction", str(csv), "--unit", "position=mm", "--out", str(tmp_path / "p.toml")]
+    )
+    assert "looks like mm" not in res.output
+    assert not (tmp_path / "p.toml").exists()
+
+
+def test_options_name_flags_and_library_names_parameters(tmp_path):
+    res = CliRunner().invoke(app, ["identify", "friction", str(SWEEP), "--mass", "-1", "--out", str(tmp_path / "p")])
+    assert res.exit_code == 2 and "--mass -1 kg must be a positive number" in res.output
+    with pytest.raises(UsageError, match=r"^mass -1 kg must be a positive number"):
+        identify_friction([SWEEP], mass=-1.0)
+
+
+# ------------------------------------------------------------------------------ composition
+
+
+def test_friction_then_valve_keeps_both_marked_identified(tmp_path):
+    plant = tmp_path / "plant.toml"
+    runner = CliRunner()
+    res = runner.invoke(app, ["identify", "friction", str(SWEEP), "--out", str(plant)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["identify", "valve", str(VALVE), "--plant", str(plant), "--out", str(plant)])
+    assert res.exit_code == 0, res.output
+    # one terminal line says which base; the log's own parameters are not used
+    assert "base: plant file plant.toml" in res.output
+    assert "the base is the plant file plant.toml; the parameters stored in log.mcap are not used" in res.output
+    text = plant.read_text()
+    lines = {line.split(" = ")[0]: line for line in text.splitlines() if " = " in line}
+    assert "(identified, plateau, 95 % CI" in lines["coulomb_friction"]
+    assert "(identified, plateau, 95 % CI" in lines["stribeck_velocity"]
+    assert "(identified from log.mcap, rms error" in lines["max_flow"]
+    assert "From the base: Identified: coulomb_friction, static_friction, stribeck_velocity, sigma2" in text
+    assert "Base (every other value): plant file plant.toml." in text
+    written = load_setup(plant)
+    assert written.plant.friction.coulomb_friction == pytest.approx(64.28, rel=1e-3)
+    assert written.plant.valve.fill_1.max_flow == pytest.approx(6.874e-3, rel=1e-3)
+
+
+def test_plant_file_is_the_base_before_the_log_parameters(tmp_path):
+    other = dataclasses.replace(TRUTH.cylinder, moving_mass=5.0)
+    base = tmp_path / "base.toml"
+    from lugretool.params import PLANT_GROUPS, save_setup
+
+    save_setup(preset("sobczyk2016").replace(plant=dataclasses.replace(TRUTH, cylinder=other)), base, PLANT_GROUPS)
+    r = identify_friction([SWEEP], plant_file=base, out=tmp_path / "p.toml", keep_undetermined=True)
+    assert r.mass == 5.0 and r.base == "plant file base.toml"
+    assert load_setup(tmp_path / "p.toml").plant.cylinder.moving_mass == 5.0
+
+
+def test_geometry_from_the_preset_is_said(tmp_path):
+    z = DATASETS / "zillen-oring"
+    r = identify_friction([z / "O-ring257_1bar.csv"], z / "mapping.toml", method="levels", out=tmp_path / "z.toml")
+    assert any("come from the preset sobczyk2016" in w and "piston area" in w for w in r.warnings)
+    r = identify_friction(
+        [z / "O-ring257_1bar.csv"],
+        z / "mapping.toml",
+        method="levels",
+        area=math.pi * (25.7e-3 / 2) ** 2,
+        mass=0.2,
+        out=tmp_path / "z.toml",
+    )
+    assert not any("come from the preset" in w for w in r.warnings)
+    written = load_setup(tmp_path / "z.toml").plant.cylinder
+    assert (written.area, written.moving_mass) == (math.pi * (25.7e-3 / 2) ** 2, 0.2)

@@ -1,0 +1,89 @@
+"""Unsteady plateaus are left out, and the default sweep gives the bench truth back.
+
+Truth: ``preset("sobczyk2016").plant.friction``, the paper's static map (docs/model.md
+section 3): Fc 64.3 N, Fs 75 N, vs 0.02 m/s, sigma2 89.9 N s/m. The logs are the simulated
+bench (LuGre friction, sensor noise) running ``lugretool simulate --scenario friction-sweep``;
+at the slowest speeds (a few mm/s) the velocity loop does not hold the speed against the
+Stribeck hump (stick-slip), which the identification must leave out. Acceptance (issue "the
+identified plant"): Fc, Fs and sigma2 within 2 %, vs within 10 %.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lugretool.identify.friction import identify_friction
+from lugretool.identify.mapfit import static_map
+from lugretool.identify.plateau import Plateau, friction_outliers
+from lugretool.params import preset
+from lugretool.sim.protocol import simulate_command
+
+TRUTH = preset("sobczyk2016").plant.friction
+
+
+def _sweep(tmp_path_factory, speeds, seed):
+    out = tmp_path_factory.mktemp(f"sweep{seed}")
+    simulate_command(out / "sim", scenario="friction-sweep", speeds=speeds, seed=seed)
+    return identify_friction([out / "sim" / "log.mcap"], out=out / "plant.toml", report=out / "report")
+
+
+def _within_acceptance(friction):
+    assert friction.coulomb_friction == pytest.approx(TRUTH.coulomb_friction, rel=0.02)
+    assert friction.static_friction == pytest.approx(TRUTH.static_friction, rel=0.02)
+    assert friction.sigma2 == pytest.approx(TRUTH.sigma2, rel=0.02)
+    assert friction.stribeck_velocity == pytest.approx(TRUTH.stribeck_velocity, rel=0.10)
+
+
+@pytest.fixture(scope="module")
+def default_sweep(tmp_path_factory):
+    return _sweep(tmp_path_factory, None, 0)
+
+
+def test_default_sweep_recovers_the_truth(default_sweep):
+    r = default_sweep
+    _within_acceptance(r.friction)
+    assert all(e.identified for e in r.fit.estimates)
+    # the plateaus at 4 mm/s and below have stick-slip: their velocity ripple (7-22 % of the
+    # mean) is above the 6 % limit; every one left out says why
+    assert len(r.rejected) >= 2
+    assert all(abs(p.velocity) < 0.005 for p in r.rejected)
+    assert all("velocity ripple" in p.reason and "limit 6 %" in p.reason for p in r.rejected)
+    assert all(abs(p.velocity) > 0.005 for p in r.plateaus)
+
+
+def test_report_lists_and_plots_what_was_left_out(default_sweep):
+    names = {p.name for p in default_sweep.files}
+    assert "sweep.png" in names
+    report = next(p for p in default_sweep.files if p.name == "report.md").read_text()
+    assert "Plateaus left out" in report and "velocity ripple" in report and "sweep.png" in report
+
+
+@pytest.mark.parametrize(
+    ("speeds", "seed"),
+    [("0.003,0.01,0.02,0.06,0.3", 1), ("0.004,0.008,0.015,0.04,0.25", 2)],
+)
+def test_other_sweeps_recover_the_truth(tmp_path_factory, speeds, seed):
+    r = _sweep(tmp_path_factory, speeds, seed)
+    _within_acceptance(r.friction)
+    assert r.rejected  # 3 and 4 mm/s stick-slip
+    assert all(abs(p.velocity) < 0.005 for p in r.rejected)
+
+
+def _plateau(v, f):
+    return Plateau(0, 10, 0.0, 1.0, v, 0.0, f, 0.0, 0.0, "synthetic")
+
+
+def test_outlier_friction_against_its_neighbours_is_left_out():
+    speeds = np.array([0.008, 0.015, 0.025, 0.04, 0.12, 0.35])
+    v = np.concatenate([speeds, -speeds])
+    f = static_map(v, TRUTH.coulomb_friction, TRUTH.static_friction, TRUTH.stribeck_velocity, TRUTH.sigma2)
+    f[2] -= 8.0  # 0.025 m/s: 68.8 N measured as 60.8 N (12 % low)
+    kept, out = friction_outliers([_plateau(a, b) for a, b in zip(v, f, strict=True)], TRUTH)
+    assert [p.velocity for p in out] == [0.025]
+    assert "off the map through the other plateaus (limit 5 %)" in out[0].reason
+    assert len(kept) == 11
+    # consistent plateaus: none is an outlier
+    f[2] += 8.0
+    kept, out = friction_outliers([_plateau(a, b) for a, b in zip(v, f, strict=True)], TRUTH)
+    assert out == [] and len(kept) == 12
