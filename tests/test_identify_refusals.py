@@ -178,3 +178,15 @@ def test_geometry_from_the_preset_is_said(tmp_path):
     assert not any("come from the preset" in w for w in r.warnings)
     written = load_setup(tmp_path / "z.toml").plant.cylinder
     assert (written.area, written.moving_mass) == (math.pi * (25.7e-3 / 2) ** 2, 0.2)
+
+
+def test_wrong_drive_sign_suggests_force_plus_pneumatic(tmp_path):
+    # Zillen's bench: the load cell measures friction + p A; the force alone is not a friction
+    z = DATASETS / "zillen-oring"
+    args = ["identify", "friction", str(z / "O-ring257_7bar.csv"), "--mapping", str(z / "mapping.toml")]
+    args += ["--method", "idim", "--mass", "0.1", "--area", repr(math.pi * (25.7e-3 / 2) ** 2)]
+    res = CliRunner().invoke(app, [*args, "--out", str(tmp_path / "z.toml")])
+    assert res.exit_code == 1
+    assert "not a friction" in res.output and "try --drive force+pneumatic" in res.output
+    res = CliRunner().invoke(app, [*args, "--drive", "force+pneumatic", "--offset", "--out", str(tmp_path / "z.toml")])
+    assert res.exit_code == 0, res.output

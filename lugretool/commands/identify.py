@@ -46,9 +46,14 @@ def friction_command(logs: list[Path], mapping, **options: Any):
             "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
         )
     from lugretool.identify.friction import UndeterminedError
+    from lugretool.identify.idim import NotAFrictionError
 
     try:
         return _stated_units(identify_friction, logs, mapping, **options)
+    except NotAFrictionError as err:
+        raise NotAFrictionError(
+            str(err).replace("try the drive force+pneumatic", "try --drive force+pneumatic")
+        ) from None
     except UndeterminedError as err:
         text = str(err).replace("keep_undetermined writes", "--keep-undetermined writes")
         raise IdentificationError(text) from None

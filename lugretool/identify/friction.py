@@ -40,7 +40,7 @@ import numpy as np
 from lugretool.errors import IdentificationError, LogError, UsageError
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
-from lugretool.identify.idim import InverseDynamicsFit, fit_inverse_dynamics
+from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
 from lugretool.identify.levels import CoulombLevels, coulomb_levels, levels_trend
 from lugretool.identify.mapfit import (
     LOSSES,
@@ -273,17 +273,27 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
         ts.append(log.time_s)
         ys.append(log["position"])
         ds.append(force)
-    fit = fit_inverse_dynamics(
-        ts,
-        ys,
-        ds,
-        prior=prior,
-        mass=o.mass,
-        offset=o.offset,
-        asymmetric=o.asymmetric,
-        cutoff=o.cutoff,
-        min_speed=o.min_speed,
-    )
+    try:
+        fit = fit_inverse_dynamics(
+            ts,
+            ys,
+            ds,
+            prior=prior,
+            mass=o.mass,
+            offset=o.offset,
+            asymmetric=o.asymmetric,
+            cutoff=o.cutoff,
+            min_speed=o.min_speed,
+        )
+    except NotAFrictionError as err:
+        pressures = all("pressure_1" in g.columns or "pressure_2" in g.columns for g in logs)
+        if result.drive != "force + A (p1 - p2)" and pressures and all("force" in g.columns for g in logs):
+            raise NotAFrictionError(
+                f"{err}; the drive was {result.drive}, but the logs hold a force and a chamber pressure: "
+                f"a load cell in series with the piston measures force + A (p1 - p2); try the drive "
+                f"force+pneumatic"
+            ) from None
+        raise
     result.fit = fit
     result.mass = fit.mass
     result.mass_identified = o.mass is None

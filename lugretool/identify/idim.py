@@ -28,6 +28,11 @@ from lugretool.params import Friction
 from lugretool.scores import relative_error
 
 
+class NotAFrictionError(IdentificationError):
+    """The fit gives a negative Coulomb or viscous friction: a drive force of the wrong sign or
+    the wrong make-up."""
+
+
 @dataclass(frozen=True, kw_only=True)
 class InverseDynamicsFit(FitResult):
     """Result of :func:`fit_inverse_dynamics` (linear least squares, all samples).
@@ -46,6 +51,10 @@ class InverseDynamicsFit(FitResult):
     velocity: np.ndarray
     drive: np.ndarray
     fitted: np.ndarray
+    #: decimated friction samples, drive - M a with the mass used [N]
+    friction_samples: np.ndarray
+    #: the friction part of the model at those samples, Fv v + Fc sign(v) (+ offset) [N]
+    friction_model: np.ndarray
 
     @property
     def residuals(self) -> np.ndarray:
@@ -252,7 +261,7 @@ def _least_squares_fit(x_all, v, a, target, prior, mass, offset, asymmetric, cut
     else:
         fc, fv = values["coulomb_friction"], values["viscous"]
     if fc <= 0 or fv < 0:
-        raise IdentificationError(
+        raise NotAFrictionError(
             f"inverse dynamics gives Fc = {fc:.4g} N, Fv = {fv:.4g} N s/m: not a friction "
             f"(check the sign of the drive force and the mapping)"
         )
@@ -279,5 +288,7 @@ def _least_squares_fit(x_all, v, a, target, prior, mass, offset, asymmetric, cut
         velocity=v,
         drive=target,
         fitted=fitted,
+        friction_samples=y - float(fitted_mass) * x_all[:, 0],
+        friction_model=fitted - (float(fitted_mass) * x_all[:, 0] if mass is None else 0.0),
         warnings=tuple(notes),
     )

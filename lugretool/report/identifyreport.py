@@ -95,12 +95,18 @@ def static_map_plot(identification, path: Path) -> Path:
             )
         ax.set_title("static friction map: F(v) = sign(v)(Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v", fontsize=9)
     else:
-        v, d = fit.velocity, fit.drive
+        v, d, model = fit.velocity, fit.friction_samples, fit.friction_model
         order = np.argsort(v)
         step = max(v.size // 4000, 1)
-        ax.plot(v[::step], d[::step], ".", ms=1.5, alpha=0.4, label="samples (drive - M a)")
-        ax.plot(v[order], fit.fitted[order], "C1.", ms=1, label="inverse-dynamics model")
-        ax.set_title("inverse dynamics: drive = M a + Fv v + Fc sign(v) + offset", fontsize=9)
+        ax.plot(v[::step], d[::step], ".", ms=1.5, alpha=0.4, label="friction samples: drive - M a (decimated)")
+        ax.plot(
+            v[order], model[order], "C1.", ms=1, label="fitted: Fv v + Fc sign(v)" + (" + offset" if fit.offset else "")
+        )
+        ax.set_title(
+            f"inverse dynamics: drive = M a + Fv v + Fc sign(v){' + offset' if fit.offset else ''}, "
+            f"M = {fit.mass:.4g} kg",
+            fontsize=9,
+        )
     ax.axhline(0, color="0.7", lw=0.6)
     ax.axvline(0, color="0.7", lw=0.6)
     ax.set_xlabel("velocity [m/s]")
@@ -241,9 +247,21 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
         )
         data["fit"] = fit.to_dict()
         files.append(static_map_plot(identification, directory / "static_map.png"))
-        page.image(files[-1], "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)")
+        if isinstance(fit, FrictionFit):
+            caption = "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)"
+        else:
+            caption = (
+                "inverse dynamics: decimated friction samples (drive - M a, dots) and the fitted friction "
+                "Fv v + Fc sign(v)" + (" + offset" if fit.offset else "") + " (orange) against velocity"
+            )
+        page.image(files[-1], caption)
         files.append(residual_plot(identification, directory / "residuals.png"))
-        page.image(files[-1], "residuals against velocity")
+        page.image(
+            files[-1],
+            "plateau residuals (measured - fitted friction) against velocity"
+            if isinstance(fit, FrictionFit)
+            else "sample residuals (measured - modelled drive, decimated) against velocity",
+        )
     if identification.plateaus:
         page.heading("Plateaus")
         rows = [
@@ -365,8 +383,8 @@ def valve_plot(identification, path: Path) -> Path:
         ax.set_xlabel("normalized pressure pb")
         ax.set_ylabel("flow [g/s]")
         ax.grid(alpha=0.3)
-        if row == 0:
-            ax.legend(fontsize=6, ncol=2)
+        if row == 0:  # beside the axes, off the curves
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.3), ncol=4, frameon=False)
         # fu: implied per-level value (median of q / (qmax fp)) against the cubic
         ugrid = np.linspace(0.0, 1.0, 200)
         bx.plot(ugrid, cubic_values(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
@@ -387,7 +405,7 @@ def valve_plot(identification, path: Path) -> Path:
         )
         bx.grid(alpha=0.3)
         if row == 0:
-            bx.legend(fontsize=7)
+            bx.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.3), ncol=2, frameon=False)
     fig.tight_layout()
     return save_figure(fig, path)
 
