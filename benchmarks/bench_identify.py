@@ -19,8 +19,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.io
 
 from lugretool.identify.friction import (
+    fit_inverse_dynamics,
     fit_static_friction,
     identify_friction,
     plateaus_of_log,
@@ -30,6 +32,7 @@ from lugretool.logs import read_log
 from lugretool.params import preset
 from lugretool.sim.protocol import simulate_command
 
+EMPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "emps" / "DATA_EMPS.mat"
 FRICTION_TARGET = 1.0  # s, 300 s log at 1 kHz
 VALVE_TARGET = 2.0  # s, 60 s test
 
@@ -61,7 +64,9 @@ def main() -> None:
         cyl, air = setup.plant.cylinder, setup.plant.air
 
         def friction_in_memory():
-            plateaus = plateaus_of_log(sweep, mass=cyl.moving_mass, area=cyl.area)
+            plateaus = plateaus_of_log(
+                sweep, mass=cyl.moving_mass, area=cyl.area, atmospheric_pressure=air.atmospheric_pressure
+            )
             fit_static_friction(
                 [p.velocity for p in plateaus], [p.friction for p in plateaus], prior=setup.plant.friction
             )
@@ -78,16 +83,25 @@ def main() -> None:
             )
             fit_valve_flows(samples, base=setup.plant.valve)
 
+        emps = scipy.io.loadmat(EMPS)
+        emps_args = (emps["t"].ravel(), emps["qm"].ravel(), (emps["gtau"] * emps["vir"]).ravel())
+
+        def idim_emps():
+            fit_inverse_dynamics(*emps_args, prior=setup.plant.friction, offset=True)
+
         friction_in_memory()  # compile the jitted helpers once
         valve_in_memory()
         rows = [
             ("friction, 300 s log in memory", _median(friction_in_memory, args.repeats), FRICTION_TARGET),
             ("valve, 60 s test in memory", _median(valve_in_memory, args.repeats), VALVE_TARGET),
+            ("idim, EMPS 24.8 s at 1 kHz (published recipe)", _median(idim_emps, args.repeats), None),
             ("read 300 s MCAP", _median(lambda: read_log(sweep_path), args.repeats), None),
             ("read 60 s MCAP", _median(lambda: read_log(valve_path), args.repeats), None),
             (
                 "identify_friction (read + fit + write)",
-                _median(lambda: identify_friction([sweep_path], out=tmp / "f.toml"), args.repeats),
+                _median(
+                    lambda: identify_friction([sweep_path], out=tmp / "f.toml", keep_undetermined=True), args.repeats
+                ),
                 None,
             ),
             (

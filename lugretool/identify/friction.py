@@ -37,32 +37,36 @@ from pathlib import Path
 
 import numpy as np
 
-from lugretool.errors import IdentificationError, LogError, UsageError
+from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
 from lugretool.identify.levels import CoulombLevels, coulomb_levels, levels_trend
 from lugretool.identify.mapfit import (
     LOSSES,
-    MAP_HINTS,
     MAP_PARAMETERS,
     FrictionFit,
     check_loss,
     fit_static_friction,
     static_map,
-    stribeck_hint,
+)
+from lugretool.identify.outcome import (
+    UndeterminedError,
+    apply_geometry,
+    judge,
+    keep_priors,
+    plant_file_sources,
+    plant_header,
 )
 from lugretool.identify.plantfile import (
     Base,
-    base_lines,
     base_setup,
-    plant_sources,
     read_logs,
     source_names,
     write_plant,
 )
-from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log
-from lugretool.identify.results import Estimate, FitResult, judged
+from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log, segments_from_file
+from lugretool.identify.results import Estimate, FitResult
 from lugretool.params import Friction, Setup
 
 __all__ = [
@@ -203,7 +207,7 @@ def _levels(result: FrictionIdentification, logs: list, paths: list[str], o: _Op
 
 def _explicit_segments(segments, paths: list[str]) -> dict[int, list[tuple[float, float]]]:
     if isinstance(segments, str | Path):
-        return _segments_from_file(Path(segments), paths)
+        return segments_from_file(Path(segments), paths)
     if isinstance(segments, dict):
         return {int(k): list(v) for k, v in segments.items()}
     if segments is not None:
@@ -310,43 +314,6 @@ IDENTIFIERS: dict[str, Callable[[FrictionIdentification, list, list[str], _Optio
 
 
 # ------------------------------------------------------------------------------ library entry
-
-
-def _segments_from_file(path: Path, sources: list[str]) -> dict[int, list[tuple[float, float]]]:
-    """CSV with ``start`` and ``stop`` [s since each log's first sample] and an optional
-    ``log`` column (file name or 0-based index of the log on the command line)."""
-    import pandas as pd
-
-    try:
-        frame = pd.read_csv(path, sep=None, engine="python", comment="#")
-    except (OSError, ValueError, pd.errors.ParserError) as err:
-        raise LogError(f"cannot read segments file {path}: {err}") from None
-    cols = {str(c).split("[")[0].strip().lower(): c for c in frame.columns}
-    for name in ("start", "stop"):
-        if name not in cols:
-            raise LogError(
-                f"segments file {path} has no column {name!r} (columns: "
-                f"{', '.join(map(str, frame.columns))}); expected start, stop [s] "
-                f"and optionally log"
-            )
-    out: dict[int, list[tuple[float, float]]] = {}
-    names = [Path(s).name for s in sources]
-    for row, (_, r) in enumerate(frame.iterrows()):
-        index = 0
-        if "log" in cols:
-            key = str(r[cols["log"]]).strip()
-            if key in names:
-                index = names.index(key)
-            elif key.isdigit() and int(key) < len(sources):
-                index = int(key)
-            else:
-                raise LogError(f"segments file {path} row {row + 1}: log {key!r} is none of {', '.join(names)}")
-        try:
-            t0, t1 = float(r[cols["start"]]), float(r[cols["stop"]])
-        except (TypeError, ValueError):
-            raise LogError(f"segments file {path} row {row + 1}: start and stop must be numbers [s]") from None
-        out.setdefault(index, []).append((t0, t1))
-    return out
 
 
 def identify_friction(
@@ -479,7 +446,7 @@ def identify_friction(
         drop,
     )
     IDENTIFIERS[method](result, logs, logs_given, options)
-    undetermined = _judge(result)
+    undetermined = judge(result)
     if undetermined and not keep_undetermined:
         if report is not None:
             from lugretool.report.identifyreport import write_friction_report
@@ -487,155 +454,13 @@ def identify_friction(
             result.files += write_friction_report(result, Path(report))
         raise UndeterminedError(undetermined, source_names(logs_given), report)
     if undetermined:
-        _keep_priors(result, undetermined)
-    _apply_geometry(result, mass, area)
+        keep_priors(result, undetermined)
+    apply_geometry(result, mass, area)
     if out is not None:
-        result.files.append(write_plant(result.setup, out, _header(result), _sources(result)))
+        result.files.append(write_plant(result.setup, out, plant_header(result), plant_file_sources(result)))
         result.out = Path(out)
     if report is not None:
         from lugretool.report.identifyreport import write_friction_report
 
         result.files += write_friction_report(result, Path(report))
     return result
-
-
-class UndeterminedError(IdentificationError):
-    """The data do not determine parameters the method identifies; ``.estimates`` lists them."""
-
-    def __init__(self, estimates: Sequence[Estimate], names: str, report=None):
-        self.estimates = tuple(estimates)
-        parts = [f"{e.label}: {e.reason}; {e.hint}" if e.hint else f"{e.label}: {e.reason}" for e in self.estimates]
-        text = (
-            f"{names}: the data do not determine {', '.join(e.label for e in self.estimates)} ("
-            + "; ".join(parts)
-            + "); no plant file written"
-            + (f" (report in {report})" if report is not None else "")
-            + "; keep_undetermined writes the rest and keeps the base values of these"
-        )
-        super().__init__(text)
-
-
-#: the parameters each method identifies, and what data determine them
-_JUDGED = {
-    "plateau": MAP_PARAMETERS,
-    "idim": ("coulomb_friction", "sigma2", "mass"),
-}
-_IDIM_HINTS = {
-    "coulomb_friction": "move in both directions at several steady speeds",
-    "sigma2": "move over a wider range of speeds (the viscous slope needs slow and fast motion)",
-    "mass": "excite the inertia: add accelerations (steps, or a sine sweep) or give the mass",
-}
-
-
-def _judge(result: FrictionIdentification) -> list[Estimate]:
-    """Mark what the data do not determine; return those estimates."""
-    fit = result.fit
-    if fit is None or result.method not in _JUDGED:
-        return []
-    names = _JUDGED[result.method]
-    if result.method == "plateau":
-        assert result.prior is not None
-        hints = {**MAP_HINTS, "static_friction": stribeck_hint(result.prior.stribeck_velocity)}
-        hints["stribeck_velocity"] = hints["static_friction"]
-    else:
-        hints = _IDIM_HINTS
-    estimates = judged(fit, names, hints)
-    result.fit = dataclasses.replace(fit, estimates=estimates)
-    return [e for e in estimates if e.name in names and not e.identified and e.reason]
-
-
-def _keep_priors(result: FrictionIdentification, undetermined: list[Estimate]) -> None:
-    """Write the base values of the undetermined parameters, and say so."""
-    prior = result.prior
-    assert prior is not None
-    friction = result.setup.plant.friction
-    changes = {e.name: getattr(prior, e.name) for e in undetermined if e.name in MAP_PARAMETERS}
-    values = {k: changes.get(k, getattr(friction, k)) for k in MAP_PARAMETERS}
-    values["static_friction"] = max(values["static_friction"], values["coulomb_friction"])
-    friction = dataclasses.replace(friction, **values)
-    result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, friction=friction))
-    if any(e.name == "mass" for e in undetermined):
-        result.mass = result.setup.plant.cylinder.moving_mass
-        result.mass_identified = False
-    for e in undetermined:
-        result.warnings.append(f"{e.label} is not determined ({e.reason}): kept the base value; {e.hint}")
-
-
-def _apply_geometry(result: FrictionIdentification, mass: float | None, area: float | None) -> None:
-    """Write the moving mass and the piston area used (given, or the idim mass) into the setup."""
-    cylinder = result.setup.plant.cylinder
-    changes = {}
-    if mass is not None or result.mass_identified:
-        changes["moving_mass"] = float(result.mass)
-    if area is not None:
-        changes["area"] = float(result.area)
-    if changes:
-        cylinder = dataclasses.replace(cylinder, **changes)
-        result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, cylinder=cylinder))
-
-
-def _header(result: FrictionIdentification) -> str:
-    lines = [
-        f"Plant identified by lugretool identify friction --method {result.method}",
-        f"from {source_names(result.sources)}.",
-    ]
-    if result.fit is not None:
-        ided = [e.label for e in result.fit.estimates if e.identified and e.name in MAP_PARAMETERS]
-        kept = [e.label for e in result.fit.estimates if not e.identified and e.name != "offset"]
-        lines.append(f"Identified: {', '.join(ided) or 'none'} (friction group).")
-        if kept:
-            lines.append(f"Not determined by the data (base value kept): {', '.join(kept)}.")
-        if isinstance(result.fit, FrictionFit) and len(result.fit.branches) == 2:
-            lines.append("Branches fitted separately; the file holds their mean.")
-        if result.fit.offset:
-            lines.append(f"Force offset {result.fit.offset:.4g} N identified (not a model parameter, not written).")
-    if result.levels:
-        lines.append("Identified: friction.coulomb_friction (mean Coulomb level).")
-    geometry = _geometry_sources(result)
-    if geometry:
-        lines.append("Geometry: " + "; ".join(f"{k} {v}" for k, v in geometry.items()) + ".")
-    if result.base_record is not None:
-        lines += base_lines(result.base_record)
-    lines.append(f"Base (every other value): {result.base}.")
-    return "\n".join(lines)
-
-
-def _geometry_sources(result: FrictionIdentification) -> dict[str, str]:
-    out = {}
-    base = result.base_record.setup.plant.cylinder if result.base_record is not None else None
-    cylinder = result.setup.plant.cylinder
-    if result.mass_identified:
-        e = result.fit.estimate("mass") if result.fit is not None else None
-        ci = f", 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}" if e is not None else ""
-        out["cylinder.moving_mass"] = f"identified, idim{ci}, from {source_names(result.sources)}"
-    elif base is not None and cylinder.moving_mass != base.moving_mass:
-        out["cylinder.moving_mass"] = "given for this identification"
-    if base is not None and cylinder.area != base.area:
-        out["cylinder.area"] = "given for this identification"
-    return out
-
-
-def _sources(result: FrictionIdentification) -> dict[str, str]:
-    names = source_names(result.sources)
-    base = result.base_record
-    earlier = base.sources if base is not None else {}
-    changed: dict[str, str] = {}
-
-    def kept(key: str, text: str) -> None:
-        if key not in earlier:  # a value an earlier step identified keeps its source
-            changed[key] = text
-
-    if result.fit is not None:
-        for e in result.fit.estimates:
-            key = f"friction.{e.name}"
-            if e.name in MAP_PARAMETERS and e.identified:
-                changed[key] = f"identified, {result.method}, 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}, from {names}"
-            elif e.name in MAP_PARAMETERS:
-                kept(key, f"not determined by {names}: kept from the base")
-        if isinstance(result.fit, InverseDynamicsFit):
-            kept("friction.static_friction", "not identified by idim: kept from the base")
-            kept("friction.stribeck_velocity", "not identified by idim: kept from the base")
-    if result.levels:
-        changed["friction.coulomb_friction"] = f"identified, mean Coulomb level of {names}"
-    changed.update(_geometry_sources(result))
-    return plant_sources(result.setup, changed, base)

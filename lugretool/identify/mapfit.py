@@ -16,10 +16,9 @@ from typing import Any
 import numpy as np
 from scipy import optimize
 
-from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
-from lugretool.model.lugre import static_friction_map
+from lugretool.identify.staticmap import _map_basis, static_map
 from lugretool.params import Friction
 
 LOSSES = ("linear", "soft_l1", "huber")
@@ -29,34 +28,6 @@ MAP_PARAMETERS = ("coulomb_friction", "static_friction", "stribeck_velocity", "s
 
 #: a Stribeck hump is only seen by plateaus slower than this many Stribeck velocities
 STRIBECK_REACH = 2.0
-
-
-# ------------------------------------------------------------------------------ the map
-
-
-@jit
-def _map_into(velocity, coulomb, static, stribeck_velocity, sigma2, out):
-    for i in range(velocity.size):
-        out[i] = static_friction_map(velocity[i], coulomb, static, stribeck_velocity, sigma2)
-
-
-def static_map(velocity, coulomb: float, static: float, stribeck_velocity: float, sigma2: float) -> np.ndarray:
-    """:func:`lugretool.model.lugre.static_friction_map` over an array of velocities [m/s]. [N]"""
-    v = np.ascontiguousarray(velocity, dtype=np.float64)
-    out = np.empty_like(v)
-    _map_into(v.ravel(), float(coulomb), float(static), float(stribeck_velocity), float(sigma2), out.ravel())
-    return out
-
-
-def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
-    """Columns of the map that are linear in (Fc, Fs - Fc, sigma2) for a fixed vs."""
-    return np.column_stack(
-        [
-            static_map(velocity, 1.0, 1.0, stribeck_velocity, 0.0),  # sign(v)
-            static_map(velocity, 0.0, 1.0, stribeck_velocity, 0.0),  # sign(v) exp(-(v/vs)^2)
-            static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),  # v
-        ]
-    )
 
 
 # ------------------------------------------------------------------------------ results

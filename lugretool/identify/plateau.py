@@ -8,10 +8,11 @@ On a plateau the friction is the mean of eq. (1) solved for it,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from lugretool.errors import IdentificationError
+from lugretool.errors import IdentificationError, LogError
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import drive_force
 from lugretool.model.pneumatics import measured_friction
@@ -255,3 +256,40 @@ def friction_outliers(plateaus: list[Plateau], prior) -> tuple[list[Plateau], li
         else:
             kept.append(p)
     return kept, out
+
+
+def segments_from_file(path: Path, sources: list[str]) -> dict[int, list[tuple[float, float]]]:
+    """CSV with ``start`` and ``stop`` [s since each log's first sample] and an optional
+    ``log`` column (file name or 0-based index of the log on the command line)."""
+    import pandas as pd
+
+    try:
+        frame = pd.read_csv(path, sep=None, engine="python", comment="#")
+    except (OSError, ValueError, pd.errors.ParserError) as err:
+        raise LogError(f"cannot read segments file {path}: {err}") from None
+    cols = {str(c).split("[")[0].strip().lower(): c for c in frame.columns}
+    for name in ("start", "stop"):
+        if name not in cols:
+            raise LogError(
+                f"segments file {path} has no column {name!r} (columns: "
+                f"{', '.join(map(str, frame.columns))}); expected start, stop [s] "
+                f"and optionally log"
+            )
+    out: dict[int, list[tuple[float, float]]] = {}
+    names = [Path(s).name for s in sources]
+    for row, (_, r) in enumerate(frame.iterrows()):
+        index = 0
+        if "log" in cols:
+            key = str(r[cols["log"]]).strip()
+            if key in names:
+                index = names.index(key)
+            elif key.isdigit() and int(key) < len(sources):
+                index = int(key)
+            else:
+                raise LogError(f"segments file {path} row {row + 1}: log {key!r} is none of {', '.join(names)}")
+        try:
+            t0, t1 = float(r[cols["start"]]), float(r[cols["stop"]])
+        except (TypeError, ValueError):
+            raise LogError(f"segments file {path} row {row + 1}: start and stop must be numbers [s]") from None
+        out.setdefault(index, []).append((t0, t1))
+    return out

@@ -1,0 +1,159 @@
+"""What a friction identification writes: the refusal to guess, the base values kept, the
+geometry used, and the plant file's header and per-value sources."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+from lugretool.errors import IdentificationError
+from lugretool.identify.idim import InverseDynamicsFit
+from lugretool.identify.mapfit import MAP_HINTS, MAP_PARAMETERS, FrictionFit, stribeck_hint
+from lugretool.identify.plantfile import base_lines, plant_sources, source_names
+from lugretool.identify.results import Estimate, judged
+
+if TYPE_CHECKING:
+    from lugretool.identify.friction import FrictionIdentification
+
+
+class UndeterminedError(IdentificationError):
+    """The data do not determine parameters the method identifies; ``.estimates`` lists them."""
+
+    def __init__(self, estimates: Sequence[Estimate], names: str, report=None):
+        self.estimates = tuple(estimates)
+        parts = [f"{e.label}: {e.reason}; {e.hint}" if e.hint else f"{e.label}: {e.reason}" for e in self.estimates]
+        text = (
+            f"{names}: the data do not determine {', '.join(e.label for e in self.estimates)} ("
+            + "; ".join(parts)
+            + "); no plant file written"
+            + (f" (report in {report})" if report is not None else "")
+            + "; keep_undetermined writes the rest and keeps the base values of these"
+        )
+        super().__init__(text)
+
+
+#: the parameters each method identifies, and what data determine them
+JUDGED = {
+    "plateau": MAP_PARAMETERS,
+    "idim": ("coulomb_friction", "sigma2", "mass"),
+}
+IDIM_HINTS = {
+    "coulomb_friction": "move in both directions at several steady speeds",
+    "sigma2": "move over a wider range of speeds (the viscous slope needs slow and fast motion)",
+    "mass": "excite the inertia: add accelerations (steps, or a sine sweep) or give the mass",
+}
+
+
+def judge(result: FrictionIdentification) -> list[Estimate]:
+    """Mark what the data do not determine; return those estimates."""
+    fit = result.fit
+    if fit is None or result.method not in JUDGED:
+        return []
+    names = JUDGED[result.method]
+    if result.method == "plateau":
+        assert result.prior is not None
+        hints = {**MAP_HINTS, "static_friction": stribeck_hint(result.prior.stribeck_velocity)}
+        hints["stribeck_velocity"] = hints["static_friction"]
+    else:
+        hints = IDIM_HINTS
+    estimates = judged(fit, names, hints)
+    result.fit = dataclasses.replace(fit, estimates=estimates)
+    return [e for e in estimates if e.name in names and not e.identified and e.reason]
+
+
+def keep_priors(result: FrictionIdentification, undetermined: list[Estimate]) -> None:
+    """Write the base values of the undetermined parameters, and say so."""
+    prior = result.prior
+    assert prior is not None
+    friction = result.setup.plant.friction
+    changes = {e.name: getattr(prior, e.name) for e in undetermined if e.name in MAP_PARAMETERS}
+    values = {k: changes.get(k, getattr(friction, k)) for k in MAP_PARAMETERS}
+    values["static_friction"] = max(values["static_friction"], values["coulomb_friction"])
+    friction = dataclasses.replace(friction, **values)
+    result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, friction=friction))
+    if any(e.name == "mass" for e in undetermined):
+        result.mass = result.setup.plant.cylinder.moving_mass
+        result.mass_identified = False
+    for e in undetermined:
+        result.warnings.append(f"{e.label} is not determined ({e.reason}): kept the base value; {e.hint}")
+
+
+def apply_geometry(result: FrictionIdentification, mass: float | None, area: float | None) -> None:
+    """Write the moving mass and the piston area used (given, or the idim mass) into the setup."""
+    cylinder = result.setup.plant.cylinder
+    changes = {}
+    if mass is not None or result.mass_identified:
+        changes["moving_mass"] = float(result.mass)
+    if area is not None:
+        changes["area"] = float(result.area)
+    if changes:
+        cylinder = dataclasses.replace(cylinder, **changes)
+        result.setup = result.setup.replace(plant=dataclasses.replace(result.setup.plant, cylinder=cylinder))
+
+
+def plant_header(result: FrictionIdentification) -> str:
+    lines = [
+        f"Plant identified by lugretool identify friction --method {result.method}",
+        f"from {source_names(result.sources)}.",
+    ]
+    if result.fit is not None:
+        ided = [e.label for e in result.fit.estimates if e.identified and e.name in MAP_PARAMETERS]
+        kept = [e.label for e in result.fit.estimates if not e.identified and e.name != "offset"]
+        lines.append(f"Identified: {', '.join(ided) or 'none'} (friction group).")
+        if kept:
+            lines.append(f"Not determined by the data (base value kept): {', '.join(kept)}.")
+        if isinstance(result.fit, FrictionFit) and len(result.fit.branches) == 2:
+            lines.append("Branches fitted separately; the file holds their mean.")
+        if result.fit.offset:
+            lines.append(f"Force offset {result.fit.offset:.4g} N identified (not a model parameter, not written).")
+    if result.levels:
+        lines.append("Identified: friction.coulomb_friction (mean Coulomb level).")
+    geometry = _geometry_sources(result)
+    if geometry:
+        lines.append("Geometry: " + "; ".join(f"{k} {v}" for k, v in geometry.items()) + ".")
+    if result.base_record is not None:
+        lines += base_lines(result.base_record)
+    lines.append(f"Base (every other value): {result.base}.")
+    return "\n".join(lines)
+
+
+def _geometry_sources(result: FrictionIdentification) -> dict[str, str]:
+    out = {}
+    base = result.base_record.setup.plant.cylinder if result.base_record is not None else None
+    cylinder = result.setup.plant.cylinder
+    if result.mass_identified:
+        e = result.fit.estimate("mass") if result.fit is not None else None
+        ci = f", 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}" if e is not None else ""
+        out["cylinder.moving_mass"] = f"identified, idim{ci}, from {source_names(result.sources)}"
+    elif base is not None and cylinder.moving_mass != base.moving_mass:
+        out["cylinder.moving_mass"] = "given for this identification"
+    if base is not None and cylinder.area != base.area:
+        out["cylinder.area"] = "given for this identification"
+    return out
+
+
+def plant_file_sources(result: FrictionIdentification) -> dict[str, str]:
+    names = source_names(result.sources)
+    base = result.base_record
+    earlier = base.sources if base is not None else {}
+    changed: dict[str, str] = {}
+
+    def kept(key: str, text: str) -> None:
+        if key not in earlier:  # a value an earlier step identified keeps its source
+            changed[key] = text
+
+    if result.fit is not None:
+        for e in result.fit.estimates:
+            key = f"friction.{e.name}"
+            if e.name in MAP_PARAMETERS and e.identified:
+                changed[key] = f"identified, {result.method}, 95 % CI {e.ci95[0]:.4g}..{e.ci95[1]:.4g}, from {names}"
+            elif e.name in MAP_PARAMETERS:
+                kept(key, f"not determined by {names}: kept from the base")
+        if isinstance(result.fit, InverseDynamicsFit):
+            kept("friction.static_friction", "not identified by idim: kept from the base")
+            kept("friction.stribeck_velocity", "not identified by idim: kept from the base")
+    if result.levels:
+        changed["friction.coulomb_friction"] = f"identified, mean Coulomb level of {names}"
+    changed.update(_geometry_sources(result))
+    return plant_sources(result.setup, changed, base)

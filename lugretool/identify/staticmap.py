@@ -1,0 +1,37 @@
+"""The static friction map over arrays (docs/model.md section 7), from the model function.
+
+``F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v``, evaluated sample by sample by
+:func:`lugretool.model.lugre.static_friction_map`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lugretool._jit import jit
+from lugretool.model.lugre import static_friction_map
+
+
+@jit
+def _map_into(velocity, coulomb, static, stribeck_velocity, sigma2, out):
+    for i in range(velocity.size):
+        out[i] = static_friction_map(velocity[i], coulomb, static, stribeck_velocity, sigma2)
+
+
+def static_map(velocity, coulomb: float, static: float, stribeck_velocity: float, sigma2: float) -> np.ndarray:
+    """:func:`lugretool.model.lugre.static_friction_map` over an array of velocities [m/s]. [N]"""
+    v = np.ascontiguousarray(velocity, dtype=np.float64)
+    out = np.empty_like(v)
+    _map_into(v.ravel(), float(coulomb), float(static), float(stribeck_velocity), float(sigma2), out.ravel())
+    return out
+
+
+def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
+    """Columns of the map that are linear in (Fc, Fs - Fc, sigma2) for a fixed vs."""
+    return np.column_stack(
+        [
+            static_map(velocity, 1.0, 1.0, stribeck_velocity, 0.0),  # sign(v)
+            static_map(velocity, 0.0, 1.0, stribeck_velocity, 0.0),  # sign(v) exp(-(v/vs)^2)
+            static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),  # v
+        ]
+    )
