@@ -103,7 +103,9 @@ def test_identified_plant_simulates(sweep, tmp_path):
 
     summary = simulate_command(tmp_path / "sim", scenario="friction-sweep", plant_file=sweep.out, duration=2.0)
     result = summary["result"]
-    assert result.success
+    # the whole 2 s at the 1 ms control period, on the identified friction
+    assert result.time[-1] == pytest.approx(2.0, abs=1.5e-3)
+    assert np.all(np.isfinite(result["position"]))
     assert result.setup.plant.friction == sweep.friction
 
 

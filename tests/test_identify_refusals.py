@@ -51,13 +51,17 @@ def two_speeds(tmp_path_factory):
 
 def test_ill_conditioned_fit_exits_1_naming_the_parameters(two_speeds, tmp_path):
     out = tmp_path / "p.toml"
-    res = CliRunner().invoke(app, ["identify", "friction", str(two_speeds), "--out", str(out)])
+    report = tmp_path / "report"
+    res = CliRunner().invoke(app, ["identify", "friction", str(two_speeds), "--out", str(out), "--report", str(report)])
     assert res.exit_code == 1, res.output
     assert "coulomb_friction" in res.output and "sigma2" in res.output
     assert f"above the limit {CONDITION_LIMIT:g}" in res.output
     assert "add plateaus between 0.5 vs and 3 vs" in res.output
     assert "--keep-undetermined" in res.output and "Traceback" not in res.output
     assert not out.exists()
+    # the report, which says why, is written
+    assert f"report in {report}" in res.output
+    assert "why not / what data would" in (report / "report.md").read_text()
 
 
 def test_keep_undetermined_writes_the_rest_with_the_base_values(two_speeds, tmp_path):

@@ -139,7 +139,9 @@ class FrictionIdentification:
                     lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
                 else:
                     why = f": {e.reason}" if e.reason else ""
-                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified{why}; base value kept)")
+                    kept = getattr(self.friction, e.name, None) if e.name != "mass" else self.mass
+                    note = f"; written: the base value {kept:.6g} {e.unit}" if kept is not None else ""
+                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified{why}{note})")
             lines.append(
                 f"R^2 = {self.fit.r_squared:.6f}, condition number "
                 f"{self.fit.condition_number:.3g}, rms residual "
