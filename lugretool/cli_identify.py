@@ -73,7 +73,8 @@ def friction(
         str,
         typer.Option(
             help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
-            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass); "
+            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass) to the "
+            "published EMPS recipe; "
             "levels: one Coulomb level per direction and log, the mean of the friction "
             "samples above and below their mean (Zillen's O-ring method; use with "
             "--drive force+pneumatic)"
@@ -111,6 +112,12 @@ def friction(
         float | None,
         typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: no limit, as published)"),
     ] = None,
+    max_variation: Annotated[
+        float,
+        typer.Option(
+            help="largest velocity ripple of a plateau, std / |mean| (stick-slip plateaus above it are left out)"
+        ),
+    ] = 0.06,
     cutoff: Annotated[
         float | None,
         typer.Option(
@@ -130,7 +137,8 @@ def friction(
     report: _Report = None,
 ) -> None:
     """Identify friction (static map, inverse dynamics or Coulomb levels) and write a plant
-    file; parameters the data cannot determine keep the base values, with a warning."""
+    file. A parameter the data do not determine is not written: exit 1 naming it, why, and
+    what data would determine it (--keep-undetermined keeps the base values instead)."""
     from lugretool.commands.identify import friction_command
 
     result = friction_command(
@@ -149,6 +157,7 @@ def friction(
         area=area,
         drive=drive,
         min_speed=min_speed,
+        max_variation=max_variation,
         cutoff=cutoff,
         keep_undetermined=keep_undetermined,
     )

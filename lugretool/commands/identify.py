@@ -41,6 +41,7 @@ def friction_command(logs: list[Path], mapping, **options: Any):
     _positive("--area", options.get("area"), "m^2")
     _positive("--min-speed", options.get("min_speed"), "m/s")
     _positive("--cutoff", options.get("cutoff"), "Hz")
+    _positive("--max-variation", options.get("max_variation"), "(std / |mean|)")
     if options.get("asymmetric") and options.get("offset"):
         raise UsageError(
             "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
