@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.identify.friction import (
     fit_static_friction,
     identify_friction,
@@ -28,7 +29,6 @@ from lugretool.identify.friction import (
 from lugretool.identify.valve import fit_valve_flows, flow_samples, identify_valve
 from lugretool.logs import read_log
 from lugretool.params import preset
-from lugretool.sim.protocol import simulate_command
 
 FRICTION_TARGET = 1.0  # s, 300 s log at 1 kHz
 VALVE_TARGET = 2.0  # s, 60 s test

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import sys
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -41,7 +40,3 @@ def echo(message: str = "") -> None:
 
 def warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
-
-
-def stdout_is_terminal() -> bool:
-    return sys.stdout.isatty()

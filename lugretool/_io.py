@@ -1,17 +1,22 @@
 """Atomic output: write to a temporary file beside the target, then rename over it.
 
 A crash, a full disk or an exception while writing never leaves a half-written file under the
-final name, and never touches an existing file there until the new one is complete.
+final name, and never touches an existing file there until the new one is complete. JSON goes
+through :func:`write_json`, whose :func:`json_safe` is the one sanitizer of the package.
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
+
+import numpy as np
 
 from lugretool.errors import LugretoolError
 
@@ -73,3 +78,28 @@ def atomic_write_bytes(path: str | Path, data: bytes, error: type[LugretoolError
 
 def atomic_write_text(path: str | Path, text: str, error: type[LugretoolError] = LugretoolError) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"), error)
+
+
+def json_safe(value: Any, infinity_as_text: bool = False) -> Any:
+    """``value`` made JSON-compatible: dict keys as strings, tuples as lists, numpy scalars as
+    Python numbers, and non-finite floats (JSON has none) as ``None``.
+
+    With ``infinity_as_text``, +-inf become the strings ``"inf"``/``"-inf"`` instead, which
+    :func:`lugretool.params.setup_from_dict` reads back (parameters carried by a log).
+    """
+    if isinstance(value, np.floating | np.integer | np.bool_):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        if infinity_as_text and math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return None
+    if isinstance(value, dict):
+        return {str(k): json_safe(v, infinity_as_text) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v, infinity_as_text) for v in value]
+    return value
+
+
+def write_json(data: Any, path: str | Path, error: type[LugretoolError] = LugretoolError) -> Path:
+    """Write ``json_safe(data)`` atomically, indented, with a final newline."""
+    return atomic_write_text(path, json.dumps(json_safe(data), indent=2, allow_nan=False) + "\n", error)

@@ -14,7 +14,7 @@ A manifest lists entries; each names an operation, its input (a log, or a scenar
 
 A quantity passes when ``|got - value| <= abs + rel * |value|`` (either term may be omitted; a
 boolean expects equality). ``source = "..."`` marks a value taken from a truth or a paper:
-``--update`` leaves it alone. Exit codes: 0 all pass, 1 a regression, 2 a broken manifest or input
+updating a manifest leaves it alone. Exit codes: 0 all pass, 1 a regression, 2 a broken manifest or input
 (the message names the entry).
 """
 
@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lugretool._io import atomic_write_text
 from lugretool.errors import LugretoolError, UsageError
 
 OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate")
@@ -268,20 +267,22 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 
 def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.presets import parse_gain_sets
+    from lugretool.sim.protocol import load_run_setup, simulate_bench
 
     allowed = {"scenario", "gain_set", "duration", "seed", "noise", "controller", "plant", "trajectory"}
     _check_options(entry.options, allowed, where)
-    o = dict(entry.options)
+    o = entry.options
+    files = {}
     for key in ("controller", "plant"):  # parameter files, relative to the manifest
-        if key in o:
-            o[key] = base / _option(o, key, str, None, where)
-    summary = simulate_command(
+        name = _option(o, key, str, None, where)
+        files[key] = base / name if name is not None else None
+    gain_sets = parse_gain_sets(str(o.get("gain_set", "all")), f"{where}: option gain_set")
+    summary = simulate_bench(
+        load_run_setup("sobczyk2016", files["plant"], files["controller"]),
         scratch,
         scenario=o.get("scenario", "tracking"),
-        plant_file=o.get("plant"),
-        controller_file=o.get("controller"),
-        gain_set=str(o.get("gain_set", "all")),
+        gain_sets=gain_sets,
         duration=o.get("duration"),
         seed=int(o.get("seed", 0)),
         noise=bool(o.get("noise", True)),
@@ -289,7 +290,7 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         log_format="parquet",
     )
     quantities: dict[str, Any] = {}
-    for number, metrics in summary.get("metrics", {}).items():
+    for number, metrics in summary.metrics.items():
         prefix = f"gain_set_{number}."
         quantities[prefix + "peak_error"] = metrics["peak_error"]
         quantities[prefix + "rms_error"] = metrics["rms_error"]
@@ -298,7 +299,7 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         quantities[prefix + "last_window_rms_error"] = last["rms_error"]
         for name, est in metrics["estimates"].items():
             quantities[prefix + f"{name}_final"] = est["final"]
-    for finding in summary.get("findings", []):
+    for finding in summary.findings:
         key = "finding." + re.sub(r"[^a-z0-9]+", "_", finding["finding"].lower()).strip("_")[:60]
         quantities[key] = finding["holds"]
     return quantities
@@ -488,34 +489,3 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
             changes.append(f"-{line.rstrip()}\n+{new_line.rstrip()}")
             lines[i] = new_line
     return "".join(lines), changes
-
-
-def check_command(
-    manifest: Path,
-    junit: Path | None = None,
-    json_path: Path | None = None,
-    update: bool = False,
-    yes: bool = False,
-    progress=None,
-) -> tuple[CheckOutcome, str]:
-    """Everything ``lugretool check`` does; returns the outcome and the text to print."""
-    outcome = check(manifest, progress=progress)
-    text = format_table(outcome)
-    if junit is not None:
-        atomic_write_text(Path(junit), junit_xml(outcome, manifest))
-    if json_path is not None:
-        from lugretool.sim.protocol import write_json
-
-        write_json(json_report(outcome), Path(json_path))
-    if update:
-        if outcome.errors:
-            raise ManifestError("not updating: " + "; ".join(outcome.errors.values()))
-        new_text, changes = updated_manifest_text(manifest, outcome)
-        if not changes:
-            text += "\nupdate: every expected value already equals the current result"
-        elif yes:
-            atomic_write_text(Path(manifest), new_text)
-            text += "\nupdate: wrote " + str(manifest) + "\n" + "\n".join(changes)
-        else:
-            text += "\nupdate: these expected values would change (pass --yes to write them):\n" + "\n".join(changes)
-    return outcome, text

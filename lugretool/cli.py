@@ -13,7 +13,7 @@ from lugretool import __version__
 from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
-from lugretool.errors import LugretoolError
+from lugretool.errors import LugretoolError, UsageError
 
 app = typer.Typer(
     name="lugretool",
@@ -71,6 +71,8 @@ def params_init(
     """Write an editable parameter file, each value commented with unit and source."""
     from lugretool.paramtools import write_preset
 
+    if out.exists() and not force:
+        raise UsageError(f"{out} exists; pass --force to overwrite it")
     path = write_preset(out, preset_name=preset, overwrite=force)
     echo(f"wrote {path}")
 
@@ -117,7 +119,7 @@ def simulate(
 ) -> None:
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.commands.simulate import simulate_command
 
     summary = simulate_command(
         out,
@@ -139,12 +141,12 @@ def simulate(
         status=lambda message: typer.echo(message, err=True),
         substeps=substeps,
     )
-    for finding in summary["findings"]:
+    for finding in summary.findings:
         verdict = "holds" if finding["holds"] else "does not hold"
         echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
-    if summary["report"] is not None:
-        echo(f"report: {summary['report']}")
-    echo(f"wrote {len(summary['files'])} files under {out}")
+    if summary.report is not None:
+        echo(f"report: {summary.report}")
+    echo(f"wrote {len(summary.files)} files under {out}")
 
 
 @app.command()
@@ -196,7 +198,7 @@ def replay(
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
-    from lugretool.replay import replay_command
+    from lugretool.commands.replay import replay_command
 
     outcome = replay_command(
         logs,
@@ -240,17 +242,17 @@ def check(
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
     input."""
-    from lugretool.check import check_command
+    from lugretool.commands.check import check_command
 
     try:
-        outcome, text = check_command(
+        summary = check_command(
             manifest, junit, json_out, update, yes, progress=lambda name: typer.echo(f"checking {name} ...", err=True)
         )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None
-    echo(text)
-    raise typer.Exit(outcome.exit_code)
+    echo(summary.text)
+    raise typer.Exit(summary.exit_code)
 
 
 def main() -> None:

@@ -46,7 +46,7 @@ def write_preset(out: Path, preset_name: str = "sobczyk2016", overwrite: bool = 
     """Write preset ``preset_name`` to ``out`` as an editable, commented TOML file."""
     out = Path(out)
     if out.exists() and not overwrite:
-        raise UsageError(f"{out} exists; pass --force to overwrite it")
+        raise UsageError(f"{out} exists; not overwriting it")
     setup = preset(preset_name)
     header = (
         f"lugretool parameters, preset {preset_name}.\n"

@@ -8,10 +8,11 @@ the controller's initial estimates. Each value's source is ``paper`` or ``assume
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from lugretool.errors import UsageError
-from lugretool.params import (
+from lugretool.records import (
     Air,
     Controller,
     Cylinder,
@@ -22,6 +23,7 @@ from lugretool.params import (
     Simulation,
     Valve,
     ValveProcess,
+    flatten,
 )
 
 #: Table 1 of the paper: (lambda [1/s], KD [N s/m]) of gain sets 1..5
@@ -143,18 +145,33 @@ def get(name: str) -> Setup:
 
 
 def sources(name: str) -> dict[str, str]:
-    from lugretool.params import flatten
-
     setup = get(name)
     return {key: ("paper" if key in _PAPER else "assumed") for key, _, _ in flatten(setup)}
 
 
 def with_gain_set(setup: Setup, number: int) -> Setup:
     """``setup`` with lambda and KD of Table 1's gain set ``number`` (1..5)."""
-    import dataclasses
-
     if not 1 <= number <= len(GAIN_SETS):
         raise UsageError(f"gain set {number} does not exist; Table 1 has sets 1..{len(GAIN_SETS)}")
     sliding, damping = GAIN_SETS[number - 1]
     controller = dataclasses.replace(setup.controller, sliding_gain=sliding, damping_gain=damping)
     return dataclasses.replace(setup, controller=controller)
+
+
+def parse_gain_sets(text: str, name: str = "gain sets") -> list[int] | None:
+    """``all`` (None) or a comma-separated list of Table 1 gain-set numbers, e.g. ``1,3,5``.
+
+    ``name`` labels ``text`` in the error messages (an option, a manifest field).
+    """
+    if text.strip().lower() == "all":
+        return None
+    try:
+        numbers = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise UsageError(f"{name} {text!r} must be 'all' or numbers like 1,3,5") from None
+    if not numbers:
+        raise UsageError(f"{name} needs at least one number")
+    for n in numbers:
+        if not 1 <= n <= len(GAIN_SETS):
+            raise UsageError(f"gain set {n} does not exist; Table 1 has sets 1..{len(GAIN_SETS)}")
+    return numbers

@@ -132,14 +132,14 @@ def prepare_inputs(
             notes.append("controller and plant parameters taken from the log")
     if controller_override is not None:
         setup = dataclasses.replace(setup, controller=controller_override)
-        notes.append("controller parameters from the --controller file")
+        notes.append("controller parameters from the given controller file")
     if schedule is not None:
         controller = dataclasses.replace(setup.controller, compensation_start=schedule[0], adaptation_start=schedule[1])
         setup = dataclasses.replace(setup, controller=controller)
     if "position_ref" not in log.columns:
         raise LogError(
             f"{log.source}: replay needs the reference trajectory: no channel "
-            "'position_ref' (map it with --map position_ref=<channel>)"
+            "'position_ref' (map a channel onto it: position_ref=<channel>)"
         )
     if "position" not in log.columns:
         raise LogError(f"{log.source}: replay needs the measured position: no channel 'position'")
@@ -365,13 +365,13 @@ def replay_logs(
     if not paths:
         raise UsageError("give at least one log to replay")
     if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1")
+        raise UsageError(f"jobs = {jobs} must be >= 1")
     law_list = list(laws) if laws else [None]
     for law in law_list:
         if law is not None and law not in ADAPTATION_LAWS:
             raise UsageError(f"unknown adaptation law {law!r}; expected one of {', '.join(ADAPTATION_LAWS)}")
     if window <= 0:
-        raise UsageError(f"--window {window:g} s must be > 0")
+        raise UsageError(f"window {window:g} s must be > 0")
     out = Path(out)
     stems = [Path(p).stem for p in paths]
     if len(set(stems)) != len(stems):
@@ -423,70 +423,3 @@ def replay_logs(
 
         files.extend(write_overview(overview, out))
     return ReplayOutcome(results, overview, files)
-
-
-def replay_command(
-    logs: Sequence[Path],
-    out: Path,
-    preset_name: str = "sobczyk2016",
-    plant_file: Path | None = None,
-    controller_file: Path | None = None,
-    law: str | None = None,
-    compare: str | None = None,
-    leakage_rate: float | None = None,
-    deadzone_width: float | None = None,
-    upper_bounds: str | None = None,
-    window: float = 15.0,
-    mapping=(),
-    units=(),
-    jobs: int = 1,
-    use_log_parameters: bool = True,
-    compensation_start: float | None = None,
-    adaptation_start: float | None = None,
-) -> ReplayOutcome:
-    """Everything ``lugretool replay`` does, from its option values."""
-    from lugretool.params import load_setup, preset
-
-    setup = preset(preset_name)
-    if plant_file is not None:
-        setup = load_setup(plant_file, base=setup)
-    override = load_setup(controller_file, base=setup).controller if controller_file else None
-    if law is not None and compare is not None:
-        raise UsageError("give either --law or --compare, not both")
-    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else ([law] if law else None)
-    bounds = None
-    if upper_bounds is not None:
-        try:
-            bounds = tuple(float(part) for part in upper_bounds.split(","))
-        except ValueError:
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
-        if len(bounds) != 3:
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
-    from lugretool.logs import mapping_from_options
-
-    mapping_spec = mapping_from_options(mapping, units)
-    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
-    schedule = None
-    if compensation_start is not None or adaptation_start is not None:
-        if compensation_start is None or adaptation_start is None:
-            raise UsageError("give both --compensation-start and --adaptation-start")
-        if not 0.0 <= compensation_start <= adaptation_start:
-            raise UsageError(
-                f"the schedule needs 0 <= --compensation-start "
-                f"({compensation_start:g} s) <= --adaptation-start "
-                f"({adaptation_start:g} s)"
-            )
-        schedule = (compensation_start, adaptation_start)
-    return replay_logs(
-        [Path(p) for p in logs],
-        out,
-        setup,
-        laws,
-        override,
-        mapping_spec,
-        window,
-        jobs,
-        use_log_parameters,
-        schedule,
-        **{k: v for k, v in options.items() if v is not None},
-    )

@@ -98,11 +98,10 @@ def test_report_files(sweep):
 
 
 def test_identified_plant_simulates(sweep, tmp_path):
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.commands.simulate import simulate_command
 
     summary = simulate_command(tmp_path / "sim", scenario="friction-sweep", plant_file=sweep.out, duration=2.0)
-    result = summary["result"]
-    assert result.success
+    result = summary.result
     assert result.setup.plant.friction == sweep.friction
 
 

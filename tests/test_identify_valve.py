@@ -67,7 +67,7 @@ def test_fit_statistics_and_normalization(identified):
 
 
 def test_written_plant_file_and_simulation(identified, tmp_path):
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.commands.simulate import simulate_command
 
     text = identified.out.read_text()
     assert "identify valve from log.mcap" in text
@@ -75,7 +75,7 @@ def test_written_plant_file_and_simulation(identified, tmp_path):
     assert written.plant.valve == identified.valve
     assert written.plant.friction == TRUTH.friction  # from the log's own parameters
     summary = simulate_command(tmp_path / "sim", scenario="valve-test", plant_file=identified.out, duration=2.0)
-    assert summary["result"].success
+    assert summary.result.setup.plant.valve == identified.valve
     report = identified.out.parent / "report"
     assert (report / "valve_flows.png").exists() and (report / "report.html").exists()
 

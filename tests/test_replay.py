@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from lugretool import control, replay
+from lugretool.commands.replay import replay_command
+from lugretool.commands.simulate import simulate_command
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import read_log, write_log
 from lugretool.params import preset, save_setup
-from lugretool.sim.protocol import simulate_command
 
 
 @pytest.fixture(scope="module")
@@ -148,11 +149,11 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
 def test_schedule_options_replace_the_mode_channel(simulated_log, tmp_path):
     """--compensation-start/--adaptation-start: adapting from 0 s moves the estimates earlier
     than the logged schedule (adaptation from 2 s) did."""
-    outcome = replay.replay_command([simulated_log], tmp_path, compensation_start=0.0, adaptation_start=0.0)
+    outcome = replay_command([simulated_log], tmp_path, compensation_start=0.0, adaptation_start=0.0)
     result = outcome.results[str(simulated_log)]["paper"]
     assert np.all(result.inputs.modes == 2)
     assert result.estimates["sigma1_hat"][1500] != 93.1  # 1.5 s: the log's schedule had not adapted yet
     with pytest.raises(UsageError, match="both"):
-        replay.replay_command([simulated_log], tmp_path, adaptation_start=3.0)
+        replay_command([simulated_log], tmp_path, adaptation_start=3.0)
     with pytest.raises(UsageError, match="schedule"):
-        replay.replay_command([simulated_log], tmp_path, compensation_start=4.0, adaptation_start=3.0)
+        replay_command([simulated_log], tmp_path, compensation_start=4.0, adaptation_start=3.0)

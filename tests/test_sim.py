@@ -8,10 +8,11 @@ import json
 import numpy as np
 import pytest
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.errors import SimulationError, UsageError
 from lugretool.params import preset
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import run_protocol, simulate_command
+from lugretool.sim.protocol import run_protocol
 from lugretool.sim.reference import reference_trajectory
 from lugretool.sim.run import initial_plant_state, replace_substeps, simulate
 

@@ -13,19 +13,17 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.logs import read_log, write_log
-from lugretool.sim.protocol import simulate_command
 
 HERE = Path(__file__).resolve().parent
 # what the sensors and the controller output give; velocity and acceleration are derived
-CHANNELS = ("position", "pressure_1", "pressure_2", "valve_command", "position_ref",
-            "velocity_ref", "mode")
+CHANNELS = ("position", "pressure_1", "pressure_2", "valve_command", "position_ref", "velocity_ref", "mode")
 
 
 def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
-        simulate_command(Path(scratch), scenario="friction-sweep", speeds="0.012,0.025,0.2,0.35",
-                         seed=0, substeps=4)
+        simulate_command(Path(scratch), scenario="friction-sweep", speeds="0.012,0.025,0.2,0.35", seed=0, substeps=4)
         log = read_log(Path(scratch) / "log.mcap")
         columns = {"time_ns": log.time_ns, **{name: log[name] for name in CHANNELS}}
         write_log(columns, HERE / "log.mcap", parameters=log.parameters)

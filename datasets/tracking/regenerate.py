@@ -12,28 +12,45 @@ import dataclasses
 import tempfile
 from pathlib import Path
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.logs import read_log, write_log
 from lugretool.params import preset, save_setup
-from lugretool.sim.protocol import simulate_command
 
 HERE = Path(__file__).resolve().parent
-CHANNELS = ("position", "velocity", "acceleration", "pressure_1", "pressure_2", "valve_command",
-            "position_ref", "velocity_ref", "acceleration_ref", "jerk_ref", "mode",
-            "sigma0_hat", "sigma1_hat", "sigma2_hat")
+CHANNELS = (
+    "position",
+    "velocity",
+    "acceleration",
+    "pressure_1",
+    "pressure_2",
+    "valve_command",
+    "position_ref",
+    "velocity_ref",
+    "acceleration_ref",
+    "jerk_ref",
+    "mode",
+    "sigma0_hat",
+    "sigma1_hat",
+    "sigma2_hat",
+)
 
 
 def main() -> None:
     base = preset("sobczyk2016")
     controller = dataclasses.replace(base.controller, compensation_start=4.0, adaptation_start=8.0)
     controller_file = HERE / "controller.toml"
-    save_setup(dataclasses.replace(base, controller=controller), controller_file,
-               groups=("controller",),
-               header="Controller of the reference tracking dataset: the sobczyk2016 preset\n"
-                      "with the schedule compressed (compensation from 4 s, adaptation from 8 s).")
+    save_setup(
+        dataclasses.replace(base, controller=controller),
+        controller_file,
+        groups=("controller",),
+        header="Controller of the reference tracking dataset: the sobczyk2016 preset\n"
+        "with the schedule compressed (compensation from 4 s, adaptation from 8 s).",
+    )
     with tempfile.TemporaryDirectory() as scratch:
         # 4 RK4 substeps: the default when this dataset was made (now 2)
-        simulate_command(Path(scratch), gain_set="5", duration=16.0, seed=0,
-                         controller_file=controller_file, substeps=4)
+        simulate_command(
+            Path(scratch), gain_set="5", duration=16.0, seed=0, controller_file=controller_file, substeps=4
+        )
         log = read_log(Path(scratch) / "gain_set_5" / "log.mcap")
         columns = {"time_ns": log.time_ns, **{name: log[name] for name in CHANNELS}}
         write_log(columns, HERE / "log.mcap", parameters=log.parameters)

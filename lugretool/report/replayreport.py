@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import write_json
 from lugretool.report import plots
 from lugretool.report.pages import Page
 
@@ -100,7 +101,6 @@ def _summary(result) -> dict:
 def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     """Write everything for one log replayed with one or more laws."""
     from lugretool.logs import write_log
-    from lugretool.sim.protocol import write_json
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -173,8 +173,6 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
 
 def write_overview(rows: list[dict], out: Path) -> list[Path]:
     """One table over several logs (and laws)."""
-    from lugretool.sim.protocol import write_json
-
     page = Page("lugretool replay: overview")
     header = ["log", "law"] + [f"{n} final" for n in ESTIMATES] + ["monotonic drift", "at bound"]
     table = []

@@ -6,7 +6,7 @@ per gain set, a bench log and ``metrics.json``, then one report (HTML, Markdown,
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lugretool._io import atomic_write_text
+from lugretool._io import json_safe, write_json
 from lugretool.errors import UsageError
-from lugretool.params import Setup, json_safe, setup_to_dict
+from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
 from lugretool.report.metrics import (
     monotonic_fraction,
@@ -34,7 +34,7 @@ ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
 
 def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dict:
     """What a simulated log carries: every parameter group, and how the run was made."""
-    parameters = json_safe(setup_to_dict(result.setup))
+    parameters = json_safe(setup_to_dict(result.setup), infinity_as_text=True)
     parameters["run"] = {
         "scenario": result.scenario.name,
         "description": result.scenario.description,
@@ -120,21 +120,6 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
         "estimates": estimates,
         "stability": stability,
     }
-
-
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
-
-
-def write_json(data: dict, path: Path) -> Path:
-    """JSON with non-finite numbers written as null (JSON has no NaN)."""
-    return atomic_write_text(path, json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n")
 
 
 @dataclass
@@ -385,8 +370,6 @@ def load_run_setup(
 ) -> Setup:
     """The preset with the plant groups of ``plant_file`` and the controller of
     ``controller_file`` (either may hold any groups; the controller file is read last)."""
-    from lugretool.params import load_setup, preset
-
     setup = preset(preset_name)
     for path in (plant_file, controller_file):
         if path is not None:
@@ -394,38 +377,28 @@ def load_run_setup(
     return setup
 
 
-def parse_gain_sets(text: str) -> list[int]:
-    """``all`` or a comma-separated list of Table 1 gain-set numbers."""
-    if text.strip().lower() == "all":
-        return list(range(1, len(GAIN_SETS) + 1))
-    try:
-        numbers = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise UsageError(f"--gain-set {text!r} must be 'all' or numbers like 1,3,5") from None
-    if not numbers:
-        raise UsageError("--gain-set needs at least one number")
-    for n in numbers:
-        if not 1 <= n <= len(GAIN_SETS):
-            raise UsageError(f"gain set {n} does not exist; Table 1 has sets 1..{len(GAIN_SETS)}")
-    return numbers
+@dataclass
+class SimulateOutcome:
+    """What :func:`simulate_bench` produced.
+
+    ``metrics`` maps each gain set of a protocol run to its metrics (empty for a single
+    scenario); ``result`` is the run of a single scenario (None for a protocol run, whose runs
+    are in ``protocol.results``).
+    """
+
+    report: Path | None
+    files: list[Path]
+    findings: list[dict]
+    metrics: dict[int, dict]
+    result: SimulationResult | None = None
+    protocol: ProtocolOutcome | None = None
 
 
-def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
-    if text is None:
-        return None
-    try:
-        return tuple(float(part) for part in text.split(",") if part.strip())
-    except ValueError:
-        raise UsageError(f"{option} {text!r} must be comma-separated numbers") from None
-
-
-def simulate_command(
+def simulate_bench(
+    setup: Setup,
     out: Path,
     scenario: str = "tracking",
-    preset_name: str = "sobczyk2016",
-    plant_file: Path | None = None,
-    controller_file: Path | None = None,
-    gain_set: str = "all",
+    gain_sets: list[int] | None = None,
     duration: float | None = None,
     seed: int = 0,
     noise: bool = True,
@@ -433,29 +406,28 @@ def simulate_command(
     log_format: str = "mcap",
     trajectory: str = "sine",
     trajectory_file: Path | None = None,
-    speeds: str | None = None,
-    commands: str | None = None,
-    progress_factory=None,
+    speeds: tuple[float, ...] | None = None,
+    commands: tuple[float, ...] | None = None,
+    progress_factory: Callable[[float], contextlib.AbstractContextManager] | None = None,
     status: Callable[[str], None] | None = None,
-    substeps: int | None = None,
-) -> dict:
-    """Everything ``lugretool simulate`` does; returns a summary for the terminal.
+) -> SimulateOutcome:
+    """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
+
+    The ``tracking`` scenario with the sine trajectory is the paper's protocol
+    (:func:`run_protocol`) over ``gain_sets`` (None: all of Table 1), ``duration`` [s] each
+    (default 300). A step or CSV trajectory (``trajectory_file``) runs one gain set (None:
+    set 1) for ``duration`` (default 30 s). ``friction-sweep`` holds the piston at ``speeds``
+    [m/s] and ``valve-test`` steps the blocked valve through ``commands`` in (0, 1]; for them
+    ``duration`` cuts the programme short.
 
     ``progress_factory(total_seconds)`` returns a context manager whose value is called with
-    each increment of simulated time (the CLI passes a progress bar).
+    each increment of simulated time [s].
     """
-    import contextlib
-
-    setup = load_run_setup(preset_name, plant_file, controller_file)
-    if substeps is not None:
-        from lugretool.sim.run import replace_substeps
-
-        setup = replace_substeps(setup, substeps)
     period = setup.controller.control_period
     if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1")
+        raise UsageError(f"jobs = {jobs} must be >= 1")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise UsageError(f"--duration {duration:g} s must be a positive number")
+        raise UsageError(f"duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
 
@@ -465,24 +437,17 @@ def simulate_command(
         return progress_factory(total)
 
     if scenario == "tracking" and trajectory == "sine" and trajectory_file is None:
-        numbers = parse_gain_sets(gain_set)
+        numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
         length = 300.0 if duration is None else duration
         with bar(length * len(numbers)) as advance:
             outcome = run_protocol(
                 setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status
             )
-        return {
-            "report": outcome.report,
-            "files": outcome.files,
-            "findings": outcome.findings,
-            "metrics": outcome.metrics,
-        }
+        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
     if scenario == "tracking":
-        numbers = parse_gain_sets(gain_set)
+        numbers = [1] if gain_sets is None else list(gain_sets)
         if len(numbers) != 1:
-            numbers = [1] if gain_set == "all" else numbers
-        if len(numbers) != 1:
-            raise UsageError("a step or CSV trajectory runs one gain set; pass --gain-set N")
+            raise UsageError("a step or CSV trajectory runs one gain set")
         program = scenarios.tracking(
             duration=30.0 if duration is None else duration,
             period=period,
@@ -491,15 +456,13 @@ def simulate_command(
         )
         setup = with_gain_set(setup, numbers[0])
     elif scenario == "friction-sweep":
-        values = _floats(speeds, "--speeds") or scenarios.DEFAULT_SWEEP_SPEEDS
-        program = scenarios.friction_sweep(values, period=period)
+        program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
     else:
-        values = _floats(commands, "--commands") or scenarios.DEFAULT_VALVE_COMMANDS
-        program = scenarios.valve_test(values, period=period)
+        program = scenarios.valve_test(commands or scenarios.DEFAULT_VALVE_COMMANDS, period=period)
     if duration is not None and scenario != "tracking":
         keep = int(round(duration / period))
         if keep < 2:
-            raise UsageError(f"--duration {duration:g} s is shorter than two control periods")
+            raise UsageError(f"duration {duration:g} s is shorter than two control periods")
         program = scenarios.Scenario(
             program.name,
             program.times[:keep],
@@ -512,4 +475,4 @@ def simulate_command(
         )
     with bar(program.times.size * period) as advance:
         result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)
-    return {"report": None, "files": files, "findings": [], "result": result}
+    return SimulateOutcome(None, files, [], {}, result=result)

@@ -40,8 +40,6 @@ class SimulationResult:
     noise: bool
     time: np.ndarray
     data: dict[str, np.ndarray]
-    success: bool = True
-    message: str = "ok"
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.time if name == "time" else self.data[name]

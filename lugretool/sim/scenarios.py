@@ -132,7 +132,7 @@ def tracking(
         text = f"smoothed steps between {step_levels} m every {step_hold:g} s"
     elif trajectory == "csv":
         if csv_path is None:
-            raise UsageError("the csv trajectory needs a --trajectory-file")
+            raise UsageError("the csv trajectory needs a trajectory file (time [s], position_ref [m])")
         references = csv_trajectory(times, Path(csv_path))
         text = f"trajectory from {csv_path}"
     else:

@@ -1,0 +1,60 @@
+"""``lugretool check``: the regression gate, its reports and the manifest update."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from lugretool._io import atomic_write_text, write_json
+from lugretool.check import (
+    CheckOutcome,
+    ManifestError,
+    check,
+    format_table,
+    json_report,
+    junit_xml,
+    updated_manifest_text,
+)
+
+
+@dataclass
+class CheckSummary:
+    """What :func:`check_command` found: the outcome, and the text to print."""
+
+    outcome: CheckOutcome
+    text: str
+
+    @property
+    def exit_code(self) -> int:
+        return self.outcome.exit_code
+
+
+def check_command(
+    manifest: Path,
+    junit: Path | None = None,
+    json_path: Path | None = None,
+    update: bool = False,
+    yes: bool = False,
+    progress: Callable[[str], None] | None = None,
+) -> CheckSummary:
+    """Everything ``lugretool check`` does: run the manifest, write the JUnit XML and JSON
+    reports asked for and, with ``update``, show (``yes``: write) the new expected values."""
+    outcome = check(manifest, progress=progress)
+    text = format_table(outcome)
+    if junit is not None:
+        atomic_write_text(Path(junit), junit_xml(outcome, manifest))
+    if json_path is not None:
+        write_json(json_report(outcome), Path(json_path))
+    if update:
+        if outcome.errors:
+            raise ManifestError("not updating: " + "; ".join(outcome.errors.values()))
+        new_text, changes = updated_manifest_text(manifest, outcome)
+        if not changes:
+            text += "\nupdate: every expected value already equals the current result"
+        elif yes:
+            atomic_write_text(Path(manifest), new_text)
+            text += "\nupdate: wrote " + str(manifest) + "\n" + "\n".join(changes)
+        else:
+            text += "\nupdate: these expected values would change (pass --yes to write them):\n" + "\n".join(changes)
+    return CheckSummary(outcome, text)
