@@ -8,6 +8,7 @@ built by :func:`controller_vector` and :func:`plant_vector` from the parameter r
 
 from __future__ import annotations
 
+from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
@@ -16,14 +17,37 @@ from lugretool._jit import jit
 from lugretool.model.lugre import MODEL_CODES, continuous_z_accel, continuous_z_rate
 from lugretool.model.pneumatics import chamber_volumes, motion_pressure_term
 from lugretool.model.valve import command_for_demand
-from lugretool.params import Controller, Plant, Valve
+from lugretool.params import ADAPTATION_LAWS, Controller, Plant, Valve
 
-LAW_CODES = {"paper": 0, "projection": 1, "leakage": 2, "deadzone": 3}
-MODE_NONE, MODE_FIXED, MODE_ADAPTIVE = 0, 1, 2
 
-#: observer state layout: z_hat, sigma0_hat, sigma1_hat, sigma2_hat
-Z_HAT, SIGMA0_HAT, SIGMA1_HAT, SIGMA2_HAT = 0, 1, 2, 3
-OBSERVER_STATE_SIZE = 4
+class Law(IntEnum):
+    """Adaptation laws as the kernels take them (``ControllerVector.law``); the names are
+    :data:`lugretool.params.ADAPTATION_LAWS`, in upper case."""
+
+    PAPER = 0
+    PROJECTION = 1
+    LEAKAGE = 2
+    DEADZONE = 3
+
+
+class Mode(IntEnum):
+    """Compensation modes of the paper's schedule (the ``mode`` signal)."""
+
+    NONE = 0  # no compensation
+    FIXED = 1  # compensation with fixed estimates
+    ADAPTIVE = 2  # compensation and adaptation
+
+
+#: adaptation law name -> kernel code
+LAW_CODES = {name: Law[name.upper()] for name in ADAPTATION_LAWS}
+
+#: observer state layout, in the order of the state array
+OBSERVER_STATE = ("z_hat", "sigma0_hat", "sigma1_hat", "sigma2_hat")
+Z_HAT = OBSERVER_STATE.index("z_hat")
+SIGMA0_HAT = OBSERVER_STATE.index("sigma0_hat")
+SIGMA1_HAT = OBSERVER_STATE.index("sigma1_hat")
+SIGMA2_HAT = OBSERVER_STATE.index("sigma2_hat")
+OBSERVER_STATE_SIZE = len(OBSERVER_STATE)
 
 
 class PlantVector(NamedTuple):
@@ -39,7 +63,7 @@ class PlantVector(NamedTuple):
     temperature: float
     supply_pressure: float
     atmospheric_pressure: float
-    friction_model: float  # 0 original LuGre, 1 continuous
+    friction_model: int  # MODEL_CODES: 0 original LuGre, 1 continuous
     sigma0: float
     sigma1: float
     sigma2: float
@@ -59,7 +83,7 @@ class ControllerVector(NamedTuple):
     gamma: float
     beta: float
     chi: float
-    law: float
+    law: int  # a Law
     lower_0: float
     lower_1: float
     lower_2: float
@@ -94,7 +118,7 @@ def plant_vector(plant: Plant) -> PlantVector:
         a.temperature,
         a.supply_pressure,
         a.atmospheric_pressure,
-        float(MODEL_CODES[f.model]),
+        MODEL_CODES[f.model],
         f.sigma0,
         f.sigma1,
         f.sigma2,
@@ -124,7 +148,7 @@ def controller_vector(controller: Controller) -> ControllerVector:
         c.adaptation_gain_sigma0,
         c.adaptation_gain_sigma1,
         c.adaptation_gain_sigma2,
-        float(LAW_CODES[c.law]),
+        int(LAW_CODES[c.law]),
         *c.lower_bounds,
         *c.upper_bounds,
         c.leakage_rate,
@@ -146,17 +170,20 @@ def controller_vector(controller: Controller) -> ControllerVector:
 def initial_observer_state(controller: Controller) -> np.ndarray:
     """z_hat = 0 and the initial estimates sigma0, sigma1, sigma2 of the nominal model."""
     f = controller.friction
-    return np.array([0.0, f.sigma0, f.sigma1, f.sigma2])
+    state = np.empty(OBSERVER_STATE_SIZE)
+    state[Z_HAT] = 0.0
+    state[SIGMA0_HAT], state[SIGMA1_HAT], state[SIGMA2_HAT] = f.sigma0, f.sigma1, f.sigma2
+    return state
 
 
 @jit
 def scheduled_mode(time, compensation_start, adaptation_start):
     """The paper's schedule: 0 before compensation starts, 1 with fixed estimates, 2 adaptive."""
     if time < compensation_start:
-        return MODE_NONE
+        return Mode.NONE
     if time < adaptation_start:
-        return MODE_FIXED
-    return MODE_ADAPTIVE
+        return Mode.FIXED
+    return Mode.ADAPTIVE
 
 
 @jit
@@ -180,11 +207,11 @@ def adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, sigma0_hat, sig
     rate1 = -ctrl.beta * z_hat_rate * sliding
     rate2 = -ctrl.chi * velocity * sliding
     law = ctrl.law
-    if law == 2.0:
+    if law == Law.LEAKAGE:
         rate0 -= ctrl.leakage_rate * (sigma0_hat - ctrl.nominal_sigma0)
         rate1 -= ctrl.leakage_rate * (sigma1_hat - ctrl.nominal_sigma1)
         rate2 -= ctrl.leakage_rate * (sigma2_hat - ctrl.nominal_sigma2)
-    elif law == 3.0 and abs(sliding) < ctrl.deadzone_width:
+    elif law == Law.DEADZONE and abs(sliding) < ctrl.deadzone_width:
         rate0 = 0.0
         rate1 = 0.0
         rate2 = 0.0
@@ -242,12 +269,12 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
     friction_hat = s0h * z_hat + s1h * z_hat_rate + s2h * velocity
     friction_hat_rate = s0h * z_hat_rate + s1h * z_hat_accel + s2h * acceleration
     rate0, rate1, rate2 = 0.0, 0.0, 0.0
-    if mode == MODE_ADAPTIVE:
+    if mode == Mode.ADAPTIVE:
         rate0, rate1, rate2 = adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, s0h, s1h, s2h)
         if ctrl.rate_terms != 0.0:
             friction_hat_rate += rate0 * z_hat + rate1 * z_hat_rate + rate2 * velocity
     dt = ctrl.control_period
-    use_upper = ctrl.law != 0.0
+    use_upper = ctrl.law != Law.PAPER
     state[Z_HAT] = z_hat + dt * z_hat_rate
     state[SIGMA0_HAT] = _bounded(s0h + dt * rate0, ctrl.lower_0, ctrl.upper_0, use_upper)
     state[SIGMA1_HAT] = _bounded(s1h + dt * rate1, ctrl.lower_1, ctrl.upper_1, use_upper)
@@ -340,8 +367,8 @@ def controller_step(
     friction_hat, friction_hat_rate, z_hat_rate = observer_step(
         state, ctrl, mode, velocity, acceleration, sliding, sliding_rate
     )
-    compensation = friction_hat if mode != MODE_NONE else 0.0
-    compensation_rate = friction_hat_rate if mode != MODE_NONE else 0.0
+    compensation = friction_hat if mode != Mode.NONE else 0.0
+    compensation_rate = friction_hat_rate if mode != Mode.NONE else 0.0
     demand, _ = pressure_demand(
         plant,
         ctrl,

@@ -25,6 +25,11 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.control import (
     OBSERVER_STATE_SIZE,
+    SIGMA0_HAT,
+    SIGMA1_HAT,
+    SIGMA2_HAT,
+    Z_HAT,
+    Mode,
     controller_vector,
     initial_observer_state,
     observer_step,
@@ -38,6 +43,12 @@ from lugretool.report.metrics import window_edges
 
 ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
 OUTPUTS = ("sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat")
+#: column of each output in the replay kernel's ``out``
+OUT_SIGMA0_HAT = OUTPUTS.index("sigma0_hat")
+OUT_SIGMA1_HAT = OUTPUTS.index("sigma1_hat")
+OUT_SIGMA2_HAT = OUTPUTS.index("sigma2_hat")
+OUT_Z_HAT = OUTPUTS.index("z_hat")
+OUT_FRICTION_HAT = OUTPUTS.index("friction_hat")
 #: relative tolerance of "the log is sampled at the control period"
 RATE_TOLERANCE = 1e-6
 
@@ -52,12 +63,12 @@ def replay_kernel(
         _, _, _, sliding, sliding_rate = tracking_errors(
             ctrl, position[k], velocity[k], acceleration[k], position_ref[k], velocity_ref[k], acceleration_ref[k]
         )
-        out[k, 0] = state[1]
-        out[k, 1] = state[2]
-        out[k, 2] = state[3]
-        out[k, 3] = state[0]
+        out[k, OUT_SIGMA0_HAT] = state[SIGMA0_HAT]
+        out[k, OUT_SIGMA1_HAT] = state[SIGMA1_HAT]
+        out[k, OUT_SIGMA2_HAT] = state[SIGMA2_HAT]
+        out[k, OUT_Z_HAT] = state[Z_HAT]
         friction_hat, _, _ = observer_step(state, ctrl, modes[k], velocity[k], acceleration[k], sliding, sliding_rate)
-        out[k, 4] = friction_hat
+        out[k, OUT_FRICTION_HAT] = friction_hat
 
 
 @dataclass
@@ -190,8 +201,9 @@ def prepare_inputs(
         notes.append("acceleration_ref from central differences of velocity_ref")
     if "mode" in columns and schedule is None:
         mode = columns["mode"]
-        if not np.all(np.isin(mode, (0.0, 1.0, 2.0))):
-            bad = int(np.nonzero(~np.isin(mode, (0.0, 1.0, 2.0)))[0][0])
+        known = np.isin(mode, [float(m) for m in Mode])
+        if not np.all(known):
+            bad = int(np.nonzero(~known)[0][0])
             raise LogError(f"{log.source}: channel 'mode' must hold 0, 1 or 2; row {bad} has {mode[bad]!r}")
         modes = mode.astype(np.int64)
         notes.append("schedule from the log's mode channel")
@@ -247,7 +259,7 @@ def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float,
     Only windows in which adaptation ran (mode 2) count. The drift is monotonic when the window
     means rise (or fall) from each adaptive window to the next, over at least three windows.
     """
-    adaptive = modes == 2
+    adaptive = modes == Mode.ADAPTIVE
     edges = [(a, b) for a, b in window_edges(time, window) if np.any(adaptive[a:b])]
     slopes = [float(x) for x in window_slopes(time, values, edges)] if edges else []
     means = np.array([values[a:b].mean() for a, b in edges])

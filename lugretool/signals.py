@@ -48,38 +48,6 @@ _SIGNALS = (
 SIGNALS: dict[str, Signal] = {s.name: s for s in _SIGNALS}
 UNITS: dict[str, str] = {s.name: s.unit for s in _SIGNALS}
 
-TIME = "time"
-POSITION = "position"
-VELOCITY = "velocity"
-ACCELERATION = "acceleration"
-PRESSURE_1 = "pressure_1"
-PRESSURE_2 = "pressure_2"
-VALVE_COMMAND = "valve_command"
-POSITION_REF = "position_ref"
-VELOCITY_REF = "velocity_ref"
-ACCELERATION_REF = "acceleration_ref"
-JERK_REF = "jerk_ref"
-FORCE = "force"
-MODE = "mode"
-SIGMA0_HAT = "sigma0_hat"
-SIGMA1_HAT = "sigma1_hat"
-SIGMA2_HAT = "sigma2_hat"
-Z_HAT = "z_hat"
-FRICTION_HAT = "friction_hat"
-MEASURED_FRICTION = "measured_friction"
-TRUE_POSITION = "true_position"
-TRUE_VELOCITY = "true_velocity"
-TRUE_PRESSURE_1 = "true_pressure_1"
-TRUE_PRESSURE_2 = "true_pressure_2"
-TRUE_Z = "true_z"
-TRUE_FRICTION = "true_friction"
-
-#: the estimates an adaptive observer produces, in the order the kernels store them
-ESTIMATES = (SIGMA0_HAT, SIGMA1_HAT, SIGMA2_HAT)
-
-#: modes of the paper's schedule
-MODE_NONE, MODE_FIXED, MODE_ADAPTIVE = 0, 1, 2
-
 
 def unit_of(name: str) -> str:
     """Return the SI unit of canonical signal ``name``; raise ``KeyError`` for unknown names."""

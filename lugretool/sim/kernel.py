@@ -11,15 +11,29 @@ from __future__ import annotations
 import numpy as np
 
 from lugretool._jit import jit
-from lugretool.control import controller_step, pressure_demand, scheduled_mode, valve_command
+from lugretool.control import (
+    SIGMA0_HAT,
+    SIGMA1_HAT,
+    SIGMA2_HAT,
+    Z_HAT,
+    controller_step,
+    pressure_demand,
+    scheduled_mode,
+    valve_command,
+)
 from lugretool.filters import differentiate_step
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
 from lugretool.model.valve import chamber_flows
 
-#: plant state layout
-Y, V, P1, P2, Z = 0, 1, 2, 3, 4
-PLANT_STATE_SIZE = 5
+#: plant state layout, in the order of the state array
+PLANT_STATE = ("y", "v", "p1", "p2", "z")
+Y = PLANT_STATE.index("y")
+V = PLANT_STATE.index("v")
+P1 = PLANT_STATE.index("p1")
+P2 = PLANT_STATE.index("p2")
+Z = PLANT_STATE.index("z")
+PLANT_STATE_SIZE = len(PLANT_STATE)
 
 #: controller kinds of the loop kernel
 CASCADE, VELOCITY_PI, OPEN_LOOP = 0, 1, 2
@@ -46,6 +60,25 @@ COLUMNS = (
     "mode",
 )
 N_COLUMNS = len(COLUMNS)
+#: row of each recorded signal in the kernel's output
+COL_POSITION = COLUMNS.index("position")
+COL_VELOCITY = COLUMNS.index("velocity")
+COL_ACCELERATION = COLUMNS.index("acceleration")
+COL_PRESSURE_1 = COLUMNS.index("pressure_1")
+COL_PRESSURE_2 = COLUMNS.index("pressure_2")
+COL_VALVE_COMMAND = COLUMNS.index("valve_command")
+COL_SIGMA0_HAT = COLUMNS.index("sigma0_hat")
+COL_SIGMA1_HAT = COLUMNS.index("sigma1_hat")
+COL_SIGMA2_HAT = COLUMNS.index("sigma2_hat")
+COL_Z_HAT = COLUMNS.index("z_hat")
+COL_FRICTION_HAT = COLUMNS.index("friction_hat")
+COL_TRUE_POSITION = COLUMNS.index("true_position")
+COL_TRUE_VELOCITY = COLUMNS.index("true_velocity")
+COL_TRUE_PRESSURE_1 = COLUMNS.index("true_pressure_1")
+COL_TRUE_PRESSURE_2 = COLUMNS.index("true_pressure_2")
+COL_TRUE_Z = COLUMNS.index("true_z")
+COL_TRUE_FRICTION = COLUMNS.index("true_friction")
+COL_MODE = COLUMNS.index("mode")
 
 #: kernel status codes
 OK, DIVERGED = 0, 1
@@ -101,7 +134,7 @@ def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, block
 @jit
 def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
     """Advance the plant ``state`` (5,) in place by one RK4 step of length ``h``. [s]"""
-    y, v, p1, p2, z = state[0], state[1], state[2], state[3], state[4]
+    y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
     # stages unpacked by hand: indexing tuples in a loop is slow in numba
     a1, b1, c1, d1, e1 = plant_rates(
         plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z
@@ -290,10 +323,10 @@ def closed_loop(
         mode = modes[k]
         if mode < 0:
             mode = scheduled_mode(times[k], ctrl.compensation_start, ctrl.adaptation_start)
-        out[6, offset + k] = observer_state[1]
-        out[7, offset + k] = observer_state[2]
-        out[8, offset + k] = observer_state[3]
-        out[9, offset + k] = observer_state[0]
+        out[COL_SIGMA0_HAT, offset + k] = observer_state[SIGMA0_HAT]
+        out[COL_SIGMA1_HAT, offset + k] = observer_state[SIGMA1_HAT]
+        out[COL_SIGMA2_HAT, offset + k] = observer_state[SIGMA2_HAT]
+        out[COL_Z_HAT, offset + k] = observer_state[Z_HAT]
         if kind == CASCADE:
             command, friction_hat, _ = controller_step(
                 observer_state,
@@ -335,20 +368,20 @@ def closed_loop(
             command = min(max(references[k, 0], -1.0), 1.0)
             friction_hat = 0.0
         true_friction, _ = friction_force(plant, plant_state[V], plant_state[Z])
-        out[0, offset + k] = position
-        out[1, offset + k] = velocity
-        out[2, offset + k] = acceleration
-        out[3, offset + k] = pressure_1
-        out[4, offset + k] = pressure_2
-        out[5, offset + k] = command
-        out[10, offset + k] = friction_hat
-        out[11, offset + k] = plant_state[Y]
-        out[12, offset + k] = plant_state[V]
-        out[13, offset + k] = plant_state[P1]
-        out[14, offset + k] = plant_state[P2]
-        out[15, offset + k] = plant_state[Z]
-        out[16, offset + k] = 0.0 if blocked else true_friction
-        out[17, offset + k] = mode
+        out[COL_POSITION, offset + k] = position
+        out[COL_VELOCITY, offset + k] = velocity
+        out[COL_ACCELERATION, offset + k] = acceleration
+        out[COL_PRESSURE_1, offset + k] = pressure_1
+        out[COL_PRESSURE_2, offset + k] = pressure_2
+        out[COL_VALVE_COMMAND, offset + k] = command
+        out[COL_FRICTION_HAT, offset + k] = friction_hat
+        out[COL_TRUE_POSITION, offset + k] = plant_state[Y]
+        out[COL_TRUE_VELOCITY, offset + k] = plant_state[V]
+        out[COL_TRUE_PRESSURE_1, offset + k] = plant_state[P1]
+        out[COL_TRUE_PRESSURE_2, offset + k] = plant_state[P2]
+        out[COL_TRUE_Z, offset + k] = plant_state[Z]
+        out[COL_TRUE_FRICTION, offset + k] = 0.0 if blocked else true_friction
+        out[COL_MODE, offset + k] = mode
         for _ in range(substeps):
             rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h)
     loop_state[0] = integral

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from lugretool._io import json_safe, write_json
+from lugretool.control import Mode
 from lugretool.errors import UsageError
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
@@ -90,7 +91,7 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
         ),
     }
     # drift is judged over the windows in which adaptation ran throughout
-    adaptive_edges = [(a, b) for a, b in edges if np.all(result["mode"][a:b] == 2)]
+    adaptive_edges = [(a, b) for a, b in edges if np.all(result["mode"][a:b] == Mode.ADAPTIVE)]
     estimates = {}
     for name in ESTIMATES:
         values = result[name]
