@@ -14,7 +14,13 @@ from typing import NamedTuple
 import numpy as np
 
 from lugretool._jit import jit
-from lugretool.model.lugre import MODEL_CODES, continuous_z_accel, continuous_z_rate
+from lugretool.model.lugre import (
+    MODEL_CODES,
+    continuous_force_rate,
+    continuous_z_accel,
+    continuous_z_rate,
+    lugre_force,
+)
 from lugretool.model.pneumatics import chamber_volumes, motion_pressure_term
 from lugretool.model.valve import command_for_demand
 from lugretool.params import ADAPTATION_LAWS, Controller, Plant, Valve
@@ -266,13 +272,15 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
         ctrl.kv,
     )
     z_hat_accel -= ctrl.observer_gain * sliding_rate
-    friction_hat = s0h * z_hat + s1h * z_hat_rate + s2h * velocity
-    friction_hat_rate = s0h * z_hat_rate + s1h * z_hat_accel + s2h * acceleration
+    # (23): eq. (9) with the estimates; its rate: eq. (12) with the estimates held
+    friction_hat = lugre_force(z_hat, z_hat_rate, velocity, s0h, s1h, s2h)
+    friction_hat_rate = continuous_force_rate(z_hat_rate, z_hat_accel, acceleration, s0h, s1h, s2h)
     rate0, rate1, rate2 = 0.0, 0.0, 0.0
     if mode == Mode.ADAPTIVE:
         rate0, rate1, rate2 = adaptation_rates(ctrl, z_hat, z_hat_rate, velocity, sliding, s0h, s1h, s2h)
         if ctrl.rate_terms != 0.0:
-            friction_hat_rate += rate0 * z_hat + rate1 * z_hat_rate + rate2 * velocity
+            # the product rule's other half: the estimates' rates times the regressors of (9)
+            friction_hat_rate += lugre_force(z_hat, z_hat_rate, velocity, rate0, rate1, rate2)
     dt = ctrl.control_period
     use_upper = ctrl.law != Law.PAPER
     state[Z_HAT] = z_hat + dt * z_hat_rate
