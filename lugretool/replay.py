@@ -25,6 +25,11 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.control import (
     OBSERVER_STATE_SIZE,
+    SIGMA0_HAT,
+    SIGMA1_HAT,
+    SIGMA2_HAT,
+    Z_HAT,
+    Mode,
     controller_vector,
     initial_observer_state,
     observer_step,
@@ -38,6 +43,12 @@ from lugretool.report.metrics import window_edges
 
 ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
 OUTPUTS = ("sigma0_hat", "sigma1_hat", "sigma2_hat", "z_hat", "friction_hat")
+#: column of each output in the replay kernel's ``out``
+OUT_SIGMA0_HAT = OUTPUTS.index("sigma0_hat")
+OUT_SIGMA1_HAT = OUTPUTS.index("sigma1_hat")
+OUT_SIGMA2_HAT = OUTPUTS.index("sigma2_hat")
+OUT_Z_HAT = OUTPUTS.index("z_hat")
+OUT_FRICTION_HAT = OUTPUTS.index("friction_hat")
 #: relative tolerance of "the log is sampled at the control period"
 RATE_TOLERANCE = 1e-6
 
@@ -52,12 +63,12 @@ def replay_kernel(
         _, _, _, sliding, sliding_rate = tracking_errors(
             ctrl, position[k], velocity[k], acceleration[k], position_ref[k], velocity_ref[k], acceleration_ref[k]
         )
-        out[k, 0] = state[1]
-        out[k, 1] = state[2]
-        out[k, 2] = state[3]
-        out[k, 3] = state[0]
+        out[k, OUT_SIGMA0_HAT] = state[SIGMA0_HAT]
+        out[k, OUT_SIGMA1_HAT] = state[SIGMA1_HAT]
+        out[k, OUT_SIGMA2_HAT] = state[SIGMA2_HAT]
+        out[k, OUT_Z_HAT] = state[Z_HAT]
         friction_hat, _, _ = observer_step(state, ctrl, modes[k], velocity[k], acceleration[k], sliding, sliding_rate)
-        out[k, 4] = friction_hat
+        out[k, OUT_FRICTION_HAT] = friction_hat
 
 
 @dataclass
@@ -132,14 +143,14 @@ def prepare_inputs(
             notes.append("controller and plant parameters taken from the log")
     if controller_override is not None:
         setup = dataclasses.replace(setup, controller=controller_override)
-        notes.append("controller parameters from the --controller file")
+        notes.append("controller parameters from the given controller file")
     if schedule is not None:
         controller = dataclasses.replace(setup.controller, compensation_start=schedule[0], adaptation_start=schedule[1])
         setup = dataclasses.replace(setup, controller=controller)
     if "position_ref" not in log.columns:
         raise LogError(
             f"{log.source}: replay needs the reference trajectory: no channel "
-            "'position_ref' (map it with --map position_ref=<channel>)"
+            "'position_ref' (map a channel onto it: position_ref=<channel>)"
         )
     if "position" not in log.columns:
         raise LogError(f"{log.source}: replay needs the measured position: no channel 'position'")
@@ -190,8 +201,9 @@ def prepare_inputs(
         notes.append("acceleration_ref from central differences of velocity_ref")
     if "mode" in columns and schedule is None:
         mode = columns["mode"]
-        if not np.all(np.isin(mode, (0.0, 1.0, 2.0))):
-            bad = int(np.nonzero(~np.isin(mode, (0.0, 1.0, 2.0)))[0][0])
+        known = np.isin(mode, [float(m) for m in Mode])
+        if not np.all(known):
+            bad = int(np.nonzero(~known)[0][0])
             raise LogError(f"{log.source}: channel 'mode' must hold 0, 1 or 2; row {bad} has {mode[bad]!r}")
         modes = mode.astype(np.int64)
         notes.append("schedule from the log's mode channel")
@@ -247,7 +259,7 @@ def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float,
     Only windows in which adaptation ran (mode 2) count. The drift is monotonic when the window
     means rise (or fall) from each adaptive window to the next, over at least three windows.
     """
-    adaptive = modes == 2
+    adaptive = modes == Mode.ADAPTIVE
     edges = [(a, b) for a, b in window_edges(time, window) if np.any(adaptive[a:b])]
     slopes = [float(x) for x in window_slopes(time, values, edges)] if edges else []
     means = np.array([values[a:b].mean() for a, b in edges])
@@ -365,13 +377,13 @@ def replay_logs(
     if not paths:
         raise UsageError("give at least one log to replay")
     if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1")
+        raise UsageError(f"jobs = {jobs} must be >= 1")
     law_list = list(laws) if laws else [None]
     for law in law_list:
         if law is not None and law not in ADAPTATION_LAWS:
             raise UsageError(f"unknown adaptation law {law!r}; expected one of {', '.join(ADAPTATION_LAWS)}")
     if window <= 0:
-        raise UsageError(f"--window {window:g} s must be > 0")
+        raise UsageError(f"window {window:g} s must be > 0")
     out = Path(out)
     stems = [Path(p).stem for p in paths]
     if len(set(stems)) != len(stems):
@@ -423,70 +435,3 @@ def replay_logs(
 
         files.extend(write_overview(overview, out))
     return ReplayOutcome(results, overview, files)
-
-
-def replay_command(
-    logs: Sequence[Path],
-    out: Path,
-    preset_name: str = "sobczyk2016",
-    plant_file: Path | None = None,
-    controller_file: Path | None = None,
-    law: str | None = None,
-    compare: str | None = None,
-    leakage_rate: float | None = None,
-    deadzone_width: float | None = None,
-    upper_bounds: str | None = None,
-    window: float = 15.0,
-    mapping=(),
-    units=(),
-    jobs: int = 1,
-    use_log_parameters: bool = True,
-    compensation_start: float | None = None,
-    adaptation_start: float | None = None,
-) -> ReplayOutcome:
-    """Everything ``lugretool replay`` does, from its option values."""
-    from lugretool.params import load_setup, preset
-
-    setup = preset(preset_name)
-    if plant_file is not None:
-        setup = load_setup(plant_file, base=setup)
-    override = load_setup(controller_file, base=setup).controller if controller_file else None
-    if law is not None and compare is not None:
-        raise UsageError("give either --law or --compare, not both")
-    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else ([law] if law else None)
-    bounds = None
-    if upper_bounds is not None:
-        try:
-            bounds = tuple(float(part) for part in upper_bounds.split(","))
-        except ValueError:
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
-        if len(bounds) != 3:
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
-    from lugretool.logs import mapping_from_options
-
-    mapping_spec = mapping_from_options(mapping, units)
-    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
-    schedule = None
-    if compensation_start is not None or adaptation_start is not None:
-        if compensation_start is None or adaptation_start is None:
-            raise UsageError("give both --compensation-start and --adaptation-start")
-        if not 0.0 <= compensation_start <= adaptation_start:
-            raise UsageError(
-                f"the schedule needs 0 <= --compensation-start "
-                f"({compensation_start:g} s) <= --adaptation-start "
-                f"({adaptation_start:g} s)"
-            )
-        schedule = (compensation_start, adaptation_start)
-    return replay_logs(
-        [Path(p) for p in logs],
-        out,
-        setup,
-        laws,
-        override,
-        mapping_spec,
-        window,
-        jobs,
-        use_log_parameters,
-        schedule,
-        **{k: v for k, v in options.items() if v is not None},
-    )
