@@ -5,7 +5,7 @@ A manifest lists entries; each names an operation, its input (a log, or a scenar
 
     [[entry]]
     name = "friction sweep"
-    operation = "identify-friction"          # identify-friction | identify-valve | replay | simulate
+    operation = "identify-friction"          # identify-friction | identify-valve | replay | simulate | validate
     logs = ["friction-sweep/log.mcap"]        # relative to the manifest
     options = { method = "plateau" }
     [entry.expect]
@@ -33,7 +33,7 @@ from typing import Any
 from lugretool._io import atomic_write_text
 from lugretool.errors import LugretoolError, UsageError
 
-OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate")
+OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate", "validate")
 
 
 class ManifestError(UsageError):
@@ -304,6 +304,36 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     return quantities
 
 
+def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+    """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
+    from lugretool.commands.validate import validate_command
+
+    allowed = {"plant", "controller", "init_window", "levels", "friction", "cutoff", "noise", "map", "mapping"}
+    _check_options(entry.options, allowed, where)
+    o = entry.options
+    files = {key: base / _option(o, key, str, None, where) for key in ("plant", "controller") if key in o}
+    numbers = {key: float(_option(o, key, (int, float), None, where)) for key in ("init_window", "cutoff") if key in o}
+    words = {key: _option(o, key, str, None, where) for key in ("levels", "friction", "noise") if key in o}
+    mapping = _mapping(entry, where, base)
+    outcome = validate_command(
+        list(entry.logs),
+        plant_file=files.get("plant"),
+        controller_file=files.get("controller"),
+        mapping=mapping if isinstance(mapping, list) else (),
+        mapping_file=Path(mapping) if isinstance(mapping, str) else None,
+        **numbers,
+        **words,
+    )
+    quantities: dict[str, Any] = {}
+    single = len(outcome.results) == 1
+    for label, result in outcome.results.items():
+        prefix = "" if single else f"{Path(label).stem}."
+        for row in result.rows():
+            for key in ("rmse", "nrmse", "fit_percent", "relative_error"):
+                quantities[f"{prefix}{row['level']}.{row['channel']}.{key}"] = float(row[key])
+    return quantities
+
+
 def _mapping(entry: Entry, where: str, base: Path):
     from lugretool.logs import mapping_from_options
 
@@ -324,6 +354,7 @@ _RUNNERS = {
     "identify-valve": _identify_valve,
     "replay": _replay,
     "simulate": _simulate,
+    "validate": _validate,
 }
 
 

@@ -228,6 +228,79 @@ def replay(
 
 
 @app.command()
+@reports_errors
+def validate(
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG...", help="Recorded runs (MCAP, CSV, Parquet).")],
+    plant: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Plant parameter file (TOML) to validate, e.g. from identify (default: the preset's)."),
+    ] = None,
+    preset: Annotated[str, typer.Option(help="Built-in parameter set for what --plant does not give.")] = "sobczyk2016",
+    controller: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Controller parameter file (TOML) for the closed loop; overrides the log's own."),
+    ] = None,
+    out: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Output directory (report, validation.json, predictions.mcap)."),
+    ] = None,
+    min_fit: Annotated[
+        Optional[float],  # noqa: UP045
+        typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
+    ] = None,
+    init_window: Annotated[float, typer.Option(help="Seconds at the start left out of the scores [s].")] = 1.0,
+    levels: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),
+    ] = None,
+    friction: Annotated[
+        str, typer.Option(help="Inverse model friction: lugre (dynamic, driven by the velocity) or static (map).")
+    ] = "lugre",
+    cutoff: Annotated[float, typer.Option(help="Zero-phase low-pass before differentiating the position [Hz].")] = 50.0,
+    noise: Annotated[
+        str, typer.Option(help="Closed-loop sensor noise: log (a simulated log's own seed) or off.")
+    ] = "log",
+    map_: Annotated[
+        list[str] | None,
+        typer.Option("--map", help="Channel mapping, e.g. position=/joint_states.position[0] (repeatable)."),
+    ] = None,
+    unit: Annotated[
+        list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
+    ] = None,
+    mapping: Annotated[Optional[Path], typer.Option(help="TOML mapping file (instead of --map/--unit).")] = None,  # noqa: UP045
+) -> None:
+    """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
+    each with RMSE, NRMSE, fit % and relative error per channel."""
+    from lugretool.commands.validate import validate_command
+    from lugretool.report.validatereport import format_table
+
+    outcome = validate_command(
+        logs,
+        plant_file=plant,
+        preset_name=preset,
+        controller_file=controller,
+        out=out,
+        min_fit=min_fit,
+        init_window=init_window,
+        levels=levels,
+        friction=friction,
+        cutoff=cutoff,
+        noise=noise,
+        mapping=map_ or [],
+        units=unit or [],
+        mapping_file=mapping,
+    )
+    for line in outcome.sources:
+        echo(line)
+    echo(format_table(outcome.results))
+    if out is not None:
+        echo(f"wrote {len(outcome.files)} files under {out}")
+    for line in outcome.failures:
+        typer.echo(f"error: {line}", err=True)
+    raise typer.Exit(outcome.exit_code)
+
+
+@app.command()
 def check(
     manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045

@@ -1,0 +1,1 @@
+"""Commands: what each CLI command does, from its option values, as a library call."""
