@@ -9,8 +9,12 @@ interpolated back onto the log's own time stamps.
 
 Sensor noise: a log that ``lugretool simulate`` wrote says which noise seed it ran with; the
 re-simulation uses that realization (``noise="log"``), so that any difference from the
-recording comes from the plant alone. Any other log is re-simulated with ideal sensors, as is
-every log with ``noise="off"``.
+recording comes from the plant alone, and the run starts where the simulator starts one (at rest
+at ``position_ref[0]``). Any other log is re-simulated with ideal sensors, as is every log with
+``noise="off"``, from rest at the first measured position. The common-mode pressure p1 + p2 is
+not held by the controller: it wanders with the sensor noise and with the start, so the
+closed loop's pressures agree only when both are the recording's; the pressure model (its own
+level) scores the pressures without that sensitivity.
 """
 
 from __future__ import annotations
@@ -76,7 +80,9 @@ def simulate_recorded_run(
     columns : dict
         The log's channels (SI): ``position``, ``position_ref`` and optionally its derivatives.
     seed : int or None
-        Sensor-noise seed; None for ideal sensors.
+        Sensor-noise seed of a simulated recording, which then is re-run from where the simulator
+        starts (at rest at ``position_ref[0]``); None for ideal sensors and a start at the first
+        measured position.
     schedule : (float, float) or None
         Compensation and adaptation start [s]; None keeps the controller's.
     """
@@ -101,12 +107,19 @@ def simulate_recorded_run(
             f"reference interpolated onto the control period {1e3 * period:g} ms, the simulation back onto the "
             "log's time stamps"
         )
+    # a run of the simulator started at rest on its reference; any other starts where it was measured
+    start = references[0, 0] if seed is not None else columns["position"][0]
+    notes.append(
+        "start at rest at position_ref[0], as the simulator starts a run"
+        if seed is not None
+        else "start at rest at the first measured position"
+    )
     scenario = Scenario(
         "tracking",
         np.ascontiguousarray(grid, dtype=float),
         np.ascontiguousarray(references, dtype=float),
         CASCADE,
-        float(np.clip(columns["position"][0], 0.0, setup.plant.cylinder.stroke)),
+        float(np.clip(start, 0.0, setup.plant.cylinder.stroke)),
         description="recorded reference",
     )
     result = simulate(setup, scenario, seed=0 if seed is None else seed, noise=seed is not None)

@@ -1,0 +1,293 @@
+"""Validation: a plant scored on recorded runs (inverse model, pressure model, closed loop)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from typer.testing import CliRunner
+
+from lugretool.check import check
+from lugretool.cli import app
+from lugretool.commands.validate import validate_command
+from lugretool.control import plant_vector, valve_arrays
+from lugretool.errors import LogError, UsageError
+from lugretool.logs import BenchLog, iter_raw_messages, read_log, write_log
+from lugretool.model.pneumatics import chamber_pressure_rates
+from lugretool.model.valve import chamber_flows
+from lugretool.params import preset, save_setup
+from lugretool.report.validatereport import VALIDATION_TOPIC
+from lugretool.sim.protocol import simulate_command
+from lugretool.validate import validate
+from lugretool.validate.inverse import friction_along, predict_force
+from lugretool.validate.pressure import predict_pressures
+
+
+@pytest.fixture(scope="module")
+def simulated_log(tmp_path_factory):
+    """A 6 s tracking run of gain set 5 on the preset bench (noise on, seed 3), compensating
+    from 1 s and adapting from 2 s, so that all three modes are in it."""
+    base = preset("sobczyk2016")
+    controller = dataclasses.replace(base.controller, compensation_start=1.0, adaptation_start=2.0)
+    directory = tmp_path_factory.mktemp("validate")
+    controller_file = directory / "controller.toml"
+    save_setup(dataclasses.replace(base, controller=controller), controller_file, groups=("controller",))
+    simulate_command(directory / "sim", gain_set="5", duration=6.0, controller_file=controller_file, seed=3)
+    return directory / "sim" / "gain_set_5" / "log.mcap"
+
+
+def _scaled_valve(plant, factor):
+    valve = plant.valve
+    changes = {
+        n: dataclasses.replace(getattr(valve, n), max_flow=factor * getattr(valve, n).max_flow)
+        for n in ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
+    }
+    return dataclasses.replace(plant, valve=dataclasses.replace(valve, **changes))
+
+
+def _fits(result):
+    return {(r["level"], r["channel"]): r["fit_percent"] for r in result.rows()}
+
+
+def _setup_for(log, plant):
+    from lugretool.commands.validate import validation_setup
+
+    setup, _, _ = validation_setup(log, preset("sobczyk2016").replace(plant=plant), "test", None)
+    return setup
+
+
+def test_a_log_validates_against_the_plant_it_was_simulated_from(simulated_log):
+    """Issue 10 acceptance: fit >= 99 % on position and on pressures against the same plant."""
+    log = read_log(simulated_log)
+    plant = preset("sobczyk2016").plant
+    fits = _fits(validate(log, _setup_for(log, plant)))
+    assert fits[("closed_loop", "position")] >= 99.0
+    for channel in ("pressure_1", "pressure_2"):
+        assert fits[("pressure", channel)] >= 99.0
+        assert fits[("closed_loop", channel)] >= 99.0
+    # with ideal sensors the re-simulated loop still predicts the position
+    quiet = _fits(validate(log, _setup_for(log, plant), levels=("closed_loop",), noise="off"))
+    assert quiet[("closed_loop", "position")] >= 99.0
+    assert quiet[("closed_loop", "position")] < fits[("closed_loop", "position")]
+
+
+def test_a_wrong_plant_scores_clearly_lower(simulated_log):
+    log = read_log(simulated_log)
+    plant = preset("sobczyk2016").plant
+    right = _fits(validate(log, _setup_for(log, plant)))
+    f = plant.friction
+    heavy = dataclasses.replace(
+        plant,
+        friction=dataclasses.replace(
+            f, coulomb_friction=1.5 * f.coulomb_friction, static_friction=1.5 * f.static_friction
+        ),
+    )
+    wrong = _fits(validate(log, _setup_for(log, heavy)))
+    # 50 % more Coulomb and static friction: about 30 N of a +-150 N force
+    assert wrong[("inverse", "force")] < right[("inverse", "force")] - 10.0
+    assert wrong[("closed_loop", "tracking_error")] < right[("closed_loop", "tracking_error")] - 10.0
+    # the pressure model does not depend on friction
+    assert wrong[("pressure", "pressure_1")] == pytest.approx(right[("pressure", "pressure_1")], abs=1e-9)
+    slow = _fits(validate(log, _setup_for(log, _scaled_valve(plant, 0.7))))
+    for channel in ("pressure_1", "pressure_2"):
+        assert slow[("pressure", channel)] < right[("pressure", channel)] - 5.0
+        assert slow[("closed_loop", channel)] < right[("closed_loop", channel)] - 5.0
+
+
+def test_lugre_inverse_model_at_constant_velocity_matches_the_closed_form():
+    """Original LuGre at constant v0 > 0 from z = 0 (docs/model.md eqs. 7-9): zd = v0 (1 - z/g)
+    gives z = g (1 - e), e = exp(-v0 t / g), and f = sigma0 g (1 - e) + sigma1 v0 e + sigma2 v0
+    with g = (Fc + (Fs - Fc) exp(-(v0/vs)^2)) / sigma0."""
+    plant = preset("sobczyk2016").plant
+    f = plant.friction
+    assert f.model == "lugre"
+    v0 = 0.01  # half a Stribeck velocity: the hump matters
+    time = np.arange(4001) * 1e-3
+    g = (
+        f.coulomb_friction + (f.static_friction - f.coulomb_friction) * math.exp(-((v0 / f.stribeck_velocity) ** 2))
+    ) / f.sigma0
+    e = np.exp(-v0 * time / g)
+    expected = f.sigma0 * g * (1 - e) + f.sigma1 * v0 * e + f.sigma2 * v0
+    got = friction_along(plant, time, np.full(time.size, v0), "lugre", substeps=4)
+    np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9)
+    # g / v0 = 0.145 s, so 4 s are 28 time constants: the steady value is the static map
+    assert got[-1] == pytest.approx(g * f.sigma0 + f.sigma2 * v0, rel=1e-9)
+
+
+def test_static_inverse_model_on_a_constant_acceleration_ramp():
+    """y = a0 t^2 / 2: v = a0 t, so F = M a0 + Fc + (Fs - Fc) exp(-(v/vs)^2) + sigma2 v for v > 0."""
+    plant = preset("sobczyk2016").plant
+    f, mass = plant.friction, plant.cylinder.moving_mass
+    a0 = 0.4
+    time = np.arange(1, 501) * 1e-3
+    velocity = a0 * time
+    expected = (
+        mass * a0
+        + f.coulomb_friction
+        + (f.static_friction - f.coulomb_friction) * np.exp(-((velocity / f.stribeck_velocity) ** 2))
+        + f.sigma2 * velocity
+    )
+    got = predict_force(plant, time, velocity, np.full(time.size, a0), "static")
+    np.testing.assert_allclose(got, expected, rtol=1e-12)
+    # first sample: v = 4e-4 m/s, far below vs: nearly the static friction
+    assert got[0] == pytest.approx(3.66 * 0.4 + 75.0 - 10.7 * (0.02**2) + 89.9 * 4e-4, rel=1e-3)
+
+
+def test_inverse_level_on_a_synthetic_constant_speed_log():
+    """A log moving at 0.05 m/s whose A (p1 - p2) is exactly the LuGre force of the closed form:
+    the inverse level predicts it (after the window) to the differentiation's accuracy."""
+    plant = preset("sobczyk2016").plant
+    f = plant.friction
+    v0 = 0.05
+    time = np.arange(3000) * 1e-3
+    g = (
+        f.coulomb_friction + (f.static_friction - f.coulomb_friction) * math.exp(-((v0 / f.stribeck_velocity) ** 2))
+    ) / f.sigma0
+    e = np.exp(-v0 * time / g)
+    force = f.sigma0 * g * (1 - e) + f.sigma1 * v0 * e + f.sigma2 * v0
+    p2 = np.full(time.size, 3e5)
+    p1 = p2 + force / plant.cylinder.area
+    columns = {"position": 0.2 + v0 * time, "pressure_1": p1, "pressure_2": p2}
+    log = BenchLog(np.rint(time * 1e9).astype(np.int64), columns, source="synthetic.csv")
+    result = validate(log, preset("sobczyk2016"), init_window=0.0)
+    assert set(result.levels) == {"inverse", "pressure", "closed_loop"}
+    assert result.levels["inverse"].ran and not result.levels["pressure"].ran
+    assert "valve_command" in result.levels["pressure"].skipped
+    assert "position_ref" in result.levels["closed_loop"].skipped
+    scores = result.levels["inverse"].scores["force"]
+    # the force rises from (sigma1 + sigma2) v0 = 12.0 N to 67.9 N within 0.1 s; the zero-phase
+    # derivatives of a ramp are exact but for rounding
+    assert force[0] == pytest.approx((150.0 + 89.9) * 0.05, rel=1e-12)
+    assert scores.fit_percent > 99.999
+    assert scores.rmse < 1e-4
+    # after 0.5 s the force is constant to 1e-8 N: its fit says nothing, its RMSE still does
+    late = validate(log, preset("sobczyk2016"), init_window=0.5).levels["inverse"].scores["force"]
+    assert late.rmse < 1e-4 and late.relative_error < 1e-4
+
+
+def _reference_pressures(plant, time, position, command, p0):
+    """solve_ivp (DOP853, rtol 1e-12) over each sample interval, position linear in it and the
+    command held: the same inputs the pressure model takes, an independent integrator."""
+    pv = plant_vector(plant)
+    max_flow, fp, fu = valve_arrays(plant.valve)
+    state = np.array(p0, dtype=float)
+    out = [state.copy()]
+    for k in range(time.size - 1):
+        dt = time[k + 1] - time[k]
+        v = (position[k + 1] - position[k]) / dt
+
+        def rhs(s, x, k=k, v=v):
+            y = position[k] + v * s
+            q1, q2 = chamber_flows(
+                command[k], x[0], x[1], max_flow, fp, fu, pv.supply_pressure, pv.atmospheric_pressure
+            )
+            return chamber_pressure_rates(
+                y,
+                v,
+                x[0],
+                x[1],
+                q1,
+                q2,
+                pv.area,
+                pv.stroke,
+                pv.dead_volume_1,
+                pv.dead_volume_2,
+                pv.heat_ratio,
+                pv.gas_constant,
+                pv.temperature,
+            )
+
+        solution = solve_ivp(rhs, (0.0, dt), state, method="DOP853", rtol=1e-12, atol=1e-6)
+        assert solution.success
+        state = solution.y[:, -1]
+        out.append(state.copy())
+    return np.array(out)
+
+
+def test_pressure_model_matches_solve_ivp():
+    plant = preset("sobczyk2016").plant
+    time = np.arange(301) * 1e-3
+    position = 0.5 + 0.1 * np.sin(6.0 * time)
+    command = 0.4 * np.sin(25.0 * time) + 0.1  # crosses the dead zone both ways
+    p0 = (3.5e5, 4.2e5)
+    p1, p2 = predict_pressures(plant, time, position, command, p0, substeps=16)
+    expected = _reference_pressures(plant, time, position, command, p0)
+    assert np.ptp(expected[:, 0]) > 1e5  # the pressures really move
+    np.testing.assert_allclose(p1, expected[:, 0], rtol=1e-9)
+    np.testing.assert_allclose(p2, expected[:, 1], rtol=1e-9)
+
+
+def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
+    outcome = validate_command([simulated_log], out=tmp_path / "out")
+    result = outcome.results[str(simulated_log)]
+    data = json.loads((tmp_path / "out" / "validation.json").read_text())
+    assert data["init_window"] == 1.0
+    by_channel = {(r["level"], r["channel"]): r for r in data["channels"]}
+    for row in result.rows():
+        assert by_channel[(row["level"], row["channel"])]["rmse"] == pytest.approx(row["rmse"], rel=1e-15)
+    messages = [m for m in iter_raw_messages(tmp_path / "out" / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
+    log = read_log(simulated_log)
+    assert [m.log_time for m in messages] == log.time_ns.tolist()
+    sample = json.loads(messages[2500].data)
+    frame = result.to_pandas()
+    assert sample["closed_loop.position"] == frame["closed_loop.position.predicted"].iloc[2500]
+    assert sample["pressure.pressure_1.residual"] == pytest.approx(
+        frame["pressure.pressure_1.measured"].iloc[2500] - frame["pressure.pressure_1.predicted"].iloc[2500], rel=1e-12
+    )
+    for name in ("report.html", "report.md", "figures/closed_loop.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 0
+
+
+def test_cli_smoke_and_min_fit_gate(simulated_log, tmp_path):
+    runner = CliRunner()
+    done = runner.invoke(app, ["validate", str(simulated_log), "--out", str(tmp_path / "v"), "--min-fit", "50"])
+    assert done.exit_code == 0, done.output
+    assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
+    assert (tmp_path / "v" / "report.html").exists()
+    # the inverse force fit is about 97 %: a 99.9 % gate fails and names the channel
+    gated = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "99.9"])
+    assert gated.exit_code == 1
+    assert "inverse force fit" in gated.stderr and "below --min-fit 99.9 %" in gated.stderr
+
+
+def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):
+    time = np.arange(2000) * 1e-3
+    path = write_log(
+        {"time": time, "position": 0.5 + 0.01 * time, "pressure_1": np.full(2000, 3e5)}, tmp_path / "x.csv"
+    )
+    runner = CliRunner()
+    done = runner.invoke(app, ["validate", str(path), "--levels", "pressure"])
+    assert done.exit_code == 1
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "valve_command" in lines[0] and str(path) in lines[0]
+    # no level can run: each reason is named
+    with pytest.raises(LogError, match="'pressure_2'.*'valve_command'.*'position_ref'"):
+        validate(read_log(path), preset("sobczyk2016"))
+    no_position = write_log({"time": time, "pressure_1": np.full(2000, 3e5)}, tmp_path / "y.csv")
+    done = runner.invoke(app, ["validate", str(no_position)])
+    assert done.exit_code == 1 and "'position'" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    with pytest.raises(UsageError, match="init window 5 s leaves no samples"):
+        validate(read_log(path), preset("sobczyk2016"), init_window=5.0)
+
+
+def test_check_runs_the_validate_operation(simulated_log, tmp_path):
+    manifest = tmp_path / "manifest.toml"
+    manifest.write_text(
+        f"""
+[[entry]]
+name = "v"
+operation = "validate"
+logs = ["{simulated_log.as_posix()}"]
+options = {{ levels = "pressure,closed_loop" }}
+[entry.expect]
+"closed_loop.position.fit_percent" = {{ value = 100.0, abs = 1.0, source = "acceptance" }}
+"pressure.pressure_2.fit_percent" = {{ value = 100.0, abs = 1.0, source = "acceptance" }}
+"""
+    )
+    outcome = check(manifest)
+    assert outcome.exit_code == 0, (outcome.errors, outcome.verdicts)
+    assert "inverse.force.fit_percent" not in outcome.results["v"]
