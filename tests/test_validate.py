@@ -235,9 +235,8 @@ def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
     sample = json.loads(messages[2500].data)
     frame = result.to_pandas()
     assert sample["closed_loop.position"] == frame["closed_loop.position.predicted"].iloc[2500]
-    assert sample["pressure.pressure_1.residual"] == pytest.approx(
-        frame["pressure.pressure_1.measured"].iloc[2500] - frame["pressure.pressure_1.predicted"].iloc[2500], rel=1e-12
-    )
+    assert sample["pressure.pressure_1"] == frame["pressure.pressure_1.predicted"].iloc[2500]
+    assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
         assert (tmp_path / "out" / name).stat().st_size > 0
 

@@ -1,9 +1,9 @@
 """Files of a validation: validation.json, a report (HTML, Markdown, PNGs) and a predictions MCAP.
 
 The MCAP holds the predictions on the log's own time stamps, one JSON message per sample on
-the topic :data:`VALIDATION_TOPIC`, fields ``<level>.<channel>`` (predicted) and
-``<level>.<channel>.residual`` (measured - predicted), so that it can be opened beside the
-recording in Foxglove or PlotJuggler.
+the topic :data:`VALIDATION_TOPIC`, one field ``<level>.<channel>`` per predicted channel, so
+that it can be opened beside the recording in Foxglove or PlotJuggler (which overlay the
+recording's channels of the same name and unit).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _plot_level(result, level, path: Path) -> Path:
     channels = list(level.predicted)
     fig, axes = plt.subplots(len(channels), 2, figsize=(12, 2.4 * len(channels) + 0.6), squeeze=False)
     t = result.time
-    step = max(1, t.size // 20000)  # plotting more points than pixels only costs time
+    step = max(1, t.size // 4000)  # plotting more points than pixels only costs time
     for row, channel in enumerate(channels):
         measured, predicted = level.measured[channel], level.predicted[channel]
         unit = _unit(channel)
@@ -98,12 +98,11 @@ def _unit(channel: str) -> str:
 
 
 def predictions_columns(result) -> dict[str, np.ndarray]:
-    """``<level>.<channel>`` predictions and ``<level>.<channel>.residual`` of every level that ran."""
+    """``<level>.<channel>``: the predictions of every level that ran."""
     columns = {}
     for level in result.levels.values():
         for channel, predicted in level.predicted.items():
             columns[f"{level.name}.{channel}"] = np.asarray(predicted, dtype=float)
-            columns[f"{level.name}.{channel}.residual"] = np.asarray(level.measured[channel] - predicted, dtype=float)
     return columns
 
 
