@@ -13,6 +13,7 @@ from typer.testing import CliRunner
 
 from lugretool.check import check
 from lugretool.cli import app
+from lugretool.commands.simulate import simulate_command
 from lugretool.commands.validate import validate_command
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError, UsageError
@@ -21,7 +22,6 @@ from lugretool.model.pneumatics import chamber_pressure_rates
 from lugretool.model.valve import chamber_flows
 from lugretool.params import preset, save_setup
 from lugretool.report.validatereport import VALIDATION_TOPIC
-from lugretool.sim.protocol import simulate_command
 from lugretool.validate import validate
 from lugretool.validate.inverse import friction_along, predict_force
 from lugretool.validate.pressure import predict_pressures

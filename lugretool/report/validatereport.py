@@ -14,20 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import write_json
 from lugretool.report import plots
 from lugretool.report.pages import Page
 
 VALIDATION_TOPIC = "/lugretool/validation"
 SCHEMA_NAME = "lugretool.Validation"
 TITLES = {"inverse": "inverse model", "pressure": "pressure model", "closed_loop": "closed loop"}
-
-
-def _write_json(data: dict, path: Path) -> Path:
-    try:
-        from lugretool._io import write_json  # type: ignore[attr-defined]
-    except ImportError:
-        from lugretool.sim.protocol import write_json
-    return write_json(data, path)
 
 
 def _number(value: float, digits: int = 4) -> str:
@@ -148,7 +141,7 @@ def write_validation_outputs(result, out: Path, extra: dict | None = None) -> li
     """validation.json, predictions.mcap and report.html / report.md with figures, under ``out``."""
     out = Path(out)
     figures = out / "figures"
-    files = [_write_json({**result.to_dict(), **(extra or {})}, out / "validation.json")]
+    files = [write_json({**result.to_dict(), **(extra or {})}, out / "validation.json")]
     files.append(write_predictions_mcap(result, out / "predictions.mcap"))
     page = Page(f"lugretool validate: {Path(result.source).name}")
     text = f"Log {result.source}, {result.time.size} samples over {result.time[-1]:.4g} s. " + "; ".join(result.notes)
