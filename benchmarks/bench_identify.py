@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 import scipy.io
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.identify.friction import (
     fit_inverse_dynamics,
     fit_static_friction,
@@ -30,7 +31,6 @@ from lugretool.identify.friction import (
 from lugretool.identify.valve import fit_valve_flows, flow_samples, identify_valve
 from lugretool.logs import read_log
 from lugretool.params import preset
-from lugretool.sim.protocol import simulate_command
 
 EMPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "emps" / "DATA_EMPS.mat"
 FRICTION_TARGET = 1.0  # s, 300 s log at 1 kHz

@@ -5,7 +5,7 @@ A manifest lists entries; each names an operation, its input (a log, or a scenar
 
     [[entry]]
     name = "friction sweep"
-    operation = "identify-friction"          # identify-friction | identify-valve | replay | simulate
+    operation = "identify-friction"          # identify-friction | identify-valve | replay | simulate | validate
     logs = ["friction-sweep/log.mcap"]        # relative to the manifest
     options = { method = "plateau" }
     [entry.expect]
@@ -14,7 +14,7 @@ A manifest lists entries; each names an operation, its input (a log, or a scenar
 
 A quantity passes when ``|got - value| <= abs + rel * |value|`` (either term may be omitted; a
 boolean expects equality). ``source = "..."`` marks a value taken from a truth or a paper:
-``--update`` leaves it alone. Exit codes: 0 all pass, 1 a regression, 2 a broken manifest or input
+updating a manifest leaves it alone. Exit codes: 0 all pass, 1 a regression, 2 a broken manifest or input
 (the message names the entry).
 """
 
@@ -30,10 +30,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lugretool._io import atomic_write_text
 from lugretool.errors import LugretoolError, UsageError
 
-OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate")
+OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate", "validate")
 
 
 class ManifestError(UsageError):
@@ -268,20 +267,22 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 
 def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.presets import parse_gain_sets
+    from lugretool.sim.protocol import load_run_setup, simulate_bench
 
     allowed = {"scenario", "gain_set", "duration", "seed", "noise", "controller", "plant", "trajectory"}
     _check_options(entry.options, allowed, where)
-    o = dict(entry.options)
+    o = entry.options
+    files = {}
     for key in ("controller", "plant"):  # parameter files, relative to the manifest
-        if key in o:
-            o[key] = base / _option(o, key, str, None, where)
-    summary = simulate_command(
+        name = _option(o, key, str, None, where)
+        files[key] = base / name if name is not None else None
+    gain_sets = parse_gain_sets(str(o.get("gain_set", "all")), f"{where}: option gain_set")
+    summary = simulate_bench(
+        load_run_setup("sobczyk2016", files["plant"], files["controller"]),
         scratch,
         scenario=o.get("scenario", "tracking"),
-        plant_file=o.get("plant"),
-        controller_file=o.get("controller"),
-        gain_set=str(o.get("gain_set", "all")),
+        gain_sets=gain_sets,
         duration=o.get("duration"),
         seed=int(o.get("seed", 0)),
         noise=bool(o.get("noise", True)),
@@ -289,7 +290,7 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         log_format="parquet",
     )
     quantities: dict[str, Any] = {}
-    for number, metrics in summary.get("metrics", {}).items():
+    for number, metrics in summary.metrics.items():
         prefix = f"gain_set_{number}."
         quantities[prefix + "peak_error"] = metrics["peak_error"]
         quantities[prefix + "rms_error"] = metrics["rms_error"]
@@ -298,9 +299,39 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         quantities[prefix + "last_window_rms_error"] = last["rms_error"]
         for name, est in metrics["estimates"].items():
             quantities[prefix + f"{name}_final"] = est["final"]
-    for finding in summary.get("findings", []):
+    for finding in summary.findings:
         key = "finding." + re.sub(r"[^a-z0-9]+", "_", finding["finding"].lower()).strip("_")[:60]
         quantities[key] = finding["holds"]
+    return quantities
+
+
+def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+    """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
+    from lugretool.commands.validate import validate_command
+
+    allowed = {"plant", "controller", "init_window", "levels", "friction", "cutoff", "noise", "map", "mapping"}
+    _check_options(entry.options, allowed, where)
+    o = entry.options
+    files = {key: base / _option(o, key, str, None, where) for key in ("plant", "controller") if key in o}
+    numbers = {key: float(_option(o, key, (int, float), None, where)) for key in ("init_window", "cutoff") if key in o}
+    words = {key: _option(o, key, str, None, where) for key in ("levels", "friction", "noise") if key in o}
+    mapping = _mapping(entry, where, base)
+    outcome = validate_command(
+        list(entry.logs),
+        plant_file=files.get("plant"),
+        controller_file=files.get("controller"),
+        mapping=mapping if isinstance(mapping, list) else (),
+        mapping_file=Path(mapping) if isinstance(mapping, str) else None,
+        **numbers,
+        **words,
+    )
+    quantities: dict[str, Any] = {}
+    single = len(outcome.results) == 1
+    for label, result in outcome.results.items():
+        prefix = "" if single else f"{Path(label).stem}."
+        for row in result.rows():
+            for key in ("rmse", "nrmse", "fit_percent", "relative_error"):
+                quantities[f"{prefix}{row['level']}.{row['channel']}.{key}"] = float(row[key])
     return quantities
 
 
@@ -324,6 +355,7 @@ _RUNNERS = {
     "identify-valve": _identify_valve,
     "replay": _replay,
     "simulate": _simulate,
+    "validate": _validate,
 }
 
 
@@ -488,34 +520,3 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
             changes.append(f"-{line.rstrip()}\n+{new_line.rstrip()}")
             lines[i] = new_line
     return "".join(lines), changes
-
-
-def check_command(
-    manifest: Path,
-    junit: Path | None = None,
-    json_path: Path | None = None,
-    update: bool = False,
-    yes: bool = False,
-    progress=None,
-) -> tuple[CheckOutcome, str]:
-    """Everything ``lugretool check`` does; returns the outcome and the text to print."""
-    outcome = check(manifest, progress=progress)
-    text = format_table(outcome)
-    if junit is not None:
-        atomic_write_text(Path(junit), junit_xml(outcome, manifest))
-    if json_path is not None:
-        from lugretool.sim.protocol import write_json
-
-        write_json(json_report(outcome), Path(json_path))
-    if update:
-        if outcome.errors:
-            raise ManifestError("not updating: " + "; ".join(outcome.errors.values()))
-        new_text, changes = updated_manifest_text(manifest, outcome)
-        if not changes:
-            text += "\nupdate: every expected value already equals the current result"
-        elif yes:
-            atomic_write_text(Path(manifest), new_text)
-            text += "\nupdate: wrote " + str(manifest) + "\n" + "\n".join(changes)
-        else:
-            text += "\nupdate: these expected values would change (pass --yes to write them):\n" + "\n".join(changes)
-    return outcome, text

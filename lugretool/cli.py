@@ -13,7 +13,7 @@ from lugretool import __version__
 from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
-from lugretool.errors import LugretoolError
+from lugretool.errors import LugretoolError, UsageError
 
 app = typer.Typer(
     name="lugretool",
@@ -71,6 +71,8 @@ def params_init(
     """Write an editable parameter file, each value commented with unit and source."""
     from lugretool.paramtools import write_preset
 
+    if out.exists() and not force:
+        raise UsageError(f"{out} exists; pass --force to overwrite it")
     path = write_preset(out, preset_name=preset, overwrite=force)
     echo(f"wrote {path}")
 
@@ -117,7 +119,7 @@ def simulate(
 ) -> None:
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.commands.simulate import simulate_command
 
     summary = simulate_command(
         out,
@@ -139,12 +141,12 @@ def simulate(
         status=lambda message: typer.echo(message, err=True),
         substeps=substeps,
     )
-    for finding in summary["findings"]:
+    for finding in summary.findings:
         verdict = "holds" if finding["holds"] else "does not hold"
         echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
-    if summary["report"] is not None:
-        echo(f"report: {summary['report']}")
-    echo(f"wrote {len(summary['files'])} files under {out}")
+    if summary.report is not None:
+        echo(f"report: {summary.report}")
+    echo(f"wrote {len(summary.files)} files under {out}")
 
 
 @app.command()
@@ -196,7 +198,7 @@ def replay(
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
-    from lugretool.replay import replay_command
+    from lugretool.commands.replay import replay_command
 
     outcome = replay_command(
         logs,
@@ -228,6 +230,79 @@ def replay(
 
 
 @app.command()
+@reports_errors
+def validate(
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG...", help="Recorded runs (MCAP, CSV, Parquet).")],
+    plant: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Plant parameter file (TOML) to validate, e.g. from identify (default: the preset's)."),
+    ] = None,
+    preset: Annotated[str, typer.Option(help="Built-in parameter set for what --plant does not give.")] = "sobczyk2016",
+    controller: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Controller parameter file (TOML) for the closed loop; overrides the log's own."),
+    ] = None,
+    out: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Output directory (report, validation.json, predictions.mcap)."),
+    ] = None,
+    min_fit: Annotated[
+        Optional[float],  # noqa: UP045
+        typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
+    ] = None,
+    init_window: Annotated[float, typer.Option(help="Seconds at the start left out of the scores [s].")] = 1.0,
+    levels: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),
+    ] = None,
+    friction: Annotated[
+        str, typer.Option(help="Inverse model friction: lugre (dynamic, driven by the velocity) or static (map).")
+    ] = "lugre",
+    cutoff: Annotated[float, typer.Option(help="Zero-phase low-pass before differentiating the position [Hz].")] = 50.0,
+    noise: Annotated[
+        str, typer.Option(help="Closed-loop sensor noise: log (a simulated log's own seed) or off.")
+    ] = "log",
+    map_: Annotated[
+        list[str] | None,
+        typer.Option("--map", help="Channel mapping, e.g. position=/joint_states.position[0] (repeatable)."),
+    ] = None,
+    unit: Annotated[
+        list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
+    ] = None,
+    mapping: Annotated[Optional[Path], typer.Option(help="TOML mapping file (instead of --map/--unit).")] = None,  # noqa: UP045
+) -> None:
+    """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
+    each with RMSE, NRMSE, fit % and relative error per channel."""
+    from lugretool.commands.validate import validate_command
+    from lugretool.report.validatereport import format_table
+
+    outcome = validate_command(
+        logs,
+        plant_file=plant,
+        preset_name=preset,
+        controller_file=controller,
+        out=out,
+        min_fit=min_fit,
+        init_window=init_window,
+        levels=levels,
+        friction=friction,
+        cutoff=cutoff,
+        noise=noise,
+        mapping=map_ or [],
+        units=unit or [],
+        mapping_file=mapping,
+    )
+    for line in outcome.sources:
+        echo(line)
+    echo(format_table(outcome.results))
+    if out is not None:
+        echo(f"wrote {len(outcome.files)} files under {out}")
+    for line in outcome.failures:
+        typer.echo(f"error: {line}", err=True)
+    raise typer.Exit(outcome.exit_code)
+
+
+@app.command()
 def check(
     manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
@@ -240,17 +315,17 @@ def check(
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
     input."""
-    from lugretool.check import check_command
+    from lugretool.commands.check import check_command
 
     try:
-        outcome, text = check_command(
+        summary = check_command(
             manifest, junit, json_out, update, yes, progress=lambda name: typer.echo(f"checking {name} ...", err=True)
         )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None
-    echo(text)
-    raise typer.Exit(outcome.exit_code)
+    echo(summary.text)
+    raise typer.Exit(summary.exit_code)
 
 
 def main() -> None:

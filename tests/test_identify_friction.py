@@ -99,10 +99,10 @@ def test_report_files(sweep):
 
 
 def test_identified_plant_simulates(sweep, tmp_path):
-    from lugretool.sim.protocol import simulate_command
+    from lugretool.commands.simulate import simulate_command
 
     summary = simulate_command(tmp_path / "sim", scenario="friction-sweep", plant_file=sweep.out, duration=2.0)
-    result = summary["result"]
+    result = summary.result
     # the whole 2 s at the 1 ms control period, on the identified friction
     assert result.time[-1] == pytest.approx(2.0, abs=1.5e-3)
     assert np.all(np.isfinite(result["position"]))

@@ -24,11 +24,11 @@ import typer
 from typer.testing import CliRunner
 
 from lugretool.cli_identify import identify_app
+from lugretool.commands.simulate import simulate_command
 from lugretool.errors import LogError, UsageError
 from lugretool.identify.friction import identify_friction
 from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT, Estimate, FitResult, interval_problem, judged
 from lugretool.params import load_setup, preset
-from lugretool.sim.protocol import simulate_command
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 SWEEP = DATASETS / "friction-sweep" / "log.mcap"

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lugretool.commands.simulate import simulate_command
 from lugretool.identify.friction import identify_friction
 from lugretool.identify.mapfit import static_map
 from lugretool.identify.plateau import Plateau, friction_outliers
 from lugretool.params import preset
-from lugretool.sim.protocol import simulate_command
 
 TRUTH = preset("sobczyk2016").plant.friction
 

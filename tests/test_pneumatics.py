@@ -87,8 +87,8 @@ states = st.fixed_dictionaries(
         yd=st.floats(-2.0, 2.0),
         p1=st.floats(5e4, 1e6),
         p2=st.floats(5e4, 1e6),
-        q1=st.floats(-0.02, 0.02),
-        q2=st.floats(-0.02, 0.02),
+        q1=st.floats(-0.02, 0.02, allow_subnormal=False),  # a subnormal flow rounds to no relative precision
+        q2=st.floats(-0.02, 0.02, allow_subnormal=False),
     )
 )
 

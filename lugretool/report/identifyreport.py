@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from lugretool._io import atomic_write_text
+from lugretool._io import write_json
 from lugretool.identify.levels import levels_trend
 from lugretool.identify.mapfit import FrictionFit, static_map
 from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT
@@ -19,22 +18,6 @@ from lugretool.report.plots import _pyplot, save_figure
 
 def _num(x: float, digits: int = 5) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
-
-
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.floating | np.integer):
-        return _json_safe(value.item())
-    return value
-
-
-def _write_json(data: dict, path: Path) -> Path:
-    return atomic_write_text(path, json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n")
 
 
 # ------------------------------------------------------------------------------ friction plots
@@ -353,7 +336,7 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
         page.heading("Warnings")
         for w in identification.warnings:
             page.text(w)
-    files.append(_write_json(data, directory / "friction.json"))
+    files.append(write_json(data, directory / "friction.json"))
     files += page.write(directory, "report")
     return files
 
@@ -471,6 +454,6 @@ def write_valve_report(identification, directory: Path) -> list[Path]:
         "warnings": identification.warnings,
         **identification.fit.to_dict(),
     }
-    files.append(_write_json(data, directory / "valve.json"))
+    files.append(write_json(data, directory / "valve.json"))
     files += page.write(directory, "report")
     return files
