@@ -11,7 +11,7 @@ from lugretool.logs.mapping import (
     mapping_from_options,
     parse_unit,
 )
-from lugretool.logs.mcap_read import RawMessage, iter_raw_messages, scan_mcap
+from lugretool.logs.mcap import RawMessage, iter_raw_messages, scan_mcap
 from lugretool.logs.read import READERS, read_log
 from lugretool.logs.recover import recover_mcap
 from lugretool.logs.write import convert_log, write_log

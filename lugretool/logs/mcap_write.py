@@ -20,8 +20,10 @@ import numpy as np
 
 from lugretool.errors import LogError
 from lugretool.logs.atomic import atomic_write_with
-from lugretool.logs.mcap_read import (
+from lugretool.logs.mcap.format import (
     MAGIC,
+    MSG_HEAD_SIZE,
+    MSG_RECORD_OVERHEAD,
     OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
@@ -37,6 +39,9 @@ from lugretool.logs.mcap_read import (
     OP_STATISTICS,
     OP_SUMMARY_OFFSET,
 )
+from lugretool.logs.mcap.format import pack_map as _map
+from lugretool.logs.mcap.format import pack_record as _rec
+from lugretool.logs.mcap.format import pack_str as _s
 from lugretool.signals import SIGNALS, UNITS
 
 SAMPLES_TOPIC = "/lugretool/samples"
@@ -45,20 +50,6 @@ META_PARAMETERS = "lugretool.parameters"
 META_LOG = "lugretool.log"
 DEFAULT_CHUNK_SIZE = 1 << 20
 LIBRARY = "lugretool"
-
-
-def _s(text: str) -> bytes:
-    b = text.encode()
-    return struct.pack("<I", len(b)) + b
-
-
-def _map(d: dict[str, str]) -> bytes:
-    body = b"".join(_s(k) + _s(v) for k, v in d.items())
-    return struct.pack("<I", len(body)) + body
-
-
-def _rec(op: int, content: bytes) -> bytes:
-    return struct.pack("<BQ", op, len(content)) + content
 
 
 @dataclass
@@ -71,62 +62,42 @@ class McapChannelSpec:
     metadata: dict[str, str] = field(default_factory=dict)
 
 
-def write_mcap_messages(
-    f: BinaryIO,
-    channels: Sequence[McapChannelSpec],
-    messages: Sequence[tuple[int, int, int, bytes]] | None = None,
-    *,
-    channel_ids: np.ndarray | None = None,
-    log_times: np.ndarray | None = None,
-    publish_times: np.ndarray | None = None,
-    payloads: Sequence[bytes] | None = None,
-    sequences: np.ndarray | None = None,
-    metadata: Sequence[tuple[str, dict[str, str]]] = (),
-    attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
-    compression: str = "zstd",
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-    profile: str = "",
-) -> None:
-    """Write a complete MCAP to ``f``.
+class _Out:
+    """The records written so far and the offset of the next one."""
 
-    Messages are given either as ``(channel_index, log_time, publish_time, payload)`` tuples or
-    as parallel arrays; ``channel_index`` indexes ``channels`` (ids are assigned from 1).
-    Sequence numbers count per channel from 0 unless ``sequences`` is given. Attachments are
-    ``(log_time, create_time, name,
-    media_type, data)``.
-    """
-    if messages is not None:
-        channel_ids = np.array([m[0] for m in messages], np.int64)
-        log_times = np.array([m[1] for m in messages], np.uint64)
-        publish_times = np.array([m[2] for m in messages], np.uint64)
-        payloads = [m[3] for m in messages]
-    assert channel_ids is not None and log_times is not None and payloads is not None
-    if publish_times is None:
-        publish_times = log_times
-    n = len(payloads)
+    def __init__(self) -> None:
+        self.parts: list[bytes] = []
+        self.pos = 0
+
+    def emit(self, b: bytes) -> None:
+        self.parts.append(b)
+        self.pos += len(b)
+
+    def group(self, op: int, recs: list[bytes], groups: list[tuple[int, int, int]]) -> None:
+        """Emit ``recs`` as one summary group, noted in ``groups`` as (opcode, start, length)."""
+        if recs:
+            start = self.pos
+            for r in recs:
+                self.emit(r)
+            groups.append((op, start, self.pos - start))
+
+
+def _compressor(compression: str):
     if compression not in ("zstd", "lz4", ""):
         raise LogError(f"unsupported MCAP compression {compression!r} (zstd, lz4 or none)")
     if compression == "zstd":
         import zstandard
 
-        compress = zstandard.ZstdCompressor(level=3).compress
-    elif compression == "lz4":
+        return zstandard.ZstdCompressor(level=3).compress
+    if compression == "lz4":
         import lz4.frame
 
-        compress = lz4.frame.compress
-    else:
-        compress = bytes
+        return lz4.frame.compress
+    return bytes
 
-    out: list[bytes] = []
-    pos = 0
 
-    def emit(b: bytes) -> None:
-        nonlocal pos
-        out.append(b)
-        pos += len(b)
-
-    emit(MAGIC)
-    emit(_rec(OP_HEADER, _s(profile) + _s(LIBRARY)))
+def _schema_and_channel_records(channels: Sequence[McapChannelSpec]) -> tuple[list[bytes], list[bytes]]:
+    """Schema records (one per distinct schema, ids from 1) and channel records (ids from 1)."""
     schema_recs, channel_recs = [], []
     schema_ids: dict[tuple, int] = {}
     for i, ch in enumerate(channels):
@@ -151,142 +122,209 @@ def write_mcap_messages(
                 OP_CHANNEL, struct.pack("<HH", i + 1, sid) + _s(ch.topic) + _s(ch.message_encoding) + _map(ch.metadata)
             )
         )
-    for r in schema_recs + channel_recs:
-        emit(r)
+    return schema_recs, channel_recs
 
-    meta_index = []
-    for name, values in metadata:
-        rec = _rec(OP_METADATA, _s(name) + _map(values))
-        meta_index.append(_rec(OP_METADATA_INDEX, struct.pack("<QQ", pos, len(rec)) + _s(name)))
-        emit(rec)
-    for lt, ct, name, media, data in attachments:
-        body = struct.pack("<QQ", lt, ct) + _s(name) + _s(media) + struct.pack("<Q", len(data)) + data
-        emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
 
-    cids = np.asarray(channel_ids, np.int64) + 1
-    lt_all = np.asarray(log_times, np.uint64)
-    pt_all = np.asarray(publish_times, np.uint64)
-    counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(len(channels), np.int64)
-    if sequences is None:  # per-channel running count
-        seq_all = np.zeros(n, np.int64)
-        for c in range(1, len(channels) + 1):
-            sel = cids == c
-            seq_all[sel] = np.arange(int(sel.sum()))
-    else:
-        seq_all = np.asarray(sequences, np.int64)
-    plen = np.fromiter(map(len, payloads), np.int64, n)
+def _per_channel_sequences(cids: np.ndarray, n_channels: int) -> np.ndarray:
+    """Sequence numbers counting from 0 per channel, in message order."""
+    seq = np.zeros(len(cids), np.int64)
+    if len(cids):
+        order = np.argsort(cids, kind="stable")
+        counts = np.bincount(cids - 1, minlength=n_channels)
+        starts = np.repeat(np.cumsum(counts) - counts, counts)
+        seq[order] = np.arange(len(cids)) - starts
+    return seq
+
+
+def _message_heads(cids, seq, lt, pt, plen) -> bytes:
+    """The 31-byte opcode + length + head of every message record, packed back to back."""
     heads = np.empty(
-        n, np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
+        len(cids),
+        np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]),
     )
     heads["op"] = OP_MESSAGE
-    heads["len"] = plen + 22
+    heads["len"] = plen + MSG_HEAD_SIZE
     heads["cid"] = cids
-    heads["seq"] = seq_all & 0xFFFFFFFF
-    heads["lt"] = lt_all
-    heads["pt"] = pt_all
-    hb = heads.tobytes()
-    rec_size = plen + 31
-    ends = np.cumsum(rec_size)
-    # chunk boundaries: close a chunk once it reaches chunk_size
+    heads["seq"] = seq & 0xFFFFFFFF
+    heads["lt"] = lt
+    heads["pt"] = pt
+    return heads.tobytes()
+
+
+def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
+    """Message indices where chunks start (and the end): a chunk closes once it reaches
+    ``chunk_size`` bytes of records; ``ends`` is the cumulative record size."""
+    n = len(ends)
     bounds = [0]
     while bounds[-1] < n:
         base = int(ends[bounds[-1] - 1]) if bounds[-1] else 0
         k = int(np.searchsorted(ends, base + chunk_size, side="left")) + 1
         bounds.append(min(max(k, bounds[-1] + 1), n))
-    chunk_index = []
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        parts: list = [None] * (2 * (b - a))
-        parts[0::2] = [hb[31 * i : 31 * i + 31] for i in range(a, b)]
-        parts[1::2] = payloads[a:b]
-        raw = b"".join(parts)
-        base = int(ends[a - 1]) if a else 0
-        rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
-        lt = lt_all[a:b]
-        t_min, t_max = int(lt.min()), int(lt.max())
-        data = compress(raw)
-        chunk_start = pos
-        emit(
-            _rec(
-                OP_CHUNK,
-                struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
-                + _s(compression)
-                + struct.pack("<Q", len(data))
-                + data,
-            )
+    return bounds
+
+
+def _write_chunk(out: _Out, raw: bytes, rel, cids, lt, compression: str, compress) -> bytes:
+    """Emit one chunk and its message indexes; return its chunk index record. ``rel``: each
+    message record's offset inside ``raw``."""
+    t_min, t_max = int(lt.min()), int(lt.max())
+    data = compress(raw)
+    chunk_start = out.pos
+    out.emit(
+        _rec(
+            OP_CHUNK,
+            struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
+            + _s(compression)
+            + struct.pack("<Q", len(data))
+            + data,
         )
-        chunk_length = pos - chunk_start
-        mi_offsets = {}
-        mi_start = pos
-        cc = cids[a:b]
-        for c in np.unique(cc).tolist():
-            sel = cc == c
-            entries = np.empty((int(sel.sum()), 2), "<u8")
-            entries[:, 0] = lt[sel]
-            entries[:, 1] = rel[sel]
-            eb = entries.tobytes()
-            mi_offsets[c] = pos
-            emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(eb)) + eb))
-        mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())
-        chunk_index.append(
-            _rec(
-                OP_CHUNK_INDEX,
-                struct.pack("<QQQQ", t_min, t_max, chunk_start, chunk_length)
-                + struct.pack("<I", len(mi_body))
-                + mi_body
-                + struct.pack("<Q", pos - mi_start)
-                + _s(compression)
-                + struct.pack("<QQ", len(data), len(raw)),
-            )
-        )
+    )
+    chunk_length = out.pos - chunk_start
+    mi_offsets = {}
+    mi_start = out.pos
+    for c in np.unique(cids).tolist():
+        sel = cids == c
+        entries = np.empty((int(sel.sum()), 2), "<u8")
+        entries[:, 0] = lt[sel]
+        entries[:, 1] = rel[sel]
+        eb = entries.tobytes()
+        mi_offsets[c] = out.pos
+        out.emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(eb)) + eb))
+    mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())
+    return _rec(
+        OP_CHUNK_INDEX,
+        struct.pack("<QQQQ", t_min, t_max, chunk_start, chunk_length)
+        + struct.pack("<I", len(mi_body))
+        + mi_body
+        + struct.pack("<Q", out.pos - mi_start)
+        + _s(compression)
+        + struct.pack("<QQ", len(data), len(raw)),
+    )
 
-    data_crc = 0
-    for b in out:
-        data_crc = zlib.crc32(b, data_crc)
-    emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
 
-    summary_start = pos
-    groups = []
-
-    def group(op: int, recs: list[bytes]) -> None:
-        if recs:
-            start = pos
-            for r in recs:
-                emit(r)
-            groups.append((op, start, pos - start))
-
-    cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(len(channels)))
-    lt_arr = lt_all
-    stats = _rec(
+def _statistics(n, counts, lt_all, n_schemas, n_channels, n_attachments, n_metadata, n_chunks) -> bytes:
+    cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(n_channels))
+    return _rec(
         OP_STATISTICS,
         struct.pack(
             "<QHIIIIQQ",
             n,
-            len(schema_recs),
-            len(channel_recs),
-            len(attachments),
-            len(metadata),
-            len(chunk_index),
-            int(lt_arr.min()) if n else 0,
-            int(lt_arr.max()) if n else 0,
+            n_schemas,
+            n_channels,
+            n_attachments,
+            n_metadata,
+            n_chunks,
+            int(lt_all.min()) if n else 0,
+            int(lt_all.max()) if n else 0,
         )
         + struct.pack("<I", len(cmc))
         + cmc,
     )
-    group(OP_SCHEMA, schema_recs)
-    group(OP_CHANNEL, channel_recs)
-    group(OP_STATISTICS, [stats])
-    group(OP_CHUNK_INDEX, chunk_index)
-    group(OP_METADATA_INDEX, meta_index)
-    summary_offset_start = pos
+
+
+def _finish(out: _Out, groups_in: list[tuple[int, list[bytes]]]) -> None:
+    """Data end, summary groups, summary offsets, footer (with the summary CRC) and magic."""
+    data_crc = 0
+    for b in out.parts:
+        data_crc = zlib.crc32(b, data_crc)
+    out.emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
+    summary_start = out.pos
+    first_part = len(out.parts)
+    groups: list[tuple[int, int, int]] = []
+    for op, recs in groups_in:
+        out.group(op, recs, groups)
+    summary_offset_start = out.pos
     for op, start, length in groups:
-        emit(_rec(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, start, length)))
-    summary = b"".join(out)[summary_start:]
+        out.emit(_rec(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, start, length)))
+    crc = 0
+    for b in out.parts[first_part:]:
+        crc = zlib.crc32(b, crc)
     footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
-    crc = zlib.crc32(footer_head, zlib.crc32(summary))
-    emit(footer_head + struct.pack("<I", crc))
-    emit(MAGIC)
-    for b in out:
-        f.write(b)
+    out.emit(footer_head + struct.pack("<I", zlib.crc32(footer_head, crc)))
+    out.emit(MAGIC)
+
+
+def write_mcap_messages(
+    f: BinaryIO,
+    channels: Sequence[McapChannelSpec],
+    messages: Sequence[tuple[int, int, int, bytes]] | None = None,
+    *,
+    channel_ids: np.ndarray | None = None,
+    log_times: np.ndarray | None = None,
+    publish_times: np.ndarray | None = None,
+    payloads: Sequence[bytes] | None = None,
+    sequences: np.ndarray | None = None,
+    metadata: Sequence[tuple[str, dict[str, str]]] = (),
+    attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
+    compression: str = "zstd",
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    profile: str = "",
+) -> None:
+    """Write a complete MCAP to ``f``.
+
+    Messages are given either as ``(channel_index, log_time, publish_time, payload)`` tuples or
+    as parallel arrays; ``channel_index`` indexes ``channels`` (ids are assigned from 1).
+    Sequence numbers count per channel from 0 unless ``sequences`` is given. Attachments are
+    ``(log_time, create_time, name, media_type, data)``.
+    """
+    if messages is not None:
+        channel_ids = np.array([m[0] for m in messages], np.int64)
+        log_times = np.array([m[1] for m in messages], np.uint64)
+        publish_times = np.array([m[2] for m in messages], np.uint64)
+        payloads = [m[3] for m in messages]
+    assert channel_ids is not None and log_times is not None and payloads is not None
+    if publish_times is None:
+        publish_times = log_times
+    n = len(payloads)
+    compress = _compressor(compression)
+    out = _Out()
+    out.emit(MAGIC)
+    out.emit(_rec(OP_HEADER, _s(profile) + _s(LIBRARY)))
+    schema_recs, channel_recs = _schema_and_channel_records(channels)
+    for r in schema_recs + channel_recs:
+        out.emit(r)
+    meta_index = []
+    for name, values in metadata:
+        rec = _rec(OP_METADATA, _s(name) + _map(values))
+        meta_index.append(_rec(OP_METADATA_INDEX, struct.pack("<QQ", out.pos, len(rec)) + _s(name)))
+        out.emit(rec)
+    for lt, ct, name, media, data in attachments:
+        body = struct.pack("<QQ", lt, ct) + _s(name) + _s(media) + struct.pack("<Q", len(data)) + data
+        out.emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
+
+    cids = np.asarray(channel_ids, np.int64) + 1
+    lt_all = np.asarray(log_times, np.uint64)
+    pt_all = np.asarray(publish_times, np.uint64)
+    counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(len(channels), np.int64)
+    seq_all = _per_channel_sequences(cids, len(channels)) if sequences is None else np.asarray(sequences, np.int64)
+    plen = np.fromiter(map(len, payloads), np.int64, n)
+    hb = _message_heads(cids, seq_all, lt_all, pt_all, plen)
+    w = MSG_RECORD_OVERHEAD
+    ends = np.cumsum(plen + w)
+    bounds = _chunk_bounds(ends, chunk_size)
+    chunk_index = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        parts: list = [None] * (2 * (b - a))
+        parts[0::2] = [hb[w * i : w * i + w] for i in range(a, b)]
+        parts[1::2] = payloads[a:b]
+        base = int(ends[a - 1]) if a else 0
+        rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
+        chunk_index.append(_write_chunk(out, b"".join(parts), rel, cids[a:b], lt_all[a:b], compression, compress))
+
+    stats = _statistics(
+        n, counts, lt_all, len(schema_recs), len(channel_recs), len(attachments), len(metadata), len(chunk_index)
+    )
+    _finish(
+        out,
+        [
+            (OP_SCHEMA, schema_recs),
+            (OP_CHANNEL, channel_recs),
+            (OP_STATISTICS, [stats]),
+            (OP_CHUNK_INDEX, chunk_index),
+            (OP_METADATA_INDEX, meta_index),
+        ],
+    )
+    for part in out.parts:
+        f.write(part)
 
 
 def _json_strings(col: np.ndarray, name: str, path) -> list[str]:
@@ -329,25 +367,9 @@ def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
     return [(template % row).encode() for row in zip(*strs, strict=True)] if n else []
 
 
-def write_mcap(
-    time_ns: np.ndarray,
-    columns: dict[str, np.ndarray],
-    path: str | Path,
-    parameters: dict | None = None,
-    *,
-    compression: str = "zstd",
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-    topic: str = SAMPLES_TOPIC,
-) -> None:
-    """One JSON message per sample on ``topic`` (all columns as fields, log time =
-    publish time = ``time_ns``), jsonschema schema, zstd chunks, parameters as the metadata
-    record ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
-    t = np.asarray(time_ns, np.int64)
-    if t.size and t.min() < 0:
-        raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
-    payloads = json_payloads(columns, path)
-    if not columns:
-        payloads = [b"{}"] * len(t)
+def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> tuple[McapChannelSpec, list[bytes]]:
+    """The samples channel with one compact JSON object per sample and its jsonschema."""
+    payloads = json_payloads(columns, path) if columns else [b"{}"] * n
     units = {k: UNITS.get(k, "1") for k in columns}
     ch = McapChannelSpec(
         topic=topic,
@@ -357,6 +379,37 @@ def write_mcap(
         schema_data=samples_schema(list(columns)),
         metadata={"lugretool.units": json.dumps(units)},
     )
+    return ch, payloads
+
+
+#: message encoding of lugretool's own logs -> (columns, samples, topic, path) -> (channel, payloads);
+#: the reading side chooses its decoder in :data:`lugretool.logs.mcap.decode.DECODERS`
+SAMPLE_ENCODERS = {"json": _json_samples}
+
+
+def write_mcap(
+    time_ns: np.ndarray,
+    columns: dict[str, np.ndarray],
+    path: str | Path,
+    parameters: dict | None = None,
+    *,
+    compression: str = "zstd",
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+    topic: str = SAMPLES_TOPIC,
+    encoding: str = "json",
+) -> None:
+    """One message per sample on ``topic`` (all columns as fields, log time = publish time =
+    ``time_ns``), encoded as ``encoding`` (:data:`SAMPLE_ENCODERS`; JSON with a jsonschema by
+    default), zstd chunks, parameters as the metadata record ``lugretool.parameters`` (key
+    ``json``: a JSON string). Written atomically."""
+    t = np.asarray(time_ns, np.int64)
+    if t.size and t.min() < 0:
+        raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
+    encoder = SAMPLE_ENCODERS.get(encoding)
+    if encoder is None:
+        raise LogError(f"{path}: unsupported message encoding {encoding!r} (supported: {', '.join(SAMPLE_ENCODERS)})")
+    ch, payloads = encoder(columns, len(t), topic, path)
+
     from lugretool import __version__
 
     meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time"})]

@@ -11,7 +11,7 @@ from lugretool.errors import LogError, UsageError
 from lugretool.logs import align
 from lugretool.logs.benchlog import BenchLog, log_warning
 from lugretool.logs.mapping import Mapping, convert, load_mapping
-from lugretool.logs.mcap_read import McapScan, channel_data, scan_mcap
+from lugretool.logs.mcap import McapScan, channel_data, scan_mcap
 from lugretool.logs.mcap_write import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
 from lugretool.logs.source import Source, Stream
 from lugretool.logs.validate import MAX_NAN_RUN, check_physics, check_time, check_values

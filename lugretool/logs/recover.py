@@ -9,7 +9,8 @@ import numpy as np
 
 from lugretool.errors import LogError, UsageError
 from lugretool.logs.atomic import atomic_write_with
-from lugretool.logs.mcap_read import _MSG_HEAD_SIZE, _gather, scan_mcap
+from lugretool.logs.mcap import scan_mcap
+from lugretool.logs.mcap.format import MSG_HEAD_SIZE, gather
 from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
 
 
@@ -47,17 +48,17 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
         )
     cids, lts, pts, seqs, payloads = [], [], [], [], []
     for b in scan.blocks:
-        c = _gather(b.buf, b.offsets, 0, "<u2")
+        c = gather(b.buf, b.offsets, 0, "<u2")
         for cid in np.unique(c).tolist():
             if cid not in index:
                 raise LogError(f"{src}: messages on channel id {cid}, which no Channel record defines")
         cids.append(np.array([index[x] for x in c.tolist()], np.int64))
-        seqs.append(_gather(b.buf, b.offsets, 2, "<u4").astype(np.int64))
-        lts.append(_gather(b.buf, b.offsets, 6, "<u8"))
-        pts.append(_gather(b.buf, b.offsets, 14, "<u8"))
+        seqs.append(gather(b.buf, b.offsets, 2, "<u4").astype(np.int64))
+        lts.append(gather(b.buf, b.offsets, 6, "<u8"))
+        pts.append(gather(b.buf, b.offsets, 14, "<u8"))
         buf = b.buf
         payloads.extend(
-            buf[o + _MSG_HEAD_SIZE : o + n] for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True)
+            buf[o + MSG_HEAD_SIZE : o + n] for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True)
         )
     atomic_write_with(
         dst,

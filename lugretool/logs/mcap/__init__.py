@@ -1,0 +1,20 @@
+"""MCAP reading: :mod:`.format` (constants shared with the writer), :mod:`.scan` (the record
+walk), :mod:`.decode` (channels to columns, the choice of decoder) and :mod:`.fastjson`."""
+
+from lugretool.logs.mcap.decode import ChannelData, channel_data, decode_payloads, numeric_paths, parse_field_path
+from lugretool.logs.mcap.scan import Channel, McapScan, MessageBlock, RawMessage, Schema, iter_raw_messages, scan_mcap
+
+__all__ = [
+    "Channel",
+    "ChannelData",
+    "McapScan",
+    "MessageBlock",
+    "RawMessage",
+    "Schema",
+    "channel_data",
+    "decode_payloads",
+    "iter_raw_messages",
+    "numeric_paths",
+    "parse_field_path",
+    "scan_mcap",
+]

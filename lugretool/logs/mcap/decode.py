@@ -1,0 +1,354 @@
+"""Decoding one channel's messages into numpy columns.
+
+Which decoder a channel gets is chosen in one place, :func:`decode_payloads` (generic, one
+object per message) and :data:`COLUMN_FAST_PATHS` (whole columns at once for layouts that allow
+it). A new message encoding adds an entry to :data:`DECODERS` and, if it has a fixed layout, a
+fast path.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from lugretool.errors import LogError
+from lugretool.logs.mcap.fastjson import json_flat_columns
+from lugretool.logs.mcap.scan import Channel, McapScan, Schema
+
+_TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def parse_field_path(path: str) -> tuple[str | int, ...]:
+    """``position[0]`` -> ``("position", 0)``; ``header.stamp.sec`` -> three names."""
+    tokens: list[str | int] = []
+    pos = 0
+    while pos < len(path):
+        if path[pos] == ".":
+            pos += 1
+            continue
+        m = _TOKEN.match(path, pos)
+        if not m:
+            raise ValueError(f"bad field path {path!r} at character {pos}")
+        tokens.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
+        pos = m.end()
+    return tuple(tokens)
+
+
+def _get(obj, tokens):
+    for t in tokens:
+        if isinstance(t, int):
+            obj = obj[t]
+        elif isinstance(obj, dict):
+            obj = obj[t]
+        else:
+            obj = getattr(obj, t)
+    return obj
+
+
+def numeric_paths(obj, prefix: str = "", limit: int = 64) -> list[str]:
+    """Numeric leaf paths of a decoded message (first elements of long arrays only)."""
+    out: list[str] = []
+
+    def walk(o, p):
+        if len(out) >= limit:
+            return
+        if isinstance(o, bool | int | float) and not isinstance(o, str):
+            out.append(p)
+        elif isinstance(o, dict):
+            for k, v in o.items():
+                walk(v, f"{p}.{k}" if p else str(k))
+        elif isinstance(o, list | tuple) or (
+            hasattr(o, "__len__") and hasattr(o, "__getitem__") and not isinstance(o, str | bytes)
+        ):
+            try:
+                n = len(o)
+            except TypeError:
+                return
+            for i in range(min(n, 8)):
+                walk(o[i], f"{p}[{i}]")
+        elif hasattr(o, "__slots__"):
+            for k in o.__slots__:
+                walk(getattr(o, k), f"{p}.{k}" if p else k)
+        elif hasattr(o, "DESCRIPTOR"):  # protobuf
+            for fd in o.DESCRIPTOR.fields:
+                walk(getattr(o, fd.name), f"{p}.{fd.name}" if p else fd.name)
+
+    walk(obj, prefix)
+    return out
+
+
+def _to_float(v) -> float:
+    if v is None:
+        return np.nan
+    if isinstance(v, bool | int | float):
+        return float(v)
+    raise TypeError(f"{type(v).__name__} is not a number")
+
+
+# --------------------------------------------------------------------------------- decoding
+
+
+@dataclass
+class ChannelData:
+    """One channel's messages, sorted by log time, decoded lazily per field path."""
+
+    scan: McapScan
+    channel: Channel
+    schema: Schema | None
+    log_time: np.ndarray  # uint64 -> int64 ns
+    payloads: list[bytes]
+    _decoded: list | None = None
+    _fixed: dict | None = None
+
+    @property
+    def where(self) -> str:
+        return f"{self.scan.path}: channel {self.channel.topic!r}"
+
+    def decoded(self) -> list:
+        if self._decoded is None:
+            self._decoded = decode_payloads(self)
+        return self._decoded
+
+    def first(self):
+        if self._fixed_layout() is not None:
+            return {name: 0.0 for name in self._fixed}
+        return self.decoded()[0] if self.payloads else None
+
+    def paths(self) -> list[str]:
+        first = self.first()
+        return numeric_paths(first) if first is not None else []
+
+    def _fixed_layout(self):
+        if self._fixed is None:
+            self._fixed = {}
+            fast = COLUMN_FAST_PATHS.get(self.channel.message_encoding)
+            if fast is not None and self.payloads:
+                self._fixed = fast(self) or {}
+        return self._fixed or None
+
+    def column(self, path: str) -> np.ndarray:
+        try:
+            tokens = parse_field_path(path)
+        except ValueError as err:
+            raise LogError(f"{self.where}: {err}") from None
+        fixed = self._fixed_layout()
+        if fixed is not None:
+            if len(tokens) == 1 and tokens[0] in fixed:
+                return fixed[tokens[0]]
+            raise LogError(f"{self.where}: no numeric field {path!r} (fields: {', '.join(fixed)})")
+        dec = self.decoded()
+        if len(tokens) == 1 and isinstance(tokens[0], str) and dec and isinstance(dec[0], dict):
+            key = tokens[0]
+            try:
+                vals = [d[key] for d in dec]
+                if all(v is None or type(v) in (int, float) for v in vals[:1]):
+                    return np.array(vals, dtype=np.float64)
+            except (KeyError, TypeError, ValueError):
+                pass
+        out = np.empty(len(dec), np.float64)
+        for i, d in enumerate(dec):
+            try:
+                out[i] = _to_float(_get(d, tokens))
+            except (KeyError, IndexError, AttributeError, TypeError) as err:
+                if i == 0 or not isinstance(err, KeyError | IndexError):
+                    raise LogError(
+                        f"{self.where}: message {i} (log time "
+                        f"{int(self.log_time[i])} ns) has no numeric field {path!r} "
+                        f"({type(err).__name__}: {err})"
+                    ) from None
+                out[i] = np.nan
+        return out
+
+
+def channel_data(scan: McapScan) -> dict[str, ChannelData]:
+    """Group messages by channel topic, each sorted by log time (stable)."""
+    cids, times, bidx, pos = scan.channel_arrays()
+    out: dict[str, ChannelData] = {}
+    for cid in np.unique(cids).tolist():
+        ch = scan.channels.get(cid)
+        if ch is None:
+            raise LogError(f"{scan.path}: messages on channel id {cid}, which no Channel record defines")
+        sel = np.flatnonzero(cids == cid)
+        order = np.argsort(times[sel], kind="stable")
+        sel = sel[order]
+        schema = scan.schemas.get(ch.schema_id) if ch.schema_id else None
+        if ch.schema_id and schema is None:
+            raise LogError(
+                f"{scan.path}: channel {ch.topic!r} refers to schema id {ch.schema_id}, which no Schema record defines"
+            )
+        t = times[sel]
+        if len(t) and int(t.max()) > np.iinfo(np.int64).max:
+            raise LogError(f"{scan.path}: channel {ch.topic!r}: log time beyond int64 ns")
+        key = ch.topic
+        if key in out:
+            key = f"{ch.topic}#{cid}"
+        out[key] = ChannelData(scan, ch, schema, t.astype(np.int64), scan.payloads(bidx[sel], pos[sel]))
+    return out
+
+
+def decode_payloads(cd: ChannelData) -> list:
+    """One decoded object per message, by the channel's message encoding (:data:`DECODERS`)."""
+    enc = cd.channel.message_encoding
+    decoder = DECODERS.get(enc)
+    if decoder is None:
+        raise LogError(
+            f"{cd.where}: unsupported message encoding {enc!r} (supported: json, cdr with ros2msg schemas, protobuf)"
+        )
+    return decoder(cd)
+
+
+def _decode_cdr(cd: ChannelData) -> list:
+    if cd.schema is None or cd.schema.encoding != "ros2msg":
+        got = cd.schema.encoding if cd.schema else "none"
+        raise LogError(f"{cd.where}: cdr messages need a ros2msg schema, the schema encoding is {got!r}")
+    return _decode_with(cd, "mcap_ros2.decoder")
+
+
+def _decode_protobuf(cd: ChannelData) -> list:
+    if cd.schema is None or cd.schema.encoding != "protobuf":
+        raise LogError(f"{cd.where}: protobuf messages need a protobuf schema")
+    return _decode_with(cd, "mcap_protobuf.decoder")
+
+
+def _decode_json_channel(cd: ChannelData) -> list:
+    return _decode_json(cd.payloads, cd.where)
+
+
+def _decode_json(payloads: list[bytes], where: str) -> list:
+    if not payloads:
+        return []
+    try:
+        joined = b"[" + b",".join(payloads) + b"]"
+        out = json.loads(joined)
+        if len(out) == len(payloads):
+            return out
+    except (ValueError, UnicodeDecodeError, RecursionError):
+        pass
+    out = []  # find the bad one
+    for i, p in enumerate(payloads):
+        try:
+            out.append(json.loads(p))
+        except (ValueError, UnicodeDecodeError, RecursionError) as err:
+            raise LogError(f"{where}: message {i} is not valid JSON: {err}") from None
+    return out
+
+
+def _decode_with(cd: ChannelData, module: str) -> list:
+    import contextlib
+    import importlib
+    import io
+    import warnings
+
+    from mcap.records import Schema as McapSchema
+
+    where = cd.where
+    s = cd.schema
+    assert s is not None  # the callers checked the schema encoding
+    try:
+        factory = importlib.import_module(module).DecoderFactory()
+        # the ROS 2 schema parser prints its complaints to stderr; the LogError carries them
+        with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
+            warnings.simplefilter("ignore")
+            dec = factory.decoder_for(
+                cd.channel.message_encoding, McapSchema(id=s.id, name=s.name, encoding=s.encoding, data=s.data)
+            )
+    except Exception as err:  # schema parsers raise many kinds of errors
+        raise LogError(f"{where}: cannot parse schema {s.name!r}: {err}") from None
+    if dec is None:
+        raise LogError(f"{where}: no decoder for {cd.channel.message_encoding!r} with schema encoding {s.encoding!r}")
+    out = []
+    for i, p in enumerate(cd.payloads):
+        try:
+            out.append(dec(p))
+        except Exception as err:  # malformed payloads raise struct/index/unicode errors
+            raise LogError(
+                f"{where}: message {i} (log time {int(cd.log_time[i])} ns) cannot be decoded as {s.name}: {err}"
+            ) from None
+    return out
+
+
+# ROS 2 fixed-size messages: one numpy gather per field instead of one call per message
+_ROS_PRIM = {
+    "bool": "u1",
+    "byte": "u1",
+    "char": "u1",
+    "uint8": "u1",
+    "int8": "i1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "float32": "f4",
+    "int64": "i8",
+    "uint64": "u8",
+    "float64": "f8",
+}
+
+
+def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
+    s = cd.schema
+    if cd.channel.message_encoding != "cdr" or s is None or s.encoding != "ros2msg" or not cd.payloads:
+        return None
+    try:
+        text = s.data.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+    fields = []
+    offset = 0
+    for line in text.split("\n"):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        if line.startswith("==="):
+            break
+        parts = line.split()
+        if len(parts) < 2 or "=" in line:
+            if "=" in line and len(parts) >= 2 and parts[0] in _ROS_PRIM:
+                continue  # constant
+            return None
+        typ, name = parts[0], parts[1]
+        if typ not in _ROS_PRIM:
+            return None
+        size = int(_ROS_PRIM[typ][1])
+        offset = (offset + size - 1) // size * size
+        fields.append((name, _ROS_PRIM[typ], offset))
+        offset += size
+    if not fields:
+        return None
+    lengths = {len(p) for p in cd.payloads}
+    if len(lengths) != 1:
+        return None
+    length = lengths.pop()
+    if length < 4 + offset:
+        return None
+    raw = np.frombuffer(b"".join(cd.payloads), np.uint8).reshape(len(cd.payloads), length)
+    if not np.all(raw[:, 0:2] == np.array([0, 1], np.uint8)):  # CDR little endian only
+        return None
+    out = {}
+    for name, code, off in fields:
+        dt = np.dtype("<" + code)
+        col = raw[:, 4 + off : 4 + off + dt.itemsize].copy().view(dt).reshape(-1)
+        out[name] = col.astype(np.float64)
+    return out
+
+
+def _json_fast(cd: ChannelData) -> dict[str, np.ndarray] | None:
+    return json_flat_columns(cd.payloads)
+
+
+#: message encoding -> decoder of a channel's payloads (one object per message)
+DECODERS: dict[str, Callable[[ChannelData], list]] = {
+    "json": _decode_json_channel,
+    "cdr": _decode_cdr,
+    "protobuf": _decode_protobuf,
+}
+
+#: message encoding -> whole columns at once, or None when the layout does not allow it
+COLUMN_FAST_PATHS: dict[str, Callable[[ChannelData], dict[str, np.ndarray] | None]] = {
+    "json": _json_fast,
+    "cdr": _ros2_fixed_columns,
+}
