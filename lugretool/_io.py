@@ -1,14 +1,20 @@
-"""Atomic output: write to a temporary file beside the target, then rename over it.
+"""Atomic output: write to a temporary file beside the target, then rename over it; bounded,
+checked input: regular files only, size caps, UTF-8 and TOML errors as one-line messages.
 
 A crash, a full disk or an exception while writing never leaves a half-written file under the
-final name, and never touches an existing file there until the new one is complete.
+final name, and never touches an existing file there until the new one is complete. SIGTERM and
+SIGINT while writing remove the hidden temporary ``.NAME.XXXX.part`` file before the process
+ends; only SIGKILL (or a power cut) can leave one behind.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
+import stat
 import tempfile
+import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import BinaryIO
@@ -34,25 +40,69 @@ def _temporary_beside(path: Path, error: type[LugretoolError]) -> tuple[int, Pat
     return handle, Path(name)
 
 
+# temporary files being written, removed by the signal handler below
+_LIVE: set[Path] = set()
+_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+_saved_handlers: dict[int, object] = {}
+
+
+def _on_signal(signum: int, frame) -> None:
+    """Remove every temporary file being written, then let the signal do what it did before."""
+    for temporary in list(_LIVE):
+        with contextlib.suppress(OSError):
+            temporary.unlink()
+    _LIVE.clear()
+    old = _saved_handlers.get(signum, signal.SIG_DFL)
+    if callable(old):
+        old(signum, frame)  # Python's SIGINT handler raises KeyboardInterrupt here
+    elif old != signal.SIG_IGN:
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+
+
+@contextlib.contextmanager
+def _cleaned_on_signal(temporary: Path) -> Iterator[None]:
+    """While the block runs, SIGTERM/SIGINT remove ``temporary`` first (main thread only; the
+    previous handlers are restored when the last such block ends)."""
+    main = threading.current_thread() is threading.main_thread()
+    if main and not _LIVE:
+        for sig in _SIGNALS:
+            old = signal.getsignal(sig)
+            if old is not _on_signal and old != signal.SIG_IGN:
+                _saved_handlers[sig] = old
+                signal.signal(sig, _on_signal)
+    _LIVE.add(temporary)
+    try:
+        yield
+    finally:
+        _LIVE.discard(temporary)
+        if main and not _LIVE:
+            for signum, previous in list(_saved_handlers.items()):
+                if signal.getsignal(signum) is _on_signal:
+                    signal.signal(signum, previous)  # type: ignore[arg-type]
+                del _saved_handlers[signum]
+
+
 @contextlib.contextmanager
 def atomic_path(path: Path, error: type[LugretoolError] = LugretoolError) -> Iterator[Path]:
     """Yield a temporary path in ``path``'s directory; rename it to ``path`` on success.
 
-    For writers that want a file name (matplotlib's ``savefig``). On any exception the
-    temporary file is removed and ``path`` is left as it was.
+    For writers that want a file name (matplotlib's ``savefig``). On any exception, and on
+    SIGTERM or SIGINT, the temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
     handle, temporary = _temporary_beside(path, error)
     os.close(handle)
-    try:
-        yield temporary
-        os.replace(temporary, path)
-    except OSError as err:
-        temporary.unlink(missing_ok=True)
-        raise error(f"cannot write {path}: {err.strerror or err}") from None
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    with _cleaned_on_signal(temporary):
+        try:
+            yield temporary
+            os.replace(temporary, path)
+        except OSError as err:
+            temporary.unlink(missing_ok=True)
+            raise error(f"cannot write {path}: {err.strerror or err}") from None
+        except BaseException:
+            temporary.unlink(missing_ok=True)
+            raise
 
 
 def atomic_write_with(
@@ -73,3 +123,93 @@ def atomic_write_bytes(path: str | Path, data: bytes, error: type[LugretoolError
 
 def atomic_write_text(path: str | Path, text: str, error: type[LugretoolError] = LugretoolError) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"), error)
+
+
+# ---------------------------------------------------------------------------------- input
+
+#: largest parameter, mapping or manifest file read [bytes]
+TEXT_FILE_LIMIT = 4 << 20
+
+
+def open_regular(path: str | Path, error: type[LugretoolError] = LugretoolError, what: str = "file") -> int:
+    """Open ``path`` for reading and return the descriptor, refusing anything but a regular
+    file (a FIFO, a device such as ``/dev/zero``, a directory), also through symlinks. The open
+    never blocks on a FIFO."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError as err:
+        raise error(f"{path}: cannot read {what}: {err.strerror or err}") from None
+    try:
+        mode = os.fstat(fd).st_mode
+    except OSError as err:
+        os.close(fd)
+        raise error(f"{path}: cannot read {what}: {err.strerror or err}") from None
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = (
+            "a directory"
+            if stat.S_ISDIR(mode)
+            else "a FIFO (named pipe)"
+            if stat.S_ISFIFO(mode)
+            else "a device"
+            if stat.S_ISCHR(mode) or stat.S_ISBLK(mode)
+            else "a socket"
+            if stat.S_ISSOCK(mode)
+            else "not a regular file"
+        )
+        raise error(f"{path}: {what} is {kind}; expected a regular file")
+    if hasattr(os, "set_blocking"):
+        os.set_blocking(fd, True)
+    return fd
+
+
+def ensure_regular(path: str | Path, error: type[LugretoolError] = LugretoolError, what: str = "file") -> None:
+    """Raise ``error`` unless ``path`` is a readable regular file (see :func:`open_regular`)."""
+    os.close(open_regular(path, error, what))
+
+
+def read_bytes_checked(
+    path: str | Path, limit: int | None = None, error: type[LugretoolError] = LugretoolError, what: str = "file"
+) -> bytes:
+    """The bytes of the regular file ``path``; a file larger than ``limit`` bytes is refused
+    before it is read."""
+    fd = open_regular(path, error, what)
+    with os.fdopen(fd, "rb") as f:
+        try:
+            size = os.fstat(f.fileno()).st_size
+            if limit is not None and size > limit:
+                raise error(f"{path}: {what} of {size} bytes is larger than the {limit}-byte limit")
+            data = f.read(size + 1 if limit is None else min(size, limit) + 1)
+        except OSError as err:
+            raise error(f"{path}: cannot read {what}: {err.strerror or err}") from None
+    if limit is not None and len(data) > limit:
+        raise error(f"{path}: {what} is larger than the {limit}-byte limit")
+    return data
+
+
+def read_text_checked(
+    path: str | Path, limit: int = TEXT_FILE_LIMIT, error: type[LugretoolError] = LugretoolError, what: str = "file"
+) -> str:
+    """UTF-8 text of a regular file of at most ``limit`` bytes; errors name the byte offset."""
+    data = read_bytes_checked(path, limit, error, what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = data[: err.start].count(b"\n") + 1
+        raise error(f"{path}: {what} is not UTF-8 text (byte {err.start}, line {line}: {err.reason})") from None
+
+
+def read_toml(
+    path: str | Path, limit: int = TEXT_FILE_LIMIT, error: type[LugretoolError] = LugretoolError, what: str = "file"
+) -> dict:
+    """Parse the TOML file ``path`` (see :func:`read_text_checked`); invalid TOML, and tables
+    or arrays nested too deeply to parse, raise ``error`` with one line."""
+    import tomllib
+
+    text = read_text_checked(path, limit, error, what)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{path}: {what} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise error(f"{path}: {what} is not valid TOML: tables or arrays nested too deeply") from None

@@ -24,13 +24,12 @@ import dataclasses
 import math
 import re
 import tempfile
-import tomllib
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from lugretool._io import atomic_write_text
+from lugretool._io import atomic_write_text, read_toml
 from lugretool.errors import LugretoolError, UsageError
 
 OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate")
@@ -105,12 +104,7 @@ class CheckOutcome:
 def load_manifest(path: Path) -> list[Entry]:
     """Parse and validate a manifest; every error names the file and the entry."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as err:
-        raise ManifestError(f"cannot read manifest {path}: {err.strerror or err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ManifestError(f"manifest {path} is not valid TOML: {err}") from None
+    data = read_toml(path, error=ManifestError, what="manifest")
     unknown = [k for k in data if k != "entry"]
     if unknown:
         raise ManifestError(f"{path}: unknown top-level key {unknown[0]!r}; expected [[entry]] tables")

@@ -71,7 +71,7 @@ def recover(
     r = recover_mcap(src, dst, ignore_crc=ignore_crc)
     for w in r["warnings"]:
         warn(w)
-    state = "cut off" if r["truncated"] else "intact"
+    state = r["state"]
     echo(
         f"{src}: {state}; recovered {r['messages']} messages from {r['chunks']} chunks "
         f"(readable up to byte {r['end_offset']} of {r['file_size']}); wrote {dst}"

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -435,15 +434,10 @@ def load_setup(path: str | Path, base: Setup | None = None) -> Setup:
         If the file cannot be read, is not TOML, has an unknown group or key, misses a key of a
         group it holds, or holds an invalid value. The message names the file and the key.
     """
+    from lugretool._io import read_toml
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as err:
-        raise ParameterError(f"cannot read parameter file {path}: {err.strerror or err}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ParameterError(f"{path} is not valid TOML: {err}") from None
+    data = read_toml(path, error=ParameterError, what="parameter file")
     if not data:
         raise ParameterError(f"{path} holds no parameters; expected any of: {', '.join(ALL_GROUPS)}")
     return setup_from_dict(data, base if base is not None else preset("sobczyk2016"), str(path))

@@ -365,9 +365,13 @@ def test_uncompressed_chunk_crc_flip_detected(tmp_path):
     q.write_bytes(bytes(data))
     with pytest.raises(LogError, match="CRC mismatch"):
         read_log(q)
-    with pytest.warns(LogWarning, match="CRC mismatch ignored"):
+    with pytest.warns(LogWarning) as caught:
         log = read_log(q, ignore_crc=True)
     assert len(log) == 400
+    said = [str(w.message) for w in caught]
+    # the chunk's CRC and the data section's CRC (which covers the chunk) both disagree
+    assert any(f"chunk at byte {chunk.start}: CRC mismatch ignored" in m for m in said)
+    assert any("CRC mismatch in the data section" in m for m in said)
 
 
 def test_no_messages_and_not_mcap(tmp_path):

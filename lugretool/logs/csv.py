@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import os
 import re
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import read_toml
 from lugretool.errors import LogError
 from lugretool.logs.atomic import atomic_write
 from lugretool.logs.mapping import Mapping, canonical_of, split_header
@@ -127,13 +127,7 @@ def _read_params(path: str) -> dict:
     p = params_path(path)
     if not p.exists():
         return {}
-    try:
-        with open(p, "rb") as f:
-            return tomllib.load(f)
-    except OSError as err:
-        raise LogError(f"{p}: cannot read: {err}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise LogError(f"{p}: invalid TOML: {err}") from None
+    return read_toml(p, error=LogError, what="parameter file")
 
 
 def table_source(

@@ -96,7 +96,11 @@ def format_info(info: dict) -> str:
         lines.append(f"  parameters: {', '.join(info['parameters'])}")
     if info["recovered"]:
         r = info["recovered"]
-        lines.append(f"  cut off: {r['messages']} messages readable, up to byte {r['end_offset']} of {r['file_size']}")
+        state = r.get("state", "cut off")
+        lost = f", {r['dropped']} lost" if r.get("dropped") else ""
+        lines.append(
+            f"  {state}: {r['messages']} messages readable{lost}, up to byte {r['end_offset']} of {r['file_size']}"
+        )
     for w in info["warnings"]:
         lines.append(f"  warning: {w}")
     return "\n".join(lines)

@@ -24,7 +24,6 @@ absolute with the atmospheric pressure. ``valve_command`` in ``V`` is scaled as
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Iterable
 from collections.abc import Mapping as AbcMapping
 from dataclasses import dataclass, field
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import read_toml
 from lugretool.errors import LogError
 from lugretool.signals import SIGNALS, UNITS
 
@@ -266,13 +266,7 @@ def load_mapping(spec) -> Mapping | None:
         return spec
     if isinstance(spec, str | Path) and not (isinstance(spec, str) and "=" in spec):
         p = Path(spec)
-        try:
-            with open(p, "rb") as f:
-                data = tomllib.load(f)
-        except OSError as err:
-            raise LogError(f"{p}: cannot read mapping: {err}") from None
-        except tomllib.TOMLDecodeError as err:
-            raise LogError(f"{p}: invalid TOML: {err}") from None
+        data = read_toml(p, error=LogError, what="mapping")
         return _from_dict(data, str(p))
     if isinstance(spec, str):
         spec = [spec]

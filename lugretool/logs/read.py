@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import ensure_regular
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import align
 from lugretool.logs.benchlog import BenchLog, log_warning
@@ -48,6 +49,7 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
         raise LogError(f"{p}: no such file")
     if p.is_dir():
         raise LogError(f"{p}: is a directory, expected a log file")
+    ensure_regular(p, LogError, "log")  # a FIFO or a device would block or never end
     return reader(str(p), ignore_crc=ignore_crc)
 
 
@@ -91,6 +93,8 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
                     parameters = tomllib.loads(values["toml"])
             except ValueError as err:
                 raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: {err}") from None
+            except RecursionError:
+                raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: nested too deeply") from None
             if not isinstance(parameters, dict):
                 raise LogError(f"{path}: metadata {META_PARAMETERS!r} must hold a table")
         elif name == META_LOG:
@@ -122,12 +126,14 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
         if not self_map.sources:
             self_map = None
     recovered = None
-    if scan.truncated:
+    if scan.truncated or scan.dropped:
         recovered = {
             "messages": scan.message_count,
             "chunks": len(scan.chunks),
             "end_offset": scan.end_offset,
             "file_size": scan.size,
+            "dropped": scan.dropped,
+            "state": scan_state(scan),
         }
     src = Source(
         path=path,
@@ -147,13 +153,21 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
             "finished": scan.finished,
         },
     )
-    if recovered is not None:
+    if scan.truncated and not scan.corrupt:
         src.warnings.append(
             f"{path}: the recording is cut off (no footer): recovered "
-            f"{recovered['messages']} messages from {recovered['chunks']} complete chunks; the "
-            f"readable part ends at byte {recovered['end_offset']} of {recovered['file_size']}"
+            f"{scan.message_count} messages from {len(scan.chunks)} complete chunks; the "
+            f"readable part ends at byte {scan.end_offset} of {scan.size}"
         )
     return src
+
+
+def scan_state(scan: McapScan) -> str:
+    """``"intact"``, ``"cut off"`` (no footer) or ``"damaged"`` (records or messages lost
+    inside the file; only with ignore_crc, otherwise reading stops with an error)."""
+    if scan.corrupt or scan.dropped or any("damaged" in w or "chunk skipped" in w for w in scan.warnings):
+        return "damaged"
+    return "cut off" if scan.truncated else "intact"
 
 
 def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:

@@ -12,6 +12,7 @@ from lugretool.logs.atomic import atomic_write_with
 from lugretool.logs.mcap import scan_mcap
 from lugretool.logs.mcap.format import MSG_HEAD_SIZE, gather
 from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.logs.read import scan_state
 
 
 def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) -> dict:
@@ -20,9 +21,12 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
     Keeps schemas, channels, messages (file order, log/publish times and sequence numbers) and
     metadata records; attachments are dropped. Returns what was recovered: ``messages``,
     ``chunks``, ``end_offset`` (where the readable part of ``src`` ends), ``file_size``,
-    ``truncated``. ``src`` is never modified.
+    ``truncated``, ``dropped`` (messages known lost), ``state`` (``"intact"``, ``"cut off"`` or
+    ``"damaged"``) and ``warnings``. ``src`` is never modified; ``dst`` must end in ``.mcap``.
     """
     src, dst = Path(src), Path(dst)
+    if dst.suffix.lower() != ".mcap":
+        raise UsageError(f"{dst}: the recovered recording is MCAP; give an output ending in .mcap")
     if dst.exists() and os.path.samefile(src, dst):
         raise UsageError(f"{dst}: output is the input file; inputs are never overwritten")
     scan = scan_mcap(src, ignore_crc=ignore_crc)
@@ -80,5 +84,7 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
         "end_offset": scan.end_offset,
         "file_size": scan.size,
         "truncated": scan.truncated,
+        "dropped": scan.dropped,
+        "state": scan_state(scan),
         "warnings": list(scan.warnings),
     }

@@ -219,13 +219,10 @@ def _decode_json_channel(cd: ChannelData) -> list:
 
 
 def _decode_json(payloads: list[bytes], where: str) -> list:
-    if not payloads:
-        return []
+    """Each payload parsed on its own: every message must be one complete JSON document."""
+    loads = json.loads
     try:
-        joined = b"[" + b",".join(payloads) + b"]"
-        out = json.loads(joined)
-        if len(out) == len(payloads):
-            return out
+        return [loads(p) for p in payloads]
     except (ValueError, UnicodeDecodeError, RecursionError):
         pass
     out = []  # find the bad one

@@ -37,7 +37,7 @@ def json_flat_columns(payloads: list[bytes]) -> dict[str, np.ndarray] | None:
     bodies = []
     for start in range(0, n, _JSON_BATCH):
         batch = payloads[start : start + _JSON_BATCH]
-        body = _flat_json_rows(b"".join(batch), template, len(batch))
+        body = _flat_json_rows(batch, template)
         if body is None:
             return None
         bodies.append(body)
@@ -54,11 +54,12 @@ _VALUE_BYTE[np.frombuffer(_JSON_VALUE_CHARS, dtype=np.uint8)] = True
 
 
 @jit
-def _flat_json_kernel(raw, template, is_value_byte, out):
+def _flat_json_kernel(raw, ends, template, is_value_byte, out):
     """Walk concatenated flat JSON objects once: every byte outside the values must follow
     ``template`` (``{"k1":,"k2":}``) cyclically; value bytes (after ``:``, up to ``,`` or
     ``}``) must be number characters and are copied to ``out``, with ``,`` between values and
-    a newline per object. Returns (bytes written, objects seen), or (-1, -1) on any deviation.
+    a newline per object. Object k must end exactly at ``ends[k]`` (each message one whole
+    object). Returns (bytes written, objects seen), or (-1, -1) on any deviation.
     """
     size = template.shape[0]
     t = 0
@@ -77,6 +78,8 @@ def _flat_json_kernel(raw, template, is_value_byte, out):
                 written += 1
                 t += 1
                 if t == size:
+                    if objects >= ends.shape[0] or ends[objects] != i + 1:
+                        return -1, -1
                     t = 0
                     objects += 1
             elif is_value_byte[c]:
@@ -97,13 +100,15 @@ def _flat_json_kernel(raw, template, is_value_byte, out):
     return written, objects
 
 
-def _flat_json_rows(joined: bytes, template: bytes, count: int) -> bytes | None:
-    """``count`` concatenated flat JSON objects -> CSV rows of their values, or None when
-    any object differs from ``template`` (same keys, same order, numbers or null only)."""
-    raw = np.frombuffer(joined, dtype=np.uint8)
+def _flat_json_rows(payloads: list[bytes], template: bytes) -> bytes | None:
+    """Flat JSON objects, one per payload -> CSV rows of their values, or None when any
+    payload is not exactly one object like ``template`` (same keys, same order, numbers or
+    null only)."""
+    raw = np.frombuffer(b"".join(payloads), dtype=np.uint8)
+    ends = np.cumsum(np.fromiter(map(len, payloads), np.int64, len(payloads)))
     out = np.empty(raw.size, dtype=np.uint8)
-    written, objects = _flat_json_kernel(raw, np.frombuffer(template, dtype=np.uint8), _VALUE_BYTE, out)
-    if written < 0 or objects != count:
+    written, objects = _flat_json_kernel(raw, ends, np.frombuffer(template, dtype=np.uint8), _VALUE_BYTE, out)
+    if written < 0 or objects != len(payloads):
         return None
     return out[:written].tobytes()
 

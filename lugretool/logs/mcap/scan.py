@@ -16,12 +16,15 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import read_bytes_checked
 from lugretool.errors import LogError
+from lugretool.logs.mcap.chunk import COMPRESSIONS, decompress_chunk
 from lugretool.logs.mcap.format import (
     CHUNK_HEAD,
     MAGIC,
     MSG_HEAD,
     MSG_HEAD_SIZE,
+    MSG_RECORD_OVERHEAD,
     OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
@@ -32,6 +35,7 @@ from lugretool.logs.mcap.format import (
     OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_SCHEMA,
+    RECORD_PREFIX_SIZE,
     Malformed,
     Q,
     gather,
@@ -39,6 +43,7 @@ from lugretool.logs.mcap.format import (
     read_str,
     read_strmap,
     read_u16,
+    read_u64,
 )
 
 
@@ -108,6 +113,11 @@ class McapScan:
     finished: bool = False
     #: the walk stopped at a record that runs past the end of the file
     truncated: bool = False
+    #: the file ends with a footer but a record inside runs past the end (damaged, not cut off)
+    corrupt: bool = False
+    #: messages known to be lost (counted from the message indexes) while reading with
+    #: ``ignore_crc``; every loss is also described in ``warnings``
+    dropped: int = 0
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -128,16 +138,34 @@ class McapScan:
         return (np.concatenate(cids), np.concatenate(times), np.concatenate(bidx), np.concatenate(pos))
 
     def payloads(self, block_index: np.ndarray, position: np.ndarray) -> list[bytes]:
+        """Payloads of the messages at ``position`` within blocks ``block_index``."""
         if len(block_index) == 0:
             return []
-        bufs = [b.buf for b in self.blocks]
-        starts = np.concatenate([b.offsets for b in self.blocks])
-        ends = starts + np.concatenate([b.lengths for b in self.blocks])
         base = np.cumsum([0] + [len(b.offsets) for b in self.blocks])[:-1]
-        flat = base[block_index] + position
-        s = (starts[flat] + MSG_HEAD_SIZE).tolist()
-        e = ends[flat].tolist()
+        return self.payloads_at(base[block_index] + position, block_index)
+
+    def payloads_at(self, flat: np.ndarray, block_index: np.ndarray) -> list[bytes]:
+        """Payloads of messages by their index in file order (``flat``), with their blocks."""
+        if len(flat) == 0:
+            return []
+        if self._starts is None:
+            self._starts = np.concatenate([b.offsets for b in self.blocks])
+            self._ends = self._starts + np.concatenate([b.lengths for b in self.blocks])
+        bufs = [b.buf for b in self.blocks]
+        s = (self._starts[flat] + MSG_HEAD_SIZE).tolist()
+        e = self._ends[flat].tolist()  # type: ignore[index]
         return [bufs[b][i:j] for b, i, j in zip(block_index.tolist(), s, e, strict=True)]
+
+    _starts: np.ndarray | None = field(default=None, repr=False)
+    _ends: np.ndarray | None = field(default=None, repr=False)
+
+
+class _ChunkDamage(Exception):
+    """A record inside a chunk runs past the chunk's end, or is of a kind a chunk cannot hold."""
+
+
+#: the record kinds a chunk may hold (the specification allows nothing else inside)
+_IN_CHUNK = (OP_SCHEMA, OP_CHANNEL, OP_MESSAGE)
 
 
 class _Walker:
@@ -145,22 +173,35 @@ class _Walker:
         self.scan = scan
         self.ignore_crc = ignore_crc
         self.where = where
+        self.top_buf: bytes = b""
+        self.in_summary = False
 
     def records(self, buf: bytes, start: int, end: int, top: bool) -> int:
-        """Parse records in ``buf[start:end]``; return the offset after the last complete one."""
+        """Parse records in ``buf[start:end]``; return the offset after the last complete one.
+
+        At the top level a record that runs past ``end`` ends the walk (a cut-off file); inside
+        a chunk (``top`` false) it raises :class:`_ChunkDamage` after keeping the messages
+        before it.
+        """
         scan = self.scan
         p = start
         offs: list[int] = []
         lens: list[int] = []
         unpack_q = Q.unpack_from
         while p < end:
-            if p + 9 > end:
+            if p + RECORD_PREFIX_SIZE > end:
+                if not top:
+                    self._flush(buf, offs, lens)
+                    raise _ChunkDamage(f"{end - p} stray bytes at offset {p}")
                 break
             op = buf[p]
             (ln,) = unpack_q(buf, p + 1)
-            c = p + 9
+            c = p + RECORD_PREFIX_SIZE
             ce = c + ln
             if ce > end or ln > end:
+                if not top:
+                    self._flush(buf, offs, lens)
+                    raise _ChunkDamage(f"the record at offset {p} declares {ln} bytes, past the chunk's end at {end}")
                 break
             if op == OP_MESSAGE:
                 if ln < MSG_HEAD_SIZE:
@@ -173,7 +214,8 @@ class _Walker:
                 p = ce
                 continue
             self._flush(buf, offs, lens)
-            offs, lens = [], []
+            if not top and op not in _IN_CHUNK:
+                raise _ChunkDamage(f"a record with opcode 0x{op:02x} at offset {p}, which a chunk cannot hold")
             try:
                 stop = self._record(op, buf, c, ce, p, top)
             except Malformed:
@@ -197,8 +239,6 @@ class _Walker:
             offs.clear()
             lens.clear()
 
-    top_buf: bytes = b""
-
     def _record(self, op, b, c, ce, start, top) -> bool:
         scan = self.scan
         if op == OP_HEADER:
@@ -219,8 +259,6 @@ class _Walker:
             meta, q = read_strmap(b, q, ce)
             scan.channels[cid] = Channel(cid, sid, topic, enc, meta)
         elif op == OP_CHUNK:
-            if not top:
-                raise Malformed
             self._chunk(b, c, ce, start)
         elif op == OP_METADATA:
             name, q = read_str(b, c, ce)
@@ -232,13 +270,28 @@ class _Walker:
                 scan.attachments += 1
         elif op == OP_DATA_END:
             self.in_summary = True
+            (crc,) = _unpack_u32(b, c, ce)
+            if crc:
+                self._check_crc(zlib.crc32(memoryview(b)[:start]), crc, f"data section (up to byte {start})")
         elif op == OP_FOOTER:
             scan.finished = True
+            if ce - c >= 20:
+                summary_start, _offsets, crc = struct.unpack_from("<QQI", b, c)
+                if crc:
+                    first = summary_start if 0 < summary_start <= start else start
+                    actual = zlib.crc32(memoryview(b)[first : c + 16])
+                    self._check_crc(actual, crc, f"summary (bytes {first} to {c + 16})")
             return True
         # every other record (indexes, statistics, unknown opcodes) is skipped
         return False
 
-    in_summary = False
+    def _check_crc(self, actual: int, stored: int, what: str) -> None:
+        if actual == stored:
+            return
+        msg = f"{self.where}: CRC mismatch in the {what} (stored {stored:#010x}, computed {actual:#010x})"
+        if not self.ignore_crc:
+            raise LogError(f"{msg}; pass ignore_crc to read it anyway")
+        self.scan.warnings.append(f"{msg}, ignored")
 
     def _chunk(self, b, c, ce, start):
         scan = self.scan
@@ -246,30 +299,20 @@ class _Walker:
             raise Malformed
         _t0, _t1, usize, crc = CHUNK_HEAD.unpack_from(b, c)
         comp, q = read_str(b, c + CHUNK_HEAD.size, ce)
-        data, q = read_bytes(b, q, ce, width=8)
+        n, q = read_u64(b, q, ce)
+        if q + n > ce:
+            raise Malformed
+        data = memoryview(b)[q : q + n]  # no copy: a compressed chunk is only read
         where = f"{self.where}: chunk at byte {start}"
+        indexed = _index_offsets(b, ce)
+        expected = None if indexed is None else len(indexed)
         try:
-            if comp == "":
-                raw = data
-            elif comp == "zstd":
-                import zstandard
-
-                raw = zstandard.ZstdDecompressor().decompressobj().decompress(data)
-            elif comp == "lz4":
-                import lz4.frame
-
-                raw = lz4.frame.decompress(data)
-            else:
-                raise LogError(f"{where}: unsupported compression {comp!r} (supported: none, zstd, lz4)")
-        except LogError:
-            raise
-        except Exception as err:  # zstd/lz4 raise their own error types
-            if self.ignore_crc:
-                scan.warnings.append(f"{where}: cannot decompress ({err}); chunk skipped")
-                return
-            raise LogError(f"{where}: cannot decompress {comp} data: {err}") from None
-        if len(raw) != usize and not self.ignore_crc:
-            raise LogError(f"{where}: decompressed to {len(raw)} bytes, the chunk says {usize}")
+            raw = decompress_chunk(comp, data, usize, where)
+        except LogError as err:
+            if not self.ignore_crc or comp not in COMPRESSIONS:
+                raise
+            self._lost(f"{err}; chunk skipped", expected)
+            return
         if crc != 0:
             actual = zlib.crc32(raw)
             if actual != crc:
@@ -280,66 +323,115 @@ class _Walker:
                     )
                 scan.warnings.append(f"{where}: CRC mismatch ignored")
         before = len(scan.blocks)
-        block = self._indexed(raw, b, ce)
+        block = _indexed_block(raw, indexed)
         if block is not None:
             scan.blocks.append(block)
             scan.chunks.append(ChunkInfo(start, ce - start, comp, len(block.offsets)))
             return
+        damage = None
         try:
             self.records(raw, 0, len(raw), top=False)
-        except LogError:
+        except _ChunkDamage as err:
+            damage = str(err)
+        except LogError as err:
             if not self.ignore_crc:
                 raise
-            scan.warnings.append(f"{where}: malformed records inside; rest of chunk skipped")
+            damage = str(err).removeprefix(f"{self.where}: ")
         n = int(sum(len(bl.offsets) for bl in scan.blocks[before:]))
         scan.chunks.append(ChunkInfo(start, ce - start, comp, n))
+        if damage is None and expected is not None and n != expected:
+            damage = f"it holds {n} messages, its message indexes list {expected}"
+        if damage is not None:
+            lost = None if expected is None else max(expected - n, 0)
+            if not self.ignore_crc:
+                count = "" if lost is None else f"; {lost} of its {expected} messages would be lost"
+                raise LogError(f"{where}: damaged records: {damage}{count}; pass ignore_crc to keep the rest")
+            self._lost(f"{where}: damaged records: {damage}; kept the {n} messages before", lost)
 
-    def _indexed(self, raw: bytes, b: bytes, p: int) -> MessageBlock | None:
-        """Message offsets from the MessageIndex records right after a chunk, if they account
-        for every byte of the chunk's records (then no per-record walk is needed)."""
-        end = len(b)
-        offs = []
-        while p + 15 <= end and b[p] == OP_MESSAGE_INDEX:
-            (ln,) = Q.unpack_from(b, p + 1)
-            if p + 9 + ln > end or ln < 6:
-                return None
-            (alen,) = struct.unpack_from("<I", b, p + 11)
-            if alen % 16 or 15 + alen > 9 + ln:
-                return None
-            offs.append(np.frombuffer(b, "<u8", alen // 16 * 2, p + 15)[1::2])
-            p += 9 + ln
-        if not offs:
+    def _lost(self, what: str, count: int | None) -> None:
+        """Note a loss in the warnings, with its message count when the indexes tell it."""
+        if count is None:
+            self.scan.warnings.append(f"{what} (how many messages were lost is unknown: no message index)")
+        else:
+            self.scan.warnings.append(f"{what}: {count} messages lost")
+            self.scan.dropped += count
+
+
+def _unpack_u32(b, c, ce) -> tuple[int]:
+    if c + 4 > ce:
+        raise Malformed
+    return struct.unpack_from("<I", b, c)
+
+
+def _index_offsets(b: bytes, p: int) -> np.ndarray | None:
+    """Sorted offsets (uint64) of the messages that the MessageIndex records right after a
+    chunk (starting at ``p``) list, or None when there are none or they are malformed."""
+    end = len(b)
+    offs = []
+    while p + 15 <= end and b[p] == OP_MESSAGE_INDEX:
+        (ln,) = Q.unpack_from(b, p + 1)
+        if ln < 6 or p + 9 + ln > end:
             return None
-        o = np.sort(np.concatenate(offs)).astype(np.int64)
-        n = len(raw)
-        if o.size == 0 or o[0] != 0 or o[-1] + 9 + MSG_HEAD_SIZE > n:
+        (alen,) = struct.unpack_from("<I", b, p + 11)
+        if alen % 16 or 15 + alen > 9 + ln:
             return None
-        rawa = np.frombuffer(raw, np.uint8)
-        if not np.all(rawa[o] == OP_MESSAGE):
-            return None
-        lens = gather(raw, o, 1, "<u8").astype(np.int64)
-        if np.any(lens < MSG_HEAD_SIZE) or np.any(lens > n):
-            return None
-        nxt = o + 9 + lens
-        if nxt[-1] != n or not np.array_equal(nxt[:-1], o[1:]):
-            return None
-        return MessageBlock(raw, o + 9, lens)
+        offs.append(np.frombuffer(b, "<u8", alen // 16 * 2, p + 15)[1::2])
+        p += 9 + ln
+    if not offs:
+        return None
+    return np.sort(np.concatenate(offs))
+
+
+def _indexed_block(raw: bytes, index: np.ndarray | None) -> MessageBlock | None:
+    """The chunk's messages from its index offsets, if they account for every byte of the
+    chunk's records (then no per-record walk is needed)."""
+    if index is None or index.size == 0:
+        return None
+    n = len(raw)
+    if int(index[0]) != 0 or int(index[-1]) + MSG_RECORD_OVERHEAD > n:  # compared as Python ints: no cast
+        return None
+    o = index.astype(np.int64)
+    rawa = np.frombuffer(raw, np.uint8)
+    if not np.all(rawa[o] == OP_MESSAGE):
+        return None
+    lens = gather(raw, o, 1, "<u8")
+    if np.any(lens < MSG_HEAD_SIZE) or np.any(lens > n):
+        return None
+    lens = lens.astype(np.int64)
+    nxt = o + RECORD_PREFIX_SIZE + lens
+    if nxt[-1] != n or not np.array_equal(nxt[:-1], o[1:]):
+        return None
+    return MessageBlock(raw, o + RECORD_PREFIX_SIZE, lens)
+
+
+def _has_footer(data: bytes) -> bool:
+    """Does ``data`` end with a footer record and the closing magic (a finished file)?"""
+    n = len(data)
+    at = n - len(MAGIC) - 29
+    return (
+        at >= len(MAGIC)
+        and data[n - len(MAGIC) :] == MAGIC
+        and data[at] == OP_FOOTER
+        and Q.unpack_from(data, at + 1)[0] == 20
+    )
+
+
+#: largest MCAP file read [bytes]: the whole file is held in memory
+MAX_FILE_SIZE = 1 << 40
 
 
 def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None = None) -> McapScan:
     """Walk an MCAP file from its start and return what it holds.
 
-    Never reads the summary, so a file cut anywhere yields everything before the cut; a cut is
-    reported through ``truncated`` / ``end_offset``. Chunk CRCs are checked unless
-    ``ignore_crc``.
+    Never needs the summary, so a file cut anywhere yields everything before the cut; a cut is
+    reported through ``truncated`` / ``end_offset``. Chunk, data-section and summary CRCs are
+    checked unless ``ignore_crc``; so is every record inside a chunk. With ``ignore_crc`` the
+    readable messages are kept and every loss is a warning (with its message count when the
+    message indexes give it, summed in ``dropped``). Only regular files are read.
     """
     path = str(path)
     if data is None:
-        try:
-            with open(path, "rb") as f:
-                data = f.read()
-        except OSError as err:
-            raise LogError(f"{path}: cannot read: {err}") from None
+        data = read_bytes_checked(path, MAX_FILE_SIZE, LogError, "MCAP file")
     scan = McapScan(path=path, size=len(data))
     if len(data) < len(MAGIC) or data[: len(MAGIC)] != MAGIC:
         if len(data) == 0:
@@ -348,9 +440,18 @@ def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None 
     walker = _Walker(scan, ignore_crc, path)
     walker.top_buf = data
     scan.end_offset = len(MAGIC)
-    walker.records(data, len(MAGIC), len(data), top=True)
+    stop = walker.records(data, len(MAGIC), len(data), top=True)
     if not scan.finished:
         scan.truncated = True
+        if _has_footer(data):
+            scan.corrupt = True
+            what = (
+                f"{path}: the file ends with a footer, but the record at byte {stop} runs past the end of "
+                f"the file (a damaged length, not a cut-off recording)"
+            )
+            if not ignore_crc:
+                raise LogError(f"{what}; pass ignore_crc to read the part before it")
+            scan.warnings.append(f"{what}; read the {stop} bytes before it")
     return scan
 
 
