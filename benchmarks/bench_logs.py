@@ -6,7 +6,12 @@ the json / ROS 2 decoder factories (collecting the same fields into numpy arrays
 ``read_log`` on a CSV against plain ``pandas.read_csv``. Prints the median of several repeats
 and the ratios. Targets: >= 5x faster than the stock loop on JSON; CSV within 2x of pandas.
 
-    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3]
+Then many channels: a 14 MB MCAP with 65,535 JSON channels of 3 messages each, against a file
+with the same 196,605 messages on 4,096 channels; ``logs info`` (``log_info``) and ``read_log``
+of one channel. Targets: within 2 s for 65,535 channels, and a ratio near 1 between the two
+files (cost linear in messages plus channels, not their product).
+
+    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3] [--only-channels]
 """
 
 from __future__ import annotations
@@ -79,12 +84,57 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(ts)
 
 
+def write_many_channels(path: Path, channels: int, messages: int) -> None:
+    """``messages`` JSON messages ``{"v":x}`` spread round-robin over ``channels`` channels."""
+    from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+
+    specs = [McapChannelSpec(f"/c{i:05d}", "json") for i in range(channels)]
+    cid = np.arange(messages) % channels
+    lt = (np.arange(messages) * 1000 + 1).astype(np.uint64)
+    payloads = [b'{"v":%d.5}' % (i % 1000) for i in range(messages)]
+    with open(path, "wb") as f:
+        write_mcap_messages(f, specs, channel_ids=cid, log_times=lt, payloads=payloads)
+
+
+def many_channels(rep: int) -> None:
+    import warnings
+
+    from lugretool.logs import LogWarning, log_info
+
+    warnings.simplefilter("ignore", LogWarning)  # the test values are not positions in metres
+    messages = 65_535 * 3
+    with tempfile.TemporaryDirectory() as d:
+        rows = []
+        for channels in (4_096, 65_535):
+            p = Path(d) / f"c{channels}.mcap"
+            write_many_channels(p, channels, messages)
+            info = log_info(p)
+            assert len(info["channels"]) == channels
+            log = read_log(p, ["position=/c00042.v"])
+            assert len(log) == len(range(42, messages, channels))
+            a = median_time(lambda p=p: log_info(p), rep)
+            b = median_time(lambda p=p: read_log(p, ["position=/c00042.v"]), rep)
+            rows.append((channels, p.stat().st_size, a, b))
+    print(f"median of {rep} repeats, {messages} JSON messages")
+    for channels, size, a, b in rows:
+        print(
+            f"  {channels:6d} channels ({size / 1e6:.1f} MB): logs info {a:6.3f} s   "
+            f"read_log {b:6.3f} s   target <= 2 s"
+        )
+    (_, _, a0, b0), (_, _, a1, b1) = rows
+    print(f"  ratio 65535 / 4096 channels: logs info {a1 / a0:.2f}x   read_log {b1 / b0:.2f}x   target ~1x (not 16x)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--messages", type=int, default=300_000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--only-channels", action="store_true", help="run the many-channel part only")
     args = ap.parse_args()
     n, rep = args.messages, args.repeats
+    if args.only_channels:
+        many_channels(rep)
+        return
     t, cols = make_data(n)
     from mcap_ros2.decoder import DecoderFactory as Ros2Factory
 
@@ -124,6 +174,7 @@ def main() -> None:
             f"  {what:15s} read_log {ours_s:7.3f} s   {other} {other_s:7.3f} s   "
             f"{label} {ratio:5.2f}x   target {target}"
         )
+    many_channels(rep)
 
 
 if __name__ == "__main__":

@@ -24,6 +24,55 @@ def find_gaps(time_ns: np.ndarray, threshold_s: float | None = None, factor: flo
     return [(int(time_ns[i]), int(time_ns[i + 1])) for i in idx.tolist()]
 
 
+def time_stats(times: list[np.ndarray], factor: float = 5.0) -> list[dict]:
+    """For each int64 ns time array: ``start_ns``, ``duration_s``, ``rate_hz`` (1 / median
+    interval, None unless positive) and, when strictly increasing, ``gaps`` as
+    :func:`find_gaps` gives them; ``{}`` for an empty array. All arrays at once, so the cost does
+    not grow with a Python step per array."""
+    sizes = np.array([len(t) for t in times], np.int64)
+    out: list[dict] = [{} for _ in times]
+    if not sizes.sum():
+        return out
+    all_t = np.concatenate([np.asarray(t, np.int64) for t in times])
+    group = np.repeat(np.arange(len(times)), sizes)
+    same = group[1:] == group[:-1]
+    at = np.flatnonzero(same)  # diff i is all_t[at[i] + 1] - all_t[at[i]]
+    d = all_t[at + 1] - all_t[at]
+    dg = group[at]
+    k = np.maximum(sizes - 1, 0)
+    first = np.cumsum(k) - k
+    ds = d[np.lexsort((d, dg))]
+    has = k > 0
+    med = np.full(len(times), np.nan)
+    mid = first + k // 2
+    hk = np.flatnonzero(has)
+    odd = hk[k[hk] % 2 == 1]
+    even = hk[k[hk] % 2 == 0]
+    med[odd] = ds[mid[odd]].astype(np.float64)
+    med[even] = (ds[mid[even] - 1].astype(np.float64) + ds[mid[even]].astype(np.float64)) / 2
+    increasing = np.zeros(len(times), bool)
+    if hk.size:
+        increasing[hk] = np.minimum.reduceat(d, first[hk]) > 0
+    eligible = increasing & (sizes >= 3) & (med > 0)
+    limit = np.where(eligible, factor * np.where(eligible, med, 0.0), np.inf)
+    gap_at = np.flatnonzero(d > limit[dg])
+    gaps: dict[int, list[tuple[int, int]]] = {}
+    for g, i in zip(dg[gap_at].tolist(), at[gap_at].tolist(), strict=True):
+        gaps.setdefault(g, []).append((int(all_t[i]), int(all_t[i + 1])))
+    starts = np.cumsum(sizes) - sizes
+    lo = all_t[np.minimum(starts, len(all_t) - 1)].tolist()
+    hi = all_t[np.maximum(starts + sizes - 1, 0)].tolist()
+    rates = np.where(med > 0, 1e9 / np.where(med > 0, med, 1.0), np.nan).tolist()
+    for g, (n, a, b, r, inc) in enumerate(zip(sizes.tolist(), lo, hi, rates, increasing.tolist(), strict=True)):
+        if n == 0:
+            continue
+        entry = {"start_ns": a, "duration_s": (float(b) - float(a)) / 1e9, "rate_hz": None if r != r else r}
+        if n > 1 and inc:
+            entry["gaps"] = gaps.get(g, [])
+        out[g] = entry
+    return out
+
+
 def merge_gaps(gaps: list[tuple[int, int]]) -> list[tuple[int, int]]:
     out: list[tuple[int, int]] = []
     for a, b in sorted(gaps):

@@ -7,41 +7,36 @@ from pathlib import Path
 import numpy as np
 
 from lugretool.errors import LogError
-from lugretool.logs.align import find_gaps
+from lugretool.logs.align import time_stats
 from lugretool.logs.read import open_source
+from lugretool.logs.source import without_gc
 
 
-def _rate(t: np.ndarray) -> float | None:
-    if t.size < 2:
+def _stream_times(src, st, path: str) -> np.ndarray | None:
+    """The stream's time in ns: its own stamps, or the time column the file maps itself to."""
+    if st.time_ns is not None or not (src.self_mapping and "time" in src.self_mapping.sources):
+        return st.time_ns
+    from lugretool.logs.read import _time_from
+
+    spec = src.self_mapping.sources["time"]
+    try:
+        return _time_from(np.asarray(st.column(spec)), src.self_mapping, st.header_units.get(spec), path, st.locate)
+    except (KeyError, LogError):
         return None
-    med = float(np.median(np.diff(t)))
-    return 1e9 / med if med > 0 else None
 
 
+@without_gc
 def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
     """Channels (encoding, schema, message count, rate, duration, gaps, numeric fields), the
     mapping the file implies, its parameters' top-level keys and any recovery."""
     src = open_source(path, ignore_crc=ignore_crc)
+    keys = list(src.streams)
+    times = [_stream_times(src, st, str(path)) for st in src.streams.values()]
+    stats = time_stats([np.zeros(0, np.int64) if t is None else t for t in times])
     channels = []
-    for key, st in src.streams.items():
-        entry: dict = {"name": key or "(table)", "messages": st.length, **st.info}
-        t = st.time_ns
-        if t is None and src.self_mapping and "time" in src.self_mapping.sources:
-            from lugretool.logs.read import _time_from
-
-            spec = src.self_mapping.sources["time"]
-            try:
-                t = _time_from(
-                    np.asarray(st.column(spec)), src.self_mapping, st.header_units.get(spec), str(path), st.locate
-                )
-            except (KeyError, LogError):
-                t = None
-        if t is not None and t.size:
-            entry["start_ns"] = int(t[0])
-            entry["duration_s"] = (float(t[-1]) - float(t[0])) / 1e9
-            entry["rate_hz"] = _rate(t)
-            if t.size > 1 and np.all(np.diff(t) > 0):
-                entry["gaps"] = find_gaps(t)
+    for key, stat in zip(keys, stats, strict=True):
+        st = src.streams[key]
+        entry: dict = {"name": key or "(table)", "messages": st.length, **st.info, **stat}
         try:
             entry["fields"] = st.paths()
         except LogError as err:

@@ -181,12 +181,14 @@ def _write_chunk(out: _Out, raw: bytes, rel, cids, lt, compression: str, compres
     chunk_length = out.pos - chunk_start
     mi_offsets = {}
     mi_start = out.pos
-    for c in np.unique(cids).tolist():
-        sel = cids == c
-        entries = np.empty((int(sel.sum()), 2), "<u8")
-        entries[:, 0] = lt[sel]
-        entries[:, 1] = rel[sel]
-        eb = entries.tobytes()
+    order = np.argsort(cids, kind="stable")  # one sort, not one pass per channel
+    entries = np.empty((len(cids), 2), "<u8")
+    entries[:, 0] = lt[order]
+    entries[:, 1] = rel[order]
+    channels, first = np.unique(cids[order], return_index=True)
+    bounds = np.append(first, len(cids)).tolist()
+    for k, c in enumerate(channels.tolist()):
+        eb = entries[bounds[k] : bounds[k + 1]].tobytes()
         mi_offsets[c] = out.pos
         out.emit(_rec(OP_MESSAGE_INDEX, struct.pack("<HI", c, len(eb)) + eb))
     mi_body = b"".join(struct.pack("<HQ", c, o) for c, o in mi_offsets.items())

@@ -14,7 +14,7 @@ from lugretool.logs.benchlog import BenchLog, log_warning
 from lugretool.logs.mapping import Mapping, convert, load_mapping
 from lugretool.logs.mcap import McapScan, channel_data, scan_mcap
 from lugretool.logs.mcap_write import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
-from lugretool.logs.source import Source, Stream
+from lugretool.logs.source import Source, Stream, without_gc
 from lugretool.logs.validate import MAX_NAN_RUN, check_physics, check_time, check_values
 from lugretool.signals import SIGNALS, UNITS
 
@@ -213,6 +213,7 @@ def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: s
     return np.rint(ns).astype(np.int64)
 
 
+@without_gc
 def read_log(
     path: str | Path,
     mapping=None,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import gc
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -39,3 +41,22 @@ class Source:
     recovered: dict | None = None
     warnings: list[str] = field(default_factory=list)
     info: dict = field(default_factory=dict)
+
+
+def without_gc(fn):
+    """Run ``fn`` with the cyclic garbage collector paused (and restored after). Reading a
+    file with tens of thousands of channels creates objects per channel and per message; the
+    collector's repeated passes over all of them would make the cost grow faster than the
+    file. Nothing created here forms reference cycles that must be freed early."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            if enabled:
+                gc.enable()
+
+    return wrapper

@@ -114,9 +114,17 @@ class ChannelData:
         return self._decoded
 
     def first(self):
+        """The first message decoded (or the fixed layout's fields), without decoding the rest
+        when the encoding allows it (:data:`FIRST_DECODERS`)."""
+        if not self.payloads:
+            return None
+        if self._fixed is None and self._decoded is None:
+            one = FIRST_DECODERS.get(self.channel.message_encoding)
+            if one is not None:
+                return one(self)
         if self._fixed_layout() is not None:
             return {name: 0.0 for name in self._fixed}
-        return self.decoded()[0] if self.payloads else None
+        return self.decoded()[0]
 
     def paths(self) -> list[str]:
         first = self.first()
@@ -165,28 +173,35 @@ class ChannelData:
 
 
 def channel_data(scan: McapScan) -> dict[str, ChannelData]:
-    """Group messages by channel topic, each sorted by log time (stable)."""
-    cids, times, bidx, pos = scan.channel_arrays()
+    """Group messages by channel topic, each sorted by log time (stable). Linear in the number
+    of messages plus channels: one sort, then one slice per channel."""
+    cids, times, bidx, _pos = scan.channel_arrays()
+    by_time = np.argsort(times, kind="stable")
+    order = by_time[np.argsort(cids[by_time], kind="stable")]  # by channel, then time, then file order
+    ids, first = np.unique(cids[order], return_index=True)
+    bounds = np.append(first, len(order)).tolist()
+    times = times[order]
+    payloads = scan.payloads_at(order, bidx[order])
     out: dict[str, ChannelData] = {}
-    for cid in np.unique(cids).tolist():
+    late = np.flatnonzero(times > np.uint64(np.iinfo(np.int64).max))
+    late_channel = int(cids[order][late[0]]) if late.size else -1
+    times = times.astype(np.int64)
+    for k, cid in enumerate(ids.tolist()):
         ch = scan.channels.get(cid)
         if ch is None:
             raise LogError(f"{scan.path}: messages on channel id {cid}, which no Channel record defines")
-        sel = np.flatnonzero(cids == cid)
-        order = np.argsort(times[sel], kind="stable")
-        sel = sel[order]
         schema = scan.schemas.get(ch.schema_id) if ch.schema_id else None
         if ch.schema_id and schema is None:
             raise LogError(
                 f"{scan.path}: channel {ch.topic!r} refers to schema id {ch.schema_id}, which no Schema record defines"
             )
-        t = times[sel]
-        if len(t) and int(t.max()) > np.iinfo(np.int64).max:
+        if cid == late_channel:
             raise LogError(f"{scan.path}: channel {ch.topic!r}: log time beyond int64 ns")
+        a, b = bounds[k], bounds[k + 1]
         key = ch.topic
         if key in out:
             key = f"{ch.topic}#{cid}"
-        out[key] = ChannelData(scan, ch, schema, t.astype(np.int64), scan.payloads(bidx[sel], pos[sel]))
+        out[key] = ChannelData(scan, ch, schema, times[a:b], payloads[a:b])
     return out
 
 
@@ -343,6 +358,14 @@ DECODERS: dict[str, Callable[[ChannelData], list]] = {
     "cdr": _decode_cdr,
     "protobuf": _decode_protobuf,
 }
+
+
+def _first_json(cd: ChannelData):
+    return _decode_json(cd.payloads[:1], cd.where)[0]
+
+
+#: message encoding -> the first message alone (what ``paths`` needs), where that is cheaper
+FIRST_DECODERS: dict[str, Callable[[ChannelData], object]] = {"json": _first_json}
 
 #: message encoding -> whole columns at once, or None when the layout does not allow it
 COLUMN_FAST_PATHS: dict[str, Callable[[ChannelData], dict[str, np.ndarray] | None]] = {

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from lugretool._io import read_bytes_checked
+from lugretool._jit import jit
 from lugretool.errors import LogError
 from lugretool.logs.mcap.chunk import COMPRESSIONS, decompress_chunk
 from lugretool.logs.mcap.format import (
@@ -32,7 +33,6 @@ from lugretool.logs.mcap.format import (
     OP_FOOTER,
     OP_HEADER,
     OP_MESSAGE,
-    OP_MESSAGE_INDEX,
     OP_METADATA,
     OP_SCHEMA,
     RECORD_PREFIX_SIZE,
@@ -45,6 +45,7 @@ from lugretool.logs.mcap.format import (
     read_u16,
     read_u64,
 )
+from lugretool.logs.source import without_gc
 
 
 @dataclass(frozen=True)
@@ -166,6 +167,11 @@ class _ChunkDamage(Exception):
 
 #: the record kinds a chunk may hold (the specification allows nothing else inside)
 _IN_CHUNK = (OP_SCHEMA, OP_CHANNEL, OP_MESSAGE)
+#: records the walk has no use for: message/chunk/attachment/metadata indexes, statistics,
+#: summary offsets (unknown opcodes are skipped too, in ``_record``)
+_SKIPPED = frozenset((0x07, 0x08, 0x0A, 0x0B, 0x0D, 0x0E))
+#: records the summary repeats from the data section
+_REPEATED = (OP_SCHEMA, OP_CHANNEL)
 
 
 class _Walker:
@@ -175,6 +181,8 @@ class _Walker:
         self.where = where
         self.top_buf: bytes = b""
         self.in_summary = False
+        #: where the message indexes after the last chunk end
+        self.skip_to = 0
 
     def records(self, buf: bytes, start: int, end: int, top: bool) -> int:
         """Parse records in ``buf[start:end]``; return the offset after the last complete one.
@@ -214,6 +222,10 @@ class _Walker:
                 p = ce
                 continue
             self._flush(buf, offs, lens)
+            if top and (op in _SKIPPED or (self.in_summary and op in _REPEATED and self._known(op, buf, c, ce))):
+                p = ce  # indexes, statistics, unknown records; summary copies of known records
+                scan.end_offset = p
+                continue
             if not top and op not in _IN_CHUNK:
                 raise _ChunkDamage(f"a record with opcode 0x{op:02x} at offset {p}, which a chunk cannot hold")
             try:
@@ -225,11 +237,20 @@ class _Walker:
                 ) from None
             p = ce
             if top:
+                if self.skip_to > p:  # the message indexes after a chunk, already read
+                    p = self.skip_to
                 scan.end_offset = p
             if stop:
                 break
         self._flush(buf, offs, lens)
         return p
+
+    def _known(self, op, b, c, ce) -> bool:
+        """Is this summary Schema/Channel record's id already known from the data section?"""
+        if c + 2 > ce:
+            return False
+        rid = b[c] | (b[c + 1] << 8)
+        return rid in (self.scan.schemas if op == OP_SCHEMA else self.scan.channels)
 
     def _flush(self, buf, offs, lens):
         if offs:
@@ -252,11 +273,15 @@ class _Walker:
             if sid != 0:
                 scan.schemas[sid] = Schema(sid, name, enc, data)
         elif op == OP_CHANNEL:
-            cid, q = read_u16(b, c, ce)
-            sid, q = read_u16(b, q, ce)
-            topic, q = read_str(b, q, ce)
+            if c + 8 > ce:
+                raise Malformed
+            cid, sid, _ = _CHANNEL_HEAD.unpack_from(b, c)
+            topic, q = read_str(b, c + 4, ce)
             enc, q = read_str(b, q, ce)
-            meta, q = read_strmap(b, q, ce)
+            if q + 4 <= ce and b[q : q + 4] == b"\0\0\0\0":  # no metadata, the common case
+                meta: dict[str, str] = {}
+            else:
+                meta, q = read_strmap(b, q, ce)
             scan.channels[cid] = Channel(cid, sid, topic, enc, meta)
         elif op == OP_CHUNK:
             self._chunk(b, c, ce, start)
@@ -304,7 +329,7 @@ class _Walker:
             raise Malformed
         data = memoryview(b)[q : q + n]  # no copy: a compressed chunk is only read
         where = f"{self.where}: chunk at byte {start}"
-        indexed = _index_offsets(b, ce)
+        indexed, self.skip_to = _index_offsets(b, ce)
         expected = None if indexed is None else len(indexed)
         try:
             raw = decompress_chunk(comp, data, usize, where)
@@ -363,23 +388,62 @@ def _unpack_u32(b, c, ce) -> tuple[int]:
     return struct.unpack_from("<I", b, c)
 
 
-def _index_offsets(b: bytes, p: int) -> np.ndarray | None:
+@jit
+def _walk_indexes(raw, p, starts, counts):
+    """Walk the MessageIndex records (opcode 0x07) from ``p``: fill the byte offset of each
+    one's entries and its entry count; return (records, end, well formed)."""
+    end = raw.shape[0]
+    n = 0
+    while p + 15 <= end and raw[p] == 0x07:
+        ln = np.uint64(0)
+        for j in range(8):
+            ln |= np.uint64(raw[p + 1 + j]) << np.uint64(8 * j)
+        alen = 0
+        for j in range(4):
+            alen |= int(raw[p + 11 + j]) << (8 * j)
+        if ln < 6 or ln > np.uint64(end - p - 9) or alen % 16 != 0 or 15 + alen > 9 + int(ln):
+            return n, p, False
+        if n == starts.shape[0]:
+            return n, p, True  # caller grows the arrays and continues
+        starts[n] = p + 15
+        counts[n] = alen // 16
+        n += 1
+        p += 9 + int(ln)
+    return n, p, True
+
+
+def _index_offsets(b: bytes, p: int) -> tuple[np.ndarray | None, int]:
     """Sorted offsets (uint64) of the messages that the MessageIndex records right after a
-    chunk (starting at ``p``) list, or None when there are none or they are malformed."""
-    end = len(b)
-    offs = []
-    while p + 15 <= end and b[p] == OP_MESSAGE_INDEX:
-        (ln,) = Q.unpack_from(b, p + 1)
-        if ln < 6 or p + 9 + ln > end:
-            return None
-        (alen,) = struct.unpack_from("<I", b, p + 11)
-        if alen % 16 or 15 + alen > 9 + ln:
-            return None
-        offs.append(np.frombuffer(b, "<u8", alen // 16 * 2, p + 15)[1::2])
-        p += 9 + ln
-    if not offs:
-        return None
-    return np.sort(np.concatenate(offs))
+    chunk (starting at ``p``) list, or None when there are none or they are malformed; and the
+    offset just after the last well-formed one."""
+    raw = np.frombuffer(b, np.uint8)
+    parts_s, parts_c = [], []
+    size = 1024
+    while True:
+        starts = np.empty(size, np.int64)
+        counts = np.empty(size, np.int64)
+        n, q, ok = _walk_indexes(raw, p, starts, counts)
+        parts_s.append(starts[:n])
+        parts_c.append(counts[:n])
+        if not ok:
+            return None, q
+        if n < size or q == p:
+            break
+        p, size = q, size * 4
+    p = q
+    starts = np.concatenate(parts_s)
+    n = np.concatenate(parts_c)
+    if not len(starts):
+        return None, p
+    total = int(n.sum())
+    first = np.cumsum(n) - n
+    # byte position of each entry's offset field (the second u64 of a 16-byte entry)
+    at = np.repeat(starts - 16 * first, n) + 16 * np.arange(total, dtype=np.int64) + 8
+    return np.sort(gather(b, at, 0, "<u8")), p
+
+
+_U32 = struct.Struct("<I")
+_CHANNEL_HEAD = struct.Struct("<HHI")  # id, schema id, topic length
 
 
 def _indexed_block(raw: bytes, index: np.ndarray | None) -> MessageBlock | None:
@@ -420,6 +484,7 @@ def _has_footer(data: bytes) -> bool:
 MAX_FILE_SIZE = 1 << 40
 
 
+@without_gc
 def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None = None) -> McapScan:
     """Walk an MCAP file from its start and return what it holds.
 
