@@ -426,8 +426,9 @@ def test_json_bulk_path_is_bit_exact_on_awkward_floats(tmp_path):
     x = rng.standard_normal(3000) * 10.0 ** rng.integers(-300, 300, 3000)
     x[:4] = [5e-324, -0.0, 1.7976931348623157e308, 0.1 + 0.2]
     p = tmp_path / "f.mcap"
-    write_log({"time_ns": np.arange(x.size, dtype=np.int64) + 1, "force": x}, p)
-    got = read_log(p)["force"]
+    # an estimate (sigma0_hat) has no physical limit; force would refuse 1.8e308 N
+    write_log({"time_ns": np.arange(x.size, dtype=np.int64) + 1, "sigma0_hat": x}, p)
+    got = read_log(p)["sigma0_hat"]
     assert got.view(np.int64).tolist() == x.view(np.int64).tolist()
 
 

@@ -151,6 +151,16 @@ def convert(
 _BRACKET = re.compile(r"^\s*(.*?)\s*[\[(]\s*([^\])]*?)\s*[\])]\s*$")
 
 
+def bracket_unit(header: str) -> tuple[str, str] | None:
+    """``"position [furlong]"`` -> ``("position", "furlong")``: a unit written in brackets,
+    known or not; None when the header has no ``[...]``."""
+    m = _BRACKET_SQUARE.match(header)
+    return (m.group(1), m.group(2)) if m and m.group(2) else None
+
+
+_BRACKET_SQUARE = re.compile(r"^\s*(.*?)\s*\[\s*([^\]]*?)\s*\]\s*$")
+
+
 def split_header(header: str) -> tuple[str, str | None]:
     """``"position [mm]"`` -> ``("position", "mm")``; ``"position_mm"`` -> same when the
     prefix is a canonical name and the suffix a unit; otherwise ``(header, None)``."""

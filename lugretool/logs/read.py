@@ -297,7 +297,9 @@ def read_log(
         vals = convert(
             _col(st, p, where), name, unit, atmospheric_pressure=m.atmospheric_pressure, where=f"{where}: channel {p!r}"
         )
-        check_values(vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run)
+        check_values(
+            vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run, canonical=name, unit=UNITS[name]
+        )
         raw_cols[name] = vals
         units[name] = unit.text if unit is not None else UNITS[name]
         channel_map[name] = m.sources[name]

@@ -10,6 +10,29 @@ from lugretool.logs.benchlog import log_warning
 #: longest run of NaN samples a column may hold (isolated dropouts are kept as NaN)
 MAX_NAN_RUN = 2
 
+#: largest magnitude a signal can physically take, in SI (canonical name prefix -> limit):
+#: far beyond any pneumatic or hydraulic bench, so only wrong units or garbage exceed it
+PHYSICAL_LIMITS = {
+    "position": 1e3,  # m
+    "velocity": 1e4,  # m/s
+    "acceleration": 1e7,  # m/s^2
+    "jerk": 1e10,  # m/s^3
+    "pressure": 1e9,  # Pa (10 kbar)
+    "force": 1e9,  # N
+    "friction": 1e9,  # N
+    "measured_friction": 1e9,  # N
+    "valve_command": 1e3,  # 1 (normalised to [-1, 1])
+}
+
+
+def physical_limit(canonical: str) -> float | None:
+    """The limit of :data:`PHYSICAL_LIMITS` for a canonical name (``true_``/``_ref`` forms too)."""
+    name = canonical.removeprefix("true_").removesuffix("_ref").removesuffix("_hat")
+    for prefix, limit in PHYSICAL_LIMITS.items():
+        if name == prefix or name.startswith(prefix + "_"):
+            return limit
+    return None
+
 
 def check_time(time_ns: np.ndarray, where: str, locate) -> None:
     if time_ns.size == 0:
@@ -25,11 +48,30 @@ def check_time(time_ns: np.ndarray, where: str, locate) -> None:
         )
 
 
-def check_values(values: np.ndarray, name: str, where: str, locate, max_nan_run: int = MAX_NAN_RUN) -> None:
+def check_values(
+    values: np.ndarray,
+    name: str,
+    where: str,
+    locate,
+    max_nan_run: int = MAX_NAN_RUN,
+    canonical: str | None = None,
+    unit: str = "",
+) -> None:
+    """No infinities, no long NaN runs and, for a ``canonical`` signal, no value beyond its
+    :func:`physical_limit` (``values`` in SI, ``unit`` its SI unit for the message)."""
     inf = np.flatnonzero(np.isinf(values))
     if inf.size:
         i = int(inf[0])
         raise LogError(f"{where}: channel {name!r}, {locate(i)}: {values[i]} (expected a finite number)")
+    limit = physical_limit(canonical) if canonical else None
+    if limit is not None:
+        far = np.flatnonzero(np.abs(values) > limit)
+        if far.size:
+            i = int(far[0])
+            raise LogError(
+                f"{where}: channel {name!r}, {locate(i)}: {canonical} = {values[i]:.6g} {unit} is physically "
+                f"impossible (expected |{canonical}| <= {limit:.0e} {unit}; wrong unit or a corrupt value?)"
+            )
     nan = np.isnan(values)
     if nan.any():
         # length of NaN runs
