@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import sys
+import warnings
 from collections.abc import Callable
 from typing import TypeVar
 
@@ -24,7 +25,12 @@ def reports_errors(command: F) -> F:
     @functools.wraps(command)
     def wrapper(*args, **kwargs):
         try:
-            return command(*args, **kwargs)
+            with warnings.catch_warnings():
+                from lugretool.logs.benchlog import LogWarning
+
+                warnings.simplefilter("always", LogWarning)  # each says something about the input
+                warnings.showwarning = _one_line_warning(warnings.showwarning)  # restored when the block ends
+                return command(*args, **kwargs)
         except LugretoolError as err:
             typer.echo(f"error: {err}", err=True)
             raise typer.Exit(err.exit_code) from None
@@ -33,6 +39,21 @@ def reports_errors(command: F) -> F:
             raise typer.Exit(130) from None
 
     return wrapper  # type: ignore[return-value]
+
+
+def _one_line_warning(previous):
+    """A ``showwarning`` that prints a warning about the user's input (a LogWarning) as
+    ``warning: ...``, without the source file and line of lugretool that Python would print,
+    and hands every other warning to ``previous``."""
+    from lugretool.logs.benchlog import LogWarning
+
+    def show(message, category, filename, lineno, file=None, line=None) -> None:
+        if issubclass(category, LogWarning):
+            warn(str(message))
+        else:
+            previous(message, category, filename, lineno, file, line)
+
+    return show
 
 
 def echo(message: str = "") -> None:

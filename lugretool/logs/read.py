@@ -41,14 +41,18 @@ READERS = {".csv": _csv, ".tsv": _csv, ".txt": _csv, ".parquet": _parquet, ".mca
 
 def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
     p = Path(path)
+    if p.is_dir():
+        from lugretool.logs.rosbag import bag_source, is_bag
+
+        if is_bag(p):
+            return bag_source(p, ignore_crc=ignore_crc)
+        raise LogError(f"{p}: is a directory, expected a log file (or a rosbag2 directory with metadata.yaml)")
     suffix = p.suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:
         raise LogError(f"{p}: unsupported log format {suffix or '(no suffix)'!r} (supported: {', '.join(READERS)})")
     if not p.exists():
         raise LogError(f"{p}: no such file")
-    if p.is_dir():
-        raise LogError(f"{p}: is a directory, expected a log file")
     ensure_regular(p, LogError, "log")  # a FIFO or a device would block or never end
     return reader(str(p), ignore_crc=ignore_crc)
 
@@ -56,9 +60,13 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
 # ------------------------------------------------------------------------------------ MCAP
 
 
-def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = None) -> Source:
+def mcap_source(
+    path: str, *, ignore_crc: bool = False, scan: McapScan | None = None, channels: dict | None = None
+) -> Source:
+    """A Source over an MCAP file (or ``scan``; ``channels``: its messages already grouped,
+    as for a rosbag2 directory of several files)."""
     scan = scan or scan_mcap(path, ignore_crc=ignore_crc)
-    chans = channel_data(scan)
+    chans = channels if channels is not None else channel_data(scan)
     streams: dict[str, Stream] = {}
     for key, cd in chans.items():
         t = cd.log_time

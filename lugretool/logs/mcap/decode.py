@@ -163,10 +163,12 @@ class ChannelData:
                 out[i] = _to_float(_get(d, tokens))
             except (KeyError, IndexError, AttributeError, TypeError) as err:
                 if i == 0 or not isinstance(err, KeyError | IndexError):
+                    fields = numeric_paths(d)
+                    listed = f"; its fields: {', '.join(fields)}" if fields else ""
                     raise LogError(
                         f"{self.where}: message {i} (log time "
                         f"{int(self.log_time[i])} ns) has no numeric field {path!r} "
-                        f"({type(err).__name__}: {err})"
+                        f"({type(err).__name__}: {err}){listed}"
                     ) from None
                 out[i] = np.nan
         return out
