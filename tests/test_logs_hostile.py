@@ -421,3 +421,12 @@ def test_handlers_are_restored_after_writing(tmp_path):
     before = (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT))
     atomic_write_bytes(tmp_path / "a", b"1")
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+
+
+def test_recover_calls_a_crc_mismatch_damaged(tmp_path):
+    records, offs = _messages(5)
+    p = _write(tmp_path, _file(_channel(), _chunk(records, crc=zlib.crc32(records) ^ 1), _index(offs)))
+    r = recover_mcap(p, tmp_path / "out.mcap", ignore_crc=True)
+    assert (r["state"], r["messages"], r["dropped"]) == ("damaged", 5, 0)
+    intact = _write(tmp_path, _file(_channel(), _chunk(records), _index(offs)), "ok.mcap")
+    assert recover_mcap(intact, tmp_path / "out2.mcap")["state"] == "intact"

@@ -134,7 +134,7 @@ def mcap_source(
         if not self_map.sources:
             self_map = None
     recovered = None
-    if scan.truncated or scan.dropped:
+    if scan.truncated or scan.damaged:
         recovered = {
             "messages": scan.message_count,
             "chunks": len(scan.chunks),
@@ -171,9 +171,9 @@ def mcap_source(
 
 
 def scan_state(scan: McapScan) -> str:
-    """``"intact"``, ``"cut off"`` (no footer) or ``"damaged"`` (records or messages lost
-    inside the file; only with ignore_crc, otherwise reading stops with an error)."""
-    if scan.corrupt or scan.dropped or any("damaged" in w or "chunk skipped" in w for w in scan.warnings):
+    """``"intact"``, ``"cut off"`` (no footer) or ``"damaged"`` (a CRC mismatch, records or
+    messages lost inside the file; only with ignore_crc, otherwise reading stops with an error)."""
+    if scan.damaged or scan.corrupt or scan.dropped:
         return "damaged"
     return "cut off" if scan.truncated else "intact"
 

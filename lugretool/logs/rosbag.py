@@ -81,6 +81,7 @@ def bag_source(directory: str | Path, *, ignore_crc: bool = False) -> Source:
         merged.dropped += s.dropped
         merged.warnings.extend(s.warnings)
         merged.corrupt |= s.corrupt
+        merged.damaged |= s.damaged
         if s.truncated and s is not last:
             merged.warnings.append(
                 f"{s.path}: cut off (no footer) before the last file of the bag: read up to byte "

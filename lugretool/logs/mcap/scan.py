@@ -119,6 +119,9 @@ class McapScan:
     #: messages known to be lost (counted from the message indexes) while reading with
     #: ``ignore_crc``; every loss is also described in ``warnings``
     dropped: int = 0
+    #: something was wrong and read past with ``ignore_crc``: a CRC mismatch, damaged records,
+    #: a chunk that would not decompress
+    damaged: bool = False
     warnings: list[str] = field(default_factory=list)
 
     @property
@@ -316,6 +319,7 @@ class _Walker:
         msg = f"{self.where}: CRC mismatch in the {what} (stored {stored:#010x}, computed {actual:#010x})"
         if not self.ignore_crc:
             raise LogError(f"{msg}; pass ignore_crc to read it anyway")
+        self.scan.damaged = True
         self.scan.warnings.append(f"{msg}, ignored")
 
     def _chunk(self, b, c, ce, start):
@@ -346,6 +350,7 @@ class _Walker:
                         f"{where}: CRC mismatch (stored {crc:#010x}, computed "
                         f"{actual:#010x}); pass ignore_crc to read it anyway"
                     )
+                scan.damaged = True
                 scan.warnings.append(f"{where}: CRC mismatch ignored")
         before = len(scan.blocks)
         block = _indexed_block(raw, indexed)
@@ -375,6 +380,7 @@ class _Walker:
 
     def _lost(self, what: str, count: int | None) -> None:
         """Note a loss in the warnings, with its message count when the indexes tell it."""
+        self.scan.damaged = True
         if count is None:
             self.scan.warnings.append(f"{what} (how many messages were lost is unknown: no message index)")
         else:
@@ -516,6 +522,7 @@ def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None 
             )
             if not ignore_crc:
                 raise LogError(f"{what}; pass ignore_crc to read the part before it")
+            scan.damaged = True
             scan.warnings.append(f"{what}; read the {stop} bytes before it")
     return scan
 
