@@ -7,13 +7,14 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._io import ensure_regular
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import align
 from lugretool.logs.benchlog import BenchLog, log_warning
 from lugretool.logs.mapping import Mapping, convert, load_mapping
-from lugretool.logs.mcap_read import McapScan, channel_data, scan_mcap
+from lugretool.logs.mcap import McapScan, channel_data, scan_mcap
 from lugretool.logs.mcap_write import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
-from lugretool.logs.source import Source, Stream
+from lugretool.logs.source import Source, Stream, without_gc
 from lugretool.logs.validate import MAX_NAN_RUN, check_physics, check_time, check_values
 from lugretool.signals import SIGNALS, UNITS
 
@@ -40,23 +41,32 @@ READERS = {".csv": _csv, ".tsv": _csv, ".txt": _csv, ".parquet": _parquet, ".mca
 
 def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
     p = Path(path)
+    if p.is_dir():
+        from lugretool.logs.rosbag import bag_source, is_bag
+
+        if is_bag(p):
+            return bag_source(p, ignore_crc=ignore_crc)
+        raise LogError(f"{p}: is a directory, expected a log file (or a rosbag2 directory with metadata.yaml)")
     suffix = p.suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:
         raise LogError(f"{p}: unsupported log format {suffix or '(no suffix)'!r} (supported: {', '.join(READERS)})")
     if not p.exists():
         raise LogError(f"{p}: no such file")
-    if p.is_dir():
-        raise LogError(f"{p}: is a directory, expected a log file")
+    ensure_regular(p, LogError, "log")  # a FIFO or a device would block or never end
     return reader(str(p), ignore_crc=ignore_crc)
 
 
 # ------------------------------------------------------------------------------------ MCAP
 
 
-def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = None) -> Source:
+def mcap_source(
+    path: str, *, ignore_crc: bool = False, scan: McapScan | None = None, channels: dict | None = None
+) -> Source:
+    """A Source over an MCAP file (or ``scan``; ``channels``: its messages already grouped,
+    as for a rosbag2 directory of several files)."""
     scan = scan or scan_mcap(path, ignore_crc=ignore_crc)
-    chans = channel_data(scan)
+    chans = channels if channels is not None else channel_data(scan)
     streams: dict[str, Stream] = {}
     for key, cd in chans.items():
         t = cd.log_time
@@ -91,6 +101,8 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
                     parameters = tomllib.loads(values["toml"])
             except ValueError as err:
                 raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: {err}") from None
+            except RecursionError:
+                raise LogError(f"{path}: metadata {META_PARAMETERS!r} is not valid: nested too deeply") from None
             if not isinstance(parameters, dict):
                 raise LogError(f"{path}: metadata {META_PARAMETERS!r} must hold a table")
         elif name == META_LOG:
@@ -122,12 +134,14 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
         if not self_map.sources:
             self_map = None
     recovered = None
-    if scan.truncated:
+    if scan.truncated or scan.damaged:
         recovered = {
             "messages": scan.message_count,
             "chunks": len(scan.chunks),
             "end_offset": scan.end_offset,
             "file_size": scan.size,
+            "dropped": scan.dropped,
+            "state": scan_state(scan),
         }
     src = Source(
         path=path,
@@ -147,13 +161,21 @@ def mcap_source(path: str, *, ignore_crc: bool = False, scan: McapScan | None = 
             "finished": scan.finished,
         },
     )
-    if recovered is not None:
+    if scan.truncated and not scan.corrupt:
         src.warnings.append(
             f"{path}: the recording is cut off (no footer): recovered "
-            f"{recovered['messages']} messages from {recovered['chunks']} complete chunks; the "
-            f"readable part ends at byte {recovered['end_offset']} of {recovered['file_size']}"
+            f"{scan.message_count} messages from {len(scan.chunks)} complete chunks; the "
+            f"readable part ends at byte {scan.end_offset} of {scan.size}"
         )
     return src
+
+
+def scan_state(scan: McapScan) -> str:
+    """``"intact"``, ``"cut off"`` (no footer) or ``"damaged"`` (a CRC mismatch, records or
+    messages lost inside the file; only with ignore_crc, otherwise reading stops with an error)."""
+    if scan.damaged or scan.corrupt or scan.dropped:
+        return "damaged"
+    return "cut off" if scan.truncated else "intact"
 
 
 def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:
@@ -199,6 +221,7 @@ def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: s
     return np.rint(ns).astype(np.int64)
 
 
+@without_gc
 def read_log(
     path: str | Path,
     mapping=None,
@@ -282,7 +305,9 @@ def read_log(
         vals = convert(
             _col(st, p, where), name, unit, atmospheric_pressure=m.atmospheric_pressure, where=f"{where}: channel {p!r}"
         )
-        check_values(vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run)
+        check_values(
+            vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run, canonical=name, unit=UNITS[name]
+        )
         raw_cols[name] = vals
         units[name] = unit.text if unit is not None else UNITS[name]
         channel_map[name] = m.sources[name]
