@@ -90,7 +90,8 @@ def simulate(
         str,
         typer.Option(
             help="tracking (the paper's test), friction-sweep (static map logs for identify "
-            "friction) or valve-test (blocked piston logs for identify valve)."
+            "friction), valve-test (blocked piston logs for identify valve) or presliding (force ramps "
+            "below and through break-away for identify dynamic)."
         ),
     ] = "tracking",
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",

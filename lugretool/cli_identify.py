@@ -178,3 +178,51 @@ def valve(
         blocked_position=blocked_position,
     )
     _print(result)
+
+
+_KeepUndetermined = Annotated[
+    bool,
+    typer.Option(
+        "--keep-undetermined",
+        help="write the plant file even when a parameter is not determined (it keeps its prior)",
+    ),
+]
+
+
+@identify_app.command("dynamic")
+@reports_errors
+def dynamic(
+    logs: _Logs,
+    out: _Out,
+    mapping: _Map = None,
+    units: _Unit = None,
+    mapping_file: _MappingFile = None,
+    drive: Annotated[
+        str,
+        typer.Option(
+            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force"
+        ),
+    ] = "auto",
+    plant: Annotated[
+        Path | None,
+        typer.Option(help="base plant file (static map, mass, area); else the logs' parameters, else --preset"),
+    ] = None,
+    preset: _Preset = "sobczyk2016",
+    keep_undetermined: _KeepUndetermined = False,
+    report: _Report = None,
+) -> None:
+    """Identify the bristle stiffness sigma0 and damping sigma1 from pre-sliding logs (e.g.
+    'simulate --scenario presliding'); exit 1 when the data do not determine them."""
+    from lugretool.identify.dynamic import identify_dynamic
+
+    result = identify_dynamic(
+        logs,
+        _mapping(mapping_file, mapping, units),
+        out=out,
+        report=report,
+        plant_file=plant,
+        preset_name=preset,
+        drive=drive,
+        keep_undetermined=keep_undetermined,
+    )
+    _print(result)

@@ -29,6 +29,7 @@ _SIGNALS = (
     Signal("velocity_ref", "m/s", "reference velocity"),
     Signal("acceleration_ref", "m/s^2", "reference acceleration"),
     Signal("jerk_ref", "m/s^3", "reference jerk"),
+    Signal("differential_pressure_ref", "Pa", "reference of p1 - p2 (differential-pressure loop, presliding test)"),
     Signal("force", "N", "measured force on the piston (load cell)"),
     Signal("mode", "1", "compensation mode: 0 none, 1 fixed estimates, 2 adaptive"),
     Signal("sigma0_hat", "N/m", "estimated bristle stiffness"),

@@ -16,6 +16,7 @@ from lugretool.filters import differentiate_step
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
 from lugretool.model.valve import chamber_flows
+from lugretool.sim.pressure_loop import pressure_loop_command
 
 #: plant state layout
 Y, V, P1, P2, Z = 0, 1, 2, 3, 4
@@ -23,6 +24,8 @@ PLANT_STATE_SIZE = 5
 
 #: controller kinds of the loop kernel
 CASCADE, VELOCITY_PI, OPEN_LOOP = 0, 1, 2
+#: differential-pressure loop, piston free (presliding test, :mod:`lugretool.sim.pressure_loop`)
+PRESSURE_LOOP = 3
 
 #: recorded columns of the loop kernel, in order
 COLUMNS = (
@@ -258,7 +261,9 @@ def closed_loop(
     kind : int
         ``CASCADE`` (the paper's controller), ``VELOCITY_PI`` (the static-map experiment, see
         :func:`velocity_loop_command`, gains ``pi_gains`` = (kp [N s/m], ki [N/m])) or
-        ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
+        ``OPEN_LOOP`` (command = references[:, 0], piston blocked) or ``PRESSURE_LOOP``
+        (p1 - p2 follows references[:, 0] [Pa] with rate references[:, 1] [Pa/s], piston free;
+        ``velocity_ctrl`` gives the pressure gain).
     references : array (n, 4)
         position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
     modes : int array (n,)
@@ -330,6 +335,21 @@ def closed_loop(
                 integral,
             )
             integral += (velocity - references[k, 1]) * period
+            friction_hat = 0.0
+        elif kind == PRESSURE_LOOP:
+            command = pressure_loop_command(
+                plant,
+                velocity_ctrl,
+                max_flow,
+                pressure_cubics,
+                command_cubics,
+                position,
+                velocity,
+                pressure_1,
+                pressure_2,
+                references[k, 0],
+                references[k, 1],
+            )
             friction_hat = 0.0
         else:
             command = min(max(references[k, 0], -1.0), 1.0)

@@ -40,6 +40,8 @@ def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dic
         "description": result.scenario.description,
         "seed": result.seed,
         "noise": result.noise,
+        "kind": int(result.scenario.kind),
+        "pi_gains": [float(g) for g in result.scenario.pi_gains],
     }
     if gain_set is not None:
         parameters["run"]["gain_set"] = gain_set
@@ -493,6 +495,8 @@ def simulate_command(
     elif scenario == "friction-sweep":
         values = _floats(speeds, "--speeds") or scenarios.DEFAULT_SWEEP_SPEEDS
         program = scenarios.friction_sweep(values, period=period)
+    elif scenario == "presliding":
+        program = scenarios.presliding(setup.plant.friction.static_friction, setup.plant.cylinder.area, period=period)
     else:
         values = _floats(commands, "--commands") or scenarios.DEFAULT_VALVE_COMMANDS
         program = scenarios.valve_test(values, period=period)
@@ -509,6 +513,7 @@ def simulate_command(
             program.pi_gains,
             program.description,
             [s for s in program.segments if s[1] <= keep],
+            program.reference_columns,
         )
     with bar(program.times.size * period) as advance:
         result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)

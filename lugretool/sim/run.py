@@ -159,8 +159,9 @@ def simulate(
         if progress is not None:
             progress(times[stop - 1] + period)
     data = dict(zip(COLUMNS, out, strict=True))
-    for i, name in enumerate(REFERENCE_COLUMNS):
-        data[name] = scenario.references[:, i].copy()
+    for i, name in enumerate(scenario.reference_columns):
+        if name:
+            data[name] = scenario.references[:, i].copy()
     for name, values in data.items():
         if not np.all(np.isfinite(values)):  # the state checks above should make this impossible
             raise SimulationError(f"simulation produced non-finite values in {name}")

@@ -14,9 +14,9 @@ import numpy as np
 from scipy.linalg import expm
 
 from lugretool.errors import UsageError
-from lugretool.sim.kernel import CASCADE, OPEN_LOOP, VELOCITY_PI
+from lugretool.sim.kernel import CASCADE, OPEN_LOOP, PRESSURE_LOOP, VELOCITY_PI
 
-SCENARIOS = ("tracking", "friction-sweep", "valve-test")
+SCENARIOS = ("tracking", "friction-sweep", "valve-test", "presliding")
 TRAJECTORIES = ("sine", "step", "csv")
 
 
@@ -34,6 +34,8 @@ class Scenario:
     description: str = ""
     #: samples at which a plateau of constant reference speed begins and ends (friction sweep)
     segments: list[tuple[int, int]] = field(default_factory=list)
+    #: signal names under which the four reference columns are logged ("" = not logged)
+    reference_columns: tuple[str, str, str, str] = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
 
 
 def _grid(duration: float, period: float) -> np.ndarray:
@@ -208,4 +210,110 @@ def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, posi
         OPEN_LOOP,
         position,
         description=f"blocked piston at {position:g} m, command steps +-{commands}",
+    )
+
+
+#: pre-sliding amplitudes of the presliding test, as fractions of the static friction Fs
+DEFAULT_PRESLIDING_LEVELS = (0.3, 0.6, 0.9)
+
+
+def _ramps(corners: list[float], rate: float, period: float) -> tuple[np.ndarray, np.ndarray]:
+    """A piecewise-linear signal through ``corners`` at slope +-``rate`` and its slope."""
+    values, slopes = [np.array([corners[0]])], [np.array([0.0])]
+    for a, b in zip(corners[:-1], corners[1:], strict=True):
+        m = max(1, int(round(abs(b - a) / rate / period)))
+        step = np.linspace(a, b, m + 1)[1:]
+        values.append(step)
+        slopes.append(np.full(m, (b - a) / (m * period)))
+    return np.concatenate(values), np.concatenate(slopes)
+
+
+def presliding(
+    static_friction: float,
+    area: float,
+    period: float = 1e-3,
+    levels=DEFAULT_PRESLIDING_LEVELS,
+    cycles: int = 3,
+    breakaway: float = 1.1,
+    ramp_time: float = 0.5,
+    hold: float = 0.5,
+    position: float = 0.5,
+) -> Scenario:
+    """Slow force ramps below and through break-away, with reversals: the dynamic friction test.
+
+    A differential-pressure loop (:mod:`lugretool.sim.pressure_loop`) makes the force
+    A (p1 - p2) follow triangles of amplitude ``levels`` x Fs (``cycles`` each: 0, +a, -a, 0),
+    then one ramp to +``breakaway`` x Fs and back to 0 and one to -``breakaway`` x Fs and back,
+    each followed by a hold, and a last pre-sliding triangle at the middle level from the state
+    the slip left. Below Fs the piston moves only by its pre-sliding displacement (at most
+    Fs/sigma0); beyond it, it breaks away and slides until the force falls under Fc.
+
+    Parameters
+    ----------
+    static_friction : float
+        Fs of the bench (the ramps are scaled by it). [N]
+    area : float
+        Piston area A. [m^2]
+    period : float
+        Control period. [s]
+    levels : sequence of float
+        Pre-sliding amplitudes as fractions of Fs, each in (0, 1).
+    cycles : int
+        Triangles per level.
+    breakaway : float
+        Peak of the break-away ramps as a fraction of Fs (> 1).
+    ramp_time : float
+        Time a ramp takes to change the force by Fs. [s]
+    hold : float
+        Rest at zero force at the start and after each break-away. [s]
+    position : float
+        Where the piston starts. [m]
+    """
+    levels = [float(a) for a in levels]
+    if not levels or any(not (0.0 < a < 1.0) for a in levels):
+        raise UsageError(f"presliding levels {levels} must lie in (0, 1) (fractions of the static friction)")
+    if not (breakaway > 1.0 and math.isfinite(breakaway)):
+        raise UsageError(f"presliding break-away peak {breakaway!r} must be a number > 1 (a fraction of Fs)")
+    for name, value in (("static friction", static_friction), ("area", area), ("ramp time", ramp_time)):
+        if not (value > 0.0 and math.isfinite(value)):
+            raise UsageError(f"presliding {name} {value!r} must be a positive number")
+    if int(cycles) < 1:
+        raise UsageError(f"presliding cycles {cycles!r} must be >= 1")
+    rate = 1.0 / ramp_time  # [Fs/s]
+    corners = [0.0]
+    for a in levels:
+        corners += [a, -a, 0.0] * int(cycles)
+    pieces, rates = [], []
+
+    def add(corner_list: list[float], rest: float) -> None:
+        values, slopes = _ramps(corner_list, rate, period)
+        pieces.append(values)
+        rates.append(slopes)
+        n = int(round(rest / period))
+        pieces.append(np.full(n, corner_list[-1]))
+        rates.append(np.zeros(n))
+
+    add([0.0], hold)
+    add(corners, 0.0)
+    add([0.0, breakaway, 0.0], hold)
+    add([0.0, -breakaway, 0.0], hold)
+    middle = levels[len(levels) // 2]
+    add([0.0, middle, -middle, 0.0], hold)
+    force = np.concatenate(pieces) * static_friction  # [N]
+    force_rate = np.concatenate(rates) * static_friction  # [N/s]
+    times = np.arange(force.size) * period
+    references = np.zeros((times.size, 4))
+    references[:, 0] = force / area
+    references[:, 1] = force_rate / area
+    return Scenario(
+        "presliding",
+        times,
+        references,
+        PRESSURE_LOOP,
+        position,
+        description=(
+            f"force ramps of +-{', '.join(f'{a:g}' for a in levels)} Fs and through break-away "
+            f"(+-{breakaway:g} Fs), {ramp_time:g} s per Fs, piston free"
+        ),
+        reference_columns=("differential_pressure_ref", "", "", ""),
     )

@@ -1,0 +1,417 @@
+"""Dynamic friction identification: sigma0 and sigma1 from pre-sliding displacement.
+
+While the piston sticks, the force on it moves it only by the deflection of the bristles: up to
+Fs/sigma0, with the transients at each force reversal damped by sigma1 (docs/model.md, eqs.
+(1) and (7)-(10)). The fit simulates that displacement with the plant's own model, driven by the
+*measured* force (A (p1 - p2) from the chamber pressures, or a force channel), and minimizes its
+distance to the measured position; the static map, the mass and the area come from the base
+plant and are not changed.
+
+The measured force is the input and the position the output because, on a pneumatic bench, the
+pressures give the force to a fraction of a newton while the position noise, seen through the
+bristle stiffness, is worth about a newton: output error keeps the noise where it is, in the
+output, and is unbiased. Driving LuGre by the measured motion instead would integrate the
+position noise into the bristle state (the |v| z / g term drains it), biasing sigma0 low.
+
+**Stick segments.** A log is cut where the piston slides (zero-phase filtered speed above
+:data:`SLIP_FRACTION` x vs). Each remaining interval starts the simulation at rest at the
+measured force (sigma0 z = F, v = 0), leaves out its first :data:`BURN_IN` seconds (the
+start-up transient of a state that was not quite at rest), and compares the displacement after
+removing its mean offset: a slide moves the piston by an amount the static map and the force
+noise decide, which must not leak into sigma0 and sigma1. Only intervals in which the force
+loads *and* unloads the bristles (a force reversal with a swing of :data:`MIN_SWING` x Fs) are
+pre-sliding content; a log without any is "not determined".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy import signal
+
+from lugretool.errors import IdentificationError, LogError, UsageError
+from lugretool.identify.lsqfit import FittedParameter, LogFit, fit_determined
+from lugretool.params import Setup
+
+#: the fitted parameters (friction group) and their units
+PARAMETERS = ("sigma0", "sigma1")
+UNITS = {"sigma0": "N/m", "sigma1": "N s/m"}
+#: the piston slides where its filtered speed exceeds this fraction of the Stribeck velocity
+SLIP_FRACTION = 0.5
+#: samples of each stick segment left out of the residual (start-up transient) [s]
+BURN_IN = 0.3
+#: shortest stick segment kept, after the burn-in [s]
+MIN_SEGMENT = 0.5
+#: a stick segment is pre-sliding content when its force rises and falls (or falls and rises)
+#: by at least this fraction of the static friction Fs
+MIN_SWING = 0.2
+#: zero-phase low-pass cutoff of the position before differentiation, for the slip detector [Hz]
+SPEED_CUTOFF = 10.0
+#: RK4 steps of the simulated piston per sample period
+SUBSTEPS = 2
+#: a sample period may differ from the median one by this fraction
+PERIOD_TOLERANCE = 0.01
+
+REMEDY = {
+    "sigma0": "record slow force ramps below break-away with reversals while the piston sticks "
+    "(swings of at least 0.2 Fs; 'lugretool simulate --scenario presliding' shows the programme)",
+    "sigma1": "add force reversals below break-away that are fast enough to ring the bristles "
+    "(ramps of about Fs in 0.5 s, as in the presliding programme)",
+}
+
+
+@dataclass(frozen=True)
+class StickSegment:
+    """A pre-sliding interval of one log: samples ``start .. stop`` (burn-in included)."""
+
+    log: int
+    start: int
+    stop: int
+    force_swing: float  #: largest reversal swing of the force in it [N]
+    content: bool  #: True when it is pre-sliding content (enters the fit)
+
+    def to_dict(self, period: float) -> dict:
+        return {
+            "log": self.log,
+            "start_s": self.start * period,
+            "stop_s": self.stop * period,
+            "force_swing_N": self.force_swing,
+            "content": self.content,
+        }
+
+
+@dataclass
+class DynamicRecord:
+    """One log prepared for the fit: time [s], position [m], drive pressures [Pa], force [N]."""
+
+    source: str
+    period: float
+    time: np.ndarray
+    position: np.ndarray
+    pressure_1: np.ndarray  #: or the force channel divided by the area, with pressure_2 = 0
+    pressure_2: np.ndarray
+    force: np.ndarray
+    drive: str
+
+
+@dataclass
+class DynamicIdentification:
+    """What :func:`identify_dynamic` found (and wrote)."""
+
+    sources: list[str]
+    base: str
+    setup: Setup  #: the plant written: the base with the determined sigma0 / sigma1
+    prior: Setup
+    records: list[DynamicRecord]
+    segments: list[StickSegment]
+    fit: LogFit | None
+    parameters: list[FittedParameter]
+    warnings: list[str] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def undetermined(self) -> list[FittedParameter]:
+        return [p for p in self.parameters if not p.identified]
+
+    def summary(self) -> str:
+        lines = [f"base: {self.base}"]
+        for p in self.parameters:
+            if p.identified:
+                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (95 % CI {p.ci95[0]:.6g} .. {p.ci95[1]:.6g})")
+            else:
+                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (not determined: {p.reason}; prior kept)")
+        used = [s for s in self.segments if s.content]
+        lines.append(f"{len(used)} pre-sliding segment(s) of {len(self.segments)} stick segment(s)")
+        if self.fit is not None:
+            lines.append(
+                f"rms residual {1e6 * self.fit.rms_residual:.3g} um, R^2 = {self.fit.r_squared:.6f}, "
+                f"condition number {self.fit.condition_number:.3g}"
+            )
+        return "\n".join(lines)
+
+    def to_dict(self) -> dict:
+        period = self.records[0].period if self.records else math.nan
+        return {
+            "sources": self.sources,
+            "base": self.base,
+            "parameters": [p.to_dict() for p in self.parameters],
+            "segments": [s.to_dict(period) for s in self.segments],
+            "rms_residual_m": None if self.fit is None else self.fit.rms_residual,
+            "r_squared": None if self.fit is None else self.fit.r_squared,
+            "condition_number": None if self.fit is None else self.fit.condition_number,
+            "starts": [] if self.fit is None else self.fit.starts,
+            "warnings": self.warnings,
+        }
+
+
+# ------------------------------------------------------------------------------ preparation
+
+
+def uniform_period(time: np.ndarray, source: str) -> float:
+    """The sample period of a uniformly sampled log. [s]"""
+    if time.size < 3:
+        raise LogError(f"{source}: {time.size} samples are too few")
+    dt = np.diff(time)
+    period = float(np.median(dt))
+    worst = int(np.argmax(np.abs(dt - period)))
+    if abs(dt[worst] - period) > PERIOD_TOLERANCE * period:
+        raise LogError(
+            f"{source}: sample {worst + 1} comes {dt[worst]:.6g} s after the one before, the median period is "
+            f"{period:.6g} s (expected uniform sampling within {100 * PERIOD_TOLERANCE:g} %)"
+        )
+    return period
+
+
+def prepare_record(log, area: float, drive: str = "auto") -> DynamicRecord:
+    """Position and the force driving the piston, from a :class:`~lugretool.logs.BenchLog`.
+
+    ``drive``: ``auto`` (the force channel when the log has one, else the chamber pressures),
+    ``pneumatic`` (A (p1 - p2)) or ``force`` (the force channel).
+    """
+    if drive not in ("auto", "pneumatic", "force"):
+        raise UsageError(f"unknown drive {drive!r}; expected auto, pneumatic or force")
+    log.require("position", command="to identify the dynamic friction")
+    time = log.time_s
+    period = uniform_period(time, log.source)
+    use_force = drive == "force" or (drive == "auto" and "force" in log.columns)
+    if use_force:
+        log.require("force", command="with --drive force")
+        force = np.array(log["force"], float)
+        p1, p2 = force / area, np.zeros_like(force)
+        text = "force channel"
+    else:
+        if "pressure_1" not in log.columns or "pressure_2" not in log.columns:
+            raise LogError(
+                f"{log.source}: identify dynamic needs the force on the piston: the channels pressure_1 "
+                "and pressure_2, or a force channel (it has "
+                f"{', '.join(log.columns) or 'none'}); without them fit the whole plant with identify greybox"
+            )
+        p1, p2 = np.array(log["pressure_1"], float), np.array(log["pressure_2"], float)
+        force = area * (p1 - p2)
+        text = "A (p1 - p2)"
+    position = np.array(log["position"], float)
+    for name, values in (("position", position), ("drive force", force)):
+        if not np.all(np.isfinite(values)):
+            i = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise LogError(f"{log.source}: {name} at sample {i} is not a number (expected finite values)")
+    return DynamicRecord(log.source, period, time, position, p1, p2, force, text)
+
+
+def _lowpass(values: np.ndarray, cutoff: float, period: float) -> np.ndarray:
+    nyquist = 0.5 / period
+    if cutoff >= nyquist or values.size < 16:
+        return values.copy()
+    b, a = signal.butter(2, cutoff / nyquist)
+    return signal.filtfilt(b, a, values)
+
+
+def reversal_swing(force: np.ndarray) -> float:
+    """Largest swing of a force that rises then falls, or falls then rises. [N]
+
+    ``min(rise before, fall after)`` over every sample taken as the turning point.
+    """
+    if force.size < 3:
+        return 0.0
+    low_before = np.minimum.accumulate(force)
+    high_before = np.maximum.accumulate(force)
+    low_after = np.minimum.accumulate(force[::-1])[::-1]
+    high_after = np.maximum.accumulate(force[::-1])[::-1]
+    peak = np.minimum(force - low_before, force - low_after)
+    trough = np.minimum(high_before - force, high_after - force)
+    return float(max(peak.max(), trough.max()))
+
+
+def stick_segments(record: DynamicRecord, index: int, stribeck_velocity: float, static_friction: float):
+    """The stick segments of one record and whether each is pre-sliding content."""
+    period = record.period
+    speed = np.abs(np.gradient(_lowpass(record.position, SPEED_CUTOFF, period), period))
+    force = _lowpass(record.force, SPEED_CUTOFF, period)
+    moving = speed > SLIP_FRACTION * stribeck_velocity
+    flags = np.concatenate(([True], moving, [True])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(flags))
+    guard = int(round(0.05 / period))  # the slip detector's filter smears a stop over ~ 50 ms
+    burn = int(round(BURN_IN / period))
+    shortest = burn + int(round(MIN_SEGMENT / period))
+    out = []
+    for start, stop in zip(edges[0::2], edges[1::2], strict=True):
+        start, stop = int(start) + (guard if start > 0 else 0), int(stop) - (guard if stop < record.time.size else 0)
+        if stop - start < shortest:
+            continue
+        swing = reversal_swing(force[start + burn : stop])
+        out.append(StickSegment(index, start, stop, swing, swing >= MIN_SWING * static_friction))
+    return out
+
+
+def plant_with(setup: Setup, sigma0: float, sigma1: float) -> Setup:
+    """``setup`` with the bench friction's sigma0 [N/m] and sigma1 [N s/m] replaced."""
+    friction = dataclasses.replace(setup.plant.friction, sigma0=float(sigma0), sigma1=float(sigma1))
+    return setup.replace(plant=dataclasses.replace(setup.plant, friction=friction))
+
+
+def simulate_segment(plant_vec, record: DynamicRecord, segment: StickSegment) -> np.ndarray:
+    """Simulated (y, v, z) of a stick segment started at rest at the measured force. (3, n)"""
+    from lugretool.sim.mechanics import pressure_driven_motion
+
+    a, b = segment.start, segment.stop
+    out = np.empty((3, b - a))
+    z0 = record.force[a] / plant_vec.sigma0
+    state = np.array([record.position[a], 0.0, z0])
+    pressure_driven_motion(
+        plant_vec, record.period, SUBSTEPS, record.pressure_1[a:b], record.pressure_2[a:b], state, out
+    )
+    return out
+
+
+def segment_residuals(plant_vec, records: Sequence[DynamicRecord], segments: Sequence[StickSegment]) -> np.ndarray:
+    """Measured minus simulated displacement, each segment's mean removed, burn-in left out. [m]"""
+    parts = []
+    for seg in segments:
+        record = records[seg.log]
+        burn = int(round(BURN_IN / record.period))
+        y = simulate_segment(plant_vec, record, seg)[0]
+        e = record.position[seg.start : seg.stop][burn:] - y[burn:]
+        parts.append(e - e.mean())
+    return np.concatenate(parts) if parts else np.zeros(0)
+
+
+def fit_dynamic_friction(
+    records: Sequence[DynamicRecord], base: Setup, segments: Sequence[StickSegment]
+) -> tuple[LogFit | None, list[FittedParameter]]:
+    """Fit sigma0 and sigma1 on the pre-sliding ``segments``; the static map, mass and area of
+    ``base`` are kept. Returns the fit (None without content) and one entry per parameter."""
+    from lugretool.control import plant_vector
+
+    friction = base.plant.friction
+    priors = [friction.sigma0, friction.sigma1]
+    used = [s for s in segments if s.content]
+    if not used:
+        reason = (
+            f"the logs hold no pre-sliding content (no interval in which the piston sticks, speed below "
+            f"{SLIP_FRACTION:g} vs = {SLIP_FRACTION * friction.stribeck_velocity:.3g} m/s, while the force "
+            f"rises and falls by {MIN_SWING:g} Fs = {MIN_SWING * friction.static_friction:.3g} N)"
+        )
+        nan2 = (math.nan, math.nan)
+        return None, [
+            FittedParameter(n, p, UNITS[n], p, math.nan, math.nan, nan2, False, reason)
+            for n, p in zip(PARAMETERS, priors, strict=True)
+        ]
+    vector = plant_vector(base.plant)
+    parts = []
+    for seg in used:
+        record = records[seg.log]
+        burn = int(round(BURN_IN / record.period))
+        y = record.position[seg.start : seg.stop][burn:]
+        parts.append(y - y.mean())
+    data = np.concatenate(parts)
+    variance = float(np.mean(data**2))
+
+    def residual(values: np.ndarray) -> np.ndarray:
+        return segment_residuals(vector._replace(sigma0=values[0], sigma1=values[1]), records, used)
+
+    fit = fit_determined(residual, PARAMETERS, priors, [UNITS[n] for n in PARAMETERS], variance)
+    return fit, fit.parameters
+
+
+# ------------------------------------------------------------------------------ library entry
+
+
+def identify_dynamic(
+    paths: Sequence[str | Path],
+    mapping=None,
+    *,
+    out: str | Path | None = None,
+    report: str | Path | None = None,
+    plant_file: str | Path | None = None,
+    preset_name: str = "sobczyk2016",
+    drive: str = "auto",
+    keep_undetermined: bool = False,
+) -> DynamicIdentification:
+    """Identify sigma0 and sigma1 from pre-sliding logs and write a plant file (and a report).
+
+    Parameters
+    ----------
+    paths : list of paths
+        Bench logs (CSV/TSV/TXT, Parquet, MCAP) with position and the chamber pressures (or a
+        force channel), uniformly sampled.
+    mapping : optional
+        Channel mapping for :func:`lugretool.logs.read_log`.
+    out : path, optional
+        Plant file to write: the base with sigma0 and sigma1 replaced where determined.
+    report : path, optional
+        Directory for the report (HTML, Markdown, PNG, JSON); written even when the fit refuses.
+    plant_file : path, optional
+        Base plant (static map, mass, area and every value not identified); else the logs' own
+        parameters, else ``preset_name``.
+    drive : str
+        ``auto``, ``pneumatic`` or ``force``: see :func:`prepare_record`.
+    keep_undetermined : bool
+        Write the plant file even when a parameter is not determined (it keeps its prior).
+
+    Raises
+    ------
+    IdentificationError
+        When a parameter is not determined and ``keep_undetermined`` is False; the message names
+        each one, why, and what data would determine it. No plant file is written then.
+    """
+    from lugretool.identify.composition import choose_base, read_logs
+
+    paths = [str(p) for p in paths]
+    if not paths:
+        raise UsageError("give at least one log")
+    logs, notes = read_logs(paths, mapping)
+    base, base_text, more = choose_base(logs, plant_file, preset_name)
+    notes += more
+    area = base.plant.cylinder.area
+    records = [prepare_record(log, area, drive) for log in logs]
+    friction = base.plant.friction
+    segments = []
+    for i, record in enumerate(records):
+        segments += stick_segments(record, i, friction.stribeck_velocity, friction.static_friction)
+    fit, parameters = fit_dynamic_friction(records, base, segments)
+    values = {p.name: p.value for p in parameters}
+    setup = plant_with(base, values["sigma0"], values["sigma1"])
+    result = DynamicIdentification(paths, base_text, setup, base, records, segments, fit, parameters, notes)
+    undetermined = result.undetermined
+    if report is not None:
+        from lugretool.report.dynamicreport import write_dynamic_report
+
+        result.files += write_dynamic_report(result, Path(report))
+    if undetermined and not keep_undetermined:
+        raise IdentificationError(
+            "not determined: "
+            + "; ".join(f"{p.name}: {p.reason}; to determine it, {REMEDY[p.name]}" for p in undetermined)
+            + " (--keep-undetermined writes the plant file with the priors kept)"
+        )
+    if undetermined:
+        result.warnings.append(
+            "not determined, prior kept: " + ", ".join(f"{p.name} = {p.value:.6g} {p.unit}" for p in undetermined)
+        )
+    if out is not None:
+        result.files.append(_write_plant(result, Path(out), plant_file))
+    return result
+
+
+def _write_plant(result: DynamicIdentification, out: Path, plant_file) -> Path:
+    from lugretool.identify.composition import write_plant
+
+    names = ", ".join(Path(s).name for s in result.sources)
+    changed = {}
+    for p in result.parameters:
+        key = f"friction.{p.name}"
+        if p.identified:
+            changed[key] = f"identified, dynamic, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
+        else:
+            changed[key] = f"not determined by {names}: kept from the base"
+    ided = [p.name for p in result.parameters if p.identified]
+    kept = [p.name for p in result.parameters if not p.identified]
+    lines = [f"Plant identified by lugretool identify dynamic from {names}."]
+    lines.append(f"Identified: {', '.join('friction.' + n for n in ided) or 'none'}.")
+    if kept:
+        lines.append(f"Not determined by the data (prior kept): {', '.join('friction.' + n for n in kept)}.")
+    lines.append(f"Base (every other value): {result.base}.")
+    return write_plant(result.setup, out, plant_file, changed, "\n".join(lines))

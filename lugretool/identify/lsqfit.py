@@ -1,0 +1,246 @@
+"""Bounded, multi-start nonlinear least squares in log-parameters, with Jacobian intervals.
+
+Shared by ``identify dynamic`` and ``identify greybox``: the parameters are positive and fitted
+as their logarithms (so that a bound of a factor 1000 either side of the prior is a box), from
+several starting points; the best optimum gives the covariance s^2 (J^T J)^-1, s^2 the residual
+variance, and each parameter a 95 % interval value +- t s_theta (first-order, in the
+parameter's own unit). :func:`lugretool.identify.determinacy.undetermined_reason` then decides
+which values are determined. Every residual evaluation is kept as the optimizer trace.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from lugretool.errors import IdentificationError
+from lugretool.identify.determinacy import undetermined_reason
+
+#: the fit may move a parameter this factor either side of its prior
+BOUND_FACTOR = 1e3
+#: starting points: the prior, and the prior scaled by these factors (alternating signs of the
+#: exponent over the parameters, so that each start moves every parameter)
+START_FACTORS = (1.0, 3.0, 1.0 / 3.0)
+
+
+@dataclass(frozen=True)
+class FittedParameter:
+    """One fitted parameter, with its interval and whether the data determine it."""
+
+    name: str
+    value: float  #: the fitted value, or the prior when not determined
+    unit: str
+    prior: float
+    fitted: float  #: what the optimizer found (reported even when not determined)
+    std_error: float
+    ci95: tuple[float, float]
+    identified: bool
+    reason: str = ""  #: why it is not determined ("" when identified)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "value": self.value,
+            "unit": self.unit,
+            "prior": self.prior,
+            "fitted": self.fitted,
+            "std_error": self.std_error,
+            "ci95": list(self.ci95),
+            "identified": self.identified,
+            "reason": self.reason,
+        }
+
+
+@dataclass
+class LogFit:
+    """Result of :func:`fit_log_parameters`."""
+
+    parameters: list[FittedParameter]
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    cost: float
+    rms_residual: float
+    condition_number: float
+    r_squared: float
+    #: one row per residual evaluation: start, evaluation, cost, then the parameter values
+    trace: np.ndarray
+    starts: list[dict] = field(default_factory=list)
+
+    def by_name(self, name: str) -> FittedParameter:
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+def scaled_condition(jacobian: np.ndarray) -> float:
+    """Condition number of a Jacobian in log-parameters (columns already scaled). [-]"""
+    if jacobian.size == 0 or not np.all(np.isfinite(jacobian)):
+        return math.nan
+    s = np.linalg.svd(jacobian, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+def fit_log_parameters(
+    residual: Callable[[np.ndarray], np.ndarray],
+    names: Sequence[str],
+    priors: Sequence[float],
+    units: Sequence[str],
+    data_variance: float,
+    *,
+    starts: Sequence[Sequence[float]] | None = None,
+    max_nfev: int = 60,
+) -> LogFit:
+    """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
+
+    Parameters
+    ----------
+    residual : callable
+        Maps the parameter values (n,) [their units] to the residual vector.
+    names, priors, units : sequences
+        Parameter names, prior values (> 0) and units.
+    data_variance : float
+        Variance of the fitted data around their own means, for R^2. [residual unit^2]
+    starts : sequence of value vectors, optional
+        Starting points (default: the prior and the prior moved by :data:`START_FACTORS`).
+    max_nfev : int
+        Largest number of residual evaluations per start (finite differences excluded).
+
+    Raises
+    ------
+    IdentificationError
+        If a prior is not a positive number or no start yields finite residuals.
+    """
+    prior = np.asarray(priors, float)
+    if np.any(~np.isfinite(prior)) or np.any(prior <= 0):
+        bad = int(np.flatnonzero(~(np.isfinite(prior) & (prior > 0)))[0])
+        raise IdentificationError(f"{names[bad]} {prior[bad]!r} must be a positive number to be fitted (log scale)")
+    k = prior.size
+    lower, upper = np.log(prior / BOUND_FACTOR), np.log(prior * BOUND_FACTOR)
+    if starts is None:
+        signs = np.where(np.arange(k) % 2 == 0, 1.0, -1.0)
+        starts = [prior * f ** (signs if f != 1.0 else 1.0) for f in START_FACTORS]
+    rows: list[list[float]] = []
+    current = [0]
+
+    def wrapped(theta: np.ndarray) -> np.ndarray:
+        values = np.exp(theta)
+        r = np.asarray(residual(values), float)
+        cost = float(0.5 * np.dot(r, r)) if np.all(np.isfinite(r)) else math.inf
+        rows.append([current[0], len(rows), cost, *values])
+        if not np.isfinite(cost):
+            return np.full(r.size, 1e10)  # keeps the optimizer away without a NaN
+        return r
+
+    best = None
+    summaries = []
+    for i, start in enumerate(starts):
+        current[0] = i
+        x0 = np.clip(np.log(np.asarray(start, float)), lower + 1e-9, upper - 1e-9)
+        try:
+            sol = optimize.least_squares(
+                wrapped, x0, bounds=(lower, upper), x_scale=1.0, diff_step=1e-4, max_nfev=max_nfev
+            )
+        except ValueError as err:
+            summaries.append({"start": i, "message": str(err), "cost": math.inf})
+            continue
+        summaries.append(
+            {
+                "start": i,
+                "from": [float(v) for v in np.exp(x0)],
+                "to": [float(v) for v in np.exp(sol.x)],
+                "cost": float(sol.cost),
+                "nfev": int(sol.nfev),
+                "message": str(sol.message),
+            }
+        )
+        if np.isfinite(sol.cost) and (best is None or sol.cost < best.cost):
+            best = sol
+    if best is None or not np.all(np.isfinite(best.fun)) or best.cost >= 1e19:
+        raise IdentificationError("no starting point gave a finite fit (the simulation failed everywhere)")
+    residuals = np.asarray(best.fun, float)
+    jac = np.asarray(best.jac, float)
+    n = residuals.size
+    dof = max(n - k, 0)
+    s2 = float(residuals @ residuals / dof) if dof > 0 else math.nan
+    condition = scaled_condition(jac)
+    try:
+        cov = s2 * np.linalg.inv(jac.T @ jac)
+        std_log = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
+    except np.linalg.LinAlgError:
+        std_log = np.full(k, np.nan)
+    t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
+    r_squared = 1.0 - float(residuals @ residuals) / (n * data_variance) if data_variance > 0 else math.nan
+    values = np.exp(best.x)
+    params = []
+    for j in range(k):
+        std = float(values[j] * std_log[j])  # first order: d value = value d log(value)
+        ci = (float(values[j] - t * std), float(values[j] + t * std))
+        reason = undetermined_reason(float(values[j]), ci, condition_number=condition, r_squared=r_squared)
+        params.append(
+            FittedParameter(
+                names[j],
+                float(values[j]) if reason is None else float(prior[j]),
+                units[j],
+                float(prior[j]),
+                float(values[j]),
+                std,
+                ci,
+                reason is None,
+                reason or "",
+            )
+        )
+    return LogFit(
+        params,
+        residuals,
+        jac,
+        float(best.cost),
+        float(np.sqrt(np.mean(residuals**2))) if n else math.nan,
+        condition,
+        r_squared,
+        np.asarray(rows, float).reshape(-1, 3 + k),
+        summaries,
+    )
+
+
+def fit_determined(
+    residual: Callable[[np.ndarray], np.ndarray],
+    names: Sequence[str],
+    priors: Sequence[float],
+    units: Sequence[str],
+    data_variance: float,
+    **options,
+) -> LogFit:
+    """:func:`fit_log_parameters`, then refit without the parameters found undetermined.
+
+    An undetermined parameter is held at its prior and the others are fitted again (their
+    intervals must not rest on a value the data do not give), until every parameter still
+    free is determined or none is left. ``residual`` always takes all the values.
+    """
+    prior = np.asarray(priors, float)
+    free = list(range(prior.size))
+    held: dict[int, FittedParameter] = {}
+    while True:
+
+        def partial(values: np.ndarray, free=tuple(free)) -> np.ndarray:
+            full = prior.copy()
+            full[list(free)] = values
+            return residual(full)
+
+        fit = fit_log_parameters(
+            partial, [names[i] for i in free], prior[free], [units[i] for i in free], data_variance, **options
+        )
+        undetermined = [i for i, p in zip(free, fit.parameters, strict=True) if not p.identified]
+        if not undetermined or len(undetermined) == len(free):
+            break
+        for i, p in zip(free, fit.parameters, strict=True):
+            if not p.identified:
+                held[i] = p
+        free = [i for i in free if i not in held]
+    by_index = dict(zip(free, fit.parameters, strict=True)) | held
+    fit.parameters = [by_index[i] for i in range(prior.size)]
+    return fit
