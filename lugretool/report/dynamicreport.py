@@ -143,3 +143,66 @@ def write_dynamic_report(result, directory: Path) -> list[Path]:
     files += page.write(directory, "dynamic")
     files.append(atomic_write_text(directory / "dynamic.json", _json(result.to_dict())))
     return files
+
+
+def write_greybox_report(result, directory: Path) -> list[Path]:
+    """Report of :func:`lugretool.identify.greybox.identify_greybox` under ``directory``."""
+    from lugretool.sim.run import simulate
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    plt = _pyplot()
+    page = Page("Grey-box fit of recorded runs")
+    page.text(f"Logs: {', '.join(Path(s).name for s in result.sources)}. Base: {result.base}.")
+    page.text(
+        "Each run is simulated again, noise-free, with its reference, controller and schedule; residuals are "
+        "weighted by each channel's noise level ("
+        + "; ".join(", ".join(f"{k} {v:.3g}" for k, v in r.scales.items()) for r in result.runs)
+        + ")."
+    )
+    page.heading("Parameters")
+    parameter_table(page, result.parameters)
+    page.text(
+        f"rms weighted residual {result.fit.rms_residual:.4g}, R^2 {result.fit.r_squared:.6f}, condition number "
+        f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum, first order in each value."
+    )
+    for note in result.warnings:
+        page.text(f"Note: {note}")
+    files: list[Path] = []
+    for i, run in enumerate(result.runs):
+        fitted = simulate(
+            run.setup.replace(plant=result.setup.plant), run.scenario, noise=False, initial_state=run.initial_state
+        )
+        prior = simulate(
+            run.setup.replace(plant=result.prior.plant), run.scenario, noise=False, initial_state=run.initial_state
+        )
+        names = list(run.measured)
+        fig, axes = plt.subplots(2 * len(names), 1, figsize=(10, 2.2 * 2 * len(names)), sharex=True)
+        t = run.scenario.times
+        for j, name in enumerate(names):
+            scale = 1e3 if name == "position" else 1e-5
+            unit = "mm" if name == "position" else "bar"
+            ax = axes[2 * j]
+            ax.plot(t, scale * run.measured[name], "k", lw=0.5, label="measured")
+            ax.plot(t, scale * fitted["true_" + name], "C1", lw=0.8, label="fitted")
+            ax.plot(t, scale * prior["true_" + name], "C0--", lw=0.6, label="prior")
+            ax.set_ylabel(f"{name} [{unit}]")
+            ax.legend(fontsize=7)
+            axes[2 * j + 1].plot(t, scale * (run.measured[name] - fitted["true_" + name]), "C3", lw=0.4)
+            axes[2 * j + 1].set_ylabel(f"residual [{unit}]")
+        axes[-1].set_xlabel("time [s]")
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        image = save_figure(fig, directory / f"greybox_run_{i}.png")
+        files.append(image)
+        page.heading(f"{Path(run.source).name}: measured, fitted and prior; residuals")
+        page.image(image, f"{Path(run.source).name}: recorded channels against the re-simulation")
+    if result.fit.trace.size:
+        image = optimizer_trace(result.fit, result.names, directory / "greybox_trace.png")
+        files.append(image)
+        page.heading("Optimizer trace")
+        page.image(image, "cost and parameters at each residual evaluation")
+    files += page.write(directory, "greybox")
+    files.append(atomic_write_text(directory / "greybox.json", _json(result.to_dict())))
+    return files

@@ -78,7 +78,13 @@ def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
 
 
 def simulate(
-    setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True, progress: Callable[[float], None] | None = None
+    setup: Setup,
+    scenario: Scenario,
+    seed: int = 0,
+    noise: bool = True,
+    progress: Callable[[float], None] | None = None,
+    initial_state: np.ndarray | None = None,
+    sensor_noise: np.ndarray | None = None,
 ) -> SimulationResult:
     """Run ``scenario`` on the simulated bench of ``setup``.
 
@@ -94,6 +100,12 @@ def simulate(
         False gives ideal sensors (no noise, no quantization).
     progress : callable, optional
         Called with the simulated time [s] reached after each chunk.
+    initial_state : array (5,), optional
+        Plant state (y [m], v [m/s], p1 [Pa], p2 [Pa], z [m]) at the first sample (default: at
+        rest at the scenario's initial position with both chambers at mid pressure).
+    sensor_noise : array (n, 3), optional
+        Noise added to the sensed position [m], pressure_1 and pressure_2 [Pa] at each sample,
+        instead of drawn noise (no quantization); e.g. the noise of a recording.
 
     Raises
     ------
@@ -109,9 +121,15 @@ def simulate(
     n = times.size
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal((n, 3)) if noise else np.zeros((n, 3))
+    if sensor_noise is not None:
+        draws = np.ascontiguousarray(sensor_noise, dtype=float).reshape(n, 3)
+        pos_noise, resolution, p_noise = 1.0, 0.0, 1.0
     modes = np.full(n, -1, dtype=np.int64)
     out = np.empty((N_COLUMNS, n))  # one contiguous row per signal: no copies afterwards
-    plant_state = initial_plant_state(setup, scenario.initial_position)
+    if initial_state is None:
+        plant_state = initial_plant_state(setup, scenario.initial_position)
+    else:
+        plant_state = np.array(initial_state, dtype=float).reshape(5)
     observer_state = initial_observer_state(setup.controller)
     filter_state = np.zeros(STATE_SIZE)
     loop_state = np.zeros(1)
