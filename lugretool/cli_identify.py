@@ -226,3 +226,44 @@ def dynamic(
         keep_undetermined=keep_undetermined,
     )
     _print(result)
+
+
+@identify_app.command("greybox")
+@reports_errors
+def greybox(
+    logs: _Logs,
+    out: _Out,
+    fit: Annotated[
+        str,
+        typer.Option(help="plant parameters to fit, by TOML name, comma separated, e.g. sigma0,valve.fill_1.max_flow"),
+    ],
+    mapping: _Map = None,
+    units: _Unit = None,
+    mapping_file: _MappingFile = None,
+    plant: Annotated[
+        Path | None,
+        typer.Option(help="base plant file (start values, everything not fitted); else the logs' parameters"),
+    ] = None,
+    controller: Annotated[
+        Path | None, typer.Option(help="controller parameter file that ran the logs (default: the logs' own)")
+    ] = None,
+    preset: _Preset = "sobczyk2016",
+    keep_undetermined: _KeepUndetermined = False,
+    report: _Report = None,
+) -> None:
+    """Fit plant parameters to recorded runs by re-simulating them with their reference,
+    controller and schedule; exit 1 when the data do not determine a parameter."""
+    from lugretool.identify.greybox import identify_greybox
+
+    result = identify_greybox(
+        logs,
+        [name for name in fit.split(",") if name.strip()],
+        _mapping(mapping_file, mapping, units),
+        out=out,
+        report=report,
+        plant_file=plant,
+        controller_file=controller,
+        preset_name=preset,
+        keep_undetermined=keep_undetermined,
+    )
+    _print(result)
