@@ -360,10 +360,10 @@ def identify_dynamic(
     """
     from lugretool.identify.composition import choose_base, read_logs
 
-    paths = [str(p) for p in paths]
-    if not paths:
+    names_in = [str(p) for p in paths]
+    if not names_in:
         raise UsageError("give at least one log")
-    logs, notes = read_logs(paths, mapping)
+    logs, notes = read_logs(names_in, mapping)
     base, base_text, more = choose_base(logs, plant_file, preset_name)
     notes += more
     area = base.plant.cylinder.area
@@ -375,7 +375,7 @@ def identify_dynamic(
     fit, parameters = fit_dynamic_friction(records, base, segments)
     values = {p.name: p.value for p in parameters}
     setup = plant_with(base, values["sigma0"], values["sigma1"])
-    result = DynamicIdentification(paths, base_text, setup, base, records, segments, fit, parameters, notes)
+    result = DynamicIdentification(names_in, base_text, setup, base, records, segments, fit, parameters, notes)
     undetermined = result.undetermined
     if report is not None:
         from lugretool.report.dynamicreport import write_dynamic_report

@@ -27,6 +27,7 @@ import numpy as np
 from lugretool.errors import IdentificationError, LogError, LugretoolError, UsageError
 from lugretool.identify.lsqfit import FittedParameter, LogFit, fit_determined
 from lugretool.params import PLANT_GROUPS, Setup, flatten, setup_from_dict, setup_to_dict
+from lugretool.sim.scenarios import Scenario
 
 #: channels compared with the re-simulation, with the simulation's own names
 CHANNELS = ("position", "pressure_1", "pressure_2")
@@ -44,7 +45,7 @@ class GreyboxRun:
 
     source: str
     setup: Setup  #: controller and simulation of the log, plant of the base
-    scenario: object
+    scenario: Scenario
     initial_state: np.ndarray
     measured: dict[str, np.ndarray]
     scales: dict[str, float]
@@ -106,7 +107,7 @@ def resolve_names(setup: Setup, names: Sequence[str]) -> list[tuple[str, str]]:
         If a name is unknown, ambiguous, not a number, or given twice.
     """
     rows = {key: (value, unit) for key, value, unit in flatten(setup, PLANT_GROUPS)}
-    out = []
+    out: list[tuple[str, str]] = []
     for raw in names:
         name = raw.strip()
         if name in rows:
@@ -128,7 +129,7 @@ def resolve_names(setup: Setup, names: Sequence[str]) -> list[tuple[str, str]]:
     return out
 
 
-def with_values(setup: Setup, keys: Sequence[str], values: Sequence[float]) -> Setup:
+def with_values(setup: Setup, keys: Sequence[str], values: Sequence[float] | np.ndarray) -> Setup:
     """``setup`` with the plant parameters ``keys`` set to ``values`` (validated)."""
     data = setup_to_dict(setup, PLANT_GROUPS)
     for key, value in zip(keys, values, strict=True):
@@ -182,7 +183,6 @@ def prepare_run(log, base: Setup, controller_file=None) -> GreyboxRun:
     """The setup, scenario and initial state that re-simulate ``log`` on the ``base`` plant."""
     from lugretool.identify.dynamic import uniform_period
     from lugretool.params import load_setup
-    from lugretool.sim.scenarios import Scenario
 
     carried = {k: v for k, v in (log.parameters or {}).items() if k in ("controller", "simulation")}
     setup = setup_from_dict(carried, base, f"{log.source} parameters") if carried else base
@@ -290,10 +290,10 @@ def identify_greybox(
     """
     from lugretool.identify.composition import choose_base, read_logs
 
-    paths = [str(p) for p in paths]
-    if not paths:
+    names_in = [str(p) for p in paths]
+    if not names_in:
         raise UsageError("give at least one log")
-    logs, notes = read_logs(paths, mapping)
+    logs, notes = read_logs(names_in, mapping)
     base, base_text, more = choose_base(logs, plant_file, preset_name)
     notes += more
     resolved = resolve_names(base, list(fit))
@@ -315,7 +315,9 @@ def identify_greybox(
     result_fit = fit_determined(residual, keys, priors, units, float(np.mean(centred**2)), starts=[priors])
     values = [p.value for p in result_fit.parameters]
     setup = with_values(base, keys, values)
-    result = GreyboxIdentification(paths, base_text, keys, setup, base, runs, result_fit, result_fit.parameters, notes)
+    result = GreyboxIdentification(
+        names_in, base_text, keys, setup, base, runs, result_fit, result_fit.parameters, notes
+    )
     if report is not None:
         from lugretool.report.dynamicreport import write_greybox_report
 
@@ -338,7 +340,7 @@ def identify_greybox(
     if out is not None:
         from lugretool.identify.composition import write_plant
 
-        names = ", ".join(Path(s).name for s in paths)
+        names = ", ".join(Path(s).name for s in names_in)
         changed = {
             p.name: (
                 f"identified, greybox, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"

@@ -88,11 +88,11 @@ def scaled_condition(jacobian: np.ndarray) -> float:
 def fit_log_parameters(
     residual: Callable[[np.ndarray], np.ndarray],
     names: Sequence[str],
-    priors: Sequence[float],
+    priors: Sequence[float] | np.ndarray,
     units: Sequence[str],
     data_variance: float,
     *,
-    starts: Sequence[Sequence[float]] | None = None,
+    starts: Sequence[Sequence[float] | np.ndarray] | None = None,
     max_nfev: int = 60,
 ) -> LogFit:
     """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
@@ -123,7 +123,7 @@ def fit_log_parameters(
     lower, upper = np.log(prior / BOUND_FACTOR), np.log(prior * BOUND_FACTOR)
     if starts is None:
         signs = np.where(np.arange(k) % 2 == 0, 1.0, -1.0)
-        starts = [prior * f ** (signs if f != 1.0 else 1.0) for f in START_FACTORS]
+        starts = [prior * np.asarray(f) ** (signs if f != 1.0 else 1.0) for f in START_FACTORS]
     rows: list[list[float]] = []
     current = [0]
 
