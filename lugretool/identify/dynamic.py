@@ -54,6 +54,8 @@ MIN_SWING = 0.2
 SPEED_CUTOFF = 10.0
 #: RK4 steps of the simulated piston per sample period
 SUBSTEPS = 2
+#: synthetic draws of the drive's noise that propagate it into the intervals
+INPUT_NOISE_DRAWS = 32
 #: a sample period may differ from the median one by this fraction
 PERIOD_TOLERANCE = 0.01
 
@@ -95,8 +97,9 @@ class DynamicRecord:
     position: np.ndarray
     pressure_1: np.ndarray  #: or the force channel divided by the area, with pressure_2 = 0
     pressure_2: np.ndarray
-    force: np.ndarray
+    force: np.ndarray  #: area (pressure_1 - pressure_2) [N]
     drive: str
+    area: float  #: piston area [m^2]
 
 
 @dataclass
@@ -199,7 +202,7 @@ def prepare_record(log, area: float, drive: str = "auto") -> DynamicRecord:
         if not np.all(np.isfinite(values)):
             i = int(np.flatnonzero(~np.isfinite(values))[0])
             raise LogError(f"{log.source}: {name} at sample {i} is not a number (expected finite values)")
-    return DynamicRecord(log.source, period, time, position, p1, p2, force, text)
+    return DynamicRecord(log.source, period, time, position, p1, p2, force, text, area)
 
 
 def _lowpass(values: np.ndarray, cutoff: float, period: float) -> np.ndarray:
@@ -313,8 +316,45 @@ def fit_dynamic_friction(
     def residual(values: np.ndarray) -> np.ndarray:
         return segment_residuals(vector._replace(sigma0=values[0], sigma1=values[1]), records, used)
 
-    fit = fit_determined(residual, PARAMETERS, priors, [UNITS[n] for n in PARAMETERS], variance)
+    def extra(values: np.ndarray, jac: np.ndarray, free: list[int]) -> np.ndarray:
+        return input_noise_covariance(vector._replace(sigma0=values[0], sigma1=values[1]), records, used, jac)
+
+    fit = fit_determined(residual, PARAMETERS, priors, [UNITS[n] for n in PARAMETERS], variance, extra=extra)
     return fit, fit.parameters
+
+
+def noise_level(values: np.ndarray) -> float:
+    """White measurement noise of a smooth signal: 1.4826 MAD of its second differences / sqrt(6)."""
+    d2 = np.diff(values, 2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0)) if d2.size else 0.0
+
+
+def input_noise_covariance(
+    plant_vec, records: Sequence[DynamicRecord], segments: Sequence[StickSegment], jacobian: np.ndarray
+) -> np.ndarray:
+    """Covariance of the log-parameters due to the noise of the measured drive. (k, k)
+
+    The simulated displacement is driven by a measured, hence noisy, force, and s^2 (J^T J)^-1
+    counts only the position noise. Each of :data:`INPUT_NOISE_DRAWS` draws adds white noise of
+    the drive's own level (:func:`noise_level` of each pressure) and moves the optimum by the
+    Gauss-Newton step -(J^T J)^-1 J^T (r_draw - r); the mean outer product of those steps is
+    the covariance the measured noise gives the estimate.
+    """
+    rng = np.random.default_rng(0)
+    base = segment_residuals(plant_vec, records, segments)
+    solve = np.linalg.pinv(jacobian)
+    levels = [(noise_level(r.pressure_1), noise_level(r.pressure_2)) for r in records]
+    steps = []
+    for _ in range(INPUT_NOISE_DRAWS):
+        noisy = []
+        for record, (n1, n2) in zip(records, levels, strict=True):
+            p1 = record.pressure_1 + n1 * rng.standard_normal(record.pressure_1.size)
+            p2 = record.pressure_2 + (n2 * rng.standard_normal(record.pressure_2.size) if n2 > 0 else 0.0)
+            force = record.area * (p1 - p2)
+            noisy.append(dataclasses.replace(record, pressure_1=p1, pressure_2=p2, force=force))
+        steps.append(-solve @ (segment_residuals(plant_vec, noisy, segments) - base))
+    d = np.asarray(steps)
+    return d.T @ d / d.shape[0]
 
 
 # ------------------------------------------------------------------------------ library entry

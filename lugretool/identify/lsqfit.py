@@ -94,6 +94,7 @@ def fit_log_parameters(
     *,
     starts: Sequence[Sequence[float] | np.ndarray] | None = None,
     max_nfev: int = 60,
+    extra_covariance: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> LogFit:
     """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
 
@@ -109,6 +110,10 @@ def fit_log_parameters(
         Starting points (default: the prior and the prior moved by :data:`START_FACTORS`).
     max_nfev : int
         Largest number of residual evaluations per start (finite differences excluded).
+    extra_covariance : callable, optional
+        ``f(values, jacobian)`` -> a (k, k) covariance of the log-parameters added to
+        s^2 (J^T J)^-1: what the residual variance does not see, e.g. the noise of a measured
+        input propagated through the fit.
 
     Raises
     ------
@@ -170,6 +175,8 @@ def fit_log_parameters(
     condition = scaled_condition(jac)
     try:
         cov = s2 * np.linalg.inv(jac.T @ jac)
+        if extra_covariance is not None:
+            cov = cov + extra_covariance(np.exp(best.x), jac)
         std_log = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
     except np.linalg.LinAlgError:
         std_log = np.full(k, np.nan)
@@ -213,9 +220,13 @@ def fit_determined(
     priors: Sequence[float],
     units: Sequence[str],
     data_variance: float,
+    extra: Callable[[np.ndarray, np.ndarray, list[int]], np.ndarray] | None = None,
     **options,
 ) -> LogFit:
     """:func:`fit_log_parameters`, then refit without the parameters found undetermined.
+
+    ``extra(all_values, jacobian, free_indices)``, when given, is the extra covariance of the
+    free log-parameters (see ``extra_covariance``).
 
     An undetermined parameter is held at its prior and the others are fitted again (their
     intervals must not rest on a value the data do not give), until every parameter still
@@ -231,8 +242,17 @@ def fit_determined(
             full[list(free)] = values
             return residual(full)
 
+        more = dict(options)
+        if extra is not None:
+
+            def extra_free(values: np.ndarray, jac: np.ndarray, free=tuple(free)) -> np.ndarray:
+                full = prior.copy()
+                full[list(free)] = values
+                return extra(full, jac, list(free))
+
+            more["extra_covariance"] = extra_free
         fit = fit_log_parameters(
-            partial, [names[i] for i in free], prior[free], [units[i] for i in free], data_variance, **options
+            partial, [names[i] for i in free], prior[free], [units[i] for i in free], data_variance, **more
         )
         undetermined = [i for i, p in zip(free, fit.parameters, strict=True) if not p.identified]
         if not undetermined or len(undetermined) == len(free):
