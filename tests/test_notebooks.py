@@ -12,7 +12,12 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.i
 
 
 def test_there_are_three_notebooks():
-    assert [p.name for p in NOTEBOOKS] == ["01_identify.ipynb", "02_replay.ipynb", "03_simulate.ipynb"]
+    assert [p.name for p in NOTEBOOKS] == [
+        "01_identify.ipynb",
+        "02_replay.ipynb",
+        "03_simulate.ipynb",
+        "05_dynamic.ipynb",
+    ]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
