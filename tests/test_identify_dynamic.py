@@ -282,3 +282,22 @@ def test_cli_greybox_smoke(tmp_path):
     )
     assert res.exit_code == 2
     assert "ambiguous" in res.output
+
+
+def test_fit_holds_an_undetermined_parameter_and_refits_the_rest():
+    from lugretool.identify.lsqfit import fit_determined
+
+    rng = np.random.default_rng(3)
+    x = np.linspace(1.0, 2.0, 400)
+    data = 2.5 * x + 0.01 * rng.standard_normal(x.size)
+
+    def residual(values):  # the second parameter does not enter the model at all
+        return values[0] * x - data
+
+    fit = fit_determined(residual, ["a", "b"], [2.0, 7.0], ["-", "-"], float(np.var(data)), starts=[[2.2, 5.0]])
+    a, b = fit.parameters
+    assert not b.identified and b.value == 7.0 and "NaN" in b.reason
+    # a alone: linear least squares, slope within its interval (0.01 noise over 400 samples)
+    assert a.identified
+    assert a.ci95[0] <= 2.5 <= a.ci95[1]
+    assert a.value == pytest.approx(np.dot(x, data) / np.dot(x, x), rel=1e-6)

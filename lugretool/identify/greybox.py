@@ -312,7 +312,9 @@ def identify_greybox(
             return np.full(sum(sizes), np.inf)
 
     centred = np.concatenate([(v - v.mean()) / r.scales[name] for r in runs for name, v in r.measured.items()])
-    result_fit = fit_determined(residual, keys, priors, units, float(np.mean(centred**2)), starts=[priors])
+    result_fit = fit_determined(
+        residual, keys, priors, units, float(np.mean(centred**2)), starts=[priors], correlated=True
+    )
     values = [p.value for p in result_fit.parameters]
     setup = with_values(base, keys, values)
     result = GreyboxIdentification(

@@ -3,9 +3,11 @@
 Shared by ``identify dynamic`` and ``identify greybox``: the parameters are positive and fitted
 as their logarithms (so that a bound of a factor 1000 either side of the prior is a box), from
 several starting points; the best optimum gives the covariance s^2 (J^T J)^-1, s^2 the residual
-variance, and each parameter a 95 % interval value +- t s_theta (first-order, in the
-parameter's own unit). :func:`lugretool.identify.determinacy.undetermined_reason` then decides
-which values are determined. Every residual evaluation is kept as the optimizer trace.
+variance (optionally scaled by the residuals' integrated autocorrelation time: a re-simulation
+that drifts from the record has fewer independent residuals than samples), and each parameter
+a 95 % interval value +- t s_theta (first-order, in the parameter's own unit).
+:func:`lugretool.identify.determinacy.undetermined_reason` then decides which values are
+determined. Every residual evaluation is kept as the optimizer trace.
 """
 
 from __future__ import annotations
@@ -77,6 +79,26 @@ class LogFit:
         raise KeyError(name)
 
 
+def autocorrelation_time(residuals: np.ndarray, max_lag: int = 5000) -> float:
+    """Integrated autocorrelation time 1 + 2 sum(rho_k) of a residual sequence. [samples]
+
+    The sum runs over the lags before the first non-positive autocorrelation (the initial
+    positive sequence); white residuals give 1. Correlated residuals carry fewer independent
+    samples than their count, and s^2 (J^T J)^-1 must be scaled by this factor.
+    """
+    r = np.asarray(residuals, float) - np.mean(residuals)
+    n = r.size
+    if n < 4 or not np.any(r):
+        return 1.0
+    size = 1 << int(2 * n - 1).bit_length()
+    spectrum = np.fft.rfft(r, size)
+    acf = np.fft.irfft(spectrum * np.conj(spectrum), size)[: min(n, max_lag + 1)]
+    rho = acf / acf[0]
+    stop = np.flatnonzero(rho[1:] <= 0.0)
+    last = int(stop[0]) if stop.size else rho.size - 1
+    return float(max(1.0, 1.0 + 2.0 * np.sum(rho[1 : last + 1])))
+
+
 def scaled_condition(jacobian: np.ndarray) -> float:
     """Condition number of a Jacobian in log-parameters (columns already scaled). [-]"""
     if jacobian.size == 0 or not np.all(np.isfinite(jacobian)):
@@ -95,6 +117,7 @@ def fit_log_parameters(
     starts: Sequence[Sequence[float] | np.ndarray] | None = None,
     max_nfev: int = 60,
     extra_covariance: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    correlated: bool = False,
 ) -> LogFit:
     """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
 
@@ -114,6 +137,9 @@ def fit_log_parameters(
         ``f(values, jacobian)`` -> a (k, k) covariance of the log-parameters added to
         s^2 (J^T J)^-1: what the residual variance does not see, e.g. the noise of a measured
         input propagated through the fit.
+    correlated : bool
+        Scale s^2 by :func:`autocorrelation_time` of the residuals (for residuals that are not
+        white by construction, e.g. a closed-loop re-simulation against a record).
 
     Raises
     ------
@@ -172,14 +198,23 @@ def fit_log_parameters(
     n = residuals.size
     dof = max(n - k, 0)
     s2 = float(residuals @ residuals / dof) if dof > 0 else math.nan
-    condition = scaled_condition(jac)
-    try:
-        cov = s2 * np.linalg.inv(jac.T @ jac)
-        if extra_covariance is not None:
-            cov = cov + extra_covariance(np.exp(best.x), jac)
-        std_log = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
-    except np.linalg.LinAlgError:
-        std_log = np.full(k, np.nan)
+    # a parameter the residuals do not depend on has a zero column: NaN for it, the rest from
+    # the other columns (otherwise one dead column would make every interval NaN)
+    norms = np.linalg.norm(jac, axis=0) if jac.size else np.zeros(k)
+    active = np.flatnonzero(norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300))
+    std_log = np.full(k, np.nan)
+    condition = scaled_condition(jac[:, active]) if active.size else math.nan
+    if active.size:
+        try:
+            inflation = autocorrelation_time(residuals) if correlated else 1.0
+            part = jac[:, active]
+            cov = s2 * inflation * np.linalg.inv(part.T @ part)
+            if extra_covariance is not None and active.size == k:
+                cov = cov + extra_covariance(np.exp(best.x), jac)
+            diag = np.diag(cov)
+            std_log[active] = np.sqrt(np.where(diag >= 0, diag, np.nan))
+        except np.linalg.LinAlgError:
+            pass
     t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
     r_squared = 1.0 - float(residuals @ residuals) / (n * data_variance) if data_variance > 0 else math.nan
     values = np.exp(best.x)
@@ -243,6 +278,8 @@ def fit_determined(
             return residual(full)
 
         more = dict(options)
+        if options.get("starts") is not None:
+            more["starts"] = [np.asarray(start, float)[free] for start in options["starts"]]
         if extra is not None:
 
             def extra_free(values: np.ndarray, jac: np.ndarray, free=tuple(free)) -> np.ndarray:
