@@ -29,7 +29,9 @@ params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help
 app.add_typer(params_app, name="params")
 app.add_typer(logs_app, name="logs", help="Inspect, convert and recover bench logs.")
 app.add_typer(
-    identify_app, name="identify", help="Identify the static friction map and the servovalve flows from bench logs."
+    identify_app,
+    name="identify",
+    help="Identify friction (static map, dynamic), valve flows and grey-box plant parameters from bench logs.",
 )
 
 

@@ -10,7 +10,8 @@ import typer
 from lugretool._cli_util import echo, reports_errors, warn
 
 identify_app = typer.Typer(
-    help="Identify friction and valve flows from bench logs; write a plant parameter file "
+    help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
+    "from bench logs; write a plant parameter file "
     "for 'lugretool simulate --plant'.",
     no_args_is_help=True,
 )

@@ -52,8 +52,9 @@ MIN_SEGMENT = 0.5
 MIN_SWING = 0.2
 #: zero-phase low-pass cutoff of the position before differentiation, for the slip detector [Hz]
 SPEED_CUTOFF = 10.0
-#: RK4 steps of the simulated piston per sample period
-SUBSTEPS = 2
+#: RK4 steps of the simulated piston per sample period (at 1 kHz one step stays within 0.2 um
+#: of the simulated bench driven by its true pressures)
+SUBSTEPS = 1
 #: synthetic draws of the drive's noise that propagate it into the intervals
 INPUT_NOISE_DRAWS = 32
 #: a sample period may differ from the median one by this fraction
