@@ -79,7 +79,8 @@ def write_dynamic_report(result, directory: Path) -> list[Path]:
     if result.fit is not None:
         page.text(
             f"rms residual {1e6 * result.fit.rms_residual:.4g} um, R^2 {result.fit.r_squared:.6f}, condition number "
-            f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum, first order in each value."
+            f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum plus the noise of the "
+            "measured force propagated through the fit, first order in each value."
         )
     for note in result.warnings:
         page.text(f"Note: {note}")
@@ -164,7 +165,9 @@ def write_greybox_report(result, directory: Path) -> list[Path]:
     parameter_table(page, result.parameters)
     page.text(
         f"rms weighted residual {result.fit.rms_residual:.4g}, R^2 {result.fit.r_squared:.6f}, condition number "
-        f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum, first order in each value."
+        f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum scaled by the residuals' "
+        "autocorrelation time, first order in each value; the re-simulation drifts from the record, so they are "
+        "optimistic."
     )
     for note in result.warnings:
         page.text(f"Note: {note}")
