@@ -29,7 +29,9 @@ params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help
 app.add_typer(params_app, name="params")
 app.add_typer(logs_app, name="logs", help="Inspect, convert and recover bench logs.")
 app.add_typer(
-    identify_app, name="identify", help="Identify the static friction map and the servovalve flows from bench logs."
+    identify_app,
+    name="identify",
+    help="Identify friction (static map, dynamic), valve flows and grey-box plant parameters from bench logs.",
 )
 
 
@@ -92,7 +94,8 @@ def simulate(
         str,
         typer.Option(
             help="tracking (the paper's test), friction-sweep (static map logs for identify "
-            "friction) or valve-test (blocked piston logs for identify valve)."
+            "friction), valve-test (blocked piston logs for identify valve) or presliding (force ramps "
+            "below and through break-away for identify dynamic)."
         ),
     ] = "tracking",
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",

@@ -10,7 +10,8 @@ import typer
 from lugretool._cli_util import echo, reports_errors, warn
 
 identify_app = typer.Typer(
-    help="Identify friction and valve flows from bench logs; write a plant parameter file "
+    help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
+    "from bench logs; write a plant parameter file "
     "for 'lugretool simulate --plant'.",
     no_args_is_help=True,
 )
@@ -199,5 +200,94 @@ def valve(
         max_motion=max_motion,
         min_samples=min_samples,
         blocked_position=blocked_position,
+    )
+    _print(result)
+
+
+_KeepUndetermined = Annotated[
+    bool,
+    typer.Option(
+        "--keep-undetermined",
+        help="write the plant file even when a parameter is not determined (it keeps its prior)",
+    ),
+]
+
+
+@identify_app.command("dynamic")
+@reports_errors
+def dynamic(
+    logs: _Logs,
+    out: _Out,
+    mapping: _Map = None,
+    units: _Unit = None,
+    mapping_file: _MappingFile = None,
+    drive: Annotated[
+        str,
+        typer.Option(
+            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force"
+        ),
+    ] = "auto",
+    plant: Annotated[
+        Path | None,
+        typer.Option(help="base plant file (static map, mass, area); else the logs' parameters, else --preset"),
+    ] = None,
+    preset: _Preset = "sobczyk2016",
+    keep_undetermined: _KeepUndetermined = False,
+    report: _Report = None,
+) -> None:
+    """Identify the bristle stiffness sigma0 and damping sigma1 from pre-sliding logs (e.g.
+    'simulate --scenario presliding'); exit 1 when the data do not determine them."""
+    from lugretool.identify.dynamic import identify_dynamic
+
+    result = identify_dynamic(
+        logs,
+        _mapping(mapping_file, mapping, units),
+        out=out,
+        report=report,
+        plant_file=plant,
+        preset_name=preset,
+        drive=drive,
+        keep_undetermined=keep_undetermined,
+    )
+    _print(result)
+
+
+@identify_app.command("greybox")
+@reports_errors
+def greybox(
+    logs: _Logs,
+    out: _Out,
+    fit: Annotated[
+        str,
+        typer.Option(help="plant parameters to fit, by TOML name, comma separated, e.g. sigma0,valve.fill_1.max_flow"),
+    ],
+    mapping: _Map = None,
+    units: _Unit = None,
+    mapping_file: _MappingFile = None,
+    plant: Annotated[
+        Path | None,
+        typer.Option(help="base plant file (start values, everything not fitted); else the logs' parameters"),
+    ] = None,
+    controller: Annotated[
+        Path | None, typer.Option(help="controller parameter file that ran the logs (default: the logs' own)")
+    ] = None,
+    preset: _Preset = "sobczyk2016",
+    keep_undetermined: _KeepUndetermined = False,
+    report: _Report = None,
+) -> None:
+    """Fit plant parameters to recorded runs by re-simulating them with their reference,
+    controller and schedule; exit 1 when the data do not determine a parameter."""
+    from lugretool.identify.greybox import identify_greybox
+
+    result = identify_greybox(
+        logs,
+        [name for name in fit.split(",") if name.strip()],
+        _mapping(mapping_file, mapping, units),
+        out=out,
+        report=report,
+        plant_file=plant,
+        controller_file=controller,
+        preset_name=preset,
+        keep_undetermined=keep_undetermined,
     )
     _print(result)

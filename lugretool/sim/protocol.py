@@ -41,6 +41,8 @@ def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dic
         "description": result.scenario.description,
         "seed": result.seed,
         "noise": result.noise,
+        "kind": int(result.scenario.kind),
+        "pi_gains": [float(g) for g in result.scenario.pi_gains],
     }
     if gain_set is not None:
         parameters["run"]["gain_set"] = gain_set
@@ -458,6 +460,8 @@ def simulate_bench(
         setup = with_gain_set(setup, numbers[0])
     elif scenario == "friction-sweep":
         program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
+    elif scenario == "presliding":
+        program = scenarios.presliding(setup.plant.friction.static_friction, setup.plant.cylinder.area, period=period)
     else:
         program = scenarios.valve_test(commands or scenarios.DEFAULT_VALVE_COMMANDS, period=period)
     if duration is not None and scenario != "tracking":
@@ -473,6 +477,7 @@ def simulate_bench(
             program.pi_gains,
             program.description,
             [s for s in program.segments if s[1] <= keep],
+            program.reference_columns,
         )
     with bar(program.times.size * period) as advance:
         result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)

@@ -1,0 +1,303 @@
+"""Bounded, multi-start nonlinear least squares in log-parameters, with Jacobian intervals.
+
+Shared by ``identify dynamic`` and ``identify greybox``: the parameters are positive and fitted
+as their logarithms (so that a bound of a factor 1000 either side of the prior is a box), from
+several starting points; the best optimum gives the covariance s^2 (J^T J)^-1, s^2 the residual
+variance (optionally scaled by the residuals' integrated autocorrelation time: a re-simulation
+that drifts from the record has fewer independent residuals than samples), and each parameter
+a 95 % interval value +- t s_theta (first-order, in the parameter's own unit).
+:func:`lugretool.identify.determinacy.undetermined_reason` then decides which values are
+determined. Every residual evaluation is kept as the optimizer trace.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import optimize, stats
+
+from lugretool.errors import IdentificationError
+from lugretool.identify.determinacy import undetermined_reason
+
+#: the fit may move a parameter this factor either side of its prior
+BOUND_FACTOR = 1e3
+#: starting points: the prior, and the prior scaled by these factors (alternating signs of the
+#: exponent over the parameters, so that each start moves every parameter)
+START_FACTORS = (1.0, 3.0, 1.0 / 3.0)
+
+
+@dataclass(frozen=True)
+class FittedParameter:
+    """One fitted parameter, with its interval and whether the data determine it."""
+
+    name: str
+    value: float  #: the fitted value, or the prior when not determined
+    unit: str
+    prior: float
+    fitted: float  #: what the optimizer found (reported even when not determined)
+    std_error: float
+    ci95: tuple[float, float]
+    identified: bool
+    reason: str = ""  #: why it is not determined ("" when identified)
+
+    def to_dict(self) -> dict:
+        return {
+            "name": self.name,
+            "value": self.value,
+            "unit": self.unit,
+            "prior": self.prior,
+            "fitted": self.fitted,
+            "std_error": self.std_error,
+            "ci95": list(self.ci95),
+            "identified": self.identified,
+            "reason": self.reason,
+        }
+
+
+@dataclass
+class LogFit:
+    """Result of :func:`fit_log_parameters`."""
+
+    parameters: list[FittedParameter]
+    residuals: np.ndarray
+    jacobian: np.ndarray
+    cost: float
+    rms_residual: float
+    condition_number: float
+    r_squared: float
+    #: one row per residual evaluation: start, evaluation, cost, then the parameter values
+    trace: np.ndarray
+    starts: list[dict] = field(default_factory=list)
+
+    def by_name(self, name: str) -> FittedParameter:
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+
+def autocorrelation_time(residuals: np.ndarray, max_lag: int = 5000) -> float:
+    """Integrated autocorrelation time 1 + 2 sum(rho_k) of a residual sequence. [samples]
+
+    The sum runs over the lags before the first non-positive autocorrelation (the initial
+    positive sequence); white residuals give 1. Correlated residuals carry fewer independent
+    samples than their count, and s^2 (J^T J)^-1 must be scaled by this factor.
+    """
+    r = np.asarray(residuals, float) - np.mean(residuals)
+    n = r.size
+    if n < 4 or not np.any(r):
+        return 1.0
+    size = 1 << int(2 * n - 1).bit_length()
+    spectrum = np.fft.rfft(r, size)
+    acf = np.fft.irfft(spectrum * np.conj(spectrum), size)[: min(n, max_lag + 1)]
+    rho = acf / acf[0]
+    stop = np.flatnonzero(rho[1:] <= 0.0)
+    last = int(stop[0]) if stop.size else rho.size - 1
+    return float(max(1.0, 1.0 + 2.0 * np.sum(rho[1 : last + 1])))
+
+
+def scaled_condition(jacobian: np.ndarray) -> float:
+    """Condition number of a Jacobian in log-parameters (columns already scaled). [-]"""
+    if jacobian.size == 0 or not np.all(np.isfinite(jacobian)):
+        return math.nan
+    s = np.linalg.svd(jacobian, compute_uv=False)
+    return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+
+def fit_log_parameters(
+    residual: Callable[[np.ndarray], np.ndarray],
+    names: Sequence[str],
+    priors: Sequence[float] | np.ndarray,
+    units: Sequence[str],
+    data_variance: float,
+    *,
+    starts: Sequence[Sequence[float] | np.ndarray] | None = None,
+    max_nfev: int = 60,
+    extra_covariance: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    correlated: bool = False,
+) -> LogFit:
+    """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
+
+    Parameters
+    ----------
+    residual : callable
+        Maps the parameter values (n,) [their units] to the residual vector.
+    names, priors, units : sequences
+        Parameter names, prior values (> 0) and units.
+    data_variance : float
+        Variance of the fitted data around their own means, for R^2. [residual unit^2]
+    starts : sequence of value vectors, optional
+        Starting points (default: the prior and the prior moved by :data:`START_FACTORS`).
+    max_nfev : int
+        Largest number of residual evaluations per start (finite differences excluded).
+    extra_covariance : callable, optional
+        ``f(values, jacobian)`` -> a (k, k) covariance of the log-parameters added to
+        s^2 (J^T J)^-1: what the residual variance does not see, e.g. the noise of a measured
+        input propagated through the fit.
+    correlated : bool
+        Scale s^2 by :func:`autocorrelation_time` of the residuals (for residuals that are not
+        white by construction, e.g. a closed-loop re-simulation against a record).
+
+    Raises
+    ------
+    IdentificationError
+        If a prior is not a positive number or no start yields finite residuals.
+    """
+    prior = np.asarray(priors, float)
+    if np.any(~np.isfinite(prior)) or np.any(prior <= 0):
+        bad = int(np.flatnonzero(~(np.isfinite(prior) & (prior > 0)))[0])
+        raise IdentificationError(f"{names[bad]} {prior[bad]!r} must be a positive number to be fitted (log scale)")
+    k = prior.size
+    lower, upper = np.log(prior / BOUND_FACTOR), np.log(prior * BOUND_FACTOR)
+    if starts is None:
+        signs = np.where(np.arange(k) % 2 == 0, 1.0, -1.0)
+        starts = [prior * np.asarray(f) ** (signs if f != 1.0 else 1.0) for f in START_FACTORS]
+    rows: list[list[float]] = []
+    current = [0]
+
+    def wrapped(theta: np.ndarray) -> np.ndarray:
+        values = np.exp(theta)
+        r = np.asarray(residual(values), float)
+        cost = float(0.5 * np.dot(r, r)) if np.all(np.isfinite(r)) else math.inf
+        rows.append([current[0], len(rows), cost, *values])
+        if not np.isfinite(cost):
+            return np.full(r.size, 1e10)  # keeps the optimizer away without a NaN
+        return r
+
+    best = None
+    summaries = []
+    for i, start in enumerate(starts):
+        current[0] = i
+        x0 = np.clip(np.log(np.asarray(start, float)), lower + 1e-9, upper - 1e-9)
+        try:
+            sol = optimize.least_squares(
+                wrapped, x0, bounds=(lower, upper), x_scale=1.0, diff_step=1e-4, max_nfev=max_nfev
+            )
+        except ValueError as err:
+            summaries.append({"start": i, "message": str(err), "cost": math.inf})
+            continue
+        summaries.append(
+            {
+                "start": i,
+                "from": [float(v) for v in np.exp(x0)],
+                "to": [float(v) for v in np.exp(sol.x)],
+                "cost": float(sol.cost),
+                "nfev": int(sol.nfev),
+                "message": str(sol.message),
+            }
+        )
+        if np.isfinite(sol.cost) and (best is None or sol.cost < best.cost):
+            best = sol
+    if best is None or not np.all(np.isfinite(best.fun)) or best.cost >= 1e19:
+        raise IdentificationError("no starting point gave a finite fit (the simulation failed everywhere)")
+    residuals = np.asarray(best.fun, float)
+    jac = np.asarray(best.jac, float)
+    n = residuals.size
+    dof = max(n - k, 0)
+    s2 = float(residuals @ residuals / dof) if dof > 0 else math.nan
+    # a parameter the residuals do not depend on has a zero column: NaN for it, the rest from
+    # the other columns (otherwise one dead column would make every interval NaN)
+    norms = np.linalg.norm(jac, axis=0) if jac.size else np.zeros(k)
+    active = np.flatnonzero(norms > 1e-12 * max(float(norms.max(initial=0.0)), 1e-300))
+    std_log = np.full(k, np.nan)
+    condition = scaled_condition(jac[:, active]) if active.size else math.nan
+    if active.size:
+        try:
+            inflation = autocorrelation_time(residuals) if correlated else 1.0
+            part = jac[:, active]
+            cov = s2 * inflation * np.linalg.inv(part.T @ part)
+            if extra_covariance is not None and active.size == k:
+                cov = cov + extra_covariance(np.exp(best.x), jac)
+            diag = np.diag(cov)
+            std_log[active] = np.sqrt(np.where(diag >= 0, diag, np.nan))
+        except np.linalg.LinAlgError:
+            pass
+    t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
+    r_squared = 1.0 - float(residuals @ residuals) / (n * data_variance) if data_variance > 0 else math.nan
+    values = np.exp(best.x)
+    params = []
+    for j in range(k):
+        std = float(values[j] * std_log[j])  # first order: d value = value d log(value)
+        ci = (float(values[j] - t * std), float(values[j] + t * std))
+        reason = undetermined_reason(float(values[j]), ci, condition_number=condition, r_squared=r_squared)
+        params.append(
+            FittedParameter(
+                names[j],
+                float(values[j]) if reason is None else float(prior[j]),
+                units[j],
+                float(prior[j]),
+                float(values[j]),
+                std,
+                ci,
+                reason is None,
+                reason or "",
+            )
+        )
+    return LogFit(
+        params,
+        residuals,
+        jac,
+        float(best.cost),
+        float(np.sqrt(np.mean(residuals**2))) if n else math.nan,
+        condition,
+        r_squared,
+        np.asarray(rows, float).reshape(-1, 3 + k),
+        summaries,
+    )
+
+
+def fit_determined(
+    residual: Callable[[np.ndarray], np.ndarray],
+    names: Sequence[str],
+    priors: Sequence[float],
+    units: Sequence[str],
+    data_variance: float,
+    extra: Callable[[np.ndarray, np.ndarray, list[int]], np.ndarray] | None = None,
+    **options,
+) -> LogFit:
+    """:func:`fit_log_parameters`, then refit without the parameters found undetermined.
+
+    ``extra(all_values, jacobian, free_indices)``, when given, is the extra covariance of the
+    free log-parameters (see ``extra_covariance``).
+
+    An undetermined parameter is held at its prior and the others are fitted again (their
+    intervals must not rest on a value the data do not give), until every parameter still
+    free is determined or none is left. ``residual`` always takes all the values.
+    """
+    prior = np.asarray(priors, float)
+    free = list(range(prior.size))
+    held: dict[int, FittedParameter] = {}
+    while True:
+
+        def partial(values: np.ndarray, free=tuple(free)) -> np.ndarray:
+            full = prior.copy()
+            full[list(free)] = values
+            return residual(full)
+
+        more = dict(options)
+        if options.get("starts") is not None:
+            more["starts"] = [np.asarray(start, float)[free] for start in options["starts"]]
+        if extra is not None:
+
+            def extra_free(values: np.ndarray, jac: np.ndarray, free=tuple(free)) -> np.ndarray:
+                full = prior.copy()
+                full[list(free)] = values
+                return extra(full, jac, list(free))
+
+            more["extra_covariance"] = extra_free
+        fit = fit_log_parameters(
+            partial, [names[i] for i in free], prior[free], [units[i] for i in free], data_variance, **more
+        )
+        undetermined = [i for i, p in zip(free, fit.parameters, strict=True) if not p.identified]
+        if not undetermined or len(undetermined) == len(free):
+            break
+        for i, p in zip(free, fit.parameters, strict=True):
+            if not p.identified:
+                held[i] = p
+        free = [i for i in free if i not in held]
+    by_index = dict(zip(free, fit.parameters, strict=True)) | held
+    fit.parameters = [by_index[i] for i in range(prior.size)]
+    return fit
