@@ -19,6 +19,7 @@ from scipy.integrate import solve_ivp
 from typer.testing import CliRunner
 
 from lugretool.cli import app
+from lugretool.commands.simulate import simulate_command
 from lugretool.control import plant_vector
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify import determinacy
@@ -30,7 +31,7 @@ from lugretool.presets import with_gain_set
 from lugretool.sim import scenarios
 from lugretool.sim.kernel import PRESSURE_LOOP, VELOCITY_PI
 from lugretool.sim.mechanics import pressure_driven_motion
-from lugretool.sim.protocol import run_scenario, simulate_command
+from lugretool.sim.protocol import run_scenario
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 
@@ -70,7 +71,7 @@ def test_presliding_programme():
 def test_presliding_log_holds_presliding_displacement_and_breakaway(tmp_path):
     setup = preset("sobczyk2016")
     summary = simulate_command(tmp_path, scenario="presliding", noise=False)
-    result = summary["result"]
+    result = summary.result
     fs, sigma0, area = setup.plant.friction.static_friction, setup.plant.friction.sigma0, setup.plant.cylinder.area
     force = area * (result["true_pressure_1"] - result["true_pressure_2"])
     reference = result["differential_pressure_ref"] * area
