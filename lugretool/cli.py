@@ -228,6 +228,36 @@ def replay(
 
 
 @app.command()
+@reports_errors
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="Sweep file (TOML): grid and/or Monte Carlo over parameters, gain sets, seeds.")],
+    out: Annotated[Path, typer.Option(help="Output directory (runs.parquet, runs.csv, report).")] = Path("sweep-out"),
+    scheduler: Annotated[
+        str, typer.Option(help="local (a Dask cluster on this machine), serial (in this process) or tcp://HOST:PORT.")
+    ] = "local",
+    workers: Annotated[Optional[int], typer.Option(help="Worker processes of the local cluster (default: the cores).")] = None,  # noqa: UP045
+) -> None:
+    """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
+    distributions; write one tidy table of runs and a sensitivity report."""
+    from lugretool.commands.sweep import sweep_command
+
+    @contextlib.contextmanager
+    def runs_bar(total: int):
+        with typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True) as bar:
+            yield bar.update
+
+    summary = sweep_command(
+        spec, out, scheduler, workers, progress_factory=runs_bar, status=lambda m: typer.echo(m, err=True)
+    )
+    for line in summary["answer"]:
+        echo(line)
+    if summary["diverged"]:
+        echo(f"{summary['diverged']} of {summary['runs']} runs diverged (status column of runs.csv)")
+    echo(f"report: {summary['report']}")
+    echo(f"wrote {len(summary['files'])} files under {out}")
+
+
+@app.command()
 def check(
     manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045

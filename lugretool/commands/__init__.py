@@ -1,0 +1,1 @@
+"""What each ``lugretool`` command does, one function per command, called by the CLI layer."""

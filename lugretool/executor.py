@@ -1,0 +1,216 @@
+"""One executor for many independent tasks: in-process, a local Dask cluster, or an existing one.
+
+``executor(scheduler, workers)`` is a context manager whose value maps a function over tasks and
+returns the results in task order, whatever order they finish in::
+
+    with executor("local", workers=2) as ex:
+        results = ex.map(run_one, tasks, names=[...], progress=advance)
+
+Schedulers
+----------
+``serial``
+    Every task in this process, one after another.
+``local`` (the default)
+    A ``dask.distributed`` LocalCluster of worker processes with one thread each; ``workers``
+    sizes it (default: the cores this process may use).
+``tcp://HOST:PORT``
+    An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
+    Its workers must have lugretool installed.
+
+A task's result depends only on its arguments, so results are the same whatever the scheduler
+(the tests hold them bit-identical). Dask's logging is kept at errors only and no dashboard is
+started, so that the terminal stays clean.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+from lugretool.errors import LugretoolError, UsageError
+
+SERIAL = "serial"
+LOCAL = "local"
+_LOGGERS = ("distributed", "bokeh", "tornado")
+
+
+class TaskError(LugretoolError):
+    """A task failed; the message names the task. The exit code is that of the task's error."""
+
+    def __init__(self, message: str, exit_code: int = 1):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+def available_cores() -> int:
+    """The number of cores this process may run on (at least 1)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - platforms without sched_getaffinity
+        return max(1, os.cpu_count() or 1)
+
+
+def check_scheduler(scheduler: str, workers: int | None) -> None:
+    """Raise :class:`UsageError` unless ``scheduler`` and ``workers`` make sense together."""
+    if scheduler not in (SERIAL, LOCAL) and not scheduler.startswith("tcp://"):
+        raise UsageError(f"scheduler {scheduler!r} must be serial, local or a Dask address tcp://HOST:PORT")
+    if scheduler.startswith("tcp://") and len(scheduler) <= len("tcp://"):
+        raise UsageError(f"scheduler {scheduler!r} needs a host and port, e.g. tcp://127.0.0.1:8786")
+    if workers is not None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise UsageError(f"workers {workers!r} must be an integer >= 1")
+        if scheduler.startswith("tcp://"):
+            raise UsageError(f"workers cannot be set for an existing cluster ({scheduler}); its size is its own")
+
+
+def _task_error(name: str, err: BaseException) -> TaskError:
+    if isinstance(err, LugretoolError):
+        return TaskError(f"{name}: {err}", err.exit_code)
+    return TaskError(f"{name} failed: {type(err).__name__}: {err}")
+
+
+class Executor:
+    """Maps a function over tasks on one scheduler; made by :func:`executor`."""
+
+    def __init__(self, scheduler: str, client=None):
+        self.scheduler = scheduler
+        self._client = client
+
+    @property
+    def workers(self) -> int:
+        """Worker processes that run tasks (1 for the serial scheduler)."""
+        if self._client is None:
+            return 1
+        return max(1, len(self._client.scheduler_info().get("workers", {})))
+
+    def map(
+        self,
+        function: Callable[[Any], Any],
+        tasks: Sequence[Any],
+        names: Sequence[str] | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> list[Any]:
+        """``[function(task) for task in tasks]``, run on the scheduler, in task order.
+
+        Parameters
+        ----------
+        function : callable
+            A module-level function (workers import it by name) of one argument.
+        tasks : sequence
+            The arguments, each picklable.
+        names : sequence of str, optional
+            A name per task for error messages (default ``task <index>``).
+        progress : callable, optional
+            Called with 1 each time a task completes.
+
+        Raises
+        ------
+        TaskError
+            The first failing task's error, with the task's name; the other tasks are cancelled.
+        """
+        tasks = list(tasks)
+        labels = list(names) if names is not None else [f"task {i}" for i in range(len(tasks))]
+        if len(labels) != len(tasks):
+            raise ValueError(f"{len(labels)} names for {len(tasks)} tasks")
+        if self._client is None:
+            return self._map_serial(function, tasks, labels, progress)
+        return self._map_dask(function, tasks, labels, progress)
+
+    @staticmethod
+    def _map_serial(function, tasks, labels, progress) -> list[Any]:
+        results = []
+        for task, label in zip(tasks, labels, strict=True):
+            try:
+                results.append(function(task))
+            except Exception as err:
+                raise _task_error(label, err) from (None if isinstance(err, LugretoolError) else err)
+            if progress is not None:
+                progress(1)
+        return results
+
+    def _map_dask(self, function, tasks, labels, progress) -> list[Any]:
+        from distributed import as_completed
+
+        client = self._client
+        futures = client.map(function, tasks, pure=False)
+        index = {future.key: i for i, future in enumerate(futures)}
+        results: list[Any] = [None] * len(tasks)
+        try:
+            for future in as_completed(futures):
+                i = index[future.key]
+                if future.status == "error":
+                    err = future.exception()
+                    raise _task_error(labels[i], err) from (None if isinstance(err, LugretoolError) else err)
+                results[i] = future.result()
+                future.release()
+                if progress is not None:
+                    progress(1)
+        except BaseException:
+            client.cancel(futures)
+            raise
+        return results
+
+
+def _quiet_dask() -> None:
+    for name in _LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
+def local_cluster(workers: int):
+    """A ``distributed.LocalCluster`` of ``workers`` processes with one thread each, quiet: no
+    dashboard, its HTTP endpoint on a free localhost port (two clusters never compete for the
+    default port 8787), worker logs at critical only (a failing task is reported once, as a
+    :class:`TaskError`, not also by the worker's log)."""
+    from distributed import LocalCluster
+
+    _quiet_dask()
+    return LocalCluster(
+        n_workers=workers,
+        threads_per_worker=1,
+        processes=True,
+        dashboard_address=None,
+        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+        silence_logs=logging.CRITICAL,
+    )
+
+
+@contextlib.contextmanager
+def executor(scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0) -> Iterator[Executor]:
+    """An :class:`Executor` on ``scheduler`` (see the module docstring); closed on exit.
+
+    ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler.
+
+    Raises
+    ------
+    UsageError
+        If the scheduler is unknown, ``workers`` is not a positive integer or is given for an
+        existing cluster.
+    LugretoolError
+        If the cluster at a ``tcp://`` address cannot be reached.
+    """
+    check_scheduler(scheduler, workers)
+    if scheduler == SERIAL:
+        yield Executor(SERIAL)
+        return
+    _quiet_dask()
+    from distributed import Client
+
+    if scheduler == LOCAL:
+        cluster = local_cluster(workers if workers is not None else available_cores())
+        try:
+            with Client(cluster) as client:
+                yield Executor(LOCAL, client)
+        finally:
+            cluster.close()
+        return
+    try:
+        client = Client(scheduler, timeout=f"{connect_timeout}s")
+    except (OSError, TimeoutError) as err:
+        raise LugretoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from None
+    try:
+        yield Executor(scheduler, client)
+    finally:
+        client.close()

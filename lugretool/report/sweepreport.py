@@ -1,0 +1,225 @@
+"""The report of a sweep: the question's answer, and how each metric and finding moves with each
+parameter, as tables and plots (HTML with embedded PNGs, and Markdown)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from lugretool.report.pages import Page
+from lugretool.report.plots import _pyplot, save_figure
+from lugretool.sweep.sensitivity import (
+    CONTRIBUTES,
+    DECIDES,
+    is_boolean,
+    levels,
+    metric_columns,
+    numeric,
+    reached,
+    summary_lines,
+)
+from lugretool.sweep.spec import SweepSpec
+
+#: metrics plotted against every parameter when the table has them (plus targets and findings)
+HEADLINE = (
+    "peak_error",
+    "rms_error",
+    "last_window.peak_error",
+    "last_window.rms_error",
+    "last_window.valve_saturation_fraction",
+    "estimates.sigma0_hat.final_over_initial",
+    "estimates.sigma1_hat.final_over_initial",
+    "estimates.sigma2_hat.final_over_initial",
+)
+
+
+def _label(metric: str) -> tuple[str, float]:
+    """Axis label and scale factor of a column (errors in mm)."""
+    if metric.endswith("_error"):
+        return f"{metric} [mm]", 1e3
+    if metric.startswith("finding.") or metric.endswith("_holds"):
+        return f"{metric} [share holding]", 1.0
+    return metric, 1.0
+
+
+def _varies(table, column: str) -> bool:
+    values = numeric(table[column])
+    values = values[np.isfinite(values)]
+    return values.size > 0 and values.max() > values.min()
+
+
+def _level_positions(table, name, spec):
+    labels, order = levels(table, name, spec)
+    position = {label: i for i, (label, _) in enumerate(order)}
+    return labels.map(position).to_numpy(dtype=float), [label for label, _ in order]
+
+
+def parameter_figure(table, name: str, metrics: list[str], spec: SweepSpec, path: Path) -> Path:
+    """Each metric against the levels of parameter ``name``: every run, and the per-level median
+    (share holding for true/false columns)."""
+    plt = _pyplot()
+    x, ticks = _level_positions(table, name, spec)
+    columns = 3
+    rows = (len(metrics) + columns - 1) // columns
+    fig, axes = plt.subplots(rows, columns, figsize=(11, 2.6 * rows + 0.4), squeeze=False)
+    for ax, metric in zip(axes.flat, metrics, strict=False):
+        ylabel, scale = _label(metric)
+        y = numeric(table[metric]) * scale
+        boolean = is_boolean(table[metric])
+        if not boolean:
+            ax.plot(x, y, "o", ms=3, alpha=0.35, color="tab:blue")
+        centre = []
+        for i in range(len(ticks)):
+            members = y[(x == i) & np.isfinite(y)]
+            centre.append(np.nan if members.size == 0 else (members.mean() if boolean else np.median(members)))
+        ax.plot(range(len(ticks)), centre, "-", color="k" if not boolean else "tab:red", lw=1.5, marker="s", ms=4)
+        if boolean:
+            ax.set_ylim(-0.05, 1.05)
+        ax.set_xticks(range(len(ticks)))
+        ax.set_xticklabels(ticks, rotation=30, fontsize=7, ha="right")
+        ax.set_title(ylabel, fontsize=8)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(metrics) :]:
+        ax.axis("off")
+    fig.suptitle(f"metrics against {name}", fontsize=10)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def effect_heatmap(sensitivity, metrics: list[str], parameters: list[str], path: Path) -> Path:
+    """Effect (0..1) of each parameter on each metric, one row per metric."""
+    plt = _pyplot()
+    grid = np.full((len(metrics), len(parameters)), np.nan)
+    for _, row in sensitivity.iterrows():
+        if row["metric"] in metrics and row["parameter"] in parameters:
+            grid[metrics.index(row["metric"]), parameters.index(row["parameter"])] = row["effect"]
+    fig, ax = plt.subplots(figsize=(2.2 + 1.3 * len(parameters), 0.8 + 0.22 * len(metrics)))
+    image = ax.imshow(grid, aspect="auto", cmap="viridis", vmin=0.0, vmax=1.0)
+    ax.set_xticks(range(len(parameters)))
+    ax.set_xticklabels(parameters, rotation=30, ha="right", fontsize=8)
+    ax.set_yticks(range(len(metrics)))
+    ax.set_yticklabels(metrics, fontsize=7)
+    for i in range(len(metrics)):
+        for j in range(len(parameters)):
+            if np.isfinite(grid[i, j]):
+                ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=6, color="w")
+    fig.colorbar(image, ax=ax, label="effect (spread of level medians / spread of the metric)")
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def target_figure(table, spec: SweepSpec, parameters: list[str], path: Path) -> Path:
+    """Share of runs reaching each target at each level of each parameter."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(parameters), figsize=(3.3 * len(parameters) + 0.5, 3.0), squeeze=False)
+    for ax, name in zip(axes[0], parameters, strict=True):
+        x, ticks = _level_positions(table, name, spec)
+        for target in spec.targets:
+            if target.metric not in table.columns:
+                continue
+            hit = reached(table, target.metric, target.min, target.max)
+            shares = [hit[x == i].mean() if np.any(x == i) else np.nan for i in range(len(ticks))]
+            ax.plot(range(len(ticks)), shares, "o-", ms=4, label=target.name)
+        ax.set_xticks(range(len(ticks)))
+        ax.set_xticklabels(ticks, rotation=30, fontsize=7, ha="right")
+        ax.set_ylim(-0.05, 1.05)
+        ax.set_title(name, fontsize=9)
+        ax.set_ylabel("share of runs reaching the target")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def _describe_axes(spec: SweepSpec) -> list[list[str]]:
+    rows = []
+    for axis in spec.grid:
+        values = ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in axis.values)
+        rows.append([axis.name, "grid", values])
+    for dist in spec.distributions:
+        rows.append([dist.name, "Monte Carlo", f"{dist.describe()}, {spec.samples} samples, seed {spec.sample_seed}"])
+    return rows
+
+
+def write_sweep_report(spec: SweepSpec, table, sensitivity, verdicts: list[dict], out: Path) -> list[Path]:
+    """Write ``report.html`` and ``report.md`` with their PNGs under ``out``; return the paths."""
+    out = Path(out)
+    figures = out / "figures"
+    parameters = list(spec.swept)
+    ok = table[table["status"] == "ok"]
+    diverged = len(table) - len(ok)
+    page = Page(f"lugretool sweep: {spec.path.name}")
+    if spec.question:
+        page.text(f"Question: {spec.question}")
+    duration = "default length" if spec.duration is None else f"{spec.duration:g} s"
+    page.text(
+        f"{len(table)} runs of the {spec.scenario} scenario ({duration} each, preset {spec.preset}"
+        + (f", parameter file {spec.parameters.name}" if spec.parameters else "")
+        + f", sensor noise {'on' if spec.noise else 'off'}); {diverged} diverged and are left out of the "
+        "statistics. Each run is one row of runs.parquet / runs.csv."
+    )
+    page.table(["parameter", "swept as", "values"], _describe_axes(spec))
+
+    page.heading("Answer")
+    if not spec.targets:
+        page.text("The sweep file names no [[target]]; the sensitivities below are the result.")
+    for line in summary_lines(verdicts):
+        page.text(line)
+    page.text(
+        f"A parameter decides a target when the share of runs reaching it moves by {DECIDES:.0%} or more "
+        f"between the parameter's levels, contributes from {CONTRIBUTES:.0%}, else has no clear effect. "
+        "Other swept parameters vary within each level; a Monte Carlo parameter's levels are quantile bins."
+    )
+    for entry in verdicts:
+        if "error" in entry:
+            continue
+        rows = [
+            [p["parameter"], level["level"], f"{100 * level['share']:.0f}"]
+            for p in entry["parameters"]
+            for level in p["levels"]
+        ]
+        page.heading(f"{entry['target']}: {entry['criterion']}", 3)
+        page.table(["parameter", "level", "runs reaching it [%]"], rows)
+    if spec.targets and parameters and len(ok):
+        page.image(target_figure(ok, spec, parameters, figures / "targets.png"), "share of runs reaching each target")
+
+    metrics = metric_columns(ok, parameters)
+    varying = [m for m in metrics if _varies(ok, m)]
+    summary = [m for m in varying if not m.startswith("windows.")]
+    if parameters and summary:
+        page.heading("Sensitivity of each metric and finding to each parameter")
+        page.text(
+            "Effect: the spread of the metric's per-level median (findings: of the share of runs in "
+            "which it holds) over the spread of the metric in the whole sweep; 0 = no effect, 1 = the "
+            "parameter alone spans the metric's range. The per-window columns (windows.<k>.*) are in "
+            f"sensitivity.csv. Metrics that did not vary: {len(metrics) - len(varying)}."
+        )
+        page.image(
+            effect_heatmap(sensitivity, summary, parameters, figures / "sensitivity.png"),
+            "effect of each parameter on each metric",
+        )
+        rows = []
+        for _, row in sensitivity[sensitivity["metric"].isin(summary)].iterrows():
+            rows.append(
+                [
+                    row["metric"],
+                    row["parameter"],
+                    f"{row['effect']:.2f}",
+                    "" if not np.isfinite(row["rank_correlation"]) else f"{row['rank_correlation']:+.2f}",
+                    f"{row['lowest']:.4g} at {row['level_of_lowest']}",
+                    f"{row['highest']:.4g} at {row['level_of_highest']}",
+                ]
+            )
+        rows.sort(key=lambda r: -float(r[2]))
+        page.table(["metric", "parameter", "effect", "rank correlation", "lowest level", "highest level"], rows[:40])
+        plotted = [m for m in HEADLINE if m in summary]
+        plotted += [t.metric for t in spec.targets if t.metric in summary and t.metric not in plotted]
+        plotted += [m for m in summary if m.startswith("finding.")]
+        page.heading("Metrics and findings against each parameter")
+        for i, name in enumerate(parameters):
+            page.image(
+                parameter_figure(ok, name, plotted, spec, figures / f"parameter_{i}.png"),
+                f"metrics against {name}",
+            )
+    return page.write(out)

@@ -1,0 +1,246 @@
+"""Run a sweep on an executor and gather one tidy table: one row per run.
+
+Each row holds the run's number, its gain set and seed, the value of every swept parameter,
+whether the run finished (``status`` ``ok`` or ``diverged``, with ``message``), and every metric
+of the run's report flattened to dotted column names (``peak_error``,
+``windows.2.rms_error``, ``last_window.peak_error``, ``estimates.sigma1_hat.final``,
+``stability.bench_truth.damping_condition_holds``, ...), with each finding of the paper as a
+boolean column ``finding.<id>`` (empty where the finding does not apply to the run).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lugretool.errors import SimulationError
+from lugretool.params import Setup
+from lugretool.sim import scenarios
+from lugretool.sweep.spec import SPECIAL, SweepSpec, base_setup, run_points, setup_for
+
+#: short column ids of the paper's findings, by the first words of their text
+FINDING_IDS = {
+    "without compensation, stiction stops": "stiction_stops_short",
+    "compensation with the nominal estimates": "nominal_overcompensates",
+    "with adaptation, the smallest peak error": "peak_error_2.9cm",
+    "largest errors occur at reversals": "errors_at_reversals",
+    "sigma1_hat rises monotonically": "sigma1_hat_rises",
+    "for gain set 5, sigma2_hat falls": "sigma2_hat_to_lower_bound",
+}
+ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
+#: metrics of ``run_metrics`` that repeat the run's settings (already columns of the row)
+_SETTINGS = ("scenario", "description", "gain_set", "seed", "noise")
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything one run needs; picklable, so that any worker can run it."""
+
+    index: int
+    setup: Setup
+    scenario: str
+    duration: float | None
+    gain_set: int
+    seed: int
+    noise: bool
+
+
+def finding_id(text: str) -> str:
+    """The column id of a finding: a short name for the known ones, else a slug of the text."""
+    for start, name in FINDING_IDS.items():
+        if text.startswith(start):
+            return name
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:60]
+
+
+def build_scenario(name: str, duration: float | None, period: float) -> scenarios.Scenario:
+    """The paper's tracking test (default 300 s) or a named identification scenario, cut to
+    ``duration`` [s] when given."""
+    if name == "tracking":
+        return scenarios.tracking(duration=300.0 if duration is None else duration, period=period)
+    if name == "friction-sweep":
+        program = scenarios.friction_sweep(scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
+    else:
+        program = scenarios.valve_test(scenarios.DEFAULT_VALVE_COMMANDS, period=period)
+    if duration is None:
+        return program
+    keep = max(2, int(round(duration / period)))
+    return dataclasses.replace(
+        program,
+        times=program.times[:keep],
+        references=program.references[:keep],
+        segments=[s for s in program.segments if s[1] <= keep],
+    )
+
+
+def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for key, item in value.items():
+            _flatten(f"{prefix}.{key}" if prefix else str(key), item, row)
+    elif isinstance(value, list | tuple):
+        for i, item in enumerate(value):
+            _flatten(f"{prefix}.{i}", item, row)
+    elif value is None:
+        row[prefix] = math.nan
+    else:
+        row[prefix] = value
+
+
+def metrics_row(result, gain_set: int) -> dict[str, Any]:
+    """Every metric of a run's report as flat columns, with the paper's findings."""
+    from lugretool.sim.protocol import paper_findings, run_metrics, scenario_metrics
+
+    row: dict[str, Any] = {}
+    if result.scenario.name != "tracking":
+        metrics = scenario_metrics(result)
+        _flatten("", {k: v for k, v in metrics.items() if k not in _SETTINGS}, row)
+        return row
+    metrics = run_metrics(result, gain_set=gain_set)
+    _flatten("", {k: v for k, v in metrics.items() if k not in _SETTINGS}, row)
+    _flatten("last_window", metrics["windows"][-1], row)
+    for name in ESTIMATES:
+        estimate = metrics["estimates"][name]
+        initial = estimate["initial"]
+        row[f"estimates.{name}.final_over_initial"] = estimate["final"] / initial if initial != 0 else math.nan
+    for finding in paper_findings({gain_set: metrics}, {gain_set: result}):
+        row[f"finding.{finding_id(finding['finding'])}"] = bool(finding["holds"])
+    return row
+
+
+def run_one(task: RunTask) -> dict[str, Any]:
+    """Simulate one run and return its row (its settings are added by :func:`sweep_table`).
+
+    A run that diverges is a result of the sweep, not an error: its row has status
+    ``diverged`` and the simulator's message.
+    """
+    from lugretool.sim.run import simulate
+
+    program = build_scenario(task.scenario, task.duration, task.setup.controller.control_period)
+    try:
+        result = simulate(task.setup, program, seed=task.seed, noise=task.noise)
+    except SimulationError as err:
+        return {"status": "diverged", "message": str(err)}
+    return {"status": "ok", "message": "", **metrics_row(result, task.gain_set)}
+
+
+def sweep_tasks(spec: SweepSpec) -> tuple[list[RunTask], list[dict[str, Any]]]:
+    """The runs of ``spec`` as tasks, and the settings columns of each run's row."""
+    base = base_setup(spec)
+    tasks, settings = [], []
+    for point in run_points(spec):
+        setup = setup_for(spec, base, point)
+        gain_set = point.values.get("gain_set", spec.gain_set)
+        seed = point.values.get("seed", spec.seed)
+        tasks.append(RunTask(point.index, setup, spec.scenario, spec.duration, gain_set, seed, spec.noise))
+        columns: dict[str, Any] = {"run": point.index, "gain_set": gain_set, "seed": seed}
+        for name in spec.swept:
+            if name not in SPECIAL:
+                value = point.values[name]
+                columns[name] = str(list(value)) if isinstance(value, list | tuple) else value
+        settings.append(columns)
+    return tasks, settings
+
+
+def warm_up(spec: SweepSpec) -> None:
+    """Compile (or load from numba's cache) the simulator in this process before workers start,
+    so that worker processes load the compiled code from the shared cache instead of each
+    compiling it."""
+    from lugretool.sim.run import simulate
+
+    setup = base_setup(spec)
+    period = setup.controller.control_period
+    simulate(setup, scenarios.tracking(duration=3 * period, period=period), noise=False)
+
+
+def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]):
+    """The tidy table: settings and metrics of each run, in run order (a pandas DataFrame).
+
+    Columns whose values are all booleans (findings, stability verdicts) become pandas'
+    nullable ``boolean``: empty where the metric does not apply or the run diverged.
+    """
+    import pandas as pd
+
+    records = [{**s, **r} for s, r in zip(settings, rows, strict=True)]
+    frame = pd.DataFrame.from_records(records)
+    for column in frame.columns:
+        values = frame[column].dropna()
+        if len(values) and all(isinstance(v, bool | np.bool_) for v in values):
+            frame[column] = frame[column].astype("boolean")
+    return frame
+
+
+@dataclass
+class SweepOutcome:
+    """What :func:`run_sweep` produced."""
+
+    spec: SweepSpec
+    table: Any  # pandas.DataFrame
+    files: list[Path]
+    answer: list[dict]
+    report: Path | None
+
+
+def write_table(table, out: Path) -> list[Path]:
+    """Write ``runs.parquet`` and ``runs.csv`` under ``out`` (atomically)."""
+    import io
+
+    from lugretool._io import atomic_write_bytes, atomic_write_text
+
+    buffer = io.BytesIO()
+    table.to_parquet(buffer, index=False)
+    parquet = atomic_write_bytes(Path(out) / "runs.parquet", buffer.getvalue())
+    csv = atomic_write_text(Path(out) / "runs.csv", table.to_csv(index=False, float_format="%.17g"))
+    return [parquet, csv]
+
+
+def run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    scheduler: str = "local",
+    workers: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    status: Callable[[str], None] | None = None,
+    write_report: bool = True,
+) -> SweepOutcome:
+    """Run every run of ``spec`` on ``scheduler`` and write the table and the report.
+
+    Files under ``out``: ``runs.parquet`` and ``runs.csv`` (the tidy table),
+    ``sensitivity.csv`` (each metric's sensitivity to each parameter), ``answer.json`` and the
+    report ``report.html`` / ``report.md`` with its PNGs in ``figures/``. ``progress`` is called
+    with 1 per finished run; ``status`` is told what is being done.
+    """
+    from lugretool._io import atomic_write_text
+    from lugretool.executor import check_scheduler, executor
+    from lugretool.sweep.sensitivity import answer, answer_json, sensitivity_table
+
+    say = status or (lambda message: None)
+    check_scheduler(scheduler, workers)
+    tasks, settings = sweep_tasks(spec)
+    warm_up(spec)
+    say(f"{len(tasks)} runs on the {scheduler} scheduler")
+    with executor(scheduler, workers) as ex:
+        rows = ex.map(run_one, tasks, names=[f"run {t.index}" for t in tasks], progress=progress)
+    table = sweep_table(settings, rows)
+    out = Path(out)
+    files = write_table(table, out)
+    parameters = list(spec.swept)
+    sensitivity = sensitivity_table(table, parameters, spec)
+    files.append(atomic_write_text(out / "sensitivity.csv", sensitivity.to_csv(index=False, float_format="%.6g")))
+    verdicts = answer(table, parameters, spec)
+    files.append(atomic_write_text(out / "answer.json", answer_json(spec, verdicts)))
+    report = None
+    if write_report:
+        from lugretool.report.sweepreport import write_sweep_report
+
+        say(f"writing the report under {out}")
+        report_files = write_sweep_report(spec, table, sensitivity, verdicts, out)
+        files.extend(report_files)
+        report = report_files[0]
+    return SweepOutcome(spec, table, files, verdicts, report)
