@@ -1,0 +1,104 @@
+"""Sweep throughput: 2 local Dask workers against the serial scheduler, side by side.
+
+The sweep is gain set x seed x one parameter (the differentiator cutoff), 60 s of the paper's
+protocol per run: 5 x 4 x 5 = 100 runs. Each scheduler runs the whole sweep ``--repeat`` times
+(alternating); the script prints the median wall time of each, the runs per second and the
+throughput ratio local / serial (target >= 1.7 on 2 workers), both in steady state (the map on
+a cluster whose workers are up and have loaded the compiled simulator) and end to end
+(cluster start and close included). Run it on an otherwise idle machine: other processes on
+the same cores take their share from the workers.
+
+Full benchmark (about 2-3 minutes on 2 free cores):
+
+    python benchmarks/bench_sweep.py
+
+Quicker: ``python benchmarks/bench_sweep.py --runs 20 --repeat 1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from lugretool.executor import executor
+from lugretool.sweep.run import run_one, sweep_tasks, warm_up
+from lugretool.sweep.spec import load_spec
+
+CUTOFFS = (20.0, 30.0, 40.0, 50.0, 60.0)
+
+
+def spec_text(runs: int, duration: float) -> str:
+    """A grid of gain sets x seeds x cutoffs with about ``runs`` points."""
+    gain_sets = [1, 2, 3, 4, 5]
+    seeds = max(1, round(runs / (len(gain_sets) * len(CUTOFFS))))
+    cutoffs = list(CUTOFFS)
+    if runs < len(gain_sets) * len(CUTOFFS):
+        per = max(1, round(runs / len(gain_sets)))
+        cutoffs = cutoffs[:per]
+    return (
+        f"[run]\nduration = {duration!r}\n[grid]\ngain_set = {gain_sets}\nseed = {list(range(seeds))}\n"
+        f"sensors.cutoff_frequency = {cutoffs}\n"
+    )
+
+
+def serial_time(tasks) -> float:
+    with executor("serial") as ex:
+        start = time.perf_counter()
+        ex.map(run_one, tasks)
+        return time.perf_counter() - start
+
+
+def local_times(tasks, workers: int) -> tuple[float, float]:
+    """(steady, end-to-end) wall time [s] of the sweep on a local cluster.
+
+    Steady: the map alone, on workers that have run one task each already (their first run
+    loads the compiled simulator). End to end: cluster start, that first round, the map, close.
+    """
+    start = time.perf_counter()
+    with executor("local", workers) as ex:
+        ex.map(run_one, tasks[:workers])
+        begin = time.perf_counter()
+        ex.map(run_one, tasks)
+        steady = time.perf_counter() - begin
+    return steady, time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=100, help="runs in the sweep (default 100)")
+    parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
+    parser.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
+    parser.add_argument("--repeat", type=int, default=3, help="times each scheduler runs the sweep (default 3)")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.toml"
+        path.write_text(spec_text(args.runs, args.duration), encoding="utf-8")
+        spec = load_spec(path)
+    tasks, _ = sweep_tasks(spec)
+    warm_up(spec)  # compile (or load) the simulator once, before anything is timed
+    serial, steady, whole = [], [], []
+    for _ in range(args.repeat):
+        serial.append(serial_time(tasks))
+        a, b = local_times(tasks, args.workers)
+        steady.append(a)
+        whole.append(b)
+    count = len(tasks)
+    s, st, wh = statistics.median(serial), statistics.median(steady), statistics.median(whole)
+    rounded = lambda xs: [round(x, 2) for x in xs]  # noqa: E731
+    print(f"sweep: {count} runs of {args.duration:g} s simulated, {args.repeat} repeats per scheduler")
+    print(f"serial:                     median {s:7.2f} s  {count / s:6.2f} runs/s  all {rounded(serial)}")
+    print(
+        f"local {args.workers} workers, steady:     median {st:7.2f} s  {count / st:6.2f} runs/s  all {rounded(steady)}"
+    )
+    print(
+        f"local {args.workers} workers, end to end: median {wh:7.2f} s  {count / wh:6.2f} runs/s  all {rounded(whole)}"
+    )
+    print(f"throughput ratio local/serial, steady:     {s / st:.2f}x (target >= 1.7x with 2 workers)")
+    print(f"throughput ratio local/serial, end to end: {s / wh:.2f}x (includes cluster start and close)")
+
+
+if __name__ == "__main__":
+    main()
