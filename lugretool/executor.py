@@ -18,8 +18,11 @@ Schedulers
     Its workers must have lugretool installed.
 
 A task's result depends only on its arguments, so results are the same whatever the scheduler
-(the tests hold them bit-identical). Dask's logging is kept at errors only and no dashboard is
-started, so that the terminal stays clean.
+(the tests hold them bit-identical). Local workers are started with this process's
+environment, so they find numba's cache where this process does (``lugretool._jit``); a caller
+that runs jitted code compiles it here first, and the workers load it instead of compiling.
+Dask's logging is kept at critical only and no dashboard is started, so that the terminal
+stays clean.
 """
 
 from __future__ import annotations

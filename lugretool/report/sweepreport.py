@@ -103,7 +103,15 @@ def effect_heatmap(sensitivity, metrics: list[str], parameters: list[str], path:
     for i in range(len(metrics)):
         for j in range(len(parameters)):
             if np.isfinite(grid[i, j]):
-                ax.text(j, i, f"{grid[i, j]:.2f}", ha="center", va="center", fontsize=6, color="w")
+                ax.text(
+                    j,
+                    i,
+                    f"{grid[i, j]:.2f}",
+                    ha="center",
+                    va="center",
+                    fontsize=6,
+                    color="k" if grid[i, j] > 0.6 else "w",
+                )
     fig.colorbar(image, ax=ax, label="effect (spread of level medians / spread of the metric)")
     fig.tight_layout()
     return save_figure(fig, path)
