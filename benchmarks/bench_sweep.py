@@ -6,7 +6,8 @@ protocol per run: 5 x 4 x 5 = 100 runs. Each scheduler runs the whole sweep ``--
 throughput ratio local / serial (target >= 1.7 on 2 workers), both in steady state (the map on
 a cluster whose workers are up and have loaded the compiled simulator) and end to end
 (cluster start and close included). Run it on an otherwise idle machine: other processes on
-the same cores take their share from the workers.
+the same cores take their share from the workers. It also prints the CPU time per run in this
+process and in a worker (equal when the workers add no cost per run) and the load average.
 
 Full benchmark (about 2-3 minutes on 2 free cores):
 
@@ -18,6 +19,7 @@ Quicker: ``python benchmarks/bench_sweep.py --runs 20 --repeat 1``.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -44,14 +46,23 @@ def spec_text(runs: int, duration: float) -> str:
     )
 
 
-def serial_time(tasks) -> float:
+def cpu_timed(task) -> float:
+    """CPU seconds of one run in the process that runs it (the row itself is dropped)."""
+    start = time.process_time()
+    run_one(task)
+    return time.process_time() - start
+
+
+def serial_time(tasks, cpu: list[float]) -> float:
     with executor("serial") as ex:
         start = time.perf_counter()
         ex.map(run_one, tasks)
-        return time.perf_counter() - start
+        wall = time.perf_counter() - start
+        cpu.extend(ex.map(cpu_timed, tasks[:10]))
+    return wall
 
 
-def local_times(tasks, workers: int) -> tuple[float, float]:
+def local_times(tasks, workers: int, cpu: list[float]) -> tuple[float, float]:
     """(steady, end-to-end) wall time [s] of the sweep on a local cluster.
 
     Steady: the map alone, on workers that have run one task each already (their first run
@@ -63,6 +74,7 @@ def local_times(tasks, workers: int) -> tuple[float, float]:
         begin = time.perf_counter()
         ex.map(run_one, tasks)
         steady = time.perf_counter() - begin
+        cpu.extend(ex.map(cpu_timed, tasks[:10]))
     return steady, time.perf_counter() - start
 
 
@@ -80,9 +92,11 @@ def main() -> None:
     tasks, _ = sweep_tasks(spec)
     warm_up(spec)  # compile (or load) the simulator once, before anything is timed
     serial, steady, whole = [], [], []
+    serial_cpu: list[float] = []
+    worker_cpu: list[float] = []
     for _ in range(args.repeat):
-        serial.append(serial_time(tasks))
-        a, b = local_times(tasks, args.workers)
+        serial.append(serial_time(tasks, serial_cpu))
+        a, b = local_times(tasks, args.workers, worker_cpu)
         steady.append(a)
         whole.append(b)
     count = len(tasks)
@@ -98,6 +112,12 @@ def main() -> None:
     )
     print(f"throughput ratio local/serial, steady:     {s / st:.2f}x (target >= 1.7x with 2 workers)")
     print(f"throughput ratio local/serial, end to end: {s / wh:.2f}x (includes cluster start and close)")
+    sc, wc = statistics.median(serial_cpu), statistics.median(worker_cpu)
+    print(
+        f"CPU time per run: median {1e3 * sc:.0f} ms in this process, {1e3 * wc:.0f} ms in a worker "
+        f"(ratio {sc / wc:.2f}); load average over the last minute now {os.getloadavg()[0]:.1f} "
+        f"on {os.cpu_count()} cores"
+    )
 
 
 if __name__ == "__main__":

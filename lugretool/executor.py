@@ -167,17 +167,21 @@ def local_cluster(workers: int):
     dashboard, its HTTP endpoint on a free localhost port (two clusters never compete for the
     default port 8787), worker logs at critical only (a failing task is reported once, as a
     :class:`TaskError`, not also by the worker's log)."""
+    import dask
     from distributed import LocalCluster
 
     _quiet_dask()
-    return LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-        silence_logs=logging.CRITICAL,
-    )
+    # send every task to the workers at once (they queue them) instead of one round trip to the
+    # scheduler per finished task: the tasks here are many, short and alike
+    with dask.config.set({"distributed.scheduler.worker-saturation": "inf"}):
+        return LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+            silence_logs=logging.CRITICAL,
+        )
 
 
 @contextlib.contextmanager
