@@ -297,3 +297,21 @@ def test_cli_bad_scheduler_is_exit_2(tmp_path):
     result = CliRunner().invoke(app, ["sweep", str(spec), "--scheduler", "threads"])
     assert result.exit_code == 2
     assert "scheduler 'threads' must be serial, local" in result.output
+
+
+def test_a_parameter_file_under_the_preset_relative_to_the_spec(tmp_path):
+    import dataclasses
+
+    from lugretool.params import preset, save_setup
+
+    base = preset("sobczyk2016")
+    sensors = dataclasses.replace(base.plant.sensors, damping_ratio=0.9)
+    save_setup(
+        base.replace(plant=dataclasses.replace(base.plant, sensors=sensors)), tmp_path / "bench.toml", ("sensors",)
+    )
+    spec = load_spec(write(tmp_path, "[run]\nparameters = 'bench.toml'\n[grid]\nsensors.cutoff_frequency = [30.0]\n"))
+    setup = setup_for(spec, base_setup(spec), run_points(spec)[0])
+    assert (setup.plant.sensors.damping_ratio, setup.plant.sensors.cutoff_frequency) == (0.9, 30.0)
+    missing = write(tmp_path, "[run]\nparameters = 'nope.toml'\n", "missing.toml")
+    with pytest.raises(SpecError, match=r"missing.toml \[run\]: cannot read parameter file .*nope.toml"):
+        load_spec(missing)
