@@ -12,7 +12,9 @@ Schedulers
     Every task in this process, one after another.
 ``local`` (the default)
     A ``dask.distributed`` LocalCluster of worker processes with one thread each; ``workers``
-    sizes it (default: the cores this process may use).
+    sizes it (default: the cores this process may use). The workers are new processes (the
+    spawn start method): a script that starts one must keep its top level under
+    ``if __name__ == "__main__":``, as with :mod:`multiprocessing`.
 ``tcp://HOST:PORT``
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
