@@ -146,10 +146,10 @@ class Executor:
         try:
             for future in as_completed(futures):
                 i = index[future.key]
-                if future.status == "error":
-                    err = future.exception()
+                try:
+                    results[i] = future.result()
+                except Exception as err:  # the task's own error, or the cluster's (a worker died)
                     raise _task_error(labels[i], err) from (None if isinstance(err, LugretoolError) else err)
-                results[i] = future.result()
                 future.release()
                 if progress is not None:
                     progress(1)

@@ -13,7 +13,8 @@ from lugretool.params import preset
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A real two-process Dask cluster, reached through its tcp:// address."""
+    """A real two-process Dask cluster (the one the local scheduler starts), reached through its
+    tcp:// address. The local scheduler itself is run in tests/test_sweep.py."""
     with local_cluster(2) as local:
         yield local
 
@@ -70,7 +71,7 @@ def test_cluster_map_keeps_order_whatever_finishes_first(cluster):
     done = []
     with executor(cluster.scheduler_address) as ex:
         assert ex.workers == 2
-        # more tasks than workers: completions arrive out of order, results come back in order
+        # more tasks than workers, finishing in whatever order: results come back in task order
         assert ex.map(operator.neg, list(range(20)), progress=done.append) == [-i for i in range(20)]
     assert done == [1] * 20
 
@@ -80,13 +81,6 @@ def test_cluster_task_error_names_the_task(cluster):
         ex.map(preset, ["sobczyk2016", "nope", "sobczyk2016"], names=["a", "b", "c"])
     assert str(info.value).startswith("b: unknown preset 'nope'")
     assert info.value.exit_code == 2
-
-
-def test_local_cluster_of_the_requested_size():
-    with executor("local", workers=2) as ex:
-        assert ex.scheduler == "local"
-        assert ex.workers == 2
-        assert ex.map(abs, [-2, 3, -4]) == [2, 3, 4]
 
 
 def test_unreachable_cluster_is_an_error_naming_the_address():
