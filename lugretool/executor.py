@@ -69,6 +69,8 @@ def check_scheduler(scheduler: str, workers: int | None) -> None:
             raise UsageError(f"workers {workers!r} must be an integer >= 1")
         if scheduler.startswith("tcp://"):
             raise UsageError(f"workers cannot be set for an existing cluster ({scheduler}); its size is its own")
+        if scheduler == SERIAL:
+            raise UsageError("workers cannot be set for the serial scheduler; it runs in this process")
 
 
 def _task_error(name: str, err: BaseException) -> TaskError:

@@ -27,6 +27,7 @@ def cluster():
         ("local", 0, "workers 0 must be an integer >= 1"),
         ("local", True, "workers True must be an integer >= 1"),
         ("tcp://127.0.0.1:8786", 2, "workers cannot be set for an existing cluster"),
+        ("serial", 2, "workers cannot be set for the serial scheduler"),
     ],
 )
 def test_bad_scheduler_settings_are_usage_errors(scheduler, workers, expected):
