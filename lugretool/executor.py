@@ -87,6 +87,11 @@ class Executor:
         self._client = client
 
     @property
+    def address(self) -> str | None:
+        """The cluster's scheduler address (``tcp://HOST:PORT``); None for the serial scheduler."""
+        return None if self._client is None else self._client.scheduler.address
+
+    @property
     def workers(self) -> int:
         """Worker processes that run tasks (1 for the serial scheduler)."""
         if self._client is None:

@@ -7,16 +7,15 @@ import operator
 import pytest
 
 from lugretool.errors import LugretoolError, UsageError
-from lugretool.executor import TaskError, available_cores, check_scheduler, executor, local_cluster
+from lugretool.executor import TaskError, available_cores, check_scheduler, executor
 from lugretool.params import preset
 
 
 @pytest.fixture(scope="module")
 def cluster():
-    """A real two-process Dask cluster (the one the local scheduler starts), reached through its
-    tcp:// address. The local scheduler itself is run in tests/test_sweep.py."""
-    with local_cluster(2) as local:
-        yield local
+    """The local scheduler: a real two-process Dask cluster, started here."""
+    with executor("local", workers=2) as ex:
+        yield ex
 
 
 @pytest.mark.parametrize(
@@ -70,7 +69,7 @@ def test_names_must_match_tasks():
 
 def test_cluster_map_keeps_order_whatever_finishes_first(cluster):
     done = []
-    with executor(cluster.scheduler_address) as ex:
+    with executor(cluster.address) as ex:
         assert ex.workers == 2
         # more tasks than workers, finishing in whatever order: results come back in task order
         assert ex.map(operator.neg, list(range(20)), progress=done.append) == [-i for i in range(20)]
@@ -78,10 +77,16 @@ def test_cluster_map_keeps_order_whatever_finishes_first(cluster):
 
 
 def test_cluster_task_error_names_the_task(cluster):
-    with executor(cluster.scheduler_address) as ex, pytest.raises(TaskError) as info:
+    with executor(cluster.address) as ex, pytest.raises(TaskError) as info:
         ex.map(preset, ["sobczyk2016", "nope", "sobczyk2016"], names=["a", "b", "c"])
     assert str(info.value).startswith("b: unknown preset 'nope'")
     assert info.value.exit_code == 2
+
+
+def test_the_local_scheduler_starts_a_cluster_of_the_requested_size(cluster):
+    assert (cluster.scheduler, cluster.workers) == ("local", 2)
+    assert cluster.address.startswith("tcp://127.0.0.1:")
+    assert cluster.map(abs, [-2, 3, -4]) == [2, 3, 4]
 
 
 def test_unreachable_cluster_is_an_error_naming_the_address():

@@ -11,12 +11,12 @@ import pytest
 from typer.testing import CliRunner
 
 from lugretool.cli import app
-from lugretool.executor import local_cluster
+from lugretool.executor import executor
 from lugretool.presets import GAIN_SETS
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_metrics
 from lugretool.sim.run import simulate
-from lugretool.sweep.run import run_sweep, sweep_table
+from lugretool.sweep.run import run_one, run_sweep, sweep_table, sweep_tasks
 from lugretool.sweep.sensitivity import answer, sensitivity_table
 from lugretool.sweep.spec import SpecError, base_setup, load_spec, run_points, setup_for
 
@@ -206,13 +206,18 @@ def test_tables_on_disk_read_back_exactly(serial, tmp_path):
     assert (out / "report.html").read_text().count("<img") >= 3
 
 
-def test_bit_identical_on_serial_local_and_a_cluster_address(tiny, serial, tmp_path):
-    with local_cluster(2) as cluster:
-        remote = run_sweep(tiny, tmp_path / "tcp", scheduler=cluster.scheduler_address, write_report=False)
-    local = run_sweep(tiny, tmp_path / "local", scheduler="local", workers=2, write_report=False)
-    pd.testing.assert_frame_equal(local.table, serial.table, check_exact=True)
-    pd.testing.assert_frame_equal(remote.table, serial.table, check_exact=True)
-    assert (tmp_path / "tcp" / "runs.parquet").read_bytes() == (tmp_path / "local" / "runs.parquet").read_bytes()
+def test_bit_identical_on_serial_local_and_a_cluster_address(tiny, serial):
+    """The local scheduler's two-process cluster, then that same cluster through its tcp://
+    address: both tables equal the serial one bit for bit."""
+    tasks, settings = sweep_tasks(tiny)
+    names = [f"run {t.index}" for t in tasks]
+    with executor("local", workers=2) as local:
+        assert local.workers == 2
+        local_table = sweep_table(settings, local.map(run_one, tasks, names=names))
+        with executor(local.address) as remote:
+            remote_table = sweep_table(settings, remote.map(run_one, tasks, names=names))
+    pd.testing.assert_frame_equal(local_table, serial.table, check_exact=True)
+    pd.testing.assert_frame_equal(remote_table, serial.table, check_exact=True)
 
 
 def test_a_diverged_run_is_a_row_not_an_error(tmp_path):
