@@ -234,6 +234,13 @@ def test_a_diverged_run_is_a_row_not_an_error(tmp_path):
     assert np.isnan(outcome.table["peak_error"][1])
 
 
+def test_a_duration_the_scenario_cannot_take_fails_before_any_run(tmp_path):
+    spec = load_spec(write(tmp_path, "[run]\nduration = 0.001\n"))
+    with pytest.raises(SpecError, match=r"spec.toml \[run\]: duration 0.001 s is shorter than two control periods"):
+        run_sweep(spec, tmp_path / "out", scheduler="serial")
+    assert not (tmp_path / "out").exists()
+
+
 def test_identification_scenarios_cut_to_duration(tmp_path):
     spec = load_spec(write(tmp_path, "[run]\nscenario = 'valve-test'\nduration = 1.0\n[grid]\nseed = [0, 1]\n"))
     outcome = run_sweep(spec, tmp_path / "out", scheduler="serial", write_report=False)

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from lugretool.errors import SimulationError
+from lugretool.errors import LugretoolError, SimulationError
 from lugretool.params import Setup
 from lugretool.sim import scenarios
-from lugretool.sweep.spec import SPECIAL, SweepSpec, base_setup, run_points, setup_for
+from lugretool.sweep.spec import SPECIAL, SpecError, SweepSpec, base_setup, run_points, setup_for
 
 #: short column ids of the paper's findings, by the first words of their text
 FINDING_IDS = {
@@ -145,6 +145,11 @@ def sweep_tasks(spec: SweepSpec) -> tuple[list[RunTask], list[dict[str, Any]]]:
                 value = point.values[name]
                 columns[name] = str(list(value)) if isinstance(value, list | tuple) else value
         settings.append(columns)
+    for period in sorted({t.setup.controller.control_period for t in tasks}):
+        try:  # a duration the scenario cannot take is the file's error, found before any run
+            build_scenario(spec.scenario, spec.duration, period)
+        except LugretoolError as err:
+            raise SpecError(f"{spec.path} [run]: {err}") from None
     return tasks, settings
 
 
