@@ -5,9 +5,12 @@ protocol per run: 5 x 4 x 5 = 100 runs. Each scheduler runs the whole sweep ``--
 (alternating); the script prints the median wall time of each, the runs per second and the
 throughput ratio local / serial (target >= 1.7 on 2 workers), both in steady state (the map on
 a cluster whose workers are up and have loaded the compiled simulator) and end to end
-(cluster start and close included). Run it on an otherwise idle machine: other processes on
-the same cores take their share from the workers. It also prints the CPU time per run in this
-process and in a worker (equal when the workers add no cost per run) and the load average.
+(cluster start and close included). Run it on an otherwise idle machine: with Linux's
+autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) the CPU is shared per
+session, so while other sessions keep the cores busy, this script and its workers share one
+session's part of the machine and the ratio measures the load, not the executor. It also
+prints the CPU time per run in this process and in a worker (equal when the workers add no
+cost per run) and the load average.
 
 Full benchmark (about 2-3 minutes on 2 free cores):
 
