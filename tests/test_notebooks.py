@@ -11,11 +11,12 @@ from nbclient import NotebookClient
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
 
 
-def test_there_are_three_notebooks():
+def test_there_are_five_notebooks():
     assert [p.name for p in NOTEBOOKS] == [
         "01_identify.ipynb",
         "02_replay.ipynb",
         "03_simulate.ipynb",
+        "04_sweep.ipynb",
         "05_dynamic.ipynb",
     ]
 
