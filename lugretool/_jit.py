@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any, TypeVar, cast, overload
 
 
 def _writable(directory: Path) -> bool:
@@ -42,17 +44,34 @@ CACHE = _configure_cache()
 
 import numba  # noqa: E402  (must come after the cache directory is chosen)
 
+F = TypeVar("F", bound=Callable[..., Any])
 
-def jit(function=None, *, inline: bool = False):
+
+@overload
+def jit(function: F, *, inline: bool = False) -> F: ...
+
+
+@overload
+def jit(function: None = None, *, inline: bool = False) -> Callable[[F], F]: ...
+
+
+def jit(function: F | None = None, *, inline: bool = False) -> F | Callable[[F], F]:
     """Compile ``function`` in nopython mode; the plain Python version stays at ``.py_func``.
 
     ``inline=True`` inlines the function into jitted callers at numba's IR level, which
     removes the per-call overhead (argument structs, array reference counting) from the
     innermost loops; use it for the small scalar equations.
+
+    For type checkers the compiled function keeps the signature of ``function`` (a numba
+    dispatcher is called like the function it compiles).
     """
-    options = {"cache": CACHE, "fastmath": False, "error_model": "numpy"}
-    if inline:
-        options["inline"] = "always"
+
+    def compile_(f: F) -> F:
+        dispatcher = numba.njit(
+            cache=CACHE, fastmath=False, error_model="numpy", inline="always" if inline else "never"
+        )(f)
+        return cast(F, dispatcher)
+
     if function is None:
-        return lambda f: numba.njit(**options)(f)
-    return numba.njit(**options)(function)
+        return compile_
+    return compile_(function)

@@ -237,7 +237,8 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
     Parameters
     ----------
     state : array (4,)
-        Observer state, updated in place.
+        Observer state z_hat [m], sigma0_hat [N/m], sigma1_hat, sigma2_hat [N s/m], updated
+        in place.
     ctrl : ControllerVector
     mode : int
         0 no compensation, 1 fixed estimates, 2 adaptive.

@@ -123,7 +123,7 @@ def record_from_dict(cls, data: Any, where: str):
             if not isinstance(value, str):
                 raise ParameterError(f"{place} must be a string, got {value!r}")
             kwargs[name] = value
-        elif kind is tuple:
+        elif kind is tuple or typing.get_origin(kind) is tuple:
             if not isinstance(value, list):
                 raise ParameterError(f"{place} must be a list of numbers, got {value!r}")
             kwargs[name] = tuple(value)
@@ -241,7 +241,7 @@ def setup_to_toml(
     setup: Setup, groups: tuple[str, ...] = ALL_GROUPS, sources: dict[str, str] | None = None, header: str = ""
 ) -> str:
     """TOML text of ``setup`` with unit, meaning and source of each value as comments."""
-    lines = []
+    lines: list[str] = []
     if header:
         lines.extend(f"# {line}" if line else "#" for line in header.splitlines())
         lines.append("")

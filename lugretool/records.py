@@ -110,7 +110,7 @@ def _cubic_tuple(values, where: str) -> tuple[float, float, float, float]:
         raise ParameterError(f"{where} must be 4 numbers (x^3, x^2, x, 1), got {values!r}") from None
     if len(out) != 4 or not all(math.isfinite(v) for v in out):
         raise ParameterError(f"{where} must be 4 finite numbers (x^3, x^2, x, 1), got {values!r}")
-    return out  # type: ignore[return-value]
+    return out
 
 
 @dataclass(frozen=True)
@@ -208,12 +208,17 @@ class Controller:
     damping_gain: float = _param("N s/m", "KD of the mechanical law (21)")
     pressure_gain: float = _param("1/s", "KP of the pressure law (22)")
     observer_gain: float = _param("1/s", "mu0 of the observer (24)")
-    adaptation_gain_sigma0: float = _param("1", "gamma of (25)")
-    adaptation_gain_sigma1: float = _param("1", "beta of (25)")
-    adaptation_gain_sigma2: float = _param("1", "chi of (25)")
+    # units from (25): [N/(m s)] = gamma [m] [m/s]; [N/m] = beta [m/s] [m/s]; [N/m] = chi [m/s] [m/s]
+    adaptation_gain_sigma0: float = _param("N/m^3", "gamma of (25), s0h_d = -gamma zh s")
+    adaptation_gain_sigma1: float = _param("N s^2/m^3", "beta of (25), s1h_d = -beta zhd s")
+    adaptation_gain_sigma2: float = _param("N s^2/m^3", "chi of (25), s2h_d = -chi v s")
     law: str = _param("", "adaptation law: paper, projection, leakage or deadzone")
-    lower_bounds: tuple = _param("1", "lower bounds of sigma0_hat [N/m], sigma1_hat, sigma2_hat [N s/m]")
-    upper_bounds: tuple = _param("1", "upper bounds (used by the projection law; inf = none)")
+    lower_bounds: tuple[float, float, float] = _param(
+        "N/m, N s/m, N s/m", "lower bounds of sigma0_hat, sigma1_hat, sigma2_hat"
+    )
+    upper_bounds: tuple[float, float, float] = _param(
+        "N/m, N s/m, N s/m", "upper bounds of sigma0_hat, sigma1_hat, sigma2_hat (every law but paper; inf = none)"
+    )
     leakage_rate: float = _param("1/s", "sigma-modification rate toward the nominal values (leakage law)")
     deadzone_width: float = _param("m/s", "no adaptation while |s| is below this (deadzone law)")
     compensation_start: float = _param("s", "time at which friction compensation starts")

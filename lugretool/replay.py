@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -305,16 +306,16 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
         out,
     )
     if not np.all(np.isfinite(out)):
-        row = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
+        first = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
         raise LogError(
-            f"{inputs.source}: the observer diverged at t = {inputs.time[row]:.6g} s "
+            f"{inputs.source}: the observer diverged at t = {inputs.time[first]:.6g} s "
             f"with the {controller.law} law; check the controller parameters"
         )
     estimates = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
     measured = measured_friction(inputs)
     windows = []
     for a, b in window_edges(inputs.time, window):
-        row = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
+        row: dict[str, Any] = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
         for name in ESTIMATES:
             v = estimates[name][a:b]
             row[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
@@ -412,15 +413,15 @@ def replay_logs(
             outputs = list(pool.map(_replay_one, tasks))
     else:
         outputs = [_replay_one(task) for task in tasks]
-    for index, (path, per_law, written) in enumerate(outputs):
+    for index, (source, per_law, written) in enumerate(outputs):
         # the same file given twice still gets two entries
-        label = path if path not in results else f"{path}#{index + 1}"
+        label = source if source not in results else f"{source}#{index + 1}"
         results[label] = per_law
         files.extend(written)
     overview = []
-    for path, per_law in results.items():
+    for label, per_law in results.items():
         for law, result in per_law.items():
-            row = {"log": path, "law": law, "samples": int(result.time.size)}
+            row: dict[str, Any] = {"log": label, "law": law, "samples": int(result.time.size)}
             for name in ESTIMATES:
                 d = result.drift[name]
                 row[f"{name}_initial"] = d["initial"]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import re
 from pathlib import Path
 
 import nbformat
@@ -15,8 +17,7 @@ def test_there_are_three_notebooks():
     assert [p.name for p in NOTEBOOKS] == ["01_identify.ipynb", "02_replay.ipynb", "03_simulate.ipynb"]
 
 
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_notebook_runs(path):
+def _execute(path: Path):
     notebook = nbformat.read(path, as_version=4)
     # stored with outputs cleared
     assert all(not cell.get("outputs") for cell in notebook.cells if cell.cell_type == "code")
@@ -24,11 +25,75 @@ def test_notebook_runs(path):
         notebook, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
     )
     client.execute()  # raises CellExecutionError on the first failing cell
-    errors = [
-        out
-        for cell in notebook.cells
-        if cell.cell_type == "code"
-        for out in cell.get("outputs", [])
-        if out.get("output_type") == "error"
-    ]
-    assert not errors
+    return [cell for cell in notebook.cells if cell.cell_type == "code"]
+
+
+def _printed(cell) -> str:
+    return "".join(out.get("text", "") for out in cell.get("outputs", []) if out.get("output_type") == "stream")
+
+
+def _shows_a_png(cell) -> bool:
+    return any("image/png" in out.get("data", {}) for out in cell.get("outputs", []))
+
+
+def _expected(entry_name: str) -> dict:
+    """The expected values of a datasets/manifest.toml entry: what the regression gate holds."""
+    from lugretool.check import load_manifest
+
+    manifest = Path(__file__).resolve().parents[1] / "datasets" / "manifest.toml"
+    (entry,) = [e for e in load_manifest(manifest) if e.name == entry_name]
+    return entry.expect
+
+
+NUMBER = r"([-+]?[0-9.]+(?:e[-+]?[0-9]+)?)"
+
+
+def test_identify_notebook_prints_the_identified_map():
+    """01: the identified Fc, Fs, vs, sigma2 it prints are the regression gate's values (to the
+    5 digits printed), the truth it prints is the preset's, and the error column follows."""
+    cells = _execute(NOTEBOOKS[0])
+    text = _printed(cells[2])
+    rows = re.findall(rf"(\w+)\s+identified\s+{NUMBER}\s+truth\s+{NUMBER}\s+error\s+{NUMBER} %", text)
+    assert [r[0] for r in rows] == ["coulomb_friction", "static_friction", "stribeck_velocity", "sigma2"]
+    regression, truth = _expected("friction sweep regression"), _expected("friction sweep against the truth")
+    for name, got, want, error in rows:
+        got, want, error = float(got), float(want), float(error)
+        assert got == pytest.approx(regression[name].value, rel=1e-4)  # printed with 5 digits
+        assert want == truth[name].value  # 64.3 N, 75 N, 0.02 m/s, 89.9 N s/m
+        assert truth[name].passes(got)
+        assert error == pytest.approx(100 * (got / want - 1), abs=0.01)
+    assert "coulomb_friction" in _printed(cells[1])  # the summary
+    assert _shows_a_png(cells[3])
+    assert _printed(cells[5]).startswith("# Plant identified by lugretool identify friction")  # its plant file
+
+
+def test_replay_notebook_reproduces_the_logged_estimates():
+    """02: replaying the tracking log with the paper law gives the log's own sigma-hat series
+    (issue 6 acceptance: 1e-9 relative), and each of the four laws prints its sigma1_hat drift
+    from the nominal 93.1 N s/m."""
+    cells = _execute(NOTEBOOKS[1])
+    differences = re.findall(rf"(sigma[012]_hat) max relative difference to the log: {NUMBER}", _printed(cells[2]))
+    assert [d[0] for d in differences] == ["sigma0_hat", "sigma1_hat", "sigma2_hat"]
+    assert all(float(d[1]) <= 1e-9 for d in differences)
+    laws = re.findall(r"^(\w+)\s+sigma1_hat 93.1 -> ", _printed(cells[3]), flags=re.M)
+    assert laws == ["paper", "projection", "leakage", "deadzone"]
+    assert _shows_a_png(cells[4])
+
+
+def test_simulate_notebook_prints_its_metrics():
+    """03: the findings and the window table it prints are those of the metrics.json it wrote."""
+    cells = _execute(NOTEBOOKS[2])
+    report = Path(re.search(r"report: (.+)", _printed(cells[0])).group(1).strip())
+    assert report.name == "report.html" and report.exists()
+    metrics = json.loads((report.parent / "metrics.json").read_text())
+    findings = re.findall(r"^(holds     |does not  )(.+)$", _printed(cells[1]), flags=re.M)
+    assert [(v == "holds     ", f) for v, f in findings] == [(f["holds"], f["finding"]) for f in metrics["findings"]]
+    printed = re.findall(rf"peak\s+{NUMBER} mm\s+rms\s+{NUMBER} mm", _printed(cells[2]))
+    windows = [w for run in metrics["runs"].values() for w in run["windows"]]
+    assert len(printed) == len(windows) == 2 * 3  # gain sets 1 and 5, three 15 s windows of 45 s
+    for (peak, rms), w in zip(printed, windows, strict=True):
+        assert float(peak) == pytest.approx(1e3 * w["peak_error"], abs=0.005)
+        assert float(rms) == pytest.approx(1e3 * w["rms_error"], abs=0.005)
+    assert _shows_a_png(cells[3])
+    described = cells[4]["outputs"][0]["data"]["text/plain"]
+    assert "sigma1_hat" in described and "count" in described

@@ -42,7 +42,7 @@ from scipy import optimize, signal, stats
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError, LogError, UsageError
 from lugretool.model.lugre import static_friction_map
-from lugretool.params import Friction
+from lugretool.params import Friction, Setup
 
 METHODS = ("plateau", "idim", "levels")
 LOSSES = ("linear", "soft_l1", "huber")
@@ -82,7 +82,7 @@ def zero_phase_lowpass(values: np.ndarray, cutoff: float, rate: float, order: in
     Parameters
     ----------
     values : array
-        Samples on a (near) uniform grid.
+        Samples on a (near) uniform grid. [any unit: the result has the same]
     cutoff : float
         Cutoff frequency; capped at 0.45 of the Nyquist frequency. [Hz]
     rate : float
@@ -525,7 +525,7 @@ def fit_static_friction(
     if asymmetric:
         fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes)
         fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes)
-        branches = (fp, fn)
+        branches: tuple[BranchFit, ...] = (fp, fn)
         est = fp.estimates + fn.estimates
         cond = max(_scaled_condition(jp, sp), _scaled_condition(jn, sn))
         fc = 0.5 * (fp.coulomb_friction + fn.coulomb_friction)
@@ -952,6 +952,7 @@ def fit_inverse_dynamics(
         )
     notes = []
     fitted_mass = values.get("mass", mass)
+    assert fitted_mass is not None  # the mass is a regressor exactly when it is not given
     if "mass" in values and values["mass"] <= 0:
         notes.append(
             f"the fitted mass {values['mass']:.4g} kg is not positive: the motion does "
@@ -1069,7 +1070,7 @@ class FrictionIdentification:
     method: str
     sources: list[str]
     base: str  #: where the values not identified came from
-    setup: object  #: the full Setup written (plant groups)
+    setup: Setup  #: the full Setup written (plant groups)
     fit: FrictionFit | InverseDynamicsFit | None
     plateaus: list[Plateau] = field(default_factory=list)
     #: detected but not steady enough (left out of the fit)
@@ -1252,12 +1253,12 @@ def identify_friction(
         raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     if loss not in LOSSES:
         raise UsageError(f"unknown loss {loss!r}; expected one of {', '.join(LOSSES)}")
-    paths = [str(p) for p in paths]
-    if not paths:
+    log_paths = [str(p) for p in paths]
+    if not log_paths:
         raise UsageError("give at least one log")
     notes: list[str] = []
     logs = []
-    for p in paths:
+    for p in log_paths:
         log, caught = _read(p, mapping)
         notes += caught
         logs.append(log)
@@ -1270,7 +1271,9 @@ def identify_friction(
         if not (value > 0 and math.isfinite(value)):
             raise UsageError(f"--{name} {value:g} must be a positive number")
     prior = setup.plant.friction
-    result = FrictionIdentification(method, paths, base_text, setup, None, mass=m, area=a_, warnings=notes, prior=prior)
+    result = FrictionIdentification(
+        method, log_paths, base_text, setup, None, mass=m, area=a_, warnings=notes, prior=prior
+    )
     if method == "levels":
         for log in logs:
             force, text = drive_force(log, a_, "force+pneumatic" if drive == "auto" else drive)
@@ -1297,7 +1300,7 @@ def identify_friction(
     elif method == "plateau":
         explicit: dict[int, list[tuple[float, float]]] = {}
         if isinstance(segments, str | Path):
-            explicit = _segments_from_file(Path(segments), paths)
+            explicit = _segments_from_file(Path(segments), log_paths)
         elif isinstance(segments, dict):
             explicit = {int(k): list(v) for k, v in segments.items()}
         elif segments is not None:
@@ -1329,7 +1332,7 @@ def identify_friction(
         result.drive = drive_force(logs[0], a_, drive)[1]
         if not result.plateaus:
             raise IdentificationError(
-                f"no constant-velocity plateaus found in {', '.join(paths)} (steady for "
+                f"no constant-velocity plateaus found in {', '.join(log_paths)} (steady for "
                 f"{settle + min_duration:g} s within {100 * tolerance:g} % of its speed, faster "
                 f"than {1e-3 if min_speed is None else min_speed:g} m/s): hold constant speeds in "
                 f"both directions, or give the plateaus with --segments"
@@ -1349,7 +1352,7 @@ def identify_friction(
             ts.append(log.time_s)
             ys.append(log["position"])
             ds.append(force)
-        fit = fit_inverse_dynamics(
+        idim = fit_inverse_dynamics(
             ts,
             ys,
             ds,
@@ -1360,10 +1363,10 @@ def identify_friction(
             cutoff=10.0 if cutoff is None else cutoff,
             min_speed=min_speed,
         )
-        result.fit = fit
-        result.mass = fit.mass
-        notes += list(fit.warnings)
-        result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
+        result.fit = idim
+        result.mass = idim.mass
+        notes += list(idim.warnings)
+        result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=idim.friction))
     if out is not None:
         out = Path(out)
         header = _header(result)

@@ -26,6 +26,7 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ from lugretool.model.valve import (
     normalized_pressure,
     pressure_factor,
 )
-from lugretool.params import Valve, ValveProcess
+from lugretool.params import Setup, Valve, ValveProcess
 
 #: chamber of each process, in the order of PROCESSES
 CHAMBER = {"fill_1": 1, "exhaust_1": 1, "fill_2": 2, "exhaust_2": 2}
@@ -115,7 +116,10 @@ def chamber_mass_flow(position, velocity, pressure, pressure_rate, chamber: int,
     arrays = [np.ascontiguousarray(x, dtype=np.float64) for x in (position, velocity, pressure, pressure_rate)]
     out = np.empty_like(arrays[2])
     _flows_into(
-        *arrays,
+        arrays[0],
+        arrays[1],
+        arrays[2],
+        arrays[3],
         int(chamber),
         cylinder.area,
         cylinder.stroke,
@@ -193,7 +197,11 @@ class ValveFit:
     warnings: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
-        out = {"valve": dataclasses.asdict(self.valve), "warnings": list(self.warnings), "processes": {}}
+        out: dict[str, Any] = {
+            "valve": dataclasses.asdict(self.valve),
+            "warnings": list(self.warnings),
+            "processes": {},
+        }
         for name, p in self.processes.items():
             out["processes"][name] = {
                 "samples": p.samples,
@@ -452,7 +460,8 @@ def fit_valve_flows(samples: FlowSamples | Sequence[FlowSamples], *, base: Valve
         q = np.concatenate([s.flow[name] for s in samples])
         pr = np.concatenate([s.pressure[name] for s in samples])
         fits[name] = _fit_process(name, pb, u, q, pr, min_samples, notes)
-    valve = dataclasses.replace(base, **{name: fits[name].process for name in PROCESSES})
+    processes: dict[str, Any] = {name: fits[name].process for name in PROCESSES}
+    valve = dataclasses.replace(base, **processes)
     return ValveFit(valve, fits, tuple(notes))
 
 
@@ -465,7 +474,7 @@ class ValveIdentification:
 
     sources: list[str]
     base: str
-    setup: object
+    setup: Setup
     fit: ValveFit
     warnings: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
@@ -514,14 +523,14 @@ def identify_valve(
     from lugretool.identify.friction import _read, base_setup
     from lugretool.params import PLANT_GROUPS, save_setup
 
-    paths = [str(p) for p in paths]
-    if not paths:
+    log_paths = [str(p) for p in paths]
+    if not log_paths:
         raise UsageError("give at least one log")
     if not (cutoff > 0):
         raise UsageError(f"--cutoff {cutoff:g} Hz must be positive")
     notes: list[str] = []
     logs = []
-    for p in paths:
+    for p in log_paths:
         log, caught = _read(p, mapping)
         notes += caught
         logs.append(log)
@@ -559,17 +568,17 @@ def identify_valve(
     fit = fit_valve_flows(samples, base=setup.plant.valve, min_samples=min_samples)
     notes += list(fit.warnings)
     new = setup.replace(plant=dataclasses.replace(setup.plant, valve=fit.valve))
-    result = ValveIdentification(paths, base_text, new, fit, notes)
+    result = ValveIdentification(log_paths, base_text, new, fit, notes)
     if out is not None:
         out = Path(out)
-        names = ", ".join(Path(s).name for s in paths)
+        names = ", ".join(Path(s).name for s in log_paths)
         from lugretool.params import flatten
 
         sources = {key: "kept from the base" for key, _, _ in flatten(new)}
-        for name, p in fit.processes.items():
+        for name, process_fit in fit.processes.items():
             for key in ("max_flow", "pressure_cubic", "command_cubic"):
                 sources[f"valve.{name}.{key}"] = (
-                    f"identified from {names}, rms error {100 * p.rms_relative:.2f} % of qmax"
+                    f"identified from {names}, rms error {100 * process_fit.rms_relative:.2f} % of qmax"
                 )
         header = (
             f"Plant identified by lugretool identify valve from {names}.\n"

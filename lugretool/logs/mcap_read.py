@@ -650,6 +650,8 @@ def _decode_with(cd: ChannelData, module: str) -> list:
 
     where = cd.where
     s = cd.schema
+    if s is None:
+        raise LogError(f"{where}: the channel has no schema to decode {cd.channel.message_encoding!r} messages with")
     try:
         factory = importlib.import_module(module).DecoderFactory()
         # the ROS 2 schema parser prints its complaints to stderr; the LogError carries them

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -106,6 +106,7 @@ def write_mcap_messages(
     n = len(payloads)
     if compression not in ("zstd", "lz4", ""):
         raise LogError(f"unsupported MCAP compression {compression!r} (zstd, lz4 or none)")
+    compress: Callable[[bytes], bytes]
     if compression == "zstd":
         import zstandard
 
@@ -159,8 +160,8 @@ def write_mcap_messages(
         rec = _rec(OP_METADATA, _s(name) + _map(values))
         meta_index.append(_rec(OP_METADATA_INDEX, struct.pack("<QQ", pos, len(rec)) + _s(name)))
         emit(rec)
-    for lt, ct, name, media, data in attachments:
-        body = struct.pack("<QQ", lt, ct) + _s(name) + _s(media) + struct.pack("<Q", len(data)) + data
+    for log_time, create_time, name, media, data in attachments:
+        body = struct.pack("<QQ", log_time, create_time) + _s(name) + _s(media) + struct.pack("<Q", len(data)) + data
         emit(_rec(OP_ATTACHMENT, body + struct.pack("<I", zlib.crc32(body))))
 
     cids = np.asarray(channel_ids, np.int64) + 1
@@ -240,8 +241,8 @@ def write_mcap_messages(
         )
 
     data_crc = 0
-    for b in out:
-        data_crc = zlib.crc32(b, data_crc)
+    for part in out:
+        data_crc = zlib.crc32(part, data_crc)
     emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
 
     summary_start = pos
@@ -285,8 +286,8 @@ def write_mcap_messages(
     crc = zlib.crc32(footer_head, zlib.crc32(summary))
     emit(footer_head + struct.pack("<I", crc))
     emit(MAGIC)
-    for b in out:
-        f.write(b)
+    for part in out:
+        f.write(part)
 
 
 def _json_strings(col: np.ndarray, name: str, path) -> list[str]:

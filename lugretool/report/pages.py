@@ -6,6 +6,7 @@ import base64
 import html
 import re
 from pathlib import Path
+from typing import Any
 
 from lugretool._io import atomic_write_text
 
@@ -22,7 +23,8 @@ class Page:
 
     def __init__(self, title: str):
         self.title = title
-        self.blocks: list[tuple[str, object]] = []
+        # (kind, value): the value's shape depends on the kind (see the methods below)
+        self.blocks: list[tuple[str, Any]] = []
 
     def heading(self, text: str, level: int = 2) -> None:
         self.blocks.append(("heading", (level, text)))

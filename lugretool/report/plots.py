@@ -3,8 +3,18 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
+
+
+class Run(Protocol):
+    """What the run plots read: a time base [s] and signals by canonical name."""
+
+    @property
+    def time(self) -> np.ndarray: ...
+
+    def __getitem__(self, name: str) -> np.ndarray: ...
 
 
 def _pyplot():
@@ -25,7 +35,7 @@ def save_figure(fig, path: Path) -> Path:
     return path
 
 
-def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = np.pi) -> Path:
+def tracking_cycles(runs: list[tuple[str, Run]], path: Path, period: float = np.pi) -> Path:
     """First and last reference cycles of each run: position and reference (paper's Fig. 4)."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.2 * len(runs) + 0.6), squeeze=False, sharey=True)
@@ -65,7 +75,7 @@ def window_metrics(table: dict[str, list[dict]], path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def estimates(runs: list[tuple[str, object]], path: Path) -> Path:
+def estimates(runs: list[tuple[str, Run]], path: Path) -> Path:
     """sigma0_hat, sigma1_hat and sigma2_hat against time (paper's Fig. 6, unaveraged)."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)

@@ -294,12 +294,14 @@ def closed_loop(
         ``OPEN_LOOP`` (command = references[:, 0], piston blocked).
     references : array (n, 4)
         position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
+        [m], [m/s], [m/s^2], [m/s^3]
     modes : int array (n,)
         Compensation mode per sample; a negative entry means "use the schedule".
     noise : array (n, 3)
-        Standard normal draws for position, pressure 1 and pressure 2 noise.
+        Standard normal draws for position, pressure 1 and pressure 2 noise. [1]
     plant_state, observer_state, filter_state, loop_state : arrays (5,), (4,), (4,), (1,)
-        Initial states of plant, observer, differentiator and velocity-loop integrator,
+        Initial states of plant (``PLANT_STATE``: [m], [m/s], [Pa], [Pa], [m]), observer
+        (``control.OBSERVER_STATE``), differentiator and velocity-loop integrator [m],
         advanced in place (so that a long run can be done in chunks).
 
     Returns

@@ -200,7 +200,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
     # 3. smallest peak with adaptation (last window)
     if all(len(metrics[n]["windows"]) >= 3 for n in numbers):
         last_peaks = {n: window(n, -1)["peak_error"] for n in numbers}
-        best = min(last_peaks, key=last_peaks.get)
+        best = min(last_peaks, key=lambda n: last_peaks[n])
         findings.append(
             {
                 "finding": "with adaptation, the smallest peak error is 2.9 cm (7.3 % of amplitude)",

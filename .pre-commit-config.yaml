@@ -1,0 +1,15 @@
+# pre-commit install   (then every commit runs these; `pre-commit run --all-files` runs them once)
+# The notebooks are left out of ruff: they are executed, outputs and all, by tests/test_notebooks.py.
+repos:
+  - repo: https://github.com/astral-sh/ruff-pre-commit
+    rev: v0.17.7
+    hooks:
+      - id: ruff-check
+        types_or: [python, pyi]
+        args: [--fix]
+      - id: ruff-format
+        types_or: [python, pyi]
+  - repo: https://github.com/crate-ci/typos
+    rev: v1.52.2
+    hooks:
+      - id: typos
