@@ -8,17 +8,69 @@ through :func:`write_json`, whose :func:`json_safe` is the one sanitizer of the 
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import json
 import math
 import os
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 
-from lugretool.errors import LugretoolError
+from lugretool.errors import LugretoolError, UsageError
+
+#: identities of the files the running command reads (see :func:`inputs_protected`)
+_PROTECTED: contextvars.ContextVar[frozenset] = contextvars.ContextVar("protected_inputs", default=frozenset())
+
+
+def file_identity(path: str | Path) -> set:
+    """What makes two paths the same file: the path with every symlink resolved and, for an
+    existing file, its (device, inode) pair (which also catches hard links)."""
+    p = Path(path)
+    keys: set = {("path", str(p.resolve()))}
+    with contextlib.suppress(OSError):
+        st = p.stat()
+        keys.add(("inode", st.st_dev, st.st_ino))
+    return keys
+
+
+@contextlib.contextmanager
+def inputs_protected(paths: Iterable[str | Path | None]) -> Iterator[None]:
+    """While active, an atomic write to a file that is one of ``paths`` (through symlinks or
+    hard links) raises :class:`UsageError` before anything is written: inputs are never
+    overwritten."""
+    keys: set = set()
+    for path in paths:
+        if path is not None and str(path):
+            keys |= file_identity(path)
+    token = _PROTECTED.set(_PROTECTED.get() | frozenset(keys))
+    try:
+        yield
+    finally:
+        _PROTECTED.reset(token)
+
+
+def protected_inputs() -> frozenset:
+    """The identities :func:`inputs_protected` guards now (to hand to worker processes)."""
+    return _PROTECTED.get()
+
+
+@contextlib.contextmanager
+def identities_protected(keys: frozenset) -> Iterator[None]:
+    """:func:`inputs_protected` from identities taken with :func:`protected_inputs`."""
+    token = _PROTECTED.set(_PROTECTED.get() | keys)
+    try:
+        yield
+    finally:
+        _PROTECTED.reset(token)
+
+
+def _refuse_inputs(path: Path) -> None:
+    guarded = _PROTECTED.get()
+    if guarded and file_identity(path) & guarded:
+        raise UsageError(f"refusing to write {path}: it is an input of this command (inputs are never overwritten)")
 
 
 def _umask() -> int:
@@ -47,6 +99,7 @@ def atomic_path(path: Path, error: type[LugretoolError] = LugretoolError) -> Ite
     temporary file is removed and ``path`` is left as it was.
     """
     path = Path(path)
+    _refuse_inputs(path)
     handle, temporary = _temporary_beside(path, error)
     os.close(handle)
     try:

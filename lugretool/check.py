@@ -101,8 +101,22 @@ class CheckOutcome:
 # --------------------------------------------------------------------------------- manifest
 
 
-def load_manifest(path: Path) -> list[Entry]:
-    """Parse and validate a manifest; every error names the file and the entry."""
+#: options of an entry that name a file, relative to the manifest
+PATH_OPTIONS = ("mapping", "plant", "controller")
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    resolved, root = path.resolve(), folder.resolve()
+    return resolved == root or root in resolved.parents
+
+
+def load_manifest(path: Path, allow_outside: bool = False) -> list[Entry]:
+    """Parse and validate a manifest; every error names the file and the entry.
+
+    Every file an entry names (its logs, and the ``mapping``, ``plant`` and ``controller``
+    options) must resolve, through symlinks, inside the manifest's folder, unless
+    ``allow_outside``: a manifest cannot make lugretool read files elsewhere.
+    """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -149,6 +163,15 @@ def load_manifest(path: Path) -> list[Entry]:
         expect = {}
         for quantity, spec in expect_raw.items():
             expect[quantity] = _expectation(spec, f"{where} quantity {quantity!r}")
+        files = [("log", x) for x in logs]
+        files += [(f"option {key}", options[key]) for key in PATH_OPTIONS if isinstance(options.get(key), str)]
+        for what, name_ in files:
+            target = path.parent / name_
+            if not allow_outside and not _inside(target, path.parent):
+                raise ManifestError(
+                    f"{where}: {what} {_excerpt(name_)} lies outside the manifest's folder {path.parent} "
+                    "(allow it explicitly to read files elsewhere)"
+                )
         entries.append(Entry(name, operation, tuple((path.parent / x) for x in logs), options, expect))
     return entries
 
@@ -182,8 +205,45 @@ def _expectation(spec, where: str) -> Expectation:
 def _option(options: dict, key: str, kinds, default=None, where: str = ""):
     value = options.get(key, default)
     if value is not None and not isinstance(value, kinds):
-        raise ManifestError(f"{where}: option {key} = {value!r} has the wrong type")
+        raise ManifestError(f"{where}: option {key} = {_excerpt(value)} has the wrong type")
     return value
+
+
+def _checked_types(options: dict, types: dict[str, str], where: str) -> None:
+    """Each option given must have its type: ``number`` (finite, not a boolean), ``integer``,
+    ``bool``, ``string``, ``numbers3`` (three numbers; inf allowed) or ``gain_set`` (an integer
+    or a string such as "1,3")."""
+    for key, kind in types.items():
+        if key not in options:
+            continue
+        value = options[key]
+        number = isinstance(value, int | float) and not isinstance(value, bool)
+        ok = {
+            "number": number and math.isfinite(value),
+            "integer": isinstance(value, int) and not isinstance(value, bool),
+            "bool": isinstance(value, bool),
+            "string": isinstance(value, str),
+            "numbers3": isinstance(value, list)
+            and len(value) == 3
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and not math.isnan(v) for v in value),
+            "gain_set": isinstance(value, str) or (isinstance(value, int) and not isinstance(value, bool)),
+        }[kind]
+        if not ok:
+            expected = {
+                "number": "a finite number",
+                "integer": "an integer",
+                "bool": "true or false",
+                "string": "a string",
+                "numbers3": "a list of three numbers",
+                "gain_set": 'a gain-set number or a string such as "1,3"',
+            }[kind]
+            raise ManifestError(f"{where}: option {key} = {_excerpt(value)} must be {expected}")
+
+
+def _excerpt(value: Any, limit: int = 40) -> str:
+    """``value`` as a short, escaped excerpt for an error message."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _check_options(options: dict, allowed: set[str], where: str) -> None:
@@ -197,6 +257,8 @@ def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> d
 
     allowed = {"method", "asymmetric", "offset", "loss", "map", "mapping", "mass", "area", "drive"}
     _check_options(entry.options, allowed, where)
+    kinds = {"method": "string", "asymmetric": "bool", "offset": "bool", "loss": "string", "mass": "number"}
+    _checked_types(entry.options, {**kinds, "area": "number", "drive": "string"}, where)
     o = entry.options
     kwargs = {k: o[k] for k in ("method", "asymmetric", "offset", "loss", "mass", "area", "drive") if k in o}
     mapping = _mapping(entry, where, base)
@@ -239,6 +301,8 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     _check_options(
         entry.options, {"law", "leakage_rate", "deadzone_width", "upper_bounds", "window", "map", "mapping"}, where
     )
+    kinds = {"law": "string", "leakage_rate": "number", "deadzone_width": "number", "window": "number"}
+    _checked_types(entry.options, {**kinds, "upper_bounds": "numbers3"}, where)
     o = entry.options
     law = _option(o, "law", str, None, where)
     extras = {k: o[k] for k in ("leakage_rate", "deadzone_width") if k in o}
@@ -272,6 +336,8 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
     allowed = {"scenario", "gain_set", "duration", "seed", "noise", "controller", "plant", "trajectory"}
     _check_options(entry.options, allowed, where)
+    kinds = {"scenario": "string", "gain_set": "gain_set", "duration": "number", "seed": "integer", "noise": "bool"}
+    _checked_types(entry.options, {**kinds, "controller": "string", "plant": "string", "trajectory": "string"}, where)
     o = entry.options
     files = {}
     for key in ("controller", "plant"):  # parameter files, relative to the manifest
@@ -341,10 +407,11 @@ def run_entry(entry: Entry, manifest: Path) -> dict[str, Any]:
         return _RUNNERS[entry.operation](entry, Path(scratch), where, manifest.parent)
 
 
-def check(manifest: Path, progress=None) -> CheckOutcome:
-    """Run every entry of ``manifest`` and compare its quantities with the expectations."""
+def check(manifest: Path, progress=None, allow_outside: bool = False) -> CheckOutcome:
+    """Run every entry of ``manifest`` and compare its quantities with the expectations
+    (``allow_outside``: see :func:`load_manifest`)."""
     manifest = Path(manifest)
-    entries = load_manifest(manifest)
+    entries = load_manifest(manifest, allow_outside)
     outcome = CheckOutcome()
     for entry in entries:
         if progress is not None:
@@ -451,7 +518,7 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
     tolerances are kept, and so are expectations with a ``source`` (a truth or a published
     value is not a result to follow).
     """
-    fixed = {(e.name, q) for e in load_manifest(manifest) for q, x in e.expect.items() if x.source}
+    fixed = {(e.name, q) for e in load_manifest(manifest, True) for q, x in e.expect.items() if x.source}
     text = Path(manifest).read_text(encoding="utf-8")
     lines = text.splitlines(keepends=True)
     current_entry, in_expect = None, False

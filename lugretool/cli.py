@@ -69,8 +69,10 @@ def params_init(
     force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write an editable parameter file, each value commented with unit and source."""
+    from lugretool.commands._paths import output_file
     from lugretool.paramtools import write_preset
 
+    output_file(out, "OUT")
     if out.exists() and not force:
         raise UsageError(f"{out} exists; pass --force to overwrite it")
     path = write_preset(out, preset_name=preset, overwrite=force)
@@ -87,7 +89,9 @@ def _progress(total: float):
 @app.command()
 @reports_errors
 def simulate(
-    out: Annotated[Path, typer.Option(help="Output directory (logs, metrics.json, report).")] = Path("simulate-out"),
+    out: Annotated[
+        str, typer.Option(metavar="DIR", help="Output directory (logs, metrics.json, report).")
+    ] = "simulate-out",
     scenario: Annotated[
         str,
         typer.Option(
@@ -153,9 +157,9 @@ def simulate(
 @reports_errors
 def replay(
     logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
-    out: Annotated[Path, typer.Option(help="Output directory (report, replay.json, results MCAP).")] = Path(
-        "replay-out"
-    ),
+    out: Annotated[
+        str, typer.Option(metavar="DIR", help="Output directory (report, replay.json, results MCAP).")
+    ] = "replay-out",
     controller: Annotated[
         Path | None, typer.Option(help="Controller parameter file (TOML); overrides the log's own.")
     ] = None,
@@ -238,6 +242,9 @@ def check(
         bool, typer.Option(help="Show how the expected values would change to the current results.")
     ] = False,
     yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
+    allow_outside: Annotated[
+        bool, typer.Option(help="Let the manifest name logs and files outside its own folder.")
+    ] = False,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
@@ -246,7 +253,13 @@ def check(
 
     try:
         summary = check_command(
-            manifest, junit, json_out, update, yes, progress=lambda name: typer.echo(f"checking {name} ...", err=True)
+            manifest,
+            junit,
+            json_out,
+            update,
+            yes,
+            progress=lambda name: typer.echo(f"checking {name} ...", err=True),
+            allow_outside=allow_outside,
         )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)

@@ -45,10 +45,17 @@ def convert(
     ] = None,
 ) -> None:
     """Convert between CSV, Parquet and MCAP (mapped to canonical signals in SI)."""
+    import math
     import warnings
 
+    from lugretool.commands._paths import output_file, refuse_inputs_as_outputs
+    from lugretool.errors import UsageError
     from lugretool.logs import LogWarning, convert_log
 
+    if rate is not None and not (math.isfinite(rate) and rate > 0):
+        raise UsageError(f"--rate {rate:g} Hz must be a positive number")
+    output_file(dst, "OUT")
+    refuse_inputs_as_outputs([src, mapping_file], [dst])
     spec = mapping_file if mapping_file is not None else (mapping or None)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)
@@ -66,8 +73,11 @@ def recover(
     ignore_crc: _IgnoreCrc = False,
 ) -> None:
     """Rewrite a crashed MCAP recording as a valid indexed file."""
+    from lugretool.commands._paths import output_file, refuse_inputs_as_outputs
     from lugretool.logs import recover_mcap
 
+    output_file(dst, "OUT")
+    refuse_inputs_as_outputs([src], [dst])
     r = recover_mcap(src, dst, ignore_crc=ignore_crc)
     for w in r["warnings"]:
         warn(w)

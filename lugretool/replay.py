@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from lugretool._io import identities_protected, protected_inputs
 from lugretool._jit import jit
 from lugretool.control import (
     OBSERVER_STATE_SIZE,
@@ -342,19 +343,37 @@ class ReplayOutcome:
 
 
 def _replay_one(args):
-    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule) = args
+    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule, guarded) = args
     from lugretool.logs import read_log
-
-    log = read_log(path, mapping, required=("position", "position_ref"))
-    inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
-    results = {}
-    for law in laws:
-        result = replay_inputs(inputs, law, window, **law_options)
-        results[result.law] = result
     from lugretool.report.replayreport import write_replay_outputs
 
-    files = write_replay_outputs(results, Path(out))
+    with identities_protected(guarded):  # in a worker process too: no output onto an input
+        log = read_log(path, mapping, required=("position", "position_ref"))
+        inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
+        results = {}
+        for law in laws:
+            result = replay_inputs(inputs, law, window, **law_options)
+            results[result.law] = result
+        files = write_replay_outputs(results, Path(out))
     return str(path), results, files
+
+
+def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Where the outputs of each log go: ``out`` for one log, ``out/<log stem>`` for several
+    (numbered when two logs share a stem)."""
+    out = Path(out)
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    return [out if len(paths) == 1 else out / stem for stem in stems]
+
+
+def result_logs(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
+    """The results logs :func:`replay_logs` will write (a ``None`` law: the controller's own)."""
+    from lugretool.report.replayreport import results_log_name
+
+    named = [law or "own" for law in laws]
+    return [d / results_log_name(law, len(named)) for d in output_directories(paths, out) for law in named]
 
 
 def replay_logs(
@@ -386,12 +405,9 @@ def replay_logs(
     if window <= 0:
         raise UsageError(f"window {window:g} s must be > 0")
     out = Path(out)
-    stems = [Path(p).stem for p in paths]
-    if len(set(stems)) != len(stems):
-        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    guarded = protected_inputs()
     tasks = []
-    for path, stem in zip(paths, stems, strict=True):
-        target = out if len(paths) == 1 else out / stem
+    for path, target in zip(paths, output_directories(paths, out), strict=True):
         tasks.append(
             (
                 path,
@@ -404,6 +420,7 @@ def replay_logs(
                 target,
                 use_log_parameters,
                 schedule,
+                guarded,
             )
         )
     results: dict[str, dict[str, ReplayResult]] = {}

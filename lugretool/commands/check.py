@@ -6,7 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from lugretool._io import atomic_write_text, write_json
+from lugretool._io import atomic_write_text, inputs_protected, write_json
 from lugretool.check import (
     CheckOutcome,
     ManifestError,
@@ -14,8 +14,10 @@ from lugretool.check import (
     format_table,
     json_report,
     junit_xml,
+    load_manifest,
     updated_manifest_text,
 )
+from lugretool.commands._paths import output_file, refuse_inputs_as_outputs, with_sidecars
 
 
 @dataclass
@@ -30,6 +32,18 @@ class CheckSummary:
         return self.outcome.exit_code
 
 
+def manifest_inputs(manifest: Path, allow_outside: bool = False) -> list[Path]:
+    """The manifest and every file its entries read: logs, mapping and parameter files."""
+    inputs = [manifest]
+    for entry in load_manifest(manifest, allow_outside):
+        inputs.extend(entry.logs)
+        for key in ("mapping", "plant", "controller"):
+            value = entry.options.get(key)
+            if isinstance(value, str):
+                inputs.append(manifest.parent / value)
+    return inputs
+
+
 def check_command(
     manifest: Path,
     junit: Path | None = None,
@@ -37,15 +51,24 @@ def check_command(
     update: bool = False,
     yes: bool = False,
     progress: Callable[[str], None] | None = None,
+    allow_outside: bool = False,
 ) -> CheckSummary:
     """Everything ``lugretool check`` does: run the manifest, write the JUnit XML and JSON
-    reports asked for and, with ``update``, show (``yes``: write) the new expected values."""
-    outcome = check(manifest, progress=progress)
+    reports asked for and, with ``update``, show (``yes``: write) the new expected values.
+    ``allow_outside`` lets the manifest name files outside its own folder."""
+    manifest = Path(manifest)
+    reports = ((junit, "--junit"), (json_path, "--json"))
+    outputs = [output_file(path, option) for path, option in reports if path is not None]
+    inputs = manifest_inputs(manifest, allow_outside)
+    refuse_inputs_as_outputs(inputs, outputs)
+    with inputs_protected(with_sidecars(inputs)):
+        outcome = check(manifest, progress=progress, allow_outside=allow_outside)
     text = format_table(outcome)
-    if junit is not None:
-        atomic_write_text(Path(junit), junit_xml(outcome, manifest))
-    if json_path is not None:
-        write_json(json_report(outcome), Path(json_path))
+    with inputs_protected(with_sidecars(inputs)):  # (only --update --yes below rewrites the manifest)
+        if junit is not None:
+            atomic_write_text(Path(junit), junit_xml(outcome, manifest))
+        if json_path is not None:
+            write_json(json_report(outcome), Path(json_path))
     if update:
         if outcome.errors:
             raise ManifestError("not updating: " + "; ".join(outcome.errors.values()))

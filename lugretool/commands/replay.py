@@ -2,21 +2,29 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from lugretool._io import inputs_protected
+from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
 from lugretool.errors import UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
-from lugretool.replay import ReplayOutcome, replay_logs
+from lugretool.replay import ReplayOutcome, replay_logs, result_logs
 
 #: what :func:`replay_command` returns
 ReplaySummary = ReplayOutcome
 
 
+def _rate(value: float | None, option: str, unit: str) -> None:
+    if value is not None and not (math.isfinite(value) and value >= 0):
+        raise UsageError(f"{option} {value:g} {unit} must be a finite number >= 0")
+
+
 def replay_command(
     logs: Sequence[Path],
-    out: Path,
+    out: str | Path,
     preset_name: str = "sobczyk2016",
     plant_file: Path | None = None,
     controller_file: Path | None = None,
@@ -51,8 +59,10 @@ def replay_command(
             bounds = tuple(float(part) for part in upper_bounds.split(","))
         except ValueError:
             raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
-        if len(bounds) != 3:
+        if len(bounds) != 3 or any(math.isnan(b) for b in bounds):
             raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
+    _rate(leakage_rate, "--leakage-rate", "1/s")
+    _rate(deadzone_width, "--deadzone-width", "m/s")
     mapping_spec = mapping_from_options(mapping, units)
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
     schedule = None
@@ -68,18 +78,25 @@ def replay_command(
         schedule = (compensation_start, adaptation_start)
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
-    if window <= 0:
+    if not (math.isfinite(window) and window > 0):
         raise UsageError(f"--window {window:g} s must be > 0")
-    return replay_logs(
-        [Path(p) for p in logs],
-        out,
-        setup,
-        laws,
-        override,
-        mapping_spec,
-        window,
-        jobs,
-        use_log_parameters,
-        schedule,
-        **{k: v for k, v in options.items() if v is not None},
-    )
+    for value, option in ((compensation_start, "--compensation-start"), (adaptation_start, "--adaptation-start")):
+        if value is not None and not math.isfinite(value):
+            raise UsageError(f"{option} {value:g} s must be a finite number")
+    out = output_directory(out, "--out")
+    inputs = [*logs, plant_file, controller_file]
+    refuse_inputs_as_outputs(inputs, result_logs(list(logs), out, laws or [None]))
+    with inputs_protected(with_sidecars(inputs)):
+        return replay_logs(
+            [Path(p) for p in logs],
+            out,
+            setup,
+            laws,
+            override,
+            mapping_spec,
+            window,
+            jobs,
+            use_log_parameters,
+            schedule,
+            **{k: v for k, v in options.items() if v is not None},
+        )

@@ -7,10 +7,12 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-from lugretool.errors import UsageError
-from lugretool.presets import parse_gain_sets
+from lugretool._io import inputs_protected
+from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
+from lugretool.errors import ParameterError, UsageError
+from lugretool.presets import GAIN_SETS, parse_gain_sets
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import SimulateOutcome, load_run_setup, simulate_bench
+from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, simulate_bench
 from lugretool.sim.run import replace_substeps
 
 #: what :func:`simulate_command` returns
@@ -26,8 +28,17 @@ def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
         raise UsageError(f"{option} {text!r} must be comma-separated numbers") from None
 
 
+def _planned_files(out: Path, protocol: bool, numbers: list[int] | None, log_format: str) -> list[Path]:
+    """The files whose names are known before the run (the logs first: they are written first)."""
+    if not protocol:
+        return [out / f"log.{log_format}", out / "metrics.json"]
+    sets = numbers if numbers is not None else range(1, len(GAIN_SETS) + 1)
+    files = [out / f"gain_set_{n}" / name for n in sets for name in (f"log.{log_format}", "metrics.json")]
+    return files + [out / "metrics.json", out / "report.html", out / "report.md"]
+
+
 def simulate_command(
-    out: Path,
+    out: str | Path,
     scenario: str = "tracking",
     preset_name: str = "sobczyk2016",
     plant_file: Path | None = None,
@@ -54,10 +65,15 @@ def simulate_command(
     """
     setup = load_run_setup(preset_name, plant_file, controller_file)
     if substeps is not None:
-        setup = replace_substeps(setup, substeps)
+        try:
+            setup = replace_substeps(setup, substeps)
+        except ParameterError as err:
+            raise UsageError(f"--substeps {substeps}: {err}") from None
     period = setup.controller.control_period
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
+    if seed < 0:
+        raise UsageError(f"--seed {seed} must be >= 0")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UsageError(f"--duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
@@ -70,20 +86,27 @@ def simulate_command(
             raise UsageError("the csv trajectory needs a --trajectory-file")
     if duration is not None and scenario != "tracking" and int(round(duration / period)) < 2:
         raise UsageError(f"--duration {duration:g} s is shorter than two control periods")
-    return simulate_bench(
-        setup,
-        out,
-        scenario,
-        numbers,
-        duration,
-        seed,
-        noise,
-        jobs,
-        log_format,
-        trajectory,
-        trajectory_file,
-        _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
-        _floats(commands, "--commands") if scenario == "valve-test" else None,
-        progress_factory=progress_factory,
-        status=status,
-    )
+    if log_format not in LOG_FORMATS:
+        raise UsageError(f"unknown --log-format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
+    out = output_directory(out, "--out")
+    inputs = [plant_file, controller_file, trajectory_file]
+    protocol = scenario == "tracking" and trajectory == "sine" and trajectory_file is None
+    refuse_inputs_as_outputs(inputs, _planned_files(out, protocol, numbers, log_format))
+    with inputs_protected(with_sidecars(inputs)):
+        return simulate_bench(
+            setup,
+            out,
+            scenario,
+            numbers,
+            duration,
+            seed,
+            noise,
+            jobs,
+            log_format,
+            trajectory,
+            trajectory_file,
+            _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
+            _floats(commands, "--commands") if scenario == "valve-test" else None,
+            progress_factory=progress_factory,
+            status=status,
+        )

@@ -98,6 +98,11 @@ def _summary(result) -> dict:
     }
 
 
+def results_log_name(law: str, laws: int) -> str:
+    """The results log of ``law`` among ``laws`` laws replayed on one log."""
+    return "results.mcap" if laws == 1 else f"results_{law}.mcap"
+
+
 def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     """Write everything for one log replayed with one or more laws."""
     from lugretool.logs import write_log
@@ -107,7 +112,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     figures = out / "figures"
     files = []
     for law, result in results.items():
-        name = "results.mcap" if len(results) == 1 else f"results_{law}.mcap"
+        name = results_log_name(law, len(results))
         columns = {"time_ns": result.inputs.time_ns, **result.estimates}
         if result.measured_friction is not None:
             columns["measured_friction"] = result.measured_friction

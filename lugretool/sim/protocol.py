@@ -440,6 +440,7 @@ def simulate_bench(
     if scenario == "tracking" and trajectory == "sine" and trajectory_file is None:
         numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
         length = 300.0 if duration is None else duration
+        scenarios.check_run_size(length / period, period)  # before the progress bar starts
         with bar(length * len(numbers)) as advance:
             outcome = run_protocol(
                 setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status

@@ -14,15 +14,33 @@ from lugretool.control import (
     plant_vector,
     valve_arrays,
 )
-from lugretool.errors import SimulationError
+from lugretool.errors import SimulationError, UsageError
 from lugretool.filters import STATE_SIZE, differentiator_coefficients
+from lugretool.model.valve import PROCESSES
 from lugretool.params import Setup
-from lugretool.sim.kernel import COLUMNS, DIVERGED, N_COLUMNS, closed_loop
+from lugretool.sim.kernel import (
+    CASCADE,
+    COL_FRICTION_HAT,
+    COL_SIGMA0_HAT,
+    COL_SIGMA1_HAT,
+    COL_SIGMA2_HAT,
+    COL_Z_HAT,
+    COLUMNS,
+    DIVERGED,
+    N_COLUMNS,
+    VELOCITY_PI,
+    closed_loop,
+)
 from lugretool.sim.scenarios import Scenario
 
 REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
 #: simulated time per kernel call, so that progress can be reported on long runs [s]
 CHUNK_SECONDS = 10.0
+#: the estimates have diverged once |friction_hat| exceeds this many times the largest force
+#: the supply pressure can put on the piston, A Ps. Not a tight bound: in the paper's own
+#: protocol the observer integrates -mu0 s of the large errors of the uncompensated window and
+#: friction_hat reaches about 1.2e5 N (400 A Ps; z_hat 27 m) with gain set 1 before it settles.
+ESTIMATE_FORCE_FACTOR = 1e6
 
 
 @dataclass
@@ -68,6 +86,68 @@ def _kernel_inputs(setup: Setup, noise: bool):
     return plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt, amplitudes
 
 
+def _cubic(c, x):
+    return ((c[0] * x + c[1]) * x + c[2]) * x + c[3]
+
+
+def validate_run(setup: Setup, scenario: Scenario) -> None:
+    """Refuse setups the bench cannot run, before anything is allocated.
+
+    Every valve process must open within the command range (fu(1) > 0) and pass flow at some
+    pressure (fp > 0 somewhere in [0, 1]); the piston must start, and a position reference
+    stay, within the stroke.
+
+    Raises
+    ------
+    SimulationError
+        Naming the parameter, its value and what was expected.
+    """
+    valve = setup.plant.valve
+    grid = np.linspace(0.0, 1.0, 1001)
+    for name in PROCESSES:
+        process = getattr(valve, name)
+        opened = _cubic(process.command_cubic, 1.0)
+        if not opened > 0.0:
+            raise SimulationError(
+                f"valve.{name}.command_cubic gives fu(1) = {opened:.4g}: the process never opens at any "
+                "command in [0, 1] (expected a cubic that rises above 0 within [0, 1])"
+            )
+        if not np.max(_cubic(process.pressure_cubic, grid)) > 0.0:
+            raise SimulationError(
+                f"valve.{name}.pressure_cubic is <= 0 over the whole pressure range [0, 1]: the process never "
+                "passes any flow"
+            )
+    stroke = setup.plant.cylinder.stroke
+    start = scenario.initial_position
+    if not 0.0 <= start <= stroke:
+        raise SimulationError(
+            f"the {scenario.name} scenario starts the piston at {start:g} m, outside the stroke [0, {stroke:g}] m "
+            "(cylinder.stroke)"
+        )
+    if scenario.kind in (CASCADE, VELOCITY_PI) and scenario.references.size:
+        low, high = float(scenario.references[:, 0].min()), float(scenario.references[:, 0].max())
+        if low < 0.0 or high > stroke:
+            raise SimulationError(
+                f"the {scenario.name} scenario's position reference spans [{low:g}, {high:g}] m, beyond the "
+                f"stroke [0, {stroke:g}] m (cylinder.stroke)"
+            )
+
+
+def _check_estimates(out: np.ndarray, start: int, stop: int, times: np.ndarray, setup: Setup) -> None:
+    """Stop when the observer's estimates have left every physical scale (or are not finite)."""
+    limit = ESTIMATE_FORCE_FACTOR * setup.plant.cylinder.area * setup.plant.air.supply_pressure
+    rows = out[[COL_FRICTION_HAT, COL_Z_HAT, COL_SIGMA0_HAT, COL_SIGMA1_HAT, COL_SIGMA2_HAT], start:stop]
+    bad = ~np.all(np.isfinite(rows), axis=0) | (np.abs(rows[0]) > limit)
+    if np.any(bad):
+        k = int(np.nonzero(bad)[0][0])
+        f, z, s0, s1, s2 = rows[:, k]
+        raise SimulationError(
+            f"estimates diverged at t = {times[start + k]:.4f} s: friction_hat {f:.4g} N (more than "
+            f"{ESTIMATE_FORCE_FACTOR:g} A Ps = {limit:.4g} N), z_hat {z:.4g} m, sigma0_hat {s0:.4g} N/m, "
+            f"sigma1_hat {s1:.4g} N s/m, sigma2_hat {s2:.4g} N s/m; check observer_gain and the adaptation gains"
+        )
+
+
 def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
     """At rest at ``position`` with both chambers at mid pressure (zero net force). [m, Pa]"""
     air = setup.plant.air
@@ -96,13 +176,17 @@ def simulate(
     Raises
     ------
     SimulationError
-        If the plant state becomes non-finite or a pressure leaves [0, 2 Ps]; the message gives
-        the simulated time and the state.
+        If the setup cannot run (:func:`validate_run`), the plant state becomes non-finite or
+        a pressure leaves [0, 2 Ps], or the estimates diverge (|friction_hat| above
+        ``ESTIMATE_FORCE_FACTOR`` A Ps); the message gives the simulated time and the state.
     """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise UsageError(f"seed {seed!r} must be an integer >= 0")
     period = setup.controller.control_period
     times = scenario.times
     if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
         raise SimulationError(f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
+    validate_run(setup, scenario)
     pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise) = _kernel_inputs(setup, noise)
     n = times.size
     rng = np.random.default_rng(seed)
@@ -145,6 +229,7 @@ def simulate(
             start,
         )
         if status == DIVERGED:
+            _check_estimates(out, start, start + index, times, setup)  # the cause, when it was the observer
             k = start + index
             t = times[k] if k < n else times[-1] + period
             y, v, p1, p2, z = plant_state
@@ -154,6 +239,7 @@ def simulate(
                 f"within [0, {2 * setup.plant.air.supply_pressure:g}] Pa); try more substeps or "
                 "smaller gains"
             )
+        _check_estimates(out, start, stop, times, setup)
         if progress is not None:
             progress(times[stop - 1] + period)
     data = dict(zip(COLUMNS, out, strict=True))

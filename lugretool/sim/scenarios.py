@@ -7,6 +7,7 @@ acceleration and jerk), the controller kind the loop runs, and the initial plant
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,10 +15,44 @@ import numpy as np
 from scipy.linalg import expm
 
 from lugretool.errors import UsageError
-from lugretool.sim.kernel import CASCADE, OPEN_LOOP, VELOCITY_PI
+from lugretool.sim.kernel import CASCADE, N_COLUMNS, OPEN_LOOP, VELOCITY_PI
 
 SCENARIOS = ("tracking", "friction-sweep", "valve-test")
 TRAJECTORIES = ("sine", "step", "csv")
+
+#: memory of one simulated sample [bytes]: the recorded columns, the references (scenario and
+#: result), noise draws, mode and time, 8 bytes each
+BYTES_PER_SAMPLE = 8 * (N_COLUMNS + 2 * 4 + 3 + 1 + 2)
+#: a run may take at most this share of the machine's memory
+MEMORY_SHARE = 0.5
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("PB", 1e15), ("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def check_run_size(samples: float, period: float) -> None:
+    """Refuse a run whose arrays would not fit: ``samples`` control periods of ``period`` [s]
+    need about ``BYTES_PER_SAMPLE`` bytes each, checked against ``MEMORY_SHARE`` of the
+    machine's memory before anything is allocated."""
+    needed = samples * BYTES_PER_SAMPLE
+    memory = _physical_memory()
+    if memory is not None and needed > MEMORY_SHARE * memory:
+        raise UsageError(
+            f"a run of {samples:.4g} control periods of {period:g} s ({samples * period:.4g} s) would need "
+            f"{_size(needed)} of memory, more than half of this machine's {_size(memory)}: shorten the run "
+            "or lengthen the control period"
+        )
 
 
 @dataclass(frozen=True)
@@ -39,6 +74,9 @@ class Scenario:
 def _grid(duration: float, period: float) -> np.ndarray:
     if not (duration > 0 and math.isfinite(duration)):
         raise UsageError(f"duration {duration!r} s must be a positive number")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size(duration / period, period)
     n = int(round(duration / period))
     if n < 2:
         raise UsageError(f"duration {duration:g} s is shorter than two control periods")
@@ -154,6 +192,9 @@ def friction_sweep(
     speeds = [float(v) for v in speeds]
     if not speeds or any(not (v > 0 and math.isfinite(v)) for v in speeds):
         raise UsageError(f"sweep speeds {speeds} must be positive numbers [m/s]")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size(sum(2.0 * (min(travel / v, max_plateau) + pause) for v in speeds) / period, period)
     pieces, segments, k = [], [], int(round(pause / period))
     pieces.append(np.zeros(k))
     for v in speeds:
@@ -193,6 +234,9 @@ def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, posi
     commands = [float(u) for u in commands]
     if not commands or any(not (0 < u <= 1) for u in commands):
         raise UsageError(f"valve-test commands {commands} must lie in (0, 1]")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size((0.25 + 2 * len(commands)) * step_time / period, period)
     m = int(round(step_time / period))
     program = [np.zeros(m // 4)]
     for u in commands:
