@@ -234,3 +234,86 @@ def test_bad_option_values_exit_2_everywhere(tmp_path):
         result = _run(*args)
         assert result.exit_code == 2 and message in result.output, (args, result.output)
     assert list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------------- 10. check --update
+
+UPDATE_MANIFEST = """
+[[entry]]
+name = 'literal name'          # a TOML literal string
+operation = "replay"
+logs = ["log.mcap"]
+expect = { a = 1.0, b = { value = 2.0, rel = 0.1 }, "c.d" = { value = 3.0, source = "paper" } }
+
+[[entry]]
+operation = "replay"
+logs = ["log.mcap"]
+expect.e = 4.0                 # dotted keys, and the name after them
+expect.f.value = 5.0
+expect.f.abs = 0.5
+name = "dotted"
+
+[[entry]]
+name = "tables"
+operation = "replay"
+logs = ["log.mcap"]
+[entry.expect]
+'g.h' = { value = 6.0, abs = 1.0 }  # a literal quoted key with a dot
+i = true
+[entry.expect.j]
+value = 7.0
+rel = 0.01
+"""
+
+
+def test_update_rewrites_every_form_of_expected_value(tmp_path):
+    from lugretool.check import CheckOutcome, updated_manifest_text
+
+    (tmp_path / "log.mcap").write_bytes(b"")
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(UPDATE_MANIFEST)
+    results = {
+        "literal name": {"a": 1.5, "b": 2.5, "c.d": 3.5},
+        "dotted": {"e": 4.5, "f": 5.5},
+        "tables": {"g.h": 6.5, "i": False, "j": 7.5},
+    }
+    text, changes = updated_manifest_text(manifest, CheckOutcome(results=results))
+    manifest.write_text(text)
+    expect = {e.name: e.expect for e in load_manifest(manifest)}
+    got = {name: {q: x.value for q, x in e.items()} for name, e in expect.items()}
+    assert got == {
+        "literal name": {"a": 1.5, "b": 2.5, "c.d": 3.0},  # c.d has a source: kept
+        "dotted": {"e": 4.5, "f": 5.5},
+        "tables": {"g.h": 6.5, "i": False, "j": 7.5},
+    }
+    assert expect["literal name"]["b"].rel == 0.1 and expect["dotted"]["f"].abs == 0.5
+    assert expect["tables"]["j"].rel == 0.01
+    assert "# a TOML literal string" in text and "# dotted keys, and the name after them" in text
+    assert len(changes) == 6  # the inline expect line, e, f.value, g.h, i and j's value: nothing else
+
+
+def test_update_refuses_what_it_did_not_rewrite_instead_of_claiming_equality(tmp_path):
+    """The rewritten text is parsed again: an expected value that still differs from its
+    result (a form the rewrite missed) is an error, never "already equal"."""
+    from lugretool.check import CheckOutcome, _verify_update
+
+    (tmp_path / "log.mcap").write_bytes(b"")
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(UPDATE_MANIFEST)
+    entries = load_manifest(manifest)
+    outcome = CheckOutcome(results={"dotted": {"e": 4.5, "f": 5.0}})
+    with pytest.raises(ManifestError, match="cannot rewrite the expected value of 'dotted' e"):
+        _verify_update(manifest, UPDATE_MANIFEST, entries, outcome)
+    _verify_update(manifest, UPDATE_MANIFEST.replace("expect.e = 4.0", "expect.e = 4.5"), entries, outcome)
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf", "{ value = nan }", "{ value = inf, rel = 0.1 }"])
+def test_non_finite_expected_values_are_a_broken_manifest(tmp_path, value):
+    (tmp_path / "log.mcap").write_bytes(b"")
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(
+        f'[[entry]]\nname = "e"\noperation = "replay"\nlogs = ["log.mcap"]\n[entry.expect]\nq = {value}\n'
+    )
+    with pytest.raises(ManifestError, match="must be finite"):
+        load_manifest(manifest)
+    assert _run("check", manifest).exit_code == 2
