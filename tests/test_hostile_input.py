@@ -295,7 +295,8 @@ def test_update_rewrites_every_form_of_expected_value(tmp_path):
 def test_update_refuses_what_it_did_not_rewrite_instead_of_claiming_equality(tmp_path):
     """The rewritten text is parsed again: an expected value that still differs from its
     result (a form the rewrite missed) is an error, never "already equal"."""
-    from lugretool.check import CheckOutcome, _verify_update
+    from lugretool.check import CheckOutcome
+    from lugretool.check.update import _verify_update
 
     (tmp_path / "log.mcap").write_bytes(b"")
     manifest = tmp_path / "m.toml"
