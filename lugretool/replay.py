@@ -19,9 +19,11 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from lugretool._io import identities_protected, protected_inputs
 from lugretool._jit import jit
 from lugretool.control import (
     OBSERVER_STATE_SIZE,
@@ -306,16 +308,16 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
         out,
     )
     if not np.all(np.isfinite(out)):
-        row = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
+        first = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
         raise LogError(
-            f"{inputs.source}: the observer diverged at t = {inputs.time[row]:.6g} s "
+            f"{inputs.source}: the observer diverged at t = {inputs.time[first]:.6g} s "
             f"with the {controller.law} law; check the controller parameters"
         )
     estimates = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
     measured = measured_friction(inputs)
     windows = []
     for a, b in window_edges(inputs.time, window):
-        row = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
+        row: dict[str, Any] = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
         for name in ESTIMATES:
             v = estimates[name][a:b]
             row[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
@@ -342,19 +344,37 @@ class ReplayOutcome:
 
 
 def _replay_one(args):
-    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule) = args
+    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule, guarded) = args
     from lugretool.logs import read_log
-
-    log = read_log(path, mapping, required=("position", "position_ref"))
-    inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
-    results = {}
-    for law in laws:
-        result = replay_inputs(inputs, law, window, **law_options)
-        results[result.law] = result
     from lugretool.report.replayreport import write_replay_outputs
 
-    files = write_replay_outputs(results, Path(out))
+    with identities_protected(guarded):  # in a worker process too: no output onto an input
+        log = read_log(path, mapping, required=("position", "position_ref"))
+        inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
+        results = {}
+        for law in laws:
+            result = replay_inputs(inputs, law, window, **law_options)
+            results[result.law] = result
+        files = write_replay_outputs(results, Path(out))
     return str(path), results, files
+
+
+def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Where the outputs of each log go: ``out`` for one log, ``out/<log stem>`` for several
+    (numbered when two logs share a stem)."""
+    out = Path(out)
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    return [out if len(paths) == 1 else out / stem for stem in stems]
+
+
+def result_logs(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
+    """The results logs :func:`replay_logs` will write (a ``None`` law: the controller's own)."""
+    from lugretool.report.replayreport import results_log_name
+
+    named = [law or "own" for law in laws]
+    return [d / results_log_name(law, len(named)) for d in output_directories(paths, out) for law in named]
 
 
 def replay_logs(
@@ -386,12 +406,9 @@ def replay_logs(
     if window <= 0:
         raise UsageError(f"window {window:g} s must be > 0")
     out = Path(out)
-    stems = [Path(p).stem for p in paths]
-    if len(set(stems)) != len(stems):
-        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    guarded = protected_inputs()
     tasks = []
-    for path, stem in zip(paths, stems, strict=True):
-        target = out if len(paths) == 1 else out / stem
+    for path, target in zip(paths, output_directories(paths, out), strict=True):
         tasks.append(
             (
                 path,
@@ -404,6 +421,7 @@ def replay_logs(
                 target,
                 use_log_parameters,
                 schedule,
+                guarded,
             )
         )
     results: dict[str, dict[str, ReplayResult]] = {}
@@ -413,15 +431,15 @@ def replay_logs(
             outputs = list(pool.map(_replay_one, tasks))
     else:
         outputs = [_replay_one(task) for task in tasks]
-    for index, (path, per_law, written) in enumerate(outputs):
+    for index, (source, per_law, written) in enumerate(outputs):
         # the same file given twice still gets two entries
-        label = path if path not in results else f"{path}#{index + 1}"
+        label = source if source not in results else f"{source}#{index + 1}"
         results[label] = per_law
         files.extend(written)
     overview = []
-    for path, per_law in results.items():
+    for label, per_law in results.items():
         for law, result in per_law.items():
-            row = {"log": path, "law": law, "samples": int(result.time.size)}
+            row: dict[str, Any] = {"log": label, "law": law, "samples": int(result.time.size)}
             for name in ESTIMATES:
                 d = result.drift[name]
                 row[f"{name}_initial"] = d["initial"]

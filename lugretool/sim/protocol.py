@@ -202,7 +202,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
     # 3. smallest peak with adaptation (last window)
     if all(len(metrics[n]["windows"]) >= 3 for n in numbers):
         last_peaks = {n: window(n, -1)["peak_error"] for n in numbers}
-        best = min(last_peaks, key=last_peaks.get)
+        best = min(last_peaks, key=lambda n: last_peaks[n])
         findings.append(
             {
                 "finding": "with adaptation, the smallest peak error is 2.9 cm (7.3 % of amplitude)",
@@ -442,6 +442,7 @@ def simulate_bench(
     if scenario == "tracking" and trajectory == "sine" and trajectory_file is None:
         numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
         length = 300.0 if duration is None else duration
+        scenarios.check_run_size(length / period, period)  # before the progress bar starts
         with bar(length * len(numbers)) as advance:
             outcome = run_protocol(
                 setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status

@@ -110,7 +110,7 @@ class ValidationResult:
 
     def to_pandas(self):
         """A DataFrame indexed by ``time`` [s]: ``<level>.<channel>.measured`` / ``.predicted``."""
-        import pandas as pd  # type: ignore[import-untyped]
+        import pandas as pd
 
         data = {}
         for level in self.levels.values():
