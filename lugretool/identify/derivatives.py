@@ -36,7 +36,7 @@ def zero_phase_lowpass(values: np.ndarray, cutoff: float, rate: float, order: in
     Parameters
     ----------
     values : array
-        Samples on a (near) uniform grid.
+        Samples on a (near) uniform grid, in any unit. [unit of the samples]
     cutoff : float
         Cutoff frequency; capped at 0.45 of the Nyquist frequency. [Hz]
     rate : float
@@ -91,7 +91,7 @@ def butterworth_filtfilt(values: np.ndarray, cutoff: float, rate: float, order: 
     Parameters
     ----------
     values : array
-        Samples on a uniform grid.
+        Samples on a uniform grid, in any unit. [unit of the samples]
     cutoff : float
         Cutoff frequency, below the Nyquist frequency. [Hz]
     rate : float

@@ -99,7 +99,7 @@ def process_flow(
     max_flow : array (4,)
         Largest mass flow of each process. [kg/s]
     pressure_coefficients, command_coefficients : array (4, 4)
-        Cubics fp and fu of each process.
+        Cubics fp and fu of each process (normalized pressure and command). [1]
     supply_pressure, atmospheric_pressure : float
         Ps and P0, absolute. [Pa]
     """

@@ -36,7 +36,7 @@ def pressure_driven_motion(plant, period, substeps, pressure_1, pressure_2, stat
     pressure_1, pressure_2 : arrays (n,)
         Absolute chamber pressures at the samples. [Pa]
     state : array (3,)
-        Initial y, v, z; advanced in place to the last sample.
+        Initial y [m], v [m/s], z [m]; advanced in place to the last sample.
     out : array (3, n)
         Receives y, v and z at each sample (row 0 position [m], 1 velocity [m/s], 2 z [m]).
     """

@@ -301,11 +301,11 @@ def presliding(
     period : float
         Control period. [s]
     levels : sequence of float
-        Pre-sliding amplitudes as fractions of Fs, each in (0, 1).
+        Pre-sliding amplitudes as fractions of Fs, each in (0, 1). [1]
     cycles : int
         Triangles per level.
     breakaway : float
-        Peak of the break-away ramps as a fraction of Fs (> 1).
+        Peak of the break-away ramps as a fraction of Fs (> 1). [1]
     ramp_time : float
         Time a ramp takes to change the force by Fs. [s]
     hold : float
