@@ -24,6 +24,10 @@ app = typer.Typer(
     ),
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain help: units such as [s] or [m/s] are not read as markup, and option names are
+    # never cut (the mode and the -h option are inherited by every sub-command)
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
@@ -66,7 +70,7 @@ def params_show(
 def params_init(
     out: Annotated[Path, typer.Argument(help="Parameter file to write (TOML).")],
     preset: Annotated[str, typer.Option(help="Built-in parameter set to start from.")] = "sobczyk2016",
-    force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write an editable parameter file, each value commented with unit and source."""
     from lugretool.paramtools import write_preset
@@ -187,7 +191,9 @@ def replay(
         list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
     ] = None,
     jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
-    ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
+    ignore_log_parameters: Annotated[
+        bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
+    ] = False,
     compensation_start: Annotated[
         float | None,
         typer.Option(
@@ -235,9 +241,11 @@ def check(
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
     update: Annotated[
-        bool, typer.Option(help="Show how the expected values would change to the current results.")
+        bool, typer.Option("--update", help="Show how the expected values would change to the current results.")
     ] = False,
-    yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
+    yes: Annotated[
+        bool, typer.Option("--yes", help="With --update: write the new expected values into the manifest.")
+    ] = False,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
