@@ -261,8 +261,10 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
             for name, d in result.drift.items():
                 quantities[f"{prefix}{name}_final"] = d["final"]
                 quantities[f"{prefix}{name}_monotonic"] = d["monotonic_drift"]
-            if result.windows and "friction_rms_gap" in result.windows[-1]:
-                quantities[f"{prefix}friction_rms_gap_last_window"] = result.windows[-1]["friction_rms_gap"]
+            # rms(friction_hat - measured) over the adaptive phase only: before it, friction_hat
+            # is the transient of the uncompensated start and says nothing about the adaptation
+            if result.friction_rms_gap_adaptive is not None:
+                quantities[f"{prefix}friction_rms_gap_adaptive"] = result.friction_rms_gap_adaptive
     return quantities
 
 

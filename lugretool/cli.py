@@ -232,6 +232,12 @@ def replay(
             f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
             f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
         )
+        gap = row.get("friction_rms_gap_adaptive")
+        if gap is not None:
+            echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+    notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
+    for note in dict.fromkeys(notes):
+        echo(f"note: {note}")
     echo(f"wrote {len(outcome.files)} files under {out}")
 
 

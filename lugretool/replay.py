@@ -15,6 +15,7 @@ interpolation (never extrapolated); the report says so.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -51,6 +52,26 @@ OUT_Z_HAT = OUTPUTS.index("z_hat")
 OUT_FRICTION_HAT = OUTPUTS.index("friction_hat")
 #: relative tolerance of "the log is sampled at the control period"
 RATE_TOLERANCE = 1e-6
+#: fewest statistics windows wanted in the adaptive phase; a longer window is shrunk to give them
+MIN_ADAPTIVE_WINDOWS = 4
+MODE_NAMES = {Mode.NONE: "no compensation", Mode.FIXED: "fixed estimates", Mode.ADAPTIVE: "adaptive"}
+
+
+class ScheduleError(LogError):
+    """A log without a schedule of its own ends before the controller's adaptation starts.
+
+    ``duration`` [s] is the log's span and ``adaptation_start`` [s] the schedule it was
+    compared with, so that a caller can say how to give the log a schedule.
+    """
+
+    def __init__(self, message: str, source: str, duration: float, adaptation_start: float):
+        super().__init__(message)
+        self.source = source
+        self.duration = duration
+        self.adaptation_start = adaptation_start
+
+    def __reduce__(self):  # keeps the fields across process pools
+        return (type(self), (str(self), self.source, self.duration, self.adaptation_start))
 
 
 @jit
@@ -94,10 +115,23 @@ class ReplayResult:
     measured_friction: np.ndarray | None
     windows: list[dict]
     drift: dict[str, dict]
+    #: per compensation mode ("no compensation", "fixed estimates", "adaptive"): samples, span,
+    #: rms(friction_hat - measured) [N] (None without a measured friction), change of each estimate
+    by_mode: dict[str, dict] = field(default_factory=dict)
+    #: the statistics window used [s] (shrunk for a short adaptive phase)
+    window: float = 15.0
+    notes: list[str] = field(default_factory=list)
 
     @property
     def time(self) -> np.ndarray:
         return self.inputs.time
+
+    @property
+    def friction_rms_gap_adaptive(self) -> float | None:
+        """rms(friction_hat - measured) over the adaptive phase [N]; None when the log has no
+        measured friction or never adapts."""
+        entry = self.by_mode.get(MODE_NAMES[Mode.ADAPTIVE])
+        return None if entry is None else entry["friction_rms_gap"]
 
     def to_pandas(self):
         import pandas as pd
@@ -129,23 +163,42 @@ def prepare_inputs(
     setup: Setup,
     use_log_parameters: bool = True,
     controller_override: Controller | None = None,
-    schedule: tuple[float, float] | None = None,
+    schedule: tuple[float | None, float | None] | None = None,
 ) -> ReplayInputs:
     """Check and align a log for replay; raise ``LogError`` naming what is missing.
 
-    ``schedule`` (compensation start, adaptation start) [s] replaces the log's ``mode``
-    channel and the controller's schedule.
+    The schedule (the compensation mode of each sample) comes, in this order, from
+    ``schedule`` = (compensation start, adaptation start) [s], either of which may be None
+    (then the compensation start is at most the adaptation start, and the adaptation start at
+    least the compensation start, of the controller's schedule); the log's ``mode`` channel;
+    the controller parameters the log carries; the first change of the estimates the log
+    recorded (``sigma0_hat``, ``sigma1_hat``, ``sigma2_hat``); the controller's schedule.
+    A log that has none of its own and ends before the controller's adaptation starts raises
+    :class:`ScheduleError`, since it would never adapt.
     """
     notes: list[str] = []
+    carried = False
     if use_log_parameters:
-        setup, found = _log_setup(log, setup)
-        if found:
+        setup, carried = _log_setup(log, setup)
+        if carried:
             notes.append("controller and plant parameters taken from the log")
     if controller_override is not None:
         setup = dataclasses.replace(setup, controller=controller_override)
         notes.append("controller parameters from the given controller file")
-    if schedule is not None:
-        controller = dataclasses.replace(setup.controller, compensation_start=schedule[0], adaptation_start=schedule[1])
+    given = schedule is not None and any(x is not None for x in schedule)
+    if given:
+        assert schedule is not None
+        c = setup.controller
+        compensation, adaptation = schedule
+        if adaptation is None:
+            adaptation = max(c.adaptation_start, float(compensation))  # type: ignore[arg-type]
+        if compensation is None:
+            compensation = min(c.compensation_start, adaptation)
+        if not 0.0 <= compensation <= adaptation:
+            raise UsageError(
+                f"the schedule needs 0 <= compensation start ({compensation:g} s) <= adaptation start ({adaptation:g} s)"
+            )
+        controller = dataclasses.replace(c, compensation_start=compensation, adaptation_start=adaptation)
         setup = dataclasses.replace(setup, controller=controller)
     if "position_ref" not in log.columns:
         raise LogError(
@@ -199,7 +252,7 @@ def prepare_inputs(
     if "acceleration_ref" not in columns:
         columns["acceleration_ref"] = _central_derivative(columns["velocity_ref"], period)
         notes.append("acceleration_ref from central differences of velocity_ref")
-    if "mode" in columns and schedule is None:
+    if "mode" in columns and not given:
         mode = columns["mode"]
         known = np.isin(mode, [float(m) for m in Mode])
         if not np.all(known):
@@ -209,14 +262,55 @@ def prepare_inputs(
         notes.append("schedule from the log's mode channel")
     else:
         c = setup.controller
+        if given:
+            origin = "given"
+        elif carried:
+            origin = "from the controller parameters the log carries"
+        else:
+            start = _first_adaptation(t, columns)
+            if start is not None:
+                c = dataclasses.replace(c, compensation_start=min(c.compensation_start, start), adaptation_start=start)
+                setup = dataclasses.replace(setup, controller=c)
+                origin = "from the first change of the logged estimates"
+            else:
+                origin = "of the controller"
+        if t[-1] < c.adaptation_start:
+            raise ScheduleError(
+                f"{log.source}: the log spans {t[-1]:.4g} s and ends before adaptation starts at "
+                f"{c.adaptation_start:g} s (schedule {origin}; the log has no mode channel): it would never adapt",
+                log.source,
+                float(t[-1]),
+                c.adaptation_start,
+            )
         modes = np.array([scheduled_mode(x, c.compensation_start, c.adaptation_start) for x in t], dtype=np.int64)
-        notes.append(f"schedule from the controller: adaptive from {c.adaptation_start:g} s")
+        notes.append(
+            f"schedule {origin}: compensation from {c.compensation_start:g} s, adaptation from {c.adaptation_start:g} s"
+        )
     for name in ("position", "velocity", "acceleration", "position_ref", "velocity_ref", "acceleration_ref"):
         bad = ~np.isfinite(columns[name])
         if np.any(bad):
             row = int(np.nonzero(bad)[0][0])
             raise LogError(f"{log.source}: channel {name!r} is not finite at row {row} (t = {t[row]:.6g} s)")
     return ReplayInputs(log.source, t_ns, t, columns, modes, setup, notes)
+
+
+def _first_adaptation(time: np.ndarray, columns: dict[str, np.ndarray]) -> float | None:
+    """Time [s] of the first sample at which a logged estimate differs from its first value.
+
+    The recorded estimates are constant until the controller starts adapting; None when the
+    log recorded none, or they never change.
+    """
+    changes = []
+    for name in ESTIMATES:
+        if name in columns:
+            values = columns[name]
+            moved = np.nonzero(np.isfinite(values) & (values != values[0]))[0]
+            if moved.size:
+                changes.append(int(moved[0]))
+    if not changes:
+        return None
+    # the controller logs the estimate it used, before that sample's update (replay_kernel)
+    return float(time[max(min(changes) - 1, 0)])
 
 
 def measured_friction(inputs: ReplayInputs) -> np.ndarray | None:
@@ -253,14 +347,46 @@ def window_slopes(time: np.ndarray, values: np.ndarray, edges: list[tuple[int, i
     return np.where(spread > 0, slopes, 0.0)
 
 
+def mode_runs(modes: np.ndarray) -> list[tuple[int, int, int]]:
+    """Runs [start, stop) of constant compensation mode, each with its mode."""
+    if modes.size == 0:
+        return []
+    cuts = np.nonzero(np.diff(modes))[0] + 1
+    starts = np.concatenate([[0], cuts])
+    stops = np.concatenate([cuts, [modes.size]])
+    return [(int(a), int(b), int(modes[a])) for a, b in zip(starts, stops, strict=True)]
+
+
+def statistics_window(time: np.ndarray, modes: np.ndarray, window: float) -> float:
+    """``window`` [s], shrunk when needed so that the longest adaptive phase holds
+    :data:`MIN_ADAPTIVE_WINDOWS` windows (floored to three significant digits)."""
+    period = float(np.median(np.diff(time))) if time.size > 1 else 0.0
+    phases = [(b - a) * period for a, b, m in mode_runs(modes) if m == Mode.ADAPTIVE]
+    if not phases or period <= 0:
+        return window
+    wanted = max(phases) / MIN_ADAPTIVE_WINDOWS
+    if window <= wanted or wanted <= 0:
+        return window
+    exponent = math.floor(math.log10(wanted)) - 2
+    return math.floor(wanted / 10.0**exponent * (1 + 1e-12)) * 10.0**exponent
+
+
+def phase_windows(time: np.ndarray, modes: np.ndarray, window: float) -> list[tuple[int, int, int]]:
+    """Windows [start, stop) of ``window`` seconds inside each run of constant mode, with the
+    mode: no window straddles a change of mode."""
+    out = []
+    for a, b, mode in mode_runs(modes):
+        out += [(a + x, a + y, mode) for x, y in window_edges(time[a:b], window)]
+    return out
+
+
 def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float, window: float) -> dict:
     """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial.
 
-    Only windows in which adaptation ran (mode 2) count. The drift is monotonic when the window
+    Only windows of the adaptive phases (mode 2) count. The drift is monotonic when the window
     means rise (or fall) from each adaptive window to the next, over at least three windows.
     """
-    adaptive = modes == Mode.ADAPTIVE
-    edges = [(a, b) for a, b in window_edges(time, window) if np.any(adaptive[a:b])]
+    edges = [(a, b) for a, b, mode in phase_windows(time, modes, window) if mode == Mode.ADAPTIVE]
     slopes = [float(x) for x in window_slopes(time, values, edges)] if edges else []
     means = np.array([values[a:b].mean() for a, b in edges])
     steps = np.diff(means)
@@ -312,16 +438,43 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
         )
     estimates = {name: out[:, i] for i, name in enumerate(OUTPUTS)}
     measured = measured_friction(inputs)
+    modes = inputs.modes
+    asked = window
+    window = statistics_window(inputs.time, modes, window)
+    notes = []
+    if window < asked:
+        longest = max((b - a) for a, b, m in mode_runs(modes) if m == Mode.ADAPTIVE) * controller.control_period
+        notes.append(
+            f"statistics window shrunk from {asked:g} s to {window:g} s so that the adaptive phase "
+            f"({longest:.4g} s) holds {MIN_ADAPTIVE_WINDOWS} windows"
+        )
+    gap = estimates["friction_hat"] - measured if measured is not None else None
     windows = []
-    for a, b in window_edges(inputs.time, window):
-        row = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1])}
+    for a, b, mode in phase_windows(inputs.time, modes, window):
+        row: dict = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1]), "mode": mode}
         for name in ESTIMATES:
             v = estimates[name][a:b]
             row[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
-        if measured is not None:
-            gap = estimates["friction_hat"][a:b] - measured[a:b]
-            row["friction_rms_gap"] = float(np.sqrt(np.mean(gap * gap)))
+        if gap is not None:
+            row["friction_rms_gap"] = _rms(gap[a:b])
         windows.append(row)
+    by_mode = {}
+    for mode in Mode:
+        selected = modes == mode
+        if not np.any(selected):
+            continue
+        index = np.nonzero(selected)[0]
+        entry: dict = {
+            "name": MODE_NAMES[mode],
+            "samples": int(index.size),
+            "start": float(inputs.time[index[0]]),
+            "stop": float(inputs.time[index[-1]]),
+            "friction_rms_gap": _rms(gap[selected]) if gap is not None else None,
+        }
+        for name in ESTIMATES:
+            values = estimates[name][selected]
+            entry[f"{name}_change"] = float(values[-1] - values[0])
+        by_mode[MODE_NAMES[mode]] = entry
     # the paper law projects onto the lower bounds only (observer_step), so only they count
     uppers = (np.inf,) * 3 if controller.law == "paper" else controller.upper_bounds
     drift = {
@@ -330,7 +483,11 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
         )
         for i, name in enumerate(ESTIMATES)
     }
-    return ReplayResult(controller.law, inputs, estimates, measured, windows, drift)
+    return ReplayResult(controller.law, inputs, estimates, measured, windows, drift, by_mode, window, notes)
+
+
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(values * values)))
 
 
 @dataclass
@@ -366,7 +523,7 @@ def replay_logs(
     window: float = 15.0,
     jobs: int = 1,
     use_log_parameters: bool = True,
-    schedule: tuple[float, float] | None = None,
+    schedule: tuple[float | None, float | None] | None = None,
     **law_options,
 ) -> ReplayOutcome:
     """Replay each log with each law; write per-log reports and one overview.
@@ -427,8 +584,8 @@ def replay_logs(
                 row[f"{name}_final"] = d["final"]
                 row[f"{name}_monotonic"] = d["monotonic_drift"]
                 row[f"{name}_at_bound"] = d["first_time_at_bound"]
-            if result.windows and "friction_rms_gap" in result.windows[-1]:
-                row["friction_rms_gap_last_window"] = result.windows[-1]["friction_rms_gap"]
+            row["friction_rms_gap_adaptive"] = result.friction_rms_gap_adaptive
+            row["adaptive_samples"] = result.by_mode.get(MODE_NAMES[Mode.ADAPTIVE], {}).get("samples", 0)
             overview.append(row)
     if len(paths) > 1:
         from lugretool.report.replayreport import write_overview

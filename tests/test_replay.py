@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,7 +154,73 @@ def test_schedule_options_replace_the_mode_channel(simulated_log, tmp_path):
     result = outcome.results[str(simulated_log)]["paper"]
     assert np.all(result.inputs.modes == 2)
     assert result.estimates["sigma1_hat"][1500] != 93.1  # 1.5 s: the log's schedule had not adapted yet
-    with pytest.raises(UsageError, match="both"):
-        replay_command([simulated_log], tmp_path, adaptation_start=3.0)
+    alone = replay_command([simulated_log], tmp_path / "alone", adaptation_start=3.0)  # one of the two is enough
+    modes = alone.results[str(simulated_log)]["paper"].inputs.modes
+    # compensation start: the log's own controller's (1 s), as it is before the new adaptation start
+    assert np.all(modes[:1000] == 0) and np.all(modes[1000:3000] == 1) and np.all(modes[3000:] == 2)
     with pytest.raises(UsageError, match="schedule"):
         replay_command([simulated_log], tmp_path, compensation_start=4.0, adaptation_start=3.0)
+
+
+TRACKING = Path(__file__).resolve().parents[1] / "datasets" / "tracking" / "log.mcap"
+
+
+@pytest.fixture(scope="module")
+def rig_log(tmp_path_factory):
+    """The tracking dataset as a rig records it: position, pressures and reference only, no
+    mode channel, no parameters (16 s; the run compensated from 4 s and adapted from 8 s)."""
+    log = read_log(TRACKING)
+    path = tmp_path_factory.mktemp("rig") / "rig.csv"
+    write_log(_columns(log, ["position", "pressure_1", "pressure_2", "position_ref"]), path)
+    return path
+
+
+def test_short_rig_log_without_schedule_is_an_error_naming_both_options(rig_log, tmp_path):
+    """Issue 16: with the preset's schedule (adaptation from 30 s) a 16 s log never adapts."""
+    with pytest.raises(LogError, match="--compensation-start and --adaptation-start") as err:
+        replay_command([rig_log], tmp_path / "out")
+    assert "16 s" in str(err.value) and "30 s" in str(err.value)
+    assert not (tmp_path / "out" / "replay.json").exists()
+    with pytest.raises(replay.ScheduleError) as bare:  # the library names no option
+        replay.prepare_inputs(read_log(rig_log), preset("sobczyk2016"))
+    assert "--" not in str(bare.value) and bare.value.duration == pytest.approx(15.999)
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+
+    result = CliRunner().invoke(app, ["replay", str(rig_log), "--out", str(tmp_path / "cli")])
+    assert result.exit_code == 1 and "--adaptation-start" in result.output
+
+
+def test_rig_log_with_the_schedule_adapts_with_short_windows(rig_log, tmp_path):
+    """The given schedule (4 s, 8 s): the 8 s adaptive phase gets four 2 s windows instead of
+    the one 15 s window, every estimate drifts, and the headline gap covers the adaptive phase,
+    which is far below the no-compensation phase's gap (friction_hat ~ kN there)."""
+    outcome = replay_command([rig_log], tmp_path, compensation_start=4.0, adaptation_start=8.0, window=15.0)
+    result = outcome.results[str(rig_log)]["paper"]
+    assert result.window == 2.0 and any("shrunk from 15 s to 2 s" in n for n in result.notes)
+    adaptive = [w for w in result.windows if w["mode"] == 2]
+    assert [w["start"] for w in adaptive] == pytest.approx([8.0, 10.0, 12.0, 14.0])
+    assert all(w["mode"] == 0 for w in result.windows if w["stop"] < 4.0)  # no window straddles a mode change
+    assert result.by_mode["adaptive"]["samples"] == 8000
+    gap = result.friction_rms_gap_adaptive
+    assert gap == pytest.approx(result.by_mode["adaptive"]["friction_rms_gap"])
+    assert gap < 50.0 < 1000.0 < result.by_mode["no compensation"]["friction_rms_gap"]
+    assert all(d["monotonic_drift"] for d in result.drift.values())
+    assert outcome.overview[0]["friction_rms_gap_adaptive"] == gap
+    assert result.by_mode["fixed estimates"]["sigma1_hat_change"] == 0.0
+    report = (tmp_path / "report.md").read_text()
+    assert "Per compensation mode" in report and "| paper | adaptive | 8-16 |" in report
+    summary = json.loads((tmp_path / "replay.json").read_text())["paper"]
+    assert summary["window"] == 2.0 and summary["friction_rms_gap_adaptive"] == pytest.approx(gap)
+
+
+def test_schedule_inferred_from_the_logged_estimates(tmp_path):
+    """A log that recorded the estimates but no mode: adaptation starts where they first move
+    (the dataset adapted from 8 s)."""
+    log = read_log(TRACKING)
+    path = tmp_path / "estimates.csv"
+    write_log(_columns(log, ["position", "pressure_1", "pressure_2", "position_ref", "sigma0_hat"]), path)
+    inputs = replay.prepare_inputs(read_log(path), preset("sobczyk2016"))
+    assert int(np.argmax(inputs.modes == 2)) == 8000
+    assert any("first change of the logged estimates" in note for note in inputs.notes)

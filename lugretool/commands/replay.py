@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from lugretool.errors import UsageError
+from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
-from lugretool.replay import ReplayOutcome, replay_logs
+from lugretool.replay import ReplayOutcome, ScheduleError, replay_logs
 
 #: what :func:`replay_command` returns
 ReplaySummary = ReplayOutcome
@@ -37,6 +38,9 @@ def replay_command(
 
     ``compare`` is comma-separated law names, ``upper_bounds`` three comma-separated numbers,
     ``mapping`` and ``units`` the ``name=channel`` and ``name=unit`` strings of the command.
+    ``compensation_start`` and ``adaptation_start`` [s] give the schedule (either alone is
+    enough); a log with no schedule of its own that ends before the controller's adaptation
+    start is an error naming both options.
     """
     setup = preset(preset_name)
     if plant_file is not None:
@@ -57,29 +61,36 @@ def replay_command(
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
     schedule = None
     if compensation_start is not None or adaptation_start is not None:
-        if compensation_start is None or adaptation_start is None:
-            raise UsageError("give both --compensation-start and --adaptation-start")
-        if not 0.0 <= compensation_start <= adaptation_start:
+        for option, value in (("--compensation-start", compensation_start), ("--adaptation-start", adaptation_start)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise UsageError(f"{option} {value:g} s must be a number >= 0")
+        if compensation_start is not None and adaptation_start is not None and compensation_start > adaptation_start:
             raise UsageError(
-                f"the schedule needs 0 <= --compensation-start "
-                f"({compensation_start:g} s) <= --adaptation-start "
-                f"({adaptation_start:g} s)"
+                f"the schedule needs --compensation-start ({compensation_start:g} s) <= "
+                f"--adaptation-start ({adaptation_start:g} s)"
             )
         schedule = (compensation_start, adaptation_start)
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
     if window <= 0:
         raise UsageError(f"--window {window:g} s must be > 0")
-    return replay_logs(
-        [Path(p) for p in logs],
-        out,
-        setup,
-        laws,
-        override,
-        mapping_spec,
-        window,
-        jobs,
-        use_log_parameters,
-        schedule,
-        **{k: v for k, v in options.items() if v is not None},
-    )
+    try:
+        return replay_logs(
+            [Path(p) for p in logs],
+            out,
+            setup,
+            laws,
+            override,
+            mapping_spec,
+            window,
+            jobs,
+            use_log_parameters,
+            schedule,
+            **{k: v for k, v in options.items() if v is not None},
+        )
+    except ScheduleError as err:
+        raise LogError(
+            f"{err.source}: the log spans {err.duration:.4g} s and ends before adaptation starts at "
+            f"{err.adaptation_start:g} s, so it would never adapt (it has no mode channel); give the schedule of "
+            "the run with --compensation-start and --adaptation-start [s]"
+        ) from None

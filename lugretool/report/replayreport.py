@@ -11,6 +11,7 @@ from lugretool.report import plots
 from lugretool.report.pages import Page
 
 ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
+ADAPTIVE = 2  # the adaptive compensation mode (lugretool.control.Mode.ADAPTIVE)
 UNITS = {"sigma0_hat": "N/m", "sigma1_hat": "N s/m", "sigma2_hat": "N s/m"}
 
 
@@ -49,9 +50,10 @@ def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
         axes[1].plot(velocity[::step], first.measured_friction[::step], ".", ms=1, color="0.6", label="measured")
     axes[0].set_title(f"friction, last {seconds:g} s")
     axes[0].set_xlabel("time [s]")
-    axes[0].set_ylabel("[N]")
+    axes[0].set_ylabel("friction [N]")
     axes[1].set_title("friction against velocity")
     axes[1].set_xlabel("velocity [m/s]")
+    axes[1].set_ylabel("friction [N]")
     axes[0].legend(fontsize=7)
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -63,11 +65,12 @@ def _plot_drift(results: dict, path: Path) -> Path:
     plt = plots._pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(12, 3.4))
     for law, result in results.items():
-        mid = [0.5 * (w["start"] + w["stop"]) for w in result.windows]
+        adaptive = [w for w in result.windows if w.get("mode") == ADAPTIVE]
+        mid = [0.5 * (w["start"] + w["stop"]) for w in adaptive]
         for ax, name in zip(axes, ESTIMATES, strict=True):
-            ax.plot(mid, [w[name]["mean"] for w in result.windows], "o-", ms=3, label=law)
+            ax.plot(mid, [w[name]["mean"] for w in adaptive], "o-", ms=3, label=law)
     for ax, name in zip(axes, ESTIMATES, strict=True):
-        ax.set_title(f"window mean of {name}")
+        ax.set_title(f"adaptive windows: mean of {name}", fontsize=10)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"[{UNITS[name]}]")
         ax.grid(alpha=0.3)
@@ -93,6 +96,10 @@ def _summary(result) -> dict:
             ],
             "observer_gain": inputs.setup.controller.observer_gain,
         },
+        "window": result.window,
+        "window_notes": result.notes,
+        "friction_rms_gap_adaptive": result.friction_rms_gap_adaptive,
+        "by_mode": result.by_mode,
         "windows": result.windows,
         "drift": result.drift,
     }
@@ -118,9 +125,40 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     page = Page(f"lugretool replay: {Path(first.inputs.source).name}")
     page.text(
         f"Log {first.inputs.source}, {first.time.size} samples over "
-        f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes) + "."
+        f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes + first.notes) + "."
     )
-    page.heading("Drift diagnostics")
+    page.heading("Per compensation mode")
+    page.text(
+        "rms(friction_hat - measured) and the change of each estimate within each mode. Before "
+        "compensation starts, and with fixed estimates, friction_hat is not adapted to the bench: "
+        "only the adaptive phase judges the adaptation."
+    )
+    rows = []
+    for law, result in results.items():
+        for mode, entry in result.by_mode.items():
+            gap = entry["friction_rms_gap"]
+            rows.append(
+                [
+                    law,
+                    mode,
+                    f"{entry['start']:.4g}-{entry['stop']:.4g}",
+                    f"{gap:.4g}" if gap is not None else "n/a",
+                    *(f"{entry[f'{name}_change']:+.4g}" for name in ESTIMATES),
+                ]
+            )
+    page.table(
+        [
+            "law",
+            "mode",
+            "span [s]",
+            "rms(friction_hat - measured) [N]",
+            "sigma0_hat change [N/m]",
+            "sigma1_hat change [N s/m]",
+            "sigma2_hat change [N s/m]",
+        ],
+        rows,
+    )
+    page.heading("Drift diagnostics (adaptive windows)")
     rows = []
     for law, result in results.items():
         for name in ESTIMATES:
@@ -148,7 +186,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         page.heading(f"law {law}", 3)
         rows = []
         for w in result.windows:
-            cells = [f"{w['start']:.4g}-{w['stop']:.4g}"]
+            cells = [f"{w['start']:.4g}-{w['stop']:.4g}", str(w.get("mode", ""))]
             for name in ESTIMATES:
                 cells.append(f"{w[name]['mean']:.5g} [{w[name]['min']:.4g}, {w[name]['max']:.4g}]")
             cells.append(f"{w['friction_rms_gap']:.3g}" if "friction_rms_gap" in w else "n/a")
@@ -156,6 +194,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         page.table(
             [
                 "window [s]",
+                "mode",
                 "sigma0_hat mean [min, max]",
                 "sigma1_hat mean [min, max]",
                 "sigma2_hat mean [min, max]",
@@ -166,7 +205,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
     page.heading("Plots")
     page.image(_plot_estimates(results, figures / "estimates.png"), "estimates against time")
     page.image(_plot_friction(results, figures / "friction.png"), "estimated against measured friction")
-    page.image(_plot_drift(results, figures / "drift.png"), "window means: drift")
+    page.image(_plot_drift(results, figures / "drift.png"), "window means of the adaptive phase: drift")
     files.extend(page.write(out, stem="report"))
     return files
 
@@ -174,13 +213,23 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
 def write_overview(rows: list[dict], out: Path) -> list[Path]:
     """One table over several logs (and laws)."""
     page = Page("lugretool replay: overview")
-    header = ["log", "law"] + [f"{n} final" for n in ESTIMATES] + ["monotonic drift", "at bound"]
+    header = (
+        ["log", "law"]
+        + [f"{n} final" for n in ESTIMATES]
+        + ["monotonic drift", "at bound", "rms(friction_hat - measured), adaptive [N]"]
+    )
     table = []
     for r in rows:
         monotonic = ", ".join(n for n in ESTIMATES if r[f"{n}_monotonic"]) or "none"
         bound = ", ".join(n for n in ESTIMATES if r[f"{n}_at_bound"] is not None) or "none"
         table.append(
-            [Path(r["log"]).name, r["law"]] + [f"{r[f'{n}_final']:.5g}" for n in ESTIMATES] + [monotonic, bound]
+            [Path(r["log"]).name, r["law"]]
+            + [f"{r[f'{n}_final']:.5g}" for n in ESTIMATES]
+            + [
+                monotonic,
+                bound,
+                "n/a" if r.get("friction_rms_gap_adaptive") is None else f"{r['friction_rms_gap_adaptive']:.4g}",
+            ]
         )
     page.table(header, table)
     out = Path(out)
