@@ -196,7 +196,8 @@ def prepare_inputs(
             compensation = min(c.compensation_start, adaptation)
         if not 0.0 <= compensation <= adaptation:
             raise UsageError(
-                f"the schedule needs 0 <= compensation start ({compensation:g} s) <= adaptation start ({adaptation:g} s)"
+                f"the schedule needs 0 <= compensation start ({compensation:g} s) "
+                f"<= adaptation start ({adaptation:g} s)"
             )
         controller = dataclasses.replace(c, compensation_start=compensation, adaptation_start=adaptation)
         setup = dataclasses.replace(setup, controller=controller)
@@ -451,13 +452,13 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
     gap = estimates["friction_hat"] - measured if measured is not None else None
     windows = []
     for a, b, mode in phase_windows(inputs.time, modes, window):
-        row: dict = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1]), "mode": mode}
+        stats: dict = {"start": float(inputs.time[a]), "stop": float(inputs.time[b - 1]), "mode": mode}
         for name in ESTIMATES:
             v = estimates[name][a:b]
-            row[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
+            stats[name] = {"mean": float(v.mean()), "min": float(v.min()), "max": float(v.max())}
         if gap is not None:
-            row["friction_rms_gap"] = _rms(gap[a:b])
-        windows.append(row)
+            stats["friction_rms_gap"] = _rms(gap[a:b])
+        windows.append(stats)
     by_mode = {}
     for mode in Mode:
         selected = modes == mode
