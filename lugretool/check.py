@@ -303,7 +303,8 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
             quantities[prefix + f"{name}_final"] = est["final"]
     for finding in summary.findings:
         key = "finding." + re.sub(r"[^a-z0-9]+", "_", finding["finding"].lower()).strip("_")[:60]
-        quantities[key] = finding["holds"]
+        if finding["holds"] is not None:  # None: the run is too short to judge the finding
+            quantities[key] = finding["holds"]
     return quantities
 
 

@@ -145,9 +145,10 @@ def simulate(
         status=lambda message: typer.echo(message, err=True),
         substeps=substeps,
     )
+    from lugretool.sim.protocol import format_finding
+
     for finding in summary.findings:
-        verdict = "holds" if finding["holds"] else "does not hold"
-        echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
+        echo(format_finding(finding))
     if summary.report is not None:
         echo(f"report: {summary.report}")
     echo(f"wrote {len(summary.files)} files under {out}")

@@ -12,7 +12,7 @@ from lugretool.commands.simulate import simulate_command
 from lugretool.errors import SimulationError, UsageError
 from lugretool.params import preset
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import run_protocol
+from lugretool.sim.protocol import format_finding, run_protocol
 from lugretool.sim.reference import reference_trajectory
 from lugretool.sim.run import initial_plant_state, replace_substeps, simulate
 
@@ -167,13 +167,19 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     assert "Stability conditions (33)" in html and "data:image/png;base64," in html
     assert (tmp_path / "report.md").exists() and (tmp_path / "figures" / "tracking.png").exists()
     assert (tmp_path / "gain_set_5" / "log.csv").exists()
-    names = [f["finding"] for f in outcome.findings]
-    assert all(isinstance(f["holds"], bool) for f in outcome.findings)
-    assert any("stops the piston short" in n for n in names)
-    assert any("gain set 5" in n for n in names)
-    # 32 s give no window with adaptation throughout (15-32 s is one merged window), so the
-    # monotonic-drift finding cannot be judged and is left out rather than called false
-    assert not any("monotonically" in n for n in names)
+    holds = {f["finding"]: f["holds"] for f in outcome.findings}
+    assert isinstance(holds["without compensation, stiction stops the piston short at reversals"], bool)
+    # 32 s give no 15 s window in the adaptive phase (from 30 s; 15-32 s is one merged window) and
+    # 2 s of adaptation: the findings about the adaptive phase are "not judged", not called false
+    for name in holds:
+        if "adaptation" in name or "monotonically" in name or "gain set 5" in name:
+            assert holds[name] is None, name
+    assert "<td>not judged</td>" in html and "| not judged |" in (tmp_path / "report.md").read_text()
+    line = format_finding(next(f for f in outcome.findings if "monotonically" in f["finding"]))
+    assert line == (
+        "sigma1_hat rises monotonically in every gain set | paper: monotonic rise (Fig. 6) | "
+        "not judged: fewer than two 15 s windows lie in the adaptive phase"
+    )
     leftovers = [p for p in tmp_path.rglob("*") if p.name.startswith(".")]
     assert not leftovers  # no temporary files left behind
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from lugretool.report import plots
 from lugretool.report.pages import Page
+from lugretool.sim.protocol import verdict
 
 
 def _mm(value: float) -> str:
@@ -40,7 +41,7 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
     )
     page.table(
         ["finding", "paper", "simulated", "holds"],
-        [[f["finding"], f["paper"], f["simulated"], "yes" if f["holds"] else "no"] for f in findings],
+        [[f["finding"], f["paper"], f["simulated"], verdict(f)] for f in findings],
     )
     page.heading("Summary per gain set")
     rows = []
