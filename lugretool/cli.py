@@ -14,6 +14,7 @@ from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 from lugretool.errors import LugretoolError, UsageError
+from lugretool.progress import Progress
 
 app = typer.Typer(
     name="lugretool",
@@ -81,11 +82,28 @@ def params_init(
     echo(f"wrote {path}")
 
 
-@contextlib.contextmanager
-def _progress(total: float):
-    """A progress bar over simulated seconds (hidden when stderr is not a terminal)."""
-    with typer.progressbar(length=max(int(round(total)), 1), label="simulating", file=sys.stderr, show_pos=True) as bar:
-        yield lambda seconds: bar.update(int(round(seconds)))
+class _ConsoleProgress(Progress):
+    """Each phase of a job as a bar of its own on stderr (its label alone when stderr is not a
+    terminal); status lines between phases."""
+
+    def status(self, message: str) -> None:
+        typer.echo(message, err=True)
+
+    @contextlib.contextmanager
+    def phase(self, label: str, total: float, unit: str = ""):
+        length = max(int(round(total)), 1)
+        done = [0.0]
+        with typer.progressbar(length=length, label=label, file=sys.stderr, show_pos=True) as bar:
+
+            def advance(amount: float) -> None:
+                done[0] += amount
+                step = min(int(round(done[0])), length) - bar.pos
+                if step > 0:
+                    bar.update(step)
+
+            yield advance
+            if bar.pos < length:  # the phase is over: show it complete before the next line
+                bar.update(length - bar.pos)
 
 
 @app.command()
@@ -102,15 +120,20 @@ def simulate(
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
     plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (TOML), e.g. from identify.")] = None,  # noqa: UP045
     controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML).")] = None,  # noqa: UP045
-    gain_set: Annotated[str, typer.Option(help="Table 1 gain sets: all, or e.g. 1,3,5.")] = "all",
+    gain_set: Annotated[
+        str, typer.Option(help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5.")
+    ] = "all",
     duration: Annotated[
-        float | None, typer.Option(help="Simulated seconds per run [s] (tracking default 300).")
+        float | None,
+        typer.Option(help="Simulated seconds per run [s] (tracking: sine 300, step 30, csv the file's own)."),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
     log_format: Annotated[str, typer.Option(help="Log format: mcap, csv or parquet.")] = "mcap",
-    trajectory: Annotated[str, typer.Option(help="Tracking reference: sine, step (smoothed) or csv.")] = "sine",
+    trajectory: Annotated[
+        str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
+    ] = "sine",
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
     commands: Annotated[Optional[str], typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,  # noqa: UP045
@@ -141,8 +164,7 @@ def simulate(
         trajectory_file,
         speeds,
         commands,
-        progress_factory=_progress,
-        status=lambda message: typer.echo(message, err=True),
+        progress=_ConsoleProgress(),
         substeps=substeps,
     )
     from lugretool.sim.protocol import format_finding

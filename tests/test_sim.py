@@ -164,8 +164,8 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     assert window["rms_error"] == pytest.approx(np.sqrt(np.mean(first**2)), rel=1e-12)
     assert window["mean_sigma1_hat"] == pytest.approx(93.1, rel=1e-12)
     html = (tmp_path / "report.html").read_text()
-    assert "Stability conditions (33)" in html and "data:image/png;base64," in html
-    assert (tmp_path / "report.md").exists() and (tmp_path / "figures" / "tracking.png").exists()
+    assert "Stability conditions (33)" in html and "data:image/" in html
+    assert (tmp_path / "report.md").exists() and len(list((tmp_path / "figures").glob("tracking.*"))) == 1
     assert (tmp_path / "gain_set_5" / "log.csv").exists()
     holds = {f["finding"]: f["holds"] for f in outcome.findings}
     assert isinstance(holds["without compensation, stiction stops the piston short at reversals"], bool)

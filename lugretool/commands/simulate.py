@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Callable
 from pathlib import Path
 
 from lugretool.errors import UsageError
 from lugretool.presets import parse_gain_sets
+from lugretool.progress import Progress
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import SimulateOutcome, load_run_setup, simulate_bench
 from lugretool.sim.run import replace_substeps
@@ -42,15 +41,15 @@ def simulate_command(
     trajectory_file: Path | None = None,
     speeds: str | None = None,
     commands: str | None = None,
-    progress_factory: Callable[[float], contextlib.AbstractContextManager] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     substeps: int | None = None,
 ) -> SimulateSummary:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
 
     ``gain_set`` is ``all`` or numbers like ``1,3,5``; ``speeds`` and ``commands`` are
-    comma-separated numbers. ``progress_factory(total_seconds)`` returns a context manager whose
-    value is called with each increment of simulated time (the CLI passes a progress bar).
+    comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every
+    phase of the job in turn: simulating [s], writing the logs, writing the report (the CLI
+    draws a bar per phase, and says its status lines, such as a compile notice, in between).
     """
     setup = load_run_setup(preset_name, plant_file, controller_file)
     if substeps is not None:
@@ -63,11 +62,8 @@ def simulate_command(
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     numbers = parse_gain_sets(gain_set, "--gain-set") if scenario == "tracking" else None
-    if scenario == "tracking" and (trajectory != "sine" or trajectory_file is not None):
-        if numbers is not None and len(numbers) != 1:
-            raise UsageError("a step or CSV trajectory runs one gain set; pass --gain-set N")
-        if trajectory == "csv" and trajectory_file is None:
-            raise UsageError("the csv trajectory needs a --trajectory-file")
+    if scenario == "tracking" and trajectory == "csv" and trajectory_file is None:
+        raise UsageError("the csv trajectory needs a --trajectory-file")
     if duration is not None and scenario != "tracking" and int(round(duration / period)) < 2:
         raise UsageError(f"--duration {duration:g} s is shorter than two control periods")
     return simulate_bench(
@@ -84,6 +80,5 @@ def simulate_command(
         trajectory_file,
         _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
         _floats(commands, "--commands") if scenario == "valve-test" else None,
-        progress_factory=progress_factory,
-        status=status,
+        progress=progress,
     )

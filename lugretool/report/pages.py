@@ -81,9 +81,10 @@ class Page:
             elif kind == "image":
                 path, caption = value
                 data = base64.b64encode(path.read_bytes()).decode("ascii")
+                mime = "image/svg+xml" if path.suffix.lower() == ".svg" else "image/png"
                 parts.append(
                     f"<figure><img alt='{html.escape(caption)}' "
-                    f"src='data:image/png;base64,{data}'>"
+                    f"src='data:{mime};base64,{data}'>"
                     f"<figcaption>{html.escape(caption)}</figcaption></figure>"
                 )
         parts.append("</body></html>")

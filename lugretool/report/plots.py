@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -16,19 +17,76 @@ def _pyplot():
     return plt
 
 
-def save_figure(fig, path: Path) -> Path:
+#: the most points a figure may draw to be considered for SVG; above it the SVG gets too heavy
+SVG_MAX_POINTS = 20_000
+#: the largest SVG [bytes] a report embeds; a larger figure is written as PNG
+SVG_BUDGET = 400_000
+#: resolution of PNG figures [dots per inch]
+PNG_DPI = 150
+
+
+def tidy_axes(fig) -> None:
+    """The house style of every axis: plain tick labels, no offset (``+4.5004e3``) and no
+    scientific multiplier above the axis, so each tick reads as the value itself."""
+    from matplotlib.ticker import ScalarFormatter
+
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            formatter = axis.get_major_formatter()
+            if isinstance(formatter, ScalarFormatter):
+                formatter.set_useOffset(False)
+                formatter.set_scientific(False)
+
+
+def legend_outside(ax, **kwargs) -> None:
+    """A legend to the right of ``ax``, off the curves."""
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **{"fontsize": 8, **kwargs})
+
+
+def _points(fig) -> int:
+    return sum(len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()) + sum(
+        len(c.get_offsets()) for ax in fig.axes for c in ax.collections if hasattr(c, "get_offsets")
+    )
+
+
+def save_figure(fig, path: Path, vector: bool = False) -> Path:
+    """Write ``fig`` in the house style; return the path written.
+
+    With ``vector``, a figure of at most :data:`SVG_MAX_POINTS` points whose SVG fits
+    :data:`SVG_BUDGET` is written as ``<path>.svg``; otherwise (and by default) as
+    ``<path>.png`` at :data:`PNG_DPI`.
+    """
+    import io
+
     from lugretool._io import atomic_path
 
-    with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=110, format="png", bbox_inches="tight")
-    _pyplot().close(fig)
-    return path
+    tidy_axes(fig)
+    path = Path(path)
+    try:
+        if vector and _points(fig) <= SVG_MAX_POINTS:
+            import matplotlib
+
+            buffer = io.BytesIO()
+            with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: smaller, searchable
+                fig.savefig(buffer, format="svg", bbox_inches="tight")
+            if buffer.tell() <= SVG_BUDGET:
+                target = path.with_suffix(".svg")
+                with atomic_path(target) as temporary:
+                    Path(temporary).write_bytes(buffer.getvalue())
+                return target
+        target = path.with_suffix(".png")
+        with atomic_path(target) as temporary:
+            fig.savefig(temporary, dpi=PNG_DPI, format="png", bbox_inches="tight")
+        return target
+    finally:
+        _pyplot().close(fig)
 
 
-def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = np.pi) -> Path:
-    """First and last reference cycles of each run: position and reference (paper's Fig. 4)."""
+def tracking_cycles(runs: list[tuple[str, Any]], path: Path, period: float = np.pi) -> Path:
+    """First and last reference cycles of each run: position and reference (paper's Fig. 4),
+    with the tracking error on a second axis."""
     plt = _pyplot()
-    fig, axes = plt.subplots(len(runs), 2, figsize=(10, 2.2 * len(runs) + 0.6), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(len(runs), 2, figsize=(11, 2.3 * len(runs) + 0.6), squeeze=False, sharey=True)
     for row, (label, result) in enumerate(runs):
         t = result.time
         for col, (name, start) in enumerate((("first cycle", t[0]), ("last cycle", t[-1] - period))):
@@ -36,14 +94,21 @@ def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = 
             ax = axes[row, col]
             ax.plot(t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
             ax.plot(t[sel], result["position"][sel], lw=1.2, label="position")
+            error = ax.twinx()
+            error.plot(t[sel], 1e3 * result.tracking_error[sel], color="tab:red", lw=0.8, label="tracking error")
+            error.set_ylabel("error [mm]", color="tab:red", fontsize=8)
+            error.tick_params(axis="y", labelcolor="tab:red", labelsize=8)
             ax.set_title(f"{label}: {name}", fontsize=9)
             ax.set_ylabel("position [m]")
             ax.grid(alpha=0.3)
+            if row == 0 and col == 1:
+                handles = ax.get_legend_handles_labels()[0] + error.get_legend_handles_labels()[0]
+                labels = ax.get_legend_handles_labels()[1] + error.get_legend_handles_labels()[1]
+                error.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.12, 1.0), fontsize=8)
     axes[-1, 0].set_xlabel("time [s]")
     axes[-1, 1].set_xlabel("time [s]")
-    axes[0, 0].legend(fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, vector=True)
 
 
 def window_metrics(table: dict[str, list[dict]], path: Path) -> Path:
@@ -60,12 +125,12 @@ def window_metrics(table: dict[str, list[dict]], path: Path) -> Path:
         ax.set_ylabel("[mm]")
         ax.set_yscale("log")  # errors span orders of magnitude across the schedule
         ax.grid(alpha=0.3, which="both")
-    axes[0].legend(fontsize=8)
+    legend_outside(axes[1])
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, vector=True)
 
 
-def estimates(runs: list[tuple[str, object]], path: Path) -> Path:
+def estimates(runs: list[tuple[str, Any]], path: Path) -> Path:
     """sigma0_hat, sigma1_hat and sigma2_hat against time (paper's Fig. 6, unaveraged)."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
@@ -78,26 +143,52 @@ def estimates(runs: list[tuple[str, object]], path: Path) -> Path:
         ax.set_ylabel(f"{name} [{unit}]")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    axes[0].legend(fontsize=8, ncol=5)
+    legend_outside(axes[0])
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, vector=True)
 
 
-def command_and_pressures(label: str, result, path: Path, seconds: float = 10.0) -> Path:
-    """Valve command and chamber pressures of one run, over its last ``seconds``."""
+def envelope(
+    time: np.ndarray, values: np.ndarray, bins: int = 400
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Bin centres [s], minimum, maximum and mean of ``values`` over ``bins`` equal runs of samples."""
+    edges = np.linspace(0, time.size, min(bins, time.size) + 1).astype(int)
+    starts = edges[:-1]
+    low = np.minimum.reduceat(values, starts)
+    high = np.maximum.reduceat(values, starts)
+    mean = np.add.reduceat(values, starts) / np.diff(edges)
+    centres = 0.5 * (time[starts] + time[np.maximum(edges[1:] - 1, starts)])
+    return centres, low, high, mean
+
+
+def command_and_pressures(label: str, result, path: Path, seconds: float = 10.0, zoom: float = 0.25) -> Path:
+    """Valve command and chamber pressures of one run over its last ``seconds``: the command as
+    its min/max envelope and mean per bin of samples (a chattering command otherwise fills the
+    plot), and its samples over the last ``zoom`` seconds at a readable scale."""
     plt = _pyplot()
     t = result.time
     sel = t >= t[-1] - seconds
-    fig, axes = plt.subplots(2, 1, figsize=(10, 4.6), sharex=True)
-    axes[0].plot(t[sel], result["valve_command"][sel], lw=0.8)
+    fig, axes = plt.subplots(3, 1, figsize=(10, 6.6), gridspec_kw={"height_ratios": [2, 2, 1.4]})
+    centres, low, high, mean = envelope(t[sel], np.asarray(result["valve_command"])[sel])
+    axes[0].fill_between(centres, low, high, color="tab:blue", alpha=0.2, lw=0, label="min/max per bin")
+    axes[0].plot(centres, mean, color="tab:blue", lw=0.9, label="mean per bin")
     axes[0].set_ylabel("valve command [-]")
-    axes[1].plot(t[sel], result["pressure_1"][sel] / 1e5, lw=0.8, label="pressure_1")
-    axes[1].plot(t[sel], result["pressure_2"][sel] / 1e5, lw=0.8, label="pressure_2")
+    axes[0].set_title(f"{label}: last {seconds:g} s")
+    for name in ("pressure_1", "pressure_2"):
+        c, lo, hi, m = envelope(t[sel], np.asarray(result[name])[sel] / 1e5)
+        line = axes[1].plot(c, m, lw=0.8, label=name)[0]
+        axes[1].fill_between(c, lo, hi, color=line.get_color(), alpha=0.3, lw=0)
     axes[1].set_ylabel("absolute pressure [bar]")
     axes[1].set_xlabel("time [s]")
-    axes[1].legend(fontsize=8)
+    axes[1].sharex(axes[0])
+    near = t >= t[-1] - zoom
+    axes[2].plot(t[near], np.asarray(result["valve_command"])[near], ".-", ms=2, lw=0.6, color="tab:blue")
+    axes[2].set_ylabel("valve command [-]")
+    axes[2].set_xlabel("time [s]")
+    axes[2].set_title(f"valve command samples, last {1e3 * zoom:g} ms", fontsize=9)
     for ax in axes:
         ax.grid(alpha=0.3)
-    axes[0].set_title(f"{label}: last {seconds:g} s")
+    legend_outside(axes[0])
+    legend_outside(axes[1])
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_figure(fig, path, vector=True)

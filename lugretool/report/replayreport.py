@@ -24,10 +24,10 @@ def _plot_estimates(results: dict, path: Path) -> Path:
     for ax, name in zip(axes, ESTIMATES, strict=True):
         ax.set_ylabel(f"{name} [{UNITS[name]}]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    plots.legend_outside(axes[0])
     axes[-1].set_xlabel("time [s]")
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return plots.save_figure(fig, path, vector=True)
 
 
 def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
@@ -54,11 +54,12 @@ def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
     axes[1].set_title("friction against velocity")
     axes[1].set_xlabel("velocity [m/s]")
     axes[1].set_ylabel("friction [N]")
-    axes[0].legend(fontsize=7)
+    handles, labels = axes[0].get_legend_handles_labels()  # below the panels, off the curves
+    fig.legend(handles, labels, loc="upper center", bbox_to_anchor=(0.5, 0.0), ncol=len(labels), fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return plots.save_figure(fig, path, vector=True)
 
 
 def _plot_drift(results: dict, path: Path) -> Path:
@@ -74,9 +75,9 @@ def _plot_drift(results: dict, path: Path) -> Path:
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"[{UNITS[name]}]")
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8)
+    plots.legend_outside(axes[-1])
     fig.tight_layout()
-    return plots.save_figure(fig, path)
+    return plots.save_figure(fig, path, vector=True)
 
 
 def _summary(result) -> dict:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from pathlib import Path
 
 from lugretool.report import plots
@@ -13,8 +15,20 @@ def _mm(value: float) -> str:
     return f"{1e3 * value:.2f}"
 
 
-def write_protocol_report(results: dict, metrics: dict, findings: list[dict], out: Path) -> list[Path]:
-    """Write ``report.html`` and ``report.md`` with their PNGs under ``out``; return the paths."""
+def protocol_figure_count(runs: int) -> int:
+    """Steps of :func:`write_protocol_report` for ``runs`` gain sets: its figures and the pages."""
+    return 3 + runs + 1
+
+
+def write_protocol_report(
+    results: dict, metrics: dict, findings: list[dict], out: Path, progress: Callable[[float], None] | None = None
+) -> list[Path]:
+    """Write ``report.html`` and ``report.md`` with their figures under ``out``; return the paths.
+
+    ``progress`` is called with 1 after each figure and after the pages
+    (:func:`protocol_figure_count` calls in all).
+    """
+    advance = progress or (lambda amount: None)
     out = Path(out)
     figures = out / "figures"
     numbers = sorted(results)
@@ -22,7 +36,8 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
     first = results[numbers[0]]
     setup = first.setup
     c = setup.controller
-    page = Page("lugretool simulate: adaptive LuGre compensation, the paper's test")
+    title = "the paper's test" if "paper's test" in first.scenario.description else "tracking"
+    page = Page(f"lugretool simulate: adaptive LuGre compensation, {title}")
     page.text(
         f"Scenario: {first.scenario.description}, {metrics[numbers[0]]['duration']:g} s per gain "
         f"set, control period {1e3 * c.control_period:g} ms, {setup.simulation.substeps} RK4 "
@@ -35,14 +50,21 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
         f"{c.friction.sigma2:g} N s/m."
     )
     page.heading("Findings of the paper, simulated")
-    page.text(
-        "Each finding the paper reports (MODEL.md section 6) with the simulated figure. "
-        "The bench is not tuned to agree."
-    )
-    page.table(
-        ["finding", "paper", "simulated", "holds"],
-        [[f["finding"], f["paper"], f["simulated"], verdict(f)] for f in findings],
-    )
+    if findings:
+        page.text(
+            "Each finding the paper reports (MODEL.md section 6) with the simulated figure. "
+            "The bench is not tuned to agree. A finding is not judged when the run lacks the phase "
+            "of the schedule it needs."
+        )
+        page.table(
+            ["finding", "paper", "simulated", "holds"],
+            [[f["finding"], f["paper"], f["simulated"], verdict(f)] for f in findings],
+        )
+    else:
+        page.text(
+            "The paper's findings are about its sine reference, y_ref = 0.5 + 0.4 sin(2 t) m; "
+            "they are not judged on this reference."
+        )
     page.heading("Summary per gain set")
     rows = []
     for n in numbers:
@@ -107,6 +129,7 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
         plots.window_metrics({f"set {n}": metrics[n]["windows"] for n in numbers}, figures / "windows.png"),
         "peak and rms error per window",
     )
+    advance(1)
     for n in numbers:
         rows = [
             [
@@ -134,16 +157,22 @@ def write_protocol_report(results: dict, metrics: dict, findings: list[dict], ou
             rows,
         )
     page.heading("Tracking, first and last cycles (Fig. 4)")
+    cycle = first.scenario.cycle or math.pi
     page.image(
-        plots.tracking_cycles(labelled, figures / "tracking.png"),
-        "position and reference over the first and the last cycle",
+        plots.tracking_cycles(labelled, figures / "tracking.png", period=cycle),
+        f"position, reference and tracking error over the first and the last {cycle:.3g} s",
     )
+    advance(1)
     page.heading("Estimates against time")
     page.image(plots.estimates(labelled, figures / "estimates.png"), "sigma0_hat, sigma1_hat, sigma2_hat")
+    advance(1)
     page.heading("Command and pressures")
     for n in numbers:
         page.image(
             plots.command_and_pressures(f"gain set {n}", results[n], figures / f"command_pressures_{n}.png"),
-            f"gain set {n}: valve command and chamber pressures",
+            f"gain set {n}: valve command (min/max envelope per bin) and chamber pressures, last 10 s",
         )
-    return page.write(out)
+        advance(1)
+    written = page.write(out)
+    advance(1)
+    return written

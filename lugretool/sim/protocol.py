@@ -6,7 +6,7 @@ per gain set, a bench log and ``metrics.json``, then one report (HTML, Markdown,
 
 from __future__ import annotations
 
-import contextlib
+import dataclasses
 import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -20,6 +20,7 @@ from lugretool.control import Mode
 from lugretool.errors import UsageError
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
+from lugretool.progress import SILENT, Progress
 from lugretool.report.metrics import (
     monotonic_fraction,
     stability_conditions,
@@ -135,8 +136,10 @@ class ProtocolOutcome:
 
 
 def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
-    setup, number, duration, seed, noise, trajectory = args
-    scenario = scenarios.tracking(duration=duration, period=setup.controller.control_period, trajectory=trajectory)
+    setup, number, duration, seed, noise, trajectory, trajectory_file = args
+    scenario = scenarios.tracking(
+        duration=duration, period=setup.controller.control_period, trajectory=trajectory, csv_path=trajectory_file
+    )
     return number, simulate(
         with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=_increments(progress)
     )
@@ -326,53 +329,58 @@ def run_protocol(
     jobs: int = 1,
     log_format: str = "mcap",
     trajectory: str = "sine",
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
     write_report: bool = True,
-    status: Callable[[str], None] | None = None,
+    trajectory_file: Path | None = None,
 ) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
 
-    Files: ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
+    ``trajectory`` is the paper's ``sine``, smoothed ``step`` or ``csv`` (from
+    ``trajectory_file``); the paper's findings are judged on the sine only. Files:
+    ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
     ``<out>/metrics.json`` (all runs and the findings) and the report
-    ``<out>/report.html`` / ``report.md`` with PNGs. ``status`` is told what is being written.
+    ``<out>/report.html`` / ``report.md`` with figures. ``progress`` is told each phase
+    (simulating, writing the logs, writing the report) in turn.
     """
-    say = status or (lambda message: None)
+    progress = progress or SILENT
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
     numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
     for n in numbers:
         with_gain_set(setup, n)  # validates the number
     out = Path(out)
-    tasks = [(setup, n, duration, seed, noise, trajectory) for n in numbers]
+    tasks = [(setup, n, duration, seed, noise, trajectory, trajectory_file) for n in numbers]
     results: dict[int, SimulationResult] = {}
-    if jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for number, result in pool.map(_simulate_gain_set, tasks):
+    with progress.phase("simulating", duration * len(numbers), "s") as advance:
+        if jobs > 1 and len(tasks) > 1:
+            with ProcessPoolExecutor(max_workers=jobs) as pool:
+                for number, result in pool.map(_simulate_gain_set, tasks):
+                    results[number] = result
+                    advance(duration)
+        else:
+            for task in tasks:
+                number, result = _simulate_gain_set(task, advance)
                 results[number] = result
-                if progress is not None:
-                    progress(duration)
-    else:
-        for task in tasks:
-            number, result = _simulate_gain_set(task, progress)
-            results[number] = result
     files: list[Path] = []
     metrics = {}
-    for n in numbers:
-        metrics[n] = run_metrics(results[n], gain_set=n)
-        directory = out / f"gain_set_{n}"
-        say(f"writing {directory / f'log.{log_format}'}")
-        files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
-        files.append(write_json(metrics[n], directory / "metrics.json"))
-    findings = paper_findings(metrics, results)
+    count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
+    with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
+        for n in numbers:
+            metrics[n] = run_metrics(results[n], gain_set=n)
+            directory = out / f"gain_set_{n}"
+            files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
+            files.append(write_json(metrics[n], directory / "metrics.json"))
+            advance(1)
+    findings = paper_findings(metrics, results) if trajectory == "sine" else []
     files.append(
         write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
     )
     report = None
     if write_report:
-        from lugretool.report.simreport import write_protocol_report
+        from lugretool.report.simreport import protocol_figure_count, write_protocol_report
 
-        say(f"writing the report under {out}")
-        report_files = write_protocol_report(results, metrics, findings, out)
+        with progress.phase("writing the report", protocol_figure_count(len(numbers)), "figures") as advance:
+            report_files = write_protocol_report(results, metrics, findings, out, progress=advance)
         files.extend(report_files)
         report = report_files[0]
     return ProtocolOutcome(results, metrics, findings, report, files)
@@ -385,16 +393,21 @@ def run_scenario(
     seed: int = 0,
     noise: bool = True,
     log_format: str = "mcap",
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
 ) -> tuple[SimulationResult, list[Path]]:
     """Run one scenario and write ``<out>/log.<format>`` and ``<out>/metrics.json``."""
+    progress = progress or SILENT
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
-    result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(progress))
+    period = setup.controller.control_period
+    with progress.phase("simulating", scenario.times.size * period, "s") as advance:
+        result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(advance))
     out = Path(out)
-    files = [write_run_log(result, out / f"log.{log_format}")]
-    metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
-    files.append(write_json(metrics, out / "metrics.json"))
+    with progress.phase(f"writing the log ({log_format})", 1, "logs") as advance:
+        files = [write_run_log(result, out / f"log.{log_format}")]
+        metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
+        files.append(write_json(metrics, out / "metrics.json"))
+        advance(1)
     return result, files
 
 
@@ -469,20 +482,17 @@ def simulate_bench(
     trajectory_file: Path | None = None,
     speeds: tuple[float, ...] | None = None,
     commands: tuple[float, ...] | None = None,
-    progress_factory: Callable[[float], contextlib.AbstractContextManager] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SimulateOutcome:
     """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
 
-    The ``tracking`` scenario with the sine trajectory is the paper's protocol
-    (:func:`run_protocol`) over ``gain_sets`` (None: all of Table 1), ``duration`` [s] each
-    (default 300). A step or CSV trajectory (``trajectory_file``) runs one gain set (None:
-    set 1) for ``duration`` (default 30 s). ``friction-sweep`` holds the piston at ``speeds``
-    [m/s] and ``valve-test`` steps the blocked valve through ``commands`` in (0, 1]; for them
-    ``duration`` cuts the programme short.
-
-    ``progress_factory(total_seconds)`` returns a context manager whose value is called with
-    each increment of simulated time [s].
+    The ``tracking`` scenario runs the paper's protocol (:func:`run_protocol`) over
+    ``gain_sets`` (None: all of Table 1), ``duration`` [s] each, with its report: on the
+    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
+    on the reference of a CSV file (``trajectory_file``, default the file's own duration).
+    ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
+    blocked valve through ``commands`` in (0, 1]; for them ``duration`` cuts the programme
+    short. ``progress`` (:class:`lugretool.progress.Progress`) is told each phase of the job.
     """
     period = setup.controller.control_period
     if jobs < 1:
@@ -491,49 +501,47 @@ def simulate_bench(
         raise UsageError(f"duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
-
-    def bar(total):
-        if progress_factory is None:
-            return contextlib.nullcontext(None)
-        return progress_factory(total)
-
-    if scenario == "tracking" and trajectory == "sine" and trajectory_file is None:
-        numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
-        length = 300.0 if duration is None else duration
-        with bar(length * len(numbers)) as advance:
-            outcome = run_protocol(
-                setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status
-            )
-        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
     if scenario == "tracking":
-        numbers = [1] if gain_sets is None else list(gain_sets)
-        if len(numbers) != 1:
-            raise UsageError("a step or CSV trajectory runs one gain set")
-        program = scenarios.tracking(
-            duration=30.0 if duration is None else duration,
-            period=period,
-            trajectory="csv" if trajectory_file else trajectory,
-            csv_path=trajectory_file,
+        kind = "csv" if trajectory_file is not None else trajectory
+        if kind not in scenarios.TRAJECTORIES:
+            raise UsageError(f"unknown trajectory {trajectory!r}; expected one of {', '.join(scenarios.TRAJECTORIES)}")
+        if kind == "csv" and trajectory_file is None:
+            raise UsageError("the csv trajectory needs a trajectory file (time [s], position_ref [m])")
+        numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
+        if duration is not None:
+            length = duration
+        elif kind == "csv":
+            assert trajectory_file is not None
+            length = scenarios.csv_duration(Path(trajectory_file), period)
+        else:
+            length = 300.0 if kind == "sine" else 30.0
+        outcome = run_protocol(
+            setup,
+            out,
+            numbers,
+            length,
+            seed,
+            noise,
+            jobs,
+            log_format,
+            kind,
+            progress=progress,
+            trajectory_file=trajectory_file,
         )
-        setup = with_gain_set(setup, numbers[0])
-    elif scenario == "friction-sweep":
+        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
+    if scenario == "friction-sweep":
         program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
     else:
         program = scenarios.valve_test(commands or scenarios.DEFAULT_VALVE_COMMANDS, period=period)
-    if duration is not None and scenario != "tracking":
+    if duration is not None:
         keep = int(round(duration / period))
         if keep < 2:
             raise UsageError(f"duration {duration:g} s is shorter than two control periods")
-        program = scenarios.Scenario(
-            program.name,
-            program.times[:keep],
-            program.references[:keep],
-            program.kind,
-            program.initial_position,
-            program.pi_gains,
-            program.description,
-            [s for s in program.segments if s[1] <= keep],
+        program = dataclasses.replace(
+            program,
+            times=program.times[:keep],
+            references=program.references[:keep],
+            segments=[s for s in program.segments if s[1] <= keep],
         )
-    with bar(program.times.size * period) as advance:
-        result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)
+    result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=progress)
     return SimulateOutcome(None, files, [], {}, result=result)

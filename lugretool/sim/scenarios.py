@@ -34,6 +34,8 @@ class Scenario:
     description: str = ""
     #: samples at which a plateau of constant reference speed begins and ends (friction sweep)
     segments: list[tuple[int, int]] = field(default_factory=list)
+    #: length of one cycle of the reference [s], for plots of the first and last cycles (tracking)
+    cycle: float | None = None
 
 
 def _grid(duration: float, period: float) -> np.ndarray:
@@ -81,14 +83,9 @@ def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarra
     return out
 
 
-def csv_trajectory(times, path: Path) -> np.ndarray:
-    """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
-
-    Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
-    not extrapolated: the requested duration must lie within the file's time span.
-    """
+def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Time [s] and position_ref [m] of a trajectory CSV, checked."""
     import pandas as pd
-    from scipy.interpolate import make_interp_spline
 
     from lugretool.errors import LogError
 
@@ -106,6 +103,25 @@ def csv_trajectory(times, path: Path) -> np.ndarray:
         raise LogError(f"trajectory {path} holds non-numeric or missing values")
     if t.size < 6 or np.any(np.diff(t) <= 0):
         raise LogError(f"trajectory {path}: time must increase strictly, with at least 6 rows")
+    return t, y
+
+
+def csv_duration(path: Path, period: float) -> float:
+    """The longest duration [s] on the control grid of ``period`` [s] that a trajectory CSV
+    covers: the default duration of a CSV trajectory."""
+    t, _ = _read_trajectory(Path(path))
+    return (math.floor((t[-1] - t[0]) / period + 1e-9) + 1) * period
+
+
+def csv_trajectory(times, path: Path) -> np.ndarray:
+    """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
+
+    Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
+    not extrapolated: the requested duration must lie within the file's time span.
+    """
+    from scipy.interpolate import make_interp_spline
+
+    t, y = _read_trajectory(Path(path))
     if times[-1] > t[-1] - t[0] + 1e-12:
         raise UsageError(f"duration {times[-1]:g} s exceeds the trajectory {path} ({t[-1] - t[0]:g} s)")
     spline = make_interp_spline(t - t[0], y, k=5)
@@ -126,18 +142,21 @@ def tracking(
     if trajectory == "sine":
         references = sine_trajectory(times)
         text = "y_ref = 0.5 + 0.4 sin(2 t) m (the paper's test)"
+        cycle = math.pi  # the period of sin(2 t)
     elif trajectory == "step":
         levels = np.resize(np.asarray(step_levels, float), int(duration // step_hold) + 1)
         references = smoothed_steps(times, levels, step_hold, step_bandwidth)
         text = f"smoothed steps between {step_levels} m every {step_hold:g} s"
+        cycle = len(step_levels) * step_hold
     elif trajectory == "csv":
         if csv_path is None:
             raise UsageError("the csv trajectory needs a trajectory file (time [s], position_ref [m])")
         references = csv_trajectory(times, Path(csv_path))
         text = f"trajectory from {csv_path}"
+        cycle = min(10.0, times[-1] / 2)  # no known period: the first and last 10 s at most
     else:
         raise UsageError(f"unknown trajectory {trajectory!r}; expected one of {', '.join(TRAJECTORIES)}")
-    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]), description=text)
+    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]), description=text, cycle=cycle)
 
 
 DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)

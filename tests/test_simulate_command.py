@@ -1,0 +1,87 @@
+"""simulate: step and CSV trajectories with the tracking report, and progress over the whole job."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+
+import numpy as np
+import pytest
+
+from lugretool.commands.simulate import simulate_command
+from lugretool.progress import Progress
+
+
+class _Recorder(Progress):
+    """Records phases (label, total, sum of increments) and status lines in order."""
+
+    def __init__(self):
+        self.events: list = []
+
+    def status(self, message):
+        self.events.append(("status", message))
+
+    @contextlib.contextmanager
+    def phase(self, label, total, unit=""):
+        done = [0.0]
+        self.events.append(("start", label, total))
+        yield lambda amount: done.__setitem__(0, done[0] + amount)
+        self.events.append(("end", label, done[0]))
+
+
+def test_progress_covers_simulation_writing_and_report_in_turn(tmp_path):
+    """Two gain sets of 2 s: 4 s simulated, 2 logs written, 3 + 2 figures and the pages; each
+    phase ends before the next begins and its increments add up to its total."""
+    recorder = _Recorder()
+    simulate_command(tmp_path, gain_set="1,2", duration=2.0, log_format="csv", progress=recorder)
+    phases = [e for e in recorder.events if e[0] in ("start", "end")]
+    assert [(e[0], e[1].split(" ")[0]) for e in phases] == [
+        ("start", "simulating"),
+        ("end", "simulating"),
+        ("start", "writing"),
+        ("end", "writing"),
+        ("start", "writing"),
+        ("end", "writing"),
+    ]
+    totals = [e[2] for e in phases[0::2]]
+    done = [e[2] for e in phases[1::2]]
+    assert totals == [4.0, 2, 6]
+    assert done == pytest.approx(totals, abs=2e-3)  # the last control period of each run
+    assert phases[4][1] == "writing the report"
+
+
+def test_step_trajectory_writes_the_report_for_several_gain_sets(tmp_path):
+    summary = simulate_command(tmp_path, gain_set="1,5", duration=4.0, trajectory="step", log_format="csv")
+    assert summary.report == tmp_path / "report.html"
+    assert {p.parent.name for p in tmp_path.glob("gain_set_*/log.csv")} == {"gain_set_1", "gain_set_5"}
+    html = summary.report.read_text()
+    assert "smoothed steps" in html and "not judged on this reference" in html
+    assert summary.findings == []  # the paper's findings are about its sine
+    runs = json.loads((tmp_path / "metrics.json").read_text())["runs"]
+    assert runs["5"]["duration"] == pytest.approx(4.0)
+
+
+def test_csv_trajectory_defaults_to_the_files_duration(tmp_path):
+    """A 2.5 s reference in the file: 2501 control samples (0 to 2.5 s) by default."""
+    t = np.arange(0.0, 2.5 + 1e-9, 0.01)
+    path = tmp_path / "ref.csv"
+    path.write_text("time [s],position_ref [m]\n" + "".join(f"{x:.2f},{0.5 + 0.1 * np.sin(x):.9f}\n" for x in t))
+    summary = simulate_command(tmp_path / "out", gain_set="2", trajectory="csv", trajectory_file=path)
+    result = summary.protocol.results[2]
+    assert result.time.size == 2501 and result.time[-1] == pytest.approx(2.5)
+    np.testing.assert_allclose(result["position_ref"][::100], 0.5 + 0.1 * np.sin(t[::10]), atol=1e-6)
+    assert summary.report is not None and summary.report.exists()
+
+
+def test_cli_phases_each_on_their_own_line(tmp_path):
+    """stderr is not a terminal under the runner: each phase prints its label on a line of its own."""
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+
+    result = CliRunner().invoke(
+        app, ["simulate", "--gain-set", "1", "--duration", "1", "--log-format", "csv", "--out", str(tmp_path)]
+    )
+    assert result.exit_code == 0, result.output
+    lines = result.stderr.splitlines()
+    assert lines[:3] == ["simulating", "writing 1 log (csv)", "writing the report"]
