@@ -38,20 +38,22 @@ def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
     if first.measured_friction is not None:
         axes[0].plot(t[sel], first.measured_friction[sel], color="0.6", lw=0.8, label="measured A(p1-p2) - M a")
+    adaptive = first.inputs.modes == ADAPTIVE
+    # the adaptive phase only, when there is one: before it friction_hat is not adapted (kN)
+    keep = np.nonzero(adaptive)[0] if np.any(adaptive) else np.arange(t.size)
+    keep = keep[:: max(1, keep.size // 4000)]
     for law, result in results.items():
         axes[0].plot(t[sel], result.estimates["friction_hat"][sel], lw=1, label=f"{law}")
         if result.measured_friction is not None:
             velocity = result.inputs.columns["velocity"]
-            step = max(1, t.size // 4000)
-            axes[1].plot(velocity[::step], result.estimates["friction_hat"][::step], ".", ms=1, label=law)
+            axes[1].plot(velocity[keep], result.estimates["friction_hat"][keep], ".", ms=1, label=law)
     if first.measured_friction is not None:
         velocity = first.inputs.columns["velocity"]
-        step = max(1, t.size // 4000)
-        axes[1].plot(velocity[::step], first.measured_friction[::step], ".", ms=1, color="0.6", label="measured")
+        axes[1].plot(velocity[keep], first.measured_friction[keep], ".", ms=1, color="0.6", label="measured")
     axes[0].set_title(f"friction, last {seconds:g} s")
     axes[0].set_xlabel("time [s]")
     axes[0].set_ylabel("friction [N]")
-    axes[1].set_title("friction against velocity")
+    axes[1].set_title("friction against velocity" + (", adaptive phase" if np.any(adaptive) else ""))
     axes[1].set_xlabel("velocity [m/s]")
     axes[1].set_ylabel("friction [N]")
     handles, labels = axes[0].get_legend_handles_labels()  # below the panels, off the curves
