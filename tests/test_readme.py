@@ -52,7 +52,7 @@ def test_python_api_example_runs(workdir):
 
 def test_lab_workflow_runs_on_the_shipped_data(workdir):
     commands = _commands(_block("### A lab's workflow", "bash", 0))
-    assert [c[0] for c in commands] == ["identify", "identify", "simulate", "replay"]
+    assert [c[0] for c in commands] == ["identify", "identify", "simulate", "replay", "validate"]
     runner = CliRunner()
     outputs = []
     for args in commands:
@@ -65,7 +65,7 @@ def test_lab_workflow_runs_on_the_shipped_data(workdir):
     assert len(findings) == 6
     assert all(" | holds: " in line for line in findings[:4])
     assert all(" | not judged: " in line for line in findings[4:])
-    for path in ("friction.toml", "plant.toml", "sim/report.html", "drift/report.html", "valve-report"):
+    for path in ("friction.toml", "plant.toml", "sim/report.html", "drift/report.html", "validation/report.html"):
         assert (workdir / path).exists(), path
 
 
@@ -104,7 +104,8 @@ def test_rig_log_example_runs_on_a_ros2_log_of_the_tracking_run(workdir):
         writer.finish()
     block = _block("### A lab's workflow", "bash", 1)
     assert "'position=/joint_states.position[0]'" in block  # quoted for zsh
-    (args,) = _commands(block)
+    args = _commands(block)[0]  # the replay; the validate beside it needs a valve command channel
+    assert args[0] == "replay"
     runner = CliRunner()
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
