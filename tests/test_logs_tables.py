@@ -241,3 +241,19 @@ def test_unknown_suffix_lists_supported(tmp_path):
         read_log(p)
     with pytest.raises(LogError, match="cannot write"):
         write_log({"time": [0.0]}, tmp_path / "x.xlsx")
+
+
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("time,position\n1.797693134862316e+299,0.1\n", "beyond"),  # time overflows once in ns
+        ("time,force_kN\n0.0,1.797693134862316e+305\n", "beyond the float range"),  # kN to N overflows
+    ],
+)
+def test_values_beyond_the_float_range_after_conversion_are_errors(tmp_path, text, match):
+    """Found by the fuzz test: a value that overflows float64 once converted to SI is refused in
+    one line, not left to a RuntimeWarning."""
+    path = tmp_path / "huge.csv"
+    path.write_text(text)
+    with pytest.raises(LogError, match=match):
+        read_log(path)

@@ -140,7 +140,12 @@ def convert(
         return (values - 5.0) / 5.0
     if unit.dimension != target:
         raise LogError(f"{where}: unit {unit.text!r} does not fit {canonical} (its SI unit is {target})")
-    out = values * unit.factor if unit.factor != 1.0 else values.copy()
+    with np.errstate(over="ignore"):
+        out = values * unit.factor if unit.factor != 1.0 else values.copy()
+    overflow = np.isinf(out) & np.isfinite(values)
+    if np.any(overflow):
+        row = int(np.nonzero(overflow)[0][0])
+        raise LogError(f"{where}: row {row}: {values[row]!r} {unit.text} is beyond the float range in SI")
     if unit.gauge:
         out = out + atmospheric_pressure
     return out

@@ -193,7 +193,8 @@ def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: s
     factor = 1.0 if unit is None else unit.factor
     v = values.astype(np.float64)
     check_values(v, "time", where, locate, max_nan_run=0)
-    ns = v * (factor * 1e9)
+    with np.errstate(over="ignore"):  # a huge time overflows to inf, refused just below
+        ns = v * (factor * 1e9)
     if np.abs(ns).max(initial=0) > _MAX_NS:
         raise LogError(f"{where}: time values beyond +-{_MAX_NS:.1e} ns")
     return np.rint(ns).astype(np.int64)
