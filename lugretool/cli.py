@@ -14,6 +14,7 @@ from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 from lugretool.errors import LugretoolError, UsageError
+from lugretool.progress import Progress
 
 app = typer.Typer(
     name="lugretool",
@@ -24,6 +25,10 @@ app = typer.Typer(
     ),
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain help: units such as [s] or [m/s] are not read as markup, and option names are
+    # never cut (the mode and the -h option are inherited by every sub-command)
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
@@ -68,7 +73,7 @@ def params_show(
 def params_init(
     out: Annotated[Path, typer.Argument(help="Parameter file to write (TOML).")],
     preset: Annotated[str, typer.Option(help="Built-in parameter set to start from.")] = "sobczyk2016",
-    force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write an editable parameter file, each value commented with unit and source."""
     from lugretool.commands._paths import output_file
@@ -81,11 +86,28 @@ def params_init(
     echo(f"wrote {path}")
 
 
-@contextlib.contextmanager
-def _progress(total: float):
-    """A progress bar over simulated seconds (hidden when stderr is not a terminal)."""
-    with typer.progressbar(length=max(int(round(total)), 1), label="simulating", file=sys.stderr, show_pos=True) as bar:
-        yield lambda seconds: bar.update(int(round(seconds)))
+class _ConsoleProgress(Progress):
+    """Each phase of a job as a bar of its own on stderr (its label alone when stderr is not a
+    terminal); status lines between phases."""
+
+    def status(self, message: str) -> None:
+        typer.echo(message, err=True)
+
+    @contextlib.contextmanager
+    def phase(self, label: str, total: float, unit: str = ""):
+        length = max(int(round(total)), 1)
+        done = [0.0]
+        with typer.progressbar(length=length, label=label, file=sys.stderr, show_pos=True) as bar:
+
+            def advance(amount: float) -> None:
+                done[0] += amount
+                step = min(int(round(done[0])), length) - bar.pos
+                if step > 0:
+                    bar.update(step)
+
+            yield advance
+            if bar.pos < length:  # the phase is over: show it complete before the next line
+                bar.update(length - bar.pos)
 
 
 @app.command()
@@ -105,15 +127,20 @@ def simulate(
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
     plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (TOML), e.g. from identify.")] = None,  # noqa: UP045
     controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML).")] = None,  # noqa: UP045
-    gain_set: Annotated[str, typer.Option(help="Table 1 gain sets: all, or e.g. 1,3,5.")] = "all",
+    gain_set: Annotated[
+        str, typer.Option(help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5.")
+    ] = "all",
     duration: Annotated[
-        float | None, typer.Option(help="Simulated seconds per run [s] (tracking default 300).")
+        float | None,
+        typer.Option(help="Simulated seconds per run [s] (tracking: sine 300, step 30, csv the file's own)."),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
     log_format: Annotated[str, typer.Option(help="Log format: mcap, csv or parquet.")] = "mcap",
-    trajectory: Annotated[str, typer.Option(help="Tracking reference: sine, step (smoothed) or csv.")] = "sine",
+    trajectory: Annotated[
+        str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
+    ] = "sine",
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
     commands: Annotated[Optional[str], typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,  # noqa: UP045
@@ -144,13 +171,13 @@ def simulate(
         trajectory_file,
         speeds,
         commands,
-        progress_factory=_progress,
-        status=lambda message: typer.echo(message, err=True),
+        progress=_ConsoleProgress(),
         substeps=substeps,
     )
+    from lugretool.sim.protocol import format_finding
+
     for finding in summary.findings:
-        verdict = "holds" if finding["holds"] else "does not hold"
-        echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
+        echo(format_finding(finding))
     if summary.report is not None:
         echo(f"report: {summary.report}")
     echo(f"wrote {len(summary.files)} files under {out}")
@@ -194,7 +221,9 @@ def replay(
         list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
     ] = None,
     jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
-    ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
+    ignore_log_parameters: Annotated[
+        bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
+    ] = False,
     compensation_start: Annotated[
         float | None,
         typer.Option(
@@ -233,6 +262,12 @@ def replay(
             f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
             f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
         )
+        gap = row.get("friction_rms_gap_adaptive")
+        if gap is not None:
+            echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+    notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
+    for note in dict.fromkeys(notes):
+        echo(f"note: {note}")
     echo(f"wrote {len(outcome.files)} files under {out}")
 
 
@@ -349,11 +384,13 @@ def check(
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
     update: Annotated[
-        bool, typer.Option(help="Show how the expected values would change to the current results.")
+        bool, typer.Option("--update", help="Show how the expected values would change to the current results.")
     ] = False,
-    yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
+    yes: Annotated[
+        bool, typer.Option("--yes", help="With --update: write the new expected values into the manifest.")
+    ] = False,
     allow_outside: Annotated[
-        bool, typer.Option(help="Let the manifest name logs and files outside its own folder.")
+        bool, typer.Option("--allow-outside", help="Let the manifest name logs and files outside its own folder.")
     ] = False,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
