@@ -70,7 +70,10 @@ def test_identify_notebook_prints_the_identified_map():
         assert error == pytest.approx(100 * (got / want - 1), abs=0.01)
     assert "coulomb_friction" in _printed(cells[1])  # the summary
     assert _shows_a_png(cells[3])
-    assert _printed(cells[5]).startswith("# Plant identified by lugretool identify friction")  # its plant file
+    # its plant file, after friction then valve: the valve step's header, the friction still marked
+    plant = _printed(cells[5])
+    assert plant.startswith("# Plant identified by lugretool identify valve")
+    assert "Stribeck velocity vs (identified, plateau, 95 % CI" in plant
 
 
 def test_replay_notebook_reproduces_the_logged_estimates():
