@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -290,3 +291,16 @@ options = {{ levels = "pressure,closed_loop" }}
     outcome = check(manifest)
     assert outcome.exit_code == 0, (outcome.errors, outcome.verdicts)
     assert "inverse.force.fit_percent" not in outcome.results["v"]
+
+
+def test_blocked_piston_log_runs_the_pressure_model_only():
+    """datasets/valve-test/log.mcap: the preset bench with the piston blocked at 0.5 m (its
+    README). Its position only holds sensor noise (0.15 mm span), so the inverse model, whose
+    force would be the stop's, is left out, and so is the closed loop of an open-loop run."""
+    path = Path(__file__).resolve().parents[1] / "datasets" / "valve-test" / "log.mcap"
+    result = validate_command([path]).results[str(path)]
+    fits = _fits(result)
+    assert set(fits) == {("pressure", "pressure_1"), ("pressure", "pressure_2")}
+    assert min(fits.values()) >= 99.0
+    assert "moving piston" in result.levels["inverse"].skipped
+    assert "valve-test run" in result.levels["closed_loop"].skipped

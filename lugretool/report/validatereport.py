@@ -59,7 +59,12 @@ def format_table(results: dict) -> str:
     for label, result in results.items():
         rows.extend([Path(label).name, *row] for row in table_rows(result))
     widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    return "\n".join("  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows)
+    lines = ["  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows]
+    for label, result in results.items():
+        for name, level in result.levels.items():
+            if not level.ran:
+                lines.append(f"{Path(label).name}: the {TITLES[name]} did not run: it {level.skipped}")
+    return "\n".join(lines)
 
 
 def _plot_level(result, level, path: Path) -> Path:
@@ -164,7 +169,7 @@ def write_validation_outputs(result, out: Path, extra: dict | None = None) -> li
     for name, level in result.levels.items():
         page.heading(TITLES[name])
         if not level.ran:
-            page.text(f"Not run: the {name} level {level.skipped}.")
+            page.text(f"Not run: it {level.skipped}.")
             continue
         page.text("; ".join(level.notes) + ".")
         page.image(_plot_level(result, level, figures / f"{name}.png"), f"{TITLES[name]}: measured and predicted")

@@ -3,7 +3,8 @@
 Three levels, each run when the log has the channels it needs:
 
 - ``inverse`` (:mod:`~lugretool.validate.inverse`): the force M a + f(v) the plant needs for
-  the measured motion, against the measured force (a ``force`` channel or A (p1 - p2));
+  the measured motion, against the measured force (a ``force`` channel or A (p1 - p2)); not
+  for a blocked piston (position span below :data:`BLOCKED_SPAN`);
 - ``pressure`` (:mod:`~lugretool.validate.pressure`): the chamber pressures of eqs. (2)-(3)
   integrated from the measured position and the recorded valve command, against the measured
   pressures;
@@ -35,6 +36,8 @@ DEFAULT_CUTOFF = 50.0
 LEVELS = ("inverse", "pressure", "closed_loop")
 #: identification scenarios of the simulator: not closed-loop tracking runs
 _OPEN_SCENARIOS = ("friction-sweep", "valve-test")
+#: a piston whose position spans less than this is blocked: the inverse model does not apply [m]
+BLOCKED_SPAN = 1e-3
 
 UNITS = {
     "force": "N",
@@ -138,6 +141,13 @@ def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResu
 
     level = LevelResult("inverse")
     columns = log.columns
+    span = float(np.ptp(columns["position"]))
+    if span < BLOCKED_SPAN:
+        level.skipped = (
+            f"needs a moving piston: the position spans {1e3 * span:.3g} mm (< {1e3 * BLOCKED_SPAN:g} mm), so the "
+            "force is held by the stop, not by M a + friction"
+        )
+        return level
     if "force" not in columns:
         name = _missing(columns, ("pressure_1", "pressure_2"))
         if name is not None:
@@ -193,7 +203,7 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
     columns = log.columns
     run = (log.parameters or {}).get("run") or {}
     if run.get("scenario") in _OPEN_SCENARIOS:
-        level.skipped = f"the log is a {run['scenario']} run, not closed-loop tracking"
+        level.skipped = f"needs a closed-loop tracking run; the log is a {run['scenario']} run"
         return level
     if "position_ref" not in columns:
         level.skipped = "needs channel 'position_ref'"
