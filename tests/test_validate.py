@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from lugretool.check import check
 from lugretool.cli import app
-from lugretool.commands.validate import validate_command
+from lugretool.commands.validate import validate_command, validation_setup
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import BenchLog, iter_raw_messages, read_log, write_log
@@ -222,16 +222,20 @@ def test_pressure_model_matches_solve_ivp():
     np.testing.assert_allclose(p2, expected[:, 1], rtol=1e-9)
 
 
-def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
-    outcome = validate_command([simulated_log], out=tmp_path / "out")
-    result = outcome.results[str(simulated_log)]
-    data = json.loads((tmp_path / "out" / "validation.json").read_text())
-    assert data["init_window"] == 1.0
+def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["validate", str(simulated_log), "--out", str(out), "--min-fit", "50"])
+    assert done.exit_code == 0, done.output
+    assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
+    log = read_log(simulated_log)
+    result = validate(log, validation_setup(log, preset("sobczyk2016"), "preset", None)[0])
+    data = json.loads((out / "validation.json").read_text())
+    assert data["init_window"] == 1.0 and data["min_fit"] == 50.0
     by_channel = {(r["level"], r["channel"]): r for r in data["channels"]}
+    assert set(by_channel) == set(_fits(result))
     for row in result.rows():
         assert by_channel[(row["level"], row["channel"])]["rmse"] == pytest.approx(row["rmse"], rel=1e-15)
-    messages = [m for m in iter_raw_messages(tmp_path / "out" / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
-    log = read_log(simulated_log)
+    messages = [m for m in iter_raw_messages(out / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
     assert [m.log_time for m in messages] == log.time_ns.tolist()
     sample = json.loads(messages[2500].data)
     frame = result.to_pandas()
@@ -239,19 +243,17 @@ def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
     assert sample["pressure.pressure_1"] == frame["pressure.pressure_1.predicted"].iloc[2500]
     assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
-        assert (tmp_path / "out" / name).stat().st_size > 0
+        assert (out / name).stat().st_size > 0
 
 
-def test_cli_smoke_and_min_fit_gate(simulated_log, tmp_path):
+def test_min_fit_gate_exits_1_naming_the_channel(simulated_log):
     runner = CliRunner()
-    done = runner.invoke(app, ["validate", str(simulated_log), "--out", str(tmp_path / "v"), "--min-fit", "50"])
-    assert done.exit_code == 0, done.output
-    assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
-    assert (tmp_path / "v" / "report.html").exists()
     # the inverse force fit is about 97 %: a 99.9 % gate fails and names the channel
     gated = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "99.9"])
     assert gated.exit_code == 1
     assert "inverse force fit" in gated.stderr and "below --min-fit 99.9 %" in gated.stderr
+    passed = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "90"])
+    assert passed.exit_code == 0, passed.output
 
 
 def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):
@@ -304,3 +306,50 @@ def test_blocked_piston_log_runs_the_pressure_model_only():
     assert min(fits.values()) >= 99.0
     assert "moving piston" in result.levels["inverse"].skipped
     assert "valve-test run" in result.levels["closed_loop"].skipped
+
+
+def test_a_log_at_another_rate_is_simulated_on_the_control_grid(simulated_log, tmp_path):
+    """Every other sample of the 1 kHz log (500 Hz): the loop runs at its 1 ms period on the
+    reference interpolated between the logged samples, and is sampled back at the log's own time
+    stamps. The position is still predicted (the common-mode pressure, which the loop does not
+    hold, is not: the interpolated reference differs by up to 1e-6 m from the recorded one)."""
+    log = read_log(simulated_log)
+    half = BenchLog(log.time_ns[::2], {k: v[::2] for k, v in log.columns.items()}, "half", parameters=log.parameters)
+    result = validate(half, _setup_for(log, preset("sobczyk2016").plant))
+    assert any("interpolated onto the control period" in note for note in result.levels["closed_loop"].notes)
+    fits = _fits(result)
+    assert fits[("closed_loop", "position")] >= 99.0
+    assert result.levels["closed_loop"].predicted["position"].size == half.time_ns.size
+    # the pressure model holds each logged command for 2 ms, but the controller changed it
+    # every 1 ms: half of the commands applied are missing, and the pressures drift off
+    full = _fits(validate(log, _setup_for(log, preset("sobczyk2016").plant), levels=("pressure",)))
+    assert fits[("pressure", "pressure_1")] < full[("pressure", "pressure_1")] - 5.0
+
+
+def test_controller_file_and_several_logs(simulated_log, tmp_path):
+    """--controller replaces the controller the log carries (gain set 5, lambda 90 1/s, KD 30
+    N s/m) in the closed loop; the preset's (gain set 1 of Table 1) is another loop."""
+    log = read_log(simulated_log)
+    own = validation_setup(log, preset("sobczyk2016"), "preset", None)[0]
+    same_file, other_file = tmp_path / "same.toml", tmp_path / "other.toml"
+    save_setup(own, same_file, groups=("controller",))
+    other = dataclasses.replace(preset("sobczyk2016").controller, compensation_start=1.0, adaptation_start=2.0)
+    assert (other.sliding_gain, other.damping_gain) != (own.controller.sliding_gain, own.controller.damping_gain)
+    save_setup(dataclasses.replace(own, controller=other), other_file, groups=("controller",))
+    # two logs (the same one twice) go to one directory each
+    two = validate_command([simulated_log, simulated_log], out=tmp_path / "two", levels="pressure")
+    for stem in ("1_log", "2_log"):
+        assert (tmp_path / "two" / stem / "validation.json").exists()
+    assert len(two.results) == 2
+    outcome = validate_command([simulated_log], levels="closed_loop")
+    assert "controller from log's parameters" in outcome.sources
+    first = next(iter(outcome.results.values()))
+    position = first.levels["closed_loop"].predicted["position"]
+    same = validate_command([simulated_log], controller_file=same_file, levels="closed_loop")
+    assert f"controller from {same_file}" in same.sources
+    np.testing.assert_array_equal(
+        next(iter(same.results.values())).levels["closed_loop"].predicted["position"], position
+    )
+    changed = validate_command([simulated_log], controller_file=other_file, levels="closed_loop")
+    tracking = next(iter(changed.results.values())).levels["closed_loop"].scores["tracking_error"]
+    assert tracking.fit_percent < first.levels["closed_loop"].scores["tracking_error"].fit_percent - 10.0

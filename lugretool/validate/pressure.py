@@ -5,6 +5,8 @@ recorded run. The piston does not move by the model here: its position is the me
 taken as linear between samples (so the velocity is constant within each sample interval), and
 the recorded valve command is held over each interval (zero-order hold, as the controller
 applies it). Only the two pressures are states; they start from the first measured pressures.
+The command must therefore be logged at the rate it was applied: a 1 kHz command logged at
+500 Hz loses every other command, and the pressures drift off.
 
 :func:`integrate_pressures_kernel` is the dumb loop (arrays in, preallocated arrays out);
 :func:`predict_pressures` validates, allocates and builds the result.
