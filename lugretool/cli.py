@@ -248,7 +248,7 @@ def validate(
         Optional[float],  # noqa: UP045
         typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
     ] = None,
-    init_window: Annotated[float, typer.Option(help="Seconds at the start left out of the scores [s].")] = 1.0,
+    init_window: Annotated[float, typer.Option(help="Seconds at the start of each log left out of the scores.")] = 1.0,
     levels: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),

@@ -224,7 +224,7 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
             f"schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
             f"adaptation {c.adaptation_start:g} s"
         )
-    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule)
+    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule, log.source)
     level.notes.extend(notes)
     level.measured["position"] = np.asarray(columns["position"])
     level.predicted["position"] = signals["position"]

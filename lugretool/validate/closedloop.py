@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from lugretool.errors import UsageError
+from lugretool.errors import LogError
 from lugretool.params import Setup
 from lugretool.sim.kernel import CASCADE
 from lugretool.sim.run import SimulationResult, simulate
@@ -68,6 +68,7 @@ def simulate_recorded_run(
     columns: dict[str, np.ndarray],
     seed: int | None,
     schedule: tuple[float, float] | None,
+    source: str = "",
 ) -> tuple[SimulationResult, dict[str, np.ndarray], list[str]]:
     """Re-simulate a recorded run; return the simulation and its signals on ``time``.
 
@@ -85,6 +86,8 @@ def simulate_recorded_run(
         measured position.
     schedule : (float, float) or None
         Compensation and adaptation start [s]; None keeps the controller's.
+    source : str
+        Name of the log, for error messages.
     """
     notes: list[str] = []
     if schedule is not None:
@@ -101,7 +104,9 @@ def simulate_recorded_run(
         grid = np.arange(0.0, time[-1] + 0.5 * period, period)
         grid = grid[grid <= time[-1]]
         if grid.size < 3:
-            raise UsageError(f"the log spans {time[-1]:g} s, shorter than three control periods of {period:g} s")
+            raise LogError(
+                f"{source}: the log spans {time[-1]:g} s, shorter than three control periods of {period:g} s"
+            )
         references = np.column_stack([np.interp(grid, time, references[:, i]) for i in range(4)])
         notes.append(
             f"reference interpolated onto the control period {1e3 * period:g} ms, the simulation back onto the "
