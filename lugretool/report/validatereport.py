@@ -158,7 +158,7 @@ def write_validation_outputs(result, out: Path, extra: dict | None = None) -> li
     page = Page(f"lugretool validate: {Path(result.source).name}")
     text = f"Log {result.source}, {result.time.size} samples over {result.time[-1]:.4g} s. " + "; ".join(result.notes)
     if extra and extra.get("sources"):
-        text += ". " + "; ".join(extra["sources"])
+        text += ". Parameters: " + "; ".join(extra["sources"])
     page.text(text + ".")
     page.heading("Scores")
     page.table(HEADER, table_rows(result))

@@ -160,7 +160,8 @@ def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResu
     )
     level.measured["force"] = force
     level.predicted["force"] = predicted
-    what = "static map" if friction == "static" else f"{setup.plant.friction.model} LuGre model"
+    names = {"lugre": "original LuGre model", "continuous": "continuous LuGre model"}
+    what = "static map" if friction == "static" else names[setup.plant.friction.model]
     level.notes.append(
         f"M a + friction ({what}) against {where}; velocity and acceleration by central differences "
         f"of the position after a zero-phase {cutoff:g} Hz Butterworth low-pass"
@@ -190,7 +191,7 @@ def _pressure(log, setup: Setup, time) -> LevelResult:
         level.measured[channel] = np.asarray(columns[channel])
         level.predicted[channel] = predicted
     level.notes.append(
-        "eqs. (2)-(3) from the first measured pressures, the measured position (linear between "
+        "Eqs. (2)-(3) from the first measured pressures, the measured position (linear between "
         "samples) and the recorded valve command (held over each sample interval)"
     )
     return level
@@ -216,12 +217,12 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
     if "mode" in columns:
         schedule = schedule_from_modes(time, np.asarray(columns["mode"]), period)
         level.notes.append(
-            f"schedule from the log's mode channel: compensation {schedule[0]:g} s, adaptation {schedule[1]:g} s"
+            f"Schedule from the log's mode channel: compensation {schedule[0]:g} s, adaptation {schedule[1]:g} s"
         )
     else:
         c = setup.controller
         level.notes.append(
-            f"schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
+            f"Schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
             f"adaptation {c.adaptation_start:g} s"
         )
     _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule, log.source)
@@ -328,5 +329,5 @@ def validate(
     if not any(level.ran for level in results.values()):
         reasons = "; ".join(f"the {name} level {level.skipped}" for name, level in results.items())
         raise LogError(f"{log.source}: no validation level can run: {reasons}")
-    notes = [f"scores after an initialization window of {init_window:g} s"]
+    notes = [f"Scores after an initialization window of {init_window:g} s"]
     return ValidationResult(log.source, np.asarray(log.time_ns), time, init_window, results, notes)
