@@ -310,7 +310,7 @@ def check(
     ] = False,
     yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
 ) -> None:
-    """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
+    """Regression gate: run each manifest entry (identify, replay, simulate, validate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
     input."""
     from lugretool.check import check_command
