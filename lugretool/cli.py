@@ -272,7 +272,6 @@ def validate(
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
     from lugretool.commands.validate import validate_command
-    from lugretool.report.validatereport import format_table
 
     outcome = validate_command(
         logs,
@@ -290,11 +289,7 @@ def validate(
         units=unit or [],
         mapping_file=mapping,
     )
-    for line in outcome.sources:
-        echo(line)
-    echo(format_table(outcome.results))
-    if out is not None:
-        echo(f"wrote {len(outcome.files)} files under {out}")
+    echo(outcome.summary())
     for line in outcome.failures:
         typer.echo(f"error: {line}", err=True)
     raise typer.Exit(outcome.exit_code)

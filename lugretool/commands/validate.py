@@ -22,10 +22,20 @@ class ValidateOutcome:
     #: one line per channel below ``min_fit``: log, level, channel and fit
     failures: list[str] = field(default_factory=list)
     sources: list[str] = field(default_factory=list)
+    out: Path | None = None
 
     @property
     def exit_code(self) -> int:
         return 1 if self.failures else 0
+
+    def summary(self) -> str:
+        """What the terminal shows: where the parameters came from, the score table, the files."""
+        from lugretool.report.validatereport import format_table
+
+        lines = [*self.sources, format_table(self.results)]
+        if self.out is not None:
+            lines.append(f"wrote {len(self.files)} files under {self.out}")
+        return "\n".join(lines)
 
 
 def validation_setup(
@@ -132,4 +142,4 @@ def validate_command(
                     f"{path}: {row['level']} {row['channel']} fit {row['fit_percent']:.3f} % is below "
                     f"--min-fit {min_fit:g} %"
                 )
-    return ValidateOutcome(results, files, failures, all_sources)
+    return ValidateOutcome(results, files, failures, all_sources, None if out is None else Path(out))
