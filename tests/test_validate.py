@@ -353,3 +353,38 @@ def test_controller_file_and_several_logs(simulated_log, tmp_path):
     changed = validate_command([simulated_log], controller_file=other_file, levels="closed_loop")
     tracking = next(iter(changed.results.values())).levels["closed_loop"].scores["tracking_error"]
     assert tracking.fit_percent < first.levels["closed_loop"].scores["tracking_error"].fit_percent - 10.0
+
+
+def test_validation_setup_takes_the_physical_plant_from_the_file(simulated_log, tmp_path):
+    """The plant file gives cylinder, air, valve and friction; the log (written by simulate)
+    gives how it was recorded and controlled: sensors, controller, simulation settings."""
+    log = read_log(simulated_log)
+    base = preset("sobczyk2016")
+    friction = dataclasses.replace(base.plant.friction, coulomb_friction=50.0)
+    sensors = dataclasses.replace(base.plant.sensors, cutoff_frequency=20.0)
+    plant = base.replace(plant=dataclasses.replace(base.plant, friction=friction, sensors=sensors))
+    setup, sources, where = validation_setup(log, plant, "plant.toml", None)
+    assert setup.plant.friction.coulomb_friction == 50.0
+    assert setup.plant.sensors.cutoff_frequency == log.parameters["sensors"]["cutoff_frequency"] == 60.0
+    assert setup.controller.sliding_gain == log.parameters["controller"]["sliding_gain"] == 90.0
+    assert where == "log's parameters" and "sensors from the log's parameters" in sources
+    bare = BenchLog(log.time_ns, dict(log.columns), "bare")  # carries no parameters
+    setup, sources, where = validation_setup(bare, plant, "plant.toml", None)
+    assert setup.plant.sensors.cutoff_frequency == 20.0 and where == "plant.toml"
+
+
+def test_inverse_level_prefers_a_force_channel():
+    """With a force channel, the inverse model is compared with it, not with A (p1 - p2)."""
+    plant = preset("sobczyk2016").plant
+    time = np.arange(2000) * 1e-3
+    velocity = np.full(time.size, 0.3)  # 15 vs: the Stribeck hump has gone, exp(-225) = 0
+    force = friction_along(plant, time, velocity, "static")
+    assert force[0] == pytest.approx(64.3 + 89.9 * 0.3, rel=1e-12)
+    columns = {"position": 0.1 + 0.3 * time, "force": force, "pressure_1": np.full(time.size, 4e5)}
+    columns["pressure_2"] = columns["pressure_1"]  # A (p1 - p2) = 0 would fit nothing
+    log = BenchLog(np.rint(time * 1e9).astype(np.int64), columns, source="forced.csv")
+    result = validate(log, preset("sobczyk2016"), levels=("inverse",), friction="static", init_window=0.0)
+    scores = result.levels["inverse"].scores["force"]
+    # 90 N of force, matched but for the rounding in the derivatives of the ramp
+    assert scores.rmse < 1e-4
+    assert "the force channel" in result.levels["inverse"].notes[0]

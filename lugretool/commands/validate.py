@@ -43,20 +43,26 @@ def validation_setup(
 ) -> tuple[Setup, list[str], str]:
     """The setup a log is validated with: the plant under test, the run's controller.
 
-    The plant groups (cylinder, air, valve, friction, sensors) are always ``plant``'s. The
-    controller is ``controller``'s when given, else the one the log carries, else ``plant``'s;
-    the simulation settings are the log's when it carries them, else ``plant``'s. Returns the
+    The physical plant (cylinder, air, valve, friction) is always ``plant``'s. How the run was
+    recorded and controlled is the log's when it carries it: the sensors (noise, quantization,
+    the controller's differentiator) and the simulation settings, else ``plant``'s; the
+    controller is ``controller``'s when given, else the log's, else ``plant``'s. Returns the
     setup, one line per source and where the controller came from.
     """
     sources = [f"plant from {plant_label}"]
-    carried = {k: v for k, v in (log.parameters or {}).items() if k in ("controller", "simulation")}
+    carried = {k: v for k, v in (log.parameters or {}).items() if k in ("controller", "simulation", "sensors")}
     setup = plant
     if carried:
         try:
             from_log = setup_from_dict(carried, plant, f"{log.source} parameters")
         except ParameterError as err:
             raise LogError(f"{log.source}: the parameters stored in the log are invalid: {err}") from None
-        setup = dataclasses.replace(plant, controller=from_log.controller, simulation=from_log.simulation)
+        setup = dataclasses.replace(
+            plant,
+            plant=dataclasses.replace(plant.plant, sensors=from_log.plant.sensors),
+            controller=from_log.controller,
+            simulation=from_log.simulation,
+        )
     if controller is not None:
         setup = dataclasses.replace(setup, controller=controller.controller)
         where = controller_label
@@ -65,7 +71,8 @@ def validation_setup(
     else:
         where = plant_label
     sources.append(f"controller from {where}")
-    sources.append("simulation settings from " + ("the log's parameters" if "simulation" in carried else plant_label))
+    for group, what in (("sensors", "sensors"), ("simulation", "simulation settings")):
+        sources.append(f"{what} from " + ("the log's parameters" if group in carried else plant_label))
     return setup, sources, where
 
 
