@@ -34,7 +34,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
 
-    from lugretool.commands.validate import validate_command, validation_setup
+    from lugretool.commands.validate import validate_command
     from lugretool.logs import read_log
     from lugretool.params import preset
     from lugretool.presets import with_gain_set
@@ -42,6 +42,7 @@ def main() -> None:
     from lugretool.sim.protocol import write_run_log
     from lugretool.sim.run import simulate
     from lugretool.validate import validate
+    from lugretool.validate.runs import validation_setup
 
     setup = with_gain_set(preset("sobczyk2016"), 5)
     with tempfile.TemporaryDirectory() as scratch:

@@ -307,21 +307,28 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
-    from lugretool.commands.validate import validate_command
+    from lugretool.params import load_setup, preset
+    from lugretool.validate.runs import validate_logs
 
     allowed = {"plant", "controller", "init_window", "levels", "friction", "cutoff", "noise", "map", "mapping"}
     _check_options(entry.options, allowed, where)
     o = entry.options
     files = {key: base / _option(o, key, str, None, where) for key in ("plant", "controller") if key in o}
     numbers = {key: float(_option(o, key, (int, float), None, where)) for key in ("init_window", "cutoff") if key in o}
-    words = {key: _option(o, key, str, None, where) for key in ("levels", "friction", "noise") if key in o}
-    mapping = _mapping(entry, where, base)
-    outcome = validate_command(
+    words = {key: _option(o, key, str, None, where) for key in ("friction", "noise") if key in o}
+    levels = _option(o, "levels", str, None, where)
+    chosen = tuple(part.strip() for part in levels.split(",") if part.strip()) if levels is not None else None
+    default = preset("sobczyk2016")
+    plant = load_setup(files["plant"], base=default) if "plant" in files else default
+    controller = load_setup(files["controller"], base=default).controller if "controller" in files else None
+    outcome = validate_logs(
         list(entry.logs),
-        plant_file=files.get("plant"),
-        controller_file=files.get("controller"),
-        mapping=mapping if isinstance(mapping, list) else (),
-        mapping_file=Path(mapping) if isinstance(mapping, str) else None,
+        plant,
+        str(files.get("plant", "preset sobczyk2016")),
+        controller,
+        str(files.get("controller", "")),
+        mapping=_mapping(entry, where, base),
+        levels=chosen,
         **numbers,
         **words,
     )

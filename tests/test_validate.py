@@ -251,7 +251,7 @@ def test_min_fit_gate_exits_1_naming_the_channel(simulated_log):
     # the inverse force fit is about 97 %: a 99.9 % gate fails and names the channel
     gated = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "99.9"])
     assert gated.exit_code == 1
-    assert "inverse force fit" in gated.stderr and "below --min-fit 99.9 %" in gated.stderr
+    assert "inverse force fit" in gated.stderr and "is below the minimum of 99.9 %" in gated.stderr
     passed = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "90"])
     assert passed.exit_code == 0, passed.output
 

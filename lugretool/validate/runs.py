@@ -1,0 +1,161 @@
+"""Validation of a plant on several log files: read, validate, write the outputs, apply a gate.
+
+:func:`validate_logs` is what ``lugretool validate`` and the ``validate`` operation of
+``lugretool check`` run: for each file it reads the log, builds the setup it is validated with
+(:func:`validation_setup`), calls :func:`lugretool.validate.validate`, writes the outputs and
+lists every channel whose fit is below a minimum.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from lugretool.errors import LogError, ParameterError, UsageError
+from lugretool.params import Controller, Setup, setup_from_dict
+from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
+
+
+@dataclass
+class ValidationOutcome:
+    """What :func:`validate_logs` produced: per-log results, files and the gate's verdict."""
+
+    results: dict[str, ValidationResult]
+    files: list[Path]
+    #: one line per channel below ``min_fit``: log, level, channel and fit
+    failures: list[str] = field(default_factory=list)
+    sources: list[str] = field(default_factory=list)
+    out: Path | None = None
+
+    @property
+    def exit_code(self) -> int:
+        return 1 if self.failures else 0
+
+    def summary(self) -> str:
+        """What the terminal shows: where the parameters came from, the score table, the files."""
+        from lugretool.report.validatereport import format_table
+
+        lines = [*self.sources, format_table(self.results)]
+        if self.out is not None:
+            lines.append(f"wrote {len(self.files)} files under {self.out}")
+        return "\n".join(lines)
+
+
+def validation_setup(
+    log, plant: Setup, plant_label: str, controller: Controller | None = None, controller_label: str = ""
+) -> tuple[Setup, list[str], str]:
+    """The setup a log is validated with: the plant under test, the run's controller.
+
+    The physical plant (cylinder, air, valve, friction) is always ``plant``'s. How the run was
+    recorded and controlled is the log's when it carries it: the sensors (noise, quantization,
+    the controller's differentiator) and the simulation settings, else ``plant``'s; the
+    controller is ``controller``'s when given, else the log's, else ``plant``'s. Returns the
+    setup, one line per source and where the controller came from.
+    """
+    sources = [f"plant from {plant_label}"]
+    carried = {k: v for k, v in (log.parameters or {}).items() if k in ("controller", "simulation", "sensors")}
+    setup = plant
+    if carried:
+        try:
+            from_log = setup_from_dict(carried, plant, f"{log.source} parameters")
+        except ParameterError as err:
+            raise LogError(f"{log.source}: the parameters stored in the log are invalid: {err}") from None
+        setup = dataclasses.replace(
+            plant,
+            plant=dataclasses.replace(plant.plant, sensors=from_log.plant.sensors),
+            controller=from_log.controller,
+            simulation=from_log.simulation,
+        )
+    if controller is not None:
+        setup = dataclasses.replace(setup, controller=controller)
+        where = controller_label
+    elif "controller" in carried:
+        where = "log's parameters"
+    else:
+        where = plant_label
+    sources.append(f"controller from {where}")
+    for group, what in (("sensors", "sensors"), ("simulation", "simulation settings")):
+        sources.append(f"{what} from " + ("the log's parameters" if group in carried else plant_label))
+    return setup, sources, where
+
+
+def validate_logs(
+    paths: Sequence[str | Path],
+    plant: Setup,
+    plant_label: str = "the given plant",
+    controller: Controller | None = None,
+    controller_label: str = "the given controller",
+    out: Path | None = None,
+    min_fit: float | None = None,
+    mapping=None,
+    levels: tuple[str, ...] | None = None,
+    init_window: float = DEFAULT_INIT_WINDOW,
+    friction: str = "lugre",
+    cutoff: float = DEFAULT_CUTOFF,
+    noise: str = "log",
+) -> ValidationOutcome:
+    """Validate ``plant`` on each log file; write the outputs when ``out`` is given.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        Log files (MCAP, CSV, Parquet).
+    plant : Setup
+        The plant under test (and the defaults of what the logs do not carry).
+    plant_label, controller_label : str
+        Where the plant and the controller came from, for the notes.
+    controller : Controller, optional
+        Replaces the controller the logs carry, in the closed loop.
+    out : path, optional
+        Output directory: with one log the outputs go there, with several to ``out/<log stem>/``.
+    min_fit : float, optional
+        Every scored channel whose fit is below it is a failure. [%]
+    mapping
+        Channel mapping for :func:`lugretool.logs.read_log`.
+    levels, init_window, friction, cutoff, noise
+        See :func:`lugretool.validate.validate`.
+    """
+    from lugretool.logs import read_log
+    from lugretool.report.validatereport import write_validation_outputs
+
+    if not paths:
+        raise UsageError("give at least one log to validate")
+    if min_fit is not None and not math.isfinite(min_fit):
+        raise UsageError(f"the minimum fit {min_fit!r} must be a number [%]")
+    files_in = [Path(p) for p in paths]
+    stems = [p.stem for p in files_in]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    results: dict[str, ValidationResult] = {}
+    files: list[Path] = []
+    failures: list[str] = []
+    all_sources: list[str] = []
+    for index, (path, stem) in enumerate(zip(files_in, stems, strict=True)):
+        log = read_log(path, mapping, required=("position",))
+        setup, sources, where = validation_setup(log, plant, plant_label, controller, controller_label)
+        result = validate(
+            log,
+            setup,
+            levels=levels,
+            init_window=init_window,
+            friction=friction,
+            cutoff=cutoff,
+            noise=noise,
+            schedule_source=f"controller ({where})",
+        )
+        label = str(path) if str(path) not in results else f"{path}#{index + 1}"
+        results[label] = result
+        all_sources.extend(s for s in sources if s not in all_sources)
+        if out is not None:
+            target = Path(out) if len(files_in) == 1 else Path(out) / stem
+            files.extend(write_validation_outputs(result, target, {"sources": sources, "min_fit": min_fit}))
+        if min_fit is not None:
+            for row in result.below(min_fit):
+                failures.append(
+                    f"{path}: {row['level']} {row['channel']} fit {row['fit_percent']:.3f} % is below the "
+                    f"minimum of {min_fit:g} %"
+                )
+    return ValidationOutcome(results, files, failures, all_sources, None if out is None else Path(out))
