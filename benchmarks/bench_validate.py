@@ -6,6 +6,9 @@ The log is simulated and written once (not timed). Timed, median of repeats, sid
 - ``read + validate``: the same with reading the MCAP;
 - ``validate --out``: the whole command, with the report, JSON and predictions MCAP.
 
+Wall-clock and CPU seconds are both printed: on a machine shared with other jobs the wall
+clock grows, the CPU time much less.
+
 Run: python benchmarks/bench_validate.py [--repeats N]
 """
 
@@ -20,13 +23,16 @@ from pathlib import Path
 TARGET_SECONDS = 2.0
 
 
-def _median(function, repeats: int) -> float:
-    times = []
+def _median(function, repeats: int) -> tuple[float, float]:
+    """Median wall-clock and CPU seconds of ``function()`` (CPU time is what a loaded machine
+    does not inflate). [s]"""
+    wall, cpu = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         function()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+        wall.append(time.perf_counter() - start)
+        cpu.append(time.process_time() - start_cpu)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def main() -> None:
@@ -56,11 +62,16 @@ def main() -> None:
         outputs = _median(lambda: validate_command([path], out=Path(scratch) / "out"), max(1, args.repeats // 2))
     n = log.time_ns.size
     print(f"log: {n} samples ({n / 1000:g} s at 1 kHz), {len(result.rows())} channels scored")
-    print(f"validate (in memory)      median {in_memory:.3f} s  ({n / in_memory / 1e6:.2f} M samples/s)")
-    print(f"read + validate           median {with_read:.3f} s  ({with_read / in_memory:.2f} x in memory)")
-    print(f"validate --out (reports)  median {outputs:.3f} s  ({outputs / in_memory:.2f} x in memory)")
-    verdict = "within" if in_memory <= TARGET_SECONDS else "OVER"
-    print(f"target: validate of a 300 s log within {TARGET_SECONDS:g} s: {verdict} ({in_memory:.3f} s)")
+    print("                          wall [s]  cpu [s]  wall / in-memory wall")
+    for label, (wall, cpu) in (
+        ("validate (in memory)", in_memory),
+        ("read + validate", with_read),
+        ("validate --out (reports)", outputs),
+    ):
+        print(f"{label:<26}{wall:8.3f}  {cpu:7.3f}  {wall / in_memory[0]:6.2f} x")
+    print(f"validate (in memory): {n / in_memory[0] / 1e6:.2f} M samples/s")
+    verdict = "within" if in_memory[0] <= TARGET_SECONDS else "OVER"
+    print(f"target: validate of a 300 s log within {TARGET_SECONDS:g} s: {verdict} (median {in_memory[0]:.3f} s)")
 
 
 if __name__ == "__main__":
