@@ -250,6 +250,13 @@ def validate(
         Optional[float],  # noqa: UP045
         typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
     ] = None,
+    gate: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            help="Channels --min-fit applies to, e.g. closed_loop.position,pressure.pressure_1 or pressure_1 "
+            "(every level's); default all."
+        ),
+    ] = None,
     init_window: Annotated[float, typer.Option(help="Seconds at the start of each log left out of the scores.")] = 1.0,
     levels: Annotated[
         Optional[str],  # noqa: UP045
@@ -282,6 +289,7 @@ def validate(
         controller_file=controller,
         out=out,
         min_fit=min_fit,
+        gate=gate,
         init_window=init_window,
         levels=levels,
         friction=friction,

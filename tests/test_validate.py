@@ -254,6 +254,13 @@ def test_min_fit_gate_exits_1_naming_the_channel(simulated_log):
     assert "inverse force fit" in gated.stderr and "is below the minimum of 99.9 %" in gated.stderr
     passed = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "90"])
     assert passed.exit_code == 0, passed.output
+    # --gate: only the pressures (99.8 %) are held to 99 %, the force (96.6 %) is reported only
+    options = ["validate", str(simulated_log), "--levels", "inverse,pressure", "--min-fit", "99"]
+    assert runner.invoke(app, options).exit_code == 1
+    gated = runner.invoke(app, [*options, "--gate", "pressure.pressure_1,pressure_2"])
+    assert gated.exit_code == 0, gated.output
+    unknown = runner.invoke(app, [*options, "--gate", "closed_loop.position"])
+    assert unknown.exit_code == 2 and "'closed_loop.position' is not scored" in unknown.stderr
 
 
 def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):

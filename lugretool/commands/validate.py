@@ -25,6 +25,7 @@ def validate_command(
     controller_file: Path | None = None,
     out: Path | None = None,
     min_fit: float | None = None,
+    gate: str | None = None,
     init_window: float = DEFAULT_INIT_WINDOW,
     levels: str | None = None,
     friction: str = "lugre",
@@ -36,8 +37,10 @@ def validate_command(
 ) -> ValidateSummary:
     """Everything ``lugretool validate`` does, from its option values.
 
-    ``levels`` is a comma-separated subset of :data:`lugretool.validate.LEVELS`; ``mapping`` and
-    ``units`` are the ``name=channel`` and ``name=unit`` strings of the command.
+    ``levels`` is a comma-separated subset of :data:`lugretool.validate.LEVELS`, ``gate`` the
+    comma-separated channels ``min_fit`` applies to (``pressure.pressure_1``, or ``position``
+    for every level's); ``mapping`` and ``units`` are the ``name=channel`` and ``name=unit``
+    strings of the command.
     """
     if not logs:
         raise UsageError("give at least one log to validate")
@@ -51,6 +54,15 @@ def validate_command(
         raise UsageError(f"--friction {friction!r}: expected lugre or static")
     if noise not in ("log", "off"):
         raise UsageError(f"--noise {noise!r}: expected log or off")
+    gated = None
+    if gate is not None:
+        gated = tuple(part.strip() for part in gate.split(",") if part.strip())
+        if not gated:
+            raise UsageError(
+                f"--gate {gate!r}: expected comma-separated channels, e.g. closed_loop.position,pressure_1"
+            )
+        if min_fit is None:
+            raise UsageError("--gate names the channels of --min-fit: give --min-fit too")
     chosen = None
     if levels is not None:
         chosen = tuple(part.strip() for part in levels.split(",") if part.strip())
@@ -68,6 +80,7 @@ def validate_command(
         str(controller_file),
         out=out,
         min_fit=min_fit,
+        gated=gated,
         mapping=mapping_from_options(mapping, units, mapping_file),
         levels=chosen,
         init_window=init_window,

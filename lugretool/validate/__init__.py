@@ -93,9 +93,19 @@ class ValidationResult:
                 out.append({"level": level.name, "channel": channel, "unit": UNITS[channel], **s.to_dict()})
         return out
 
-    def below(self, min_fit: float) -> list[dict]:
-        """Rows whose fit is below ``min_fit`` [%] (a NaN fit, of a constant channel, never is)."""
-        return [r for r in self.rows() if not math.isnan(r["fit_percent"]) and r["fit_percent"] < min_fit]
+    def below(self, min_fit: float, channels: tuple[str, ...] | None = None) -> list[dict]:
+        """Rows whose fit is below ``min_fit`` [%] (a NaN fit, of a constant channel, never is).
+
+        ``channels`` restricts the rows to those named ``<level>.<channel>`` or ``<channel>``
+        (every level's); by default every scored channel counts.
+        """
+        return [
+            r
+            for r in self.rows()
+            if (channels is None or r["channel"] in channels or f"{r['level']}.{r['channel']}" in channels)
+            and not math.isnan(r["fit_percent"])
+            and r["fit_percent"] < min_fit
+        ]
 
     def to_dict(self) -> dict:
         return {

@@ -90,6 +90,7 @@ def validate_logs(
     controller_label: str = "the given controller",
     out: Path | None = None,
     min_fit: float | None = None,
+    gated: tuple[str, ...] | None = None,
     mapping=None,
     levels: tuple[str, ...] | None = None,
     init_window: float = DEFAULT_INIT_WINDOW,
@@ -113,6 +114,9 @@ def validate_logs(
         Output directory: with one log the outputs go there, with several to ``out/<log stem>/``.
     min_fit : float, optional
         Every scored channel whose fit is below it is a failure. [%]
+    gated : tuple of str, optional
+        The channels ``min_fit`` applies to, as ``<level>.<channel>`` or ``<channel>``; by default
+        all. A name that no log scores is an error.
     mapping
         Channel mapping for :func:`lugretool.logs.read_log`.
     levels, init_window, friction, cutoff, noise
@@ -153,9 +157,22 @@ def validate_logs(
             target = Path(out) if len(files_in) == 1 else Path(out) / stem
             files.extend(write_validation_outputs(result, target, {"sources": sources, "min_fit": min_fit}))
         if min_fit is not None:
-            for row in result.below(min_fit):
+            for row in result.below(min_fit, gated):
                 failures.append(
                     f"{path}: {row['level']} {row['channel']} fit {row['fit_percent']:.3f} % is below the "
                     f"minimum of {min_fit:g} %"
                 )
+    if gated is not None:
+        scored = {
+            name
+            for result in results.values()
+            for r in result.rows()
+            for name in (r["channel"], f"{r['level']}.{r['channel']}")
+        }
+        unknown = [name for name in gated if name not in scored]
+        if unknown:
+            raise UsageError(
+                f"the gated channel {unknown[0]!r} is not scored on these logs; they score "
+                + ", ".join(sorted(n for n in scored if "." in n))
+            )
     return ValidationOutcome(results, files, failures, all_sources, None if out is None else Path(out))
