@@ -37,9 +37,12 @@ _Report = Annotated[
 ]
 _Plant = Annotated[
     Path | None,
-    typer.Option(help="base plant file for the values not identified, when the logs carry no parameters"),
+    typer.Option(
+        help="base plant file: every value not identified is kept from it (before the log's own "
+        "parameters and the preset); values it marks identified stay marked"
+    ),
 ]
-_Preset = Annotated[str, typer.Option(help="base preset when neither the logs nor --plant give one")]
+_Preset = Annotated[str, typer.Option(help="base preset when neither --plant nor the logs give the parameters")]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -70,7 +73,8 @@ def friction(
         str,
         typer.Option(
             help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
-            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass); "
+            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass) to the "
+            "published EMPS recipe; "
             "levels: one Coulomb level per direction and log, the mean of the friction "
             "samples above and below their mean (Zillen's O-ring method; use with "
             "--drive force+pneumatic)"
@@ -106,21 +110,38 @@ def friction(
     ] = "auto",
     min_speed: Annotated[
         float | None,
-        typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: 2 % of the top speed)"),
+        typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: no limit, as published)"),
     ] = None,
+    max_variation: Annotated[
+        float,
+        typer.Option(
+            help="largest velocity ripple of a plateau, std / |mean| (stick-slip plateaus above it are left out)"
+        ),
+    ] = 0.06,
     cutoff: Annotated[
         float | None,
-        typer.Option(help="zero-phase filter cutoff of the derivatives in Hz (plateau 20, idim 10)"),
+        typer.Option(
+            help="zero-phase filter cutoff of the derivatives in Hz (plateau 20; idim a tenth of the sample rate)"
+        ),
     ] = None,
+    keep_undetermined: Annotated[
+        bool,
+        typer.Option(
+            "--keep-undetermined",
+            help="write the plant file even when the data do not determine some parameters; "
+            "those keep the base values (default: exit 1 naming them)",
+        ),
+    ] = False,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
 ) -> None:
     """Identify friction (static map, inverse dynamics or Coulomb levels) and write a plant
-    file; parameters the data cannot determine keep the base values, with a warning."""
-    from lugretool.identify.friction import identify_friction
+    file. A parameter the data do not determine is not written: exit 1 naming it, why, and
+    what data would determine it (--keep-undetermined keeps the base values instead)."""
+    from lugretool.commands.identify import friction_command
 
-    result = identify_friction(
+    result = friction_command(
         logs,
         _mapping(mapping_file, mapping, units),
         method=method,
@@ -136,7 +157,9 @@ def friction(
         area=area,
         drive=drive,
         min_speed=min_speed,
+        max_variation=max_variation,
         cutoff=cutoff,
+        keep_undetermined=keep_undetermined,
     )
     _print(result)
 
@@ -163,9 +186,9 @@ def valve(
     report: _Report = None,
 ) -> None:
     """Identify the servovalve flow cubics from blocked-piston logs and write a plant file."""
-    from lugretool.identify.valve import identify_valve
+    from lugretool.commands.identify import valve_command
 
-    result = identify_valve(
+    result = valve_command(
         logs,
         _mapping(mapping_file, mapping, units),
         out=out,

@@ -365,9 +365,13 @@ def test_uncompressed_chunk_crc_flip_detected(tmp_path):
     q.write_bytes(bytes(data))
     with pytest.raises(LogError, match="CRC mismatch"):
         read_log(q)
-    with pytest.warns(LogWarning, match="CRC mismatch ignored"):
+    with pytest.warns(LogWarning) as caught:
         log = read_log(q, ignore_crc=True)
     assert len(log) == 400
+    said = [str(w.message) for w in caught]
+    # the chunk's CRC and the data section's CRC (which covers the chunk) both disagree
+    assert any(f"chunk at byte {chunk.start}: CRC mismatch ignored" in m for m in said)
+    assert any("CRC mismatch in the data section" in m for m in said)
 
 
 def test_no_messages_and_not_mcap(tmp_path):
@@ -422,8 +426,9 @@ def test_json_bulk_path_is_bit_exact_on_awkward_floats(tmp_path):
     x = rng.standard_normal(3000) * 10.0 ** rng.integers(-300, 300, 3000)
     x[:4] = [5e-324, -0.0, 1.7976931348623157e308, 0.1 + 0.2]
     p = tmp_path / "f.mcap"
-    write_log({"time_ns": np.arange(x.size, dtype=np.int64) + 1, "force": x}, p)
-    got = read_log(p)["force"]
+    # an estimate (sigma0_hat) has no physical limit; force would refuse 1.8e308 N
+    write_log({"time_ns": np.arange(x.size, dtype=np.int64) + 1, "sigma0_hat": x}, p)
+    got = read_log(p)["sigma0_hat"]
     assert got.view(np.int64).tolist() == x.view(np.int64).tolist()
 
 

@@ -9,8 +9,10 @@ import numpy as np
 
 from lugretool.errors import LogError, UsageError
 from lugretool.logs.atomic import atomic_write_with
-from lugretool.logs.mcap_read import _MSG_HEAD_SIZE, _gather, scan_mcap
+from lugretool.logs.mcap import scan_mcap
+from lugretool.logs.mcap.format import MSG_HEAD_SIZE, gather
 from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.logs.read import scan_state
 
 
 def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) -> dict:
@@ -19,9 +21,12 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
     Keeps schemas, channels, messages (file order, log/publish times and sequence numbers) and
     metadata records; attachments are dropped. Returns what was recovered: ``messages``,
     ``chunks``, ``end_offset`` (where the readable part of ``src`` ends), ``file_size``,
-    ``truncated``. ``src`` is never modified.
+    ``truncated``, ``dropped`` (messages known lost), ``state`` (``"intact"``, ``"cut off"`` or
+    ``"damaged"``) and ``warnings``. ``src`` is never modified; ``dst`` must end in ``.mcap``.
     """
     src, dst = Path(src), Path(dst)
+    if dst.suffix.lower() != ".mcap":
+        raise UsageError(f"{dst}: the recovered recording is MCAP; give an output ending in .mcap")
     if dst.exists() and os.path.samefile(src, dst):
         raise UsageError(f"{dst}: output is the input file; inputs are never overwritten")
     scan = scan_mcap(src, ignore_crc=ignore_crc)
@@ -47,17 +52,17 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
         )
     cids, lts, pts, seqs, payloads = [], [], [], [], []
     for b in scan.blocks:
-        c = _gather(b.buf, b.offsets, 0, "<u2")
+        c = gather(b.buf, b.offsets, 0, "<u2")
         for cid in np.unique(c).tolist():
             if cid not in index:
                 raise LogError(f"{src}: messages on channel id {cid}, which no Channel record defines")
         cids.append(np.array([index[x] for x in c.tolist()], np.int64))
-        seqs.append(_gather(b.buf, b.offsets, 2, "<u4").astype(np.int64))
-        lts.append(_gather(b.buf, b.offsets, 6, "<u8"))
-        pts.append(_gather(b.buf, b.offsets, 14, "<u8"))
+        seqs.append(gather(b.buf, b.offsets, 2, "<u4").astype(np.int64))
+        lts.append(gather(b.buf, b.offsets, 6, "<u8"))
+        pts.append(gather(b.buf, b.offsets, 14, "<u8"))
         buf = b.buf
         payloads.extend(
-            buf[o + _MSG_HEAD_SIZE : o + n] for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True)
+            buf[o + MSG_HEAD_SIZE : o + n] for o, n in zip(b.offsets.tolist(), b.lengths.tolist(), strict=True)
         )
     atomic_write_with(
         dst,
@@ -79,5 +84,7 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
         "end_offset": scan.end_offset,
         "file_size": scan.size,
         "truncated": scan.truncated,
+        "dropped": scan.dropped,
+        "state": scan_state(scan),
         "warnings": list(scan.warnings),
     }

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 
-from lugretool._io import atomic_write_text
+from lugretool._io import write_json
+from lugretool.identify.levels import levels_trend
+from lugretool.identify.mapfit import FrictionFit, static_map
+from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT
+from lugretool.identify.valve import cubic_values
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, save_figure
 
@@ -17,29 +20,11 @@ def _num(x: float, digits: int = 5) -> str:
     return "n/a" if x is None or not math.isfinite(x) else f"{x:.{digits}g}"
 
 
-def _json_safe(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, np.floating | np.integer):
-        return _json_safe(value.item())
-    return value
-
-
-def _write_json(data: dict, path: Path) -> Path:
-    return atomic_write_text(path, json.dumps(_json_safe(data), indent=2, allow_nan=False) + "\n")
-
-
 # ------------------------------------------------------------------------------ friction plots
 
 
 def static_map_plot(identification, path: Path) -> Path:
     """Plateau means with their spread, the fitted map and the prior (the paper's Fig. 2)."""
-    from lugretool.identify.friction import FrictionFit, static_map
-
     plt = _pyplot()
     fit = identification.fit
     prior = identification.prior
@@ -93,12 +78,18 @@ def static_map_plot(identification, path: Path) -> Path:
             )
         ax.set_title("static friction map: F(v) = sign(v)(Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v", fontsize=9)
     else:
-        v, d = fit.velocity, fit.drive
+        v, d, model = fit.velocity, fit.friction_samples, fit.friction_model
         order = np.argsort(v)
         step = max(v.size // 4000, 1)
-        ax.plot(v[::step], d[::step], ".", ms=1.5, alpha=0.4, label="samples (drive - M a)")
-        ax.plot(v[order], fit.fitted[order], "C1.", ms=1, label="inverse-dynamics model")
-        ax.set_title("inverse dynamics: drive = M a + Fv v + Fc sign(v) + offset", fontsize=9)
+        ax.plot(v[::step], d[::step], ".", ms=1.5, alpha=0.4, label="friction samples: drive - M a (decimated)")
+        ax.plot(
+            v[order], model[order], "C1.", ms=1, label="fitted: Fv v + Fc sign(v)" + (" + offset" if fit.offset else "")
+        )
+        ax.set_title(
+            f"inverse dynamics: drive = M a + Fv v + Fc sign(v){' + offset' if fit.offset else ''}, "
+            f"M = {fit.mass:.4g} kg",
+            fontsize=9,
+        )
     ax.axhline(0, color="0.7", lw=0.6)
     ax.axvline(0, color="0.7", lw=0.6)
     ax.set_xlabel("velocity [m/s]")
@@ -111,8 +102,6 @@ def static_map_plot(identification, path: Path) -> Path:
 
 def residual_plot(identification, path: Path) -> Path:
     """Residuals (measured - fitted friction) against velocity."""
-    from lugretool.identify.friction import FrictionFit
-
     plt = _pyplot()
     fit = identification.fit
     fig, ax = plt.subplots(figsize=(7.5, 3.2))
@@ -126,6 +115,32 @@ def residual_plot(identification, path: Path) -> Path:
     ax.axhline(0, color="k", lw=0.6)
     ax.set_xlabel("velocity [m/s]")
     ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def sweep_plot(identification, path: Path) -> Path:
+    """Velocity against time of each log, with the plateaus used (green) and left out (red)."""
+    plt = _pyplot()
+    traces = identification.traces
+    fig, axes = plt.subplots(len(traces), 1, figsize=(9, 2.8 * len(traces)), squeeze=False)
+    for ax, (source, t, v) in zip(axes[:, 0], traces, strict=True):
+        step = max(t.size // 20000, 1)
+        ax.plot(t[::step], v[::step], "k-", lw=0.6)
+        for plateaus, color in ((identification.plateaus, "tab:green"), (identification.rejected, "tab:red")):
+            for p in plateaus:
+                if p.source == source:
+                    ax.axvspan(p.t_start, p.t_stop, color=color, alpha=0.3, lw=0)
+        for k, p in enumerate(p for p in identification.rejected if p.source == source):
+            ax.annotate(
+                f"{k + 1}", (0.5 * (p.t_start + p.t_stop), p.velocity), color="tab:red", fontsize=8, ha="center"
+            )
+        ax.set_title(
+            f"{Path(source).name}: plateaus used (green) and left out (red, numbered as in the table)", fontsize=9
+        )
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("velocity [m/s]")
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -201,20 +216,35 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
                     e.label,
                     _num(e.value, 6),
                     e.unit,
-                    f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}" if e.identified else "-",
-                    "yes" if e.identified else "no (prior kept)",
+                    f"{_num(e.ci95[0], 6)} .. {_num(e.ci95[1], 6)}",
+                    "yes" if e.identified else "no (base value kept)",
+                    "; ".join(x for x in (e.reason, e.hint) if x) or "-",
                 ]
             )
-        page.table(["parameter", "value", "unit", "95 % CI", "identified"], rows)
+        page.table(["parameter", "value", "unit", "95 % CI", "identified", "why not / what data would"], rows)
+        relative = getattr(fit, "relative_error", None)
         page.text(
-            f"R^2 {fit.r_squared:.6f}; condition number {_num(fit.condition_number, 4)}; "
-            f"rms residual {_num(fit.rms_residual, 4)} N."
+            f"R^2 {fit.r_squared:.6f} (limit {R2_LIMIT:g}); condition number {_num(fit.condition_number, 4)} "
+            f"(limit {CONDITION_LIMIT:g}); rms residual {_num(fit.rms_residual, 4)} N"
+            + (f"; relative error 100 ||y - X b|| / ||y|| = {relative:.4f} %." if relative is not None else ".")
         )
         data["fit"] = fit.to_dict()
         files.append(static_map_plot(identification, directory / "static_map.png"))
-        page.image(files[-1], "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)")
+        if isinstance(fit, FrictionFit):
+            caption = "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)"
+        else:
+            caption = (
+                "inverse dynamics: decimated friction samples (drive - M a, dots) and the fitted friction "
+                "Fv v + Fc sign(v)" + (" + offset" if fit.offset else "") + " (orange) against velocity"
+            )
+        page.image(files[-1], caption)
         files.append(residual_plot(identification, directory / "residuals.png"))
-        page.image(files[-1], "residuals against velocity")
+        page.image(
+            files[-1],
+            "plateau residuals (measured - fitted friction) against velocity"
+            if isinstance(fit, FrictionFit)
+            else "sample residuals (measured - modelled drive, decimated) against velocity",
+        )
     if identification.plateaus:
         page.heading("Plateaus")
         rows = [
@@ -243,9 +273,37 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
             }
             for p in identification.plateaus
         ]
+    if identification.rejected:
+        page.heading("Plateaus left out")
+        rows = [
+            [
+                str(k + 1),
+                f"{p.t_start:.2f}-{p.t_stop:.2f}",
+                _num(p.velocity, 5),
+                _num(100 * p.velocity_std / abs(p.velocity), 3),
+                _num(p.friction, 6),
+                p.reason,
+                Path(p.source).name,
+            ]
+            for k, p in enumerate(identification.rejected)
+        ]
+        page.table(["#", "time [s]", "velocity [m/s]", "ripple [%]", "friction [N]", "reason", "log"], rows)
+        data["rejected"] = [
+            {
+                "source": p.source,
+                "t_start": p.t_start,
+                "t_stop": p.t_stop,
+                "velocity": p.velocity,
+                "velocity_std": p.velocity_std,
+                "friction": p.friction,
+                "reason": p.reason,
+            }
+            for p in identification.rejected
+        ]
+    if identification.traces:
+        files.append(sweep_plot(identification, directory / "sweep.png"))
+        page.image(files[-1], "velocity against time: plateaus used (green) and left out (red)")
     if identification.levels:
-        from lugretool.identify.friction import levels_trend
-
         page.heading("Coulomb levels per direction")
         rows = [
             [
@@ -278,7 +336,7 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
         page.heading("Warnings")
         for w in identification.warnings:
             page.text(w)
-    files.append(_write_json(data, directory / "friction.json"))
+    files.append(write_json(data, directory / "friction.json"))
     files += page.write(directory, "report")
     return files
 
@@ -296,24 +354,24 @@ def valve_plot(identification, path: Path) -> Path:
         levels = np.array(p.commands)
         cmap = plt.get_cmap("viridis")
         grid = np.linspace(0.0, 1.0, 200)
-        fp = np.maximum(np.polyval(p.process.pressure_cubic, grid), 0.0)
+        fp = np.maximum(cubic_values(p.process.pressure_cubic, grid), 0.0)
         step = max(p.pb.size // 3000, 1)
         for k, level in enumerate(levels):
             color = cmap(k / max(len(levels) - 1, 1))
             sel = np.abs(np.round(p.command, 3) - level) < 5e-4
             ax.plot(p.pb[sel][::step], 1e3 * p.flow[sel][::step], ".", ms=1.5, color=color, alpha=0.5)
-            fu = max(float(np.polyval(p.process.command_cubic, level)), 0.0)
+            fu = max(float(cubic_values(p.process.command_cubic, level)), 0.0)
             ax.plot(grid, 1e3 * p.process.max_flow * fp * fu, "-", color=color, lw=1, label=f"|ub| = {level:g}")
         ax.set_title(f"{name}: qm = qmax fp(pb) fu(|ub|)", fontsize=9)
         ax.set_xlabel("normalized pressure pb")
         ax.set_ylabel("flow [g/s]")
         ax.grid(alpha=0.3)
-        if row == 0:
-            ax.legend(fontsize=6, ncol=2)
+        if row == 0:  # beside the axes, off the curves
+            ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.3), ncol=4, frameon=False)
         # fu: implied per-level value (median of q / (qmax fp)) against the cubic
         ugrid = np.linspace(0.0, 1.0, 200)
-        bx.plot(ugrid, np.polyval(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
-        fps = np.maximum(np.polyval(p.process.pressure_cubic, p.pb), 1e-9)
+        bx.plot(ugrid, cubic_values(p.process.command_cubic, ugrid), "C1-", lw=1.2, label="fu cubic")
+        fps = np.maximum(cubic_values(p.process.pressure_cubic, p.pb), 1e-9)
         implied = [
             float(np.median((p.flow / (p.process.max_flow * fps))[np.abs(np.round(p.command, 3) - level) < 5e-4]))
             for level in levels
@@ -330,7 +388,7 @@ def valve_plot(identification, path: Path) -> Path:
         )
         bx.grid(alpha=0.3)
         if row == 0:
-            bx.legend(fontsize=7)
+            bx.legend(fontsize=6, loc="upper left", bbox_to_anchor=(0.0, -0.3), ncol=2, frameon=False)
     fig.tight_layout()
     return save_figure(fig, path)
 
@@ -396,6 +454,6 @@ def write_valve_report(identification, directory: Path) -> list[Path]:
         "warnings": identification.warnings,
         **identification.fit.to_dict(),
     }
-    files.append(_write_json(data, directory / "valve.json"))
+    files.append(write_json(data, directory / "valve.json"))
     files += page.write(directory, "report")
     return files

@@ -1,0 +1,74 @@
+"""``lugretool identify friction`` and ``identify valve``: option checks that name the command
+line flags, then one library call each (:func:`lugretool.identify.friction.identify_friction`,
+:func:`lugretool.identify.valve.identify_valve`)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+from lugretool.errors import IdentificationError, UsageError
+
+
+def _positive(flag: str, value: float | None, unit: str) -> None:
+    if value is not None and not (value > 0 and math.isfinite(value)):
+        raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
+
+
+def _stated_units(call, *args, **options):
+    """Run ``call``; a channel whose unit the tool will not guess gets the flag that states it."""
+    from lugretool.identify.plantfile import UnitGuessError
+
+    try:
+        return call(*args, **options)
+    except UnitGuessError as err:
+        raise UnitGuessError(
+            err.channel, err.unit, f"{err} (on the command line: --unit {err.channel}={err.unit})"
+        ) from None
+
+
+def friction_command(logs: list[Path], mapping, **options: Any):
+    """Check the options of ``identify friction`` and run the identification.
+
+    ``options`` are the keyword arguments of
+    :func:`lugretool.identify.friction.identify_friction`. Returns its
+    :class:`~lugretool.identify.friction.FrictionIdentification`.
+    """
+    from lugretool.identify.friction import identify_friction
+
+    _positive("--mass", options.get("mass"), "kg")
+    _positive("--area", options.get("area"), "m^2")
+    _positive("--min-speed", options.get("min_speed"), "m/s")
+    _positive("--cutoff", options.get("cutoff"), "Hz")
+    _positive("--max-variation", options.get("max_variation"), "(std / |mean|)")
+    if options.get("asymmetric") and options.get("offset"):
+        raise UsageError(
+            "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
+        )
+    from lugretool.identify.friction import UndeterminedError
+    from lugretool.identify.idim import NotAFrictionError
+
+    try:
+        return _stated_units(identify_friction, logs, mapping, **options)
+    except NotAFrictionError as err:
+        raise NotAFrictionError(
+            str(err).replace("try the drive force+pneumatic", "try --drive force+pneumatic")
+        ) from None
+    except UndeterminedError as err:
+        text = str(err).replace("keep_undetermined writes", "--keep-undetermined writes")
+        raise IdentificationError(text) from None
+
+
+def valve_command(logs: list[Path], mapping, **options: Any):
+    """Check the options of ``identify valve`` and run the identification.
+
+    ``options`` are the keyword arguments of :func:`lugretool.identify.valve.identify_valve`.
+    """
+    from lugretool.identify.valve import identify_valve
+
+    _positive("--cutoff", options.get("cutoff"), "Hz")
+    _positive("--max-motion", options.get("max_motion"), "m")
+    if options.get("min_samples") is not None and options["min_samples"] < 1:
+        raise UsageError(f"--min-samples {options['min_samples']} must be at least 1")
+    return _stated_units(identify_valve, logs, mapping, **options)
