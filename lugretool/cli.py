@@ -29,7 +29,9 @@ params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help
 app.add_typer(params_app, name="params")
 app.add_typer(logs_app, name="logs", help="Inspect, convert and recover bench logs.")
 app.add_typer(
-    identify_app, name="identify", help="Identify the static friction map and the servovalve flows from bench logs."
+    identify_app,
+    name="identify",
+    help="Identify friction (static map, dynamic), valve flows and grey-box plant parameters from bench logs.",
 )
 
 
@@ -92,7 +94,8 @@ def simulate(
         str,
         typer.Option(
             help="tracking (the paper's test), friction-sweep (static map logs for identify "
-            "friction) or valve-test (blocked piston logs for identify valve)."
+            "friction), valve-test (blocked piston logs for identify valve) or presliding (force ramps "
+            "below and through break-away for identify dynamic)."
         ),
     ] = "tracking",
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
@@ -303,6 +306,40 @@ def validate(
     for line in outcome.failures:
         typer.echo(f"error: {line}", err=True)
     raise typer.Exit(outcome.exit_code)
+
+
+@app.command()
+@reports_errors
+def sweep(
+    spec: Annotated[
+        Path, typer.Argument(help="Sweep file (TOML): grid and/or Monte Carlo over parameters, gain sets, seeds.")
+    ],
+    out: Annotated[Path, typer.Option(help="Output directory (runs.parquet, runs.csv, report).")] = Path("sweep-out"),
+    scheduler: Annotated[
+        str, typer.Option(help="local (a Dask cluster on this machine), serial (in this process) or tcp://HOST:PORT.")
+    ] = "local",
+    workers: Annotated[
+        int | None, typer.Option(help="Worker processes of the local cluster (default: the cores).")
+    ] = None,
+) -> None:
+    """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
+    distributions; write one tidy table of runs and a sensitivity report."""
+    from lugretool.commands.sweep import sweep_command
+
+    @contextlib.contextmanager
+    def runs_bar(total: int):
+        with typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True) as bar:
+            yield bar.update
+
+    summary = sweep_command(
+        spec, out, scheduler, workers, progress_factory=runs_bar, status=lambda m: typer.echo(m, err=True)
+    )
+    for line in summary["answer"]:
+        echo(line)
+    if summary["diverged"]:
+        echo(f"{summary['diverged']} of {summary['runs']} runs diverged (status column of runs.csv)")
+    echo(f"report: {summary['report']}")
+    echo(f"wrote {len(summary['files'])} files under {out}")
 
 
 @app.command()
