@@ -292,7 +292,14 @@ def validate(
         Optional[float],  # noqa: UP045
         typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
     ] = None,
-    init_window: Annotated[float, typer.Option(help="Seconds at the start left out of the scores [s].")] = 1.0,
+    gate: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            help="Channels --min-fit applies to, e.g. closed_loop.position,pressure.pressure_1 or pressure_1 "
+            "(every level's); default all."
+        ),
+    ] = None,
+    init_window: Annotated[float, typer.Option(help="Seconds at the start of each log left out of the scores.")] = 1.0,
     levels: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),
@@ -316,7 +323,6 @@ def validate(
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
     from lugretool.commands.validate import validate_command
-    from lugretool.report.validatereport import format_table
 
     outcome = validate_command(
         logs,
@@ -325,6 +331,7 @@ def validate(
         controller_file=controller,
         out=out,
         min_fit=min_fit,
+        gate=gate,
         init_window=init_window,
         levels=levels,
         friction=friction,
@@ -334,11 +341,7 @@ def validate(
         units=unit or [],
         mapping_file=mapping,
     )
-    for line in outcome.sources:
-        echo(line)
-    echo(format_table(outcome.results))
-    if out is not None:
-        echo(f"wrote {len(outcome.files)} files under {out}")
+    echo(outcome.summary())
     for line in outcome.failures:
         typer.echo(f"error: {line}", err=True)
     raise typer.Exit(outcome.exit_code)
@@ -393,7 +396,7 @@ def check(
         bool, typer.Option("--allow-outside", help="Let the manifest name logs and files outside its own folder.")
     ] = False,
 ) -> None:
-    """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
+    """Regression gate: run each manifest entry (identify, replay, simulate, validate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
     input."""
     from lugretool.commands.check import check_command

@@ -180,8 +180,9 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
-    from lugretool.commands.validate import validate_command
+    from lugretool.params import load_setup, preset
     from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW
+    from lugretool.validate.runs import validate_logs
 
     allowed = {"plant", "controller", "init_window", "levels", "friction", "cutoff", "noise", "map", "mapping"}
     _check_options(entry.options, allowed, where)
@@ -189,18 +190,23 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     _checked_types(entry.options, {**strings, "init_window": "number", "cutoff": "number"}, where)
     o = entry.options
     files = {key: base / o[key] for key in ("plant", "controller") if key in o}
-    mapping = _mapping(entry, where, base)
-    outcome = validate_command(
+    levels = o.get("levels")
+    chosen = tuple(part.strip() for part in levels.split(",") if part.strip()) if levels is not None else None
+    default = preset("sobczyk2016")
+    plant = load_setup(files["plant"], base=default) if "plant" in files else default
+    controller = load_setup(files["controller"], base=default).controller if "controller" in files else None
+    outcome = validate_logs(
         list(entry.logs),
-        plant_file=files.get("plant"),
-        controller_file=files.get("controller"),
+        plant,
+        str(files.get("plant", "preset sobczyk2016")),
+        controller,
+        str(files.get("controller", "")),
+        mapping=_mapping(entry, where, base),
+        levels=chosen,
         init_window=float(o.get("init_window", DEFAULT_INIT_WINDOW)),
         cutoff=float(o.get("cutoff", DEFAULT_CUTOFF)),
-        levels=o.get("levels"),
         friction=str(o.get("friction", "lugre")),
         noise=str(o.get("noise", "log")),
-        mapping=mapping if isinstance(mapping, list) else (),
-        mapping_file=Path(mapping) if isinstance(mapping, str) else None,
     )
     quantities: dict[str, Any] = {}
     single = len(outcome.results) == 1
