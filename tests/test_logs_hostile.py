@@ -12,6 +12,7 @@ import signal
 import struct
 import subprocess
 import sys
+import tempfile
 import textwrap
 import tracemalloc
 import zlib
@@ -101,6 +102,12 @@ def _write(tmp_path: Path, data: bytes, name: str = "x.mcap") -> Path:
 
 
 def _peak_bytes(fn) -> int:
+    """Peak of Python-tracked allocations while ``fn`` runs, after one read of a small valid
+    file (so that loading or compiling the reader is not counted)."""
+    with tempfile.TemporaryDirectory() as d:
+        records, offs = _messages(3)
+        warm = _write(Path(d), _file(_channel(), _chunk(records), _index(offs)))
+        read_log(warm, ["position=/x.v"])
     tracemalloc.start()
     try:
         fn()
