@@ -50,7 +50,11 @@ def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) 
                 dict(ch.metadata),
             )
         )
-    cids, lts, pts, seqs, payloads = [], [], [], [], []
+    cids: list[np.ndarray] = []
+    lts: list[np.ndarray] = []
+    pts: list[np.ndarray] = []
+    seqs: list[np.ndarray] = []
+    payloads: list[bytes] = []
     for b in scan.blocks:
         c = gather(b.buf, b.offsets, 0, "<u2")
         for cid in np.unique(c).tolist():
