@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import os
 import re
 from pathlib import Path
@@ -111,10 +110,19 @@ def read_csv_source(path: str | Path) -> Source:
                     header_names = names
     if header_names is not None:
         _check_header(path, header_names, skip + 1)
-    table = _line_table(data, skip + (0 if headerless else 1), delim)
-    _check_ragged(path, table, len(header_names) if header_names is not None else None, skip + 1)
+    start = skip + (0 if headerless else 1)
+    lazy: list[_LineTable] = []
+
+    def table() -> _LineTable:  # one pass over the bytes, only when a row needs a line number
+        if not lazy:
+            lazy.append(_line_table(data, start, delim))
+        return lazy[0]
+
+    def ragged() -> None:
+        _check_ragged(path, table(), len(header_names) if header_names is not None else None, skip + 1)
+
     try:
-        df = pd.read_csv(io.BytesIO(data), **kwargs)
+        df = pd.read_csv(path, **kwargs)
     except (
         ValueError,
         pd.errors.ParserError,
@@ -124,8 +132,13 @@ def read_csv_source(path: str | Path) -> Source:
         IndexError,
         MemoryError,
     ) as err:
+        ragged()  # a row with too many fields: say which line
         msg = str(err).replace("\n", " ")
         raise LogError(f"{path}: cannot parse as delimited text ({delim!r}): {msg}") from None
+    # a row with more fields than the header makes pandas use the first column as the index; one
+    # with fewer leaves NaN in the last column: only then are the rows counted
+    if not isinstance(df.index, pd.RangeIndex) or (df.shape[1] and bool(df.iloc[:, -1].isna().any())):
+        ragged()
     if headerless:
         df.columns = [f"col{i}" for i in range(df.shape[1])]
     if len(df) == 0:
@@ -135,12 +148,13 @@ def read_csv_source(path: str | Path) -> Source:
         dup = next(n for n in names if names.count(n) > 1)
         raise LogError(f"{path}: column {dup!r} appears twice in the header")
     arrays = {n: df.iloc[:, i].to_numpy() for i, n in enumerate(names)}
-    rows: np.ndarray | None = table.lines
-    if len(table.lines) != len(df):
-        rows = None  # quoted fields: pandas knows the rows better than a byte count
+    n_rows = len(df)
 
     def locate(i: int) -> str:
-        return f"line {int(rows[i])}" if rows is not None and i < len(rows) else f"data row {i + 1}"
+        rows = table().lines
+        if len(rows) != n_rows:  # quoted fields: pandas knows the rows better than a byte count
+            return f"data row {i + 1}"
+        return f"line {int(rows[i])}" if i < len(rows) else f"data row {i + 1}"
 
     return table_source(
         path,
