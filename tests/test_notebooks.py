@@ -95,8 +95,13 @@ def test_simulate_notebook_prints_its_metrics():
     report = Path(re.search(r"report: (.+)", _printed(cells[0])).group(1).strip())
     assert report.name == "report.html" and report.exists()
     metrics = json.loads((report.parent / "metrics.json").read_text())
-    findings = re.findall(r"^(holds     |does not  )(.+)$", _printed(cells[1]), flags=re.M)
-    assert [(v == "holds     ", f) for v, f in findings] == [(f["holds"], f["finding"]) for f in metrics["findings"]]
+    # one line per finding: "finding | paper: ... | simulated: ... | holds: yes|no", or "| not judged: ..."
+    lines = _printed(cells[1]).splitlines()
+    assert len(lines) == len(metrics["findings"])
+    for line, finding in zip(lines, metrics["findings"], strict=True):
+        assert line.startswith(f"{finding['finding']} | paper: {finding['paper']} | ")
+        verdict = {True: "| holds: yes", False: "| holds: no", None: "| not judged: "}[finding["holds"]]
+        assert verdict in line
     printed = re.findall(rf"peak\s+{NUMBER} mm\s+rms\s+{NUMBER} mm", _printed(cells[2]))
     windows = [w for run in metrics["runs"].values() for w in run["windows"]]
     assert len(printed) == len(windows) == 2 * 3  # gain sets 1 and 5, three 15 s windows of 45 s

@@ -325,5 +325,5 @@ def test_a_parameter_file_under_the_preset_relative_to_the_spec(tmp_path):
     setup = setup_for(spec, base_setup(spec), run_points(spec)[0])
     assert (setup.plant.sensors.damping_ratio, setup.plant.sensors.cutoff_frequency) == (0.9, 30.0)
     missing = write(tmp_path, "[run]\nparameters = 'nope.toml'\n", "missing.toml")
-    with pytest.raises(SpecError, match=r"missing.toml \[run\]: cannot read parameter file .*nope.toml"):
+    with pytest.raises(SpecError, match=r"missing.toml \[run\]: .*nope.toml: cannot read parameter file"):
         load_spec(missing)

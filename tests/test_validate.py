@@ -297,7 +297,7 @@ options = {{ levels = "pressure,closed_loop" }}
 "pressure.pressure_2.fit_percent" = {{ value = 100.0, abs = 1.0, source = "acceptance" }}
 """
     )
-    outcome = check(manifest)
+    outcome = check(manifest, allow_outside=True)  # the log lies in the fixture's own folder
     assert outcome.exit_code == 0, (outcome.errors, outcome.verdicts)
     assert "inverse.force.fit_percent" not in outcome.results["v"]
 
