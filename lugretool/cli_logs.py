@@ -48,7 +48,7 @@ def convert(
     import math
     import warnings
 
-    from lugretool.commands._paths import output_file, refuse_inputs_as_outputs
+    from lugretool.commands._paths import output_file, refuse_inputs_as_outputs, refuse_shared_sidecar
     from lugretool.errors import UsageError
     from lugretool.logs import LogWarning, convert_log
 
@@ -56,6 +56,7 @@ def convert(
         raise UsageError(f"--rate {rate:g} Hz must be a positive number")
     output_file(dst, "OUT")
     refuse_inputs_as_outputs([src, mapping_file], [dst])
+    refuse_shared_sidecar(dst)
     spec = mapping_file if mapping_file is not None else (mapping or None)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", LogWarning)

@@ -46,6 +46,23 @@ def refuse_inputs_as_outputs(inputs: Iterable[str | Path | None], outputs: Itera
                 )
 
 
+def refuse_shared_sidecar(output: str | Path) -> None:
+    """Raise ``UsageError`` when the parameter sidecar that writing the log ``output`` would
+    (re)write already belongs to another log: ``a.txt`` and ``a.csv`` share ``a.params.toml``."""
+    p = Path(output)
+    if p.suffix.lower() not in _SIDECAR_SUFFIXES:
+        return
+    sidecar = p.with_name(p.stem + ".params.toml")
+    if not sidecar.exists():
+        return
+    for suffix in _SIDECAR_SUFFIXES:
+        other = p.with_suffix(suffix)
+        if other.suffix.lower() != p.suffix.lower() and other.exists():
+            raise UsageError(
+                f"writing {p} would overwrite {sidecar}, the parameters of {other}: choose another output name"
+            )
+
+
 def _first_existing(path: Path) -> Path:
     for candidate in (path, *path.parents):
         if candidate.exists() or candidate.is_symlink():

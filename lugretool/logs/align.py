@@ -89,6 +89,10 @@ def common_span(times: list[np.ndarray]) -> tuple[int, int]:
     return start, end
 
 
+#: the most samples a fixed-rate time base may have (8 bytes each per channel: 800 MB)
+MAX_ALIGNED_SAMPLES = 100_000_000
+
+
 def base_times(times: list[np.ndarray], base: int | None, rate: float | None, where: str) -> np.ndarray:
     """The target time axis: stream ``base``'s samples, or a fixed ``rate`` [Hz] grid, inside
     the span every stream covers (no extrapolation)."""
@@ -99,7 +103,14 @@ def base_times(times: list[np.ndarray], base: int | None, rate: float | None, wh
         if not rate > 0 or not np.isfinite(rate):
             raise LogError(f"{where}: rate must be a positive number of Hz, got {rate}")
         step = 1e9 / rate
-        n = int(np.floor((end - start) / step + 1e-9)) + 1
+        count = np.floor((end - start) / step + 1e-9) + 1
+        if count > MAX_ALIGNED_SAMPLES:
+            raise LogError(
+                f"{where}: resampling {(end - start) / 1e9:.4g} s at {rate:g} Hz gives {count:.3g} samples, which "
+                f"would need {8 * count / 1e9:.3g} GB per channel (at most {MAX_ALIGNED_SAMPLES:.0e} samples): "
+                "choose a lower rate"
+            )
+        n = int(count)
         return start + np.rint(np.arange(n) * step).astype(np.int64)
     t = times[base if base is not None else 0]
     return t[(t >= start) & (t <= end)]

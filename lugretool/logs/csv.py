@@ -413,10 +413,3 @@ def _exact_seconds(t: np.ndarray) -> bool:
     if t.size and np.abs(t).max() >= 2**53:
         return False
     return bool(np.array_equal(np.rint((t / 1e9) * 1e9).astype(np.int64), t))
-
-
-def remove_quietly(path: str | Path) -> None:
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
