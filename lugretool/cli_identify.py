@@ -44,6 +44,14 @@ _Plant = Annotated[
     ),
 ]
 _Preset = Annotated[str, typer.Option(help="base preset when neither --plant nor the logs give the parameters")]
+_KeepUndetermined = Annotated[
+    bool,
+    typer.Option(
+        "--keep-undetermined",
+        help="write the plant file even when the data do not determine some parameters; "
+        "those keep the base values (default: exit 1 naming them)",
+    ),
+]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -125,14 +133,7 @@ def friction(
             help="zero-phase filter cutoff of the derivatives in Hz (plateau 20; idim a tenth of the sample rate)"
         ),
     ] = None,
-    keep_undetermined: Annotated[
-        bool,
-        typer.Option(
-            "--keep-undetermined",
-            help="write the plant file even when the data do not determine some parameters; "
-            "those keep the base values (default: exit 1 naming them)",
-        ),
-    ] = False,
+    keep_undetermined: _KeepUndetermined = False,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
@@ -184,9 +185,11 @@ def valve(
     ] = None,
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
+    keep_undetermined: _KeepUndetermined = False,
     report: _Report = None,
 ) -> None:
-    """Identify the servovalve flow cubics from blocked-piston logs and write a plant file."""
+    """Identify the servovalve flow cubics from blocked-piston logs and write a plant file;
+    exit 1 when the data do not determine a process (its qmax interval, or the fit's R^2)."""
     from lugretool.commands.identify import valve_command
 
     result = valve_command(
@@ -200,17 +203,9 @@ def valve(
         max_motion=max_motion,
         min_samples=min_samples,
         blocked_position=blocked_position,
+        keep_undetermined=keep_undetermined,
     )
     _print(result)
-
-
-_KeepUndetermined = Annotated[
-    bool,
-    typer.Option(
-        "--keep-undetermined",
-        help="write the plant file even when a parameter is not determined (it keeps its prior)",
-    ),
-]
 
 
 @identify_app.command("dynamic")
@@ -237,9 +232,9 @@ def dynamic(
 ) -> None:
     """Identify the bristle stiffness sigma0 and damping sigma1 from pre-sliding logs (e.g.
     'simulate --scenario presliding'); exit 1 when the data do not determine them."""
-    from lugretool.identify.dynamic import identify_dynamic
+    from lugretool.commands.identify import dynamic_command
 
-    result = identify_dynamic(
+    result = dynamic_command(
         logs,
         _mapping(mapping_file, mapping, units),
         out=out,
@@ -277,9 +272,9 @@ def greybox(
 ) -> None:
     """Fit plant parameters to recorded runs by re-simulating them with their reference,
     controller and schedule; exit 1 when the data do not determine a parameter."""
-    from lugretool.identify.greybox import identify_greybox
+    from lugretool.commands.identify import greybox_command
 
-    result = identify_greybox(
+    result = greybox_command(
         logs,
         [name for name in fit.split(",") if name.strip()],
         _mapping(mapping_file, mapping, units),

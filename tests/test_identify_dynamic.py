@@ -215,7 +215,14 @@ def test_undetermined_reason_rules():
     assert "condition number" in determinacy.undetermined_reason(5.0, (4.0, 6.0), condition_number=1e7)
     assert "condition number" in determinacy.undetermined_reason(5.0, (4.0, 6.0), condition_number=math.inf)
     assert "R^2" in determinacy.undetermined_reason(5.0, (4.0, 6.0), r_squared=0.5)
+    assert "R^2" in determinacy.undetermined_reason(5.0, (4.0, 6.0), r_squared=math.nan)
     assert determinacy.undetermined_reason(5.0, (4.0, 6.0), condition_number=10.0, r_squared=0.99) is None
+    # one limit per kind of fit: R^2 = 0.85 passes a regression (0.8), not a simulation fit (0.9)
+    r2 = {"condition_number": 10.0, "r_squared": 0.85}
+    assert determinacy.undetermined_reason(5.0, (4.0, 6.0), r2_limit=determinacy.R2_LIMIT_REGRESSION, **r2) is None
+    assert "below the limit 0.9" in determinacy.undetermined_reason(5.0, (4.0, 6.0), **r2)
+    # the whole fit is judged before the interval
+    assert "condition number" in determinacy.undetermined_reason(5.0, (math.nan, math.nan), condition_number=1e7)
 
 
 # ------------------------------------------------------------------------------ greybox

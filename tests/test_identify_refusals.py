@@ -1,7 +1,7 @@
 """Fits refuse to guess, and plant files compose.
 
 - A parameter the data do not determine (95 % interval NaN, containing 0 or wider than the
-  value; condition number above CONDITION_LIMIT; R^2 below R2_LIMIT) is not written: the
+  value; condition number above CONDITION_LIMIT; R^2 below R2_LIMIT_REGRESSION) is not written: the
   command exits 1 naming it, why, and what data would determine it; ``--keep-undetermined``
   writes the rest with the base values of those.
 - A channel the reader judges to be in another unit is an error unless its unit is stated.
@@ -26,8 +26,9 @@ from typer.testing import CliRunner
 from lugretool.cli_identify import identify_app
 from lugretool.commands.simulate import simulate_command
 from lugretool.errors import LogError, UsageError
+from lugretool.identify.determinacy import CONDITION_LIMIT, R2_LIMIT_REGRESSION, interval_reason
 from lugretool.identify.friction import identify_friction
-from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT, Estimate, FitResult, interval_problem, judged
+from lugretool.identify.results import Estimate, FitResult, judged
 from lugretool.params import load_setup, preset
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
@@ -85,14 +86,14 @@ def _fit(estimates, r2=0.99, cond=10.0):
 
 def test_interval_rules_by_hand():
     e = Estimate("sigma2", 90.0, "N s/m", 1.0, (88.0, 92.0))
-    assert interval_problem(e) == ""
-    assert "contains 0" in interval_problem(dataclasses.replace(e, ci95=(-1.0, 181.0)))
-    assert "wider than the value" in interval_problem(dataclasses.replace(e, ci95=(10.0, 110.0)))
-    assert "NaN" in interval_problem(dataclasses.replace(e, ci95=(math.nan, math.nan)))
+    assert interval_reason(e.value, e.ci95) is None
+    assert "contains 0" in interval_reason(e.value, (-1.0, 181.0), e.unit)
+    assert "wider than the value" in interval_reason(e.value, (10.0, 110.0))
+    assert "NaN" in interval_reason(e.value, (math.nan, math.nan))
     names = ("sigma2",)
     assert judged(_fit([e]), names, {})[0].identified
-    low = judged(_fit([e], r2=R2_LIMIT - 0.01), names, {"sigma2": "hint"})[0]
-    assert not low.identified and f"below the limit {R2_LIMIT:g}" in low.reason and low.hint == "hint"
+    low = judged(_fit([e], r2=R2_LIMIT_REGRESSION - 0.01), names, {"sigma2": "hint"})[0]
+    assert not low.identified and f"below the limit {R2_LIMIT_REGRESSION:g}" in low.reason and low.hint == "hint"
     bad = judged(_fit([e], cond=2 * CONDITION_LIMIT), names, {})[0]
     assert not bad.identified and "condition number" in bad.reason
     # the offset is no model parameter: not judged
@@ -148,7 +149,7 @@ def test_friction_then_valve_keeps_both_marked_identified(tmp_path):
     lines = {line.split(" = ")[0]: line for line in text.splitlines() if " = " in line}
     assert "(identified, plateau, 95 % CI" in lines["coulomb_friction"]
     assert "(identified, plateau, 95 % CI" in lines["stribeck_velocity"]
-    assert "(identified from log.mcap, rms error" in lines["max_flow"]
+    assert "(identified, valve, qmax 95 % CI" in lines["max_flow"] and "from log.mcap)" in lines["max_flow"]
     assert "From the base: Identified: coulomb_friction, static_friction, stribeck_velocity, sigma2" in text
     assert "Base (every other value): plant file plant.toml." in text
     written = load_setup(plant)

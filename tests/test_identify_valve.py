@@ -22,6 +22,7 @@ from lugretool.identify.valve import (
     identify_valve,
     real_roots,
 )
+from lugretool.identify.valvefit import _fit_process, max_flow_interval
 from lugretool.logs import read_log
 from lugretool.model.valve import PROCESSES
 from lugretool.params import load_setup, preset
@@ -87,6 +88,46 @@ def test_alternating_least_squares_is_exact_on_a_separable_flow():
     q = proc.max_flow * np.polyval(proc.pressure_cubic, pb) * np.polyval(proc.command_cubic, u)
     cp, cu, _ = fit_separable_cubics(pb, u, q)
     np.testing.assert_allclose(np.polyval(cp, pb) * np.polyval(cu, u), q, rtol=1e-8)
+
+
+def test_max_flow_interval_covers_qmax_and_shrinks_as_one_over_sqrt_n():
+    # white noise of 1 % of qmax on an exact separable flow: the delta-method interval of the
+    # fitted qmax contains the true largest flow over the samples, and 4x the samples halve it
+    proc = TRUTH.valve.fill_1
+    widths = []
+    for n in (4000, 16000):
+        rng = np.random.default_rng(1)
+        pb, u = rng.uniform(0.05, 0.95, n), rng.choice([0.2, 0.4, 0.6, 0.8, 1.0], n)
+        exact = proc.max_flow * np.polyval(proc.pressure_cubic, pb) * np.polyval(proc.command_cubic, u)
+        q = exact + 0.01 * proc.max_flow * rng.standard_normal(n)
+        cp, cu, _ = fit_separable_cubics(pb, u, q)
+        lo, hi = max_flow_interval(pb, u, q, cp, cu)
+        assert lo < exact.max() < hi
+        assert lo < float(np.max(np.polyval(cp, pb) * np.polyval(cu, u))) < hi
+        widths.append(hi - lo)
+    assert widths[1] / widths[0] == pytest.approx(0.5, rel=0.15)
+
+
+def test_valve_process_the_data_do_not_determine_is_marked():
+    # flow that is mostly noise: R^2 of the separable fit far below the regression limit 0.8
+    rng = np.random.default_rng(2)
+    n = 3000
+    pb, u = rng.uniform(0.05, 0.95, n), rng.choice([0.2, 0.4, 0.6, 0.8, 1.0], n)
+    q = 1e-3 + 5e-3 * np.abs(rng.standard_normal(n))
+    fit = _fit_process("fill_1", pb, u, q, 1e5 + 5e5 * pb, 200, [], 6e5, 1e5)
+    assert not fit.identified and "below the limit 0.8" in fit.reason
+    assert fit.r_squared < 0.1
+
+
+def test_shipped_valve_test_is_determined_with_narrow_intervals(identified):
+    for name in PROCESSES:
+        p = identified.fit.processes[name]
+        assert p.identified, (name, p.reason)
+        lo, hi = p.max_flow_ci95
+        assert lo < p.process.max_flow < hi
+        # a few thousand samples of well-excited flow: qmax within +-1 % (statistical only: the
+        # fitted cubics differ from the truth's by up to 3 % in flow, see the first test)
+        assert (hi - lo) / p.process.max_flow < 0.02
 
 
 def test_real_roots_by_hand():

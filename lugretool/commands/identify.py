@@ -1,6 +1,8 @@
-"""``lugretool identify friction`` and ``identify valve``: option checks that name the command
-line flags, then one library call each (:func:`lugretool.identify.friction.identify_friction`,
-:func:`lugretool.identify.valve.identify_valve`)."""
+"""``lugretool identify friction``, ``valve``, ``dynamic`` and ``greybox``: option checks that
+name the command line flags, then one library call each
+(:func:`lugretool.identify.friction.identify_friction`,
+:func:`lugretool.identify.valve.identify_valve`, :func:`lugretool.identify.dynamic.identify_dynamic`,
+:func:`lugretool.identify.greybox.identify_greybox`)."""
 
 from __future__ import annotations
 
@@ -71,4 +73,23 @@ def valve_command(logs: list[Path], mapping, **options: Any):
     _positive("--max-motion", options.get("max_motion"), "m")
     if options.get("min_samples") is not None and options["min_samples"] < 1:
         raise UsageError(f"--min-samples {options['min_samples']} must be at least 1")
-    return _stated_units(identify_valve, logs, mapping, **options)
+    try:
+        return _stated_units(identify_valve, logs, mapping, **options)
+    except IdentificationError as err:
+        if "keep_undetermined writes" not in str(err):
+            raise
+        raise IdentificationError(str(err).replace("keep_undetermined writes", "--keep-undetermined writes")) from None
+
+
+def dynamic_command(logs: list[Path], mapping, **options: Any):
+    """Run ``identify dynamic``: keyword arguments of :func:`lugretool.identify.dynamic.identify_dynamic`."""
+    from lugretool.identify.dynamic import identify_dynamic
+
+    return _stated_units(identify_dynamic, logs, mapping, **options)
+
+
+def greybox_command(logs: list[Path], fit: list[str], mapping, **options: Any):
+    """Run ``identify greybox``: keyword arguments of :func:`lugretool.identify.greybox.identify_greybox`."""
+    from lugretool.identify.greybox import identify_greybox
+
+    return _stated_units(identify_greybox, logs, fit, mapping, **options)

@@ -34,13 +34,14 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from lugretool.errors import IdentificationError, LogError, UsageError
-from lugretool.identify.lsqfit import FittedParameter, LogFit, fit_determined
+from lugretool.errors import LogError, UsageError
+from lugretool.identify.lsqfit import LogFit, fit_determined, parameter_lines, refuse_undetermined
+from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.results import UNITS, Estimate
 from lugretool.params import Setup
 
 #: the fitted parameters (friction group) and their units
 PARAMETERS = ("sigma0", "sigma1")
-UNITS = {"sigma0": "N/m", "sigma1": "N s/m"}
 #: the piston slides where its filtered speed exceeds this fraction of the Stribeck velocity
 SLIP_FRACTION = 0.5
 #: samples of each stick segment left out of the residual (start-up transient) [s]
@@ -114,21 +115,16 @@ class DynamicIdentification:
     records: list[DynamicRecord]
     segments: list[StickSegment]
     fit: LogFit | None
-    parameters: list[FittedParameter]
+    parameters: list[Estimate]
     warnings: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
 
     @property
-    def undetermined(self) -> list[FittedParameter]:
+    def undetermined(self) -> list[Estimate]:
         return [p for p in self.parameters if not p.identified]
 
     def summary(self) -> str:
-        lines = [f"base: {self.base}"]
-        for p in self.parameters:
-            if p.identified:
-                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (95 % CI {p.ci95[0]:.6g} .. {p.ci95[1]:.6g})")
-            else:
-                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (not determined: {p.reason}; prior kept)")
+        lines = [f"base: {self.base}", *parameter_lines(self.parameters)]
         used = [s for s in self.segments if s.content]
         lines.append(f"{len(used)} pre-sliding segment(s) of {len(self.segments)} stick segment(s)")
         if self.fit is not None:
@@ -285,7 +281,7 @@ def segment_residuals(plant_vec, records: Sequence[DynamicRecord], segments: Seq
 
 def fit_dynamic_friction(
     records: Sequence[DynamicRecord], base: Setup, segments: Sequence[StickSegment]
-) -> tuple[LogFit | None, list[FittedParameter]]:
+) -> tuple[LogFit | None, list[Estimate]]:
     """Fit sigma0 and sigma1 on the pre-sliding ``segments``; the static map, mass and area of
     ``base`` are kept. Returns the fit (None without content) and one entry per parameter."""
     from lugretool.control import plant_vector
@@ -301,7 +297,7 @@ def fit_dynamic_friction(
         )
         nan2 = (math.nan, math.nan)
         return None, [
-            FittedParameter(n, p, UNITS[n], p, math.nan, math.nan, nan2, False, reason)
+            Estimate(n, p, UNITS[n], ci95=nan2, identified=False, reason=reason, prior=p)
             for n, p in zip(PARAMETERS, priors, strict=True)
         ]
     vector = plant_vector(base.plant)
@@ -399,14 +395,13 @@ def identify_dynamic(
         When a parameter is not determined and ``keep_undetermined`` is False; the message names
         each one, why, and what data would determine it. No plant file is written then.
     """
-    from lugretool.identify.composition import choose_base, read_logs
-
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
     logs, notes = read_logs(names_in, mapping)
-    base, base_text, more = choose_base(logs, plant_file, preset_name)
-    notes += more
+    origin, more = base_setup(logs, plant_file, preset_name)
+    notes += more + preset_note(origin)
+    base, base_text = origin.setup, origin.description
     area = base.plant.cylinder.area
     records = [prepare_record(log, area, drive) for log in logs]
     friction = base.plant.friction
@@ -417,42 +412,12 @@ def identify_dynamic(
     values = {p.name: p.value for p in parameters}
     setup = plant_with(base, values["sigma0"], values["sigma1"])
     result = DynamicIdentification(names_in, base_text, setup, base, records, segments, fit, parameters, notes)
-    undetermined = result.undetermined
     if report is not None:
         from lugretool.report.dynamicreport import write_dynamic_report
 
         result.files += write_dynamic_report(result, Path(report))
-    if undetermined and not keep_undetermined:
-        raise IdentificationError(
-            "not determined: "
-            + "; ".join(f"{p.name}: {p.reason}; to determine it, {REMEDY[p.name]}" for p in undetermined)
-            + " (--keep-undetermined writes the plant file with the priors kept)"
-        )
-    if undetermined:
-        result.warnings.append(
-            "not determined, prior kept: " + ", ".join(f"{p.name} = {p.value:.6g} {p.unit}" for p in undetermined)
-        )
+    refuse_undetermined(parameters, keep_undetermined, lambda p: REMEDY[p.name], result.warnings)
     if out is not None:
-        result.files.append(_write_plant(result, Path(out), plant_file))
+        keys = [f"friction.{p.name}" for p in parameters]
+        result.files.append(write_fitted_plant(setup, Path(out), "dynamic", names_in, parameters, keys, origin))
     return result
-
-
-def _write_plant(result: DynamicIdentification, out: Path, plant_file) -> Path:
-    from lugretool.identify.composition import write_plant
-
-    names = ", ".join(Path(s).name for s in result.sources)
-    changed = {}
-    for p in result.parameters:
-        key = f"friction.{p.name}"
-        if p.identified:
-            changed[key] = f"identified, dynamic, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
-        else:
-            changed[key] = f"not determined by {names}: kept from the base"
-    ided = [p.name for p in result.parameters if p.identified]
-    kept = [p.name for p in result.parameters if not p.identified]
-    lines = [f"Plant identified by lugretool identify dynamic from {names}."]
-    lines.append(f"Identified: {', '.join('friction.' + n for n in ided) or 'none'}.")
-    if kept:
-        lines.append(f"Not determined by the data (prior kept): {', '.join('friction.' + n for n in kept)}.")
-    lines.append(f"Base (every other value): {result.base}.")
-    return write_plant(result.setup, out, plant_file, changed, "\n".join(lines))

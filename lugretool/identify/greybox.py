@@ -24,8 +24,10 @@ from pathlib import Path
 
 import numpy as np
 
-from lugretool.errors import IdentificationError, LogError, LugretoolError, UsageError
-from lugretool.identify.lsqfit import FittedParameter, LogFit, fit_determined
+from lugretool.errors import LogError, LugretoolError, UsageError
+from lugretool.identify.lsqfit import LogFit, fit_determined, parameter_lines, refuse_undetermined
+from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.results import Estimate
 from lugretool.params import PLANT_GROUPS, Setup, flatten, setup_from_dict, setup_to_dict
 from lugretool.sim.scenarios import Scenario
 
@@ -37,6 +39,13 @@ SCENARIO_KINDS = {"tracking": 0, "friction-sweep": 1, "valve-test": 2, "preslidi
 NOISE_CUTOFF = 50.0
 #: velocity-loop gains of a friction-sweep log that does not carry them (the scenario's defaults)
 DEFAULT_PI_GAINS = (550.0, 15000.0)
+
+
+#: what data determine a greybox parameter
+GREYBOX_REMEDY = (
+    "record runs whose position or pressures depend on it "
+    "(e.g. reversals and stops for friction, fast pressure transients for the valve)"
+)
 
 
 @dataclass
@@ -63,21 +72,16 @@ class GreyboxIdentification:
     prior: Setup
     runs: list[GreyboxRun]
     fit: LogFit
-    parameters: list[FittedParameter]
+    parameters: list[Estimate]
     warnings: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
 
     @property
-    def undetermined(self) -> list[FittedParameter]:
+    def undetermined(self) -> list[Estimate]:
         return [p for p in self.parameters if not p.identified]
 
     def summary(self) -> str:
-        lines = [f"base: {self.base}"]
-        for p in self.parameters:
-            if p.identified:
-                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (95 % CI {p.ci95[0]:.6g} .. {p.ci95[1]:.6g})")
-            else:
-                lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (not determined: {p.reason}; prior kept)")
+        lines = [f"base: {self.base}", *parameter_lines(self.parameters)]
         lines.append(
             f"rms weighted residual {self.fit.rms_residual:.4g}, R^2 = {self.fit.r_squared:.6f}, "
             f"condition number {self.fit.condition_number:.3g}"
@@ -288,14 +292,13 @@ def identify_greybox(
         When a parameter is not determined and ``keep_undetermined`` is False (nothing written
         but the report).
     """
-    from lugretool.identify.composition import choose_base, read_logs
-
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
     logs, notes = read_logs(names_in, mapping)
-    base, base_text, more = choose_base(logs, plant_file, preset_name)
-    notes += more
+    origin, more = base_setup(logs, plant_file, preset_name)
+    notes += more + preset_note(origin)
+    base, base_text = origin.setup, origin.description
     resolved = resolve_names(base, list(fit))
     keys = [k for k, _ in resolved]
     units = [u for _, u in resolved]
@@ -324,41 +327,7 @@ def identify_greybox(
         from lugretool.report.dynamicreport import write_greybox_report
 
         result.files += write_greybox_report(result, Path(report))
-    undetermined = result.undetermined
-    if undetermined and not keep_undetermined:
-        raise IdentificationError(
-            "not determined: "
-            + "; ".join(
-                f"{p.name}: {p.reason}; to determine it, record runs whose position or pressures depend on it "
-                "(e.g. reversals and stops for friction, fast pressure transients for the valve)"
-                for p in undetermined
-            )
-            + " (--keep-undetermined writes the plant file with the priors kept)"
-        )
-    if undetermined:
-        result.warnings.append(
-            "not determined, prior kept: " + ", ".join(f"{p.name} = {p.value:.6g} {p.unit}" for p in undetermined)
-        )
+    refuse_undetermined(result.parameters, keep_undetermined, lambda p: GREYBOX_REMEDY, result.warnings)
     if out is not None:
-        from lugretool.identify.composition import write_plant
-
-        names = ", ".join(Path(s).name for s in names_in)
-        changed = {
-            p.name: (
-                f"identified, greybox, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
-                if p.identified
-                else f"not determined by {names}: kept from the base"
-            )
-            for p in result.parameters
-        }
-        ided = [p.name for p in result.parameters if p.identified]
-        kept = [p.name for p in result.parameters if not p.identified]
-        header = [
-            f"Plant identified by lugretool identify greybox from {names}.",
-            f"Identified: {', '.join(ided) or 'none'}.",
-        ]
-        if kept:
-            header.append(f"Not determined by the data (prior kept): {', '.join(kept)}.")
-        header.append(f"Base (every other value): {base_text}.")
-        result.files.append(write_plant(setup, Path(out), plant_file, changed, "\n".join(header)))
+        result.files.append(write_fitted_plant(setup, Path(out), "greybox", names_in, result.parameters, keys, origin))
     return result

@@ -21,6 +21,7 @@ from scipy import optimize, stats
 
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
+from lugretool.identify.results import Estimate
 
 #: the fit may move a parameter this factor either side of its prior
 BOUND_FACTOR = 1e3
@@ -29,39 +30,11 @@ BOUND_FACTOR = 1e3
 START_FACTORS = (1.0, 3.0, 1.0 / 3.0)
 
 
-@dataclass(frozen=True)
-class FittedParameter:
-    """One fitted parameter, with its interval and whether the data determine it."""
-
-    name: str
-    value: float  #: the fitted value, or the prior when not determined
-    unit: str
-    prior: float
-    fitted: float  #: what the optimizer found (reported even when not determined)
-    std_error: float
-    ci95: tuple[float, float]
-    identified: bool
-    reason: str = ""  #: why it is not determined ("" when identified)
-
-    def to_dict(self) -> dict:
-        return {
-            "name": self.name,
-            "value": self.value,
-            "unit": self.unit,
-            "prior": self.prior,
-            "fitted": self.fitted,
-            "std_error": self.std_error,
-            "ci95": list(self.ci95),
-            "identified": self.identified,
-            "reason": self.reason,
-        }
-
-
 @dataclass
 class LogFit:
     """Result of :func:`fit_log_parameters`."""
 
-    parameters: list[FittedParameter]
+    parameters: list[Estimate]
     residuals: np.ndarray
     jacobian: np.ndarray
     cost: float
@@ -72,7 +45,7 @@ class LogFit:
     trace: np.ndarray
     starts: list[dict] = field(default_factory=list)
 
-    def by_name(self, name: str) -> FittedParameter:
+    def by_name(self, name: str) -> Estimate:
         for p in self.parameters:
             if p.name == name:
                 return p
@@ -222,18 +195,20 @@ def fit_log_parameters(
     for j in range(k):
         std = float(values[j] * std_log[j])  # first order: d value = value d log(value)
         ci = (float(values[j] - t * std), float(values[j] + t * std))
-        reason = undetermined_reason(float(values[j]), ci, condition_number=condition, r_squared=r_squared)
+        reason = undetermined_reason(
+            float(values[j]), ci, unit=units[j], condition_number=condition, r_squared=r_squared
+        )
         params.append(
-            FittedParameter(
+            Estimate(
                 names[j],
                 float(values[j]) if reason is None else float(prior[j]),
                 units[j],
-                float(prior[j]),
-                float(values[j]),
-                std,
-                ci,
-                reason is None,
-                reason or "",
+                std_error=std,
+                ci95=ci,
+                identified=reason is None,
+                reason=reason or "",
+                prior=float(prior[j]),
+                fitted=float(values[j]),
             )
         )
     return LogFit(
@@ -269,7 +244,7 @@ def fit_determined(
     """
     prior = np.asarray(priors, float)
     free = list(range(prior.size))
-    held: dict[int, FittedParameter] = {}
+    held: dict[int, Estimate] = {}
     while True:
 
         def partial(values: np.ndarray, free=tuple(free)) -> np.ndarray:
@@ -301,3 +276,36 @@ def fit_determined(
     by_index = dict(zip(free, fit.parameters, strict=True)) | held
     fit.parameters = [by_index[i] for i in range(prior.size)]
     return fit
+
+
+def parameter_lines(parameters: Sequence[Estimate]) -> list[str]:
+    """One terminal line per fitted parameter: value and interval, or why it is not determined."""
+    lines = []
+    for p in parameters:
+        if p.identified:
+            lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (95 % CI {p.ci95[0]:.6g} .. {p.ci95[1]:.6g})")
+        else:
+            lines.append(f"{p.name} = {p.value:.6g} {p.unit}  (not determined: {p.reason}; prior kept)")
+    return lines
+
+
+def refuse_undetermined(
+    parameters: Sequence[Estimate], keep_undetermined: bool, remedy: Callable[[Estimate], str], notes: list[str]
+) -> None:
+    """Raise for the parameters the data do not determine, or (``keep_undetermined``) note them.
+
+    Raises
+    ------
+    IdentificationError
+        Naming each undetermined parameter, why, and (``remedy``) what data would determine it.
+    """
+    undetermined = [p for p in parameters if not p.identified]
+    if not undetermined:
+        return
+    if not keep_undetermined:
+        raise IdentificationError(
+            "not determined: "
+            + "; ".join(f"{p.name}: {p.reason}; to determine it, {remedy(p)}" for p in undetermined)
+            + " (--keep-undetermined writes the plant file with the priors kept)"
+        )
+    notes.append("not determined, prior kept: " + ", ".join(f"{p.name} = {p.value:.6g} {p.unit}" for p in undetermined))

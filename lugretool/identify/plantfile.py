@@ -1,6 +1,6 @@
 """Plant files of an identification: the logs read, the base setup, the header and sources.
 
-Shared by ``identify friction`` and ``identify valve``: each starts from one base setup and
+Shared by ``identify friction``, ``valve``, ``dynamic`` and ``greybox``: each starts from one base setup and
 changes only what it identified. The base is, by precedence, a plant file, the parameters a
 log carries, or a preset. The file's header says which base was used and what was
 identified, and the comment of each value its source; a value marked identified in a base
@@ -72,7 +72,7 @@ class Base:
     """The setup an identification starts from, and where it came from.
 
     ``sources`` are the per-value sources a base plant file recorded (so that a value an
-    earlier step identified stays marked identified), ``identified`` the header lines of that
+    earlier step identified stays marked identified, and any other source stays said), ``identified`` the header lines of that
     file that say what was identified.
     """
 
@@ -113,13 +113,22 @@ def base_setup(logs, plant_file=None, preset_name: str = "sobczyk2016") -> tuple
     return Base(default, f"preset {preset_name}", "preset"), notes
 
 
-_SOURCE = re.compile(r"^(?P<key>[A-Za-z_][A-Za-z0-9_]*) = .*#.*\((?P<source>identified[^()]*)\)\s*$")
+def preset_note(base: Base) -> list[str]:
+    """The note that the base is a preset because neither a plant file nor the logs give the
+    plant (empty for another base)."""
+    if base.kind != "preset":
+        return []
+    return [f"neither --plant nor the logs give the plant: {base.description} used"]
+
+
+_SOURCE = re.compile(r"^(?P<key>[A-Za-z_][A-Za-z0-9_]*) = .*#.*\((?P<source>[^()]*)\)\s*$")
 _TABLE = re.compile(r"^\[(?P<table>[A-Za-z0-9_.]+)\]\s*$")
 
 
 def plant_file_record(path: Path) -> tuple[dict[str, str], tuple[str, ...]]:
-    """The sources marked ``identified`` in a plant file that lugretool wrote, by dotted key,
-    and its header lines that say what was identified. Empty for a file without them."""
+    """The sources a plant file that lugretool wrote gives its values (``(...)`` at the end of
+    each value's comment, other than "kept from the base"), by dotted key, and its header lines
+    that say what was identified. Empty for a file without them."""
     try:
         text = path.read_text(encoding="utf-8")
     except OSError:
@@ -140,7 +149,7 @@ def plant_file_record(path: Path) -> tuple[dict[str, str], tuple[str, ...]]:
             table = m.group("table")
             continue
         m = _SOURCE.match(line)
-        if m and table:
+        if m and table and m.group("source") != KEPT:
             sources[f"{table}.{m.group('key')}"] = m.group("source")
     return sources, tuple(identified)
 
@@ -152,7 +161,7 @@ def source_names(paths: Sequence[str]) -> str:
 
 def plant_sources(setup: Setup, changed: dict[str, str], base: Base | None = None) -> dict[str, str]:
     """Source of every plant value: ``changed`` where given, else what the base plant file
-    recorded as identified, else kept from the base."""
+    recorded, else kept from the base."""
     out = {key: KEPT for key, _, _ in flatten(setup, PLANT_GROUPS)}
     if base is not None:
         out.update({k: v for k, v in base.sources.items() if k in out})
@@ -168,3 +177,32 @@ def base_lines(base: Base) -> list[str]:
 def write_plant(setup: Setup, out: str | Path, header: str, sources: dict[str, str]) -> Path:
     """Write the plant groups of ``setup`` to ``out`` (atomically) with header and sources."""
     return save_setup(setup, Path(out), groups=PLANT_GROUPS, sources=sources, header=header)
+
+
+def write_fitted_plant(
+    setup: Setup, out: str | Path, step: str, logs: Sequence[str], parameters, keys: Sequence[str], base: Base
+) -> Path:
+    """Write the plant of a fit by ``identify {step}``: each of ``parameters``
+    (:class:`~lugretool.identify.results.Estimate`, plant-file key in ``keys``) marked
+    identified with its 95 % interval and the logs, or not determined and kept from the base;
+    every other value keeps the source ``base`` gave it."""
+    names = source_names(logs)
+    changed = {
+        key: (
+            f"identified, {step}, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
+            if p.identified
+            else f"not determined by {names}: kept from the base"
+        )
+        for key, p in zip(keys, parameters, strict=True)
+    }
+    ided = [k for k, p in zip(keys, parameters, strict=True) if p.identified]
+    kept = [k for k, p in zip(keys, parameters, strict=True) if not p.identified]
+    lines = [
+        f"Plant identified by lugretool identify {step} from {names}.",
+        f"Identified: {', '.join(ided) or 'none'}.",
+    ]
+    if kept:
+        lines.append(f"Not determined by the data (prior kept): {', '.join(kept)}.")
+    lines += base_lines(base)
+    lines.append(f"Base (every other value): {base.description}.")
+    return write_plant(setup, out, "\n".join(lines), plant_sources(setup, changed, base))

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
+from lugretool.identify.determinacy import R2_LIMIT_REGRESSION, undetermined_reason
 from lugretool.params import Friction
 
 #: units of the parameters an identification estimates
@@ -28,16 +29,21 @@ UNITS = {
     "offset": "N",
     "mass": "kg",
     "viscous": "N s/m",
+    "sigma0": "N/m",
+    "sigma1": "N s/m",
 }
 
 
 @dataclass(frozen=True)
 class Estimate:
-    """One identified (or kept) parameter with its 95 % confidence interval.
+    """One identified (or kept) parameter with its 95 % confidence interval: what every fit
+    returns (the friction map and IDIM regressions, ``identify dynamic`` and ``greybox``).
 
     ``identified`` is False when the data could not determine it: the value is then the prior
-    (or, for a refused fit, the fitted value that is not written), ``reason`` says why and
-    ``hint`` what data would determine it.
+    (or, for a refused friction fit, the fitted value that is not written), ``reason`` says why
+    and ``hint`` what data would determine it. The simulation-error fits
+    (:mod:`lugretool.identify.lsqfit`) also give the ``prior`` they started from and what the
+    optimizer ``fitted`` (reported even when not determined); the regressions leave them NaN.
     """
 
     name: str
@@ -49,6 +55,8 @@ class Estimate:
     branch: str = ""
     reason: str = ""
     hint: str = ""
+    prior: float = math.nan
+    fitted: float = math.nan
 
     @property
     def label(self) -> str:
@@ -65,6 +73,7 @@ class Estimate:
             "identified": self.identified,
             "reason": self.reason,
             "hint": self.hint,
+            **({"prior": self.prior, "fitted": self.fitted} if not math.isnan(self.prior) else {}),
         }
 
 
@@ -125,43 +134,32 @@ def scaled_condition(jacobian: np.ndarray, scale: np.ndarray) -> float:
 
 # ------------------------------------------------------------------------------ refusing to guess
 
-#: a fit whose (scaled) condition number is above this does not determine its parameters
-CONDITION_LIMIT = 1e6
-#: a fit that explains less than this fraction of the variance does not determine them either
-R2_LIMIT = 0.8
-
-
-def interval_problem(e: Estimate) -> str:
-    """Why the 95 % interval of ``e`` says the data do not determine it ("" when they do):
-    the interval is NaN, contains 0, or is wider than the value."""
-    lo, hi = e.ci95
-    if not (math.isfinite(e.value) and math.isfinite(lo) and math.isfinite(hi)):
-        return "its 95 % interval is not finite (NaN)"
-    if lo <= 0.0 <= hi:
-        return f"its 95 % interval {lo:.4g}..{hi:.4g} {e.unit} contains 0"
-    if hi - lo > abs(e.value):
-        return f"its 95 % interval {lo:.4g}..{hi:.4g} {e.unit} is wider than the value {e.value:.4g}"
-    return ""
-
-
-def fit_problem(fit: FitResult) -> str:
-    """Why the fit as a whole determines nothing ("" when it is sound): a condition number
-    above :data:`CONDITION_LIMIT` or an R^2 below :data:`R2_LIMIT`."""
-    if not math.isfinite(fit.condition_number) or fit.condition_number > CONDITION_LIMIT:
-        return f"the condition number {fit.condition_number:.3g} is above the limit {CONDITION_LIMIT:g}"
-    if not math.isfinite(fit.r_squared) or fit.r_squared < R2_LIMIT:
-        return f"R^2 = {fit.r_squared:.4g} is below the limit {R2_LIMIT:g}"
-    return ""
-
 
 def judged(fit: FitResult, names: tuple[str, ...], hints: dict[str, str]) -> tuple[Estimate, ...]:
     """The estimates of ``fit`` with every one of ``names`` that the data do not determine
-    marked ``identified=False``, with its reason and the ``hints`` entry for it."""
-    whole = fit_problem(fit)
+    marked ``identified=False``, with its reason and the ``hints`` entry for it.
+
+    The rule is :func:`lugretool.identify.determinacy.undetermined_reason` with the limits of a
+    regression (:data:`~lugretool.identify.determinacy.R2_LIMIT_REGRESSION`).
+    """
     out = []
     for e in fit.estimates:
         if e.name in names:
-            reason = e.reason if not e.identified else (whole or interval_problem(e))
+            reason = (
+                e.reason
+                if not e.identified
+                else (
+                    undetermined_reason(
+                        e.value,
+                        e.ci95,
+                        unit=e.unit,
+                        condition_number=fit.condition_number,
+                        r_squared=fit.r_squared,
+                        r2_limit=R2_LIMIT_REGRESSION,
+                    )
+                    or ""
+                )
+            )
             if reason:
                 e = dataclasses.replace(e, identified=False, reason=reason, hint=e.hint or hints.get(e.name, ""))
         out.append(e)

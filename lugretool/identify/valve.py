@@ -268,6 +268,13 @@ class ValveIdentification:
         return "\n".join(lines)
 
 
+#: what data determine a valve process
+VALVE_HINT = (
+    "step the command over more magnitudes and let the chamber pressure sweep between atmosphere "
+    "and supply (blocked piston)"
+)
+
+
 def identify_valve(
     paths: Sequence[str | Path],
     mapping=None,
@@ -282,6 +289,7 @@ def identify_valve(
     max_motion: float = 1e-3,
     min_samples: int = 200,
     blocked_position: float | None = None,
+    keep_undetermined: bool = False,
 ) -> ValveIdentification:
     """Identify the valve flows from blocked-piston logs and write a plant parameter file.
 
@@ -290,6 +298,12 @@ def identify_valve(
     (volumes, r, R, T, Ps, P0) come from the base setup: the log's own parameters, else
     ``plant_file``, else the preset. See :func:`flow_samples` for ``cutoff`` [Hz], ``guard``
     [s], ``saturation`` and ``max_motion`` [m].
+
+    A process whose qmax the data do not determine (:mod:`lugretool.identify.determinacy`: its
+    95 % interval, or the R^2 of its flow fit below
+    :data:`~lugretool.identify.determinacy.R2_LIMIT_REGRESSION`) is not written: the call
+    raises :class:`~lugretool.errors.IdentificationError` naming it, unless
+    ``keep_undetermined``, which keeps the base's values of that process and says so.
     """
     logs_given: list[str] = [str(p) for p in paths]
     if not logs_given:
@@ -336,22 +350,40 @@ def identify_valve(
         )
     fit = fit_valve_flows(samples, base=setup.plant.valve, min_samples=min_samples)
     notes += list(fit.warnings)
-    new = setup.replace(plant=dataclasses.replace(setup.plant, valve=fit.valve))
+    undetermined = [p for p in fit.processes.values() if not p.identified]
+    if undetermined and not keep_undetermined:
+        raise IdentificationError(
+            "the data do not determine "
+            + "; ".join(f"valve.{p.name}: {p.reason}; to determine it, {VALVE_HINT}" for p in undetermined)
+            + "; no plant file written; keep_undetermined writes the rest and keeps the base values of these"
+        )
+    valve = fit.valve
+    for p in undetermined:
+        valve = dataclasses.replace(valve, **{p.name: getattr(setup.plant.valve, p.name)})
+        notes.append(f"valve.{p.name} is not determined ({p.reason}): kept the base values; {VALVE_HINT}")
+    new = setup.replace(plant=dataclasses.replace(setup.plant, valve=valve))
     result = ValveIdentification(logs_given, base_text, new, fit, notes)
     if out is not None:
         out = Path(out)
         names = source_names(logs_given)
         changed = {}
         for name, p in fit.processes.items():
+            lo, hi = p.max_flow_ci95
             for key in ("max_flow", "pressure_cubic", "command_cubic"):
                 changed[f"valve.{name}.{key}"] = (
-                    f"identified from {names}, rms error {100 * p.rms_relative:.2f} % of qmax"
+                    f"identified, valve, qmax 95 % CI {lo:.4g}..{hi:.4g}, rms error "
+                    f"{100 * p.rms_relative:.2f} % of qmax, from {names}"
+                    if p.identified
+                    else f"not determined by {names}: kept from the base"
                 )
+        ided = [n for n, p in fit.processes.items() if p.identified]
+        kept = [p.name for p in undetermined]
         header = "\n".join(
             [
                 f"Plant identified by lugretool identify valve from {names}.",
-                "Identified: valve.fill_1, exhaust_1, fill_2, exhaust_2 (max_flow, "
+                f"Identified: {'valve.' + ', '.join(ided) if ided else 'none'} (max_flow, "
                 "pressure_cubic, command_cubic) from blocked-piston pressure rates.",
+                *([f"Not determined by the data (base value kept): valve.{', '.join(kept)}."] if kept else []),
                 *base_lines(base),
                 f"Base (every other value): {base_text}.",
             ]

@@ -14,10 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import stats
 
 from lugretool._jit import jit
 from lugretool.control import valve_arrays
 from lugretool.errors import IdentificationError
+from lugretool.identify.determinacy import R2_LIMIT_REGRESSION, undetermined_reason
+from lugretool.identify.lsqfit import autocorrelation_time
 from lugretool.model.valve import PROCESSES, cubic
 from lugretool.model.valve import process_flow as _process_flow
 from lugretool.params import Valve, ValveProcess
@@ -111,6 +114,15 @@ class ProcessFit:
     flow: np.ndarray  #: measured flow magnitude [kg/s]
     fitted: np.ndarray  #: fitted flow magnitude [kg/s]
     iterations: int = 0
+    #: 95 % interval of qmax (delta method on the cubics' covariance, see :func:`max_flow_interval`) [kg/s]
+    max_flow_ci95: tuple[float, float] = (math.nan, math.nan)
+    r_squared: float = math.nan  #: of the fitted flow samples [-]
+    reason: str = ""  #: why the data do not determine qmax ("" when they do)
+
+    @property
+    def identified(self) -> bool:
+        """Whether the data determine this process (:mod:`lugretool.identify.determinacy`)."""
+        return not self.reason
 
     @property
     def one_root(self) -> bool:
@@ -151,6 +163,10 @@ class ValveFit:
                 "command_roots": list(p.command_roots),
                 "one_root": p.one_root,
                 "iterations": p.iterations,
+                "max_flow_ci95": list(p.max_flow_ci95),
+                "r_squared": p.r_squared,
+                "identified": p.identified,
+                "reason": p.reason,
             }
         return out
 
@@ -201,6 +217,32 @@ def fit_separable_cubics(
     return cp, cu, done
 
 
+def max_flow_interval(pb, command, flow, cp, cu) -> tuple[float, float]:
+    """95 % interval of qmax = max fp(pb) fu(|ub|) over the samples of a separable fit. [kg/s]
+
+    First order (delta method): the covariance of the eight cubic coefficients is
+    s^2 tau (J^T J)^+, with J the Jacobian of fp(pb) fu(|ub|) in them, s^2 the residual variance
+    and tau the residuals' integrated autocorrelation time (the flow samples come from a
+    filtered derivative and are not independent); the pseudo-inverse drops the one direction
+    (fp times c, fu over c) the product does not see. qmax's gradient is the Jacobian's row of
+    the sample where the fitted flow is largest.
+    """
+    xp, xu = _vander(np.asarray(pb, float)), _vander(np.asarray(command, float))
+    gp, hu = xp @ cp, xu @ cu
+    jac = np.hstack([xp * hu[:, None], xu * gp[:, None]])
+    residuals = np.asarray(flow, float) - gp * hu
+    dof = residuals.size - 7  # eight coefficients, one scale redundant
+    if dof <= 0:
+        return (math.nan, math.nan)
+    s2 = float(residuals @ residuals) / dof * autocorrelation_time(residuals)
+    top = int(np.argmax(gp * hu))
+    grad = jac[top]
+    var = float(grad @ np.linalg.pinv(jac.T @ jac) @ grad) * s2
+    qmax = float(gp[top] * hu[top])
+    half = float(stats.t.ppf(0.975, dof)) * math.sqrt(max(var, 0.0))
+    return (qmax - half, qmax + half)
+
+
 def _fit_process(
     name: str, pb, u, q, pressure, min_samples: int, notes: list[str], supply: float, atmosphere: float
 ) -> ProcessFit:
@@ -240,6 +282,12 @@ def _fit_process(
     process = ValveProcess(qmax, tuple(float(c) for c in cp_n), tuple(float(c) for c in cu_n))
     fitted = _single_process_flow(name, process, pressure, u, supply, atmosphere)
     err = q - fitted
+    ci = max_flow_interval(pb, u, q, cp, cu)
+    spread = float(np.sum((q - q.mean()) ** 2))
+    r2 = 1.0 - float(np.sum(err**2)) / spread if spread > 0 else math.nan
+    # the product of two cubics has an exact scale redundancy: its raw condition number is
+    # infinite by construction, so the interval and R^2 judge it
+    reason = undetermined_reason(qmax, ci, unit="kg/s", r_squared=r2, r2_limit=R2_LIMIT_REGRESSION) or ""
     roots = real_roots(cu_n)
     if len(roots) != 1:
         notes.append(
@@ -262,6 +310,9 @@ def _fit_process(
         q,
         fitted,
         its,
+        ci,
+        r2,
+        reason,
     )
 
 

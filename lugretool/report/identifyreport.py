@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from lugretool._io import write_json
+from lugretool.identify.determinacy import CONDITION_LIMIT, R2_LIMIT_REGRESSION
 from lugretool.identify.levels import levels_trend
 from lugretool.identify.mapfit import FrictionFit, static_map
-from lugretool.identify.results import CONDITION_LIMIT, R2_LIMIT
 from lugretool.identify.valve import cubic_values
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, save_figure
@@ -224,7 +224,8 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
         page.table(["parameter", "value", "unit", "95 % CI", "identified", "why not / what data would"], rows)
         relative = getattr(fit, "relative_error", None)
         page.text(
-            f"R^2 {fit.r_squared:.6f} (limit {R2_LIMIT:g}); condition number {_num(fit.condition_number, 4)} "
+            f"R^2 {fit.r_squared:.6f} (limit {R2_LIMIT_REGRESSION:g}); "
+            f"condition number {_num(fit.condition_number, 4)} "
             f"(limit {CONDITION_LIMIT:g}); rms residual {_num(fit.rms_residual, 4)} N"
             + (f"; relative error 100 ||y - X b|| / ||y|| = {relative:.4f} %." if relative is not None else ".")
         )
