@@ -130,6 +130,28 @@ def test_shipped_valve_test_is_determined_with_narrow_intervals(identified):
         assert (hi - lo) / p.process.max_flow < 0.02
 
 
+def test_undetermined_process_exits_1_unless_kept(monkeypatch, tmp_path):
+    # the shipped valve test fits with R^2 0.99980..0.99986: a limit above that refuses every
+    # process, which exercises the refusal end to end (exit 1, nothing written; or kept)
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+    from lugretool.identify import valvefit
+
+    monkeypatch.setattr(valvefit, "R2_LIMIT_REGRESSION", 0.99995)
+    out = tmp_path / "p.toml"
+    res = CliRunner().invoke(app, ["identify", "valve", str(VALVE), "--out", str(out)])
+    assert res.exit_code == 1, res.output
+    assert "valve.fill_1: R^2 = 0.9999 is below the limit 0.99995" in res.output
+    assert "--keep-undetermined writes the rest" in res.output and not out.exists()
+    res = CliRunner().invoke(app, ["identify", "valve", str(VALVE), "--out", str(out), "--keep-undetermined"])
+    assert res.exit_code == 0, res.output
+    assert "valve.exhaust_2 is not determined" in res.output
+    assert load_setup(out).plant.valve == TRUTH.valve  # the log's own (the bench's) values kept
+    text = out.read_text()
+    assert "identified, valve" not in text and "(not determined by log.mcap: kept from the base)" in text
+
+
 def test_real_roots_by_hand():
     # (x - 0.5)(x^2 + 1) = x^3 - 0.5 x^2 + x - 0.5: one real root, 0.5
     assert real_roots([1.0, -0.5, 1.0, -0.5]) == pytest.approx((0.5,))

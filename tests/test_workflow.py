@@ -11,6 +11,7 @@ must predict the tracking run: the thresholds below are the README's validate ga
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from pathlib import Path
@@ -22,7 +23,7 @@ from typer.testing import CliRunner
 from lugretool.cli import app
 from lugretool.identify.valve import flow_error_against
 from lugretool.model.valve import PROCESSES
-from lugretool.params import PLANT_GROUPS, flatten, load_setup, preset
+from lugretool.params import PLANT_GROUPS, flatten, load_setup, preset, save_setup
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 
@@ -127,3 +128,24 @@ def test_validate_scores_the_identified_plant(chained):
     for key, limit in MIN_FIT.items():
         assert fits[key] >= limit, (key, fits[key])
     assert "p.toml" in output
+
+
+def test_validate_scores_the_identified_bristles(chained, tmp_path):
+    # the inverse model drives LuGre with the measured velocity, so sigma0 and sigma1 enter its
+    # score: the identified bristles reach the 95 % above, a tenth of them (the same plant
+    # otherwise) fall below 90 % (measured 82 %)
+    plant, _, _, data = chained
+    setup = load_setup(plant)
+    friction = setup.plant.friction
+    soft = dataclasses.replace(friction, sigma0=0.1 * friction.sigma0, sigma1=0.1 * friction.sigma1)
+    wrong = tmp_path / "soft.toml"
+    save_setup(setup.replace(plant=dataclasses.replace(setup.plant, friction=soft)), wrong, groups=PLANT_GROUPS)
+    out = tmp_path / "v"
+    _run("validate", DATASETS / "tracking" / "log.mcap", "--plant", wrong, "--levels", "inverse", "--out", out)
+    fit = {
+        (r["level"], r["channel"]): r["fit_percent"]
+        for r in json.loads((out / "validation.json").read_text())["channels"]
+    }
+    identified = {(r["level"], r["channel"]): r["fit_percent"] for r in data["channels"]}
+    assert identified[("inverse", "force")] >= MIN_FIT[("inverse", "force")]
+    assert fit[("inverse", "force")] < 90.0
