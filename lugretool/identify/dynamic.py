@@ -28,14 +28,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from scipy import signal
 
 from lugretool.errors import LogError, UsageError
-from lugretool.identify.lsqfit import LogFit, fit_determined, parameter_lines, refuse_undetermined
+from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
 from lugretool.identify.results import UNITS, Estimate
 from lugretool.params import Setup
@@ -104,24 +104,12 @@ class DynamicRecord:
     area: float  #: piston area [m^2]
 
 
-@dataclass
-class DynamicIdentification:
+@dataclass(kw_only=True)
+class DynamicIdentification(FitIdentification):
     """What :func:`identify_dynamic` found (and wrote)."""
 
-    sources: list[str]
-    base: str
-    setup: Setup  #: the plant written: the base with the determined sigma0 / sigma1
-    prior: Setup
     records: list[DynamicRecord]
     segments: list[StickSegment]
-    fit: LogFit | None
-    parameters: list[Estimate]
-    warnings: list[str] = field(default_factory=list)
-    files: list[Path] = field(default_factory=list)
-
-    @property
-    def undetermined(self) -> list[Estimate]:
-        return [p for p in self.parameters if not p.identified]
 
     def summary(self) -> str:
         lines = [f"base: {self.base}", *parameter_lines(self.parameters)]
@@ -411,7 +399,17 @@ def identify_dynamic(
     fit, parameters = fit_dynamic_friction(records, base, segments)
     values = {p.name: p.value for p in parameters}
     setup = plant_with(base, values["sigma0"], values["sigma1"])
-    result = DynamicIdentification(names_in, base_text, setup, base, records, segments, fit, parameters, notes)
+    result = DynamicIdentification(
+        sources=names_in,
+        base=base_text,
+        setup=setup,
+        prior=base,
+        records=records,
+        segments=segments,
+        fit=fit,
+        parameters=parameters,
+        warnings=notes,
+    )
     if report is not None:
         from lugretool.report.dynamicreport import write_dynamic_report
 

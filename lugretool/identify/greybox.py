@@ -19,15 +19,14 @@ the level of that noise, so that metres and pascals weigh alike. Intervals and t
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from lugretool.errors import LogError, LugretoolError, UsageError
-from lugretool.identify.lsqfit import LogFit, fit_determined, parameter_lines, refuse_undetermined
+from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
-from lugretool.identify.results import Estimate
 from lugretool.params import PLANT_GROUPS, Setup, flatten, setup_from_dict, setup_to_dict
 from lugretool.sim.scenarios import Scenario
 
@@ -61,24 +60,13 @@ class GreyboxRun:
     sensor_noise: np.ndarray  #: (n, 3) recorded noise of position [m], pressure_1, pressure_2 [Pa]
 
 
-@dataclass
-class GreyboxIdentification:
+@dataclass(kw_only=True)
+class GreyboxIdentification(FitIdentification):
     """What :func:`identify_greybox` found (and wrote)."""
 
-    sources: list[str]
-    base: str
     names: list[str]
-    setup: Setup
-    prior: Setup
     runs: list[GreyboxRun]
     fit: LogFit
-    parameters: list[Estimate]
-    warnings: list[str] = field(default_factory=list)
-    files: list[Path] = field(default_factory=list)
-
-    @property
-    def undetermined(self) -> list[Estimate]:
-        return [p for p in self.parameters if not p.identified]
 
     def summary(self) -> str:
         lines = [f"base: {self.base}", *parameter_lines(self.parameters)]
@@ -321,7 +309,15 @@ def identify_greybox(
     values = [p.value for p in result_fit.parameters]
     setup = with_values(base, keys, values)
     result = GreyboxIdentification(
-        names_in, base_text, keys, setup, base, runs, result_fit, result_fit.parameters, notes
+        sources=names_in,
+        base=base_text,
+        names=keys,
+        setup=setup,
+        prior=base,
+        runs=runs,
+        fit=result_fit,
+        parameters=result_fit.parameters,
+        warnings=notes,
     )
     if report is not None:
         from lugretool.report.dynamicreport import write_greybox_report

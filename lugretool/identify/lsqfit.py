@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from scipy import optimize, stats
@@ -22,6 +23,7 @@ from scipy import optimize, stats
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
 from lugretool.identify.results import Estimate
+from lugretool.params import Setup
 
 #: the fit may move a parameter this factor either side of its prior
 BOUND_FACTOR = 1e3
@@ -50,6 +52,25 @@ class LogFit:
             if p.name == name:
                 return p
         raise KeyError(name)
+
+
+@dataclass(kw_only=True)
+class FitIdentification:
+    """What ``identify dynamic`` and ``identify greybox`` have in common: the logs, the base
+    (text and setup), the plant written, the fit and its parameters, warnings and files."""
+
+    sources: list[str]
+    base: str
+    setup: Setup  #: the plant written: the base with the determined parameters replaced
+    prior: Setup  #: the base setup
+    fit: LogFit | None
+    parameters: list[Estimate]
+    warnings: list[str] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+
+    @property
+    def undetermined(self) -> list[Estimate]:
+        return [p for p in self.parameters if not p.identified]
 
 
 def autocorrelation_time(residuals: np.ndarray, max_lag: int = 5000) -> float:

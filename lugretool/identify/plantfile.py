@@ -72,8 +72,8 @@ class Base:
     """The setup an identification starts from, and where it came from.
 
     ``sources`` are the per-value sources a base plant file recorded (so that a value an
-    earlier step identified stays marked identified, and any other source stays said), ``identified`` the header lines of that
-    file that say what was identified.
+    earlier step identified stays marked identified, and any other source stays said),
+    ``identified`` the header lines of that file that say what was identified.
     """
 
     setup: Setup
