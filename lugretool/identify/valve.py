@@ -260,7 +260,8 @@ class ValveIdentification:
         for name, p in self.fit.processes.items():
             root = ", ".join(f"{r:.3f}" for r in p.command_roots) or "none"
             lines.append(
-                f"{name}: qmax {p.process.max_flow:.4g} kg/s, {p.samples} samples, "
+                f"{name}: qmax {p.process.max_flow:.4g} kg/s (95 % CI {p.max_flow_ci95[0]:.4g} .. "
+                f"{p.max_flow_ci95[1]:.4g}), {p.samples} samples, "
                 f"pb {p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}, rms error "
                 f"{100 * p.rms_relative:.2f} % of qmax, worst {100 * p.worst_relative:.2f} %"
                 f", fu roots in [0, 1]: {root}" + ("" if p.one_root else " (expected exactly one)")

@@ -407,6 +407,8 @@ def write_valve_report(identification, directory: Path) -> list[Path]:
             [
                 name,
                 _num(p.process.max_flow, 5),
+                f"{p.max_flow_ci95[0]:.5g}..{p.max_flow_ci95[1]:.5g}",
+                f"{p.r_squared:.5f}",
                 str(p.samples),
                 f"{p.pressure_range[0]:.2f}..{p.pressure_range[1]:.2f}",
                 ", ".join(f"{c:g}" for c in p.commands),
@@ -421,6 +423,8 @@ def write_valve_report(identification, directory: Path) -> list[Path]:
         [
             "process",
             "qmax [kg/s]",
+            "qmax 95 % CI [kg/s]",
+            f"R^2 (limit {R2_LIMIT_REGRESSION:g})",
             "samples",
             "pb range",
             "|ub| tested",
