@@ -144,23 +144,18 @@ def judged(fit: FitResult, names: tuple[str, ...], hints: dict[str, str]) -> tup
     """
     out = []
     for e in fit.estimates:
-        if e.name in names:
-            reason = (
-                e.reason
-                if not e.identified
-                else (
-                    undetermined_reason(
-                        e.value,
-                        e.ci95,
-                        unit=e.unit,
-                        condition_number=fit.condition_number,
-                        r_squared=fit.r_squared,
-                        r2_limit=R2_LIMIT_REGRESSION,
-                    )
-                    or ""
-                )
+        if e.name in names and e.identified:
+            reason = undetermined_reason(
+                e.value,
+                e.ci95,
+                unit=e.unit,
+                condition_number=fit.condition_number,
+                r_squared=fit.r_squared,
+                r2_limit=R2_LIMIT_REGRESSION,
             )
-            if reason:
-                e = dataclasses.replace(e, identified=False, reason=reason, hint=e.hint or hints.get(e.name, ""))
+        else:
+            reason = e.reason if e.name in names else None
+        if reason:
+            e = dataclasses.replace(e, identified=False, reason=reason, hint=e.hint or hints.get(e.name, ""))
         out.append(e)
     return tuple(out)
