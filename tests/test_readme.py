@@ -52,14 +52,15 @@ def test_python_api_example_runs(workdir):
 
 def test_lab_workflow_runs_on_the_shipped_data(workdir):
     commands = _commands(_block("### A lab's workflow", "bash", 0))
-    assert [c[0] for c in commands] == ["identify", "identify", "simulate", "replay", "validate"]
+    kinds = ["identify", "identify", "simulate", "identify", "simulate", "replay", "validate"]
+    assert [c[0] for c in commands] == kinds
     runner = CliRunner()
     outputs = []
     for args in commands:
         result = runner.invoke(app, args)
         assert result.exit_code == 0, f"lugretool {' '.join(args)}: {result.output}"
         outputs.append(result.output)
-    findings = [line for line in outputs[2].splitlines() if "| paper: " in line]
+    findings = [line for line in outputs[4].splitlines() if "| paper: " in line]
     # 45 s: one 15 s window per phase judges the first four findings; the monotonic rise needs
     # two adaptive windows and sigma2_hat's fall the paper's 270 s of adaptation
     assert len(findings) == 6
@@ -67,6 +68,10 @@ def test_lab_workflow_runs_on_the_shipped_data(workdir):
     assert all(" | not judged: " in line for line in findings[4:])
     for path in ("friction.toml", "plant.toml", "sim/report.html", "drift/report.html", "validation/report.html"):
         assert (workdir / path).exists(), path
+    # the plant file ends with the bristles identified too (sigma0, sigma1 from the pre-sliding log)
+    plant = (workdir / "plant.toml").read_text()
+    assert re.search(r"^sigma0 = .*identified", plant, flags=re.M), plant
+    assert re.search(r"^sigma1 = .*identified", plant, flags=re.M), plant
 
 
 SEP = "=" * 80
