@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -56,3 +58,41 @@ def test_convert_with_an_impossible_rate_is_one_line_exit_1(tmp_path):
     assert result.exit_code == 1, result.output
     assert "choose a lower rate" in result.output and "Traceback" not in result.output
     assert not out.exists()
+
+
+SWEEP = Path(__file__).resolve().parents[1] / "datasets" / "friction-sweep" / "log.mcap"
+VALVE = Path(__file__).resolve().parents[1] / "datasets" / "valve-test" / "log.mcap"
+
+
+def test_identify_never_overwrites_its_log(tmp_path):
+    log = tmp_path / "fs.mcap"
+    log.write_bytes(SWEEP.read_bytes())
+    before = log.read_bytes()
+    link = tmp_path / "plant.toml"
+    link.symlink_to(log)
+    for out in (log, link):
+        result = RUNNER.invoke(app, ["identify", "friction", str(log), "--out", str(out)])
+        assert result.exit_code == 2, result.output
+        assert "inputs are never overwritten" in result.output
+    assert log.read_bytes() == before
+
+
+def test_identify_report_must_be_a_directory(tmp_path):
+    existing = tmp_path / "report"
+    existing.write_text("not a directory\n")
+    result = RUNNER.invoke(
+        app, ["identify", "friction", str(SWEEP), "--out", str(tmp_path / "p.toml"), "--report", str(existing)]
+    )
+    assert result.exit_code == 2, result.output
+    assert "expected a directory" in result.output
+    assert existing.read_text() == "not a directory\n" and not (tmp_path / "p.toml").exists()
+
+
+def test_identify_may_update_its_plant_file_in_place(tmp_path):
+    """The documented chain: the base plant file is read whole before the new one replaces it."""
+    plant = tmp_path / "p.toml"
+    assert RUNNER.invoke(app, ["identify", "friction", str(SWEEP), "--out", str(plant)]).exit_code == 0
+    result = RUNNER.invoke(app, ["identify", "valve", str(VALVE), "--plant", str(plant), "--out", str(plant)])
+    assert result.exit_code == 0, result.output
+    text = plant.read_text()
+    assert "Stribeck velocity vs (identified" in text and "valve" in text.split("\n", 2)[0]

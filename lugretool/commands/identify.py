@@ -18,12 +18,35 @@ def _positive(flag: str, value: float | None, unit: str) -> None:
         raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
 
 
-def _stated_units(call, *args, **options):
-    """Run ``call``; a channel whose unit the tool will not guess gets the flag that states it."""
+def _guarded(call, logs, mapping, *args, **options):
+    """Run ``call(logs, *args, mapping, **options)`` with its outputs checked: ``--out`` is a
+    writable file and ``--report`` a directory, neither of which is a log (or its sidecar) or the
+    mapping file; while it runs, no atomic write may replace one of those inputs.
+
+    ``--out`` may name the ``--plant`` file: identification reads the base plant completely
+    before it writes, and the documented workflow updates one plant file step by step.
+    """
+    from lugretool._io import inputs_protected
+    from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs, with_sidecars
+
+    out, report = options.get("out"), options.get("report")
+    if out is not None:
+        options["out"] = output_file(out, "--out")
+    if report is not None:
+        options["report"] = output_directory(report, "--report")
+    inputs = [*logs, mapping if isinstance(mapping, str | Path) else None]
+    refuse_inputs_as_outputs(inputs, [options.get("out"), options.get("report")])
+    with inputs_protected(with_sidecars(inputs)):
+        return call(logs, *args, mapping, **options)
+
+
+def _stated_units(call, logs, *args, **options):
+    """Run ``call`` (guarded); a channel whose unit the tool will not guess gets the flag that states it."""
     from lugretool.identify.plantfile import UnitGuessError
 
+    *middle, mapping = args
     try:
-        return call(*args, **options)
+        return _guarded(call, logs, mapping, *middle, **options)
     except UnitGuessError as err:
         raise UnitGuessError(
             err.channel, err.unit, f"{err} (on the command line: --unit {err.channel}={err.unit})"
