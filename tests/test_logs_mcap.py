@@ -161,7 +161,7 @@ def test_mcap_round_trip_exact_and_stock_reader(tmp_path):
     t, cols = _log_columns()
     p = tmp_path / "run.mcap"
     params = {"plant": {"mass": 1.25, "bore": 0.032}, "controller": {"kp": 3.0}}
-    write_log({"time_ns": t, **cols}, p, parameters=params, chunk_size=8192)
+    write_log({"time_ns": t, **cols}, p, parameters=params, chunk_size=8192, message_encoding="json")
     log = read_log(p)
     assert log.time_ns.tolist() == t.tolist()
     for k, v in cols.items():
@@ -355,7 +355,7 @@ def test_chunk_crc_mismatch(tmp_path):
 def test_uncompressed_chunk_crc_flip_detected(tmp_path):
     t, cols = _log_columns(400)
     p = tmp_path / "raw.mcap"
-    write_log({"time_ns": t, **cols}, p, compression="", chunk_size=4096)
+    write_log({"time_ns": t, **cols}, p, compression="", chunk_size=4096, message_encoding="json")
     data = bytearray(p.read_bytes())
     chunk = scan_mcap(p).chunks[0]
     # a digit inside the JSON payloads: still parses, only the CRC can tell

@@ -380,6 +380,12 @@ class _Walker:
             return None
         o = np.sort(np.concatenate(offs)).astype(np.int64)
         n = len(raw)
+        # equal-size records back to back (lugretool's CDR logs): one strided check for all
+        from lugretool.logs.cdr import fixed_stride_offsets
+
+        fixed = fixed_stride_offsets(raw, o) if o.size else None
+        if fixed is not None:
+            return MessageBlock(raw, *fixed)
         if o.size == 0 or o[0] != 0 or o[-1] + 9 + _MSG_HEAD_SIZE > n:
             return None
         rawa = np.frombuffer(raw, np.uint8)
@@ -578,6 +584,9 @@ class ChannelData:
 
 def channel_data(scan: McapScan) -> dict[str, ChannelData]:
     """Group messages by channel topic, each sorted by log time (stable)."""
+    fast = _fixed_channel(scan)
+    if fast is not None:
+        return fast
     cids, times, bidx, pos = scan.channel_arrays()
     out: dict[str, ChannelData] = {}
     for cid in np.unique(cids).tolist():
@@ -600,6 +609,23 @@ def channel_data(scan: McapScan) -> dict[str, ChannelData]:
             key = f"{ch.topic}#{cid}"
         out[key] = ChannelData(scan, ch, schema, t.astype(np.int64), scan.payloads(bidx[sel], pos[sel]))
     return out
+
+
+def _fixed_channel(scan: McapScan) -> dict[str, ChannelData] | None:
+    """One CDR channel of fixed-size records: decoded by numpy views over whole chunks."""
+    if len(scan.channels) != 1 or not scan.blocks:
+        return None
+    from lugretool.logs.cdr import fixed_samples
+
+    (ch,) = scan.channels.values()
+    schema = scan.schemas.get(ch.schema_id) if ch.schema_id else None
+    got = fixed_samples(scan, ch, schema)
+    if got is None:
+        return None
+    t, columns, payloads = got
+    cd = ChannelData(scan, ch, schema, t, payloads)  # type: ignore[arg-type]
+    cd._fixed = columns
+    return {ch.topic: cd}
 
 
 def decode_payloads(cd: ChannelData) -> list:

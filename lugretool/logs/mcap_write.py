@@ -57,6 +57,21 @@ def _map(d: dict[str, str]) -> bytes:
     return struct.pack("<I", len(body)) + body
 
 
+_HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
+
+
+class _FixedPayloads:
+    """Payloads that are the tails of preallocated fixed-size message records."""
+
+    def __init__(self, records: np.ndarray):
+        if records.dtype != np.uint8 or records.ndim != 2 or records.shape[1] < 31 or not records.flags.c_contiguous:
+            raise LogError("fixed_records must be a C-contiguous (n, 31 + payload size) uint8 array")
+        self.records = records
+
+    def __len__(self) -> int:
+        return int(self.records.shape[0])
+
+
 def _rec(op: int, content: bytes) -> bytes:
     return struct.pack("<BQ", op, len(content)) + content
 
@@ -80,6 +95,7 @@ def write_mcap_messages(
     log_times: np.ndarray | None = None,
     publish_times: np.ndarray | None = None,
     payloads: Sequence[bytes] | None = None,
+    fixed_records: np.ndarray | None = None,
     sequences: np.ndarray | None = None,
     metadata: Sequence[tuple[str, dict[str, str]]] = (),
     attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
@@ -94,12 +110,19 @@ def write_mcap_messages(
     Sequence numbers count per channel from 0 unless ``sequences`` is given. Attachments are
     ``(log_time, create_time, name,
     media_type, data)``.
+
+    ``fixed_records`` replaces ``payloads`` when every message has the same size: an
+    (n, 31 + payload size) uint8 array with the payloads in ``[:, 31:]`` (see
+    :func:`lugretool.logs.cdr.encode_samples`); the writer fills the record heads in place
+    and compresses each chunk straight from the array.
     """
     if messages is not None:
         channel_ids = np.array([m[0] for m in messages], np.int64)
         log_times = np.array([m[1] for m in messages], np.uint64)
         publish_times = np.array([m[2] for m in messages], np.uint64)
         payloads = [m[3] for m in messages]
+    if fixed_records is not None:
+        payloads = _FixedPayloads(fixed_records)
     assert channel_ids is not None and log_times is not None and payloads is not None
     if publish_times is None:
         publish_times = log_times
@@ -109,7 +132,7 @@ def write_mcap_messages(
     if compression == "zstd":
         import zstandard
 
-        compress = zstandard.ZstdCompressor(level=3).compress
+        compress = zstandard.ZstdCompressor(level=1).compress
     elif compression == "lz4":
         import lz4.frame
 
@@ -174,17 +197,19 @@ def write_mcap_messages(
             seq_all[sel] = np.arange(int(sel.sum()))
     else:
         seq_all = np.asarray(sequences, np.int64)
-    plen = np.fromiter(map(len, payloads), np.int64, n)
-    heads = np.empty(
-        n, np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
-    )
+    if isinstance(payloads, _FixedPayloads):  # one strided fill, no bytes object per message
+        records = payloads.records
+        heads = records[:, :31].view(_HEAD)[:, 0]
+        plen = np.full(n, records.shape[1] - 31, np.int64)
+    else:
+        plen = np.fromiter(map(len, payloads), np.int64, n)
+        heads = np.empty(n, _HEAD)
     heads["op"] = OP_MESSAGE
     heads["len"] = plen + 22
     heads["cid"] = cids
     heads["seq"] = seq_all & 0xFFFFFFFF
     heads["lt"] = lt_all
     heads["pt"] = pt_all
-    hb = heads.tobytes()
     rec_size = plen + 31
     ends = np.cumsum(rec_size)
     # chunk boundaries: close a chunk once it reaches chunk_size
@@ -193,12 +218,17 @@ def write_mcap_messages(
         base = int(ends[bounds[-1] - 1]) if bounds[-1] else 0
         k = int(np.searchsorted(ends, base + chunk_size, side="left")) + 1
         bounds.append(min(max(k, bounds[-1] + 1), n))
+    hb = b"" if isinstance(payloads, _FixedPayloads) else heads.tobytes()
     chunk_index = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        parts: list = [None] * (2 * (b - a))
-        parts[0::2] = [hb[31 * i : 31 * i + 31] for i in range(a, b)]
-        parts[1::2] = payloads[a:b]
-        raw = b"".join(parts)
+        raw: bytes | memoryview
+        if isinstance(payloads, _FixedPayloads):
+            raw = memoryview(payloads.records[a:b]).cast("B")
+        else:
+            parts: list = [None] * (2 * (b - a))
+            parts[0::2] = [hb[31 * i : 31 * i + 31] for i in range(a, b)]
+            parts[1::2] = payloads[a:b]
+            raw = b"".join(parts)
         base = int(ends[a - 1]) if a else 0
         rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
         lt = lt_all[a:b]
@@ -338,25 +368,64 @@ def write_mcap(
     compression: str = "zstd",
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     topic: str = SAMPLES_TOPIC,
+    message_encoding: str = "cdr",
 ) -> None:
-    """One JSON message per sample on ``topic`` (all columns as fields, log time =
-    publish time = ``time_ns``), jsonschema schema, zstd chunks, parameters as the metadata
-    record ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
+    """One message per sample on ``topic`` (all columns as fields, log time = publish time =
+    ``time_ns``), zstd chunks, parameters as the metadata record ``lugretool.parameters``
+    (key ``json``: a JSON string). Written atomically.
+
+    ``message_encoding`` ``"cdr"`` (default) writes ROS 2 CDR messages with a ros2msg schema
+    under the ``ros2`` profile (:mod:`lugretool.logs.cdr` says why); ``"json"`` writes JSON
+    messages with a jsonschema schema."""
     t = np.asarray(time_ns, np.int64)
     if t.size and t.min() < 0:
         raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
-    payloads = json_payloads(columns, path)
-    if not columns:
-        payloads = [b"{}"] * len(t)
+    if message_encoding not in ("cdr", "json"):
+        raise LogError(f"{path}: unknown MCAP message encoding {message_encoding!r} (expected cdr or json)")
     units = {k: UNITS.get(k, "1") for k in columns}
-    ch = McapChannelSpec(
-        topic=topic,
-        message_encoding="json",
-        schema_name=SCHEMA_NAME,
-        schema_encoding="jsonschema",
-        schema_data=samples_schema(list(columns)),
-        metadata={"lugretool.units": json.dumps(units)},
-    )
+    fixed_records = None
+    payloads: list[bytes] | None = None
+    profile = ""
+    if message_encoding == "cdr" and columns:
+        from lugretool.logs import cdr
+
+        try:
+            msgdef = cdr.sample_msgdef(list(columns))
+        except LogError as err:
+            raise LogError(f"{path}: {err}") from None
+        cols = []
+        for k, v in columns.items():
+            col = np.asarray(v, np.float64)
+            if col.shape != t.shape:
+                raise LogError(f"{path}: column {k!r} has {col.size} samples, time has {t.size}")
+            if np.isinf(col).any():  # the same rule as the JSON writer: finite or NaN
+                i = int(np.flatnonzero(np.isinf(col))[0])
+                raise LogError(
+                    f"{path}: column {k!r}, sample {i}: {col[i]} cannot be written (expected a finite number or NaN)"
+                )
+            cols.append(col)
+        fixed_records = cdr.encode_samples(cols, lead=cdr.MESSAGE_HEAD_SIZE)
+        ch = McapChannelSpec(
+            topic=topic,
+            message_encoding="cdr",
+            schema_name=cdr.SCHEMA_NAME,
+            schema_encoding="ros2msg",
+            schema_data=msgdef.encode(),
+            metadata={"lugretool.units": json.dumps(units)},
+        )
+        profile = "ros2"
+    else:
+        payloads = json_payloads(columns, path)
+        if not columns:
+            payloads = [b"{}"] * len(t)
+        ch = McapChannelSpec(
+            topic=topic,
+            message_encoding="json",
+            schema_name=SCHEMA_NAME,
+            schema_encoding="jsonschema",
+            schema_data=samples_schema(list(columns)),
+            metadata={"lugretool.units": json.dumps(units)},
+        )
     from lugretool import __version__
 
     meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time"})]
@@ -373,8 +442,10 @@ def write_mcap(
             channel_ids=np.zeros(len(t), np.int64),
             log_times=t.astype(np.uint64),
             payloads=payloads,
+            fixed_records=fixed_records,
             metadata=meta,
             compression=compression,
             chunk_size=chunk_size,
+            profile=profile,
         ),
     )

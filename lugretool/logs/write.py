@@ -54,11 +54,13 @@ def write_log(
     *,
     compression: str = "zstd",
     chunk_size: int | None = None,
+    message_encoding: str = "cdr",
 ) -> Path:
     """Write a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``) to ``path``;
     the format follows the suffix. ``parameters`` (default: the log's own) travel with the
     file: MCAP metadata record, Parquet key-value metadata, or ``<name>.params.toml`` beside
-    a CSV. The file appears under its name only once it is complete."""
+    a CSV. The file appears under its name only once it is complete. MCAP messages are ROS 2
+    CDR (``message_encoding="cdr"``, the default) or JSON (``"json"``)."""
     path = Path(path)
     t, cols, own = _columns_of(log_or_columns)
     params = own if parameters is None else parameters
@@ -77,7 +79,15 @@ def write_log(
     elif suffix == ".mcap":
         from lugretool.logs.mcap_write import DEFAULT_CHUNK_SIZE, write_mcap
 
-        write_mcap(t, cols, path, params, compression=compression, chunk_size=chunk_size or DEFAULT_CHUNK_SIZE)
+        write_mcap(
+            t,
+            cols,
+            path,
+            params,
+            compression=compression,
+            chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
+            message_encoding=message_encoding,
+        )
     else:
         raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: {', '.join(WRITERS)})")
     return path

@@ -1,0 +1,287 @@
+"""ROS 2 CDR samples: the binary message encoding of lugretool's own MCAP logs.
+
+Why CDR with a ros2msg schema rather than protobuf with a FileDescriptorSet
+--------------------------------------------------------------------------
+Both Foxglove and PlotJuggler open MCAP files of either kind with every field named, so the
+choice rests on the layout:
+
+- A message of float64 fields in CDR is a plain little-endian struct after a 4-byte
+  encapsulation header: every message has the same size, and the fields sit at fixed offsets.
+  Writing is one strided copy per column into a preallocated record array, reading is one
+  ``numpy.frombuffer`` over the concatenated records of a chunk.
+- Protobuf prefixes every field with a tag and, in proto3, leaves out fields equal to zero,
+  so its messages differ in size and need a per-message parse.
+- The ros2msg schema is a few lines of text (with units in its comments) that a user can read
+  in either viewer; a FileDescriptorSet is a serialized protobuf blob.
+- PlotJuggler reads ros2msg/cdr MCAP files with its built-in ROS message parser, without a ROS
+  installation (older 3.x builds without it said "No parser available for encoding [cdr]";
+  PlotJuggler 4 maps the cdr encoding to the ros2msg schema itself). Foxglove's ROS 2 support
+  needs nothing installed either, and the stock ``mcap-ros2-support`` decoder reads them.
+
+The message definition is ``lugretool_msgs/msg/Sample``: one float64 field per canonical signal,
+log time = publish time = the sample's time. A sample has no header stamp; viewers plot against
+the log time.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator, Sequence
+
+import numpy as np
+
+from lugretool.errors import LogError
+from lugretool.signals import SIGNALS, UNITS
+
+SCHEMA_NAME = "lugretool_msgs/msg/Sample"
+#: the 4-byte CDR encapsulation header: representation CDR_LE, options 0
+CDR_LE_HEADER = bytes([0, 1, 0, 0])
+#: MCAP message record head: opcode (1), record length (8), channel id (2), sequence (4),
+#: log time (8), publish time (8)
+MESSAGE_HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
+MESSAGE_HEAD_SIZE = MESSAGE_HEAD.itemsize  # 31
+OP_MESSAGE = 0x05
+
+# ROS 2 field names: lower case letter first, then lower case, digits and single underscores
+_FIELD_NAME = re.compile(r"^(?!.*__)(?!.*_$)[a-z][a-z0-9_]*$")
+
+# fixed-size ROS 2 primitives -> numpy codes (little endian); size = alignment in CDR
+_PRIMITIVES = {
+    "bool": "u1",
+    "byte": "u1",
+    "char": "u1",
+    "uint8": "u1",
+    "int8": "i1",
+    "int16": "i2",
+    "uint16": "u2",
+    "int32": "i4",
+    "uint32": "u4",
+    "float32": "f4",
+    "int64": "i8",
+    "uint64": "u8",
+    "float64": "f8",
+}
+
+
+def sample_msgdef(names: Sequence[str]) -> str:
+    """The ros2msg definition of a sample with one float64 field per name, units in comments.
+
+    Raises
+    ------
+    LogError
+        A name is not a valid ROS 2 field name.
+    """
+    lines = ["# lugretool bench sample: one control period, SI units; time is the MCAP log time"]
+    for n in names:
+        if not _FIELD_NAME.match(n):
+            raise LogError(
+                f"column {n!r} cannot be a ROS 2 message field (expected lower case letters, digits and "
+                f"single underscores, starting with a letter); write it with message encoding json"
+            )
+        comment = f"  # {SIGNALS[n].description} [{UNITS[n]}]" if n in SIGNALS else ""
+        lines.append(f"float64 {n}{comment}")
+    return "\n".join(lines) + "\n"
+
+
+def payload_size(fields: int) -> int:
+    """Bytes of one CDR sample of ``fields`` float64 values (header included). [B]"""
+    return len(CDR_LE_HEADER) + 8 * fields
+
+
+def encode_samples(columns: Sequence[np.ndarray], lead: int = 0) -> np.ndarray:
+    """Encode samples as CDR into fixed-size rows, vectorized.
+
+    Parameters
+    ----------
+    columns : sequence of float arrays
+        One array per float64 field, all of length n, in the message definition's order.
+    lead : int
+        Bytes left free before each payload (the MCAP writer puts the message record head
+        there, so records need no second copy). [B]
+
+    Returns
+    -------
+    numpy.ndarray
+        (n, lead + 4 + 8 k) uint8, C-contiguous; row i holds sample i's CDR payload from
+        byte ``lead``: the header ``00 01 00 00`` and the k float64 values. Float64 fields
+        need no padding: each one starts at a multiple of 8 from the end of the header.
+    """
+    k = len(columns)
+    n = len(columns[0]) if k else 0
+    size = payload_size(k)
+    rows = np.empty((n, lead + size), np.uint8)
+    rows[:, lead : lead + 4] = np.frombuffer(CDR_LE_HEADER, np.uint8)
+    if k:
+        values = rows[:, lead + 4 :].view("<f8")  # (n, k), rows strided by the record size
+        # fill block by block so that each block of records is written while it is in cache
+        for start in range(0, n, _BLOCK):
+            stop = start + _BLOCK
+            for j, col in enumerate(columns):
+                values[start:stop, j] = col[start:stop]
+    return rows
+
+
+_BLOCK = 2048  # records per cache block (~0.4 MB for 22 fields)
+
+
+def fixed_layout(msgdef: str) -> np.dtype | None:
+    """The numpy layout of a CDR payload of fixed-size primitive fields (header included), or
+    None when the definition has anything else (strings, arrays, nested types).
+
+    Fields are aligned to their own size, counted from the end of the 4-byte header.
+    """
+    names, formats, offsets = [], [], []
+    offset = 0
+    for raw in msgdef.split("\n"):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        if line.startswith("==="):
+            break
+        parts = line.split()
+        if "=" in line:  # a constant takes no space
+            if parts[0] in _PRIMITIVES:
+                continue
+            return None
+        if len(parts) != 2 or parts[0] not in _PRIMITIVES or parts[1] in names:
+            return None
+        code = _PRIMITIVES[parts[0]]
+        size = int(code[1])
+        offset = (offset + size - 1) // size * size
+        names.append(parts[1])
+        formats.append("<" + code)
+        offsets.append(4 + offset)
+        offset += size
+    if not names:
+        return None
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": 4 + offset})
+
+
+def record_dtype(payload: np.dtype, length: int) -> np.dtype:
+    """Layout of a whole MCAP message record (31-byte head + payload of ``length`` bytes)."""
+    names = list(MESSAGE_HEAD.names or ()) + ["cdr0", "cdr1"] + list(payload.names or ())
+    formats = [MESSAGE_HEAD.fields[n][0] for n in MESSAGE_HEAD.names or ()] + ["u1", "u1"]
+    offsets = [MESSAGE_HEAD.fields[n][1] for n in MESSAGE_HEAD.names or ()]
+    offsets += [MESSAGE_HEAD_SIZE, MESSAGE_HEAD_SIZE + 1]
+    for n in payload.names or ():
+        dt, off = payload.fields[n][:2]
+        formats.append(dt)
+        offsets.append(MESSAGE_HEAD_SIZE + off)
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": MESSAGE_HEAD_SIZE + length})
+
+
+def fixed_stride_offsets(raw: bytes, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Content offsets and lengths of a chunk made only of equal-size message records.
+
+    ``offsets`` (sorted record starts, from the message indexes) must be 0, s, 2 s, ... with
+    ``n s == len(raw)``; then one strided view checks every record's opcode and length field.
+    Returns None when the chunk is anything else (the caller walks it record by record).
+    """
+    n = len(offsets)
+    if n == 0 or len(raw) % n:
+        return None
+    stride = len(raw) // n
+    if stride < MESSAGE_HEAD_SIZE or offsets[-1] != (n - 1) * stride:
+        return None
+    if not np.array_equal(offsets, np.arange(0, len(raw), stride, dtype=np.int64)):
+        return None
+    heads = np.frombuffer(raw, np.dtype({"names": ["op", "len"], "formats": ["u1", "<u8"], "itemsize": stride}))
+    if not (np.all(heads["op"] == OP_MESSAGE) and np.all(heads["len"] == stride - 9)):
+        return None
+    return offsets + 9, np.full(n, stride - 9, np.int64)
+
+
+class RecordPayloads(Sequence[bytes]):
+    """Message payloads as a list-like view over blocks of fixed-size records: no bytes
+    object per message, and no copy, until one is asked for."""
+
+    def __init__(self, blocks: list[np.ndarray], order: np.ndarray | None = None):
+        self._blocks = blocks  # (n_i, length) uint8 views
+        self._order = order
+        self._rows: np.ndarray | None = None
+
+    def rows(self) -> np.ndarray:
+        if self._rows is None:
+            rows = np.concatenate(self._blocks) if len(self._blocks) > 1 else self._blocks[0]
+            self._rows = rows if self._order is None else rows[self._order]
+        return self._rows
+
+    def __len__(self) -> int:
+        return int(sum(b.shape[0] for b in self._blocks))
+
+    def __getitem__(self, i):  # type: ignore[override]
+        if isinstance(i, slice):
+            return [r.tobytes() for r in self.rows()[i]]
+        return self.rows()[i].tobytes()
+
+    def __iter__(self) -> Iterator[bytes]:
+        for r in self.rows():
+            yield r.tobytes()
+
+
+def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarray], RecordPayloads] | None:
+    """Decode every message of a file holding one CDR channel of fixed-size records, vectorized.
+
+    Every message block must be a run of equal-size records back to back (as the writer lays
+    out a chunk); each block is viewed with ``numpy.frombuffer`` and every record's opcode,
+    length, channel id and CDR header (little endian) is checked before a column is taken.
+
+    Returns
+    -------
+    (log_time, columns, payloads) or None
+        log_time : int64 [ns], sorted; columns : float64 per field; payloads : the raw
+        payloads, lazily. None when the file is anything else (general path).
+    """
+    if channel.message_encoding != "cdr" or schema is None or schema.encoding != "ros2msg":
+        return None
+    try:
+        layout = fixed_layout(schema.data.decode("utf-8"))
+    except UnicodeDecodeError:
+        return None
+    if layout is None or not scan.blocks:
+        return None
+    length = int(scan.blocks[0].lengths[0])  # record content: 22-byte message head + payload
+    if length - 22 < layout.itemsize:
+        return None
+    dt = record_dtype(layout, length - 22)
+    stride = length + 9
+    views = []
+    for b in scan.blocks:
+        o, lens = b.offsets, b.lengths
+        n = len(o)
+        if not np.all(lens == length) or (n > 1 and not np.all(np.diff(o) == stride)):
+            return None
+        start = int(o[0]) - 9
+        if start < 0 or start + n * stride > len(b.buf):
+            return None
+        v = np.frombuffer(b.buf, dt, count=n, offset=start)
+        ok = (
+            np.all(v["op"] == OP_MESSAGE)
+            and np.all(v["len"] == length)
+            and np.all(v["cid"] == channel.id)
+            and np.all(v["cdr0"] == 0)
+            and np.all(v["cdr1"] == 1)
+        )
+        if not ok:
+            return None
+        views.append(v)
+    total = int(sum(len(v) for v in views))
+    t = np.empty(total, np.uint64)
+    columns = {name: np.empty(total, np.float64) for name in layout.names or ()}
+    at = 0
+    for v in views:  # one chunk at a time, every field while the chunk is in cache
+        stop = at + len(v)
+        t[at:stop] = v["lt"]
+        for name, col in columns.items():
+            col[at:stop] = v[name]
+        at = stop
+    if total and int(t.max()) > np.iinfo(np.int64).max:
+        return None
+    t = t.view(np.int64)
+    order = None
+    if total > 1 and not np.all(t[1:] >= t[:-1]):
+        order = np.argsort(t, kind="stable")
+        t = t[order]
+        columns = {name: col[order] for name, col in columns.items()}
+    rows = [v.view(np.uint8).reshape(len(v), dt.itemsize)[:, MESSAGE_HEAD_SIZE:] for v in views]
+    return t, columns, RecordPayloads(rows, order)
