@@ -159,14 +159,12 @@ def fixed_layout(msgdef: str) -> np.dtype | None:
 
 def record_dtype(payload: np.dtype, length: int) -> np.dtype:
     """Layout of a whole MCAP message record (31-byte head + payload of ``length`` bytes)."""
-    names = list(MESSAGE_HEAD.names or ()) + ["cdr0", "cdr1"] + list(payload.names or ())
-    formats = [MESSAGE_HEAD.fields[n][0] for n in MESSAGE_HEAD.names or ()] + ["u1", "u1"]
-    offsets = [MESSAGE_HEAD.fields[n][1] for n in MESSAGE_HEAD.names or ()]
-    offsets += [MESSAGE_HEAD_SIZE, MESSAGE_HEAD_SIZE + 1]
-    for n in payload.names or ():
-        dt, off = payload.fields[n][:2]
-        formats.append(dt)
-        offsets.append(MESSAGE_HEAD_SIZE + off)
+    head, body = MESSAGE_HEAD.fields, payload.fields
+    assert head is not None and body is not None
+    names = [*head, "cdr0", "cdr1", *body]
+    formats = [head[n][0] for n in head] + ["u1", "u1"] + [body[n][0] for n in body]
+    offsets = [head[n][1] for n in head] + [MESSAGE_HEAD_SIZE, MESSAGE_HEAD_SIZE + 1]
+    offsets += [MESSAGE_HEAD_SIZE + body[n][1] for n in body]
     return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": MESSAGE_HEAD_SIZE + length})
 
 
