@@ -56,3 +56,24 @@ def jit(function=None, *, inline: bool = False):
     if function is None:
         return lambda f: numba.njit(**options)(f)
     return numba.njit(**options)(function)
+
+
+def needs_compile(*dispatchers) -> bool:
+    """Whether calling any of ``dispatchers`` (jitted functions) will compile first.
+
+    Cheap: a function compiled in this process, or with an up-to-date entry in numba's cache
+    index (same source stamp and numba version), does not compile. A caller that wants to
+    announce a slow first run asks this before the call.
+    """
+    for dispatcher in dispatchers:
+        if getattr(dispatcher, "overloads", None):
+            continue
+        cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+        if cache_file is None:  # caching is off: every process compiles
+            return True
+        try:
+            if not cache_file._load_index():  # {} when missing, stale or from another numba
+                return True
+        except Exception:  # an unreadable index is recompiled by numba as well
+            return True
+    return False

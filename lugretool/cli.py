@@ -75,6 +75,10 @@ def params_init(
     echo(f"wrote {path}")
 
 
+#: said once on stderr before a command whose numba kernel is not in the cache yet
+COMPILING = "compiling the model (first run only)"
+
+
 @contextlib.contextmanager
 def _progress(total: float):
     """A progress bar over simulated seconds (hidden when stderr is not a terminal)."""
@@ -103,7 +107,9 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
-    log_format: Annotated[str, typer.Option(help="Log format: mcap, csv or parquet.")] = "mcap",
+    log_format: Annotated[
+        str, typer.Option(help="Log format: mcap (binary, ROS 2 CDR), mcap-json, csv or parquet.")
+    ] = "mcap",
     trajectory: Annotated[str, typer.Option(help="Tracking reference: sine, step (smoothed) or csv.")] = "sine",
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
@@ -118,7 +124,10 @@ def simulate(
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
     from lugretool.sim.protocol import simulate_command
+    from lugretool.sim.run import needs_compile
 
+    if needs_compile():
+        typer.echo(COMPILING, err=True)
     summary = simulate_command(
         out,
         scenario,
@@ -196,8 +205,10 @@ def replay(
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
-    from lugretool.replay import replay_command
+    from lugretool.replay import needs_compile, replay_command
 
+    if needs_compile():
+        typer.echo(COMPILING, err=True)
     outcome = replay_command(
         logs,
         out,

@@ -490,3 +490,10 @@ def replay_command(
         schedule,
         **{k: v for k, v in options.items() if v is not None},
     )
+
+
+def needs_compile() -> bool:
+    """Whether the next replay compiles its kernel first (a cold numba cache)."""
+    from lugretool._jit import needs_compile as _needs_compile
+
+    return _needs_compile(replay_kernel)

@@ -269,9 +269,10 @@ def write_mcap_messages(
             )
         )
 
-    data_crc = 0
-    for b in out:
-        data_crc = zlib.crc32(b, data_crc)
+    data_crc = 0  # optional (0 = not computed); fixed-size records: the chunk CRCs cover every message
+    if not isinstance(payloads, _FixedPayloads):
+        for b in out:
+            data_crc = zlib.crc32(b, data_crc)
     emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
 
     summary_start = pos

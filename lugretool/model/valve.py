@@ -151,7 +151,7 @@ def _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coeffi
     return value, slope
 
 
-@jit(inline=True)
+@jit  # called once per control period: a plain call costs nothing, inlining cost a second of compile
 def command_for_demand(
     demand,
     pressure_1,

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from lugretool._jit import jit
 from lugretool.model.lugre import lugre_g, smooth_sign
 
 WINDOW_SECONDS = 15.0
@@ -67,9 +68,7 @@ def stability_conditions(
     v = np.asarray(velocities, dtype=float)
     v = v[np.isfinite(v)]
     speeds = np.unique(np.round(np.abs(v), 6)) if v.size else np.zeros(1)
-    s2_over_2g = np.array(
-        [s * smooth_sign(s, kv) / (2.0 * lugre_g(s, sigma0, coulomb, static, stribeck_velocity)) for s in speeds]
-    )
+    s2_over_2g = _s2_over_2g(speeds, sigma0, coulomb, static, stribeck_velocity, kv)
     needed = float(np.max(sigma1 * (s2_over_2g - observer_gain))) if speeds.size else 0.0
     mu0_bound = 2.0 * sigma0 / sigma1 if sigma1 > 0 else math.inf
     return {
@@ -81,6 +80,16 @@ def stability_conditions(
         "damping_condition_holds": bool(damping_gain > needed),
         "max_speed": float(speeds.max()) if speeds.size else 0.0,
     }
+
+
+@jit
+def _s2_over_2g(speeds, sigma0, coulomb, static, stribeck_velocity, kv):
+    """S2(v) / (2 g(v)) = v S0(v) / (2 g(v)) at every speed, eqs. (8), (10). [1/s]"""
+    out = np.empty(speeds.shape[0])
+    for i in range(speeds.shape[0]):
+        s = speeds[i]
+        out[i] = s * smooth_sign(s, kv) / (2.0 * lugre_g(s, sigma0, coulomb, static, stribeck_velocity))
+    return out
 
 
 def monotonic_fraction(values: np.ndarray, edges: list[tuple[int, int]]) -> float:

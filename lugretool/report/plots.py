@@ -16,13 +16,70 @@ def _pyplot():
     return plt
 
 
+DPI = 110
+
+
 def save_figure(fig, path: Path) -> Path:
+    """Write ``fig`` as PNG (atomically) and close it. The figure is drawn once: its layout
+    comes from the ``tight_layout`` its maker ran, not from a second, cropping draw."""
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
+
     from lugretool._io import atomic_path
 
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):  # left by tight_layout();
+        fig.set_layout_engine(None)  # it would make savefig draw everything twice
     with atomic_path(path) as temporary:
-        fig.savefig(temporary, dpi=110, format="png", bbox_inches="tight")
+        fig.savefig(temporary, dpi=DPI, format="png")
     _pyplot().close(fig)
     return path
+
+
+def envelope(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max decimation of a line to about ``columns`` pixel columns.
+
+    The samples are cut into ``columns`` consecutive runs of equal count; each run keeps its
+    smallest and largest sample, in their order, so every peak of the line survives and the
+    drawn envelope is the one the full line would paint. Lines with no more than
+    ``2 columns`` samples, or with NaN (gaps), are returned unchanged.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        The line's abscissae (increasing) and ordinates, the same length.
+    columns : int
+        Pixel columns the line spans (an upper bound is fine).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        At most ``2 columns + 2`` points of the line.
+    """
+    x = np.asarray(x)
+    y = np.asarray(y)
+    n = y.size
+    columns = max(int(columns), 1)
+    if n <= 2 * columns or np.isnan(y).any():
+        return x, y
+    per = -(-n // columns)  # samples per run, rounded up
+    full = n // per
+    runs = y[: full * per].reshape(full, per)
+    base = np.arange(full) * per
+    lo = base + np.argmin(runs, axis=1)
+    hi = base + np.argmax(runs, axis=1)
+    if full * per < n:  # the shorter last run
+        tail = y[full * per :]
+        lo = np.append(lo, full * per + int(np.argmin(tail)))
+        hi = np.append(hi, full * per + int(np.argmax(tail)))
+    keep = np.sort(np.concatenate((lo, hi)))
+    keep = keep[np.concatenate(([True], keep[1:] != keep[:-1]))]  # a flat run gives one index
+    return x[keep], y[keep]
+
+
+def line(ax, x, y, *args, **kwargs):
+    """``ax.plot`` of a line decimated to the figure's pixel width (:func:`envelope`)."""
+    columns = int(np.ceil(ax.figure.get_figwidth() * DPI))
+    xd, yd = envelope(x, y, columns)
+    return ax.plot(xd, yd, *args, **kwargs)
 
 
 def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = np.pi) -> Path:
@@ -34,8 +91,8 @@ def tracking_cycles(runs: list[tuple[str, object]], path: Path, period: float = 
         for col, (name, start) in enumerate((("first cycle", t[0]), ("last cycle", t[-1] - period))):
             sel = (t >= start) & (t <= start + period)
             ax = axes[row, col]
-            ax.plot(t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
-            ax.plot(t[sel], result["position"][sel], lw=1.2, label="position")
+            line(ax, t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
+            line(ax, t[sel], result["position"][sel], lw=1.2, label="position")
             ax.set_title(f"{label}: {name}", fontsize=9)
             ax.set_ylabel("position [m]")
             ax.grid(alpha=0.3)
@@ -71,7 +128,7 @@ def estimates(runs: list[tuple[str, object]], path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for label, result in runs:
         for ax, name in zip(axes, ("sigma0_hat", "sigma1_hat", "sigma2_hat"), strict=True):
-            ax.plot(result.time, result[name], lw=1, label=label)
+            line(ax, result.time, result[name], lw=1, label=label)
     for ax, (name, unit) in zip(
         axes, (("sigma0_hat", "N/m"), ("sigma1_hat", "N s/m"), ("sigma2_hat", "N s/m")), strict=True
     ):
@@ -89,10 +146,10 @@ def command_and_pressures(label: str, result, path: Path, seconds: float = 10.0)
     t = result.time
     sel = t >= t[-1] - seconds
     fig, axes = plt.subplots(2, 1, figsize=(10, 4.6), sharex=True)
-    axes[0].plot(t[sel], result["valve_command"][sel], lw=0.8)
+    line(axes[0], t[sel], result["valve_command"][sel], lw=0.8)
     axes[0].set_ylabel("valve command [-]")
-    axes[1].plot(t[sel], result["pressure_1"][sel] / 1e5, lw=0.8, label="pressure_1")
-    axes[1].plot(t[sel], result["pressure_2"][sel] / 1e5, lw=0.8, label="pressure_2")
+    line(axes[1], t[sel], result["pressure_1"][sel] / 1e5, lw=0.8, label="pressure_1")
+    line(axes[1], t[sel], result["pressure_2"][sel] / 1e5, lw=0.8, label="pressure_2")
     axes[1].set_ylabel("absolute pressure [bar]")
     axes[1].set_xlabel("time [s]")
     axes[1].legend(fontsize=8)

@@ -18,7 +18,7 @@ def _plot_estimates(results: dict, path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for law, result in results.items():
         for ax, name in zip(axes, ESTIMATES, strict=True):
-            ax.plot(result.time, result.estimates[name], lw=1, label=law)
+            plots.line(ax, result.time, result.estimates[name], lw=1, label=law)
     for ax, name in zip(axes, ESTIMATES, strict=True):
         ax.set_ylabel(f"{name} [{UNITS[name]}]")
         ax.grid(alpha=0.3)
@@ -35,9 +35,9 @@ def _plot_friction(results: dict, path: Path, seconds: float = 6.0) -> Path:
     sel = t >= t[-1] - seconds
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), gridspec_kw={"width_ratios": [2, 1]})
     if first.measured_friction is not None:
-        axes[0].plot(t[sel], first.measured_friction[sel], color="0.6", lw=0.8, label="measured A(p1-p2) - M a")
+        plots.line(axes[0], t[sel], first.measured_friction[sel], color="0.6", lw=0.8, label="measured A(p1-p2) - M a")
     for law, result in results.items():
-        axes[0].plot(t[sel], result.estimates["friction_hat"][sel], lw=1, label=f"{law}")
+        plots.line(axes[0], t[sel], result.estimates["friction_hat"][sel], lw=1, label=f"{law}")
         if result.measured_friction is not None:
             velocity = result.inputs.columns["velocity"]
             step = max(1, t.size // 4000)

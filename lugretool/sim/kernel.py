@@ -67,7 +67,7 @@ def friction_force(plant, velocity, z):
     return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
 
 
-@jit(inline=True)
+@jit  # not inlined: rk4_step calls it four times, and inlining each copy doubled the cold compile
 def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z):
     """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10). Returns the five rates."""
     flow_1, flow_2 = chamber_flows(

@@ -28,7 +28,16 @@ from lugretool.report.metrics import (
 from lugretool.sim import scenarios
 from lugretool.sim.run import SimulationResult, simulate
 
-LOG_FORMATS = ("mcap", "csv", "parquet")
+#: --log-format -> (file suffix, MCAP message encoding): "mcap" is binary (ROS 2 CDR, see
+#: lugretool.logs.cdr), "mcap-json" keeps JSON messages
+LOG_FORMATS = {"mcap": ("mcap", "cdr"), "mcap-json": ("mcap", "json"), "csv": ("csv", ""), "parquet": ("parquet", "")}
+
+
+def log_path(directory: Path, log_format: str) -> Path:
+    """Where a run's log of ``log_format`` goes: ``<directory>/log.<suffix>``."""
+    return Path(directory) / f"log.{LOG_FORMATS[log_format][0]}"
+
+
 ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
 
 
@@ -46,13 +55,15 @@ def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dic
     return parameters
 
 
-def write_run_log(result: SimulationResult, path: Path, gain_set: int | None = None) -> Path:
-    """Write a run as a bench log in the canonical signals (format from the suffix)."""
+def write_run_log(result: SimulationResult, path: Path, gain_set: int | None = None, log_format: str = "mcap") -> Path:
+    """Write a run as a bench log in the canonical signals (format from the suffix; MCAP
+    messages as ``log_format`` says)."""
     from lugretool.logs import write_log
 
     columns = {"time": result.time, **result.data}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    return write_log(columns, path, parameters=log_parameters(result, gain_set))
+    encoding = "json" if log_format == "mcap-json" else "cdr"
+    return write_log(columns, path, parameters=log_parameters(result, gain_set), message_encoding=encoding)
 
 
 def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
@@ -314,8 +325,8 @@ def run_protocol(
     for n in numbers:
         metrics[n] = run_metrics(results[n], gain_set=n)
         directory = out / f"gain_set_{n}"
-        say(f"writing {directory / f'log.{log_format}'}")
-        files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
+        say(f"writing {log_path(directory, log_format)}")
+        files.append(write_run_log(results[n], log_path(directory, log_format), gain_set=n, log_format=log_format))
         files.append(write_json(metrics[n], directory / "metrics.json"))
     findings = paper_findings(metrics, results)
     files.append(
@@ -346,7 +357,7 @@ def run_scenario(
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
     result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(progress))
     out = Path(out)
-    files = [write_run_log(result, out / f"log.{log_format}")]
+    files = [write_run_log(result, log_path(out, log_format), log_format=log_format)]
     metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
     files.append(write_json(metrics, out / "metrics.json"))
     return result, files

@@ -77,6 +77,13 @@ def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
     return np.array([position, 0.0, middle, middle, 0.0])
 
 
+def needs_compile() -> bool:
+    """Whether the next :func:`simulate` compiles the simulator first (a cold numba cache)."""
+    from lugretool._jit import needs_compile as _needs_compile
+
+    return _needs_compile(closed_loop)
+
+
 def simulate(
     setup: Setup, scenario: Scenario, seed: int = 0, noise: bool = True, progress: Callable[[float], None] | None = None
 ) -> SimulationResult:

@@ -1,0 +1,85 @@
+"""The announced cold start, and the log formats of simulate.
+
+``needs_compile`` is checked on a small jitted function in its own module: before its first
+call in a process without a cache index it needs compiling, after the call it does not, and a
+second process finds the cache index the first one wrote.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+from typer.testing import CliRunner
+
+from lugretool import _jit
+from lugretool.cli import COMPILING, app
+from lugretool.logs import read_log, scan_mcap
+
+MODULE = textwrap.dedent(
+    """
+    from lugretool._jit import jit, needs_compile
+
+    @jit
+    def twice(x):
+        return 2.0 * x
+    """
+)
+
+
+def test_needs_compile_sees_memory_and_cache_index(tmp_path, monkeypatch):
+    (tmp_path / "coldmod.py").write_text(MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "coldmod", raising=False)
+    import coldmod
+
+    cached = _jit.CACHE and not bool(coldmod.twice._cache._cache_file._load_index())
+    if cached:  # a fresh cache: nothing for this function yet
+        assert _jit.needs_compile(coldmod.twice) is True
+    assert coldmod.twice(1.5) == 3.0
+    assert _jit.needs_compile(coldmod.twice) is False  # compiled in this process
+    code = "import coldmod, sys; print(coldmod.needs_compile(coldmod.twice))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout.strip() == ("False" if _jit.CACHE else "True")  # the index the first process wrote
+
+
+def test_uncached_function_always_needs_compile():
+    import numba
+
+    f = numba.njit(cache=False)(lambda x: x + 1)
+    assert _jit.needs_compile(f) is True
+    f(1)
+    assert _jit.needs_compile(f) is False
+
+
+def test_cli_announces_compiling_once(tmp_path, monkeypatch):
+    import lugretool.sim.run as run
+
+    runner = CliRunner()
+    monkeypatch.setattr(run, "needs_compile", lambda: True)
+    cold = runner.invoke(app, ["simulate", "--gain-set", "1", "--duration", "1", "--out", str(tmp_path / "a")])
+    assert cold.exit_code == 0, cold.output
+    assert cold.stderr.count(COMPILING) == 1 and COMPILING not in cold.stdout
+    monkeypatch.setattr(run, "needs_compile", lambda: False)
+    warm = runner.invoke(app, ["simulate", "--gain-set", "1", "--duration", "1", "--out", str(tmp_path / "b")])
+    assert warm.exit_code == 0 and COMPILING not in warm.stderr
+    # the default log is binary MCAP (ROS 2 CDR); --log-format mcap-json keeps JSON messages
+    (ch,) = scan_mcap(tmp_path / "b" / "gain_set_1" / "log.mcap").channels.values()
+    assert ch.message_encoding == "cdr"
+    js = runner.invoke(
+        app,
+        ["simulate", "--gain-set", "1", "--duration", "1", "--log-format", "mcap-json", "--out", str(tmp_path / "c")],
+    )
+    assert js.exit_code == 0, js.output
+    (ch,) = scan_mcap(tmp_path / "c" / "gain_set_1" / "log.mcap").channels.values()
+    assert ch.message_encoding == "json"
+    binary, text = (
+        read_log(tmp_path / "b" / "gain_set_1" / "log.mcap"),
+        read_log(tmp_path / "c" / "gain_set_1" / "log.mcap"),
+    )
+    assert binary.parameters == text.parameters and binary.parameters["run"]["gain_set"] == 1
+    for k in binary.columns:
+        assert binary[k].tolist() == text[k].tolist()  # same run, same seed: same samples
