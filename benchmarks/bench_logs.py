@@ -1,12 +1,21 @@
-"""Bench-log reading speed: lugretool's reader against the stock MCAP loop and pandas.
+"""Bench-log speed: lugretool's writer and reader against the stock MCAP loop and pandas.
 
-Writes a 300,000-message JSON MCAP and the same samples as ROS 2 CDR, then times, on the same
-files in the same run, ``read_log`` against ``make_reader(...).iter_decoded_messages()`` with
-the json / ROS 2 decoder factories (collecting the same fields into numpy arrays), and
-``read_log`` on a CSV against plain ``pandas.read_csv``. Prints the median of several repeats
-and the ratios. Targets: >= 5x faster than the stock loop on JSON; CSV within 2x of pandas.
+Part 1 writes a 300,000-message JSON MCAP and the same samples as ROS 2 CDR (stock writer), then
+times, on the same files in the same run, ``read_log`` against
+``make_reader(...).iter_decoded_messages()`` with the json / ROS 2 decoder factories (collecting
+the same fields into numpy arrays), and ``read_log`` on a CSV against plain ``pandas.read_csv``.
+Targets: >= 5x faster than the stock loop on JSON; CSV within 2x of pandas.
 
-    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3]
+Part 2 is lugretool's own log: a 300 s, 1 kHz simulated run (22 channels; a sample is one time
+step with its 22 channels). It times ``write_log`` as binary MCAP (ROS 2 CDR; zstd and lz4
+chunks) and as JSON MCAP, and reading the binary file with lugretool's reader (the columns, and
+the whole ``read_log`` with its checks) against the stock reader with the stock
+``mcap-ros2-support`` decoder. Targets: writing >= 2 M samples/s; reading >= 20 M samples/s and
+>= 20x the stock reader.
+
+Medians of several repeats, side by side in one run.
+
+    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3] [--part 1|2|both]
 """
 
 from __future__ import annotations
@@ -79,12 +88,90 @@ def median_time(fn, repeats: int) -> float:
     return statistics.median(ts)
 
 
+def median_cpu(fn, repeats: int) -> float:
+    """Median process CPU time of ``fn`` [s] (next to the wall time on a shared machine)."""
+    ts = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+    return statistics.median(ts)
+
+
+def own_log(rep: int) -> None:
+    """Part 2: lugretool's own binary logs."""
+    import os
+
+    from lugretool.logs.mcap_read import channel_data, scan_mcap
+    from lugretool.params import preset
+    from lugretool.sim import scenarios
+    from lugretool.sim.run import simulate
+
+    result = simulate(preset("sobczyk2016"), scenarios.tracking(duration=300.0))
+    columns = {"time": result.time, **result.data}
+    n = result.time.size
+    names = list(result.data)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory as Ros2Factory
+
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        paths = {"cdr zstd": d / "z.mcap", "cdr lz4": d / "l.mcap", "json zstd": d / "j.mcap"}
+        options = {
+            "cdr zstd": {"compression": "zstd"},
+            "cdr lz4": {"compression": "lz4"},
+            "json zstd": {"message_encoding": "json"},
+        }
+        writes = {k: median_time(lambda k=k: write_log(columns, paths[k], **options[k]), rep) for k in paths}
+        cpu = {k: median_cpu(lambda k=k: write_log(columns, paths[k], **options[k]), rep) for k in paths}
+        print(f"lugretool's own log: {n} samples of {len(names)} channels (median of {rep}; CPU time in brackets)")
+        for k, s in writes.items():
+            print(
+                f"  write {k:9s} {s:7.3f} s [{cpu[k]:6.3f} s]  {n / s / 1e6:6.2f} M samples/s "
+                f"[{n / cpu[k] / 1e6:6.2f}]  {os.path.getsize(paths[k]) / 1e6:6.1f} MB   target >= 2 M samples/s"
+            )
+        for k in ("cdr zstd", "cdr lz4"):
+            p = paths[k]
+            log = read_log(p)  # results agree before anything is timed
+            assert all(np.array_equal(log[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+
+            def columns_only(p=p):
+                cd = next(iter(channel_data(scan_mcap(p)).values()))
+                return [cd.column(c) for c in names]
+
+            def stock_read(p=p):
+                out: dict[str, list] = {c: [] for c in names}
+                with open(p, "rb") as f:
+                    for _s, _c, _m, msg in make_reader(f, decoder_factories=[Ros2Factory()]).iter_decoded_messages():
+                        for c in names:
+                            out[c].append(getattr(msg, c))
+                return {c: np.array(v) for c, v in out.items()}
+
+            ref = stock_read()
+            assert all(np.array_equal(ref[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+            a = median_time(columns_only, rep)
+            a_cpu = median_cpu(columns_only, rep)
+            b = median_time(lambda p=p: read_log(p), rep)
+            c = median_time(stock_read, rep)
+            print(
+                f"  read {k:9s} columns {a:6.3f} s [{a_cpu:6.3f} s] ({n / a / 1e6:5.1f} [{n / a_cpu / 1e6:5.1f}] "
+                f"M samples/s), read_log {b:6.3f} s ({n / b / 1e6:5.1f} M samples/s), stock mcap + mcap-ros2 "
+                f"{c:6.2f} s; columns {c / a:5.0f}x, read_log {c / b:5.0f}x the stock reader   "
+                "target >= 20 M samples/s, >= 20x"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--messages", type=int, default=300_000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--part", choices=["1", "2", "both"], default="both")
     args = ap.parse_args()
     n, rep = args.messages, args.repeats
+    if args.part in ("2", "both"):
+        own_log(rep)
+    if args.part == "2":
+        return
     t, cols = make_data(n)
     from mcap_ros2.decoder import DecoderFactory as Ros2Factory
 
@@ -92,7 +179,7 @@ def main() -> None:
         d = Path(d)
         js, cdr, csv = d / "a.mcap", d / "b.mcap", d / "c.csv"
         t0 = time.perf_counter()
-        write_log({"time_ns": t, **cols}, js)
+        write_log({"time_ns": t, **cols}, js, message_encoding="json")
         print(f"write_log MCAP/JSON, {n} messages: {time.perf_counter() - t0:.2f} s")
         write_cdr(cdr, t, cols)
         write_log({"time_ns": t, **cols}, csv)

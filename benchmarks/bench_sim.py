@@ -5,7 +5,7 @@ Prints:
   only: no files) after warm-up; target >= 1000 (1500 simulated s in <= 1.5 s);
 - the ratio against the scipy solve_ivp reference on the same 10 s scenario; target >= 100;
 - the time a fresh process takes to its first simulated step, with a cold and a warm numba
-  cache; target <= 2 s warm.
+  cache; targets <= 2 s warm, <= 6 s cold.
 
 Run: python benchmarks/bench_sim.py [--repeats N]
 """
@@ -89,7 +89,7 @@ def main() -> None:
         warm = statistics.median(first_step_seconds(cache) for _ in range(args.repeats))
     print(
         f"fresh process to first simulated step: cold cache {cold:.2f} s, warm cache "
-        f"{warm:.2f} s (median of {args.repeats}; target <= 2 s warm); compile share "
+        f"{warm:.2f} s (median of {args.repeats}; targets <= 2 s warm, <= 6 s cold); compile share "
         f"{cold - warm:.2f} s"
     )
 

@@ -204,12 +204,16 @@ def write_mcap_messages(
     else:
         plen = np.fromiter(map(len, payloads), np.int64, n)
         heads = np.empty(n, _HEAD)
-    heads["op"] = OP_MESSAGE
-    heads["len"] = plen + 22
-    heads["cid"] = cids
-    heads["seq"] = seq_all & 0xFFFFFFFF
-    heads["lt"] = lt_all
-    heads["pt"] = pt_all
+    seq32 = seq_all & 0xFFFFFFFF
+    for a in range(0, n, 2048):  # block by block: each block of records is filled while in cache
+        b = a + 2048
+        h = heads[a:b]
+        h["op"] = OP_MESSAGE
+        h["len"] = plen[a:b] + 22
+        h["cid"] = cids[a:b]
+        h["seq"] = seq32[a:b]
+        h["lt"] = lt_all[a:b]
+        h["pt"] = pt_all[a:b]
     rec_size = plen + 31
     ends = np.cumsum(rec_size)
     # chunk boundaries: close a chunk once it reaches chunk_size
@@ -235,15 +239,9 @@ def write_mcap_messages(
         t_min, t_max = int(lt.min()), int(lt.max())
         data = compress(raw)
         chunk_start = pos
-        emit(
-            _rec(
-                OP_CHUNK,
-                struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
-                + _s(compression)
-                + struct.pack("<Q", len(data))
-                + data,
-            )
-        )
+        head = struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw)) + _s(compression)
+        emit(struct.pack("<BQ", OP_CHUNK, len(head) + 8 + len(data)) + head + struct.pack("<Q", len(data)))
+        emit(data)  # the compressed data is not copied into a record first
         chunk_length = pos - chunk_start
         mi_offsets = {}
         mi_start = pos
@@ -276,6 +274,7 @@ def write_mcap_messages(
     emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
 
     summary_start = pos
+    summary_piece = len(out)
     groups = []
 
     def group(op: int, recs: list[bytes]) -> None:
@@ -311,9 +310,11 @@ def write_mcap_messages(
     summary_offset_start = pos
     for op, start, length in groups:
         emit(_rec(OP_SUMMARY_OFFSET, struct.pack("<BQQ", op, start, length)))
-    summary = b"".join(out)[summary_start:]
+    crc = 0
+    for piece in out[summary_piece:]:
+        crc = zlib.crc32(piece, crc)
     footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
-    crc = zlib.crc32(footer_head, zlib.crc32(summary))
+    crc = zlib.crc32(footer_head, crc)
     emit(footer_head + struct.pack("<I", crc))
     emit(MAGIC)
     for b in out:

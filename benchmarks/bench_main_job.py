@@ -1,0 +1,60 @@
+"""The README's main job, end to end: ``lugretool simulate --out DIR`` on the built-in default
+(Table 1's five gain sets, 300 s each at 1 kHz, logs, metrics and the report).
+
+Runs the command in fresh processes with a warm numba cache, the default (binary MCAP logs)
+and ``--log-format mcap-json`` (the JSON logs of earlier releases) side by side, alternating,
+and prints the median wall time of each and the size of what each writes. Targets: the default
+within 10 s warm; its output at most half of the 350 MB the JSON logs took (same channels and
+rate). The cold first run is measured by ``bench_sim.py``.
+
+    python benchmarks/bench_main_job.py [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+COMMAND = [sys.executable, "-c", "from lugretool.cli import main; main()", "simulate"]
+
+
+def run(out: Path, extra: list[str]) -> float:
+    start = time.perf_counter()
+    subprocess.run([*COMMAND, "--out", str(out), *extra], check=True, capture_output=True, text=True)
+    return time.perf_counter() - start
+
+
+def size(directory: Path) -> int:
+    return sum(p.stat().st_size for p in directory.rglob("*") if p.is_file())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    variants = {"default (binary MCAP)": [], "--log-format mcap-json": ["--log-format", "mcap-json"]}
+    times: dict[str, list[float]] = {k: [] for k in variants}
+    sizes: dict[str, int] = {}
+    with tempfile.TemporaryDirectory() as d:
+        run(Path(d) / "warm-up", ["--gain-set", "1", "--duration", "1"])  # compile once, not timed
+        for i in range(args.repeats):
+            for k, extra in variants.items():
+                out = Path(d) / f"{i}-{len(times[k])}-{extra[-1] if extra else 'default'}"
+                times[k].append(run(out, extra))
+                sizes[k] = size(out)
+    print(f"lugretool simulate --out DIR, warm cache, median of {args.repeats}")
+    base = statistics.median(times["--log-format mcap-json"])
+    for k in variants:
+        m = statistics.median(times[k])
+        print(f"  {k:24s} {m:6.1f} s  ({base / m:4.1f}x faster than JSON)   output {sizes[k] / 1e6:6.1f} MB")
+    ratio = sizes["default (binary MCAP)"] / sizes["--log-format mcap-json"]
+    print(f"  output of the default / JSON: {ratio:.2f}   targets: default <= 10 s; output <= 0.5 of 350 MB")
+
+
+if __name__ == "__main__":
+    main()
