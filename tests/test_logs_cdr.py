@@ -174,3 +174,21 @@ def test_writer_rejects_what_cdr_cannot_carry(tmp_path):
     with pytest.raises(LogError, match="ROS 2 message field"):
         write_mcap(t, {"Bad Name": np.zeros(3)}, tmp_path / "a.mcap")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fast_path_on_mixed_fixed_fields(tmp_path):
+    # int32 at 0, then float64 aligned to 8 (4 bytes of padding), derived by hand
+    msgdef = b"int32 count\nfloat64 position\n"
+    payloads = [b"\x00\x01\x00\x00" + struct.pack("<i4xd", i - 2, 0.125 * i) for i in range(40)]
+    p = tmp_path / "mixed.mcap"
+    with open(p, "wb") as f:
+        spec = McapChannelSpec("/s", "cdr", "m/msg/S", "ros2msg", msgdef)
+        write_mcap_messages(
+            f, [spec], [(0, 10 * (i + 1), 10 * (i + 1), d) for i, d in enumerate(payloads)], chunk_size=256
+        )
+    scan = scan_mcap(p)
+    t, columns, raw = cdr.fixed_samples(scan, *_channel_and_schema(scan))
+    assert t.tolist() == [10 * (i + 1) for i in range(40)]
+    assert columns["count"].tolist() == [i - 2.0 for i in range(40)]
+    assert columns["position"].tolist() == [0.125 * i for i in range(40)]
+    assert list(raw) == payloads

@@ -265,13 +265,23 @@ def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarr
         views.append(v)
     total = int(sum(len(v) for v in views))
     t = np.empty(total, np.uint64)
-    columns = {name: np.empty(total, np.float64) for name in layout.names or ()}
+    names = list(layout.names or ())
+    fields = layout.fields or {}
+    # all float64, back to back after the header (lugretool's samples): one transposing copy
+    # per chunk into a (fields, samples) block; otherwise one strided copy per field
+    packed = all(fields[m][0] == np.dtype("<f8") and fields[m][1] == 4 + 8 * i for i, m in enumerate(names))
+    block = np.empty((len(names), total), np.float64)
+    columns = {name: block[i] for i, name in enumerate(names)}
     at = 0
     for v in views:  # one chunk at a time, every field while the chunk is in cache
         stop = at + len(v)
         t[at:stop] = v["lt"]
-        for name, col in columns.items():
-            col[at:stop] = v[name]
+        if packed:
+            rows8 = v.view(np.uint8).reshape(len(v), dt.itemsize)
+            block[:, at:stop] = rows8[:, MESSAGE_HEAD_SIZE + 4 : MESSAGE_HEAD_SIZE + 4 + 8 * len(names)].view("<f8").T
+        else:
+            for name, col in columns.items():
+                col[at:stop] = v[name]
         at = stop
     if total and int(t.max()) > np.iinfo(np.int64).max:
         return None
