@@ -197,7 +197,7 @@ def write_mcap_messages(
             seq_all[sel] = np.arange(int(sel.sum()))
     else:
         seq_all = np.asarray(sequences, np.int64)
-    if isinstance(payloads, _FixedPayloads):  # one strided fill, no bytes object per message
+    if isinstance(payloads, _FixedPayloads):  # heads written in place: no bytes object per message
         records = payloads.records
         heads = records[:, :31].view(_HEAD)[:, 0]
         plen = np.full(n, records.shape[1] - 31, np.int64)
