@@ -5,7 +5,8 @@ Runs the command in fresh processes with a warm numba cache, the default (binary
 and ``--log-format mcap-json`` (the JSON logs of earlier releases) side by side, alternating,
 and prints the median wall time of each and the size of what each writes. Targets: the default
 within 10 s warm; its output at most half of the 350 MB the JSON logs took (same channels and
-rate). The cold first run is measured by ``bench_sim.py``.
+rate). The CPU time is printed too: on a shared machine it is what an idle one would take. The
+cold first run is measured by ``bench_sim.py``.
 
     python benchmarks/bench_main_job.py [--repeats 3]
 """
@@ -13,6 +14,7 @@ rate). The cold first run is measured by ``bench_sim.py``.
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -23,10 +25,14 @@ from pathlib import Path
 COMMAND = [sys.executable, "-c", "from lugretool.cli import main; main()", "simulate"]
 
 
-def run(out: Path, extra: list[str]) -> float:
+def run(out: Path, extra: list[str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system of the child) of one run. [s]"""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([*COMMAND, "--out", str(out), *extra], check=True, capture_output=True, text=True)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def size(directory: Path) -> int:
@@ -39,19 +45,25 @@ def main() -> None:
     args = parser.parse_args()
     variants = {"default (binary MCAP)": [], "--log-format mcap-json": ["--log-format", "mcap-json"]}
     times: dict[str, list[float]] = {k: [] for k in variants}
+    cpu: dict[str, list[float]] = {k: [] for k in variants}
     sizes: dict[str, int] = {}
     with tempfile.TemporaryDirectory() as d:
         run(Path(d) / "warm-up", ["--gain-set", "1", "--duration", "1"])  # compile once, not timed
         for i in range(args.repeats):
             for k, extra in variants.items():
                 out = Path(d) / f"{i}-{len(times[k])}-{extra[-1] if extra else 'default'}"
-                times[k].append(run(out, extra))
+                wall, used = run(out, extra)
+                times[k].append(wall)
+                cpu[k].append(used)
                 sizes[k] = size(out)
-    print(f"lugretool simulate --out DIR, warm cache, median of {args.repeats}")
+    print(f"lugretool simulate --out DIR, warm cache, median of {args.repeats} (CPU time of the process in brackets)")
     base = statistics.median(times["--log-format mcap-json"])
     for k in variants:
         m = statistics.median(times[k])
-        print(f"  {k:24s} {m:6.1f} s  ({base / m:4.1f}x faster than JSON)   output {sizes[k] / 1e6:6.1f} MB")
+        print(
+            f"  {k:24s} {m:6.1f} s [{statistics.median(cpu[k]):5.1f} s]  ({base / m:4.1f}x faster than JSON)   "
+            f"output {sizes[k] / 1e6:6.1f} MB"
+        )
     ratio = sizes["default (binary MCAP)"] / sizes["--log-format mcap-json"]
     print(f"  output of the default / JSON: {ratio:.2f}   targets: default <= 10 s; output <= 0.5 of 350 MB")
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -29,20 +30,24 @@ FIRST_STEP = (
 )
 
 
-def median_time(function, repeats: int) -> float:
+def median_time(function, repeats: int, clock=time.perf_counter) -> float:
     times = []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         function()
-        times.append(time.perf_counter() - start)
+        times.append(clock() - start)
     return statistics.median(times)
 
 
-def first_step_seconds(cache_dir: str) -> float:
+def first_step(cache_dir: str) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of a fresh process to its first step. [s]"""
     env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-c", FIRST_STEP], check=True, env=env, capture_output=True, text=True)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def main() -> None:
@@ -66,10 +71,12 @@ def main() -> None:
             simulate(with_gain_set(setup, number), tracking)
 
     protocol_seconds = median_time(protocol, args.repeats)
+    protocol_cpu = median_time(protocol, args.repeats, clock=time.process_time)
     simulated = 300.0 * len(GAIN_SETS)
     print(
-        f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
-        f"{args.repeats}), real-time factor {simulated / protocol_seconds:.0f} (target >= 1000)"
+        f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s [CPU {protocol_cpu:.3f} s] (median "
+        f"of {args.repeats}), real-time factor {simulated / protocol_seconds:.0f} [CPU "
+        f"{simulated / protocol_cpu:.0f}] (target >= 1000)"
     )
 
     short = scenarios.tracking(duration=10.0)
@@ -85,12 +92,14 @@ def main() -> None:
     )
 
     with tempfile.TemporaryDirectory() as cache:
-        cold = first_step_seconds(cache)
-        warm = statistics.median(first_step_seconds(cache) for _ in range(args.repeats))
+        cold, cold_cpu = first_step(cache)
+        warm_runs = [first_step(cache) for _ in range(args.repeats)]
+    warm = statistics.median(w for w, _ in warm_runs)
+    warm_cpu = statistics.median(c for _, c in warm_runs)
     print(
-        f"fresh process to first simulated step: cold cache {cold:.2f} s, warm cache "
-        f"{warm:.2f} s (median of {args.repeats}; targets <= 2 s warm, <= 6 s cold); compile share "
-        f"{cold - warm:.2f} s"
+        f"fresh process to first simulated step: cold cache {cold:.2f} s [CPU {cold_cpu:.2f} s], warm cache "
+        f"{warm:.2f} s [CPU {warm_cpu:.2f} s] (median of {args.repeats}; targets <= 2 s warm, <= 6 s cold); "
+        f"compile share {cold - warm:.2f} s"
     )
 
 

@@ -266,7 +266,8 @@ def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarr
     total = int(sum(len(v) for v in views))
     t = np.empty(total, np.uint64)
     names = list(layout.names or ())
-    fields = layout.fields or {}
+    fields = layout.fields
+    assert fields is not None  # a structured layout
     # all float64, back to back after the header (lugretool's samples): one transposing copy
     # per chunk into a (fields, samples) block; otherwise one strided copy per field
     packed = all(fields[m][0] == np.dtype("<f8") and fields[m][1] == 4 + 8 * i for i, m in enumerate(names))
