@@ -192,3 +192,27 @@ def test_fast_path_on_mixed_fixed_fields(tmp_path):
     assert columns["count"].tolist() == [i - 2.0 for i in range(40)]
     assert columns["position"].tolist() == [0.125 * i for i in range(40)]
     assert list(raw) == payloads
+
+
+def test_message_indexes_point_at_their_messages(tmp_path):
+    # conformance of the indexes the writer emits, read with the stock record reader: every
+    # MessageIndex entry after a chunk names the offset of a message record with that log time
+    import zstandard
+    from mcap.records import Chunk, MessageIndex
+    from mcap.stream_reader import StreamReader
+
+    t, cols = _columns(700)
+    p = tmp_path / "run.mcap"
+    write_log({"time_ns": t, **cols}, p, chunk_size=8192)
+    raw = b""
+    seen = 0
+    with open(p, "rb") as f:
+        for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
+            if isinstance(record, Chunk):
+                raw = zstandard.ZstdDecompressor().decompress(record.data, max_output_size=record.uncompressed_size)
+            elif isinstance(record, MessageIndex):
+                for log_time, offset in record.records:
+                    op, _length, cid, _seq, lt = struct.unpack_from("<BQHIQ", raw, offset)
+                    assert (op, cid, lt) == (0x05, record.channel_id, log_time)
+                    seen += 1
+    assert seen == 700
