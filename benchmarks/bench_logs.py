@@ -1,18 +1,27 @@
-"""Bench-log reading speed: lugretool's reader against the stock MCAP loop and pandas.
+"""Bench-log speed: lugretool's writer and reader against the stock MCAP loop and pandas.
 
-Writes a 300,000-message JSON MCAP and the same samples as ROS 2 CDR, then times, on the same
-files in the same run, ``read_log`` against ``make_reader(...).iter_decoded_messages()`` with
-the json / ROS 2 decoder factories (collecting the same fields into numpy arrays), and
-``read_log`` on a CSV against plain ``pandas.read_csv``. Prints the median of several repeats
-and the ratios. Targets: >= 5x faster than the stock loop on JSON; CSV within 2x of pandas.
+Part 1 writes a 300,000-message JSON MCAP and the same samples as ROS 2 CDR (stock writer), then
+times, on the same files in the same run, ``read_log`` against
+``make_reader(...).iter_decoded_messages()`` with the json / ROS 2 decoder factories (collecting
+the same fields into numpy arrays), and ``read_log`` on a CSV against plain ``pandas.read_csv``.
+Targets: >= 5x faster than the stock loop on JSON; CSV within 2x of pandas.
 
-Then many channels: a 14 MB MCAP with 65,535 JSON channels of 3 messages each, against a file
+Part 2 is lugretool's own log: a 300 s, 1 kHz simulated run (22 channels; a sample is one time
+step with its 22 channels). It times ``write_log`` as binary MCAP (ROS 2 CDR; zstd and lz4
+chunks) and as JSON MCAP, and reading the binary file with lugretool's reader (the columns, and
+the whole ``read_log`` with its checks) against the stock reader with the stock
+``mcap-ros2-support`` decoder. Targets: writing >= 2 M samples/s; reading >= 20 M samples/s and
+>= 20x the stock reader.
+
+Part 3 is many channels: a 14 MB MCAP with 65,535 JSON channels of 3 messages each, against a file
 with the same 196,605 messages on 4,096 channels; ``logs info`` (``log_info``) and ``read_log``
 of one channel. Targets: within 2 s for 65,535 channels, and a ratio well under 16 between the
 two files (16 is what a cost of channels x messages would give; the remaining ratio is the
 per-channel work of 16 times as many channel records).
 
-    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3] [--only-channels]
+Medians of several repeats, side by side in one run.
+
+    python benchmarks/bench_logs.py [--messages 300000] [--repeats 3] [--part 1|2|3|all] [--only-channels]
 """
 
 from __future__ import annotations
@@ -126,15 +135,94 @@ def many_channels(rep: int) -> None:
     print(f"  ratio 65535 / 4096 channels: logs info {a1 / a0:.2f}x   read_log {b1 / b0:.2f}x   target << 16x")
 
 
+def median_cpu(fn, repeats: int) -> float:
+    """Median process CPU time of ``fn`` [s] (next to the wall time on a shared machine)."""
+    ts = []
+    for _ in range(repeats):
+        t0 = time.process_time()
+        fn()
+        ts.append(time.process_time() - t0)
+    return statistics.median(ts)
+
+
+def own_log(rep: int) -> None:
+    """Part 2: lugretool's own binary logs."""
+    import os
+
+    from lugretool.logs.mcap_read import channel_data, scan_mcap
+    from lugretool.params import preset
+    from lugretool.sim import scenarios
+    from lugretool.sim.run import simulate
+
+    result = simulate(preset("sobczyk2016"), scenarios.tracking(duration=300.0))
+    columns = {"time": result.time, **result.data}
+    n = result.time.size
+    names = list(result.data)
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory as Ros2Factory
+
+    with tempfile.TemporaryDirectory() as d:
+        d = Path(d)
+        paths = {"cdr zstd": d / "z.mcap", "cdr lz4": d / "l.mcap", "json zstd": d / "j.mcap"}
+        options = {
+            "cdr zstd": {"compression": "zstd"},
+            "cdr lz4": {"compression": "lz4"},
+            "json zstd": {"message_encoding": "json"},
+        }
+        writes = {k: median_time(lambda k=k: write_log(columns, paths[k], **options[k]), rep) for k in paths}
+        cpu = {k: median_cpu(lambda k=k: write_log(columns, paths[k], **options[k]), rep) for k in paths}
+        print(f"lugretool's own log: {n} samples of {len(names)} channels (median of {rep}; CPU time in brackets)")
+        for k, s in writes.items():
+            print(
+                f"  write {k:9s} {s:7.3f} s [{cpu[k]:6.3f} s]  {n / s / 1e6:6.2f} M samples/s "
+                f"[{n / cpu[k] / 1e6:6.2f}]  {os.path.getsize(paths[k]) / 1e6:6.1f} MB   target >= 2 M samples/s"
+            )
+        for k in ("cdr zstd", "cdr lz4"):
+            p = paths[k]
+            log = read_log(p)  # results agree before anything is timed
+            assert all(np.array_equal(log[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+
+            def columns_only(p=p):
+                cd = next(iter(channel_data(scan_mcap(p)).values()))
+                return [cd.column(c) for c in names]
+
+            def stock_read(p=p):
+                out: dict[str, list] = {c: [] for c in names}
+                with open(p, "rb") as f:
+                    for _s, _c, _m, msg in make_reader(f, decoder_factories=[Ros2Factory()]).iter_decoded_messages():
+                        for c in names:
+                            out[c].append(getattr(msg, c))
+                return {c: np.array(v) for c, v in out.items()}
+
+            ref = stock_read()
+            assert all(np.array_equal(ref[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+            a = median_time(columns_only, rep)
+            a_cpu = median_cpu(columns_only, rep)
+            b = median_time(lambda p=p: read_log(p), rep)
+            c = median_time(stock_read, rep)
+            print(
+                f"  read {k:9s} columns {a:6.3f} s [{a_cpu:6.3f} s] ({n / a / 1e6:5.1f} [{n / a_cpu / 1e6:5.1f}] "
+                f"M samples/s), read_log {b:6.3f} s ({n / b / 1e6:5.1f} M samples/s), stock mcap + mcap-ros2 "
+                f"{c:6.2f} s; columns {c / a:5.0f}x, read_log {c / b:5.0f}x the stock reader   "
+                "target >= 20 M samples/s, >= 20x"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--messages", type=int, default=300_000)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--only-channels", action="store_true", help="run the many-channel part only")
+    ap.add_argument("--part", choices=["1", "2", "3", "all"], default="all")
+    ap.add_argument("--only-channels", action="store_true", help="run the many-channel part (3) only")
     args = ap.parse_args()
     n, rep = args.messages, args.repeats
-    if args.only_channels:
+    part = "3" if args.only_channels else args.part
+    if part in ("2", "all"):
+        own_log(rep)
+    if part == "3":
         many_channels(rep)
+        return
+    if part == "2":
         return
     t, cols = make_data(n)
     from mcap_ros2.decoder import DecoderFactory as Ros2Factory
@@ -143,7 +231,7 @@ def main() -> None:
         d = Path(d)
         js, cdr, csv = d / "a.mcap", d / "b.mcap", d / "c.csv"
         t0 = time.perf_counter()
-        write_log({"time_ns": t, **cols}, js)
+        write_log({"time_ns": t, **cols}, js, message_encoding="json")
         print(f"write_log MCAP/JSON, {n} messages: {time.perf_counter() - t0:.2f} s")
         write_cdr(cdr, t, cols)
         write_log({"time_ns": t, **cols}, csv)
@@ -175,7 +263,8 @@ def main() -> None:
             f"  {what:15s} read_log {ours_s:7.3f} s   {other} {other_s:7.3f} s   "
             f"{label} {ratio:5.2f}x   target {target}"
         )
-    many_channels(rep)
+    if part == "all":
+        many_channels(rep)
 
 
 if __name__ == "__main__":

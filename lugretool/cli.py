@@ -86,6 +86,10 @@ def params_init(
     echo(f"wrote {path}")
 
 
+#: said once on stderr before a command whose numba kernel is not in the cache yet
+COMPILING = "compiling the model (first run only)"
+
+
 class _ConsoleProgress(Progress):
     """Each phase of a job as a bar of its own on stderr (its label alone when stderr is not a
     terminal); status lines between phases."""
@@ -137,7 +141,9 @@ def simulate(
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
-    log_format: Annotated[str, typer.Option(help="Log format: mcap, csv or parquet.")] = "mcap",
+    log_format: Annotated[
+        str, typer.Option(help="Log format: mcap (binary, ROS 2 CDR), mcap-json, csv or parquet.")
+    ] = "mcap",
     trajectory: Annotated[
         str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
     ] = "sine",
@@ -154,7 +160,10 @@ def simulate(
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
     from lugretool.commands.simulate import simulate_command
+    from lugretool.sim.run import needs_compile
 
+    if needs_compile():
+        typer.echo(COMPILING, err=True)
     summary = simulate_command(
         out,
         scenario,
@@ -235,7 +244,10 @@ def replay(
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
     from lugretool.commands.replay import replay_command
+    from lugretool.replay import needs_compile
 
+    if needs_compile():
+        typer.echo(COMPILING, err=True)
     outcome = replay_command(
         logs,
         out,

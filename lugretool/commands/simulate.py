@@ -11,7 +11,7 @@ from lugretool.errors import ParameterError, UsageError
 from lugretool.presets import GAIN_SETS, parse_gain_sets
 from lugretool.progress import Progress
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, simulate_bench
+from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, log_path, simulate_bench
 from lugretool.sim.run import replace_substeps
 
 #: what :func:`simulate_command` returns
@@ -30,9 +30,9 @@ def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
 def _planned_files(out: Path, protocol: bool, numbers: list[int] | None, log_format: str) -> list[Path]:
     """The files whose names are known before the run (the logs first: they are written first)."""
     if not protocol:
-        return [out / f"log.{log_format}", out / "metrics.json"]
+        return [log_path(out, log_format), out / "metrics.json"]
     sets = numbers if numbers is not None else range(1, len(GAIN_SETS) + 1)
-    files = [out / f"gain_set_{n}" / name for n in sets for name in (f"log.{log_format}", "metrics.json")]
+    files = [out / f"gain_set_{n}" / name for n in sets for name in (log_path(out, log_format).name, "metrics.json")]
     return files + [out / "metrics.json", out / "report.html", out / "report.md"]
 
 

@@ -1,7 +1,9 @@
 """Writing finished, indexed MCAP files.
 
 A small writer of its own (the stock one spends most of its time per message in Python): JSON
-messages are formatted column-wise, records are packed with ``struct`` and joined per chunk.
+messages are formatted column-wise, records are packed with ``struct`` and joined per chunk;
+fixed-size messages (lugretool's ROS 2 CDR samples) are written into one preallocated array of
+records whose heads are filled in place, and each chunk is compressed straight from it.
 Output is always complete: header, chunks with message indexes, data end, a summary with
 schemas, channels, statistics, chunk and metadata indexes, summary offsets and the footer.
 """
@@ -52,6 +54,26 @@ DEFAULT_CHUNK_SIZE = 1 << 20
 LIBRARY = "lugretool"
 
 
+_HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")])
+
+
+class _FixedPayloads:
+    """Payloads that are the tails of preallocated fixed-size message records."""
+
+    def __init__(self, records: np.ndarray):
+        if (
+            records.dtype != np.uint8
+            or records.ndim != 2
+            or records.shape[1] < MSG_RECORD_OVERHEAD
+            or not records.flags.c_contiguous
+        ):
+            raise LogError("fixed_records must be a C-contiguous (n, 31 + payload size) uint8 array")
+        self.records = records
+
+    def __len__(self) -> int:
+        return int(self.records.shape[0])
+
+
 @dataclass
 class McapChannelSpec:
     topic: str
@@ -88,7 +110,7 @@ def _compressor(compression: str):
     if compression == "zstd":
         import zstandard
 
-        return zstandard.ZstdCompressor(level=3).compress
+        return zstandard.ZstdCompressor(level=1).compress  # level 3 was twice as slow for a few % in size
     if compression == "lz4":
         import lz4.frame
 
@@ -138,17 +160,24 @@ def _per_channel_sequences(cids: np.ndarray, n_channels: int) -> np.ndarray:
 
 def _message_heads(cids, seq, lt, pt, plen) -> bytes:
     """The 31-byte opcode + length + head of every message record, packed back to back."""
-    heads = np.empty(
-        len(cids),
-        np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), ("lt", "<u8"), ("pt", "<u8")]),
-    )
-    heads["op"] = OP_MESSAGE
-    heads["len"] = plen + MSG_HEAD_SIZE
-    heads["cid"] = cids
-    heads["seq"] = seq & 0xFFFFFFFF
-    heads["lt"] = lt
-    heads["pt"] = pt
+    heads = np.empty(len(cids), _HEAD)
+    _fill_heads(heads, cids, seq, lt, pt, plen)
     return heads.tobytes()
+
+
+def _fill_heads(heads: np.ndarray, cids, seq, lt, pt, plen) -> None:
+    """Fill the record heads ``heads`` (:data:`_HEAD` items; a view into preallocated records
+    or an array of its own) block by block, so that each block is filled while in cache."""
+    seq32 = seq & 0xFFFFFFFF
+    for a in range(0, len(heads), 2048):
+        b = a + 2048
+        h = heads[a:b]
+        h["op"] = OP_MESSAGE
+        h["len"] = plen[a:b] + MSG_HEAD_SIZE
+        h["cid"] = cids[a:b]
+        h["seq"] = seq32[a:b]
+        h["lt"] = lt[a:b]
+        h["pt"] = pt[a:b]
 
 
 def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
@@ -163,21 +192,15 @@ def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
     return bounds
 
 
-def _write_chunk(out: _Out, raw: bytes, rel, cids, lt, compression: str, compress) -> bytes:
+def _write_chunk(out: _Out, raw: bytes | memoryview, rel, cids, lt, compression: str, compress) -> bytes:
     """Emit one chunk and its message indexes; return its chunk index record. ``rel``: each
     message record's offset inside ``raw``."""
     t_min, t_max = int(lt.min()), int(lt.max())
     data = compress(raw)
     chunk_start = out.pos
-    out.emit(
-        _rec(
-            OP_CHUNK,
-            struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw))
-            + _s(compression)
-            + struct.pack("<Q", len(data))
-            + data,
-        )
-    )
+    head = struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw)) + _s(compression)
+    out.emit(struct.pack("<BQ", OP_CHUNK, len(head) + 8 + len(data)) + head + struct.pack("<Q", len(data)))
+    out.emit(data)  # the compressed data is not copied into a record first
     chunk_length = out.pos - chunk_start
     mi_offsets = {}
     mi_start = out.pos
@@ -223,12 +246,15 @@ def _statistics(n, counts, lt_all, n_schemas, n_channels, n_attachments, n_metad
     )
 
 
-def _finish(out: _Out, groups_in: list[tuple[int, list[bytes]]]) -> None:
-    """Data end, summary groups, summary offsets, footer (with the summary CRC) and magic."""
-    data_crc = 0
-    for b in out.parts:
-        data_crc = zlib.crc32(b, data_crc)
-    out.emit(_rec(OP_DATA_END, struct.pack("<I", data_crc)))
+def _finish(out: _Out, groups_in: list[tuple[int, list[bytes]]], data_crc: bool = True) -> None:
+    """Data end, summary groups, summary offsets, footer (with the summary CRC) and magic.
+    Without ``data_crc`` the data end's CRC is 0, which the MCAP specification allows (not
+    computed); readers then skip that check."""
+    crc_of_data = 0
+    if data_crc:
+        for b in out.parts:
+            crc_of_data = zlib.crc32(b, crc_of_data)
+    out.emit(_rec(OP_DATA_END, struct.pack("<I", crc_of_data)))
     summary_start = out.pos
     first_part = len(out.parts)
     groups: list[tuple[int, int, int]] = []
@@ -254,6 +280,7 @@ def write_mcap_messages(
     log_times: np.ndarray | None = None,
     publish_times: np.ndarray | None = None,
     payloads: Sequence[bytes] | None = None,
+    fixed_records: np.ndarray | None = None,
     sequences: np.ndarray | None = None,
     metadata: Sequence[tuple[str, dict[str, str]]] = (),
     attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
@@ -267,12 +294,21 @@ def write_mcap_messages(
     as parallel arrays; ``channel_index`` indexes ``channels`` (ids are assigned from 1).
     Sequence numbers count per channel from 0 unless ``sequences`` is given. Attachments are
     ``(log_time, create_time, name, media_type, data)``.
+
+    ``fixed_records`` replaces ``payloads`` when every message has the same size: an
+    (n, 31 + payload size) uint8 array with the payloads in ``[:, 31:]`` (see
+    :func:`lugretool.logs.cdr.encode_samples`); the writer fills the record heads in place
+    and compresses each chunk straight from the array. The data section's CRC is then 0 (not
+    computed, as the specification allows): the chunk CRCs cover every message.
     """
     if messages is not None:
         channel_ids = np.array([m[0] for m in messages], np.int64)
         log_times = np.array([m[1] for m in messages], np.uint64)
         publish_times = np.array([m[2] for m in messages], np.uint64)
         payloads = [m[3] for m in messages]
+    fixed = None if fixed_records is None else _FixedPayloads(fixed_records)
+    if fixed is not None:
+        payloads = fixed  # type: ignore[assignment]  # only its length is used
     assert channel_ids is not None and log_times is not None and payloads is not None
     if publish_times is None:
         publish_times = log_times
@@ -298,19 +334,29 @@ def write_mcap_messages(
     pt_all = np.asarray(publish_times, np.uint64)
     counts = np.bincount(cids - 1, minlength=len(channels)) if n else np.zeros(len(channels), np.int64)
     seq_all = _per_channel_sequences(cids, len(channels)) if sequences is None else np.asarray(sequences, np.int64)
-    plen = np.fromiter(map(len, payloads), np.int64, n)
-    hb = _message_heads(cids, seq_all, lt_all, pt_all, plen)
     w = MSG_RECORD_OVERHEAD
+    hb = b""
+    if fixed is not None:  # heads written in place: no bytes object per message
+        plen = np.full(n, fixed.records.shape[1] - w, np.int64)
+        _fill_heads(fixed.records[:, :w].view(_HEAD)[:, 0], cids, seq_all, lt_all, pt_all, plen)
+    else:
+        plen = np.fromiter(map(len, payloads), np.int64, n)
+        hb = _message_heads(cids, seq_all, lt_all, pt_all, plen)
     ends = np.cumsum(plen + w)
     bounds = _chunk_bounds(ends, chunk_size)
     chunk_index = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        parts: list = [None] * (2 * (b - a))
-        parts[0::2] = [hb[w * i : w * i + w] for i in range(a, b)]
-        parts[1::2] = payloads[a:b]
+        raw: bytes | memoryview
+        if fixed is not None:
+            raw = fixed.records[a:b].data.cast("B")  # the records, not copied
+        else:
+            parts: list = [None] * (2 * (b - a))
+            parts[0::2] = [hb[w * i : w * i + w] for i in range(a, b)]
+            parts[1::2] = payloads[a:b]
+            raw = b"".join(parts)
         base = int(ends[a - 1]) if a else 0
         rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
-        chunk_index.append(_write_chunk(out, b"".join(parts), rel, cids[a:b], lt_all[a:b], compression, compress))
+        chunk_index.append(_write_chunk(out, raw, rel, cids[a:b], lt_all[a:b], compression, compress))
 
     stats = _statistics(
         n, counts, lt_all, len(schema_recs), len(channel_recs), len(attachments), len(metadata), len(chunk_index)
@@ -324,6 +370,7 @@ def write_mcap_messages(
             (OP_CHUNK_INDEX, chunk_index),
             (OP_METADATA_INDEX, meta_index),
         ],
+        data_crc=fixed is None,
     )
     for part in out.parts:
         f.write(part)
@@ -369,7 +416,18 @@ def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
     return [(template % row).encode() for row in zip(*strs, strict=True)] if n else []
 
 
-def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> tuple[McapChannelSpec, list[bytes]]:
+@dataclass
+class SampleMessages:
+    """What an encoder of lugretool's samples gives the writer: the channel, its messages (as
+    ``payloads`` or as preallocated ``fixed_records``) and the file's profile."""
+
+    channel: McapChannelSpec
+    payloads: list[bytes] | None = None
+    fixed_records: np.ndarray | None = None
+    profile: str = ""
+
+
+def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> SampleMessages:
     """The samples channel with one compact JSON object per sample and its jsonschema."""
     payloads = json_payloads(columns, path) if columns else [b"{}"] * n
     units = {k: UNITS.get(k, "1") for k in columns}
@@ -381,12 +439,46 @@ def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> t
         schema_data=samples_schema(list(columns)),
         metadata={"lugretool.units": json.dumps(units)},
     )
-    return ch, payloads
+    return SampleMessages(ch, payloads=payloads)
 
 
-#: message encoding of lugretool's own logs -> (columns, samples, topic, path) -> (channel, payloads);
+def _cdr_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> SampleMessages:
+    """The samples channel as ROS 2 CDR messages (all float64 fields) with a ros2msg schema,
+    under the ``ros2`` profile (:mod:`lugretool.logs.cdr` says why)."""
+    if not columns:  # a message needs at least one field: no columns stay JSON
+        return _json_samples(columns, n, topic, path)
+    from lugretool.logs import cdr
+
+    try:
+        msgdef = cdr.sample_msgdef(list(columns))
+    except LogError as err:
+        raise LogError(f"{path}: {err}") from None
+    cols = []
+    for k, v in columns.items():
+        col = np.asarray(v, np.float64)
+        if col.shape != (n,):
+            raise LogError(f"{path}: column {k!r} has {col.size} samples, time has {n}")
+        if np.isinf(col).any():  # the same rule as the JSON writer: finite or NaN
+            i = int(np.flatnonzero(np.isinf(col))[0])
+            raise LogError(
+                f"{path}: column {k!r}, sample {i}: {col[i]} cannot be written (expected a finite number or NaN)"
+            )
+        cols.append(col)
+    units = {k: UNITS.get(k, "1") for k in columns}
+    ch = McapChannelSpec(
+        topic=topic,
+        message_encoding="cdr",
+        schema_name=cdr.SCHEMA_NAME,
+        schema_encoding="ros2msg",
+        schema_data=msgdef.encode(),
+        metadata={"lugretool.units": json.dumps(units)},
+    )
+    return SampleMessages(ch, fixed_records=cdr.encode_samples(cols, lead=cdr.MESSAGE_HEAD_SIZE), profile="ros2")
+
+
+#: message encoding of lugretool's own logs -> (columns, samples, topic, path) -> SampleMessages;
 #: the reading side chooses its decoder in :data:`lugretool.logs.mcap.decode.DECODERS`
-SAMPLE_ENCODERS = {"json": _json_samples}
+SAMPLE_ENCODERS = {"cdr": _cdr_samples, "json": _json_samples}
 
 
 def write_mcap(
@@ -398,19 +490,22 @@ def write_mcap(
     compression: str = "zstd",
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     topic: str = SAMPLES_TOPIC,
-    encoding: str = "json",
+    message_encoding: str = "cdr",
 ) -> None:
     """One message per sample on ``topic`` (all columns as fields, log time = publish time =
-    ``time_ns``), encoded as ``encoding`` (:data:`SAMPLE_ENCODERS`; JSON with a jsonschema by
-    default), zstd chunks, parameters as the metadata record ``lugretool.parameters`` (key
-    ``json``: a JSON string). Written atomically."""
+    ``time_ns``), encoded as ``message_encoding`` (:data:`SAMPLE_ENCODERS`): ``"cdr"`` (the
+    default) writes ROS 2 CDR messages with a ros2msg schema under the ``ros2`` profile,
+    ``"json"`` JSON messages with a jsonschema; zstd chunks, parameters as the metadata record
+    ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
     t = np.asarray(time_ns, np.int64)
     if t.size and t.min() < 0:
         raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
-    encoder = SAMPLE_ENCODERS.get(encoding)
+    encoder = SAMPLE_ENCODERS.get(message_encoding)
     if encoder is None:
-        raise LogError(f"{path}: unsupported message encoding {encoding!r} (supported: {', '.join(SAMPLE_ENCODERS)})")
-    ch, payloads = encoder(columns, len(t), topic, path)
+        raise LogError(
+            f"{path}: unsupported message encoding {message_encoding!r} (supported: {', '.join(SAMPLE_ENCODERS)})"
+        )
+    messages = encoder(columns, len(t), topic, path)
 
     from lugretool import __version__
 
@@ -424,12 +519,14 @@ def write_mcap(
         path,
         lambda f: write_mcap_messages(
             f,
-            [ch],
+            [messages.channel],
             channel_ids=np.zeros(len(t), np.int64),
             log_times=t.astype(np.uint64),
-            payloads=payloads,
+            payloads=messages.payloads,
+            fixed_records=messages.fixed_records,
             metadata=meta,
             compression=compression,
             chunk_size=chunk_size,
+            profile=messages.profile,
         ),
     )

@@ -61,26 +61,47 @@ def _points(fig) -> int:
     )
 
 
+#: pixels per inch that :func:`line` decimates to (the PNG resolution)
+DPI = PNG_DPI
+
+
+def _layout_bbox(fig):
+    """The tight bounding box [in] of ``fig`` padded like ``bbox_inches="tight"``, measured
+    without drawing the figure (matplotlib's "tight" draws it once more before saving)."""
+    import matplotlib
+
+    renderer = fig.canvas.get_renderer()
+    pad = matplotlib.rcParams["savefig.pad_inches"]
+    return fig.get_tightbbox(renderer).padded(pad)
+
+
 def save_figure(fig, path: Path, vector: bool = False) -> Path:
-    """Write ``fig`` in the house style; return the path written.
+    """Write ``fig`` in the house style (atomically), close it and return the path written.
 
     With ``vector``, a figure of at most :data:`SVG_MAX_POINTS` points whose SVG fits
     :data:`SVG_BUDGET` is written as ``<path>.svg``; otherwise (and by default) as
-    ``<path>.png`` at :data:`PNG_DPI`.
+    ``<path>.png`` at :data:`PNG_DPI`. Each write draws the figure once: its layout comes from
+    the ``tight_layout`` its maker ran, and the crop to the drawn artists is measured without
+    a draw.
     """
     import io
+
+    from matplotlib.layout_engine import PlaceHolderLayoutEngine
 
     from lugretool._io import atomic_path
 
     tidy_axes(fig)
+    if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):  # left by tight_layout();
+        fig.set_layout_engine(None)  # it would make savefig draw everything twice
     path = Path(path)
     try:
+        bbox = _layout_bbox(fig)
         if vector and _points(fig) <= SVG_MAX_POINTS:
             import matplotlib
 
             buffer = io.BytesIO()
             with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: smaller, searchable
-                fig.savefig(buffer, format="svg", bbox_inches="tight")
+                fig.savefig(buffer, format="svg", bbox_inches=bbox)
             if buffer.tell() <= SVG_BUDGET:
                 target = path.with_suffix(".svg")
                 with atomic_path(target) as temporary:
@@ -88,10 +109,58 @@ def save_figure(fig, path: Path, vector: bool = False) -> Path:
                 return target
         target = path.with_suffix(".png")
         with atomic_path(target) as temporary:
-            fig.savefig(temporary, dpi=PNG_DPI, format="png", bbox_inches="tight")
+            fig.savefig(temporary, dpi=PNG_DPI, format="png", bbox_inches=bbox)
         return target
     finally:
         _pyplot().close(fig)
+
+
+def envelope(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np.ndarray]:
+    """Min/max decimation of a line to about ``columns`` pixel columns.
+
+    The samples are cut into ``columns`` consecutive runs of equal count; each run keeps its
+    smallest and largest sample, in their order, so every peak of the line survives and the
+    drawn envelope is the one the full line would paint. Lines with no more than
+    ``2 columns`` samples, or with NaN (gaps), are returned unchanged.
+
+    Parameters
+    ----------
+    x, y : numpy.ndarray
+        The line's abscissae (increasing) and ordinates, the same length.
+    columns : int
+        Pixel columns the line spans (an upper bound is fine).
+
+    Returns
+    -------
+    (numpy.ndarray, numpy.ndarray)
+        At most ``2 columns + 2`` points of the line.
+    """
+    x = np.asarray(x)
+    y = np.asarray(y)
+    n = y.size
+    columns = max(int(columns), 1)
+    if n <= 2 * columns or np.isnan(y).any():
+        return x, y
+    per = -(-n // columns)  # samples per run, rounded up
+    full = n // per
+    runs = y[: full * per].reshape(full, per)
+    base = np.arange(full) * per
+    lo = base + np.argmin(runs, axis=1)
+    hi = base + np.argmax(runs, axis=1)
+    if full * per < n:  # the shorter last run
+        tail = y[full * per :]
+        lo = np.append(lo, full * per + int(np.argmin(tail)))
+        hi = np.append(hi, full * per + int(np.argmax(tail)))
+    keep = np.sort(np.concatenate((lo, hi)))
+    keep = keep[np.concatenate(([True], keep[1:] != keep[:-1]))]  # a flat run gives one index
+    return x[keep], y[keep]
+
+
+def line(ax, x, y, *args, **kwargs):
+    """``ax.plot`` of a line decimated to the figure's pixel width (:func:`envelope`)."""
+    columns = int(np.ceil(ax.figure.get_figwidth() * DPI))
+    xd, yd = envelope(x, y, columns)
+    return ax.plot(xd, yd, *args, **kwargs)
 
 
 def tracking_cycles(runs: list[tuple[str, Run]], path: Path, period: float = np.pi) -> Path:
@@ -104,10 +173,10 @@ def tracking_cycles(runs: list[tuple[str, Run]], path: Path, period: float = np.
         for col, (name, start) in enumerate((("first cycle", t[0]), ("last cycle", t[-1] - period))):
             sel = (t >= start) & (t <= start + period)
             ax = axes[row, col]
-            ax.plot(t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
-            ax.plot(t[sel], result["position"][sel], lw=1.2, label="position")
+            line(ax, t[sel], result["position_ref"][sel], "k--", lw=1, label="reference")
+            line(ax, t[sel], result["position"][sel], lw=1.2, label="position")
             error = ax.twinx()
-            error.plot(t[sel], 1e3 * result.tracking_error[sel], color="tab:red", lw=0.8, label="tracking error")
+            line(error, t[sel], 1e3 * result.tracking_error[sel], color="tab:red", lw=0.8, label="tracking error")
             error.set_ylabel("error [mm]", color="tab:red", fontsize=8)
             error.tick_params(axis="y", labelcolor="tab:red", labelsize=8)
             ax.set_title(f"{label}: {name}", fontsize=9)
@@ -148,7 +217,7 @@ def estimates(runs: list[tuple[str, Run]], path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     for label, result in runs:
         for ax, name in zip(axes, ("sigma0_hat", "sigma1_hat", "sigma2_hat"), strict=True):
-            ax.plot(result.time, result[name], lw=1, label=label)
+            line(ax, result.time, result[name], lw=1, label=label)
     for ax, (name, unit) in zip(
         axes, (("sigma0_hat", "N/m"), ("sigma1_hat", "N s/m"), ("sigma2_hat", "N s/m")), strict=True
     ):
@@ -160,7 +229,7 @@ def estimates(runs: list[tuple[str, Run]], path: Path) -> Path:
     return save_figure(fig, path, vector=True)
 
 
-def envelope(
+def binned_envelope(
     time: np.ndarray, values: np.ndarray, bins: int = 400
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Bin centres [s], minimum, maximum and mean of ``values`` over ``bins`` equal runs of samples."""
@@ -181,15 +250,15 @@ def command_and_pressures(label: str, result, path: Path, seconds: float = 10.0,
     t = result.time
     sel = t >= t[-1] - seconds
     fig, axes = plt.subplots(3, 1, figsize=(10, 6.6), gridspec_kw={"height_ratios": [2, 2, 1.4]})
-    centres, low, high, mean = envelope(t[sel], np.asarray(result["valve_command"])[sel])
+    centres, low, high, mean = binned_envelope(t[sel], np.asarray(result["valve_command"])[sel])
     axes[0].fill_between(centres, low, high, color="tab:blue", alpha=0.2, lw=0, label="min/max per bin")
     axes[0].plot(centres, mean, color="tab:blue", lw=0.9, label="mean per bin")
     axes[0].set_ylabel("valve command [-]")
     axes[0].set_title(f"{label}: last {seconds:g} s")
     for name in ("pressure_1", "pressure_2"):
-        c, lo, hi, m = envelope(t[sel], np.asarray(result[name])[sel] / 1e5)
-        line = axes[1].plot(c, m, lw=0.8, label=name)[0]
-        axes[1].fill_between(c, lo, hi, color=line.get_color(), alpha=0.3, lw=0)
+        c, lo, hi, m = binned_envelope(t[sel], np.asarray(result[name])[sel] / 1e5)
+        drawn = axes[1].plot(c, m, lw=0.8, label=name)[0]
+        axes[1].fill_between(c, lo, hi, color=drawn.get_color(), alpha=0.3, lw=0)
     axes[1].set_ylabel("absolute pressure [bar]")
     axes[1].set_xlabel("time [s]")
     axes[1].sharex(axes[0])

@@ -2,8 +2,9 @@
 
 Which decoder a channel gets is chosen in one place, :func:`decode_payloads` (generic, one
 object per message) and :data:`COLUMN_FAST_PATHS` (whole columns at once for layouts that allow
-it). A new message encoding adds an entry to :data:`DECODERS` and, if it has a fixed layout, a
-fast path.
+it), and :data:`SCAN_FAST_PATHS` (a whole one-channel file at once, from views over its
+chunks). A new message encoding adds an entry to :data:`DECODERS` and, if it has a fixed layout,
+a fast path.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lugretool.errors import LogError
+from lugretool.logs.cdr import fixed_samples
 from lugretool.logs.mcap.fastjson import json_flat_columns
 from lugretool.logs.mcap.scan import Channel, McapScan, Schema
 
@@ -176,7 +178,11 @@ class ChannelData:
 
 def channel_data(scan: McapScan) -> dict[str, ChannelData]:
     """Group messages by channel topic, each sorted by log time (stable). Linear in the number
-    of messages plus channels: one sort, then one slice per channel."""
+    of messages plus channels: one sort, then one slice per channel. A file of one channel whose
+    encoding has a whole-file fast path (:data:`SCAN_FAST_PATHS`) is decoded by that."""
+    fast = _fixed_channel(scan)
+    if fast is not None:
+        return fast
     cids, times, bidx, _pos = scan.channel_arrays()
     by_time = np.argsort(times, kind="stable")
     order = by_time[np.argsort(cids[by_time], kind="stable")]  # by channel, then time, then file order
@@ -205,6 +211,25 @@ def channel_data(scan: McapScan) -> dict[str, ChannelData]:
             key = f"{ch.topic}#{cid}"
         out[key] = ChannelData(scan, ch, schema, times[a:b], payloads[a:b])
     return out
+
+
+def _fixed_channel(scan: McapScan) -> dict[str, ChannelData] | None:
+    """The one channel of ``scan`` decoded by its encoding's :data:`SCAN_FAST_PATHS` entry
+    (numpy views over whole chunks), or None when there is no such entry or it does not apply."""
+    if len(scan.channels) != 1 or not scan.blocks:
+        return None
+    (ch,) = scan.channels.values()
+    fast = SCAN_FAST_PATHS.get(ch.message_encoding)
+    if fast is None:
+        return None
+    schema = scan.schemas.get(ch.schema_id) if ch.schema_id else None
+    got = fast(scan, ch, schema)
+    if got is None:
+        return None
+    t, columns, payloads = got
+    cd = ChannelData(scan, ch, schema, t, payloads)  # payloads: a lazy sequence of bytes
+    cd._fixed = columns
+    return {ch.topic: cd}
 
 
 def decode_payloads(cd: ChannelData) -> list:
@@ -374,3 +399,7 @@ COLUMN_FAST_PATHS: dict[str, Callable[[ChannelData], dict[str, np.ndarray] | Non
     "json": _json_fast,
     "cdr": _ros2_fixed_columns,
 }
+
+#: message encoding -> every message of a one-channel file at once (log times, columns,
+#: payloads), or None when the file's records do not allow it
+SCAN_FAST_PATHS: dict[str, Callable[[McapScan, Channel, Schema | None], tuple | None]] = {"cdr": fixed_samples}
