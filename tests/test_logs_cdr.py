@@ -31,8 +31,9 @@ def _columns(n=3000, seed=1):
     cols["pressure_1"] = rng.uniform(1e5, 7e5, n)
     cols["pressure_2"] = rng.uniform(1e5, 7e5, n)
     cols["valve_command"] = rng.uniform(-1, 1, n)
-    # awkward values: NaN, signed zero, subnormal, extremes, a value with all mantissa bits set
-    cols["velocity"][:6] = [np.nan, -0.0, 5e-324, np.finfo(float).max, -np.finfo(float).tiny, np.nextafter(1.0, 2.0)]
+    # awkward values: NaN, signed zero, subnormal, extremes, a value with all mantissa bits set;
+    # in an estimate, which has no physical limit (a 1.8e308 m/s velocity is refused on reading)
+    cols["sigma0_hat"][:6] = [np.nan, -0.0, 5e-324, np.finfo(float).max, -np.finfo(float).tiny, np.nextafter(1.0, 2.0)]
     cols["mode"] = np.repeat([0.0, 1.0, 2.0], n // 3 + 1)[:n]
     return t, cols
 

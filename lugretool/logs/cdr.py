@@ -94,7 +94,8 @@ def encode_samples(columns: Sequence[np.ndarray], lead: int = 0) -> np.ndarray:
     Parameters
     ----------
     columns : sequence of float arrays
-        One array per float64 field, all of length n, in the message definition's order.
+        One array per float64 field, all of length n, in the message definition's order, each
+        in its signal's SI unit (:data:`lugretool.signals.UNITS`). [SI]
     lead : int
         Bytes left free before each payload (the MCAP writer puts the message record head
         there, so records need no second copy). [B]
