@@ -612,3 +612,10 @@ def replay_logs(
 
         files.extend(write_overview(overview, out))
     return ReplayOutcome(results, overview, files)
+
+
+def needs_compile() -> bool:
+    """Whether the next replay compiles its kernel first (a cold numba cache)."""
+    from lugretool._jit import needs_compile as _needs_compile
+
+    return _needs_compile(replay_kernel)

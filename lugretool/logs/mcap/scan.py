@@ -19,6 +19,7 @@ import numpy as np
 from lugretool._io import read_bytes_checked
 from lugretool._jit import jit
 from lugretool.errors import LogError
+from lugretool.logs.cdr import fixed_stride_offsets
 from lugretool.logs.mcap.chunk import COMPRESSIONS, decompress_chunk
 from lugretool.logs.mcap.format import (
     CHUNK_HEAD,
@@ -461,6 +462,10 @@ def _indexed_block(raw: bytes, index: np.ndarray | None) -> MessageBlock | None:
     if int(index[0]) != 0 or int(index[-1]) + MSG_RECORD_OVERHEAD > n:  # compared as Python ints: no cast
         return None
     o = index.astype(np.int64)
+    # equal-size records back to back (lugretool's CDR logs): one strided check for all
+    fixed = fixed_stride_offsets(raw, o)
+    if fixed is not None:
+        return MessageBlock(raw, *fixed)
     rawa = np.frombuffer(raw, np.uint8)
     if not np.all(rawa[o] == OP_MESSAGE):
         return None
