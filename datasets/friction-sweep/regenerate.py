@@ -26,7 +26,8 @@ def main() -> None:
         simulate_command(Path(scratch), scenario="friction-sweep", speeds="0.012,0.025,0.2,0.35", seed=0, substeps=4)
         log = read_log(Path(scratch) / "log.mcap")
         columns = {"time_ns": log.time_ns, **{name: log[name] for name in CHANNELS}}
-        write_log(columns, HERE / "log.mcap", parameters=log.parameters)
+        # the shipped logs are JSON MCAP (readable as text in any MCAP viewer); keep them so
+        write_log(columns, HERE / "log.mcap", parameters=log.parameters, message_encoding="json")
         shutil.copyfile(Path(scratch) / "metrics.json", HERE / "metrics.json")
 
 

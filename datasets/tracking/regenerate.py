@@ -53,7 +53,8 @@ def main() -> None:
         )
         log = read_log(Path(scratch) / "gain_set_5" / "log.mcap")
         columns = {"time_ns": log.time_ns, **{name: log[name] for name in CHANNELS}}
-        write_log(columns, HERE / "log.mcap", parameters=log.parameters)
+        # the shipped logs are JSON MCAP (readable as text in any MCAP viewer); keep them so
+        write_log(columns, HERE / "log.mcap", parameters=log.parameters, message_encoding="json")
 
 
 if __name__ == "__main__":
