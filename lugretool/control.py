@@ -8,6 +8,7 @@ built by :func:`controller_vector` and :func:`plant_vector` from the parameter r
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
 from typing import NamedTuple
 
@@ -77,6 +78,9 @@ class PlantVector(NamedTuple):
     static: float
     stribeck_velocity: float
     kv: float
+    spool_omega: float  # natural frequency of the spool [rad/s]; 0 = instant valve
+    spool_damping: float
+    spool_rate_limit: float  # [1/s]; inf = none
 
 
 class ControllerVector(NamedTuple):
@@ -112,7 +116,7 @@ class ControllerVector(NamedTuple):
 
 
 def plant_vector(plant: Plant) -> PlantVector:
-    c, a, f = plant.cylinder, plant.air, plant.friction
+    c, a, f, v = plant.cylinder, plant.air, plant.friction, plant.valve
     return PlantVector(
         c.area,
         c.stroke,
@@ -132,6 +136,9 @@ def plant_vector(plant: Plant) -> PlantVector:
         f.static_friction,
         f.stribeck_velocity,
         f.kv,
+        2.0 * math.pi * v.spool_frequency if math.isfinite(v.spool_frequency) else 0.0,
+        v.spool_damping,
+        v.spool_rate_limit,
     )
 
 

@@ -2,8 +2,9 @@
 
 Everything is SI inside (pressures absolute). A parameter file holds any of the top-level
 groups ``cylinder``, ``air``, ``valve``, ``friction``, ``sensors`` (the plant, i.e. the bench),
-``controller`` and ``simulation``; a group that is present must be complete, and an unknown key
-is an error naming the key and the file. Files are written with the unit and the source of each
+``controller`` and ``simulation``; a group that is present must be complete (except the keys
+with a default, the bench realism terms, which are off when absent), and an unknown key is an
+error naming the key and the file. Files are written with the unit and the source of each
 value as a comment, and read back exactly (floats are written with ``repr``).
 
 The records themselves live in :mod:`lugretool.records` and are re-exported here.
@@ -95,11 +96,14 @@ def record_from_dict(cls, data: Any, where: str):
     unknown = [key for key in data if key not in names]
     if unknown:
         raise ParameterError(f"unknown key {unknown[0]!r} in {where}; expected one of: {', '.join(names)}")
-    missing = [name for name in names if name not in data]
+    optional = {f.name for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+    missing = [name for name in names if name not in data and name not in optional]
     if missing:
         raise ParameterError(f"missing key {missing[0]!r} in {where}")
     kwargs = {}
     for name in names:
+        if name not in data:  # an optional key (bench realism terms): its default, i.e. off
+            continue
         value, kind = data[name], hints[name]
         place = f"{where} {name}"
         if dataclasses.is_dataclass(kind):

@@ -139,10 +139,20 @@ class Valve:
     exhaust_2: ValveProcess
     closed_voltage: float = _param("V", "command voltage at which the valve is closed")
     half_span_voltage: float = _param("V", "voltage from closed to fully open, ub = (u - closed)/half_span")
+    spool_frequency: float = _param(
+        "Hz", "natural frequency of the 2nd-order spool; the flows follow the spool (inf = instant)", default=math.inf
+    )
+    spool_damping: float = _param("1", "damping ratio of the spool dynamics", default=0.7)
+    spool_rate_limit: float = _param(
+        "1/s", "largest spool speed, normalized stroke per s (inf = none)", default=math.inf
+    )
 
     def __post_init__(self):
-        _positive(self, "half_span_voltage")
+        _positive(self, "half_span_voltage", "spool_damping")
         _check(self, "closed_voltage", math.isfinite(self.closed_voltage), "finite")
+        for name in ("spool_frequency", "spool_rate_limit"):
+            value = getattr(self, name)
+            _check(self, name, not math.isnan(value) and value > 0.0, "a number > 0 (inf = off)")
 
     @property
     def processes(self) -> tuple[ValveProcess, ValveProcess, ValveProcess, ValveProcess]:
@@ -188,11 +198,22 @@ class Sensors:
     differentiator: str = _param("", "backward (difference) or lowpass (2nd-order causal filter)")
     cutoff_frequency: float = _param("Hz", "cutoff of the low-pass differentiator")
     damping_ratio: float = _param("1", "damping ratio of the low-pass differentiator")
+    pressure_resolution: float = _param("Pa", "ADC quantization step of both pressure channels (0 = none)", default=0.0)
+    loop_delay: int = _param(
+        "periods", "computation delay: the command applied at step k is the one computed at k - delay", default=0
+    )
 
     def __post_init__(self):
-        _non_negative(self, "position_noise", "position_resolution", "pressure_noise")
+        _non_negative(self, "position_noise", "position_resolution", "pressure_noise", "pressure_resolution")
         _one_of(self, "differentiator", DIFFERENTIATORS)
         _positive(self, "cutoff_frequency", "damping_ratio")
+        delay = self.loop_delay
+        _check(
+            self,
+            "loop_delay",
+            not isinstance(delay, bool) and isinstance(delay, int) and 0 <= delay <= 10_000,
+            "an integer in 0..10000",
+        )
 
 
 ADAPTATION_LAWS = ("paper", "projection", "leakage", "deadzone")

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -409,9 +408,11 @@ def replay_logs(
     results: dict[str, dict[str, ReplayResult]] = {}
     files: list[Path] = []
     if jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            outputs = list(pool.map(_replay_one, tasks))
-    else:
+        from lugretool.executor import executor
+
+        with executor("local", min(jobs, len(tasks))) as ex:
+            outputs = ex.map(_replay_one, tasks, names=[str(p) for p in paths])
+    else:  # in this process, errors as they are
         outputs = [_replay_one(task) for task in tasks]
     for index, (path, per_law, written) in enumerate(outputs):
         # the same file given twice still gets two entries

@@ -362,6 +362,13 @@ def _jit_table(arrays):
             for p in pressures
         ],
         "command_from_volts": [(u, 5.0, 5.0) for u in (0.0, 3.3, 5.0, 9.99)],
+        "spool_rates": [
+            (u, x, r, 2 * math.pi * 40.0, 0.6, limit)
+            for u in (-2.0, -0.3, 0.0, 0.8)
+            for x in (-0.5, 0.0, 0.9)
+            for r in (-30.0, 0.0, 12.0, 25.0)
+            for limit in (25.0, math.inf)
+        ],
     }
 
 

@@ -291,3 +291,36 @@ def command_from_volts(voltage, closed_voltage, half_span_voltage):
     ``half_span_voltage = 5``.
     """
     return (voltage - closed_voltage) / half_span_voltage
+
+
+@jit(inline=True)
+def spool_rates(command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit):
+    """Second-order spool driven by the command: the flows follow the spool position.
+
+    xs'' = wn^2 (ub - xs) - 2 zeta wn xs', with ub clipped to [-1, 1] and the spool speed held
+    to ``|xs'| <= rate_limit``: at the limit, an acceleration that would exceed it is zero.
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub. [-]
+    spool_position, spool_velocity : float
+        Normalized spool position xs [-] (the value the flows of eqs. (A.1)-(A.3) take in place
+        of ub) and its rate. [1/s]
+    natural_frequency : float
+        wn. [rad/s]
+    damping_ratio : float
+        zeta. [1]
+    rate_limit : float
+        Largest spool speed (inf = none). [1/s]
+
+    Returns
+    -------
+    (xs', xs'') : tuple of float
+        [1/s], [1/s^2]
+    """
+    ub = min(max(command, -1.0), 1.0)
+    accel = natural_frequency * (natural_frequency * (ub - spool_position) - 2.0 * damping_ratio * spool_velocity)
+    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
+        accel = 0.0
+    return min(max(spool_velocity, -rate_limit), rate_limit), accel

@@ -1,8 +1,10 @@
 """Numba kernels of the simulated bench: the plant's right-hand side, RK4, and the whole loop.
 
-The plant state is ``(y, v, p1, p2, z)``: position [m], velocity [m/s], absolute chamber
-pressures [Pa] and bristle deflection [m]. Within a control period the command is held
-(zero-order hold) and the plant is advanced by ``substeps`` fixed RK4 steps. End stops at 0 and
+The plant state is ``(y, v, p1, p2, z, xs, xs_rate)``: position [m], velocity [m/s], absolute
+chamber pressures [Pa], bristle deflection [m], and the normalized spool position [-] and rate
+[1/s] of the servovalve (constant when the valve is instant, ``spool_omega = 0``). Within a
+control period the command is held (zero-order hold) and the plant is advanced by ``substeps``
+fixed RK4 steps. End stops at 0 and
 L are inelastic: a step that crosses one puts the piston on it with zero velocity.
 """
 
@@ -24,16 +26,18 @@ from lugretool.control import (
 from lugretool.filters import differentiate_step
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
-from lugretool.model.valve import chamber_flows
+from lugretool.model.valve import chamber_flows, spool_rates
 from lugretool.sim.pressure_loop import pressure_loop_command
 
 #: plant state layout, in the order of the state array
-PLANT_STATE = ("y", "v", "p1", "p2", "z")
+PLANT_STATE = ("y", "v", "p1", "p2", "z", "spool", "spool_rate")
 Y = PLANT_STATE.index("y")
 V = PLANT_STATE.index("v")
 P1 = PLANT_STATE.index("p1")
 P2 = PLANT_STATE.index("p2")
 Z = PLANT_STATE.index("z")
+SPOOL = PLANT_STATE.index("spool")
+SPOOL_RATE = PLANT_STATE.index("spool_rate")
 PLANT_STATE_SIZE = len(PLANT_STATE)
 
 #: controller kinds of the loop kernel
@@ -104,10 +108,20 @@ def friction_force(plant, velocity, z):
 
 
 @jit(inline=True)
-def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z):
-    """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10). Returns the five rates."""
+def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xs_rate):
+    """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10), and of the spool
+    (:func:`lugretool.model.valve.spool_rates`) when ``plant.spool_omega > 0``. Returns the
+    seven rates; with an instant valve the flows follow the command and the spool rates are 0."""
+    if plant.spool_omega > 0.0:
+        opening = xs
+        spool_rate, spool_accel = spool_rates(
+            command, xs, xs_rate, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+        )
+    else:
+        opening = command
+        spool_rate, spool_accel = 0.0, 0.0
     flow_1, flow_2 = chamber_flows(
-        command, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
+        opening, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
     )
     p1_rate, p2_rate = chamber_pressure_rates(
         y,
@@ -125,25 +139,26 @@ def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, block
         plant.temperature,
     )
     if blocked:
-        return 0.0, 0.0, p1_rate, p2_rate, 0.0
+        return 0.0, 0.0, p1_rate, p2_rate, 0.0, spool_rate, spool_accel
     friction, bristle_rate = friction_force(plant, v, z)
     accel = piston_acceleration(p1, p2, friction, plant.area, plant.mass)
     # resting on an end stop with the net force pushing into it: the stop holds the piston
     if (y <= 0.0 and v <= 0.0 and accel < 0.0) or (y >= plant.stroke and v >= 0.0 and accel > 0.0):
         accel = 0.0 if v == 0.0 else accel
-    return v, accel, p1_rate, p2_rate, bristle_rate
+    return v, accel, p1_rate, p2_rate, bristle_rate, spool_rate, spool_accel
 
 
 @jit
 def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
-    """Advance the plant ``state`` (5,) in place by one RK4 step of length ``h``. [s]"""
+    """Advance the plant ``state`` (7,) in place by one RK4 step of length ``h``. [s]"""
     y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
+    xs, xr = state[SPOOL], state[SPOOL_RATE]
     # stages unpacked by hand: indexing tuples in a loop is slow in numba
-    a1, b1, c1, d1, e1 = plant_rates(
-        plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z
+    a1, b1, c1, d1, e1, f1, g1 = plant_rates(
+        plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xr
     )
     hh = 0.5 * h
-    a2, b2, c2, d2, e2 = plant_rates(
+    a2, b2, c2, d2, e2, f2, g2 = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -155,8 +170,10 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + hh * c1,
         p2 + hh * d1,
         z + hh * e1,
+        xs + hh * f1,
+        xr + hh * g1,
     )
-    a3, b3, c3, d3, e3 = plant_rates(
+    a3, b3, c3, d3, e3, f3, g3 = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -168,8 +185,10 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + hh * c2,
         p2 + hh * d2,
         z + hh * e2,
+        xs + hh * f2,
+        xr + hh * g2,
     )
-    a4, b4, c4, d4, e4 = plant_rates(
+    a4, b4, c4, d4, e4, f4, g4 = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -181,6 +200,8 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + h * c3,
         p2 + h * d3,
         z + h * e3,
+        xs + h * f3,
+        xr + h * g3,
     )
     sixth = h / 6.0
     y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
@@ -188,6 +209,11 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     state[P1] = p1 + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
     state[P2] = p2 + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
     state[Z] = z + sixth * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+    if plant.spool_omega > 0.0:
+        limit = plant.spool_rate_limit
+        state[SPOOL] = xs + sixth * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
+        # the rate limit holds like an end stop: a step cannot carry the spool speed past it
+        state[SPOOL_RATE] = min(max(xr + sixth * (g1 + 2.0 * g2 + 2.0 * g3 + g4), -limit), limit)
     # inelastic end stops
     if y < 0.0:
         y = 0.0
@@ -274,6 +300,8 @@ def closed_loop(
     position_noise,
     position_resolution,
     pressure_noise,
+    pressure_resolution,
+    delay,
     times,
     references,
     modes,
@@ -282,6 +310,7 @@ def closed_loop(
     observer_state,
     filter_state,
     loop_state,
+    delay_buffer,
     out,
     offset,
 ):
@@ -303,9 +332,18 @@ def closed_loop(
         Compensation mode per sample; a negative entry means "use the schedule".
     noise : array (n, 3)
         Standard normal draws for position, pressure 1 and pressure 2 noise.
-    plant_state, observer_state, filter_state, loop_state : arrays (5,), (4,), (4,), (1,)
+    pressure_resolution : float
+        ADC quantization step of both pressure channels (0 = none). [Pa]
+    delay : int
+        Computation delay in control periods: the command applied over period k is the one
+        computed at sample k - delay (the valve gets 0 before the first one arrives). The
+        ``valve_command`` column records the computed command.
+    plant_state, observer_state, filter_state, loop_state : arrays (7,), (4,), (4,), (1,)
         Initial states of plant, observer, differentiator and velocity-loop integrator,
         advanced in place (so that a long run can be done in chunks).
+    delay_buffer : array (max(delay, 1),)
+        Commands in flight, indexed by ``sample % delay`` with ``offset + k`` the sample
+        (advanced in place like the states; zeros at the start).
 
     Returns
     -------
@@ -322,8 +360,8 @@ def closed_loop(
             return DIVERGED, k
         # sensors, sampled once per period
         position = _quantize(plant_state[Y] + position_noise * noise[k, 0], position_resolution)
-        pressure_1 = plant_state[P1] + pressure_noise * noise[k, 1]
-        pressure_2 = plant_state[P2] + pressure_noise * noise[k, 2]
+        pressure_1 = _quantize(plant_state[P1] + pressure_noise * noise[k, 1], pressure_resolution)
+        pressure_2 = _quantize(plant_state[P2] + pressure_noise * noise[k, 2], pressure_resolution)
         velocity, acceleration = differentiate_step(filter_state, filter_coefficients, position)
         mode = modes[k]
         if mode < 0:
@@ -402,8 +440,13 @@ def closed_loop(
         out[COL_TRUE_Z, offset + k] = plant_state[Z]
         out[COL_TRUE_FRICTION, offset + k] = 0.0 if blocked else true_friction
         out[COL_MODE, offset + k] = mode
+        applied = command
+        if delay > 0:
+            slot = (offset + k) % delay
+            applied = delay_buffer[slot]
+            delay_buffer[slot] = command
         for _ in range(substeps):
-            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h)
+            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h)
     loop_state[0] = integral
     if not _finite_state(plant_state, plant):
         return DIVERGED, n

@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -288,12 +287,14 @@ def run_protocol(
     tasks = [(setup, n, duration, seed, noise, trajectory) for n in numbers]
     results: dict[int, SimulationResult] = {}
     if jobs > 1 and len(tasks) > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            for number, result in pool.map(_simulate_gain_set, tasks):
+        from lugretool.executor import executor
+
+        advance = None if progress is None else (lambda _done: progress(duration))
+        with executor("local", min(jobs, len(tasks))) as ex:
+            names = [f"gain set {n}" for n in numbers]
+            for number, result in ex.map(_simulate_gain_set, tasks, names=names, progress=advance):
                 results[number] = result
-                if progress is not None:
-                    progress(duration)
-    else:
+    else:  # in this process: progress per simulated chunk, errors as they are
         for task in tasks:
             number, result = _simulate_gain_set(task, progress)
             results[number] = result

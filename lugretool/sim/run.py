@@ -17,7 +17,7 @@ from lugretool.control import (
 from lugretool.errors import SimulationError
 from lugretool.filters import STATE_SIZE, differentiator_coefficients
 from lugretool.params import Setup
-from lugretool.sim.kernel import COLUMNS, DIVERGED, N_COLUMNS, closed_loop
+from lugretool.sim.kernel import COLUMNS, DIVERGED, N_COLUMNS, PLANT_STATE_SIZE, closed_loop
 from lugretool.sim.scenarios import Scenario
 
 REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
@@ -63,16 +63,30 @@ def _kernel_inputs(setup: Setup, noise: bool):
         sensors.differentiator, controller.control_period, sensors.cutoff_frequency, sensors.damping_ratio
     )
     amplitudes = (
-        (sensors.position_noise, sensors.position_resolution, sensors.pressure_noise) if noise else (0.0, 0.0, 0.0)
+        (sensors.position_noise, sensors.position_resolution, sensors.pressure_noise, sensors.pressure_resolution)
+        if noise
+        else (0.0, 0.0, 0.0, 0.0)
     )
     return plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt, amplitudes
 
 
 def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
-    """At rest at ``position`` with both chambers at mid pressure (zero net force). [m, Pa]"""
+    """At rest at ``position`` with both chambers at mid pressure (zero net force) and the
+    spool at rest, closed: (y, v, p1, p2, z, spool, spool_rate). [m, Pa, -]"""
     air = setup.plant.air
     middle = 0.5 * (air.supply_pressure + air.atmospheric_pressure)
-    return np.array([position, 0.0, middle, middle, 0.0])
+    return np.array([position, 0.0, middle, middle, 0.0, 0.0, 0.0])
+
+
+def full_plant_state(state) -> np.ndarray:
+    """A plant state of 5 (y, v, p1, p2, z) or 7 values as the kernel's 7: a spool at rest,
+    closed, when not given. Raises SimulationError for another size."""
+    values = np.array(state, dtype=float).reshape(-1)
+    if values.size == PLANT_STATE_SIZE - 2:
+        values = np.concatenate([values, np.zeros(2)])
+    if values.size != PLANT_STATE_SIZE:
+        raise SimulationError(f"a plant state has 5 or {PLANT_STATE_SIZE} values, got {values.size}")
+    return values
 
 
 def simulate(
@@ -98,12 +112,17 @@ def simulate(
         False gives ideal sensors (no noise, no quantization).
     progress : callable, optional
         Called with the simulated time [s] reached after each chunk.
-    initial_state : array (5,), optional
-        Plant state (y [m], v [m/s], p1 [Pa], p2 [Pa], z [m]) at the first sample (default: at
-        rest at the scenario's initial position with both chambers at mid pressure).
+    initial_state : array (5,) or (7,), optional
+        Plant state (y [m], v [m/s], p1 [Pa], p2 [Pa], z [m], and optionally the spool position
+        [-] and rate [1/s], else at rest, closed) at the first sample (default: at rest at the
+        scenario's initial position with both chambers at mid pressure).
     sensor_noise : array (n, 3), optional
         Noise added to the sensed position [m], pressure_1 and pressure_2 [Pa] at each sample,
         instead of drawn noise (no quantization); e.g. the noise of a recording.
+
+    The bench realism terms of the parameters apply: spool dynamics (``valve.spool_*``), the
+    loop delay (``sensors.loop_delay``) and the pressure quantization
+    (``sensors.pressure_resolution``, like the position one off with ``noise=False``).
 
     Raises
     ------
@@ -115,22 +134,24 @@ def simulate(
     times = scenario.times
     if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
         raise SimulationError(f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
-    pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise) = _kernel_inputs(setup, noise)
+    pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise, p_resolution) = _kernel_inputs(setup, noise)
     n = times.size
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal((n, 3)) if noise else np.zeros((n, 3))
     if sensor_noise is not None:
         draws = np.ascontiguousarray(sensor_noise, dtype=float).reshape(n, 3)
-        pos_noise, resolution, p_noise = 1.0, 0.0, 1.0
+        pos_noise, resolution, p_noise, p_resolution = 1.0, 0.0, 1.0, 0.0
     modes = np.full(n, -1, dtype=np.int64)
     out = np.empty((N_COLUMNS, n))  # one contiguous row per signal: no copies afterwards
     if initial_state is None:
         plant_state = initial_plant_state(setup, scenario.initial_position)
     else:
-        plant_state = np.array(initial_state, dtype=float).reshape(5)
+        plant_state = full_plant_state(initial_state)
     observer_state = initial_observer_state(setup.controller)
     filter_state = np.zeros(STATE_SIZE)
     loop_state = np.zeros(1)
+    delay = setup.plant.sensors.loop_delay
+    delay_buffer = np.zeros(max(delay, 1))
     gains = np.array(scenario.pi_gains, dtype=float)
     # the velocity loop is the mechanical law with lambda = 0 and KD = kp (kernel docstring)
     velocity_cv = cv._replace(sliding_gain=0.0, damping_gain=float(gains[0]))
@@ -151,6 +172,8 @@ def simulate(
             pos_noise,
             resolution,
             p_noise,
+            p_resolution,
+            delay,
             times[start:stop],
             scenario.references[start:stop],
             modes[start:stop],
@@ -159,13 +182,14 @@ def simulate(
             observer_state,
             filter_state,
             loop_state,
+            delay_buffer,
             out,
             start,
         )
         if status == DIVERGED:
             k = start + index
             t = times[k] if k < n else times[-1] + period
-            y, v, p1, p2, z = plant_state
+            y, v, p1, p2, z = plant_state[:5]
             raise SimulationError(
                 f"simulation diverged at t = {t:.4f} s: position {y:.6g} m, velocity {v:.6g} m/s, "
                 f"pressure_1 {p1:.6g} Pa, pressure_2 {p2:.6g} Pa, z {z:.6g} m (pressures must stay "
