@@ -2,7 +2,9 @@
 
 Prints:
 - the real-time factor of the full protocol (Table 1's five gain sets, 300 s each, simulation
-  only: no files) after warm-up; target >= 1000 (1500 simulated s in <= 1.5 s);
+  only: no files) after warm-up; target >= 1000 (1500 simulated s in <= 1.5 s); measured with
+  the instant valve and, in the same run, with the servovalve spool dynamics on (50 Hz,
+  damping 0.7, rate limit 20 /s, a 1-period loop delay and 50 Pa pressure quantization);
 - the ratio against the scipy solve_ivp reference on the same 10 s scenario; target >= 100;
 - the time a fresh process takes to its first simulated step, with a cold and a warm numba
   cache; target <= 2 s warm.
@@ -13,6 +15,7 @@ Run: python benchmarks/bench_sim.py [--repeats N]
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import statistics
 import subprocess
@@ -61,16 +64,25 @@ def main() -> None:
 
     tracking = scenarios.tracking(duration=300.0)
 
-    def protocol():
-        for number in range(1, len(GAIN_SETS) + 1):
-            simulate(with_gain_set(setup, number), tracking)
+    valve = dataclasses.replace(setup.plant.valve, spool_frequency=50.0, spool_damping=0.7, spool_rate_limit=20.0)
+    sensors = dataclasses.replace(setup.plant.sensors, loop_delay=1, pressure_resolution=50.0)
+    realistic = dataclasses.replace(setup, plant=dataclasses.replace(setup.plant, valve=valve, sensors=sensors))
+    simulate(realistic, scenarios.tracking(duration=1.0))  # warm-up: the same compiled kernel
 
-    protocol_seconds = median_time(protocol, args.repeats)
+    def protocol(bench):
+        for number in range(1, len(GAIN_SETS) + 1):
+            simulate(with_gain_set(bench, number), tracking)
+
     simulated = 300.0 * len(GAIN_SETS)
-    print(
-        f"full protocol: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
-        f"{args.repeats}), real-time factor {simulated / protocol_seconds:.0f} (target >= 1000)"
-    )
+    factors = {}
+    for label, bench in (("instant valve", setup), ("spool dynamics on", realistic)):
+        protocol_seconds = median_time(lambda bench=bench: protocol(bench), args.repeats)
+        factors[label] = simulated / protocol_seconds
+        print(
+            f"full protocol, {label}: {simulated:g} simulated s in {protocol_seconds:.3f} s (median of "
+            f"{args.repeats}), real-time factor {factors[label]:.0f} (target >= 1000)"
+        )
+    print(f"spool dynamics on / instant valve speed: {factors['spool dynamics on'] / factors['instant valve']:.2f}")
 
     short = scenarios.tracking(duration=10.0)
     result = simulate(setup, short)

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from lugretool.errors import ParameterError
+from lugretool.errors import ParameterError, SimulationError
 from lugretool.model.valve import spool_rates
 from lugretool.params import load_setup, preset, save_setup
 from lugretool.sim import scenarios
@@ -163,3 +163,14 @@ def test_files_without_the_realism_keys_load_with_them_off(setup, tmp_path):
     bench = _realistic(setup)
     save_setup(bench, tmp_path / "bench.toml")
     assert load_setup(tmp_path / "bench.toml") == bench
+
+
+def test_a_spool_too_fast_for_the_step_asks_for_substeps(setup):
+    """wn h = 2 pi 1000 Hz * 0.5 ms = 3.1 is outside RK4's stability region (about 2.6)."""
+    fast = _realistic(setup, 1000.0, 0.7, math.inf, 0, 0.0)
+    with pytest.raises(
+        SimulationError,
+        match=r"valve.spool_frequency 1000 Hz is too fast for 2 RK4 substeps.*simulation.substeps to at least 3",
+    ):
+        simulate(fast, scenarios.tracking(duration=0.1))
+    simulate(replace_substeps(fast, 3), scenarios.tracking(duration=0.1))  # 2.09: stable

@@ -89,6 +89,22 @@ def full_plant_state(state) -> np.ndarray:
     return values
 
 
+#: largest wn h for which fixed-step RK4 integrates the spool stably (the stability region
+#: reaches about 2.6 along the spool's eigenvalues at damping 0.5..1; a margin is kept)
+SPOOL_STEP_LIMIT = 2.5
+
+
+def _check_spool_step(setup: Setup, omega: float) -> None:
+    """A spool too fast for the RK4 step would blow up: say how many substeps it needs."""
+    period, substeps = setup.controller.control_period, setup.simulation.substeps
+    if omega * period / substeps > SPOOL_STEP_LIMIT:
+        needed = int(np.ceil(omega * period / SPOOL_STEP_LIMIT))
+        raise SimulationError(
+            f"valve.spool_frequency {setup.plant.valve.spool_frequency:g} Hz is too fast for {substeps} RK4 "
+            f"substeps per {period:g} s period; set simulation.substeps to at least {needed}"
+        )
+
+
 def simulate(
     setup: Setup,
     scenario: Scenario,
@@ -135,6 +151,7 @@ def simulate(
     if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
         raise SimulationError(f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
     pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise, p_resolution) = _kernel_inputs(setup, noise)
+    _check_spool_step(setup, pv.spool_omega)
     n = times.size
     rng = np.random.default_rng(seed)
     draws = rng.standard_normal((n, 3)) if noise else np.zeros((n, 3))
