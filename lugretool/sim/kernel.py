@@ -1,11 +1,11 @@
 """Numba kernels of the simulated bench: the plant's right-hand side, RK4, and the whole loop.
 
-The plant state is ``(y, v, p1, p2, z, xs, xs_rate)``: position [m], velocity [m/s], absolute
-chamber pressures [Pa], bristle deflection [m], and the normalized spool position [-] and rate
-[1/s] of the servovalve (constant when the valve is instant, ``spool_omega = 0``). Within a
+The plant state is ``(y, v, p1, p2, z, spool, spool_rate)``: position [m], velocity [m/s],
+absolute chamber pressures [Pa], bristle deflection [m], and the servovalve's normalized spool
+position [-] and rate [1/s] (constant when the valve is instant, ``spool_omega = 0``). Within a
 control period the command is held (zero-order hold) and the plant is advanced by ``substeps``
-fixed RK4 steps. End stops at 0 and
-L are inelastic: a step that crosses one puts the piston on it with zero velocity.
+fixed RK4 steps. End stops at 0 and L are inelastic: a step that crosses one puts the piston on
+it with zero velocity.
 """
 
 from __future__ import annotations
