@@ -170,7 +170,13 @@ def test_bad_specs_name_the_file_and_the_key(tmp_path, text, message):
 
 def test_the_example_spec_loads(tmp_path):
     spec = load_spec(EXAMPLE)
-    assert len(run_points(spec)) == 2 * 6 * 12
+    points = run_points(spec)
+    # gain sets x cutoffs x valve bandwidths x delays x noise samples
+    assert len(points) == 2 * 4 * 4 * 3 * 3
+    base = base_setup(spec)
+    setups = [setup_for(spec, base, point) for point in points]
+    assert {s.plant.valve.spool_frequency for s in setups} == {float("inf"), 100.0, 50.0, 25.0}
+    assert {s.plant.sensors.loop_delay for s in setups} == {0, 1, 3}
     assert {t.metric for t in spec.targets} == {"last_window.peak_error", "estimates.sigma1_hat.final_over_initial"}
 
 
