@@ -14,6 +14,7 @@ from lugretool._cli_util import echo, reports_errors
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 from lugretool.errors import LugretoolError, UsageError
+from lugretool.progress import Progress
 
 app = typer.Typer(
     name="lugretool",
@@ -24,6 +25,10 @@ app = typer.Typer(
     ),
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    # plain help: units such as [s] or [m/s] are not read as markup, and option names are
+    # never cut (the mode and the -h option are inherited by every sub-command)
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
 app.add_typer(params_app, name="params")
@@ -68,28 +73,49 @@ def params_show(
 def params_init(
     out: Annotated[Path, typer.Argument(help="Parameter file to write (TOML).")],
     preset: Annotated[str, typer.Option(help="Built-in parameter set to start from.")] = "sobczyk2016",
-    force: Annotated[bool, typer.Option(help="Overwrite an existing file.")] = False,
+    force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write an editable parameter file, each value commented with unit and source."""
+    from lugretool.commands._paths import output_file
     from lugretool.paramtools import write_preset
 
+    output_file(out, "OUT")
     if out.exists() and not force:
         raise UsageError(f"{out} exists; pass --force to overwrite it")
     path = write_preset(out, preset_name=preset, overwrite=force)
     echo(f"wrote {path}")
 
 
-@contextlib.contextmanager
-def _progress(total: float):
-    """A progress bar over simulated seconds (hidden when stderr is not a terminal)."""
-    with typer.progressbar(length=max(int(round(total)), 1), label="simulating", file=sys.stderr, show_pos=True) as bar:
-        yield lambda seconds: bar.update(int(round(seconds)))
+class _ConsoleProgress(Progress):
+    """Each phase of a job as a bar of its own on stderr (its label alone when stderr is not a
+    terminal); status lines between phases."""
+
+    def status(self, message: str) -> None:
+        typer.echo(message, err=True)
+
+    @contextlib.contextmanager
+    def phase(self, label: str, total: float, unit: str = ""):
+        length = max(int(round(total)), 1)
+        done = [0.0]
+        with typer.progressbar(length=length, label=label, file=sys.stderr, show_pos=True) as bar:
+
+            def advance(amount: float) -> None:
+                done[0] += amount
+                step = min(int(round(done[0])), length) - bar.pos
+                if step > 0:
+                    bar.update(step)
+
+            yield advance
+            if bar.pos < length:  # the phase is over: show it complete before the next line
+                bar.update(length - bar.pos)
 
 
 @app.command()
 @reports_errors
 def simulate(
-    out: Annotated[Path, typer.Option(help="Output directory (logs, metrics.json, report).")] = Path("simulate-out"),
+    out: Annotated[
+        str, typer.Option(metavar="DIR", help="Output directory (logs, metrics.json, report).")
+    ] = "simulate-out",
     scenario: Annotated[
         str,
         typer.Option(
@@ -101,15 +127,20 @@ def simulate(
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
     plant: Annotated[Optional[Path], typer.Option(help="Plant parameter file (TOML), e.g. from identify.")] = None,  # noqa: UP045
     controller: Annotated[Optional[Path], typer.Option(help="Controller parameter file (TOML).")] = None,  # noqa: UP045
-    gain_set: Annotated[str, typer.Option(help="Table 1 gain sets: all, or e.g. 1,3,5.")] = "all",
+    gain_set: Annotated[
+        str, typer.Option(help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5.")
+    ] = "all",
     duration: Annotated[
-        float | None, typer.Option(help="Simulated seconds per run [s] (tracking default 300).")
+        float | None,
+        typer.Option(help="Simulated seconds per run [s] (tracking: sine 300, step 30, csv the file's own)."),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
     log_format: Annotated[str, typer.Option(help="Log format: mcap, csv or parquet.")] = "mcap",
-    trajectory: Annotated[str, typer.Option(help="Tracking reference: sine, step (smoothed) or csv.")] = "sine",
+    trajectory: Annotated[
+        str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
+    ] = "sine",
     trajectory_file: Annotated[Optional[Path], typer.Option(help="CSV with time [s] and position_ref [m].")] = None,  # noqa: UP045
     speeds: Annotated[Optional[str], typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,  # noqa: UP045
     commands: Annotated[Optional[str], typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,  # noqa: UP045
@@ -140,13 +171,13 @@ def simulate(
         trajectory_file,
         speeds,
         commands,
-        progress_factory=_progress,
-        status=lambda message: typer.echo(message, err=True),
+        progress=_ConsoleProgress(),
         substeps=substeps,
     )
+    from lugretool.sim.protocol import format_finding
+
     for finding in summary.findings:
-        verdict = "holds" if finding["holds"] else "does not hold"
-        echo(f"{finding['finding']}: {finding['simulated']} ({verdict})")
+        echo(format_finding(finding))
     if summary.report is not None:
         echo(f"report: {summary.report}")
     echo(f"wrote {len(summary.files)} files under {out}")
@@ -156,9 +187,9 @@ def simulate(
 @reports_errors
 def replay(
     logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
-    out: Annotated[Path, typer.Option(help="Output directory (report, replay.json, results MCAP).")] = Path(
-        "replay-out"
-    ),
+    out: Annotated[
+        str, typer.Option(metavar="DIR", help="Output directory (report, replay.json, results MCAP).")
+    ] = "replay-out",
     controller: Annotated[
         Path | None, typer.Option(help="Controller parameter file (TOML); overrides the log's own.")
     ] = None,
@@ -190,7 +221,9 @@ def replay(
         list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
     ] = None,
     jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
-    ignore_log_parameters: Annotated[bool, typer.Option(help="Do not use the parameters a log carries.")] = False,
+    ignore_log_parameters: Annotated[
+        bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
+    ] = False,
     compensation_start: Annotated[
         float | None,
         typer.Option(
@@ -229,6 +262,12 @@ def replay(
             f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
             f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
         )
+        gap = row.get("friction_rms_gap_adaptive")
+        if gap is not None:
+            echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+    notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
+    for note in dict.fromkeys(notes):
+        echo(f"note: {note}")
     echo(f"wrote {len(outcome.files)} files under {out}")
 
 
@@ -253,7 +292,14 @@ def validate(
         Optional[float],  # noqa: UP045
         typer.Option(help="CI gate: exit 1 when a channel's fit is below this [%]."),
     ] = None,
-    init_window: Annotated[float, typer.Option(help="Seconds at the start left out of the scores [s].")] = 1.0,
+    gate: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            help="Channels --min-fit applies to, e.g. closed_loop.position,pressure.pressure_1 or pressure_1 "
+            "(every level's); default all."
+        ),
+    ] = None,
+    init_window: Annotated[float, typer.Option(help="Seconds at the start of each log left out of the scores.")] = 1.0,
     levels: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),
@@ -277,7 +323,6 @@ def validate(
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
     from lugretool.commands.validate import validate_command
-    from lugretool.report.validatereport import format_table
 
     outcome = validate_command(
         logs,
@@ -286,6 +331,7 @@ def validate(
         controller_file=controller,
         out=out,
         min_fit=min_fit,
+        gate=gate,
         init_window=init_window,
         levels=levels,
         friction=friction,
@@ -295,11 +341,7 @@ def validate(
         units=unit or [],
         mapping_file=mapping,
     )
-    for line in outcome.sources:
-        echo(line)
-    echo(format_table(outcome.results))
-    if out is not None:
-        echo(f"wrote {len(outcome.files)} files under {out}")
+    echo(outcome.summary())
     for line in outcome.failures:
         typer.echo(f"error: {line}", err=True)
     raise typer.Exit(outcome.exit_code)
@@ -345,18 +387,29 @@ def check(
     junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
     json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
     update: Annotated[
-        bool, typer.Option(help="Show how the expected values would change to the current results.")
+        bool, typer.Option("--update", help="Show how the expected values would change to the current results.")
     ] = False,
-    yes: Annotated[bool, typer.Option(help="With --update: write the new expected values into the manifest.")] = False,
+    yes: Annotated[
+        bool, typer.Option("--yes", help="With --update: write the new expected values into the manifest.")
+    ] = False,
+    allow_outside: Annotated[
+        bool, typer.Option("--allow-outside", help="Let the manifest name logs and files outside its own folder.")
+    ] = False,
 ) -> None:
-    """Regression gate: run each manifest entry (identify, replay, simulate) and compare its
+    """Regression gate: run each manifest entry (identify, replay, simulate, validate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
     input."""
     from lugretool.commands.check import check_command
 
     try:
         summary = check_command(
-            manifest, junit, json_out, update, yes, progress=lambda name: typer.echo(f"checking {name} ...", err=True)
+            manifest,
+            junit,
+            json_out,
+            update,
+            yes,
+            progress=lambda name: typer.echo(f"checking {name} ...", err=True),
+            allow_outside=allow_outside,
         )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from typer.testing import CliRunner
 from lugretool.check import check
 from lugretool.cli import app
 from lugretool.commands.simulate import simulate_command
-from lugretool.commands.validate import validate_command
+from lugretool.commands.validate import validate_command, validation_setup
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import BenchLog, iter_raw_messages, read_log, write_log
@@ -221,16 +222,20 @@ def test_pressure_model_matches_solve_ivp():
     np.testing.assert_allclose(p2, expected[:, 1], rtol=1e-9)
 
 
-def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
-    outcome = validate_command([simulated_log], out=tmp_path / "out")
-    result = outcome.results[str(simulated_log)]
-    data = json.loads((tmp_path / "out" / "validation.json").read_text())
-    assert data["init_window"] == 1.0
+def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
+    out = tmp_path / "out"
+    done = CliRunner().invoke(app, ["validate", str(simulated_log), "--out", str(out), "--min-fit", "50"])
+    assert done.exit_code == 0, done.output
+    assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
+    log = read_log(simulated_log)
+    result = validate(log, validation_setup(log, preset("sobczyk2016"), "preset", None)[0])
+    data = json.loads((out / "validation.json").read_text())
+    assert data["init_window"] == 1.0 and data["min_fit"] == 50.0
     by_channel = {(r["level"], r["channel"]): r for r in data["channels"]}
+    assert set(by_channel) == set(_fits(result))
     for row in result.rows():
         assert by_channel[(row["level"], row["channel"])]["rmse"] == pytest.approx(row["rmse"], rel=1e-15)
-    messages = [m for m in iter_raw_messages(tmp_path / "out" / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
-    log = read_log(simulated_log)
+    messages = [m for m in iter_raw_messages(out / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
     assert [m.log_time for m in messages] == log.time_ns.tolist()
     sample = json.loads(messages[2500].data)
     frame = result.to_pandas()
@@ -238,19 +243,24 @@ def test_results_json_and_predictions_mcap(simulated_log, tmp_path):
     assert sample["pressure.pressure_1"] == frame["pressure.pressure_1.predicted"].iloc[2500]
     assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
-        assert (tmp_path / "out" / name).stat().st_size > 0
+        assert (out / name).stat().st_size > 0
 
 
-def test_cli_smoke_and_min_fit_gate(simulated_log, tmp_path):
+def test_min_fit_gate_exits_1_naming_the_channel(simulated_log):
     runner = CliRunner()
-    done = runner.invoke(app, ["validate", str(simulated_log), "--out", str(tmp_path / "v"), "--min-fit", "50"])
-    assert done.exit_code == 0, done.output
-    assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
-    assert (tmp_path / "v" / "report.html").exists()
     # the inverse force fit is about 97 %: a 99.9 % gate fails and names the channel
     gated = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "99.9"])
     assert gated.exit_code == 1
-    assert "inverse force fit" in gated.stderr and "below --min-fit 99.9 %" in gated.stderr
+    assert "inverse force fit" in gated.stderr and "is below the minimum of 99.9 %" in gated.stderr
+    passed = runner.invoke(app, ["validate", str(simulated_log), "--levels", "inverse", "--min-fit", "90"])
+    assert passed.exit_code == 0, passed.output
+    # --gate: only the pressures (99.8 %) are held to 99 %, the force (96.6 %) is reported only
+    options = ["validate", str(simulated_log), "--levels", "inverse,pressure", "--min-fit", "99"]
+    assert runner.invoke(app, options).exit_code == 1
+    gated = runner.invoke(app, [*options, "--gate", "pressure.pressure_1,pressure_2"])
+    assert gated.exit_code == 0, gated.output
+    unknown = runner.invoke(app, [*options, "--gate", "closed_loop.position"])
+    assert unknown.exit_code == 2 and "'closed_loop.position' is not scored" in unknown.stderr
 
 
 def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):
@@ -287,6 +297,101 @@ options = {{ levels = "pressure,closed_loop" }}
 "pressure.pressure_2.fit_percent" = {{ value = 100.0, abs = 1.0, source = "acceptance" }}
 """
     )
-    outcome = check(manifest)
+    outcome = check(manifest, allow_outside=True)  # the log lies in the fixture's own folder
     assert outcome.exit_code == 0, (outcome.errors, outcome.verdicts)
     assert "inverse.force.fit_percent" not in outcome.results["v"]
+
+
+def test_blocked_piston_log_runs_the_pressure_model_only():
+    """datasets/valve-test/log.mcap: the preset bench with the piston blocked at 0.5 m (its
+    README). Its position only holds sensor noise (0.15 mm span), so the inverse model, whose
+    force would be the stop's, is left out, and so is the closed loop of an open-loop run."""
+    path = Path(__file__).resolve().parents[1] / "datasets" / "valve-test" / "log.mcap"
+    result = validate_command([path]).results[str(path)]
+    fits = _fits(result)
+    assert set(fits) == {("pressure", "pressure_1"), ("pressure", "pressure_2")}
+    assert min(fits.values()) >= 99.0
+    assert "moving piston" in result.levels["inverse"].skipped
+    assert "valve-test run" in result.levels["closed_loop"].skipped
+
+
+def test_a_log_at_another_rate_is_simulated_on_the_control_grid(simulated_log, tmp_path):
+    """Every other sample of the 1 kHz log (500 Hz): the loop runs at its 1 ms period on the
+    reference interpolated between the logged samples, and is sampled back at the log's own time
+    stamps. The position is still predicted (the common-mode pressure, which the loop does not
+    hold, is not: the interpolated reference differs by up to 1e-6 m from the recorded one)."""
+    log = read_log(simulated_log)
+    half = BenchLog(log.time_ns[::2], {k: v[::2] for k, v in log.columns.items()}, "half", parameters=log.parameters)
+    result = validate(half, _setup_for(log, preset("sobczyk2016").plant))
+    assert any("interpolated onto the control period" in note for note in result.levels["closed_loop"].notes)
+    fits = _fits(result)
+    assert fits[("closed_loop", "position")] >= 99.0
+    assert result.levels["closed_loop"].predicted["position"].size == half.time_ns.size
+    # the pressure model holds each logged command for 2 ms, but the controller changed it
+    # every 1 ms: half of the commands applied are missing, and the pressures drift off
+    full = _fits(validate(log, _setup_for(log, preset("sobczyk2016").plant), levels=("pressure",)))
+    assert fits[("pressure", "pressure_1")] < full[("pressure", "pressure_1")] - 5.0
+
+
+def test_controller_file_and_several_logs(simulated_log, tmp_path):
+    """--controller replaces the controller the log carries (gain set 5, lambda 90 1/s, KD 30
+    N s/m) in the closed loop; the preset's (gain set 1 of Table 1) is another loop."""
+    log = read_log(simulated_log)
+    own = validation_setup(log, preset("sobczyk2016"), "preset", None)[0]
+    same_file, other_file = tmp_path / "same.toml", tmp_path / "other.toml"
+    save_setup(own, same_file, groups=("controller",))
+    other = dataclasses.replace(preset("sobczyk2016").controller, compensation_start=1.0, adaptation_start=2.0)
+    assert (other.sliding_gain, other.damping_gain) != (own.controller.sliding_gain, own.controller.damping_gain)
+    save_setup(dataclasses.replace(own, controller=other), other_file, groups=("controller",))
+    # two logs (the same one twice) go to one directory each
+    two = validate_command([simulated_log, simulated_log], out=tmp_path / "two", levels="pressure")
+    for stem in ("1_log", "2_log"):
+        assert (tmp_path / "two" / stem / "validation.json").exists()
+    assert len(two.results) == 2
+    outcome = validate_command([simulated_log], levels="closed_loop")
+    assert "controller from log's parameters" in outcome.sources
+    first = next(iter(outcome.results.values()))
+    position = first.levels["closed_loop"].predicted["position"]
+    same = validate_command([simulated_log], controller_file=same_file, levels="closed_loop")
+    assert f"controller from {same_file}" in same.sources
+    np.testing.assert_array_equal(
+        next(iter(same.results.values())).levels["closed_loop"].predicted["position"], position
+    )
+    changed = validate_command([simulated_log], controller_file=other_file, levels="closed_loop")
+    tracking = next(iter(changed.results.values())).levels["closed_loop"].scores["tracking_error"]
+    assert tracking.fit_percent < first.levels["closed_loop"].scores["tracking_error"].fit_percent - 10.0
+
+
+def test_validation_setup_takes_the_physical_plant_from_the_file(simulated_log, tmp_path):
+    """The plant file gives cylinder, air, valve and friction; the log (written by simulate)
+    gives how it was recorded and controlled: sensors, controller, simulation settings."""
+    log = read_log(simulated_log)
+    base = preset("sobczyk2016")
+    friction = dataclasses.replace(base.plant.friction, coulomb_friction=50.0)
+    sensors = dataclasses.replace(base.plant.sensors, cutoff_frequency=20.0)
+    plant = base.replace(plant=dataclasses.replace(base.plant, friction=friction, sensors=sensors))
+    setup, sources, where = validation_setup(log, plant, "plant.toml", None)
+    assert setup.plant.friction.coulomb_friction == 50.0
+    assert setup.plant.sensors.cutoff_frequency == log.parameters["sensors"]["cutoff_frequency"] == 60.0
+    assert setup.controller.sliding_gain == log.parameters["controller"]["sliding_gain"] == 90.0
+    assert where == "log's parameters" and "sensors from the log's parameters" in sources
+    bare = BenchLog(log.time_ns, dict(log.columns), "bare")  # carries no parameters
+    setup, sources, where = validation_setup(bare, plant, "plant.toml", None)
+    assert setup.plant.sensors.cutoff_frequency == 20.0 and where == "plant.toml"
+
+
+def test_inverse_level_prefers_a_force_channel():
+    """With a force channel, the inverse model is compared with it, not with A (p1 - p2)."""
+    plant = preset("sobczyk2016").plant
+    time = np.arange(2000) * 1e-3
+    velocity = np.full(time.size, 0.3)  # 15 vs: the Stribeck hump has gone, exp(-225) = 0
+    force = friction_along(plant, time, velocity, "static")
+    assert force[0] == pytest.approx(64.3 + 89.9 * 0.3, rel=1e-12)
+    columns = {"position": 0.1 + 0.3 * time, "force": force, "pressure_1": np.full(time.size, 4e5)}
+    columns["pressure_2"] = columns["pressure_1"]  # A (p1 - p2) = 0 would fit nothing
+    log = BenchLog(np.rint(time * 1e9).astype(np.int64), columns, source="forced.csv")
+    result = validate(log, preset("sobczyk2016"), levels=("inverse",), friction="static", init_window=0.0)
+    scores = result.levels["inverse"].scores["force"]
+    # 90 N of force, matched but for the rounding in the derivatives of the ramp
+    assert scores.rmse < 1e-4
+    assert "the force channel" in result.levels["inverse"].notes[0]

@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Callable
 from pathlib import Path
 
-from lugretool.errors import UsageError
-from lugretool.presets import parse_gain_sets
+from lugretool._io import inputs_protected
+from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
+from lugretool.errors import ParameterError, UsageError
+from lugretool.presets import GAIN_SETS, parse_gain_sets
+from lugretool.progress import Progress
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import SimulateOutcome, load_run_setup, simulate_bench
+from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, simulate_bench
 from lugretool.sim.run import replace_substeps
 
 #: what :func:`simulate_command` returns
@@ -26,8 +27,17 @@ def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
         raise UsageError(f"{option} {text!r} must be comma-separated numbers") from None
 
 
+def _planned_files(out: Path, protocol: bool, numbers: list[int] | None, log_format: str) -> list[Path]:
+    """The files whose names are known before the run (the logs first: they are written first)."""
+    if not protocol:
+        return [out / f"log.{log_format}", out / "metrics.json"]
+    sets = numbers if numbers is not None else range(1, len(GAIN_SETS) + 1)
+    files = [out / f"gain_set_{n}" / name for n in sets for name in (f"log.{log_format}", "metrics.json")]
+    return files + [out / "metrics.json", out / "report.html", out / "report.md"]
+
+
 def simulate_command(
-    out: Path,
+    out: str | Path,
     scenario: str = "tracking",
     preset_name: str = "sobczyk2016",
     plant_file: Path | None = None,
@@ -42,48 +52,56 @@ def simulate_command(
     trajectory_file: Path | None = None,
     speeds: str | None = None,
     commands: str | None = None,
-    progress_factory: Callable[[float], contextlib.AbstractContextManager] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     substeps: int | None = None,
 ) -> SimulateSummary:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
 
     ``gain_set`` is ``all`` or numbers like ``1,3,5``; ``speeds`` and ``commands`` are
-    comma-separated numbers. ``progress_factory(total_seconds)`` returns a context manager whose
-    value is called with each increment of simulated time (the CLI passes a progress bar).
+    comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every
+    phase of the job in turn: simulating [s], writing the logs, writing the report (the CLI
+    draws a bar per phase, and says its status lines, such as a compile notice, in between).
     """
     setup = load_run_setup(preset_name, plant_file, controller_file)
     if substeps is not None:
-        setup = replace_substeps(setup, substeps)
+        try:
+            setup = replace_substeps(setup, substeps)
+        except ParameterError as err:
+            raise UsageError(f"--substeps {substeps}: {err}") from None
     period = setup.controller.control_period
     if jobs < 1:
         raise UsageError(f"--jobs {jobs} must be >= 1")
+    if seed < 0:
+        raise UsageError(f"--seed {seed} must be >= 0")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UsageError(f"--duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
     numbers = parse_gain_sets(gain_set, "--gain-set") if scenario == "tracking" else None
-    if scenario == "tracking" and (trajectory != "sine" or trajectory_file is not None):
-        if numbers is not None and len(numbers) != 1:
-            raise UsageError("a step or CSV trajectory runs one gain set; pass --gain-set N")
-        if trajectory == "csv" and trajectory_file is None:
-            raise UsageError("the csv trajectory needs a --trajectory-file")
+    if scenario == "tracking" and trajectory == "csv" and trajectory_file is None:
+        raise UsageError("the csv trajectory needs a --trajectory-file")
     if duration is not None and scenario != "tracking" and int(round(duration / period)) < 2:
         raise UsageError(f"--duration {duration:g} s is shorter than two control periods")
-    return simulate_bench(
-        setup,
-        out,
-        scenario,
-        numbers,
-        duration,
-        seed,
-        noise,
-        jobs,
-        log_format,
-        trajectory,
-        trajectory_file,
-        _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
-        _floats(commands, "--commands") if scenario == "valve-test" else None,
-        progress_factory=progress_factory,
-        status=status,
-    )
+    if log_format not in LOG_FORMATS:
+        raise UsageError(f"unknown --log-format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
+    out = output_directory(out, "--out")
+    inputs = [plant_file, controller_file, trajectory_file]
+    protocol = scenario == "tracking" and trajectory == "sine" and trajectory_file is None
+    refuse_inputs_as_outputs(inputs, _planned_files(out, protocol, numbers, log_format))
+    with inputs_protected(with_sidecars(inputs)):
+        return simulate_bench(
+            setup,
+            out,
+            scenario,
+            numbers,
+            duration,
+            seed,
+            noise,
+            jobs,
+            log_format,
+            trajectory,
+            trajectory_file,
+            _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
+            _floats(commands, "--commands") if scenario == "valve-test" else None,
+            progress=progress,
+        )

@@ -120,10 +120,15 @@ def chamber_mass_flow(position, velocity, pressure, pressure_rate, chamber: int,
     cylinder, air : records
         :class:`lugretool.params.Cylinder` and :class:`lugretool.params.Air`.
     """
-    arrays = [np.ascontiguousarray(x, dtype=np.float64) for x in (position, velocity, pressure, pressure_rate)]
-    out = np.empty_like(arrays[2])
+    position, velocity, pressure, pressure_rate = (
+        np.ascontiguousarray(x, dtype=np.float64) for x in (position, velocity, pressure, pressure_rate)
+    )
+    out = np.empty_like(pressure)
     _flows_into(
-        *arrays,
+        position,
+        velocity,
+        pressure,
+        pressure_rate,
         int(chamber),
         cylinder.area,
         cylinder.stroke,

@@ -6,6 +6,7 @@ import base64
 import html
 import re
 from pathlib import Path
+from typing import Any
 
 from lugretool._io import atomic_write_text
 
@@ -22,7 +23,8 @@ class Page:
 
     def __init__(self, title: str):
         self.title = title
-        self.blocks: list[tuple[str, object]] = []
+        # (kind, value): the value's shape depends on the kind (see the methods below)
+        self.blocks: list[tuple[str, Any]] = []
 
     def heading(self, text: str, level: int = 2) -> None:
         self.blocks.append(("heading", (level, text)))
@@ -81,9 +83,10 @@ class Page:
             elif kind == "image":
                 path, caption = value
                 data = base64.b64encode(path.read_bytes()).decode("ascii")
+                mime = "image/svg+xml" if path.suffix.lower() == ".svg" else "image/png"
                 parts.append(
                     f"<figure><img alt='{html.escape(caption)}' "
-                    f"src='data:image/png;base64,{data}'>"
+                    f"src='data:{mime};base64,{data}'>"
                     f"<figcaption>{html.escape(caption)}</figcaption></figure>"
                 )
         parts.append("</body></html>")

@@ -328,10 +328,11 @@ def closed_loop(
         ``velocity_ctrl`` gives the pressure gain).
     references : array (n, 4)
         position_ref, velocity_ref, acceleration_ref, jerk_ref at each sample.
+        [m], [m/s], [m/s^2], [m/s^3]
     modes : int array (n,)
         Compensation mode per sample; a negative entry means "use the schedule".
     noise : array (n, 3)
-        Standard normal draws for position, pressure 1 and pressure 2 noise.
+        Standard normal draws for position, pressure 1 and pressure 2 noise. [1]
     pressure_resolution : float
         ADC quantization step of both pressure channels (0 = none). [Pa]
     delay : int
@@ -339,7 +340,8 @@ def closed_loop(
         computed at sample k - delay (the valve gets 0 before the first one arrives). The
         ``valve_command`` column records the computed command.
     plant_state, observer_state, filter_state, loop_state : arrays (7,), (4,), (4,), (1,)
-        Initial states of plant, observer, differentiator and velocity-loop integrator,
+        Initial states of plant (``PLANT_STATE``: [m], [m/s], [Pa], [Pa], [m], [-], [1/s]),
+        observer (``control.OBSERVER_STATE``), differentiator and velocity-loop integrator [m],
         advanced in place (so that a long run can be done in chunks).
     delay_buffer : array (max(delay, 1),)
         Commands in flight, indexed by ``sample % delay`` with ``offset + k`` the sample

@@ -6,7 +6,7 @@ per gain set, a bench log and ``metrics.json``, then one report (HTML, Markdown,
 
 from __future__ import annotations
 
-import contextlib
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,6 +19,7 @@ from lugretool.control import Mode
 from lugretool.errors import UsageError
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
+from lugretool.progress import SILENT, Progress
 from lugretool.report.metrics import (
     monotonic_fraction,
     stability_conditions,
@@ -136,8 +137,10 @@ class ProtocolOutcome:
 
 
 def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
-    setup, number, duration, seed, noise, trajectory = args
-    scenario = scenarios.tracking(duration=duration, period=setup.controller.control_period, trajectory=trajectory)
+    setup, number, duration, seed, noise, trajectory, trajectory_file = args
+    scenario = scenarios.tracking(
+        duration=duration, period=setup.controller.control_period, trajectory=trajectory, csv_path=trajectory_file
+    )
     return number, simulate(
         with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=_increments(progress)
     )
@@ -156,61 +159,109 @@ def _increments(progress: Callable[[float], None] | None):
     return step
 
 
+#: how long the paper adapts: 300 s runs, adaptation from 30 s [s]
+PAPER_ADAPTIVE_SECONDS = 270.0
+
+
+def verdict(finding: dict) -> str:
+    """``yes``, ``no`` or ``not judged`` (the run is too short for the finding)."""
+    holds = finding["holds"]
+    return "not judged" if holds is None else ("yes" if holds else "no")
+
+
+def format_finding(finding: dict) -> str:
+    """One line: the finding, the paper's figure, the simulated one and whether it holds (or why
+    it is not judged)."""
+    head = f"{finding['finding']} | paper: {finding['paper']}"
+    if finding["holds"] is None:
+        return f"{head} | {finding['simulated']}"
+    return f"{head} | simulated: {finding['simulated']} | holds: {verdict(finding)}"
+
+
+def _not_judged(finding: str, paper: str, why: str) -> dict:
+    return {"finding": finding, "paper": paper, "simulated": f"not judged: {why}", "holds": None}
+
+
 def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult]) -> list[dict]:
-    """Each finding of the paper (MODEL.md section 6) with the simulated figure and a verdict."""
+    """Each finding of the paper (MODEL.md section 6) with the simulated figure and a verdict.
+
+    ``holds`` is True or False, or None ("not judged") when the runs lack the phase the finding
+    needs: e.g. no 15 s window lies in the adaptive phase of a short run.
+    """
     findings = []
     numbers = sorted(metrics)
 
-    def window(number, index):
-        rows = metrics[number]["windows"]
-        return rows[min(index, len(rows) - 1)]
+    def phase(n: int, mode: Mode) -> np.ndarray:
+        return results[n]["mode"] == mode
+
+    def adaptive_seconds(n: int) -> float:
+        r = results[n]
+        return float(np.count_nonzero(phase(n, Mode.ADAPTIVE)) * r.setup.controller.control_period)
+
+    def adaptive_windows(n: int) -> list[dict]:
+        start = results[n].setup.controller.adaptation_start
+        return [w for w in metrics[n]["windows"] if w["start"] >= start - 1e-9]
 
     # 1. no compensation: the piston stops short of the reference at reversals
+    name, paper = "without compensation, stiction stops the piston short at reversals", "qualitative (Sec. 5)"
     shortfalls = []
     for n in numbers:
         r = results[n]
-        sel = r.time < r.setup.controller.compensation_start
-        if not np.any(sel):
+        sel = phase(n, Mode.NONE)
+        if np.count_nonzero(sel) * r.setup.controller.control_period < np.pi:  # not one reference cycle
             continue
         ref, pos = r["position_ref"][sel], r["position"][sel]
         shortfalls.append(float(max(ref.max() - pos.max(), pos.min() - ref.min())))
-    if shortfalls:
+    if len(shortfalls) == len(numbers):
         findings.append(
             {
-                "finding": "without compensation, stiction stops the piston short at reversals",
-                "paper": "qualitative (Sec. 5)",
+                "finding": name,
+                "paper": paper,
                 "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
-                f"{1e3 * max(shortfalls):.1f} mm (0-15 s)",
+                f"{1e3 * max(shortfalls):.1f} mm (no-compensation phase)",
                 "holds": bool(min(shortfalls) > 1e-3),
             }
         )
-    # 2. nominal estimates overcompensate: errors grow in the fixed window
-    if all(len(metrics[n]["windows"]) >= 2 for n in numbers):
-        grow = [window(n, 1)["rms_error"] > window(n, 0)["rms_error"] for n in numbers]
+    else:
+        findings.append(_not_judged(name, paper, "the no-compensation phase is shorter than a reference cycle"))
+    # 2. nominal estimates overcompensate: errors grow from the uncompensated to the fixed phase
+    name = "compensation with the nominal estimates overcompensates: errors grow"
+    paper = "rms error grows from 0-15 s (no compensation) to 15-30 s (fixed estimates)"
+    rms = {}
+    for n in numbers:
+        error = results[n].tracking_error
+        none, fixed = phase(n, Mode.NONE), phase(n, Mode.FIXED)
+        if np.any(none) and np.any(fixed):
+            rms[n] = (float(np.sqrt(np.mean(error[none] ** 2))), float(np.sqrt(np.mean(error[fixed] ** 2))))
+    if len(rms) == len(numbers):
         findings.append(
             {
-                "finding": "compensation with the nominal estimates overcompensates: errors grow",
-                "paper": "rms error grows from 0-15 s to 15-30 s",
-                "simulated": "; ".join(
-                    f"set {n}: {1e3 * window(n, 0)['rms_error']:.1f} -> {1e3 * window(n, 1)['rms_error']:.1f} mm rms"
-                    for n in numbers
-                ),
-                "holds": bool(all(grow)),
+                "finding": name,
+                "paper": paper,
+                "simulated": "; ".join(f"set {n}: {1e3 * a:.1f} -> {1e3 * b:.1f} mm rms" for n, (a, b) in rms.items()),
+                "holds": bool(all(b > a for a, b in rms.values())),
             }
         )
-    # 3. smallest peak with adaptation (last window)
-    if all(len(metrics[n]["windows"]) >= 3 for n in numbers):
-        last_peaks = {n: window(n, -1)["peak_error"] for n in numbers}
-        best = min(last_peaks, key=last_peaks.get)
+    else:
+        findings.append(_not_judged(name, paper, "the run lacks the no-compensation or the fixed-estimates phase"))
+    # 3. smallest peak with adaptation (last window, which must lie in the adaptive phase)
+    name = "with adaptation, the smallest peak error (last window) is the paper's, within 50 %"
+    paper = "29 mm (7.3 % of the amplitude)"
+    if all(adaptive_windows(n) for n in numbers):
+        last_peaks = {n: adaptive_windows(n)[-1]["peak_error"] for n in numbers}
+        best = min(last_peaks, key=last_peaks.__getitem__)
         findings.append(
             {
-                "finding": "with adaptation, the smallest peak error is 2.9 cm (7.3 % of amplitude)",
-                "paper": "29 mm",
+                "finding": name,
+                "paper": paper,
                 "simulated": f"{1e3 * last_peaks[best]:.1f} mm (gain set {best}, last window)",
                 "holds": bool(abs(last_peaks[best] - 0.029) <= 0.5 * 0.029),
             }
         )
+    else:
+        findings.append(_not_judged(name, paper, "no 15 s window lies in the adaptive phase"))
     # 4. largest errors at reversals (the start-up transient of the first cycle left out)
+    name, paper = "largest errors occur at reversals", "qualitative (Sec. 5)"
     at_reversal = []
     for n in numbers:
         r = results[n]
@@ -221,39 +272,51 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
         error = np.abs(r.tracking_error[settled])
         worst = error >= np.quantile(error, 0.99)
         at_reversal.append(float(np.mean(speed[worst] < 0.5 * speed.max())))
-    if at_reversal:
+    if len(at_reversal) == len(numbers):
         findings.append(
             {
-                "finding": "largest errors occur at reversals",
-                "paper": "qualitative (Sec. 5)",
+                "finding": name,
+                "paper": paper,
                 "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
                 + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
                 "holds": bool(min(at_reversal) > 0.5),
             }
         )
+    else:
+        findings.append(_not_judged(name, paper, "the run is shorter than one reference cycle after the start-up"))
     # 5. sigma1_hat rises monotonically in every gain set
+    name, paper = "sigma1_hat rises monotonically in every gain set", "monotonic rise (Fig. 6)"
     fractions = [metrics[n]["estimates"]["sigma1_hat"]["rising_window_fraction"] for n in numbers]
     if all(f == f for f in fractions):  # NaN: fewer than two adaptive windows to compare
         findings.append(
             {
-                "finding": "sigma1_hat rises monotonically in every gain set",
-                "paper": "monotonic rise (Fig. 6)",
+                "finding": name,
+                "paper": paper,
                 "simulated": "share of adaptive windows whose mean rose over the previous one: "
                 + ", ".join(f"{100 * f:.0f} %" for f in fractions),
                 "holds": bool(min(fractions) == 1.0),
             }
         )
+    else:
+        findings.append(_not_judged(name, paper, "fewer than two 15 s windows lie in the adaptive phase"))
     # 6. gain set 5: sigma2_hat falls to its lower bound
     if 5 in metrics:
+        name, paper = "for gain set 5, sigma2_hat falls to its lower bound 0", "reaches 0"
         est = metrics[5]["estimates"]["sigma2_hat"]
-        findings.append(
-            {
-                "finding": "for gain set 5, sigma2_hat falls to its lower bound 0",
-                "paper": "reaches 0",
-                "simulated": f"final {est['final']:.3g} N s/m, minimum {est['min']:.3g} N s/m",
-                "holds": bool(est["first_time_at_lower_bound"] is not None),
-            }
-        )
+        figure = f"final {est['final']:.3g} N s/m, minimum {est['min']:.3g} N s/m"
+        if est["first_time_at_lower_bound"] is not None:
+            findings.append({"finding": name, "paper": paper, "simulated": figure, "holds": True})
+        elif adaptive_seconds(5) < PAPER_ADAPTIVE_SECONDS:
+            findings.append(
+                _not_judged(
+                    name,
+                    paper,
+                    f"the adaptive phase lasts {adaptive_seconds(5):.4g} s, the paper's "
+                    f"{PAPER_ADAPTIVE_SECONDS:g} s ({figure})",
+                )
+            )
+        else:
+            findings.append({"finding": name, "paper": paper, "simulated": figure, "holds": False})
     return findings
 
 
@@ -267,55 +330,61 @@ def run_protocol(
     jobs: int = 1,
     log_format: str = "mcap",
     trajectory: str = "sine",
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
     write_report: bool = True,
-    status: Callable[[str], None] | None = None,
+    trajectory_file: Path | None = None,
 ) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
 
-    Files: ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
+    ``trajectory`` is the paper's ``sine``, smoothed ``step`` or ``csv`` (from
+    ``trajectory_file``); the paper's findings are judged on the sine only. Files:
+    ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
     ``<out>/metrics.json`` (all runs and the findings) and the report
-    ``<out>/report.html`` / ``report.md`` with PNGs. ``status`` is told what is being written.
+    ``<out>/report.html`` / ``report.md`` with figures. ``progress`` is told each phase
+    (simulating, writing the logs, writing the report) in turn.
     """
-    say = status or (lambda message: None)
+    progress = progress or SILENT
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
     numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
     for n in numbers:
         with_gain_set(setup, n)  # validates the number
     out = Path(out)
-    tasks = [(setup, n, duration, seed, noise, trajectory) for n in numbers]
+    tasks = [(setup, n, duration, seed, noise, trajectory, trajectory_file) for n in numbers]
     results: dict[int, SimulationResult] = {}
-    if jobs > 1 and len(tasks) > 1:
-        from lugretool.executor import executor
+    with progress.phase("simulating", duration * len(numbers), "s") as advance:
+        if jobs > 1 and len(tasks) > 1:
+            from lugretool.executor import executor
 
-        advance = None if progress is None else (lambda _done: progress(duration))
-        with executor("local", min(jobs, len(tasks))) as ex:
             names = [f"gain set {n}" for n in numbers]
-            for number, result in ex.map(_simulate_gain_set, tasks, names=names, progress=advance):
+            with executor("local", min(jobs, len(tasks))) as ex:
+                outputs = ex.map(_simulate_gain_set, tasks, names=names, progress=lambda _one: advance(duration))
+            for number, result in outputs:
                 results[number] = result
-    else:  # in this process: progress per simulated chunk, errors as they are
-        for task in tasks:
-            number, result = _simulate_gain_set(task, progress)
-            results[number] = result
+        else:  # in this process: progress per simulated chunk, errors as they are
+            for task in tasks:
+                number, result = _simulate_gain_set(task, advance)
+                results[number] = result
     files: list[Path] = []
     metrics = {}
-    for n in numbers:
-        metrics[n] = run_metrics(results[n], gain_set=n)
-        directory = out / f"gain_set_{n}"
-        say(f"writing {directory / f'log.{log_format}'}")
-        files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
-        files.append(write_json(metrics[n], directory / "metrics.json"))
-    findings = paper_findings(metrics, results)
+    count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
+    with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
+        for n in numbers:
+            metrics[n] = run_metrics(results[n], gain_set=n)
+            directory = out / f"gain_set_{n}"
+            files.append(write_run_log(results[n], directory / f"log.{log_format}", gain_set=n))
+            files.append(write_json(metrics[n], directory / "metrics.json"))
+            advance(1)
+    findings = paper_findings(metrics, results) if trajectory == "sine" else []
     files.append(
         write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
     )
     report = None
     if write_report:
-        from lugretool.report.simreport import write_protocol_report
+        from lugretool.report.simreport import protocol_figure_count, write_protocol_report
 
-        say(f"writing the report under {out}")
-        report_files = write_protocol_report(results, metrics, findings, out)
+        with progress.phase("writing the report", protocol_figure_count(len(numbers)), "figures") as advance:
+            report_files = write_protocol_report(results, metrics, findings, out, progress=advance)
         files.extend(report_files)
         report = report_files[0]
     return ProtocolOutcome(results, metrics, findings, report, files)
@@ -328,16 +397,21 @@ def run_scenario(
     seed: int = 0,
     noise: bool = True,
     log_format: str = "mcap",
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
 ) -> tuple[SimulationResult, list[Path]]:
     """Run one scenario and write ``<out>/log.<format>`` and ``<out>/metrics.json``."""
+    progress = progress or SILENT
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
-    result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(progress))
+    period = setup.controller.control_period
+    with progress.phase("simulating", scenario.times.size * period, "s") as advance:
+        result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(advance))
     out = Path(out)
-    files = [write_run_log(result, out / f"log.{log_format}")]
-    metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
-    files.append(write_json(metrics, out / "metrics.json"))
+    with progress.phase(f"writing the log ({log_format})", 1, "logs") as advance:
+        files = [write_run_log(result, out / f"log.{log_format}")]
+        metrics = run_metrics(result) if scenario.name == "tracking" else scenario_metrics(result)
+        files.append(write_json(metrics, out / "metrics.json"))
+        advance(1)
     return result, files
 
 
@@ -412,20 +486,17 @@ def simulate_bench(
     trajectory_file: Path | None = None,
     speeds: tuple[float, ...] | None = None,
     commands: tuple[float, ...] | None = None,
-    progress_factory: Callable[[float], contextlib.AbstractContextManager] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SimulateOutcome:
     """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
 
-    The ``tracking`` scenario with the sine trajectory is the paper's protocol
-    (:func:`run_protocol`) over ``gain_sets`` (None: all of Table 1), ``duration`` [s] each
-    (default 300). A step or CSV trajectory (``trajectory_file``) runs one gain set (None:
-    set 1) for ``duration`` (default 30 s). ``friction-sweep`` holds the piston at ``speeds``
-    [m/s] and ``valve-test`` steps the blocked valve through ``commands`` in (0, 1]; for them
-    ``duration`` cuts the programme short.
-
-    ``progress_factory(total_seconds)`` returns a context manager whose value is called with
-    each increment of simulated time [s].
+    The ``tracking`` scenario runs the paper's protocol (:func:`run_protocol`) over
+    ``gain_sets`` (None: all of Table 1), ``duration`` [s] each, with its report: on the
+    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
+    on the reference of a CSV file (``trajectory_file``, default the file's own duration).
+    ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
+    blocked valve through ``commands`` in (0, 1]; for them ``duration`` cuts the programme
+    short. ``progress`` (:class:`lugretool.progress.Progress`) is told each phase of the job.
     """
     period = setup.controller.control_period
     if jobs < 1:
@@ -434,52 +505,50 @@ def simulate_bench(
         raise UsageError(f"duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
         raise UsageError(f"unknown scenario {scenario!r}; expected one of {', '.join(scenarios.SCENARIOS)}")
-
-    def bar(total):
-        if progress_factory is None:
-            return contextlib.nullcontext(None)
-        return progress_factory(total)
-
-    if scenario == "tracking" and trajectory == "sine" and trajectory_file is None:
-        numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
-        length = 300.0 if duration is None else duration
-        with bar(length * len(numbers)) as advance:
-            outcome = run_protocol(
-                setup, out, numbers, length, seed, noise, jobs, log_format, trajectory, progress=advance, status=status
-            )
-        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
     if scenario == "tracking":
-        numbers = [1] if gain_sets is None else list(gain_sets)
-        if len(numbers) != 1:
-            raise UsageError("a step or CSV trajectory runs one gain set")
-        program = scenarios.tracking(
-            duration=30.0 if duration is None else duration,
-            period=period,
-            trajectory="csv" if trajectory_file else trajectory,
-            csv_path=trajectory_file,
+        kind = "csv" if trajectory_file is not None else trajectory
+        if kind not in scenarios.TRAJECTORIES:
+            raise UsageError(f"unknown trajectory {trajectory!r}; expected one of {', '.join(scenarios.TRAJECTORIES)}")
+        if kind == "csv" and trajectory_file is None:
+            raise UsageError("the csv trajectory needs a trajectory file (time [s], position_ref [m])")
+        numbers = list(range(1, len(GAIN_SETS) + 1)) if gain_sets is None else list(gain_sets)
+        if duration is not None:
+            length = duration
+        elif kind == "csv":
+            assert trajectory_file is not None
+            length = scenarios.csv_duration(Path(trajectory_file), period)
+        else:
+            length = 300.0 if kind == "sine" else 30.0
+        scenarios.check_run_size(length / period, period)  # before any progress starts
+        outcome = run_protocol(
+            setup,
+            out,
+            numbers,
+            length,
+            seed,
+            noise,
+            jobs,
+            log_format,
+            kind,
+            progress=progress,
+            trajectory_file=trajectory_file,
         )
-        setup = with_gain_set(setup, numbers[0])
-    elif scenario == "friction-sweep":
+        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
+    if scenario == "friction-sweep":
         program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
     elif scenario == "presliding":
         program = scenarios.presliding(setup.plant.friction.static_friction, setup.plant.cylinder.area, period=period)
     else:
         program = scenarios.valve_test(commands or scenarios.DEFAULT_VALVE_COMMANDS, period=period)
-    if duration is not None and scenario != "tracking":
+    if duration is not None:
         keep = int(round(duration / period))
         if keep < 2:
             raise UsageError(f"duration {duration:g} s is shorter than two control periods")
-        program = scenarios.Scenario(
-            program.name,
-            program.times[:keep],
-            program.references[:keep],
-            program.kind,
-            program.initial_position,
-            program.pi_gains,
-            program.description,
-            [s for s in program.segments if s[1] <= keep],
-            program.reference_columns,
+        program = dataclasses.replace(
+            program,
+            times=program.times[:keep],
+            references=program.references[:keep],
+            segments=[s for s in program.segments if s[1] <= keep],
         )
-    with bar(program.times.size * period) as advance:
-        result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=advance)
+    result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=progress)
     return SimulateOutcome(None, files, [], {}, result=result)

@@ -7,6 +7,7 @@ acceleration and jerk), the controller kind the loop runs, and the initial plant
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,10 +15,44 @@ import numpy as np
 from scipy.linalg import expm
 
 from lugretool.errors import UsageError
-from lugretool.sim.kernel import CASCADE, OPEN_LOOP, PRESSURE_LOOP, VELOCITY_PI
+from lugretool.sim.kernel import CASCADE, N_COLUMNS, OPEN_LOOP, PRESSURE_LOOP, VELOCITY_PI
 
 SCENARIOS = ("tracking", "friction-sweep", "valve-test", "presliding")
 TRAJECTORIES = ("sine", "step", "csv")
+
+#: memory of one simulated sample [bytes]: the recorded columns, the references (scenario and
+#: result), noise draws, mode and time, 8 bytes each
+BYTES_PER_SAMPLE = 8 * (N_COLUMNS + 2 * 4 + 3 + 1 + 2)
+#: a run may take at most this share of the machine's memory
+MEMORY_SHARE = 0.5
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit, scale in (("PB", 1e15), ("TB", 1e12), ("GB", 1e9), ("MB", 1e6)):
+        if n >= scale:
+            return f"{n / scale:.3g} {unit}"
+    return f"{n / 1e3:.3g} kB"
+
+
+def check_run_size(samples: float, period: float) -> None:
+    """Refuse a run whose arrays would not fit: ``samples`` control periods of ``period`` [s]
+    need about ``BYTES_PER_SAMPLE`` bytes each, checked against ``MEMORY_SHARE`` of the
+    machine's memory before anything is allocated."""
+    needed = samples * BYTES_PER_SAMPLE
+    memory = _physical_memory()
+    if memory is not None and needed > MEMORY_SHARE * memory:
+        raise UsageError(
+            f"a run of {samples:.4g} control periods of {period:g} s ({samples * period:.4g} s) would need "
+            f"{_size(needed)} of memory, more than half of this machine's {_size(memory)}: shorten the run "
+            "or lengthen the control period"
+        )
 
 
 @dataclass(frozen=True)
@@ -36,11 +71,16 @@ class Scenario:
     segments: list[tuple[int, int]] = field(default_factory=list)
     #: signal names under which the four reference columns are logged ("" = not logged)
     reference_columns: tuple[str, str, str, str] = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
+    #: length of one cycle of the reference [s], for plots of the first and last cycles (tracking)
+    cycle: float | None = None
 
 
 def _grid(duration: float, period: float) -> np.ndarray:
     if not (duration > 0 and math.isfinite(duration)):
         raise UsageError(f"duration {duration!r} s must be a positive number")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size(duration / period, period)
     n = int(round(duration / period))
     if n < 2:
         raise UsageError(f"duration {duration:g} s is shorter than two control periods")
@@ -83,14 +123,9 @@ def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarra
     return out
 
 
-def csv_trajectory(times, path: Path) -> np.ndarray:
-    """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
-
-    Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
-    not extrapolated: the requested duration must lie within the file's time span.
-    """
+def _read_trajectory(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Time [s] and position_ref [m] of a trajectory CSV, checked."""
     import pandas as pd
-    from scipy.interpolate import make_interp_spline
 
     from lugretool.errors import LogError
 
@@ -108,6 +143,25 @@ def csv_trajectory(times, path: Path) -> np.ndarray:
         raise LogError(f"trajectory {path} holds non-numeric or missing values")
     if t.size < 6 or np.any(np.diff(t) <= 0):
         raise LogError(f"trajectory {path}: time must increase strictly, with at least 6 rows")
+    return t, y
+
+
+def csv_duration(path: Path, period: float) -> float:
+    """The longest duration [s] on the control grid of ``period`` [s] that a trajectory CSV
+    covers: the default duration of a CSV trajectory."""
+    t, _ = _read_trajectory(Path(path))
+    return (math.floor((t[-1] - t[0]) / period + 1e-9) + 1) * period
+
+
+def csv_trajectory(times, path: Path) -> np.ndarray:
+    """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
+
+    Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
+    not extrapolated: the requested duration must lie within the file's time span.
+    """
+    from scipy.interpolate import make_interp_spline
+
+    t, y = _read_trajectory(Path(path))
     if times[-1] > t[-1] - t[0] + 1e-12:
         raise UsageError(f"duration {times[-1]:g} s exceeds the trajectory {path} ({t[-1] - t[0]:g} s)")
     spline = make_interp_spline(t - t[0], y, k=5)
@@ -128,18 +182,21 @@ def tracking(
     if trajectory == "sine":
         references = sine_trajectory(times)
         text = "y_ref = 0.5 + 0.4 sin(2 t) m (the paper's test)"
+        cycle = math.pi  # the period of sin(2 t)
     elif trajectory == "step":
         levels = np.resize(np.asarray(step_levels, float), int(duration // step_hold) + 1)
         references = smoothed_steps(times, levels, step_hold, step_bandwidth)
         text = f"smoothed steps between {step_levels} m every {step_hold:g} s"
+        cycle = len(step_levels) * step_hold
     elif trajectory == "csv":
         if csv_path is None:
             raise UsageError("the csv trajectory needs a trajectory file (time [s], position_ref [m])")
         references = csv_trajectory(times, Path(csv_path))
         text = f"trajectory from {csv_path}"
+        cycle = min(10.0, times[-1] / 2)  # no known period: the first and last 10 s at most
     else:
         raise UsageError(f"unknown trajectory {trajectory!r}; expected one of {', '.join(TRAJECTORIES)}")
-    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]), description=text)
+    return Scenario("tracking", times, references, CASCADE, float(references[0, 0]), description=text, cycle=cycle)
 
 
 DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)
@@ -156,6 +213,9 @@ def friction_sweep(
     speeds = [float(v) for v in speeds]
     if not speeds or any(not (v > 0 and math.isfinite(v)) for v in speeds):
         raise UsageError(f"sweep speeds {speeds} must be positive numbers [m/s]")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size(sum(2.0 * (min(travel / v, max_plateau) + pause) for v in speeds) / period, period)
     pieces, segments, k = [], [], int(round(pause / period))
     pieces.append(np.zeros(k))
     for v in speeds:
@@ -195,6 +255,9 @@ def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, posi
     commands = [float(u) for u in commands]
     if not commands or any(not (0 < u <= 1) for u in commands):
         raise UsageError(f"valve-test commands {commands} must lie in (0, 1]")
+    if not (period > 0 and math.isfinite(period)):
+        raise UsageError(f"control period {period!r} s must be a positive number")
+    check_run_size((0.25 + 2 * len(commands)) * step_time / period, period)
     m = int(round(step_time / period))
     program = [np.zeros(m // 4)]
     for u in commands:
@@ -257,11 +320,11 @@ def presliding(
     period : float
         Control period. [s]
     levels : sequence of float
-        Pre-sliding amplitudes as fractions of Fs, each in (0, 1).
+        Pre-sliding amplitudes as fractions of Fs, each in (0, 1). [1]
     cycles : int
         Triangles per level.
     breakaway : float
-        Peak of the break-away ramps as a fraction of Fs (> 1).
+        Peak of the break-away ramps as a fraction of Fs (> 1). [1]
     ramp_time : float
         Time a ramp takes to change the force by Fs. [s]
     hold : float

@@ -3,7 +3,8 @@
 Three levels, each run when the log has the channels it needs:
 
 - ``inverse`` (:mod:`~lugretool.validate.inverse`): the force M a + f(v) the plant needs for
-  the measured motion, against the measured force (a ``force`` channel or A (p1 - p2));
+  the measured motion, against the measured force (a ``force`` channel or A (p1 - p2)); not
+  for a blocked piston (position span below :data:`BLOCKED_SPAN`);
 - ``pressure`` (:mod:`~lugretool.validate.pressure`): the chamber pressures of eqs. (2)-(3)
   integrated from the measured position and the recorded valve command, against the measured
   pressures;
@@ -35,6 +36,8 @@ DEFAULT_CUTOFF = 50.0
 LEVELS = ("inverse", "pressure", "closed_loop")
 #: identification scenarios of the simulator: not closed-loop tracking runs
 _OPEN_SCENARIOS = ("friction-sweep", "valve-test")
+#: a piston whose position spans less than this is blocked: the inverse model does not apply [m]
+BLOCKED_SPAN = 1e-3
 
 UNITS = {
     "force": "N",
@@ -90,9 +93,19 @@ class ValidationResult:
                 out.append({"level": level.name, "channel": channel, "unit": UNITS[channel], **s.to_dict()})
         return out
 
-    def below(self, min_fit: float) -> list[dict]:
-        """Rows whose fit is below ``min_fit`` [%] (a NaN fit, of a constant channel, never is)."""
-        return [r for r in self.rows() if not math.isnan(r["fit_percent"]) and r["fit_percent"] < min_fit]
+    def below(self, min_fit: float, channels: tuple[str, ...] | None = None) -> list[dict]:
+        """Rows whose fit is below ``min_fit`` [%] (a NaN fit, of a constant channel, never is).
+
+        ``channels`` restricts the rows to those named ``<level>.<channel>`` or ``<channel>``
+        (every level's); by default every scored channel counts.
+        """
+        return [
+            r
+            for r in self.rows()
+            if (channels is None or r["channel"] in channels or f"{r['level']}.{r['channel']}" in channels)
+            and not math.isnan(r["fit_percent"])
+            and r["fit_percent"] < min_fit
+        ]
 
     def to_dict(self) -> dict:
         return {
@@ -110,7 +123,7 @@ class ValidationResult:
 
     def to_pandas(self):
         """A DataFrame indexed by ``time`` [s]: ``<level>.<channel>.measured`` / ``.predicted``."""
-        import pandas as pd  # type: ignore[import-untyped]
+        import pandas as pd
 
         data = {}
         for level in self.levels.values():
@@ -138,6 +151,13 @@ def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResu
 
     level = LevelResult("inverse")
     columns = log.columns
+    span = float(np.ptp(columns["position"]))
+    if span < BLOCKED_SPAN:
+        level.skipped = (
+            f"needs a moving piston: the position spans {1e3 * span:.3g} mm (< {1e3 * BLOCKED_SPAN:g} mm), so the "
+            "force is held by the stop, not by M a + friction"
+        )
+        return level
     if "force" not in columns:
         name = _missing(columns, ("pressure_1", "pressure_2"))
         if name is not None:
@@ -150,7 +170,8 @@ def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResu
     )
     level.measured["force"] = force
     level.predicted["force"] = predicted
-    what = "static map" if friction == "static" else f"{setup.plant.friction.model} LuGre model"
+    names = {"lugre": "original LuGre model", "continuous": "continuous LuGre model"}
+    what = "static map" if friction == "static" else names[setup.plant.friction.model]
     level.notes.append(
         f"M a + friction ({what}) against {where}; velocity and acceleration by central differences "
         f"of the position after a zero-phase {cutoff:g} Hz Butterworth low-pass"
@@ -180,7 +201,7 @@ def _pressure(log, setup: Setup, time) -> LevelResult:
         level.measured[channel] = np.asarray(columns[channel])
         level.predicted[channel] = predicted
     level.notes.append(
-        "eqs. (2)-(3) from the first measured pressures, the measured position (linear between "
+        "Eqs. (2)-(3) from the first measured pressures, the measured position (linear between "
         "samples) and the recorded valve command (held over each sample interval)"
     )
     return level
@@ -193,7 +214,7 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
     columns = log.columns
     run = (log.parameters or {}).get("run") or {}
     if run.get("scenario") in _OPEN_SCENARIOS:
-        level.skipped = f"the log is a {run['scenario']} run, not closed-loop tracking"
+        level.skipped = f"needs a closed-loop tracking run; the log is a {run['scenario']} run"
         return level
     if "position_ref" not in columns:
         level.skipped = "needs channel 'position_ref'"
@@ -206,15 +227,15 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
     if "mode" in columns:
         schedule = schedule_from_modes(time, np.asarray(columns["mode"]), period)
         level.notes.append(
-            f"schedule from the log's mode channel: compensation {schedule[0]:g} s, adaptation {schedule[1]:g} s"
+            f"Schedule from the log's mode channel: compensation {schedule[0]:g} s, adaptation {schedule[1]:g} s"
         )
     else:
         c = setup.controller
         level.notes.append(
-            f"schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
+            f"Schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
             f"adaptation {c.adaptation_start:g} s"
         )
-    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule)
+    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule, log.source)
     level.notes.extend(notes)
     level.measured["position"] = np.asarray(columns["position"])
     level.predicted["position"] = signals["position"]
@@ -318,5 +339,5 @@ def validate(
     if not any(level.ran for level in results.values()):
         reasons = "; ".join(f"the {name} level {level.skipped}" for name, level in results.items())
         raise LogError(f"{log.source}: no validation level can run: {reasons}")
-    notes = [f"scores after an initialization window of {init_window:g} s"]
+    notes = [f"Scores after an initialization window of {init_window:g} s"]
     return ValidationResult(log.source, np.asarray(log.time_ns), time, init_window, results, notes)
