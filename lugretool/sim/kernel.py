@@ -345,7 +345,7 @@ def closed_loop(
         advanced in place (so that a long run can be done in chunks).
     delay_buffer : array (max(delay, 1),)
         Commands in flight, indexed by ``sample % delay`` with ``offset + k`` the sample
-        (advanced in place like the states; zeros at the start).
+        (advanced in place like the states; zeros at the start). [-]
 
     Returns
     -------
