@@ -39,7 +39,7 @@ def test_realism_terms_match_solve_ivp_reference(setup):
 
     The spool makes the flows cross the valve's dead-zone kinks and the rate limit within a
     step, where RK4 loses its order (the error falls about as h here): 512 substeps (h ~ 2 us)
-    bring it below 2e-8 m; at the default 2 substeps it is about 1e-4 m.
+    bring it below 2e-8 m (5e-9 m measured); at the default 2 substeps it is 0.8 mm here.
     """
     bench = replace_substeps(_realistic(setup), 512)
     scenario = scenarios.tracking(duration=1.0)
