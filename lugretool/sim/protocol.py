@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -366,11 +365,14 @@ def run_protocol(
     results: dict[int, SimulationResult] = {}
     with progress.phase("simulating", duration * len(numbers), "s") as advance:
         if jobs > 1 and len(tasks) > 1:
-            with ProcessPoolExecutor(max_workers=jobs) as pool:
-                for number, result in pool.map(_simulate_gain_set, tasks):
-                    results[number] = result
-                    advance(duration)
-        else:
+            from lugretool.executor import executor
+
+            names = [f"gain set {n}" for n in numbers]
+            with executor("local", min(jobs, len(tasks))) as ex:
+                outputs = ex.map(_simulate_gain_set, tasks, names=names, progress=lambda _one: advance(duration))
+            for number, result in outputs:
+                results[number] = result
+        else:  # in this process: progress per simulated chunk, errors as they are
             for task in tasks:
                 number, result = _simulate_gain_set(task, advance)
                 results[number] = result
