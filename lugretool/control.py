@@ -263,7 +263,7 @@ def observer_step(state, ctrl, mode, velocity, acceleration, sliding, sliding_ra
     s0h = state[SIGMA0_HAT]
     s1h = state[SIGMA1_HAT]
     s2h = state[SIGMA2_HAT]
-    # g inside the observer uses the nominal sigma0, held fixed (MODEL.md section 4)
+    # g inside the observer uses the nominal sigma0, held fixed (docs/model.md section 4)
     z_hat_rate = continuous_z_rate(
         velocity, z_hat, ctrl.nominal_sigma0, ctrl.coulomb, ctrl.static, ctrl.stribeck_velocity, ctrl.kv
     )

@@ -1,6 +1,6 @@
 """Built-in parameter sets.
 
-``sobczyk2016`` is every value of MODEL.md: the bench of Sobczyk et al. (2016), with the
+``sobczyk2016`` is every value of docs/model.md: the bench of Sobczyk et al. (2016), with the
 friction map of its static identification, the controller of its experiments (gain set 1 of
 Table 1) and, for the simulated bench only, an assumed true sigma0 and sigma1 that differ from
 the controller's initial estimates. Each value's source is ``paper`` or ``assumed``.
@@ -29,7 +29,7 @@ from lugretool.records import (
 #: Table 1 of the paper: (lambda [1/s], KD [N s/m]) of gain sets 1..5
 GAIN_SETS = ((50.0, 10.0), (60.0, 15.0), (70.0, 20.0), (80.0, 25.0), (90.0, 30.0))
 
-# qmax per process is not in the paper: 7e-3 kg/s is about 350 Nl/min (MODEL.md section 2)
+# qmax per process is not in the paper: 7e-3 kg/s is about 350 Nl/min (docs/model.md section 2)
 _QMAX = 7.0e-3
 
 

@@ -12,7 +12,7 @@ from lugretool.params import preset
 
 @pytest.fixture(scope="session")
 def setup():
-    """The ``sobczyk2016`` preset (every value of MODEL.md)."""
+    """The ``sobczyk2016`` preset (every value of docs/model.md)."""
     return preset("sobczyk2016")
 
 

@@ -2,7 +2,7 @@
 
 Where the numbers come from:
 
-- bench truth: ``preset("sobczyk2016").plant.friction`` = the paper's static map (MODEL.md
+- bench truth: ``preset("sobczyk2016").plant.friction`` = the paper's static map (docs/model.md
   section 3): Fc 64.3 N, Fs 75 N, vs 0.02 m/s, sigma2 89.9 N s/m. The reference log
   ``datasets/friction-sweep/log.mcap`` is the simulated bench (LuGre, sensor noise) running the
   friction-sweep scenario; see its README.

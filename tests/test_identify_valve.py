@@ -1,7 +1,7 @@
 """Valve flow identification from blocked-piston logs.
 
 Truth: ``preset("sobczyk2016").plant.valve``, the paper's cubics (A.4)-(A.11) with
-qmax = 7e-3 kg/s (MODEL.md section 2). ``datasets/valve-test/log.mcap`` is the simulated bench
+qmax = 7e-3 kg/s (docs/model.md section 2). ``datasets/valve-test/log.mcap`` is the simulated bench
 (blocked piston at 0.5 m, pressure noise 300 Pa rms) running the valve-test scenario; see its
 README.
 """

@@ -46,5 +46,5 @@ def test_import_works_with_an_unwritable_cache_location(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    # F(0.1) = 64.3 + 10.7 exp(-25) + 8.99 (MODEL.md section 7's map, by hand)
+    # F(0.1) = 64.3 + 10.7 exp(-25) + 8.99 (docs/model.md section 7's map, by hand)
     assert abs(float(out.stdout) - (64.3 + 10.7 * 2.061153622438558e-11 + 8.99)) < 1e-9

@@ -1,7 +1,7 @@
 """LuGre friction, original (7)-(9) and continuous (10)-(18): derivatives, boundedness, the
 classic behaviours of Canudas de Wit et al. (1995), the kv -> inf limit and jit equivalence.
 
-Equation numbers are those of ``/work/shared/spec/MODEL.md`` (which follows Sobczyk et al.
+Equation numbers are those of ``docs/model.md`` (which follows Sobczyk et al.
 2016). "Canudas 1995" is C. Canudas de Wit, H. Olsson, K. J. Astrom, P. Lischinsky, "A new
 model for control of systems with friction", IEEE Trans. Automatic Control 40(3), 1995.
 """
@@ -38,8 +38,8 @@ from lugretool.model.lugre import (
 )
 
 # (sigma0 [N/m], sigma1 [N s/m], sigma2 [N s/m], Fc [N], Fs [N], vs [m/s])
-PAPER_NOMINAL = (4500.0, 93.1, 89.9, 64.3, 75.0, 0.02)  # MODEL.md section 3, initial estimates
-BENCH_TRUTH = (5.0e4, 150.0, 89.9, 64.3, 75.0, 0.02)  # MODEL.md section 3, simulated bench
+PAPER_NOMINAL = (4500.0, 93.1, 89.9, 64.3, 75.0, 0.02)  # docs/model.md section 3, initial estimates
+BENCH_TRUTH = (5.0e4, 150.0, 89.9, 64.3, 75.0, 0.02)  # docs/model.md section 3, simulated bench
 CANUDAS = (1.0e5, math.sqrt(1.0e5), 0.4, 1.0, 1.5, 1.0e-3)  # Canudas 1995, Sec. "simulations"
 FRICTION_SETS = (PAPER_NOMINAL, BENCH_TRUTH, CANUDAS)
 
@@ -249,7 +249,7 @@ def test_derivative_check_detects_a_wrong_formula():
 
 
 # ---------------------------------------------------------------------------------------------
-# 2. boundedness: |z(0)| <= Fs/sigma0 implies |z(t)| <= Fs/sigma0 (MODEL.md section 3)
+# 2. boundedness: |z(0)| <= Fs/sigma0 implies |z(t)| <= Fs/sigma0 (docs/model.md section 3)
 #
 # Why it holds: g(v) <= Fs/sigma0, so at z = Fs/sigma0 the original rate v - |v| z/g is <= 0
 # for either sign of v, and the continuous rate v S0 (S0 - z/g) is <= 0 since v S0 >= 0 and

@@ -1,4 +1,4 @@
-"""Parameter records, their TOML files and the sobczyk2016 preset (MODEL.md tables)."""
+"""Parameter records, their TOML files and the sobczyk2016 preset (docs/model.md tables)."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def test_partial_file_takes_other_groups_from_base(setup, tmp_path):
 
 
 def test_preset_values_are_model_md(setup):
-    """The tables of MODEL.md sections 1, 3 and 4."""
+    """The tables of docs/model.md sections 1, 3 and 4."""
     cyl, air, fr = setup.plant.cylinder, setup.plant.air, setup.plant.friction
     assert (cyl.area, cyl.stroke, cyl.dead_volume_1, cyl.dead_volume_2, cyl.moving_mass) == (
         4.19e-4,
@@ -100,7 +100,7 @@ def test_unknown_preset_is_a_usage_error():
 def test_preset_sources():
     sources = preset_sources("sobczyk2016")
     assert sources["cylinder.area"] == "paper"
-    assert sources["air.supply_pressure"] == "assumed"  # MODEL.md: Ps assumed
+    assert sources["air.supply_pressure"] == "assumed"  # docs/model.md: Ps assumed
     assert sources["friction.sigma0"] == "assumed"  # bench truth: assumed
     assert sources["controller.friction.sigma0"] == "paper"  # initial estimate: paper
     assert sources["valve.fill_1.max_flow"] == "assumed"  # qmax: assumed

@@ -1,4 +1,4 @@
-"""Chamber dynamics (2)-(6) and piston mechanics (1) of MODEL.md section 1, preset values:
+"""Chamber dynamics (2)-(6) and piston mechanics (1) of docs/model.md section 1, preset values:
 A = 4.19e-4 m^2, L = 1 m, V10 = 1.96e-6 m^3, V20 = 4.91e-6 m^3, M = 3.66 kg, r = 1.4,
 R = 286.9 J/(kg K), T = 293.15 K.
 """
@@ -37,7 +37,7 @@ def test_preset_is_the_papers(setup):
 
 
 def test_chamber_volumes_by_hand():
-    """V1 = V10 + A y, V2 = V20 + A (L - y) (MODEL.md section 1)."""
+    """V1 = V10 + A y, V2 = V20 + A (L - y) (docs/model.md section 1)."""
     assert chamber_volumes(0.0, *GEOMETRY) == (V10, V20 + A)
     assert chamber_volumes(1.0, *GEOMETRY) == (V10 + A, V20)
     v1, v2 = chamber_volumes(0.3, *GEOMETRY)
@@ -122,7 +122,7 @@ def test_flow_from_pressure_inverts_pressure_rates(s):
 
 
 def test_blocked_piston_flow_by_hand():
-    """MODEL.md section 7: with the piston blocked, qm = V pd / (r R T). At y = 0.3:
+    """docs/model.md section 7: with the piston blocked, qm = V pd / (r R T). At y = 0.3:
     1.2766e-4 * 1e5 / 117746.629 and 2.9821e-4 * (-2e5) / 117746.629 kg/s."""
     q1 = chamber_flow_from_pressure(0.3, 0.0, 3e5, 1e5, 1, *GEOMETRY, *GAS)
     q2 = chamber_flow_from_pressure(0.3, 0.0, 3e5, -2e5, 2, *GEOMETRY, *GAS)

@@ -83,7 +83,7 @@ def test_runs_are_deterministic_for_a_seed(setup):
 
 def test_sensor_model(setup):
     """Quantization 1/65536 m and 2e-5 m rms noise on position, 300 Pa rms on pressures
-    (MODEL.md section 5): the measured-minus-true residuals have those statistics."""
+    (docs/model.md section 5): the measured-minus-true residuals have those statistics."""
     result = simulate(setup, scenarios.tracking(duration=4.0), seed=1)
     position_residual = result["position"] - result["true_position"]
     pressure_residual = result["pressure_1"] - result["true_pressure_1"]

@@ -1,7 +1,7 @@
-"""Servovalve flows (A.1)-(A.11) and their inversion (MODEL.md section 2, the paper's Appendix A).
+"""Servovalve flows (A.1)-(A.11) and their inversion (docs/model.md section 2, the paper's Appendix A).
 
 Coefficients and qmax = 7e-3 kg/s are those of the sobczyk2016 preset (= the tables of
-MODEL.md section 2); Ps = 7e5 Pa, P0 = 1.013e5 Pa.
+docs/model.md section 2); Ps = 7e5 Pa, P0 = 1.013e5 Pa.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def flows(valve_arrays):
 
 
 def test_preset_valve_is_the_papers(setup, valve_arrays):
-    """Process order and coefficients of MODEL.md section 2 (A.4)-(A.11), qmax assumed 7e-3."""
+    """Process order and coefficients of docs/model.md section 2 (A.4)-(A.11), qmax assumed 7e-3."""
     assert PROCESSES == ("fill_1", "exhaust_1", "fill_2", "exhaust_2")
     max_flow, pc, cc = valve_arrays
     assert setup.plant.air.supply_pressure == PS and setup.plant.air.atmospheric_pressure == P0
@@ -100,7 +100,7 @@ def test_pressure_factor(valve_arrays):
 
 @pytest.mark.parametrize("ub", (0.3, 0.6, 1.0))
 def test_flow_signs(flows, ub):
-    """ub > 0 fills chamber 1 and exhausts chamber 2, ub < 0 the reverse (MODEL.md section 2)."""
+    """ub > 0 fills chamber 1 and exhausts chamber 2, ub < 0 the reverse (docs/model.md section 2)."""
     p1, p2 = 3.0e5, 4.5e5
     q1, q2 = flows(ub, p1, p2)
     assert q1 > 0.0 and q2 < 0.0
@@ -110,7 +110,7 @@ def test_flow_signs(flows, ub):
 
 
 # Dead zone: the fu cubics are negative near 0. Their one real root in [0, 1], by hand
-# (bisection/Newton on the cubic of MODEL.md; each cubic is increasing on [0, 1] since its slope
+# (bisection/Newton on the cubic of docs/model.md; each cubic is increasing on [0, 1] since its slope
 # 3 c3 x^2 + 2 c2 x + c1 has a negative discriminant, e.g. 49 - 12*1.2*3.58 < 0 for (A.8)):
 #   (A.8)  fill 1:    1.2 x^3 - 3.5 x^2 + 3.58 x - 0.3         root 0.0917740534  (f(0.0917) =
 #                     -2.2e-4 < 0 < f(0.0918) = 7.7e-5, then bisection to 1e-11)
@@ -199,7 +199,7 @@ def test_command_is_clipped(flows):
 
 
 def test_command_from_volts():
-    """ub = (u - 5)/5 for the paper's 0-10 V valve (MODEL.md section 2)."""
+    """ub = (u - 5)/5 for the paper's 0-10 V valve (docs/model.md section 2)."""
     assert command_from_volts(5.0, 5.0, 5.0) == 0.0
     assert command_from_volts(10.0, 5.0, 5.0) == 1.0
     assert command_from_volts(0.0, 5.0, 5.0) == -1.0
@@ -253,7 +253,7 @@ positions = st.floats(0.0, 1.0)
 @example(p1=P0 + 1.0, p2=PS - 1.0, y=0.0, fraction=1e-9, direction=1)
 @example(p1=PS - 1.0, p2=P0 + 1.0, y=1.0, fraction=0.5, direction=-1)
 def test_forward_of_inverse_returns_demand(inv, p1, p2, y, fraction, direction):
-    """Requirement of MODEL.md section 2: forward(inverse(demand)) = demand to 1e-9 relative
+    """Requirement of docs/model.md section 2: forward(inverse(demand)) = demand to 1e-9 relative
     wherever reachable. With p in (P0, Ps) both processes of each pair have fp > 0 (each fp
     cubic is >= 0.085 on [0, 1]) and the clipped fu sum is continuous and increasing from 0, so
     every demand in (0, forward(+-1)] is reachable."""
@@ -286,7 +286,7 @@ def test_inverse_of_absolute_demands(inv, p1, p2, y, log_demand, direction):
 
 
 def test_inverse_saturates_exactly(inv):
-    """A demand above what ub = +-1 delivers gives exactly +-1 (MODEL.md section 2)."""
+    """A demand above what ub = +-1 delivers gives exactly +-1 (docs/model.md section 2)."""
     p1, p2, y = 3.0e5, 4.0e5, 0.4
     for direction in (1.0, -1.0):
         full = inv.forward(direction, p1, p2, y)

@@ -1,1 +1,1 @@
-"""Identification from bench logs: static friction (MODEL.md section 7) and valve flows."""
+"""Identification from bench logs: static friction (docs/model.md section 7) and valve flows."""

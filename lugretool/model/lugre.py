@@ -57,7 +57,7 @@ def static_friction_map(velocity, coulomb, static, stribeck_velocity, sigma2):
     """Static friction map F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v. [N]
 
     This is the steady sliding force of both LuGre versions (``kv`` -> inf for the continuous
-    one) and the curve that static identification fits (MODEL.md section 7). F(0) = 0.
+    one) and the curve that static identification fits (docs/model.md section 7). F(0) = 0.
     """
     if velocity == 0.0:
         return 0.0

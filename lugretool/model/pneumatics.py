@@ -85,7 +85,7 @@ def chamber_flow_from_pressure(
     """Mass flow into a chamber from its pressure rate: eqs. (2)-(3) solved for qm. [kg/s]
 
     qm = (V pd + r A yd p s) / (r R T), with s = +1 for chamber 1 and -1 for chamber 2: the
-    blocked-piston identification of MODEL.md section 7 plus its motion term.
+    blocked-piston identification of docs/model.md section 7 plus its motion term.
     """
     v1, v2 = chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2)
     rrt = heat_ratio * gas_constant * temperature

@@ -1,4 +1,4 @@
-"""Servovalve mass flows (MODEL.md section 2, the paper's Appendix A) and their inversion.
+"""Servovalve mass flows (docs/model.md section 2, the paper's Appendix A) and their inversion.
 
 A proportional 5/3 servovalve with normalized command ``ub`` in [-1, 1]: ``ub > 0`` fills
 chamber 1 and exhausts chamber 2, ``ub < 0`` the reverse. Each of the four processes has

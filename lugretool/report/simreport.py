@@ -52,7 +52,7 @@ def write_protocol_report(
     page.heading("Findings of the paper, simulated")
     if findings:
         page.text(
-            "Each finding the paper reports (MODEL.md section 6) with the simulated figure. "
+            "Each finding the paper reports (docs/model.md section 6) with the simulated figure. "
             "The bench is not tuned to agree. A finding is not judged when the run lacks the phase "
             "of the schedule it needs."
         )

@@ -194,7 +194,7 @@ def _not_judged(finding: str, paper: str, why: str) -> dict:
 
 
 def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult]) -> list[dict]:
-    """Each finding of the paper (MODEL.md section 6) with the simulated figure and a verdict.
+    """Each finding of the paper (docs/model.md section 6) with the simulated figure and a verdict.
 
     ``holds`` is True or False, or None ("not judged") when the runs lack the phase the finding
     needs: e.g. no 15 s window lies in the adaptive phase of a short run.
