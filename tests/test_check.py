@@ -7,6 +7,7 @@ import shutil
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -122,3 +123,39 @@ def test_update_shows_the_diff_and_writes_only_with_yes(workspace):
     assert entry.expect["O-ring257_7bar.positive"].value == got
     assert entry.expect["O-ring257_7bar.positive"].abs == 1.0
     assert entry.expect["O-ring257_1bar.positive"].value == 5.813
+
+
+CHURN_MANIFEST = """
+[[entry]]
+name = "churn"
+operation = "replay"
+logs = ["log.mcap"]
+[entry.expect]
+same = { value = 0.1, rel = 0.01 }     # moved in the 17th digit: kept
+nudged = { value = 2.0, rel = 0.01 }   # within tolerance but moved by 1e-9 relative: rewritten
+outside = { value = 3.0, rel = 0.01 }  # out of tolerance: rewritten
+flag = true
+"""
+
+
+def test_update_leaves_last_digit_noise_alone(tmp_path):
+    """Issue: 'check --update --yes churns'. Only values out of tolerance or moved by more than
+    1e-12 relative are rewritten; 0.1 against 0.1 + 1 ulp (a BLAS or machine difference) is not."""
+    from lugretool.check import CheckOutcome
+    from lugretool.check.update import CHURN
+
+    (tmp_path / "log.mcap").write_bytes(b"")
+    manifest = tmp_path / "m.toml"
+    manifest.write_text(CHURN_MANIFEST)
+    noisy = float(np.nextafter(0.1, 1.0))  # 0.1 + 1.4e-17
+    assert noisy != 0.1 and abs(noisy - 0.1) < CHURN * 0.1
+    results = {"churn": {"same": noisy, "nudged": 2.0 * (1 + 1e-9), "outside": 3.5, "flag": True}}
+    text, changes = updated_manifest_text(manifest, CheckOutcome(results=results))
+    expect = {q: x.value for q, x in load_manifest(_written(manifest, text))[0].expect.items()}
+    assert expect == {"same": 0.1, "nudged": 2.0 * (1 + 1e-9), "outside": 3.5, "flag": True}
+    assert len(changes) == 2 and "same" not in "".join(changes)
+
+
+def _written(path, text):
+    path.write_text(text)
+    return path

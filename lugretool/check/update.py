@@ -8,7 +8,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from lugretool.check.manifest import CheckOutcome, Entry, ManifestError, load_manifest
+from lugretool.check.manifest import CheckOutcome, Entry, Expectation, ManifestError, load_manifest
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 _BASIC_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
@@ -100,6 +100,22 @@ def _writable_result(value: Any) -> bool:
     return isinstance(value, bool) or (isinstance(value, int | float) and math.isfinite(value))
 
 
+#: a result within tolerance that moved by less than this (relative) keeps its expected value:
+#: the last digits of a float differ between machines and BLAS builds, and rewriting them would
+#: churn a lab's manifest on every update
+CHURN = 1e-12
+
+
+def _needs_update(expectation: Expectation, got: Any) -> bool:
+    """Is ``got`` out of tolerance, or moved by more than :data:`CHURN` relative?"""
+    if not expectation.passes(got):
+        return True
+    if isinstance(expectation.value, bool) or isinstance(got, bool):
+        return bool(got) != bool(expectation.value)
+    value = float(expectation.value)
+    return abs(float(got) - value) > CHURN * max(abs(value), abs(float(got)))
+
+
 def _toml_scalar(value: Any) -> str:
     return ("true" if value else "false") if isinstance(value, bool) else repr(float(value))
 
@@ -111,7 +127,8 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
     ``Q = { value = 1.0, ... }`` in an ``[entry.expect]`` table, ``[entry.expect.Q]`` tables,
     inline ``expect = { ... }`` tables and dotted keys such as ``expect.Q.value = 1.0``, with bare,
     "quoted" or 'literal' keys and entry names. Comments, order and tolerances are kept, and so
-    are expectations with a ``source`` (a truth or a published value is not a result to follow).
+    are expectations with a ``source`` (a truth or a published value is not a result to follow)
+    and values within tolerance that moved by less than :data:`CHURN` relative.
 
     Raises
     ------
@@ -150,7 +167,10 @@ def updated_manifest_text(manifest: Path, outcome: CheckOutcome) -> tuple[str, l
             if quantity is None or quantity not in outcome.results[name]:
                 continue
             expectation = by_name[name].expect.get(quantity)
-            if expectation is None or expectation.source or not _writable_result(outcome.results[name][quantity]):
+            got = outcome.results[name][quantity]
+            if expectation is None or expectation.source or not _writable_result(got):
+                continue
+            if not _needs_update(expectation, got):
                 continue
             new_line = new_line[:start] + _toml_scalar(outcome.results[name][quantity]) + new_line[end:]
         if new_line != line:
@@ -171,6 +191,8 @@ def _verify_update(manifest: Path, new_text: str, entries: list[Entry], outcome:
         got = outcome.results.get(entry.name, {})
         for quantity, expectation in entry.expect.items():
             if expectation.source or quantity not in got or not _writable_result(got[quantity]):
+                continue
+            if not _needs_update(expectation, got[quantity]):
                 continue
             spec = item["expect"][quantity]
             value = spec["value"] if isinstance(spec, dict) else spec
