@@ -8,7 +8,7 @@ from pathlib import Path
 
 from lugretool.report import plots
 from lugretool.report.pages import Page
-from lugretool.sim.protocol import verdict
+from lugretool.sim.findings import verdict
 
 
 def _mm(value: float) -> str:
