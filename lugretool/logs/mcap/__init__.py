@@ -1,8 +1,10 @@
-"""MCAP reading: :mod:`.format` (constants shared with the writer), :mod:`.scan` (the record
-walk), :mod:`.decode` (channels to columns, the choice of decoder) and :mod:`.fastjson`."""
+"""MCAP reading: :mod:`.format` (constants shared with the writer), :mod:`.records` (what a walk
+finds), :mod:`.scan` (the record walk), :mod:`.index` (a chunk's messages from its message
+indexes), :mod:`.decode` (channels to columns, the choice of decoder) and :mod:`.fastjson`."""
 
 from lugretool.logs.mcap.decode import ChannelData, channel_data, decode_payloads, numeric_paths, parse_field_path
-from lugretool.logs.mcap.scan import Channel, McapScan, MessageBlock, RawMessage, Schema, iter_raw_messages, scan_mcap
+from lugretool.logs.mcap.records import Channel, McapScan, MessageBlock, RawMessage, Schema
+from lugretool.logs.mcap.scan import iter_raw_messages, scan_mcap
 
 __all__ = [
     "Channel",

@@ -11,22 +11,18 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from lugretool._io import read_bytes_checked
-from lugretool._jit import jit
 from lugretool.errors import LogError
-from lugretool.logs.cdr import fixed_stride_offsets
 from lugretool.logs.mcap.chunk import COMPRESSIONS, decompress_chunk
 from lugretool.logs.mcap.format import (
     CHUNK_HEAD,
     MAGIC,
     MSG_HEAD,
     MSG_HEAD_SIZE,
-    MSG_RECORD_OVERHEAD,
     OP_ATTACHMENT,
     OP_CHANNEL,
     OP_CHUNK,
@@ -39,130 +35,15 @@ from lugretool.logs.mcap.format import (
     RECORD_PREFIX_SIZE,
     Malformed,
     Q,
-    gather,
     read_bytes,
     read_str,
     read_strmap,
     read_u16,
     read_u64,
 )
+from lugretool.logs.mcap.index import index_offsets, indexed_block
+from lugretool.logs.mcap.records import Channel, ChunkInfo, McapScan, MessageBlock, RawMessage, Schema
 from lugretool.logs.source import without_gc
-
-
-@dataclass(frozen=True)
-class Schema:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
-@dataclass(frozen=True)
-class Channel:
-    id: int
-    schema_id: int
-    topic: str
-    message_encoding: str
-    metadata: dict[str, str]
-
-
-@dataclass(frozen=True)
-class RawMessage:
-    """One message as stored: what a conformance check compares."""
-
-    channel_id: int
-    topic: str
-    sequence: int
-    log_time: int
-    publish_time: int
-    data: bytes
-
-
-@dataclass
-class MessageBlock:
-    """Messages sharing one buffer: ``offsets`` point at each record's content."""
-
-    buf: bytes
-    offsets: np.ndarray  # int64, start of the message record's content (channel_id)
-    lengths: np.ndarray  # int64, content length
-
-
-@dataclass
-class ChunkInfo:
-    start: int  # offset of the chunk record (its opcode)
-    length: int  # whole record, opcode and length prefix included
-    compression: str
-    messages: int
-
-
-@dataclass
-class McapScan:
-    """Everything the walk found, in file order where it matters."""
-
-    path: str
-    size: int
-    profile: str = ""
-    library: str = ""
-    schemas: dict[int, Schema] = field(default_factory=dict)
-    channels: dict[int, Channel] = field(default_factory=dict)
-    metadata: list[tuple[str, dict[str, str]]] = field(default_factory=list)
-    attachments: int = 0
-    blocks: list[MessageBlock] = field(default_factory=list)
-    chunks: list[ChunkInfo] = field(default_factory=list)
-    #: byte offset just after the last complete record
-    end_offset: int = 0
-    #: a footer was found: the file was finished
-    finished: bool = False
-    #: the walk stopped at a record that runs past the end of the file
-    truncated: bool = False
-    #: the file ends with a footer but a record inside runs past the end (damaged, not cut off)
-    corrupt: bool = False
-    #: messages known to be lost (counted from the message indexes) while reading with
-    #: ``ignore_crc``; every loss is also described in ``warnings``
-    dropped: int = 0
-    #: something was wrong and read past with ``ignore_crc``: a CRC mismatch, damaged records,
-    #: a chunk that would not decompress
-    damaged: bool = False
-    warnings: list[str] = field(default_factory=list)
-
-    @property
-    def message_count(self) -> int:
-        return int(sum(len(b.offsets) for b in self.blocks))
-
-    def channel_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Channel id, log time, block index and position within the block of every message."""
-        if not self.blocks:
-            e = np.zeros(0, np.int64)
-            return e.astype(np.uint16), e.astype(np.uint64), e, e
-        cids, times, bidx, pos = [], [], [], []
-        for i, b in enumerate(self.blocks):
-            cids.append(gather(b.buf, b.offsets, 0, "<u2"))
-            times.append(gather(b.buf, b.offsets, 6, "<u8"))
-            bidx.append(np.full(len(b.offsets), i, np.int64))
-            pos.append(np.arange(len(b.offsets), dtype=np.int64))
-        return (np.concatenate(cids), np.concatenate(times), np.concatenate(bidx), np.concatenate(pos))
-
-    def payloads(self, block_index: np.ndarray, position: np.ndarray) -> list[bytes]:
-        """Payloads of the messages at ``position`` within blocks ``block_index``."""
-        if len(block_index) == 0:
-            return []
-        base = np.cumsum([0] + [len(b.offsets) for b in self.blocks])[:-1]
-        return self.payloads_at(base[block_index] + position, block_index)
-
-    def payloads_at(self, flat: np.ndarray, block_index: np.ndarray) -> list[bytes]:
-        """Payloads of messages by their index in file order (``flat``), with their blocks."""
-        if len(flat) == 0:
-            return []
-        if self._starts is None:
-            self._starts = np.concatenate([b.offsets for b in self.blocks])
-            self._ends = self._starts + np.concatenate([b.lengths for b in self.blocks])
-        bufs = [b.buf for b in self.blocks]
-        s = (self._starts[flat] + MSG_HEAD_SIZE).tolist()
-        e = self._ends[flat].tolist()  # type: ignore[index]
-        return [bufs[b][i:j] for b, i, j in zip(block_index.tolist(), s, e, strict=True)]
-
-    _starts: np.ndarray | None = field(default=None, repr=False)
-    _ends: np.ndarray | None = field(default=None, repr=False)
 
 
 class _ChunkDamage(Exception):
@@ -334,7 +215,7 @@ class _Walker:
             raise Malformed
         data = memoryview(b)[q : q + n]  # no copy: a compressed chunk is only read
         where = f"{self.where}: chunk at byte {start}"
-        indexed, self.skip_to = _index_offsets(b, ce)
+        indexed, self.skip_to = index_offsets(b, ce)
         expected = None if indexed is None else len(indexed)
         try:
             raw = decompress_chunk(comp, data, usize, where)
@@ -354,7 +235,7 @@ class _Walker:
                 scan.damaged = True
                 scan.warnings.append(f"{where}: CRC mismatch ignored")
         before = len(scan.blocks)
-        block = _indexed_block(raw, indexed)
+        block = indexed_block(raw, indexed)
         if block is not None:
             scan.blocks.append(block)
             scan.chunks.append(ChunkInfo(start, ce - start, comp, len(block.offsets)))
@@ -395,88 +276,7 @@ def _unpack_u32(b, c, ce) -> tuple[int]:
     return struct.unpack_from("<I", b, c)
 
 
-@jit
-def _walk_indexes(raw, p, starts, counts):
-    """Walk the MessageIndex records (opcode 0x07) from ``p``: fill the byte offset of each
-    one's entries and its entry count; return (records, end, well formed)."""
-    end = raw.shape[0]
-    n = 0
-    while p + 15 <= end and raw[p] == 0x07:
-        ln = np.uint64(0)
-        for j in range(8):
-            ln |= np.uint64(raw[p + 1 + j]) << np.uint64(8 * j)
-        alen = 0
-        for j in range(4):
-            alen |= int(raw[p + 11 + j]) << (8 * j)
-        if ln < 6 or ln > np.uint64(end - p - 9) or alen % 16 != 0 or 15 + alen > 9 + int(ln):
-            return n, p, False
-        if n == starts.shape[0]:
-            return n, p, True  # caller grows the arrays and continues
-        starts[n] = p + 15
-        counts[n] = alen // 16
-        n += 1
-        p += 9 + int(ln)
-    return n, p, True
-
-
-def _index_offsets(b: bytes, p: int) -> tuple[np.ndarray | None, int]:
-    """Sorted offsets (uint64) of the messages that the MessageIndex records right after a
-    chunk (starting at ``p``) list, or None when there are none or they are malformed; and the
-    offset just after the last well-formed one."""
-    raw = np.frombuffer(b, np.uint8)
-    parts_s, parts_c = [], []
-    size = 1024
-    while True:
-        starts = np.empty(size, np.int64)
-        counts = np.empty(size, np.int64)
-        n, q, ok = _walk_indexes(raw, p, starts, counts)
-        parts_s.append(starts[:n])
-        parts_c.append(counts[:n])
-        if not ok:
-            return None, q
-        if n < size or q == p:
-            break
-        p, size = q, size * 4
-    p = q
-    starts = np.concatenate(parts_s)
-    n = np.concatenate(parts_c)
-    if not len(starts):
-        return None, p
-    total = int(n.sum())
-    first = np.cumsum(n) - n
-    # byte position of each entry's offset field (the second u64 of a 16-byte entry)
-    at = np.repeat(starts - 16 * first, n) + 16 * np.arange(total, dtype=np.int64) + 8
-    return np.sort(gather(b, at, 0, "<u8")), p
-
-
-_U32 = struct.Struct("<I")
 _CHANNEL_HEAD = struct.Struct("<HHI")  # id, schema id, topic length
-
-
-def _indexed_block(raw: bytes, index: np.ndarray | None) -> MessageBlock | None:
-    """The chunk's messages from its index offsets, if they account for every byte of the
-    chunk's records (then no per-record walk is needed)."""
-    if index is None or index.size == 0:
-        return None
-    n = len(raw)
-    if int(index[0]) != 0 or int(index[-1]) + MSG_RECORD_OVERHEAD > n:  # compared as Python ints: no cast
-        return None
-    o = index.astype(np.int64)
-    # equal-size records back to back (lugretool's CDR logs): one strided check for all
-    fixed = fixed_stride_offsets(raw, o)
-    if fixed is not None:
-        return MessageBlock(raw, *fixed)
-    rawa = np.frombuffer(raw, np.uint8)
-    if not np.all(rawa[o] == OP_MESSAGE):
-        return None
-    lens = gather(raw, o, 1, "<u8")
-    if np.any(lens < MSG_HEAD_SIZE) or np.any(lens > n):
-        return None
-    lens = lens.astype(np.int64)
-    nxt = o + RECORD_PREFIX_SIZE + lens
-    if nxt[-1] != n or not np.array_equal(nxt[:-1], o[1:]):
-        return None
-    return MessageBlock(raw, o + RECORD_PREFIX_SIZE, lens)
 
 
 def _has_footer(data: bytes) -> bool:
