@@ -11,6 +11,7 @@ import numpy as np
 from lugretool._io import read_text_checked
 from lugretool.errors import LogError
 from lugretool.logs.mcap import ChannelData, McapScan, channel_data, scan_mcap
+from lugretool.logs.mcap.source import mcap_source
 from lugretool.logs.source import Source
 
 _LIST_ITEM = re.compile(r"^\s*-\s*(?:path:\s*)?(.+?)\s*$")
@@ -65,8 +66,6 @@ def bag_files(directory: Path) -> list[Path]:
 def bag_source(directory: str | Path, *, ignore_crc: bool = False) -> Source:
     """Every split file of the bag read and merged: per topic, the messages of all files
     sorted by log time (stable). A topic must keep its encoding and schema across files."""
-    from lugretool.logs.read import mcap_source
-
     directory = Path(directory)
     scans = [scan_mcap(f, ignore_crc=ignore_crc) for f in bag_files(directory)]
     merged = McapScan(path=str(directory), size=sum(s.size for s in scans))
