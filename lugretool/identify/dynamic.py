@@ -37,15 +37,13 @@ from scipy import signal
 from lugretool.errors import LogError, UsageError
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.presliding import BURN_IN, PARAMETERS, DynamicRecord, StickSegment, simulate_segment
+from lugretool.identify.presliding import SUBSTEPS as SUBSTEPS  # re-exported
 from lugretool.identify.results import UNITS, Estimate
 from lugretool.params import Setup
 
-#: the fitted parameters (friction group) and their units
-PARAMETERS = ("sigma0", "sigma1")
 #: the piston slides where its filtered speed exceeds this fraction of the Stribeck velocity
 SLIP_FRACTION = 0.5
-#: samples of each stick segment left out of the residual (start-up transient) [s]
-BURN_IN = 0.3
 #: shortest stick segment kept, after the burn-in [s]
 MIN_SEGMENT = 0.5
 #: a stick segment is pre-sliding content when its force rises and falls (or falls and rises)
@@ -53,9 +51,6 @@ MIN_SEGMENT = 0.5
 MIN_SWING = 0.2
 #: zero-phase low-pass cutoff of the position before differentiation, for the slip detector [Hz]
 SPEED_CUTOFF = 10.0
-#: RK4 steps of the simulated piston per sample period (at 1 kHz one step stays within 0.2 um
-#: of the simulated bench driven by its true pressures)
-SUBSTEPS = 1
 #: synthetic draws of the drive's noise that propagate it into the intervals
 INPUT_NOISE_DRAWS = 32
 #: a sample period may differ from the median one by this fraction
@@ -67,41 +62,6 @@ REMEDY = {
     "sigma1": "add force reversals below break-away that are fast enough to ring the bristles "
     "(ramps of about Fs in 0.5 s, as in the presliding programme)",
 }
-
-
-@dataclass(frozen=True)
-class StickSegment:
-    """A pre-sliding interval of one log: samples ``start .. stop`` (burn-in included)."""
-
-    log: int
-    start: int
-    stop: int
-    force_swing: float  #: largest reversal swing of the force in it [N]
-    content: bool  #: True when it is pre-sliding content (enters the fit)
-
-    def to_dict(self, period: float) -> dict:
-        return {
-            "log": self.log,
-            "start_s": self.start * period,
-            "stop_s": self.stop * period,
-            "force_swing_N": self.force_swing,
-            "content": self.content,
-        }
-
-
-@dataclass
-class DynamicRecord:
-    """One log prepared for the fit: time [s], position [m], drive pressures [Pa], force [N]."""
-
-    source: str
-    period: float
-    time: np.ndarray
-    position: np.ndarray
-    pressure_1: np.ndarray  #: or the force channel divided by the area, with pressure_2 = 0
-    pressure_2: np.ndarray
-    force: np.ndarray  #: area (pressure_1 - pressure_2) [N]
-    drive: str
-    area: float  #: piston area [m^2]
 
 
 @dataclass(kw_only=True)
@@ -239,20 +199,6 @@ def plant_with(setup: Setup, sigma0: float, sigma1: float) -> Setup:
     """``setup`` with the bench friction's sigma0 [N/m] and sigma1 [N s/m] replaced."""
     friction = dataclasses.replace(setup.plant.friction, sigma0=float(sigma0), sigma1=float(sigma1))
     return setup.replace(plant=dataclasses.replace(setup.plant, friction=friction))
-
-
-def simulate_segment(plant_vec, record: DynamicRecord, segment: StickSegment) -> np.ndarray:
-    """Simulated (y, v, z) of a stick segment started at rest at the measured force. (3, n)"""
-    from lugretool.sim.mechanics import pressure_driven_motion
-
-    a, b = segment.start, segment.stop
-    out = np.empty((3, b - a))
-    z0 = record.force[a] / plant_vec.sigma0
-    state = np.array([record.position[a], 0.0, z0])
-    pressure_driven_motion(
-        plant_vec, record.period, SUBSTEPS, record.pressure_1[a:b], record.pressure_2[a:b], state, out
-    )
-    return out
 
 
 def segment_residuals(plant_vec, records: Sequence[DynamicRecord], segments: Sequence[StickSegment]) -> np.ndarray:

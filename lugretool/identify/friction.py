@@ -32,7 +32,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +51,7 @@ from lugretool.identify.mapfit import (
     static_map,
 )
 from lugretool.identify.outcome import (
+    FrictionIdentification,
     UndeterminedError,
     apply_geometry,
     judge,
@@ -59,7 +60,6 @@ from lugretool.identify.outcome import (
     plant_header,
 )
 from lugretool.identify.plantfile import (
-    Base,
     base_setup,
     read_logs,
     source_names,
@@ -67,7 +67,6 @@ from lugretool.identify.plantfile import (
 )
 from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log, segments_from_file
 from lugretool.identify.results import Estimate, FitResult
-from lugretool.params import Friction, Setup
 
 __all__ = [
     "DRIVES",
@@ -97,65 +96,6 @@ __all__ = [
 ]
 
 METHODS = ("plateau", "idim", "levels")
-
-
-@dataclass
-class FrictionIdentification:
-    """What :func:`identify_friction` found and wrote."""
-
-    method: str
-    sources: list[str]
-    base: str  #: where the values not identified came from
-    setup: Setup  #: the full Setup written (plant groups)
-    fit: FitResult | None
-    plateaus: list[Plateau] = field(default_factory=list)
-    #: detected but not steady enough (left out of the fit), each with its reason
-    rejected: list[Plateau] = field(default_factory=list)
-    levels: list[CoulombLevels] = field(default_factory=list)
-    #: (source, time [s], velocity [m/s]) of each log the plateaus came from
-    traces: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)
-    mass: float = math.nan  #: moving mass used (or fitted by idim) [kg]
-    area: float = math.nan  #: piston area used [m^2]
-    drive: str = ""
-    warnings: list[str] = field(default_factory=list)
-    files: list[Path] = field(default_factory=list)
-    out: Path | None = None
-    #: the friction record of the base setup (start values and fall-backs)
-    prior: Friction | None = None
-    #: the base the identification started from
-    base_record: Base | None = None
-    #: whether ``mass`` was identified (idim) rather than given or kept
-    mass_identified: bool = False
-
-    @property
-    def friction(self) -> Friction:
-        return self.setup.plant.friction
-
-    def summary(self) -> str:
-        lines = [f"base: {self.base} (every value not identified)"]
-        if self.fit is not None:
-            for e in self.fit.estimates:
-                if e.identified:
-                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
-                else:
-                    why = f": {e.reason}" if e.reason else ""
-                    kept = getattr(self.friction, e.name, None) if e.name != "mass" else self.mass
-                    note = f"; written: the base value {kept:.6g} {e.unit}" if kept is not None else ""
-                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified{why}{note})")
-            lines.append(
-                f"R^2 = {self.fit.r_squared:.6f}, condition number "
-                f"{self.fit.condition_number:.3g}, rms residual "
-                f"{self.fit.rms_residual:.4g} N"
-            )
-        for lv in self.levels:
-            lines.append(
-                f"{Path(lv.source).name}: {lv.pressure / 1e5:.3g} bar gauge: +{lv.positive:.4f} N / {lv.negative:.4f} N"
-            )
-        if len(self.levels) > 1:
-            lines.append(levels_trend(self.levels))
-        if self.mass_identified:
-            lines.append(f"moving mass {self.mass:.6g} kg identified (written to the plant file)")
-        return "\n".join(lines)
 
 
 @dataclass(frozen=True)

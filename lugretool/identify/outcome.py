@@ -1,20 +1,83 @@
-"""What a friction identification writes: the refusal to guess, the base values kept, the
-geometry used, and the plant file's header and per-value sources."""
+"""What a friction identification found and writes: its result record, the refusal to guess, the
+base values kept, the geometry used, and the plant file's header and per-value sources."""
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
 
 from lugretool.errors import IdentificationError
 from lugretool.identify.idim import InverseDynamicsFit
+from lugretool.identify.levels import CoulombLevels, levels_trend
 from lugretool.identify.mapfit import MAP_HINTS, MAP_PARAMETERS, FrictionFit, stribeck_hint
-from lugretool.identify.plantfile import base_lines, plant_sources, source_names
-from lugretool.identify.results import Estimate, judged
+from lugretool.identify.plantfile import Base, base_lines, plant_sources, source_names
+from lugretool.identify.plateau import Plateau
+from lugretool.identify.results import Estimate, FitResult, judged
+from lugretool.params import Friction, Setup
 
-if TYPE_CHECKING:
-    from lugretool.identify.friction import FrictionIdentification
+
+@dataclass
+class FrictionIdentification:
+    """What :func:`~lugretool.identify.friction.identify_friction` found and wrote."""
+
+    method: str
+    sources: list[str]
+    base: str  #: where the values not identified came from
+    setup: Setup  #: the full Setup written (plant groups)
+    fit: FitResult | None
+    plateaus: list[Plateau] = field(default_factory=list)
+    #: detected but not steady enough (left out of the fit), each with its reason
+    rejected: list[Plateau] = field(default_factory=list)
+    levels: list[CoulombLevels] = field(default_factory=list)
+    #: (source, time [s], velocity [m/s]) of each log the plateaus came from
+    traces: list[tuple[str, np.ndarray, np.ndarray]] = field(default_factory=list)
+    mass: float = math.nan  #: moving mass used (or fitted by idim) [kg]
+    area: float = math.nan  #: piston area used [m^2]
+    drive: str = ""
+    warnings: list[str] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+    out: Path | None = None
+    #: the friction record of the base setup (start values and fall-backs)
+    prior: Friction | None = None
+    #: the base the identification started from
+    base_record: Base | None = None
+    #: whether ``mass`` was identified (idim) rather than given or kept
+    mass_identified: bool = False
+
+    @property
+    def friction(self) -> Friction:
+        return self.setup.plant.friction
+
+    def summary(self) -> str:
+        lines = [f"base: {self.base} (every value not identified)"]
+        if self.fit is not None:
+            for e in self.fit.estimates:
+                if e.identified:
+                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (95 % CI {e.ci95[0]:.6g} .. {e.ci95[1]:.6g})")
+                else:
+                    why = f": {e.reason}" if e.reason else ""
+                    kept = getattr(self.friction, e.name, None) if e.name != "mass" else self.mass
+                    note = f"; written: the base value {kept:.6g} {e.unit}" if kept is not None else ""
+                    lines.append(f"{e.label} = {e.value:.6g} {e.unit}  (not identified{why}{note})")
+            lines.append(
+                f"R^2 = {self.fit.r_squared:.6f}, condition number "
+                f"{self.fit.condition_number:.3g}, rms residual "
+                f"{self.fit.rms_residual:.4g} N"
+            )
+        for lv in self.levels:
+            lines.append(
+                f"{Path(lv.source).name}: {lv.pressure / 1e5:.3g} bar gauge: +{lv.positive:.4f} N / {lv.negative:.4f} N"
+            )
+        if len(self.levels) > 1:
+            lines.append(levels_trend(self.levels))
+        if self.mass_identified:
+            lines.append(f"moving mass {self.mass:.6g} kg identified (written to the plant file)")
+        return "\n".join(lines)
 
 
 class UndeterminedError(IdentificationError):

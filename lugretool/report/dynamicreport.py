@@ -62,7 +62,7 @@ def optimizer_trace(fit, names, path: Path) -> Path:
 def write_dynamic_report(result, directory: Path) -> list[Path]:
     """Report of :func:`lugretool.identify.dynamic.identify_dynamic` under ``directory``."""
     from lugretool.control import plant_vector
-    from lugretool.identify.dynamic import BURN_IN, PARAMETERS, simulate_segment
+    from lugretool.identify.presliding import BURN_IN, PARAMETERS, simulate_segment
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
