@@ -1,7 +1,7 @@
-"""MCAP reading: :mod:`.format` (constants shared with the writer), :mod:`.records` (what a walk
-finds), :mod:`.scan` (the record walk), :mod:`.index` (a chunk's messages from its message
-indexes), :mod:`.decode` (channels to columns, the choice of decoder), :mod:`.fastjson` and
-:mod:`.source` (a scan as the readers' Source)."""
+"""MCAP files: :mod:`.format` (constants shared by reader and writer), :mod:`.records` (what a
+walk finds), :mod:`.scan` (the record walk), :mod:`.index` (a chunk's messages from its message
+indexes), :mod:`.decode` (channels to columns, the choice of decoder), :mod:`.fastjson`,
+:mod:`.source` (a scan as the readers' Source) and :mod:`.write` (the writer)."""
 
 from lugretool.logs.mcap.decode import ChannelData, channel_data, decode_payloads, numeric_paths, parse_field_path
 from lugretool.logs.mcap.records import Channel, McapScan, MessageBlock, RawMessage, Schema
