@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
@@ -116,7 +117,8 @@ class Executor:
         names : sequence of str, optional
             A name per task for error messages (default ``task <index>``).
         progress : callable, optional
-            Called with 1 each time a task completes.
+            Called with the number of tasks just completed: 1 at a time in this process, a
+            batch at a time on a cluster (tasks go to the workers in a few batches each).
 
         Raises
         ------
@@ -147,23 +149,48 @@ class Executor:
         from distributed import as_completed
 
         client = self._client
-        futures = client.map(function, tasks, pure=False)
-        index = {future.key: i for i, future in enumerate(futures)}
+        # batches of tasks, a few per worker: short runs (tens of ms) would otherwise spend a
+        # good part of their time in the scheduler's per-task round trip
+        workers = max(1, sum(client.nthreads().values()))
+        size = max(1, math.ceil(len(tasks) / (BATCHES_PER_WORKER * workers)))
+        batches = [list(enumerate(tasks))[i : i + size] for i in range(0, len(tasks), size)]
+        futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
         results: list[Any] = [None] * len(tasks)
         try:
             for future in as_completed(futures):
-                i = index[future.key]
                 try:
-                    results[i] = future.result()
-                except Exception as err:  # the task's own error, or the cluster's (a worker died)
-                    raise _task_error(labels[i], err) from (None if isinstance(err, LugretoolError) else err)
+                    outcomes = future.result()
+                except Exception as err:  # the cluster's own error (a worker died)
+                    first = batches[futures.index(future)][0][0]
+                    raise _task_error(labels[first], err) from err
+                for i, ok, value in outcomes:
+                    if not ok:
+                        raise _task_error(labels[i], value) from (None if isinstance(value, LugretoolError) else value)
+                    results[i] = value
                 future.release()
                 if progress is not None:
-                    progress(1)
+                    progress(len(outcomes))
         except BaseException:
             client.cancel(futures)
             raise
         return results
+
+
+#: batches per worker that a map on a cluster splits its tasks into
+BATCHES_PER_WORKER = 4
+
+
+def _run_batch(function: Callable[[Any], Any], batch: list[tuple[int, Any]]) -> list[tuple[int, bool, Any]]:
+    """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
+    that raises ends the batch as ``(index, False, error)``."""
+    outcomes: list[tuple[int, bool, Any]] = []
+    for i, task in batch:
+        try:
+            outcomes.append((i, True, function(task)))
+        except Exception as err:
+            outcomes.append((i, False, err))
+            break
+    return outcomes
 
 
 def _quiet_dask() -> None:

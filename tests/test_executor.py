@@ -73,7 +73,7 @@ def test_cluster_map_keeps_order_whatever_finishes_first(cluster):
         assert ex.workers == 2
         # more tasks than workers, finishing in whatever order: results come back in task order
         assert ex.map(operator.neg, list(range(20)), progress=done.append) == [-i for i in range(20)]
-    assert done == [1] * 20
+    assert sum(done) == 20 and min(done) >= 1  # completed tasks, counted batch by batch
 
 
 def test_cluster_task_error_names_the_task(cluster):
