@@ -212,7 +212,9 @@ def run_protocol(
 
             names = [f"gain set {n}" for n in numbers]
             with executor("local", min(jobs, len(tasks))) as ex:
-                outputs = ex.map(_simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration))
+                outputs = ex.map(
+                    _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)
+                )
             for number, result in outputs:
                 results[number] = result
         else:  # in this process: progress per simulated chunk, errors as they are
