@@ -407,6 +407,16 @@ def check(
     allow_outside: Annotated[
         bool, typer.Option("--allow-outside", help="Let the manifest name logs and files outside its own folder.")
     ] = False,
+    scheduler: Annotated[
+        str,
+        typer.Option(
+            help="Where the entries run: serial (in this process), local (a Dask cluster on this machine) "
+            "or tcp://HOST:PORT (an existing Dask cluster). The results are the same on each."
+        ),
+    ] = "serial",
+    workers: Annotated[
+        int | None, typer.Option(help="Worker processes of the local cluster (default: the cores).")
+    ] = None,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate, validate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or
@@ -422,6 +432,8 @@ def check(
             yes,
             progress=lambda name: typer.echo(f"checking {name} ...", err=True),
             allow_outside=allow_outside,
+            scheduler=scheduler,
+            workers=workers,
         )
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)

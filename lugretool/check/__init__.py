@@ -65,19 +65,50 @@ def run_entry(entry: Entry, manifest: Path) -> dict[str, Any]:
         return _RUNNERS[entry.operation](entry, Path(scratch), where, manifest.parent)
 
 
-def check(manifest: Path, progress=None, allow_outside: bool = False) -> CheckOutcome:
+def _entry_outcome(task: tuple[Entry, Path]) -> tuple[dict[str, Any] | None, str | None]:
+    """:func:`run_entry`, with a user error returned as its message: a broken entry is reported
+    and the others still run (on any scheduler)."""
+    entry, manifest = task
+    try:
+        return run_entry(entry, manifest), None
+    except LugretoolError as err:
+        return None, f"entry {entry.name!r}: {err}"
+
+
+def check(
+    manifest: Path,
+    progress=None,
+    allow_outside: bool = False,
+    scheduler: str = "serial",
+    workers: int | None = None,
+) -> CheckOutcome:
     """Run every entry of ``manifest`` and compare its quantities with the expectations
-    (``allow_outside``: see :func:`load_manifest`)."""
+    (``allow_outside``: see :func:`load_manifest`).
+
+    ``scheduler`` and ``workers`` choose where the entries run (:func:`lugretool.executor.executor`:
+    ``serial`` in this process, the default; ``local`` a Dask cluster on this machine; or a
+    ``tcp://`` address). The outcome is the same whatever the scheduler.
+    """
     manifest = Path(manifest)
     entries = load_manifest(manifest, allow_outside)
     outcome = CheckOutcome()
-    for entry in entries:
+    tasks = [(entry, manifest) for entry in entries]
+    if scheduler == "serial" and workers is None:
+        runs = []
+        for task in tasks:
+            if progress is not None:
+                progress(task[0].name)
+            runs.append(_entry_outcome(task))
+    else:
+        from lugretool.executor import executor
+
         if progress is not None:
-            progress(entry.name)
-        try:
-            got = run_entry(entry, manifest)
-        except LugretoolError as err:
-            outcome.errors[entry.name] = f"entry {entry.name!r}: {err}"
+            progress(f"{len(tasks)} entries on {scheduler}")
+        with executor(scheduler, workers) as ex:
+            runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries])
+    for entry, (got, error) in zip(entries, runs, strict=True):
+        if got is None:
+            outcome.errors[entry.name] = str(error)
             continue
         outcome.results[entry.name] = got
         for quantity, expectation in entry.expect.items():

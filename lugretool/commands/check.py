@@ -52,17 +52,20 @@ def check_command(
     yes: bool = False,
     progress: Callable[[str], None] | None = None,
     allow_outside: bool = False,
+    scheduler: str = "serial",
+    workers: int | None = None,
 ) -> CheckSummary:
     """Everything ``lugretool check`` does: run the manifest, write the JUnit XML and JSON
     reports asked for and, with ``update``, show (``yes``: write) the new expected values.
-    ``allow_outside`` lets the manifest name files outside its own folder."""
+    ``allow_outside`` lets the manifest name files outside its own folder; ``scheduler`` and
+    ``workers`` choose where the entries run (:func:`lugretool.check.check`)."""
     manifest = Path(manifest)
     reports = ((junit, "--junit"), (json_path, "--json"))
     outputs = [output_file(path, option) for path, option in reports if path is not None]
     inputs = manifest_inputs(manifest, allow_outside)
     refuse_inputs_as_outputs(inputs, outputs)
     with inputs_protected(with_sidecars(inputs)):
-        outcome = check(manifest, progress=progress, allow_outside=allow_outside)
+        outcome = check(manifest, progress=progress, allow_outside=allow_outside, scheduler=scheduler, workers=workers)
     text = format_table(outcome)
     with inputs_protected(with_sidecars(inputs)):  # (only --update --yes below rewrites the manifest)
         if junit is not None:
