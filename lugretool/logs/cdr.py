@@ -45,8 +45,8 @@ OP_MESSAGE = 0x05
 # ROS 2 field names: lower case letter first, then lower case, digits and single underscores
 _FIELD_NAME = re.compile(r"^(?!.*__)(?!.*_$)[a-z][a-z0-9_]*$")
 
-# fixed-size ROS 2 primitives -> numpy codes (little endian); size = alignment in CDR
-_PRIMITIVES = {
+#: fixed-size ROS 2 primitives -> numpy codes (little endian); size = alignment in CDR
+ROS_PRIMITIVES = {
     "bool": "u1",
     "byte": "u1",
     "char": "u1",
@@ -141,12 +141,12 @@ def fixed_layout(msgdef: str) -> np.dtype | None:
             break
         parts = line.split()
         if "=" in line:  # a constant takes no space
-            if parts[0] in _PRIMITIVES:
+            if parts[0] in ROS_PRIMITIVES:
                 continue
             return None
-        if len(parts) != 2 or parts[0] not in _PRIMITIVES or parts[1] in names:
+        if len(parts) != 2 or parts[0] not in ROS_PRIMITIVES or parts[1] in names:
             return None
-        code = _PRIMITIVES[parts[0]]
+        code = ROS_PRIMITIVES[parts[0]]
         size = int(code[1])
         offset = (offset + size - 1) // size * size
         names.append(parts[1])

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lugretool.errors import LogError
-from lugretool.logs.cdr import fixed_samples
+from lugretool.logs.cdr import ROS_PRIMITIVES, fixed_samples
 from lugretool.logs.mcap.fastjson import json_flat_columns
 from lugretool.logs.mcap.records import Channel, McapScan, Schema
 
@@ -310,25 +310,8 @@ def _decode_with(cd: ChannelData, module: str) -> list:
     return out
 
 
-# ROS 2 fixed-size messages: one numpy gather per field instead of one call per message
-_ROS_PRIM = {
-    "bool": "u1",
-    "byte": "u1",
-    "char": "u1",
-    "uint8": "u1",
-    "int8": "i1",
-    "int16": "i2",
-    "uint16": "u2",
-    "int32": "i4",
-    "uint32": "u4",
-    "float32": "f4",
-    "int64": "i8",
-    "uint64": "u8",
-    "float64": "f8",
-}
-
-
 def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
+    # ROS 2 fixed-size messages: one numpy gather per field instead of one call per message
     s = cd.schema
     if cd.channel.message_encoding != "cdr" or s is None or s.encoding != "ros2msg" or not cd.payloads:
         return None
@@ -346,15 +329,15 @@ def _ros2_fixed_columns(cd: ChannelData) -> dict[str, np.ndarray] | None:
             break
         parts = line.split()
         if len(parts) < 2 or "=" in line:
-            if "=" in line and len(parts) >= 2 and parts[0] in _ROS_PRIM:
+            if "=" in line and len(parts) >= 2 and parts[0] in ROS_PRIMITIVES:
                 continue  # constant
             return None
         typ, name = parts[0], parts[1]
-        if typ not in _ROS_PRIM:
+        if typ not in ROS_PRIMITIVES:
             return None
-        size = int(_ROS_PRIM[typ][1])
+        size = int(ROS_PRIMITIVES[typ][1])
         offset = (offset + size - 1) // size * size
-        fields.append((name, _ROS_PRIM[typ], offset))
+        fields.append((name, ROS_PRIMITIVES[typ], offset))
         offset += size
     if not fields:
         return None
