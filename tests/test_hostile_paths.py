@@ -48,7 +48,9 @@ def test_a_fixed_rate_that_cannot_fit_is_refused_before_allocating():
         base_times(times, None, 1e12, "log.csv")
     # at the cap's edge it still builds the grid: 1 s at 1 kHz is 1001 samples
     assert base_times(times, None, 1000.0, "log.csv").size == 1001
-    assert MAX_ALIGNED_SAMPLES == 100_000_000
+    # the cap's edge: 1 s at MAX_ALIGNED_SAMPLES Hz is one sample more than the cap, refused
+    with pytest.raises(LogError, match="choose a lower rate"):
+        base_times(times, None, float(MAX_ALIGNED_SAMPLES), "log.csv")
 
 
 def test_convert_with_an_impossible_rate_is_one_line_exit_1(tmp_path):
