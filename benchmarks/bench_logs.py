@@ -163,10 +163,18 @@ def own_log(rep: int) -> None:
 
     with tempfile.TemporaryDirectory() as d:
         d = Path(d)
-        paths = {"cdr zstd": d / "z.mcap", "cdr lz4": d / "l.mcap", "json zstd": d / "j.mcap"}
+        paths = {
+            "cdr zstd": d / "z.mcap",
+            "cdr lz4": d / "l.mcap",
+            "cdr none": d / "n.mcap",
+            "cdr32 zstd": d / "z32.mcap",
+            "json zstd": d / "j.mcap",
+        }
         options = {
             "cdr zstd": {"compression": "zstd"},
             "cdr lz4": {"compression": "lz4"},
+            "cdr none": {"compression": ""},
+            "cdr32 zstd": {"compression": "zstd", "float_type": "float32"},
             "json zstd": {"message_encoding": "json"},
         }
         writes = {k: median_time(lambda k=k: write_log(columns, paths[k], **options[k]), rep) for k in paths}
@@ -177,10 +185,15 @@ def own_log(rep: int) -> None:
                 f"  write {k:9s} {s:7.3f} s [{cpu[k]:6.3f} s]  {n / s / 1e6:6.2f} M samples/s "
                 f"[{n / cpu[k] / 1e6:6.2f}]  {os.path.getsize(paths[k]) / 1e6:6.1f} MB   target >= 2 M samples/s"
             )
-        for k in ("cdr zstd", "cdr lz4"):
+        threaded(columns, paths["cdr zstd"], names, rep)
+        for k in ("cdr zstd", "cdr lz4", "cdr none", "cdr32 zstd"):
             p = paths[k]
             log = read_log(p)  # results agree before anything is timed
-            assert all(np.array_equal(log[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+            if k == "cdr32 zstd":
+                exact = {c: result.data[c].astype(np.float32).astype(np.float64) for c in names}
+            else:
+                exact = result.data
+            assert all(np.array_equal(log[c].view(np.int64), exact[c].view(np.int64)) for c in names)
 
             def columns_only(p=p):
                 cd = next(iter(channel_data(scan_mcap(p)).values()))
@@ -195,7 +208,7 @@ def own_log(rep: int) -> None:
                 return {c: np.array(v) for c, v in out.items()}
 
             ref = stock_read()
-            assert all(np.array_equal(ref[c].view(np.int64), result.data[c].view(np.int64)) for c in names)
+            assert all(np.array_equal(ref[c].view(np.int64), exact[c].view(np.int64)) for c in names)
             a = median_time(columns_only, rep)
             a_cpu = median_cpu(columns_only, rep)
             b = median_time(lambda p=p: read_log(p), rep)
@@ -206,6 +219,38 @@ def own_log(rep: int) -> None:
                 f"{c:6.2f} s; columns {c / a:5.0f}x, read_log {c / b:5.0f}x the stock reader   "
                 "target >= 20 M samples/s, >= 20x"
             )
+
+
+def read_columns(path: Path, names: list[str]) -> list[np.ndarray]:
+    """Every column of a one-channel log, through the scan (no checks of the values)."""
+    from lugretool.logs.mcap_read import channel_data, scan_mcap
+
+    data = next(iter(channel_data(scan_mcap(path)).values()))
+    return [data.column(c) for c in names]
+
+
+def threaded(columns: dict, path: Path, names: list[str], rep: int) -> None:
+    """zstd chunks coded on one thread and on the default threads, side by side."""
+    from lugretool.logs.mcap import threads
+
+    default = threads.MAX_THREADS
+    rows = {}
+    for label, count in (("1 thread", 1), (f"up to {default} threads", default)):
+        threads.MAX_THREADS = count
+        try:
+            w = median_time(lambda: write_log(columns, path, compression="zstd"), rep)
+            r = median_time(lambda: read_columns(path, names), rep)
+        finally:
+            threads.MAX_THREADS = default
+        rows[label] = (w, r)
+    n = columns["time"].size
+    (w1, r1), (wn, rn) = rows.values()
+    for label, (w, r) in rows.items():
+        print(
+            f"  cdr zstd, chunks on {label:15s} write {n / w / 1e6:5.2f} M samples/s, "
+            f"read {n / r / 1e6:5.2f} M samples/s"
+        )
+    print(f"  threads / 1 thread: write {w1 / wn:4.2f}x, read {r1 / rn:4.2f}x")
 
 
 def main() -> None:

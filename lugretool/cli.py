@@ -142,7 +142,11 @@ def simulate(
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
     log_format: Annotated[
-        str, typer.Option(help="Log format: mcap (binary, ROS 2 CDR), mcap-json, csv or parquet.")
+        str,
+        typer.Option(
+            help="Log format: mcap (binary, ROS 2 CDR, every bit), mcap-float32 (the same with "
+            "float32 fields: about half the size, 7 significant digits), mcap-json, csv or parquet."
+        ),
     ] = "mcap",
     trajectory: Annotated[
         str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")

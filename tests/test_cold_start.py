@@ -11,11 +11,12 @@ import subprocess
 import sys
 import textwrap
 
+import numpy as np
 from typer.testing import CliRunner
 
 from lugretool import _jit
 from lugretool.cli import COMPILING, app
-from lugretool.logs import read_log, scan_mcap
+from lugretool.logs import cdr, read_log, scan_mcap
 
 MODULE = textwrap.dedent(
     """
@@ -83,3 +84,24 @@ def test_cli_announces_compiling_once(tmp_path, monkeypatch):
     assert binary.parameters == text.parameters and binary.parameters["run"]["gain_set"] == 1
     for k in binary.columns:
         assert binary[k].tolist() == text[k].tolist()  # same run, same seed: same samples
+
+
+def test_float32_log_holds_the_float32_rounding_of_the_default_log(tmp_path):
+    """--log-format mcap-float32: the same run, channels and rate; each value is the float32
+    rounding of the default log's, and the records are 4 + 4 k bytes of payload instead of
+    4 + 8 k (derived by hand from the CDR layout)."""
+    runner = CliRunner()
+    for name, fmt in (("a", "mcap"), ("b", "mcap-float32")):
+        args = ["simulate", "--gain-set", "2", "--duration", "1", "--log-format", fmt, "--out", str(tmp_path / name)]
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0, res.output
+    full, single = (read_log(tmp_path / n / "gain_set_2" / "log.mcap") for n in "ab")
+    assert single.time_ns.tolist() == full.time_ns.tolist() and list(single.columns) == list(full.columns)
+    assert single.parameters == full.parameters
+    for k in full.columns:
+        expected = full[k].astype(np.float32).astype(np.float64)
+        assert single[k].view(np.int64).tolist() == expected.view(np.int64).tolist(), k
+    scans = [scan_mcap(tmp_path / n / "gain_set_2" / "log.mcap") for n in "ab"]
+    (s64, s32) = (next(iter(s.schemas.values())).data.decode() for s in scans)
+    k = len(full.columns)
+    assert cdr.fixed_layout(s64).itemsize == 4 + 8 * k and cdr.fixed_layout(s32).itemsize == 4 + 4 * k

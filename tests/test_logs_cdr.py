@@ -217,3 +217,72 @@ def test_message_indexes_point_at_their_messages(tmp_path):
                     assert (op, cid, lt) == (0x05, record.channel_id, log_time)
                     seen += 1
     assert seen == 700
+
+
+def _float32_columns(n=3000):
+    t, cols = _columns(n)
+    cols["sigma0_hat"][3] = 3.0e38  # the float64 maximum is beyond float32; 3e38 is within it
+    return t, cols
+
+
+def test_float32_fields_round_trip_as_their_float32_rounding(tmp_path):
+    t, cols = _float32_columns()
+    p = tmp_path / "run32.mcap"
+    write_log({"time_ns": t, **cols}, p, chunk_size=16384, float_type="float32")
+    scan = scan_mcap(p)
+    (ch,) = scan.channels.values()
+    text = scan.schemas[ch.schema_id].data.decode()
+    assert "float32 position  # measured piston position [m]" in text and "float64" not in text
+    # 4-byte header + 4 bytes per field, derived by hand; each chunk's records are 31-byte heads
+    # plus that payload
+    assert cdr.fixed_layout(text).itemsize == 4 + 4 * len(NAMES) == cdr.payload_size(len(NAMES), "float32")
+    assert isinstance(channel_data(scan)[ch.topic].payloads, cdr.RecordPayloads)  # the vectorized path
+    log = read_log(p)
+    assert log.time_ns.tolist() == t.tolist()
+    for k, v in cols.items():
+        expected = v.astype(np.float32).astype(np.float64)  # IEEE round to nearest, NaN and -0.0 kept
+        assert log[k].view(np.int64).tolist() == expected.view(np.int64).tolist()
+
+
+def test_stock_ros2_decoder_reads_float32_fields(tmp_path):
+    t, cols = _float32_columns(400)
+    p = tmp_path / "run32.mcap"
+    write_log({"time_ns": t, **cols}, p, chunk_size=4096, float_type="float32")
+    with open(p, "rb") as f:
+        got = [
+            [getattr(d, k) for k in NAMES]
+            for _s, _c, _m, d in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+        ]
+    ref = np.array(got)
+    for j, k in enumerate(NAMES):
+        expected = cols[k].astype(np.float32).astype(np.float64)
+        assert ref[:, j].view(np.int64).tolist() == expected.view(np.int64).tolist()
+
+
+def test_float32_refuses_what_it_cannot_hold(tmp_path):
+    t, cols = _columns(50)  # sigma0_hat holds the float64 maximum
+    with pytest.raises(LogError, match=r"'sigma0_hat', sample 3: .* beyond the float32 range"):
+        write_log({"time_ns": t, **cols}, tmp_path / "a.mcap", float_type="float32")
+    t, cols = _float32_columns(50)
+    for name, encoding in (("a.csv", "cdr"), ("b.parquet", "cdr"), ("c.mcap", "json")):
+        with pytest.raises(LogError, match="only MCAP logs with cdr messages can store float32"):
+            write_log({"time_ns": t, **cols}, tmp_path / name, float_type="float32", message_encoding=encoding)
+        assert not (tmp_path / name).exists()
+
+
+def test_chunks_coded_on_threads_are_the_chunks_coded_inline(tmp_path, monkeypatch):
+    """Compressing (and decompressing) chunks on several threads changes nothing in the file or
+    in what is read: the same bytes as one thread, the same columns."""
+    from lugretool.logs.mcap import threads
+
+    t, cols = _columns()
+    files = {}
+    for count in (1, 4):
+        monkeypatch.setattr(threads, "MAX_THREADS", count)
+        monkeypatch.setattr("lugretool.executor.available_cores", lambda: 4)
+        p = tmp_path / f"t{count}.mcap"
+        write_log({"time_ns": t, **cols}, p, chunk_size=16384)
+        files[count] = (p.read_bytes(), read_log(p))
+    assert files[1][0] == files[4][0]
+    for k in cols:
+        assert files[1][1][k].view(np.int64).tolist() == files[4][1][k].view(np.int64).tolist()

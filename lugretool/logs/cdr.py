@@ -63,8 +63,13 @@ ROS_PRIMITIVES = {
 }
 
 
-def sample_msgdef(names: Sequence[str]) -> str:
-    """The ros2msg definition of a sample with one float64 field per name, units in comments.
+#: the float field types a sample may have, by ros2msg name
+FLOAT_TYPES = {"float64": "<f8", "float32": "<f4"}
+
+
+def sample_msgdef(names: Sequence[str], float_type: str = "float64") -> str:
+    """The ros2msg definition of a sample with one ``float_type`` field per name (float64 or
+    float32), units in comments.
 
     Raises
     ------
@@ -79,16 +84,16 @@ def sample_msgdef(names: Sequence[str]) -> str:
                 f"single underscores, starting with a letter); write it with message encoding json"
             )
         comment = f"  # {SIGNALS[n].description} [{UNITS[n]}]" if n in SIGNALS else ""
-        lines.append(f"float64 {n}{comment}")
+        lines.append(f"{float_type} {n}{comment}")
     return "\n".join(lines) + "\n"
 
 
-def payload_size(fields: int) -> int:
-    """Bytes of one CDR sample of ``fields`` float64 values (header included). [B]"""
-    return len(CDR_LE_HEADER) + 8 * fields
+def payload_size(fields: int, float_type: str = "float64") -> int:
+    """Bytes of one CDR sample of ``fields`` float values (header included). [B]"""
+    return len(CDR_LE_HEADER) + np.dtype(FLOAT_TYPES[float_type]).itemsize * fields
 
 
-def encode_samples(columns: Sequence[np.ndarray], lead: int = 0) -> np.ndarray:
+def encode_samples(columns: Sequence[np.ndarray], lead: int = 0, float_type: str = "float64") -> np.ndarray:
     """Encode samples as CDR into fixed-size rows, vectorized.
 
     Parameters
@@ -99,21 +104,24 @@ def encode_samples(columns: Sequence[np.ndarray], lead: int = 0) -> np.ndarray:
     lead : int
         Bytes left free before each payload (the MCAP writer puts the message record head
         there, so records need no second copy). [B]
+    float_type : str
+        ``"float64"`` or ``"float32"`` (each value rounded to the nearest float32).
 
     Returns
     -------
     numpy.ndarray
-        (n, lead + 4 + 8 k) uint8, C-contiguous; row i holds sample i's CDR payload from
-        byte ``lead``: the header ``00 01 00 00`` and the k float64 values. Float64 fields
-        need no padding: each one starts at a multiple of 8 from the end of the header.
+        (n, lead + 4 + w k) uint8, C-contiguous, w = 8 (float64) or 4 (float32); row i holds
+        sample i's CDR payload from byte ``lead``: the header ``00 01 00 00`` and the k values.
+        Fields of one size need no padding: each one starts at a multiple of its size from
+        the end of the header.
     """
     k = len(columns)
     n = len(columns[0]) if k else 0
-    size = payload_size(k)
+    size = payload_size(k, float_type)
     rows = np.empty((n, lead + size), np.uint8)
     rows[:, lead : lead + 4] = np.frombuffer(CDR_LE_HEADER, np.uint8)
     if k:
-        values = rows[:, lead + 4 :].view("<f8")  # (n, k), rows strided by the record size
+        values = rows[:, lead + 4 :].view(FLOAT_TYPES[float_type])  # (n, k), rows strided by the record size
         # fill block by block so that each block of records is written while it is in cache
         for start in range(0, n, _BLOCK):
             stop = start + _BLOCK
@@ -269,9 +277,13 @@ def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarr
     names = list(layout.names or ())
     fields = layout.fields
     assert fields is not None  # a structured layout
-    # all float64, back to back after the header (lugretool's samples): one transposing copy
-    # per chunk into a (fields, samples) block; otherwise one strided copy per field
-    packed = all(fields[m][0] == np.dtype("<f8") and fields[m][1] == 4 + 8 * i for i, m in enumerate(names))
+    # all float64 (or all float32), back to back after the header (lugretool's samples): one
+    # transposing copy per chunk into a (fields, samples) block; otherwise one strided copy per field
+    first = fields[names[0]][0]
+    width = first.itemsize
+    packed = first in (np.dtype("<f8"), np.dtype("<f4")) and all(
+        fields[m][0] == first and fields[m][1] == 4 + width * i for i, m in enumerate(names)
+    )
     block = np.empty((len(names), total), np.float64)
     columns = {name: block[i] for i, name in enumerate(names)}
     at = 0
@@ -280,7 +292,8 @@ def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarr
         t[at:stop] = v["lt"]
         if packed:
             rows8 = v.view(np.uint8).reshape(len(v), dt.itemsize)
-            block[:, at:stop] = rows8[:, MESSAGE_HEAD_SIZE + 4 : MESSAGE_HEAD_SIZE + 4 + 8 * len(names)].view("<f8").T
+            values = rows8[:, MESSAGE_HEAD_SIZE + 4 : MESSAGE_HEAD_SIZE + 4 + width * len(names)]
+            block[:, at:stop] = values.view(first).T
         else:
             for name, col in columns.items():
                 col[at:stop] = v[name]

@@ -77,8 +77,13 @@ class SampleMessages:
     profile: str = ""
 
 
-def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> SampleMessages:
-    """The samples channel with one compact JSON object per sample and its jsonschema."""
+def _json_samples(
+    columns: dict[str, np.ndarray], n: int, topic: str, path, float_type: str = "float64"
+) -> SampleMessages:
+    """The samples channel with one compact JSON object per sample and its jsonschema (JSON
+    numbers keep every float64 digit; ``float_type`` must be float64)."""
+    if float_type != "float64":
+        raise LogError(f"{path}: JSON messages keep float64 values; {float_type} is for the cdr encoding")
     payloads = json_payloads(columns, path) if columns else [b"{}"] * n
     units = {k: UNITS.get(k, "1") for k in columns}
     ch = McapChannelSpec(
@@ -92,15 +97,20 @@ def _json_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> S
     return SampleMessages(ch, payloads=payloads)
 
 
-def _cdr_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> SampleMessages:
-    """The samples channel as ROS 2 CDR messages (all float64 fields) with a ros2msg schema,
-    under the ``ros2`` profile (:mod:`lugretool.logs.cdr` says why)."""
+def _cdr_samples(
+    columns: dict[str, np.ndarray], n: int, topic: str, path, float_type: str = "float64"
+) -> SampleMessages:
+    """The samples channel as ROS 2 CDR messages (every field ``float_type``: float64, or
+    float32 for half the bytes at 7 significant digits) with a ros2msg schema, under the
+    ``ros2`` profile (:mod:`lugretool.logs.cdr` says why)."""
     if not columns:  # a message needs at least one field: no columns stay JSON
         return _json_samples(columns, n, topic, path)
     from lugretool.logs import cdr
 
+    if float_type not in cdr.FLOAT_TYPES:
+        raise LogError(f"{path}: float type {float_type!r} (expected {' or '.join(cdr.FLOAT_TYPES)})")
     try:
-        msgdef = cdr.sample_msgdef(list(columns))
+        msgdef = cdr.sample_msgdef(list(columns), float_type)
     except LogError as err:
         raise LogError(f"{path}: {err}") from None
     cols = []
@@ -113,6 +123,13 @@ def _cdr_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> Sa
             raise LogError(
                 f"{path}: column {k!r}, sample {i}: {col[i]} cannot be written (expected a finite number or NaN)"
             )
+        if float_type == "float32":
+            big = np.abs(col) > np.finfo(np.float32).max
+            if big.any():
+                i = int(np.flatnonzero(big)[0])
+                raise LogError(
+                    f"{path}: column {k!r}, sample {i}: {col[i]} is beyond the float32 range (write float64)"
+                )
         cols.append(col)
     units = {k: UNITS.get(k, "1") for k in columns}
     ch = McapChannelSpec(
@@ -123,7 +140,9 @@ def _cdr_samples(columns: dict[str, np.ndarray], n: int, topic: str, path) -> Sa
         schema_data=msgdef.encode(),
         metadata={"lugretool.units": json.dumps(units)},
     )
-    return SampleMessages(ch, fixed_records=cdr.encode_samples(cols, lead=cdr.MESSAGE_HEAD_SIZE), profile="ros2")
+    return SampleMessages(
+        ch, fixed_records=cdr.encode_samples(cols, lead=cdr.MESSAGE_HEAD_SIZE, float_type=float_type), profile="ros2"
+    )
 
 
 #: message encoding of lugretool's own logs -> (columns, samples, topic, path) -> SampleMessages;
@@ -141,11 +160,13 @@ def write_mcap(
     chunk_size: int = DEFAULT_CHUNK_SIZE,
     topic: str = SAMPLES_TOPIC,
     message_encoding: str = "cdr",
+    float_type: str = "float64",
 ) -> None:
     """One message per sample on ``topic`` (all columns as fields, log time = publish time =
     ``time_ns``), encoded as ``message_encoding`` (:data:`SAMPLE_ENCODERS`): ``"cdr"`` (the
     default) writes ROS 2 CDR messages with a ros2msg schema under the ``ros2`` profile,
-    ``"json"`` JSON messages with a jsonschema; zstd chunks, parameters as the metadata record
+    ``"json"`` JSON messages with a jsonschema; ``float_type="float32"`` makes the CDR fields
+    float32 (half the bytes, 7 significant digits); zstd chunks, parameters as the metadata record
     ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
     t = np.asarray(time_ns, np.int64)
     if t.size and t.min() < 0:
@@ -155,7 +176,7 @@ def write_mcap(
         raise LogError(
             f"{path}: unsupported message encoding {message_encoding!r} (supported: {', '.join(SAMPLE_ENCODERS)})"
         )
-    messages = encoder(columns, len(t), topic, path)
+    messages = encoder(columns, len(t), topic, path, float_type)
 
     from lugretool import __version__
 

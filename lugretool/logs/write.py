@@ -55,12 +55,15 @@ def write_log(
     compression: str = "zstd",
     chunk_size: int | None = None,
     message_encoding: str = "cdr",
+    float_type: str = "float64",
 ) -> Path:
     """Write a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``) to ``path``;
     the format follows the suffix. ``parameters`` (default: the log's own) travel with the
     file: MCAP metadata record, Parquet key-value metadata, or ``<name>.params.toml`` beside
     a CSV. The file appears under its name only once it is complete. MCAP messages are ROS 2
-    CDR (``message_encoding="cdr"``, the default) or JSON (``"json"``)."""
+    CDR (``message_encoding="cdr"``, the default) or JSON (``"json"``); CDR fields are
+    ``float_type`` float64 (the default, every bit) or float32 (half the bytes, values rounded
+    to 7 significant digits). Only MCAP with CDR messages takes float32."""
     path = Path(path)
     t, cols, own = _columns_of(log_or_columns)
     params = own if parameters is None else parameters
@@ -68,6 +71,8 @@ def write_log(
         i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1
         raise LogError(f"{path}: time at sample {i} is not after the one before (expected strictly increasing time)")
     suffix = path.suffix.lower()
+    if float_type != "float64" and (suffix != ".mcap" or message_encoding != "cdr"):
+        raise LogError(f"{path}: only MCAP logs with cdr messages can store {float_type} values")
     if suffix in (".csv", ".tsv", ".txt"):
         from lugretool.logs.csv import write_csv
 
@@ -87,6 +92,7 @@ def write_log(
             compression=compression,
             chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
             message_encoding=message_encoding,
+            float_type=float_type,
         )
     else:
         raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: {', '.join(WRITERS)})")

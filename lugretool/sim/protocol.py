@@ -33,9 +33,17 @@ from lugretool.sim.findings import paper_findings
 from lugretool.sim.findings import verdict as verdict  # re-exported
 from lugretool.sim.run import SimulationResult, simulate
 
-#: --log-format -> (file suffix, MCAP message encoding): "mcap" is binary (ROS 2 CDR, see
-#: lugretool.logs.cdr), "mcap-json" keeps JSON messages
-LOG_FORMATS = {"mcap": ("mcap", "cdr"), "mcap-json": ("mcap", "json"), "csv": ("csv", ""), "parquet": ("parquet", "")}
+#: --log-format -> (file suffix, MCAP message encoding, float type): "mcap" is binary (ROS 2 CDR,
+#: see lugretool.logs.cdr) and keeps every bit; "mcap-float32" is the same with float32 fields,
+#: about half the size, values to 7 significant digits (a replay of it reproduces the estimates
+#: to that precision, not bit for bit); "mcap-json" keeps JSON messages
+LOG_FORMATS = {
+    "mcap": ("mcap", "cdr", "float64"),
+    "mcap-float32": ("mcap", "cdr", "float32"),
+    "mcap-json": ("mcap", "json", "float64"),
+    "csv": ("csv", "", "float64"),
+    "parquet": ("parquet", "", "float64"),
+}
 
 
 def log_path(directory: Path, log_format: str) -> Path:
@@ -69,8 +77,14 @@ def write_run_log(result: SimulationResult, path: Path, gain_set: int | None = N
 
     columns = {"time": result.time, **result.data}
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    encoding = "json" if log_format == "mcap-json" else "cdr"
-    return write_log(columns, path, parameters=log_parameters(result, gain_set), message_encoding=encoding)
+    _, encoding, float_type = LOG_FORMATS[log_format]
+    return write_log(
+        columns,
+        path,
+        parameters=log_parameters(result, gain_set),
+        message_encoding=encoding or "cdr",
+        float_type=float_type,
+    )
 
 
 def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:

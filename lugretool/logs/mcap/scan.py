@@ -8,9 +8,10 @@ ended in a crash still yields every complete chunk before the cut. Messages are 
 
 from __future__ import annotations
 
+import functools
 import struct
 import zlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -43,6 +44,7 @@ from lugretool.logs.mcap.format import (
 )
 from lugretool.logs.mcap.index import index_offsets, indexed_block
 from lugretool.logs.mcap.records import Channel, ChunkInfo, McapScan, MessageBlock, RawMessage, Schema
+from lugretool.logs.mcap.threads import Prefetch
 from lugretool.logs.source import without_gc
 
 
@@ -68,6 +70,8 @@ class _Walker:
         self.in_summary = False
         #: where the message indexes after the last chunk end
         self.skip_to = 0
+        #: the file's chunks, decompressed ahead on other threads
+        self.prefetch: Prefetch | None = None
 
     def records(self, buf: bytes, start: int, end: int, top: bool) -> int:
         """Parse records in ``buf[start:end]``; return the offset after the last complete one.
@@ -217,15 +221,15 @@ class _Walker:
         where = f"{self.where}: chunk at byte {start}"
         indexed, self.skip_to = index_offsets(b, ce)
         expected = None if indexed is None else len(indexed)
+        future = self.prefetch.take(start) if self.prefetch is not None and top_level(b, self) else None
         try:
-            raw = decompress_chunk(comp, data, usize, where)
+            raw, actual = future.result() if future is not None else _decompress(comp, data, usize, where)
         except LogError as err:
             if not self.ignore_crc or comp not in COMPRESSIONS:
                 raise
             self._lost(f"{err}; chunk skipped", expected)
             return
         if crc != 0:
-            actual = zlib.crc32(raw)
             if actual != crc:
                 if not self.ignore_crc:
                     raise LogError(
@@ -279,6 +283,49 @@ def _unpack_u32(b, c, ce) -> tuple[int]:
 _CHANNEL_HEAD = struct.Struct("<HHI")  # id, schema id, topic length
 
 
+def top_level(buf, walker: _Walker) -> bool:
+    """Is ``buf`` the file itself (a chunk record of the data section, not one inside a chunk)?"""
+    return buf is walker.top_buf
+
+
+def _decompress(comp: str, data, usize: int, where: str) -> tuple[bytes, int]:
+    """A chunk's records and their CRC-32 (computed here, so that a thread does that work too)."""
+    raw = decompress_chunk(comp, data, usize, where)
+    return raw, zlib.crc32(raw)
+
+
+def _chunk_jobs(data: bytes, where: str) -> list[tuple[int, Callable[[], tuple[bytes, int]]]]:
+    """``(record start, decompress)`` of the data section's chunk records, found by their
+    lengths alone. The walk still checks everything: anything odd here only ends the list,
+    and the walk then decompresses the rest itself (and reports what is wrong)."""
+    jobs: list[tuple[int, Callable[[], tuple[bytes, int]]]] = []
+    p, n = len(MAGIC), len(data)
+    view = memoryview(data)
+    while p + RECORD_PREFIX_SIZE <= n:
+        op = data[p]
+        (length,) = Q.unpack_from(data, p + 1)
+        c = p + RECORD_PREFIX_SIZE
+        ce = c + length
+        if ce > n or op in (OP_DATA_END, OP_FOOTER):
+            break
+        if op == OP_CHUNK:
+            try:
+                if c + CHUNK_HEAD.size > ce:
+                    raise Malformed
+                usize = CHUNK_HEAD.unpack_from(data, c)[2]
+                comp, q = read_str(data, c + CHUNK_HEAD.size, ce)
+                size, q = read_u64(data, q, ce)
+                if q + size > ce:
+                    raise Malformed
+            except (Malformed, LogError, UnicodeDecodeError, struct.error):
+                break
+            jobs.append(
+                (p, functools.partial(_decompress, comp, view[q : q + size], usize, f"{where}: chunk at byte {p}"))
+            )
+        p = ce
+    return jobs
+
+
 def _has_footer(data: bytes) -> bool:
     """Does ``data`` end with a footer record and the closing magic (a finished file)?"""
     n = len(data)
@@ -316,7 +363,11 @@ def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None 
     walker = _Walker(scan, ignore_crc, path)
     walker.top_buf = data
     scan.end_offset = len(MAGIC)
-    stop = walker.records(data, len(MAGIC), len(data), top=True)
+    walker.prefetch = Prefetch(_chunk_jobs(data, path))
+    try:
+        stop = walker.records(data, len(MAGIC), len(data), top=True)
+    finally:
+        walker.prefetch.close()
     if not scan.finished:
         scan.truncated = True
         if _has_footer(data):

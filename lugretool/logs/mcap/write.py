@@ -41,6 +41,7 @@ from lugretool.logs.mcap.format import (
 from lugretool.logs.mcap.format import pack_map as _map
 from lugretool.logs.mcap.format import pack_record as _rec
 from lugretool.logs.mcap.format import pack_str as _s
+from lugretool.logs.mcap.threads import compress_chunks
 
 DEFAULT_CHUNK_SIZE = 1 << 20
 LIBRARY = "lugretool"
@@ -96,18 +97,9 @@ class _Out:
             groups.append((op, start, self.pos - start))
 
 
-def _compressor(compression: str):
+def _check_compression(compression: str) -> None:
     if compression not in ("zstd", "lz4", ""):
         raise LogError(f"unsupported MCAP compression {compression!r} (zstd, lz4 or none)")
-    if compression == "zstd":
-        import zstandard
-
-        return zstandard.ZstdCompressor(level=1).compress  # level 3 was twice as slow for a few % in size
-    if compression == "lz4":
-        import lz4.frame
-
-        return lz4.frame.compress
-    return bytes
 
 
 def _schema_and_channel_records(channels: Sequence[McapChannelSpec]) -> tuple[list[bytes], list[bytes]]:
@@ -184,13 +176,13 @@ def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
     return bounds
 
 
-def _write_chunk(out: _Out, raw: bytes | memoryview, rel, cids, lt, compression: str, compress) -> bytes:
-    """Emit one chunk and its message indexes; return its chunk index record. ``rel``: each
-    message record's offset inside ``raw``."""
+def _write_chunk(out: _Out, size: int, data: bytes, crc: int, rel, cids, lt, compression: str) -> bytes:
+    """Emit one chunk (``data``: its ``size`` bytes of records compressed, ``crc`` their CRC-32)
+    and its message indexes; return its chunk index record. ``rel``: each message record's
+    offset inside the uncompressed records."""
     t_min, t_max = int(lt.min()), int(lt.max())
-    data = compress(raw)
     chunk_start = out.pos
-    head = struct.pack("<QQQI", t_min, t_max, len(raw), zlib.crc32(raw)) + _s(compression)
+    head = struct.pack("<QQQI", t_min, t_max, size, crc) + _s(compression)
     out.emit(struct.pack("<BQ", OP_CHUNK, len(head) + 8 + len(data)) + head + struct.pack("<Q", len(data)))
     out.emit(data)  # the compressed data is not copied into a record first
     chunk_length = out.pos - chunk_start
@@ -214,7 +206,7 @@ def _write_chunk(out: _Out, raw: bytes | memoryview, rel, cids, lt, compression:
         + mi_body
         + struct.pack("<Q", out.pos - mi_start)
         + _s(compression)
-        + struct.pack("<QQ", len(data), len(raw)),
+        + struct.pack("<QQ", len(data), size),
     )
 
 
@@ -305,7 +297,7 @@ def write_mcap_messages(
     if publish_times is None:
         publish_times = log_times
     n = len(payloads)
-    compress = _compressor(compression)
+    _check_compression(compression)
     out = _Out()
     out.emit(MAGIC)
     out.emit(_rec(OP_HEADER, _s(profile) + _s(LIBRARY)))
@@ -336,19 +328,21 @@ def write_mcap_messages(
         hb = _message_heads(cids, seq_all, lt_all, pt_all, plen)
     ends = np.cumsum(plen + w)
     bounds = _chunk_bounds(ends, chunk_size)
-    chunk_index = []
+    raws: list[bytes | memoryview] = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        raw: bytes | memoryview
         if fixed is not None:
-            raw = fixed.records[a:b].data.cast("B")  # the records, not copied
+            raws.append(fixed.records[a:b].data.cast("B"))  # the records, not copied
         else:
             parts: list = [None] * (2 * (b - a))
             parts[0::2] = [hb[w * i : w * i + w] for i in range(a, b)]
             parts[1::2] = payloads[a:b]
-            raw = b"".join(parts)
+            raws.append(b"".join(parts))
+    coded = compress_chunks(raws, compression)  # on several cores; the file is still written in order
+    chunk_index = []
+    for (a, b), raw, (data, crc) in zip(zip(bounds[:-1], bounds[1:], strict=True), raws, coded, strict=True):
         base = int(ends[a - 1]) if a else 0
         rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
-        chunk_index.append(_write_chunk(out, raw, rel, cids[a:b], lt_all[a:b], compression, compress))
+        chunk_index.append(_write_chunk(out, len(raw), data, crc, rel, cids[a:b], lt_all[a:b], compression))
 
     stats = _statistics(
         n, counts, lt_all, len(schema_recs), len(channel_recs), len(attachments), len(metadata), len(chunk_index)
