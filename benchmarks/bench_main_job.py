@@ -1,8 +1,9 @@
 """The README's main job, end to end: ``lugretool simulate --out DIR`` on the built-in default
 (Table 1's five gain sets, 300 s each at 1 kHz, logs, metrics and the report).
 
-Runs the command in fresh processes with a warm numba cache, the default (binary MCAP logs)
-and ``--log-format mcap-json`` (the JSON logs of earlier releases) side by side, alternating,
+Runs the command in fresh processes with a warm numba cache, the default (binary MCAP logs),
+``--log-format mcap-float32`` (float32 fields) and ``--log-format mcap-json`` (the JSON logs of
+earlier releases) side by side, alternating,
 and prints the median wall time of each and the size of what each writes. Targets: the default
 within 10 s warm; its output at most half of the 350 MB the JSON logs took (same channels and
 rate). The CPU time is printed too: on a shared machine it is what an idle one would take. The
@@ -43,7 +44,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    variants = {"default (binary MCAP)": [], "--log-format mcap-json": ["--log-format", "mcap-json"]}
+    variants = {
+        "default (binary MCAP)": [],
+        "--log-format mcap-float32": ["--log-format", "mcap-float32"],
+        "--log-format mcap-json": ["--log-format", "mcap-json"],
+    }
     times: dict[str, list[float]] = {k: [] for k in variants}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
     sizes: dict[str, int] = {}
@@ -64,8 +69,13 @@ def main() -> None:
             f"  {k:24s} {m:6.1f} s [{statistics.median(cpu[k]):5.1f} s]  ({base / m:4.1f}x faster than JSON)   "
             f"output {sizes[k] / 1e6:6.1f} MB"
         )
-    ratio = sizes["default (binary MCAP)"] / sizes["--log-format mcap-json"]
-    print(f"  output of the default / JSON: {ratio:.2f}   targets: default <= 10 s; output <= 0.5 of 350 MB")
+    json_size = sizes["--log-format mcap-json"]
+    ratio = sizes["default (binary MCAP)"] / json_size
+    ratio32 = sizes["--log-format mcap-float32"] / json_size
+    print(
+        f"  output / JSON: default {ratio:.2f}, mcap-float32 {ratio32:.2f}   targets: default <= 10 s; "
+        "output <= 0.5 of 350 MB"
+    )
 
 
 if __name__ == "__main__":
