@@ -12,6 +12,11 @@ session's part of the machine and the ratio measures the load, not the executor.
 prints the CPU time per run in this process and in a worker (equal when the workers add no
 cost per run) and the load average.
 
+The machine's own ceiling is measured beside it, without Dask: the same runs split over as many
+plain Python processes, started together (each after its own warm-up), against one such process
+running them all. Two processes on two cores reach 2x only when the cores do not slow each
+other down; the ratio local / ceiling says how much of what the machine gives the executor gets.
+
 Full benchmark (about 2-3 minutes on 2 free cores):
 
     python benchmarks/bench_sweep.py
@@ -81,20 +86,62 @@ def local_times(tasks, workers: int, cpu: list[float]) -> tuple[float, float]:
     return steady, time.perf_counter() - start
 
 
+def plain_child(spec_path: str, part: int, parts: int, sync: str) -> None:
+    """One plain process of the ceiling: warm up, say ready, wait for go, run every
+    ``parts``-th task from ``part``, print the wall time of the loop."""
+    spec = load_spec(Path(spec_path))
+    tasks, _ = sweep_tasks(spec)
+    warm_up(spec)
+    run_one(tasks[0])
+    Path(sync, f"ready-{part}").touch()
+    while not Path(sync, "go").exists():
+        time.sleep(0.001)
+    start = time.perf_counter()
+    for task in tasks[part::parts]:
+        run_one(task)
+    print(time.perf_counter() - start)
+
+
+def plain_processes(spec_path: Path, parts: int) -> float:
+    """Wall time [s] of the sweep on ``parts`` plain processes started together (the slowest)."""
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory() as sync:
+        children = [
+            subprocess.Popen(
+                [sys.executable, __file__, "--child", f"{spec_path},{k},{parts},{sync}"],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for k in range(parts)
+        ]
+        while not all(Path(sync, f"ready-{k}").exists() for k in range(parts)):
+            time.sleep(0.005)
+        Path(sync, "go").touch()
+        walls = [float(child.communicate()[0].split()[-1]) for child in children]
+    return max(walls)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=100, help="runs in the sweep (default 100)")
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per run (default 60)")
     parser.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
     parser.add_argument("--repeat", type=int, default=3, help="times each scheduler runs the sweep (default 3)")
+    parser.add_argument("--child", help=argparse.SUPPRESS)  # a plain process of the ceiling
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "bench.toml"
-        path.write_text(spec_text(args.runs, args.duration), encoding="utf-8")
-        spec = load_spec(path)
+    if args.child:
+        spec_path, part, parts, sync = args.child.split(",")
+        plain_child(spec_path, int(part), int(parts), sync)
+        return
+    tmp = tempfile.TemporaryDirectory()
+    path = Path(tmp.name) / "bench.toml"
+    path.write_text(spec_text(args.runs, args.duration), encoding="utf-8")
+    spec = load_spec(path)
     tasks, _ = sweep_tasks(spec)
     warm_up(spec)  # compile (or load) the simulator once, before anything is timed
-    serial, steady, whole = [], [], []
+    serial, steady, whole, alone, together = [], [], [], [], []
     serial_cpu: list[float] = []
     worker_cpu: list[float] = []
     for _ in range(args.repeat):
@@ -102,6 +149,9 @@ def main() -> None:
         a, b = local_times(tasks, args.workers, worker_cpu)
         steady.append(a)
         whole.append(b)
+        alone.append(plain_processes(path, 1))
+        together.append(plain_processes(path, args.workers))
+    tmp.cleanup()
     count = len(tasks)
     s, st, wh = statistics.median(serial), statistics.median(steady), statistics.median(whole)
     rounded = lambda xs: [round(x, 2) for x in xs]  # noqa: E731
@@ -115,6 +165,11 @@ def main() -> None:
     )
     print(f"throughput ratio local/serial, steady:     {s / st:.2f}x (target >= 1.7x with 2 workers)")
     print(f"throughput ratio local/serial, end to end: {s / wh:.2f}x (includes cluster start and close)")
+    al, tg = statistics.median(alone), statistics.median(together)
+    print(
+        f"ceiling without Dask: {args.workers} plain processes {count / tg:6.2f} runs/s, one {count / al:6.2f} runs/s: "
+        f"{al / tg:.2f}x; the executor's steady ratio is {(s / st) / (al / tg):.0%} of it"
+    )
     sc, wc = statistics.median(serial_cpu), statistics.median(worker_cpu)
     print(
         f"CPU time per run: median {1e3 * sc:.0f} ms in this process, {1e3 * wc:.0f} ms in a worker "
