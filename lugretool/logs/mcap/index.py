@@ -57,6 +57,12 @@ def index_offsets(b: bytes, p: int) -> tuple[np.ndarray | None, int]:
     n = np.concatenate(parts_c)
     if not len(starts):
         return None, p
+    if len(starts) == 1:  # one channel (lugretool's logs): its entries are one run of 16-byte pairs
+        entries = np.frombuffer(b, "<u8", count=2 * int(n[0]), offset=int(starts[0]))
+        offsets = entries[1::2].astype(np.uint64)
+        if offsets.size > 1 and not np.all(offsets[1:] >= offsets[:-1]):
+            offsets.sort()
+        return offsets, p
     total = int(n.sum())
     first = np.cumsum(n) - n
     # byte position of each entry's offset field (the second u64 of a 16-byte entry)
