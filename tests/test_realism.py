@@ -11,9 +11,11 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
 
 from lugretool.errors import ParameterError, SimulationError
-from lugretool.model.valve import spool_rates
+from lugretool.model.valve import spool_motion, spool_rates, spool_regime
 from lugretool.params import load_setup, preset, save_setup
 from lugretool.sim import scenarios
 from lugretool.sim.reference import reference_trajectory
@@ -38,10 +40,10 @@ def test_realism_terms_match_solve_ivp_reference(setup):
     on: the kernel's plant stays within 2e-8 m of the reference over 1 s.
 
     The spool makes the flows cross the valve's dead-zone kinks and the rate limit within a
-    step, where RK4 loses its order (the error falls about as h here): 512 substeps (h ~ 2 us)
-    bring it below 2e-8 m (5e-9 m measured); at the default 2 substeps it is 0.8 mm here.
+    step; the kernel steps to each crossing and moves the spool exactly, so RK4 keeps its order:
+    32 substeps bring it to 1.4e-9 m (measured; 3e-7 m at the default 2, 2.5e-8 m at 8).
     """
-    bench = replace_substeps(_realistic(setup), 512)
+    bench = replace_substeps(_realistic(setup), 32)
     scenario = scenarios.tracking(duration=1.0)
     result = simulate(bench, scenario, seed=5)
     states = reference_trajectory(bench, result["valve_command"], initial_plant_state(bench, scenario.initial_position))
@@ -52,14 +54,14 @@ def test_realism_terms_match_solve_ivp_reference(setup):
     assert np.ptp(result["true_position"]) > 0.1
     assert np.max(np.abs(np.diff(states[:, 5]))) / bench.controller.control_period == pytest.approx(25.0, rel=1e-3)
     # the realism changes the run: a valve that follows the command at once tracks differently
-    instant = simulate(replace_substeps(setup, 512), scenario, seed=5)
+    instant = simulate(replace_substeps(setup, 32), scenario, seed=5)
     assert np.max(np.abs(instant["true_position"] - result["true_position"])) > 1e-4
 
 
 def test_spool_without_rate_limit_matches_reference(setup):
-    """Spool alone (25 Hz, zeta 0.4: underdamped, overshoots), no delay, no quantization; 128
-    substeps (the dead-zone kinks, see above)."""
-    bench = replace_substeps(_realistic(setup, 25.0, 0.4, math.inf, 0, 0.0), 128)
+    """Spool alone (25 Hz, zeta 0.4: underdamped, overshoots), no delay, no quantization; 32
+    substeps (see above; 3e-9 m measured)."""
+    bench = replace_substeps(_realistic(setup, 25.0, 0.4, math.inf, 0, 0.0), 32)
     scenario = scenarios.tracking(duration=1.0)
     result = simulate(bench, scenario, seed=2)
     states = reference_trajectory(bench, result["valve_command"], initial_plant_state(bench, scenario.initial_position))
@@ -166,11 +168,73 @@ def test_files_without_the_realism_keys_load_with_them_off(setup, tmp_path):
 
 
 def test_a_spool_too_fast_for_the_step_asks_for_substeps(setup):
-    """wn h = 2 pi 1000 Hz * 0.5 ms = 3.1 is outside RK4's stability region (about 2.6)."""
+    """wn h = 2 pi 1000 Hz * 0.5 ms = 3.1: the spool settles within a step, which the RK4
+    stages (at 0, h/2 and h) cannot resolve; at 3 substeps (2.09) it runs."""
     fast = _realistic(setup, 1000.0, 0.7, math.inf, 0, 0.0)
     with pytest.raises(
         SimulationError,
         match=r"valve.spool_frequency 1000 Hz is too fast for 2 RK4 substeps.*simulation.substeps to at least 3",
     ):
         simulate(fast, scenarios.tracking(duration=0.1))
-    simulate(replace_substeps(fast, 3), scenarios.tracking(duration=0.1))  # 2.09: stable
+    simulate(replace_substeps(fast, 3), scenarios.tracking(duration=0.1))
+
+
+@pytest.mark.parametrize("damping", [0.4, 1.0, 2.5])
+def test_spool_motion_is_the_exact_solution_of_spool_rates(damping):
+    """spool_motion against solve_ivp of spool_rates (the equation it solves) at rtol 1e-12:
+    under-, critically and over-damped, from a moving spool."""
+    wn, ub, x0, v0, t = 2 * math.pi * 30.0, 0.7, -0.2, 15.0, 0.012
+    ref = solve_ivp(
+        lambda _t, s: spool_rates.py_func(ub, s[0], s[1], wn, damping, math.inf),
+        (0.0, t),
+        [x0, v0],
+        method="DOP853",
+        rtol=1e-12,
+        atol=1e-14,
+    )
+    x, v = spool_motion.py_func(ub, x0, v0, t, wn, damping, math.inf)
+    assert x == pytest.approx(ref.y[0, -1], abs=1e-11)
+    assert v == pytest.approx(ref.y[1, -1], abs=1e-9)
+
+
+def test_spool_motion_at_the_rate_limit_by_hand():
+    # held at +5 /s while the acceleration pushes further: xs = x0 + 5 t, derived by hand
+    wn = 2 * math.pi * 40.0
+    assert spool_motion.py_func(1.0, -0.5, 5.0, 0.01, wn, 0.6, 5.0) == (-0.5 + 5.0 * 0.01, 5.0)
+    # at the limit but decelerating (the command is behind the spool): the linear solution
+    x, v = spool_motion.py_func(-1.0, 0.5, 5.0, 0.001, wn, 0.6, 5.0)
+    assert v < 5.0 and x < 0.5 + 5.0 * 0.001
+
+
+def test_spool_regime_changes_at_each_kink(setup):
+    """The pieces of spool_regime: sign of xs, each running process's dead-zone edge (the root
+    of its command cubic), |xs| = 1, and the rate limit."""
+    from lugretool.model.valve import cubic_row
+
+    valve = setup.plant.valve
+    fu = np.array([p.command_cubic for p in (valve.fill_1, valve.exhaust_1, valve.fill_2, valve.exhaust_2)])
+    wn, limit = 2 * math.pi * 40.0, 25.0
+
+    def regime(xs, xr=0.0, command=0.0):
+        return spool_regime.py_func(command, xs, xr, wn, 0.6, limit, fu)
+
+    edge = brentq(lambda m: cubic_row.py_func(fu, 0, m), 0.0, 0.5)  # fill_1's dead-zone edge
+    assert regime(edge * 0.999) != regime(edge * 1.001)
+    assert regime(0.0) != regime(1e-9) != regime(-1e-9)
+    assert regime(0.999) != regime(1.0)
+    assert regime(0.5, limit, 1.0) != regime(0.5, limit * 0.999, 1.0)  # held at the limit, or not
+    assert regime(0.5, limit, 0.0) == regime(0.5, limit * 0.999, 0.0)  # decelerating: not held
+
+
+def test_spool_at_the_default_substeps_keeps_rk4s_order(setup):
+    """At the default 2 substeps, with the spool (40 Hz, zeta 0.6) and its rate limit (25 /s):
+    the kernel steps to each kink of the flows and of the limit and uses the spool's exact
+    motion. Against the solve_ivp reference over 1 s it is within 3e-7 m (RK4 straight across the
+    kinks was 5.5e-4 m here), and within 2e-8 m from 8 substeps on."""
+    scenario = scenarios.tracking(duration=1.0)
+    for substeps, bound in ((2, 3e-7), (8, 2e-8)):
+        bench = replace_substeps(_realistic(setup, 40.0, 0.6, 25.0, 0, 0.0), substeps)
+        result = simulate(bench, scenario, seed=5)
+        start = initial_plant_state(bench, scenario.initial_position)
+        states = reference_trajectory(bench, result["valve_command"], start)
+        assert np.max(np.abs(states[:-1, 0] - result["true_position"])) < bound

@@ -15,6 +15,8 @@ coefficients of x^3, x^2, x, 1 in each row. ``max_flow`` has shape (4,). [kg/s]
 
 from __future__ import annotations
 
+import numpy as np
+
 from lugretool._jit import jit
 
 #: process order of every coefficient array
@@ -324,3 +326,103 @@ def spool_rates(command, spool_position, spool_velocity, natural_frequency, damp
     if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
         accel = 0.0
     return min(max(spool_velocity, -rate_limit), rate_limit), accel
+
+
+@jit(inline=True)
+def spool_regime(
+    command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit, command_coefficients
+):
+    """Which smooth piece of the flows and of the spool's own equation a spool state is on.
+
+    The flows of eqs. (A.1)-(A.3) with the opening ``xs`` in place of ub have kinks in xs: the
+    sign of xs (which processes run), the dead-zone edge of each running process (where
+    ``fu(|xs|)`` turns positive), and ``|xs| = 1`` (the opening is clipped); the spool's rate
+    limit (:func:`spool_rates`) switches its acceleration off and on. A fixed step that
+    crosses one of them loses its order, so the simulator finds the crossing and steps to it.
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub. [-]
+    spool_position, spool_velocity : float
+        xs [-] and its rate. [1/s]
+    natural_frequency, damping_ratio, rate_limit : float
+        wn [rad/s], zeta [1] and the largest spool speed [1/s] (inf = none).
+    command_coefficients : array (4, 4)
+        Cubics fu of each process. [1]
+
+    Returns
+    -------
+    int
+        A code that differs between any two pieces.
+    """
+    magnitude = min(abs(spool_position), 1.0)
+    if spool_position > 0.0:
+        code = 1
+        first = cubic_row(command_coefficients, FILL_1, magnitude) > 0.0
+        second = cubic_row(command_coefficients, EXHAUST_2, magnitude) > 0.0
+    elif spool_position < 0.0:
+        code = 2
+        first = cubic_row(command_coefficients, EXHAUST_1, magnitude) > 0.0
+        second = cubic_row(command_coefficients, FILL_2, magnitude) > 0.0
+    else:
+        code = 0
+        first = second = False
+    if first:
+        code += 3
+    if second:
+        code += 6
+    if abs(spool_position) >= 1.0:
+        code += 12
+    ub = min(max(command, -1.0), 1.0)
+    accel = natural_frequency * (natural_frequency * (ub - spool_position) - 2.0 * damping_ratio * spool_velocity)
+    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
+        code += 24
+    return code
+
+
+@jit(inline=True)
+def spool_motion(command, spool_position, spool_velocity, duration, natural_frequency, damping_ratio, rate_limit):
+    """The spool of :func:`spool_rates` after ``duration`` with the command held: the exact
+    solution, on one piece of :func:`spool_regime` (the simulator steps to each kink).
+
+    Off the rate limit, e = xs - ub obeys e'' + 2 zeta wn e' + wn^2 e = 0, whose solution is
+    exp(-zeta wn t) times cosine and sine (zeta < 1), 1 and t (zeta = 1) or cosh and sinh
+    (zeta > 1) of the damped frequency; held at the limit, the spool moves at the limit speed.
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub, held. [-]
+    spool_position, spool_velocity : float
+        xs [-] and its rate at the start. [1/s]
+    duration : float
+        [s]
+    natural_frequency, damping_ratio, rate_limit : float
+        wn [rad/s], zeta [1] and the largest spool speed [1/s] (inf = none).
+
+    Returns
+    -------
+    (xs, xs') : tuple of float
+        [-], [1/s]; the rate kept within the limit.
+    """
+    ub = min(max(command, -1.0), 1.0)
+    wn, zeta, t = natural_frequency, damping_ratio, duration
+    accel = wn * (wn * (ub - spool_position) - 2.0 * zeta * spool_velocity)
+    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
+        speed = rate_limit if spool_velocity > 0.0 else -rate_limit
+        return spool_position + speed * t, speed
+    e0, v0 = spool_position - ub, spool_velocity
+    a = zeta * wn
+    decay = np.exp(-a * t)
+    if zeta < 1.0:
+        wd = wn * np.sqrt(1.0 - zeta * zeta)
+        c, s = np.cos(wd * t), np.sin(wd * t) / wd
+    elif zeta > 1.0:
+        wd = wn * np.sqrt(zeta * zeta - 1.0)
+        c, s = np.cosh(wd * t), np.sinh(wd * t) / wd
+    else:
+        c, s = 1.0, t
+    e = decay * (e0 * c + (a * e0 + v0) * s)
+    v = decay * (v0 * c - (wn * wn * e0 + a * v0) * s)
+    return ub + e, min(max(v, -rate_limit), rate_limit)

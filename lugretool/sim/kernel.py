@@ -26,7 +26,7 @@ from lugretool.control import (
 from lugretool.filters import differentiate_step
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
-from lugretool.model.valve import chamber_flows, spool_rates
+from lugretool.model.valve import chamber_flows, spool_motion, spool_rates, spool_regime
 from lugretool.sim.pressure_loop import pressure_loop_command
 
 #: plant state layout, in the order of the state array
@@ -149,8 +149,13 @@ def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, block
 
 
 @jit
-def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
-    """Advance the plant ``state`` (7,) in place by one RK4 step of length ``h``. [s]"""
+def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, xs_mid, xs_end, xr_end):
+    """Advance the plant ``state`` (7,) in place by one RK4 step of length ``h`` [s].
+
+    With spool dynamics the spool is not integrated here: its exact motion
+    (:func:`lugretool.model.valve.spool_motion`) gives the opening at the stages, ``xs_mid``
+    at h/2 and ``xs_end`` at h, and the spool state at the end (``xs_end``, ``xr_end``); so the
+    flows are a known function of time, which RK4 integrates to its full order."""
     y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
     xs, xr = state[SPOOL], state[SPOOL_RATE]
     # stages unpacked by hand: indexing tuples in a loop is slow in numba
@@ -170,8 +175,8 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + hh * c1,
         p2 + hh * d1,
         z + hh * e1,
-        xs + hh * f1,
-        xr + hh * g1,
+        xs_mid,
+        xr,
     )
     a3, b3, c3, d3, e3, f3, g3 = plant_rates(
         plant,
@@ -185,8 +190,8 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + hh * c2,
         p2 + hh * d2,
         z + hh * e2,
-        xs + hh * f2,
-        xr + hh * g2,
+        xs_mid,
+        xr,
     )
     a4, b4, c4, d4, e4, f4, g4 = plant_rates(
         plant,
@@ -200,8 +205,8 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         p1 + h * c3,
         p2 + h * d3,
         z + h * e3,
-        xs + h * f3,
-        xr + h * g3,
+        xs_end,
+        xr,
     )
     sixth = h / 6.0
     y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
@@ -210,10 +215,8 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     state[P2] = p2 + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
     state[Z] = z + sixth * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
     if plant.spool_omega > 0.0:
-        limit = plant.spool_rate_limit
-        state[SPOOL] = xs + sixth * (f1 + 2.0 * f2 + 2.0 * f3 + f4)
-        # the rate limit holds like an end stop: a step cannot carry the spool speed past it
-        state[SPOOL_RATE] = min(max(xr + sixth * (g1 + 2.0 * g2 + 2.0 * g3 + g4), -limit), limit)
+        state[SPOOL] = xs_end
+        state[SPOOL_RATE] = xr_end
     # inelastic end stops
     if y < 0.0:
         y = 0.0
@@ -223,6 +226,59 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         v = min(v, 0.0)
     state[Y] = y
     state[V] = v
+
+
+#: crossings of the spool's kinks located within one substep, at most (more are stepped over)
+MAX_SPOOL_EVENTS = 4
+#: bisections that locate a crossing: to 2**-30 of the substep (about 5e-13 s at 0.5 ms)
+SPOOL_BISECTIONS = 30
+
+
+@jit
+def _spool(plant, command, xs, xr, h):
+    return spool_motion(command, xs, xr, h, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit)
+
+
+@jit
+def _regime(plant, command_cubics, command, xs, xr):
+    return spool_regime(command, xs, xr, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit, command_cubics)
+
+
+@jit
+def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
+    """Advance the plant ``state`` (7,) by ``h`` [s]: one RK4 step, or, with spool dynamics,
+    RK4 steps that end where the spool crosses a kink of the flows or of its rate limit
+    (:func:`lugretool.model.valve.spool_regime`), with the spool's exact motion in the stages.
+    Fixed-step RK4 across such a kink is only second order (tens of um off the reference at 2
+    substeps); stepping to it keeps the order. The crossing is found by bisection on the
+    spool's motion alone, which needs no flows."""
+    if plant.spool_omega <= 0.0:
+        rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, 0.0, 0.0, 0.0)
+        return
+    remaining = h
+    for event in range(MAX_SPOOL_EVENTS + 1):
+        xs, xr = state[SPOOL], state[SPOOL_RATE]
+        start = _regime(plant, command_cubics, command, xs, xr)
+        step = remaining
+        xs_end, xr_end = _spool(plant, command, xs, xr, step)
+        if event < MAX_SPOOL_EVENTS and _regime(plant, command_cubics, command, xs_end, xr_end) != start:
+            lo = 0.0
+            for _ in range(SPOOL_BISECTIONS):
+                mid = 0.5 * (lo + step)
+                xs_mid, xr_mid = _spool(plant, command, xs, xr, mid)
+                if _regime(plant, command_cubics, command, xs_mid, xr_mid) == start:
+                    lo = mid
+                else:
+                    step = mid
+            # to just past the crossing: the flows are continuous there, so the ps beyond cost nothing
+            xs_end, xr_end = _spool(plant, command, xs, xr, step)
+        xs_mid, _ = _spool(plant, command, xs, xr, 0.5 * step)
+        rk4_step(
+            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
+        )
+        remaining -= step
+        if remaining <= 0.0:
+            return
 
 
 @jit
@@ -448,7 +504,7 @@ def closed_loop(
             applied = delay_buffer[slot]
             delay_buffer[slot] = command
         for _ in range(substeps):
-            rk4_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h)
+            plant_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h)
     loop_state[0] = integral
     if not _finite_state(plant_state, plant):
         return DIVERGED, n

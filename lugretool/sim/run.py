@@ -170,13 +170,14 @@ def full_plant_state(state) -> np.ndarray:
     return values
 
 
-#: largest wn h for which fixed-step RK4 integrates the spool stably (the stability region
-#: reaches about 2.6 along the spool's eigenvalues at damping 0.5..1; a margin is kept)
+#: largest wn h for a spool the RK4 stages resolve: the spool moves exactly, but the stages
+#: see its opening only at 0, h/2 and h of a step, so a spool that settles within a step is
+#: not resolved (1000 Hz at 2 substeps, wn h = 3.1: 6e-5 m off the reference in 0.3 s)
 SPOOL_STEP_LIMIT = 2.5
 
 
 def _check_spool_step(setup: Setup, omega: float) -> None:
-    """A spool too fast for the RK4 step would blow up: say how many substeps it needs."""
+    """A spool too fast for the RK4 step would be integrated wrongly: say how many substeps it needs."""
     period, substeps = setup.controller.control_period, setup.simulation.substeps
     if omega * period / substeps > SPOOL_STEP_LIMIT:
         needed = int(np.ceil(omega * period / SPOOL_STEP_LIMIT))
