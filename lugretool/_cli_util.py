@@ -61,3 +61,16 @@ def echo(message: str = "") -> None:
 
 def warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
+
+
+def scheduler_help(what: str, default: str) -> str:
+    """The help of ``--scheduler`` for a command whose tasks are ``what`` (e.g. "logs")."""
+    return (
+        f"Where the {what} run: local (a Dask cluster on this machine), serial (in this process) or "
+        f"tcp://HOST:PORT (an existing Dask cluster); default {default}. A batch of one always runs "
+        "in this process. The results are the same on each."
+    )
+
+
+#: the help of ``--workers``
+WORKERS_HELP = "Worker processes of the local cluster (default: the cores)."

@@ -10,7 +10,7 @@ from typing import Annotated, Optional
 import typer
 
 from lugretool import __version__
-from lugretool._cli_util import echo, reports_errors
+from lugretool._cli_util import WORKERS_HELP, echo, reports_errors, scheduler_help
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 from lugretool.errors import LugretoolError, UsageError
@@ -140,7 +140,14 @@ def simulate(
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
-    jobs: Annotated[int, typer.Option(help="Gain sets run in parallel processes.")] = 1,
+    jobs: Annotated[
+        int | None,
+        typer.Option(
+            help="Shorthand: --jobs N is --scheduler local --workers N (gain sets in parallel), --jobs 1 serial."
+        ),
+    ] = None,
+    scheduler: Annotated[str | None, typer.Option(help=scheduler_help("gain sets", "serial"))] = None,
+    workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
     log_format: Annotated[
         str, typer.Option(help="Log format: mcap (binary, ROS 2 CDR), mcap-json, csv or parquet.")
     ] = "mcap",
@@ -182,6 +189,8 @@ def simulate(
         commands,
         progress=_ConsoleProgress(),
         substeps=substeps,
+        scheduler=scheduler,
+        workers=workers,
     )
     from lugretool.sim.protocol import format_finding
 
@@ -229,7 +238,12 @@ def replay(
     unit: Annotated[
         list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
     ] = None,
-    jobs: Annotated[int, typer.Option(help="Logs replayed in parallel processes.")] = 1,
+    jobs: Annotated[
+        int | None,
+        typer.Option(help="Shorthand: --jobs N is --scheduler local --workers N, --jobs 1 --scheduler serial."),
+    ] = None,
+    scheduler: Annotated[str | None, typer.Option(help=scheduler_help("logs (each with each law)", "local"))] = None,
+    workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
     ignore_log_parameters: Annotated[
         bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
     ] = False,
@@ -266,6 +280,8 @@ def replay(
         use_log_parameters=not ignore_log_parameters,
         compensation_start=compensation_start,
         adaptation_start=adaptation_start,
+        scheduler=scheduler,
+        workers=workers,
     )
     for row in outcome.overview:
         drifting = [n for n in ("sigma0_hat", "sigma1_hat", "sigma2_hat") if row[f"{n}_monotonic"]]
@@ -331,6 +347,8 @@ def validate(
         list[str] | None, typer.Option(help="Unit of a channel, e.g. pressure_1=bar_gauge (repeatable).")
     ] = None,
     mapping: Annotated[Optional[Path], typer.Option(help="TOML mapping file (instead of --map/--unit).")] = None,  # noqa: UP045
+    scheduler: Annotated[str | None, typer.Option(help=scheduler_help("logs", "local"))] = None,
+    workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
 ) -> None:
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
@@ -352,6 +370,8 @@ def validate(
         mapping=map_ or [],
         units=unit or [],
         mapping_file=mapping,
+        scheduler=scheduler,
+        workers=workers,
     )
     echo(outcome.summary())
     for line in outcome.failures:
@@ -407,16 +427,8 @@ def check(
     allow_outside: Annotated[
         bool, typer.Option("--allow-outside", help="Let the manifest name logs and files outside its own folder.")
     ] = False,
-    scheduler: Annotated[
-        str,
-        typer.Option(
-            help="Where the entries run: serial (in this process), local (a Dask cluster on this machine) "
-            "or tcp://HOST:PORT (an existing Dask cluster). The results are the same on each."
-        ),
-    ] = "serial",
-    workers: Annotated[
-        int | None, typer.Option(help="Worker processes of the local cluster (default: the cores).")
-    ] = None,
+    scheduler: Annotated[str | None, typer.Option(help=scheduler_help("entries", "local"))] = None,
+    workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
 ) -> None:
     """Regression gate: run each manifest entry (identify, replay, simulate, validate) and compare its
     results with the expected values. Exit 0 all pass, 1 a regression, 2 a broken manifest or

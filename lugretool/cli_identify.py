@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from lugretool._cli_util import echo, reports_errors, warn
+from lugretool._cli_util import WORKERS_HELP, echo, reports_errors, scheduler_help, warn
 
 identify_app = typer.Typer(
     help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
@@ -52,6 +52,9 @@ _KeepUndetermined = Annotated[
         "those keep the base values (default: exit 1 naming them)",
     ),
 ]
+
+_Scheduler = Annotated[str | None, typer.Option(help=scheduler_help("logs", "local"))]
+_Workers = Annotated[int | None, typer.Option(help=WORKERS_HELP)]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -137,6 +140,8 @@ def friction(
     plant: _Plant = None,
     preset: _Preset = "sobczyk2016",
     report: _Report = None,
+    scheduler: _Scheduler = None,
+    workers: _Workers = None,
 ) -> None:
     """Identify friction (static map, inverse dynamics or Coulomb levels) and write a plant
     file. A parameter the data do not determine is not written: exit 1 naming it, why, and
@@ -162,6 +167,8 @@ def friction(
         max_variation=max_variation,
         cutoff=cutoff,
         keep_undetermined=keep_undetermined,
+        scheduler=scheduler,
+        workers=workers,
     )
     _print(result)
 
@@ -187,6 +194,8 @@ def valve(
     preset: _Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: _Report = None,
+    scheduler: _Scheduler = None,
+    workers: _Workers = None,
 ) -> None:
     """Identify the servovalve flow cubics from blocked-piston logs and write a plant file;
     exit 1 when the data do not determine a process (its qmax interval, or the fit's R^2)."""
@@ -204,6 +213,8 @@ def valve(
         min_samples=min_samples,
         blocked_position=blocked_position,
         keep_undetermined=keep_undetermined,
+        scheduler=scheduler,
+        workers=workers,
     )
     _print(result)
 
@@ -229,6 +240,8 @@ def dynamic(
     preset: _Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: _Report = None,
+    scheduler: _Scheduler = None,
+    workers: _Workers = None,
 ) -> None:
     """Identify the bristle stiffness sigma0 and damping sigma1 from pre-sliding logs (e.g.
     'simulate --scenario presliding'); exit 1 when the data do not determine them."""
@@ -243,6 +256,8 @@ def dynamic(
         preset_name=preset,
         drive=drive,
         keep_undetermined=keep_undetermined,
+        scheduler=scheduler,
+        workers=workers,
     )
     _print(result)
 
@@ -269,6 +284,8 @@ def greybox(
     preset: _Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: _Report = None,
+    scheduler: _Scheduler = None,
+    workers: _Workers = None,
 ) -> None:
     """Fit plant parameters to recorded runs by re-simulating them with their reference,
     controller and schedule; exit 1 when the data do not determine a parameter."""
@@ -284,5 +301,7 @@ def greybox(
         controller_file=controller,
         preset_name=preset,
         keep_undetermined=keep_undetermined,
+        scheduler=scheduler,
+        workers=workers,
     )
     _print(result)

@@ -13,6 +13,20 @@ class LugretoolError(Exception):
     #: process exit code the CLI uses: 1 for bad input, 2 for bad usage
     exit_code = 1
 
+    def __reduce__(self):
+        # whatever a subclass's __init__ takes: an error raised in a worker process reaches the
+        # caller with its type, message and fields
+        return (_rebuilt, (type(self), self.args, dict(self.__dict__)))
+
+
+def _rebuilt(cls: type[LugretoolError], args: tuple, state: dict) -> LugretoolError:
+    """A :class:`LugretoolError` of type ``cls`` with ``args`` and fields ``state``, without calling
+    its ``__init__`` (for unpickling)."""
+    err = cls.__new__(cls, *args)
+    err.args = args
+    err.__dict__.update(state)
+    return err
+
 
 class UsageError(LugretoolError):
     """Options that contradict each other or name something that does not exist."""

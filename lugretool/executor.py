@@ -19,10 +19,32 @@ Schedulers
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
 
+One task runs here
+------------------
+A batch of one task runs in this process whatever the scheduler says: a cluster would only add
+its start-up (seconds) to it, and the result is the same. ``executor(..., tasks=n)`` with
+``n <= 1`` starts no cluster and connects to none (its :attr:`Executor.scheduler` is
+``serial``, after the scheduler and workers given are checked), and :meth:`Executor.map` of a
+single task on a cluster runs it here too. Commands that take a batch of logs or entries rely
+on this rule rather than on one of their own.
+
+Errors
+------
+A task's error reaches the caller as a :class:`TaskError` naming the task, or, with
+``map(..., keep_errors=True)``, as itself (its type, exit code and fields, so that a caller can
+still tell one error from another), its message prefixed with the task's name unless it names
+it already (an error about a log names the log). The same on every scheduler.
+
 A task's result depends only on its arguments, so results are the same whatever the scheduler
 (the tests hold them bit-identical). Local workers are started with this process's
 environment, so they find numba's cache where this process does (``lugretool._jit``); a caller
 that runs jitted code compiles it here first, and the workers load it instead of compiling.
+That environment includes the BLAS threading: Dask would limit its workers to one BLAS thread,
+and a dot product that BLAS splits over threads adds in another order with another thread
+count (``numpy.linalg.norm`` of a long array differs in the last bit). Results on an existing
+cluster are bit-identical to this process's when its workers run the same installation with
+the same BLAS threading (``dask worker`` limits it to one thread unless its
+``distributed.nanny.pre-spawn-environ`` says otherwise).
 Dask's logging is kept at critical only and no dashboard is started, so that the terminal
 stays clean.
 """
@@ -34,13 +56,15 @@ import logging
 import math
 import os
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from lugretool.errors import LugretoolError, UsageError
 
 SERIAL = "serial"
 LOCAL = "local"
 _LOGGERS = ("distributed", "bokeh", "tornado")
+#: what Dask sets to 1 in the workers it starts, unless told otherwise
+_THREAD_LIMITS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 class TaskError(LugretoolError):
@@ -74,10 +98,19 @@ def check_scheduler(scheduler: str, workers: int | None) -> None:
             raise UsageError("workers cannot be set for the serial scheduler; it runs in this process")
 
 
-def _task_error(name: str, err: BaseException) -> TaskError:
+def _task_error(name: str, err: BaseException, keep: bool = False) -> LugretoolError:
+    """The error to raise for task ``name`` that raised ``err`` (see the module docstring)."""
     if isinstance(err, LugretoolError):
-        return TaskError(f"{name}: {err}", err.exit_code)
+        if not keep:
+            return TaskError(f"{name}: {err}", err.exit_code)
+        if name not in str(err):
+            err.args = (f"{name}: {err}", *err.args[1:])
+        return err
     return TaskError(f"{name} failed: {type(err).__name__}: {err}")
+
+
+def _raise_task_error(name: str, err: BaseException, keep: bool) -> NoReturn:
+    raise _task_error(name, err, keep) from (None if isinstance(err, LugretoolError) else err)
 
 
 class Executor:
@@ -105,8 +138,11 @@ class Executor:
         tasks: Sequence[Any],
         names: Sequence[str] | None = None,
         progress: Callable[[int], None] | None = None,
+        keep_errors: bool = False,
     ) -> list[Any]:
         """``[function(task) for task in tasks]``, run on the scheduler, in task order.
+
+        A single task runs in this process, also on a cluster (the module docstring).
 
         Parameters
         ----------
@@ -120,6 +156,10 @@ class Executor:
             Called with the number of tasks just completed: 1 at a time in this process, a
             batch at a time on a cluster (tasks go to the workers in a few batches each).
 
+        keep_errors : bool
+            Raise a task's :class:`~lugretool.errors.LugretoolError` as itself (named, see the
+            module docstring) instead of as a :class:`TaskError`.
+
         Raises
         ------
         TaskError
@@ -129,23 +169,23 @@ class Executor:
         labels = list(names) if names is not None else [f"task {i}" for i in range(len(tasks))]
         if len(labels) != len(tasks):
             raise ValueError(f"{len(labels)} names for {len(tasks)} tasks")
-        if self._client is None:
-            return self._map_serial(function, tasks, labels, progress)
-        return self._map_dask(function, tasks, labels, progress)
+        if self._client is None or len(tasks) <= 1:
+            return self._map_serial(function, tasks, labels, progress, keep_errors)
+        return self._map_dask(function, tasks, labels, progress, keep_errors)
 
     @staticmethod
-    def _map_serial(function, tasks, labels, progress) -> list[Any]:
+    def _map_serial(function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
         results = []
         for task, label in zip(tasks, labels, strict=True):
             try:
                 results.append(function(task))
             except Exception as err:
-                raise _task_error(label, err) from (None if isinstance(err, LugretoolError) else err)
+                _raise_task_error(label, err, keep_errors)
             if progress is not None:
                 progress(1)
         return results
 
-    def _map_dask(self, function, tasks, labels, progress) -> list[Any]:
+    def _map_dask(self, function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
         from distributed import as_completed
 
         client = self._client
@@ -165,7 +205,7 @@ class Executor:
                     raise _task_error(labels[first], err) from err
                 for i, ok, value in outcomes:
                     if not ok:
-                        raise _task_error(labels[i], value) from (None if isinstance(value, LugretoolError) else value)
+                        _raise_task_error(labels[i], value, keep_errors)
                     results[i] = value
                 future.release()
                 if progress is not None:
@@ -208,8 +248,12 @@ def local_cluster(workers: int):
 
     _quiet_dask()
     # send every task to the workers at once (they queue them) instead of one round trip to the
-    # scheduler per finished task: the tasks here are many, short and alike
-    with dask.config.set({"distributed.scheduler.worker-saturation": "inf"}):
+    # scheduler per finished task: the tasks here are many, short and alike; and start the
+    # workers with this process's BLAS threading, not Dask's one thread (the module docstring)
+    environ = dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
+    kept = {name: value for name, value in environ.items() if name not in _THREAD_LIMITS}
+    settings = {"distributed.scheduler.worker-saturation": "inf", "distributed.nanny.pre-spawn-environ": kept}
+    with dask.config.set(settings):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
@@ -221,10 +265,14 @@ def local_cluster(workers: int):
 
 
 @contextlib.contextmanager
-def executor(scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0) -> Iterator[Executor]:
+def executor(
+    scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0, tasks: int | None = None
+) -> Iterator[Executor]:
     """An :class:`Executor` on ``scheduler`` (see the module docstring); closed on exit.
 
-    ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler.
+    ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler. ``tasks``, the
+    number of tasks the caller will map, when known: with one task (or none) the executor runs
+    in this process whatever ``scheduler`` says (the module docstring).
 
     Raises
     ------
@@ -235,7 +283,7 @@ def executor(scheduler: str = LOCAL, workers: int | None = None, connect_timeout
         If the cluster at a ``tcp://`` address cannot be reached.
     """
     check_scheduler(scheduler, workers)
-    if scheduler == SERIAL:
+    if scheduler == SERIAL or (tasks is not None and tasks <= 1):
         yield Executor(SERIAL)
         return
     _quiet_dask()

@@ -27,6 +27,16 @@ def valve_arrays(setup):
     return max_flow, pressure, command
 
 
+@pytest.fixture(scope="session")
+def cluster_address():
+    """The ``tcp://`` address of a real two-process Dask LocalCluster (lugretool's ``local``
+    scheduler), started once for the whole session and shared by the scheduler tests."""
+    from lugretool.executor import executor
+
+    with executor("local", workers=2) as ex:
+        yield ex.address
+
+
 # Hypothesis imports its patch writer (and libcst) only when a property fails; libcst's import
 # emits a DeprecationWarning, which ``-W error`` would turn into an internal error that hides the
 # failing example. Import it once here, with that warning silenced.

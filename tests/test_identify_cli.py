@@ -55,6 +55,8 @@ def test_levels_command(runner, tmp_path):
             repr(math.pi * (25.7e-3 / 2) ** 2),
             "--out",
             str(tmp_path / "z.toml"),
+            "--scheduler",
+            "serial",
         ],
     )
     assert res.exit_code == 0, res.output

@@ -119,9 +119,13 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
     assert "paper" in summary
 
 
-def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path):
+def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path, cluster_address):
     outcome = replay.replay_logs(
-        [simulated_log, simulated_log], tmp_path, preset("sobczyk2016"), laws=["paper", "leakage"], jobs=2
+        [simulated_log, simulated_log],
+        tmp_path,
+        preset("sobczyk2016"),
+        laws=["paper", "leakage"],
+        scheduler=cluster_address,
     )
     assert len(outcome.overview) == 4
     overview = json.loads((tmp_path / "overview.json").read_text())

@@ -224,13 +224,19 @@ def test_cli_simulate_smoke(tmp_path):
     assert missing.exit_code == 1 and "none.toml" in missing.output
 
 
-def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path):
-    """--jobs 2 runs gain sets in separate processes; for a seed the results are the same."""
+def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path, cluster_address):
+    """Gain sets on a two-process cluster (what --jobs 2 starts); for a seed the results are the same."""
     serial = run_protocol(
         setup, tmp_path / "serial", gain_sets=[1, 2], duration=2.0, log_format="parquet", write_report=False
     )
     parallel = run_protocol(
-        setup, tmp_path / "parallel", gain_sets=[1, 2], duration=2.0, log_format="parquet", jobs=2, write_report=False
+        setup,
+        tmp_path / "parallel",
+        gain_sets=[1, 2],
+        duration=2.0,
+        log_format="parquet",
+        write_report=False,
+        scheduler=cluster_address,
     )
     for number in (1, 2):
         for name in ("position", "valve_command", "sigma1_hat"):

@@ -87,24 +87,25 @@ def check(
 
     ``scheduler`` and ``workers`` choose where the entries run (:func:`lugretool.executor.executor`:
     ``serial`` in this process, the default; ``local`` a Dask cluster on this machine; or a
-    ``tcp://`` address). The outcome is the same whatever the scheduler.
+    ``tcp://`` address; one entry always runs in this process). The outcome is the same
+    whatever the scheduler.
     """
     manifest = Path(manifest)
     entries = load_manifest(manifest, allow_outside)
     outcome = CheckOutcome()
     tasks = [(entry, manifest) for entry in entries]
-    if scheduler == "serial" and workers is None:
-        runs = []
-        for task in tasks:
-            if progress is not None:
-                progress(task[0].name)
-            runs.append(_entry_outcome(task))
-    else:
-        from lugretool.executor import executor
+    from lugretool.executor import SERIAL, executor
 
-        if progress is not None:
-            progress(f"{len(tasks)} entries on {scheduler}")
-        with executor(scheduler, workers) as ex:
+    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+        if ex.scheduler == SERIAL:  # (also a manifest of one entry, whatever the scheduler)
+            runs = []
+            for task in tasks:
+                if progress is not None:
+                    progress(task[0].name)
+                runs.append(_entry_outcome(task))
+        else:
+            if progress is not None:
+                progress(f"{len(tasks)} entries on {scheduler}")
             runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries])
     for entry, (got, error) in zip(entries, runs, strict=True):
         if got is None:

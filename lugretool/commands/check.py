@@ -18,6 +18,7 @@ from lugretool.check import (
     updated_manifest_text,
 )
 from lugretool.commands._paths import output_file, refuse_inputs_as_outputs, with_sidecars
+from lugretool.commands._scheduler import scheduler_options
 
 
 @dataclass
@@ -52,13 +53,15 @@ def check_command(
     yes: bool = False,
     progress: Callable[[str], None] | None = None,
     allow_outside: bool = False,
-    scheduler: str = "serial",
+    scheduler: str | None = None,
     workers: int | None = None,
 ) -> CheckSummary:
     """Everything ``lugretool check`` does: run the manifest, write the JUnit XML and JSON
     reports asked for and, with ``update``, show (``yes``: write) the new expected values.
     ``allow_outside`` lets the manifest name files outside its own folder; ``scheduler`` and
-    ``workers`` choose where the entries run (:func:`lugretool.check.check`)."""
+    ``workers`` choose where the entries run (:func:`lugretool.check.check`; None: a local
+    cluster of the machine's cores)."""
+    scheduler, workers = scheduler_options(scheduler, workers)
     manifest = Path(manifest)
     reports = ((junit, "--junit"), (json_path, "--json"))
     outputs = [output_file(path, option) for path, option in reports if path is not None]

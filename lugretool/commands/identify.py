@@ -10,6 +10,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import IdentificationError, UsageError
 
 
@@ -41,9 +42,14 @@ def _guarded(call, logs, mapping, *args, **options):
 
 
 def _stated_units(call, logs, *args, **options):
-    """Run ``call`` (guarded); a channel whose unit the tool will not guess gets the flag that states it."""
+    """Run ``call`` (guarded); a channel whose unit the tool will not guess gets the flag that states it.
+
+    ``scheduler`` and ``workers`` among ``options`` are the ``--scheduler`` and ``--workers``
+    values (None: a local cluster of the machine's cores), checked here.
+    """
     from lugretool.identify.plantfile import UnitGuessError
 
+    options["scheduler"], options["workers"] = scheduler_options(options.get("scheduler"), options.get("workers"))
     *middle, mapping = args
     try:
         return _guarded(call, logs, mapping, *middle, **options)

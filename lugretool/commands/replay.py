@@ -8,6 +8,7 @@ from pathlib import Path
 
 from lugretool._io import inputs_protected
 from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
+from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
@@ -36,10 +37,12 @@ def replay_command(
     window: float = 15.0,
     mapping=(),
     units=(),
-    jobs: int = 1,
+    jobs: int | None = None,
     use_log_parameters: bool = True,
     compensation_start: float | None = None,
     adaptation_start: float | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ) -> ReplaySummary:
     """Everything ``lugretool replay`` does, from its option values.
 
@@ -47,7 +50,9 @@ def replay_command(
     ``mapping`` and ``units`` the ``name=channel`` and ``name=unit`` strings of the command.
     ``compensation_start`` and ``adaptation_start`` [s] give the schedule (either alone is
     enough); a log with no schedule of its own that ends before the controller's adaptation
-    start is an error naming both options.
+    start is an error naming both options. ``scheduler`` and ``workers`` (default: a local
+    cluster of the machine's cores) or their shorthand ``jobs`` choose where each log and law
+    is replayed.
     """
     setup = preset(preset_name)
     if plant_file is not None:
@@ -79,8 +84,7 @@ def replay_command(
                 f"--adaptation-start ({adaptation_start:g} s)"
             )
         schedule = (compensation_start, adaptation_start)
-    if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1")
+    where, size = scheduler_options(scheduler, workers, jobs)
     if not (math.isfinite(window) and window > 0):
         raise UsageError(f"--window {window:g} s must be > 0")
     for value, option in ((compensation_start, "--compensation-start"), (adaptation_start, "--adaptation-start")):
@@ -99,9 +103,10 @@ def replay_command(
                 override,
                 mapping_spec,
                 window,
-                jobs,
                 use_log_parameters,
                 schedule,
+                scheduler=where,
+                workers=size,
                 **{k: v for k, v in options.items() if v is not None},
             )
         except ScheduleError as err:

@@ -7,7 +7,9 @@ from pathlib import Path
 
 from lugretool._io import inputs_protected
 from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
+from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import ParameterError, UsageError
+from lugretool.executor import SERIAL
 from lugretool.presets import GAIN_SETS, parse_gain_sets
 from lugretool.progress import Progress
 from lugretool.sim import scenarios
@@ -46,7 +48,7 @@ def simulate_command(
     duration: float | None = None,
     seed: int = 0,
     noise: bool = True,
-    jobs: int = 1,
+    jobs: int | None = None,
     log_format: str = "mcap",
     trajectory: str = "sine",
     trajectory_file: Path | None = None,
@@ -54,8 +56,15 @@ def simulate_command(
     commands: str | None = None,
     progress: Progress | None = None,
     substeps: int | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ) -> SimulateSummary:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
+
+    ``scheduler`` and ``workers`` (``--scheduler``, ``--workers``) or their shorthand ``jobs``
+    (``--jobs``) choose where the gain sets run; the default is serial, because the paper's
+    protocol is five runs of a fraction of a second each, less than a local cluster takes to
+    start.
 
     ``gain_set`` is ``all`` or numbers like ``1,3,5``; ``speeds`` and ``commands`` are
     comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every
@@ -69,8 +78,7 @@ def simulate_command(
         except ParameterError as err:
             raise UsageError(f"--substeps {substeps}: {err}") from None
     period = setup.controller.control_period
-    if jobs < 1:
-        raise UsageError(f"--jobs {jobs} must be >= 1")
+    where, size = scheduler_options(scheduler, workers, jobs, default=SERIAL)
     if seed < 0:
         raise UsageError(f"--seed {seed} must be >= 0")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
@@ -97,11 +105,12 @@ def simulate_command(
             duration,
             seed,
             noise,
-            jobs,
             log_format,
             trajectory,
             trajectory_file,
             _floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
             _floats(commands, "--commands") if scenario == "valve-test" else None,
             progress=progress,
+            scheduler=where,
+            workers=size,
         )

@@ -6,6 +6,7 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
+from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
@@ -34,13 +35,16 @@ def validate_command(
     mapping=(),
     units=(),
     mapping_file: Path | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
 ) -> ValidateSummary:
     """Everything ``lugretool validate`` does, from its option values.
 
     ``levels`` is a comma-separated subset of :data:`lugretool.validate.LEVELS`, ``gate`` the
     comma-separated channels ``min_fit`` applies to (``pressure.pressure_1``, or ``position``
     for every level's); ``mapping`` and ``units`` are the ``name=channel`` and ``name=unit``
-    strings of the command.
+    strings of the command; ``scheduler`` and ``workers`` (default: a local cluster of the
+    machine's cores) choose where each log is validated.
     """
     if not logs:
         raise UsageError("give at least one log to validate")
@@ -68,6 +72,7 @@ def validate_command(
         chosen = tuple(part.strip() for part in levels.split(",") if part.strip())
         if not chosen or any(name not in LEVELS for name in chosen):
             raise UsageError(f"--levels {levels!r}: expected a comma-separated subset of {', '.join(LEVELS)}")
+    where, size = scheduler_options(scheduler, workers)
     base = preset(preset_name)
     plant = load_setup(plant_file, base=base) if plant_file is not None else base
     plant_label = str(plant_file) if plant_file is not None else f"preset {preset_name}"
@@ -87,4 +92,6 @@ def validate_command(
         friction=friction,
         cutoff=cutoff,
         noise=noise,
+        scheduler=where,
+        workers=size,
     )

@@ -35,8 +35,9 @@ import numpy as np
 from scipy import signal
 
 from lugretool.errors import LogError, UsageError
+from lugretool.executor import SERIAL, executor
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
-from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
 from lugretool.identify.presliding import BURN_IN, PARAMETERS, DynamicRecord, StickSegment, simulate_segment
 from lugretool.identify.presliding import SUBSTEPS as SUBSTEPS  # re-exported
 from lugretool.identify.results import UNITS, Estimate
@@ -288,6 +289,13 @@ def input_noise_covariance(
     return d.T @ d / d.shape[0]
 
 
+def _log_record(task) -> tuple[DynamicRecord, list[StickSegment]]:
+    """The record of one log and its stick segments (one task of :func:`identify_dynamic`)."""
+    log, index, area, drive, stribeck_velocity, static_friction = task
+    record = prepare_record(log, area, drive)
+    return record, stick_segments(record, index, stribeck_velocity, static_friction)
+
+
 # ------------------------------------------------------------------------------ library entry
 
 
@@ -301,6 +309,8 @@ def identify_dynamic(
     preset_name: str = "sobczyk2016",
     drive: str = "auto",
     keep_undetermined: bool = False,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> DynamicIdentification:
     """Identify sigma0 and sigma1 from pre-sliding logs and write a plant file (and a report).
 
@@ -322,6 +332,13 @@ def identify_dynamic(
         ``auto``, ``pneumatic`` or ``force``: see :func:`prepare_record`.
     keep_undetermined : bool
         Write the plant file even when a parameter is not determined (it keeps its prior).
+    scheduler : str
+        Where each log is read and prepared (its record and stick segments), one task per log:
+        ``serial`` (the default, in this process), ``local`` or ``tcp://HOST:PORT`` (see
+        :func:`lugretool.executor.executor`; one log always runs in this process). The joint
+        fit runs here; the result is the same on every scheduler.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
 
     Raises
     ------
@@ -332,16 +349,18 @@ def identify_dynamic(
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
-    logs, notes = read_logs(names_in, mapping)
-    origin, more = base_setup(logs, plant_file, preset_name)
-    notes += more + preset_note(origin)
-    base, base_text = origin.setup, origin.description
-    area = base.plant.cylinder.area
-    records = [prepare_record(log, area, drive) for log in logs]
-    friction = base.plant.friction
-    segments = []
-    for i, record in enumerate(records):
-        segments += stick_segments(record, i, friction.stribeck_velocity, friction.static_friction)
+    with executor(scheduler, workers, tasks=len(names_in)) as ex:
+        logs, notes = read_logs(names_in, mapping, ex)
+        origin, more = base_setup(logs, plant_file, preset_name)
+        notes += more + preset_note(origin)
+        base, base_text = origin.setup, origin.description
+        area, friction = base.plant.cylinder.area, base.plant.friction
+        tasks = [
+            (log, i, area, drive, friction.stribeck_velocity, friction.static_friction) for i, log in enumerate(logs)
+        ]
+        prepared = per_log(ex, _log_record, tasks, names_in)
+    records = [record for record, _ in prepared]
+    segments = [segment for _, found in prepared for segment in found]
     fit, parameters = fit_dynamic_friction(records, base, segments)
     values = {p.name: p.value for p in parameters}
     setup = plant_with(base, values["sigma0"], values["sigma1"])

@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
+from lugretool.executor import SERIAL, Executor, executor
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
@@ -61,6 +62,7 @@ from lugretool.identify.outcome import (
 )
 from lugretool.identify.plantfile import (
     base_setup,
+    per_log,
     read_logs,
     source_names,
     write_plant,
@@ -120,20 +122,26 @@ class _Options:
 # ------------------------------------------------------------------------------ the methods
 
 
-def _levels(result: FrictionIdentification, logs: list, paths: list[str], o: _Options) -> None:
+def _log_levels(task) -> tuple[CoulombLevels, str]:
+    """The Coulomb levels of one log and the drive's description (one task of ``levels``)."""
+    log, area, drive, p0, drop = task
+    force, text = drive_force(log, area, drive, atmospheric_pressure=p0)
+    gauge = None
+    for name in ("pressure_1", "pressure_2"):
+        if name in log.columns:
+            gauge = log[name] - p0
+    return coulomb_levels(force, drop=drop, pressure=gauge, source=log.source), text
+
+
+def _levels(result: FrictionIdentification, logs: list, paths: list[str], o: _Options, ex: Executor) -> None:
     setup, prior = result.setup, result.prior
     assert prior is not None
     p0 = setup.plant.air.atmospheric_pressure
-    for log in logs:
-        force, text = drive_force(
-            log, result.area, "force+pneumatic" if o.drive == "auto" else o.drive, atmospheric_pressure=p0
-        )
+    drive = "force+pneumatic" if o.drive == "auto" else o.drive
+    tasks = [(log, result.area, drive, p0, o.drop) for log in logs]
+    for levels, text in per_log(ex, _log_levels, tasks, paths):
         result.drive = text
-        gauge = None
-        for name in ("pressure_1", "pressure_2"):
-            if name in log.columns:
-                gauge = log[name] - p0
-        result.levels.append(coulomb_levels(force, drop=o.drop, pressure=gauge, source=log.source))
+        result.levels.append(levels)
     mean_level = float(np.mean([lv.coulomb for lv in result.levels]))
     try:
         fs = max(prior.static_friction, mean_level)
@@ -157,32 +165,45 @@ def _explicit_segments(segments, paths: list[str]) -> dict[int, list[tuple[float
     return {}
 
 
-def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _Options) -> None:
+def _log_plateaus(task) -> tuple[list[Plateau], list[Plateau], list]:
+    """The plateaus of one log, those left out and its velocity trace (one task of ``plateau``)."""
+    log, options = task
+    rejected: list[Plateau] = []
+    trace: list = []
+    found = plateaus_of_log(log, **options, rejected=rejected, trace=trace)
+    return found, rejected, trace
+
+
+def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _Options, ex: Executor) -> None:
     setup, prior = result.setup, result.prior
     assert prior is not None
     p0 = setup.plant.air.atmospheric_pressure
     explicit = _explicit_segments(o.segments, paths)
     min_speed = 1e-3 if o.min_speed is None else o.min_speed
+    tasks, names = [], []
     for i, log in enumerate(logs):
         given = explicit.get(i) if explicit else None
         if explicit and given is None:
             continue
-        result.plateaus += plateaus_of_log(
-            log,
-            mass=result.mass,
-            area=result.area,
-            atmospheric_pressure=p0,
-            segments=given,
-            drive=o.drive,
-            min_speed=min_speed,
-            min_duration=o.min_duration,
-            settle=o.settle,
-            tolerance=o.tolerance,
-            cutoff=20.0 if o.cutoff is None else o.cutoff,
-            max_variation=o.max_variation,
-            rejected=result.rejected,
-            trace=result.traces,
-        )
+        options = {
+            "mass": result.mass,
+            "area": result.area,
+            "atmospheric_pressure": p0,
+            "segments": given,
+            "drive": o.drive,
+            "min_speed": min_speed,
+            "min_duration": o.min_duration,
+            "settle": o.settle,
+            "tolerance": o.tolerance,
+            "cutoff": 20.0 if o.cutoff is None else o.cutoff,
+            "max_variation": o.max_variation,
+        }
+        tasks.append((log, options))
+        names.append(paths[i])
+    for found, rejected, trace in per_log(ex, _log_plateaus, tasks, names):
+        result.plateaus += found
+        result.rejected += rejected
+        result.traces += trace
     if not explicit:
         result.plateaus, outliers = friction_outliers(result.plateaus, prior)
         result.rejected += outliers
@@ -207,17 +228,26 @@ def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _O
     result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
 
 
-def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Options) -> None:
+def _log_samples(task) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+    """Time [s], position [m] and drive force [N] of one log, and the drive's description (one
+    task of ``idim``)."""
+    log, area, drive, p0 = task
+    log.require("position", command="for inverse dynamics")
+    force, text = drive_force(log, area, drive, atmospheric_pressure=p0)
+    return log.time_s, log["position"], force, text
+
+
+def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Options, ex: Executor) -> None:
     setup, prior = result.setup, result.prior
     assert prior is not None
     p0 = setup.plant.air.atmospheric_pressure
     ts, ys, ds = [], [], []
-    for log in logs:
-        log.require("position", command="for inverse dynamics")
-        force, text = drive_force(log, result.area, o.drive, atmospheric_pressure=p0)
+    for time, position, force, text in per_log(
+        ex, _log_samples, [(log, result.area, o.drive, p0) for log in logs], paths
+    ):
         result.drive = text
-        ts.append(log.time_s)
-        ys.append(log["position"])
+        ts.append(time)
+        ys.append(position)
         ds.append(force)
     try:
         fit = fit_inverse_dynamics(
@@ -248,7 +278,7 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
 
 
 #: method name -> the function that identifies with it
-IDENTIFIERS: dict[str, Callable[[FrictionIdentification, list, list[str], _Options], None]] = {
+IDENTIFIERS: dict[str, Callable[[FrictionIdentification, list, list[str], _Options, Executor], None]] = {
     "plateau": _plateau,
     "idim": _idim,
     "levels": _levels,
@@ -282,8 +312,13 @@ def identify_friction(
     max_variation: float = 0.06,
     drop: int = 15,
     keep_undetermined: bool = False,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> FrictionIdentification:
     """Identify friction from bench logs and write a plant parameter file (and a report).
+
+    Each log is read, and its per-log part computed (plateaus with their friction, inverse
+    dynamics samples or Coulomb levels), as one task on ``scheduler``; the joint fit runs here.
 
     Parameters
     ----------
@@ -325,6 +360,12 @@ def identify_friction(
         When the data do not determine a parameter the method identifies (see
         :func:`lugretool.identify.results.judged`), write the rest and keep the base's value
         of it (with a warning) instead of raising :class:`UndeterminedError`.
+    scheduler : str
+        ``serial`` (the default: in this process), ``local`` (a Dask cluster on this machine)
+        or ``tcp://HOST:PORT``; see :func:`lugretool.executor.executor`. One log always runs in
+        this process. The result is the same on every scheduler.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
 
     Raises
     ------
@@ -340,54 +381,55 @@ def identify_friction(
     logs_given: list[str] = [str(p) for p in paths]
     if not logs_given:
         raise UsageError("give at least one log")
-    logs, notes = read_logs(logs_given, mapping)
-    base, more = base_setup(logs, plant_file, preset_name)
-    notes += more
-    setup = base.setup
-    cyl = setup.plant.cylinder
-    m = cyl.moving_mass if mass is None else float(mass)
-    a_ = cyl.area if area is None else float(area)
-    for name, value, unit in (("mass", m, "kg"), ("area", a_, "m^2")):
-        if not (value > 0 and math.isfinite(value)):
-            raise UsageError(f"{name} {value:g} {unit} must be a positive number")
-    needs_mass = mass is None and method == "plateau"  # idim fits the mass; levels has no inertia term
-    effective = "force+pneumatic" if (method == "levels" and drive == "auto") else drive
-    force_only = effective == "force" or (effective == "auto" and all("force" in g.columns for g in logs))
-    needs_area = area is None and not force_only
-    if base.kind == "preset" and (needs_mass or needs_area):
-        given = [n for n, needed in (("moving mass", needs_mass), ("piston area", needs_area)) if needed]
-        notes.append(
-            f"the logs carry no parameters and no plant file is given: the {' and the '.join(given)} "
-            f"come from the {base.description} (M = {cyl.moving_mass:g} kg, A = {cyl.area:g} m^2)"
+    with executor(scheduler, workers, tasks=len(logs_given)) as ex:
+        logs, notes = read_logs(logs_given, mapping, ex)
+        base, more = base_setup(logs, plant_file, preset_name)
+        notes += more
+        setup = base.setup
+        cyl = setup.plant.cylinder
+        m = cyl.moving_mass if mass is None else float(mass)
+        a_ = cyl.area if area is None else float(area)
+        for name, value, unit in (("mass", m, "kg"), ("area", a_, "m^2")):
+            if not (value > 0 and math.isfinite(value)):
+                raise UsageError(f"{name} {value:g} {unit} must be a positive number")
+        needs_mass = mass is None and method == "plateau"  # idim fits the mass; levels has no inertia term
+        effective = "force+pneumatic" if (method == "levels" and drive == "auto") else drive
+        force_only = effective == "force" or (effective == "auto" and all("force" in g.columns for g in logs))
+        needs_area = area is None and not force_only
+        if base.kind == "preset" and (needs_mass or needs_area):
+            given = [n for n, needed in (("moving mass", needs_mass), ("piston area", needs_area)) if needed]
+            notes.append(
+                f"the logs carry no parameters and no plant file is given: the {' and the '.join(given)} "
+                f"come from the {base.description} (M = {cyl.moving_mass:g} kg, A = {cyl.area:g} m^2)"
+            )
+        result = FrictionIdentification(
+            method,
+            logs_given,
+            base.description,
+            setup,
+            None,
+            mass=m,
+            area=a_,
+            warnings=notes,
+            prior=setup.plant.friction,
+            base_record=base,
         )
-    result = FrictionIdentification(
-        method,
-        logs_given,
-        base.description,
-        setup,
-        None,
-        mass=m,
-        area=a_,
-        warnings=notes,
-        prior=setup.plant.friction,
-        base_record=base,
-    )
-    options = _Options(
-        asymmetric,
-        offset,
-        loss,
-        segments,
-        mass,
-        drive,
-        min_speed,
-        min_duration,
-        settle,
-        tolerance,
-        cutoff,
-        max_variation,
-        drop,
-    )
-    IDENTIFIERS[method](result, logs, logs_given, options)
+        options = _Options(
+            asymmetric,
+            offset,
+            loss,
+            segments,
+            mass,
+            drive,
+            min_speed,
+            min_duration,
+            settle,
+            tolerance,
+            cutoff,
+            max_variation,
+            drop,
+        )
+        IDENTIFIERS[method](result, logs, logs_given, options, ex)
     undetermined = judge(result)
     if undetermined and not keep_undetermined:
         if report is not None:

@@ -25,8 +25,9 @@ from pathlib import Path
 import numpy as np
 
 from lugretool.errors import LogError, LugretoolError, UsageError
+from lugretool.executor import SERIAL, executor
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
-from lugretool.identify.plantfile import base_setup, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
 from lugretool.params import PLANT_GROUPS, Setup, flatten, setup_from_dict, setup_to_dict
 from lugretool.sim.scenarios import Scenario
 
@@ -242,6 +243,12 @@ def run_residuals(plant_setup: Setup, run: GreyboxRun) -> np.ndarray:
     )
 
 
+def _log_run(task) -> GreyboxRun:
+    """:func:`prepare_run` of one log (one task of :func:`identify_greybox`)."""
+    log, base, controller_file = task
+    return prepare_run(log, base, controller_file)
+
+
 def identify_greybox(
     paths: Sequence[str | Path],
     fit: Sequence[str],
@@ -253,6 +260,8 @@ def identify_greybox(
     controller_file: str | Path | None = None,
     preset_name: str = "sobczyk2016",
     keep_undetermined: bool = False,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> GreyboxIdentification:
     """Fit the plant parameters ``fit`` (TOML names) to recorded runs by re-simulating them.
 
@@ -273,6 +282,17 @@ def identify_greybox(
         Controller that ran the logs (instead of theirs).
     keep_undetermined : bool
         Write the plant file even when a parameter is not determined (it keeps its prior).
+    scheduler : str
+        Where each log is read and prepared for its re-simulation (:func:`prepare_run`: the
+        setup, reference, initial state and recorded noise), one task per log: ``serial`` (the
+        default, in this process), ``local`` or ``tcp://HOST:PORT`` (see
+        :func:`lugretool.executor.executor`; one log always runs in this process). The fit and
+        every re-simulation it asks for run here: the optimizer's evaluations come one after
+        another, each re-simulating every run once, and sending them to the workers would add
+        a round trip (and the wait for the slowest run) to every evaluation. The result is the
+        same on every scheduler.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
 
     Raises
     ------
@@ -283,16 +303,17 @@ def identify_greybox(
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
-    logs, notes = read_logs(names_in, mapping)
-    origin, more = base_setup(logs, plant_file, preset_name)
-    notes += more + preset_note(origin)
-    base, base_text = origin.setup, origin.description
-    resolved = resolve_names(base, list(fit))
+    with executor(scheduler, workers, tasks=len(names_in)) as ex:
+        logs, notes = read_logs(names_in, mapping, ex)
+        origin, more = base_setup(logs, plant_file, preset_name)
+        notes += more + preset_note(origin)
+        base, base_text = origin.setup, origin.description
+        resolved = resolve_names(base, list(fit))
+        runs = per_log(ex, _log_run, [(log, base, controller_file) for log in logs], names_in)
     keys = [k for k, _ in resolved]
     units = [u for _, u in resolved]
     table = {k: v for k, v, _ in flatten(base, PLANT_GROUPS)}
     priors = [float(table[k]) for k in keys]
-    runs = [prepare_run(log, base, controller_file) for log in logs]
     sizes = [sum(v.size for v in r.measured.values()) for r in runs]
 
     def residual(values: np.ndarray) -> np.ndarray:

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import re
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from lugretool.errors import LogError
+from lugretool.executor import SERIAL, Executor
 from lugretool.params import PLANT_GROUPS, Setup, flatten, save_setup
 
 KEPT = "kept from the base"
@@ -32,8 +34,41 @@ class UnitGuessError(LogError):
 _WRONG_UNIT = re.compile(r"channel '(?P<name>[A-Za-z0-9_]+)': .* looks like (?P<unit>[A-Za-z]+)")
 
 
-def read_logs(paths: Sequence[str], mapping) -> tuple[list, list[str]]:
-    """Read every log; returns the logs and the reader's warnings as text.
+def per_log(ex: Executor | None, function: Callable[[Any], Any], tasks: Sequence[Any], paths: Sequence[str]) -> list:
+    """``[function(task) for task in tasks]``, one task per log of ``paths``, on the executor
+    ``ex`` (None: in this process), in order; a log's error is raised as itself, named by the log
+    (:meth:`lugretool.executor.Executor.map` with ``keep_errors``)."""
+    ex = ex if ex is not None else Executor(SERIAL)
+    return ex.map(function, list(tasks), names=[str(p) for p in paths], keep_errors=True)
+
+
+def _read_one(task: tuple[str, Any, dict]) -> tuple[Any, list[str]]:
+    """One log of :func:`read_logs` and its reader's warnings."""
+    from lugretool.logs import LogWarning, read_log
+
+    path, mapping, stated = task
+    notes = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", LogWarning)
+        log = read_log(path, mapping)
+    for message in (str(w.message) for w in caught):
+        m = _WRONG_UNIT.search(message)
+        if m and m.group("name") not in stated:
+            name = m.group("name")
+            raise UnitGuessError(
+                name,
+                m.group("unit"),
+                f"{message}; the identification will not guess: state the unit of {name!r} in "
+                f"the mapping (e.g. {name}={m.group('unit')}, or {name}={log.units.get(name, '')} "
+                f"if it is right)",
+            )
+        notes.append(message)
+    return log, notes
+
+
+def read_logs(paths: Sequence[str], mapping, ex: Executor | None = None) -> tuple[list, list[str]]:
+    """Read every log, one task per log on the executor ``ex`` (None: in this process); returns
+    the logs and the reader's warnings as text, in the order of ``paths``.
 
     Raises
     ------
@@ -42,29 +77,11 @@ def read_logs(paths: Sequence[str], mapping) -> tuple[list, list[str]]:
         that "looks like mm") and the mapping does not state that channel's unit: an
         identification does not guess.
     """
-    from lugretool.logs import LogWarning, read_log
     from lugretool.logs.mapping import load_mapping
 
-    stated = getattr(load_mapping(mapping), "units", {}) or {}
-    logs, notes = [], []
-    for path in paths:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always", LogWarning)
-            log = read_log(path, mapping)
-        for message in (str(w.message) for w in caught):
-            m = _WRONG_UNIT.search(message)
-            if m and m.group("name") not in stated:
-                name = m.group("name")
-                raise UnitGuessError(
-                    name,
-                    m.group("unit"),
-                    f"{message}; the identification will not guess: state the unit of {name!r} in "
-                    f"the mapping (e.g. {name}={m.group('unit')}, or {name}={log.units.get(name, '')} "
-                    f"if it is right)",
-                )
-            notes.append(message)
-        logs.append(log)
-    return logs, notes
+    stated = dict(getattr(load_mapping(mapping), "units", {}) or {})
+    outputs = per_log(ex, _read_one, [(path, mapping, stated) for path in paths], paths)
+    return [log for log, _ in outputs], [note for _, notes in outputs for note in notes]
 
 
 @dataclass(frozen=True)

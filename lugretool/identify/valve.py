@@ -30,8 +30,17 @@ import numpy as np
 
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
+from lugretool.executor import SERIAL, executor
 from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
-from lugretool.identify.plantfile import base_lines, base_setup, plant_sources, read_logs, source_names, write_plant
+from lugretool.identify.plantfile import (
+    base_lines,
+    base_setup,
+    per_log,
+    plant_sources,
+    read_logs,
+    source_names,
+    write_plant,
+)
 from lugretool.identify.valvefit import (
     CHAMBER,
     FlowSamples,
@@ -281,6 +290,32 @@ VALVE_HINT = (
 )
 
 
+def _log_flows(task) -> tuple[FlowSamples, list[str]]:
+    """The flow samples of one blocked-piston log and a note when its pressures exceed the
+    supply (one task of :func:`identify_valve`)."""
+    log, options, base_text = task
+    log.require("pressure_1", "pressure_2", "valve_command", command="to identify the valve")
+    if len(log) < 50:
+        raise IdentificationError(f"{log.source}: {len(log)} samples are too few")
+    notes = []
+    supply = options["air"].supply_pressure
+    top = max(float(np.max(log["pressure_1"])), float(np.max(log["pressure_2"])))
+    if top > 1.05 * supply:
+        notes.append(
+            f"{log.source}: pressures reach {top:.4g} Pa, above the supply pressure {supply:.4g} Pa of {base_text}"
+        )
+    found = flow_samples(
+        log.time_s,
+        log["pressure_1"],
+        log["pressure_2"],
+        log["valve_command"],
+        position=log["position"] if "position" in log.columns else None,
+        source=log.source,
+        **options,
+    )
+    return found, notes
+
+
 def identify_valve(
     paths: Sequence[str | Path],
     mapping=None,
@@ -296,6 +331,8 @@ def identify_valve(
     min_samples: int = 200,
     blocked_position: float | None = None,
     keep_undetermined: bool = False,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> ValveIdentification:
     """Identify the valve flows from blocked-piston logs and write a plant parameter file.
 
@@ -310,50 +347,40 @@ def identify_valve(
     :data:`~lugretool.identify.determinacy.R2_LIMIT_REGRESSION`) is not written: the call
     raises :class:`~lugretool.errors.IdentificationError` naming it, unless
     ``keep_undetermined``, which keeps the base's values of that process and says so.
+
+    Each log is read and its flow samples computed as one task on ``scheduler`` (``serial``, the
+    default, ``local`` or ``tcp://HOST:PORT``, with ``workers``: see
+    :func:`lugretool.executor.executor`; one log always runs in this process); the joint fit of
+    the flows runs here. The result is the same on every scheduler.
     """
     logs_given: list[str] = [str(p) for p in paths]
     if not logs_given:
         raise UsageError("give at least one log")
     if not (cutoff > 0):
         raise UsageError(f"cutoff {cutoff:g} Hz must be positive")
-    logs, notes = read_logs(logs_given, mapping)
-    base, more = base_setup(logs, plant_file, preset_name)
-    notes += more
-    setup, base_text = base.setup, base.description
-    if base.kind == "preset":
-        notes.append(
-            f"the logs carry no parameters and no plant file is given: the cylinder volumes and the "
-            f"air (Ps, P0, r, R, T) come from the {base_text}"
-        )
-    cylinder, air = setup.plant.cylinder, setup.plant.air
-    samples = []
-    for log in logs:
-        log.require("pressure_1", "pressure_2", "valve_command", command="to identify the valve")
-        if len(log) < 50:
-            raise IdentificationError(f"{log.source}: {len(log)} samples are too few")
-        top = max(float(np.max(log["pressure_1"])), float(np.max(log["pressure_2"])))
-        if top > 1.05 * air.supply_pressure:
+    with executor(scheduler, workers, tasks=len(logs_given)) as ex:
+        logs, notes = read_logs(logs_given, mapping, ex)
+        base, more = base_setup(logs, plant_file, preset_name)
+        notes += more
+        setup, base_text = base.setup, base.description
+        if base.kind == "preset":
             notes.append(
-                f"{log.source}: pressures reach {top:.4g} Pa, above the supply "
-                f"pressure {air.supply_pressure:.4g} Pa of {base_text}"
+                f"the logs carry no parameters and no plant file is given: the cylinder volumes and the "
+                f"air (Ps, P0, r, R, T) come from the {base_text}"
             )
-        samples.append(
-            flow_samples(
-                log.time_s,
-                log["pressure_1"],
-                log["pressure_2"],
-                log["valve_command"],
-                cylinder=cylinder,
-                air=air,
-                position=log["position"] if "position" in log.columns else None,
-                blocked_position=blocked_position,
-                cutoff=cutoff,
-                guard=guard,
-                saturation=saturation,
-                max_motion=max_motion,
-                source=log.source,
-            )
-        )
+        options = {
+            "cylinder": setup.plant.cylinder,
+            "air": setup.plant.air,
+            "blocked_position": blocked_position,
+            "cutoff": cutoff,
+            "guard": guard,
+            "saturation": saturation,
+            "max_motion": max_motion,
+        }
+        samples = []
+        for found, note in per_log(ex, _log_flows, [(log, options, base_text) for log in logs], logs_given):
+            notes += note
+            samples.append(found)
     fit = fit_valve_flows(samples, base=setup.plant.valve, min_samples=min_samples)
     notes += list(fit.warnings)
     undetermined = [p for p in fit.processes.values() if not p.identified]

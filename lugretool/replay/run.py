@@ -7,9 +7,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from lugretool._io import identities_protected, protected_inputs
 from lugretool.control import Mode
 from lugretool.errors import UsageError
+from lugretool.executor import SERIAL, executor
 from lugretool.params import ADAPTATION_LAWS, Controller, Setup
 from lugretool.replay.inputs import prepare_inputs
 from lugretool.replay.kernel import ESTIMATES
@@ -24,20 +24,14 @@ class ReplayOutcome:
     files: list[Path]
 
 
-def _replay_one(args):
-    (path, mapping, setup, controller_override, laws, law_options, window, out, use_log, schedule, guarded) = args
+def _replay_law(args) -> ReplayResult:
+    """Read one log and replay it with one law (one task of :func:`replay_logs`)."""
+    (path, mapping, setup, controller_override, law, law_options, window, use_log, schedule) = args
     from lugretool.logs import read_log
-    from lugretool.report.replayreport import write_replay_outputs
 
-    with identities_protected(guarded):  # in a worker process too: no output onto an input
-        log = read_log(path, mapping, required=("position", "position_ref"))
-        inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
-        results = {}
-        for law in laws:
-            result = replay_inputs(inputs, law, window, **law_options)
-            results[result.law] = result
-        files = write_replay_outputs(results, Path(out))
-    return str(path), results, files
+    log = read_log(path, mapping, required=("position", "position_ref"))
+    inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
+    return replay_inputs(inputs, law, window, **law_options)
 
 
 def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
@@ -66,20 +60,23 @@ def replay_logs(
     controller_override: Controller | None = None,
     mapping=None,
     window: float = 15.0,
-    jobs: int = 1,
     use_log_parameters: bool = True,
     schedule: tuple[float | None, float | None] | None = None,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
     **law_options,
 ) -> ReplayOutcome:
     """Replay each log with each law; write per-log reports and one overview.
 
     With one log the outputs go to ``out``; with several, to ``out/<log stem>/`` each, and
-    ``out/overview.md`` / ``overview.json`` compare them.
+    ``out/overview.md`` / ``overview.json`` compare them. Each log with each law is one task on
+    ``scheduler`` (``serial``, the default, in this process; ``local``, a Dask cluster of
+    ``workers`` processes; or ``tcp://HOST:PORT``: see :func:`lugretool.executor.executor`; a
+    single task always runs in this process); the outputs are written here. The results are the
+    same on every scheduler.
     """
     if not paths:
         raise UsageError("give at least one log to replay")
-    if jobs < 1:
-        raise UsageError(f"jobs = {jobs} must be >= 1")
     law_list = list(laws) if laws else [None]
     for law in law_list:
         if law is not None and law not in ADAPTATION_LAWS:
@@ -87,38 +84,26 @@ def replay_logs(
     if window <= 0:
         raise UsageError(f"window {window:g} s must be > 0")
     out = Path(out)
-    guarded = protected_inputs()
-    tasks = []
-    for path, target in zip(paths, output_directories(paths, out), strict=True):
-        tasks.append(
-            (
-                path,
-                mapping,
-                setup,
-                controller_override,
-                law_list,
-                law_options,
-                window,
-                target,
-                use_log_parameters,
-                schedule,
-                guarded,
+    tasks, names = [], []
+    for path in paths:
+        for law in law_list:
+            tasks.append(
+                (path, mapping, setup, controller_override, law, law_options, window, use_log_parameters, schedule)
             )
-        )
+            names.append(str(path))  # an error about the log names it, whichever law ran
+    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+        outputs = ex.map(_replay_law, tasks, names=names, keep_errors=True)
+    from lugretool.report.replayreport import write_replay_outputs
+
     results: dict[str, dict[str, ReplayResult]] = {}
     files: list[Path] = []
-    if jobs > 1 and len(tasks) > 1:
-        from lugretool.executor import executor
-
-        with executor("local", min(jobs, len(tasks))) as ex:
-            outputs = ex.map(_replay_one, tasks, names=[str(p) for p in paths])
-    else:  # in this process, errors as they are
-        outputs = [_replay_one(task) for task in tasks]
-    for index, (source, per_law, written) in enumerate(outputs):
+    for index, (path, target) in enumerate(zip(paths, output_directories(paths, out), strict=True)):
+        per_law = {result.law: result for result in outputs[index * len(law_list) : (index + 1) * len(law_list)]}
+        source = str(path)
         # the same file given twice still gets two entries
         label = source if source not in results else f"{source}#{index + 1}"
         results[label] = per_law
-        files.extend(written)
+        files.extend(write_replay_outputs(per_law, target))
     overview = []
     for label, per_law in results.items():
         for law, result in per_law.items():

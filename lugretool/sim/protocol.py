@@ -17,6 +17,7 @@ import numpy as np
 from lugretool._io import json_safe, write_json
 from lugretool.control import Mode
 from lugretool.errors import UsageError
+from lugretool.executor import SERIAL, check_scheduler, executor
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
 from lugretool.progress import SILENT, Progress
@@ -181,12 +182,13 @@ def run_protocol(
     duration: float = 300.0,
     seed: int = 0,
     noise: bool = True,
-    jobs: int = 1,
     log_format: str = "mcap",
     trajectory: str = "sine",
     progress: Progress | None = None,
     write_report: bool = True,
     trajectory_file: Path | None = None,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
 
@@ -196,6 +198,11 @@ def run_protocol(
     ``<out>/metrics.json`` (all runs and the findings) and the report
     ``<out>/report.html`` / ``report.md`` with figures. ``progress`` is told each phase
     (simulating, writing the logs, writing the report) in turn.
+
+    Each gain set is one task on ``scheduler``: ``serial`` (the default; in this process, with
+    progress per simulated chunk), ``local`` (a Dask cluster of ``workers`` processes) or
+    ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one gain set always runs in
+    this process). The results are the same on every scheduler.
     """
     progress = progress or SILENT
     if log_format not in LOG_FORMATS:
@@ -207,20 +214,18 @@ def run_protocol(
     tasks = [(setup, n, duration, seed, noise, trajectory, trajectory_file) for n in numbers]
     results: dict[int, SimulationResult] = {}
     with progress.phase("simulating", duration * len(numbers), "s") as advance:
-        if jobs > 1 and len(tasks) > 1:
-            from lugretool.executor import executor
-
-            names = [f"gain set {n}" for n in numbers]
-            with executor("local", min(jobs, len(tasks))) as ex:
+        with executor(scheduler, workers, tasks=len(tasks)) as ex:
+            if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk, errors as they are
+                for task in tasks:
+                    number, result = _simulate_gain_set(task, advance)
+                    results[number] = result
+            else:
+                names = [f"gain set {n}" for n in numbers]
                 outputs = ex.map(
                     _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)
                 )
-            for number, result in outputs:
-                results[number] = result
-        else:  # in this process: progress per simulated chunk, errors as they are
-            for task in tasks:
-                number, result = _simulate_gain_set(task, advance)
-                results[number] = result
+                for number, result in outputs:
+                    results[number] = result
     files: list[Path] = []
     metrics = {}
     count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
@@ -336,13 +341,14 @@ def simulate_bench(
     duration: float | None = None,
     seed: int = 0,
     noise: bool = True,
-    jobs: int = 1,
     log_format: str = "mcap",
     trajectory: str = "sine",
     trajectory_file: Path | None = None,
     speeds: tuple[float, ...] | None = None,
     commands: tuple[float, ...] | None = None,
     progress: Progress | None = None,
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> SimulateOutcome:
     """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
 
@@ -353,10 +359,11 @@ def simulate_bench(
     ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
     blocked valve through ``commands`` in (0, 1]; for them ``duration`` cuts the programme
     short. ``progress`` (:class:`lugretool.progress.Progress`) is told each phase of the job.
+    ``scheduler`` and ``workers`` choose where the gain sets of ``tracking`` run
+    (:func:`run_protocol`); the other scenarios are one run, in this process.
     """
+    check_scheduler(scheduler, workers)
     period = setup.controller.control_period
-    if jobs < 1:
-        raise UsageError(f"jobs = {jobs} must be >= 1")
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise UsageError(f"duration {duration:g} s must be a positive number")
     if scenario not in scenarios.SCENARIOS:
@@ -383,11 +390,12 @@ def simulate_bench(
             length,
             seed,
             noise,
-            jobs,
             log_format,
             kind,
             progress=progress,
             trajectory_file=trajectory_file,
+            scheduler=scheduler,
+            workers=workers,
         )
         return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
     if scenario == "friction-sweep":

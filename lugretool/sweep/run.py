@@ -230,8 +230,8 @@ def run_sweep(
     check_scheduler(scheduler, workers)
     tasks, settings = sweep_tasks(spec)
     warm_up(spec)
-    say(f"{len(tasks)} runs on the {scheduler} scheduler")
-    with executor(scheduler, workers) as ex:
+    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+        say(f"{len(tasks)} runs on the {ex.scheduler} scheduler")
         rows = ex.map(run_one, tasks, names=[f"run {t.index}" for t in tasks], progress=progress)
     table = sweep_table(settings, rows)
     out = Path(out)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lugretool.errors import LogError, ParameterError, UsageError
+from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, setup_from_dict
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
@@ -82,6 +83,17 @@ def validation_setup(
     return setup, sources, where
 
 
+def _validate_one(task) -> tuple[ValidationResult, list[str]]:
+    """Read one log and validate the plant on it (one task of :func:`validate_logs`); returns the
+    result and where its parameters came from."""
+    from lugretool.logs import read_log
+
+    path, mapping, plant, plant_label, controller, controller_label, options = task
+    log = read_log(path, mapping, required=("position",))
+    setup, sources, where = validation_setup(log, plant, plant_label, controller, controller_label)
+    return validate(log, setup, schedule_source=f"controller ({where})", **options), sources
+
+
 def validate_logs(
     paths: Sequence[str | Path],
     plant: Setup,
@@ -97,8 +109,13 @@ def validate_logs(
     friction: str = "lugre",
     cutoff: float = DEFAULT_CUTOFF,
     noise: str = "log",
+    scheduler: str = SERIAL,
+    workers: int | None = None,
 ) -> ValidationOutcome:
     """Validate ``plant`` on each log file; write the outputs when ``out`` is given.
+
+    Each log (read, validated) is one task on ``scheduler``; the outputs are written here, in
+    the order of ``paths``.
 
     Parameters
     ----------
@@ -121,8 +138,13 @@ def validate_logs(
         Channel mapping for :func:`lugretool.logs.read_log`.
     levels, init_window, friction, cutoff, noise
         See :func:`lugretool.validate.validate`.
+    scheduler : str
+        ``serial`` (the default: in this process), ``local`` (a Dask cluster on this machine)
+        or ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one log always runs in
+        this process). The results are the same on every scheduler.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores).
     """
-    from lugretool.logs import read_log
     from lugretool.report.validatereport import write_validation_outputs
 
     if not paths:
@@ -137,19 +159,11 @@ def validate_logs(
     files: list[Path] = []
     failures: list[str] = []
     all_sources: list[str] = []
-    for index, (path, stem) in enumerate(zip(files_in, stems, strict=True)):
-        log = read_log(path, mapping, required=("position",))
-        setup, sources, where = validation_setup(log, plant, plant_label, controller, controller_label)
-        result = validate(
-            log,
-            setup,
-            levels=levels,
-            init_window=init_window,
-            friction=friction,
-            cutoff=cutoff,
-            noise=noise,
-            schedule_source=f"controller ({where})",
-        )
+    options = {"levels": levels, "init_window": init_window, "friction": friction, "cutoff": cutoff, "noise": noise}
+    tasks = [(path, mapping, plant, plant_label, controller, controller_label, options) for path in files_in]
+    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+        outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True)
+    for index, (path, stem, (result, sources)) in enumerate(zip(files_in, stems, outputs, strict=True)):
         label = str(path) if str(path) not in results else f"{path}#{index + 1}"
         results[label] = result
         all_sources.extend(s for s in sources if s not in all_sources)

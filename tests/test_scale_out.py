@@ -1,0 +1,194 @@
+"""Batches of logs through the one executor (issue 15, part 3, scale-out on Dask): identify,
+validate and replay give bit-identical outputs on the serial scheduler and on a real Dask
+cluster (the session's LocalCluster, by its tcp:// address, and once the ``local`` scheduler
+itself); a batch of one task starts no cluster; ``--jobs`` is a shorthand that cannot be
+combined with ``--scheduler``; a log that fails on a worker is reported as in this process."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import lugretool.executor as executor_module
+from lugretool.cli import app
+from lugretool.commands._scheduler import scheduler_options
+from lugretool.commands.simulate import simulate_command
+from lugretool.errors import UsageError
+from lugretool.executor import executor
+from lugretool.params import preset
+from lugretool.replay import replay_logs
+
+DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+TRACKING = DATASETS / "tracking" / "log.mcap"
+
+
+def _run(*args: str):
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory) -> list[Path]:
+    """Two friction sweeps of the preset bench at different speeds (seeds 1 and 2): the static
+    map's four parameters need the plateaus of both logs, so the joint fit sees both in order."""
+    out = tmp_path_factory.mktemp("sweeps")
+    paths = []
+    for seed, speeds in ((1, "0.012,0.2"), (2, "0.025,0.35")):
+        simulate_command(out / f"s{seed}", scenario="friction-sweep", speeds=speeds, seed=seed)
+        paths.append(out / f"s{seed}" / "log.mcap")
+    return paths
+
+
+@pytest.fixture(scope="module")
+def tracking_logs(tmp_path_factory) -> list[Path]:
+    """The tracking dataset and a 6 s run of gain set 5 (seed 2, the schedule of
+    datasets/tracking/controller.toml), both closed-loop runs with all three modes."""
+    out = tmp_path_factory.mktemp("tracking")
+    simulate_command(out, gain_set="5", duration=6.0, controller_file=DATASETS / "tracking" / "controller.toml", seed=2)
+    return [TRACKING, out / "gain_set_5" / "log.mcap"]
+
+
+def test_identify_friction_writes_the_same_plant_file_on_a_cluster(sweeps, cluster_address, tmp_path):
+    outputs = {}
+    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
+        out = tmp_path / f"{name}.toml"
+        result = _run("identify", "friction", *sweeps, "--out", out, "--scheduler", scheduler)
+        assert result.exit_code == 0, result.output
+        outputs[name] = out.read_bytes()
+    assert outputs["cluster"] == outputs["serial"]
+    # the plant file holds a fit of the plateaus of both logs (two speeds each, both directions)
+    text = outputs["serial"].decode()
+    assert "identified" in text and all(path.name in text for path in sweeps)
+
+
+def test_identify_friction_through_the_local_scheduler(sweeps, tmp_path):
+    """The default scheduler of identify is local: a LocalCluster started for the call."""
+    serial, local = tmp_path / "serial.toml", tmp_path / "local.toml"
+    assert _run("identify", "friction", *sweeps, "--out", serial, "--scheduler", "serial").exit_code == 0
+    result = _run("identify", "friction", *sweeps, "--out", local, "--workers", "2")
+    assert result.exit_code == 0, result.output
+    assert local.read_bytes() == serial.read_bytes()
+
+
+def test_validate_writes_the_same_metrics_on_a_cluster(tracking_logs, cluster_address, tmp_path):
+    reports = {}
+    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
+        result = _run("validate", *tracking_logs, "--out", tmp_path / name, "--scheduler", scheduler)
+        assert result.exit_code == 0, result.output
+        # both logs are named log.mcap: their outputs go to 1_log/ and 2_log/
+        reports[name] = [(tmp_path / name / f"{i}_log" / "validation.json").read_text() for i in (1, 2)]
+    assert reports["cluster"] == reports["serial"]
+    # two logs, two different runs: the scores differ from one log to the other
+    first, second = (json.loads(text) for text in reports["serial"])
+    assert first != second
+
+
+def test_replay_gives_the_same_estimates_on_a_cluster(tracking_logs, cluster_address, tmp_path):
+    laws = ["paper", "leakage"]
+    serial = replay_logs(tracking_logs, tmp_path / "serial", preset("sobczyk2016"), laws)
+    clustered = replay_logs(tracking_logs, tmp_path / "cluster", preset("sobczyk2016"), laws, scheduler=cluster_address)
+    assert list(clustered.results) == list(serial.results) == [str(p) for p in tracking_logs]
+    for label, per_law in serial.results.items():
+        assert list(clustered.results[label]) == list(per_law) == laws
+        for law, result in per_law.items():
+            for name, values in result.estimates.items():
+                np.testing.assert_array_equal(clustered.results[label][law].estimates[name], values)
+    assert clustered.overview == serial.overview
+    for name in ("replay.json", "overview.json"):
+        found = sorted(p.relative_to(tmp_path / "serial") for p in (tmp_path / "serial").rglob(name))
+        assert found and found == sorted(
+            p.relative_to(tmp_path / "cluster") for p in (tmp_path / "cluster").rglob(name)
+        )
+        for relative in found:
+            assert (tmp_path / "cluster" / relative).read_text() == (tmp_path / "serial" / relative).read_text()
+
+
+def _pid(_task) -> int:
+    return os.getpid()
+
+
+def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):
+    def no_cluster(workers):
+        raise AssertionError("a LocalCluster was started for one task")
+
+    monkeypatch.setattr(executor_module, "local_cluster", no_cluster)
+    for scheduler in ("local", cluster_address):
+        with executor(scheduler, tasks=1) as ex:
+            assert (ex.scheduler, ex.address) == ("serial", None)
+            assert ex.map(_pid, ["only"]) == [os.getpid()]
+    with executor(cluster_address) as ex:  # a map of one task on a cluster runs here too
+        assert ex.map(_pid, ["only"]) == [os.getpid()]
+        assert set(ex.map(_pid, ["a", "b", "c", "d"])) != {os.getpid()}
+    with pytest.raises(UsageError, match="workers cannot be set for the serial"):  # still checked
+        with executor("serial", workers=2, tasks=1):
+            pass
+
+
+def test_one_log_on_the_default_scheduler_starts_no_cluster(sweeps, tmp_path, monkeypatch):
+    def no_cluster(workers):
+        raise AssertionError("a LocalCluster was started for one log")
+
+    monkeypatch.setattr(executor_module, "local_cluster", no_cluster)
+    result = _run("identify", "friction", DATASETS / "friction-sweep" / "log.mcap", "--out", tmp_path / "p.toml")
+    assert result.exit_code == 0, result.output
+    result = _run("validate", TRACKING, "--out", tmp_path / "v")
+    assert result.exit_code == 0, result.output
+
+
+def test_jobs_is_a_shorthand_for_the_local_scheduler():
+    assert scheduler_options(None, None, jobs=3) == ("local", 3)
+    assert scheduler_options(None, None, jobs=1) == ("serial", None)
+    assert scheduler_options(None, None) == ("local", None)
+    assert scheduler_options(None, None, default="serial") == ("serial", None)
+    assert scheduler_options("tcp://10.0.0.1:8786", None) == ("tcp://10.0.0.1:8786", None)
+
+
+@pytest.mark.parametrize("command", ["simulate", "replay"])
+def test_jobs_and_scheduler_together_are_a_usage_error(command, tmp_path):
+    args = ["replay", TRACKING] if command == "replay" else ["simulate"]
+    result = _run(*args, "--out", tmp_path / "out", "--jobs", "2", "--scheduler", "serial")
+    assert result.exit_code == 2
+    assert "--jobs and --scheduler cannot be combined" in result.output
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["identify", "friction", TRACKING, "--out", "p.toml"],
+        ["identify", "valve", TRACKING, "--out", "p.toml"],
+        ["identify", "dynamic", TRACKING, "--out", "p.toml"],
+        ["identify", "greybox", TRACKING, "--out", "p.toml", "--fit", "sigma0"],
+        ["validate", TRACKING],
+        ["replay", TRACKING],
+        ["simulate"],
+    ],
+)
+def test_unknown_scheduler_is_exit_2_with_one_line(args, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    result = _run(*args, "--scheduler", "threads")
+    assert result.exit_code == 2
+    assert result.output.strip().splitlines() == [
+        "error: --scheduler 'threads' must be serial, local or a Dask address tcp://HOST:PORT"
+    ]
+    assert list(tmp_path.iterdir()) == []  # refused before anything ran
+
+
+def test_a_bad_log_on_a_worker_is_reported_as_in_this_process(sweeps, cluster_address, tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,position\n0.0,0.1\n0.001,oops\n")
+    outputs = {}
+    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
+        result = _run(
+            "identify", "friction", *sweeps, bad, "--out", tmp_path / f"{name}.toml", "--scheduler", scheduler
+        )
+        assert result.exit_code == 1
+        outputs[name] = result.output
+        assert not (tmp_path / f"{name}.toml").exists()
+    assert outputs["cluster"] == outputs["serial"]
+    assert "bad.csv" in outputs["serial"] and "Traceback" not in outputs["serial"]
+    assert len(outputs["serial"].strip().splitlines()) == 1
