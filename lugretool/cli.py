@@ -142,9 +142,7 @@ def simulate(
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
     jobs: Annotated[
         int | None,
-        typer.Option(
-            help="Shorthand: --jobs N is --scheduler local --workers N (gain sets in parallel), --jobs 1 serial."
-        ),
+        typer.Option(help="Shorthand: --jobs N is --scheduler local --workers N; --jobs 1 is --scheduler serial."),
     ] = None,
     scheduler: Annotated[str | None, typer.Option(help=scheduler_help("gain sets", "serial"))] = None,
     workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
@@ -240,9 +238,11 @@ def replay(
     ] = None,
     jobs: Annotated[
         int | None,
-        typer.Option(help="Shorthand: --jobs N is --scheduler local --workers N, --jobs 1 --scheduler serial."),
+        typer.Option(help="Shorthand: --jobs N is --scheduler local --workers N; --jobs 1 is --scheduler serial."),
     ] = None,
-    scheduler: Annotated[str | None, typer.Option(help=scheduler_help("logs (each with each law)", "local"))] = None,
+    scheduler: Annotated[
+        str | None, typer.Option(help=scheduler_help("logs (one task per log and law)", "local"))
+    ] = None,
     workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
     ignore_log_parameters: Annotated[
         bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")

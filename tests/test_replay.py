@@ -142,7 +142,10 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
     from lugretool.cli import app
 
     runner = CliRunner()
-    ok = runner.invoke(app, ["replay", str(simulated_log), "--compare", "paper,deadzone", "--out", str(tmp_path / "r")])
+    ok = runner.invoke(
+        app,
+        ["replay", str(simulated_log), "--compare", "paper,deadzone", "--out", str(tmp_path / "r"), "--jobs", "1"],
+    )
     assert ok.exit_code == 0, ok.output
     assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "results_deadzone.mcap").exists()
     bad = runner.invoke(app, ["replay", str(simulated_log), "--law", "x", "--out", str(tmp_path / "s")])

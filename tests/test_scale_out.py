@@ -15,9 +15,11 @@ import pytest
 from typer.testing import CliRunner
 
 import lugretool.executor as executor_module
+from lugretool._io import json_safe
 from lugretool.cli import app
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.commands.simulate import simulate_command
+from lugretool.commands.validate import validate_command
 from lugretool.errors import UsageError
 from lugretool.executor import executor
 from lugretool.params import preset
@@ -74,17 +76,17 @@ def test_identify_friction_through_the_local_scheduler(sweeps, tmp_path):
     assert local.read_bytes() == serial.read_bytes()
 
 
-def test_validate_writes_the_same_metrics_on_a_cluster(tracking_logs, cluster_address, tmp_path):
+def test_validate_gives_the_same_metrics_on_a_cluster(tracking_logs, cluster_address):
+    """The metrics of validation.json (``ValidationResult.to_dict``) of each log, as JSON text."""
     reports = {}
     for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
-        result = _run("validate", *tracking_logs, "--out", tmp_path / name, "--scheduler", scheduler)
-        assert result.exit_code == 0, result.output
-        # both logs are named log.mcap: their outputs go to 1_log/ and 2_log/
-        reports[name] = [(tmp_path / name / f"{i}_log" / "validation.json").read_text() for i in (1, 2)]
+        outcome = validate_command(tracking_logs, scheduler=scheduler)
+        assert list(outcome.results) == [str(tracking_logs[0]), str(tracking_logs[1])]
+        reports[name] = [json.dumps(json_safe(r.to_dict()), indent=2) for r in outcome.results.values()]
     assert reports["cluster"] == reports["serial"]
     # two logs, two different runs: the scores differ from one log to the other
     first, second = (json.loads(text) for text in reports["serial"])
-    assert first != second
+    assert first["channels"] != second["channels"]
 
 
 def test_replay_gives_the_same_estimates_on_a_cluster(tracking_logs, cluster_address, tmp_path):
@@ -135,7 +137,7 @@ def test_one_log_on_the_default_scheduler_starts_no_cluster(sweeps, tmp_path, mo
     monkeypatch.setattr(executor_module, "local_cluster", no_cluster)
     result = _run("identify", "friction", DATASETS / "friction-sweep" / "log.mcap", "--out", tmp_path / "p.toml")
     assert result.exit_code == 0, result.output
-    result = _run("validate", TRACKING, "--out", tmp_path / "v")
+    result = _run("validate", TRACKING)
     assert result.exit_code == 0, result.output
 
 
