@@ -23,7 +23,10 @@ from lugretool.commands.validate import validate_command
 from lugretool.errors import UsageError
 from lugretool.executor import executor
 from lugretool.params import preset
+from lugretool.presets import with_gain_set
 from lugretool.replay import replay_logs
+from lugretool.sim import scenarios
+from lugretool.sim.protocol import run_scenario
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 TRACKING = DATASETS / "tracking" / "log.mcap"
@@ -64,7 +67,7 @@ def test_identify_friction_writes_the_same_plant_file_on_a_cluster(sweeps, clust
     assert outputs["cluster"] == outputs["serial"]
     # the plant file holds a fit of the plateaus of both logs (two speeds each, both directions)
     text = outputs["serial"].decode()
-    assert "identified" in text and all(path.name in text for path in sweeps)
+    assert "from log.mcap, log.mcap." in text and "identified" in text
 
 
 def test_identify_friction_through_the_local_scheduler(sweeps, tmp_path):
@@ -74,6 +77,55 @@ def test_identify_friction_through_the_local_scheduler(sweeps, tmp_path):
     result = _run("identify", "friction", *sweeps, "--out", local, "--workers", "2")
     assert result.exit_code == 0, result.output
     assert local.read_bytes() == serial.read_bytes()
+
+
+def _valve_logs(out: Path) -> list[Path]:
+    paths = []
+    for seed, commands in ((1, "0.3,0.9"), (2, "0.5,1.0")):
+        simulate_command(out / f"v{seed}", scenario="valve-test", commands=commands, seed=seed)
+        paths.append(out / f"v{seed}" / "log.mcap")
+    return paths
+
+
+def _presliding_logs(out: Path) -> list[Path]:
+    paths = []
+    for seed in (1, 2):
+        simulate_command(out / f"p{seed}", scenario="presliding", seed=seed)
+        paths.append(out / f"p{seed}" / "log.mcap")
+    return paths
+
+
+def _tracking_runs(out: Path) -> list[Path]:
+    setup = with_gain_set(preset("sobczyk2016"), 1)
+    paths = []
+    for seed in (0, 1):
+        run_scenario(setup, scenarios.tracking(duration=3.0), out / f"t{seed}", seed=seed)
+        paths.append(out / f"t{seed}" / "log.mcap")
+    return paths
+
+
+@pytest.mark.parametrize(
+    "step, make_logs, options",
+    [
+        ("valve", _valve_logs, []),
+        ("dynamic", _presliding_logs, ["--keep-undetermined"]),
+        ("greybox", _tracking_runs, ["--fit", "valve.exhaust_2.max_flow", "--keep-undetermined"]),
+    ],
+)
+def test_identify_valve_dynamic_greybox_write_the_same_plant_file_on_a_cluster(
+    step, make_logs, options, cluster_address, tmp_path
+):
+    """Each log's preparation on the workers (flow samples; pre-sliding records and stick
+    segments; a greybox run's setup, reference and recorded noise), the joint fit here."""
+    logs = make_logs(tmp_path)
+    outputs = {}
+    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
+        out = tmp_path / f"{name}.toml"
+        result = _run("identify", step, *logs, "--out", out, *options, "--scheduler", scheduler)
+        assert result.exit_code == 0, result.output
+        outputs[name] = out.read_bytes()
+    assert outputs["cluster"] == outputs["serial"]
+    assert f"Plant identified by lugretool identify {step} from log.mcap, log.mcap." in outputs["serial"].decode()
 
 
 def test_validate_gives_the_same_metrics_on_a_cluster(tracking_logs, cluster_address):
