@@ -186,6 +186,7 @@ class Executor:
         return results
 
     def _map_dask(self, function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
+        import dask
         from distributed import as_completed
 
         client = self._client
@@ -194,7 +195,10 @@ class Executor:
         workers = max(1, sum(client.nthreads().values()))
         size = max(1, math.ceil(len(tasks) / (BATCHES_PER_WORKER * workers)))
         batches = [list(enumerate(tasks))[i : i + size] for i in range(0, len(tasks), size)]
-        futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
+        # the tasks' data (logs, simulated runs) are what goes to the workers: no warning about a
+        # large graph, whose advice (load the data on the cluster) does not apply here
+        with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
+            futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
         results: list[Any] = [None] * len(tasks)
         try:
             for future in as_completed(futures):

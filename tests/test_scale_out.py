@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,15 @@ def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, m
     with pytest.raises(UsageError, match="workers cannot be set for the serial"):  # still checked
         with executor("serial", workers=2, tasks=1):
             pass
+
+
+def test_large_tasks_go_to_a_cluster_without_a_warning(cluster_address):
+    """Logs are tens of MB: Dask would warn about "a large graph" (over 10 MB) on the terminal."""
+    tasks = [np.full(1_000_000, float(i)) for i in range(3)]  # 8 MB each
+    with warnings.catch_warnings(record=True) as caught, executor(cluster_address) as ex:
+        warnings.simplefilter("always")
+        assert ex.map(np.sum, tasks) == [0.0, 1e6, 2e6]
+    assert [str(w.message) for w in caught if "graph" in str(w.message)] == []
 
 
 def test_one_log_on_the_default_scheduler_starts_no_cluster(sweeps, tmp_path, monkeypatch):
