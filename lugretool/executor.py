@@ -39,12 +39,11 @@ A task's result depends only on its arguments, so results are the same whatever 
 (the tests hold them bit-identical). Local workers are started with this process's
 environment, so they find numba's cache where this process does (``lugretool._jit``); a caller
 that runs jitted code compiles it here first, and the workers load it instead of compiling.
-That environment includes the BLAS threading: Dask would limit its workers to one BLAS thread,
-and a dot product that BLAS splits over threads adds in another order with another thread
-count (``numpy.linalg.norm`` of a long array differs in the last bit). Results on an existing
-cluster are bit-identical to this process's when its workers run the same installation with
-the same BLAS threading (``dask worker`` limits it to one thread unless its
-``distributed.nanny.pre-spawn-environ`` says otherwise).
+Every task runs with one BLAS thread (:func:`task_threads`), in this process and on every
+worker: a dot product that BLAS splits over threads adds in another order with another thread
+count (``numpy.linalg.norm`` of a long array differs in the last bit), and workers that each
+ran as many BLAS threads as there are cores would compete for them. Results on an existing
+cluster are bit-identical to this process's when its workers run the same installation.
 Dask's logging is kept at critical only and no dashboard is started, so that the terminal
 stays clean.
 """
@@ -63,8 +62,6 @@ from lugretool.errors import LugretoolError, UsageError
 SERIAL = "serial"
 LOCAL = "local"
 _LOGGERS = ("distributed", "bokeh", "tornado")
-#: what Dask sets to 1 in the workers it starts, unless told otherwise
-_THREAD_LIMITS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
 class TaskError(LugretoolError):
@@ -96,6 +93,17 @@ def check_scheduler(scheduler: str, workers: int | None) -> None:
             raise UsageError(f"workers cannot be set for an existing cluster ({scheduler}); its size is its own")
         if scheduler == SERIAL:
             raise UsageError("workers cannot be set for the serial scheduler; it runs in this process")
+
+
+@contextlib.contextmanager
+def task_threads() -> Iterator[None]:
+    """The threading every task runs with: BLAS (numpy's dot products, LAPACK) on one thread, the
+    same in this process and on any worker, whatever its environment (the module docstring).
+    A caller that runs tasks in this process without :meth:`Executor.map` wraps them in it."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
 
 
 def _task_error(name: str, err: BaseException, keep: bool = False) -> LugretoolError:
@@ -176,13 +184,14 @@ class Executor:
     @staticmethod
     def _map_serial(function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
         results = []
-        for task, label in zip(tasks, labels, strict=True):
-            try:
-                results.append(function(task))
-            except Exception as err:
-                _raise_task_error(label, err, keep_errors)
-            if progress is not None:
-                progress(1)
+        with task_threads():
+            for task, label in zip(tasks, labels, strict=True):
+                try:
+                    results.append(function(task))
+                except Exception as err:
+                    _raise_task_error(label, err, keep_errors)
+                if progress is not None:
+                    progress(1)
         return results
 
     def _map_dask(self, function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
@@ -228,12 +237,13 @@ def _run_batch(function: Callable[[Any], Any], batch: list[tuple[int, Any]]) -> 
     """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
     that raises ends the batch as ``(index, False, error)``."""
     outcomes: list[tuple[int, bool, Any]] = []
-    for i, task in batch:
-        try:
-            outcomes.append((i, True, function(task)))
-        except Exception as err:
-            outcomes.append((i, False, err))
-            break
+    with task_threads():
+        for i, task in batch:
+            try:
+                outcomes.append((i, True, function(task)))
+            except Exception as err:
+                outcomes.append((i, False, err))
+                break
     return outcomes
 
 
@@ -252,12 +262,8 @@ def local_cluster(workers: int):
 
     _quiet_dask()
     # send every task to the workers at once (they queue them) instead of one round trip to the
-    # scheduler per finished task: the tasks here are many, short and alike; and start the
-    # workers with this process's BLAS threading, not Dask's one thread (the module docstring)
-    environ = dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {}
-    kept = {name: value for name, value in environ.items() if name not in _THREAD_LIMITS}
-    settings = {"distributed.scheduler.worker-saturation": "inf", "distributed.nanny.pre-spawn-environ": kept}
-    with dask.config.set(settings):
+    # scheduler per finished task: the tasks here are many, short and alike
+    with dask.config.set({"distributed.scheduler.worker-saturation": "inf"}):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,

@@ -166,6 +166,21 @@ def _pid(_task) -> int:
     return os.getpid()
 
 
+def _blas_threads(_task) -> list[int]:
+    from threadpoolctl import threadpool_info
+
+    return [pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"]
+
+
+def test_every_task_runs_with_one_blas_thread(cluster_address):
+    """In this process and on the workers alike: a long dot product that BLAS splits over
+    threads sums in another order with another thread count (the validate test above)."""
+    for scheduler in ("serial", cluster_address):
+        with executor(scheduler) as ex:
+            found = ex.map(_blas_threads, [0, 1, 2, 3])  # numpy's and scipy's BLAS, each on one thread
+        assert all(threads and set(threads) == {1} for threads in found), found
+
+
 def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):
     def no_cluster(workers):
         raise AssertionError("a LocalCluster was started for one task")

@@ -94,15 +94,16 @@ def check(
     entries = load_manifest(manifest, allow_outside)
     outcome = CheckOutcome()
     tasks = [(entry, manifest) for entry in entries]
-    from lugretool.executor import SERIAL, executor
+    from lugretool.executor import SERIAL, executor, task_threads
 
     with executor(scheduler, workers, tasks=len(tasks)) as ex:
         if ex.scheduler == SERIAL:  # (also a manifest of one entry, whatever the scheduler)
             runs = []
-            for task in tasks:
-                if progress is not None:
-                    progress(task[0].name)
-                runs.append(_entry_outcome(task))
+            with task_threads():
+                for task in tasks:
+                    if progress is not None:
+                        progress(task[0].name)
+                    runs.append(_entry_outcome(task))
         else:
             if progress is not None:
                 progress(f"{len(tasks)} entries on {scheduler}")

@@ -63,8 +63,8 @@ def simulate_command(
 
     ``scheduler`` and ``workers`` (``--scheduler``, ``--workers``) or their shorthand ``jobs``
     (``--jobs``) choose where the gain sets run; the default is serial, because the paper's
-    protocol is five runs of a fraction of a second each, less than a local cluster takes to
-    start.
+    protocol is five runs of under a second each, and starting a local cluster and sending each
+    run's samples back from it take longer (``benchmarks/bench_scheduler.py``).
 
     ``gain_set`` is ``all`` or numbers like ``1,3,5``; ``speeds`` and ``commands`` are
     comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every

@@ -17,7 +17,7 @@ import numpy as np
 from lugretool._io import json_safe, write_json
 from lugretool.control import Mode
 from lugretool.errors import UsageError
-from lugretool.executor import SERIAL, check_scheduler, executor
+from lugretool.executor import SERIAL, check_scheduler, executor, task_threads
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
 from lugretool.progress import SILENT, Progress
@@ -216,9 +216,10 @@ def run_protocol(
     with progress.phase("simulating", duration * len(numbers), "s") as advance:
         with executor(scheduler, workers, tasks=len(tasks)) as ex:
             if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk, errors as they are
-                for task in tasks:
-                    number, result = _simulate_gain_set(task, advance)
-                    results[number] = result
+                with task_threads():
+                    for task in tasks:
+                        number, result = _simulate_gain_set(task, advance)
+                        results[number] = result
             else:
                 names = [f"gain set {n}" for n in numbers]
                 outputs = ex.map(
