@@ -63,12 +63,14 @@ def warn(message: str) -> None:
     typer.echo(f"warning: {message}", err=True)
 
 
-def scheduler_help(what: str, default: str) -> str:
-    """The help of ``--scheduler`` for a command whose tasks are ``what`` (e.g. "logs")."""
+def scheduler_help(what: str, default: str | None = None) -> str:
+    """The help of ``--scheduler`` for a command whose tasks are ``what`` (e.g. "logs"); ``default``
+    for an option whose default typer does not show."""
+    said = f"; default {default}" if default is not None else ""
     return (
-        f"Where the {what} run: local (a Dask cluster on this machine), serial (in this process) or "
-        f"tcp://HOST:PORT (an existing Dask cluster); default {default}. A batch of one always runs "
-        "in this process. The results are the same on each."
+        f"Scheduler for the {what}: local (a Dask cluster on this machine), serial (in this process) or "
+        f"tcp://HOST:PORT (an existing Dask cluster){said}. A batch of one always runs in this process. "
+        "The results are the same on each."
     )
 
 

@@ -386,12 +386,8 @@ def sweep(
         Path, typer.Argument(help="Sweep file (TOML): grid and/or Monte Carlo over parameters, gain sets, seeds.")
     ],
     out: Annotated[Path, typer.Option(help="Output directory (runs.parquet, runs.csv, report).")] = Path("sweep-out"),
-    scheduler: Annotated[
-        str, typer.Option(help="local (a Dask cluster on this machine), serial (in this process) or tcp://HOST:PORT.")
-    ] = "local",
-    workers: Annotated[
-        int | None, typer.Option(help="Worker processes of the local cluster (default: the cores).")
-    ] = None,
+    scheduler: Annotated[str, typer.Option(help=scheduler_help("runs"))] = "local",
+    workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
 ) -> None:
     """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
     distributions; write one tidy table of runs and a sensitivity report."""
