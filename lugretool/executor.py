@@ -163,7 +163,6 @@ class Executor:
         progress : callable, optional
             Called with the number of tasks just completed: 1 at a time in this process, a
             batch at a time on a cluster (tasks go to the workers in a few batches each).
-
         keep_errors : bool
             Raise a task's :class:`~lugretool.errors.LugretoolError` as itself (named, see the
             module docstring) instead of as a :class:`TaskError`.
