@@ -170,7 +170,8 @@ class Executor:
         Raises
         ------
         TaskError
-            The first failing task's error, with the task's name; the other tasks are cancelled.
+            The error of the first failing task in task order (on every scheduler), with the
+            task's name; the other tasks are cancelled.
         """
         tasks = list(tasks)
         labels = list(names) if names is not None else [f"task {i}" for i in range(len(tasks))]
@@ -208,20 +209,29 @@ class Executor:
         with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
             futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
         results: list[Any] = [None] * len(tasks)
+        done = [False] * len(batches)
+        failed: dict[int, tuple[int, BaseException]] = {}  # batch -> its failing task and error
         try:
             for future in as_completed(futures):
+                batch = futures.index(future)
                 try:
                     outcomes = future.result()
                 except Exception as err:  # the cluster's own error (a worker died)
-                    first = batches[futures.index(future)][0][0]
-                    raise _task_error(labels[first], err) from err
+                    raise _task_error(labels[batches[batch][0][0]], err) from err
+                done[batch] = True
                 for i, ok, value in outcomes:
-                    if not ok:
-                        _raise_task_error(labels[i], value, keep_errors)
-                    results[i] = value
+                    if ok:
+                        results[i] = value
+                    else:
+                        failed[batch] = (i, value)
                 future.release()
                 if progress is not None:
-                    progress(len(outcomes))
+                    progress(sum(1 for _, ok, _ in outcomes if ok))
+                # the first failing task in task order, as in this process: raised once every
+                # batch before it has finished
+                if failed and all(done[: min(failed)]):
+                    i, value = failed[min(failed)]
+                    _raise_task_error(labels[i], value, keep_errors)
         except BaseException:
             client.cancel(futures)
             raise

@@ -258,13 +258,14 @@ def test_unknown_scheduler_is_exit_2_with_one_line(args, tmp_path, monkeypatch):
 
 
 def test_a_bad_log_on_a_worker_is_reported_as_in_this_process(sweeps, cluster_address, tmp_path):
-    bad = tmp_path / "bad.csv"
+    """The first bad log in the order given, whichever worker finishes first."""
+    bad, worse = tmp_path / "bad.csv", tmp_path / "worse.csv"
     bad.write_text("time,position\n0.0,0.1\n0.001,oops\n")
+    worse.write_text("time,position\n0.0\n")
     outputs = {}
     for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
-        result = _run(
-            "identify", "friction", *sweeps, bad, "--out", tmp_path / f"{name}.toml", "--scheduler", scheduler
-        )
+        args = [*sweeps, bad, *sweeps, worse, "--out", tmp_path / f"{name}.toml", "--scheduler", scheduler]
+        result = _run("identify", "friction", *args)
         assert result.exit_code == 1
         outputs[name] = result.output
         assert not (tmp_path / f"{name}.toml").exists()
