@@ -19,10 +19,31 @@ Schedulers
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
 
+One task runs here
+------------------
+A batch of one task runs in this process whatever the scheduler says: a cluster would only add
+its start-up (seconds) to it, and the result is the same. ``executor(..., tasks=n)`` with
+``n <= 1`` starts no cluster and connects to none (its :attr:`Executor.scheduler` is
+``serial``, after the scheduler and workers given are checked), and :meth:`Executor.map` of a
+single task on a cluster runs it here too. Commands that take a batch of logs or entries rely
+on this rule rather than on one of their own.
+
+Errors
+------
+A task's error reaches the caller as a :class:`TaskError` naming the task, or, with
+``map(..., keep_errors=True)``, as itself (its type, exit code and fields, so that a caller can
+still tell one error from another), its message prefixed with the task's name unless it names
+it already (an error about a log names the log). The same on every scheduler.
+
 A task's result depends only on its arguments, so results are the same whatever the scheduler
 (the tests hold them bit-identical). Local workers are started with this process's
 environment, so they find numba's cache where this process does (``lugretool._jit``); a caller
 that runs jitted code compiles it here first, and the workers load it instead of compiling.
+Every task runs with one BLAS thread (:func:`task_threads`), in this process and on every
+worker: a dot product that BLAS splits over threads adds in another order with another thread
+count (``numpy.linalg.norm`` of a long array differs in the last bit), and workers that each
+ran as many BLAS threads as there are cores would compete for them. Results on an existing
+cluster are bit-identical to this process's when its workers run the same installation.
 Dask's logging is kept at critical only and no dashboard is started, so that the terminal
 stays clean.
 """
@@ -34,7 +55,7 @@ import logging
 import math
 import os
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any
+from typing import Any, NoReturn
 
 from lugretool.errors import LugretoolError, UsageError
 
@@ -74,10 +95,30 @@ def check_scheduler(scheduler: str, workers: int | None) -> None:
             raise UsageError("workers cannot be set for the serial scheduler; it runs in this process")
 
 
-def _task_error(name: str, err: BaseException) -> TaskError:
+@contextlib.contextmanager
+def task_threads() -> Iterator[None]:
+    """The threading every task runs with: BLAS (numpy's dot products, LAPACK) on one thread, the
+    same in this process and on any worker, whatever its environment (the module docstring).
+    A caller that runs tasks in this process without :meth:`Executor.map` wraps them in it."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        yield
+
+
+def _task_error(name: str, err: BaseException, keep: bool = False) -> LugretoolError:
+    """The error to raise for task ``name`` that raised ``err`` (see the module docstring)."""
     if isinstance(err, LugretoolError):
-        return TaskError(f"{name}: {err}", err.exit_code)
+        if not keep:
+            return TaskError(f"{name}: {err}", err.exit_code)
+        if name not in str(err):
+            err.args = (f"{name}: {err}", *err.args[1:])
+        return err
     return TaskError(f"{name} failed: {type(err).__name__}: {err}")
+
+
+def _raise_task_error(name: str, err: BaseException, keep: bool) -> NoReturn:
+    raise _task_error(name, err, keep) from (None if isinstance(err, LugretoolError) else err)
 
 
 class Executor:
@@ -105,8 +146,11 @@ class Executor:
         tasks: Sequence[Any],
         names: Sequence[str] | None = None,
         progress: Callable[[int], None] | None = None,
+        keep_errors: bool = False,
     ) -> list[Any]:
         """``[function(task) for task in tasks]``, run on the scheduler, in task order.
+
+        A single task runs in this process, also on a cluster (the module docstring).
 
         Parameters
         ----------
@@ -119,33 +163,39 @@ class Executor:
         progress : callable, optional
             Called with the number of tasks just completed: 1 at a time in this process, a
             batch at a time on a cluster (tasks go to the workers in a few batches each).
+        keep_errors : bool
+            Raise a task's :class:`~lugretool.errors.LugretoolError` as itself (named, see the
+            module docstring) instead of as a :class:`TaskError`.
 
         Raises
         ------
         TaskError
-            The first failing task's error, with the task's name; the other tasks are cancelled.
+            The error of the first failing task in task order (on every scheduler), with the
+            task's name; the other tasks are cancelled.
         """
         tasks = list(tasks)
         labels = list(names) if names is not None else [f"task {i}" for i in range(len(tasks))]
         if len(labels) != len(tasks):
             raise ValueError(f"{len(labels)} names for {len(tasks)} tasks")
-        if self._client is None:
-            return self._map_serial(function, tasks, labels, progress)
-        return self._map_dask(function, tasks, labels, progress)
+        if self._client is None or len(tasks) <= 1:
+            return self._map_serial(function, tasks, labels, progress, keep_errors)
+        return self._map_dask(function, tasks, labels, progress, keep_errors)
 
     @staticmethod
-    def _map_serial(function, tasks, labels, progress) -> list[Any]:
+    def _map_serial(function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
         results = []
-        for task, label in zip(tasks, labels, strict=True):
-            try:
-                results.append(function(task))
-            except Exception as err:
-                raise _task_error(label, err) from (None if isinstance(err, LugretoolError) else err)
-            if progress is not None:
-                progress(1)
+        with task_threads():
+            for task, label in zip(tasks, labels, strict=True):
+                try:
+                    results.append(function(task))
+                except Exception as err:
+                    _raise_task_error(label, err, keep_errors)
+                if progress is not None:
+                    progress(1)
         return results
 
-    def _map_dask(self, function, tasks, labels, progress) -> list[Any]:
+    def _map_dask(self, function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
+        import dask
         from distributed import as_completed
 
         client = self._client
@@ -154,22 +204,34 @@ class Executor:
         workers = max(1, sum(client.nthreads().values()))
         size = max(1, math.ceil(len(tasks) / (BATCHES_PER_WORKER * workers)))
         batches = [list(enumerate(tasks))[i : i + size] for i in range(0, len(tasks), size)]
-        futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
+        # the tasks' data (logs, simulated runs) are what goes to the workers: no warning about a
+        # large graph, whose advice (load the data on the cluster) does not apply here
+        with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
+            futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
         results: list[Any] = [None] * len(tasks)
+        done = [False] * len(batches)
+        failed: dict[int, tuple[int, BaseException]] = {}  # batch -> its failing task and error
         try:
             for future in as_completed(futures):
+                batch = futures.index(future)
                 try:
                     outcomes = future.result()
                 except Exception as err:  # the cluster's own error (a worker died)
-                    first = batches[futures.index(future)][0][0]
-                    raise _task_error(labels[first], err) from err
+                    raise _task_error(labels[batches[batch][0][0]], err) from err
+                done[batch] = True
                 for i, ok, value in outcomes:
-                    if not ok:
-                        raise _task_error(labels[i], value) from (None if isinstance(value, LugretoolError) else value)
-                    results[i] = value
+                    if ok:
+                        results[i] = value
+                    else:
+                        failed[batch] = (i, value)
                 future.release()
                 if progress is not None:
-                    progress(len(outcomes))
+                    progress(sum(1 for _, ok, _ in outcomes if ok))
+                # the first failing task in task order, as in this process: raised once every
+                # batch before it has finished
+                if failed and all(done[: min(failed)]):
+                    i, value = failed[min(failed)]
+                    _raise_task_error(labels[i], value, keep_errors)
         except BaseException:
             client.cancel(futures)
             raise
@@ -184,12 +246,13 @@ def _run_batch(function: Callable[[Any], Any], batch: list[tuple[int, Any]]) -> 
     """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
     that raises ends the batch as ``(index, False, error)``."""
     outcomes: list[tuple[int, bool, Any]] = []
-    for i, task in batch:
-        try:
-            outcomes.append((i, True, function(task)))
-        except Exception as err:
-            outcomes.append((i, False, err))
-            break
+    with task_threads():
+        for i, task in batch:
+            try:
+                outcomes.append((i, True, function(task)))
+            except Exception as err:
+                outcomes.append((i, False, err))
+                break
     return outcomes
 
 
@@ -221,10 +284,14 @@ def local_cluster(workers: int):
 
 
 @contextlib.contextmanager
-def executor(scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0) -> Iterator[Executor]:
+def executor(
+    scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0, tasks: int | None = None
+) -> Iterator[Executor]:
     """An :class:`Executor` on ``scheduler`` (see the module docstring); closed on exit.
 
-    ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler.
+    ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler. ``tasks``, the
+    number of tasks the caller will map, when known: with one task (or none) the executor runs
+    in this process whatever ``scheduler`` says (the module docstring).
 
     Raises
     ------
@@ -235,7 +302,7 @@ def executor(scheduler: str = LOCAL, workers: int | None = None, connect_timeout
         If the cluster at a ``tcp://`` address cannot be reached.
     """
     check_scheduler(scheduler, workers)
-    if scheduler == SERIAL:
+    if scheduler == SERIAL or (tasks is not None and tasks <= 1):
         yield Executor(SERIAL)
         return
     _quiet_dask()

@@ -119,9 +119,13 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
     assert "paper" in summary
 
 
-def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path):
+def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path, cluster_address):
     outcome = replay.replay_logs(
-        [simulated_log, simulated_log], tmp_path, preset("sobczyk2016"), laws=["paper", "leakage"], jobs=2
+        [simulated_log, simulated_log],
+        tmp_path,
+        preset("sobczyk2016"),
+        laws=["paper", "leakage"],
+        scheduler=cluster_address,
     )
     assert len(outcome.overview) == 4
     overview = json.loads((tmp_path / "overview.json").read_text())
@@ -138,7 +142,10 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
     from lugretool.cli import app
 
     runner = CliRunner()
-    ok = runner.invoke(app, ["replay", str(simulated_log), "--compare", "paper,deadzone", "--out", str(tmp_path / "r")])
+    ok = runner.invoke(
+        app,
+        ["replay", str(simulated_log), "--compare", "paper,deadzone", "--out", str(tmp_path / "r"), "--jobs", "1"],
+    )
     assert ok.exit_code == 0, ok.output
     assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "results_deadzone.mcap").exists()
     bad = runner.invoke(app, ["replay", str(simulated_log), "--law", "x", "--out", str(tmp_path / "s")])
