@@ -89,6 +89,9 @@ def local_times(tasks, workers: int, cpu: list[float]) -> tuple[float, float]:
 def plain_child(spec_path: str, part: int, parts: int, sync: str) -> None:
     """One plain process of the ceiling: warm up, say ready, wait for go, run every
     ``parts``-th task from ``part``, print the wall time of the loop."""
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")  # as every executor task runs (lugretool.executor)
     spec = load_spec(Path(spec_path))
     tasks, _ = sweep_tasks(spec)
     warm_up(spec)

@@ -238,8 +238,10 @@ class Executor:
         return results
 
 
-#: batches per worker that a map on a cluster splits its tasks into
-BATCHES_PER_WORKER = 4
+#: batches per worker that a map on a cluster splits its tasks into: enough that the last ones
+#: even out how much each worker has left at the end (4 left a worker idle for most of a batch),
+#: few enough that each costs the scheduler one round trip for several tasks
+BATCHES_PER_WORKER = 8
 
 
 def _run_batch(function: Callable[[Any], Any], batch: list[tuple[int, Any]]) -> list[tuple[int, bool, Any]]:
@@ -271,8 +273,18 @@ def local_cluster(workers: int):
 
     _quiet_dask()
     # send every task to the workers at once (they queue them) instead of one round trip to the
-    # scheduler per finished task: the tasks here are many, short and alike
-    with dask.config.set({"distributed.scheduler.worker-saturation": "inf"}):
+    # scheduler per finished task: the tasks here are many, short and alike. The workers keep
+    # glibc's own heap trimming: Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which hands freed
+    # memory back at once, so that every run faults its arrays' pages in anew (a 60 s run took
+    # 77 ms instead of 59 ms of CPU with it); and no statistical profiler samples the tasks.
+    environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
+    environ.pop("MALLOC_TRIM_THRESHOLD_", None)
+    config = {
+        "distributed.scheduler.worker-saturation": "inf",
+        "distributed.worker.profile.enabled": False,
+        "distributed.nanny.pre-spawn-environ": environ,
+    }
+    with dask.config.set(config):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
