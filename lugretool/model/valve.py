@@ -328,7 +328,7 @@ def spool_rates(command, spool_position, spool_velocity, natural_frequency, damp
     return min(max(spool_velocity, -rate_limit), rate_limit), accel
 
 
-@jit(inline=True)
+@jit  # not inlined: the simulator's step calls it at three places
 def spool_regime(
     command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit, command_coefficients
 ):
@@ -381,7 +381,7 @@ def spool_regime(
     return code
 
 
-@jit(inline=True)
+@jit  # not inlined: the simulator's step calls it at four places
 def spool_motion(command, spool_position, spool_velocity, duration, natural_frequency, damping_ratio, rate_limit):
     """The spool of :func:`spool_rates` after ``duration`` with the command held: the exact
     solution, on one piece of :func:`spool_regime` (the simulator steps to each kink).

@@ -235,16 +235,6 @@ SPOOL_BISECTIONS = 30
 
 
 @jit
-def _spool(plant, command, xs, xr, h):
-    return spool_motion(command, xs, xr, h, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit)
-
-
-@jit
-def _regime(plant, command_cubics, command, xs, xr):
-    return spool_regime(command, xs, xr, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit, command_cubics)
-
-
-@jit
 def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
     """Advance the plant ``state`` (7,) by ``h`` [s]: one RK4 step, or, with spool dynamics,
     RK4 steps that end where the spool crosses a kink of the flows or of its rate limit
@@ -255,24 +245,25 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
     if plant.spool_omega <= 0.0:
         rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, 0.0, 0.0, 0.0)
         return
+    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
     remaining = h
     for event in range(MAX_SPOOL_EVENTS + 1):
         xs, xr = state[SPOOL], state[SPOOL_RATE]
-        start = _regime(plant, command_cubics, command, xs, xr)
+        start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
         step = remaining
-        xs_end, xr_end = _spool(plant, command, xs, xr, step)
-        if event < MAX_SPOOL_EVENTS and _regime(plant, command_cubics, command, xs_end, xr_end) != start:
+        xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
+        if event < MAX_SPOOL_EVENTS and spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) != start:
             lo = 0.0
             for _ in range(SPOOL_BISECTIONS):
                 mid = 0.5 * (lo + step)
-                xs_mid, xr_mid = _spool(plant, command, xs, xr, mid)
-                if _regime(plant, command_cubics, command, xs_mid, xr_mid) == start:
+                xs_mid, xr_mid = spool_motion(command, xs, xr, mid, wn, zeta, limit)
+                if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
                     lo = mid
                 else:
                     step = mid
             # to just past the crossing: the flows are continuous there, so the ps beyond cost nothing
-            xs_end, xr_end = _spool(plant, command, xs, xr, step)
-        xs_mid, _ = _spool(plant, command, xs, xr, 0.5 * step)
+            xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
+        xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
         rk4_step(
             state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
         )
