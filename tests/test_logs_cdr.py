@@ -286,3 +286,34 @@ def test_chunks_coded_on_threads_are_the_chunks_coded_inline(tmp_path, monkeypat
     assert files[1][0] == files[4][0]
     for k in cols:
         assert files[1][1][k].view(np.int64).tolist() == files[4][1][k].view(np.int64).tolist()
+
+
+def test_a_damaged_chunk_reads_the_same_on_threads_as_inline(tmp_path, monkeypatch):
+    """A chunk in the middle whose compressed bytes are garbage: the strict read names the same
+    chunk, and ``ignore_crc`` keeps the same messages of the other chunks, whether chunks are
+    decompressed ahead on threads or one by one in the walk."""
+    from lugretool.logs.mcap import threads
+
+    t, cols = _columns()
+    p = tmp_path / "run.mcap"
+    write_log({"time_ns": t, **cols}, p, chunk_size=16384)
+    chunks = scan_mcap(p).chunks
+    assert len(chunks) > 5
+    data = bytearray(p.read_bytes())
+    middle = chunks[len(chunks) // 2]
+    start = middle.start + middle.length // 2
+    data[start : start + 64] = bytes(64)  # inside its compressed data
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    outcomes = {}
+    for count in (1, 4):
+        monkeypatch.setattr(threads, "MAX_THREADS", count)
+        monkeypatch.setattr("lugretool.executor.available_cores", lambda: 4)
+        with pytest.raises(LogError) as err:
+            scan_mcap(bad)
+        kept = scan_mcap(bad, ignore_crc=True)
+        times = [m.log_time for m in iter_raw_messages(bad, ignore_crc=True)]
+        outcomes[count] = (str(err.value), times, kept.warnings)
+    assert f"chunk at byte {middle.start}" in outcomes[1][0]
+    assert outcomes[1] == outcomes[4]
+    assert 0 < len(outcomes[1][1]) < len(t)  # the other chunks' messages are kept
