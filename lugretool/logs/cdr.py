@@ -117,17 +117,32 @@ def encode_samples(columns: Sequence[np.ndarray], lead: int = 0, float_type: str
     """
     k = len(columns)
     n = len(columns[0]) if k else 0
-    size = payload_size(k, float_type)
-    rows = np.empty((n, lead + size), np.uint8)
-    rows[:, lead : lead + 4] = np.frombuffer(CDR_LE_HEADER, np.uint8)
-    if k:
-        values = rows[:, lead + 4 :].view(FLOAT_TYPES[float_type])  # (n, k), rows strided by the record size
-        # fill block by block so that each block of records is written while it is in cache
-        for start in range(0, n, _BLOCK):
-            stop = start + _BLOCK
-            for j, col in enumerate(columns):
-                values[start:stop, j] = col[start:stop]
+    rows = sample_rows(n, k, lead, float_type)
+    fill_samples(rows, columns, 0, n, lead, float_type)
     return rows
+
+
+def sample_rows(n: int, fields: int, lead: int = 0, float_type: str = "float64") -> np.ndarray:
+    """Room for ``n`` samples of ``fields`` values (see :func:`encode_samples`), not yet filled."""
+    return np.empty((n, lead + payload_size(fields, float_type)), np.uint8)
+
+
+def fill_samples(
+    rows: np.ndarray, columns: Sequence[np.ndarray], start: int, stop: int, lead: int = 0, float_type: str = "float64"
+) -> None:
+    """Encode samples ``start:stop`` of ``columns`` into the same rows of ``rows`` (from
+    :func:`sample_rows`); the MCAP writer calls it chunk by chunk, on its coding threads."""
+    part = rows[start:stop]
+    part[:, lead : lead + 4] = np.frombuffer(CDR_LE_HEADER, np.uint8)
+    if not len(columns):
+        return
+    values = part[:, lead + 4 :].view(FLOAT_TYPES[float_type])  # rows strided by the record size
+    # fill block by block so that each block of records is written while it is in cache
+    count = stop - start
+    for a in range(0, count, _BLOCK):
+        b = min(a + _BLOCK, count)
+        for j, col in enumerate(columns):
+            values[a:b, j] = col[start + a : start + b]
 
 
 _BLOCK = 2048  # records per cache block (~0.4 MB for 22 fields)

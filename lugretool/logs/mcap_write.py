@@ -8,7 +8,7 @@ records go through the MCAP writer of :mod:`lugretool.logs.mcap.write` (re-expor
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,6 +74,8 @@ class SampleMessages:
     channel: McapChannelSpec
     payloads: list[bytes] | None = None
     fixed_records: np.ndarray | None = None
+    #: fills the payloads of fixed records start:stop (the writer calls it per chunk)
+    fill_records: Callable[[int, int], None] | None = None
     profile: str = ""
 
 
@@ -140,9 +142,12 @@ def _cdr_samples(
         schema_data=msgdef.encode(),
         metadata={"lugretool.units": json.dumps(units)},
     )
-    return SampleMessages(
-        ch, fixed_records=cdr.encode_samples(cols, lead=cdr.MESSAGE_HEAD_SIZE, float_type=float_type), profile="ros2"
-    )
+    rows = cdr.sample_rows(n, len(cols), cdr.MESSAGE_HEAD_SIZE, float_type)
+
+    def fill(start: int, stop: int) -> None:
+        cdr.fill_samples(rows, cols, start, stop, cdr.MESSAGE_HEAD_SIZE, float_type)
+
+    return SampleMessages(ch, fixed_records=rows, fill_records=fill, profile="ros2")
 
 
 #: message encoding of lugretool's own logs -> (columns, samples, topic, path) -> SampleMessages;
@@ -195,6 +200,7 @@ def write_mcap(
             log_times=t.astype(np.uint64),
             payloads=messages.payloads,
             fixed_records=messages.fixed_records,
+            fill_records=messages.fill_records,
             metadata=meta,
             compression=compression,
             chunk_size=chunk_size,

@@ -25,7 +25,7 @@ def thread_count(chunks: int) -> int:
     return max(1, min(MAX_THREADS, available_cores(), chunks))
 
 
-def compressor_factory(compression: str) -> Callable[[], Callable[[bytes | memoryview], bytes]]:
+def compressor_factory(compression: str) -> Callable[[], Callable[[bytes | memoryview], bytes | memoryview]]:
     """A factory of compress functions for ``compression`` ("zstd", "lz4" or "" for none).
 
     A zstd compressor object must not be used by two threads at once, so each thread makes its
@@ -39,25 +39,34 @@ def compressor_factory(compression: str) -> Callable[[], Callable[[bytes | memor
         import lz4.frame
 
         return lambda: lz4.frame.compress
-    return lambda: bytes
+    return lambda: _stored
 
 
-def compress_chunks(raws: Sequence[bytes | memoryview], compression: str) -> list[tuple[bytes, int]]:
-    """``(compressed data, CRC-32 of the uncompressed data)`` of each chunk, in order."""
+def _stored(raw: bytes | memoryview) -> bytes | memoryview:
+    """No compression: the records as they are (not copied)."""
+    return raw
+
+
+def compress_chunks(
+    chunks: Sequence[Callable[[], bytes | memoryview]], compression: str
+) -> list[tuple[int, bytes | memoryview, int]]:
+    """``(size, compressed data, CRC-32)`` of each chunk, in order; each chunk is a function
+    that gives its uncompressed records (and may build them: it runs on the coding thread)."""
     factory = compressor_factory(compression)
     local = threading.local()
 
-    def one(raw: bytes | memoryview) -> tuple[bytes, int]:
+    def one(chunk: Callable[[], bytes | memoryview]) -> tuple[int, bytes | memoryview, int]:
         compress = getattr(local, "compress", None)
         if compress is None:
             compress = local.compress = factory()
-        return compress(raw), zlib.crc32(raw)
+        raw = chunk()
+        return len(raw), compress(raw), zlib.crc32(raw)
 
-    threads = thread_count(len(raws))
+    threads = thread_count(len(chunks))
     if threads == 1:
-        return [one(raw) for raw in raws]
+        return [one(chunk) for chunk in chunks]
     with ThreadPoolExecutor(threads) as pool:
-        return list(pool.map(one, raws))
+        return list(pool.map(one, chunks))
 
 
 class Prefetch:

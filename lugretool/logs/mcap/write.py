@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import BinaryIO
 
@@ -81,10 +81,10 @@ class _Out:
     """The records written so far and the offset of the next one."""
 
     def __init__(self) -> None:
-        self.parts: list[bytes] = []
+        self.parts: list[bytes | memoryview] = []
         self.pos = 0
 
-    def emit(self, b: bytes) -> None:
+    def emit(self, b: bytes | memoryview) -> None:
         self.parts.append(b)
         self.pos += len(b)
 
@@ -164,6 +164,11 @@ def _fill_heads(heads: np.ndarray, cids, seq, lt, pt, plen) -> None:
         h["pt"] = pt[a:b]
 
 
+def _given(raw: bytes) -> Callable[[], bytes]:
+    """A chunk whose records are already joined."""
+    return lambda: raw
+
+
 def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
     """Message indices where chunks start (and the end): a chunk closes once it reaches
     ``chunk_size`` bytes of records; ``ends`` is the cumulative record size."""
@@ -176,7 +181,7 @@ def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
     return bounds
 
 
-def _write_chunk(out: _Out, size: int, data: bytes, crc: int, rel, cids, lt, compression: str) -> bytes:
+def _write_chunk(out: _Out, size: int, data: bytes | memoryview, crc: int, rel, cids, lt, compression: str) -> bytes:
     """Emit one chunk (``data``: its ``size`` bytes of records compressed, ``crc`` their CRC-32)
     and its message indexes; return its chunk index record. ``rel``: each message record's
     offset inside the uncompressed records."""
@@ -265,6 +270,7 @@ def write_mcap_messages(
     publish_times: np.ndarray | None = None,
     payloads: Sequence[bytes] | None = None,
     fixed_records: np.ndarray | None = None,
+    fill_records: Callable[[int, int], None] | None = None,
     sequences: np.ndarray | None = None,
     metadata: Sequence[tuple[str, dict[str, str]]] = (),
     attachments: Sequence[tuple[int, int, str, str, bytes]] = (),
@@ -282,8 +288,10 @@ def write_mcap_messages(
     ``fixed_records`` replaces ``payloads`` when every message has the same size: an
     (n, 31 + payload size) uint8 array with the payloads in ``[:, 31:]`` (see
     :func:`lugretool.logs.cdr.encode_samples`); the writer fills the record heads in place
-    and compresses each chunk straight from the array. The data section's CRC is then 0 (not
-    computed, as the specification allows): the chunk CRCs cover every message.
+    and compresses each chunk straight from the array. ``fill_records(start, stop)``, if given,
+    fills the payloads of records start:stop first; both run chunk by chunk on the coding threads
+    (:mod:`lugretool.logs.mcap.threads`). The data section's CRC is then 0 (not computed, as the
+    specification allows): the chunk CRCs cover every message.
     """
     if messages is not None:
         channel_ids = np.array([m[0] for m in messages], np.int64)
@@ -320,29 +328,38 @@ def write_mcap_messages(
     seq_all = _per_channel_sequences(cids, len(channels)) if sequences is None else np.asarray(sequences, np.int64)
     w = MSG_RECORD_OVERHEAD
     hb = b""
+    heads = np.empty(0, _HEAD)
     if fixed is not None:  # heads written in place: no bytes object per message
         plen = np.full(n, fixed.records.shape[1] - w, np.int64)
-        _fill_heads(fixed.records[:, :w].view(_HEAD)[:, 0], cids, seq_all, lt_all, pt_all, plen)
+        heads = fixed.records[:, :w].view(_HEAD)[:, 0]
     else:
         plen = np.fromiter(map(len, payloads), np.int64, n)
         hb = _message_heads(cids, seq_all, lt_all, pt_all, plen)
     ends = np.cumsum(plen + w)
     bounds = _chunk_bounds(ends, chunk_size)
-    raws: list[bytes | memoryview] = []
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    spans = list(zip(bounds[:-1], bounds[1:], strict=True))
+    chunks: list[Callable[[], bytes | memoryview]] = []
+    for a, b in spans:
         if fixed is not None:
-            raws.append(fixed.records[a:b].data.cast("B"))  # the records, not copied
+
+            def records(a=a, b=b) -> memoryview:  # built on the coding thread that compresses it
+                if fill_records is not None:
+                    fill_records(a, b)
+                _fill_heads(heads[a:b], cids[a:b], seq_all[a:b], lt_all[a:b], pt_all[a:b], plen[a:b])
+                return fixed.records[a:b].data.cast("B")  # the records, not copied
+
+            chunks.append(records)
         else:
             parts: list = [None] * (2 * (b - a))
             parts[0::2] = [hb[w * i : w * i + w] for i in range(a, b)]
             parts[1::2] = payloads[a:b]
-            raws.append(b"".join(parts))
-    coded = compress_chunks(raws, compression)  # on several cores; the file is still written in order
+            chunks.append(_given(b"".join(parts)))
+    coded = compress_chunks(chunks, compression)  # on several cores; the file is still written in order
     chunk_index = []
-    for (a, b), raw, (data, crc) in zip(zip(bounds[:-1], bounds[1:], strict=True), raws, coded, strict=True):
+    for (a, b), (size, coded_data, crc) in zip(spans, coded, strict=True):
         base = int(ends[a - 1]) if a else 0
         rel = np.concatenate(([0], ends[a : b - 1] - base)).astype(np.uint64)
-        chunk_index.append(_write_chunk(out, len(raw), data, crc, rel, cids[a:b], lt_all[a:b], compression))
+        chunk_index.append(_write_chunk(out, size, coded_data, crc, rel, cids[a:b], lt_all[a:b], compression))
 
     stats = _statistics(
         n, counts, lt_all, len(schema_recs), len(channel_recs), len(attachments), len(metadata), len(chunk_index)
