@@ -369,6 +369,13 @@ def _jit_table(arrays):
             for r in (-30.0, 0.0, 12.0, 25.0)
             for limit in (25.0, math.inf)
         ],
+        "spool_acceleration": [
+            (u, x, r, 2 * math.pi * 40.0, 0.6, limit)
+            for u in (-2.0, -0.3, 0.8)
+            for x in (-0.5, 0.9)
+            for r in (-25.0, 0.0, 25.0)
+            for limit in (25.0, math.inf)
+        ],
         "spool_motion": [
             (u, x, r, t, 2 * math.pi * 40.0, zeta, limit)
             for u in (-2.0, 0.8)

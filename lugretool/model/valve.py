@@ -321,11 +321,37 @@ def spool_rates(command, spool_position, spool_velocity, natural_frequency, damp
     (xs', xs'') : tuple of float
         [1/s], [1/s^2]
     """
+    accel, held = spool_acceleration(
+        command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit
+    )
+    return min(max(spool_velocity, -rate_limit), rate_limit), 0.0 if held else accel
+
+
+@jit(inline=True)
+def spool_acceleration(command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit):
+    """The spool's equation off the rate limit, and whether the limit holds it.
+
+    xs'' = wn^2 (ub - xs) - 2 zeta wn xs' with ub clipped to [-1, 1]; the limit holds the spool
+    while ``|xs'|`` is at ``rate_limit`` and that acceleration pushes beyond it.
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub. [-]
+    spool_position, spool_velocity : float
+        xs [-] and its rate. [1/s]
+    natural_frequency, damping_ratio, rate_limit : float
+        wn [rad/s], zeta [1] and the largest spool speed [1/s] (inf = none).
+
+    Returns
+    -------
+    (xs'', held) : tuple of float and bool
+        [1/s^2]; True when the rate limit holds the spool (its acceleration is then zero).
+    """
     ub = min(max(command, -1.0), 1.0)
     accel = natural_frequency * (natural_frequency * (ub - spool_position) - 2.0 * damping_ratio * spool_velocity)
-    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
-        accel = 0.0
-    return min(max(spool_velocity, -rate_limit), rate_limit), accel
+    held = (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0)
+    return accel, held
 
 
 @jit  # not inlined: the simulator's step calls it at three places
@@ -374,9 +400,8 @@ def spool_regime(
         code += 6
     if abs(spool_position) >= 1.0:
         code += 12
-    ub = min(max(command, -1.0), 1.0)
-    accel = natural_frequency * (natural_frequency * (ub - spool_position) - 2.0 * damping_ratio * spool_velocity)
-    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
+    _, held = spool_acceleration(command, spool_position, spool_velocity, natural_frequency, damping_ratio, rate_limit)
+    if held:
         code += 24
     return code
 
@@ -408,8 +433,8 @@ def spool_motion(command, spool_position, spool_velocity, duration, natural_freq
     """
     ub = min(max(command, -1.0), 1.0)
     wn, zeta, t = natural_frequency, damping_ratio, duration
-    accel = wn * (wn * (ub - spool_position) - 2.0 * zeta * spool_velocity)
-    if (spool_velocity >= rate_limit and accel > 0.0) or (spool_velocity <= -rate_limit and accel < 0.0):
+    _, held = spool_acceleration(command, spool_position, spool_velocity, wn, zeta, rate_limit)
+    if held:
         speed = rate_limit if spool_velocity > 0.0 else -rate_limit
         return spool_position + speed * t, speed
     e0, v0 = spool_position - ub, spool_velocity
