@@ -1,11 +1,7 @@
-"""Numba kernels of the simulated bench: the plant's right-hand side, RK4, and the whole loop.
+"""Numba kernel of the simulated bench: the whole closed loop, one control period at a time.
 
-The plant state is ``(y, v, p1, p2, z, spool, spool_rate)``: position [m], velocity [m/s],
-absolute chamber pressures [Pa], bristle deflection [m], and the servovalve's normalized spool
-position [-] and rate [1/s] (constant when the valve is instant, ``spool_omega = 0``). Within a
-control period the command is held (zero-order hold) and the plant is advanced by ``substeps``
-fixed RK4 steps. End stops at 0 and L are inelastic: a step that crosses one puts the piston on
-it with zero velocity.
+Within a control period the command is held (zero-order hold) and the plant is advanced by
+``substeps`` steps of :func:`lugretool.sim.plant.plant_step`.
 """
 
 from __future__ import annotations
@@ -24,21 +20,8 @@ from lugretool.control import (
     valve_command,
 )
 from lugretool.filters import differentiate_step
-from lugretool.model.lugre import lugre_force, z_rate
-from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
-from lugretool.model.valve import chamber_flows, spool_motion, spool_rates, spool_regime
+from lugretool.sim.plant import P1, P2, PLANT_STATE_SIZE, V, Y, Z, friction_force, plant_step
 from lugretool.sim.pressure_loop import pressure_loop_command
-
-#: plant state layout, in the order of the state array
-PLANT_STATE = ("y", "v", "p1", "p2", "z", "spool", "spool_rate")
-Y = PLANT_STATE.index("y")
-V = PLANT_STATE.index("v")
-P1 = PLANT_STATE.index("p1")
-P2 = PLANT_STATE.index("p2")
-Z = PLANT_STATE.index("z")
-SPOOL = PLANT_STATE.index("spool")
-SPOOL_RATE = PLANT_STATE.index("spool_rate")
-PLANT_STATE_SIZE = len(PLANT_STATE)
 
 #: controller kinds of the loop kernel
 CASCADE, VELOCITY_PI, OPEN_LOOP = 0, 1, 2
@@ -89,187 +72,6 @@ COL_MODE = COLUMNS.index("mode")
 
 #: kernel status codes
 OK, DIVERGED = 0, 1
-
-
-@jit(inline=True)
-def friction_force(plant, velocity, z):
-    """True friction force and bristle rate of the bench's model. [N], [m/s]"""
-    rate = z_rate(
-        int(plant.friction_model),
-        velocity,
-        z,
-        plant.sigma0,
-        plant.coulomb,
-        plant.static,
-        plant.stribeck_velocity,
-        plant.kv,
-    )
-    return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
-
-
-@jit  # not inlined: rk4_step calls it four times, and inlining each copy doubled the cold compile
-def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xs_rate):
-    """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10), and of the spool
-    (:func:`lugretool.model.valve.spool_rates`) when ``plant.spool_omega > 0``. Returns the
-    seven rates; with an instant valve the flows follow the command and the spool rates are 0."""
-    if plant.spool_omega > 0.0:
-        opening = xs
-        spool_rate, spool_accel = spool_rates(
-            command, xs, xs_rate, plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
-        )
-    else:
-        opening = command
-        spool_rate, spool_accel = 0.0, 0.0
-    flow_1, flow_2 = chamber_flows(
-        opening, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
-    )
-    p1_rate, p2_rate = chamber_pressure_rates(
-        y,
-        v,
-        p1,
-        p2,
-        flow_1,
-        flow_2,
-        plant.area,
-        plant.stroke,
-        plant.dead_volume_1,
-        plant.dead_volume_2,
-        plant.heat_ratio,
-        plant.gas_constant,
-        plant.temperature,
-    )
-    if blocked:
-        return 0.0, 0.0, p1_rate, p2_rate, 0.0, spool_rate, spool_accel
-    friction, bristle_rate = friction_force(plant, v, z)
-    accel = piston_acceleration(p1, p2, friction, plant.area, plant.mass)
-    # resting on an end stop with the net force pushing into it: the stop holds the piston
-    if (y <= 0.0 and v <= 0.0 and accel < 0.0) or (y >= plant.stroke and v >= 0.0 and accel > 0.0):
-        accel = 0.0 if v == 0.0 else accel
-    return v, accel, p1_rate, p2_rate, bristle_rate, spool_rate, spool_accel
-
-
-@jit
-def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, xs_mid, xs_end, xr_end):
-    """Advance the plant ``state`` (7,) in place by one RK4 step of length ``h`` [s].
-
-    With spool dynamics the spool is not integrated here: its exact motion
-    (:func:`lugretool.model.valve.spool_motion`) gives the opening at the stages, ``xs_mid``
-    at h/2 and ``xs_end`` at h, and the spool state at the end (``xs_end``, ``xr_end``); so the
-    flows are a known function of time, which RK4 integrates to its full order."""
-    y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
-    xs, xr = state[SPOOL], state[SPOOL_RATE]
-    # stages unpacked by hand: indexing tuples in a loop is slow in numba
-    a1, b1, c1, d1, e1, f1, g1 = plant_rates(
-        plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xr
-    )
-    hh = 0.5 * h
-    a2, b2, c2, d2, e2, f2, g2 = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + hh * a1,
-        v + hh * b1,
-        p1 + hh * c1,
-        p2 + hh * d1,
-        z + hh * e1,
-        xs_mid,
-        xr,
-    )
-    a3, b3, c3, d3, e3, f3, g3 = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + hh * a2,
-        v + hh * b2,
-        p1 + hh * c2,
-        p2 + hh * d2,
-        z + hh * e2,
-        xs_mid,
-        xr,
-    )
-    a4, b4, c4, d4, e4, f4, g4 = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + h * a3,
-        v + h * b3,
-        p1 + h * c3,
-        p2 + h * d3,
-        z + h * e3,
-        xs_end,
-        xr,
-    )
-    sixth = h / 6.0
-    y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    v += sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    state[P1] = p1 + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-    state[P2] = p2 + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-    state[Z] = z + sixth * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
-    if plant.spool_omega > 0.0:
-        state[SPOOL] = xs_end
-        state[SPOOL_RATE] = xr_end
-    # inelastic end stops
-    if y < 0.0:
-        y = 0.0
-        v = max(v, 0.0)
-    elif y > plant.stroke:
-        y = plant.stroke
-        v = min(v, 0.0)
-    state[Y] = y
-    state[V] = v
-
-
-#: crossings of the spool's kinks located within one substep, at most (more are stepped over)
-MAX_SPOOL_EVENTS = 4
-#: bisections that locate a crossing: to 2**-30 of the substep (about 5e-13 s at 0.5 ms)
-SPOOL_BISECTIONS = 30
-
-
-@jit
-def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
-    """Advance the plant ``state`` (7,) by ``h`` [s]: one RK4 step, or, with spool dynamics,
-    RK4 steps that end where the spool crosses a kink of the flows or of its rate limit
-    (:func:`lugretool.model.valve.spool_regime`), with the spool's exact motion in the stages.
-    Fixed-step RK4 across such a kink is only second order (tens of um off the reference at 2
-    substeps); stepping to it keeps the order. The crossing is found by bisection on the
-    spool's motion alone, which needs no flows."""
-    if plant.spool_omega <= 0.0:
-        rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, 0.0, 0.0, 0.0)
-        return
-    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
-    remaining = h
-    for event in range(MAX_SPOOL_EVENTS + 1):
-        xs, xr = state[SPOOL], state[SPOOL_RATE]
-        start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
-        step = remaining
-        xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
-        if event < MAX_SPOOL_EVENTS and spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) != start:
-            lo = 0.0
-            for _ in range(SPOOL_BISECTIONS):
-                mid = 0.5 * (lo + step)
-                xs_mid, xr_mid = spool_motion(command, xs, xr, mid, wn, zeta, limit)
-                if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
-                    lo = mid
-                else:
-                    step = mid
-            # to just past the crossing: the flows are continuous there, so the ps beyond cost nothing
-            xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
-        xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
-        rk4_step(
-            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
-        )
-        remaining -= step
-        if remaining <= 0.0:
-            return
 
 
 @jit

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from lugretool._jit import jit
 from lugretool.model.pneumatics import piston_acceleration
-from lugretool.sim.kernel import friction_force
+from lugretool.sim.plant import friction_force
 
 
 @jit(inline=True)

@@ -2,7 +2,7 @@
 
 It replays a command sequence recorded by the kernel (zero-order hold over each control
 period) at tight tolerance, to hold the fixed-step RK4 kernel to an independent solution. It
-calls the same right-hand side, :func:`lugretool.sim.kernel.plant_rates` (with the spool
+calls the same right-hand side, :func:`lugretool.sim.plant.plant_rates` (with the spool
 dynamics of :func:`lugretool.model.valve.spool_rates` when the setup has them), applies the
 loop delay by shifting the command sequence, and models no end stops: use it on runs that stay
 inside the stroke.
@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import SimulationError
 from lugretool.params import Setup
-from lugretool.sim.kernel import PLANT_STATE_SIZE, plant_rates
+from lugretool.sim.plant import PLANT_STATE_SIZE, plant_rates
 from lugretool.sim.run import full_plant_state
 
 

@@ -28,10 +28,10 @@ from lugretool.sim.kernel import (
     COLUMNS,
     DIVERGED,
     N_COLUMNS,
-    PLANT_STATE_SIZE,
     VELOCITY_PI,
     closed_loop,
 )
+from lugretool.sim.plant import PLANT_STATE_SIZE
 from lugretool.sim.scenarios import Scenario
 
 REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
