@@ -42,6 +42,30 @@ def friction_force(plant, velocity, z):
     return lugre_force(z, rate, velocity, plant.sigma0, plant.sigma1, plant.sigma2), rate
 
 
+@jit(inline=True)
+def pressure_rates(plant, max_flow, pressure_cubics, command_cubics, opening, position, velocity, p1, p2):
+    """Chamber pressure rates for a valve opening: the flows (A.1)-(A.3) into the chambers'
+    energy balance (7)-(8). [Pa/s]"""
+    flow_1, flow_2 = chamber_flows(
+        opening, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
+    )
+    return chamber_pressure_rates(
+        position,
+        velocity,
+        p1,
+        p2,
+        flow_1,
+        flow_2,
+        plant.area,
+        plant.stroke,
+        plant.dead_volume_1,
+        plant.dead_volume_2,
+        plant.heat_ratio,
+        plant.gas_constant,
+        plant.temperature,
+    )
+
+
 @jit  # not inlined: rk4_step calls it four times, and inlining each copy doubled the cold compile
 def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xs_rate):
     """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10), and of the spool
@@ -55,24 +79,7 @@ def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, block
     else:
         opening = command
         spool_rate, spool_accel = 0.0, 0.0
-    flow_1, flow_2 = chamber_flows(
-        opening, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
-    )
-    p1_rate, p2_rate = chamber_pressure_rates(
-        y,
-        v,
-        p1,
-        p2,
-        flow_1,
-        flow_2,
-        plant.area,
-        plant.stroke,
-        plant.dead_volume_1,
-        plant.dead_volume_2,
-        plant.heat_ratio,
-        plant.gas_constant,
-        plant.temperature,
-    )
+    p1_rate, p2_rate = pressure_rates(plant, max_flow, pressure_cubics, command_cubics, opening, y, v, p1, p2)
     if blocked:
         return 0.0, 0.0, p1_rate, p2_rate, 0.0, spool_rate, spool_accel
     friction, bristle_rate = friction_force(plant, v, z)

@@ -19,34 +19,11 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError
-from lugretool.model.pneumatics import chamber_pressure_rates
-from lugretool.model.valve import chamber_flows
 from lugretool.params import Plant
+from lugretool.sim.plant import pressure_rates
 
 #: kernel status codes
 OK, DIVERGED = 0, 1
-
-
-@jit(inline=True)
-def _pressure_rates(plant, max_flow, pressure_cubics, command_cubics, command, position, velocity, p1, p2):
-    flow_1, flow_2 = chamber_flows(
-        command, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
-    )
-    return chamber_pressure_rates(
-        position,
-        velocity,
-        p1,
-        p2,
-        flow_1,
-        flow_2,
-        plant.area,
-        plant.stroke,
-        plant.dead_volume_1,
-        plant.dead_volume_2,
-        plant.heat_ratio,
-        plant.gas_constant,
-        plant.temperature,
-    )
 
 
 @jit
@@ -76,14 +53,14 @@ def integrate_pressures_kernel(
             y0 = min(max(y0, 0.0), plant.stroke)
             ym = min(max(ym, 0.0), plant.stroke)
             y1 = min(max(y1, 0.0), plant.stroke)
-            a1, b1 = _pressure_rates(plant, max_flow, pressure_cubics, command_cubics, u, y0, velocity, p1, p2)
-            a2, b2 = _pressure_rates(
+            a1, b1 = pressure_rates(plant, max_flow, pressure_cubics, command_cubics, u, y0, velocity, p1, p2)
+            a2, b2 = pressure_rates(
                 plant, max_flow, pressure_cubics, command_cubics, u, ym, velocity, p1 + 0.5 * h * a1, p2 + 0.5 * h * b1
             )
-            a3, b3 = _pressure_rates(
+            a3, b3 = pressure_rates(
                 plant, max_flow, pressure_cubics, command_cubics, u, ym, velocity, p1 + 0.5 * h * a2, p2 + 0.5 * h * b2
             )
-            a4, b4 = _pressure_rates(
+            a4, b4 = pressure_rates(
                 plant, max_flow, pressure_cubics, command_cubics, u, y1, velocity, p1 + h * a3, p2 + h * b3
             )
             p1 += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
