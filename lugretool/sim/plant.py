@@ -201,10 +201,8 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
                 xs_mid, xr_mid = spool_motion(command, xs, xr, mid, wn, zeta, limit)
                 if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
                     lo = mid
-                else:
-                    step = mid
-            # to just past the crossing: the flows are continuous there, so the ps beyond cost nothing
-            xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
+                else:  # to just past the crossing: the flows are continuous there, the ps beyond cost nothing
+                    step, xs_end, xr_end = mid, xs_mid, xr_mid
         xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
         rk4_step(
             state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
