@@ -221,7 +221,8 @@ class _Walker:
         where = f"{self.where}: chunk at byte {start}"
         indexed, self.skip_to = index_offsets(b, ce)
         expected = None if indexed is None else len(indexed)
-        future = self.prefetch.take(start) if self.prefetch is not None and _is_file(b, self) else None
+        # chunks are only top-level records (a chunk inside a chunk is damage, found before here)
+        future = self.prefetch.take(start) if self.prefetch is not None else None
         try:
             raw, actual = future.result() if future is not None else _decompress(comp, data, usize, where)
         except LogError as err:
@@ -281,11 +282,6 @@ def _unpack_u32(b, c, ce) -> tuple[int]:
 
 
 _CHANNEL_HEAD = struct.Struct("<HHI")  # id, schema id, topic length
-
-
-def _is_file(buf, walker: _Walker) -> bool:
-    """Is ``buf`` the file itself (a chunk record of the data section, not one inside a chunk)?"""
-    return buf is walker.top_buf
 
 
 def _decompress(comp: str, data, usize: int, where: str) -> tuple[bytes, int]:
