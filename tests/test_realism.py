@@ -37,36 +37,40 @@ def setup():
 
 def test_realism_terms_match_solve_ivp_reference(setup):
     """Spool (40 Hz, zeta 0.6, 25 /s rate limit), 2-period delay and 100 Pa pressure steps all
-    on: the kernel's plant stays within 2e-8 m of the reference over 1 s.
+    on, at the default 2 substeps: the kernel's plant stays within 2e-8 m of the reference over
+    1 s (1.8e-9 m measured).
 
     The spool makes the flows cross the valve's dead-zone kinks and the rate limit within a
-    step; the kernel steps to each crossing and moves the spool exactly, so RK4 keeps its order:
-    32 substeps bring it to 1.4e-9 m (measured; 3e-7 m at the default 2, 2.5e-8 m at 8).
+    step, and the piston reverses; the kernel steps to each crossing and reversal and moves the
+    spool exactly, so RK4 keeps its order (stepping straight across them it was 5.5e-4 m here).
     """
-    bench = replace_substeps(_realistic(setup), 32)
+    bench = _realistic(setup)
+    assert bench.simulation.substeps == 2
     scenario = scenarios.tracking(duration=1.0)
     result = simulate(bench, scenario, seed=5)
     states = reference_trajectory(bench, result["valve_command"], initial_plant_state(bench, scenario.initial_position))
     assert np.max(np.abs(states[:-1, 0] - result["true_position"])) < 2e-8
     assert np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])) < 0.05
     assert np.max(np.abs(states[:-1, 3] - result["true_pressure_2"])) < 0.05
-    # the run is not trivial: the piston moves and the spool's rate limit is reached
+    # the run is not trivial: the piston moves and reverses, and the spool's rate limit is reached
     assert np.ptp(result["true_position"]) > 0.1
+    assert np.any(np.diff(np.sign(states[:, 1])) != 0)
     assert np.max(np.abs(np.diff(states[:, 5]))) / bench.controller.control_period == pytest.approx(25.0, rel=1e-3)
     # the realism changes the run: a valve that follows the command at once tracks differently
-    instant = simulate(replace_substeps(setup, 32), scenario, seed=5)
+    instant = simulate(setup, scenario, seed=5)
     assert np.max(np.abs(instant["true_position"] - result["true_position"])) > 1e-4
 
 
 def test_spool_without_rate_limit_matches_reference(setup):
-    """Spool alone (25 Hz, zeta 0.4: underdamped, overshoots), no delay, no quantization; 32
-    substeps (see above; 3e-9 m measured)."""
-    bench = replace_substeps(_realistic(setup, 25.0, 0.4, math.inf, 0, 0.0), 32)
+    """Spool alone (25 Hz, zeta 0.4: underdamped, overshoots past full opening), no delay, no
+    quantization, 4 substeps: within 2e-8 m (2.7e-9 m measured). At the default 2 it is 3.1e-8 m:
+    RK4's smooth truncation of the opening, which moves at up to 200 /s here."""
+    bench = replace_substeps(_realistic(setup, 25.0, 0.4, math.inf, 0, 0.0), 4)
     scenario = scenarios.tracking(duration=1.0)
     result = simulate(bench, scenario, seed=2)
     states = reference_trajectory(bench, result["valve_command"], initial_plant_state(bench, scenario.initial_position))
     assert np.max(np.abs(states[:-1, 0] - result["true_position"])) < 2e-8
-    assert np.max(np.abs(states[:-1, 5])) > 0.05  # the spool moves
+    assert np.max(np.abs(states[:-1, 5])) > 1.0  # the spool moves, beyond full opening
 
 
 def test_spool_rates_by_hand():
@@ -226,15 +230,19 @@ def test_spool_regime_changes_at_each_kink(setup):
     assert regime(0.5, limit, 0.0) == regime(0.5, limit * 0.999, 0.0)  # decelerating: not held
 
 
-def test_spool_at_the_default_substeps_keeps_rk4s_order(setup):
-    """At the default 2 substeps, with the spool (40 Hz, zeta 0.6) and its rate limit (25 /s):
-    the kernel steps to each kink of the flows and of the limit and uses the spool's exact
-    motion. Against the solve_ivp reference over 1 s it is within 3e-7 m (RK4 straight across the
-    kinks was 5.5e-4 m here), and within 2e-8 m from 8 substeps on."""
+def test_a_fast_spool_keeps_rk4s_fourth_order(setup):
+    """A free 100 Hz spool (zeta 0.7, no rate limit) at 2 substeps: its opening moves so fast
+    within a 0.5 ms step that RK4's smooth truncation is 1e-6 m over 1 s. Halving the step
+    divides it by about 2^4 = 16 (21.6 measured; 4 if a kink were stepped across), and 8 substeps
+    bring it within 2e-8 m (1.3e-9 m measured)."""
     scenario = scenarios.tracking(duration=1.0)
-    for substeps, bound in ((2, 3e-7), (8, 2e-8)):
-        bench = replace_substeps(_realistic(setup, 40.0, 0.6, 25.0, 0, 0.0), substeps)
+    errors = []
+    for substeps in (2, 4, 8):
+        bench = replace_substeps(_realistic(setup, 100.0, 0.7, math.inf, 0, 0.0), substeps)
         result = simulate(bench, scenario, seed=5)
-        start = initial_plant_state(bench, scenario.initial_position)
-        states = reference_trajectory(bench, result["valve_command"], start)
-        assert np.max(np.abs(states[:-1, 0] - result["true_position"])) < bound
+        states = reference_trajectory(
+            bench, result["valve_command"], initial_plant_state(bench, scenario.initial_position)
+        )
+        errors.append(np.max(np.abs(states[:-1, 0] - result["true_position"])))
+    assert errors[0] / errors[1] > 10.0, errors
+    assert errors[2] < 2e-8, errors

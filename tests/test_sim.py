@@ -59,6 +59,24 @@ def test_rk4_converges_at_fourth_order(setup):
     assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios
 
 
+def test_rk4_keeps_fourth_order_across_reversals(setup):
+    """The original LuGre model's bristle rate (8) has |v|: it kinks where the piston reverses.
+    The kernel steps to each reversal, so halving the step still divides the global error by
+    about 16 (15.9 and 16.0 measured); stepping across, it was 3.0 and 5.0 on this run."""
+    assert setup.plant.friction.model == "lugre"
+    scenario = scenarios.tracking(duration=2.0)
+    errors = []
+    for substeps in (1, 2, 4):
+        result = simulate(replace_substeps(setup, substeps), scenario, noise=False)
+        states = reference_trajectory(
+            setup, result["valve_command"], initial_plant_state(setup, scenario.initial_position)
+        )
+        errors.append(np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])))
+    assert np.any(np.diff(np.sign(states[:, 1])) != 0)  # the piston reverses
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios
+
+
 def test_divergence_stops_with_time_and_state(setup):
     """Bristles of 1e9 N/m on 3.66 kg oscillate at sqrt(1e9/3.66) = 1.65e4 rad/s; one RK4 step
     of 1 ms (omega h = 16.5, beyond RK4's stability limit of about 2.8) blows up. The run must

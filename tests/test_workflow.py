@@ -30,7 +30,7 @@ from lugretool.sim.protocol import run_scenario
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 #: fit % the identified plant must reach on the tracking run: position (closed loop) and the
 #: pressures (pressure model), where the true plant scores 100 % and 99.8 % (README), 99 %;
-#: the force (inverse model, true plant 97.0 %) 95 %; the closed-loop pressures, which
+#: the force (inverse model, true plant 96.9 %) 95 %; the closed-loop pressures, which
 #: integrate every plant error over the run, the README gate's 80 %
 MIN_FIT = {
     ("closed_loop", "position"): 99.0,

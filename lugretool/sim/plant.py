@@ -3,8 +3,9 @@
 The plant state is ``(y, v, p1, p2, z, spool, spool_rate)``: position [m], velocity [m/s],
 absolute chamber pressures [Pa], bristle deflection [m], and the servovalve's normalized spool
 position [-] and rate [1/s] (constant when the valve is instant, ``spool_omega = 0``). A step is
-fixed-step RK4, cut where the spool crosses a kink (:func:`plant_step`). End stops at 0 and L
-are inelastic: a step that crosses one puts the piston on it with zero velocity.
+fixed-step RK4, cut where the spool crosses a kink or the piston reverses (:func:`plant_step`).
+End stops at 0 and L are inelastic: a step that crosses one puts the piston on it with zero
+velocity.
 """
 
 from __future__ import annotations
@@ -170,43 +171,101 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     state[V] = v
 
 
-#: crossings of the spool's kinks located within one substep, at most (more are stepped over)
-MAX_SPOOL_EVENTS = 4
+#: kinks crossed within one substep that the step is cut at, at most (more are stepped over)
+MAX_STEP_EVENTS = 4
 #: bisections that locate a crossing: to 2**-30 of the substep (about 5e-13 s at 0.5 ms)
 SPOOL_BISECTIONS = 30
+#: a velocity swing across a step smaller than this crosses the friction's kink at v = 0 at no
+#: cost worth a search: the kink's effect on the step scales with the swing. [m/s]
+REVERSAL_SWING = 1e-9
+#: Illinois iterations that locate a reversal, at most; they stop at 1e-9 of the piece
+REVERSAL_ITERATIONS = 24
+REVERSAL_WIDTH = 1e-9
+
+
+@jit
+def _spool_kink(state, plant, command_cubics, command, h):
+    """Length [s] of the part of ``h`` before the spool crosses a kink of
+    :func:`lugretool.model.valve.spool_regime` (``h`` if it crosses none): by bisection on the
+    spool's motion alone, which needs no flows, to just past the crossing."""
+    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+    xs, xr = state[SPOOL], state[SPOOL_RATE]
+    start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
+    xs_end, xr_end = spool_motion(command, xs, xr, h, wn, zeta, limit)
+    if spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) == start:
+        return h
+    lo, hi = 0.0, h
+    for _ in range(SPOOL_BISECTIONS):
+        mid = 0.5 * (lo + hi)
+        xs_mid, xr_mid = spool_motion(command, xs, xr, mid, wn, zeta, limit)
+        if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
+            lo = mid
+        else:  # the flows are continuous at the crossing: the ps beyond cost nothing
+            hi = mid
+    return hi
 
 
 @jit
 def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
-    """Advance the plant ``state`` (7,) by ``h`` [s]: one RK4 step, or, with spool dynamics,
-    RK4 steps that end where the spool crosses a kink of the flows or of its rate limit
-    (:func:`lugretool.model.valve.spool_regime`), with the spool's exact motion in the stages.
-    Fixed-step RK4 across such a kink is only second order (tens of um off the reference at 2
-    substeps); stepping to it keeps the order. The crossing is found by bisection on the
-    spool's motion alone, which needs no flows."""
-    if plant.spool_omega <= 0.0:
-        rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, 0.0, 0.0, 0.0)
-        return
-    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+    """Advance the plant ``state`` (7,) by ``h`` [s]: RK4 steps that end at each kink the step
+    would cross, up to :data:`MAX_STEP_EVENTS` of them.
+
+    Fixed-step RK4 across a kink of the right-hand side is only second order (tens of um off the
+    reference at 2 substeps with the spool; with the instant valve, 3x instead of 16x less error
+    per halved step); stepping to it keeps the order. Two kinds are located:
+
+    - the spool crossing a kink of the flows or of its rate limit
+      (:func:`lugretool.model.valve.spool_regime`), by bisection on the spool's exact motion;
+    - the piston reversing: the bristle rate (8) of the original LuGre model has ``|v|``, so it
+      kinks at v = 0. A step whose velocity changes sign is redone to the reversal, found by the Illinois
+      method on the velocity at the end of the step as a function of its length.
+    """
     remaining = h
-    for event in range(MAX_SPOOL_EVENTS + 1):
-        xs, xr = state[SPOOL], state[SPOOL_RATE]
-        start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
+    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+    for event in range(MAX_STEP_EVENTS + 1):
         step = remaining
-        xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
-        if event < MAX_SPOOL_EVENTS and spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) != start:
-            lo = 0.0
-            for _ in range(SPOOL_BISECTIONS):
-                mid = 0.5 * (lo + step)
-                xs_mid, xr_mid = spool_motion(command, xs, xr, mid, wn, zeta, limit)
-                if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
-                    lo = mid
-                else:  # to just past the crossing: the flows are continuous there, the ps beyond cost nothing
-                    step, xs_end, xr_end = mid, xs_mid, xr_mid
-        xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
-        rk4_step(
-            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
-        )
-        remaining -= step
+        if wn > 0.0 and event < MAX_STEP_EVENTS:
+            step = _spool_kink(state, plant, command_cubics, command, step)
+        y, v, p1, p2, z, xs, xr = state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE]
+        # one call site of rk4_step (each one copies the plant record into the call): the first
+        # pass takes the whole piece; if the velocity changed sign, the next passes redo it
+        # shorter, by the Illinois method (regula falsi, halving an end kept twice), until the
+        # bracket of the reversal is 1e-9 of the piece; the last pass ends beyond the reversal
+        trial, lo, v_lo, hi, v_hi, kept, searching, last = step, 0.0, v, step, v, 0, False, False
+        for attempt in range(REVERSAL_ITERATIONS + 2):
+            if attempt > 0:
+                state[Y], state[V], state[P1], state[P2], state[Z] = y, v, p1, p2, z
+                state[SPOOL], state[SPOOL_RATE] = xs, xr
+            xs_mid = xs_end = xr_end = 0.0
+            if wn > 0.0:
+                xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
+                xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
+            rk4_step(
+                state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, trial, xs_mid, xs_end, xr_end
+            )
+            v_trial = state[V]
+            if last:
+                break
+            if not searching:
+                if event == MAX_STEP_EVENTS or v * v_trial >= 0.0 or abs(v_trial - v) <= REVERSAL_SWING:
+                    break
+                searching, v_hi = True, v_trial
+            elif v_trial * v_lo > 0.0:
+                lo, v_lo = trial, v_trial
+                if kept == 1:
+                    v_hi *= 0.5
+                kept = 1
+            else:
+                hi, v_hi = trial, v_trial
+                if kept == -1:
+                    v_lo *= 0.5
+                kept = -1
+            if searching and (hi - lo <= REVERSAL_WIDTH * step or v_hi == 0.0 or attempt == REVERSAL_ITERATIONS):
+                if trial == hi:
+                    break
+                trial, last = hi, True
+            else:
+                trial = (lo * v_hi - hi * v_lo) / (v_hi - v_lo)
+        remaining -= trial
         if remaining <= 0.0:
             return
