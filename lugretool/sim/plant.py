@@ -178,22 +178,23 @@ SPOOL_BISECTIONS = 30
 #: a velocity swing across a step smaller than this crosses the friction's kink at v = 0 at no
 #: cost worth a search: the kink's effect on the step scales with the swing. [m/s]
 REVERSAL_SWING = 1e-9
-#: Illinois iterations that locate a reversal, at most; they stop at 1e-9 of the piece
+#: Illinois iterations that locate a reversal, at most, and the bracket, relative to the piece,
+#: at which they stop
 REVERSAL_ITERATIONS = 24
 REVERSAL_WIDTH = 1e-9
 
 
 @jit
-def _spool_kink(state, plant, command_cubics, command, h):
-    """Length [s] of the part of ``h`` before the spool crosses a kink of
-    :func:`lugretool.model.valve.spool_regime` (``h`` if it crosses none): by bisection on the
-    spool's motion alone, which needs no flows, to just past the crossing."""
-    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
-    xs, xr = state[SPOOL], state[SPOOL_RATE]
+def _spool_kink(command, xs, xr, h, wn, zeta, limit, command_cubics):
+    """The part of ``h`` [s] before the spool, from position ``xs`` [-] and rate ``xr`` [1/s],
+    crosses a kink of :func:`lugretool.model.valve.spool_regime` (all of ``h`` if it crosses
+    none), found by bisection on the spool's motion alone, which needs no flows, to just past
+    the crossing; and the spool's position [-] and rate [1/s] at its end. Scalars, not the plant
+    record: it is called every substep, and passing the record costs more than the search."""
     start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
     xs_end, xr_end = spool_motion(command, xs, xr, h, wn, zeta, limit)
     if spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) == start:
-        return h
+        return h, xs_end, xr_end
     lo, hi = 0.0, h
     for _ in range(SPOOL_BISECTIONS):
         mid = 0.5 * (lo + hi)
@@ -201,7 +202,49 @@ def _spool_kink(state, plant, command_cubics, command, h):
         if spool_regime(command, xs_mid, xr_mid, wn, zeta, limit, command_cubics) == start:
             lo = mid
         else:  # the flows are continuous at the crossing: the ps beyond cost nothing
-            hi = mid
+            hi, xs_end, xr_end = mid, xs_mid, xr_mid
+    return hi, xs_end, xr_end
+
+
+@jit
+def _redo_to_reversal(state, start, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step):
+    """Redo the RK4 piece of length ``step`` [s] from ``start`` (the 7 values of the state), in
+    which the velocity changed sign, to just beyond the reversal; return its length [s].
+
+    The Illinois method (regula falsi that halves an end kept twice) on the velocity at the end
+    of the piece as a function of its length, until the bracket is 1e-9 of the piece."""
+    y, v, p1, p2, z, xs, xr = start
+    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+    lo, v_lo, hi, v_hi, kept = 0.0, v, step, state[V], 0
+    trial, last = (lo * v_hi - hi * v_lo) / (v_hi - v_lo), False
+    for attempt in range(REVERSAL_ITERATIONS + 1):
+        state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE] = y, v, p1, p2, z, xs, xr
+        xs_mid = xs_end = xr_end = 0.0
+        if wn > 0.0:
+            xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
+            xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
+        rk4_step(
+            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, trial, xs_mid, xs_end, xr_end
+        )
+        if last:
+            break
+        v_trial = state[V]
+        if v_trial * v_lo > 0.0:
+            lo, v_lo = trial, v_trial
+            if kept == 1:
+                v_hi *= 0.5
+            kept = 1
+        else:
+            hi, v_hi = trial, v_trial
+            if kept == -1:
+                v_lo *= 0.5
+            kept = -1
+        if hi - lo <= REVERSAL_WIDTH * step or v_hi == 0.0 or attempt == REVERSAL_ITERATIONS - 1:
+            if trial == hi:  # the state is there, beyond the reversal
+                break
+            trial, last = hi, True
+        else:
+            trial = (lo * v_hi - hi * v_lo) / (v_hi - v_lo)
     return hi
 
 
@@ -217,55 +260,31 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
     - the spool crossing a kink of the flows or of its rate limit
       (:func:`lugretool.model.valve.spool_regime`), by bisection on the spool's exact motion;
     - the piston reversing: the bristle rate (8) of the original LuGre model has ``|v|``, so it
-      kinks at v = 0. A step whose velocity changes sign is redone to the reversal, found by the Illinois
-      method on the velocity at the end of the step as a function of its length.
+      kinks at v = 0. A step whose velocity changes sign is redone to the reversal
+      (:func:`_redo_to_reversal`).
     """
     remaining = h
     wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
     for event in range(MAX_STEP_EVENTS + 1):
         step = remaining
-        if wn > 0.0 and event < MAX_STEP_EVENTS:
-            step = _spool_kink(state, plant, command_cubics, command, step)
-        y, v, p1, p2, z, xs, xr = state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE]
-        # one call site of rk4_step (each one copies the plant record into the call): the first
-        # pass takes the whole piece; if the velocity changed sign, the next passes redo it
-        # shorter, by the Illinois method (regula falsi, halving an end kept twice), until the
-        # bracket of the reversal is 1e-9 of the piece; the last pass ends beyond the reversal
-        trial, lo, v_lo, hi, v_hi, kept, searching, last = step, 0.0, v, step, v, 0, False, False
-        for attempt in range(REVERSAL_ITERATIONS + 2):
-            if attempt > 0:
-                state[Y], state[V], state[P1], state[P2], state[Z] = y, v, p1, p2, z
-                state[SPOOL], state[SPOOL_RATE] = xs, xr
-            xs_mid = xs_end = xr_end = 0.0
-            if wn > 0.0:
-                xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
-                xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
-            rk4_step(
-                state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, trial, xs_mid, xs_end, xr_end
+        xs_mid = xs_end = xr_end = 0.0
+        if wn > 0.0:
+            if event < MAX_STEP_EVENTS:
+                step, xs_end, xr_end = _spool_kink(
+                    command, state[SPOOL], state[SPOOL_RATE], step, wn, zeta, limit, command_cubics
+                )
+            else:
+                xs_end, xr_end = spool_motion(command, state[SPOOL], state[SPOOL_RATE], step, wn, zeta, limit)
+            xs_mid, _ = spool_motion(command, state[SPOOL], state[SPOOL_RATE], 0.5 * step, wn, zeta, limit)
+        start = (state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE])
+        rk4_step(
+            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
+        )
+        v, v_end = start[1], state[V]
+        if event < MAX_STEP_EVENTS and v * v_end < 0.0 and abs(v_end - v) > REVERSAL_SWING:
+            step = _redo_to_reversal(
+                state, start, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step
             )
-            v_trial = state[V]
-            if last:
-                break
-            if not searching:
-                if event == MAX_STEP_EVENTS or v * v_trial >= 0.0 or abs(v_trial - v) <= REVERSAL_SWING:
-                    break
-                searching, v_hi = True, v_trial
-            elif v_trial * v_lo > 0.0:
-                lo, v_lo = trial, v_trial
-                if kept == 1:
-                    v_hi *= 0.5
-                kept = 1
-            else:
-                hi, v_hi = trial, v_trial
-                if kept == -1:
-                    v_lo *= 0.5
-                kept = -1
-            if searching and (hi - lo <= REVERSAL_WIDTH * step or v_hi == 0.0 or attempt == REVERSAL_ITERATIONS):
-                if trial == hi:
-                    break
-                trial, last = hi, True
-            else:
-                trial = (lo * v_hi - hi * v_lo) / (v_hi - v_lo)
-        remaining -= trial
+        remaining -= step
         if remaining <= 0.0:
             return
