@@ -7,7 +7,22 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from lugretool import _jit
+
+
+@pytest.fixture(autouse=True)
+def _keep_numba_cache_dir():
+    """``_configure_cache`` sets NUMBA_CACHE_DIR itself, which monkeypatch's ``delenv`` of an
+    unset variable does not undo: without this, later tests' subprocesses looked for numba's
+    cache in a deleted temporary directory."""
+    before = os.environ.get("NUMBA_CACHE_DIR")
+    yield
+    if before is None:
+        os.environ.pop("NUMBA_CACHE_DIR", None)
+    else:
+        os.environ["NUMBA_CACHE_DIR"] = before
 
 
 def test_user_cache_dir_when_package_dir_is_read_only(monkeypatch, tmp_path):

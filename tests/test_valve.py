@@ -385,6 +385,16 @@ def _jit_table(arrays):
             for zeta in (0.4, 1.0, 2.5)
             for limit in (25.0, math.inf)
         ],
+        "spool_propagator": [(t, 2 * math.pi * 40.0, zeta) for t in (0.0, 1e-4, 5e-4) for zeta in (0.4, 1.0, 2.5)],
+        "spool_advance": [
+            (u, x, r, t, valve.spool_propagator.py_func(t, 2 * math.pi * 40.0, zeta), 2 * math.pi * 40.0, zeta, limit)
+            for u in (-2.0, 0.8)
+            for x in (-0.5, 0.9)
+            for r in (-30.0, 25.0)
+            for t in (1e-4, 5e-4)
+            for zeta in (0.4, 1.0, 2.5)
+            for limit in (25.0, math.inf)
+        ],
         "spool_regime": [
             (u, x, r, 2 * math.pi * 40.0, 0.6, limit, cc)
             for u in (-0.3, 0.8)

@@ -406,14 +406,85 @@ def spool_regime(
     return code
 
 
-@jit  # not inlined: the simulator's step calls it at four places
+@jit(inline=True)
+def spool_propagator(duration, natural_frequency, damping_ratio):
+    """The factors of the spool's free motion over ``duration`` [s] (:func:`spool_advance`):
+    exp(-zeta wn t), and the cosine and the sine over wd of the damped frequency wd t (zeta < 1),
+    1 and t (zeta = 1), or their hyperbolic forms (zeta > 1). They depend on the duration alone,
+    so a simulator with a fixed step computes them once.
+
+    Parameters
+    ----------
+    duration : float
+        t. [s]
+    natural_frequency, damping_ratio : float
+        wn [rad/s] and zeta [1].
+
+    Returns
+    -------
+    (decay, cosine, sine) : tuple of float
+        [1], [1], [s]
+    """
+    wn, zeta, t = natural_frequency, damping_ratio, duration
+    a = zeta * wn
+    decay = np.exp(-a * t)
+    if zeta < 1.0:
+        wd = wn * np.sqrt(1.0 - zeta * zeta)
+        return decay, np.cos(wd * t), np.sin(wd * t) / wd
+    if zeta > 1.0:
+        wd = wn * np.sqrt(zeta * zeta - 1.0)
+        return decay, np.cosh(wd * t), np.sinh(wd * t) / wd
+    return decay, 1.0, t
+
+
+@jit
+def spool_advance(
+    command, spool_position, spool_velocity, duration, propagator, natural_frequency, damping_ratio, rate_limit
+):
+    """:func:`spool_motion` with the free motion's factors given: ``propagator`` is
+    :func:`spool_propagator` of ``duration``.
+
+    Parameters
+    ----------
+    command : float
+        Normalized valve command ub, held. [-]
+    spool_position, spool_velocity : float
+        xs [-] and its rate at the start. [1/s]
+    duration : float
+        [s]
+    propagator : tuple of float
+        (decay [1], cosine [1], sine [s]) of ``duration``.
+    natural_frequency, damping_ratio, rate_limit : float
+        wn [rad/s], zeta [1] and the largest spool speed [1/s] (inf = none).
+
+    Returns
+    -------
+    (xs, xs') : tuple of float
+        [-], [1/s]; the rate kept within the limit.
+    """
+    ub = min(max(command, -1.0), 1.0)
+    wn = natural_frequency
+    _, held = spool_acceleration(command, spool_position, spool_velocity, wn, damping_ratio, rate_limit)
+    if held:
+        speed = rate_limit if spool_velocity > 0.0 else -rate_limit
+        return spool_position + speed * duration, speed
+    decay, c, s = propagator
+    e0, v0 = spool_position - ub, spool_velocity
+    a = damping_ratio * wn
+    e = decay * (e0 * c + (a * e0 + v0) * s)
+    v = decay * (v0 * c - (wn * wn * e0 + a * v0) * s)
+    return ub + e, min(max(v, -rate_limit), rate_limit)
+
+
+@jit  # not inlined: the simulator's step calls it at several places
 def spool_motion(command, spool_position, spool_velocity, duration, natural_frequency, damping_ratio, rate_limit):
     """The spool of :func:`spool_rates` after ``duration`` with the command held: the exact
     solution, on one piece of :func:`spool_regime` (the simulator steps to each kink).
 
     Off the rate limit, e = xs - ub obeys e'' + 2 zeta wn e' + wn^2 e = 0, whose solution is
     exp(-zeta wn t) times cosine and sine (zeta < 1), 1 and t (zeta = 1) or cosh and sinh
-    (zeta > 1) of the damped frequency; held at the limit, the spool moves at the limit speed.
+    (zeta > 1) of the damped frequency (:func:`spool_propagator`); held at the limit, the spool
+    moves at the limit speed.
 
     Parameters
     ----------
@@ -431,23 +502,7 @@ def spool_motion(command, spool_position, spool_velocity, duration, natural_freq
     (xs, xs') : tuple of float
         [-], [1/s]; the rate kept within the limit.
     """
-    ub = min(max(command, -1.0), 1.0)
-    wn, zeta, t = natural_frequency, damping_ratio, duration
-    _, held = spool_acceleration(command, spool_position, spool_velocity, wn, zeta, rate_limit)
-    if held:
-        speed = rate_limit if spool_velocity > 0.0 else -rate_limit
-        return spool_position + speed * t, speed
-    e0, v0 = spool_position - ub, spool_velocity
-    a = zeta * wn
-    decay = np.exp(-a * t)
-    if zeta < 1.0:
-        wd = wn * np.sqrt(1.0 - zeta * zeta)
-        c, s = np.cos(wd * t), np.sin(wd * t) / wd
-    elif zeta > 1.0:
-        wd = wn * np.sqrt(zeta * zeta - 1.0)
-        c, s = np.cosh(wd * t), np.sinh(wd * t) / wd
-    else:
-        c, s = 1.0, t
-    e = decay * (e0 * c + (a * e0 + v0) * s)
-    v = decay * (v0 * c - (wn * wn * e0 + a * v0) * s)
-    return ub + e, min(max(v, -rate_limit), rate_limit)
+    propagator = spool_propagator(duration, natural_frequency, damping_ratio)
+    return spool_advance(
+        command, spool_position, spool_velocity, duration, propagator, natural_frequency, damping_ratio, rate_limit
+    )

@@ -20,6 +20,7 @@ from lugretool.control import (
     valve_command,
 )
 from lugretool.filters import differentiate_step
+from lugretool.model.valve import spool_propagator
 from lugretool.sim.plant import P1, P2, PLANT_STATE_SIZE, V, Y, Z, friction_force, plant_step
 from lugretool.sim.pressure_loop import pressure_loop_command
 
@@ -204,6 +205,11 @@ def closed_loop(
     n = times.shape[0]
     period = ctrl.control_period
     h = period / substeps
+    # the spool's free motion over a whole substep and half of one, the same every substep
+    full = half = (1.0, 1.0, 0.0)  # unused with the instant valve
+    if plant.spool_omega > 0.0:
+        full = spool_propagator(h, plant.spool_omega, plant.spool_damping)
+        half = spool_propagator(0.5 * h, plant.spool_omega, plant.spool_damping)
     integral = loop_state[0]
     blocked = kind == OPEN_LOOP
     for k in range(n):
@@ -297,7 +303,7 @@ def closed_loop(
             applied = delay_buffer[slot]
             delay_buffer[slot] = command
         for _ in range(substeps):
-            plant_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h)
+            plant_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h, full, half)
     loop_state[0] = integral
     if not _finite_state(plant_state, plant):
         return DIVERGED, n

@@ -13,7 +13,14 @@ from __future__ import annotations
 from lugretool._jit import jit
 from lugretool.model.lugre import lugre_force, z_rate
 from lugretool.model.pneumatics import chamber_pressure_rates, piston_acceleration
-from lugretool.model.valve import chamber_flows, spool_motion, spool_rates, spool_regime
+from lugretool.model.valve import (
+    chamber_flows,
+    spool_advance,
+    spool_motion,
+    spool_propagator,
+    spool_rates,
+    spool_regime,
+)
 
 #: plant state layout, in the order of the state array
 PLANT_STATE = ("y", "v", "p1", "p2", "z", "spool", "spool_rate")
@@ -185,14 +192,15 @@ REVERSAL_WIDTH = 1e-9
 
 
 @jit
-def _spool_kink(command, xs, xr, h, wn, zeta, limit, command_cubics):
+def _spool_kink(command, xs, xr, h, propagator, wn, zeta, limit, command_cubics):
     """The part of ``h`` [s] before the spool, from position ``xs`` [-] and rate ``xr`` [1/s],
     crosses a kink of :func:`lugretool.model.valve.spool_regime` (all of ``h`` if it crosses
     none), found by bisection on the spool's motion alone, which needs no flows, to just past
-    the crossing; and the spool's position [-] and rate [1/s] at its end. Scalars, not the plant
-    record: it is called every substep, and passing the record costs more than the search."""
+    the crossing; and the spool's position [-] and rate [1/s] at its end. ``propagator`` is
+    :func:`lugretool.model.valve.spool_propagator` of ``h``. Scalars, not the plant record: it
+    is called every substep, and passing the record costs more than the search."""
     start = spool_regime(command, xs, xr, wn, zeta, limit, command_cubics)
-    xs_end, xr_end = spool_motion(command, xs, xr, h, wn, zeta, limit)
+    xs_end, xr_end = spool_advance(command, xs, xr, h, propagator, wn, zeta, limit)
     if spool_regime(command, xs_end, xr_end, wn, zeta, limit, command_cubics) == start:
         return h, xs_end, xr_end
     lo, hi = 0.0, h
@@ -206,50 +214,18 @@ def _spool_kink(command, xs, xr, h, wn, zeta, limit, command_cubics):
     return hi, xs_end, xr_end
 
 
-@jit
-def _redo_to_reversal(state, start, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step):
-    """Redo the RK4 piece of length ``step`` [s] from ``start`` (the 7 values of the state), in
-    which the velocity changed sign, to just beyond the reversal; return its length [s].
-
-    The Illinois method (regula falsi that halves an end kept twice) on the velocity at the end
-    of the piece as a function of its length, until the bracket is 1e-9 of the piece."""
-    y, v, p1, p2, z, xs, xr = start
-    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
-    lo, v_lo, hi, v_hi, kept = 0.0, v, step, state[V], 0
-    trial, last = (lo * v_hi - hi * v_lo) / (v_hi - v_lo), False
-    for attempt in range(REVERSAL_ITERATIONS + 1):
-        state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE] = y, v, p1, p2, z, xs, xr
-        xs_mid = xs_end = xr_end = 0.0
-        if wn > 0.0:
-            xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
-            xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
-        rk4_step(
-            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, trial, xs_mid, xs_end, xr_end
-        )
-        if last:
-            break
-        v_trial = state[V]
-        if v_trial * v_lo > 0.0:
-            lo, v_lo = trial, v_trial
-            if kept == 1:
-                v_hi *= 0.5
-            kept = 1
-        else:
-            hi, v_hi = trial, v_trial
-            if kept == -1:
-                v_lo *= 0.5
-            kept = -1
-        if hi - lo <= REVERSAL_WIDTH * step or v_hi == 0.0 or attempt == REVERSAL_ITERATIONS - 1:
-            if trial == hi:  # the state is there, beyond the reversal
-                break
-            trial, last = hi, True
-        else:
-            trial = (lo * v_hi - hi * v_lo) / (v_hi - v_lo)
-    return hi
+@jit(inline=True)
+def _illinois(trial, v_trial, lo, v_lo, hi, v_hi, kept):
+    """One update of the Illinois method's bracket ``[lo, hi]`` of a reversal (``v_lo`` and
+    ``v_hi`` of opposite signs) by the velocity ``v_trial`` at ``trial``: regula falsi that halves
+    the value of an end kept twice in a row (``kept``: 1 when ``lo`` moved last, -1 ``hi``)."""
+    if v_trial * v_lo > 0.0:
+        return trial, v_trial, hi, 0.5 * v_hi if kept == 1 else v_hi, 1
+    return lo, 0.5 * v_lo if kept == -1 else v_lo, trial, v_trial, -1
 
 
 @jit
-def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h):
+def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, h, full, half):
     """Advance the plant ``state`` (7,) by ``h`` [s]: RK4 steps that end at each kink the step
     would cross, up to :data:`MAX_STEP_EVENTS` of them.
 
@@ -260,8 +236,12 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
     - the spool crossing a kink of the flows or of its rate limit
       (:func:`lugretool.model.valve.spool_regime`), by bisection on the spool's exact motion;
     - the piston reversing: the bristle rate (8) of the original LuGre model has ``|v|``, so it
-      kinks at v = 0. A step whose velocity changes sign is redone to the reversal
-      (:func:`_redo_to_reversal`).
+      kinks at v = 0. A step whose velocity changes sign is redone to the reversal, found by the
+      Illinois method (:func:`_illinois`).
+
+    ``full`` and ``half`` are :func:`lugretool.model.valve.spool_propagator` of ``h`` and
+    ``h / 2``: the simulator's step is fixed, so it computes them once (any values with the
+    instant valve).
     """
     remaining = h
     wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
@@ -269,22 +249,59 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
         step = remaining
         xs_mid = xs_end = xr_end = 0.0
         if wn > 0.0:
+            xs, xr = state[SPOOL], state[SPOOL_RATE]
+            whole = event == 0  # the whole substep, whose spool factors are given
             if event < MAX_STEP_EVENTS:
                 step, xs_end, xr_end = _spool_kink(
-                    command, state[SPOOL], state[SPOOL_RATE], step, wn, zeta, limit, command_cubics
+                    command,
+                    xs,
+                    xr,
+                    step,
+                    full if whole else spool_propagator(step, wn, zeta),
+                    wn,
+                    zeta,
+                    limit,
+                    command_cubics,
                 )
             else:
-                xs_end, xr_end = spool_motion(command, state[SPOOL], state[SPOOL_RATE], step, wn, zeta, limit)
-            xs_mid, _ = spool_motion(command, state[SPOOL], state[SPOOL_RATE], 0.5 * step, wn, zeta, limit)
-        start = (state[Y], state[V], state[P1], state[P2], state[Z], state[SPOOL], state[SPOOL_RATE])
-        rk4_step(
-            state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step, xs_mid, xs_end, xr_end
-        )
-        v, v_end = start[1], state[V]
-        if event < MAX_STEP_EVENTS and v * v_end < 0.0 and abs(v_end - v) > REVERSAL_SWING:
-            step = _redo_to_reversal(
-                state, start, plant, max_flow, pressure_cubics, command_cubics, command, blocked, step
+                xs_end, xr_end = spool_motion(command, xs, xr, step, wn, zeta, limit)
+            if whole and step == h:
+                xs_mid, _ = spool_advance(command, xs, xr, 0.5 * step, half, wn, zeta, limit)
+            else:
+                xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
+        y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
+        xs, xr = state[SPOOL], state[SPOOL_RATE]
+        # one call site of rk4_step (a second one made the instant valve's step 4 % slower): the
+        # first pass takes the whole piece; if the velocity changed sign, the next passes redo it
+        # shorter, by the Illinois method on the velocity at the end of the piece as a function
+        # of its length, until the bracket is 1e-9 of the piece; the last ends beyond the reversal
+        trial, lo, v_lo, hi, v_hi, kept, searching, last = step, 0.0, v, step, v, 0, False, False
+        for attempt in range(REVERSAL_ITERATIONS + 2):
+            if attempt > 0:
+                state[Y], state[V], state[P1], state[P2], state[Z] = y, v, p1, p2, z
+                state[SPOOL], state[SPOOL_RATE] = xs, xr
+                if wn > 0.0:
+                    xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
+                    xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
+            rk4_step(
+                state, plant, max_flow, pressure_cubics, command_cubics, command, blocked, trial, xs_mid, xs_end, xr_end
             )
+            if last:
+                break
+            v_trial = state[V]
+            if not searching:
+                if event == MAX_STEP_EVENTS or v * v_trial >= 0.0 or abs(v_trial - v) <= REVERSAL_SWING:
+                    break
+                searching, v_hi = True, v_trial
+            else:
+                lo, v_lo, hi, v_hi, kept = _illinois(trial, v_trial, lo, v_lo, hi, v_hi, kept)
+            if hi - lo <= REVERSAL_WIDTH * step or v_hi == 0.0 or attempt == REVERSAL_ITERATIONS:
+                if trial == hi:  # the state is there, beyond the reversal
+                    break
+                trial, last = hi, True
+            else:
+                trial = (lo * v_hi - hi * v_lo) / (v_hi - v_lo)
+        step = trial
         remaining -= step
         if remaining <= 0.0:
             return
