@@ -7,16 +7,21 @@ second process finds the cache index the first one wrote.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
 
 import numpy as np
+import pytest
 from typer.testing import CliRunner
 
 from lugretool import _jit
 from lugretool.cli import COMPILING, app
 from lugretool.logs import cdr, read_log, scan_mcap
+from lugretool.params import preset
+from lugretool.sim import scenarios
+from lugretool.sim.run import simulate
 
 MODULE = textwrap.dedent(
     """
@@ -105,3 +110,51 @@ def test_float32_log_holds_the_float32_rounding_of_the_default_log(tmp_path):
     (s64, s32) = (next(iter(s.schemas.values())).data.decode() for s in scans)
     k = len(full.columns)
     assert cdr.fixed_layout(s64).itemsize == 4 + 8 * k and cdr.fixed_layout(s32).itemsize == 4 + 4 * k
+
+
+COLD_RUN = textwrap.dedent(
+    """
+    import sys
+    import numpy as np
+    import lugretool.sim.compile as split
+    from lugretool.control import controller_step
+    from lugretool.executor import available_cores
+    from lugretool.params import preset
+    from lugretool.sim import scenarios
+    from lugretool.sim.plant import plant_step
+    from lugretool.sim.run import simulate
+
+    if sys.argv[1] == "broken":
+        split._CONTROLLER_CODE = "raise SystemExit(3)"
+    splits = split.worth_splitting()
+    result = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
+    np.save(sys.argv[2], result["true_position"])
+    print(available_cores(), splits, sum(controller_step.stats.cache_hits.values()),
+          len(controller_step.overloads), len(plant_step.overloads))
+    """
+)
+
+
+@pytest.mark.parametrize("second_process", ["working", "broken"])
+def test_cold_compile_hands_the_controller_over_through_the_cache(tmp_path, second_process):
+    """A fresh process with an empty numba cache: on two cores the controller is compiled by a
+    second process and the closed loop loads it from the cache (one cache hit) while this one
+    compiles the plant's step, each once; with one core, or when the second process fails, the
+    closed loop compiles it itself. Either way the run is the one a warm process makes."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    script = tmp_path / "cold.py"
+    script.write_text(COLD_RUN)
+    out = subprocess.run(
+        [sys.executable, str(script), second_process, str(tmp_path / "y.npy")],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
+    cores, splits, hits, controllers, plant_steps = out.stdout.split()
+    assert splits == str(int(cores) >= 2)
+    assert hits == ("1" if splits == "True" and second_process == "working" else "0")
+    assert (controllers, plant_steps) == ("1", "1")  # each compiled or loaded once
+    warm = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
+    assert np.load(tmp_path / "y.npy").tolist() == warm["true_position"].tolist()

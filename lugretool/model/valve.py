@@ -144,52 +144,36 @@ def chamber_flows(
         Signed mass flows, positive into the chamber. [kg/s]
     """
     ub = min(max(command, -1.0), 1.0)
-    magnitude = abs(ub)
+    if ub == 0.0:
+        return 0.0, 0.0
+    # ub > 0 fills chamber 1 and exhausts chamber 2, ub < 0 the reverse; two process_flow call
+    # sites, not four: each is inlined, and the compile time grows with every copy
     if ub > 0.0:
-        q1 = process_flow(
-            FILL_1,
-            pressure_1,
-            magnitude,
-            max_flow,
-            pressure_coefficients,
-            command_coefficients,
-            supply_pressure,
-            atmospheric_pressure,
-        )
-        q2 = -process_flow(
-            EXHAUST_2,
-            pressure_2,
-            magnitude,
-            max_flow,
-            pressure_coefficients,
-            command_coefficients,
-            supply_pressure,
-            atmospheric_pressure,
-        )
-        return q1, q2
-    if ub < 0.0:
-        q1 = -process_flow(
-            EXHAUST_1,
-            pressure_1,
-            magnitude,
-            max_flow,
-            pressure_coefficients,
-            command_coefficients,
-            supply_pressure,
-            atmospheric_pressure,
-        )
-        q2 = process_flow(
-            FILL_2,
-            pressure_2,
-            magnitude,
-            max_flow,
-            pressure_coefficients,
-            command_coefficients,
-            supply_pressure,
-            atmospheric_pressure,
-        )
-        return q1, q2
-    return 0.0, 0.0
+        process_1, process_2, sign = FILL_1, EXHAUST_2, 1.0
+    else:
+        process_1, process_2, sign = EXHAUST_1, FILL_2, -1.0
+    magnitude = abs(ub)
+    q1 = process_flow(
+        process_1,
+        pressure_1,
+        magnitude,
+        max_flow,
+        pressure_coefficients,
+        command_coefficients,
+        supply_pressure,
+        atmospheric_pressure,
+    )
+    q2 = process_flow(
+        process_2,
+        pressure_2,
+        magnitude,
+        max_flow,
+        pressure_coefficients,
+        command_coefficients,
+        supply_pressure,
+        atmospheric_pressure,
+    )
+    return sign * q1, -sign * q2
 
 
 @jit(inline=True)

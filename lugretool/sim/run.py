@@ -76,7 +76,11 @@ class SimulationResult:
         return self.data["position"] - self.data["position_ref"]
 
 
-def _kernel_inputs(setup: Setup, noise: bool):
+def kernel_inputs(setup: Setup, noise: bool):
+    """The closed loop's parameter inputs for ``setup``: plant and controller records, the valve
+    arrays (max_flow, pressure and command cubics), the differentiator's coefficients and the
+    sensor amplitudes (position noise [m] and resolution [m], pressure noise and resolution
+    [Pa]; all 0 with ``noise`` False)."""
     plant, controller, sensors = setup.plant, setup.controller, setup.plant.sensors
     filt = differentiator_coefficients(
         sensors.differentiator, controller.control_period, sensors.cutoff_frequency, sensors.damping_ratio
@@ -243,7 +247,7 @@ def simulate(
     if times.size > 1 and not np.isclose(times[1] - times[0], period, rtol=1e-9, atol=0.0):
         raise SimulationError(f"scenario grid {times[1] - times[0]:g} s differs from the control period {period:g} s")
     validate_run(setup, scenario)
-    pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise, p_resolution) = _kernel_inputs(setup, noise)
+    pv, cv, (max_flow, fp, fu), filt, (pos_noise, resolution, p_noise, p_resolution) = kernel_inputs(setup, noise)
     _check_spool_step(setup, pv.spool_omega)
     n = times.size
     rng = np.random.default_rng(seed)
@@ -265,6 +269,10 @@ def simulate(
     gains = np.array(scenario.pi_gains, dtype=float)
     # the velocity loop is the mechanical law with lambda = 0 and KD = kp (kernel docstring)
     velocity_cv = cv._replace(sliding_gain=0.0, damping_gain=float(gains[0]))
+    if needs_compile():
+        from lugretool.sim.compile import compile_closed_loop
+
+        compile_closed_loop()  # on two cores where it can
     chunk = max(1, int(round(CHUNK_SECONDS / period)))
     for start in range(0, n, chunk):
         stop = min(start + chunk, n)

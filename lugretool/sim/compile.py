@@ -1,0 +1,105 @@
+"""The simulator's first compile, spread over two processes.
+
+With a cold numba cache the first :func:`lugretool.sim.run.simulate` compiles the closed loop,
+and numba compiles one function at a time (a global lock). Its two largest parts are
+independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the cascade
+controller (:func:`lugretool.control.controller_step`), about 3 s and 2 s of a 7 s compile.
+So while this process compiles the plant's step, a second Python process compiles the
+controller into the shared cache; the closed loop then loads the controller from the cache
+instead of compiling it.
+
+Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
+(the second process hands its result over through it) and this process may use two cores.
+Whatever goes wrong in the second process (it is killed after :data:`TIMEOUT_SECONDS`), the
+closed loop compiles the controller itself, as it would without it: the results are the same.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+#: the second process is given this long [s]; a compile that long is not worth waiting for
+TIMEOUT_SECONDS = 120.0
+
+_PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])
+_CONTROLLER_CODE = (
+    "import sys; sys.path.insert(0, {parent!r}); from lugretool.sim.compile import compile_controller;"
+    " compile_controller()"
+)
+
+
+def _sample_inputs():
+    """The kernel's inputs for the preset bench: the types the closed loop calls with."""
+    from lugretool.params import preset
+    from lugretool.sim.run import kernel_inputs
+
+    setup = preset("sobczyk2016")
+    return setup, kernel_inputs(setup, True)
+
+
+def compile_controller() -> None:
+    """Compile :func:`lugretool.control.controller_step` for the closed loop's argument types
+    (into numba's cache): the second process's work."""
+    from lugretool.control import controller_step, initial_observer_state
+
+    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), _, _) = _sample_inputs()
+    state = initial_observer_state(setup.controller)
+    mode = np.int64(0)
+    controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode, *([0.0] * 9))
+
+
+def compile_plant_step() -> None:
+    """Compile :func:`lugretool.sim.plant.plant_step` for the closed loop's argument types."""
+    from lugretool.sim.plant import plant_step
+    from lugretool.sim.run import initial_plant_state
+
+    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _, _) = _sample_inputs()
+    state = initial_plant_state(setup, 0.5)
+    factors = (1.0, 1.0, 0.0)  # unused by the instant valve
+    plant_step(state, plant, max_flow, pressure_cubics, command_cubics, 0.0, False, 1e-4, factors, factors)
+
+
+def worth_splitting() -> bool:
+    """Whether :func:`compile_closed_loop` would run the controller's compile in a second
+    process (see the module docstring)."""
+    from lugretool import _jit
+    from lugretool.control import controller_step
+    from lugretool.executor import available_cores
+    from lugretool.sim.kernel import closed_loop
+    from lugretool.sim.plant import plant_step
+
+    return (
+        _jit.CACHE
+        and available_cores() >= 2
+        and _jit.needs_compile(closed_loop)
+        and _jit.needs_compile(controller_step)
+        and _jit.needs_compile(plant_step)
+    )
+
+
+def compile_closed_loop() -> bool:
+    """Before a cold closed loop's first call: compile the controller in a second process while
+    this one compiles the plant's step. Returns whether it did (else it does nothing)."""
+    if not worth_splitting():
+        return False
+    second = subprocess.Popen(
+        [sys.executable, "-c", _CONTROLLER_CODE.format(parent=_PACKAGE_PARENT)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=dict(os.environ),
+    )
+    try:
+        compile_plant_step()
+    finally:
+        try:
+            second.wait(timeout=TIMEOUT_SECONDS)
+        except subprocess.TimeoutExpired:
+            second.kill()
+            second.wait()
+    return True
