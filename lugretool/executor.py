@@ -276,13 +276,22 @@ def local_cluster(workers: int):
     # scheduler per finished task: the tasks here are many, short and alike. The workers keep
     # glibc's own heap trimming: Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which hands freed
     # memory back at once, so that every run faults its arrays' pages in anew (a 60 s run took
-    # 77 ms instead of 59 ms of CPU with it); and no statistical profiler samples the tasks.
+    # 77 ms instead of 59 ms of CPU with it); no statistical profiler samples the tasks; and the
+    # workers' periodic housekeeping, which shares the cores with the tasks, is cut to what a
+    # batch of small tasks needs: no memory spilling or pausing (the nanny still ends a worker
+    # at 95 % of its memory), the system monitor every 10 s, the event-loop check every 1 s
+    # (benchmarks/bench_sweep.py, 2 workers on a noisy 2-core machine: 22-24 runs/s before, 25-26 after)
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
     config = {
         "distributed.scheduler.worker-saturation": "inf",
         "distributed.worker.profile.enabled": False,
         "distributed.nanny.pre-spawn-environ": environ,
+        "distributed.worker.memory.target": False,
+        "distributed.worker.memory.spill": False,
+        "distributed.worker.memory.pause": False,
+        "distributed.admin.system-monitor.interval": "10s",
+        "distributed.admin.tick.interval": "1s",
     }
     with dask.config.set(config):
         return LocalCluster(
