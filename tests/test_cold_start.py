@@ -158,3 +158,12 @@ def test_cold_compile_hands_the_controller_over_through_the_cache(tmp_path, seco
     assert (controllers, plant_steps) == ("1", "1")  # each compiled or loaded once
     warm = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
     assert np.load(tmp_path / "y.npy").tolist() == warm["true_position"].tolist()
+
+
+def test_no_second_process_without_the_jit(tmp_path):
+    """With NUMBA_DISABLE_JIT nothing ever compiles: ``needs_compile`` stays true, but no run
+    starts a second process for it."""
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", NUMBA_CACHE_DIR=str(tmp_path))
+    code = "import lugretool.sim.compile as c, lugretool.sim.run as r; print(r.needs_compile(), c.worth_splitting())"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split() == ["True", "False"]

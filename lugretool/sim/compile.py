@@ -67,6 +67,8 @@ def compile_plant_step() -> None:
 def worth_splitting() -> bool:
     """Whether :func:`compile_closed_loop` would run the controller's compile in a second
     process (see the module docstring)."""
+    import numba
+
     from lugretool import _jit
     from lugretool.control import controller_step
     from lugretool.executor import available_cores
@@ -75,6 +77,7 @@ def worth_splitting() -> bool:
 
     return (
         _jit.CACHE
+        and not numba.config.DISABLE_JIT  # plain Python: nothing compiles, ever
         and available_cores() >= 2
         and _jit.needs_compile(closed_loop)
         and _jit.needs_compile(controller_step)
