@@ -119,9 +119,12 @@ COLD_RUN = textwrap.dedent(
     import lugretool.sim.compile as split
     from lugretool.control import controller_step
     from lugretool.executor import available_cores
+    from lugretool.filters import differentiate_step
     from lugretool.params import preset
     from lugretool.sim import scenarios
+    from lugretool.sim.kernel import _finite_state, _quantize, velocity_loop_command
     from lugretool.sim.plant import plant_step
+    from lugretool.sim.pressure_loop import pressure_loop_command
     from lugretool.sim.run import simulate
 
     if sys.argv[1] == "broken":
@@ -129,18 +132,25 @@ COLD_RUN = textwrap.dedent(
     splits = split.worth_splitting()
     result = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
     np.save(sys.argv[2], result["true_position"])
-    print(available_cores(), splits, sum(controller_step.stats.cache_hits.values()),
-          len(controller_step.overloads), len(plant_step.overloads))
+    print(available_cores(), splits)
+    for f in (controller_step, velocity_loop_command, pressure_loop_command,
+              plant_step, _finite_state, _quantize, differentiate_step):
+        print(f.py_func.__name__, sum(f.stats.cache_hits.values()), len(f.overloads))
     """
 )
+#: compiled by the second process and loaded from the cache by the closed loop
+SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command")
+#: compiled by this process before the closed loop
+FIRST = ("plant_step", "_finite_state", "_quantize", "differentiate_step")
 
 
 @pytest.mark.parametrize("second_process", ["working", "broken"])
-def test_cold_compile_hands_the_controller_over_through_the_cache(tmp_path, second_process):
-    """A fresh process with an empty numba cache: on two cores the controller is compiled by a
-    second process and the closed loop loads it from the cache (one cache hit) while this one
-    compiles the plant's step, each once; with one core, or when the second process fails, the
-    closed loop compiles it itself. Either way the run is the one a warm process makes."""
+def test_cold_compile_hands_the_controllers_over_through_the_cache(tmp_path, second_process):
+    """A fresh process with an empty numba cache: on two cores the controllers are compiled by a
+    second process and the closed loop loads them from the cache (one cache hit each) while this
+    one compiles the plant's step and the sensors' functions, each once; with one core, or when
+    the second process fails, the closed loop compiles them itself. Either way the run is the one
+    a warm process makes."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     script = tmp_path / "cold.py"
     script.write_text(COLD_RUN)
@@ -152,10 +162,16 @@ def test_cold_compile_hands_the_controller_over_through_the_cache(tmp_path, seco
         timeout=300,
         check=True,
     )
-    cores, splits, hits, controllers, plant_steps = out.stdout.split()
+    first_line, *rows = out.stdout.splitlines()
+    cores, splits = first_line.split()
     assert splits == str(int(cores) >= 2)
-    assert hits == ("1" if splits == "True" and second_process == "working" else "0")
-    assert (controllers, plant_steps) == ("1", "1")  # each compiled or loaded once
+    handed_over = splits == "True" and second_process == "working"
+    counts = {name: (int(hits), int(overloads)) for name, hits, overloads in (row.split() for row in rows)}
+    assert sorted(counts) == sorted(SECOND + FIRST)
+    for name in SECOND:
+        assert counts[name] == (1 if handed_over else 0, 1), name  # loaded or compiled, once
+    for name in FIRST:
+        assert counts[name] == (0, 1), name  # compiled once, for the closed loop's types
     warm = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
     assert np.load(tmp_path / "y.npy").tolist() == warm["true_position"].tolist()
 
