@@ -89,7 +89,7 @@ def worth_splitting() -> bool:
 
     return (
         _jit.CACHE
-        and not numba.config.DISABLE_JIT  # plain Python: nothing compiles, ever
+        and not getattr(numba.config, "DISABLE_JIT", False)  # plain Python: nothing compiles, ever
         and available_cores() >= 2
         and _jit.needs_compile(closed_loop)
         and _jit.needs_compile(controller_step)
