@@ -77,6 +77,23 @@ def test_rk4_keeps_fourth_order_across_reversals(setup):
     assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios
 
 
+def test_illinois_update_by_hand():
+    """The reversal search's bracket update on v(s) = s^2 - 0.25 over [0, 1] (root 0.5), by hand:
+    regula falsi gives s = 0.25 (v = -0.1875), then s = 0.375 / 0.9375 = 0.4 (v = -0.09); lo
+    moved twice, so the value kept at hi is halved, 0.75 -> 0.375."""
+    from lugretool.sim.plant import _illinois
+
+    update = _illinois.py_func
+    first = update(0.25, -0.1875, 0.0, -0.25, 1.0, 0.75, 0)
+    assert first == (0.25, -0.1875, 1.0, 0.75, 1)
+    trial = (first[0] * first[3] - first[2] * first[1]) / (first[3] - first[1])
+    assert trial == pytest.approx(0.4, abs=1e-15)
+    second = update(trial, trial**2 - 0.25, *first[:4], first[4])
+    assert second[2:] == (1.0, 0.375, 1) and second[0] == trial
+    # the far end moves: the kept value at lo is halved if lo was kept the time before
+    assert update(0.6, 0.11, 0.4, -0.09, 1.0, 0.375, -1) == (0.4, -0.045, 0.6, 0.11, -1)
+
+
 def test_divergence_stops_with_time_and_state(setup):
     """Bristles of 1e9 N/m on 3.66 kg oscillate at sqrt(1e9/3.66) = 1.65e4 rad/s; one RK4 step
     of 1 ms (omega h = 16.5, beyond RK4's stability limit of about 2.8) blows up. The run must

@@ -229,9 +229,9 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
     """Advance the plant ``state`` (7,) by ``h`` [s]: RK4 steps that end at each kink the step
     would cross, up to :data:`MAX_STEP_EVENTS` of them.
 
-    Fixed-step RK4 across a kink of the right-hand side is only second order (tens of um off the
-    reference at 2 substeps with the spool; with the instant valve, 3x instead of 16x less error
-    per halved step); stepping to it keeps the order. Two kinds are located:
+    Fixed-step RK4 across a kink of the right-hand side is only second order (0.5 mm off the
+    reference over 1 s at 2 substeps with a rate-limited spool; with the instant valve, 3x instead
+    of 16x less error per halved step); stepping to it keeps the order. Two kinds are located:
 
     - the spool crossing a kink of the flows or of its rate limit
       (:func:`lugretool.model.valve.spool_regime`), by bisection on the spool's exact motion;
