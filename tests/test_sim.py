@@ -43,18 +43,25 @@ def test_kernel_matches_solve_ivp_reference_over_10_s(setup):
     assert np.ptp(result["true_position"]) > 0.4
 
 
+def _pressure_errors_at_substeps(setup, scenario, substeps=(1, 2, 4)):
+    """Largest |p1 - reference| of ideal-sensor runs at each substep count [Pa] (the command
+    sequences are then comparable), and the reference states of the last run."""
+    errors = []
+    for count in substeps:
+        result = simulate(replace_substeps(setup, count), scenario, noise=False)
+        states = reference_trajectory(
+            setup, result["valve_command"], initial_plant_state(setup, scenario.initial_position)
+        )
+        errors.append(np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])))
+    return errors, states
+
+
 def test_rk4_converges_at_fourth_order(setup):
     """Halving the RK4 step divides the global error by about 2^4 = 16 (smooth plant: the
     continuous friction model, ideal sensors so that the command sequences are comparable)."""
-    smooth = _with_friction_model(setup, "continuous")
-    scenario = scenarios.tracking(duration=2.0)
-    errors = []
-    for substeps in (1, 2, 4):
-        result = simulate(replace_substeps(smooth, substeps), scenario, noise=False)
-        states = reference_trajectory(
-            smooth, result["valve_command"], initial_plant_state(smooth, scenario.initial_position)
-        )
-        errors.append(np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])))
+    errors, _ = _pressure_errors_at_substeps(
+        _with_friction_model(setup, "continuous"), scenarios.tracking(duration=2.0)
+    )
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios
 
@@ -64,14 +71,7 @@ def test_rk4_keeps_fourth_order_across_reversals(setup):
     The kernel steps to each reversal, so halving the step still divides the global error by
     about 16 (15.9 and 16.0 measured); stepping across, it was 3.0 and 5.0 on this run."""
     assert setup.plant.friction.model == "lugre"
-    scenario = scenarios.tracking(duration=2.0)
-    errors = []
-    for substeps in (1, 2, 4):
-        result = simulate(replace_substeps(setup, substeps), scenario, noise=False)
-        states = reference_trajectory(
-            setup, result["valve_command"], initial_plant_state(setup, scenario.initial_position)
-        )
-        errors.append(np.max(np.abs(states[:-1, 2] - result["true_pressure_1"])))
+    errors, states = _pressure_errors_at_substeps(setup, scenarios.tracking(duration=2.0))
     assert np.any(np.diff(np.sign(states[:, 1])) != 0)  # the piston reverses
     ratios = [errors[0] / errors[1], errors[1] / errors[2]]
     assert all(10.0 < ratio < 24.0 for ratio in ratios), ratios

@@ -16,7 +16,6 @@ closed loop compiles the controller itself, as it would without it: the results 
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -107,7 +106,6 @@ def compile_closed_loop() -> bool:
         stdin=subprocess.DEVNULL,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        env=dict(os.environ),
     )
     try:
         compile_plant_step()

@@ -247,9 +247,10 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
     wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
     for event in range(MAX_STEP_EVENTS + 1):
         step = remaining
+        y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
+        xs, xr = state[SPOOL], state[SPOOL_RATE]
         xs_mid = xs_end = xr_end = 0.0
         if wn > 0.0:
-            xs, xr = state[SPOOL], state[SPOOL_RATE]
             whole = event == 0  # the whole substep, whose spool factors are given
             if event < MAX_STEP_EVENTS:
                 step, xs_end, xr_end = _spool_kink(
@@ -269,8 +270,6 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
                 xs_mid, _ = spool_advance(command, xs, xr, 0.5 * step, half, wn, zeta, limit)
             else:
                 xs_mid, _ = spool_motion(command, xs, xr, 0.5 * step, wn, zeta, limit)
-        y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
-        xs, xr = state[SPOOL], state[SPOOL_RATE]
         # one call site of rk4_step (a second one made the instant valve's step 4 % slower): the
         # first pass takes the whole piece; if the velocity changed sign, the next passes redo it
         # shorter, by the Illinois method on the velocity at the end of the piece as a function
