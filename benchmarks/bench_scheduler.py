@@ -5,7 +5,8 @@ Timed side by side in one run, median of repeats (wall clock; after a warm-up th
 numba's cache):
 
 - ``simulate``: the paper's protocol, Table 1's five gain sets of 300 s (the simulating part,
-  no logs or report written), which is why ``simulate`` defaults to the serial scheduler;
+  no logs or report written); its local cluster is one of threads (``executor(...,
+  threads=True)``), the cluster reached by address one of processes;
 - ``identify friction`` of ``--logs`` copies of the friction-sweep dataset;
 - ``validate`` and ``replay`` of ``--logs`` copies of the tracking dataset.
 
@@ -82,7 +83,7 @@ def main() -> None:
         start = time.perf_counter()
         with executor("local", args.workers):
             started = time.perf_counter() - start
-        print(f"a local cluster of {args.workers} workers starts and stops in {started:.2f} s")
+        print(f"a local cluster of {args.workers} worker processes starts and stops in {started:.2f} s")
 
 
 if __name__ == "__main__":

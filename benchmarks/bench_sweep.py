@@ -2,22 +2,24 @@
 
 The sweep is gain set x seed x one parameter (the differentiator cutoff), 60 s of the paper's
 protocol per run: 5 x 4 x 5 = 100 runs. Each scheduler runs the whole sweep ``--repeat`` times
-(alternating); the script prints the median wall time of each, the runs per second and the
-throughput ratio local / serial (target >= 1.7 on 2 workers), both in steady state (the map on
-a cluster whose workers are up and have loaded the compiled simulator) and end to end
-(cluster start and close included). Run it on an otherwise idle machine: with Linux's
-autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) the CPU is shared per
-session, so while other sessions keep the cores busy, this script and its workers share one
-session's part of the machine and the ratio measures the load, not the executor. It also
-prints the CPU time per run in this process and in a worker (equal when the workers add no
-cost per run) and the load average.
+(alternating): serial, the local cluster of threads that ``lugretool sweep`` runs on (its
+workers are threads of this process; the simulator releases the GIL), and a local cluster of
+processes (what the commands over logs run on), for comparison. The script prints the median
+wall time of each, the runs per second and the throughput ratio local / serial (target >= 1.7
+on 2 workers), both in steady state (the map on a cluster whose workers are up and have run
+one task each) and end to end (cluster start and close included). Run it on an otherwise idle
+machine: with Linux's autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``) the
+CPU is shared per session, so while other sessions keep the cores busy, this script and its
+workers share one session's part of the machine and the ratio measures the load, not the
+executor. It also prints the CPU time per run in this process and in a worker (equal when the
+workers add no cost per run) and the load average.
 
 The machine's own ceiling is measured beside it, without Dask: the same runs split over as many
 plain Python processes, started together (each after its own warm-up), against one such process
 running them all. Two processes on two cores reach 2x only when the cores do not slow each
 other down; the ratio local / ceiling says how much of what the machine gives the executor gets.
 
-Full benchmark (about 2-3 minutes on 2 free cores):
+Full benchmark (about 3-4 minutes on 2 free cores):
 
     python benchmarks/bench_sweep.py
 
@@ -55,10 +57,10 @@ def spec_text(runs: int, duration: float) -> str:
 
 
 def cpu_timed(task) -> float:
-    """CPU seconds of one run in the process that runs it (the row itself is dropped)."""
-    start = time.process_time()
+    """CPU seconds of one run in the thread that runs it (the row itself is dropped)."""
+    start = time.thread_time()
     run_one(task)
-    return time.process_time() - start
+    return time.thread_time() - start
 
 
 def serial_time(tasks, cpu: list[float]) -> float:
@@ -70,20 +72,24 @@ def serial_time(tasks, cpu: list[float]) -> float:
     return wall
 
 
-def local_times(tasks, workers: int, cpu: list[float]) -> tuple[float, float]:
-    """(steady, end-to-end) wall time [s] of the sweep on a local cluster.
+def local_times(tasks, workers: int, cpu: list[float], threads: bool) -> tuple[float, float]:
+    """(steady, end-to-end) wall time [s] of the sweep on a local cluster of threads or processes.
 
-    Steady: the map alone, on workers that have run one task each already (their first run
-    loads the compiled simulator). End to end: cluster start, that first round, the map, close.
+    End to end: what ``lugretool sweep`` does, cluster start, the map, close. Steady, on a
+    second cluster: the map alone, on workers that have run one task each already (a process's
+    first run loads the compiled simulator).
     """
     start = time.perf_counter()
-    with executor("local", workers) as ex:
+    with executor("local", workers, threads=threads) as ex:
+        ex.map(run_one, tasks)
+    whole = time.perf_counter() - start
+    with executor("local", workers, threads=threads) as ex:
         ex.map(run_one, tasks[:workers])
         begin = time.perf_counter()
         ex.map(run_one, tasks)
         steady = time.perf_counter() - begin
         cpu.extend(ex.map(cpu_timed, tasks[:10]))
-    return steady, time.perf_counter() - start
+    return steady, whole
 
 
 def plain_child(spec_path: str, part: int, parts: int, sync: str) -> None:
@@ -144,38 +150,56 @@ def main() -> None:
     spec = load_spec(path)
     tasks, _ = sweep_tasks(spec)
     warm_up(spec)  # compile (or load) the simulator once, before anything is timed
-    serial, steady, whole, alone, together = [], [], [], [], []
+    begin = time.perf_counter()
+    import distributed  # noqa: F401  (imported once per process, as by lugretool sweep: not timed below)
+
+    imported = time.perf_counter() - begin
+    serial: list[float] = []
+    alone: list[float] = []
+    together: list[float] = []
+    kinds = {"threads": True, "processes": False}
+    steady: dict[str, list[float]] = {kind: [] for kind in kinds}
+    whole: dict[str, list[float]] = {kind: [] for kind in kinds}
     serial_cpu: list[float] = []
     worker_cpu: list[float] = []
     for _ in range(args.repeat):
         serial.append(serial_time(tasks, serial_cpu))
-        a, b = local_times(tasks, args.workers, worker_cpu)
-        steady.append(a)
-        whole.append(b)
+        for kind, threads in kinds.items():
+            a, b = local_times(tasks, args.workers, worker_cpu if threads else [], threads)
+            steady[kind].append(a)
+            whole[kind].append(b)
         alone.append(plain_processes(path, 1))
         together.append(plain_processes(path, args.workers))
     tmp.cleanup()
     count = len(tasks)
-    s, st, wh = statistics.median(serial), statistics.median(steady), statistics.median(whole)
+    s = statistics.median(serial)
     rounded = lambda xs: [round(x, 2) for x in xs]  # noqa: E731
     print(f"sweep: {count} runs of {args.duration:g} s simulated, {args.repeat} repeats per scheduler")
-    print(f"serial:                     median {s:7.2f} s  {count / s:6.2f} runs/s  all {rounded(serial)}")
-    print(
-        f"local {args.workers} workers, steady:     median {st:7.2f} s  {count / st:6.2f} runs/s  all {rounded(steady)}"
-    )
-    print(
-        f"local {args.workers} workers, end to end: median {wh:7.2f} s  {count / wh:6.2f} runs/s  all {rounded(whole)}"
-    )
-    print(f"throughput ratio local/serial, steady:     {s / st:.2f}x (target >= 1.7x with 2 workers)")
-    print(f"throughput ratio local/serial, end to end: {s / wh:.2f}x (includes cluster start and close)")
+    print(f"serial:                                median {s:7.2f} s  {count / s:6.2f} runs/s  all {rounded(serial)}")
+    for kind in kinds:
+        for label, times in (("steady", steady[kind]), ("end to end", whole[kind])):
+            t = statistics.median(times)
+            print(
+                f"local {args.workers} {kind:9s} {label + ':':11s}      median {t:7.2f} s  {count / t:6.2f} runs/s"
+                f"  all {rounded(times)}"
+            )
+    for kind in kinds:
+        st, wh = statistics.median(steady[kind]), statistics.median(whole[kind])
+        target = " (target >= 1.7x with 2 workers; what lugretool sweep runs on)" if kinds[kind] else ""
+        print(
+            f"throughput ratio local {kind}/serial: steady {s / st:.2f}x, "
+            f"end to end {s / wh:.2f}x (cluster start and close included){target}"
+        )
+    print(f"importing dask.distributed took {imported:.2f} s in this process (once, before the times above)")
+    st = statistics.median(steady["threads"])
     al, tg = statistics.median(alone), statistics.median(together)
     print(
         f"ceiling without Dask: {args.workers} plain processes {count / tg:6.2f} runs/s, one {count / al:6.2f} runs/s: "
-        f"{al / tg:.2f}x; the executor's steady ratio is {(s / st) / (al / tg):.0%} of it"
+        f"{al / tg:.2f}x; the cluster of threads: steady ratio {(s / st) / (al / tg):.0%} of it"
     )
     sc, wc = statistics.median(serial_cpu), statistics.median(worker_cpu)
     print(
-        f"CPU time per run: median {1e3 * sc:.0f} ms in this process, {1e3 * wc:.0f} ms in a worker "
+        f"CPU time per run: median {1e3 * sc:.0f} ms in this process, {1e3 * wc:.0f} ms in a worker thread "
         f"(ratio {sc / wc:.2f}); load average over the last minute now {os.getloadavg()[0]:.1f} "
         f"on {os.cpu_count()} cores"
     )

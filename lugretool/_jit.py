@@ -58,6 +58,13 @@ def jit(function: None = None, *, inline: bool = False) -> Callable[[F], F]: ...
 def jit(function: F | None = None, *, inline: bool = False) -> F | Callable[[F], F]:
     """Compile ``function`` in nopython mode; the plain Python version stays at ``.py_func``.
 
+    Compiled functions release the GIL while they run (``nogil``): they touch no Python
+    object, and a local cluster whose workers are threads of one process
+    (:func:`lugretool.executor.executor` with ``threads=True``) runs its simulations side by
+    side. Numba's cache keys a compiled function on its source file and signature, not on these
+    options: after changing them, clear the cache (the ``*.nbi``/``*.nbc`` files) or numba loads
+    code compiled with the old ones.
+
     ``inline=True`` inlines the function into jitted callers at numba's IR level, which
     removes the per-call overhead (argument structs, array reference counting) from the
     innermost loops; use it for the small scalar equations.
@@ -68,7 +75,7 @@ def jit(function: F | None = None, *, inline: bool = False) -> F | Callable[[F],
 
     def compile_(f: F) -> F:
         dispatcher = numba.njit(
-            cache=CACHE, fastmath=False, error_model="numpy", inline="always" if inline else "never"
+            cache=CACHE, nogil=True, fastmath=False, error_model="numpy", inline="always" if inline else "never"
         )(f)
         return cast(F, dispatcher)
 

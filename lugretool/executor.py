@@ -15,6 +15,15 @@ Schedulers
     sizes it (default: the cores this process may use). The workers are new processes (the
     spawn start method): a script that starts one must keep its top level under
     ``if __name__ == "__main__":``, as with :mod:`multiprocessing`.
+
+    With ``executor(..., threads=True)`` the LocalCluster's workers are instead threads of this
+    process (``processes=False``), one per worker. That is for tasks that spend their time in
+    the compiled kernels, which release the GIL (:func:`lugretool._jit.jit`), such as
+    simulations: such a cluster starts in a fraction of a second, its workers import nothing and
+    load no compiled code, and results come back without being pickled, where a cluster of
+    processes spends over a second starting on two cores (benchmarks/bench_sweep.py). Tasks
+    that run much Python of their own (reading and fitting logs) keep processes, where they do
+    not take turns at one GIL.
 ``tcp://HOST:PORT``
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
@@ -124,9 +133,10 @@ def _raise_task_error(name: str, err: BaseException, keep: bool) -> NoReturn:
 class Executor:
     """Maps a function over tasks on one scheduler; made by :func:`executor`."""
 
-    def __init__(self, scheduler: str, client=None):
+    def __init__(self, scheduler: str, client=None, in_process: bool = False):
         self.scheduler = scheduler
         self._client = client
+        self._in_process = in_process  # the cluster's workers are threads of this process
 
     @property
     def address(self) -> str | None:
@@ -207,7 +217,13 @@ class Executor:
         # the tasks' data (logs, simulated runs) are what goes to the workers: no warning about a
         # large graph, whose advice (load the data on the cluster) does not apply here
         with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
-            futures = client.map(_run_batch, [function] * len(batches), batches, pure=False)
+            futures = client.map(
+                _run_batch,
+                [function] * len(batches),
+                batches,
+                [not self._in_process] * len(batches),
+                pure=False,
+            )
         results: list[Any] = [None] * len(tasks)
         done = [False] * len(batches)
         failed: dict[int, tuple[int, BaseException]] = {}  # batch -> its failing task and error
@@ -244,11 +260,17 @@ class Executor:
 BATCHES_PER_WORKER = 8
 
 
-def _run_batch(function: Callable[[Any], Any], batch: list[tuple[int, Any]]) -> list[tuple[int, bool, Any]]:
+def _run_batch(
+    function: Callable[[Any], Any], batch: list[tuple[int, Any]], limit_threads: bool = True
+) -> list[tuple[int, bool, Any]]:
     """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
-    that raises ends the batch as ``(index, False, error)``."""
+    that raises ends the batch as ``(index, False, error)``.
+
+    ``limit_threads=False`` on workers that are threads of the caller: BLAS's thread count is
+    one setting per process, which :func:`executor` holds at one for the cluster's life (two
+    workers that each set and restored it would restore it under each other's feet)."""
     outcomes: list[tuple[int, bool, Any]] = []
-    with task_threads():
+    with task_threads() if limit_threads else contextlib.nullcontext():
         for i, task in batch:
             try:
                 outcomes.append((i, True, function(task)))
@@ -263,8 +285,9 @@ def _quiet_dask() -> None:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
-def local_cluster(workers: int):
-    """A ``distributed.LocalCluster`` of ``workers`` processes with one thread each, quiet: no
+def local_cluster(workers: int, threads: bool = False):
+    """A ``distributed.LocalCluster`` of ``workers`` processes with one thread each (with
+    ``threads``: ``workers`` threads of this process, see the module docstring), quiet: no
     dashboard, its HTTP endpoint on a free localhost port (two clusters never compete for the
     default port 8787), worker logs at critical only (a failing task is reported once, as a
     :class:`TaskError`, not also by the worker's log)."""
@@ -297,7 +320,7 @@ def local_cluster(workers: int):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
-            processes=True,
+            processes=not threads,
             dashboard_address=None,
             scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
             silence_logs=logging.CRITICAL,
@@ -306,13 +329,19 @@ def local_cluster(workers: int):
 
 @contextlib.contextmanager
 def executor(
-    scheduler: str = LOCAL, workers: int | None = None, connect_timeout: float = 10.0, tasks: int | None = None
+    scheduler: str = LOCAL,
+    workers: int | None = None,
+    connect_timeout: float = 10.0,
+    tasks: int | None = None,
+    threads: bool = False,
 ) -> Iterator[Executor]:
     """An :class:`Executor` on ``scheduler`` (see the module docstring); closed on exit.
 
     ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler. ``tasks``, the
     number of tasks the caller will map, when known: with one task (or none) the executor runs
-    in this process whatever ``scheduler`` says (the module docstring).
+    in this process whatever ``scheduler`` says (the module docstring). ``threads``: a local
+    cluster's workers are threads of this process, for tasks that run in GIL-free compiled
+    kernels (the module docstring); it changes nothing for the other schedulers.
 
     Raises
     ------
@@ -330,12 +359,13 @@ def executor(
     from distributed import Client
 
     if scheduler == LOCAL:
-        cluster = local_cluster(workers if workers is not None else available_cores())
-        try:
-            with Client(cluster) as client:
-                yield Executor(LOCAL, client)
-        finally:
-            cluster.close()
+        with contextlib.ExitStack() as stack:
+            if threads:  # one BLAS thread for the cluster's life: its workers share this process
+                stack.enter_context(task_threads())
+            cluster = local_cluster(workers if workers is not None else available_cores(), threads)
+            stack.callback(cluster.close)
+            client = stack.enter_context(Client(cluster))
+            yield Executor(LOCAL, client, in_process=threads)
         return
     try:
         client = Client(scheduler, timeout=f"{connect_timeout}s")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import warnings
 from pathlib import Path
 
@@ -181,8 +182,31 @@ def test_every_task_runs_with_one_blas_thread(cluster_address):
         assert all(threads and set(threads) == {1} for threads in found), found
 
 
+def _where(_task) -> tuple[int, int]:
+    return os.getpid(), threading.get_ident()
+
+
+def test_a_local_cluster_of_threads_runs_in_this_process_with_one_blas_thread():
+    """``threads=True`` (the sweep's and simulate's cluster): two worker threads of this process,
+    BLAS on one thread while the cluster lives (set once: it is one setting per process), and
+    this process's own BLAS setting back afterwards. The simulator releases the GIL, which is
+    what makes the threads run side by side."""
+    from lugretool.sim.kernel import closed_loop
+
+    before = _blas_threads(None)
+    with executor("local", workers=2, threads=True) as ex:
+        assert ex.workers == 2
+        where = ex.map(_where, range(8))
+        found = ex.map(_blas_threads, range(4))
+    assert {pid for pid, _ in where} == {os.getpid()}
+    assert threading.get_ident() not in {thread for _, thread in where}
+    assert all(threads and set(threads) == {1} for threads in found), found
+    assert _blas_threads(None) == before
+    assert closed_loop.targetoptions["nogil"]
+
+
 def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):
-    def no_cluster(workers):
+    def no_cluster(workers, threads=False):
         raise AssertionError("a LocalCluster was started for one task")
 
     monkeypatch.setattr(executor_module, "local_cluster", no_cluster)
@@ -208,7 +232,7 @@ def test_large_tasks_go_to_a_cluster_without_a_warning(cluster_address):
 
 
 def test_one_log_on_the_default_scheduler_starts_no_cluster(sweeps, tmp_path, monkeypatch):
-    def no_cluster(workers):
+    def no_cluster(workers, threads=False):
         raise AssertionError("a LocalCluster was started for one log")
 
     monkeypatch.setattr(executor_module, "local_cluster", no_cluster)

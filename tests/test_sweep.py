@@ -213,10 +213,15 @@ def test_tables_on_disk_read_back_exactly(serial, tmp_path):
 
 
 def test_bit_identical_on_serial_local_and_a_cluster_address(tiny, serial):
-    """The local scheduler's two-process cluster, then that same cluster through its tcp://
-    address: both tables equal the serial one bit for bit."""
+    """The local scheduler's cluster of two threads (the one a sweep runs on), its cluster of
+    two processes, then that same cluster through its tcp:// address: every table equals the
+    serial one bit for bit."""
     tasks, settings = sweep_tasks(tiny)
     names = [f"run {t.index}" for t in tasks]
+    with executor("local", workers=2, threads=True) as threaded:
+        assert threaded.workers == 2
+        threaded_table = sweep_table(settings, threaded.map(run_one, tasks, names=names))
+    pd.testing.assert_frame_equal(threaded_table, serial.table, check_exact=True)
     with executor("local", workers=2) as local:
         assert local.workers == 2
         local_table = sweep_table(settings, local.map(run_one, tasks, names=names))

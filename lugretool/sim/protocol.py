@@ -32,7 +32,7 @@ from lugretool.sim.findings import PAPER_ADAPTIVE_SECONDS as PAPER_ADAPTIVE_SECO
 from lugretool.sim.findings import format_finding as format_finding  # re-exported
 from lugretool.sim.findings import paper_findings
 from lugretool.sim.findings import verdict as verdict  # re-exported
-from lugretool.sim.run import SimulationResult, simulate
+from lugretool.sim.run import SimulationResult, compile_simulator, simulate
 
 #: --log-format -> (file suffix, MCAP message encoding, float type): "mcap" is binary (ROS 2 CDR,
 #: see lugretool.logs.cdr) and keeps every bit; "mcap-float32" is the same with float32 fields,
@@ -214,7 +214,7 @@ def run_protocol(
     (simulating, writing the logs, writing the report) in turn.
 
     Each gain set is one task on ``scheduler``: ``serial`` (the default; in this process, with
-    progress per simulated chunk), ``local`` (a Dask cluster of ``workers`` processes) or
+    progress per simulated chunk), ``local`` (a Dask cluster of ``workers`` threads of this process) or
     ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one gain set always runs in
     this process). The results are the same on every scheduler.
     """
@@ -228,7 +228,9 @@ def run_protocol(
     tasks = [(setup, n, duration, seed, noise, trajectory, trajectory_file) for n in numbers]
     results: dict[int, SimulationResult] = {}
     with progress.phase("simulating", duration * len(numbers), "s") as advance:
-        with executor(scheduler, workers, tasks=len(tasks)) as ex:
+        with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
+            if ex.scheduler != SERIAL:  # compiled once, here, not by each worker
+                compile_simulator(setup)
             if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk, errors as they are
                 with task_threads():
                     for task in tasks:

@@ -32,7 +32,7 @@ from lugretool.sim.kernel import (
     closed_loop,
 )
 from lugretool.sim.plant import PLANT_STATE_SIZE
-from lugretool.sim.scenarios import Scenario
+from lugretool.sim.scenarios import Scenario, tracking
 
 REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
 #: simulated time per kernel call, so that progress can be reported on long runs [s]
@@ -326,6 +326,15 @@ def simulate(
         if not np.all(np.isfinite(values)):  # the state checks above should make this impossible
             raise SimulationError(f"simulation produced non-finite values in {name}")
     return SimulationResult(setup=setup, scenario=scenario, seed=seed, noise=noise, time=times.copy(), data=data)
+
+
+def compile_simulator(setup: Setup) -> None:
+    """Compile the simulator here (or load it from numba's cache) for the types ``setup`` gives,
+    by simulating three control periods: before tasks run it on a cluster, so that its threads
+    find it compiled and its processes load it from the shared cache, instead of each of them
+    compiling it."""
+    period = setup.controller.control_period
+    simulate(setup, tracking(duration=3 * period, period=period), noise=False)
 
 
 def replace_substeps(setup: Setup, substeps: int) -> Setup:

@@ -11,6 +11,7 @@ boolean column ``finding.<id>`` (empty where the finding does not apply to the r
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 from collections.abc import Callable
@@ -60,9 +61,13 @@ def finding_id(text: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:60]
 
 
+@functools.lru_cache(maxsize=8)
 def build_scenario(name: str, duration: float | None, period: float) -> scenarios.Scenario:
     """The paper's tracking test (default 300 s) or a named identification scenario, cut to
-    ``duration`` [s] when given."""
+    ``duration`` [s] when given.
+
+    The runs of a sweep share one programme, so it is built once per process (building the
+    sine takes about 4 % of a 60 s run); the simulator only reads it."""
     if name == "tracking":
         return scenarios.tracking(duration=300.0 if duration is None else duration, period=period)
     if name == "friction-sweep":
@@ -158,11 +163,9 @@ def warm_up(spec: SweepSpec) -> None:
     """Compile (or load from numba's cache) the simulator in this process before workers start,
     so that worker processes load the compiled code from the shared cache instead of each
     compiling it."""
-    from lugretool.sim.run import simulate
+    from lugretool.sim.run import compile_simulator
 
-    setup = base_setup(spec)
-    period = setup.controller.control_period
-    simulate(setup, scenarios.tracking(duration=3 * period, period=period), noise=False)
+    compile_simulator(base_setup(spec))
 
 
 def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]):
@@ -230,7 +233,8 @@ def run_sweep(
     check_scheduler(scheduler, workers)
     tasks, settings = sweep_tasks(spec)
     warm_up(spec)
-    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+    # the runs' time is in the GIL-free simulator: a local cluster of threads (executor docstring)
+    with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
         say(f"{len(tasks)} runs on the {ex.scheduler} scheduler")
         rows = ex.map(run_one, tasks, names=[f"run {t.index}" for t in tasks], progress=progress)
     table = sweep_table(settings, rows)
