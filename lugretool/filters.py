@@ -16,6 +16,7 @@ the state array (4 floats) starts at zeros and the first sample initializes it.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -44,12 +45,25 @@ def differentiator_coefficients(
         Cutoff of the low-pass differentiator. [Hz]
     damping_ratio : float
         Damping ratio of the low-pass differentiator. [-]
+
+    Returns
+    -------
+    array (12,)
+        A new array each call; the matrix exponential behind it is computed once per set of
+        arguments and process (:func:`_coefficients`): a call into BLAS wakes OpenBLAS's
+        threads, which then spin on the other cores for a good part of the run that follows
+        (0.1 s of CPU time per 300 s simulation).
     """
+    return np.array(_coefficients(kind, float(sample_period), float(cutoff_frequency), float(damping_ratio)))
+
+
+@functools.lru_cache(maxsize=64)
+def _coefficients(kind: str, sample_period: float, cutoff_frequency: float, damping_ratio: float) -> tuple:
     coefficients = np.zeros(12)
     coefficients[_DT] = sample_period
     if kind == "backward":
         coefficients[_KIND] = BACKWARD
-        return coefficients
+        return tuple(coefficients.tolist())
     if kind != "lowpass":
         raise ValueError(f"unknown differentiator {kind!r}; expected backward or lowpass")
     wc = 2.0 * math.pi * cutoff_frequency
@@ -69,7 +83,7 @@ def differentiator_coefficients(
     coefficients[_C0], coefficients[_C1] = phi[0, 3], phi[1, 3]
     coefficients[_WC2] = wc * wc
     coefficients[_TWO_ZETA_WC] = 2.0 * damping_ratio * wc
-    return coefficients
+    return tuple(coefficients.tolist())
 
 
 @jit
