@@ -67,7 +67,9 @@ def stability_conditions(
     """
     v = np.asarray(velocities, dtype=float)
     v = v[np.isfinite(v)]
-    speeds = np.unique(np.round(np.abs(v), 6)) if v.size else np.zeros(1)
+    # every speed, repeats and all: the maxima below are those over the distinct speeds, and a
+    # sort to find those would cost more than evaluating the repeats
+    speeds = np.round(np.abs(v), 6) if v.size else np.zeros(1)
     s2_over_2g = _s2_over_2g(speeds, sigma0, coulomb, static, stribeck_velocity, kv)
     needed = float(np.max(sigma1 * (s2_over_2g - observer_gain))) if speeds.size else 0.0
     mu0_bound = 2.0 * sigma0 / sigma1 if sigma1 > 0 else math.inf
