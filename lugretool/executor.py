@@ -63,6 +63,7 @@ import contextlib
 import logging
 import math
 import os
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, NoReturn
 
@@ -137,6 +138,7 @@ class Executor:
         self.scheduler = scheduler
         self._client = client
         self._in_process = in_process  # the cluster's workers are threads of this process
+        self._cancelled: list[str] = []  # tokens of this executor's maps that were cancelled
 
     @property
     def address(self) -> str | None:
@@ -214,6 +216,9 @@ class Executor:
         workers = max(1, sum(client.nthreads().values()))
         size = max(1, math.ceil(len(tasks) / (BATCHES_PER_WORKER * workers)))
         batches = [list(enumerate(tasks))[i : i + size] for i in range(0, len(tasks), size)]
+        # threads of this process cannot be stopped, as worker processes are: a map that is
+        # cancelled (a task failed, Ctrl-C) tells its running batches to stop at their next task
+        token = uuid.uuid4().hex if self._in_process else ""
         # the tasks' data (logs, simulated runs) are what goes to the workers: no warning about a
         # large graph, whose advice (load the data on the cluster) does not apply here
         with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
@@ -222,6 +227,7 @@ class Executor:
                 [function] * len(batches),
                 batches,
                 [not self._in_process] * len(batches),
+                [token] * len(batches),
                 pure=False,
             )
         results: list[Any] = [None] * len(tasks)
@@ -249,6 +255,9 @@ class Executor:
                     i, value = failed[min(failed)]
                     _raise_task_error(labels[i], value, keep_errors)
         except BaseException:
+            if token:
+                _CANCELLED.add(token)
+                self._cancelled.append(token)
             client.cancel(futures)
             raise
         return results
@@ -260,18 +269,26 @@ class Executor:
 BATCHES_PER_WORKER = 8
 
 
+#: tokens of cancelled maps on a cluster of this process's threads (:meth:`Executor.map`)
+_CANCELLED: set[str] = set()
+
+
 def _run_batch(
-    function: Callable[[Any], Any], batch: list[tuple[int, Any]], limit_threads: bool = True
+    function: Callable[[Any], Any], batch: list[tuple[int, Any]], limit_threads: bool = True, token: str = ""
 ) -> list[tuple[int, bool, Any]]:
     """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
     that raises ends the batch as ``(index, False, error)``.
 
     ``limit_threads=False`` on workers that are threads of the caller: BLAS's thread count is
     one setting per process, which :func:`executor` holds at one for the cluster's life (two
-    workers that each set and restored it would restore it under each other's feet)."""
+    workers that each set and restored it would restore it under each other's feet). There,
+    ``token`` names the map, and the batch stops before its next task once the map is
+    cancelled (its remaining outcomes are never read)."""
     outcomes: list[tuple[int, bool, Any]] = []
     with task_threads() if limit_threads else contextlib.nullcontext():
         for i, task in batch:
+            if token and token in _CANCELLED:
+                break
             try:
                 outcomes.append((i, True, function(task)))
             except Exception as err:
@@ -362,10 +379,13 @@ def executor(
         with contextlib.ExitStack() as stack:
             if threads:  # one BLAS thread for the cluster's life: its workers share this process
                 stack.enter_context(task_threads())
+            ex = Executor(LOCAL, in_process=threads)
+            # forgotten once the cluster has closed, when no batch looks for them any more
+            stack.callback(lambda: _CANCELLED.difference_update(ex._cancelled))
             cluster = local_cluster(workers if workers is not None else available_cores(), threads)
             stack.callback(cluster.close)
-            client = stack.enter_context(Client(cluster))
-            yield Executor(LOCAL, client, in_process=threads)
+            ex._client = stack.enter_context(Client(cluster))
+            yield ex
         return
     try:
         client = Client(scheduler, timeout=f"{connect_timeout}s")

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -203,6 +204,32 @@ def test_a_local_cluster_of_threads_runs_in_this_process_with_one_blas_thread():
     assert all(threads and set(threads) == {1} for threads in found), found
     assert _blas_threads(None) == before
     assert closed_loop.targetoptions["nogil"]
+
+
+_STARTED: list[int] = []
+
+
+def _fail_first_else_sleep(i: int) -> int:
+    """Task 0 fails at once; every other task records that it started and takes 50 ms."""
+    if i == 0:
+        raise ValueError("task 0 fails")
+    _STARTED.append(i)
+    time.sleep(0.05)
+    return i
+
+
+def test_a_failed_map_stops_the_batches_running_on_threads():
+    """Threads cannot be killed as worker processes are: once a task has failed, the batch
+    running beside it stops at its next task instead of running to its end. 160 tasks on 2
+    workers go in batches of 10 (8 per worker); the batch of tasks 10-19 starts with task 0's;
+    run to its end it would take 0.5 s, while task 0's error reaches the caller at once."""
+    _STARTED.clear()
+    with executor("local", workers=2, threads=True) as ex:
+        with pytest.raises(executor_module.TaskError, match="task 0 fails"):
+            ex.map(_fail_first_else_sleep, range(160))
+        time.sleep(0.3)  # any batch still running has gone on by now, one that stopped has not
+    assert 0 < len(_STARTED) < 10, sorted(_STARTED)
+    assert executor_module._CANCELLED == set()  # the map's token is forgotten with the cluster
 
 
 def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):
