@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import logging
 import sys
 from pathlib import Path
 from typing import Annotated, Optional
@@ -54,6 +55,10 @@ def _main(
     ] = None,
 ) -> None:
     """lugretool."""
+    # a Dask cluster that closes under load can leave behind one of its internal timed-out
+    # futures, which asyncio reports on the terminal when it is collected ("Future exception was
+    # never retrieved"); the commands report their own errors, so the terminal stays clean
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
 
 
 @params_app.command("show")

@@ -323,3 +323,25 @@ def test_a_bad_log_on_a_worker_is_reported_as_in_this_process(sweeps, cluster_ad
     assert outputs["cluster"] == outputs["serial"]
     assert "bad.csv" in outputs["serial"] and "Traceback" not in outputs["serial"]
     assert len(outputs["serial"].strip().splitlines()) == 1
+
+
+def test_the_commands_keep_asyncio_reports_off_the_terminal():
+    """A Dask cluster closing under load can leave one of its timed-out futures for asyncio to
+    report when it is collected ("Future exception was never retrieved", seen once in about 400
+    cluster starts here); with logging unconfigured it would reach stderr through Python's
+    last-resort handler, after the command's own clean output. In a fresh process, as a user
+    runs a command (pytest's log capture would hide it here)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import logging\n"
+        "from lugretool.cli import app\n"
+        "try:\n"
+        "    app(['params', 'show'], standalone_mode=False)\n"
+        "finally:\n"
+        "    logging.getLogger('asyncio').error('Future exception was never retrieved')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert "sigma0" in done.stdout and done.stderr == ""
