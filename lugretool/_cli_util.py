@@ -75,4 +75,4 @@ def scheduler_help(what: str, default: str | None = None) -> str:
 
 
 #: the help of ``--workers``
-WORKERS_HELP = "Worker processes of the local cluster (default: the cores)."
+WORKERS_HELP = "Workers of the local cluster (default: the cores)."

@@ -17,13 +17,17 @@ Schedulers
     ``if __name__ == "__main__":``, as with :mod:`multiprocessing`.
 
     With ``executor(..., threads=True)`` the LocalCluster's workers are instead threads of this
-    process (``processes=False``), one per worker. That is for tasks that spend their time in
-    the compiled kernels, which release the GIL (:func:`lugretool._jit.jit`), such as
-    simulations: such a cluster starts in a fraction of a second, its workers import nothing and
-    load no compiled code, and results come back without being pickled, where a cluster of
-    processes spends over a second starting on two cores (benchmarks/bench_sweep.py). Tasks
-    that run much Python of their own (reading and fitting logs) keep processes, where they do
-    not take turns at one GIL.
+    process (``processes=False``), one per worker. Such a cluster starts in a few hundredths of
+    a second, its workers import nothing and load no compiled code, and results come back
+    without being pickled, where a cluster of processes spends a second or two starting on two
+    cores; but the tasks take turns at the GIL wherever they run Python rather than compiled
+    kernels (which release it, :func:`lugretool._jit.jit`), zstd or numpy's loops. The commands
+    choose by what they measured (benchmarks/bench_scheduler.py, bench_sweep.py, 2 cores):
+    simulations, identification, validation and replay run on threads (8 logs: identify 0.5 s
+    and validate 0.5 s on threads, 2.5 s each on processes; with 32 logs threads are still
+    ahead; a large enough batch would do better on processes); ``check``, whose entries run
+    much Python, keeps processes (the shipped manifest: 4.8-5.3 s on processes, 5.4-6.2 s on
+    threads, 5.3 s serial).
 ``tcp://HOST:PORT``
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
@@ -147,7 +151,7 @@ class Executor:
 
     @property
     def workers(self) -> int:
-        """Worker processes that run tasks (1 for the serial scheduler)."""
+        """Workers (processes or threads) that run tasks (1 for the serial scheduler)."""
         if self._client is None:
             return 1
         return max(1, len(self._client.scheduler_info().get("workers", {})))

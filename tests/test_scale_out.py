@@ -1,8 +1,9 @@
 """Batches of logs through the one executor (issue 15, part 3, scale-out on Dask): identify,
 validate and replay give bit-identical outputs on the serial scheduler and on a real Dask
-cluster (the session's LocalCluster, by its tcp:// address, and once the ``local`` scheduler
-itself); a batch of one task starts no cluster; ``--jobs`` is a shorthand that cannot be
-combined with ``--scheduler``; a log that fails on a worker is reported as in this process."""
+cluster (the session's LocalCluster of processes, by its tcp:// address, and the ``local``
+scheduler itself, whose workers are threads here); a batch of one task starts no cluster;
+``--jobs`` is a shorthand that cannot be combined with ``--scheduler``; a log that fails on a
+worker is reported as in this process."""
 
 from __future__ import annotations
 
@@ -309,18 +310,20 @@ def test_unknown_scheduler_is_exit_2_with_one_line(args, tmp_path, monkeypatch):
 
 
 def test_a_bad_log_on_a_worker_is_reported_as_in_this_process(sweeps, cluster_address, tmp_path):
-    """The first bad log in the order given, whichever worker finishes first."""
+    """The first bad log in the order given, whichever worker finishes first: on worker
+    processes (the cluster reached by address) and on the local scheduler's worker threads."""
     bad, worse = tmp_path / "bad.csv", tmp_path / "worse.csv"
     bad.write_text("time,position\n0.0,0.1\n0.001,oops\n")
     worse.write_text("time,position\n0.0\n")
     outputs = {}
-    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address)):
+    for name, scheduler in (("serial", "serial"), ("cluster", cluster_address), ("local", "local")):
         args = [*sweeps, bad, *sweeps, worse, "--out", tmp_path / f"{name}.toml", "--scheduler", scheduler]
         result = _run("identify", "friction", *args)
         assert result.exit_code == 1
         outputs[name] = result.output
         assert not (tmp_path / f"{name}.toml").exists()
     assert outputs["cluster"] == outputs["serial"]
+    assert outputs["local"] == outputs["serial"]
     assert "bad.csv" in outputs["serial"] and "Traceback" not in outputs["serial"]
     assert len(outputs["serial"].strip().splitlines()) == 1
 

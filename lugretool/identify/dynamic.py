@@ -338,7 +338,7 @@ def identify_dynamic(
         :func:`lugretool.executor.executor`; one log always runs in this process). The joint
         fit runs here; the result is the same on every scheduler.
     workers : int, optional
-        Worker processes of the local cluster (default: the cores).
+        Worker threads of the local cluster (default: the cores).
 
     Raises
     ------
@@ -349,7 +349,8 @@ def identify_dynamic(
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
-    with executor(scheduler, workers, tasks=len(names_in)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(names_in), threads=True) as ex:
         logs, notes = read_logs(names_in, mapping, ex)
         origin, more = base_setup(logs, plant_file, preset_name)
         notes += more + preset_note(origin)

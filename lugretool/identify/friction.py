@@ -365,7 +365,7 @@ def identify_friction(
         or ``tcp://HOST:PORT``; see :func:`lugretool.executor.executor`. One log always runs in
         this process. The result is the same on every scheduler.
     workers : int, optional
-        Worker processes of the local cluster (default: the cores).
+        Worker threads of the local cluster (default: the cores).
 
     Raises
     ------
@@ -381,7 +381,8 @@ def identify_friction(
     logs_given: list[str] = [str(p) for p in paths]
     if not logs_given:
         raise UsageError("give at least one log")
-    with executor(scheduler, workers, tasks=len(logs_given)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(logs_given), threads=True) as ex:
         logs, notes = read_logs(logs_given, mapping, ex)
         base, more = base_setup(logs, plant_file, preset_name)
         notes += more

@@ -292,7 +292,7 @@ def identify_greybox(
         a round trip (and the wait for the slowest run) to every evaluation. The result is the
         same on every scheduler.
     workers : int, optional
-        Worker processes of the local cluster (default: the cores).
+        Worker threads of the local cluster (default: the cores).
 
     Raises
     ------
@@ -303,7 +303,8 @@ def identify_greybox(
     names_in = [str(p) for p in paths]
     if not names_in:
         raise UsageError("give at least one log")
-    with executor(scheduler, workers, tasks=len(names_in)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(names_in), threads=True) as ex:
         logs, notes = read_logs(names_in, mapping, ex)
         origin, more = base_setup(logs, plant_file, preset_name)
         notes += more + preset_note(origin)

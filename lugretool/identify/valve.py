@@ -358,7 +358,8 @@ def identify_valve(
         raise UsageError("give at least one log")
     if not (cutoff > 0):
         raise UsageError(f"cutoff {cutoff:g} Hz must be positive")
-    with executor(scheduler, workers, tasks=len(logs_given)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(logs_given), threads=True) as ex:
         logs, notes = read_logs(logs_given, mapping, ex)
         base, more = base_setup(logs, plant_file, preset_name)
         notes += more

@@ -71,7 +71,7 @@ def replay_logs(
     With one log the outputs go to ``out``; with several, to ``out/<log stem>/`` each, and
     ``out/overview.md`` / ``overview.json`` compare them. Each log with each law is one task on
     ``scheduler`` (``serial``, the default, in this process; ``local``, a Dask cluster of
-    ``workers`` processes; or ``tcp://HOST:PORT``: see :func:`lugretool.executor.executor`; a
+    ``workers`` threads here; or ``tcp://HOST:PORT``: see :func:`lugretool.executor.executor`; a
     single task always runs in this process); the outputs are written here. The results are the
     same on every scheduler.
     """
@@ -91,7 +91,8 @@ def replay_logs(
                 (path, mapping, setup, controller_override, law, law_options, window, use_log_parameters, schedule)
             )
             names.append(str(path))  # an error about the log names it, whichever law ran
-    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
         outputs = ex.map(_replay_law, tasks, names=names, keep_errors=True)
     from lugretool.report.replayreport import write_replay_outputs
 

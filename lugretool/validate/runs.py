@@ -143,7 +143,7 @@ def validate_logs(
         or ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one log always runs in
         this process). The results are the same on every scheduler.
     workers : int, optional
-        Worker processes of the local cluster (default: the cores).
+        Worker threads of the local cluster (default: the cores).
     """
     from lugretool.report.validatereport import write_validation_outputs
 
@@ -161,7 +161,8 @@ def validate_logs(
     all_sources: list[str] = []
     options = {"levels": levels, "init_window": init_window, "friction": friction, "cutoff": cutoff, "noise": noise}
     tasks = [(path, mapping, plant, plant_label, controller, controller_label, options) for path in files_in]
-    with executor(scheduler, workers, tasks=len(tasks)) as ex:
+    # a local cluster of threads: it starts at once, where worker processes take seconds
+    with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
         outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True)
     for index, (path, stem, (result, sources)) in enumerate(zip(files_in, stems, outputs, strict=True)):
         label = str(path) if str(path) not in results else f"{path}#{index + 1}"
