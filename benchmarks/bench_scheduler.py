@@ -5,12 +5,16 @@ Timed side by side in one run, median of repeats (wall clock; after a warm-up th
 numba's cache):
 
 - ``simulate``: the paper's protocol, Table 1's five gain sets of 300 s (the simulating part,
-  no logs or report written); its local cluster is one of threads (``executor(...,
-  threads=True)``), the cluster reached by address one of processes;
+  no logs or report written);
 - ``identify friction`` of ``--logs`` copies of the friction-sweep dataset;
-- ``validate`` and ``replay`` of ``--logs`` copies of the tracking dataset.
+- ``validate`` and ``replay`` of ``--logs`` copies of the tracking dataset;
+- ``check`` of the shipped regression manifest (``datasets/manifest.toml``).
 
-The ratio is serial wall time over the scheduler's: above 1 the scheduler is faster. On a
+The local scheduler is what each command starts for the call: for all but ``check``, a cluster
+whose workers are threads of this process (``executor(..., threads=True)``); for ``check``, one
+of worker processes; the running cluster,
+reached by its tcp:// address, is one of worker processes. The ratio is serial wall time over
+the scheduler's: above 1 the scheduler is faster. On a
 machine shared with other jobs every number grows; the ratios, measured side by side, less.
 
 Run: python benchmarks/bench_scheduler.py [--repeats N] [--workers N] [--logs N]
@@ -46,6 +50,7 @@ def main() -> None:
     parser.add_argument("--logs", type=int, default=8)
     args = parser.parse_args()
 
+    from lugretool.check import check
     from lugretool.executor import executor
     from lugretool.identify.friction import identify_friction
     from lugretool.params import preset
@@ -69,6 +74,7 @@ def main() -> None:
             f"replay ({args.logs} logs)": lambda s, w: replay_logs(
                 tracks, root / "replay", setup, scheduler=s, workers=w
             ),
+            "check (datasets/manifest.toml)": lambda s, w: check(DATASETS / "manifest.toml", scheduler=s, workers=w),
         }
         for job in jobs.values():  # warm-up: compile (or load) every kernel here and on the workers
             job("serial", None)

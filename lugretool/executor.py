@@ -25,9 +25,9 @@ Schedulers
     choose by what they measured (benchmarks/bench_scheduler.py, bench_sweep.py, 2 cores):
     simulations, identification, validation and replay run on threads (8 logs: identify 0.5 s
     and validate 0.5 s on threads, 2.5 s each on processes; with 32 logs threads are still
-    ahead; a large enough batch would do better on processes); ``check``, whose entries run
-    much Python, keeps processes (the shipped manifest: 4.8-5.3 s on processes, 5.4-6.2 s on
-    threads, 5.3 s serial).
+    ahead; a large enough batch would do better on processes); ``check`` keeps processes (as a
+    command on the shipped manifest, 5.1-5.5 s on threads, 4.3-5.2 s on processes: its entries
+    load much compiled code from numba's cache, which threads load one after another).
 ``tcp://HOST:PORT``
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
