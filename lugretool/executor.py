@@ -26,8 +26,8 @@ Schedulers
     simulations, identification, validation and replay run on threads (8 logs: identify 0.5 s
     and validate 0.5 s on threads, 2.5 s each on processes; with 32 logs threads are still
     ahead; a large enough batch would do better on processes); ``check`` keeps processes (as a
-    command on the shipped manifest, 5.1-5.5 s on threads, 4.3-5.2 s on processes: its entries
-    load much compiled code from numba's cache, which threads load one after another).
+    command on the shipped manifest, 5.1-5.5 s on threads, 4.3-5.2 s on processes, although in
+    a warm process threads were ahead: what a fresh process does first goes better on processes).
 ``tcp://HOST:PORT``
     An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
     Its workers must have lugretool installed.
