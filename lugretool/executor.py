@@ -230,7 +230,6 @@ class Executor:
                 _run_batch,
                 [function] * len(batches),
                 batches,
-                [not self._in_process] * len(batches),
                 [token] * len(batches),
                 pure=False,
             )
@@ -278,18 +277,18 @@ _CANCELLED: set[str] = set()
 
 
 def _run_batch(
-    function: Callable[[Any], Any], batch: list[tuple[int, Any]], limit_threads: bool = True, token: str = ""
+    function: Callable[[Any], Any], batch: list[tuple[int, Any]], token: str = ""
 ) -> list[tuple[int, bool, Any]]:
     """``(index, True, function(task))`` for each task of ``batch``, in order; the first task
     that raises ends the batch as ``(index, False, error)``.
 
-    ``limit_threads=False`` on workers that are threads of the caller: BLAS's thread count is
-    one setting per process, which :func:`executor` holds at one for the cluster's life (two
-    workers that each set and restored it would restore it under each other's feet). There,
-    ``token`` names the map, and the batch stops before its next task once the map is
-    cancelled (its remaining outcomes are never read)."""
+    ``token`` names the map on workers that are threads of the caller. There the batch stops
+    before its next task once the map is cancelled (its remaining outcomes are never read), and
+    it leaves BLAS's thread count alone: that is one setting per process, which
+    :func:`executor` holds at one for the cluster's life (two workers that each set and
+    restored it would restore it under each other's feet)."""
     outcomes: list[tuple[int, bool, Any]] = []
-    with task_threads() if limit_threads else contextlib.nullcontext():
+    with contextlib.nullcontext() if token else task_threads():
         for i, task in batch:
             if token and token in _CANCELLED:
                 break
@@ -361,8 +360,8 @@ def executor(
     ``connect_timeout`` [s] bounds the wait for an existing cluster's scheduler. ``tasks``, the
     number of tasks the caller will map, when known: with one task (or none) the executor runs
     in this process whatever ``scheduler`` says (the module docstring). ``threads``: a local
-    cluster's workers are threads of this process, for tasks that run in GIL-free compiled
-    kernels (the module docstring); it changes nothing for the other schedulers.
+    cluster's workers are threads of this process, for tasks whose time is mostly in code that
+    releases the GIL (the module docstring); it changes nothing for the other schedulers.
 
     Raises
     ------

@@ -262,29 +262,21 @@ def test_cli_simulate_smoke(tmp_path):
 def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path, cluster_address):
     """Gain sets on a two-process cluster reached by address, and on the local scheduler's
     cluster of two threads (what --jobs 2 starts): for a seed the results are the same."""
-    serial = run_protocol(
-        setup, tmp_path / "serial", gain_sets=[1, 2], duration=2.0, log_format="parquet", write_report=False
-    )
-    parallel = run_protocol(
-        setup,
-        tmp_path / "parallel",
-        gain_sets=[1, 2],
-        duration=2.0,
-        log_format="parquet",
-        write_report=False,
-        scheduler=cluster_address,
-    )
-    threaded = run_protocol(
-        setup,
-        tmp_path / "threaded",
-        gain_sets=[1, 2],
-        duration=2.0,
-        log_format="parquet",
-        write_report=False,
-        scheduler="local",
-        workers=2,
-    )
+    schedulers = {"serial": ("serial", None), "parallel": (cluster_address, None), "threaded": ("local", 2)}
+    runs = {
+        name: run_protocol(
+            setup,
+            tmp_path / name,
+            gain_sets=[1, 2],
+            duration=2.0,
+            log_format="parquet",
+            write_report=False,
+            scheduler=scheduler,
+            workers=workers,
+        )
+        for name, (scheduler, workers) in schedulers.items()
+    }
     for number in (1, 2):
         for name in ("position", "valve_command", "sigma1_hat"):
-            np.testing.assert_array_equal(serial.results[number][name], parallel.results[number][name])
-            np.testing.assert_array_equal(serial.results[number][name], threaded.results[number][name])
+            for other in ("parallel", "threaded"):
+                np.testing.assert_array_equal(runs["serial"].results[number][name], runs[other].results[number][name])

@@ -229,14 +229,13 @@ def run_protocol(
     results: dict[int, SimulationResult] = {}
     with progress.phase("simulating", duration * len(numbers), "s") as advance:
         with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-            if ex.scheduler != SERIAL:  # compiled once, here, not by each worker
-                compile_simulator(setup)
             if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk, errors as they are
                 with task_threads():
                     for task in tasks:
                         number, result = _simulate_gain_set(task, advance)
                         results[number] = result
             else:
+                compile_simulator(setup)  # once, here, not by each worker
                 names = [f"gain set {n}" for n in numbers]
                 outputs = ex.map(
                     _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)
