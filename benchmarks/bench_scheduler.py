@@ -66,14 +66,10 @@ def main() -> None:
             sweeps.append(shutil.copyfile(DATASETS / "friction-sweep" / "log.mcap", root / f"sweep_{i}.mcap"))
             tracks.append(shutil.copyfile(DATASETS / "tracking" / "log.mcap", root / f"track_{i}.mcap"))
         jobs: dict[str, Callable[[str, int | None], object]] = {
-            "simulate (5 gain sets x 300 s)": lambda s, w: run_protocol(
-                setup, root / "sim", write_report=False, scheduler=s, workers=w
-            ),
+            "simulate (5 gain sets x 300 s)": lambda s, w: run_protocol(setup, root / "sim", scheduler=s, workers=w),
             f"identify friction ({args.logs} logs)": lambda s, w: identify_friction(sweeps, scheduler=s, workers=w),
             f"validate ({args.logs} logs)": lambda s, w: validate_logs(tracks, setup, scheduler=s, workers=w),
-            f"replay ({args.logs} logs)": lambda s, w: replay_logs(
-                tracks, root / "replay", setup, scheduler=s, workers=w
-            ),
+            f"replay ({args.logs} logs)": lambda s, w: replay_logs(tracks, setup, scheduler=s, workers=w),
             "check (datasets/manifest.toml)": lambda s, w: check(DATASETS / "manifest.toml", scheduler=s, workers=w),
         }
         for job in jobs.values():  # warm-up: compile (or load) every kernel here and on the workers

@@ -61,8 +61,9 @@ def main() -> None:
     from lugretool.params import preset
     from lugretool.presets import GAIN_SETS, with_gain_set
     from lugretool.sim import scenarios
+    from lugretool.sim.inputs import initial_plant_state
     from lugretool.sim.reference import reference_trajectory
-    from lugretool.sim.run import initial_plant_state, simulate
+    from lugretool.sim.run import simulate
 
     setup = preset("sobczyk2016")
     simulate(setup, scenarios.tracking(duration=1.0))  # warm-up: compile

@@ -61,4 +61,10 @@ class SimulationError(LugretoolError):
 
 
 class IdentificationError(LugretoolError):
-    """The data cannot determine what was asked to be identified."""
+    """The data cannot determine what was asked to be identified.
+
+    ``result`` is what the identification found before it refused (its result object, for a
+    report of the refusal), or None when it found nothing to show.
+    """
+
+    result: object = None

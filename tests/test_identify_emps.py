@@ -23,7 +23,7 @@ import typer
 from typer.testing import CliRunner
 
 from lugretool.cli_identify import identify_app
-from lugretool.identify.derivatives import central_difference, matlab_decimate
+from lugretool.filters.zero_phase import central_difference, matlab_decimate
 from lugretool.identify.idim import fit_inverse_dynamics
 from lugretool.params import load_setup, preset
 from lugretool.scores import relative_error

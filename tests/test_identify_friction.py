@@ -35,6 +35,7 @@ from lugretool.identify.friction import (
 )
 from lugretool.logs import read_log
 from lugretool.params import load_setup, preset, setup_from_dict
+from lugretool.report.identifyreport import write_friction_report
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 SWEEP = DATASETS / "friction-sweep" / "log.mcap"
@@ -48,7 +49,9 @@ TRUTH = preset("sobczyk2016").plant.friction
 def sweep(tmp_path_factory):
     out = tmp_path_factory.mktemp("friction") / "plant.toml"
     report = out.parent / "report"
-    return identify_friction([SWEEP], out=out, report=report)
+    result = identify_friction([SWEEP], out=out)
+    result.files += write_friction_report(result, report)
+    return result
 
 
 # ------------------------------------------------------------------------------ acceptance
@@ -319,8 +322,8 @@ def test_levels_method_through_the_reader(tmp_path):
         method="levels",
         area=ZILLEN_AREA,
         out=tmp_path / "z.toml",
-        report=tmp_path / "report",
     )
+    write_friction_report(r, tmp_path / "report")
     for lv in r.levels:
         up, down = UPSTREAM[Path(lv.source).name]
         assert lv.positive == pytest.approx(up, rel=0.05)

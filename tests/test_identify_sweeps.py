@@ -18,6 +18,7 @@ from lugretool.identify.friction import identify_friction
 from lugretool.identify.mapfit import static_map
 from lugretool.identify.plateau import Plateau, friction_outliers
 from lugretool.params import preset
+from lugretool.report.identifyreport import write_friction_report
 
 TRUTH = preset("sobczyk2016").plant.friction
 
@@ -25,7 +26,9 @@ TRUTH = preset("sobczyk2016").plant.friction
 def _sweep(tmp_path_factory, speeds, seed):
     out = tmp_path_factory.mktemp(f"sweep{seed}")
     simulate_command(out / "sim", scenario="friction-sweep", speeds=speeds, seed=seed)
-    return identify_friction([out / "sim" / "log.mcap"], out=out / "plant.toml", report=out / "report")
+    result = identify_friction([out / "sim" / "log.mcap"], out=out / "plant.toml")
+    result.files += write_friction_report(result, out / "report")
+    return result
 
 
 def _within_acceptance(friction):

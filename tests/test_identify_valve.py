@@ -26,6 +26,7 @@ from lugretool.identify.valvefit import _fit_process, max_flow_interval
 from lugretool.logs import read_log
 from lugretool.model.valve import PROCESSES
 from lugretool.params import load_setup, preset
+from lugretool.report.identifyreport import write_valve_report
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"
 VALVE = DATASETS / "valve-test" / "log.mcap"
@@ -36,7 +37,9 @@ TRUTH = preset("sobczyk2016").plant
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory):
     out = tmp_path_factory.mktemp("valve") / "plant.toml"
-    return identify_valve([VALVE], out=out, report=out.parent / "report")
+    result = identify_valve([VALVE], out=out)
+    result.files += write_valve_report(result, out.parent / "report")
+    return result
 
 
 def test_flows_reproduce_the_truth_within_3_percent(identified):

@@ -187,10 +187,10 @@ def test_the_listed_files_are_the_files_written(tmp_path):
     of CSV logs follow from their log)."""
     from lugretool.commands.simulate import _planned_files
     from lugretool.commands.sweep import sweep_files
-    from lugretool.replay import output_files as replay_files
     from lugretool.report.dynamicreport import dynamic_report_files, greybox_report_files
     from lugretool.report.identifyreport import friction_report_files, valve_report_files
-    from lugretool.validate.runs import output_files as validate_files
+    from lugretool.report.replayreport import output_files as replay_files
+    from lugretool.report.validatereport import output_files as validate_files
 
     s = tmp_path / "sim"
     sim = ["simulate", "--out", str(s), "--gain-set", "1,2", "--duration", "1.5", "--log-format", "csv"]

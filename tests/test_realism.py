@@ -18,8 +18,9 @@ from lugretool.errors import ParameterError, SimulationError
 from lugretool.model.valve import spool_motion, spool_rates, spool_regime
 from lugretool.params import load_setup, preset, save_setup
 from lugretool.sim import scenarios
+from lugretool.sim.inputs import initial_plant_state
 from lugretool.sim.reference import reference_trajectory
-from lugretool.sim.run import initial_plant_state, replace_substeps, simulate
+from lugretool.sim.run import replace_substeps, simulate
 
 
 def _realistic(setup, frequency=40.0, damping=0.6, rate_limit=25.0, delay=2, pressure_step=100.0):

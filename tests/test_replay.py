@@ -15,6 +15,7 @@ from lugretool.commands.simulate import simulate_command
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import read_log, write_log
 from lugretool.params import preset, save_setup
+from lugretool.report.replayreport import write_replay_report
 
 
 @pytest.fixture(scope="module")
@@ -92,7 +93,7 @@ def test_log_without_reference_is_a_clear_error(simulated_log, tmp_path):
     path = tmp_path / "noref.csv"
     write_log(_columns(log, ["position", "pressure_1", "pressure_2"]), path)
     with pytest.raises(LogError, match="position_ref"):
-        replay.replay_logs([path], tmp_path / "out", preset("sobczyk2016"))
+        replay.replay_logs([path], preset("sobczyk2016"))
     assert not (tmp_path / "out" / "report.html").exists()
 
 
@@ -107,7 +108,8 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
     }
     path = tmp_path / "halfrate.csv"
     write_log(columns, path)
-    outcome = replay.replay_logs([path], tmp_path / "out", preset("sobczyk2016"))
+    outcome = replay.replay_logs([path], preset("sobczyk2016"))
+    write_replay_report(outcome, tmp_path / "out")
     result = outcome.results[str(path)]["paper"]
     assert result.measured_friction is None
     assert any("resampled" in note for note in result.inputs.notes)
@@ -122,11 +124,11 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
 def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path, cluster_address):
     outcome = replay.replay_logs(
         [simulated_log, simulated_log],
-        tmp_path,
         preset("sobczyk2016"),
         laws=["paper", "leakage"],
         scheduler=cluster_address,
     )
+    write_replay_report(outcome, tmp_path)
     assert len(outcome.overview) == 4
     overview = json.loads((tmp_path / "overview.json").read_text())
     assert len(overview["runs"]) == 4

@@ -29,6 +29,7 @@ from lugretool.executor import executor
 from lugretool.params import preset
 from lugretool.presets import with_gain_set
 from lugretool.replay import replay_logs
+from lugretool.report.replayreport import write_replay_report
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 
@@ -147,8 +148,10 @@ def test_validate_gives_the_same_metrics_on_a_cluster(tracking_logs, cluster_add
 
 def test_replay_gives_the_same_estimates_on_a_cluster(tracking_logs, cluster_address, tmp_path):
     laws = ["paper", "leakage"]
-    serial = replay_logs(tracking_logs, tmp_path / "serial", preset("sobczyk2016"), laws)
-    clustered = replay_logs(tracking_logs, tmp_path / "cluster", preset("sobczyk2016"), laws, scheduler=cluster_address)
+    serial = replay_logs(tracking_logs, preset("sobczyk2016"), laws)
+    clustered = replay_logs(tracking_logs, preset("sobczyk2016"), laws, scheduler=cluster_address)
+    write_replay_report(serial, tmp_path / "serial")
+    write_replay_report(clustered, tmp_path / "cluster")
     assert list(clustered.results) == list(serial.results) == [str(p) for p in tracking_logs]
     for label, per_law in serial.results.items():
         assert list(clustered.results[label]) == list(per_law) == laws

@@ -11,10 +11,12 @@ import pytest
 from lugretool.commands.simulate import simulate_command
 from lugretool.errors import SimulationError, UsageError
 from lugretool.params import preset
+from lugretool.report.simreport import write_simulation_report
 from lugretool.sim import scenarios
+from lugretool.sim.inputs import initial_plant_state
 from lugretool.sim.protocol import format_finding, run_protocol
 from lugretool.sim.reference import reference_trajectory
-from lugretool.sim.run import initial_plant_state, replace_substeps, simulate
+from lugretool.sim.run import replace_substeps, simulate
 
 
 @pytest.fixture(scope="module")
@@ -189,6 +191,9 @@ def test_smoothed_step_derivatives_are_consistent():
 
 def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     outcome = run_protocol(setup, tmp_path, gain_sets=[1, 5], duration=32.0, log_format="csv")
+    assert outcome.report is None and not (tmp_path / "report.html").exists()  # the library writes no report
+    write_simulation_report(outcome)
+    assert outcome.report == tmp_path / "report.html"
     summary = json.loads((tmp_path / "metrics.json").read_text())
     assert set(summary["runs"]) == {"1", "5"}
     result = outcome.results[5]
@@ -221,7 +226,7 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
 
 def test_stability_condition_by_hand():
     """(33) at v = 0.1 m/s for the bench truth: S2/(2g) = v S0 sigma0 / (2 F(v))."""
-    from lugretool.report.metrics import stability_conditions
+    from lugretool.metrics import stability_conditions
 
     v, sigma0, sigma1, fc, fs, vs, kv, mu0 = 0.1, 5e4, 150.0, 64.3, 75.0, 0.02, 1000.0, 10.0
     s0 = 2 / np.pi * np.arctan(kv * v)
@@ -270,7 +275,6 @@ def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path, cluster_address):
             gain_sets=[1, 2],
             duration=2.0,
             log_format="parquet",
-            write_report=False,
             scheduler=scheduler,
             workers=workers,
         )

@@ -13,12 +13,14 @@ from typer.testing import CliRunner
 from lugretool.cli import app
 from lugretool.executor import executor
 from lugretool.presets import GAIN_SETS
+from lugretool.report.sweepreport import write_sweep_report
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_metrics
 from lugretool.sim.run import simulate
+from lugretool.sweep.entries import base_setup
 from lugretool.sweep.run import run_one, run_sweep, sweep_table, sweep_tasks
 from lugretool.sweep.sensitivity import answer, sensitivity_table
-from lugretool.sweep.spec import SpecError, base_setup, load_spec, run_points, setup_for
+from lugretool.sweep.spec import SpecError, load_spec, run_points, setup_for
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "paper-realism.toml"
 
@@ -53,7 +55,9 @@ def tiny(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def serial(tiny, tmp_path_factory):
-    return run_sweep(tiny, tmp_path_factory.mktemp("serial"), scheduler="serial")
+    outcome = run_sweep(tiny, tmp_path_factory.mktemp("serial"), scheduler="serial")
+    write_sweep_report(outcome)
+    return outcome
 
 
 # ---------------------------------------------------------------------------------------------
@@ -239,7 +243,7 @@ def test_a_diverged_run_is_a_row_not_an_error(tmp_path):
             "[run]\nduration = 0.5\n[grid]\nsimulation.substeps = [1]\ncylinder.moving_mass = [3.66, 0.01]\n",
         )
     )
-    outcome = run_sweep(spec, tmp_path / "out", scheduler="serial", write_report=False)
+    outcome = run_sweep(spec, tmp_path / "out", scheduler="serial")
     assert outcome.table["status"].tolist() == ["ok", "diverged"]
     assert "simulation diverged at t = 0.0020 s" in outcome.table["message"][1]
     assert np.isnan(outcome.table["peak_error"][1])
@@ -253,7 +257,7 @@ def test_a_duration_the_scenario_cannot_take_fails_before_any_run(tmp_path):
 
 def test_identification_scenarios_cut_to_duration(tmp_path):
     spec = load_spec(write(tmp_path, "[run]\nscenario = 'valve-test'\nduration = 1.0\n[grid]\nseed = [0, 1]\n"))
-    outcome = run_sweep(spec, tmp_path / "out", scheduler="serial", write_report=False)
+    outcome = run_sweep(spec, tmp_path / "out", scheduler="serial")
     assert outcome.table["duration"].tolist() == [1.0, 1.0]  # 1000 periods of 1 ms
     assert outcome.table["seed"].tolist() == [0, 1]
 

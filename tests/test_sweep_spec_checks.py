@@ -18,10 +18,11 @@ from typer.testing import CliRunner
 import lugretool.records as records
 from lugretool.cli import app
 from lugretool.presets import GAIN_SETS
+from lugretool.sweep.entries import base_setup
 from lugretool.sweep.run import REAL_TIME_FACTOR, estimate_line, sweep_tasks
 from lugretool.sweep.runs import Runs
 from lugretool.sweep.sensitivity import answer
-from lugretool.sweep.spec import MAX_RUNS, RunLimitError, SpecError, base_setup, load_spec, run_points, setup_for
+from lugretool.sweep.spec import MAX_RUNS, RunLimitError, SpecError, load_spec, run_points, setup_for
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "paper-realism.toml"
 

@@ -114,7 +114,6 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         extras["upper_bounds"] = tuple(o["upper_bounds"])
     outcome = replay_logs(
         list(entry.logs),
-        scratch,
         preset("sobczyk2016"),
         [law] if law else None,
         mapping=_mapping(entry, where, base),

@@ -12,6 +12,7 @@ from typing import Any
 
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import IdentificationError, UsageError
+from lugretool.identify.outcome import UndeterminedError
 
 
 def _positive(flag: str, value: float | None, unit: str) -> None:
@@ -19,34 +20,51 @@ def _positive(flag: str, value: float | None, unit: str) -> None:
         raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
 
 
-def _guarded(call, report_files, logs, mapping, *args, **options):
-    """Run ``call(logs, *args, mapping, **options)`` with its outputs checked: ``--out`` is a
-    writable file and ``--report`` a directory, and neither ``--out`` nor any file
-    ``report_files(report)`` lists is a log (or its sidecar), the mapping file or the
-    ``--plant`` or ``--controller`` file; while it runs, no atomic write may replace one of those
-    inputs.
+def _guarded(call, writer: tuple, logs, mapping, *args, **options):
+    """Run ``call(logs, *args, mapping, **options)`` with its outputs checked, then write its
+    report: ``--out`` is a writable file and ``--report`` a directory, and neither ``--out`` nor
+    any file of the report (``writer`` is ``(write_report, report_files, report_first)``) is a
+    log (or its sidecar), the mapping file or the ``--plant`` or ``--controller`` file; while it
+    runs, no atomic write may replace one of those inputs.
+
+    The report is written from the result, or from the ``result`` of the
+    :class:`~lugretool.errors.IdentificationError` of a fit that refuses (it shows why);
+    ``report_first`` puts its files before the plant file in the result's ``files``.
 
     ``--out`` may name the ``--plant`` file: identification reads the base plant completely
     before it writes, and the documented workflow updates one plant file step by step.
     """
     from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs, writing
 
-    out, report = options.get("out"), options.get("report")
+    write_report, report_files, report_first = writer
+    out, directory = options.get("out"), options.pop("report", None)
     if out is not None:
         options["out"] = output_file(out, "--out")
-    if report is not None:
-        options["report"] = output_directory(report, "--report")
+    if directory is not None:
+        directory = output_directory(directory, "--report")
     inputs = [*logs, mapping if isinstance(mapping, str | Path) else None]
     bases = [options.get(key) for key in ("plant_file", "controller_file")]
-    planned = report_files(options["report"]) if report is not None else []
+    planned = report_files(directory) if directory is not None else []
     refuse_inputs_as_outputs(bases, planned)
     refuse_inputs_as_outputs([options.get("controller_file")], [options.get("out")])
     with writing(inputs, [options.get("out"), *planned]):
-        return call(logs, *args, mapping, **options)
+        try:
+            result = call(logs, *args, mapping, **options)
+        except IdentificationError as err:
+            if directory is None or err.result is None:
+                raise
+            write_report(err.result, directory)
+            if isinstance(err, UndeterminedError):  # its message says where the report is
+                raise UndeterminedError(err.estimates, err.names, directory, result=err.result) from None
+            raise
+        if directory is not None:
+            files = write_report(result, directory)
+            result.files = [*files, *result.files] if report_first else [*result.files, *files]
+        return result
 
 
-def _stated_units(call, report_files, logs, *args, **options):
-    """Run ``call`` (guarded, its report's files listed by ``report_files``); a channel whose
+def _stated_units(call, writer: tuple, logs, *args, **options):
+    """Run ``call`` (guarded, with its report ``writer`` as :func:`_guarded` takes it); a channel whose
     unit the tool will not guess gets the flag that states it.
 
     ``scheduler`` and ``workers`` among ``options`` are the ``--scheduler`` and ``--workers``
@@ -57,7 +75,7 @@ def _stated_units(call, report_files, logs, *args, **options):
     options["scheduler"], options["workers"] = scheduler_options(options.get("scheduler"), options.get("workers"))
     *middle, mapping = args
     try:
-        return _guarded(call, report_files, logs, mapping, *middle, **options)
+        return _guarded(call, writer, logs, mapping, *middle, **options)
     except UnitGuessError as err:
         raise UnitGuessError(
             err.channel, err.unit, f"{err} (on the command line: --unit {err.channel}={err.unit})"
@@ -72,7 +90,7 @@ def friction_command(logs: list[Path], mapping, **options: Any):
     :class:`~lugretool.identify.friction.FrictionIdentification`.
     """
     from lugretool.identify.friction import identify_friction
-    from lugretool.report.identifyreport import friction_report_files
+    from lugretool.report.identifyreport import friction_report_files, write_friction_report
 
     _positive("--mass", options.get("mass"), "kg")
     _positive("--area", options.get("area"), "m^2")
@@ -83,11 +101,12 @@ def friction_command(logs: list[Path], mapping, **options: Any):
         raise UsageError(
             "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
         )
-    from lugretool.identify.friction import UndeterminedError
     from lugretool.identify.idim import NotAFrictionError
 
     try:
-        return _stated_units(identify_friction, friction_report_files, logs, mapping, **options)
+        return _stated_units(
+            identify_friction, (write_friction_report, friction_report_files, False), logs, mapping, **options
+        )
     except NotAFrictionError as err:
         raise NotAFrictionError(
             str(err).replace("try the drive force+pneumatic", "try --drive force+pneumatic")
@@ -103,14 +122,14 @@ def valve_command(logs: list[Path], mapping, **options: Any):
     ``options`` are the keyword arguments of :func:`lugretool.identify.valve.identify_valve`.
     """
     from lugretool.identify.valve import identify_valve
-    from lugretool.report.identifyreport import valve_report_files
+    from lugretool.report.identifyreport import valve_report_files, write_valve_report
 
     _positive("--cutoff", options.get("cutoff"), "Hz")
     _positive("--max-motion", options.get("max_motion"), "m")
     if options.get("min_samples") is not None and options["min_samples"] < 1:
         raise UsageError(f"--min-samples {options['min_samples']} must be at least 1")
     try:
-        return _stated_units(identify_valve, valve_report_files, logs, mapping, **options)
+        return _stated_units(identify_valve, (write_valve_report, valve_report_files, False), logs, mapping, **options)
     except IdentificationError as err:
         if "keep_undetermined writes" not in str(err):
             raise
@@ -120,14 +139,16 @@ def valve_command(logs: list[Path], mapping, **options: Any):
 def dynamic_command(logs: list[Path], mapping, **options: Any):
     """Run ``identify dynamic``: keyword arguments of :func:`lugretool.identify.dynamic.identify_dynamic`."""
     from lugretool.identify.dynamic import identify_dynamic
-    from lugretool.report.dynamicreport import dynamic_report_files
+    from lugretool.report.dynamicreport import dynamic_report_files, write_dynamic_report
 
-    return _stated_units(identify_dynamic, dynamic_report_files, logs, mapping, **options)
+    writer = (write_dynamic_report, dynamic_report_files, True)
+    return _stated_units(identify_dynamic, writer, logs, mapping, **options)
 
 
 def greybox_command(logs: list[Path], fit: list[str], mapping, **options: Any):
     """Run ``identify greybox``: keyword arguments of :func:`lugretool.identify.greybox.identify_greybox`."""
     from lugretool.identify.greybox import identify_greybox
-    from lugretool.report.dynamicreport import greybox_report_files
+    from lugretool.report.dynamicreport import greybox_report_files, write_greybox_report
 
-    return _stated_units(identify_greybox, greybox_report_files, logs, fit, mapping, **options)
+    writer = (write_greybox_report, greybox_report_files, True)
+    return _stated_units(identify_greybox, writer, logs, fit, mapping, **options)

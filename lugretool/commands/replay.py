@@ -11,7 +11,8 @@ from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
-from lugretool.replay import ReplayOutcome, ScheduleError, output_files, replay_logs
+from lugretool.replay import ReplayOutcome, ScheduleError, replay_logs
+from lugretool.report.replayreport import output_files, write_replay_report
 
 #: what :func:`replay_command` returns
 ReplaySummary = ReplayOutcome
@@ -94,9 +95,8 @@ def replay_command(
     inputs = [*logs, plant_file, controller_file]
     with writing(inputs, output_files(list(logs), out, laws or [None])):
         try:
-            return replay_logs(
+            outcome = replay_logs(
                 [Path(p) for p in logs],
-                out,
                 setup,
                 laws,
                 override,
@@ -117,3 +117,5 @@ def replay_command(
             )
             error.notices = err.notices
             raise error from None
+        write_replay_report(outcome, out)
+        return outcome

@@ -96,7 +96,7 @@ def simulate_command(
     out = output_directory(out, "--out")
     inputs = [plant_file, controller_file, trajectory_file]
     with writing(inputs, _planned_files(out, scenario == "tracking", numbers, log_format)):
-        return simulate_bench(
+        outcome = simulate_bench(
             setup,
             out,
             scenario,
@@ -113,3 +113,7 @@ def simulate_command(
             scheduler=where,
             workers=size,
         )
+        from lugretool.report.simreport import write_simulation_report
+
+        write_simulation_report(outcome, progress)
+        return outcome

@@ -36,6 +36,7 @@ def sweep_command(
     from lugretool.commands._paths import output_directory, writing
     from lugretool.commands._scheduler import scheduler_options
     from lugretool.errors import UsageError
+    from lugretool.report.sweepreport import write_sweep_report
     from lugretool.sweep.run import run_sweep
     from lugretool.sweep.sensitivity import summary_lines
     from lugretool.sweep.spec import MAX_RUNS, RunLimitError, load_spec
@@ -54,6 +55,9 @@ def sweep_command(
         bar = progress_factory(total) if progress_factory is not None else contextlib.nullcontext(None)
         with bar as advance:
             outcome = run_sweep(spec, out, scheduler, workers, progress=advance, status=status)
+        if status is not None:
+            status(f"writing the report under {out}")
+        write_sweep_report(outcome, out)
     diverged = int((outcome.table["status"] != "ok").sum())
     return {
         "runs": total,

@@ -11,8 +11,9 @@ from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
+from lugretool.report.validatereport import output_files, write_validation_report
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS
-from lugretool.validate.runs import ValidationOutcome, output_files, validate_logs, validation_setup
+from lugretool.validate.runs import ValidationOutcome, validate_logs, validation_setup
 
 #: what :func:`validate_command` returns
 ValidateSummary = ValidationOutcome
@@ -84,13 +85,12 @@ def validate_command(
         plant = load_setup(plant_file, base=base) if plant_file is not None else base
         plant_label = str(plant_file) if plant_file is not None else f"preset {preset_name}"
         controller = load_setup(controller_file, base=base).controller if controller_file is not None else None
-        return validate_logs(
+        outcome = validate_logs(
             [Path(p) for p in logs],
             plant,
             plant_label,
             controller,
             str(controller_file),
-            out=out,
             min_fit=min_fit,
             gated=gated,
             mapping=mapping_from_options(mapping, units, mapping_file),
@@ -103,3 +103,6 @@ def validate_command(
             workers=size,
             ignore_crc=ignore_crc,
         )
+        if out is not None:
+            write_validation_report(outcome, out)
+        return outcome

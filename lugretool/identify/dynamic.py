@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from lugretool.errors import LogError, UsageError
+from lugretool.errors import IdentificationError, LogError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
@@ -304,7 +304,6 @@ def identify_dynamic(
     mapping=None,
     *,
     out: str | Path | None = None,
-    report: str | Path | None = None,
     plant_file: str | Path | None = None,
     preset_name: str = "sobczyk2016",
     drive: str = "auto",
@@ -312,7 +311,11 @@ def identify_dynamic(
     scheduler: str = SERIAL,
     workers: int | None = None,
 ) -> DynamicIdentification:
-    """Identify sigma0 and sigma1 from pre-sliding logs and write a plant file (and a report).
+    """Identify sigma0 and sigma1 from pre-sliding logs and write a plant file.
+
+    The report is written by :func:`lugretool.report.dynamicreport.write_dynamic_report` from
+    the result (or from the ``result`` of the :class:`~lugretool.errors.IdentificationError`
+    raised when the fit refuses).
 
     Parameters
     ----------
@@ -323,8 +326,6 @@ def identify_dynamic(
         Channel mapping for :func:`lugretool.logs.read_log`.
     out : path, optional
         Plant file to write: the base with sigma0 and sigma1 replaced where determined.
-    report : path, optional
-        Directory for the report (HTML, Markdown, PNG, JSON); written even when the fit refuses.
     plant_file : path, optional
         Base plant (static map, mass, area and every value not identified); else the logs' own
         parameters, else ``preset_name``.
@@ -344,7 +345,8 @@ def identify_dynamic(
     ------
     IdentificationError
         When a parameter is not determined and ``keep_undetermined`` is False; the message names
-        each one, why, and what data would determine it. No plant file is written then.
+        each one, why, and what data would determine it. No plant file is written then; its
+        ``result`` holds the fit, for a report.
     """
     names_in = [str(p) for p in paths]
     if not names_in:
@@ -376,11 +378,11 @@ def identify_dynamic(
         parameters=parameters,
         warnings=notes,
     )
-    if report is not None:
-        from lugretool.report.dynamicreport import write_dynamic_report
-
-        result.files += write_dynamic_report(result, Path(report))
-    refuse_undetermined(parameters, keep_undetermined, lambda p: REMEDY[p.name], result.warnings)
+    try:
+        refuse_undetermined(parameters, keep_undetermined, lambda p: REMEDY[p.name], result.warnings)
+    except IdentificationError as err:
+        err.result = result  # for a report of the refusal
+        raise
     if out is not None:
         keys = [f"friction.{p.name}" for p in parameters]
         result.files.append(write_fitted_plant(setup, Path(out), "dynamic", names_in, parameters, keys, origin))

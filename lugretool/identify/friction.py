@@ -39,7 +39,7 @@ import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, Executor, executor
-from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
 from lugretool.identify.levels import CoulombLevels, coulomb_levels, levels_trend
@@ -294,7 +294,6 @@ def identify_friction(
     *,
     method: str = "plateau",
     out: str | Path | None = None,
-    report: str | Path | None = None,
     plant_file: str | Path | None = None,
     preset_name: str = "sobczyk2016",
     asymmetric: bool = False,
@@ -315,7 +314,10 @@ def identify_friction(
     scheduler: str = SERIAL,
     workers: int | None = None,
 ) -> FrictionIdentification:
-    """Identify friction from bench logs and write a plant parameter file (and a report).
+    """Identify friction from bench logs and write a plant parameter file.
+
+    The report is written by :func:`lugretool.report.identifyreport.write_friction_report`
+    from the returned result (or from the ``result`` of an :class:`UndeterminedError`).
 
     Each log is read, and its per-log part computed (plateaus with their friction, inverse
     dynamics samples or Coulomb levels), as one task on ``scheduler``; the joint fit runs here.
@@ -333,8 +335,6 @@ def identify_friction(
         drive ``force+pneumatic`` unless another is given).
     out : path, optional
         Plant parameter file to write (the PLANT_GROUPS, ``lugretool simulate --plant``).
-    report : path, optional
-        Directory for the report (Markdown, HTML, PNG plots, JSON).
     plant_file : path, optional
         Base plant: its values are kept where nothing is identified (it takes precedence over
         the parameters a log carries, which take precedence over ``preset_name``).
@@ -371,8 +371,8 @@ def identify_friction(
     ------
     UndeterminedError
         A parameter is not determined by the data and ``keep_undetermined`` is False; the
-        message names it, why, and what data would determine it. Nothing is written but the
-        report.
+        message names it, why, and what data would determine it; its ``result`` is what was
+        found. Nothing is written.
     """
     if method not in METHODS:
         raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
@@ -433,19 +433,11 @@ def identify_friction(
         IDENTIFIERS[method](result, logs, logs_given, options, ex)
     undetermined = judge(result)
     if undetermined and not keep_undetermined:
-        if report is not None:
-            from lugretool.report.identifyreport import write_friction_report
-
-            result.files += write_friction_report(result, Path(report))
-        raise UndeterminedError(undetermined, source_names(logs_given), report)
+        raise UndeterminedError(undetermined, source_names(logs_given), result=result)
     if undetermined:
         keep_priors(result, undetermined)
     apply_geometry(result, mass, area)
     if out is not None:
         result.files.append(write_plant(result.setup, out, plant_header(result), plant_file_sources(result)))
         result.out = Path(out)
-    if report is not None:
-        from lugretool.report.identifyreport import write_friction_report
-
-        result.files += write_friction_report(result, Path(report))
     return result

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lugretool.errors import LogError, LugretoolError, UsageError
+from lugretool.errors import IdentificationError, LogError, LugretoolError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
@@ -255,7 +255,6 @@ def identify_greybox(
     mapping=None,
     *,
     out: str | Path | None = None,
-    report: str | Path | None = None,
     plant_file: str | Path | None = None,
     controller_file: str | Path | None = None,
     preset_name: str = "sobczyk2016",
@@ -273,8 +272,9 @@ def identify_greybox(
         gives it.
     fit : list of str
         Plant parameters to fit, e.g. ``["sigma0", "valve.fill_1.max_flow"]``.
-    out, report : path, optional
-        Plant file to write and report directory.
+    out : path, optional
+        Plant file to write. The report is written by
+        :func:`lugretool.report.dynamicreport.write_greybox_report` from the result.
     plant_file : path, optional
         Base plant (start values and every value not fitted); else the first log's parameters,
         else ``preset_name``.
@@ -297,8 +297,8 @@ def identify_greybox(
     Raises
     ------
     IdentificationError
-        When a parameter is not determined and ``keep_undetermined`` is False (nothing written
-        but the report).
+        When a parameter is not determined and ``keep_undetermined`` is False (nothing is
+        written; its ``result`` holds the fit, for a report).
     """
     names_in = [str(p) for p in paths]
     if not names_in:
@@ -341,11 +341,11 @@ def identify_greybox(
         parameters=result_fit.parameters,
         warnings=notes,
     )
-    if report is not None:
-        from lugretool.report.dynamicreport import write_greybox_report
-
-        result.files += write_greybox_report(result, Path(report))
-    refuse_undetermined(result.parameters, keep_undetermined, lambda p: GREYBOX_REMEDY, result.warnings)
+    try:
+        refuse_undetermined(result.parameters, keep_undetermined, lambda p: GREYBOX_REMEDY, result.warnings)
+    except IdentificationError as err:
+        err.result = result  # for a report of the refusal
+        raise
     if out is not None:
         result.files.append(write_fitted_plant(setup, Path(out), "greybox", names_in, result.parameters, keys, origin))
     return result

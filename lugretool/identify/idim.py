@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
-from lugretool.identify.derivatives import matlab_decimate, published_idim_columns, sample_rate
+from lugretool.filters.zero_phase import matlab_decimate, published_idim_columns, sample_rate
 from lugretool.identify.results import UNITS, Estimate, FitResult, t95
 from lugretool.params import Friction
 from lugretool.scores import relative_error
@@ -138,10 +138,10 @@ def fit_inverse_dynamics(
     -----
     The recipe published with the EMPS benchmark (Janot, Gautier, Brunot 2019,
     ``Script_IDIM_LS.m``): the position is filtered forward and backward by a Butterworth
-    low-pass (:func:`lugretool.identify.derivatives.butterworth_filtfilt`), differentiated by
+    low-pass (:func:`lugretool.filters.zero_phase.butterworth_filtfilt`), differentiated by
     central differences; each column of the observation matrix ``[a, v, sign(v), 1]`` and the
     force are decimated in parallel as MATLAB's ``decimate`` does
-    (:func:`lugretool.identify.derivatives.matlab_decimate`), so the linear model is
+    (:func:`lugretool.filters.zero_phase.matlab_decimate`), so the linear model is
     unchanged; ordinary least squares then gives the estimates, ``s^2 (X^T X)^-1`` their
     covariance (95 % intervals with the t quantile), ``R^2``, the relative error
     ``100 ||y - X b|| / ||y||`` and the condition number of ``X`` with columns scaled to unit

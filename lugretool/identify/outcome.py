@@ -81,10 +81,13 @@ class FrictionIdentification:
 
 
 class UndeterminedError(IdentificationError):
-    """The data do not determine parameters the method identifies; ``.estimates`` lists them."""
+    """The data do not determine parameters the method identifies; ``.estimates`` lists them,
+    ``.names`` the logs and ``.result`` holds what was found (for a report of the refusal)."""
 
-    def __init__(self, estimates: Sequence[Estimate], names: str, report=None):
+    def __init__(self, estimates: Sequence[Estimate], names: str, report=None, result=None):
         self.estimates = tuple(estimates)
+        self.names = names
+        self.result = result
         parts = [f"{e.label}: {e.reason}; {e.hint}" if e.hint else f"{e.label}: {e.reason}" for e in self.estimates]
         text = (
             f"{names}: the data do not determine {', '.join(e.label for e in self.estimates)} ("

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from lugretool.errors import IdentificationError, LogError
-from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import drive_force
 from lugretool.model.pneumatics import measured_friction
 

@@ -31,7 +31,7 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, executor
-from lugretool.identify.derivatives import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.plantfile import (
     base_lines,
     base_setup,
@@ -321,7 +321,6 @@ def identify_valve(
     mapping=None,
     *,
     out: str | Path | None = None,
-    report: str | Path | None = None,
     plant_file: str | Path | None = None,
     preset_name: str = "sobczyk2016",
     cutoff: float = 40.0,
@@ -335,6 +334,9 @@ def identify_valve(
     workers: int | None = None,
 ) -> ValveIdentification:
     """Identify the valve flows from blocked-piston logs and write a plant parameter file.
+
+    The report is written by :func:`lugretool.report.identifyreport.write_valve_report` from
+    the returned result.
 
     Each log needs ``pressure_1``, ``pressure_2`` and ``valve_command`` (normalized, or in V
     with the ``V`` unit), and ``position`` (or ``blocked_position`` [m]). The cylinder and air
@@ -424,8 +426,4 @@ def identify_valve(
         )
         result.files.append(write_plant(new, out, header, plant_sources(new, changed, base)))
         result.out = out
-    if report is not None:
-        from lugretool.report.identifyreport import write_valve_report
-
-        result.files += write_valve_report(result, Path(report))
     return result

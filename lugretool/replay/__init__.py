@@ -14,7 +14,8 @@ interpolation (never extrapolated); the report says so.
 The package: :mod:`~lugretool.replay.kernel` (the jitted kernel), :mod:`~lugretool.replay.inputs`
 (a log onto the control grid), :mod:`~lugretool.replay.schedule` (runs of constant mode and
 their windows), :mod:`~lugretool.replay.statistics` (one law over one log, with its diagnostics)
-and :mod:`~lugretool.replay.run` (several logs and laws, and their outputs).
+and :mod:`~lugretool.replay.run` (several logs and laws); their outputs are
+:func:`lugretool.report.replayreport.write_replay_report`'s.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from lugretool.replay.kernel import (
     needs_compile,
     replay_kernel,
 )
-from lugretool.replay.run import ReplayOutcome, output_directories, output_files, replay_logs, result_logs
+from lugretool.replay.run import ReplayOutcome, replay_logs
 from lugretool.replay.schedule import (
     MIN_ADAPTIVE_WINDOWS,
     MODE_NAMES,
@@ -65,14 +66,11 @@ __all__ = [
     "mode_runs",
     "needs_compile",
     "observer_step",
-    "output_directories",
-    "output_files",
     "phase_windows",
     "prepare_inputs",
     "replay_inputs",
     "replay_kernel",
     "replay_logs",
-    "result_logs",
     "statistics_window",
     "tracking_errors",
     "window_slopes",

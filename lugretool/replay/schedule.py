@@ -8,7 +8,7 @@ import numpy as np
 
 from lugretool.control import Mode
 from lugretool.errors import LogError
-from lugretool.report.metrics import window_edges
+from lugretool.metrics import window_edges
 
 #: fewest statistics windows wanted in the adaptive phase; a longer window is shrunk to give them
 MIN_ADAPTIVE_WINDOWS = 4

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -106,6 +107,47 @@ def _summary(result) -> dict:
         "windows": result.windows,
         "drift": result.drift,
     }
+
+
+def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Where the outputs of each log go: ``out`` for one log, ``out/<log stem>`` for several
+    (numbered when two logs share a stem)."""
+    out = Path(out)
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    return [out if len(paths) == 1 else out / stem for stem in stems]
+
+
+def result_logs(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
+    """The results logs :func:`write_replay_report` will write (a ``None`` law: the controller's own)."""
+    named = [law or "own" for law in laws]
+    return [d / results_log_name(law, len(named)) for d in output_directories(paths, out) for law in named]
+
+
+def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
+    """Every file :func:`write_replay_report` may write under ``out`` (a ``None`` law: the
+    controller's own)."""
+    named = [law or "own" for law in laws]
+    files = [f for d in output_directories(paths, out) for f in replay_files(d, named)]
+    return files + (overview_files(Path(out)) if len(paths) > 1 else [])
+
+
+def write_replay_report(outcome, out: str | Path) -> list[Path]:
+    """Write the outputs of a replay (a :class:`~lugretool.replay.run.ReplayOutcome`) under ``out``.
+
+    With one log they go to ``out``; with several, to ``out/<log stem>/`` each, and
+    ``out/overview.md`` / ``overview.json`` compare them. Per log: ``report.html`` /
+    ``report.md`` with figures, ``replay.json`` and the results MCAP of each law, on the log's
+    own time stamps. The files are added to ``outcome.files``; returns them.
+    """
+    files: list[Path] = []
+    for per_law, target in zip(outcome.results.values(), output_directories(outcome.paths, out), strict=True):
+        files.extend(write_replay_outputs(per_law, target))
+    if len(outcome.paths) > 1:
+        files.extend(write_overview(outcome.overview, Path(out)))
+    outcome.files.extend(files)
+    return files
 
 
 def results_log_name(law: str, laws: int) -> str:

@@ -15,6 +15,28 @@ def _mm(value: float) -> str:
     return f"{1e3 * value:.2f}"
 
 
+def write_simulation_report(outcome, progress=None) -> list[Path]:
+    """The report of a run of the paper's protocol (a :class:`~lugretool.sim.protocol.SimulateOutcome`
+    or :class:`~lugretool.sim.protocol.ProtocolOutcome` with its runs) beside its logs.
+
+    Its files are added to ``outcome.files`` and the first (``report.html``) becomes
+    ``outcome.report``; ``progress`` (:class:`lugretool.progress.Progress`) is told the phase
+    "writing the report". A single scenario has no report: nothing is written.
+    """
+    from lugretool.progress import SILENT
+
+    protocol = getattr(outcome, "protocol", outcome)
+    if protocol is None or not getattr(protocol, "results", None) or protocol.out is None:
+        return []
+    runs = len(protocol.results)
+    with (progress or SILENT).phase("writing the report", protocol_figure_count(runs), "figures") as advance:
+        files = write_protocol_report(protocol.results, protocol.metrics, protocol.findings, protocol.out, advance)
+    for target in {id(outcome): outcome, id(protocol): protocol}.values():
+        target.files.extend(files)
+        target.report = files[0]
+    return files
+
+
 def protocol_figure_count(runs: int) -> int:
     """Steps of :func:`write_protocol_report` for ``runs`` gain sets: its figures and the pages."""
     return 3 + runs + 1

@@ -157,7 +157,21 @@ def sweep_report_files(out: Path) -> list[Path]:
     return [*Page.files(out), *(f for name in names for f in figure_files(figures / name))]
 
 
-def write_sweep_report(spec: SweepSpec, table, sensitivity, verdicts: list[dict], out: Path) -> list[Path]:
+def write_sweep_report(outcome, out: Path | None = None) -> list[Path]:
+    """Write the report of a sweep (a :class:`~lugretool.sweep.run.SweepOutcome`) under ``out``
+    (default: beside its table); return the paths.
+
+    The files (``report.html`` and ``report.md`` with their PNGs) are added to
+    ``outcome.files`` and the first becomes ``outcome.report``.
+    """
+    target = Path(out) if out is not None else outcome.out
+    files = sweep_pages(outcome.spec, outcome.table, outcome.sensitivity, outcome.answer, target)
+    outcome.files.extend(files)
+    outcome.report = files[0]
+    return files
+
+
+def sweep_pages(spec: SweepSpec, table, sensitivity, verdicts: list[dict], out: Path) -> list[Path]:
     """Write ``report.html`` and ``report.md`` with their PNGs under ``out``; return the paths."""
     out = Path(out)
     figures = out / "figures"

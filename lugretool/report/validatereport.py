@@ -9,7 +9,7 @@ recording's channels of the same name and unit).
 from __future__ import annotations
 
 import json
-import math
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,47 +17,10 @@ import numpy as np
 from lugretool._io import write_json
 from lugretool.report import plots
 from lugretool.report.pages import Page
+from lugretool.validate.table import HEADER, TITLES, table_rows
 
 VALIDATION_TOPIC = "/lugretool/validation"
 SCHEMA_NAME = "lugretool.Validation"
-TITLES = {"inverse": "inverse model", "pressure": "pressure model", "closed_loop": "closed loop"}
-
-
-def _number(value: float, digits: int = 4) -> str:
-    return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
-
-
-def table_rows(result) -> list[list[str]]:
-    """Rows of the score table: level, channel, unit, RMSE, NRMSE, fit %, relative error %."""
-    return [
-        [
-            r["level"],
-            r["channel"],
-            r["unit"],
-            _number(r["rmse"]),
-            _number(r["nrmse"]),
-            _number(r["fit_percent"], 5),
-            _number(r["relative_error"]),
-        ]
-        for r in result.rows()
-    ]
-
-
-HEADER = ["level", "channel", "unit", "RMSE", "NRMSE", "fit [%]", "rel. error [%]"]
-
-
-def format_table(results: dict) -> str:
-    """The terminal table of one or more logs' results."""
-    rows = [["log", *HEADER]]
-    for label, result in results.items():
-        rows.extend([Path(label).name, *row] for row in table_rows(result))
-    widths = [max(len(row[i]) for row in rows) for i in range(len(rows[0]))]
-    lines = ["  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows]
-    for label, result in results.items():
-        for name, level in result.levels.items():
-            if not level.ran:
-                lines.append(f"{Path(label).name}: the {TITLES[name]} did not run: it {level.skipped}")
-    return "\n".join(lines)
 
 
 def _plot_level(result, level, path: Path) -> Path:
@@ -140,6 +103,38 @@ def write_predictions_mcap(result, path: Path) -> Path:
         ),
     )
     return Path(path)
+
+
+def output_files(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Every file :func:`write_validation_report` may write under ``out`` for ``paths``."""
+    files_in = [Path(p) for p in paths]
+    return [f for target in output_directories(files_in, out) for f in validation_files(target)]
+
+
+def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
+    """Where the outputs of each log go: ``out`` for one log, ``out/<log stem>`` for several
+    (numbered when two share a stem)."""
+    stems = [Path(p).stem for p in paths]
+    if len(set(stems)) != len(stems):
+        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
+    return [Path(out)] if len(stems) == 1 else [Path(out) / stem for stem in stems]
+
+
+def write_validation_report(outcome, out: str | Path) -> list[Path]:
+    """Write the outputs of a validation (a :class:`~lugretool.validate.runs.ValidationOutcome`)
+    under ``out``: with one log there, with several under ``out/<log stem>/`` each; per log
+    ``validation.json``, ``predictions.mcap`` and ``report.html`` / ``report.md`` with figures.
+
+    The files are added to ``outcome.files`` and ``outcome.out`` becomes ``out``; returns them.
+    """
+    files: list[Path] = []
+    targets = output_directories(outcome.paths, out)
+    for (label, result), target in zip(outcome.results.items(), targets, strict=True):
+        extra = {"sources": outcome.log_sources.get(label, []), "min_fit": outcome.min_fit}
+        files.extend(write_validation_outputs(result, target, extra))
+    outcome.files.extend(files)
+    outcome.out = Path(out)
+    return files
 
 
 def validation_files(out: Path) -> list[Path]:

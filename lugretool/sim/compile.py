@@ -35,7 +35,7 @@ _CONTROLLER_CODE = (
 def _sample_inputs():
     """The kernel's inputs for the preset bench: the types the closed loop calls with."""
     from lugretool.params import preset
-    from lugretool.sim.run import kernel_inputs
+    from lugretool.sim.inputs import kernel_inputs
 
     setup = preset("sobczyk2016")
     return setup, kernel_inputs(setup, True)
@@ -62,9 +62,9 @@ def compile_plant_step() -> None:
     """Compile :func:`lugretool.sim.plant.plant_step` and the closed loop's sensor functions for
     its argument types: this process's share."""
     from lugretool.filters import STATE_SIZE, differentiate_step
+    from lugretool.sim.inputs import initial_plant_state
     from lugretool.sim.kernel import _finite_state, _quantize
     from lugretool.sim.plant import plant_step
-    from lugretool.sim.run import initial_plant_state
 
     setup, (plant, _, (max_flow, pressure_cubics, command_cubics), filt, _) = _sample_inputs()
     state = initial_plant_state(setup, 0.5)

@@ -1,7 +1,8 @@
 """The paper's test protocol and single scenario runs, with their files on disk.
 
 ``run_protocol`` runs the tracking test for Table 1's gain sets under the schedule and writes,
-per gain set, a bench log and ``metrics.json``, then one report (HTML, Markdown, PNGs).
+per gain set, a bench log and ``metrics.json``; its report (HTML, Markdown, PNGs) is written
+from the outcome by :func:`lugretool.report.simreport.write_protocol_report`.
 """
 
 from __future__ import annotations
@@ -18,15 +19,15 @@ from lugretool._io import json_safe, write_json
 from lugretool.control import Mode
 from lugretool.errors import UsageError
 from lugretool.executor import SERIAL, check_scheduler, executor, task_threads
-from lugretool.params import Setup, load_setup, preset, setup_to_dict
-from lugretool.presets import GAIN_SETS, with_gain_set
-from lugretool.progress import SILENT, Progress
-from lugretool.report.metrics import (
+from lugretool.metrics import (
     monotonic_fraction,
     stability_conditions,
     tracking_windows,
     window_edges,
 )
+from lugretool.params import Setup, load_setup, preset, setup_to_dict
+from lugretool.presets import GAIN_SETS, with_gain_set
+from lugretool.progress import SILENT, Progress
 from lugretool.sim import scenarios
 from lugretool.sim.findings import PAPER_ADAPTIVE_SECONDS as PAPER_ADAPTIVE_SECONDS  # re-exported
 from lugretool.sim.findings import format_finding as format_finding  # re-exported
@@ -157,13 +158,15 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
 
 @dataclass
 class ProtocolOutcome:
-    """What :func:`run_protocol` produced."""
+    """What :func:`run_protocol` produced (``report``: the report written for it, if any)."""
 
     results: dict[int, SimulationResult]
     metrics: dict[int, dict]
     findings: list[dict]
     report: Path | None
     files: list[Path]
+    #: the directory of the logs
+    out: Path | None = None
 
 
 def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
@@ -199,19 +202,18 @@ def run_protocol(
     log_format: str = "mcap",
     trajectory: str = "sine",
     progress: Progress | None = None,
-    write_report: bool = True,
     trajectory_file: Path | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
 ) -> ProtocolOutcome:
-    """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write it all.
+    """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write its logs.
 
     ``trajectory`` is the paper's ``sine``, smoothed ``step`` or ``csv`` (from
     ``trajectory_file``); the paper's findings are judged on the sine only. Files:
-    ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json``,
-    ``<out>/metrics.json`` (all runs and the findings) and the report
-    ``<out>/report.html`` / ``report.md`` with figures. ``progress`` is told each phase
-    (simulating, writing the logs, writing the report) in turn.
+    ``<out>/gain_set_<n>/log.<format>``, ``<out>/gain_set_<n>/metrics.json`` and
+    ``<out>/metrics.json`` (all runs and the findings). ``progress`` is told each phase
+    (simulating, writing the logs) in turn. The report (``<out>/report.html`` / ``report.md``
+    with figures) is :func:`lugretool.report.simreport.write_protocol_report`'s.
 
     Each gain set is one task on ``scheduler``: ``serial`` (the default; in this process, with
     progress per simulated chunk), ``local`` (a Dask cluster of ``workers`` threads of this process) or
@@ -256,15 +258,7 @@ def run_protocol(
     files.append(
         write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
     )
-    report = None
-    if write_report:
-        from lugretool.report.simreport import protocol_figure_count, write_protocol_report
-
-        with progress.phase("writing the report", protocol_figure_count(len(numbers)), "figures") as advance:
-            report_files = write_protocol_report(results, metrics, findings, out, progress=advance)
-        files.extend(report_files)
-        report = report_files[0]
-    return ProtocolOutcome(results, metrics, findings, report, files)
+    return ProtocolOutcome(results, metrics, findings, None, files, out)
 
 
 def run_scenario(
@@ -334,7 +328,7 @@ def load_run_setup(
 
 @dataclass
 class SimulateOutcome:
-    """What :func:`simulate_bench` produced.
+    """What :func:`simulate_bench` produced (``report``: the report written for it, if any).
 
     ``metrics`` maps each gain set of a protocol run to its metrics (empty for a single
     scenario); ``result`` is the run of a single scenario (None for a protocol run, whose runs
@@ -369,7 +363,7 @@ def simulate_bench(
     """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
 
     The ``tracking`` scenario runs the paper's protocol (:func:`run_protocol`) over
-    ``gain_sets`` (None: all of Table 1), ``duration`` [s] each, with its report: on the
+    ``gain_sets`` (None: all of Table 1), ``duration`` [s] each: on the
     paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
     on the reference of a CSV file (``trajectory_file``, default the file's own duration).
     ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the

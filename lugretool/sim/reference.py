@@ -16,8 +16,8 @@ from scipy.integrate import solve_ivp
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import SimulationError
 from lugretool.params import Setup
+from lugretool.sim.inputs import full_plant_state
 from lugretool.sim.plant import PLANT_STATE_SIZE, plant_rates
-from lugretool.sim.run import full_plant_state
 
 
 def reference_trajectory(

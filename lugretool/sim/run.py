@@ -9,15 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from lugretool.control import (
-    controller_vector,
     initial_observer_state,
-    plant_vector,
-    valve_arrays,
 )
 from lugretool.errors import SimulationError, UsageError
-from lugretool.filters import STATE_SIZE, differentiator_coefficients
+from lugretool.filters import STATE_SIZE
 from lugretool.model.valve import PROCESSES
 from lugretool.params import Setup
+from lugretool.sim.inputs import full_plant_state, initial_plant_state, kernel_inputs
 from lugretool.sim.kernel import (
     CASCADE,
     COL_FRICTION_HAT,
@@ -31,7 +29,6 @@ from lugretool.sim.kernel import (
     VELOCITY_PI,
     closed_loop,
 )
-from lugretool.sim.plant import PLANT_STATE_SIZE
 from lugretool.sim.scenarios import Scenario, tracking
 
 REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
@@ -74,23 +71,6 @@ class SimulationResult:
     def tracking_error(self) -> np.ndarray:
         """Measured position minus reference. [m]"""
         return self.data["position"] - self.data["position_ref"]
-
-
-def kernel_inputs(setup: Setup, noise: bool):
-    """The closed loop's parameter inputs for ``setup``: plant and controller records, the valve
-    arrays (max_flow, pressure and command cubics), the differentiator's coefficients and the
-    sensor amplitudes (position noise [m] and resolution [m], pressure noise and resolution
-    [Pa]; all 0 with ``noise`` False)."""
-    plant, controller, sensors = setup.plant, setup.controller, setup.plant.sensors
-    filt = differentiator_coefficients(
-        sensors.differentiator, controller.control_period, sensors.cutoff_frequency, sensors.damping_ratio
-    )
-    amplitudes = (
-        (sensors.position_noise, sensors.position_resolution, sensors.pressure_noise, sensors.pressure_resolution)
-        if noise
-        else (0.0, 0.0, 0.0, 0.0)
-    )
-    return plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt, amplitudes
 
 
 def _cubic(c, x):
@@ -153,25 +133,6 @@ def _check_estimates(out: np.ndarray, start: int, stop: int, times: np.ndarray, 
             f"{ESTIMATE_FORCE_FACTOR:g} A Ps = {limit:.4g} N), z_hat {z:.4g} m, sigma0_hat {s0:.4g} N/m, "
             f"sigma1_hat {s1:.4g} N s/m, sigma2_hat {s2:.4g} N s/m; check observer_gain and the adaptation gains"
         )
-
-
-def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
-    """At rest at ``position`` with both chambers at mid pressure (zero net force) and the
-    spool at rest, closed: (y, v, p1, p2, z, spool, spool_rate). [m, Pa, -]"""
-    air = setup.plant.air
-    middle = 0.5 * (air.supply_pressure + air.atmospheric_pressure)
-    return np.array([position, 0.0, middle, middle, 0.0, 0.0, 0.0])
-
-
-def full_plant_state(state) -> np.ndarray:
-    """A plant state of 5 (y, v, p1, p2, z) or 7 values as the kernel's 7: a spool at rest,
-    closed, when not given. Raises SimulationError for another size."""
-    values = np.array(state, dtype=float).reshape(-1)
-    if values.size == PLANT_STATE_SIZE - 2:
-        values = np.concatenate([values, np.zeros(2)])
-    if values.size != PLANT_STATE_SIZE:
-        raise SimulationError(f"a plant state has 5 or {PLANT_STATE_SIZE} values, got {values.size}")
-    return values
 
 
 #: largest wn h for a spool the RK4 stages resolve: the spool moves exactly, but the stages

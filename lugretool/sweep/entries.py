@@ -10,11 +10,15 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from lugretool.errors import LugretoolError
+
+if TYPE_CHECKING:
+    from lugretool.params import Setup
+    from lugretool.sweep.spec import SweepSpec
 
 #: sweep names that are not parameters of a parameter file
 SPECIAL = ("gain_set", "seed")
@@ -243,3 +247,41 @@ def parameter_file(path: Path, name: Any) -> Path:
         return (path.parent / name).resolve()
     except (OSError, RuntimeError, ValueError) as err:
         raise SpecError(f"{where} {name[:40]!r}: {err}") from None
+
+
+def base_setup(spec: SweepSpec) -> Setup:
+    """The preset, with the parameter file of ``[run] parameters`` over it."""
+    from lugretool.params import load_setup, preset
+
+    try:
+        setup = preset(spec.preset)
+        if spec.parameters is not None:
+            setup = load_setup(spec.parameters, base=setup)
+    except LugretoolError as err:
+        raise SpecError(f"{spec.path} [run]: {err}") from None
+    return setup
+
+
+def draws(spec: SweepSpec) -> dict[str, np.ndarray]:
+    """The Monte Carlo samples of each distribution: drawn from
+    ``numpy.random.default_rng(monte_carlo.seed)``, one parameter after another in file order."""
+    rng = np.random.default_rng(spec.sample_seed)
+    return {d.name: d.draw(rng, spec.samples) for d in spec.distributions}
+
+
+def locate(tree: dict, name: str, where: str) -> tuple[dict, str]:
+    """``(table, key)`` of parameter ``name`` in the dict layout of a setup (``setup_to_dict``)."""
+    keys = name.split(".")
+    node: Any = tree
+    for depth, key in enumerate(keys):
+        if not isinstance(node, dict) or key not in node:
+            known = sorted(node) if isinstance(node, dict) else []
+            prefix = ".".join(keys[:depth])
+            choices = ", ".join(f"{prefix}.{k}" if prefix else k for k in known)
+            raise SpecError(f"{where}: {name} is not a parameter; expected one of {choices} (or gain_set, seed)")
+        if depth == len(keys) - 1:
+            if isinstance(node[key], dict):
+                raise SpecError(f"{where}: {name} is a group; name one of its keys")
+            return node, key
+        node = node[key]
+    raise AssertionError("unreachable")  # pragma: no cover - a name has at least one key

@@ -10,8 +10,6 @@ boolean column ``finding.<id>`` (empty where the finding does not apply to the r
 
 from __future__ import annotations
 
-import dataclasses
-import functools
 import math
 import re
 from collections.abc import Callable
@@ -21,11 +19,11 @@ from typing import Any
 
 import numpy as np
 
-from lugretool.errors import LugretoolError, SimulationError
+from lugretool.errors import SimulationError
 from lugretool.params import Setup
-from lugretool.sim import scenarios
-from lugretool.sweep.runs import Runs, setup_of
-from lugretool.sweep.spec import SpecError, SweepSpec, base_setup
+from lugretool.sweep.entries import base_setup
+from lugretool.sweep.runs import Runs, build_scenario, setup_of
+from lugretool.sweep.spec import SweepSpec
 
 #: short column ids of the paper's findings, by the first words of their text
 FINDING_IDS = {
@@ -70,30 +68,6 @@ def finding_id(text: str) -> str:
         if text.startswith(start):
             return name
     return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")[:60]
-
-
-@functools.lru_cache(maxsize=8)
-def build_scenario(name: str, duration: float | None, period: float) -> scenarios.Scenario:
-    """The paper's tracking test (default 300 s) or a named identification scenario, cut to
-    ``duration`` [s] when given.
-
-    The runs of a sweep share one programme, so it is built once per process (building the
-    sine takes about 4 % of a 60 s run); the simulator only reads it."""
-    if name == "tracking":
-        return scenarios.tracking(duration=300.0 if duration is None else duration, period=period)
-    if name == "friction-sweep":
-        program = scenarios.friction_sweep(scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
-    else:
-        program = scenarios.valve_test(scenarios.DEFAULT_VALVE_COMMANDS, period=period)
-    if duration is None:
-        return program
-    keep = max(2, int(round(duration / period)))
-    return dataclasses.replace(
-        program,
-        times=program.times[:keep],
-        references=program.references[:keep],
-        segments=[s for s in program.segments if s[1] <= keep],
-    )
 
 
 def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
@@ -159,20 +133,6 @@ def sweep_tasks(spec: SweepSpec) -> tuple[list[RunTask], list[dict[str, Any]]]:
     return tasks, runs.settings()
 
 
-def check_scenarios(spec: SweepSpec, periods: set[float]) -> float:
-    """Build the scenario at each control period of the runs, so that a duration it cannot
-    take is the file's error before any run; returns the simulated time of a run [s] (the
-    longest, at the shortest period)."""
-    simulated = 0.0
-    for period in sorted(periods):
-        try:
-            program = build_scenario(spec.scenario, spec.duration, period)
-        except LugretoolError as err:
-            raise SpecError(f"{spec.path} [run]: {err}") from None
-        simulated = max(simulated, program.times.size * period)
-    return simulated
-
-
 #: simulated seconds per second that one worker reaches in a sweep, runs' metrics included, for
 #: the estimate said before the runs start: the shipped example sweep
 #: (examples/sweeps/paper-realism.toml, 288 runs of 120 s of the paper's protocol) took 31 s on
@@ -228,13 +188,17 @@ def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]):
 
 @dataclass
 class SweepOutcome:
-    """What :func:`run_sweep` produced."""
+    """What :func:`run_sweep` produced (``report``: the report written for it, if any)."""
 
     spec: SweepSpec
     table: Any  # pandas.DataFrame
     files: list[Path]
     answer: list[dict]
     report: Path | None
+    #: each metric's sensitivity to each parameter (a pandas DataFrame, ``sensitivity.csv``)
+    sensitivity: Any = None
+    #: the directory of the table
+    out: Path | None = None
 
 
 def write_table(table, out: Path) -> list[Path]:
@@ -257,14 +221,14 @@ def run_sweep(
     workers: int | None = None,
     progress: Callable[[int], None] | None = None,
     status: Callable[[str], None] | None = None,
-    write_report: bool = True,
 ) -> SweepOutcome:
-    """Run every run of ``spec`` on ``scheduler`` and write the table and the report.
+    """Run every run of ``spec`` on ``scheduler`` and write the table.
 
     Files under ``out``: ``runs.parquet`` and ``runs.csv`` (the tidy table),
-    ``sensitivity.csv`` (each metric's sensitivity to each parameter), ``answer.json`` and the
-    report ``report.html`` / ``report.md`` with its PNGs in ``figures/``. ``progress`` is called
-    with 1 per finished run; ``status`` is told what is being done.
+    ``sensitivity.csv`` (each metric's sensitivity to each parameter) and ``answer.json``.
+    ``progress`` is called with 1 per finished run; ``status`` is told what is being done. The
+    report (``report.html`` / ``report.md`` with its PNGs in ``figures/``) is
+    :func:`lugretool.report.sweepreport.write_sweep_report`'s, from the outcome.
     """
     from lugretool._io import atomic_write_text
     from lugretool.executor import check_scheduler, executor
@@ -286,12 +250,4 @@ def run_sweep(
     files.append(atomic_write_text(out / "sensitivity.csv", sensitivity.to_csv(index=False, float_format="%.6g")))
     verdicts = answer(table, parameters, spec)
     files.append(atomic_write_text(out / "answer.json", answer_json(spec, verdicts)))
-    report = None
-    if write_report:
-        from lugretool.report.sweepreport import write_sweep_report
-
-        say(f"writing the report under {out}")
-        report_files = write_sweep_report(spec, table, sensitivity, verdicts, out)
-        files.extend(report_files)
-        report = report_files[0]
-    return SweepOutcome(spec, table, files, verdicts, report)
+    return SweepOutcome(spec, table, files, verdicts, None, sensitivity, out)

@@ -19,6 +19,7 @@ with the offending combination.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import typing
 from collections.abc import Iterator
@@ -26,11 +27,14 @@ from typing import Any
 
 import numpy as np
 
-from lugretool.errors import ParameterError
+from lugretool.errors import LugretoolError, ParameterError
 from lugretool.params import PLANT_GROUPS, Plant, Setup, setup_to_dict
 from lugretool.presets import GAIN_SETS
-from lugretool.sweep.entries import MAX_SEED, SPECIAL, SpecError, integer
-from lugretool.sweep.spec import SweepSpec, base_setup, draws, locate
+from lugretool.sim import scenarios
+from lugretool.sweep.entries import MAX_SEED, SPECIAL, SpecError, base_setup, draws, integer, locate
+
+if typing.TYPE_CHECKING:
+    from lugretool.sweep.spec import SweepSpec
 
 SETS = len(GAIN_SETS)
 
@@ -182,8 +186,6 @@ class Runs:
             group: (axes.get(group, []), sampled.get(group, [])) for group in dict.fromkeys([*axes, *sampled])
         }
         self.records = {group: list(self._build(group, values)) for group in self.groups}
-        from lugretool.sweep.run import check_scenarios
-
         #: simulated time of a run [s]
         self.simulated = check_scenarios(spec, self.periods())
 
@@ -287,6 +289,44 @@ class Runs:
         gain_sets = self.column("gain_set") if "gain_set" in spec.swept else [spec.gain_set] * self.count
         seeds = self.column("seed") if "seed" in spec.swept else [spec.seed] * self.count
         return gain_sets, seeds
+
+
+@functools.lru_cache(maxsize=8)
+def build_scenario(name: str, duration: float | None, period: float) -> scenarios.Scenario:
+    """The paper's tracking test (default 300 s) or a named identification scenario, cut to
+    ``duration`` [s] when given.
+
+    The runs of a sweep share one programme, so it is built once per process (building the
+    sine takes about 4 % of a 60 s run); the simulator only reads it."""
+    if name == "tracking":
+        return scenarios.tracking(duration=300.0 if duration is None else duration, period=period)
+    if name == "friction-sweep":
+        program = scenarios.friction_sweep(scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
+    else:
+        program = scenarios.valve_test(scenarios.DEFAULT_VALVE_COMMANDS, period=period)
+    if duration is None:
+        return program
+    keep = max(2, int(round(duration / period)))
+    return dataclasses.replace(
+        program,
+        times=program.times[:keep],
+        references=program.references[:keep],
+        segments=[s for s in program.segments if s[1] <= keep],
+    )
+
+
+def check_scenarios(spec: SweepSpec, periods: set[float]) -> float:
+    """Build the scenario at each control period of the runs, so that a duration it cannot
+    take is the file's error before any run; returns the simulated time of a run [s] (the
+    longest, at the shortest period)."""
+    simulated = 0.0
+    for period in sorted(periods):
+        try:
+            program = build_scenario(spec.scenario, spec.duration, period)
+        except LugretoolError as err:
+            raise SpecError(f"{spec.path} [run]: {err}") from None
+        simulated = max(simulated, program.times.size * period)
+    return simulated
 
 
 def check_runs(spec: SweepSpec) -> Runs:

@@ -55,9 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from lugretool.errors import LugretoolError, ParameterError
+from lugretool.errors import ParameterError
 from lugretool.params import Setup, setup_from_dict, setup_to_dict
 from lugretool.presets import GAIN_SETS, with_gain_set
 from lugretool.sim.scenarios import SCENARIOS
@@ -71,10 +69,12 @@ from lugretool.sweep.entries import (
     SpecError,
     Target,
     distribution,
+    draws,
     grid_entry,
     grid_values,
     integer,
     leaves,
+    locate,
     number,
     parameter_file,
     target,
@@ -93,7 +93,6 @@ __all__ = [
     "SpecError",
     "SweepSpec",
     "Target",
-    "base_setup",
     "draws",
     "load_spec",
     "locate",
@@ -272,26 +271,6 @@ def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
     return spec
 
 
-def base_setup(spec: SweepSpec) -> Setup:
-    """The preset, with the parameter file of ``[run] parameters`` over it."""
-    from lugretool.params import load_setup, preset
-
-    try:
-        setup = preset(spec.preset)
-        if spec.parameters is not None:
-            setup = load_setup(spec.parameters, base=setup)
-    except LugretoolError as err:
-        raise SpecError(f"{spec.path} [run]: {err}") from None
-    return setup
-
-
-def draws(spec: SweepSpec) -> dict[str, np.ndarray]:
-    """The Monte Carlo samples of each distribution: drawn from
-    ``numpy.random.default_rng(monte_carlo.seed)``, one parameter after another in file order."""
-    rng = np.random.default_rng(spec.sample_seed)
-    return {d.name: d.draw(rng, spec.samples) for d in spec.distributions}
-
-
 def run_points(spec: SweepSpec) -> list[RunPoint]:
     """Every run: the grid's points (last axis fastest) times the Monte Carlo samples.
 
@@ -307,24 +286,6 @@ def run_points(spec: SweepSpec) -> list[RunPoint]:
                 values[name] = column[sample]
             points.append(RunPoint(len(points), values))
     return points
-
-
-def locate(tree: dict, name: str, where: str) -> tuple[dict, str]:
-    """``(table, key)`` of parameter ``name`` in the dict layout of a setup (``setup_to_dict``)."""
-    keys = name.split(".")
-    node: Any = tree
-    for depth, key in enumerate(keys):
-        if not isinstance(node, dict) or key not in node:
-            known = sorted(node) if isinstance(node, dict) else []
-            prefix = ".".join(keys[:depth])
-            choices = ", ".join(f"{prefix}.{k}" if prefix else k for k in known)
-            raise SpecError(f"{where}: {name} is not a parameter; expected one of {choices} (or gain_set, seed)")
-        if depth == len(keys) - 1:
-            if isinstance(node[key], dict):
-                raise SpecError(f"{where}: {name} is a group; name one of its keys")
-            return node, key
-        node = node[key]
-    raise AssertionError("unreachable")  # pragma: no cover - a name has at least one key
 
 
 def setup_for(spec: SweepSpec, base: Setup, point: RunPoint) -> Setup:

@@ -146,7 +146,7 @@ def _score_all(level: LevelResult, keep: np.ndarray) -> None:
 
 
 def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResult:
-    from lugretool.identify.friction import zero_phase_derivatives
+    from lugretool.filters.zero_phase import zero_phase_derivatives
     from lugretool.validate.inverse import measured_force, predict_force
 
     level = LevelResult("inverse")

@@ -1,9 +1,10 @@
-"""Validation of a plant on several log files: read, validate, write the outputs, apply a gate.
+"""Validation of a plant on several log files: read, validate, apply a gate.
 
 :func:`validate_logs` is what ``lugretool validate`` and the ``validate`` operation of
 ``lugretool check`` run: for each file it reads the log, builds the setup it is validated with
-(:func:`validation_setup`), calls :func:`lugretool.validate.validate`, writes the outputs and
-lists every channel whose fit is below a minimum.
+(:func:`validation_setup`), calls :func:`lugretool.validate.validate` and lists every channel
+whose fit is below a minimum. The outputs are written from the outcome by
+:func:`lugretool.report.validatereport.write_validation_report`.
 """
 
 from __future__ import annotations
@@ -25,14 +26,22 @@ class ValidationOutcome:
     """What :func:`validate_logs` produced: per-log results, files and the gate's verdict."""
 
     results: dict[str, ValidationResult]
+    #: the files written for it (:func:`lugretool.report.validatereport.write_validation_report`)
     files: list[Path]
     #: one line per channel below ``min_fit``: log, level, channel and fit
     failures: list[str] = field(default_factory=list)
     sources: list[str] = field(default_factory=list)
+    #: where the outputs were written, if they were
     out: Path | None = None
     #: what the reader found suspicious in each log (a channel that looks like mm...), in the
     #: order of the logs (:attr:`lugretool.logs.BenchLog.notices`)
     notices: list = field(default_factory=list)
+    #: the logs validated, in the order given
+    paths: list[Path] = field(default_factory=list)
+    #: where each log's parameters came from, by its label in ``results``
+    log_sources: dict[str, list[str]] = field(default_factory=dict)
+    #: the minimum fit of the gate [%], if any
+    min_fit: float | None = None
 
     @property
     def exit_code(self) -> int:
@@ -40,7 +49,7 @@ class ValidationOutcome:
 
     def summary(self) -> str:
         """What the terminal shows: where the parameters came from, the score table, the files."""
-        from lugretool.report.validatereport import format_table
+        from lugretool.validate.table import format_table
 
         lines = [*self.sources, format_table(self.results)]
         if self.out is not None:
@@ -102,30 +111,12 @@ def _validate_one(task) -> tuple[ValidationResult, list[str], tuple]:
         raise
 
 
-def _stems(files_in: Sequence[Path]) -> list[str]:
-    """The sub-directory of each log's outputs when there are several (numbered when two share a stem)."""
-    stems = [p.stem for p in files_in]
-    if len(set(stems)) != len(stems):
-        stems = [f"{i + 1}_{stem}" for i, stem in enumerate(stems)]
-    return stems
-
-
-def output_files(paths: Sequence[str | Path], out: str | Path) -> list[Path]:
-    """Every file :func:`validate_logs` may write under ``out`` for ``paths``."""
-    from lugretool.report.validatereport import validation_files
-
-    files_in = [Path(p) for p in paths]
-    targets = [Path(out)] if len(files_in) == 1 else [Path(out) / stem for stem in _stems(files_in)]
-    return [f for target in targets for f in validation_files(target)]
-
-
 def validate_logs(
     paths: Sequence[str | Path],
     plant: Setup,
     plant_label: str = "the given plant",
     controller: Controller | None = None,
     controller_label: str = "the given controller",
-    out: Path | None = None,
     min_fit: float | None = None,
     gated: tuple[str, ...] | None = None,
     mapping=None,
@@ -138,10 +129,10 @@ def validate_logs(
     workers: int | None = None,
     ignore_crc: bool = False,
 ) -> ValidationOutcome:
-    """Validate ``plant`` on each log file; write the outputs when ``out`` is given.
+    """Validate ``plant`` on each log file and apply the gate ``min_fit``.
 
-    Each log (read, validated) is one task on ``scheduler``; the outputs are written here, in
-    the order of ``paths``.
+    Each log (read, validated) is one task on ``scheduler``. Nothing is written:
+    :func:`lugretool.report.validatereport.write_validation_report` writes the outputs.
 
     Parameters
     ----------
@@ -153,8 +144,6 @@ def validate_logs(
         Where the plant and the controller came from, for the notes.
     controller : Controller, optional
         Replaces the controller the logs carry, in the closed loop.
-    out : path, optional
-        Output directory: with one log the outputs go there, with several to ``out/<log stem>/``.
     min_fit : float, optional
         Every scored channel whose fit is below it is a failure. [%]
     gated : tuple of str, optional
@@ -173,16 +162,13 @@ def validate_logs(
     ignore_crc : bool
         Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
     """
-    from lugretool.report.validatereport import write_validation_outputs
-
     if not paths:
         raise UsageError("give at least one log to validate")
     if min_fit is not None and not math.isfinite(min_fit):
         raise UsageError(f"the minimum fit {min_fit!r} must be a number [%]")
     files_in = [Path(p) for p in paths]
-    stems = _stems(files_in)
     results: dict[str, ValidationResult] = {}
-    files: list[Path] = []
+    log_sources: dict[str, list[str]] = {}
     failures: list[str] = []
     all_sources: list[str] = []
     notices: list = []
@@ -192,14 +178,12 @@ def validate_logs(
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
         outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True)
-    for index, (path, stem, (result, sources, found)) in enumerate(zip(files_in, stems, outputs, strict=True)):
+    for index, (path, (result, sources, found)) in enumerate(zip(files_in, outputs, strict=True)):
         label = str(path) if str(path) not in results else f"{path}#{index + 1}"
         results[label] = result
+        log_sources[label] = sources
         notices.extend(found)
         all_sources.extend(s for s in sources if s not in all_sources)
-        if out is not None:
-            target = Path(out) if len(files_in) == 1 else Path(out) / stem
-            files.extend(write_validation_outputs(result, target, {"sources": sources, "min_fit": min_fit}))
         if min_fit is not None:
             for row in result.below(min_fit, gated):
                 if math.isnan(row["fit_percent"]):
@@ -225,4 +209,4 @@ def validate_logs(
                 f"the gated channel {unknown[0]!r} is not scored on these logs; they score "
                 + ", ".join(sorted(n for n in scored if "." in n))
             )
-    return ValidationOutcome(results, files, failures, all_sources, None if out is None else Path(out), notices)
+    return ValidationOutcome(results, [], failures, all_sources, None, notices, files_in, log_sources, min_fit)
