@@ -21,7 +21,7 @@ from pathlib import Path
 from lugretool.identify.dynamic import identify_dynamic
 from lugretool.identify.greybox import identify_greybox, with_values
 from lugretool.params import PLANT_GROUPS, preset, save_setup
-from lugretool.presets import with_gain_set
+from lugretool.params.presets import with_gain_set
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 

@@ -96,7 +96,7 @@ def median_time(fn, repeats: int) -> float:
 
 def write_many_channels(path: Path, channels: int, messages: int) -> None:
     """``messages`` JSON messages ``{"v":x}`` spread round-robin over ``channels`` channels."""
-    from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+    from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 
     specs = [McapChannelSpec(f"/c{i:05d}", "json") for i in range(channels)]
     cid = np.arange(messages) % channels

@@ -45,7 +45,7 @@ TARGET_BYTES = 5_000_000
 
 def simulate_protocol(duration: float) -> dict:
     from lugretool.params import preset
-    from lugretool.presets import GAIN_SETS, with_gain_set
+    from lugretool.params.presets import GAIN_SETS, with_gain_set
     from lugretool.sim import scenarios
     from lugretool.sim.run import simulate
 

@@ -59,7 +59,7 @@ def main() -> None:
     args = parser.parse_args()
 
     from lugretool.params import preset
-    from lugretool.presets import GAIN_SETS, with_gain_set
+    from lugretool.params.presets import GAIN_SETS, with_gain_set
     from lugretool.sim import scenarios
     from lugretool.sim.inputs import initial_plant_state
     from lugretool.sim.reference import reference_trajectory

@@ -43,7 +43,7 @@ def main() -> None:
     from lugretool.commands.validate import validate_command
     from lugretool.logs import read_log
     from lugretool.params import preset
-    from lugretool.presets import with_gain_set
+    from lugretool.params.presets import with_gain_set
     from lugretool.sim import scenarios
     from lugretool.sim.protocol import write_run_log
     from lugretool.sim.run import simulate

@@ -80,7 +80,7 @@ def params_show(
     preset: Annotated[str, typer.Option(help="Built-in parameter set.")] = "sobczyk2016",
 ) -> None:
     """Print every parameter with its unit and source (paper / assumed / file)."""
-    from lugretool.paramtools import describe_parameters
+    from lugretool.params.show import describe_parameters
 
     echo(describe_parameters(file=file, preset_name=preset))
 
@@ -95,7 +95,7 @@ def params_init(
     """Write an editable parameter file, each value commented with unit and source."""
     from lugretool._io import write_destination
     from lugretool.commands._paths import output_file
-    from lugretool.paramtools import write_preset
+    from lugretool.params.show import write_preset
 
     _, through = write_destination(output_file(out, "OUT"), UsageError)  # (-, a device: nothing to overwrite)
     if out.exists() and not (force or through):

@@ -27,7 +27,7 @@ from lugretool.identify.dynamic import identify_dynamic, reversal_swing
 from lugretool.identify.greybox import identify_greybox, resolve_names, with_values
 from lugretool.logs import read_log
 from lugretool.params import PLANT_GROUPS, load_setup, preset, save_setup
-from lugretool.presets import with_gain_set
+from lugretool.params.presets import with_gain_set
 from lugretool.sim import scenarios
 from lugretool.sim.kernel import PRESSURE_LOOP, VELOCITY_PI
 from lugretool.sim.mechanics import pressure_driven_motion

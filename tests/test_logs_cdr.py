@@ -18,8 +18,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from lugretool.errors import LogError
 from lugretool.logs import cdr, iter_raw_messages, read_log, scan_mcap, write_log
+from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap, write_mcap_messages
 from lugretool.logs.mcap_read import channel_data
-from lugretool.logs.mcap_write import McapChannelSpec, write_mcap, write_mcap_messages
 
 NAMES = ["position", "velocity", "pressure_1", "pressure_2", "valve_command", "sigma0_hat", "mode"]
 

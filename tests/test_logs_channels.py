@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from lugretool.logs import log_info, read_log, scan_mcap
 from lugretool.logs.align import find_gaps, time_stats
 from lugretool.logs.mcap import channel_data
-from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 
 
 def _many(path, channels: int, messages: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray, list[bytes]]:

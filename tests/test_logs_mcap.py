@@ -26,7 +26,7 @@ from lugretool.logs import (
     scan_mcap,
     write_log,
 )
-from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 
 DATA = Path(__file__).parent / "data"
 CONFORMANCE = sorted((DATA / "mcap-conformance").glob("*/*.mcap"))
@@ -188,7 +188,7 @@ def test_mcap_writer_is_atomic(tmp_path, monkeypatch):
     p = tmp_path / "a.mcap"
     write_log({"time_ns": t, **cols}, p)
     before = p.read_bytes()
-    import lugretool.logs.mcap_write as mw
+    import lugretool.logs.mcap.samples as mw
 
     def boom(*a, **k):
         raise RuntimeError("disk on fire")

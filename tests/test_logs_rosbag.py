@@ -14,7 +14,7 @@ from lugretool._cli_util import reports_errors, warn_notices
 from lugretool.errors import LogError
 from lugretool.logs import LogNotice, log_info, read_log
 from lugretool.logs.benchlog import RECORDING
-from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 from lugretool.logs.rosbag import bag_files
 
 DATA_ROSBAG = Path(__file__).parent / "data" / "rosbag2"

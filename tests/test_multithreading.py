@@ -216,7 +216,7 @@ def test_a_bad_ros2_schema_is_refused_on_threads_without_printing(tmp_path, capf
     names the line."""
     import struct
 
-    from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+    from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 
     good = b"\x00\x01\x00\x00" + struct.pack("<d", 0.25)
     paths = []
@@ -248,7 +248,7 @@ def _read(task):
 
 def test_read_one_on_threads(files):
     """identify's reading task: the mm log refused naming exactly that file, the others read."""
-    from lugretool.identify.plantfile import _read_one
+    from lugretool.identify.inputs import _read_one
 
     paths = [str(p) for p in files["csv"]] + [str(files["missing"])]
     alone = _on_threads(_read_one, [(p, None, {}) for p in paths], rounds=12)

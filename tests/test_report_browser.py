@@ -70,7 +70,7 @@ def protocol_panels(result) -> list[Panel]:
 def protocol_page(tmp_path_factory):
     from lugretool.model.lugre import static_friction_map
     from lugretool.params import preset
-    from lugretool.presets import with_gain_set
+    from lugretool.params.presets import with_gain_set
     from lugretool.sim import scenarios
     from lugretool.sim.run import simulate
 

@@ -27,7 +27,7 @@ from lugretool.commands.validate import validate_command
 from lugretool.errors import UsageError
 from lugretool.executor import executor
 from lugretool.params import preset
-from lugretool.presets import with_gain_set
+from lugretool.params.presets import with_gain_set
 from lugretool.replay import replay_logs
 from lugretool.report.replayreport import write_replay_report
 from lugretool.sim import scenarios

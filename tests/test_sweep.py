@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from lugretool.cli import app
 from lugretool.executor import executor
-from lugretool.presets import GAIN_SETS
+from lugretool.params.presets import GAIN_SETS
 from lugretool.report.sweepreport import write_sweep_report
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_metrics

@@ -15,9 +15,9 @@ import pytest
 from hostile_peers import time_limit
 from typer.testing import CliRunner
 
-import lugretool.records as records
+import lugretool.params.records as records
 from lugretool.cli import app
-from lugretool.presets import GAIN_SETS
+from lugretool.params.presets import GAIN_SETS
 from lugretool.sweep.entries import base_setup
 from lugretool.sweep.run import REAL_TIME_FACTOR, estimate_line, sweep_tasks
 from lugretool.sweep.runs import Runs

@@ -136,7 +136,7 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 
 
 def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
-    from lugretool.presets import parse_gain_sets
+    from lugretool.params.presets import parse_gain_sets
     from lugretool.sim.protocol import load_run_setup, simulate_bench
 
     allowed = {"scenario", "gain_set", "duration", "seed", "noise", "controller", "plant", "trajectory"}

@@ -70,7 +70,7 @@ def _stated_units(call, writer: tuple, logs, *args, **options):
     ``scheduler`` and ``workers`` among ``options`` are the ``--scheduler`` and ``--workers``
     values (None: a local cluster of the machine's cores), checked here.
     """
-    from lugretool.identify.plantfile import UnitGuessError
+    from lugretool.identify.inputs import UnitGuessError
 
     options["scheduler"], options["workers"] = scheduler_options(options.get("scheduler"), options.get("workers"))
     *middle, mapping = args

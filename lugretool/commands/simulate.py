@@ -9,7 +9,7 @@ from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import ParameterError, UsageError
 from lugretool.executor import SERIAL
-from lugretool.presets import GAIN_SETS, parse_gain_sets
+from lugretool.params.presets import GAIN_SETS, parse_gain_sets
 from lugretool.progress import Progress
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, log_path, simulate_bench

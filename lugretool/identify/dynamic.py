@@ -36,8 +36,9 @@ from scipy import signal
 
 from lugretool.errors import IdentificationError, LogError, UsageError
 from lugretool.executor import SERIAL, executor
+from lugretool.identify.inputs import per_log, read_logs
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
-from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.plantfile import base_setup, preset_note, write_fitted_plant
 from lugretool.identify.presliding import BURN_IN, PARAMETERS, DynamicRecord, StickSegment, simulate_segment
 from lugretool.identify.presliding import SUBSTEPS as SUBSTEPS  # re-exported
 from lugretool.identify.results import UNITS, Estimate

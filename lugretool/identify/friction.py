@@ -42,6 +42,7 @@ from lugretool.executor import SERIAL, Executor, executor
 from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
+from lugretool.identify.inputs import per_log, read_logs
 from lugretool.identify.levels import CoulombLevels, coulomb_levels, levels_trend
 from lugretool.identify.mapfit import (
     LOSSES,
@@ -62,8 +63,6 @@ from lugretool.identify.outcome import (
 )
 from lugretool.identify.plantfile import (
     base_setup,
-    per_log,
-    read_logs,
     source_names,
     write_plant,
 )

@@ -26,8 +26,9 @@ import numpy as np
 
 from lugretool.errors import IdentificationError, LogError, LugretoolError, UsageError
 from lugretool.executor import SERIAL, executor
+from lugretool.identify.inputs import per_log, read_logs
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
-from lugretool.identify.plantfile import base_setup, per_log, preset_note, read_logs, write_fitted_plant
+from lugretool.identify.plantfile import base_setup, preset_note, write_fitted_plant
 from lugretool.params import PLANT_GROUPS, Setup, checked_log_parameters, flatten, setup_from_dict, setup_to_dict
 from lugretool.sim.scenarios import Scenario
 

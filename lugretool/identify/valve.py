@@ -32,12 +32,11 @@ from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.identify.inputs import per_log, read_logs
 from lugretool.identify.plantfile import (
     base_lines,
     base_setup,
-    per_log,
     plant_sources,
-    read_logs,
     source_names,
     write_plant,
 )

@@ -10,11 +10,11 @@ from lugretool._io import ensure_regular
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import align
 from lugretool.logs.benchlog import RECORDING, BenchLog, LogNotice
+from lugretool.logs.checks import MAX_NAN_RUN, check_physics, check_time, check_values
 from lugretool.logs.mapping import Mapping, convert, load_mapping
 from lugretool.logs.mcap.source import mcap_source
 from lugretool.logs.mcap.source import scan_state as scan_state  # re-exported
 from lugretool.logs.source import Source, Stream, without_gc
-from lugretool.logs.validate import MAX_NAN_RUN, check_physics, check_time, check_values
 from lugretool.signals import UNITS
 
 

@@ -11,8 +11,8 @@ from lugretool.errors import LogError, UsageError
 from lugretool.logs.atomic import atomic_write_with
 from lugretool.logs.mcap import scan_mcap
 from lugretool.logs.mcap.format import MSG_HEAD_SIZE, gather
+from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 from lugretool.logs.mcap.source import scan_state
-from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
 
 
 def recover_mcap(src: str | Path, dst: str | Path, *, ignore_crc: bool = False) -> dict:

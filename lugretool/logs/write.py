@@ -82,7 +82,7 @@ def write_log(
 
         write_parquet(t, cols, path, params)
     elif suffix == ".mcap":
-        from lugretool.logs.mcap_write import DEFAULT_CHUNK_SIZE, write_mcap
+        from lugretool.logs.mcap.samples import DEFAULT_CHUNK_SIZE, write_mcap
 
         write_mcap(
             t,

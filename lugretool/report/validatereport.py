@@ -70,7 +70,7 @@ def predictions_columns(result) -> dict[str, np.ndarray]:
 def write_predictions_mcap(result, path: Path) -> Path:
     """The predictions on the log's own time stamps, on :data:`VALIDATION_TOPIC`."""
     from lugretool.logs.atomic import atomic_write_with
-    from lugretool.logs.mcap_write import McapChannelSpec, json_payloads, write_mcap_messages
+    from lugretool.logs.mcap.samples import McapChannelSpec, json_payloads, write_mcap_messages
 
     columns = predictions_columns(result)
     units = {}

@@ -26,7 +26,7 @@ from lugretool.metrics import (
     window_edges,
 )
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
-from lugretool.presets import GAIN_SETS, with_gain_set
+from lugretool.params.presets import GAIN_SETS, with_gain_set
 from lugretool.progress import SILENT, Progress
 from lugretool.sim import scenarios
 from lugretool.sim.findings import PAPER_ADAPTIVE_SECONDS as PAPER_ADAPTIVE_SECONDS  # re-exported

@@ -2,7 +2,7 @@
 
 A run's setup is the base setup with the run's gain set and swept values over it
 (:func:`lugretool.sweep.spec.setup_for`). A setup is valid when each of its records is: each
-record checks only its own fields (:mod:`lugretool.records`; ``Plant`` and ``Setup`` check
+record checks only its own fields (:mod:`lugretool.params.records`; ``Plant`` and ``Setup`` check
 nothing of their own). So instead of building each run's whole setup through the parameter
 file's dict (several ms a run), :class:`Runs` builds each group's record (``sensors``,
 ``controller``, ...) once per combination of the values swept in that group, with
@@ -29,7 +29,7 @@ import numpy as np
 
 from lugretool.errors import LugretoolError, ParameterError
 from lugretool.params import PLANT_GROUPS, Plant, Setup, setup_to_dict
-from lugretool.presets import GAIN_SETS
+from lugretool.params.presets import GAIN_SETS
 from lugretool.sim import scenarios
 from lugretool.sweep.entries import MAX_SEED, SPECIAL, SpecError, base_setup, draws, integer, locate
 

@@ -57,7 +57,7 @@ from typing import Any
 
 from lugretool.errors import ParameterError
 from lugretool.params import Setup, setup_from_dict, setup_to_dict
-from lugretool.presets import GAIN_SETS, with_gain_set
+from lugretool.params.presets import GAIN_SETS, with_gain_set
 from lugretool.sim.scenarios import SCENARIOS
 from lugretool.sweep.entries import (
     DISTRIBUTIONS,

@@ -4,8 +4,8 @@ indexes), :mod:`.decode` (channels to columns, the choice of decoder), :mod:`.fa
 :mod:`.source` (a scan as the readers' Source) and :mod:`.write` (the writer)."""
 
 from lugretool.logs.mcap.decode import ChannelData, channel_data, decode_payloads, numeric_paths, parse_field_path
-from lugretool.logs.mcap.records import Channel, McapScan, MessageBlock, RawMessage, Schema
 from lugretool.logs.mcap.scan import iter_raw_messages, scan_mcap
+from lugretool.logs.mcap.scanned import Channel, McapScan, MessageBlock, RawMessage, Schema
 
 __all__ = [
     "Channel",

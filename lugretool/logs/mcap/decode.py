@@ -19,7 +19,7 @@ import numpy as np
 from lugretool.errors import LogError
 from lugretool.logs.cdr import ROS_PRIMITIVES, fixed_samples
 from lugretool.logs.mcap.fastjson import json_flat_columns
-from lugretool.logs.mcap.records import Channel, McapScan, Schema
+from lugretool.logs.mcap.scanned import Channel, McapScan, Schema
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 

@@ -7,7 +7,7 @@ import numpy as np
 from lugretool._jit import jit
 from lugretool.logs.cdr import fixed_stride_offsets
 from lugretool.logs.mcap.format import MSG_HEAD_SIZE, MSG_RECORD_OVERHEAD, OP_MESSAGE, RECORD_PREFIX_SIZE, gather
-from lugretool.logs.mcap.records import MessageBlock
+from lugretool.logs.mcap.scanned import MessageBlock
 
 
 @jit

@@ -43,7 +43,7 @@ from lugretool.logs.mcap.format import (
     read_u64,
 )
 from lugretool.logs.mcap.index import index_offsets, indexed_block
-from lugretool.logs.mcap.records import Channel, ChunkInfo, McapScan, MessageBlock, RawMessage, Schema
+from lugretool.logs.mcap.scanned import Channel, ChunkInfo, McapScan, MessageBlock, RawMessage, Schema
 from lugretool.logs.mcap.threads import Prefetch
 from lugretool.logs.source import without_gc
 

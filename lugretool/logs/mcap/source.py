@@ -7,9 +7,9 @@ import json
 from lugretool.errors import LogError
 from lugretool.logs.mapping import Mapping
 from lugretool.logs.mcap.decode import channel_data
-from lugretool.logs.mcap.records import McapScan
+from lugretool.logs.mcap.samples import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
 from lugretool.logs.mcap.scan import scan_mcap
-from lugretool.logs.mcap_write import META_LOG, META_PARAMETERS, SAMPLES_TOPIC
+from lugretool.logs.mcap.scanned import McapScan
 from lugretool.logs.source import Source, Stream
 from lugretool.signals import SIGNALS
 

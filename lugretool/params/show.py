@@ -5,7 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from lugretool.errors import UsageError
-from lugretool.params import flatten, load_setup, preset, preset_sources, save_setup
+from lugretool.params.files import load_setup, preset, preset_sources, save_setup
+from lugretool.params.records import flatten
 
 
 def _text(value) -> str:

@@ -1,4 +1,4 @@
-"""Parameter records and their files: dict and TOML conversion, and the built-in presets.
+"""Parameter files: dict and TOML conversion of the records, and the built-in presets by name.
 
 Everything is SI inside (pressures absolute). A parameter file holds any of the top-level
 groups ``cylinder``, ``air``, ``valve``, ``friction``, ``sensors`` (the plant, i.e. the bench),
@@ -7,7 +7,8 @@ with a default, the bench realism terms, which are off when absent), and an unkn
 error naming the key and the file. Files are written with the unit and the source of each
 value as a comment, and read back exactly (floats are written with ``repr``).
 
-The records themselves live in :mod:`lugretool.records` and are re-exported here.
+The records themselves live in :mod:`lugretool.params.records`; :mod:`lugretool.params`
+exports both.
 """
 
 from __future__ import annotations
@@ -18,9 +19,9 @@ import typing
 from pathlib import Path
 from typing import Any
 
-from lugretool import presets
 from lugretool.errors import ParameterError
-from lugretool.records import (
+from lugretool.params import presets
+from lugretool.params.records import (
     ADAPTATION_LAWS,
     ALL_GROUPS,
     DIFFERENTIATORS,

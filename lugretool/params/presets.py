@@ -12,7 +12,7 @@ import dataclasses
 import math
 
 from lugretool.errors import UsageError
-from lugretool.records import (
+from lugretool.params.records import (
     Air,
     Controller,
     Cylinder,

@@ -3,7 +3,7 @@ the controller and the numerical settings. Everything is SI inside (pressures ab
 
 Each field carries its unit and a description in its metadata; construction validates every
 value and an error names the record, the field and the value. File I/O is in
-:mod:`lugretool.params`, the built-in sets in :mod:`lugretool.presets`.
+:mod:`lugretool.params`, the built-in sets in :mod:`lugretool.params.presets`.
 """
 
 from __future__ import annotations
