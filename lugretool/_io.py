@@ -6,9 +6,10 @@ final name, and never touches an existing file there until the new one is comple
 is kept: the file it points to is replaced. What cannot be replaced by a rename is written
 through instead, once the content is complete: ``-`` (standard output), a device such as
 ``/dev/null``, a FIFO that something reads, and ``/dev/stdout`` or any other path through
-``/proc`` (:func:`write_destination`). SIGTERM and
-SIGINT while writing remove the hidden temporary ``.NAME.XXXX.part`` file before the process
-ends; only SIGKILL (or a power cut) can leave one behind. JSON goes through :func:`write_json`,
+``/proc`` (:func:`write_destination`). Within
+:func:`cleanup_on_signal` (the command line's), SIGTERM and SIGINT while writing remove the
+hidden temporary ``.NAME.XXXX.part`` file before the process ends; only SIGKILL (or a power
+cut) can leave one behind. JSON goes through :func:`write_json`,
 whose :func:`json_safe` is the one sanitizer of the package.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import errno
+import functools
 import json
 import math
 import os
@@ -102,47 +104,70 @@ def _temporary_beside(path: Path, error: type[LugretoolError]) -> tuple[int, Pat
     return handle, Path(name)
 
 
-# temporary files being written, removed by the signal handler below
-_LIVE: set[Path] = set()
+#: the temporary files of the atomic writes in progress while :func:`cleanup_on_signal` is
+#: active (None otherwise: no handler would remove them)
+_LIVE: set[Path] | None = None
 _SIGNALS = (signal.SIGTERM, signal.SIGINT)
-_saved_handlers: dict[int, object] = {}
 
 
-def _on_signal(signum: int, frame) -> None:
+def _on_signal(live: set[Path], previous: dict[int, Any], signum: int, frame: Any) -> None:
     """Remove every temporary file being written, then let the signal do what it did before."""
-    for temporary in list(_LIVE):
+    for temporary in list(live):
         with contextlib.suppress(OSError):
             temporary.unlink()
-    _LIVE.clear()
-    old = _saved_handlers.get(signum, signal.SIG_DFL)
+    live.clear()
+    old = previous.get(signum, signal.SIG_DFL)
     if callable(old):
         old(signum, frame)  # Python's SIGINT handler raises KeyboardInterrupt here
-    elif old != signal.SIG_IGN:
+    else:
         signal.signal(signum, signal.SIG_DFL)
         os.kill(os.getpid(), signum)
 
 
 @contextlib.contextmanager
-def _cleaned_on_signal(temporary: Path) -> Iterator[None]:
-    """While the block runs, SIGTERM/SIGINT remove ``temporary`` first (main thread only; the
-    previous handlers are restored when the last such block ends)."""
-    main = threading.current_thread() is threading.main_thread()
-    if main and not _LIVE:
-        for sig in _SIGNALS:
-            old = signal.getsignal(sig)
-            if old is not _on_signal and old != signal.SIG_IGN:
-                _saved_handlers[sig] = old
-                signal.signal(sig, _on_signal)
-    _LIVE.add(temporary)
+def cleanup_on_signal() -> Iterator[None]:
+    """While active, SIGTERM and SIGINT first remove the hidden temporary ``.NAME.XXXX.part``
+    files of the atomic writes in progress (on any thread), then do what they did before (Ctrl-C
+    still raises ``KeyboardInterrupt``, SIGTERM still ends the process); the previous handlers
+    are restored on exit.
+
+    The command line enters it around every command (:func:`lugretool.cli.main`); library code
+    never installs a signal handler itself. Only the main thread can install one: elsewhere, and
+    inside an active scope, this does nothing. A signal that is ignored stays ignored.
+    """
+    global _LIVE
+    if threading.current_thread() is not threading.main_thread() or _LIVE is not None:
+        yield
+        return
+    live: set[Path] = set()
+    previous: dict[int, Any] = {}
+    for sig in _SIGNALS:
+        old = signal.getsignal(sig)
+        if old != signal.SIG_IGN:
+            previous[sig] = old
+            signal.signal(sig, functools.partial(_on_signal, live, previous))
+    _LIVE = live
     try:
         yield
     finally:
-        _LIVE.discard(temporary)
-        if main and not _LIVE:
-            for signum, previous in list(_saved_handlers.items()):
-                if signal.getsignal(signum) is _on_signal:
-                    signal.signal(signum, previous)  # type: ignore[arg-type]
-                del _saved_handlers[signum]
+        _LIVE = None
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+@contextlib.contextmanager
+def _cleaned_on_signal(temporary: Path) -> Iterator[None]:
+    """While the block runs, ``temporary`` is among the files :func:`cleanup_on_signal` removes
+    (when a scope is active)."""
+    live = _LIVE
+    if live is None:
+        yield
+        return
+    live.add(temporary)
+    try:
+        yield
+    finally:
+        live.discard(temporary)
 
 
 #: the output name that means standard output

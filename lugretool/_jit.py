@@ -1,48 +1,42 @@
-"""Numba set-up: where the compiled-function cache lives, and the one decorator used everywhere.
+"""Numba set-up: whether the compiled functions are cached, and the one decorator used everywhere.
 
-Numba writes its cache beside the source files. In a read-only install (system site-packages,
-a container image) that fails, so before numba is imported we point ``NUMBA_CACHE_DIR`` to a
-per-user cache directory; if that is not writable either, caching is switched off. A user who
-sets ``NUMBA_CACHE_DIR`` themselves is left alone.
+Numba caches compiled functions beside the source files (``__pycache__``) and, where that
+directory cannot be written (a read-only install: system site-packages, a container image), in
+a per-user directory of its own. Importing lugretool changes nothing in the process and
+writes nothing: whether caching is possible at all is judged from the permissions of those
+directories (:data:`CACHE`; off when neither can be written). Where the cache goes is chosen by
+:func:`lugretool._cache.configure_cache`, which the command line calls first thing.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast, overload
 
+import numba
 
-def _writable(directory: Path) -> bool:
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=directory):
-            pass
-    except OSError:
-        return False
-    return True
+from lugretool._cache import PACKAGE_DIR, _writable
 
 
-def _configure_cache() -> bool:
-    """Return whether numba may cache compiled functions."""
+def _numba_user_dir() -> Path:
+    """The per-user directory numba falls back to when the package directory is read-only."""
+    from numba.misc.appdirs import AppDirs
+
+    return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def _cache_possible() -> bool:
+    """Whether numba can cache: a directory of the user's, the package's or numba's own per-user
+    one can be written (judged, not tried)."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return True
-    package_dir = Path(__file__).resolve().parent
-    if _writable(package_dir / "__pycache__"):
-        return True
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    user_dir = Path(base) / "lugretool" / "numba"
-    if _writable(user_dir):
-        os.environ["NUMBA_CACHE_DIR"] = str(user_dir)
-        return True
-    return False
+    return _writable(PACKAGE_DIR / "__pycache__") or _writable(_numba_user_dir())
 
 
-CACHE = _configure_cache()
-
-import numba  # noqa: E402  (must come after the cache directory is chosen)
+#: whether compiled functions are cached (see the module docstring)
+CACHE = _cache_possible()
 
 F = TypeVar("F", bound=Callable[..., Any])
 

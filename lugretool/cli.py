@@ -49,21 +49,39 @@ def _version(value: bool) -> None:
 
 @app.callback()
 def _main(
+    ctx: typer.Context,
     version: Annotated[
         Optional[bool],  # noqa: UP045 - typer needs Optional here
         typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
     ] = None,
 ) -> None:
     """lugretool."""
-    # a Dask cluster that closes under load can leave behind one of its internal timed-out
-    # futures, which asyncio reports on the terminal when it is collected ("Future exception was
-    # never retrieved"); the commands report their own errors, so the terminal stays clean
-    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
-    # what the library says as a logged warning (a cluster smaller than --workers asked for) is
-    # a "warning: ..." line on stderr
-    library = logging.getLogger("lugretool")
-    if not any(isinstance(h, _WarningLines) for h in library.handlers):
-        library.addHandler(_WarningLines(logging.WARNING))
+    ctx.with_resource(_command_scope())
+
+
+@contextlib.contextmanager
+def _command_scope():
+    """What the command line changes in the process for one command, restored after it.
+
+    SIGTERM and Ctrl-C remove the partial files of the writes in progress
+    (:func:`lugretool._io.cleanup_on_signal`); what the library says as a logged warning (a
+    cluster smaller than --workers asked for) is a ``warning: ...`` line on stderr; and a Dask
+    cluster that closes under load can leave behind one of its internal timed-out futures,
+    which asyncio would report on the terminal when it is collected ("Future exception was
+    never retrieved"): the commands report their own errors, so the terminal stays clean.
+    """
+    from lugretool._io import cleanup_on_signal
+
+    library, quiet = logging.getLogger("lugretool"), logging.getLogger("asyncio")
+    handler, level = _WarningLines(logging.WARNING), quiet.level
+    library.addHandler(handler)
+    quiet.setLevel(logging.CRITICAL)
+    try:
+        with cleanup_on_signal():
+            yield
+    finally:
+        quiet.setLevel(level)
+        library.removeHandler(handler)
 
 
 class _WarningLines(logging.Handler):
@@ -509,4 +527,14 @@ def check(
 
 
 def main() -> None:
+    """The ``lugretool`` command: choose numba's cache directory (the one change the command line
+    makes to the environment, :func:`lugretool._cache.configure_cache`), then run the app.
+
+    asyncio's logger stays at critical for the rest of the process: a Dask future collected at
+    exit would otherwise be reported on the terminal (see :func:`_command_scope`).
+    """
+    from lugretool import _cache
+
+    _cache.configure_cache()
+    logging.getLogger("asyncio").setLevel(logging.CRITICAL)
     app()

@@ -61,8 +61,8 @@ worker: a dot product that BLAS splits over threads adds in another order with a
 count (``numpy.linalg.norm`` of a long array differs in the last bit), and workers that each
 ran as many BLAS threads as there are cores would compete for them. Results on an existing
 cluster are bit-identical to this process's when its workers run the same installation.
-Dask's logging is kept at critical only and no dashboard is started, so that the terminal
-stays clean.
+Dask's loggers are kept at critical only while a cluster lives (and restored after) and no
+dashboard is started, so that the terminal stays clean.
 """
 
 from __future__ import annotations
@@ -71,7 +71,9 @@ import contextlib
 import logging
 import math
 import os
+import threading
 import uuid
+import weakref
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, NoReturn
 
@@ -180,7 +182,9 @@ class Executor:
         self.scheduler = scheduler
         self._client = client
         self._in_process = in_process  # the cluster's workers are threads of this process
-        self._cancelled: list[str] = []  # tokens of this executor's maps that were cancelled
+        #: the cancel event of each map on a cluster of this process's threads, kept for the
+        #: executor's life: a batch of a cancelled map that starts late still finds it set
+        self._cancels: list[threading.Event] = []
 
     @property
     def address(self) -> str | None:
@@ -260,7 +264,11 @@ class Executor:
         batches = [list(enumerate(tasks))[i : i + size] for i in range(0, len(tasks), size)]
         # threads of this process cannot be stopped, as worker processes are: a map that is
         # cancelled (a task failed, Ctrl-C) tells its running batches to stop at their next task
-        token = uuid.uuid4().hex if self._in_process else ""
+        token, cancel = "", threading.Event()
+        if self._in_process:
+            token = uuid.uuid4().hex
+            _CANCEL_EVENTS[token] = cancel
+            self._cancels.append(cancel)
         # the tasks' data (logs, simulated runs) are what goes to the workers: no warning about a
         # large graph, whose advice (load the data on the cluster) does not apply here
         with dask.config.set({"distributed.admin.large-graph-warning-threshold": "64GB"}):
@@ -296,9 +304,7 @@ class Executor:
                     i, value = failed[min(failed)]
                     _raise_task_error(labels[i], value, keep_errors)
         except BaseException:
-            if token:
-                _CANCELLED.add(token)
-                self._cancelled.append(token)
+            cancel.set()
             client.cancel(futures)
             raise
         return results
@@ -310,8 +316,10 @@ class Executor:
 BATCHES_PER_WORKER = 8
 
 
-#: tokens of cancelled maps on a cluster of this process's threads (:meth:`Executor.map`)
-_CANCELLED: set[str] = set()
+#: the cancel event of each map on a cluster of this process's threads, by its token: a batch is
+#: sent the token (its arguments are pickled, an event cannot be) and looks the event up. Weak:
+#: the executor holds the events, so an entry goes with its executor and nothing outlives it.
+_CANCEL_EVENTS: weakref.WeakValueDictionary[str, threading.Event] = weakref.WeakValueDictionary()
 
 
 def _run_batch(
@@ -326,9 +334,10 @@ def _run_batch(
     :func:`executor` holds at one for the cluster's life (two workers that each set and
     restored it would restore it under each other's feet)."""
     outcomes: list[tuple[int, bool, Any]] = []
+    cancel = _CANCEL_EVENTS.get(token) if token else None
     with contextlib.nullcontext() if token else task_threads():
         for i, task in batch:
-            if token and token in _CANCELLED:
+            if cancel is not None and cancel.is_set():
                 break
             try:
                 outcomes.append((i, True, function(task)))
@@ -338,9 +347,48 @@ def _run_batch(
     return outcomes
 
 
-def _quiet_dask() -> None:
-    for name in _LOGGERS:
-        logging.getLogger(name).setLevel(logging.CRITICAL)
+def _dask_loggers() -> list[logging.Logger]:
+    """Dask's loggers (``distributed``, ``bokeh``, ``tornado`` and those under them) that exist now."""
+    names = [n for n in logging.Logger.manager.loggerDict if n.split(".")[0] in _LOGGERS]
+    return [logging.getLogger(n) for n in dict.fromkeys([*_LOGGERS, *names])]
+
+
+@contextlib.contextmanager
+def _quiet_dask() -> Iterator[None]:
+    """Dask's loggers at critical only while a cluster lives (a failing task is reported once, as
+    a :class:`TaskError`, not also by a worker's log); afterwards every level Dask's loggers and
+    their handlers had is restored, and the in-memory log handlers a cluster's scheduler and
+    workers add to them (``DequeHandler``, for their ``get_logs``) go with the cluster."""
+    before = {logger: (logger.level, [(h, h.level) for h in logger.handlers]) for logger in _dask_loggers()}
+    for logger in before:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        from distributed.utils import DequeHandler
+
+        for logger in _dask_loggers():
+            level, handlers = before.get(logger, (logging.NOTSET, []))
+            logger.setLevel(level)
+            for handler, handler_level in handlers:
+                handler.setLevel(handler_level)
+            kept = {h for h, _ in handlers}
+            for handler in list(logger.handlers):
+                if isinstance(handler, DequeHandler) and handler not in kept:
+                    logger.removeHandler(handler)
+
+
+@contextlib.contextmanager
+def _environ_restored(environ: dict[str, str]) -> Iterator[None]:
+    """Run the block, then make ``os.environ`` equal to ``environ`` again."""
+    try:
+        yield
+    finally:
+        for key in [k for k in os.environ if k not in environ]:
+            del os.environ[key]
+        for key, value in environ.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
 
 
 def local_cluster(workers: int, threads: bool = False):
@@ -352,7 +400,6 @@ def local_cluster(workers: int, threads: bool = False):
     import dask
     from distributed import LocalCluster
 
-    _quiet_dask()
     # send every task to the workers at once (they queue them) instead of one round trip to the
     # scheduler per finished task: the tasks here are many, short and alike. The workers keep
     # glibc's own heap trimming: Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which hands freed
@@ -374,7 +421,11 @@ def local_cluster(workers: int, threads: bool = False):
         "distributed.admin.system-monitor.interval": "10s",
         "distributed.admin.tick.interval": "1s",
     }
-    with dask.config.set(config):
+    # a cluster of processes sets variables in this process's environment for the workers it
+    # spawns (OMP_NUM_THREADS, PYTHONHASHSEED, ...) and leaves them: they are put back once the
+    # workers have started (each task runs with one BLAS thread anyway, task_threads)
+    environ = dict(os.environ)
+    with dask.config.set(config), _environ_restored(environ):
         return LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
@@ -418,16 +469,14 @@ def executor(
     if scheduler == SERIAL or (tasks is not None and tasks <= 1):
         yield Executor(SERIAL)
         return
-    _quiet_dask()
     from distributed import Client
 
     if scheduler == LOCAL:
         with contextlib.ExitStack() as stack:
+            stack.enter_context(_quiet_dask())
             if threads:  # one BLAS thread for the cluster's life: its workers share this process
                 stack.enter_context(task_threads())
             ex = Executor(LOCAL, in_process=threads)
-            # forgotten once the cluster has closed, when no batch looks for them any more
-            stack.callback(lambda: _CANCELLED.difference_update(ex._cancelled))
             cluster = local_cluster(worker_count(workers, tasks, threads), threads)
             stack.callback(cluster.close)
             ex._client = stack.enter_context(Client(cluster))
@@ -435,16 +484,17 @@ def executor(
         return
     timeout = CONNECT_TIMEOUT if connect_timeout is None else connect_timeout
     probe_scheduler(scheduler, timeout)
-    try:
-        client = _connected_client(scheduler, timeout)
-    except (OSError, TimeoutError) as err:
-        raise LugretoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from None
-    except Exception as err:  # a Dask peer that is not a scheduler (a worker) fails its first call
-        raise LugretoolError(f"cannot use {scheduler} as a Dask scheduler: {type(err).__name__}: {err}") from None
-    try:
-        yield Executor(scheduler, client)
-    finally:
-        client.close()
+    with _quiet_dask():
+        try:
+            client = _connected_client(scheduler, timeout)
+        except (OSError, TimeoutError) as err:
+            raise LugretoolError(f"cannot reach the Dask scheduler at {scheduler}: {err}") from None
+        except Exception as err:  # a Dask peer that is not a scheduler (a worker) fails its first call
+            raise LugretoolError(f"cannot use {scheduler} as a Dask scheduler: {type(err).__name__}: {err}") from None
+        try:
+            yield Executor(scheduler, client)
+        finally:
+            client.close()
 
 
 def _connected_client(address: str, timeout: float):

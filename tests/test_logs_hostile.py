@@ -389,7 +389,7 @@ def test_recover_refuses_a_non_mcap_output(tmp_path):
 _SLOW_WRITER = textwrap.dedent(
     """
     import sys, time
-    from lugretool._io import atomic_write_with
+    from lugretool._io import atomic_write_with, cleanup_on_signal
 
     def write(f):
         f.write(b"x" * 1000)
@@ -397,7 +397,8 @@ _SLOW_WRITER = textwrap.dedent(
         print("writing", flush=True)
         time.sleep(60)
 
-    atomic_write_with(sys.argv[1], write)
+    with cleanup_on_signal():  # what the command line enters around every command
+        atomic_write_with(sys.argv[1], write)
     """
 )
 
@@ -422,12 +423,28 @@ def test_signal_mid_write_leaves_no_part_file(tmp_path, signum):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_handlers_are_restored_after_writing(tmp_path):
-    from lugretool._io import atomic_write_bytes
+def test_writes_install_no_handler_and_the_scope_restores_them(tmp_path):
+    """A write from library code leaves the signal handlers alone; the command line's scope
+    installs its own for its life and restores the previous ones."""
+    from lugretool._io import atomic_write_bytes, cleanup_on_signal
 
     before = (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT))
-    atomic_write_bytes(tmp_path / "a", b"1")
+
+    def seen(f):
+        f.write(b"1")
+        return (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT))
+
+    from lugretool._io import atomic_write_with
+
+    during = []
+    atomic_write_with(tmp_path / "a", lambda f: during.append(seen(f)))
+    assert during == [before]
+    with cleanup_on_signal():
+        atomic_write_with(tmp_path / "b", lambda f: during.append(seen(f)))
+    assert during[1] != before
     assert (signal.getsignal(signal.SIGTERM), signal.getsignal(signal.SIGINT)) == before
+    atomic_write_bytes(tmp_path / "c", b"1")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b", "c"]
 
 
 def test_recover_calls_a_crc_mismatch_damaged(tmp_path):

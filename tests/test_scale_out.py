@@ -7,6 +7,7 @@ worker is reported as in this process."""
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import threading
@@ -232,8 +233,12 @@ def test_a_failed_map_stops_the_batches_running_on_threads():
         with pytest.raises(executor_module.TaskError, match="task 0 fails"):
             ex.map(_fail_first_else_sleep, range(160))
         time.sleep(0.3)  # any batch still running has gone on by now, one that stopped has not
+        assert len(executor_module._CANCEL_EVENTS) == 1
+        assert ex.map(abs, [-1, -2]) == [1, 2]  # a new map of the same executor is not cancelled
     assert 0 < len(_STARTED) < 10, sorted(_STARTED)
-    assert executor_module._CANCELLED == set()  # the map's token is forgotten with the cluster
+    del ex
+    gc.collect()
+    assert len(executor_module._CANCEL_EVENTS) == 0  # the map's event went with its executor
 
 
 def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):
@@ -336,15 +341,18 @@ def test_the_commands_keep_asyncio_reports_off_the_terminal():
     report when it is collected ("Future exception was never retrieved", seen once in about 400
     cluster starts here); with logging unconfigured it would reach stderr through Python's
     last-resort handler, after the command's own clean output. In a fresh process, as a user
-    runs a command (pytest's log capture would hide it here)."""
+    runs a command, through the entry point (pytest's log capture would hide it here)."""
     import subprocess
     import sys
 
     code = (
-        "import logging\n"
-        "from lugretool.cli import app\n"
+        "import logging, sys\n"
+        "from lugretool.cli import main\n"
+        "sys.argv = ['lugretool', 'params', 'show']\n"
         "try:\n"
-        "    app(['params', 'show'], standalone_mode=False)\n"
+        "    main()\n"
+        "except SystemExit as done:\n"
+        "    assert done.code in (0, None)\n"
         "finally:\n"
         "    logging.getLogger('asyncio').error('Future exception was never retrieved')\n"
     )

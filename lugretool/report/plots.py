@@ -1,4 +1,4 @@
-"""Plots of runs and identifications (matplotlib, Agg backend, PNG files)."""
+"""Plots of runs and identifications (matplotlib figures on their own Agg canvas, PNG and SVG files)."""
 
 from __future__ import annotations
 
@@ -20,13 +20,35 @@ class Run(Protocol):
     def __getitem__(self, name: str) -> np.ndarray: ...
 
 
-def _pyplot():
-    import matplotlib
+class _Figures:
+    """What the reports took from pyplot, on matplotlib's object API: each figure has its own
+    Agg canvas and belongs to no global figure manager, so drawing switches no backend of the
+    process (``matplotlib.use``) and touches no state shared between threads."""
 
-    matplotlib.use("Agg", force=True)
-    import matplotlib.pyplot as plt
+    @staticmethod
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+        """``(figure, axes)`` like ``pyplot.subplots``."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
 
-    return plt
+        fig = Figure(figsize=figsize)
+        FigureCanvasAgg(fig)
+        return fig, fig.subplots(nrows, ncols, **kwargs)
+
+    @staticmethod
+    def get_cmap(name: str):
+        import matplotlib
+
+        return matplotlib.colormaps[name]
+
+    @staticmethod
+    def close(fig) -> None:
+        """Nothing to release: the figure goes with its last reference."""
+
+
+def _pyplot() -> _Figures:
+    """The figure maker of the reports (:class:`_Figures`)."""
+    return _Figures()
 
 
 #: the most points a figure may draw to be considered for SVG; above it the SVG gets too heavy
