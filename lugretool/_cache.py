@@ -59,6 +59,6 @@ def configure_cache(environ: MutableMapping[str, str] | None = None) -> bool:
         environ["NUMBA_CACHE_DIR"] = str(user_dir)
         config = sys.modules.get("numba.core.config")
         if environ is os.environ and config is not None:
-            config.reload_config()  # type: ignore[attr-defined]
+            config.reload_config()
         return True
     return False

@@ -151,8 +151,8 @@ def cleanup_on_signal() -> Iterator[None]:
         yield
     finally:
         _LIVE = None
-        for sig, old in previous.items():
-            signal.signal(sig, old)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
 
 
 @contextlib.contextmanager

@@ -61,3 +61,36 @@ def test_window_help_names_its_unit():
     result = CliRunner().invoke(app, ["replay", "--help"], env={"COLUMNS": "80"})
     assert "Window of the statistics [s]." in result.output
     assert "--compensation-start" in result.output and "--ignore-log-parameters" in result.output
+
+
+SHARED = ("--map", "--unit", "--mapping", "--workers", "--jobs", "--ignore-crc", "--preset", "--report")
+
+
+def test_shared_options_have_one_definition():
+    """An option that several commands take has the same flags and help on each
+    (lugretool/cli/options.py defines it once); --out is -o everywhere and its help says
+    whether it is a file (identify) or a directory."""
+    seen: dict[str, tuple] = {}
+    for path, command in COMMANDS:
+        for param in getattr(command, "params", []):
+            if param.param_type_name != "option":
+                continue
+            name = next((n for n in param.opts if n.startswith("--")), "")
+            if name in SHARED:
+                found = (tuple(sorted(param.opts)), param.help)
+                assert seen.setdefault(name, found) == found, f"{name} of {' '.join(path)} differs"
+            if name == "--out":
+                assert "-o" in param.opts, " ".join(path)
+                kind = "file" if path[0] == "identify" else "directory"
+                assert kind in (param.help or "").lower(), (path, param.help)
+    assert set(seen) == set(SHARED)
+
+
+def test_debug_shows_the_traceback_behind_an_error(tmp_path):
+    missing = str(tmp_path / "missing.toml")
+    plain = CliRunner().invoke(app, ["params", "show", missing])
+    assert plain.exit_code == 1 and "error: " in plain.output and "Traceback" not in plain.output
+    debug = CliRunner().invoke(app, ["--debug", "params", "show", missing])
+    assert debug.exit_code == 1
+    assert "Traceback (most recent call last)" in debug.output and "ParameterError" in debug.output
+    assert debug.output.rstrip().splitlines()[-1] == plain.output.rstrip().splitlines()[-1]

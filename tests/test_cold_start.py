@@ -17,7 +17,8 @@ import pytest
 from typer.testing import CliRunner
 
 from lugretool import _jit
-from lugretool.cli import COMPILING, app
+from lugretool.cli import app
+from lugretool.cli.console import COMPILING
 from lugretool.logs import cdr, read_log, scan_mcap
 from lugretool.params import preset
 from lugretool.sim import scenarios

@@ -9,7 +9,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from lugretool.cli_identify import identify_app
+from lugretool.cli.identify import identify_app
 from lugretool.params import load_setup
 
 DATASETS = Path(__file__).resolve().parents[1] / "datasets"

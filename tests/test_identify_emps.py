@@ -22,7 +22,7 @@ import scipy.io
 import typer
 from typer.testing import CliRunner
 
-from lugretool.cli_identify import identify_app
+from lugretool.cli.identify import identify_app
 from lugretool.filters.zero_phase import central_difference, matlab_decimate
 from lugretool.identify.idim import fit_inverse_dynamics
 from lugretool.params import load_setup, preset

@@ -23,7 +23,7 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from lugretool.cli_identify import identify_app
+from lugretool.cli.identify import identify_app
 from lugretool.commands.simulate import simulate_command
 from lugretool.errors import LogError, UsageError
 from lugretool.identify.determinacy import CONDITION_LIMIT, R2_LIMIT_REGRESSION, interval_reason

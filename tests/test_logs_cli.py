@@ -8,7 +8,7 @@ import numpy as np
 import typer
 from typer.testing import CliRunner
 
-from lugretool.cli_logs import logs_app
+from lugretool.cli.logs import logs_app
 from lugretool.logs import read_log, write_log
 
 DATA = Path(__file__).parent / "data"

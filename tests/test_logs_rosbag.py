@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import typer
 
-from lugretool._cli_util import reports_errors, warn_notices
+from lugretool.cli.console import reports_errors, warn_notices
 from lugretool.errors import LogError
 from lugretool.logs import LogNotice, log_info, read_log
 from lugretool.logs.benchlog import RECORDING

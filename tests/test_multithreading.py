@@ -442,7 +442,7 @@ def test_gain_sets_on_threads():
 
 def test_identify_friction_on_four_threads_refuses_the_mm_log_every_time(files, tmp_path):
     """The command of the issue: eight CSV logs, one in mm, on the local cluster of 4 threads."""
-    from lugretool.cli_identify import identify_app
+    from lugretool.cli.identify import identify_app
 
     app = typer.Typer()
     app.add_typer(identify_app, name="identify")

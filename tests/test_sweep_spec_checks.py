@@ -103,7 +103,7 @@ def test_max_runs_sets_the_limit(tmp_path):
 def test_the_command_line_default_is_the_library_limit():
     import inspect
 
-    from lugretool.cli import sweep as sweep_cli
+    from lugretool.cli.sweep import sweep as sweep_cli
 
     assert inspect.signature(sweep_cli).parameters["max_runs"].default == MAX_RUNS == 1_000_000
 

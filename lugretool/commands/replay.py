@@ -37,6 +37,7 @@ def replay_command(
     window: float = 15.0,
     mapping=(),
     units=(),
+    mapping_file: Path | None = None,
     jobs: int | None = None,
     use_log_parameters: bool = True,
     compensation_start: float | None = None,
@@ -48,7 +49,8 @@ def replay_command(
     """Everything ``lugretool replay`` does, from its option values.
 
     ``compare`` is comma-separated law names, ``upper_bounds`` three comma-separated numbers,
-    ``mapping`` and ``units`` the ``name=channel`` and ``name=unit`` strings of the command.
+    ``mapping`` and ``units`` the ``name=channel`` and ``name=unit`` strings of the command
+    (``mapping_file``: a TOML mapping file instead).
     ``compensation_start`` and ``adaptation_start`` [s] give the schedule (either alone is
     enough); a log with no schedule of its own that ends before the controller's adaptation
     start is an error naming both options. ``scheduler`` and ``workers`` (default: a local
@@ -72,7 +74,7 @@ def replay_command(
             raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
     _rate(leakage_rate, "--leakage-rate", "1/s")
     _rate(deadzone_width, "--deadzone-width", "m/s")
-    mapping_spec = mapping_from_options(mapping, units)
+    mapping_spec = mapping_from_options(mapping, units, mapping_file)
     options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
     schedule = None
     if compensation_start is not None or adaptation_start is not None:
@@ -92,7 +94,7 @@ def replay_command(
         if value is not None and not math.isfinite(value):
             raise UsageError(f"{option} {value:g} s must be a finite number")
     out = output_directory(out, "--out")
-    inputs = [*logs, plant_file, controller_file]
+    inputs = [*logs, plant_file, controller_file, mapping_file]
     with writing(inputs, output_files(list(logs), out, laws or [None])):
         try:
             outcome = replay_logs(

@@ -7,18 +7,17 @@ from typing import Annotated
 
 import typer
 
-from lugretool._cli_util import echo, reports_errors, warn, warn_notices
+from lugretool.cli.console import echo, reports_errors, warn, warn_notices
+from lugretool.cli.options import IgnoreCrc, Map, MappingFile
 
 logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True)
-
-_IgnoreCrc = Annotated[bool, typer.Option("--ignore-crc", help="read chunks whose CRC does not match")]
 
 
 @logs_app.command("info")
 @reports_errors
 def info(
     file: Annotated[Path, typer.Argument(help="CSV/TSV/TXT, Parquet or MCAP log")],
-    ignore_crc: _IgnoreCrc = False,
+    ignore_crc: IgnoreCrc = False,
 ) -> None:
     """Channels, encodings, message counts, rates, duration, gaps and the implied mapping."""
     from lugretool.logs import format_info, log_info
@@ -31,14 +30,8 @@ def info(
 def convert(
     src: Annotated[Path, typer.Argument(metavar="IN", help="log to read")],
     dst: Annotated[Path, typer.Argument(metavar="OUT", help="log to write; format by suffix")],
-    mapping: Annotated[
-        list[str] | None,
-        typer.Option("--map", "-m", help="name=channel or name=unit; repeatable"),
-    ] = None,
-    mapping_file: Annotated[
-        Path | None,
-        typer.Option("--mapping", help="TOML mapping file"),
-    ] = None,
+    mapping: Map = None,
+    mapping_file: MappingFile = None,
     rate: Annotated[
         float | None,
         typer.Option("--rate", help="resample onto a fixed rate [Hz]"),
@@ -68,7 +61,7 @@ def convert(
 def recover(
     src: Annotated[Path, typer.Argument(metavar="IN", help="cut-off MCAP recording")],
     dst: Annotated[Path, typer.Argument(metavar="OUT", help="finished MCAP to write")],
-    ignore_crc: _IgnoreCrc = False,
+    ignore_crc: IgnoreCrc = False,
 ) -> None:
     """Rewrite a crashed MCAP recording as a valid indexed file."""
     from lugretool.commands._paths import output_file, refuse_inputs_as_outputs

@@ -7,7 +7,9 @@ from typing import Annotated
 
 import typer
 
-from lugretool._cli_util import WORKERS_HELP, echo, reports_errors, scheduler_help, to_stdout, warn
+from lugretool.cli import options
+from lugretool.cli.console import echo, reports_errors, say, to_stdout, warn
+from lugretool.cli.options import Logs, Map, MappingFile, OutFile, Preset, Report, Unit, Workers
 
 identify_app = typer.Typer(
     help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
@@ -16,45 +18,22 @@ identify_app = typer.Typer(
     no_args_is_help=True,
 )
 
-_Logs = Annotated[list[Path], typer.Argument(metavar="LOG...", help="bench logs (CSV/TSV/TXT, Parquet, MCAP)")]
-_Map = Annotated[
-    list[str] | None,
-    typer.Option("--map", "-m", help="name=channel (or name=unit); repeatable, e.g. -m position=col4"),
-]
-_Unit = Annotated[
-    list[str] | None,
-    typer.Option(
-        "--unit", help="name=unit of a channel, e.g. --unit position=mm --unit pressure_1=bar_gauge; repeatable"
-    ),
-]
-_MappingFile = Annotated[
-    Path | None,
-    typer.Option("--mapping", help="TOML mapping file (instead of --map/--unit)"),
-]
-_Out = Annotated[Path, typer.Option("--out", "-o", help="plant parameter file to write (TOML; - for standard output)")]
-_Report = Annotated[
-    Path | None,
-    typer.Option(help="directory for the report (HTML, Markdown, PNG, JSON)"),
-]
 _Plant = Annotated[
     Path | None,
-    typer.Option(
-        help="base plant file: every value not identified is kept from it (before the log's own "
-        "parameters and the preset); values it marks identified stay marked"
+    options.plant(
+        "the base: every value not identified is kept from it (before the log's own parameters and the "
+        "preset); values it marks identified stay marked"
     ),
 ]
-_Preset = Annotated[str, typer.Option(help="base preset when neither --plant nor the logs give the parameters")]
 _KeepUndetermined = Annotated[
     bool,
     typer.Option(
         "--keep-undetermined",
-        help="write the plant file even when the data do not determine some parameters; "
-        "those keep the base values (default: exit 1 naming them)",
+        help="Write the plant file even when the data do not determine some parameters; "
+        "those keep the base values (default: exit 1 naming them).",
     ),
 ]
-
-_Scheduler = Annotated[str | None, typer.Option(help=scheduler_help("logs", "local"))]
-_Workers = Annotated[int | None, typer.Option(help=WORKERS_HELP)]
+_Scheduler = Annotated[str | None, options.scheduler("logs")]
 
 
 def _mapping(mapping_file, mapping, units):
@@ -69,23 +48,23 @@ def _print(result) -> None:
     for message in result.warnings:
         warn(message)
     piped = to_stdout(result.files)
-    say = (lambda line: typer.echo(line, err=True)) if piped else echo
+    line = say if piped else echo
     text = result.summary()
     if text:
-        say(text)
+        line(text)
     for path in result.files:
         if not to_stdout([path]):
-            say(f"wrote {path}")
+            line(f"wrote {path}")
 
 
 @identify_app.command("friction")
 @reports_errors
 def friction(
-    logs: _Logs,
-    out: _Out,
-    mapping: _Map = None,
-    units: _Unit = None,
-    mapping_file: _MappingFile = None,
+    logs: Logs,
+    out: OutFile,
+    mapping: Map = None,
+    units: Unit = None,
+    mapping_file: MappingFile = None,
     method: Annotated[
         str,
         typer.Option(
@@ -143,10 +122,10 @@ def friction(
     ] = None,
     keep_undetermined: _KeepUndetermined = False,
     plant: _Plant = None,
-    preset: _Preset = "sobczyk2016",
-    report: _Report = None,
+    preset: Preset = "sobczyk2016",
+    report: Report = None,
     scheduler: _Scheduler = None,
-    workers: _Workers = None,
+    workers: Workers = None,
 ) -> None:
     """Identify friction (static map, inverse dynamics or Coulomb levels) and write a plant
     file. A parameter the data do not determine is not written: exit 1 naming it, why, and
@@ -181,11 +160,11 @@ def friction(
 @identify_app.command("valve")
 @reports_errors
 def valve(
-    logs: _Logs,
-    out: _Out,
-    mapping: _Map = None,
-    units: _Unit = None,
-    mapping_file: _MappingFile = None,
+    logs: Logs,
+    out: OutFile,
+    mapping: Map = None,
+    units: Unit = None,
+    mapping_file: MappingFile = None,
     cutoff: Annotated[float, typer.Option(help="zero-phase filter cutoff for the pressure rates in Hz")] = 40.0,
     max_motion: Annotated[
         float, typer.Option(help="largest piston motion accepted in m; within it the motion term is used")
@@ -196,11 +175,11 @@ def valve(
         typer.Option(help="piston position in m when the log has no position channel"),
     ] = None,
     plant: _Plant = None,
-    preset: _Preset = "sobczyk2016",
+    preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
-    report: _Report = None,
+    report: Report = None,
     scheduler: _Scheduler = None,
-    workers: _Workers = None,
+    workers: Workers = None,
 ) -> None:
     """Identify the servovalve flow cubics from blocked-piston logs and write a plant file;
     exit 1 when the data do not determine a process (its qmax interval, or the fit's R^2)."""
@@ -227,11 +206,11 @@ def valve(
 @identify_app.command("dynamic")
 @reports_errors
 def dynamic(
-    logs: _Logs,
-    out: _Out,
-    mapping: _Map = None,
-    units: _Unit = None,
-    mapping_file: _MappingFile = None,
+    logs: Logs,
+    out: OutFile,
+    mapping: Map = None,
+    units: Unit = None,
+    mapping_file: MappingFile = None,
     drive: Annotated[
         str,
         typer.Option(
@@ -239,14 +218,13 @@ def dynamic(
         ),
     ] = "auto",
     plant: Annotated[
-        Path | None,
-        typer.Option(help="base plant file (static map, mass, area); else the logs' parameters, else --preset"),
+        Path | None, options.plant("the base (static map, mass, area); else the logs' parameters, else --preset")
     ] = None,
-    preset: _Preset = "sobczyk2016",
+    preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
-    report: _Report = None,
+    report: Report = None,
     scheduler: _Scheduler = None,
-    workers: _Workers = None,
+    workers: Workers = None,
 ) -> None:
     """Identify the bristle stiffness sigma0 and damping sigma1 from pre-sliding logs (e.g.
     'simulate --scenario presliding'); exit 1 when the data do not determine them."""
@@ -270,27 +248,26 @@ def dynamic(
 @identify_app.command("greybox")
 @reports_errors
 def greybox(
-    logs: _Logs,
-    out: _Out,
+    logs: Logs,
+    out: OutFile,
     fit: Annotated[
         str,
         typer.Option(help="plant parameters to fit, by TOML name, comma separated, e.g. sigma0,valve.fill_1.max_flow"),
     ],
-    mapping: _Map = None,
-    units: _Unit = None,
-    mapping_file: _MappingFile = None,
+    mapping: Map = None,
+    units: Unit = None,
+    mapping_file: MappingFile = None,
     plant: Annotated[
-        Path | None,
-        typer.Option(help="base plant file (start values, everything not fitted); else the logs' parameters"),
+        Path | None, options.plant("the base (start values, everything not fitted); else the logs' parameters")
     ] = None,
     controller: Annotated[
-        Path | None, typer.Option(help="controller parameter file that ran the logs (default: the logs' own)")
+        Path | None, options.controller("the controller that ran the logs (default: the logs' own)")
     ] = None,
-    preset: _Preset = "sobczyk2016",
+    preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
-    report: _Report = None,
+    report: Report = None,
     scheduler: _Scheduler = None,
-    workers: _Workers = None,
+    workers: Workers = None,
 ) -> None:
     """Fit plant parameters to recorded runs by re-simulating them with their reference,
     controller and schedule; exit 1 when the data do not determine a parameter."""

@@ -1,0 +1,98 @@
+"""``lugretool replay``: recorded logs through the adaptive friction observer."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from lugretool.cli import options
+from lugretool.cli.console import COMPILING, echo, reports_errors, say, warn_notices
+from lugretool.cli.options import IgnoreCrc, Jobs, Map, MappingFile, Preset, Unit, Workers
+
+
+@reports_errors
+def replay(
+    logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
+    out: Annotated[str, options.out_directory("report, replay.json, results MCAP", "replay-out")] = "replay-out",
+    controller: Annotated[Path | None, options.controller("overrides the log's own")] = None,
+    plant: Annotated[Path | None, options.plant("area, mass and sensors for logs that carry none")] = None,
+    preset: Preset = "sobczyk2016",
+    law: Annotated[
+        str | None,
+        typer.Option(
+            help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds."
+        ),
+    ] = None,
+    compare: Annotated[str | None, typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,
+    leakage_rate: Annotated[float | None, typer.Option(help="Leakage law rate [1/s].")] = None,
+    deadzone_width: Annotated[float | None, typer.Option(help="Deadzone law width on |s| [m/s].")] = None,
+    upper_bounds: Annotated[
+        str | None,
+        typer.Option(help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200."),
+    ] = None,
+    window: Annotated[float, typer.Option(help="Window of the statistics [s].")] = 15.0,
+    map_: Map = None,
+    unit: Unit = None,
+    mapping: MappingFile = None,
+    jobs: Jobs = None,
+    scheduler: Annotated[str | None, options.scheduler("logs (one task per log and law)")] = None,
+    workers: Workers = None,
+    ignore_log_parameters: Annotated[
+        bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
+    ] = False,
+    compensation_start: Annotated[
+        float | None,
+        typer.Option(
+            help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel."
+        ),
+    ] = None,
+    adaptation_start: Annotated[float | None, typer.Option(help="Schedule: adaptation from this time [s].")] = None,
+    ignore_crc: IgnoreCrc = False,
+) -> None:
+    """Run recorded logs through the adaptive LuGre friction observer and report how the
+    estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
+    from lugretool.commands.replay import replay_command
+    from lugretool.replay import needs_compile
+
+    if needs_compile():
+        say(COMPILING)
+    outcome = replay_command(
+        logs,
+        out,
+        preset_name=preset,
+        plant_file=plant,
+        controller_file=controller,
+        law=law,
+        compare=compare,
+        leakage_rate=leakage_rate,
+        deadzone_width=deadzone_width,
+        upper_bounds=upper_bounds,
+        window=window,
+        mapping=map_ or [],
+        units=unit or [],
+        mapping_file=mapping,
+        jobs=jobs,
+        use_log_parameters=not ignore_log_parameters,
+        compensation_start=compensation_start,
+        adaptation_start=adaptation_start,
+        scheduler=scheduler,
+        workers=workers,
+        ignore_crc=ignore_crc,
+    )
+    warn_notices(outcome.notices)
+    for row in outcome.overview:
+        drifting = [n for n in ("sigma0_hat", "sigma1_hat", "sigma2_hat") if row[f"{n}_monotonic"]]
+        echo(
+            f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "
+            f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
+            f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
+        )
+        gap = row.get("friction_rms_gap_adaptive")
+        if gap is not None:
+            echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+    notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
+    for note in dict.fromkeys(notes):
+        echo(f"note: {note}")
+    echo(f"wrote {len(outcome.files)} files under {out}")

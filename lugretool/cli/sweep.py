@@ -1,0 +1,58 @@
+"""``lugretool sweep``: many simulations over parameter values, ranges or distributions."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from lugretool.cli import options
+from lugretool.cli.console import echo, reports_errors, say
+from lugretool.cli.options import Workers
+
+
+@contextlib.contextmanager
+def _runs_bar(total: int) -> Iterator[Callable[[int], None]]:
+    """A bar of the finished runs on stderr, drawn from the first finished run on (after the
+    count and estimate of the runs)."""
+    with contextlib.ExitStack() as stack:
+        bars: list[Any] = []
+
+        def advance(amount: int) -> None:
+            if not bars:
+                bar = typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True)
+                bars.append(stack.enter_context(bar))
+            bars[0].update(amount)
+
+        yield advance
+
+
+@reports_errors
+def sweep(
+    spec: Annotated[
+        Path, typer.Argument(help="Sweep file (TOML): grid and/or Monte Carlo over parameters, gain sets, seeds.")
+    ],
+    out: Annotated[Path, options.out_directory("runs.parquet, runs.csv, report", "sweep-out")] = Path("sweep-out"),
+    scheduler: Annotated[str | None, options.scheduler("runs")] = None,
+    workers: Workers = None,
+    max_runs: Annotated[
+        int, typer.Option(help="Most runs the sweep file may ask for; a file that asks for more is refused.")
+    ] = 1_000_000,  # lugretool.sweep.spec.MAX_RUNS (not imported here: it loads the simulator)
+) -> None:
+    """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
+    distributions; write one tidy table of runs and a sensitivity report."""
+    from lugretool.commands.sweep import sweep_command
+
+    summary = sweep_command(
+        spec, out, scheduler or "local", workers, max_runs=max_runs, progress_factory=_runs_bar, status=say
+    )
+    for line in summary["answer"]:
+        echo(line)
+    if summary["diverged"]:
+        echo(f"{summary['diverged']} of {summary['runs']} runs diverged (status column of runs.csv)")
+    echo(f"report: {summary['report']}")
+    echo(f"wrote {len(summary['files'])} files under {out}")
