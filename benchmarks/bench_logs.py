@@ -146,7 +146,7 @@ def own_log(rep: int) -> None:
     """Part 2: lugretool's own binary logs."""
     import os
 
-    from lugretool.logs.mcap_read import channel_data, scan_mcap
+    from lugretool.logs.mcap import channel_data, scan_mcap
     from lugretool.params import preset
     from lugretool.sim import scenarios
     from lugretool.sim.run import simulate
@@ -220,7 +220,7 @@ def own_log(rep: int) -> None:
 
 def read_columns(path: Path, names: list[str]) -> list[np.ndarray]:
     """Every column of a one-channel log, through the scan (no checks of the values)."""
-    from lugretool.logs.mcap_read import channel_data, scan_mcap
+    from lugretool.logs.mcap import channel_data, scan_mcap
 
     data = next(iter(channel_data(scan_mcap(path)).values()))
     return [data.column(c) for c in names]

@@ -65,21 +65,6 @@ def inputs_protected(paths: Iterable[str | Path | None]) -> Iterator[None]:
         _PROTECTED.reset(token)
 
 
-def protected_inputs() -> frozenset:
-    """The identities :func:`inputs_protected` guards now (to hand to worker processes)."""
-    return _PROTECTED.get()
-
-
-@contextlib.contextmanager
-def identities_protected(keys: frozenset) -> Iterator[None]:
-    """:func:`inputs_protected` from identities taken with :func:`protected_inputs`."""
-    token = _PROTECTED.set(_PROTECTED.get() | keys)
-    try:
-        yield
-    finally:
-        _PROTECTED.reset(token)
-
-
 def _refuse_inputs(path: Path) -> None:
     guarded = _PROTECTED.get()
     if guarded and str(path) != STDOUT and file_identity(path) & guarded:

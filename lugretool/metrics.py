@@ -86,7 +86,7 @@ def stability_conditions(
 
 @jit
 def _s2_over_2g(speeds, sigma0, coulomb, static, stribeck_velocity, kv):
-    """S2(v) / (2 g(v)) = v S0(v) / (2 g(v)) at every speed, eqs. (8), (10). [1/s]"""
+    """S2(v) / (2 g(v)) = v S0(v) / (2 g(v)) at every speed, eqs. (7), (10)-(11). [1/s]"""
     out = np.empty(speeds.shape[0])
     for i in range(speeds.shape[0]):
         s = speeds[i]

@@ -48,8 +48,3 @@ _SIGNALS = (
 
 SIGNALS: dict[str, Signal] = {s.name: s for s in _SIGNALS}
 UNITS: dict[str, str] = {s.name: s.unit for s in _SIGNALS}
-
-
-def unit_of(name: str) -> str:
-    """Return the SI unit of canonical signal ``name``; raise ``KeyError`` for unknown names."""
-    return UNITS[name]

@@ -8,10 +8,12 @@ line or description must hold a unit in brackets, e.g. ``velocity : float  Pisto
 
 from __future__ import annotations
 
+import ast
 import importlib
 import inspect
 import pkgutil
 import re
+from pathlib import Path
 
 import lugretool
 
@@ -89,3 +91,87 @@ def test_every_documented_quantity_has_a_unit():
         if entries := quantities_without_unit(inspect.getdoc(obj) or ""):
             missing[name] = entries
     assert missing == {}
+
+
+# ---------------------------------------------------------------------------------------------
+# equation numbers: the docstrings cite docs/model.md's
+
+_MODEL = Path(__file__).resolve().parents[1] / "docs" / "model.md"
+PACKAGE = Path(lugretool.__file__).resolve().parent
+_LABEL = r"\(((?:A\.)?\d+)\)"
+
+
+def _documented_equations() -> dict[str, set[str]]:
+    """Each equation docs/model.md numbers, and the left-hand side of its formula: the lines of
+    its formula blocks end with their number(s), ``g(v) = ...   (7)``; a number given only in a
+    bold heading (``**Mechanics (1).**``) or a table row (``fp, fill chamber 1 (A.4)``) has no
+    formula side."""
+    labels: dict[str, set[str]] = {}
+    text = _MODEL.read_text()
+    for span in re.findall(r"\*\*([^*]+)\*\*", text) + re.findall(r"^\|([^|]+)\|", text, re.M):
+        numbers = re.findall(_LABEL, span)
+        if re.search(rf"{_LABEL}-{_LABEL}", span) and len(numbers) == 2 and not numbers[0].startswith("A."):
+            numbers = [str(k) for k in range(int(numbers[0]), int(numbers[1]) + 1)]
+        for number in numbers:
+            labels.setdefault(number, set())
+    for line in text.splitlines():
+        if not line.startswith("    "):
+            continue
+        found = re.search(rf"\s({_LABEL}(?:\s*(?:,|-)\s*{_LABEL})*)\s*$", line)
+        if not found:
+            continue
+        numbers = re.findall(_LABEL, found.group(1))
+        if "-" in found.group(1) and len(numbers) == 2 and numbers[0].startswith("A."):
+            first, last = (int(n[2:]) for n in numbers)
+            numbers = [f"A.{k}" for k in range(first, last + 1)]
+        lhs = line[: found.start()].split("=")[0].strip().replace(" ", "").replace("*", "")
+        for number in numbers:
+            labels.setdefault(number, set()).add(lhs)
+    return labels
+
+
+def _docstrings():
+    """(where, text) of every module, class and function docstring of the package."""
+    for path in sorted(PACKAGE.rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+                text = ast.get_docstring(node)
+                if text:
+                    yield f"{path.relative_to(PACKAGE.parent)}:{getattr(node, 'lineno', 1)}", text
+
+
+def test_model_md_numbers_the_equations():
+    labels = _documented_equations()
+    assert labels["7"] == {"g(v)"} and labels["8"] == {"zd"} and labels["9"] == {"f"}
+    assert {str(n) for n in range(1, 26)} <= set(labels) and {"A.1", "A.11"} <= set(labels)
+
+
+def test_every_cited_equation_is_the_one_docs_model_md_numbers():
+    """Each "eq. (N)" / "eqs. (N)-(M)" of a docstring names an equation of docs/model.md, and a
+    formula written beside it ("zd = v - |v| z / g(v), eq. (8)") is the one numbered N (unless
+    the equation is "solved for" another quantity)."""
+    labels = _documented_equations()
+    symbols: dict[str, set[str]] = {}
+    for number, sides in labels.items():
+        for side in sides:
+            symbols.setdefault(side, set()).add(number)
+    cited = 0
+    for where, text in _docstrings():
+        flat = " ".join(text.split())
+        for match in re.finditer(rf"eqs?\. ({_LABEL}(?:\s*(?:,|-)\s*{_LABEL})*)", flat):
+            numbers = re.findall(_LABEL, match.group(1))
+            cited += 1
+            for number in numbers:
+                assert number in labels, f"{where}: eq. ({number}) is not an equation of docs/model.md"
+            before = flat[max(0, match.start() - 160) : match.start()]
+            # the symbol a formula defines: not one term of a sum ("M ydd + f = A (p1 - p2)")
+            formulas = re.findall(r"(?<![-+*/=]\s)\b([A-Za-z][\w()|]*)\s=\s", before)
+            if formulas and "solved" not in match.string[match.end() : match.end() + 12]:
+                side = formulas[-1].replace(" ", "")
+                if side in symbols and len(numbers) == 1:
+                    assert numbers[0] in symbols[side], (
+                        f"{where}: {side} = ... is eq. ({', '.join(sorted(symbols[side]))}) in docs/model.md, "
+                        f"not eq. ({numbers[0]})"
+                    )
+    assert cited > 30

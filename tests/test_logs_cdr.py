@@ -18,8 +18,8 @@ from mcap_ros2.decoder import DecoderFactory
 
 from lugretool.errors import LogError
 from lugretool.logs import cdr, iter_raw_messages, read_log, scan_mcap, write_log
+from lugretool.logs.mcap import channel_data
 from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap, write_mcap_messages
-from lugretool.logs.mcap_read import channel_data
 
 NAMES = ["position", "velocity", "pressure_1", "pressure_2", "valve_command", "sigma0_hat", "mode"]
 
@@ -39,7 +39,8 @@ def _columns(n=3000, seed=1):
 
 
 def test_payload_bytes_derived_by_hand():
-    rows = cdr.encode_samples([np.array([1.0]), np.array([-2.5])], lead=3)
+    rows = cdr.sample_rows(1, 2, lead=3)
+    cdr.fill_samples(rows, [np.array([1.0]), np.array([-2.5])], 0, 1, 3, "float64")
     assert rows.shape == (1, 3 + 4 + 16)
     # 00 01 00 00 (CDR_LE, options 0), then IEEE 754 little endian 1.0 and -2.5
     assert rows[0, 3:].tobytes() == b"\x00\x01\x00\x00" + struct.pack("<d", 1.0) + struct.pack("<d", -2.5)

@@ -16,7 +16,6 @@ from lugretool.model.pneumatics import (
     chamber_flow_from_pressure,
     chamber_pressure_rates,
     chamber_volumes,
-    flow_pressure_term,
     measured_friction,
     motion_pressure_term,
     piston_acceleration,
@@ -27,6 +26,14 @@ A, L, V10, V20, M = 4.19e-4, 1.0, 1.96e-6, 4.91e-6, 3.66
 R_HEAT, R_GAS, TEMP = 1.4, 286.9, 293.15
 GEOMETRY = (A, L, V10, V20)
 GAS = (R_HEAT, R_GAS, TEMP)
+
+
+def flow_pressure_term(position, flow_1, flow_2, area, stroke, dead_volume_1, dead_volume_2, heat_ratio, gas, temp):
+    """uh = r R T (qm1/V1 - qm2/V2), the flow part of the differential pressure rate (6) [Pa/s]:
+    written here from the volumes of the model, as the tests' own value (the simulator takes the
+    chamber rates (2)-(3) directly)."""
+    v1, v2 = chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2)
+    return heat_ratio * gas * temp * (flow_1 / v1 - flow_2 / v2)
 
 
 def test_preset_is_the_papers(setup):
@@ -140,7 +147,6 @@ JIT_TABLE = {
         (y, yd, 4e5, 2.5e5, 1e-3, -2e-3, *GEOMETRY, *GAS) for y in _YS for yd in (-0.4, 0.0, 0.9)
     ],
     "motion_pressure_term": [(y, yd, 4e5, 2.5e5, *GEOMETRY, R_HEAT) for y in _YS for yd in (-0.4, 0.0, 0.9)],
-    "flow_pressure_term": [(y, 1e-3, -2e-3, *GEOMETRY, *GAS) for y in _YS],
     "piston_acceleration": [(4e5, p2, f, A, M) for p2 in (1e5, 6e5) for f in (-30.0, 0.0, 75.0)],
     "chamber_flow_from_pressure": [
         (y, yd, 3.1e5, 2e6, c, *GEOMETRY, *GAS) for y in _YS for yd in (-0.4, 0.9) for c in (1, 2)

@@ -13,8 +13,9 @@ from lugretool.errors import SimulationError, UsageError
 from lugretool.params import preset
 from lugretool.report.simreport import write_simulation_report
 from lugretool.sim import scenarios
+from lugretool.sim.findings import format_finding
 from lugretool.sim.inputs import initial_plant_state
-from lugretool.sim.protocol import format_finding, run_protocol
+from lugretool.sim.protocol import run_protocol
 from lugretool.sim.reference import reference_trajectory
 from lugretool.sim.run import replace_substeps, simulate
 

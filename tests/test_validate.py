@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from lugretool.check import check
 from lugretool.cli import app
 from lugretool.commands.simulate import simulate_command
-from lugretool.commands.validate import validate_command, validation_setup
+from lugretool.commands.validate import validate_command
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import BenchLog, iter_raw_messages, read_log, write_log
@@ -26,6 +26,7 @@ from lugretool.report.validatereport import VALIDATION_TOPIC
 from lugretool.validate import validate
 from lugretool.validate.inverse import friction_along, predict_force
 from lugretool.validate.pressure import predict_pressures
+from lugretool.validate.runs import validation_setup
 
 
 @pytest.fixture(scope="module")
@@ -55,7 +56,7 @@ def _fits(result):
 
 
 def _setup_for(log, plant):
-    from lugretool.commands.validate import validation_setup
+    from lugretool.validate.runs import validation_setup
 
     setup, _, _ = validation_setup(log, preset("sobczyk2016").replace(plant=plant), "test", None)
     return setup

@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 from jit_equivalence import assert_jit_matches_python, public_jitted
 
 from lugretool.model import valve
-from lugretool.model.pneumatics import chamber_volumes, flow_pressure_term
+from lugretool.model.pneumatics import chamber_volumes
 from lugretool.model.valve import (
     EXHAUST_1,
     EXHAUST_2,
@@ -25,9 +25,7 @@ from lugretool.model.valve import (
     chamber_flows,
     command_factor,
     command_for_demand,
-    command_from_volts,
     cubic,
-    cubic_slope,
     normalized_pressure,
     pressure_factor,
     process_flow,
@@ -74,7 +72,7 @@ def test_cubic_by_hand():
     """c = (1, -2, 3, -4): p(2) = 8 - 8 + 6 - 4 = 2 and p'(2) = 12 - 8 + 3 = 7."""
     c = np.array([1.0, -2.0, 3.0, -4.0])
     assert cubic(c, 2.0) == 2.0
-    assert cubic_slope(c, 2.0) == 7.0
+    assert valve.cubic_row_slope(c.reshape(1, 4), 0, 2.0) == 7.0
 
 
 def test_normalized_pressure_clips():
@@ -198,20 +196,12 @@ def test_command_is_clipped(flows):
     assert flows(-7.0, 3e5, 4e5) == flows(-1.0, 3e5, 4e5)
 
 
-def test_command_from_volts():
-    """ub = (u - 5)/5 for the paper's 0-10 V valve (docs/model.md section 2)."""
-    assert command_from_volts(5.0, 5.0, 5.0) == 0.0
-    assert command_from_volts(10.0, 5.0, 5.0) == 1.0
-    assert command_from_volts(0.0, 5.0, 5.0) == -1.0
-    assert command_from_volts(6.25, 5.0, 5.0) == 0.25
-
-
 # ---------------------------------------------------------------------------------------------
 # inversion: command_for_demand
 
 
 class _Inverse:
-    """Forward model (chamber_flows, then flow_pressure_term / (r R T)) and the inverse."""
+    """Forward model (chamber_flows, then qm1/V1 - qm2/V2 from eq. (6)) and the inverse."""
 
     def __init__(self, setup, valve_arrays):
         cyl, air = setup.plant.cylinder, setup.plant.air
@@ -226,7 +216,8 @@ class _Inverse:
 
     def forward(self, ub, p1, p2, y):
         q1, q2 = chamber_flows(ub, p1, p2, *self.arrays, PS, P0)
-        return flow_pressure_term(y, q1, q2, *self.geometry, *self.gas) / self.rrt
+        v1, v2 = self.volumes(y)
+        return q1 / v1 - q2 / v2
 
     def inverse(self, demand, p1, p2, y, volumes=None):
         v1, v2 = self.volumes(y) if volumes is None else volumes
@@ -348,7 +339,6 @@ def _jit_table(arrays):
     commands = (-1.5, -1.0, -0.4, -0.04, 0.0, 0.07, 0.35, 1.0, 2.0)
     return {
         "cubic": [(c, x) for x in (-0.5, 0.0, 0.3, 1.0)],
-        "cubic_slope": [(c, x) for x in (-0.5, 0.0, 0.3, 1.0)],
         "cubic_row": [(cc, k, x) for k in range(4) for x in (0.0, 0.3, 1.0)],
         "cubic_row_slope": [(cc, k, x) for k in range(4) for x in (0.0, 0.3, 1.0)],
         "normalized_pressure": [(p, PS, P0) for p in pressures],
@@ -361,7 +351,6 @@ def _jit_table(arrays):
             for d in (-1e9, -40.0, -0.3, 0.0, 1e-7, 5.0, 60.0, math.inf)
             for p in pressures
         ],
-        "command_from_volts": [(u, 5.0, 5.0) for u in (0.0, 3.3, 5.0, 9.99)],
         "spool_rates": [
             (u, x, r, 2 * math.pi * 40.0, 0.6, limit)
             for u in (-2.0, -0.3, 0.0, 0.8)
@@ -422,4 +411,5 @@ def test_cubic_row_equals_cubic_of_the_row(valve_arrays):
     for k in range(4):
         for x in (0.0, 0.25, 0.8, 1.0):
             assert valve.cubic_row(cc, k, x) == valve.cubic(cc[k], x)
-            assert valve.cubic_row_slope(cc, k, x) == valve.cubic_slope(cc[k], x)
+            c = cc[k]
+            assert valve.cubic_row_slope(cc, k, x) == (3.0 * c[0] * x + 2.0 * c[1]) * x + c[2]

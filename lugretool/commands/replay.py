@@ -14,9 +14,6 @@ from lugretool.params import load_setup, preset
 from lugretool.replay import ReplayOutcome, ScheduleError, replay_logs
 from lugretool.report.replayreport import output_files, write_replay_report
 
-#: what :func:`replay_command` returns
-ReplaySummary = ReplayOutcome
-
 
 def _rate(value: float | None, option: str, unit: str) -> None:
     if value is not None and not (math.isfinite(value) and value >= 0):
@@ -45,7 +42,7 @@ def replay_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
-) -> ReplaySummary:
+) -> ReplayOutcome:
     """Everything ``lugretool replay`` does, from its option values.
 
     ``compare`` is comma-separated law names, ``upper_bounds`` three comma-separated numbers,

@@ -15,9 +15,6 @@ from lugretool.sim import scenarios
 from lugretool.sim.protocol import LOG_FORMATS, SimulateOutcome, load_run_setup, log_path, simulate_bench
 from lugretool.sim.run import replace_substeps
 
-#: what :func:`simulate_command` returns
-SimulateSummary = SimulateOutcome
-
 
 def _floats(text: str | None, option: str) -> tuple[float, ...] | None:
     if text is None:
@@ -59,7 +56,7 @@ def simulate_command(
     substeps: int | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
-) -> SimulateSummary:
+) -> SimulateOutcome:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
 
     ``scheduler`` and ``workers`` (``--scheduler``, ``--workers``) or their shorthand ``jobs``

@@ -13,12 +13,7 @@ from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
 from lugretool.report.validatereport import output_files, write_validation_report
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS
-from lugretool.validate.runs import ValidationOutcome, validate_logs, validation_setup
-
-#: what :func:`validate_command` returns
-ValidateSummary = ValidationOutcome
-
-__all__ = ["ValidateSummary", "validate_command", "validation_setup"]
+from lugretool.validate.runs import ValidationOutcome, validate_logs
 
 
 def validate_command(
@@ -40,7 +35,7 @@ def validate_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
-) -> ValidateSummary:
+) -> ValidationOutcome:
     """Everything ``lugretool validate`` does, from its option values.
 
     ``levels`` is a comma-separated subset of :data:`lugretool.validate.LEVELS`, ``gate`` the

@@ -45,7 +45,6 @@ from lugretool.identify.valvefit import (
     FlowSamples,
     ProcessFit,
     ValveFit,
-    cubic_values,
     fit_separable_cubics,
     fit_valve_flows,
     flow_error_against,
@@ -53,7 +52,7 @@ from lugretool.identify.valvefit import (
     real_roots,
 )
 from lugretool.model.pneumatics import chamber_flow_from_pressure
-from lugretool.model.valve import PROCESSES, normalized_pressure
+from lugretool.model.valve import PROCESSES, cubic_values, normalized_pressure
 from lugretool.params import Setup, Valve
 
 __all__ = [

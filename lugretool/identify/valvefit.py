@@ -20,7 +20,7 @@ from lugretool.control import valve_arrays
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import R2_LIMIT_REGRESSION, undetermined_reason
 from lugretool.identify.lsqfit import autocorrelation_time
-from lugretool.model.valve import PROCESSES, cubic
+from lugretool.model.valve import PROCESSES, cubic_values
 from lugretool.model.valve import process_flow as _process_flow
 from lugretool.params import Valve, ValveProcess
 
@@ -43,21 +43,6 @@ def _process_flow_into(
             supply,
             atmosphere,
         )
-
-
-@jit
-def _cubic_into(coefficients, x, out):
-    for i in range(x.size):
-        out[i] = cubic(coefficients, x[i])
-
-
-def cubic_values(coefficients, x) -> np.ndarray:
-    """:func:`lugretool.model.valve.cubic` (coefficients of x^3, x^2, x, 1) over an array ``x``."""
-    c = np.ascontiguousarray(coefficients, dtype=np.float64)
-    values = np.ascontiguousarray(np.atleast_1d(x), dtype=np.float64).ravel()
-    out = np.empty_like(values)
-    _cubic_into(c, values, out)
-    return out.reshape(np.shape(x))
 
 
 def process_flow(valve: Valve, process: str, pressure, command_magnitude, air) -> np.ndarray:

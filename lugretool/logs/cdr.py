@@ -93,37 +93,11 @@ def payload_size(fields: int, float_type: str = "float64") -> int:
     return len(CDR_LE_HEADER) + np.dtype(FLOAT_TYPES[float_type]).itemsize * fields
 
 
-def encode_samples(columns: Sequence[np.ndarray], lead: int = 0, float_type: str = "float64") -> np.ndarray:
-    """Encode samples as CDR into fixed-size rows, vectorized.
-
-    Parameters
-    ----------
-    columns : sequence of float arrays
-        One array per float64 field, all of length n, in the message definition's order, each
-        in its signal's SI unit (:data:`lugretool.signals.UNITS`). [SI]
-    lead : int
-        Bytes left free before each payload (the MCAP writer puts the message record head
-        there, so records need no second copy). [B]
-    float_type : str
-        ``"float64"`` or ``"float32"`` (each value rounded to the nearest float32).
-
-    Returns
-    -------
-    numpy.ndarray
-        (n, lead + 4 + w k) uint8, C-contiguous, w = 8 (float64) or 4 (float32); row i holds
-        sample i's CDR payload from byte ``lead``: the header ``00 01 00 00`` and the k values.
-        Fields of one size need no padding: each one starts at a multiple of its size from
-        the end of the header.
-    """
-    k = len(columns)
-    n = len(columns[0]) if k else 0
-    rows = sample_rows(n, k, lead, float_type)
-    fill_samples(rows, columns, 0, n, lead, float_type)
-    return rows
-
-
 def sample_rows(n: int, fields: int, lead: int = 0, float_type: str = "float64") -> np.ndarray:
-    """Room for ``n`` samples of ``fields`` values (see :func:`encode_samples`), not yet filled."""
+    """Room for ``n`` samples of ``fields`` values, not yet filled (:func:`fill_samples` fills it):
+    (n, lead + 4 + w k) uint8, C-contiguous, w = 8 (float64) or 4 (float32); row i holds sample
+    i's CDR payload from byte ``lead``: the header ``00 01 00 00`` and the k values. Fields of one
+    size need no padding: each one starts at a multiple of its size from the end of the header."""
     return np.empty((n, lead + payload_size(fields, float_type)), np.uint8)
 
 

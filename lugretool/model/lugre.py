@@ -67,7 +67,7 @@ def static_friction_map(velocity, coulomb, static, stribeck_velocity, sigma2):
 
 @jit(inline=True)
 def lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity):
-    """g(v) = (Fc + (Fs - Fc) exp(-(v/vs)^2)) / sigma0, eq. (8). [m]"""
+    """g(v) = (Fc + (Fs - Fc) exp(-(v/vs)^2)) / sigma0, eq. (7). [m]"""
     return stribeck_curve(velocity, coulomb, static, stribeck_velocity) / sigma0
 
 
@@ -86,7 +86,7 @@ def lugre_g_rate(velocity, acceleration, sigma0, coulomb, static, stribeck_veloc
 
 @jit(inline=True)
 def lugre_z_rate(velocity, z, sigma0, coulomb, static, stribeck_velocity):
-    """Bristle deflection rate of the original LuGre model, zd = v - |v| z / g(v), eq. (7). [m/s]"""
+    """Bristle deflection rate of the original LuGre model, zd = v - |v| z / g(v), eq. (8). [m/s]"""
     g = lugre_g(velocity, sigma0, coulomb, static, stribeck_velocity)
     return velocity - abs(velocity) * z / g
 

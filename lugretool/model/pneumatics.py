@@ -53,15 +53,6 @@ def motion_pressure_term(
 
 
 @jit(inline=True)
-def flow_pressure_term(
-    position, flow_1, flow_2, area, stroke, dead_volume_1, dead_volume_2, heat_ratio, gas_constant, temperature
-):
-    """uh = r R T (qm1/V1 - qm2/V2), the flow part of the differential pressure rate (6). [Pa/s]"""
-    v1, v2 = chamber_volumes(position, area, stroke, dead_volume_1, dead_volume_2)
-    return heat_ratio * gas_constant * temperature * (flow_1 / v1 - flow_2 / v2)
-
-
-@jit(inline=True)
 def piston_acceleration(pressure_1, pressure_2, friction, area, mass):
     """ydd from M ydd + f = A (p1 - p2), eq. (1). [m/s^2]"""
     return (area * (pressure_1 - pressure_2) - friction) / mass

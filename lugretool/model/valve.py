@@ -30,10 +30,19 @@ def cubic(coefficients, x):
     return ((coefficients[0] * x + coefficients[1]) * x + coefficients[2]) * x + coefficients[3]
 
 
-@jit(inline=True)
-def cubic_slope(coefficients, x):
-    """Derivative of :func:`cubic` with respect to x."""
-    return (3.0 * coefficients[0] * x + 2.0 * coefficients[1]) * x + coefficients[2]
+@jit
+def _cubic_into(coefficients, x, out):
+    for i in range(x.size):
+        out[i] = cubic(coefficients, x[i])
+
+
+def cubic_values(coefficients, x) -> np.ndarray:
+    """:func:`cubic` (coefficients of x^3, x^2, x, 1) over an array ``x``."""
+    c = np.ascontiguousarray(coefficients, dtype=np.float64)
+    values = np.ascontiguousarray(np.atleast_1d(x), dtype=np.float64).ravel()
+    out = np.empty_like(values)
+    _cubic_into(c, values, out)
+    return out.reshape(np.shape(x))
 
 
 @jit(inline=True)
@@ -44,7 +53,7 @@ def cubic_row(coefficients, row, x):
 
 @jit(inline=True)
 def cubic_row_slope(coefficients, row, x):
-    """:func:`cubic_slope` of row ``row`` of a (4, 4) coefficient array."""
+    """Derivative of :func:`cubic_row` with respect to x: 3 c0 x^2 + 2 c1 x + c2 of row ``row``."""
     return (3.0 * coefficients[row, 0] * x + 2.0 * coefficients[row, 1]) * x + coefficients[row, 2]
 
 
@@ -267,16 +276,6 @@ def command_for_demand(
             break
         x = candidate
     return direction * x
-
-
-@jit(inline=True)
-def command_from_volts(voltage, closed_voltage, half_span_voltage):
-    """Normalized command from a valve voltage: ub = (u - u_closed) / u_half_span. [-]
-
-    The paper's valve takes 0-10 V with 5 V closed, i.e. ``closed_voltage = 5``,
-    ``half_span_voltage = 5``.
-    """
-    return (voltage - closed_voltage) / half_span_voltage
 
 
 @jit(inline=True)

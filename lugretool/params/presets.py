@@ -13,6 +13,7 @@ import math
 
 from lugretool.errors import UsageError
 from lugretool.params.records import (
+    DEFAULT_SUBSTEPS,
     Air,
     Controller,
     Cylinder,
@@ -94,7 +95,7 @@ def _sobczyk2016() -> Setup:
         control_period=1e-3,
     )
     plant = Plant(cylinder=cylinder, air=air, valve=valve, friction=bench_friction, sensors=sensors)
-    return Setup(plant=plant, controller=controller, simulation=Simulation(substeps=2))
+    return Setup(plant=plant, controller=controller, simulation=Simulation(substeps=DEFAULT_SUBSTEPS))
 
 
 _PAPER = {

@@ -309,6 +309,12 @@ class Controller:
         _compare(self, "adaptation_start", "compensation_start", ">=")
 
 
+#: RK4 steps per control period of the presets and of the models that integrate recorded
+#: signals (within 1e-10 m and 1e-4 Pa of a solve_ivp reference over 10 s of the paper's test);
+#: a parameter file states its own
+DEFAULT_SUBSTEPS = 2
+
+
 @dataclass(frozen=True)
 class Simulation:
     """Numerical settings of the simulated bench."""

@@ -11,7 +11,7 @@ from lugretool._io import write_json
 from lugretool.identify.determinacy import CONDITION_LIMIT, R2_LIMIT_REGRESSION
 from lugretool.identify.levels import levels_trend
 from lugretool.identify.mapfit import FrictionFit, static_map
-from lugretool.identify.valvefit import cubic_values
+from lugretool.model.valve import cubic_values
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, figure_files, save_figure
 

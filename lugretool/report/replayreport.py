@@ -119,12 +119,6 @@ def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Pat
     return [out if len(paths) == 1 else out / stem for stem in stems]
 
 
-def result_logs(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
-    """The results logs :func:`write_replay_report` will write (a ``None`` law: the controller's own)."""
-    named = [law or "own" for law in laws]
-    return [d / results_log_name(law, len(named)) for d in output_directories(paths, out) for law in named]
-
-
 def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
     """Every file :func:`write_replay_report` may write under ``out`` (a ``None`` law: the
     controller's own)."""

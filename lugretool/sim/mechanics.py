@@ -12,6 +12,7 @@ from __future__ import annotations
 from lugretool._jit import jit
 from lugretool.model.pneumatics import piston_acceleration
 from lugretool.sim.plant import friction_force
+from lugretool.sim.rk4 import rk4_update
 
 
 @jit(inline=True)
@@ -61,10 +62,9 @@ def pressure_driven_motion(plant, period, substeps, pressure_1, pressure_2, stat
             yb, vb, zb = mechanics_rates(plant, p1m, p2m, v + hh * va, z + hh * za)
             yc, vc, zc = mechanics_rates(plant, p1m, p2m, v + hh * vb, z + hh * zb)
             yd, vd, zd = mechanics_rates(plant, p1b, p2b, v + h * vc, z + h * zc)
-            sixth = h / 6.0
-            y += sixth * (ya + 2.0 * yb + 2.0 * yc + yd)
-            v += sixth * (va + 2.0 * vb + 2.0 * vc + vd)
-            z += sixth * (za + 2.0 * zb + 2.0 * zc + zd)
+            y = rk4_update(y, h, ya, yb, yc, yd)
+            v = rk4_update(v, h, va, vb, vc, vd)
+            z = rk4_update(z, h, za, zb, zc, zd)
     state[0] = y
     state[1] = v
     state[2] = z

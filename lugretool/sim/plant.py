@@ -21,6 +21,7 @@ from lugretool.model.valve import (
     spool_rates,
     spool_regime,
 )
+from lugretool.sim.rk4 import rk4_update
 
 #: plant state layout, in the order of the state array
 PLANT_STATE = ("y", "v", "p1", "p2", "z", "spool", "spool_rate")
@@ -53,7 +54,7 @@ def friction_force(plant, velocity, z):
 @jit(inline=True)
 def pressure_rates(plant, max_flow, pressure_cubics, command_cubics, opening, position, velocity, p1, p2):
     """Chamber pressure rates for a valve opening: the flows (A.1)-(A.3) into the chambers'
-    energy balance (7)-(8). [Pa/s]"""
+    energy balance (2)-(3). [Pa/s]"""
     flow_1, flow_2 = chamber_flows(
         opening, p1, p2, max_flow, pressure_cubics, command_cubics, plant.supply_pressure, plant.atmospheric_pressure
     )
@@ -109,11 +110,11 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
     xs, xr = state[SPOOL], state[SPOOL_RATE]
     # stages unpacked by hand: indexing tuples in a loop is slow in numba
-    a1, b1, c1, d1, e1, f1, g1 = plant_rates(
+    a1, b1, c1, d1, e1, _, _ = plant_rates(
         plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xr
     )
     hh = 0.5 * h
-    a2, b2, c2, d2, e2, f2, g2 = plant_rates(
+    a2, b2, c2, d2, e2, _, _ = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -128,7 +129,7 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         xs_mid,
         xr,
     )
-    a3, b3, c3, d3, e3, f3, g3 = plant_rates(
+    a3, b3, c3, d3, e3, _, _ = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -143,7 +144,7 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         xs_mid,
         xr,
     )
-    a4, b4, c4, d4, e4, f4, g4 = plant_rates(
+    a4, b4, c4, d4, e4, _, _ = plant_rates(
         plant,
         max_flow,
         pressure_cubics,
@@ -158,12 +159,11 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
         xs_end,
         xr,
     )
-    sixth = h / 6.0
-    y += sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    v += sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
-    state[P1] = p1 + sixth * (c1 + 2.0 * c2 + 2.0 * c3 + c4)
-    state[P2] = p2 + sixth * (d1 + 2.0 * d2 + 2.0 * d3 + d4)
-    state[Z] = z + sixth * (e1 + 2.0 * e2 + 2.0 * e3 + e4)
+    y = rk4_update(y, h, a1, a2, a3, a4)
+    v = rk4_update(v, h, b1, b2, b3, b4)
+    state[P1] = rk4_update(p1, h, c1, c2, c3, c4)
+    state[P2] = rk4_update(p2, h, d1, d2, d3, d4)
+    state[Z] = rk4_update(z, h, e1, e2, e3, e4)
     if plant.spool_omega > 0.0:
         state[SPOOL] = xs_end
         state[SPOOL_RATE] = xr_end

@@ -29,10 +29,7 @@ from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.params.presets import GAIN_SETS, with_gain_set
 from lugretool.progress import SILENT, Progress
 from lugretool.sim import scenarios
-from lugretool.sim.findings import PAPER_ADAPTIVE_SECONDS as PAPER_ADAPTIVE_SECONDS  # re-exported
-from lugretool.sim.findings import format_finding as format_finding  # re-exported
 from lugretool.sim.findings import paper_findings
-from lugretool.sim.findings import verdict as verdict  # re-exported
 from lugretool.sim.run import SimulationResult, compile_simulator, simulate
 
 #: --log-format -> (file suffix, MCAP message encoding, float type): "mcap" is binary (ROS 2 CDR,

@@ -13,7 +13,7 @@ from lugretool.control import (
 )
 from lugretool.errors import SimulationError, UsageError
 from lugretool.filters import STATE_SIZE
-from lugretool.model.valve import PROCESSES
+from lugretool.model.valve import PROCESSES, cubic_values
 from lugretool.params import Setup
 from lugretool.sim.inputs import full_plant_state, initial_plant_state, kernel_inputs
 from lugretool.sim.kernel import (
@@ -31,7 +31,6 @@ from lugretool.sim.kernel import (
 )
 from lugretool.sim.scenarios import Scenario, tracking
 
-REFERENCE_COLUMNS = ("position_ref", "velocity_ref", "acceleration_ref", "jerk_ref")
 #: simulated time per kernel call, so that progress can be reported on long runs [s]
 CHUNK_SECONDS = 10.0
 #: the estimates have diverged once |friction_hat| exceeds this many times the largest force
@@ -73,10 +72,6 @@ class SimulationResult:
         return self.data["position"] - self.data["position_ref"]
 
 
-def _cubic(c, x):
-    return ((c[0] * x + c[1]) * x + c[2]) * x + c[3]
-
-
 def validate_run(setup: Setup, scenario: Scenario) -> None:
     """Refuse setups the bench cannot run, before anything is allocated.
 
@@ -93,13 +88,13 @@ def validate_run(setup: Setup, scenario: Scenario) -> None:
     grid = np.linspace(0.0, 1.0, 1001)
     for name in PROCESSES:
         process = getattr(valve, name)
-        opened = _cubic(process.command_cubic, 1.0)
+        opened = float(cubic_values(process.command_cubic, 1.0))
         if not opened > 0.0:
             raise SimulationError(
                 f"valve.{name}.command_cubic gives fu(1) = {opened:.4g}: the process never opens at any "
                 "command in [0, 1] (expected a cubic that rises above 0 within [0, 1])"
             )
-        if not np.max(_cubic(process.pressure_cubic, grid)) > 0.0:
+        if not np.max(cubic_values(process.pressure_cubic, grid)) > 0.0:
             raise SimulationError(
                 f"valve.{name}.pressure_cubic is <= 0 over the whole pressure range [0, 1]: the process never "
                 "passes any flow"

@@ -21,6 +21,8 @@ from lugretool._jit import jit
 from lugretool.errors import LogError, UsageError
 from lugretool.model.lugre import MODEL_CODES, lugre_force, static_friction_map, z_rate
 from lugretool.params import Plant
+from lugretool.params.records import DEFAULT_SUBSTEPS
+from lugretool.sim.rk4 import rk4_update
 
 FRICTION_KINDS = ("lugre", "static")
 
@@ -60,11 +62,11 @@ def lugre_friction_kernel(
             r2 = z_rate(model, vm, z + 0.5 * h * r1, sigma0, coulomb, static, stribeck_velocity, kv)
             r3 = z_rate(model, vm, z + 0.5 * h * r2, sigma0, coulomb, static, stribeck_velocity, kv)
             r4 = z_rate(model, v1, z + h * r3, sigma0, coulomb, static, stribeck_velocity, kv)
-            z += h / 6.0 * (r1 + 2.0 * r2 + 2.0 * r3 + r4)
+            z = rk4_update(z, h, r1, r2, r3, r4)
 
 
 def friction_along(
-    plant: Plant, time: np.ndarray, velocity: np.ndarray, kind: str = "lugre", substeps: int = 4
+    plant: Plant, time: np.ndarray, velocity: np.ndarray, kind: str = "lugre", substeps: int = DEFAULT_SUBSTEPS
 ) -> np.ndarray:
     """The plant's friction force along a measured velocity. [N]
 
@@ -115,7 +117,7 @@ def predict_force(
     velocity: np.ndarray,
     acceleration: np.ndarray,
     kind: str = "lugre",
-    substeps: int = 4,
+    substeps: int = DEFAULT_SUBSTEPS,
     source: str = "",
 ) -> np.ndarray:
     """Force the plant needs for a measured motion, M a + f(v), eq. (1). [N]

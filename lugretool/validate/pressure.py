@@ -20,7 +20,9 @@ from lugretool._jit import jit
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import LogError
 from lugretool.params import Plant
+from lugretool.params.records import DEFAULT_SUBSTEPS
 from lugretool.sim.plant import pressure_rates
+from lugretool.sim.rk4 import rk4_update
 
 #: kernel status codes
 OK, DIVERGED = 0, 1
@@ -63,8 +65,8 @@ def integrate_pressures_kernel(
             a4, b4 = pressure_rates(
                 plant, max_flow, pressure_cubics, command_cubics, u, y1, velocity, p1 + h * a3, p2 + h * b3
             )
-            p1 += h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            p2 += h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+            p1 = rk4_update(p1, h, a1, a2, a3, a4)
+            p2 = rk4_update(p2, h, b1, b2, b3, b4)
         if not (0.0 <= p1 <= upper and 0.0 <= p2 <= upper):  # also false for NaN
             return DIVERGED, k + 1
         p1_out[k + 1] = p1
@@ -78,7 +80,7 @@ def predict_pressures(
     position: np.ndarray,
     command: np.ndarray,
     initial_pressures: tuple[float, float],
-    substeps: int = 4,
+    substeps: int = DEFAULT_SUBSTEPS,
     source: str = "",
 ) -> tuple[np.ndarray, np.ndarray]:
     """Chamber pressures of ``plant`` along a measured run, eqs. (2)-(3). [Pa]

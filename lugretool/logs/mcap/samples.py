@@ -17,7 +17,6 @@ import numpy as np
 from lugretool.errors import LogError
 from lugretool.logs.atomic import atomic_write_with
 from lugretool.logs.mcap.write import DEFAULT_CHUNK_SIZE, McapChannelSpec, write_mcap_messages
-from lugretool.logs.mcap.write import LIBRARY as LIBRARY  # re-exported
 from lugretool.signals import SIGNALS, UNITS
 
 SAMPLES_TOPIC = "/lugretool/samples"

@@ -286,7 +286,7 @@ def write_mcap_messages(
 
     ``fixed_records`` replaces ``payloads`` when every message has the same size: an
     (n, 31 + payload size) uint8 array with the payloads in ``[:, 31:]`` (see
-    :func:`lugretool.logs.cdr.encode_samples`); the writer fills the record heads in place
+    :func:`lugretool.logs.cdr.fill_samples`); the writer fills the record heads in place
     and compresses each chunk straight from the array. ``fill_records(start, stop)``, if given,
     fills the payloads of records start:stop first; both run chunk by chunk on the coding threads
     (:mod:`lugretool.logs.mcap.threads`).
