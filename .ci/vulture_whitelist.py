@@ -49,3 +49,7 @@ _.xy_panel  # lugretool/report/interactive.py:261
 
 # equal to sweep.spec.setup_for for every run: the tests hold the per-group build to it
 _.setups  # lugretool/sweep/runs.py:257
+
+# PEP 562: the lazy public names of lugretool and lugretool.report
+__getattr__  # lugretool/__init__.py, lugretool/report/__init__.py
+__dir__  # lugretool/__init__.py

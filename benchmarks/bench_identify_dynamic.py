@@ -60,7 +60,7 @@ def main() -> None:
             return identify_greybox(
                 [tmp / "trk" / "log.mcap"],
                 ["sigma0", "valve.fill_1.max_flow"],
-                plant_file=tmp / "start.toml",
+                plant=tmp / "start.toml",
                 out=tmp / "g.toml",
                 keep_undetermined=True,
             )

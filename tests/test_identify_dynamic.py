@@ -137,7 +137,7 @@ def test_dynamic_recovers_sigma0_and_sigma1(tmp_path, sigma0, sigma1, seed):
     base = tmp_path / "base.toml"
     save_setup(preset("sobczyk2016"), base, groups=PLANT_GROUPS, sources={"friction.coulomb_friction": "plateau fit"})
     out = tmp_path / "plant.toml"
-    result = identify_dynamic([log], plant_file=base, out=out)
+    result = identify_dynamic([log], plant=base, out=out)
     s0, s1 = result.parameters
     assert s0.identified and s1.identified
     assert s0.value == pytest.approx(sigma0, rel=0.05)
@@ -251,7 +251,7 @@ def test_greybox_recovers_qmax_and_sigma0_from_a_tracking_log(tmp_path):
     result = identify_greybox(
         [tmp_path / "run" / "log.mcap"],
         ["sigma0", "valve.fill_1.max_flow"],
-        plant_file=tmp_path / "start.toml",
+        plant=tmp_path / "start.toml",
         out=out,
         keep_undetermined=True,
     )

@@ -25,6 +25,8 @@ import pytest
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.friction import (
+    IdimOptions,
+    PlateauOptions,
     UndeterminedError,
     coulomb_levels,
     detect_plateaus,
@@ -219,7 +221,7 @@ def test_bad_input_errors(tmp_path):
     segments = tmp_path / "segments.csv"
     segments.write_text("start,stop\n25.0,28.0\n")  # one plateau only: one direction
     with pytest.raises(IdentificationError, match="direction"):
-        identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments)
+        identify_friction([SWEEP], out=tmp_path / "p.toml", options=PlateauOptions(segments=segments))
     assert not (tmp_path / "p.toml").exists()
     with pytest.raises(UsageError, match="method"):
         identify_friction([SWEEP], method="magic", out=tmp_path / "p.toml")
@@ -231,10 +233,12 @@ def test_explicit_segments(tmp_path):
     segments.write_text("start [s],stop [s],log\n21.6,23.8,log.mcap\n25.6,27.8,0\n29.7,30.5,0\n32.3,33.2,0\n")
     # all above 2 vs: the plateaus cannot determine Fs and vs, so nothing is written ...
     with pytest.raises(UndeterminedError, match=r"static_friction, stribeck_velocity .*add plateaus between 0.5 vs"):
-        identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments)
+        identify_friction([SWEEP], out=tmp_path / "p.toml", options=PlateauOptions(segments=segments))
     assert not (tmp_path / "p.toml").exists()
     # ... unless asked to keep the base values of those: Coulomb and viscous from four plateaus
-    r = identify_friction([SWEEP], out=tmp_path / "p.toml", segments=segments, keep_undetermined=True)
+    r = identify_friction(
+        [SWEEP], out=tmp_path / "p.toml", options=PlateauOptions(segments=segments), keep_undetermined=True
+    )
     assert len(r.plateaus) == 4
     assert r.friction.stribeck_velocity == TRUTH.stribeck_velocity
     assert r.friction.coulomb_friction == pytest.approx(64.3, rel=0.02)
@@ -280,7 +284,7 @@ def test_inverse_dynamics_on_zillen_agrees_with_the_levels(tmp_path):
         drive="force+pneumatic",
         area=ZILLEN_AREA,
         mass=0.1,
-        offset=True,
+        options=IdimOptions(offset=True),
         out=tmp_path / "z.toml",
     )
     # the levels are the whole friction at the test speed: Fc + Fv |v| at the median speed

@@ -163,7 +163,7 @@ def test_plant_file_is_the_base_before_the_log_parameters(tmp_path):
     from lugretool.params import PLANT_GROUPS, save_setup
 
     save_setup(preset("sobczyk2016").replace(plant=dataclasses.replace(TRUTH, cylinder=other)), base, PLANT_GROUPS)
-    r = identify_friction([SWEEP], plant_file=base, out=tmp_path / "p.toml", keep_undetermined=True)
+    r = identify_friction([SWEEP], plant=base, out=tmp_path / "p.toml", keep_undetermined=True)
     assert r.mass == 5.0 and r.base == "plant file base.toml"
     assert load_setup(tmp_path / "p.toml").plant.cylinder.moving_mass == 5.0
 

@@ -149,8 +149,8 @@ def test_validate_gives_the_same_metrics_on_a_cluster(tracking_logs, cluster_add
 
 def test_replay_gives_the_same_estimates_on_a_cluster(tracking_logs, cluster_address, tmp_path):
     laws = ["paper", "leakage"]
-    serial = replay_logs(tracking_logs, preset("sobczyk2016"), laws)
-    clustered = replay_logs(tracking_logs, preset("sobczyk2016"), laws, scheduler=cluster_address)
+    serial = replay_logs(tracking_logs, preset("sobczyk2016"), laws=laws)
+    clustered = replay_logs(tracking_logs, preset("sobczyk2016"), laws=laws, scheduler=cluster_address)
     write_replay_report(serial, tmp_path / "serial")
     write_replay_report(clustered, tmp_path / "cluster")
     assert list(clustered.results) == list(serial.results) == [str(p) for p in tracking_logs]

@@ -37,6 +37,7 @@ from lugretool.check.reports import format_table, json_report, junit_xml
 from lugretool.check.runners import _RUNNERS
 from lugretool.check.update import updated_manifest_text
 from lugretool.errors import DamagedLogError, LugretoolError
+from lugretool.progress import SILENT, Progress
 
 __all__ = [
     "OPERATIONS",
@@ -78,14 +79,17 @@ def _entry_outcome(task: tuple[Entry, Path]) -> tuple[dict[str, Any] | None, str
 
 
 def check(
-    manifest: Path,
-    progress=None,
+    manifest: str | Path,
+    *,
+    progress: Progress | None = None,
     allow_outside: bool = False,
     scheduler: str = "serial",
     workers: int | None = None,
 ) -> CheckOutcome:
     """Run every entry of ``manifest`` and compare its quantities with the expectations
-    (``allow_outside``: see :func:`load_manifest`).
+    (``allow_outside``: see :func:`load_manifest`). ``progress``
+    (:class:`lugretool.progress.Progress`) is told, as status lines, the entry being checked
+    (or, on a cluster, how many run where).
 
     ``scheduler`` and ``workers`` choose where the entries run (:func:`lugretool.executor.executor`:
     ``serial`` in this process, the default; ``local`` a Dask cluster on this machine; or a
@@ -93,6 +97,7 @@ def check(
     whatever the scheduler.
     """
     manifest = Path(manifest)
+    say = (progress or SILENT).status
     entries = load_manifest(manifest, allow_outside)
     outcome = CheckOutcome()
     tasks = [(entry, manifest) for entry in entries]
@@ -103,12 +108,10 @@ def check(
             runs = []
             with task_threads():
                 for task in tasks:
-                    if progress is not None:
-                        progress(task[0].name)
+                    say(f"checking {task[0].name} ...")
                     runs.append(_entry_outcome(task))
         else:
-            if progress is not None:
-                progress(f"{len(tasks)} entries on {scheduler}")
+            say(f"checking {len(tasks)} entries on {scheduler} ...")
             runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries])
     for entry, (got, error) in zip(entries, runs, strict=True):
         if got is None:

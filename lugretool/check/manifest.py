@@ -9,6 +9,7 @@ from typing import Any
 
 from lugretool._io import named_path, read_toml, resolved_path
 from lugretool.errors import UsageError
+from lugretool.results import ResultMethods
 
 OPERATIONS = ("identify-friction", "identify-valve", "replay", "simulate", "validate")
 
@@ -64,7 +65,7 @@ class Verdict:
 
 
 @dataclass
-class CheckOutcome:
+class CheckOutcome(ResultMethods):
     verdicts: list[Verdict] = field(default_factory=list)
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
@@ -74,6 +75,42 @@ class CheckOutcome:
         if self.errors:
             return 2
         return 0 if all(v.passed for v in self.verdicts) else 1
+
+    def summary(self) -> str:
+        """The table ``lugretool check`` prints: a row per quantity and per broken entry, and a
+        line of totals."""
+        outcome = self
+
+        def show(value):
+            if isinstance(value, float):
+                return f"{value:.6g}"
+            return "-" if value is None else str(value)
+
+        rows = [("entry", "quantity", "expected", "got", "tolerance", "verdict")]
+        for v in outcome.verdicts:
+            rows.append(
+                (v.entry, v.quantity, show(v.expected), show(v.got), v.tolerance, "pass" if v.passed else "FAIL")
+            )
+        for name in outcome.errors:
+            rows.append((name, "-", "-", "-", "-", "ERROR"))
+        widths = [max(len(r[i]) for r in rows) for i in range(6)]
+        lines = ["  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows]
+        lines.extend(f"error: {message}" for message in outcome.errors.values())
+        failed = sum(not v.passed for v in outcome.verdicts)
+        total = len(outcome.verdicts)
+        lines.append(
+            f"{total - failed} of {total} quantities within tolerance; {failed} regressions; "
+            f"{len(outcome.errors)} broken entries"
+        )
+        return "\n".join(lines)
+
+    def to_pandas(self) -> Any:
+        """One row per verdict: entry, quantity, expected and current value, tolerance, passed."""
+        import dataclasses
+
+        import pandas as pd
+
+        return pd.DataFrame([dataclasses.asdict(v) for v in self.verdicts])
 
 
 # --------------------------------------------------------------------------------- manifest

@@ -10,26 +10,8 @@ from lugretool.check.manifest import CheckOutcome
 
 
 def format_table(outcome: CheckOutcome) -> str:
-    def show(value):
-        if isinstance(value, float):
-            return f"{value:.6g}"
-        return "-" if value is None else str(value)
-
-    rows = [("entry", "quantity", "expected", "got", "tolerance", "verdict")]
-    for v in outcome.verdicts:
-        rows.append((v.entry, v.quantity, show(v.expected), show(v.got), v.tolerance, "pass" if v.passed else "FAIL"))
-    for name in outcome.errors:
-        rows.append((name, "-", "-", "-", "-", "ERROR"))
-    widths = [max(len(r[i]) for r in rows) for i in range(6)]
-    lines = ["  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows]
-    lines.extend(f"error: {message}" for message in outcome.errors.values())
-    failed = sum(not v.passed for v in outcome.verdicts)
-    total = len(outcome.verdicts)
-    lines.append(
-        f"{total - failed} of {total} quantities within tolerance; {failed} regressions; "
-        f"{len(outcome.errors)} broken entries"
-    )
-    return "\n".join(lines)
+    """The table ``lugretool check`` prints (:meth:`CheckOutcome.summary`)."""
+    return outcome.summary()
 
 
 def junit_xml(outcome: CheckOutcome, manifest: Path) -> str:

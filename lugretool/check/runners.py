@@ -58,13 +58,16 @@ def _check_options(options: dict, allowed: set[str], where: str) -> None:
 
 def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     from lugretool.identify.friction import identify_friction
+    from lugretool.identify.options import friction_options
 
     allowed = {"method", "asymmetric", "offset", "loss", "map", "mapping", "mass", "area", "drive"}
     _check_options(entry.options, allowed, where)
     kinds = {"method": "string", "asymmetric": "bool", "offset": "bool", "loss": "string", "mass": "number"}
     _checked_types(entry.options, {**kinds, "area": "number", "drive": "string"}, where)
     o = entry.options
-    kwargs = {k: o[k] for k in ("method", "asymmetric", "offset", "loss", "mass", "area", "drive") if k in o}
+    kwargs = {k: o[k] for k in ("method", "mass", "area", "drive") if k in o}
+    own = {k: o[k] for k in ("asymmetric", "offset", "loss") if k in o}
+    kwargs["options"] = friction_options(str(o.get("method", "plateau")), **own)
     mapping = _mapping(entry, where, base)
     result = identify_friction([str(p) for p in entry.logs], mapping, out=scratch / "plant.toml", **kwargs)
     quantities: dict[str, Any] = {}
@@ -115,7 +118,7 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     outcome = replay_logs(
         list(entry.logs),
         preset("sobczyk2016"),
-        [law] if law else None,
+        laws=[law] if law else None,
         mapping=_mapping(entry, where, base),
         window=float(o.get("window", 15.0)),
         **extras,
@@ -197,9 +200,9 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     outcome = validate_logs(
         list(entry.logs),
         plant,
-        str(files.get("plant", "preset sobczyk2016")),
-        controller,
-        str(files.get("controller", "")),
+        plant_label=str(files.get("plant", "preset sobczyk2016")),
+        controller=controller,
+        controller_label=str(files.get("controller", "")),
         mapping=_mapping(entry, where, base),
         levels=chosen,
         init_window=float(o.get("init_window", DEFAULT_INIT_WINDOW)),

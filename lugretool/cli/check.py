@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import reports_errors, say, to_stdout
+from lugretool.cli.console import ConsoleProgress, reports_errors, to_stdout
 from lugretool.cli.options import Workers
 
 
@@ -44,7 +44,7 @@ def check(
         json_out,
         update,
         yes,
-        progress=lambda name: say(f"checking {name} ..."),
+        progress=ConsoleProgress(),
         allow_outside=allow_outside,
         scheduler=scheduler,
         workers=workers,

@@ -2,33 +2,14 @@
 
 from __future__ import annotations
 
-import contextlib
-import sys
-from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import echo, reports_errors, say
+from lugretool.cli.console import ConsoleProgress, echo, reports_errors
 from lugretool.cli.options import Workers
-
-
-@contextlib.contextmanager
-def _runs_bar(total: int) -> Iterator[Callable[[int], None]]:
-    """A bar of the finished runs on stderr, drawn from the first finished run on (after the
-    count and estimate of the runs)."""
-    with contextlib.ExitStack() as stack:
-        bars: list[Any] = []
-
-        def advance(amount: int) -> None:
-            if not bars:
-                bar = typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True)
-                bars.append(stack.enter_context(bar))
-            bars[0].update(amount)
-
-        yield advance
 
 
 @reports_errors
@@ -47,9 +28,7 @@ def sweep(
     distributions; write one tidy table of runs and a sensitivity report."""
     from lugretool.commands.sweep import sweep_command
 
-    summary = sweep_command(
-        spec, out, scheduler or "local", workers, max_runs=max_runs, progress_factory=_runs_bar, status=say
-    )
+    summary = sweep_command(spec, out, scheduler or "local", workers, max_runs=max_runs, progress=ConsoleProgress())
     for line in summary["answer"]:
         echo(line)
     if summary["diverged"]:

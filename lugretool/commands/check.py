@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +19,7 @@ from lugretool.check import (
 from lugretool.commands._paths import output_file, writing
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import UsageError
+from lugretool.progress import Progress
 
 
 @dataclass
@@ -52,7 +52,7 @@ def check_command(
     json_path: Path | None = None,
     update: bool = False,
     yes: bool = False,
-    progress: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
     allow_outside: bool = False,
     scheduler: str | None = None,
     workers: int | None = None,

@@ -43,10 +43,10 @@ def _guarded(call, writer: tuple, logs, mapping, *args, **options):
     if directory is not None:
         directory = output_directory(directory, "--report")
     inputs = [*logs, mapping if isinstance(mapping, str | Path) else None]
-    bases = [options.get(key) for key in ("plant_file", "controller_file")]
+    bases = [options.get(key) for key in ("plant", "controller")]
     planned = report_files(directory) if directory is not None else []
     refuse_inputs_as_outputs(bases, planned)
-    refuse_inputs_as_outputs([options.get("controller_file")], [options.get("out")])
+    refuse_inputs_as_outputs([options.get("controller")], [options.get("out")])
     with writing(inputs, [options.get("out"), *planned]):
         try:
             result = call(logs, *args, mapping, **options)
@@ -86,10 +86,14 @@ def friction_command(logs: list[Path], mapping, **options: Any):
     """Check the options of ``identify friction`` and run the identification.
 
     ``options`` are the keyword arguments of
-    :func:`lugretool.identify.friction.identify_friction`. Returns its
+    :func:`lugretool.identify.friction.identify_friction`, with the method's own options
+    (``asymmetric``, ``offset``, ``loss``, ``segments``, ``min_speed``, ``max_variation``,
+    ``cutoff``) as keywords of their own, made into its options dataclass here
+    (:func:`lugretool.identify.options.friction_options`). Returns its
     :class:`~lugretool.identify.friction.FrictionIdentification`.
     """
     from lugretool.identify.friction import identify_friction
+    from lugretool.identify.options import friction_options
     from lugretool.report.identifyreport import friction_report_files, write_friction_report
 
     _positive("--mass", options.get("mass"), "kg")
@@ -103,6 +107,12 @@ def friction_command(logs: list[Path], mapping, **options: Any):
         )
     from lugretool.identify.idim import NotAFrictionError
 
+    own = {
+        k: options.pop(k)
+        for k in ("asymmetric", "offset", "loss", "segments", "min_speed", "max_variation", "cutoff")
+        if k in options
+    }
+    options["options"] = friction_options(options.get("method", "plateau"), **own)
     try:
         return _stated_units(
             identify_friction, (write_friction_report, friction_report_files, False), logs, mapping, **options

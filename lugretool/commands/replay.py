@@ -72,7 +72,6 @@ def replay_command(
     _rate(leakage_rate, "--leakage-rate", "1/s")
     _rate(deadzone_width, "--deadzone-width", "m/s")
     mapping_spec = mapping_from_options(mapping, units, mapping_file)
-    options = {"leakage_rate": leakage_rate, "deadzone_width": deadzone_width, "upper_bounds": bounds}
     schedule = None
     if compensation_start is not None or adaptation_start is not None:
         for option, value in (("--compensation-start", compensation_start), ("--adaptation-start", adaptation_start)):
@@ -97,16 +96,18 @@ def replay_command(
             outcome = replay_logs(
                 [Path(p) for p in logs],
                 setup,
-                laws,
-                override,
-                mapping_spec,
-                window,
-                use_log_parameters,
-                schedule,
+                laws=laws,
+                controller=override,
+                mapping=mapping_spec,
+                window=window,
+                use_log_parameters=use_log_parameters,
+                schedule=schedule,
                 scheduler=where,
                 workers=size,
                 ignore_crc=ignore_crc,
-                **{k: v for k, v in options.items() if v is not None},
+                leakage_rate=leakage_rate,
+                deadzone_width=deadzone_width,
+                upper_bounds=(bounds[0], bounds[1], bounds[2]) if bounds is not None else None,
             )
         except ScheduleError as err:
             error = LogError(

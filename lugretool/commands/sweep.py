@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+from lugretool.progress import SILENT, Progress
 
 #: the files of a sweep beside its report (:func:`lugretool.sweep.run.run_sweep`)
 TABLE_FILES = ("runs.parquet", "runs.csv", "sensitivity.csv", "answer.json")
@@ -24,14 +24,14 @@ def sweep_command(
     scheduler: str = "local",
     workers: int | None = None,
     max_runs: int | None = None,
-    progress_factory: Callable[[int], Any] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
     """Everything ``lugretool sweep`` does; returns a summary for the terminal.
 
-    ``progress_factory(total_runs)`` returns a context manager whose value is called with 1 per
-    finished run (the CLI passes a progress bar). ``max_runs`` (``--max-runs``) is the most
-    runs the file may ask for (default :data:`lugretool.sweep.spec.MAX_RUNS`).
+    ``progress`` (:class:`lugretool.progress.Progress`) is told the estimate, a phase "runs"
+    advanced per finished run (the CLI draws a bar) and that the report is written.
+    ``max_runs`` (``--max-runs``) is the most runs the file may ask for (default
+    :data:`lugretool.sweep.spec.MAX_RUNS`).
     """
     from lugretool.commands._paths import output_directory, writing
     from lugretool.commands._scheduler import scheduler_options
@@ -52,11 +52,8 @@ def sweep_command(
         raise RunLimitError(f"{err}; --max-runs {err.runs} allows them", err.runs, err.limit) from None
     with writing([spec_path, spec.parameters], sweep_files(out)):  # before any run
         total = spec.runs
-        bar = progress_factory(total) if progress_factory is not None else contextlib.nullcontext(None)
-        with bar as advance:
-            outcome = run_sweep(spec, out, scheduler, workers, progress=advance, status=status)
-        if status is not None:
-            status(f"writing the report under {out}")
+        outcome = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
+        (progress or SILENT).status(f"writing the report under {out}")
         write_sweep_report(outcome, out)
     diverged = int((outcome.table["status"] != "ok").sum())
     return {

@@ -83,9 +83,9 @@ def validate_command(
         outcome = validate_logs(
             [Path(p) for p in logs],
             plant,
-            plant_label,
-            controller,
-            str(controller_file),
+            plant_label=plant_label,
+            controller=controller,
+            controller_label=str(controller_file),
             min_fit=min_fit,
             gated=gated,
             mapping=mapping_from_options(mapping, units, mapping_file),

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
+from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, LogError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.identify.inputs import per_log, read_logs
@@ -300,13 +301,14 @@ def _log_record(task) -> tuple[DynamicRecord, list[StickSegment]]:
 # ------------------------------------------------------------------------------ library entry
 
 
+@renamed_keywords(plant_file="plant", preset_name="preset")
 def identify_dynamic(
-    paths: Sequence[str | Path],
+    logs: Sequence[str | Path],
     mapping=None,
     *,
     out: str | Path | None = None,
-    plant_file: str | Path | None = None,
-    preset_name: str = "sobczyk2016",
+    plant: str | Path | None = None,
+    preset: str = "sobczyk2016",
     drive: str = "auto",
     keep_undetermined: bool = False,
     scheduler: str = SERIAL,
@@ -320,16 +322,18 @@ def identify_dynamic(
 
     Parameters
     ----------
-    paths : list of paths
+    logs : list of paths
         Bench logs (CSV/TSV/TXT, Parquet, MCAP) with position and the chamber pressures (or a
         force channel), uniformly sampled.
     mapping : optional
         Channel mapping for :func:`lugretool.logs.read_log`.
     out : path, optional
         Plant file to write: the base with sigma0 and sigma1 replaced where determined.
-    plant_file : path, optional
+    plant : path, optional
         Base plant (static map, mass, area and every value not identified); else the logs' own
-        parameters, else ``preset_name``.
+        parameters, else ``preset``.
+    preset : str
+        Built-in parameter set of the base when neither ``plant`` nor the logs give one.
     drive : str
         ``auto``, ``pneumatic`` or ``force``: see :func:`prepare_record`.
     keep_undetermined : bool
@@ -349,13 +353,13 @@ def identify_dynamic(
         each one, why, and what data would determine it. No plant file is written then; its
         ``result`` holds the fit, for a report.
     """
-    names_in = [str(p) for p in paths]
+    names_in = [str(p) for p in logs]
     if not names_in:
         raise UsageError("give at least one log")
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(names_in), threads=True) as ex:
         logs, notes = read_logs(names_in, mapping, ex)
-        origin, more = base_setup(logs, plant_file, preset_name)
+        origin, more = base_setup(logs, plant, preset)
         notes += more + preset_note(origin)
         base, base_text = origin.setup, origin.description
         area, friction = base.plant.cylinder.area, base.plant.friction

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, Executor, executor
 from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
@@ -51,6 +52,13 @@ from lugretool.identify.mapfit import (
     check_loss,
     fit_static_friction,
     static_map,
+)
+from lugretool.identify.options import (
+    METHOD_OPTIONS,
+    FrictionOptions,
+    IdimOptions,
+    LevelsOptions,
+    PlateauOptions,
 )
 from lugretool.identify.outcome import (
     FrictionIdentification,
@@ -79,8 +87,11 @@ __all__ = [
     "FitResult",
     "FrictionFit",
     "FrictionIdentification",
+    "IdimOptions",
     "InverseDynamicsFit",
+    "LevelsOptions",
     "Plateau",
+    "PlateauOptions",
     "UndeterminedError",
     "coulomb_levels",
     "detect_plateaus",
@@ -116,6 +127,27 @@ class _Options:
     cutoff: float | None
     max_variation: float
     drop: int
+
+    @staticmethod
+    def of(options: FrictionOptions, mass: float | None, drive: str) -> _Options:
+        """The options a method's function reads, from the method's options dataclass."""
+        plateau = options if isinstance(options, PlateauOptions) else PlateauOptions()
+        idim = options if isinstance(options, IdimOptions) else None
+        return _Options(
+            asymmetric=getattr(options, "asymmetric", False),
+            offset=getattr(options, "offset", False),
+            loss=plateau.loss,
+            segments=plateau.segments if options is plateau else None,
+            mass=mass,
+            drive=drive,
+            min_speed=idim.min_speed if idim is not None else plateau.min_speed,
+            min_duration=plateau.min_duration,
+            settle=plateau.settle,
+            tolerance=plateau.tolerance,
+            cutoff=idim.cutoff if idim is not None else plateau.cutoff,
+            max_variation=plateau.max_variation,
+            drop=options.drop if isinstance(options, LevelsOptions) else LevelsOptions().drop,
+        )
 
 
 # ------------------------------------------------------------------------------ the methods
@@ -287,28 +319,19 @@ IDENTIFIERS: dict[str, Callable[[FrictionIdentification, list, list[str], _Optio
 # ------------------------------------------------------------------------------ library entry
 
 
+@renamed_keywords(plant_file="plant", preset_name="preset")
 def identify_friction(
-    paths: Sequence[str | Path],
+    logs: Sequence[str | Path],
     mapping=None,
     *,
     method: str = "plateau",
+    options: FrictionOptions | None = None,
     out: str | Path | None = None,
-    plant_file: str | Path | None = None,
-    preset_name: str = "sobczyk2016",
-    asymmetric: bool = False,
-    offset: bool = False,
-    loss: str = "linear",
-    segments=None,
+    plant: str | Path | None = None,
+    preset: str = "sobczyk2016",
     mass: float | None = None,
     area: float | None = None,
     drive: str = "auto",
-    min_speed: float | None = None,
-    min_duration: float = 0.5,
-    settle: float = 0.3,
-    tolerance: float = 0.04,
-    cutoff: float | None = None,
-    max_variation: float = 0.06,
-    drop: int = 15,
     keep_undetermined: bool = False,
     scheduler: str = SERIAL,
     workers: int | None = None,
@@ -317,13 +340,12 @@ def identify_friction(
 
     The report is written by :func:`lugretool.report.identifyreport.write_friction_report`
     from the returned result (or from the ``result`` of an :class:`UndeterminedError`).
-
     Each log is read, and its per-log part computed (plateaus with their friction, inverse
     dynamics samples or Coulomb levels), as one task on ``scheduler``; the joint fit runs here.
 
     Parameters
     ----------
-    paths : list of paths
+    logs : list of paths
         Bench logs (CSV/TSV/TXT, Parquet, MCAP).
     mapping : optional
         Channel mapping for :func:`lugretool.logs.read_log` (TOML path, dict, or strings).
@@ -332,29 +354,24 @@ def identify_friction(
         (inverse dynamics over all samples) or ``levels`` (Coulomb level per direction and log,
         Zillen's method; the plant file gets the mean Coulomb level of all logs as Fc, with the
         drive ``force+pneumatic`` unless another is given).
+    options : PlateauOptions, IdimOptions or LevelsOptions, optional
+        The method's own options (:mod:`lugretool.identify.options`; default: its defaults).
+        Detected plateaus whose velocity ripple exceeds ``max_variation`` (stick-slip) or whose
+        friction is an outlier against the others
+        (:func:`lugretool.identify.plateau.friction_outliers`) are left out and listed in
+        ``rejected`` with their reasons.
     out : path, optional
         Plant parameter file to write (the PLANT_GROUPS, ``lugretool simulate --plant``).
-    plant_file : path, optional
-        Base plant: its values are kept where nothing is identified (it takes precedence over
-        the parameters a log carries, which take precedence over ``preset_name``).
-    segments : path or list, optional
-        Explicit plateaus: a CSV (``start``, ``stop`` [s], optional ``log``) or a list of
-        (start, stop) [s] for the first log, or a dict {log index: [(start, stop), ...]}.
+    plant : path, optional
+        Base plant file: its values are kept where nothing is identified (it takes precedence
+        over the parameters a log carries, which take precedence over ``preset``).
+    preset : str
+        Built-in parameter set of the base when neither ``plant`` nor the logs give one.
     mass, area : float, optional
         Moving mass [kg] and piston area [m^2] (default: the base setup's; ``idim`` fits the
         mass when it is not given).
     drive : str
         What drives the piston: see :func:`lugretool.identify.drive.drive_force`.
-    min_speed, min_duration, settle, tolerance, max_variation : float
-        Plateau detection (see :func:`detect_plateaus` and :func:`plateaus_of_log`); min_speed
-        [m/s] also bounds the samples of ``idim``. Detected plateaus whose velocity ripple
-        exceeds ``max_variation`` (6 % of the mean; stick-slip) or whose friction is an outlier
-        against the others (:func:`lugretool.identify.plateau.friction_outliers`) are left out
-        and listed in ``rejected`` with their reasons.
-    cutoff : float, optional
-        Filter cutoff [Hz] for the derivatives (plateau: 20; idim: a tenth of the sample rate).
-    drop : int
-        Samples dropped at the start of each log by ``levels``.
     keep_undetermined : bool
         When the data do not determine a parameter the method identifies (see
         :func:`lugretool.identify.results.judged`), write the rest and keep the base's value
@@ -375,15 +392,18 @@ def identify_friction(
     """
     if method not in METHODS:
         raise UsageError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
-    check_loss(loss)
+    chosen: FrictionOptions = METHOD_OPTIONS[method]() if options is None else options
+    if not isinstance(chosen, METHOD_OPTIONS[method]):
+        raise UsageError(f"the {method} method takes {METHOD_OPTIONS[method].__name__}, not {type(options).__name__}")
+    check_loss(getattr(chosen, "loss", "linear"))
     check_drive(drive)
-    logs_given: list[str] = [str(p) for p in paths]
+    logs_given: list[str] = [str(p) for p in logs]
     if not logs_given:
         raise UsageError("give at least one log")
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(logs_given), threads=True) as ex:
         logs, notes = read_logs(logs_given, mapping, ex)
-        base, more = base_setup(logs, plant_file, preset_name)
+        base, more = base_setup(logs, plant, preset)
         notes += more
         setup = base.setup
         cyl = setup.plant.cylinder
@@ -414,22 +434,7 @@ def identify_friction(
             prior=setup.plant.friction,
             base_record=base,
         )
-        options = _Options(
-            asymmetric,
-            offset,
-            loss,
-            segments,
-            mass,
-            drive,
-            min_speed,
-            min_duration,
-            settle,
-            tolerance,
-            cutoff,
-            max_variation,
-            drop,
-        )
-        IDENTIFIERS[method](result, logs, logs_given, options, ex)
+        IDENTIFIERS[method](result, logs, logs_given, _Options.of(chosen, mass, drive), ex)
     undetermined = judge(result)
     if undetermined and not keep_undetermined:
         raise UndeterminedError(undetermined, source_names(logs_given), result=result)

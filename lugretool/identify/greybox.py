@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, LogError, LugretoolError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.identify.inputs import per_log, read_logs
@@ -250,15 +251,16 @@ def _log_run(task) -> GreyboxRun:
     return prepare_run(log, base, controller_file)
 
 
+@renamed_keywords(plant_file="plant", preset_name="preset", controller_file="controller")
 def identify_greybox(
-    paths: Sequence[str | Path],
+    logs: Sequence[str | Path],
     fit: Sequence[str],
     mapping=None,
     *,
     out: str | Path | None = None,
-    plant_file: str | Path | None = None,
-    controller_file: str | Path | None = None,
-    preset_name: str = "sobczyk2016",
+    plant: str | Path | None = None,
+    controller: str | Path | None = None,
+    preset: str = "sobczyk2016",
     keep_undetermined: bool = False,
     scheduler: str = SERIAL,
     workers: int | None = None,
@@ -267,19 +269,23 @@ def identify_greybox(
 
     Parameters
     ----------
-    paths : list of paths
+    logs : list of paths
         Recorded runs (MCAP, CSV, Parquet) with position and, where recorded, the pressures;
-        each carries its controller (logs from ``lugretool simulate`` do) or ``controller_file``
+        each carries its controller (logs from ``lugretool simulate`` do) or ``controller``
         gives it.
     fit : list of str
         Plant parameters to fit, e.g. ``["sigma0", "valve.fill_1.max_flow"]``.
+    mapping : optional
+        Channel mapping for :func:`lugretool.logs.read_log`.
     out : path, optional
         Plant file to write. The report is written by
         :func:`lugretool.report.dynamicreport.write_greybox_report` from the result.
-    plant_file : path, optional
+    plant : path, optional
         Base plant (start values and every value not fitted); else the first log's parameters,
-        else ``preset_name``.
-    controller_file : path, optional
+        else ``preset``.
+    preset : str
+        Built-in parameter set of the base when neither ``plant`` nor the logs give one.
+    controller : path, optional
         Controller that ran the logs (instead of theirs).
     keep_undetermined : bool
         Write the plant file even when a parameter is not determined (it keeps its prior).
@@ -301,17 +307,17 @@ def identify_greybox(
         When a parameter is not determined and ``keep_undetermined`` is False (nothing is
         written; its ``result`` holds the fit, for a report).
     """
-    names_in = [str(p) for p in paths]
+    names_in = [str(p) for p in logs]
     if not names_in:
         raise UsageError("give at least one log")
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(names_in), threads=True) as ex:
         logs, notes = read_logs(names_in, mapping, ex)
-        origin, more = base_setup(logs, plant_file, preset_name)
+        origin, more = base_setup(logs, plant, preset)
         notes += more + preset_note(origin)
         base, base_text = origin.setup, origin.description
         resolved = resolve_names(base, list(fit))
-        runs = per_log(ex, _log_run, [(log, base, controller_file) for log in logs], names_in)
+        runs = per_log(ex, _log_run, [(log, base, controller) for log in logs], names_in)
     keys = [k for k, _ in resolved]
     units = [u for _, u in resolved]
     table = {k: v for k, v, _ in flatten(base, PLANT_GROUPS)}

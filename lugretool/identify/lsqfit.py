@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import optimize, stats
@@ -24,6 +25,7 @@ from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
 from lugretool.identify.results import Estimate
 from lugretool.params import Setup
+from lugretool.results import ResultMethods, estimates_frame
 
 #: the fit may move a parameter this factor either side of its prior
 BOUND_FACTOR = 1e3
@@ -55,7 +57,7 @@ class LogFit:
 
 
 @dataclass(kw_only=True)
-class FitIdentification:
+class FitIdentification(ResultMethods):
     """What ``identify dynamic`` and ``identify greybox`` have in common: the logs, the base
     (text and setup), the plant written, the fit and its parameters, warnings and files."""
 
@@ -71,6 +73,10 @@ class FitIdentification:
     @property
     def undetermined(self) -> list[Estimate]:
         return [p for p in self.parameters if not p.identified]
+
+    def to_pandas(self) -> Any:
+        """The fitted parameters with their 95 % intervals."""
+        return estimates_frame(self.parameters)
 
 
 def autocorrelation_time(residuals: np.ndarray, max_lag: int = 5000) -> float:

@@ -8,6 +8,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,10 +20,11 @@ from lugretool.identify.plantfile import Base, base_lines, plant_sources, source
 from lugretool.identify.plateau import Plateau
 from lugretool.identify.results import Estimate, FitResult, judged
 from lugretool.params import Friction, Setup
+from lugretool.results import ResultMethods, estimates_frame
 
 
 @dataclass
-class FrictionIdentification:
+class FrictionIdentification(ResultMethods):
     """What :func:`~lugretool.identify.friction.identify_friction` found and wrote."""
 
     method: str
@@ -78,6 +80,18 @@ class FrictionIdentification:
         if self.mass_identified:
             lines.append(f"moving mass {self.mass:.6g} kg identified (written to the plant file)")
         return "\n".join(lines)
+
+    def to_pandas(self) -> Any:
+        """The estimates with their 95 % intervals (``levels``: one row per log and direction)."""
+        import pandas as pd
+
+        if self.levels:
+            rows = [
+                {"source": lv.source, "pressure": lv.pressure, "positive": lv.positive, "negative": lv.negative}
+                for lv in self.levels
+            ]
+            return pd.DataFrame(rows)
+        return estimates_frame(self.fit.estimates if self.fit is not None else [])
 
 
 class UndeterminedError(IdentificationError):

@@ -25,9 +25,11 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from lugretool._compat import renamed_keywords
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, executor
@@ -54,6 +56,7 @@ from lugretool.identify.valvefit import (
 from lugretool.model.pneumatics import chamber_flow_from_pressure
 from lugretool.model.valve import PROCESSES, cubic_values, normalized_pressure
 from lugretool.params import Setup, Valve
+from lugretool.results import ResultMethods
 
 __all__ = [
     "CHAMBER",
@@ -252,7 +255,7 @@ def flow_samples(
 
 
 @dataclass
-class ValveIdentification:
+class ValveIdentification(ResultMethods):
     """What :func:`identify_valve` found and wrote."""
 
     sources: list[str]
@@ -279,6 +282,25 @@ class ValveIdentification:
                 f", fu roots in [0, 1]: {root}" + ("" if p.one_root else " (expected exactly one)")
             )
         return "\n".join(lines)
+
+    def to_pandas(self) -> Any:
+        """One row per valve process: qmax with its 95 % interval, samples, errors, whether identified."""
+        import pandas as pd
+
+        rows = [
+            {
+                "process": name,
+                "max_flow": p.process.max_flow,
+                "max_flow_ci95_low": p.max_flow_ci95[0],
+                "max_flow_ci95_high": p.max_flow_ci95[1],
+                "samples": p.samples,
+                "rms_relative": p.rms_relative,
+                "worst_relative": p.worst_relative,
+                "identified": p.identified,
+            }
+            for name, p in self.fit.processes.items()
+        ]
+        return pd.DataFrame(rows)
 
 
 #: what data determine a valve process
@@ -314,13 +336,14 @@ def _log_flows(task) -> tuple[FlowSamples, list[str]]:
     return found, notes
 
 
+@renamed_keywords(plant_file="plant", preset_name="preset")
 def identify_valve(
-    paths: Sequence[str | Path],
+    logs: Sequence[str | Path],
     mapping=None,
     *,
     out: str | Path | None = None,
-    plant_file: str | Path | None = None,
-    preset_name: str = "sobczyk2016",
+    plant: str | Path | None = None,
+    preset: str = "sobczyk2016",
     cutoff: float = 40.0,
     guard: float | None = None,
     saturation: float = 0.03,
@@ -336,10 +359,14 @@ def identify_valve(
     The report is written by :func:`lugretool.report.identifyreport.write_valve_report` from
     the returned result.
 
+    ``logs`` are the bench logs, ``mapping`` their channel mapping
+    (:func:`lugretool.logs.read_log`), ``out`` the plant parameter file to write (nothing when
+    None) and ``min_samples`` the fewest usable samples of a process.
+
     Each log needs ``pressure_1``, ``pressure_2`` and ``valve_command`` (normalized, or in V
     with the ``V`` unit), and ``position`` (or ``blocked_position`` [m]). The cylinder and air
     (volumes, r, R, T, Ps, P0) come from the base setup: the log's own parameters, else
-    ``plant_file``, else the preset. See :func:`flow_samples` for ``cutoff`` [Hz], ``guard``
+    ``plant``, else ``preset``. See :func:`flow_samples` for ``cutoff`` [Hz], ``guard``
     [s], ``saturation`` and ``max_motion`` [m].
 
     A process whose qmax the data do not determine (:mod:`lugretool.identify.determinacy`: its
@@ -353,7 +380,7 @@ def identify_valve(
     :func:`lugretool.executor.executor`; one log always runs in this process); the joint fit of
     the flows runs here. The result is the same on every scheduler.
     """
-    logs_given: list[str] = [str(p) for p in paths]
+    logs_given: list[str] = [str(p) for p in logs]
     if not logs_given:
         raise UsageError("give at least one log")
     if not (cutoff > 0):
@@ -361,7 +388,7 @@ def identify_valve(
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(logs_given), threads=True) as ex:
         logs, notes = read_logs(logs_given, mapping, ex)
-        base, more = base_setup(logs, plant_file, preset_name)
+        base, more = base_setup(logs, plant, preset)
         notes += more
         setup, base_text = base.setup, base.description
         if base.kind == "preset":

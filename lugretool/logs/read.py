@@ -123,6 +123,9 @@ def read_log(
     interpolated linearly inside the span all streams cover, never extrapolated.
     ``gap_threshold`` [s]: intervals longer than this are reported in ``gaps`` (default 5 x
     the median sample interval). ``stroke`` [m]: positions beyond 1.5 x stroke are an error.
+    ``ignore_crc``: read an MCAP log past CRC mismatches and damaged records.
+    ``max_nan_run``: the longest run of NaN samples a channel may have (a longer one is an
+    error). ``path`` is the log file (or a rosbag2 directory).
 
     What looks wrong but does not stop the log being read (a channel that looks like another
     unit, a cut-off recording) is in the log's :attr:`~BenchLog.notices`; nothing goes through

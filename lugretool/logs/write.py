@@ -48,7 +48,7 @@ def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
 
 
 def write_log(
-    log_or_columns,
+    log,
     path: str | Path,
     parameters: dict | None = None,
     *,
@@ -57,15 +57,16 @@ def write_log(
     message_encoding: str = "cdr",
     float_type: str = "float64",
 ) -> Path:
-    """Write a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``) to ``path``;
+    """Write ``log``, a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``), to ``path``;
     the format follows the suffix. ``parameters`` (default: the log's own) travel with the
     file: MCAP metadata record, Parquet key-value metadata, or ``<name>.params.toml`` beside
     a CSV. The file appears under its name only once it is complete. MCAP messages are ROS 2
-    CDR (``message_encoding="cdr"``, the default) or JSON (``"json"``); CDR fields are
+    CDR (``message_encoding`` ``"cdr"``, the default) or JSON (``"json"``); CDR fields are
     ``float_type`` float64 (the default, every bit) or float32 (half the bytes, values rounded
-    to 7 significant digits). Only MCAP with CDR messages takes float32."""
+    to 7 significant digits). Only MCAP with CDR messages takes float32. ``compression``
+    (``zstd``, ``lz4`` or ``none``) and ``chunk_size`` [B] are those of the MCAP chunks."""
     path = Path(path)
-    t, cols, own = _columns_of(log_or_columns)
+    t, cols, own = _columns_of(log)
     params = own if parameters is None else parameters
     if t.size > 1 and np.any(np.diff(t) <= 0):
         i = int(np.flatnonzero(np.diff(t) <= 0)[0]) + 1

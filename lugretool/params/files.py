@@ -235,7 +235,8 @@ def checked_log_parameters(log, base: Setup | None = None) -> dict[str, Any]:
 
 
 def load_setup(path: str | Path, base: Setup | None = None) -> Setup:
-    """Read a parameter file; groups it does not hold are taken from ``base`` (default preset).
+    """Read the parameter file ``path`` (TOML); groups it does not hold are taken from ``base``
+    (default: the preset ``sobczyk2016``).
 
     Raises
     ------
@@ -311,7 +312,12 @@ def save_setup(
     sources: dict[str, str] | None = None,
     header: str = "",
 ) -> Path:
-    """Write a parameter file atomically (temporary file, then rename)."""
+    """Write ``setup`` to the parameter file ``path`` atomically (temporary file, then rename).
+
+    ``groups`` are the groups written (default all), ``sources`` the comment of each value by
+    its dotted key (default: the preset's paper/assumed sources) and ``header`` the comment at
+    the top of the file. Returns ``path``.
+    """
     from lugretool._io import atomic_write_text
 
     return atomic_write_text(Path(path), setup_to_toml(setup, groups, sources, header))

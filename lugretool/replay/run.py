@@ -19,10 +19,11 @@ from lugretool.replay.inputs import prepare_inputs
 from lugretool.replay.kernel import ESTIMATES
 from lugretool.replay.schedule import MODE_NAMES
 from lugretool.replay.statistics import ReplayResult, replay_inputs
+from lugretool.results import ResultMethods
 
 
 @dataclass
-class ReplayOutcome:
+class ReplayOutcome(ResultMethods):
     """What :func:`replay_logs` found: the result of each log and law, and one overview row each."""
 
     results: dict[str, dict[str, ReplayResult]]  # log path -> law -> result
@@ -34,6 +35,24 @@ class ReplayOutcome:
     notices: list = field(default_factory=list)
     #: the logs replayed, in the order given (a log given twice is here twice)
     paths: list[Path] = field(default_factory=list)
+
+    def summary(self) -> str:
+        """One line per log and law: the final estimates and which drift monotonically."""
+        lines = []
+        for row in self.overview:
+            drifting = [n for n in ESTIMATES if row[f"{n}_monotonic"]]
+            lines.append(
+                f"{row['log']} [{row['law']}]: final sigma0_hat {row['sigma0_hat_final']:.5g} N/m, "
+                f"sigma1_hat {row['sigma1_hat_final']:.5g} N s/m, sigma2_hat "
+                f"{row['sigma2_hat_final']:.5g} N s/m; monotonic drift: {', '.join(drifting) or 'none'}"
+            )
+        return "\n".join(lines)
+
+    def to_pandas(self) -> Any:
+        """The overview: one row per log and law."""
+        import pandas as pd
+
+        return pd.DataFrame(self.overview)
 
 
 def _replay_law(args) -> tuple[ReplayResult, tuple]:
@@ -52,28 +71,74 @@ def _replay_law(args) -> tuple[ReplayResult, tuple]:
 
 
 def replay_logs(
-    paths: Sequence[Path],
+    logs: Sequence[str | Path],
     setup: Setup,
+    *,
     laws: Sequence[str] | None = None,
-    controller_override: Controller | None = None,
+    controller: str | Path | Controller | None = None,
     mapping=None,
     window: float = 15.0,
     use_log_parameters: bool = True,
     schedule: tuple[float | None, float | None] | None = None,
+    leakage_rate: float | None = None,
+    deadzone_width: float | None = None,
+    upper_bounds: tuple[float, float, float] | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
     ignore_crc: bool = False,
-    **law_options,
 ) -> ReplayOutcome:
     """Replay each log with each law; return the results and an overview row per log and law.
 
-    Each log with each law is one task on ``scheduler`` (``serial``, the default, in this
-    process; ``local``, a Dask cluster of ``workers`` threads here; or ``tcp://HOST:PORT``: see
-    :func:`lugretool.executor.executor`; a single task always runs in this process). The results
-    are the same on every scheduler. Nothing is written:
-    :func:`lugretool.report.replayreport.write_replay_report` writes the reports. ``ignore_crc``
-    reads MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
+    Each log with each law is one task on ``scheduler``. The results are the same on every
+    scheduler. Nothing is written: :func:`lugretool.report.replayreport.write_replay_report`
+    writes the reports.
+
+    Parameters
+    ----------
+    logs : sequence of paths
+        Recorded logs (MCAP, CSV, Parquet) with ``position`` and ``position_ref``.
+    setup : Setup
+        Parameters for what a log does not carry (and, with ``use_log_parameters`` False, for
+        everything).
+    laws : sequence of str, optional
+        Adaptation laws to replay each log with (:data:`lugretool.params.ADAPTATION_LAWS`;
+        default: the controller's own).
+    controller : path or Controller, optional
+        A controller parameter file, or a :class:`~lugretool.params.Controller`, that replaces
+        the controller the logs carry.
+    mapping : optional
+        Channel mapping for :func:`lugretool.logs.read_log`.
+    window : float
+        Window of the statistics (shrunk on a short log). [s]
+    use_log_parameters : bool
+        Use the parameters a log carries.
+    schedule : (float or None, float or None), optional
+        Compensation and adaptation start [s] of a log without a ``mode`` channel.
+    leakage_rate : float, optional
+        Rate of the leakage law. [1/s]
+    deadzone_width : float, optional
+        Width of the deadzone law on ``|s|``. [m/s]
+    upper_bounds : (float, float, float), optional
+        Upper bounds of sigma0_hat [N/m], sigma1_hat and sigma2_hat [N s/m] (projection law).
+    scheduler : str
+        ``serial`` (the default, in this process), ``local`` (a Dask cluster of ``workers``
+        threads here) or ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; a single
+        task always runs in this process).
+    workers : int, optional
+        Worker threads of the local cluster (default: the cores).
+    ignore_crc : bool
+        Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
     """
+    paths = [Path(p) for p in logs]
+    law_options = {
+        k: v
+        for k, v in (("leakage_rate", leakage_rate), ("deadzone_width", deadzone_width), ("upper_bounds", upper_bounds))
+        if v is not None
+    }
+    if isinstance(controller, str | Path):
+        from lugretool.params import load_setup
+
+        controller = load_setup(controller, base=setup).controller
     if not paths:
         raise UsageError("give at least one log to replay")
     law_list = list(laws) if laws else [None]
@@ -90,7 +155,7 @@ def replay_logs(
                     path,
                     mapping,
                     setup,
-                    controller_override,
+                    controller,
                     law,
                     law_options,
                     window,
@@ -126,4 +191,4 @@ def replay_logs(
             row["friction_rms_gap_adaptive"] = result.friction_rms_gap_adaptive
             row["adaptive_samples"] = result.by_mode.get(MODE_NAMES[Mode.ADAPTIVE], {}).get("samples", 0)
             overview.append(row)
-    return ReplayOutcome(results, overview, [], notices, [Path(p) for p in paths])
+    return ReplayOutcome(results, overview, [], notices, paths)

@@ -12,10 +12,11 @@ from lugretool.errors import LogError
 from lugretool.replay.inputs import ReplayInputs, measured_friction
 from lugretool.replay.kernel import ESTIMATES, OUTPUTS, controller_for_law, replay_kernel
 from lugretool.replay.schedule import MIN_ADAPTIVE_WINDOWS, MODE_NAMES, mode_runs, phase_windows, statistics_window
+from lugretool.results import ResultMethods
 
 
 @dataclass
-class ReplayResult:
+class ReplayResult(ResultMethods):
     """Estimates of one law over one log, with the measured friction and diagnostics."""
 
     law: str
@@ -34,6 +35,12 @@ class ReplayResult:
     @property
     def time(self) -> np.ndarray:
         return self.inputs.time
+
+    def summary(self) -> str:
+        """The law, the final estimates and which of them drift monotonically."""
+        finals = ", ".join(f"{n} {d['final']:.5g}" for n, d in self.drift.items())
+        drifting = [n for n, d in self.drift.items() if d["monotonic_drift"]]
+        return f"{self.inputs.source} [{self.law}]: final {finals}; monotonic drift: {', '.join(drifting) or 'none'}"
 
     @property
     def friction_rms_gap_adaptive(self) -> float | None:

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -27,7 +27,8 @@ from lugretool.metrics import (
 )
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.params.presets import GAIN_SETS, with_gain_set
-from lugretool.progress import SILENT, Progress
+from lugretool.progress import SILENT, Advance, Progress, within
+from lugretool.results import ResultMethods
 from lugretool.sim import scenarios
 from lugretool.sim.findings import paper_findings
 from lugretool.sim.run import SimulationResult, compile_simulator, simulate
@@ -154,7 +155,7 @@ def run_metrics(result: SimulationResult, gain_set: int | None = None) -> dict:
 
 
 @dataclass
-class ProtocolOutcome:
+class ProtocolOutcome(ResultMethods):
     """What :func:`run_protocol` produced (``report``: the report written for it, if any)."""
 
     results: dict[int, SimulationResult]
@@ -165,33 +166,43 @@ class ProtocolOutcome:
     #: the directory of the logs
     out: Path | None = None
 
+    def summary(self) -> str:
+        """The peak and rms error of each gain set, then each finding of the paper."""
+        from lugretool.sim.findings import format_finding
 
-def _simulate_gain_set(args, progress: Callable[[float], None] | None = None):
+        lines = [
+            f"gain set {n}: peak |error| {1e3 * m['peak_error']:.3g} mm, rms {1e3 * m['rms_error']:.3g} mm"
+            for n, m in self.metrics.items()
+        ]
+        return "\n".join(lines + [format_finding(f) for f in self.findings])
+
+    def to_pandas(self) -> Any:
+        """One row per gain set: its errors and the final estimates."""
+        import pandas as pd
+
+        rows = []
+        for n, m in self.metrics.items():
+            row: dict[str, Any] = {"gain_set": n, "peak_error": m["peak_error"], "rms_error": m["rms_error"]}
+            row.update({f"{k}_final": v["final"] for k, v in m["estimates"].items()})
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+
+def _simulate_gain_set(args, advance: Advance | None = None):
+    """One gain set of the protocol (one task of :func:`run_protocol`); ``advance`` is the open
+    phase the run's simulated seconds go to."""
     setup, number, duration, seed, noise, trajectory, trajectory_file = args
     scenario = scenarios.tracking(
         duration=duration, period=setup.controller.control_period, trajectory=trajectory, csv_path=trajectory_file
     )
-    return number, simulate(
-        with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=_increments(progress)
-    )
-
-
-def _increments(progress: Callable[[float], None] | None):
-    """Turn a callback of simulated seconds done so far into one of increments."""
-    if progress is None:
-        return None
-    done = [0.0]
-
-    def step(t: float) -> None:
-        progress(t - done[0])
-        done[0] = t
-
-    return step
+    progress = within(advance) if advance is not None else None
+    return number, simulate(with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=progress)
 
 
 def run_protocol(
     setup: Setup,
     out: Path,
+    *,
     gain_sets=None,
     duration: float = 300.0,
     seed: int = 0,
@@ -203,7 +214,11 @@ def run_protocol(
     scheduler: str = SERIAL,
     workers: int | None = None,
 ) -> ProtocolOutcome:
-    """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) and write its logs.
+    """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) on the bench of
+    ``setup`` and write its logs under ``out``.
+
+    ``duration`` [s] is each run's length, ``seed`` and ``noise`` the sensor noise,
+    ``log_format`` one of :data:`LOG_FORMATS`.
 
     ``trajectory`` is the paper's ``sine``, smoothed ``step`` or ``csv`` (from
     ``trajectory_file``); the paper's findings are judged on the sine only. Files:
@@ -262,18 +277,25 @@ def run_scenario(
     setup: Setup,
     scenario: scenarios.Scenario,
     out: Path,
+    *,
     seed: int = 0,
     noise: bool = True,
     log_format: str = "mcap",
     progress: Progress | None = None,
 ) -> tuple[SimulationResult, list[Path]]:
-    """Run one scenario and write ``<out>/log.<format>`` and ``<out>/metrics.json``."""
+    """Run ``scenario`` on the bench of ``setup`` and write ``<out>/log.<format>`` and
+    ``<out>/metrics.json`` (``out``, a directory); return the run and the files.
+
+    ``seed`` and ``noise`` set the sensor noise, ``log_format`` is one of :data:`LOG_FORMATS`,
+    and ``progress`` (:class:`lugretool.progress.Progress`) is told the phases "simulating" and
+    "writing the log".
+    """
     progress = progress or SILENT
     if log_format not in LOG_FORMATS:
         raise UsageError(f"unknown log format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
     period = setup.controller.control_period
     with progress.phase("simulating", scenario.times.size * period, "s") as advance:
-        result = simulate(setup, scenario, seed=seed, noise=noise, progress=_increments(advance))
+        result = simulate(setup, scenario, seed=seed, noise=noise, progress=within(advance, progress))
     out = Path(out)
     with progress.phase(f"writing the log ({log_format})", 1, "logs") as advance:
         files = [write_run_log(result, log_path(out, log_format), log_format=log_format)]
@@ -324,7 +346,7 @@ def load_run_setup(
 
 
 @dataclass
-class SimulateOutcome:
+class SimulateOutcome(ResultMethods):
     """What :func:`simulate_bench` produced (``report``: the report written for it, if any).
 
     ``metrics`` maps each gain set of a protocol run to its metrics (empty for a single
@@ -339,11 +361,22 @@ class SimulateOutcome:
     result: SimulationResult | None = None
     protocol: ProtocolOutcome | None = None
 
+    def summary(self) -> str:
+        """The protocol's summary, or the single run's."""
+        inner = self.protocol if self.protocol is not None else self.result
+        return inner.summary() if inner is not None else ""
+
+    def to_pandas(self) -> Any:
+        """The protocol's table (a row per gain set), or the single run's signals."""
+        inner = self.protocol if self.protocol is not None else self.result
+        return inner.to_pandas() if inner is not None else super().to_pandas()
+
 
 def simulate_bench(
     setup: Setup,
     out: Path,
     scenario: str = "tracking",
+    *,
     gain_sets: list[int] | None = None,
     duration: float | None = None,
     seed: int = 0,
@@ -393,12 +426,12 @@ def simulate_bench(
         outcome = run_protocol(
             setup,
             out,
-            numbers,
-            length,
-            seed,
-            noise,
-            log_format,
-            kind,
+            gain_sets=numbers,
+            duration=length,
+            seed=seed,
+            noise=noise,
+            log_format=log_format,
+            trajectory=kind,
             progress=progress,
             trajectory_file=trajectory_file,
             scheduler=scheduler,
@@ -421,5 +454,5 @@ def simulate_bench(
             references=program.references[:keep],
             segments=[s for s in program.segments if s[1] <= keep],
         )
-    result, files = run_scenario(setup, program, out, seed, noise, log_format, progress=progress)
+    result, files = run_scenario(setup, program, out, seed=seed, noise=noise, log_format=log_format, progress=progress)
     return SimulateOutcome(None, files, [], {}, result=result)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -15,6 +14,8 @@ from lugretool.errors import SimulationError, UsageError
 from lugretool.filters import STATE_SIZE
 from lugretool.model.valve import PROCESSES, cubic_values
 from lugretool.params import Setup
+from lugretool.progress import SILENT, Progress
+from lugretool.results import ResultMethods
 from lugretool.sim.inputs import full_plant_state, initial_plant_state, kernel_inputs
 from lugretool.sim.kernel import (
     CASCADE,
@@ -41,7 +42,7 @@ ESTIMATE_FORCE_FACTOR = 1e6
 
 
 @dataclass
-class SimulationResult:
+class SimulationResult(ResultMethods):
     """Labelled output of :func:`simulate`.
 
     ``data`` maps every canonical signal name of the run to a float array on ``time`` [s]:
@@ -58,6 +59,19 @@ class SimulationResult:
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.time if name == "time" else self.data[name]
+
+    def summary(self) -> str:
+        """The run in one line: scenario, length, seed and the tracking error."""
+        period = self.setup.controller.control_period
+        text = (
+            f"{self.scenario.name}: {self.time.size * period:g} s simulated, seed {self.seed}, "
+            f"sensor noise {'on' if self.noise else 'off'}"
+        )
+        if "position_ref" in self.data:
+            error = self.tracking_error
+            peak, rms = float(np.max(np.abs(error))), float(np.sqrt(np.mean(error**2)))
+            text += f"; peak |error| {1e3 * peak:.3g} mm, rms {1e3 * rms:.3g} mm"
+        return text
 
     def to_pandas(self):
         """A DataFrame indexed by ``time`` [s], one column per signal."""
@@ -157,9 +171,10 @@ def needs_compile() -> bool:
 def simulate(
     setup: Setup,
     scenario: Scenario,
+    *,
     seed: int = 0,
     noise: bool = True,
-    progress: Callable[[float], None] | None = None,
+    progress: Progress | None = None,
     initial_state: np.ndarray | None = None,
     sensor_noise: np.ndarray | None = None,
 ) -> SimulationResult:
@@ -175,8 +190,9 @@ def simulate(
         Seed of the sensor-noise generator; a run is deterministic for a given seed.
     noise : bool
         False gives ideal sensors (no noise, no quantization).
-    progress : callable, optional
-        Called with the simulated time [s] reached after each chunk.
+    progress : Progress, optional
+        Told the phase "simulating" of ``n`` control periods [s], advanced after each chunk
+        (:mod:`lugretool.progress`).
     initial_state : array (5,) or (7,), optional
         Plant state (y [m], v [m/s], p1 [Pa], p2 [Pa], z [m], and optionally the spool position
         [-] and rate [1/s], else at rest, closed) at the first sample (default: at rest at the
@@ -229,51 +245,53 @@ def simulate(
         from lugretool.sim.compile import compile_closed_loop
 
         compile_closed_loop()  # on two cores where it can
-    chunk = max(1, int(round(CHUNK_SECONDS / period)))
-    for start in range(0, n, chunk):
-        stop = min(start + chunk, n)
-        status, index = closed_loop(
-            pv,
-            cv,
-            velocity_cv,
-            max_flow,
-            fp,
-            fu,
-            filt,
-            scenario.kind,
-            gains,
-            setup.simulation.substeps,
-            pos_noise,
-            resolution,
-            p_noise,
-            p_resolution,
-            delay,
-            times[start:stop],
-            scenario.references[start:stop],
-            modes[start:stop],
-            draws[start:stop],
-            plant_state,
-            observer_state,
-            filter_state,
-            loop_state,
-            delay_buffer,
-            out,
-            start,
-        )
-        if status == DIVERGED:
-            _check_estimates(out, start, start + index, times, setup)  # the cause, when it was the observer
-            k = start + index
-            t = times[k] if k < n else times[-1] + period
-            y, v, p1, p2, z = plant_state[:5]
-            raise SimulationError(
-                f"simulation diverged at t = {t:.4f} s: position {y:.6g} m, velocity {v:.6g} m/s, "
-                f"pressure_1 {p1:.6g} Pa, pressure_2 {p2:.6g} Pa, z {z:.6g} m (pressures must stay "
-                f"within [0, {2 * setup.plant.air.supply_pressure:g}] Pa); try more substeps or "
-                "smaller gains"
+    done = 0.0  # simulated time reported so far [s]
+    with (progress or SILENT).phase("simulating", n * period, "s") as advance:
+        chunk = max(1, int(round(CHUNK_SECONDS / period)))
+        for start in range(0, n, chunk):
+            stop = min(start + chunk, n)
+            status, index = closed_loop(
+                pv,
+                cv,
+                velocity_cv,
+                max_flow,
+                fp,
+                fu,
+                filt,
+                scenario.kind,
+                gains,
+                setup.simulation.substeps,
+                pos_noise,
+                resolution,
+                p_noise,
+                p_resolution,
+                delay,
+                times[start:stop],
+                scenario.references[start:stop],
+                modes[start:stop],
+                draws[start:stop],
+                plant_state,
+                observer_state,
+                filter_state,
+                loop_state,
+                delay_buffer,
+                out,
+                start,
             )
-        _check_estimates(out, start, stop, times, setup)
-        if progress is not None:
-            progress(times[stop - 1] + period)
+            if status == DIVERGED:
+                _check_estimates(out, start, start + index, times, setup)  # the cause, when it was the observer
+                k = start + index
+                t = times[k] if k < n else times[-1] + period
+                y, v, p1, p2, z = plant_state[:5]
+                raise SimulationError(
+                    f"simulation diverged at t = {t:.4f} s: position {y:.6g} m, velocity {v:.6g} m/s, "
+                    f"pressure_1 {p1:.6g} Pa, pressure_2 {p2:.6g} Pa, z {z:.6g} m (pressures must stay "
+                    f"within [0, {2 * setup.plant.air.supply_pressure:g}] Pa); try more substeps or "
+                    "smaller gains"
+                )
+            _check_estimates(out, start, stop, times, setup)
+            advance(times[stop - 1] + period - done)
+            done = times[stop - 1] + period
     data = dict(zip(COLUMNS, out, strict=True))
     for i, name in enumerate(scenario.reference_columns):
         if name:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,8 @@ import numpy as np
 
 from lugretool.errors import SimulationError
 from lugretool.params import Setup
+from lugretool.progress import SILENT, Progress
+from lugretool.results import ResultMethods
 from lugretool.sweep.entries import base_setup
 from lugretool.sweep.runs import Runs, build_scenario, setup_of
 from lugretool.sweep.spec import SweepSpec
@@ -187,7 +188,7 @@ def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]):
 
 
 @dataclass
-class SweepOutcome:
+class SweepOutcome(ResultMethods):
     """What :func:`run_sweep` produced (``report``: the report written for it, if any)."""
 
     spec: SweepSpec
@@ -199,6 +200,37 @@ class SweepOutcome:
     sensitivity: Any = None
     #: the directory of the table
     out: Path | None = None
+
+    def summary(self) -> str:
+        """How many runs, how many diverged, and the answer to the sweep's question."""
+        from lugretool.sweep.sensitivity import summary_lines
+
+        diverged = int((self.table["status"] != "ok").sum())
+        return "\n".join([f"{len(self.table)} runs, {diverged} diverged", *summary_lines(self.answer)])
+
+    def to_dict(self) -> dict[str, Any]:
+        """The sweep file's settings, the runs (one dict per row), the sensitivity and the answer."""
+        from lugretool._io import json_safe
+        from lugretool.results import plain
+
+        return dict(
+            json_safe(
+                {
+                    "spec": plain(self.spec),
+                    "runs": plain(self.table.to_dict(orient="records")),
+                    "sensitivity": plain(self.sensitivity.to_dict(orient="records"))
+                    if self.sensitivity is not None
+                    else [],
+                    "answer": plain(self.answer),
+                    "files": [str(f) for f in self.files],
+                    "report": None if self.report is None else str(self.report),
+                }
+            )
+        )
+
+    def to_pandas(self) -> Any:
+        """The tidy table of the runs."""
+        return self.table
 
 
 def write_table(table, out: Path) -> list[Path]:
@@ -217,16 +249,18 @@ def write_table(table, out: Path) -> list[Path]:
 def run_sweep(
     spec: SweepSpec,
     out: Path,
+    *,
     scheduler: str = "local",
     workers: int | None = None,
-    progress: Callable[[int], None] | None = None,
-    status: Callable[[str], None] | None = None,
+    progress: Progress | None = None,
 ) -> SweepOutcome:
-    """Run every run of ``spec`` on ``scheduler`` and write the table.
+    """Run every run of ``spec`` on ``scheduler`` (``local``, ``serial`` or ``tcp://HOST:PORT``,
+    :func:`lugretool.executor.executor`; ``workers`` sizes a local cluster) and write the table.
 
     Files under ``out``: ``runs.parquet`` and ``runs.csv`` (the tidy table),
     ``sensitivity.csv`` (each metric's sensitivity to each parameter) and ``answer.json``.
-    ``progress`` is called with 1 per finished run; ``status`` is told what is being done. The
+    ``progress`` (:class:`lugretool.progress.Progress`) is told the estimate as a status line,
+    then the phase "runs", advanced by 1 per finished run. The
     report (``report.html`` / ``report.md`` with its PNGs in ``figures/``) is
     :func:`lugretool.report.sweepreport.write_sweep_report`'s, from the outcome.
     """
@@ -234,14 +268,15 @@ def run_sweep(
     from lugretool.executor import check_scheduler, executor
     from lugretool.sweep.sensitivity import answer, answer_json, sensitivity_table
 
-    say = status or (lambda message: None)
+    progress = progress or SILENT
     check_scheduler(scheduler, workers)
     tasks, settings = sweep_tasks(spec)
     warm_up(spec)
     # the runs' time is in the GIL-free simulator: a local cluster of threads (executor docstring)
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-        say(estimate_line(len(tasks), Runs.of(spec).simulated, ex.workers, ex.scheduler))
-        rows = ex.map(run_one, tasks, names=[f"run {t.index}" for t in tasks], progress=progress)
+        progress.status(estimate_line(len(tasks), Runs.of(spec).simulated, ex.workers, ex.scheduler))
+        with progress.phase("runs", len(tasks), "runs") as advance:
+            rows = ex.map(run_one, tasks, names=[f"run {t.index}" for t in tasks], progress=advance)
     table = sweep_table(settings, rows)
     out = Path(out)
     files = write_table(table, out)

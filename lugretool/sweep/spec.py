@@ -154,7 +154,7 @@ class RunPoint:
 
 
 def load_spec(path: str | Path, max_runs: int = MAX_RUNS) -> SweepSpec:
-    """Read and check a sweep file, every run's parameter set included (module docstring).
+    """Read and check the sweep file ``path``, every run's parameter set included (module docstring).
 
     ``max_runs`` is the most runs the file may ask for; the count is the grid's points times the
     samples, computed before any value is made or drawn.

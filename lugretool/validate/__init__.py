@@ -27,6 +27,7 @@ import numpy as np
 
 from lugretool.errors import LogError, UsageError
 from lugretool.params import Setup
+from lugretool.results import ResultMethods
 from lugretool.scores import Scores, score
 
 #: seconds at the start of a log left out of the scores [s]
@@ -70,7 +71,7 @@ class LevelResult:
 
 
 @dataclass
-class ValidationResult:
+class ValidationResult(ResultMethods):
     """Scores of a plant on one log, with the signals they come from.
 
     ``time`` [s] is from the log's first sample, ``time_ns`` the log's own time stamps.
@@ -84,6 +85,12 @@ class ValidationResult:
     notes: list[str] = field(default_factory=list)
     success: bool = True
     message: str = "ok"
+
+    def summary(self) -> str:
+        """The score table of this log."""
+        from lugretool.validate.table import format_table
+
+        return format_table({self.source: self})
 
     def rows(self) -> list[dict]:
         """One row per scored channel: level, channel, unit and the four scores."""

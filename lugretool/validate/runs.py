@@ -14,15 +14,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from lugretool.errors import LogError, LugretoolError, ParameterError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
+from lugretool.results import ResultMethods
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
 
 @dataclass
-class ValidationOutcome:
+class ValidationOutcome(ResultMethods):
     """What :func:`validate_logs` produced: per-log results, files and the gate's verdict."""
 
     results: dict[str, ValidationResult]
@@ -46,6 +48,12 @@ class ValidationOutcome:
     @property
     def exit_code(self) -> int:
         return 1 if self.failures else 0
+
+    def to_pandas(self) -> Any:
+        """Every score of every log: one row per log, level and channel."""
+        import pandas as pd
+
+        return pd.DataFrame([{"log": label, **row} for label, result in self.results.items() for row in result.rows()])
 
     def summary(self) -> str:
         """What the terminal shows: where the parameters came from, the score table, the files."""
@@ -112,10 +120,11 @@ def _validate_one(task) -> tuple[ValidationResult, list[str], tuple]:
 
 
 def validate_logs(
-    paths: Sequence[str | Path],
-    plant: Setup,
+    logs: Sequence[str | Path],
+    setup: Setup,
+    *,
     plant_label: str = "the given plant",
-    controller: Controller | None = None,
+    controller: str | Path | Controller | None = None,
     controller_label: str = "the given controller",
     min_fit: float | None = None,
     gated: tuple[str, ...] | None = None,
@@ -136,14 +145,15 @@ def validate_logs(
 
     Parameters
     ----------
-    paths : sequence of path
+    logs : sequence of path
         Log files (MCAP, CSV, Parquet).
-    plant : Setup
+    setup : Setup
         The plant under test (and the defaults of what the logs do not carry).
     plant_label, controller_label : str
         Where the plant and the controller came from, for the notes.
-    controller : Controller, optional
-        Replaces the controller the logs carry, in the closed loop.
+    controller : path or Controller, optional
+        A controller parameter file, or a :class:`~lugretool.params.Controller`, that replaces
+        the controller the logs carry, in the closed loop.
     min_fit : float, optional
         Every scored channel whose fit is below it is a failure. [%]
     gated : tuple of str, optional
@@ -162,6 +172,12 @@ def validate_logs(
     ignore_crc : bool
         Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
     """
+    paths, plant = list(logs), setup
+    if isinstance(controller, str | Path):
+        from lugretool.params import load_setup
+
+        controller_label = controller_label if controller_label != "the given controller" else str(controller)
+        controller = load_setup(controller, base=setup).controller
     if not paths:
         raise UsageError("give at least one log to validate")
     if min_fit is not None and not math.isfinite(min_fit):
