@@ -20,7 +20,7 @@ from lugretool.errors import (
     UsageError,
 )
 
-__version__ = "0.1.0.dev0"
+__version__ = "0.1.0"
 
 #: public name -> (module, name in the module)
 _LAZY: dict[str, tuple[str, str]] = {

@@ -6,63 +6,27 @@ returns the results in task order, whatever order they finish in::
     with executor("local", workers=2) as ex:
         results = ex.map(run_one, tasks, names=[...], progress=advance)
 
-Schedulers
-----------
-``serial``
-    Every task in this process, one after another.
-``local`` (the default)
-    A ``dask.distributed`` LocalCluster of worker processes with one thread each; ``workers``
-    sizes it (default: the cores this process may use), within what the machine can start:
-    no more workers than tasks, and at most 2 processes or 4 threads per core
-    (:func:`worker_count`, which says so when it starts fewer than asked for). The workers are
-    new processes (the spawn start method): a script that starts one must keep its top level
-    under ``if __name__ == "__main__":``, as with :mod:`multiprocessing`.
+Schedulers: ``serial`` runs every task here, one after another; ``local`` (the default) starts
+a ``dask.distributed`` LocalCluster of worker processes (``threads=True``: threads of this
+process, for tasks whose time is in code that releases the GIL), at most one per task and
+:data:`THREADS_PER_CORE` threads or :data:`PROCESSES_PER_CORE` processes per core
+(:func:`worker_count`); ``tcp://HOST:PORT`` uses an existing cluster, probed within
+:data:`CONNECT_TIMEOUT` first (:mod:`lugretool.scheduler_address`). Worker processes are
+spawned: a script that starts them keeps its top level under ``if __name__ == "__main__":``.
+Which commands use threads and which processes is measured by
+``benchmarks/bench_scheduler.py`` and ``bench_sweep.py`` (``benchmarks/README.md``).
 
-    With ``executor(..., threads=True)`` the LocalCluster's workers are instead threads of this
-    process (``processes=False``), one per worker. Such a cluster starts in a few hundredths of
-    a second, its workers import nothing and load no compiled code, and results come back
-    without being pickled, where a cluster of processes spends a second or two starting on two
-    cores; but the tasks take turns at the GIL wherever they run Python rather than compiled
-    kernels (which release it, :func:`lugretool._jit.jit`), zstd or numpy's loops. The commands
-    choose by what they measured (benchmarks/bench_scheduler.py, bench_sweep.py, 2 cores):
-    simulations, identification, validation and replay run on threads (8 logs: identify 0.5 s
-    and validate 0.5 s on threads, 2.5 s each on processes; with 32 logs threads are still
-    ahead; a large enough batch would do better on processes); ``check`` keeps processes (as a
-    command on the shipped manifest, 5.1-5.5 s on threads, 4.3-5.2 s on processes, although in
-    a warm process threads were ahead: what a fresh process does first goes better on processes).
-``tcp://HOST:PORT``
-    An existing Dask cluster at that scheduler address; ``workers`` must then be left unset.
-    Its workers must have lugretool installed. A malformed address is a usage error; the
-    scheduler must answer Dask's handshake within a few seconds (:data:`CONNECT_TIMEOUT`), else
-    the executor stops with an error naming the address (:mod:`lugretool.scheduler_address`).
+A batch of one task runs in this process whatever the scheduler says (``tasks=n`` with
+``n <= 1`` starts no cluster). A task's error reaches the caller as a :class:`TaskError` naming
+the task or, with ``map(..., keep_errors=True)``, as itself, its message prefixed with the
+task's name; the first failing task in task order is raised, on every scheduler.
 
-One task runs here
-------------------
-A batch of one task runs in this process whatever the scheduler says: a cluster would only add
-its start-up (seconds) to it, and the result is the same. ``executor(..., tasks=n)`` with
-``n <= 1`` starts no cluster and connects to none (its :attr:`Executor.scheduler` is
-``serial``, after the scheduler and workers given are checked), and :meth:`Executor.map` of a
-single task on a cluster runs it here too. Commands that take a batch of logs or entries rely
-on this rule rather than on one of their own.
-
-Errors
-------
-A task's error reaches the caller as a :class:`TaskError` naming the task, or, with
-``map(..., keep_errors=True)``, as itself (its type, exit code and fields, so that a caller can
-still tell one error from another), its message prefixed with the task's name unless it names
-it already (an error about a log names the log). The same on every scheduler.
-
-A task's result depends only on its arguments, so results are the same whatever the scheduler
-(the tests hold them bit-identical). Local workers are started with this process's
-environment, so they find numba's cache where this process does (``lugretool._jit``); a caller
-that runs jitted code compiles it here first, and the workers load it instead of compiling.
-Every task runs with one BLAS thread (:func:`task_threads`), in this process and on every
-worker: a dot product that BLAS splits over threads adds in another order with another thread
-count (``numpy.linalg.norm`` of a long array differs in the last bit), and workers that each
-ran as many BLAS threads as there are cores would compete for them. Results on an existing
-cluster are bit-identical to this process's when its workers run the same installation.
-Dask's loggers are kept at critical only while a cluster lives (and restored after) and no
-dashboard is started, so that the terminal stays clean.
+Results depend only on the tasks' arguments, so they are the same on every scheduler: every
+task runs with one BLAS thread (:func:`task_threads`; a dot product split over threads sums in
+another order), and the caller compiles jitted code before a cluster starts, so that its
+workers load it from numba's cache. While a cluster lives its Dask loggers are quiet and no
+dashboard is started; afterwards the loggers, and the environment a cluster of processes sets
+for its workers, are as before.
 """
 
 from __future__ import annotations
@@ -402,13 +366,11 @@ def local_cluster(workers: int, threads: bool = False):
 
     # send every task to the workers at once (they queue them) instead of one round trip to the
     # scheduler per finished task: the tasks here are many, short and alike. The workers keep
-    # glibc's own heap trimming: Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which hands freed
-    # memory back at once, so that every run faults its arrays' pages in anew (a 60 s run took
-    # 77 ms instead of 59 ms of CPU with it); no statistical profiler samples the tasks; and the
-    # workers' periodic housekeeping, which shares the cores with the tasks, is cut to what a
-    # batch of small tasks needs: no memory spilling or pausing (the nanny still ends a worker
-    # at 95 % of its memory), the system monitor every 10 s, the event-loop check every 1 s
-    # (benchmarks/bench_sweep.py, 2 workers on a noisy 2-core machine: 22-24 runs/s before, 25-26 after)
+    # glibc's own heap trimming (Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which hands freed
+    # memory back at once, so that every run faults its arrays' pages in anew), run no
+    # statistical profiler, and do only the housekeeping a batch of small tasks needs: no memory
+    # spilling or pausing (the nanny still ends a worker at 95 % of its memory), the system
+    # monitor every 10 s, the event-loop check every 1 s (benchmarks/README.md, bench_sweep.py)
     environ = dict(dask.config.get("distributed.nanny.pre-spawn-environ", default={}) or {})
     environ.pop("MALLOC_TRIM_THRESHOLD_", None)
     config = {

@@ -1,4 +1,5 @@
-"""The notebooks run top to bottom, as a user would run them from notebooks/."""
+"""The five notebooks run top to bottom, as a user would run them from notebooks/, each checked
+against what it prints."""
 
 from __future__ import annotations
 
@@ -111,3 +112,31 @@ def test_simulate_notebook_prints_its_metrics():
     assert _shows_a_png(cells[3])
     described = cells[4]["outputs"][0]["data"]["text/plain"]
     assert "sigma1_hat" in described and "count" in described
+
+
+def test_sweep_notebook_answers_its_question():
+    """04: 3 cutoffs x 3 noise draws = 9 runs; the answer names its target, its share of the
+    runs and what decides it, the report exists, and its targets figure shows."""
+    cells = _execute(NOTEBOOKS[3])
+    assert _printed(cells[0]) == "9 runs\n"
+    answer = _printed(cells[1])
+    assert re.match(r"cm-level peak error \(last_window.peak_error >= 0.01\): reached in \d+ % of 9 runs;", answer)
+    assert "sensors.cutoff_frequency" in answer and "sensors.position_noise" in answer
+    report = Path(re.search(r"report: (.+)", answer).group(1).strip())
+    assert report.name == "report.html" and report.exists()
+    assert _shows_a_png(cells[4])
+
+
+def test_dynamic_notebook_recovers_the_bristles():
+    """05: sigma0 = 3e4 N/m and sigma1 = 300 N s/m of the simulated bench are recovered (within
+    their own 95 % intervals' order: 1 % and 3 %), written to the plant file, and a log without
+    pre-sliding content is refused with the reason."""
+    cells = _execute(NOTEBOOKS[4])
+    assert "force ramps" in _printed(cells[0])
+    found = _printed(cells[1])
+    sigma0 = float(re.search(rf"sigma0 = {NUMBER} N/m", found).group(1))
+    sigma1 = float(re.search(rf"sigma1 = {NUMBER} N s/m", found).group(1))
+    assert sigma0 == pytest.approx(3e4, rel=0.01)
+    assert sigma1 == pytest.approx(300.0, rel=0.03)
+    assert "'sigma0 = " in found and "'sigma1 = " in found  # the plant file's lines
+    assert _printed(cells[2]).startswith("not determined: sigma0: the logs hold no pre-sliding content")
