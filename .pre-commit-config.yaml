@@ -13,3 +13,12 @@ repos:
     rev: v1.52.2
     hooks:
       - id: typos
+  # the project's own mypy, in the environment the project is installed in (pip install -e '.[test]')
+  - repo: local
+    hooks:
+      - id: mypy
+        name: mypy
+        entry: mypy
+        language: system
+        types_or: [python, pyi]
+        pass_filenames: false

@@ -198,7 +198,7 @@ def write_destination(path: str | Path, error: type[LugretoolError] = LugretoolE
     return Path(os.path.realpath(path)), False
 
 
-def standard_stream(path: str | Path):
+def standard_stream(path: str | Path) -> Any:
     """``sys.stdout`` or ``sys.stderr`` when ``path`` is ``-`` or names the file descriptor 1 or
     2 is open on (``/dev/stdout``, ``/proc/self/fd/2``, the terminal), else None."""
     import sys

@@ -6,6 +6,8 @@ time) and what was expected. The CLI prints that line and exits with ``exit_code
 
 from __future__ import annotations
 
+from typing import Any
+
 
 class LugretoolError(Exception):
     """Base of every error a user can cause. The CLI turns it into a message and exit code."""
@@ -16,7 +18,7 @@ class LugretoolError(Exception):
     #: (:class:`lugretool.logs.LogNotice`; a position that "looks like mm" explains many errors)
     notices: tuple = ()
 
-    def __reduce__(self):
+    def __reduce__(self) -> Any:
         # whatever a subclass's __init__ takes: an error raised in a worker process reaches the
         # caller with its type, message and fields
         return (_rebuilt, (type(self), self.args, dict(self.__dict__)))
@@ -50,7 +52,7 @@ class DamagedLogError(LogError):
     (``ignore_crc``) is the caller's choice. ``problem`` says what is wrong and ``remedy`` what
     reading on does; the message is ``"<problem>; pass ignore_crc to <remedy>"``."""
 
-    def __init__(self, problem: str, remedy: str = "read it anyway"):
+    def __init__(self, problem: str, remedy: str = "read it anyway") -> None:
         super().__init__(f"{problem}; pass ignore_crc to {remedy}")
         self.problem = problem
         self.remedy = remedy

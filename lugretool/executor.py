@@ -56,7 +56,7 @@ CONNECT_TIMEOUT = 5.0
 class TaskError(LugretoolError):
     """A task failed; the message names the task. The exit code is that of the task's error."""
 
-    def __init__(self, message: str, exit_code: int = 1):
+    def __init__(self, message: str, exit_code: int = 1) -> None:
         super().__init__(message)
         self.exit_code = exit_code
 
@@ -142,7 +142,7 @@ def _raise_task_error(name: str, err: BaseException, keep: bool) -> NoReturn:
 class Executor:
     """Maps a function over tasks on one scheduler; made by :func:`executor`."""
 
-    def __init__(self, scheduler: str, client=None, in_process: bool = False):
+    def __init__(self, scheduler: str, client: Any = None, in_process: bool = False) -> None:
         self.scheduler = scheduler
         self._client = client
         self._in_process = in_process  # the cluster's workers are threads of this process
@@ -204,7 +204,7 @@ class Executor:
         return self._map_dask(function, tasks, labels, progress, keep_errors)
 
     @staticmethod
-    def _map_serial(function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
+    def _map_serial(function: Any, tasks: Any, labels: Any, progress: Any, keep_errors: bool) -> list[Any]:
         results = []
         with task_threads():
             for task, label in zip(tasks, labels, strict=True):
@@ -216,7 +216,7 @@ class Executor:
                     progress(1)
         return results
 
-    def _map_dask(self, function, tasks, labels, progress, keep_errors: bool) -> list[Any]:
+    def _map_dask(self, function: Any, tasks: Any, labels: Any, progress: Any, keep_errors: bool) -> list[Any]:
         import dask
         from distributed import as_completed
 
@@ -355,7 +355,7 @@ def _environ_restored(environ: dict[str, str]) -> Iterator[None]:
                 os.environ[key] = value
 
 
-def local_cluster(workers: int, threads: bool = False):
+def local_cluster(workers: int, threads: bool = False) -> Any:
     """A ``distributed.LocalCluster`` of ``workers`` processes with one thread each (with
     ``threads``: ``workers`` threads of this process, see the module docstring), quiet: no
     dashboard, its HTTP endpoint on a free localhost port (two clusters never compete for the
@@ -459,7 +459,7 @@ def executor(
             client.close()
 
 
-def _connected_client(address: str, timeout: float):
+def _connected_client(address: str, timeout: float) -> Any:
     """A ``distributed.Client`` of the scheduler at ``address``, connected within ``timeout`` [s].
 
     A client whose start fails (a peer that speaks Dask's handshake and then stops answering)
@@ -468,7 +468,7 @@ def _connected_client(address: str, timeout: float):
     from distributed import Client
 
     class _Client(Client):
-        def start(self, **kwargs):
+        def start(self, **kwargs: Any) -> Any:
             try:
                 super().start(**kwargs)
             except BaseException:

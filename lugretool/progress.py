@@ -52,7 +52,7 @@ SILENT = Progress()
 class _Within(Progress):
     """A progress whose phases advance one phase of another (see :func:`within`)."""
 
-    def __init__(self, advance: Advance, parent: Progress):
+    def __init__(self, advance: Advance, parent: Progress) -> None:
         self._advance = advance
         self._parent = parent
 

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import Any
 
 import numpy as np
 
 from lugretool.errors import LugretoolError
 
 
-def _pair(y, y_hat) -> tuple[np.ndarray, np.ndarray]:
+def _pair(y: Any, y_hat: Any) -> tuple[np.ndarray, np.ndarray]:
     y = np.asarray(y, dtype=float).ravel()
     y_hat = np.asarray(y_hat, dtype=float).ravel()
     if y.shape != y_hat.shape:
@@ -57,20 +58,20 @@ def _norms(y: np.ndarray, y_hat: np.ndarray) -> tuple[float, float, float]:
     return residual, centred, size
 
 
-def rmse(y, y_hat) -> float:
+def rmse(y: Any, y_hat: Any) -> float:
     """Root mean squared error sqrt(mean((y - y_hat)^2)). [unit of y]"""
     y, y_hat = _pair(y, y_hat)
     return _norms(y, y_hat)[0] / math.sqrt(y.size)
 
 
-def nrmse(y, y_hat) -> float:
+def nrmse(y: Any, y_hat: Any) -> float:
     """RMSE divided by the standard deviation of ``y`` (NaN for a constant ``y``). [1]"""
     y, y_hat = _pair(y, y_hat)
     residual, centred, _ = _norms(y, y_hat)
     return residual / centred if centred > 0 else math.nan  # (the sqrt(n) of both cancel)
 
 
-def fit_percent(y, y_hat) -> float:
+def fit_percent(y: Any, y_hat: Any) -> float:
     """MATLAB ``compare`` fit: 100 (1 - ||y - y_hat|| / ||y - mean(y)||). [%]
 
     100 is a perfect prediction, 0 is no better than the mean of ``y``; it is unbounded below.
@@ -81,7 +82,7 @@ def fit_percent(y, y_hat) -> float:
     return 100.0 * (1.0 - residual / centred) if centred > 0 else math.nan
 
 
-def relative_error(y, y_hat) -> float:
+def relative_error(y: Any, y_hat: Any) -> float:
     """Robotics relative error 100 ||y - y_hat|| / ||y|| (EMPS, IDIM-LS). [%]
 
     NaN for an all-zero ``y``.
@@ -105,7 +106,7 @@ class Scores:
         return asdict(self)
 
 
-def score(y, y_hat) -> Scores:
+def score(y: Any, y_hat: Any) -> Scores:
     """All four scores of one channel (see the module's references)."""
     y, y_hat = _pair(y, y_hat)
     residual, centred, size = _norms(y, y_hat)

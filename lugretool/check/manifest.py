@@ -26,7 +26,7 @@ class Expectation:
     #: where a fixed value comes from (a truth, a paper); such values are never updated
     source: str = ""
 
-    def passes(self, got) -> bool:
+    def passes(self, got: Any) -> bool:
         if isinstance(self.value, bool) or isinstance(got, bool):
             return bool(got) == bool(self.value)
         if got is None or not math.isfinite(got):
@@ -81,7 +81,7 @@ class CheckOutcome(ResultMethods):
         line of totals."""
         outcome = self
 
-        def show(value):
+        def show(value: Any) -> Any:
             if isinstance(value, float):
                 return f"{value:.6g}"
             return "-" if value is None else str(value)
@@ -186,7 +186,7 @@ def load_manifest(path: Path, allow_outside: bool = False) -> list[Entry]:
     return entries
 
 
-def _expectation(spec, where: str) -> Expectation:
+def _expectation(spec: Any, where: str) -> Expectation:
     if isinstance(spec, bool | int | float):
         if not isinstance(spec, bool) and not math.isfinite(spec):
             raise ManifestError(f"{where}: expected value {spec!r} must be finite")

@@ -12,7 +12,7 @@ from lugretool.check.manifest import Entry, ManifestError, _excerpt
 from lugretool.errors import UsageError
 
 
-def _option(options: dict, key: str, kinds, default=None, where: str = ""):
+def _option(options: dict, key: str, kinds: Any, default: Any = None, where: str = "") -> Any:
     value = options.get(key, default)
     if value is not None and not isinstance(value, kinds):
         raise ManifestError(f"{where}: option {key} = {_excerpt(value)} has the wrong type")
@@ -220,7 +220,7 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     return quantities
 
 
-def _mapping(entry: Entry, where: str, base: Path):
+def _mapping(entry: Entry, where: str, base: Path) -> Any:
     from lugretool.logs import mapping_from_options
 
     o = entry.options

@@ -42,7 +42,7 @@ def reports_errors(command: F | None = None, *, input_error: int | None = None) 
         has_ignore_crc = "ignore_crc" in inspect.signature(function).parameters
 
         @functools.wraps(function)
-        def wrapper(*args: Any, **kwargs: Any) -> None:
+        def wrapper(*args: Any, **kwargs: Any) -> Any:
             try:
                 code = function(*args, **kwargs)
             except LugretoolError as err:
@@ -57,6 +57,7 @@ def reports_errors(command: F | None = None, *, input_error: int | None = None) 
                 raise typer.Exit(130) from None
             if isinstance(code, int) and not isinstance(code, bool) and code:
                 raise typer.Exit(code)
+            return code
 
         return wrapper  # type: ignore[return-value]
 

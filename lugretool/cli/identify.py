@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import typer
 
@@ -36,13 +36,13 @@ _KeepUndetermined = Annotated[
 _Scheduler = Annotated[str | None, options.scheduler("logs")]
 
 
-def _mapping(mapping_file, mapping, units):
+def _mapping(mapping_file: str | Path | None, mapping: Any, units: Any) -> Any:
     from lugretool.logs import mapping_from_options
 
     return mapping_from_options(mapping, units, mapping_file)
 
 
-def _print(result) -> None:
+def _print(result: Any) -> None:
     """Warnings, the summary and the files written; on stderr when the plant file went to
     standard output (``--out -``), so that it can be piped."""
     for message in result.warnings:

@@ -20,7 +20,7 @@ def _positive(flag: str, value: float | None, unit: str) -> None:
         raise UsageError(f"{flag} {value:g} {unit} must be a positive number")
 
 
-def _guarded(call, writer: tuple, logs, mapping, *args, **options):
+def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **options: Any) -> Any:
     """Run ``call(logs, *args, mapping, **options)`` with its outputs checked, then write its
     report: ``--out`` is a writable file and ``--report`` a directory, and neither ``--out`` nor
     any file of the report (``writer`` is ``(write_report, report_files, report_first)``) is a
@@ -63,7 +63,7 @@ def _guarded(call, writer: tuple, logs, mapping, *args, **options):
         return result
 
 
-def _stated_units(call, writer: tuple, logs, *args, **options):
+def _stated_units(call: Any, writer: tuple, logs: Any, *args: Any, **options: Any) -> Any:
     """Run ``call`` (guarded, with its report ``writer`` as :func:`_guarded` takes it); a channel whose
     unit the tool will not guess gets the flag that states it.
 
@@ -82,7 +82,7 @@ def _stated_units(call, writer: tuple, logs, *args, **options):
         ) from None
 
 
-def friction_command(logs: list[Path], mapping, **options: Any):
+def friction_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
     """Check the options of ``identify friction`` and run the identification.
 
     ``options`` are the keyword arguments of
@@ -126,7 +126,7 @@ def friction_command(logs: list[Path], mapping, **options: Any):
         raise IdentificationError(text) from None
 
 
-def valve_command(logs: list[Path], mapping, **options: Any):
+def valve_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
     """Check the options of ``identify valve`` and run the identification.
 
     ``options`` are the keyword arguments of :func:`lugretool.identify.valve.identify_valve`.
@@ -146,7 +146,7 @@ def valve_command(logs: list[Path], mapping, **options: Any):
         raise IdentificationError(str(err).replace("keep_undetermined writes", "--keep-undetermined writes")) from None
 
 
-def dynamic_command(logs: list[Path], mapping, **options: Any):
+def dynamic_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
     """Run ``identify dynamic``: keyword arguments of :func:`lugretool.identify.dynamic.identify_dynamic`."""
     from lugretool.identify.dynamic import identify_dynamic
     from lugretool.report.dynamicreport import dynamic_report_files, write_dynamic_report
@@ -155,7 +155,7 @@ def dynamic_command(logs: list[Path], mapping, **options: Any):
     return _stated_units(identify_dynamic, writer, logs, mapping, **options)
 
 
-def greybox_command(logs: list[Path], fit: list[str], mapping, **options: Any):
+def greybox_command(logs: list[Path], fit: list[str], mapping: Any, **options: Any) -> Any:
     """Run ``identify greybox``: keyword arguments of :func:`lugretool.identify.greybox.identify_greybox`."""
     from lugretool.identify.greybox import identify_greybox
     from lugretool.report.dynamicreport import greybox_report_files, write_greybox_report

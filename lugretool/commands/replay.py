@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
@@ -32,8 +33,8 @@ def replay_command(
     deadzone_width: float | None = None,
     upper_bounds: str | None = None,
     window: float = 15.0,
-    mapping=(),
-    units=(),
+    mapping: Any = (),
+    units: Any = (),
     mapping_file: Path | None = None,
     jobs: int | None = None,
     use_log_parameters: bool = True,

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
@@ -29,8 +30,8 @@ def validate_command(
     friction: str = "lugre",
     cutoff: float = DEFAULT_CUTOFF,
     noise: str = "log",
-    mapping=(),
-    units=(),
+    mapping: Any = (),
+    units: Any = (),
     mapping_file: Path | None = None,
     scheduler: str | None = None,
     workers: int | None = None,

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lugretool.errors import LogError, UsageError
@@ -16,7 +18,7 @@ def check_drive(drive: str) -> None:
         raise UsageError(f"unknown drive {drive!r}; expected one of {', '.join(DRIVES)}")
 
 
-def drive_force(log, area: float, drive: str = "auto", *, atmospheric_pressure: float) -> tuple[np.ndarray, str]:
+def drive_force(log: Any, area: float, drive: str = "auto", *, atmospheric_pressure: float) -> tuple[np.ndarray, str]:
     """The force that drives the piston, and a description of it. [N]
 
     Parameters

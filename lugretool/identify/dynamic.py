@@ -30,6 +30,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy import signal
@@ -118,7 +119,7 @@ def uniform_period(time: np.ndarray, source: str) -> float:
     return period
 
 
-def prepare_record(log, area: float, drive: str = "auto") -> DynamicRecord:
+def prepare_record(log: Any, area: float, drive: str = "auto") -> DynamicRecord:
     """Position and the force driving the piston, from a :class:`~lugretool.logs.BenchLog`.
 
     ``drive``: ``auto`` (the force channel when the log has one, else the chamber pressures),
@@ -177,7 +178,7 @@ def reversal_swing(force: np.ndarray) -> float:
     return float(max(peak.max(), trough.max()))
 
 
-def stick_segments(record: DynamicRecord, index: int, stribeck_velocity: float, static_friction: float):
+def stick_segments(record: DynamicRecord, index: int, stribeck_velocity: float, static_friction: float) -> Any:
     """The stick segments of one record and whether each is pre-sliding content."""
     period = record.period
     speed = np.abs(np.gradient(_lowpass(record.position, SPEED_CUTOFF, period), period))
@@ -204,7 +205,7 @@ def plant_with(setup: Setup, sigma0: float, sigma1: float) -> Setup:
     return setup.replace(plant=dataclasses.replace(setup.plant, friction=friction))
 
 
-def segment_residuals(plant_vec, records: Sequence[DynamicRecord], segments: Sequence[StickSegment]) -> np.ndarray:
+def segment_residuals(plant_vec: Any, records: Sequence[DynamicRecord], segments: Sequence[StickSegment]) -> np.ndarray:
     """Measured minus simulated displacement, each segment's mean removed, burn-in left out. [m]"""
     parts = []
     for seg in segments:
@@ -264,7 +265,7 @@ def noise_level(values: np.ndarray) -> float:
 
 
 def input_noise_covariance(
-    plant_vec, records: Sequence[DynamicRecord], segments: Sequence[StickSegment], jacobian: np.ndarray
+    plant_vec: Any, records: Sequence[DynamicRecord], segments: Sequence[StickSegment], jacobian: np.ndarray
 ) -> np.ndarray:
     """Covariance of the log-parameters due to the noise of the measured drive. (k, k)
 
@@ -291,7 +292,7 @@ def input_noise_covariance(
     return d.T @ d / d.shape[0]
 
 
-def _log_record(task) -> tuple[DynamicRecord, list[StickSegment]]:
+def _log_record(task: Any) -> tuple[DynamicRecord, list[StickSegment]]:
     """The record of one log and its stick segments (one task of :func:`identify_dynamic`)."""
     log, index, area, drive, stribeck_velocity, static_friction = task
     record = prepare_record(log, area, drive)
@@ -304,7 +305,7 @@ def _log_record(task) -> tuple[DynamicRecord, list[StickSegment]]:
 @renamed_keywords(plant_file="plant", preset_name="preset")
 def identify_dynamic(
     logs: Sequence[str | Path],
-    mapping=None,
+    mapping: Any = None,
     *,
     out: str | Path | None = None,
     plant: str | Path | None = None,

@@ -34,6 +34,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -153,7 +154,7 @@ class _Options:
 # ------------------------------------------------------------------------------ the methods
 
 
-def _log_levels(task) -> tuple[CoulombLevels, str]:
+def _log_levels(task: Any) -> tuple[CoulombLevels, str]:
     """The Coulomb levels of one log and the drive's description (one task of ``levels``)."""
     log, area, drive, p0, drop = task
     force, text = drive_force(log, area, drive, atmospheric_pressure=p0)
@@ -186,7 +187,7 @@ def _levels(result: FrictionIdentification, logs: list, paths: list[str], o: _Op
         )
 
 
-def _explicit_segments(segments, paths: list[str]) -> dict[int, list[tuple[float, float]]]:
+def _explicit_segments(segments: Any, paths: list[str]) -> dict[int, list[tuple[float, float]]]:
     if isinstance(segments, str | Path):
         return segments_from_file(Path(segments), paths)
     if isinstance(segments, dict):
@@ -196,7 +197,7 @@ def _explicit_segments(segments, paths: list[str]) -> dict[int, list[tuple[float
     return {}
 
 
-def _log_plateaus(task) -> tuple[list[Plateau], list[Plateau], list]:
+def _log_plateaus(task: Any) -> tuple[list[Plateau], list[Plateau], list]:
     """The plateaus of one log, those left out and its velocity trace (one task of ``plateau``)."""
     log, options = task
     rejected: list[Plateau] = []
@@ -259,7 +260,7 @@ def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _O
     result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
 
 
-def _log_samples(task) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
+def _log_samples(task: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, str]:
     """Time [s], position [m] and drive force [N] of one log, and the drive's description (one
     task of ``idim``)."""
     log, area, drive, p0 = task
@@ -322,7 +323,7 @@ IDENTIFIERS: dict[str, Callable[[FrictionIdentification, list, list[str], _Optio
 @renamed_keywords(plant_file="plant", preset_name="preset")
 def identify_friction(
     logs: Sequence[str | Path],
-    mapping=None,
+    mapping: Any = None,
     *,
     method: str = "plateau",
     options: FrictionOptions | None = None,

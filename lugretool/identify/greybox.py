@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -147,7 +148,7 @@ def recorded_noise(values: np.ndarray, period: float) -> np.ndarray:
     return values - signal.filtfilt(b, a, values)
 
 
-def _references(log, kind: int, period: float) -> np.ndarray:
+def _references(log: Any, kind: int, period: float) -> np.ndarray:
     n = len(log)
     refs = np.zeros((n, 4))
 
@@ -174,7 +175,7 @@ def _references(log, kind: int, period: float) -> np.ndarray:
 _KIND_TEXT = {0: "cascade controller", 1: "velocity loop", 2: "open-loop command", 3: "differential-pressure loop"}
 
 
-def prepare_run(log, base: Setup, controller_file=None) -> GreyboxRun:
+def prepare_run(log: Any, base: Setup, controller_file: str | Path | None = None) -> GreyboxRun:
     """The setup, scenario and initial state that re-simulate ``log`` on the ``base`` plant."""
     from lugretool.identify.dynamic import uniform_period
     from lugretool.params import load_setup
@@ -245,7 +246,7 @@ def run_residuals(plant_setup: Setup, run: GreyboxRun) -> np.ndarray:
     )
 
 
-def _log_run(task) -> GreyboxRun:
+def _log_run(task: Any) -> GreyboxRun:
     """:func:`prepare_run` of one log (one task of :func:`identify_greybox`)."""
     log, base, controller_file = task
     return prepare_run(log, base, controller_file)
@@ -255,7 +256,7 @@ def _log_run(task) -> GreyboxRun:
 def identify_greybox(
     logs: Sequence[str | Path],
     fit: Sequence[str],
-    mapping=None,
+    mapping: Any = None,
     *,
     out: str | Path | None = None,
     plant: str | Path | None = None,

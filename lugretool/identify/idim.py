@@ -70,7 +70,7 @@ class InverseDynamicsFit(FitResult):
         }
 
 
-def _pieces(time, position, drive) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+def _pieces(time: Any, position: Any, drive: Any) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """One (time, position, drive) triple per record; each record is filtered on its own."""
     if isinstance(time, list | tuple):
         triples = list(zip(time, position, drive, strict=True))
@@ -88,9 +88,9 @@ def _pieces(time, position, drive) -> list[tuple[np.ndarray, np.ndarray, np.ndar
 
 
 def fit_inverse_dynamics(
-    time,
-    position,
-    drive,
+    time: Any,
+    position: Any,
+    drive: Any,
     *,
     prior: Friction,
     mass: float | None = None,
@@ -193,7 +193,18 @@ def _columns(v: np.ndarray, a: np.ndarray, asymmetric: bool, offset: bool) -> li
     return cols + ([np.ones_like(v)] if offset else [])
 
 
-def _least_squares_fit(x_all, v, a, target, prior, mass, offset, asymmetric, cutoff, decimation) -> InverseDynamicsFit:
+def _least_squares_fit(
+    x_all: Any,
+    v: Any,
+    a: Any,
+    target: Any,
+    prior: Any,
+    mass: Any,
+    offset: Any,
+    asymmetric: Any,
+    cutoff: Any,
+    decimation: Any,
+) -> InverseDynamicsFit:
     """Ordinary least squares on the decimated columns ``x_all`` (acceleration first)."""
     if not (np.any(v > 0) and np.any(v < 0)):
         raise IdentificationError(

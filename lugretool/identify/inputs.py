@@ -13,7 +13,7 @@ from lugretool.executor import SERIAL, Executor
 class UnitGuessError(LogError):
     """A channel looks like another unit than assumed and its unit is not stated."""
 
-    def __init__(self, channel: str, unit: str, message: str):
+    def __init__(self, channel: str, unit: str, message: str) -> None:
         super().__init__(message)
         self.channel, self.unit = channel, unit
 
@@ -45,7 +45,7 @@ def _read_one(task: tuple[str, Any, dict]) -> tuple[Any, list[str]]:
     return log, log.warnings
 
 
-def read_logs(paths: Sequence[str], mapping, ex: Executor | None = None) -> tuple[list, list[str]]:
+def read_logs(paths: Sequence[str], mapping: Any, ex: Executor | None = None) -> tuple[list, list[str]]:
     """Read every log, one task per log on the executor ``ex`` (None: in this process); returns
     the logs and the messages of the reader's notices (:attr:`~lugretool.logs.BenchLog.notices`),
     in the order of ``paths``.

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ class CoulombLevels:
         return 0.5 * (self.positive + self.negative)
 
 
-def coulomb_levels(friction, *, drop: int = 15, pressure=None, source: str = "") -> CoulombLevels:
+def coulomb_levels(friction: Any, *, drop: int = 15, pressure: Any = None, source: str = "") -> CoulombLevels:
     """Coulomb level per direction: mean of the friction samples above and below their mean.
 
     Parameters

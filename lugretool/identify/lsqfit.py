@@ -258,7 +258,7 @@ def fit_determined(
     units: Sequence[str],
     data_variance: float,
     extra: Callable[[np.ndarray, np.ndarray, list[int]], np.ndarray] | None = None,
-    **options,
+    **options: Any,
 ) -> LogFit:
     """:func:`fit_log_parameters`, then refit without the parameters found undetermined.
 
@@ -274,7 +274,7 @@ def fit_determined(
     held: dict[int, Estimate] = {}
     while True:
 
-        def partial(values: np.ndarray, free=tuple(free)) -> np.ndarray:
+        def partial(values: np.ndarray, free: Any = tuple(free)) -> np.ndarray:
             full = prior.copy()
             full[list(free)] = values
             return residual(full)
@@ -284,7 +284,7 @@ def fit_determined(
             more["starts"] = [np.asarray(start, float)[free] for start in options["starts"]]
         if extra is not None:
 
-            def extra_free(values: np.ndarray, jac: np.ndarray, free=tuple(free)) -> np.ndarray:
+            def extra_free(values: np.ndarray, jac: np.ndarray, free: Any = tuple(free)) -> np.ndarray:
                 full = prior.copy()
                 full[list(free)] = values
                 return extra(full, jac, list(free))

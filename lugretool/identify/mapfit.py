@@ -99,7 +99,7 @@ class _Parametrization:
             return [0.0, 0.0, 1e-7, 0.0] + off_lo, [np.inf, np.inf, 10.0 * self.top_speed + 1.0, np.inf] + off_hi
         return [0.0, 0.0] + off_lo, [np.inf, np.inf] + off_hi
 
-    def unpack(self, theta) -> tuple[float, float, float, float, float]:
+    def unpack(self, theta: Any) -> tuple[float, float, float, float, float]:
         """(Fc, Fs - Fc, vs, sigma2, offset) of a fit vector."""
         if self.free_hump:
             fc, dfs, vs, s2 = theta[:4]
@@ -156,7 +156,7 @@ def _start_values(v: np.ndarray, f: np.ndarray, par: _Parametrization) -> np.nda
     prior = par.prior
     speeds = np.abs(v)
 
-    def design(vs):
+    def design(vs: Any) -> Any:
         basis = _map_basis(v, vs)
         cols = [basis[:, 0], basis[:, 2]]
         if par.free_hump:
@@ -218,13 +218,13 @@ def _branch_estimates(
     index = {n: i for i, n in enumerate(par.names)}
     tag = "" if branch == "both" else branch
 
-    def se(name):
+    def se(name: str) -> Any:
         i = index[name]
         return float(math.sqrt(cov[i, i])) if cov[i, i] >= 0 else math.nan
 
     est: list[Estimate] = []
 
-    def add(name, value, std, identified=True):
+    def add(name: str, value: Any, std: Any, identified: bool = True) -> None:
         ci = (value - t * std, value + t * std) if identified else (math.nan, math.nan)
         est.append(Estimate(name, value, UNITS[name], std if identified else math.nan, ci, identified, tag))
 
@@ -311,7 +311,7 @@ def _fit_branch(
     theta0 = np.clip(theta0, np.array(lower) + 1e-12 * (np.array(lower) > -np.inf), upper)
     theta0[~np.isfinite(theta0)] = 0.0
 
-    def residual(theta):
+    def residual(theta: Any) -> Any:
         fc, dfs, vs, s2, off = par.unpack(theta)
         return static_map(v, fc, fc + dfs, vs, s2) + off - f
 
@@ -325,7 +325,7 @@ def _fit_branch(
     return fit, result.jac, np.abs(theta)
 
 
-def _least_squares(residual: Callable, theta0: np.ndarray, bounds, loss: str, scale: float):
+def _least_squares(residual: Callable, theta0: np.ndarray, bounds: Any, loss: str, scale: float) -> Any:
     return optimize.least_squares(
         residual,
         theta0,
@@ -345,8 +345,8 @@ def _least_squares(residual: Callable, theta0: np.ndarray, bounds, loss: str, sc
 
 
 def fit_static_friction(
-    velocity,
-    friction,
+    velocity: Any,
+    friction: Any,
     *,
     prior: Friction,
     asymmetric: bool = False,

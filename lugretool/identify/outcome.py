@@ -98,7 +98,7 @@ class UndeterminedError(IdentificationError):
     """The data do not determine parameters the method identifies; ``.estimates`` lists them,
     ``.names`` the logs and ``.result`` holds what was found (for a report of the refusal)."""
 
-    def __init__(self, estimates: Sequence[Estimate], names: str, report=None, result=None):
+    def __init__(self, estimates: Sequence[Estimate], names: str, report: Any = None, result: Any = None) -> None:
         self.estimates = tuple(estimates)
         self.names = names
         self.result = result

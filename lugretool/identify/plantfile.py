@@ -13,6 +13,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from lugretool.params import PLANT_GROUPS, Setup, flatten, save_setup
 
@@ -35,7 +36,9 @@ class Base:
     identified: tuple[str, ...] = ()
 
 
-def base_setup(logs, plant_file=None, preset_name: str = "sobczyk2016") -> tuple[Base, list[str]]:
+def base_setup(
+    logs: Any, plant_file: str | Path | None = None, preset_name: str = "sobczyk2016"
+) -> tuple[Base, list[str]]:
     """The setup whose values an identification keeps, by precedence: ``plant_file``, then the
     parameters the first log carries, then the preset. Returns the base and notes."""
     from lugretool.params import checked_log_parameters, load_setup, preset, setup_from_dict
@@ -134,7 +137,7 @@ def write_plant(setup: Setup, out: str | Path, header: str, sources: dict[str, s
 
 
 def write_fitted_plant(
-    setup: Setup, out: str | Path, step: str, logs: Sequence[str], parameters, keys: Sequence[str], base: Base
+    setup: Setup, out: str | Path, step: str, logs: Sequence[str], parameters: Any, keys: Sequence[str], base: Base
 ) -> Path:
     """Write the plant of a fit by ``identify {step}``: each of ``parameters``
     (:class:`~lugretool.identify.results.Estimate`, plant-file key in ``keys``) marked

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -48,8 +49,8 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 
 def detect_plateaus(
-    time,
-    velocity,
+    time: Any,
+    velocity: Any,
     *,
     min_speed: float = 1e-3,
     min_duration: float = 0.5,
@@ -95,7 +96,7 @@ def detect_plateaus(
     return found
 
 
-def log_motion(log, cutoff: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def log_motion(log: Any, cutoff: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Time [s], velocity [m/s] and acceleration [m/s^2] of a log, zero phase.
 
     From ``position`` when the log has it (zero-phase derivatives, ``cutoff`` [Hz]), else from
@@ -116,12 +117,12 @@ def log_motion(log, cutoff: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def plateaus_of_log(
-    log,
+    log: Any,
     *,
     mass: float,
     area: float,
     atmospheric_pressure: float,
-    segments=None,
+    segments: Any = None,
     drive: str = "auto",
     min_speed: float = 1e-3,
     min_duration: float = 0.5,
@@ -212,7 +213,7 @@ def _left_out(plateau: Plateau, reason: str) -> Plateau:
 OUTLIER_FRACTION = 0.05
 
 
-def friction_outliers(plateaus: list[Plateau], prior) -> tuple[list[Plateau], list[Plateau]]:
+def friction_outliers(plateaus: list[Plateau], prior: Any) -> tuple[list[Plateau], list[Plateau]]:
     """Split plateaus into those whose friction agrees with their neighbours and the outliers.
 
     A robust fit of the static map (``soft_l1`` loss with a residual scale of 1 % of the median

@@ -4,6 +4,7 @@ simulated displacement of a segment (docs/model.md, eqs. (1) and (7)-(10))."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ class DynamicRecord:
     area: float  #: piston area [m^2]
 
 
-def simulate_segment(plant_vec, record: DynamicRecord, segment: StickSegment) -> np.ndarray:
+def simulate_segment(plant_vec: Any, record: DynamicRecord, segment: StickSegment) -> np.ndarray:
     """Simulated (y, v, z) of a stick segment started at rest at the measured force. (3, n)"""
     from lugretool.sim.mechanics import pressure_driven_motion
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -76,7 +77,7 @@ class BenchLog:
     #: None for an intact file; for a cut recording: messages, end_offset, file_size...
     recovered: dict | None = None
 
-    def __post_init__(self):
+    def __post_init__(self) -> Any:
         t = np.ascontiguousarray(self.time_ns, dtype=np.int64)
         cols = {}
         for k, v in self.columns.items():
@@ -141,7 +142,7 @@ class BenchLog:
             )
         return self
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """DataFrame with a ``time`` column in float seconds since the first sample, then one
         column per canonical signal (SI). The absolute start is in ``df.attrs["t0_ns"]``."""
         import pandas as pd

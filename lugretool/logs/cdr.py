@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -191,7 +192,7 @@ class RecordPayloads(Sequence[bytes]):
     """Message payloads as a list-like view over blocks of fixed-size records: no bytes
     object per message, and no copy, until one is asked for."""
 
-    def __init__(self, blocks: list[np.ndarray], order: np.ndarray | None = None):
+    def __init__(self, blocks: list[np.ndarray], order: np.ndarray | None = None) -> None:
         self._blocks = blocks  # (n_i, length) uint8 views
         self._order = order
         self._rows: np.ndarray | None = None
@@ -205,7 +206,7 @@ class RecordPayloads(Sequence[bytes]):
     def __len__(self) -> int:
         return int(sum(b.shape[0] for b in self._blocks))
 
-    def __getitem__(self, i):
+    def __getitem__(self, i: Any) -> Any:
         if isinstance(i, slice):
             return [r.tobytes() for r in self.rows()[i]]
         return self.rows()[i].tobytes()
@@ -215,7 +216,9 @@ class RecordPayloads(Sequence[bytes]):
             yield r.tobytes()
 
 
-def fixed_samples(scan, channel, schema) -> tuple[np.ndarray, dict[str, np.ndarray], RecordPayloads] | None:
+def fixed_samples(
+    scan: Any, channel: Any, schema: Any
+) -> tuple[np.ndarray, dict[str, np.ndarray], RecordPayloads] | None:
     """Decode every message of a file holding one CDR channel of fixed-size records, vectorized.
 
     Every message block must be a run of equal-size records back to back (as the writer lays

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lugretool.errors import LogError
@@ -34,7 +36,7 @@ def physical_limit(canonical: str) -> float | None:
     return None
 
 
-def check_time(time_ns: np.ndarray, where: str, locate) -> None:
+def check_time(time_ns: np.ndarray, where: str, locate: Any) -> None:
     if time_ns.size == 0:
         raise LogError(f"{where}: no messages")
     dt = np.diff(time_ns)
@@ -52,7 +54,7 @@ def check_values(
     values: np.ndarray,
     name: str,
     where: str,
-    locate,
+    locate: Any,
     max_nan_run: int = MAX_NAN_RUN,
     canonical: str | None = None,
     unit: str = "",

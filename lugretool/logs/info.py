@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -12,7 +13,7 @@ from lugretool.logs.read import open_source
 from lugretool.logs.source import without_gc
 
 
-def _stream_times(src, st, path: str) -> np.ndarray | None:
+def _stream_times(src: Any, st: Any, path: str) -> np.ndarray | None:
     """The stream's time in ns: its own stamps, or the time column the file maps itself to."""
     if st.time_ns is not None or not (src.self_mapping and "time" in src.self_mapping.sources):
         return st.time_ns

@@ -28,6 +28,7 @@ from collections.abc import Iterable
 from collections.abc import Mapping as AbcMapping
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -267,14 +268,14 @@ def _check_name(name: str, where: str) -> str:
     return name
 
 
-def _float(value, key: str, where: str) -> float:
+def _float(value: Any, key: str, where: str) -> float:
     try:
         return float(value)
     except (TypeError, ValueError):
         raise LogError(f"{where}: {key} must be a number, got {value!r}") from None
 
 
-def load_mapping(spec) -> Mapping | None:
+def load_mapping(spec: Any) -> Mapping | None:
     """Build a :class:`Mapping` from a TOML path, a dict, a list of ``name=value`` strings or a
     Mapping (returned as is). ``None`` gives ``None``."""
     if spec is None or isinstance(spec, Mapping):
@@ -362,7 +363,7 @@ def _validate(m: Mapping) -> None:
         raise LogError(f"{m.where}: atmospheric_pressure must be a positive number of Pa")
 
 
-def mapping_from_options(maps=(), units=(), mapping_file=None):
+def mapping_from_options(maps: Any = (), units: Any = (), mapping_file: str | Path | None = None) -> Any:
     """What ``--map name=channel``, ``--unit name=unit`` and ``--mapping FILE`` options mean,
     in the form :func:`load_mapping` (and ``read_log``) take: the file, or the strings with
     each unit written ``name.unit=unit``; None when nothing was given."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,19 +19,19 @@ from lugretool.logs.source import Source, Stream, without_gc
 from lugretool.signals import UNITS
 
 
-def _csv(path, **_):
+def _csv(path: str | Path, **_: Any) -> Any:
     from lugretool.logs.csv import read_csv_source
 
     return read_csv_source(path)
 
 
-def _parquet(path, **_):
+def _parquet(path: str | Path, **_: Any) -> Any:
     from lugretool.logs.parquet import read_parquet_source
 
     return read_parquet_source(path)
 
 
-def _mcap(path, ignore_crc=False, **_):
+def _mcap(path: str | Path, ignore_crc: bool = False, **_: Any) -> Any:
     return mcap_source(path, ignore_crc=ignore_crc)
 
 
@@ -82,7 +83,7 @@ def _resolve(src: Source, spec: str, canonical: str) -> tuple[str, str]:
 _MAX_NS = 4.0e18
 
 
-def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str, locate) -> np.ndarray:
+def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: str, locate: Any) -> np.ndarray:
     unit = m.unit("time", header_unit)
     if unit is not None and unit.dimension != "s":
         raise LogError(f"{where}: unit {unit.text!r} does not fit time")
@@ -103,9 +104,9 @@ def _time_from(values: np.ndarray, m: Mapping, header_unit: str | None, where: s
 @without_gc
 def read_log(
     path: str | Path,
-    mapping=None,
+    mapping: Any = None,
     *,
-    required=(),
+    required: Any = (),
     base: str | None = None,
     rate: float | None = None,
     gap_threshold: float | None = None,

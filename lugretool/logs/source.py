@@ -7,6 +7,7 @@ import gc
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ class Source:
     info: dict = field(default_factory=dict)
 
 
-def without_gc(fn):
+def without_gc(fn: Any) -> Any:
     """Run ``fn`` with the cyclic garbage collector paused (and restored after), on the main
     thread. Reading a file with tens of thousands of channels creates objects per channel and
     per message; the collector's repeated passes over all of them would make the cost grow
@@ -55,7 +56,7 @@ def without_gc(fn):
     paused and restored it would restore it under each other's feet, or leave it paused."""
 
     @functools.wraps(fn)
-    def wrapper(*args, **kwargs):
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
         if threading.current_thread() is not threading.main_thread():
             return fn(*args, **kwargs)
         enabled = gc.isenabled()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -14,7 +15,7 @@ from lugretool.signals import SIGNALS
 WRITERS = (".csv", ".tsv", ".txt", ".parquet", ".mcap")
 
 
-def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
+def _columns_of(obj: Any) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     if isinstance(obj, BenchLog):
         return obj.time_ns, dict(obj.columns), dict(obj.parameters)
     try:
@@ -48,7 +49,7 @@ def _columns_of(obj) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
 
 
 def write_log(
-    log,
+    log: Any,
     path: str | Path,
     parameters: dict | None = None,
     *,
@@ -100,7 +101,9 @@ def write_log(
     return path
 
 
-def convert_log(src: str | Path, dst: str | Path, mapping=None, *, notices: list | None = None, **read_options) -> Path:
+def convert_log(
+    src: str | Path, dst: str | Path, mapping: Any = None, *, notices: list | None = None, **read_options: Any
+) -> Path:
     """Read ``src`` (mapped, validated) and write it to ``dst``; formats by suffix. ``notices``,
     when given, receives the notices of the log read (:attr:`BenchLog.notices`)."""
     from lugretool.logs.read import read_log

@@ -73,7 +73,7 @@ __all__ = [
 # dict conversion (generic over the records above)
 
 
-def record_to_dict(record) -> dict[str, Any]:
+def record_to_dict(record: Any) -> dict[str, Any]:
     """Nested plain dict of a record (tuples become lists), the TOML layout."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(record):
@@ -87,7 +87,7 @@ def record_to_dict(record) -> dict[str, Any]:
     return out
 
 
-def record_from_dict(cls, data: Any, where: str):
+def record_from_dict(cls: Any, data: Any, where: str) -> Any:
     """Build record ``cls`` from a plain dict; ``where`` (e.g. ``file.toml [friction]``) names
     the place in error messages. Every field is required and unknown keys are errors."""
     if not isinstance(data, dict):
@@ -189,7 +189,7 @@ RUN_TYPES: dict[str, tuple[type, ...]] = {
 }
 
 
-def checked_log_parameters(log, base: Setup | None = None) -> dict[str, Any]:
+def checked_log_parameters(log: Any, base: Setup | None = None) -> dict[str, Any]:
     """The parameters ``log`` carries, checked like a parameter file before any of them is used:
     every group it holds must be complete and in range (over ``base``, default the preset),
     whether or not the caller takes that group, and its ``run`` table must hold values of
@@ -271,7 +271,7 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} to TOML")
 
 
-def _emit(lines: list[str], table: str, record, sources: dict[str, str]) -> None:
+def _emit(lines: list[str], table: str, record: Any, sources: dict[str, str]) -> None:
     lines.append(f"[{table}]")
     nested = []
     for f in dataclasses.fields(record):

@@ -20,7 +20,7 @@ from lugretool.errors import ParameterError
 # helpers
 
 
-def _param(unit: str, doc: str, **kwargs):
+def _param(unit: str, doc: str, **kwargs: Any) -> Any:
     return field(metadata={"unit": unit, "doc": doc}, **kwargs)
 
 
@@ -29,20 +29,20 @@ def _fmt(value: Any, unit: str = "") -> str:
     return f"{text} {unit}".strip() if unit and unit != "1" else text
 
 
-def _unit(record, name: str) -> str:
+def _unit(record: Any, name: str) -> str:
     for f in dataclasses.fields(record):
         if f.name == name:
             return f.metadata.get("unit", "")
     return ""
 
 
-def _check(record, name: str, condition: bool, expectation: str) -> None:
+def _check(record: Any, name: str, condition: bool, expectation: str) -> None:
     if not condition:
         value = getattr(record, name)
         raise ParameterError(f"{type(record).GROUP}.{name} {_fmt(value, _unit(record, name))} must be {expectation}")
 
 
-def _positive(record, *names: str) -> None:
+def _positive(record: Any, *names: str) -> None:
     for name in names:
         value = getattr(record, name)
         _check(record, name, math.isfinite(value) and value > 0.0, "a finite number > 0")
@@ -58,19 +58,19 @@ PHYSICAL_LIMITS = {
 }
 
 
-def _physical(record, *names: str) -> None:
+def _physical(record: Any, *names: str) -> None:
     for name in names:
         limit = PHYSICAL_LIMITS[name]
         _check(record, name, getattr(record, name) <= limit, f"at most {limit:g} {_unit(record, name)} (physically)")
 
 
-def _non_negative(record, *names: str) -> None:
+def _non_negative(record: Any, *names: str) -> None:
     for name in names:
         value = getattr(record, name)
         _check(record, name, math.isfinite(value) and value >= 0.0, "a finite number >= 0")
 
 
-def _compare(record, name: str, other: str, relation: str) -> None:
+def _compare(record: Any, name: str, other: str, relation: str) -> None:
     a, b = getattr(record, name), getattr(record, other)
     ok = {">=": a >= b, ">": a > b, "<": a < b, "<=": a <= b}[relation]
     if not ok:
@@ -80,7 +80,7 @@ def _compare(record, name: str, other: str, relation: str) -> None:
         )
 
 
-def _one_of(record, name: str, choices: tuple[str, ...]) -> None:
+def _one_of(record: Any, name: str, choices: tuple[str, ...]) -> None:
     _check(record, name, getattr(record, name) in choices, f"one of {', '.join(choices)}")
 
 
@@ -99,7 +99,7 @@ class Cylinder:
     dead_volume_2: float = _param("m^3", "dead volume of chamber 2, V20")
     moving_mass: float = _param("kg", "moving mass M")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _positive(self, "area", "stroke", "dead_volume_1", "dead_volume_2", "moving_mass")
         _physical(self, "moving_mass")
 
@@ -115,13 +115,13 @@ class Air:
     supply_pressure: float = _param("Pa", "absolute supply pressure Ps")
     atmospheric_pressure: float = _param("Pa", "absolute atmospheric pressure P0")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _positive(self, "heat_ratio", "gas_constant", "temperature", "supply_pressure", "atmospheric_pressure")
         _physical(self, "supply_pressure", "atmospheric_pressure")
         _compare(self, "supply_pressure", "atmospheric_pressure", ">")
 
 
-def _cubic_tuple(values, where: str) -> tuple[float, float, float, float]:
+def _cubic_tuple(values: Any, where: str) -> tuple[float, float, float, float]:
     try:
         out = tuple(float(v) for v in values)
     except (TypeError, ValueError):
@@ -140,7 +140,7 @@ class ValveProcess:
     pressure_cubic: tuple = _param("1", "fp(pb) coefficients of pb^3, pb^2, pb, 1")
     command_cubic: tuple = _param("1", "fu(|ub|) coefficients of u^3, u^2, u, 1")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _positive(self, "max_flow")
         object.__setattr__(self, "pressure_cubic", _cubic_tuple(self.pressure_cubic, "valve pressure_cubic"))
         object.__setattr__(self, "command_cubic", _cubic_tuple(self.command_cubic, "valve command_cubic"))
@@ -165,7 +165,7 @@ class Valve:
         "1/s", "largest spool speed, normalized stroke per s (inf = none)", default=math.inf
     )
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _positive(self, "half_span_voltage", "spool_damping")
         _check(self, "closed_voltage", math.isfinite(self.closed_voltage), "finite")
         for name in ("spool_frequency", "spool_rate_limit"):
@@ -195,7 +195,7 @@ class Friction:
     stribeck_velocity: float = _param("m/s", "Stribeck velocity vs")
     kv: float = _param("s/m", "steepness of the smooth sign (2/pi) atan(kv v)")
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _one_of(self, "model", FRICTION_MODELS)
         _positive(self, "sigma0", "coulomb_friction", "static_friction", "stribeck_velocity", "kv")
         _non_negative(self, "sigma1", "sigma2")
@@ -221,7 +221,7 @@ class Sensors:
         "periods", "computation delay: the command applied at step k is the one computed at k - delay", default=0
     )
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         _non_negative(self, "position_noise", "position_resolution", "pressure_noise", "pressure_resolution")
         _one_of(self, "differentiator", DIFFERENTIATORS)
         _positive(self, "cutoff_frequency", "damping_ratio")
@@ -265,7 +265,7 @@ class Controller:
     adaptation_rate_terms: bool = _param("", "include the estimates' rates in the force rate fhd")
     control_period: float = _param("s", "control period (zero-order hold on the command)")
 
-    def __post_init__(self):
+    def __post_init__(self) -> Any:
         for name in ("lower_bounds", "upper_bounds"):
             values = getattr(self, name)
             try:
@@ -322,7 +322,7 @@ class Simulation:
     GROUP: typing.ClassVar[str] = "simulation"
     substeps: int = _param("1", "RK4 steps of the plant in each control period")
 
-    def __post_init__(self):
+    def __post_init__(self) -> Any:
         if isinstance(self.substeps, bool) or not (isinstance(self.substeps, int) and 1 <= self.substeps <= 10_000):
             raise ParameterError(f"simulation.substeps {self.substeps!r} must be an integer in 1..10000")
 
@@ -346,7 +346,7 @@ class Setup:
     controller: Controller
     simulation: Simulation
 
-    def replace(self, **changes) -> Setup:
+    def replace(self, **changes: Any) -> Setup:
         return dataclasses.replace(self, **changes)
 
 
@@ -358,7 +358,7 @@ def flatten(setup: Setup, groups: tuple[str, ...] = ALL_GROUPS) -> list[tuple[st
     """(dotted key, value, unit) for every parameter, in file order."""
     rows: list[tuple[str, Any, str]] = []
 
-    def walk(prefix: str, record) -> None:
+    def walk(prefix: str, record: Any) -> None:
         for f in dataclasses.fields(record):
             value = getattr(record, f.name)
             if dataclasses.is_dataclass(value):

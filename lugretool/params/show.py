@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from lugretool.errors import UsageError
 from lugretool.params.files import load_setup, preset, preset_sources, save_setup
 from lugretool.params.records import flatten
 
 
-def _text(value) -> str:
+def _text(value: Any) -> str:
     if isinstance(value, float):
         return f"{value:.6g}"
     if isinstance(value, tuple):

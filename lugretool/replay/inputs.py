@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ class ReplayInputs:
     notes: list[str] = field(default_factory=list)
 
 
-def _log_setup(log, base: Setup) -> tuple[Setup, bool]:
+def _log_setup(log: Any, base: Setup) -> tuple[Setup, bool]:
     """The parameters a log carries (written by simulate), on top of ``base``."""
     parameters = {k: v for k, v in checked_log_parameters(log, base).items() if k != "run"}
     if not parameters:
@@ -53,7 +54,7 @@ def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
 
 
 def prepare_inputs(
-    log,
+    log: Any,
     setup: Setup,
     use_log_parameters: bool = True,
     controller_override: Controller | None = None,

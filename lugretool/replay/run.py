@@ -55,7 +55,7 @@ class ReplayOutcome(ResultMethods):
         return pd.DataFrame(self.overview)
 
 
-def _replay_law(args) -> tuple[ReplayResult, tuple]:
+def _replay_law(args: Any) -> tuple[ReplayResult, tuple]:
     """Read one log and replay it with one law (one task of :func:`replay_logs`); returns the
     result and the log's notices."""
     (path, mapping, setup, controller_override, law, law_options, window, use_log, schedule, ignore_crc) = args
@@ -76,7 +76,7 @@ def replay_logs(
     *,
     laws: Sequence[str] | None = None,
     controller: str | Path | Controller | None = None,
-    mapping=None,
+    mapping: Any = None,
     window: float = 15.0,
     use_log_parameters: bool = True,
     schedule: tuple[float | None, float | None] | None = None,

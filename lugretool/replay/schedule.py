@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -22,13 +23,13 @@ class ScheduleError(LogError):
     compared with, so that a caller can say how to give the log a schedule.
     """
 
-    def __init__(self, message: str, source: str, duration: float, adaptation_start: float):
+    def __init__(self, message: str, source: str, duration: float, adaptation_start: float) -> None:
         super().__init__(message)
         self.source = source
         self.duration = duration
         self.adaptation_start = adaptation_start
 
-    def __reduce__(self):  # keeps the fields across process pools
+    def __reduce__(self) -> Any:  # keeps the fields across process pools
         return (type(self), (str(self), self.source, self.duration, self.adaptation_start))
 
 

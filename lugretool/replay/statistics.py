@@ -49,7 +49,7 @@ class ReplayResult(ResultMethods):
         entry = self.by_mode.get(MODE_NAMES[Mode.ADAPTIVE])
         return None if entry is None else entry["friction_rms_gap"]
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         import pandas as pd
 
         data = dict(self.estimates)
@@ -72,7 +72,9 @@ def window_slopes(time: np.ndarray, values: np.ndarray, edges: list[tuple[int, i
     return np.where(spread > 0, slopes, 0.0)
 
 
-def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float, upper: float, window: float) -> dict:
+def drift_diagnostics(
+    time: Any, values: np.ndarray, modes: np.ndarray, lower: float, upper: float, window: float
+) -> dict:
     """Slope per window, a monotonic-drift flag, first time at a bound, final vs initial.
 
     Only windows of the adaptive phases (mode 2) count. The drift is monotonic when the window
@@ -99,7 +101,9 @@ def drift_diagnostics(time, values: np.ndarray, modes: np.ndarray, lower: float,
     }
 
 
-def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 15.0, **law_options) -> ReplayResult:
+def replay_inputs(
+    inputs: ReplayInputs, law: str | None = None, window: float = 15.0, **law_options: Any
+) -> ReplayResult:
     """Run the observer over prepared inputs with ``law`` (default: the controller's own)."""
     controller = inputs.setup.controller
     if law is not None or law_options:

@@ -19,6 +19,7 @@ import gzip
 import json
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,7 @@ def needs_double_values(y: np.ndarray) -> bool:
 
 
 def trace_spec(
-    trace, x: np.ndarray, y: np.ndarray, index: int, axis: str, legend: str, x_hover: str, columns: int
+    trace: Any, x: np.ndarray, y: np.ndarray, index: int, axis: str, legend: str, x_hover: str, columns: int
 ) -> dict:
     """plotly.js trace of ``trace`` (:class:`lugretool.report.interactive.Trace`) on axes
     ``x{axis}``/``y{axis}`` with legend ``legend``, ``columns`` pixel columns wide."""
@@ -170,7 +171,7 @@ def time_figure(
     return {"data": data, "layout": layout, "config": CONFIG, "fit_y": True}
 
 
-def xy_figure(panel, drawn: list[tuple[np.ndarray, np.ndarray]], columns: int) -> dict:
+def xy_figure(panel: Any, drawn: list[tuple[np.ndarray, np.ndarray]], columns: int) -> dict:
     """One x-y figure (a friction map: points and fitted curves)."""
     layout: dict = {
         "width": panel.width,
@@ -192,7 +193,7 @@ def xy_figure(panel, drawn: list[tuple[np.ndarray, np.ndarray]], columns: int) -
     return {"data": data, "layout": layout, "config": CONFIG}
 
 
-def _on_top(traces, lines):
+def _on_top(traces: Any, lines: Any) -> Any:
     """(index, (trace, line)) with the "predicted" traces last, so they are drawn on top."""
     pairs = list(enumerate(zip(traces, lines, strict=True)))
     return sorted(pairs, key=lambda p: p[1][0].style == "predicted")

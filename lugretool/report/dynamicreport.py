@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -13,8 +14,8 @@ from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, figure_files, save_figure
 
 
-def _json(data) -> str:
-    def clean(value):
+def _json(data: Any) -> str:
+    def clean(value: Any) -> Any:
         if isinstance(value, float) and not math.isfinite(value):
             return None
         if isinstance(value, dict):
@@ -26,7 +27,7 @@ def _json(data) -> str:
     return json.dumps(clean(data), indent=2, allow_nan=False) + "\n"
 
 
-def parameter_table(page: Page, parameters) -> None:
+def parameter_table(page: Page, parameters: Any) -> None:
     """One row per fitted parameter: value, prior, what the optimizer found, CI, verdict."""
     rows = []
     for p in parameters:
@@ -36,7 +37,7 @@ def parameter_table(page: Page, parameters) -> None:
     page.table(["parameter", "value", "unit", "prior", "fitted", "95 % CI", "verdict"], rows)
 
 
-def optimizer_trace(fit, names, path: Path) -> Path:
+def optimizer_trace(fit: Any, names: Any, path: Path) -> Path:
     """Cost and parameter values at every residual evaluation, one colour per start."""
     plt = _pyplot()
     trace = fit.trace
@@ -66,7 +67,7 @@ def dynamic_report_files(directory: Path) -> list[Path]:
     return [*figures, *Page.files(directory, "dynamic"), directory / "dynamic.json"]
 
 
-def write_dynamic_report(result, directory: Path) -> list[Path]:
+def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
     """Report of :func:`lugretool.identify.dynamic.identify_dynamic` under ``directory``."""
     from lugretool.control import plant_vector
     from lugretool.identify.presliding import BURN_IN, PARAMETERS, simulate_segment
@@ -160,7 +161,7 @@ def greybox_report_files(directory: Path) -> list[Path]:
     return [*figures, *Page.files(directory, "greybox"), directory / "greybox.json"]
 
 
-def write_greybox_report(result, directory: Path) -> list[Path]:
+def write_greybox_report(result: Any, directory: Path) -> list[Path]:
     """Report of :func:`lugretool.identify.greybox.identify_greybox` under ``directory``."""
     from lugretool.sim.run import simulate
 

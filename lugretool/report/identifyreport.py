@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ def _num(x: float, digits: int = 5) -> str:
 # ------------------------------------------------------------------------------ friction plots
 
 
-def static_map_plot(identification, path: Path) -> Path:
+def static_map_plot(identification: Any, path: Path) -> Path:
     """Plateau means with their spread, the fitted map and the prior (the paper's Fig. 2)."""
     plt = _pyplot()
     fit = identification.fit
@@ -100,7 +101,7 @@ def static_map_plot(identification, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def residual_plot(identification, path: Path) -> Path:
+def residual_plot(identification: Any, path: Path) -> Path:
     """Residuals (measured - fitted friction) against velocity."""
     plt = _pyplot()
     fit = identification.fit
@@ -119,7 +120,7 @@ def residual_plot(identification, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def sweep_plot(identification, path: Path) -> Path:
+def sweep_plot(identification: Any, path: Path) -> Path:
     """Velocity against time of each log, with the plateaus used (green) and left out (red)."""
     plt = _pyplot()
     traces = identification.traces
@@ -145,7 +146,7 @@ def sweep_plot(identification, path: Path) -> Path:
     return save_figure(fig, path)
 
 
-def levels_plot(levels, path: Path) -> Path:
+def levels_plot(levels: Any, path: Path) -> Path:
     """Coulomb level per direction against supply pressure."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 3.6))
@@ -183,7 +184,7 @@ def friction_report_files(directory: Path) -> list[Path]:
     return [*figures, directory / "friction.json", *Page.files(directory, "report")]
 
 
-def write_friction_report(identification, directory: Path) -> list[Path]:
+def write_friction_report(identification: Any, directory: Path) -> list[Path]:
     """``report.html``, ``report.md``, ``friction.json`` and the PNGs in ``directory``."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -353,7 +354,7 @@ def write_friction_report(identification, directory: Path) -> list[Path]:
 # ------------------------------------------------------------------------------ valve
 
 
-def valve_plot(identification, path: Path) -> Path:
+def valve_plot(identification: Any, path: Path) -> Path:
     """Per process: flow against pb for each command (data and the fitted family), and fu."""
     plt = _pyplot()
     fit = identification.fit
@@ -408,7 +409,7 @@ def valve_report_files(directory: Path) -> list[Path]:
     return [*figure_files(directory / "valve_flows"), directory / "valve.json", *Page.files(directory, "report")]
 
 
-def write_valve_report(identification, directory: Path) -> list[Path]:
+def write_valve_report(identification: Any, directory: Path) -> list[Path]:
     """``report.html``, ``report.md``, ``valve.json`` and ``valve_flows.png`` in ``directory``."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)

@@ -186,7 +186,7 @@ class InteractivePage:
         keep more detail when zoomed in, and weigh more.
     """
 
-    def __init__(self, title: str, width: int = WIDTH, columns: int | None = None):
+    def __init__(self, title: str, width: int = WIDTH, columns: int | None = None) -> None:
         self.title = title
         self.width = int(width)
         self.columns = _columns(self.width, columns)
@@ -209,7 +209,7 @@ class InteractivePage:
         self.blocks.append(("image", (Path(path), caption)))
 
     def time_panels(
-        self, panels: Sequence[Panel], time, *, time_label: str = "time [s]", link: str | None = "time"
+        self, panels: Sequence[Panel], time: Any, *, time_label: str = "time [s]", link: str | None = "time"
     ) -> list[Decimation]:
         """Add one figure of ``panels`` stacked on the time axis ``time``.
 

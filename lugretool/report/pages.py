@@ -21,7 +21,7 @@ def _cell(text: str) -> str:
 class Page:
     """A report page: a list of blocks rendered to Markdown and to one HTML file."""
 
-    def __init__(self, title: str):
+    def __init__(self, title: str) -> None:
         self.title = title
         # (kind, value): the value's shape depends on the kind (see the methods below)
         self.blocks: list[tuple[str, Any]] = []

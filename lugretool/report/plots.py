@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -26,7 +26,7 @@ class _Figures:
     process (``matplotlib.use``) and touches no state shared between threads."""
 
     @staticmethod
-    def subplots(nrows: int = 1, ncols: int = 1, *, figsize=None, **kwargs):
+    def subplots(nrows: int = 1, ncols: int = 1, *, figsize: Any = None, **kwargs: Any) -> Any:
         """``(figure, axes)`` like ``pyplot.subplots``."""
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -36,13 +36,13 @@ class _Figures:
         return fig, fig.subplots(nrows, ncols, **kwargs)
 
     @staticmethod
-    def get_cmap(name: str):
+    def get_cmap(name: str) -> Any:
         import matplotlib
 
         return matplotlib.colormaps[name]
 
     @staticmethod
-    def close(fig) -> None:
+    def close(fig: Any) -> None:
         """Nothing to release: the figure goes with its last reference."""
 
 
@@ -59,7 +59,7 @@ SVG_BUDGET = 400_000
 PNG_DPI = 150
 
 
-def tidy_axes(fig) -> None:
+def tidy_axes(fig: Any) -> None:
     """The house style of every axis: plain tick labels, no offset (``+4.5004e3``) and no
     scientific multiplier above the axis, so each tick reads as the value itself."""
     from matplotlib.ticker import ScalarFormatter
@@ -72,12 +72,12 @@ def tidy_axes(fig) -> None:
                 formatter.set_scientific(False)
 
 
-def legend_outside(ax, **kwargs) -> None:
+def legend_outside(ax: Any, **kwargs: Any) -> None:
     """A legend to the right of ``ax``, off the curves."""
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, **{"fontsize": 8, **kwargs})
 
 
-def _points(fig) -> int:
+def _points(fig: Any) -> int:
     return sum(len(line.get_xdata()) for ax in fig.axes for line in ax.get_lines()) + sum(
         len(c.get_offsets()) for ax in fig.axes for c in ax.collections if hasattr(c, "get_offsets")
     )
@@ -87,7 +87,7 @@ def _points(fig) -> int:
 DPI = PNG_DPI
 
 
-def _layout_bbox(fig):
+def _layout_bbox(fig: Any) -> Any:
     """The tight bounding box [in] of ``fig`` padded like ``bbox_inches="tight"``, measured
     without drawing the figure (matplotlib's "tight" draws it once more before saving)."""
     import matplotlib
@@ -103,7 +103,7 @@ def figure_files(path: Path) -> list[Path]:
     return [path.with_suffix(".png"), path.with_suffix(".svg")]
 
 
-def save_figure(fig, path: Path, vector: bool = False) -> Path:
+def save_figure(fig: Any, path: Path, vector: bool = False) -> Path:
     """Write ``fig`` in the house style (atomically), close it and return the path written.
 
     With ``vector``, a figure of at most :data:`SVG_MAX_POINTS` points whose SVG fits
@@ -184,7 +184,7 @@ def envelope(x: np.ndarray, y: np.ndarray, columns: int) -> tuple[np.ndarray, np
     return x[keep], y[keep]
 
 
-def line(ax, x, y, *args, **kwargs):
+def line(ax: Any, x: Any, y: Any, *args: Any, **kwargs: Any) -> Any:
     """``ax.plot`` of a line decimated to the figure's pixel width (:func:`envelope`)."""
     columns = int(np.ceil(ax.figure.get_figwidth() * DPI))
     xd, yd = envelope(x, y, columns)
@@ -270,7 +270,7 @@ def binned_envelope(
     return centres, low, high, mean
 
 
-def command_and_pressures(label: str, result, path: Path, seconds: float = 10.0, zoom: float = 0.25) -> Path:
+def command_and_pressures(label: str, result: Any, path: Path, seconds: float = 10.0, zoom: float = 0.25) -> Path:
     """Valve command and chamber pressures of one run over its last ``seconds``: the command as
     its min/max envelope and mean per bin of samples (a chattering command otherwise fills the
     plot), and its samples over the last ``zoom`` seconds at a readable scale."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -83,7 +84,7 @@ def _plot_drift(results: dict, path: Path) -> Path:
     return plots.save_figure(fig, path, vector=True)
 
 
-def _summary(result) -> dict:
+def _summary(result: Any) -> dict:
     inputs = result.inputs
     return {
         "log": inputs.source,
@@ -127,7 +128,7 @@ def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[st
     return files + (overview_files(Path(out)) if len(paths) > 1 else [])
 
 
-def write_replay_report(outcome, out: str | Path) -> list[Path]:
+def write_replay_report(outcome: Any, out: str | Path) -> list[Path]:
     """Write the outputs of a replay (a :class:`~lugretool.replay.run.ReplayOutcome`) under ``out``.
 
     With one log they go to ``out``; with several, to ``out/<log stem>/`` each, and

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from lugretool.report import plots
 from lugretool.report.pages import Page
@@ -15,7 +16,7 @@ def _mm(value: float) -> str:
     return f"{1e3 * value:.2f}"
 
 
-def write_simulation_report(outcome, progress=None) -> list[Path]:
+def write_simulation_report(outcome: Any, progress: Any = None) -> list[Path]:
     """The report of a run of the paper's protocol (a :class:`~lugretool.sim.protocol.SimulateOutcome`
     or :class:`~lugretool.sim.protocol.ProtocolOutcome` with its runs) beside its logs.
 
@@ -42,7 +43,7 @@ def protocol_figure_count(runs: int) -> int:
     return 3 + runs + 1
 
 
-def protocol_report_files(out: Path, numbers) -> list[Path]:
+def protocol_report_files(out: Path, numbers: Any) -> list[Path]:
     """Every file :func:`write_protocol_report` may write under ``out`` for the gain sets ``numbers``."""
     figures = Path(out) / "figures"
     names = ["windows", "tracking", "estimates", *(f"command_pressures_{n}" for n in numbers)]

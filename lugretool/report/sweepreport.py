@@ -4,6 +4,7 @@ parameter, as tables and plots (HTML with embedded PNGs, and Markdown)."""
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,19 +44,19 @@ def _label(metric: str) -> tuple[str, float]:
     return metric, 1.0
 
 
-def _varies(table, column: str) -> bool:
+def _varies(table: Any, column: str) -> bool:
     values = numeric(table[column])
     values = values[np.isfinite(values)]
     return values.size > 0 and values.max() > values.min()
 
 
-def _level_positions(table, name, spec):
+def _level_positions(table: Any, name: str, spec: Any) -> Any:
     labels, order = levels(table, name, spec)
     position = {label: i for i, (label, _) in enumerate(order)}
     return labels.map(position).to_numpy(dtype=float), [label for label, _ in order]
 
 
-def parameter_figure(table, name: str, metrics: list[str], spec: SweepSpec, path: Path) -> Path:
+def parameter_figure(table: Any, name: str, metrics: list[str], spec: SweepSpec, path: Path) -> Path:
     """Each metric against the levels of parameter ``name``: every run, and the per-level median
     (share holding for true/false columns)."""
     plt = _pyplot()
@@ -87,7 +88,7 @@ def parameter_figure(table, name: str, metrics: list[str], spec: SweepSpec, path
     return save_figure(fig, path)
 
 
-def effect_heatmap(sensitivity, metrics: list[str], parameters: list[str], path: Path) -> Path:
+def effect_heatmap(sensitivity: Any, metrics: list[str], parameters: list[str], path: Path) -> Path:
     """Effect (0..1) of each parameter on each metric, one row per metric."""
     plt = _pyplot()
     grid = np.full((len(metrics), len(parameters)), np.nan)
@@ -117,7 +118,7 @@ def effect_heatmap(sensitivity, metrics: list[str], parameters: list[str], path:
     return save_figure(fig, path)
 
 
-def target_figure(table, spec: SweepSpec, parameters: list[str], path: Path) -> Path:
+def target_figure(table: Any, spec: SweepSpec, parameters: list[str], path: Path) -> Path:
     """Share of runs reaching each target at each level of each parameter."""
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(parameters), figsize=(3.3 * len(parameters) + 0.5, 3.0), squeeze=False)
@@ -157,7 +158,7 @@ def sweep_report_files(out: Path) -> list[Path]:
     return [*Page.files(out), *(f for name in names for f in figure_files(figures / name))]
 
 
-def write_sweep_report(outcome, out: Path | None = None) -> list[Path]:
+def write_sweep_report(outcome: Any, out: Path | None = None) -> list[Path]:
     """Write the report of a sweep (a :class:`~lugretool.sweep.run.SweepOutcome`) under ``out``
     (default: beside its table); return the paths.
 
@@ -171,7 +172,7 @@ def write_sweep_report(outcome, out: Path | None = None) -> list[Path]:
     return files
 
 
-def sweep_pages(spec: SweepSpec, table, sensitivity, verdicts: list[dict], out: Path) -> list[Path]:
+def sweep_pages(spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[dict], out: Path) -> list[Path]:
     """Write ``report.html`` and ``report.md`` with their PNGs under ``out``; return the paths."""
     out = Path(out)
     figures = out / "figures"

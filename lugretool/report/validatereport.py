@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,7 @@ VALIDATION_TOPIC = "/lugretool/validation"
 SCHEMA_NAME = "lugretool.Validation"
 
 
-def _plot_level(result, level, path: Path) -> Path:
+def _plot_level(result: Any, level: Any, path: Path) -> Path:
     plt = plots._pyplot()
     channels = list(level.predicted)
     fig, axes = plt.subplots(len(channels), 2, figsize=(12, 2.4 * len(channels) + 0.6), squeeze=False)
@@ -58,7 +59,7 @@ def _unit(channel: str) -> str:
     return UNITS[channel]
 
 
-def predictions_columns(result) -> dict[str, np.ndarray]:
+def predictions_columns(result: Any) -> dict[str, np.ndarray]:
     """``<level>.<channel>``: the predictions of every level that ran."""
     columns = {}
     for level in result.levels.values():
@@ -67,7 +68,7 @@ def predictions_columns(result) -> dict[str, np.ndarray]:
     return columns
 
 
-def write_predictions_mcap(result, path: Path) -> Path:
+def write_predictions_mcap(result: Any, path: Path) -> Path:
     """The predictions on the log's own time stamps, on :data:`VALIDATION_TOPIC`."""
     from lugretool.logs.atomic import atomic_write_with
     from lugretool.logs.mcap.samples import McapChannelSpec, json_payloads, write_mcap_messages
@@ -120,7 +121,7 @@ def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Pat
     return [Path(out)] if len(stems) == 1 else [Path(out) / stem for stem in stems]
 
 
-def write_validation_report(outcome, out: str | Path) -> list[Path]:
+def write_validation_report(outcome: Any, out: str | Path) -> list[Path]:
     """Write the outputs of a validation (a :class:`~lugretool.validate.runs.ValidationOutcome`)
     under ``out``: with one log there, with several under ``out/<log stem>/`` each; per log
     ``validation.json``, ``predictions.mcap`` and ``report.html`` / ``report.md`` with figures.
@@ -146,7 +147,7 @@ def validation_files(out: Path) -> list[Path]:
     return [out / "validation.json", out / "predictions.mcap", *Page.files(out, "report"), *figures]
 
 
-def write_validation_outputs(result, out: Path, extra: dict | None = None) -> list[Path]:
+def write_validation_outputs(result: Any, out: Path, extra: dict | None = None) -> list[Path]:
     """validation.json, predictions.mcap and report.html / report.md with figures, under ``out``."""
     out = Path(out)
     figures = out / "figures"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -32,7 +33,7 @@ _CONTROLLER_CODE = (
 )
 
 
-def _sample_inputs():
+def _sample_inputs() -> Any:
     """The kernel's inputs for the preset bench: the types the closed loop calls with."""
     from lugretool.params import preset
     from lugretool.sim.inputs import kernel_inputs

@@ -3,6 +3,8 @@ plant's state at rest."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from lugretool.control import controller_vector, plant_vector, valve_arrays
@@ -12,7 +14,7 @@ from lugretool.params import Setup
 from lugretool.sim.plant import PLANT_STATE_SIZE
 
 
-def kernel_inputs(setup: Setup, noise: bool):
+def kernel_inputs(setup: Setup, noise: bool) -> Any:
     """The closed loop's parameter inputs for ``setup``: plant and controller records, the valve
     arrays (max_flow, pressure and command cubics), the differentiator's coefficients and the
     sensor amplitudes (position noise [m] and resolution [m], pressure noise and resolution
@@ -37,7 +39,7 @@ def initial_plant_state(setup: Setup, position: float) -> np.ndarray:
     return np.array([position, 0.0, middle, middle, 0.0, 0.0, 0.0])
 
 
-def full_plant_state(state) -> np.ndarray:
+def full_plant_state(state: Any) -> np.ndarray:
     """A plant state of 5 (y, v, p1, p2, z) or 7 values as the kernel's 7: a spool at rest,
     closed, when not given. Raises SimulationError for another size."""
     values = np.array(state, dtype=float).reshape(-1)

@@ -188,7 +188,7 @@ class ProtocolOutcome(ResultMethods):
         return pd.DataFrame(rows)
 
 
-def _simulate_gain_set(args, advance: Advance | None = None):
+def _simulate_gain_set(args: Any, advance: Advance | None = None) -> Any:
     """One gain set of the protocol (one task of :func:`run_protocol`); ``advance`` is the open
     phase the run's simulated seconds go to."""
     setup, number, duration, seed, noise, trajectory, trajectory_file = args
@@ -203,7 +203,7 @@ def run_protocol(
     setup: Setup,
     out: Path,
     *,
-    gain_sets=None,
+    gain_sets: Any = None,
     duration: float = 300.0,
     seed: int = 0,
     noise: bool = True,

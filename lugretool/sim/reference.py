@@ -10,6 +10,8 @@ inside the stroke.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -26,7 +28,7 @@ def reference_trajectory(
     initial_state: np.ndarray,
     blocked: bool = False,
     rtol: float = 1e-11,
-    atol=None,
+    atol: Any = None,
     method: str = "DOP853",
 ) -> np.ndarray:
     """Plant states (n + 1, 7) at the start of each control period and after the last one.
@@ -54,7 +56,7 @@ def reference_trajectory(
     states[0] = state
     for k, command in enumerate(commands):
 
-        def rhs(_t, x, command=float(command)):
+        def rhs(_t: Any, x: Any, command: Any = float(command)) -> Any:
             return np.array(
                 plant_rates(pv, max_flow, fp, fu, command, blocked, x[0], x[1], x[2], x[3], x[4], x[5], x[6])
             )

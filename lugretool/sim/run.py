@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -73,7 +74,7 @@ class SimulationResult(ResultMethods):
             text += f"; peak |error| {1e3 * peak:.3g} mm, rms {1e3 * rms:.3g} mm"
         return text
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """A DataFrame indexed by ``time`` [s], one column per signal."""
         import pandas as pd
 

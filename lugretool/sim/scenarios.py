@@ -10,6 +10,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.linalg import expm
@@ -87,14 +88,16 @@ def _grid(duration: float, period: float) -> np.ndarray:
     return np.arange(n) * period
 
 
-def sine_trajectory(times, offset=0.5, amplitude=0.4, angular_frequency=2.0) -> np.ndarray:
+def sine_trajectory(
+    times: Any, offset: float = 0.5, amplitude: float = 0.4, angular_frequency: float = 2.0
+) -> np.ndarray:
     """The paper's test, y_ref = 0.5 + 0.4 sin(2 t) [m], with its analytic derivatives."""
     w = angular_frequency
     s, c = np.sin(w * times), np.cos(w * times)
     return np.column_stack([offset + amplitude * s, amplitude * w * c, -amplitude * w * w * s, -amplitude * w**3 * c])
 
 
-def smoothed_steps(times, levels, hold_time, bandwidth, start=None) -> np.ndarray:
+def smoothed_steps(times: Any, levels: Any, hold_time: Any, bandwidth: Any, start: Any = None) -> np.ndarray:
     """Steps between ``levels`` [m], each held ``hold_time`` [s], filtered by ``w^4/(s+w)^4``.
 
     The filter output has continuous position, velocity and acceleration and a bounded jerk
@@ -153,7 +156,7 @@ def csv_duration(path: Path, period: float) -> float:
     return (math.floor((t[-1] - t[0]) / period + 1e-9) + 1) * period
 
 
-def csv_trajectory(times, path: Path) -> np.ndarray:
+def csv_trajectory(times: Any, path: Path) -> np.ndarray:
     """A reference read from a CSV with ``time`` [s] and ``position_ref`` [m] columns.
 
     Derivatives come from a quintic interpolating spline (bounded jerk). The trajectory is
@@ -169,13 +172,13 @@ def csv_trajectory(times, path: Path) -> np.ndarray:
 
 
 def tracking(
-    duration=300.0,
-    period=1e-3,
-    trajectory="sine",
-    csv_path=None,
-    step_levels=(0.3, 0.7),
-    step_hold=3.0,
-    step_bandwidth=8.0,
+    duration: float = 300.0,
+    period: float = 1e-3,
+    trajectory: str = "sine",
+    csv_path: Any = None,
+    step_levels: Any = (0.3, 0.7),
+    step_hold: float = 3.0,
+    step_bandwidth: float = 8.0,
 ) -> Scenario:
     """Closed-loop position tracking with the cascade controller."""
     times = _grid(duration, period)
@@ -203,7 +206,14 @@ DEFAULT_SWEEP_SPEEDS = (0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35)
 
 
 def friction_sweep(
-    speeds=DEFAULT_SWEEP_SPEEDS, period=1e-3, travel=0.6, max_plateau=4.0, pause=1.0, kp=550.0, ki=15000.0, start=0.2
+    speeds: Any = DEFAULT_SWEEP_SPEEDS,
+    period: float = 1e-3,
+    travel: float = 0.6,
+    max_plateau: float = 4.0,
+    pause: float = 1.0,
+    kp: float = 550.0,
+    ki: float = 15000.0,
+    start: float = 0.2,
 ) -> Scenario:
     """Constant-speed plateaus in both directions under a velocity PI loop (static map test).
 
@@ -246,7 +256,9 @@ def friction_sweep(
 DEFAULT_VALVE_COMMANDS = (0.12, 0.18, 0.25, 0.35, 0.5, 0.7, 1.0)
 
 
-def valve_test(commands=DEFAULT_VALVE_COMMANDS, period=1e-3, step_time=1.2, position=0.5) -> Scenario:
+def valve_test(
+    commands: Any = DEFAULT_VALVE_COMMANDS, period: float = 1e-3, step_time: float = 1.2, position: float = 0.5
+) -> Scenario:
     """Blocked piston, stepped commands +u then -u for each magnitude: flow identification.
 
     Each step starts from the pressures the previous one left, so the chambers sweep the whole
@@ -295,7 +307,7 @@ def presliding(
     static_friction: float,
     area: float,
     period: float = 1e-3,
-    levels=DEFAULT_PRESLIDING_LEVELS,
+    levels: Any = DEFAULT_PRESLIDING_LEVELS,
     cycles: int = 3,
     breakaway: float = 1.1,
     ramp_time: float = 0.5,

@@ -37,7 +37,7 @@ class SpecError(LugretoolError):
 class RunLimitError(SpecError):
     """A sweep file asks for more runs than the limit; ``runs`` and ``limit`` say how many."""
 
-    def __init__(self, message: str, runs: int = 0, limit: int = 0):
+    def __init__(self, message: str, runs: int = 0, limit: int = 0) -> None:
         super().__init__(message)
         self.runs = runs
         self.limit = limit

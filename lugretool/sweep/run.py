@@ -84,7 +84,7 @@ def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
         row[prefix] = value
 
 
-def metrics_row(result, gain_set: int) -> dict[str, Any]:
+def metrics_row(result: Any, gain_set: int) -> dict[str, Any]:
     """Every metric of a run's report as flat columns, with the paper's findings."""
     from lugretool.sim.findings import paper_findings
     from lugretool.sim.protocol import run_metrics, scenario_metrics
@@ -170,7 +170,7 @@ def warm_up(spec: SweepSpec) -> None:
     compile_simulator(base_setup(spec))
 
 
-def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]):
+def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]) -> Any:
     """The tidy table: settings and metrics of each run, in run order (a pandas DataFrame).
 
     Columns whose values are all booleans (findings, stability verdicts) become pandas'
@@ -233,7 +233,7 @@ class SweepOutcome(ResultMethods):
         return self.table
 
 
-def write_table(table, out: Path) -> list[Path]:
+def write_table(table: Any, out: Path) -> list[Path]:
     """Write ``runs.parquet`` and ``runs.csv`` under ``out`` (atomically)."""
     import io
 

@@ -54,7 +54,7 @@ def _group(name: str) -> str:
     return "controller" if name == "gain_set" else name.split(".")[0]
 
 
-def _record(setup: Setup, group: str):
+def _record(setup: Setup, group: str) -> Any:
     return getattr(setup.plant, group) if group in PLANT_GROUPS else getattr(setup, group)
 
 
@@ -97,12 +97,12 @@ def setup_of(parts: tuple) -> Setup:
     return Setup(Plant(*parts[:5]), parts[5], parts[6])
 
 
-def _fields(record) -> dict[str, Any]:
+def _fields(record: Any) -> dict[str, Any]:
     """The fields of ``record`` by name (every field of a record is an init argument)."""
     return {f.name: getattr(record, f.name) for f in dataclasses.fields(record)}
 
 
-def _built(cls: type, fields: dict[str, Any]):
+def _built(cls: type, fields: dict[str, Any]) -> Any:
     """``cls(**fields)`` of a frozen record, checked: what its generated ``__init__`` does (set
     each field, then call ``__post_init__``), without ``object.__setattr__`` per field, which
     took most of the time (a sensors record: 14 us through ``__init__``, 4 us so)."""
@@ -114,7 +114,7 @@ def _built(cls: type, fields: dict[str, Any]):
     return record
 
 
-def _replaced(record, changes: list[tuple[list[str], Any]], known: dict[int, dict[str, Any]]):
+def _replaced(record: Any, changes: list[tuple[list[str], Any]], known: dict[int, dict[str, Any]]) -> Any:
     """``record`` with each ``(keys, value)`` of ``changes`` set (nested records by their keys);
     later changes of a key win. Each record changed is built anew, so its checks run.
     ``known`` keeps each record's init arguments by ``id`` (``dataclasses.replace`` finds them
@@ -144,7 +144,7 @@ class Runs:
         is not a parameter or whose value has the wrong type.
     """
 
-    def __init__(self, spec: SweepSpec, base: Setup | None = None):
+    def __init__(self, spec: SweepSpec, base: Setup | None = None) -> None:
         self.spec = spec
         base = base_setup(spec) if base is None else base
         self.count = spec.runs

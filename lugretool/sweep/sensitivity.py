@@ -31,7 +31,7 @@ CONTRIBUTES = 0.2
 SETTINGS = ("run", "gain_set", "seed", "status", "message")
 
 
-def metric_columns(table, parameters: list[str]) -> list[str]:
+def metric_columns(table: Any, parameters: list[str]) -> list[str]:
     """Numeric and true/false columns of the table that are neither settings nor parameters."""
     out = []
     for column in table.columns:
@@ -42,26 +42,26 @@ def metric_columns(table, parameters: list[str]) -> list[str]:
     return out
 
 
-def is_judgeable(series) -> bool:
+def is_judgeable(series: Any) -> bool:
     """Whether a column holds numbers or true/false values (not text, lists or mixed values)."""
     import pandas as pd
 
     return is_boolean(series) or pd.api.types.is_numeric_dtype(series.dtype)
 
 
-def is_boolean(series) -> bool:
+def is_boolean(series: Any) -> bool:
     """Whether a column holds true/false values (numpy bool or pandas' nullable boolean)."""
     return str(series.dtype) in ("boolean", "bool")
 
 
-def numeric(series) -> np.ndarray:
+def numeric(series: Any) -> np.ndarray:
     """Float values of a column (true/false as 1/0, empty as NaN)."""
     if is_boolean(series):
         return series.astype("Float64").to_numpy(dtype=float, na_value=np.nan)
     return series.to_numpy(dtype=float, na_value=np.nan)
 
 
-def levels(table, name: str, spec: SweepSpec):
+def levels(table: Any, name: str, spec: SweepSpec) -> Any:
     """(label per run, ordered list of (label, representative value)) of parameter ``name``."""
     import pandas as pd
 
@@ -109,7 +109,7 @@ def _level_statistic(values: np.ndarray, boolean: bool) -> float:
     return float(values.mean() if boolean else np.median(values))
 
 
-def sensitivity_table(table, parameters: list[str], spec: SweepSpec):
+def sensitivity_table(table: Any, parameters: list[str], spec: SweepSpec) -> Any:
     """One row per (metric, parameter): effect, rank correlation, lowest and highest level.
 
     Metrics that do not vary over the sweep (or are empty) are left out.
@@ -161,14 +161,14 @@ def sensitivity_table(table, parameters: list[str], spec: SweepSpec):
     return pd.DataFrame(rows, columns=columns)
 
 
-def _parameter_numbers(series) -> np.ndarray:
+def _parameter_numbers(series: Any) -> np.ndarray:
     try:
         return series.to_numpy(dtype=float)
     except (TypeError, ValueError):
         return np.full(len(series), np.nan)
 
 
-def reached(table, metric: str, low: float | None, high: float | None) -> np.ndarray:
+def reached(table: Any, metric: str, low: float | None, high: float | None) -> np.ndarray:
     """Whether each run's ``metric`` lies within [low, high] (False where it is empty)."""
     values = numeric(table[metric])
     hit = np.isfinite(values)
@@ -187,7 +187,7 @@ def verdict(effect: float) -> str:
     return "no clear effect"
 
 
-def answer(table, parameters: list[str], spec: SweepSpec) -> list[dict[str, Any]]:
+def answer(table: Any, parameters: list[str], spec: SweepSpec) -> list[dict[str, Any]]:
     """Per target of the sweep file: the share of runs that reach it, and per parameter the
     share at each level, its spread and the verdict (decides / contributes / no clear effect)."""
     ok = table[table["status"] == "ok"] if "status" in table else table
@@ -268,7 +268,7 @@ def summary_lines(verdicts: list[dict[str, Any]]) -> list[str]:
 def answer_json(spec: SweepSpec, verdicts: list[dict[str, Any]]) -> str:
     """``answer.json``: the question, each target's verdicts and the one-line summaries."""
 
-    def safe(value):
+    def safe(value: Any) -> Any:
         if isinstance(value, float) and not math.isfinite(value):
             return None
         if isinstance(value, dict):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -128,7 +129,7 @@ class ValidationResult(ResultMethods):
             "channels": self.rows(),
         }
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """A DataFrame indexed by ``time`` [s]: ``<level>.<channel>.measured`` / ``.predicted``."""
         import pandas as pd
 
@@ -140,7 +141,7 @@ class ValidationResult(ResultMethods):
         return pd.DataFrame(data, index=pd.Index(self.time, name="time"))
 
 
-def _missing(columns, names) -> str | None:
+def _missing(columns: Any, names: Any) -> str | None:
     for name in names:
         if name not in columns:
             return name
@@ -152,7 +153,7 @@ def _score_all(level: LevelResult, keep: np.ndarray) -> None:
         level.scores[channel] = score(level.measured[channel][keep], predicted[keep])
 
 
-def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResult:
+def _inverse(log: Any, setup: Setup, time: Any, friction: str, cutoff: float) -> LevelResult:
     from lugretool.filters.zero_phase import zero_phase_derivatives
     from lugretool.validate.inverse import measured_force, predict_force
 
@@ -186,7 +187,7 @@ def _inverse(log, setup: Setup, time, friction: str, cutoff: float) -> LevelResu
     return level
 
 
-def _pressure(log, setup: Setup, time) -> LevelResult:
+def _pressure(log: Any, setup: Setup, time: Any) -> LevelResult:
     from lugretool.validate.pressure import predict_pressures
 
     level = LevelResult("pressure")
@@ -214,7 +215,7 @@ def _pressure(log, setup: Setup, time) -> LevelResult:
     return level
 
 
-def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> LevelResult:
+def _closed_loop(log: Any, setup: Setup, time: Any, noise: str, schedule_source: str) -> LevelResult:
     from lugretool.validate.closedloop import schedule_from_modes, simulate_recorded_run
 
     level = LevelResult("closed_loop")
@@ -256,7 +257,7 @@ def _closed_loop(log, setup: Setup, time, noise: str, schedule_source: str) -> L
 
 
 def validate(
-    log,
+    log: Any,
     setup: Setup,
     *,
     levels: tuple[str, ...] | None = None,

@@ -66,7 +66,7 @@ class ValidationOutcome(ResultMethods):
 
 
 def validation_setup(
-    log, plant: Setup, plant_label: str, controller: Controller | None = None, controller_label: str = ""
+    log: Any, plant: Setup, plant_label: str, controller: Controller | None = None, controller_label: str = ""
 ) -> tuple[Setup, list[str], str]:
     """The setup a log is validated with: the plant under test, the run's controller.
 
@@ -104,7 +104,7 @@ def validation_setup(
     return setup, sources, where
 
 
-def _validate_one(task) -> tuple[ValidationResult, list[str], tuple]:
+def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
     """Read one log and validate the plant on it (one task of :func:`validate_logs`); returns the
     result, where its parameters came from and the log's notices."""
     from lugretool.logs import read_log
@@ -128,7 +128,7 @@ def validate_logs(
     controller_label: str = "the given controller",
     min_fit: float | None = None,
     gated: tuple[str, ...] | None = None,
-    mapping=None,
+    mapping: Any = None,
     levels: tuple[str, ...] | None = None,
     init_window: float = DEFAULT_INIT_WINDOW,
     friction: str = "lugre",

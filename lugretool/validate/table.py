@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 TITLES = {"inverse": "inverse model", "pressure": "pressure model", "closed_loop": "closed loop"}
 
@@ -12,7 +13,7 @@ def _number(value: float, digits: int = 4) -> str:
     return "n/a" if value is None or not math.isfinite(value) else f"{value:.{digits}g}"
 
 
-def table_rows(result) -> list[list[str]]:
+def table_rows(result: Any) -> list[list[str]]:
     """Rows of the score table: level, channel, unit, RMSE, NRMSE, fit %, relative error %."""
     return [
         [

@@ -13,6 +13,7 @@ import json
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -40,7 +41,7 @@ def parse_field_path(path: str) -> tuple[str | int, ...]:
     return tuple(tokens)
 
 
-def _get(obj, tokens):
+def _get(obj: Any, tokens: Any) -> Any:
     for t in tokens:
         if isinstance(t, int):
             obj = obj[t]
@@ -51,11 +52,11 @@ def _get(obj, tokens):
     return obj
 
 
-def numeric_paths(obj, prefix: str = "", limit: int = 64) -> list[str]:
+def numeric_paths(obj: Any, prefix: str = "", limit: int = 64) -> list[str]:
     """Numeric leaf paths of a decoded message (first elements of long arrays only)."""
     out: list[str] = []
 
-    def walk(o, p):
+    def walk(o: Any, p: Any) -> None:
         if len(out) >= limit:
             return
         if isinstance(o, bool | int | float) and not isinstance(o, str):
@@ -83,7 +84,7 @@ def numeric_paths(obj, prefix: str = "", limit: int = 64) -> list[str]:
     return out
 
 
-def _to_float(v) -> float:
+def _to_float(v: Any) -> float:
     if v is None:
         return np.nan
     if isinstance(v, bool | int | float):
@@ -115,7 +116,7 @@ class ChannelData:
             self._decoded = decode_payloads(self)
         return self._decoded
 
-    def first(self):
+    def first(self) -> Any:
         """The first message decoded (or the fixed layout's fields), without decoding the rest
         when the encoding allows it (:data:`FIRST_DECODERS`)."""
         if not self.payloads:
@@ -124,15 +125,16 @@ class ChannelData:
             one = FIRST_DECODERS.get(self.channel.message_encoding)
             if one is not None:
                 return one(self)
-        if self._fixed_layout() is not None:
-            return {name: 0.0 for name in self._fixed}
+        layout = self._fixed_layout()
+        if layout is not None:
+            return {name: 0.0 for name in layout}
         return self.decoded()[0]
 
     def paths(self) -> list[str]:
         first = self.first()
         return numeric_paths(first) if first is not None else []
 
-    def _fixed_layout(self):
+    def _fixed_layout(self) -> dict | None:
         if self._fixed is None:
             self._fixed = {}
             fast = COLUMN_FAST_PATHS.get(self.channel.message_encoding)
@@ -374,7 +376,7 @@ DECODERS: dict[str, Callable[[ChannelData], list]] = {
 }
 
 
-def _first_json(cd: ChannelData):
+def _first_json(cd: ChannelData) -> Any:
     return _decode_json(cd.payloads[:1], cd.where)[0]
 
 

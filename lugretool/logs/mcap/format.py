@@ -5,6 +5,7 @@ and string maps)."""
 from __future__ import annotations
 
 import struct
+from typing import Any
 
 import numpy as np
 
@@ -49,25 +50,25 @@ def gather(buf: bytes, offsets: np.ndarray, at: int, dtype: str) -> np.ndarray:
     return raw[idx].copy().view(dt).reshape(-1).astype(dt.newbyteorder("="))
 
 
-def read_u16(b, p, end):
+def read_u16(b: Any, p: Any, end: Any) -> Any:
     if p + 2 > end:
         raise Malformed
     return b[p] | (b[p + 1] << 8), p + 2
 
 
-def read_u32(b, p, end):
+def read_u32(b: Any, p: Any, end: Any) -> Any:
     if p + 4 > end:
         raise Malformed
     return int.from_bytes(b[p : p + 4], "little"), p + 4
 
 
-def read_u64(b, p, end):
+def read_u64(b: Any, p: Any, end: Any) -> Any:
     if p + 8 > end:
         raise Malformed
     return int.from_bytes(b[p : p + 8], "little"), p + 8
 
 
-def read_str(b, p, end):
+def read_str(b: Any, p: Any, end: Any) -> Any:
     n, p = read_u32(b, p, end)
     if p + n > end:
         raise Malformed
@@ -77,14 +78,14 @@ def read_str(b, p, end):
         raise Malformed from err
 
 
-def read_bytes(b, p, end, width=4):
+def read_bytes(b: Any, p: Any, end: Any, width: int = 4) -> Any:
     n, p = (read_u32 if width == 4 else read_u64)(b, p, end)
     if p + n > end:
         raise Malformed
     return bytes(b[p : p + n]), p + n
 
 
-def read_strmap(b, p, end):
+def read_strmap(b: Any, p: Any, end: Any) -> Any:
     n, p = read_u32(b, p, end)
     stop = p + n
     if stop > end:

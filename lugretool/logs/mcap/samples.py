@@ -25,7 +25,7 @@ META_PARAMETERS = "lugretool.parameters"
 META_LOG = "lugretool.log"
 
 
-def _json_strings(col: np.ndarray, name: str, path) -> list[str]:
+def _json_strings(col: np.ndarray, name: str, path: str | Path) -> list[str]:
     col = np.asarray(col, np.float64)
     if np.isinf(col).any():
         i = int(np.flatnonzero(np.isinf(col))[0])
@@ -53,7 +53,7 @@ def samples_schema(names: Sequence[str]) -> bytes:
     return json.dumps({"title": SCHEMA_NAME, "type": "object", "properties": props}, separators=(",", ":")).encode()
 
 
-def json_payloads(columns: dict[str, np.ndarray], path="") -> list[bytes]:
+def json_payloads(columns: dict[str, np.ndarray], path: str | Path = "") -> list[bytes]:
     """One compact JSON object per sample, floats in repr precision, NaN as null."""
     names = list(columns)
     if not names:
@@ -79,7 +79,7 @@ class SampleMessages:
 
 
 def _json_samples(
-    columns: dict[str, np.ndarray], n: int, topic: str, path, float_type: str = "float64"
+    columns: dict[str, np.ndarray], n: int, topic: str, path: str | Path, float_type: str = "float64"
 ) -> SampleMessages:
     """The samples channel with one compact JSON object per sample and its jsonschema (JSON
     numbers keep every float64 digit; ``float_type`` must be float64)."""
@@ -99,7 +99,7 @@ def _json_samples(
 
 
 def _cdr_samples(
-    columns: dict[str, np.ndarray], n: int, topic: str, path, float_type: str = "float64"
+    columns: dict[str, np.ndarray], n: int, topic: str, path: str | Path, float_type: str = "float64"
 ) -> SampleMessages:
     """The samples channel as ROS 2 CDR messages (every field ``float_type``: float64, or
     float32 for half the bytes at 7 significant digits) with a ros2msg schema, under the

@@ -13,6 +13,7 @@ import struct
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ _REPEATED = (OP_SCHEMA, OP_CHANNEL)
 
 
 class _Walker:
-    def __init__(self, scan: McapScan, ignore_crc: bool, where: str):
+    def __init__(self, scan: McapScan, ignore_crc: bool, where: str) -> None:
         self.scan = scan
         self.ignore_crc = ignore_crc
         self.where = where
@@ -134,14 +135,14 @@ class _Walker:
         self._flush(buf, offs, lens)
         return p
 
-    def _known(self, op, b, c, ce) -> bool:
+    def _known(self, op: Any, b: Any, c: Any, ce: Any) -> bool:
         """Is this summary Schema/Channel record's id already known from the data section?"""
         if c + 2 > ce:
             return False
         rid = b[c] | (b[c + 1] << 8)
         return rid in (self.scan.schemas if op == OP_SCHEMA else self.scan.channels)
 
-    def _flush(self, buf, offs, lens):
+    def _flush(self, buf: Any, offs: Any, lens: Any) -> None:
         if offs:
             self.scan.blocks.append(MessageBlock(buf, np.array(offs, np.int64), np.array(lens, np.int64)))
             if buf is self.top_buf:
@@ -149,7 +150,7 @@ class _Walker:
             offs.clear()
             lens.clear()
 
-    def _record(self, op, b, c, ce, start, top) -> bool:
+    def _record(self, op: Any, b: Any, c: Any, ce: Any, start: Any, top: Any) -> bool:
         scan = self.scan
         if op == OP_HEADER:
             scan.profile, q = read_str(b, c, ce)
@@ -208,7 +209,7 @@ class _Walker:
         self.scan.damaged = True
         self.scan.warnings.append(f"{msg}, ignored")
 
-    def _chunk(self, b, c, ce, start):
+    def _chunk(self, b: Any, c: Any, ce: Any, start: Any) -> Any:
         scan = self.scan
         if c + CHUNK_HEAD.size > ce:
             raise Malformed
@@ -272,7 +273,7 @@ class _Walker:
             self.scan.dropped += count
 
 
-def _unpack_u32(b, c, ce) -> tuple[int]:
+def _unpack_u32(b: Any, c: Any, ce: Any) -> tuple[int]:
     if c + 4 > ce:
         raise Malformed
     return struct.unpack_from("<I", b, c)
@@ -281,7 +282,7 @@ def _unpack_u32(b, c, ce) -> tuple[int]:
 _CHANNEL_HEAD = struct.Struct("<HHI")  # id, schema id, topic length
 
 
-def _decompress(comp: str, data, usize: int, where: str) -> tuple[bytes, int]:
+def _decompress(comp: str, data: Any, usize: int, where: str) -> tuple[bytes, int]:
     """A chunk's records and their CRC-32 (computed here, so that a thread does that work too)."""
     raw = decompress_chunk(comp, data, usize, where)
     return raw, zlib.crc32(raw)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
+from typing import Any
 
 from lugretool.errors import LogError
 from lugretool.logs.mapping import Mapping
@@ -15,7 +17,7 @@ from lugretool.signals import SIGNALS
 
 
 def mcap_source(
-    path: str, *, ignore_crc: bool = False, scan: McapScan | None = None, channels: dict | None = None
+    path: str | Path, *, ignore_crc: bool = False, scan: McapScan | None = None, channels: dict | None = None
 ) -> Source:
     """A Source over an MCAP file (or ``scan``; ``channels``: its messages already grouped,
     as for a rosbag2 directory of several files)."""
@@ -25,7 +27,7 @@ def mcap_source(
     for key, cd in chans.items():
         t = cd.log_time
 
-        def locate(i, t=t):
+        def locate(i: int, t: Any = t) -> str:
             return f"message {i} (log time {int(t[i])} ns)"
 
         streams[key] = Stream(
@@ -64,7 +66,7 @@ def mcap_source(
     self_map = None
     topic = own_topic or (SAMPLES_TOPIC if SAMPLES_TOPIC in streams else None)
     if topic in streams:
-        self_map = Mapping(where=path)
+        self_map = Mapping(where=str(path))
         ch = chans[topic].channel
         fields = None
         sch = chans[topic].schema
@@ -98,7 +100,7 @@ def mcap_source(
             "state": scan_state(scan),
         }
     src = Source(
-        path=path,
+        path=str(path),
         kind="mcap",
         streams=streams,
         parameters=parameters,

@@ -73,7 +73,7 @@ class Prefetch:
     """Chunks decompressed ahead of a walk, on a few threads; ``take(start)`` gives the future of
     the chunk record at byte ``start`` (or None, when it was not prefetched)."""
 
-    def __init__(self, jobs: Sequence[tuple[int, Callable[[], Any]]]):
+    def __init__(self, jobs: Sequence[tuple[int, Callable[[], Any]]]) -> None:
         self._futures: dict[int, Future] = {}
         self._pool: ThreadPoolExecutor | None = None
         threads = thread_count(len(jobs))

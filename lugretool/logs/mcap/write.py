@@ -14,7 +14,7 @@ import struct
 import zlib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -53,7 +53,7 @@ _HEAD = np.dtype([("op", "u1"), ("len", "<u8"), ("cid", "<u2"), ("seq", "<u4"), 
 class _FixedPayloads:
     """Payloads that are the tails of preallocated fixed-size message records."""
 
-    def __init__(self, records: np.ndarray):
+    def __init__(self, records: np.ndarray) -> None:
         if (
             records.dtype != np.uint8
             or records.ndim != 2
@@ -142,14 +142,14 @@ def _per_channel_sequences(cids: np.ndarray, n_channels: int) -> np.ndarray:
     return seq
 
 
-def _message_heads(cids, seq, lt, pt, plen) -> bytes:
+def _message_heads(cids: Any, seq: Any, lt: Any, pt: Any, plen: Any) -> bytes:
     """The 31-byte opcode + length + head of every message record, packed back to back."""
     heads = np.empty(len(cids), _HEAD)
     _fill_heads(heads, cids, seq, lt, pt, plen)
     return heads.tobytes()
 
 
-def _fill_heads(heads: np.ndarray, cids, seq, lt, pt, plen) -> None:
+def _fill_heads(heads: np.ndarray, cids: Any, seq: Any, lt: Any, pt: Any, plen: Any) -> None:
     """Fill the record heads ``heads`` (:data:`_HEAD` items; a view into preallocated records
     or an array of its own) block by block, so that each block is filled while in cache."""
     seq32 = seq & 0xFFFFFFFF
@@ -181,7 +181,9 @@ def _chunk_bounds(ends: np.ndarray, chunk_size: int) -> list[int]:
     return bounds
 
 
-def _write_chunk(out: _Out, size: int, data: bytes | memoryview, crc: int, rel, cids, lt, compression: str) -> bytes:
+def _write_chunk(
+    out: _Out, size: int, data: bytes | memoryview, crc: int, rel: Any, cids: Any, lt: Any, compression: str
+) -> bytes:
     """Emit one chunk (``data``: its ``size`` bytes of records compressed, ``crc`` their CRC-32)
     and its message indexes; return its chunk index record. ``rel``: each message record's
     offset inside the uncompressed records."""
@@ -215,7 +217,16 @@ def _write_chunk(out: _Out, size: int, data: bytes | memoryview, crc: int, rel, 
     )
 
 
-def _statistics(n, counts, lt_all, n_schemas, n_channels, n_attachments, n_metadata, n_chunks) -> bytes:
+def _statistics(
+    n: int,
+    counts: Any,
+    lt_all: Any,
+    n_schemas: Any,
+    n_channels: Any,
+    n_attachments: Any,
+    n_metadata: Any,
+    n_chunks: Any,
+) -> bytes:
     cmc = b"".join(struct.pack("<HQ", c + 1, int(counts[c])) for c in range(n_channels))
     return _rec(
         OP_STATISTICS,
@@ -344,7 +355,7 @@ def write_mcap_messages(
     for a, b in spans:
         if fixed is not None:
 
-            def records(a=a, b=b) -> memoryview:  # built on the coding thread that compresses it
+            def records(a: Any = a, b: Any = b) -> memoryview:  # built on the coding thread that compresses it
                 if fill_records is not None:
                     fill_records(a, b)
                 _fill_heads(heads[a:b], cids[a:b], seq_all[a:b], lt_all[a:b], pt_all[a:b], plen[a:b])
