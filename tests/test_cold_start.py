@@ -24,6 +24,9 @@ from lugretool.params import preset
 from lugretool.sim import scenarios
 from lugretool.sim.run import simulate
 
+#: slow: the notebooks, the README walk and the cold start (pyproject.toml markers)
+pytestmark = pytest.mark.slow
+
 MODULE = textwrap.dedent(
     """
     from lugretool._jit import jit, needs_compile

@@ -4,7 +4,7 @@ the projection, the schedule, the pressure law (21)-(22) and the valve inversion
 
 Equation numbers are those of docs/model.md (Sobczyk et al. 2016, Sec. 3). Every expected value
 is written out here from the printed equation, independently of lugretool.model, or is a
-central difference along a smooth trajectory (the style of tests/test_lugre.py).
+central difference along a smooth trajectory (the style of tests/model/test_lugre.py).
 """
 
 from __future__ import annotations

@@ -15,6 +15,9 @@ from typer.testing import CliRunner
 from lugretool.cli import app
 from lugretool.logs import read_log
 
+#: slow: the notebooks, the README walk and the cold start (pyproject.toml markers)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 

@@ -113,7 +113,7 @@ def test_identified_values_are_the_bench_truth(chained):
     for key, rel in bounds.items():
         assert written[key] == pytest.approx(truth[key], rel=rel), key
     # the valve flows within 3 % of the truth's (rms over a grid of chamber pressures at three
-    # command magnitudes; the bound of tests/test_identify_valve.py)
+    # command magnitudes; the bound of tests/identify/test_identify_valve.py)
     fitted, bench = load_setup(plant).plant, preset("sobczyk2016").plant
     grid_p = np.linspace(1.2e5, 5.5e5, 40)
     for name in PROCESSES:

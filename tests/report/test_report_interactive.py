@@ -1,4 +1,4 @@
-"""The interactive page builder, read back without a browser (tests/test_report_browser.py
+"""The interactive page builder, read back without a browser (tests/report/test_report_browser.py
 opens the same pages in Chromium).
 
 Checked against what the page was given: the figure JSON decodes to the decimated series

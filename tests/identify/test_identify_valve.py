@@ -28,7 +28,7 @@ from lugretool.model.valve import PROCESSES
 from lugretool.params import load_setup, preset
 from lugretool.report.identifyreport import write_valve_report
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 VALVE = DATASETS / "valve-test" / "log.mcap"
 SWEEP = DATASETS / "friction-sweep" / "log.mcap"
 TRUTH = preset("sobczyk2016").plant

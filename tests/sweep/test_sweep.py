@@ -22,7 +22,7 @@ from lugretool.sweep.run import run_one, run_sweep, sweep_table, sweep_tasks
 from lugretool.sweep.sensitivity import answer, sensitivity_table
 from lugretool.sweep.spec import SpecError, load_spec, run_points, setup_for
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "paper-realism.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "paper-realism.toml"
 
 TINY = """
 question = "tiny"

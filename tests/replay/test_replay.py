@@ -171,7 +171,7 @@ def test_schedule_options_replace_the_mode_channel(simulated_log, tmp_path):
         replay_command([simulated_log], tmp_path, compensation_start=4.0, adaptation_start=3.0)
 
 
-TRACKING = Path(__file__).resolve().parents[1] / "datasets" / "tracking" / "log.mcap"
+TRACKING = Path(__file__).resolve().parents[2] / "datasets" / "tracking" / "log.mcap"
 
 
 @pytest.fixture(scope="module")

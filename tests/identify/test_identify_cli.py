@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 from lugretool.cli.identify import identify_app
 from lugretool.params import load_setup
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 
 app = typer.Typer()
 app.add_typer(identify_app, name="identify")

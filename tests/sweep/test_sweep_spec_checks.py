@@ -24,7 +24,7 @@ from lugretool.sweep.runs import Runs
 from lugretool.sweep.sensitivity import answer
 from lugretool.sweep.spec import MAX_RUNS, RunLimitError, SpecError, load_spec, run_points, setup_for
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "sweeps" / "paper-realism.toml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "paper-realism.toml"
 
 
 def write(tmp_path: Path, text: str, name: str = "spec.toml") -> Path:

@@ -17,7 +17,7 @@ from lugretool.logs.benchlog import RECORDING
 from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 from lugretool.logs.rosbag import bag_files
 
-DATA_ROSBAG = Path(__file__).parent / "data" / "rosbag2"
+DATA_ROSBAG = Path(__file__).parents[1] / "data" / "rosbag2"
 
 
 def _split(path, specs, messages):

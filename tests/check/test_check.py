@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 from lugretool.check import ManifestError, check, load_manifest, updated_manifest_text
 from lugretool.cli import app
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 
 # Zillen's levels by the upstream method (friction = F - p A, first 15 samples dropped, mean of
 # the samples above and below the mean): 1 bar +5.813 / -3.358 N, 7 bar +9.737 / -5.526 N.

@@ -307,7 +307,7 @@ def test_blocked_piston_log_runs_the_pressure_model_only():
     """datasets/valve-test/log.mcap: the preset bench with the piston blocked at 0.5 m (its
     README). Its position only holds sensor noise (0.15 mm span), so the inverse model, whose
     force would be the stop's, is left out, and so is the closed loop of an open-loop run."""
-    path = Path(__file__).resolve().parents[1] / "datasets" / "valve-test" / "log.mcap"
+    path = Path(__file__).resolve().parents[2] / "datasets" / "valve-test" / "log.mcap"
     result = validate_command([path]).results[str(path)]
     fits = _fits(result)
     assert set(fits) == {("pressure", "pressure_1"), ("pressure", "pressure_2")}

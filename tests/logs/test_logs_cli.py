@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from lugretool.cli.logs import logs_app
 from lugretool.logs import read_log, write_log
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 app = typer.Typer()
 app.add_typer(logs_app, name="logs")
 runner = CliRunner()

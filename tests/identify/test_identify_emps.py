@@ -28,7 +28,7 @@ from lugretool.identify.idim import fit_inverse_dynamics
 from lugretool.params import load_setup, preset
 from lugretool.scores import relative_error
 
-DATA = Path(__file__).resolve().parent / "data" / "emps" / "DATA_EMPS.mat"
+DATA = Path(__file__).resolve().parents[1] / "data" / "emps" / "DATA_EMPS.mat"
 PRIOR = preset("sobczyk2016").plant.friction
 PUBLISHED = {"mass": 95.1089, "sigma2": 203.5034, "coulomb_friction": 20.3935, "offset": -3.1648}
 ASYMMETRIC = {

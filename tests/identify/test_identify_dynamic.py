@@ -33,7 +33,7 @@ from lugretool.sim.kernel import PRESSURE_LOOP, VELOCITY_PI
 from lugretool.sim.mechanics import pressure_driven_motion
 from lugretool.sim.protocol import run_scenario
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 
 
 def bench(sigma0: float = 5e4, sigma1: float = 150.0):

@@ -28,7 +28,7 @@ from lugretool.logs import (
 )
 from lugretool.logs.mcap.samples import McapChannelSpec, write_mcap_messages
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 CONFORMANCE = sorted((DATA / "mcap-conformance").glob("*/*.mcap"))
 ROSBAG = DATA / "rosbag2"
 

@@ -31,7 +31,7 @@ from lugretool.identify.friction import identify_friction
 from lugretool.identify.results import Estimate, FitResult, judged
 from lugretool.params import load_setup, preset
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 SWEEP = DATASETS / "friction-sweep" / "log.mcap"
 VALVE = DATASETS / "valve-test" / "log.mcap"
 TRUTH = preset("sobczyk2016").plant

@@ -24,7 +24,7 @@ from lugretool.logs import (
 )
 from lugretool.logs.csv import params_path
 
-DATA = Path(__file__).parent / "data"
+DATA = Path(__file__).parents[1] / "data"
 
 
 def _log_columns(n=2000, seed=0):

@@ -39,7 +39,7 @@ from lugretool.logs import read_log
 from lugretool.params import load_setup, preset, setup_from_dict
 from lugretool.report.identifyreport import write_friction_report
 
-DATASETS = Path(__file__).resolve().parents[1] / "datasets"
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 SWEEP = DATASETS / "friction-sweep" / "log.mcap"
 VALVE = DATASETS / "valve-test" / "log.mcap"
 ZILLEN = DATASETS / "zillen-oring"

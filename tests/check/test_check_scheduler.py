@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from lugretool.check import check
 from lugretool.cli import app
 
-SWEEP = Path(__file__).resolve().parents[1] / "datasets" / "friction-sweep" / "log.mcap"
+SWEEP = Path(__file__).resolve().parents[2] / "datasets" / "friction-sweep" / "log.mcap"
 
 MANIFEST = """
 [[entry]]
