@@ -7,9 +7,6 @@ compiled simulator, pandas and Dask load only with the functions that need them.
 
 from __future__ import annotations
 
-import importlib
-from typing import TYPE_CHECKING, Any
-
 from lugretool.errors import (
     DamagedLogError,
     IdentificationError,
@@ -120,8 +117,15 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> Any:
+#: true for type checkers only: ``typing`` itself is not imported, so that ``import lugretool``
+#: stays as quick as the import of its errors
+TYPE_CHECKING = False
+
+
+def __getattr__(name: str) -> object:
     """Import a public name of :data:`_LAZY` when it is first used (PEP 562)."""
+    import importlib
+
     try:
         module, attribute = _LAZY[name]
     except KeyError:

@@ -6,8 +6,6 @@ time) and what was expected. The CLI prints that line and exits with ``exit_code
 
 from __future__ import annotations
 
-from typing import Any
-
 
 class LugretoolError(Exception):
     """Base of every error a user can cause. The CLI turns it into a message and exit code."""
@@ -18,7 +16,7 @@ class LugretoolError(Exception):
     #: (:class:`lugretool.logs.LogNotice`; a position that "looks like mm" explains many errors)
     notices: tuple = ()
 
-    def __reduce__(self) -> Any:
+    def __reduce__(self) -> tuple[object, ...]:
         # whatever a subclass's __init__ takes: an error raised in a worker process reaches the
         # caller with its type, message and fields
         return (_rebuilt, (type(self), self.args, dict(self.__dict__)))
