@@ -261,8 +261,11 @@ class Browser:
                 page=self.page,
             )
 
-    def double_click(self, x: float, y: float) -> None:
-        """Two left clicks at (x, y) in quick succession. [px]"""
+    def double_click(self, x: float, y: float) -> float:
+        """Two left clicks at (x, y) in quick succession; returns the time they took [s] (a page
+        that waits a set time for the second click, as plotly does, sees a slow pair as two
+        single clicks)."""
+        start = time.monotonic()
         for count in (1, 2):
             for kind in ("mousePressed", "mouseReleased"):
                 self.call(
@@ -270,6 +273,7 @@ class Browser:
                     {"type": kind, "x": x, "y": y, "button": "left", "buttons": 1, "clickCount": count},
                     page=self.page,
                 )
+        return time.monotonic() - start
 
     def drag(self, x0: float, y0: float, x1: float, y1: float, steps: int = 8) -> None:
         """Press the left button at (x0, y0), move to (x1, y1) in ``steps`` and release. [px]"""
@@ -280,6 +284,17 @@ class Browser:
             x, y = x0 + (x1 - x0) * k / steps, y0 + (y1 - y0) * k / steps
             self.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y, **pressed}, page=self.page)
         self.call("Input.dispatchMouseEvent", {"type": "mouseReleased", "x": x1, "y": y1, **pressed}, page=self.page)
+
+    def wait_for(self, expression: str, until, timeout: float = 15.0):
+        """The value of ``expression`` once ``until(value)`` holds, polled every 50 ms; the last
+        value when ``timeout`` [s] passes first (the caller's assertion then shows it). A busy
+        machine renders late: waiting for the state itself, not a fixed time."""
+        deadline = time.monotonic() + timeout
+        while True:
+            value = self.evaluate(expression)
+            if until(value) or time.monotonic() > deadline:
+                return value
+            time.sleep(0.05)
 
     def hover(self, x: float, y: float) -> None:
         self.call("Input.dispatchMouseEvent", {"type": "mouseMoved", "x": x, "y": y}, page=self.page)

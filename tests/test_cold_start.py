@@ -50,8 +50,10 @@ def test_needs_compile_sees_memory_and_cache_index(tmp_path, monkeypatch):
     assert coldmod.twice(1.5) == 3.0
     assert _jit.needs_compile(coldmod.twice) is False  # compiled in this process
     code = "import coldmod, sys; print(coldmod.needs_compile(coldmod.twice))"
+    # the module by path, not by the working directory: CI runs with PYTHONSAFEPATH set
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
     out = subprocess.run(
-        [sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120, check=True
+        [sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120, check=True
     )
     assert out.stdout.strip() == ("False" if _jit.CACHE else "True")  # the index the first process wrote
 

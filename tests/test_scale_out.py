@@ -229,16 +229,18 @@ def test_a_failed_map_stops_the_batches_running_on_threads():
     workers go in batches of 10 (8 per worker); the batch of tasks 10-19 starts with task 0's;
     run to its end it would take 0.5 s, while task 0's error reaches the caller at once."""
     _STARTED.clear()
+    gc.collect()  # an earlier test's executor, not yet collected, may still hold its events
+    earlier = set(executor_module._CANCEL_EVENTS.keys())
     with executor("local", workers=2, threads=True) as ex:
         with pytest.raises(executor_module.TaskError, match="task 0 fails"):
             ex.map(_fail_first_else_sleep, range(160))
         time.sleep(0.3)  # any batch still running has gone on by now, one that stopped has not
-        assert len(executor_module._CANCEL_EVENTS) == 1
+        assert len(set(executor_module._CANCEL_EVENTS.keys()) - earlier) == 1
         assert ex.map(abs, [-1, -2]) == [1, 2]  # a new map of the same executor is not cancelled
     assert 0 < len(_STARTED) < 10, sorted(_STARTED)
     del ex
     gc.collect()
-    assert len(executor_module._CANCEL_EVENTS) == 0  # the map's event went with its executor
+    assert not set(executor_module._CANCEL_EVENTS.keys()) - earlier  # the map's event went with its executor
 
 
 def test_one_task_runs_in_this_process_whatever_the_scheduler(cluster_address, monkeypatch):

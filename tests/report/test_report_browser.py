@@ -21,7 +21,6 @@ import io
 import json
 import os
 import re
-import time
 from pathlib import Path
 
 import numpy as np
@@ -172,12 +171,17 @@ def decoded(array: dict) -> np.ndarray:
     return np.frombuffer(base64.b64decode(array["bdata"]), dtype={"f4": np.float32, "f8": np.float64}[array["dtype"]])
 
 
+#: the x range of every x axis, figure by figure
+RANGES = (
+    "Array.from(document.querySelectorAll('.js-plotly-plot'), d => Object.keys(d._fullLayout)"
+    ".filter(k => /^xaxis\\d*$/.test(k)).sort().map(k => d._fullLayout[k].range.map(Number)))"
+)
+Y8 = "document.getElementById('figure-0')._fullLayout.yaxis8.range"
+
+
 def ranges(browser) -> list[list[list[float]]]:
     """The x range of every x axis, figure by figure."""
-    return browser.evaluate(
-        "Array.from(document.querySelectorAll('.js-plotly-plot'), d => Object.keys(d._fullLayout)"
-        ".filter(k => /^xaxis\\d*$/.test(k)).sort().map(k => d._fullLayout[k].range.map(Number)))"
-    )
+    return browser.evaluate(RANGES)
 
 
 def test_a_drag_in_one_panel_zooms_every_linked_panel(browser, protocol_page):
@@ -195,8 +199,15 @@ def test_a_drag_in_one_panel_zooms_every_linked_panel(browser, protocol_page):
         " a.p2d(1) - a.p2d(0)]; })()"
     )
     browser.drag(x0, y, x1, y)
-    time.sleep(0.5)
-    after = ranges(browser)
+    # the page relays the zoom to every linked panel: wait for all of them (a busy machine is slow)
+    after = browser.wait_for(
+        RANGES,
+        lambda r: all(
+            a != b
+            for f, g in zip(r[: len(GAIN_SETS)], before[: len(GAIN_SETS)], strict=True)
+            for a, b in zip(f, g, strict=True)
+        ),
+    )
     for figure in after[: len(GAIN_SETS)]:  # both gain sets, all eight panels: the dragged interval
         for axis in figure:
             assert axis == pytest.approx([start, stop], abs=0.5 * pixel)
@@ -213,13 +224,15 @@ def test_a_drag_in_one_panel_zooms_every_linked_panel(browser, protocol_page):
         inside[1:] |= (tx[1:] > stop) & (tx[:-1] <= stop)
         lo, hi = min(lo, ty[inside].min()), max(hi, ty[inside].max())
     pad = 0.05 * (hi - lo)
-    fitted = browser.evaluate("document.getElementById('figure-0')._fullLayout.yaxis8.range")
+    fitted = browser.wait_for(Y8, lambda r: r != before_y)
     assert fitted == pytest.approx([lo - pad, hi + pad], rel=1e-6)
     # a double click zooms every linked panel back out, time and values
-    browser.double_click(x0, y)
-    time.sleep(0.8)
+    for _ in range(3):  # plotly takes two clicks over 300 ms apart as two single clicks: try again
+        took = browser.double_click(x0, y)
+        if browser.wait_for(RANGES, lambda r: r == before, timeout=5.0) == before or took < 0.25:
+            break
     assert ranges(browser) == before
-    assert browser.evaluate("document.getElementById('figure-0')._fullLayout.yaxis8.range") == before_y
+    assert browser.wait_for(Y8, lambda r: r == before_y, timeout=5.0) == before_y
 
 
 def test_a_click_on_a_legend_entry_hides_its_trace(browser, protocol_page):
@@ -231,9 +244,10 @@ def test_a_click_on_a_legend_entry_hides_its_trace(browser, protocol_page):
         " return [r.left + r.width / 2, r.top + r.height / 2]; })()"
     )
     browser.click(x, y)
-    time.sleep(0.8)  # plotly waits out a double click before it acts on a single one
-    visible = browser.evaluate(
-        "document.getElementById('figure-0').data.map(t => t.visible === undefined ? true : t.visible)"
+    # plotly waits out a double click before it acts on a single one
+    visible = browser.wait_for(
+        "document.getElementById('figure-0').data.map(t => t.visible === undefined ? true : t.visible)",
+        lambda v: v[0] != True,  # noqa: E712 (the value may be the string 'legendonly')
     )
     assert visible == ["legendonly"] + [True] * 10
     after = browser.evaluate(
@@ -251,8 +265,7 @@ def test_hover_reads_out_values_with_units(browser, protocol_page):
         " return [r.left + 0.6 * r.width, r.top + 0.5 * r.height]; })()"
     )
     browser.hover(x, y)
-    time.sleep(0.5)
-    text = browser.evaluate("document.querySelector('#figure-0 .hoverlayer').textContent")
+    text = browser.wait_for("document.querySelector('#figure-0 .hoverlayer').textContent", lambda t: bool(t))
     assert "true: " in text and "estimate: " in text and text.count(" N") >= 2, text
 
 
