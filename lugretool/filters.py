@@ -133,17 +133,24 @@ def differentiate_step(state, coefficients, position):
 
 
 @jit
-def _differentiate_series(positions, coefficients, velocity_out, acceleration_out):
-    state = np.zeros(STATE_SIZE)
+def _differentiate_series(positions, coefficients, state, velocity_out, acceleration_out):
     for k in range(positions.shape[0]):
         velocity_out[k], acceleration_out[k] = differentiate_step(state, coefficients, positions[k])
 
 
-def differentiate(positions, coefficients) -> tuple[np.ndarray, np.ndarray]:
+def differentiate(positions, coefficients, state: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Velocity and acceleration of a uniformly sampled position series, sample by sample,
-    exactly as the simulated controller computes them. [m/s], [m/s^2]"""
+    exactly as the simulated controller computes them. [m/s], [m/s^2]
+
+    ``state`` (:data:`STATE_SIZE` floats, zeros before the first sample) carries the filter from
+    one call to the next and is updated in place: a series given in pieces, each with the state
+    the previous piece left, gives the same values, bit for bit, as the whole series at once
+    (without ``state`` the series starts from zeros)."""
     positions = np.ascontiguousarray(positions, dtype=np.float64)
     velocity = np.empty_like(positions)
     acceleration = np.empty_like(positions)
-    _differentiate_series(positions, np.ascontiguousarray(coefficients, dtype=np.float64), velocity, acceleration)
+    if state is None:
+        state = np.zeros(STATE_SIZE)
+    coefficients = np.ascontiguousarray(coefficients, dtype=np.float64)
+    _differentiate_series(positions, coefficients, state, velocity, acceleration)
     return velocity, acceleration

@@ -139,65 +139,24 @@ def read_log(
                 f"of {src.recovered['file_size']}, no complete chunk before that)"
             )
         raise LogError(f"{path}: no messages{cut}")
-    user = load_mapping(mapping)
-    m = _merge(src.self_mapping, user, path)
-    if m is None or not [k for k in m.sources if k != "time"]:
-        raise LogError(
-            f"{path}: no mapping given and the file does not map itself; map "
-            f"canonical signals to its channels, e.g. position=<channel> "
-            f"(channels: {_channel_list(src)})"
-        )
-    for name in required:
-        if name not in m.sources and name != "time":
-            raise LogError(
-                f"{path}: channel {name!r} is required but the mapping has no "
-                f"source for it (mapped: {', '.join(m.sources)}; channels: "
-                f"{_channel_list(src)})"
-            )
-    # resolve every signal to (stream, path)
-    resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
+    m, resolved = resolve_mapping(src, mapping, path, required)
     stream_times: dict[str, np.ndarray] = {}
     for key in dict.fromkeys(s for s, _ in resolved.values()):
-        st = src.streams[key]
-        where = _where(path, key)
-        if "time" in resolved and resolved["time"][0] == key:
-            raw = _col(st, resolved["time"][1], where)
-            t = _time_from(raw, m, st.header_units.get(resolved["time"][1]), where, st.locate)
-        elif st.time_ns is not None:
-            t = st.time_ns
-        elif rate is not None:
-            t = np.rint(np.arange(st.length) * (1e9 / rate)).astype(np.int64)
-        else:
-            raise LogError(
-                f"{where}: no time column; map one (e.g. time=col0 and time=ms), "
-                f"or give a sample rate (columns: {', '.join(st.paths())})"
-            )
-        check_time(t, where, st.locate)
-        stream_times[key] = t
+        stream_times[key] = stream_time(src, key, m, resolved, path, rate)
     raw_cols: dict[str, np.ndarray] = {}
     units: dict[str, str] = {}
     channel_map: dict[str, str] = {}
-    for name, (key, p) in resolved.items():
+    for name in resolved:
         if name == "time":
             continue
-        st = src.streams[key]
-        where = _where(path, key)
-        unit = m.unit(name, st.header_units.get(p))
-        vals = convert(
-            _col(st, p, where), name, unit, atmospheric_pressure=m.atmospheric_pressure, where=f"{where}: channel {p!r}"
-        )
-        check_values(
-            vals, p if key == "" else f"{key}.{p}", where, st.locate, max_nan_run, canonical=name, unit=UNITS[name]
-        )
-        raw_cols[name] = vals
-        units[name] = unit.text if unit is not None else UNITS[name]
+        raw_cols[name], units[name] = signal_values(src, name, m, resolved, path, max_nan_run)
         channel_map[name] = m.sources[name]
     if "time" in resolved:
         channel_map["time"] = m.sources["time"]
         tu = m.unit("time", src.streams[resolved["time"][0]].header_units.get(resolved["time"][1]))
         units["time"] = tu.text if tu else "s"
     # align
-    used = list(dict.fromkeys(resolved[n][0] for n in raw_cols)) or list(stream_times)
+    used = mapped_streams(resolved, raw_cols, stream_times)
     if len(used) == 1 and rate is None:
         t_base = stream_times[used[0]]
         columns = raw_cols
@@ -216,12 +175,8 @@ def read_log(
             if bkey not in used:
                 used.append(bkey)
         else:
-            bkey = max(used, key=lambda k: len(stream_times[k]))
-        times = [stream_times[k] for k in used]
-        t_base = align.base_times(times, used.index(bkey), rate, path)
-        if t_base.size == 0:
-            raise LogError(f"{path}: no messages inside the span all mapped channels cover")
-        columns = {n: align.interpolate(t_base, stream_times[resolved[n][0]], v) for n, v in raw_cols.items()}
+            bkey = default_base(used, stream_times)
+        t_base, columns = align_streams(path, used, bkey, stream_times, raw_cols, resolved, rate)
     gaps: list[tuple[int, int]] = []
     for k in used:
         gaps.extend(align.find_gaps(stream_times[k], gap_threshold))
@@ -239,6 +194,89 @@ def read_log(
         recovered=src.recovered,
     )
     return log
+
+
+def resolve_mapping(src: Source, mapping, path: str, required=()) -> tuple[Mapping, dict[str, tuple[str, str]]]:
+    """The mapping of ``src`` (its own, with ``mapping`` merged on top) and each mapped signal's
+    (stream key, path within the stream); raise ``LogError`` when nothing is mapped, a
+    ``required`` signal is not, or a source is not in the file."""
+    user = load_mapping(mapping)
+    m = _merge(src.self_mapping, user, path)
+    if m is None or not [k for k in m.sources if k != "time"]:
+        raise LogError(
+            f"{path}: no mapping given and the file does not map itself; map "
+            f"canonical signals to its channels, e.g. position=<channel> "
+            f"(channels: {_channel_list(src)})"
+        )
+    for name in required:
+        if name not in m.sources and name != "time":
+            raise LogError(
+                f"{path}: channel {name!r} is required but the mapping has no "
+                f"source for it (mapped: {', '.join(m.sources)}; channels: "
+                f"{_channel_list(src)})"
+            )
+    # resolve every signal to (stream, path)
+    return m, {k: _resolve(src, v, k) for k, v in m.sources.items()}
+
+
+def stream_time(src: Source, key: str, m: Mapping, resolved: dict, path: str, rate: float | None = None) -> np.ndarray:
+    """The int64 ns time stamps of stream ``key`` (its own, or the mapped time column),
+    checked to increase strictly."""
+    st = src.streams[key]
+    where = _where(path, key)
+    if "time" in resolved and resolved["time"][0] == key:
+        raw = _col(st, resolved["time"][1], where)
+        t = _time_from(raw, m, st.header_units.get(resolved["time"][1]), where, st.locate)
+    elif st.time_ns is not None:
+        t = st.time_ns
+    elif rate is not None:
+        t = np.rint(np.arange(st.length) * (1e9 / rate)).astype(np.int64)
+    else:
+        raise LogError(
+            f"{where}: no time column; map one (e.g. time=col0 and time=ms), "
+            f"or give a sample rate (columns: {', '.join(st.paths())})"
+        )
+    check_time(t, where, st.locate)
+    return t
+
+
+def signal_values(
+    src: Source, name: str, m: Mapping, resolved: dict, path: str, max_nan_run: int = MAX_NAN_RUN
+) -> tuple[np.ndarray, str]:
+    """The mapped signal ``name`` in SI, checked, and the unit it was recorded in."""
+    key, p = resolved[name]
+    st = src.streams[key]
+    where = _where(path, key)
+    unit = m.unit(name, st.header_units.get(p))
+    vals = convert(
+        _col(st, p, where), name, unit, atmospheric_pressure=m.atmospheric_pressure, where=f"{where}: channel {p!r}"
+    )
+    label = p if key == "" else f"{key}.{p}"
+    check_values(vals, label, where, st.locate, max_nan_run, canonical=name, unit=UNITS[name])
+    return vals, unit.text if unit is not None else UNITS[name]
+
+
+def mapped_streams(resolved: dict, raw_cols: dict, stream_times: dict) -> list[str]:
+    """The stream keys the mapped signals come from, in the order of the signals."""
+    return list(dict.fromkeys(resolved[n][0] for n in raw_cols)) or list(stream_times)
+
+
+def default_base(used: list[str], stream_times: dict) -> str:
+    """The stream whose samples become the time base: the one with most samples (the first
+    of those in ``used`` on a tie)."""
+    return max(used, key=lambda k: len(stream_times[k]))
+
+
+def align_streams(
+    path: str, used: list[str], bkey: str, stream_times: dict, raw_cols: dict, resolved: dict, rate: float | None = None
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """The time base (stream ``bkey``'s samples or a ``rate`` [Hz] grid, inside the span every
+    stream of ``used`` covers) and every signal interpolated onto it."""
+    times = [stream_times[k] for k in used]
+    t_base = align.base_times(times, used.index(bkey), rate, path)
+    if t_base.size == 0:
+        raise LogError(f"{path}: no messages inside the span all mapped channels cover")
+    return t_base, {n: align.interpolate(t_base, stream_times[resolved[n][0]], v) for n, v in raw_cols.items()}
 
 
 def _col(st: Stream, p: str, where: str) -> np.ndarray:

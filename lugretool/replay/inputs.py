@@ -55,24 +55,17 @@ def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
     return np.gradient(values, dt)
 
 
-def prepare_inputs(
+def replay_setup(
     log,
     setup: Setup,
     use_log_parameters: bool = True,
     controller_override: Controller | None = None,
     schedule: tuple[float | None, float | None] | None = None,
-) -> ReplayInputs:
-    """Check and align a log for replay; raise ``LogError`` naming what is missing.
-
-    The schedule (the compensation mode of each sample) comes, in this order, from
-    ``schedule`` = (compensation start, adaptation start) [s], either of which may be None
-    (then the compensation start is at most the adaptation start, and the adaptation start at
-    least the compensation start, of the controller's schedule); the log's ``mode`` channel;
-    the controller parameters the log carries; the first change of the estimates the log
-    recorded (``sigma0_hat``, ``sigma1_hat``, ``sigma2_hat``); the controller's schedule.
-    A log that has none of its own and ends before the controller's adaptation starts raises
-    :class:`ScheduleError`, since it would never adapt.
-    """
+) -> tuple[Setup, list[str], bool, bool]:
+    """The parameters a replay of ``log`` runs with (:func:`prepare_inputs`' first step): the
+    parameters the log carries (``log.parameters``) over ``setup``, then ``controller_override``,
+    then the ``schedule`` [s]. Returns the setup, its notes, whether the log's parameters were
+    used and whether a schedule was given."""
     notes: list[str] = []
     carried = False
     if use_log_parameters:
@@ -98,6 +91,28 @@ def prepare_inputs(
             )
         controller = dataclasses.replace(c, compensation_start=compensation, adaptation_start=adaptation)
         setup = dataclasses.replace(setup, controller=controller)
+    return setup, notes, carried, given
+
+
+def prepare_inputs(
+    log,
+    setup: Setup,
+    use_log_parameters: bool = True,
+    controller_override: Controller | None = None,
+    schedule: tuple[float | None, float | None] | None = None,
+) -> ReplayInputs:
+    """Check and align a log for replay; raise ``LogError`` naming what is missing.
+
+    The schedule (the compensation mode of each sample) comes, in this order, from
+    ``schedule`` = (compensation start, adaptation start) [s], either of which may be None
+    (then the compensation start is at most the adaptation start, and the adaptation start at
+    least the compensation start, of the controller's schedule); the log's ``mode`` channel;
+    the controller parameters the log carries; the first change of the estimates the log
+    recorded (``sigma0_hat``, ``sigma1_hat``, ``sigma2_hat``); the controller's schedule.
+    A log that has none of its own and ends before the controller's adaptation starts raises
+    :class:`ScheduleError`, since it would never adapt.
+    """
+    setup, notes, carried, given = replay_setup(log, setup, use_log_parameters, controller_override, schedule)
     if "position_ref" not in log.columns:
         raise LogError(
             f"{log.source}: replay needs the reference trajectory: no channel "

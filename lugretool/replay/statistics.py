@@ -115,6 +115,13 @@ def replay_inputs(inputs: ReplayInputs, law: str | None = None, window: float = 
         state,
         out,
     )
+    return replay_result(inputs, controller, out, window)
+
+
+def replay_result(inputs: ReplayInputs, controller, out: np.ndarray, window: float = 15.0) -> ReplayResult:
+    """The result of the replay kernel's ``out`` (n, 5) over ``inputs`` with ``controller`` (its
+    law already chosen): window and per-mode statistics and drift diagnostics, as
+    :func:`replay_inputs` gives them. Raises ``LogError`` when the observer diverged."""
     if not np.all(np.isfinite(out)):
         first = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
         raise LogError(

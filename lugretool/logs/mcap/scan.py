@@ -379,6 +379,20 @@ def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None 
     return scan
 
 
+def walk_records(scan: McapScan, buf: bytes, where: str) -> int:
+    """Parse the top-level records of ``buf`` into ``scan`` as :func:`scan_mcap` walks a file.
+
+    ``buf`` is a piece of an MCAP file that starts at a record (after the magic), such as the
+    part of a recording in progress that landed since the last call; ``scan`` keeps the
+    schemas, channels and metadata between calls, and gets the message blocks and chunks of
+    this piece. Returns the offset in ``buf`` after the last complete record (``scan``'s
+    offsets are relative to ``buf``). CRCs are checked; errors name ``where``.
+    """
+    walker = _Walker(scan, False, where)
+    walker.top_buf = buf
+    return walker.records(buf, 0, len(buf), top=True)
+
+
 def iter_raw_messages(path: str | Path, *, ignore_crc: bool = False) -> Iterator[RawMessage]:
     """Every message in file order (chunks expanded), exactly as stored."""
     scan = scan_mcap(path, ignore_crc=ignore_crc)

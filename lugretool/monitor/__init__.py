@@ -1,0 +1,31 @@
+"""Live monitoring: the replay's observer on a recording while it is being written, with alarms.
+
+:func:`~lugretool.monitor.run.monitor_log` follows an MCAP file that a recorder is still writing
+(or a rosbag2 directory whose splits appear over time), steps the replay kernel over each piece
+that lands with its state carried across pieces, judges alarm rules
+(:mod:`~lugretool.monitor.rules`) on each statistics window, and writes replay's outputs,
+bit-identical to an offline replay of the finished recording.
+
+The package: :mod:`~lugretool.monitor.follow` (complete records of a growing file),
+:mod:`~lugretool.monitor.stream` (mapped, aligned signals), :mod:`~lugretool.monitor.inputs`
+(the control grid, derivatives and modes, piece by piece), :mod:`~lugretool.monitor.windows`
+(statistics windows as they close), :mod:`~lugretool.monitor.live` (the kernel, and the check
+against the offline replay at the end), :mod:`~lugretool.monitor.rules`,
+:mod:`~lugretool.monitor.run` (the loop) and :mod:`~lugretool.monitor.status` (the terminal).
+"""
+
+from lugretool.monitor.live import LiveReplay, LiveStatus
+from lugretool.monitor.rules import Alarm, Rule, load_rules, parse_rules
+from lugretool.monitor.run import MonitorOutcome, MonitorView, monitor_log
+
+__all__ = [
+    "Alarm",
+    "LiveReplay",
+    "LiveStatus",
+    "MonitorOutcome",
+    "MonitorView",
+    "Rule",
+    "load_rules",
+    "monitor_log",
+    "parse_rules",
+]
