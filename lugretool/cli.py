@@ -461,5 +461,10 @@ def check(
     raise typer.Exit(summary.exit_code)
 
 
+from lugretool.cli_monitor import monitor as _monitor  # noqa: E402
+
+app.command("monitor")(reports_errors(_monitor))
+
+
 def main() -> None:
     app()

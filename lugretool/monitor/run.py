@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lugretool._io import json_safe
-from lugretool.errors import UsageError
+from lugretool.errors import LogError, UsageError
 from lugretool.monitor.follow import BagFollower, McapFollower
 from lugretool.monitor.live import LiveReplay, LiveStatus
 from lugretool.monitor.rules import Alarm, Rule
@@ -91,6 +91,12 @@ def _pieces(follower, final: bool = False) -> list:
     return [(follower.scan, blocks)] if blocks else []
 
 
+def _started(follower) -> bool:
+    if isinstance(follower, BagFollower):
+        return any(f.started for f in follower.files)
+    return follower.started
+
+
 def _metadata(follower) -> list:
     if isinstance(follower, BagFollower):
         return [m for f in follower.files for m in f.scan.metadata]
@@ -120,7 +126,7 @@ def _stop_on_interrupt() -> Iterator[Callable[[], bool]]:
 
 def monitor_log(
     path: str | Path,
-    out: str | Path,
+    out: str | Path | None,
     setup: Setup,
     *,
     mapping=None,
@@ -144,7 +150,8 @@ def monitor_log(
 
     Each alarm goes to ``view`` and, as one JSON line, to ``alarms_path`` (appended and flushed
     as it fires). The outputs are bit-identical to those of ``replay_logs([path], out, ...)`` on
-    the finished recording. ``idle`` [s]: stop after that long without growth (default: wait).
+    the finished recording (``out`` None: none are written, the result is returned). ``idle``
+    [s]: stop after that long without growth (default: wait).
     """
     path = Path(path)
     source = str(path)
@@ -174,6 +181,8 @@ def monitor_log(
 
     try:
         stopped = _follow(follower, live, fire, idle, view, clock, sleep)
+        if not _started(follower):
+            raise LogError(f"{path}: no such file or directory (it did not appear while the monitor waited)")
         if not follower.finished:
             for scan, blocks in _pieces(follower, final=True):
                 live.add(scan, blocks, _metadata(follower))
@@ -184,10 +193,12 @@ def monitor_log(
         follower.close()
         if sink is not None:
             sink.close()
-    view.phase(f"writing the outputs under {out}")
-    from lugretool.report.replayreport import write_replay_outputs
+    files: list[Path] = []
+    if out is not None:
+        view.phase(f"writing the outputs under {out}")
+        from lugretool.report.replayreport import write_replay_outputs
 
-    files = write_replay_outputs({result.law: result}, Path(out))
+        files = write_replay_outputs({result.law: result}, Path(out))
     return MonitorOutcome(result, files, live.alarms, stopped, follower.describe(), follower.finished, same, notices)
 
 

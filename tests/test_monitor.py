@@ -1,0 +1,317 @@
+"""``lugretool monitor``: a recording followed while it is written gives the outputs of an
+offline ``replay`` of the finished file, byte for byte; alarms fire in the windows the offline
+statistics say; a cut-off recording, a growing rosbag2 directory, Ctrl-C and the idle time.
+
+The reference of every comparison is the offline replay (``replay_logs`` / ``replay_inputs``)
+of the same file once written, and the reader's and ``logs recover``'s counts of a cut file."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from lugretool.cli import app
+from lugretool.commands.monitor import exit_code
+from lugretool.commands.simulate import simulate_command
+from lugretool.errors import LogError
+from lugretool.logs import read_log, recover_mcap, write_log
+from lugretool.logs.mcap import scan_mcap
+from lugretool.logs.mcap_write import McapChannelSpec, write_mcap_messages
+from lugretool.monitor import MonitorView, load_rules, monitor_log, parse_rules
+from lugretool.monitor.record import record
+from lugretool.monitor.rules import RulesError
+from lugretool.params import preset, save_setup
+from lugretool.replay import prepare_inputs, replay_inputs, replay_logs
+
+ROOT = Path(__file__).resolve().parents[1]
+SETUP = preset("sobczyk2016")
+#: one message of lugretool's CDR samples (22 float64 fields): 31-byte record head, CDR header
+RECORD = 31 + 4 + 8 * 22
+OUTPUTS = ("replay.json", "results.mcap", "report.md")
+
+
+def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:
+    """A simulated run (gain set 5, compensation from 1 s, adaptation from 2 s) whose log has
+    one chunk per 100 ms of samples, as a recorder writes it."""
+    base = preset("sobczyk2016")
+    controller = dataclasses.replace(base.controller, compensation_start=1.0, adaptation_start=2.0)
+    sensors = dataclasses.replace(base.plant.sensors, cutoff_frequency=cutoff)
+    setup = dataclasses.replace(base, controller=controller, plant=dataclasses.replace(base.plant, sensors=sensors))
+    d = tmp_path_factory.mktemp(name)
+    save_setup(setup, d / "plant.toml", groups=("sensors", "controller"))
+    simulate_command(d / "sim", gain_set="5", duration=duration, plant_file=d / "plant.toml", seed=1)
+    log = read_log(d / "sim" / "gain_set_5" / "log.mcap")
+    return write_log(log, d / "log.mcap", chunk_size=RECORD * 100)
+
+
+@pytest.fixture(scope="module")
+def run6(tmp_path_factory):
+    return _bench(tmp_path_factory, "run6", 60.0, 6.0)
+
+
+def _same_outputs(a: Path, b: Path) -> None:
+    for name in OUTPUTS:
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+
+
+class _Watch(MonitorView):
+    """Counts the polls at which the observer had gone further than before."""
+
+    def __init__(self):
+        self.steps = 0
+        self.processed = None
+        self.phases: list[str] = []
+
+    def status(self, status):
+        if status.processed is not None and status.processed != self.processed:
+            self.steps += 1
+            self.processed = status.processed
+
+    def phase(self, message):
+        self.phases.append(message)
+
+
+def test_a_recording_followed_while_a_writer_process_records_it_gives_the_offline_replay(run6, tmp_path):
+    live = tmp_path / "recording.mcap"
+    writer = subprocess.Popen(
+        [sys.executable, "-m", "lugretool.monitor.record", str(run6), str(live), "--speed", "5"],
+        cwd=ROOT,
+    )
+    try:
+        watch = _Watch()
+        outcome = monitor_log(live, tmp_path / "monitor", SETUP, view=watch, idle=30.0)
+    finally:
+        assert writer.wait(timeout=60) == 0
+    assert outcome.stopped == "finished" and outcome.finished and outcome.live
+    assert watch.steps >= 5  # it followed the file as it grew (60 chunks over 1.2 s)
+    assert "60 complete chunks" in outcome.recording
+    replay_logs([live], tmp_path / "replay", SETUP)
+    _same_outputs(tmp_path / "monitor", tmp_path / "replay")
+    assert outcome.alarms == []
+
+
+def _grown(final: Path, growing: Path, pieces: int = 150, seed: int = 0) -> threading.Thread:
+    """A thread that writes ``final`` into ``growing`` in pieces cut at random bytes."""
+    data = final.read_bytes()
+    cuts = np.sort(np.random.default_rng(seed).integers(0, len(data), pieces)).tolist()
+
+    def write():
+        with open(growing, "wb") as f:
+            last = 0
+            for cut in [*cuts, len(data)]:
+                f.write(data[last:cut])
+                f.flush()
+                last = cut
+                time.sleep(0.002)
+
+    thread = threading.Thread(target=write)
+    thread.start()
+    return thread
+
+
+def _variants(run6: Path, d: Path) -> dict:
+    """The same run as a rig would record it: without the derived channels, with jittered time
+    stamps, and as three JSON topics at two rates (each with the options it needs)."""
+    log = read_log(run6)
+    keep = {k: v for k, v in log.columns.items() if k not in ("velocity", "acceleration", "velocity_ref", "mode")}
+    out = {}
+    write_log({"time_ns": log.time_ns, **keep}, d / "derived.mcap", log.parameters, chunk_size=RECORD * 50)
+    out["derived"] = (d / "derived.mcap", {})
+    t = log.time_ns + np.random.default_rng(2).integers(-300_000, 300_000, log.time_ns.size)
+    t[0] = log.time_ns[0]
+    write_log({"time_ns": t, **keep}, d / "jitter.mcap", log.parameters, chunk_size=RECORD * 50)
+    out["jitter"] = (d / "jitter.mcap", {})
+    c = log.columns
+    messages = []
+    for i in range(0, log.time_ns.size):
+        stamp = int(log.time_ns[i]) + 10**9
+        messages.append((0, stamp, stamp, f'{{"x":{float(c["position"][i])!r}}}'.encode()))
+        if i % 2 == 0:  # pressures at 500 Hz, 0.3 ms late
+            body = f'{{"a":{float(c["pressure_1"][i])!r},"b":{float(c["pressure_2"][i])!r}}}'
+            messages.append((1, stamp + 300_000, stamp, body.encode()))
+        messages.append((2, stamp + 100, stamp, f'{{"r":{float(c["position_ref"][i])!r}}}'.encode()))
+    specs = [McapChannelSpec(topic, "json") for topic in ("/joint", "/pressures", "/reference")]
+    with open(d / "topics.mcap", "wb") as f:
+        write_mcap_messages(f, specs, messages, chunk_size=20_000)
+    mapping = ["position=/joint.x", "pressure_1=/pressures.a", "pressure_2=/pressures.b", "position_ref=/reference.r"]
+    out["topics"] = (d / "topics.mcap", {"mapping": mapping, "schedule": (1.0, 2.0)})
+    return out
+
+
+def test_a_rigs_recording_followed_in_pieces_gives_the_offline_replay_bit_for_bit(run6, tmp_path):
+    """The differentiator, central differences, the control grid and the alignment of topics at
+    two rates, each stepped over pieces cut at random bytes of the file."""
+    for name, (final, options) in _variants(run6, tmp_path).items():
+        growing = tmp_path / f"growing-{name}.mcap"
+        thread = _grown(final, growing)
+        outcome = monitor_log(growing, None, SETUP, idle=30.0, **options)
+        thread.join()
+        assert outcome.finished and outcome.live, name
+        mapping = options.get("mapping")
+        offline = replay_inputs(prepare_inputs(read_log(final, mapping), SETUP, schedule=options.get("schedule")))
+        live = outcome.result
+        assert live.inputs.notes == offline.inputs.notes, name
+        for key, values in offline.estimates.items():
+            assert np.array_equal(live.estimates[key].view(np.uint64), values.view(np.uint64)), (name, key)
+        assert (live.windows, live.drift, live.by_mode) == (offline.windows, offline.drift, offline.by_mode)
+        assert ("resampled" in " ".join(live.inputs.notes)) is (name == "jitter")
+
+
+def test_the_drift_alarm_fires_in_the_window_the_offline_statistics_give(tmp_path_factory, tmp_path):
+    """sigma1_hat on the bench with a 24 Hz differentiator (21 s of adaptation: four whole
+    windows, so that replay keeps them at 5 s): its second adaptive 5 s window
+    (7-12 s) has a mean 1.56 times the first's; with the preset's 60 Hz cutoff the ratio
+    stays near 1.01. Rule: factor 1.2."""
+    rules = parse_rules(
+        {"rule": [{"name": "drift", "kind": "rise", "estimate": "sigma1_hat", "factor": 1.2}]}, "rules.toml"
+    )
+    for cutoff, fires in ((24.0, True), (60.0, False)):
+        log = _bench(tmp_path_factory, f"drift{int(cutoff)}", cutoff, 23.0)
+        alarms = tmp_path / f"alarms{int(cutoff)}.jsonl"
+        outcome = monitor_log(log, None, SETUP, rules=rules, alarms_path=alarms, window=5.0)
+        offline = replay_inputs(prepare_inputs(read_log(log), SETUP), window=5.0)
+        adaptive = [w for w in offline.windows if w["mode"] == 2]
+        means = [w["sigma1_hat"]["mean"] for w in adaptive]
+        ratios = [b / a for a, b in zip(means[:-1], means[1:], strict=True)]
+        expected = [(w, r) for w, r in zip(adaptive[1:], ratios, strict=True) if r > 1.2][:1]
+        assert bool(expected) is fires
+        lines = [json.loads(line) for line in alarms.read_text().splitlines()] if alarms.exists() else []
+        assert len(outcome.alarms) == len(lines) == len(expected) == (1 if fires else 0)
+        if fires:
+            window, ratio = expected[0]
+            assert (window["start"], window["stop"]) == pytest.approx((7.0, 11.999), abs=1e-9)
+            assert ratio == pytest.approx(1.565, abs=0.01)
+            assert lines[0]["window"] == [window["start"], window["stop"]]
+            assert lines[0]["value"] == ratio and lines[0]["threshold"] == 1.2 and lines[0]["rule"] == "drift"
+            assert exit_code(outcome) == 1
+        else:
+            assert max(ratios) < 1.02 and exit_code(outcome) == 0
+
+
+def _fake_time():
+    """A clock that moves only when slept on: the idle time passes at once."""
+    now = [0.0]
+    return (lambda: now[0]), (lambda s: now.__setitem__(0, now[0] + s))
+
+
+def test_a_recorder_that_died_leaves_a_cut_chunk_and_the_monitor_uses_every_complete_one(run6, tmp_path):
+    cut = tmp_path / "crashed.mcap"
+    record(run6, cut, speed=1e9, stop_after=35)  # 35 chunks of 100 samples, then half a chunk
+    clock, sleep = _fake_time()
+    outcome = monitor_log(cut, tmp_path / "monitor", SETUP, idle=2.0, clock=clock, sleep=sleep)
+    assert outcome.stopped == "idle" and not outcome.finished and outcome.live
+    scan = scan_mcap(cut)
+    recovered = recover_mcap(cut, tmp_path / "recovered.mcap")
+    assert scan.message_count == recovered["messages"] == 3500 and recovered["chunks"] == 35
+    assert outcome.recording == (
+        f"{cut}: cut off (no footer); 3500 messages from 35 complete chunks "
+        f"(readable up to byte {recovered['end_offset']} of {recovered['file_size']})"
+    )
+    replay_logs([cut], tmp_path / "replay", SETUP)
+    _same_outputs(tmp_path / "monitor", tmp_path / "replay")
+
+
+def test_a_rosbag2_directory_whose_splits_appear_over_time(run6, tmp_path):
+    log = read_log(run6)
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    n = log.time_ns.size
+    splits = []
+    for i, (a, b) in enumerate(((0, 2000), (2000, 4000), (4000, n))):
+        columns = {"time_ns": log.time_ns[a:b], **{k: v[a:b] for k, v in log.columns.items()}}
+        splits.append(write_log(columns, parts / f"bag_{i}.mcap", log.parameters, chunk_size=RECORD * 100))
+    bag = tmp_path / "bag"
+    metadata = (
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n"
+        + "".join(f"    - bag_{i}.mcap\n" for i in range(3))
+        + "  message_count: 6000\n"
+    )
+
+    def recorder():
+        time.sleep(0.2)
+        bag.mkdir()
+        for i, split in enumerate(splits):
+            record(split, bag / f"bag_{i}.mcap", speed=8.0)
+        half = len(metadata) // 2
+        with open(bag / "metadata.yaml", "w") as f:  # written at the end, and not at once
+            f.write(metadata[:half])
+            f.flush()
+            time.sleep(0.3)
+            f.write(metadata[half:])
+
+    thread = threading.Thread(target=recorder)
+    thread.start()
+    watch = _Watch()
+    outcome = monitor_log(bag, tmp_path / "monitor", SETUP, view=watch, idle=30.0)
+    thread.join()
+    assert outcome.stopped == "finished" and outcome.finished and outcome.live
+    assert watch.steps >= 3  # at least once per split while they were written (0.25 s each)
+    replay_logs([bag], tmp_path / "replay", SETUP)
+    _same_outputs(tmp_path / "monitor", tmp_path / "replay")
+
+
+def test_ctrl_c_writes_what_was_read_and_exits_130(run6, tmp_path):
+    cut = tmp_path / "running.mcap"
+    record(run6, cut, speed=1e9, stop_after=40)
+    clock, advance = _fake_time()
+    polls = [0]
+
+    def sleep(seconds):
+        advance(seconds)
+        polls[0] += 1
+        if polls[0] == 3:
+            signal.raise_signal(signal.SIGINT)  # what Ctrl-C sends
+
+    before = signal.getsignal(signal.SIGINT)
+    outcome = monitor_log(cut, tmp_path / "monitor", SETUP, clock=clock, sleep=sleep)
+    assert signal.getsignal(signal.SIGINT) is before
+    assert outcome.interrupted and exit_code(outcome) == 130
+    assert outcome.result.time.size == 4000 and (tmp_path / "monitor" / "replay.json").exists()
+
+
+def test_the_idle_time_ends_a_recording_that_never_appears(tmp_path):
+    clock, sleep = _fake_time()
+    with pytest.raises(LogError, match=r"nothing\.mcap: no such file or directory \(it did not appear"):
+        monitor_log(tmp_path / "nothing.mcap", None, SETUP, idle=5.0, clock=clock, sleep=sleep)
+    assert clock() >= 5.0
+
+
+def test_the_example_rules_file_reads_and_bad_rules_name_the_rule_and_key():
+    rules = load_rules(ROOT / "examples" / "monitor" / "rules.toml")
+    assert [r.kind for r in rules] == ["rise", "at_bound", "saturation", "friction_gap", "tracking_error"]
+    assert rules[0].threshold == 1.2 and rules[4].modes == (0, 1, 2) and rules[4].threshold == 0.01
+    bad = [
+        ({"rule": [{"name": "a", "kind": "rise", "estimate": "sigma1_hat"}]}, "rule 'a': kind 'rise' needs 'factor'"),
+        ({"rule": [{"name": "a", "kind": "drift"}]}, "kind 'drift' is not one of"),
+        ({"rule": [{"name": "a", "kind": "saturation", "share": 2.0}]}, "share must be a finite number >= 0 and <= 1"),
+        ({"rule": [{"name": "a", "kind": "at_bound", "estimate": "z_hat"}]}, "estimate 'z_hat' is not one of"),
+        ({"rule": [{"name": "a", "kind": "friction_gap", "level": 1.0, "lvl": 2}]}, "unknown key 'lvl'"),
+        ({"rules": []}, "unknown key 'rules'"),
+    ]
+    for data, message in bad:
+        with pytest.raises(RulesError, match=message.replace("(", r"\(")):
+            parse_rules(data, "rules.toml")
+
+
+def test_the_command_prints_alarms_and_exits_1(run6, tmp_path):
+    rules = tmp_path / "rules.toml"
+    rules.write_text('[[rule]]\nname = "gap"\nkind = "friction_gap"\nlevel = 1.0\n')
+    alarms = tmp_path / "alarms.jsonl"
+    args = ["monitor", str(run6), "--out", str(tmp_path / "out"), "--rules", str(rules), "--alarms", str(alarms)]
+    result = CliRunner().invoke(app, [*args, "--window", "1"])
+    assert result.exit_code == 1, result.output
+    assert "alarm: gap at t = " in result.output and "1 alarm fired" in result.output
+    assert "finished; 6000 messages from 60 complete chunks" in result.output
+    assert json.loads(alarms.read_text().splitlines()[0])["rule"] == "gap"
+    refused = CliRunner().invoke(app, ["monitor", str(run6), "--out", str(tmp_path / "o2"), "--alarms", str(run6)])
+    assert refused.exit_code == 2 and "inputs are never overwritten" in refused.output
