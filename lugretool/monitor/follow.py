@@ -184,7 +184,8 @@ class McapFollower:
                 self.data_end = self.consumed
                 self._check_finished()
                 break
-            if self.read_to >= size or not self._read(size):
+            # one read's worth per poll; more only while no record is complete yet
+            if cut or self.read_to >= size or not self._read(size):
                 break
         self.messages += sum(len(b.offsets) for b in blocks)
         return blocks

@@ -5,7 +5,9 @@ by chunk at the pace of the chunks' log times, to try ``lugretool monitor`` with
 schemas, channels and metadata at once, then each chunk with its message indexes when its last
 message is due (log time from the first chunk, divided by ``--speed``), flushing after each,
 and the data end, summary and footer last. ``--stop-after N`` leaves the file cut off after N
-chunks and half of the next, as a recorder that died would.
+chunks and half of the next, as a recorder that died would. ``--chunk-seconds S`` first
+rewrites a log lugretool wrote with one chunk per S seconds of samples (a recorder's chunks are
+small; ``lugretool simulate`` writes chunks of 1 MiB).
 """
 
 from __future__ import annotations
@@ -39,6 +41,20 @@ def recorder_pieces(data: bytes) -> list[tuple[int | None, bytes]]:
     pieces.append((current, data[start:p]))
     pieces.append((None, data[p:]))
     return [(t, piece) for t, piece in pieces if piece]
+
+
+def rechunked(src: str | Path, dst: str | Path, seconds: float) -> Path:
+    """A log lugretool wrote (``src``), written again to ``dst`` with one chunk per ``seconds``
+    [s] of samples (ROS 2 CDR messages of float64 fields, as ``lugretool simulate`` writes)."""
+    import numpy as np
+
+    from lugretool.logs import read_log, write_log
+
+    log = read_log(src)
+    period = float(np.median(np.diff(log.time_ns))) * 1e-9
+    record_size = 31 + 4 + 8 * len(log.columns)  # record head, CDR header, the float64 fields
+    per_chunk = max(int(round(seconds / period)), 1)
+    return write_log(log, dst, chunk_size=record_size * per_chunk)
 
 
 def record(
@@ -83,6 +99,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("dst", help="the file to write, as a recorder would")
     parser.add_argument("--speed", type=float, default=1.0, help="times real time (default 1)")
     parser.add_argument("--stop-after", type=int, default=None, help="die after this many chunks")
+    parser.add_argument("--chunk-seconds", type=float, default=None, help="rewrite with chunks of this many seconds")
     parser.add_argument("--times", default=None, help="write 'wall time, log time, bytes' per flush here (JSON lines)")
     args = parser.parse_args(argv)
     sink = open(args.times, "w") if args.times else None  # noqa: SIM115
@@ -93,7 +110,13 @@ def main(argv: list[str] | None = None) -> None:
                 sink.write(json.dumps({"wall": wall, "log_time_ns": t, "bytes": size}) + "\n")
                 sink.flush()
 
-        record(args.src, args.dst, args.speed, stop_after=args.stop_after, log=note)
+        src = args.src
+        if args.chunk_seconds is not None:
+            import tempfile
+
+            temporary = tempfile.TemporaryDirectory()
+            src = rechunked(src, Path(temporary.name) / "log.mcap", args.chunk_seconds)
+        record(src, args.dst, args.speed, stop_after=args.stop_after, log=note)
     finally:
         if sink is not None:
             sink.close()
