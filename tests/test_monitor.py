@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SETUP = preset("sobczyk2016")
 #: one message of lugretool's CDR samples (22 float64 fields): 31-byte record head, CDR header
 RECORD = 31 + 4 + 8 * 22
-OUTPUTS = ("replay.json", "results.mcap", "report.md")
+OUTPUTS = ("replay.json", "results.mcap", "report.md", "report.html")
 
 
 def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:
@@ -60,7 +60,11 @@ def run6(tmp_path_factory):
 
 
 def _same_outputs(a: Path, b: Path) -> None:
-    for name in OUTPUTS:
+    """Every file of the two output directories, byte for byte (report, figures included)."""
+    files = sorted(str(p.relative_to(a)) for p in a.rglob("*") if p.is_file())
+    assert files == sorted(str(p.relative_to(b)) for p in b.rglob("*") if p.is_file())
+    assert set(OUTPUTS) <= set(files)
+    for name in files:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
 
 

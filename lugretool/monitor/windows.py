@@ -41,7 +41,6 @@ class LiveWindows:
         self.next_start = 0
         self.next_number = 0
         self.scanned = 0
-        self.last_emitted: tuple[int, int] | None = None
 
     def advance(self, time: np.ndarray, modes: np.ndarray, final: bool = False) -> list[tuple[int, int, int]]:
         """The windows that became final (start, stop, mode) among ``time``/``modes``, the

@@ -100,8 +100,10 @@ def save_figure(fig, path: Path, vector: bool = False) -> Path:
             import matplotlib
 
             buffer = io.BytesIO()
-            with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: smaller, searchable
-                fig.savefig(buffer, format="svg", bbox_inches=bbox)
+            # text as text (smaller, searchable); no date and element ids from their content, so
+            # that the same figure gives the same bytes on every run
+            with matplotlib.rc_context({"svg.fonttype": "none", "svg.hashsalt": "lugretool"}):
+                fig.savefig(buffer, format="svg", bbox_inches=bbox, metadata={"Date": None})
             if buffer.tell() <= SVG_BUDGET:
                 target = path.with_suffix(".svg")
                 with atomic_path(target) as temporary:
