@@ -319,3 +319,33 @@ def test_the_command_prints_alarms_and_exits_1(run6, tmp_path):
     assert json.loads(alarms.read_text().splitlines()[0])["rule"] == "gap"
     refused = CliRunner().invoke(app, ["monitor", str(run6), "--out", str(tmp_path / "o2"), "--alarms", str(run6)])
     assert refused.exit_code == 2 and "inputs are never overwritten" in refused.output
+
+
+def test_the_status_line_is_drawn_on_a_terminal_and_left_out_on_a_pipe():
+    import io
+
+    from lugretool.monitor.live import LiveStatus
+    from lugretool.monitor.status import ConsoleView, format_status
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    status = LiveStatus(12.34, 12.0, 0.34, {"sigma0_hat": 4500.0, "sigma1_hat": 93.1, "sigma2_hat": 89.9}, 2, 1)
+    line = format_status(status)
+    assert line == (
+        "recorded 12.3 s | processed 12.0 s | lag 0.34 s | sigma0_hat 4500 N/m | sigma1_hat 93.1 N s/m | "
+        "sigma2_hat 89.9 N s/m | adaptive | 1 alarm"
+    )
+    clock = iter([0.0, 0.1, 1.0])
+    for err in (Terminal(), io.StringIO()):
+        view = ConsoleView(io.StringIO(), err, clock=lambda: next(clock, 2.0))
+        view.phase("following rec.mcap")
+        for _ in range(3):
+            view.status(status)
+        view.phase("recording finished")
+        text = err.getvalue()
+        if isinstance(err, Terminal):  # drawn at 0 s and 1 s, not at 0.1 s (4 redraws a second at most)
+            assert text.count("\r\x1b[2K" + line[:40]) == 2
+        else:
+            assert text == "following rec.mcap\nrecording finished\n"
