@@ -11,7 +11,7 @@ from typing import Annotated, Optional
 import typer
 
 from lugretool import __version__
-from lugretool._cli_util import WORKERS_HELP, echo, reports_errors, scheduler_help, warn_notices
+from lugretool._cli_util import WORKERS_HELP, echo, reports_errors, scheduler_help, to_stdout, warn_notices
 from lugretool.cli_identify import identify_app
 from lugretool.cli_logs import logs_app
 from lugretool.errors import LugretoolError, UsageError
@@ -59,6 +59,18 @@ def _main(
     # futures, which asyncio reports on the terminal when it is collected ("Future exception was
     # never retrieved"); the commands report their own errors, so the terminal stays clean
     logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+    # what the library says as a logged warning (a cluster smaller than --workers asked for) is
+    # a "warning: ..." line on stderr
+    library = logging.getLogger("lugretool")
+    if not any(isinstance(h, _WarningLines) for h in library.handlers):
+        library.addHandler(_WarningLines(logging.WARNING))
+
+
+class _WarningLines(logging.Handler):
+    """Log records as ``warning: ...`` lines on the current stderr."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        typer.echo(f"warning: {record.getMessage()}", err=True)
 
 
 @params_app.command("show")
@@ -76,19 +88,21 @@ def params_show(
 @params_app.command("init")
 @reports_errors
 def params_init(
-    out: Annotated[Path, typer.Argument(help="Parameter file to write (TOML).")],
+    out: Annotated[Path, typer.Argument(help="Parameter file to write (TOML; - for standard output).")],
     preset: Annotated[str, typer.Option(help="Built-in parameter set to start from.")] = "sobczyk2016",
     force: Annotated[bool, typer.Option("--force", help="Overwrite an existing file.")] = False,
 ) -> None:
     """Write an editable parameter file, each value commented with unit and source."""
+    from lugretool._io import write_destination
     from lugretool.commands._paths import output_file
     from lugretool.paramtools import write_preset
 
-    output_file(out, "OUT")
-    if out.exists() and not force:
+    _, through = write_destination(output_file(out, "OUT"), UsageError)  # (-, a device: nothing to overwrite)
+    if out.exists() and not (force or through):
         raise UsageError(f"{out} exists; pass --force to overwrite it")
-    path = write_preset(out, preset_name=preset, overwrite=force)
-    echo(f"wrote {path}")
+    path = write_preset(out, preset_name=preset, overwrite=force or through)
+    if not through:
+        echo(f"wrote {path}")
 
 
 #: said once on stderr before a command whose numba kernel is not in the cache yet
@@ -263,6 +277,9 @@ def replay(
         ),
     ] = None,
     adaptation_start: Annotated[Optional[float], typer.Option(help="Schedule: adaptation from this time [s].")] = None,  # noqa: UP045
+    ignore_crc: Annotated[
+        bool, typer.Option("--ignore-crc", help="Read MCAP logs past CRC mismatches and damaged records.")
+    ] = False,
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
@@ -291,6 +308,7 @@ def replay(
         adaptation_start=adaptation_start,
         scheduler=scheduler,
         workers=workers,
+        ignore_crc=ignore_crc,
     )
     warn_notices(outcome.notices)
     for row in outcome.overview:
@@ -359,6 +377,9 @@ def validate(
     mapping: Annotated[Optional[Path], typer.Option(help="TOML mapping file (instead of --map/--unit).")] = None,  # noqa: UP045
     scheduler: Annotated[str | None, typer.Option(help=scheduler_help("logs", "local"))] = None,
     workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
+    ignore_crc: Annotated[
+        bool, typer.Option("--ignore-crc", help="Read MCAP logs past CRC mismatches and damaged records.")
+    ] = False,
 ) -> None:
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
@@ -382,6 +403,7 @@ def validate(
         mapping_file=mapping,
         scheduler=scheduler,
         workers=workers,
+        ignore_crc=ignore_crc,
     )
     warn_notices(outcome.notices)
     echo(outcome.summary())
@@ -399,6 +421,9 @@ def sweep(
     out: Annotated[Path, typer.Option(help="Output directory (runs.parquet, runs.csv, report).")] = Path("sweep-out"),
     scheduler: Annotated[str, typer.Option(help=scheduler_help("runs"))] = "local",
     workers: Annotated[int | None, typer.Option(help=WORKERS_HELP)] = None,
+    max_runs: Annotated[
+        int, typer.Option(help="Most runs the sweep file may ask for; a file that asks for more is refused.")
+    ] = 1_000_000,  # lugretool.sweep.spec.MAX_RUNS (not imported here: it loads the simulator)
 ) -> None:
     """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
     distributions; write one tidy table of runs and a sensitivity report."""
@@ -406,11 +431,26 @@ def sweep(
 
     @contextlib.contextmanager
     def runs_bar(total: int):
-        with typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True) as bar:
-            yield bar.update
+        # drawn from the first finished run on, after the count and estimate of the runs
+        with contextlib.ExitStack() as stack:
+            bars: list = []
+
+            def advance(amount: int) -> None:
+                if not bars:
+                    bar = typer.progressbar(length=max(total, 1), label="runs", file=sys.stderr, show_pos=True)
+                    bars.append(stack.enter_context(bar))
+                bars[0].update(amount)
+
+            yield advance
 
     summary = sweep_command(
-        spec, out, scheduler, workers, progress_factory=runs_bar, status=lambda m: typer.echo(m, err=True)
+        spec,
+        out,
+        scheduler,
+        workers,
+        max_runs=max_runs,
+        progress_factory=runs_bar,
+        status=lambda m: typer.echo(m, err=True),
     )
     for line in summary["answer"]:
         echo(line)
@@ -423,8 +463,14 @@ def sweep(
 @app.command()
 def check(
     manifest: Annotated[Path, typer.Argument(help="Manifest (TOML) of reference datasets and expected values.")],
-    junit: Annotated[Optional[Path], typer.Option(help="Write JUnit XML here (for CI systems).")] = None,  # noqa: UP045
-    json_out: Annotated[Optional[Path], typer.Option("--json", help="Write the results as JSON here.")] = None,  # noqa: UP045
+    junit: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option(help="Write JUnit XML here (for CI systems; - for standard output)."),
+    ] = None,
+    json_out: Annotated[
+        Optional[Path],  # noqa: UP045
+        typer.Option("--json", help="Write the results as JSON here (- for standard output)."),
+    ] = None,
     update: Annotated[
         bool, typer.Option("--update", help="Show how the expected values would change to the current results.")
     ] = False,
@@ -457,7 +503,8 @@ def check(
     except LugretoolError as err:
         typer.echo(f"error: {err}", err=True)
         raise typer.Exit(2) from None
-    echo(summary.text)
+    # a report on standard output (--json - or --junit -) keeps it for the report alone
+    typer.echo(summary.text, err=to_stdout([junit, json_out]))
     raise typer.Exit(summary.exit_code)
 
 

@@ -6,13 +6,12 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from lugretool._io import inputs_protected
-from lugretool.commands._paths import output_directory, refuse_inputs_as_outputs, with_sidecars
+from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
-from lugretool.replay import ReplayOutcome, ScheduleError, replay_logs, result_logs
+from lugretool.replay import ReplayOutcome, ScheduleError, output_files, replay_logs
 
 #: what :func:`replay_command` returns
 ReplaySummary = ReplayOutcome
@@ -43,6 +42,7 @@ def replay_command(
     adaptation_start: float | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
+    ignore_crc: bool = False,
 ) -> ReplaySummary:
     """Everything ``lugretool replay`` does, from its option values.
 
@@ -52,7 +52,7 @@ def replay_command(
     enough); a log with no schedule of its own that ends before the controller's adaptation
     start is an error naming both options. ``scheduler`` and ``workers`` (default: a local
     cluster of the machine's cores) or their shorthand ``jobs`` choose where each log and law
-    is replayed.
+    is replayed; ``ignore_crc`` reads damaged MCAP logs past their CRC mismatches.
     """
     setup = preset(preset_name)
     if plant_file is not None:
@@ -92,8 +92,7 @@ def replay_command(
             raise UsageError(f"{option} {value:g} s must be a finite number")
     out = output_directory(out, "--out")
     inputs = [*logs, plant_file, controller_file]
-    refuse_inputs_as_outputs(inputs, result_logs(list(logs), out, laws or [None]))
-    with inputs_protected(with_sidecars(inputs)):
+    with writing(inputs, output_files(list(logs), out, laws or [None])):
         try:
             return replay_logs(
                 [Path(p) for p in logs],
@@ -107,6 +106,7 @@ def replay_command(
                 schedule,
                 scheduler=where,
                 workers=size,
+                ignore_crc=ignore_crc,
                 **{k: v for k, v in options.items() if v is not None},
             )
         except ScheduleError as err:

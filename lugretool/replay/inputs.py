@@ -16,10 +16,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lugretool.control import Mode, scheduled_mode
-from lugretool.errors import LogError, ParameterError, UsageError
+from lugretool.errors import LogError, UsageError
 from lugretool.filters import differentiate, differentiator_coefficients
 from lugretool.model import pneumatics
-from lugretool.params import Controller, Setup, setup_from_dict
+from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
 from lugretool.replay.kernel import ESTIMATES
 from lugretool.replay.schedule import ScheduleError
 
@@ -42,13 +42,10 @@ class ReplayInputs:
 
 def _log_setup(log, base: Setup) -> tuple[Setup, bool]:
     """The parameters a log carries (written by simulate), on top of ``base``."""
-    parameters = {k: v for k, v in (log.parameters or {}).items() if k != "run"}
+    parameters = {k: v for k, v in checked_log_parameters(log, base).items() if k != "run"}
     if not parameters:
         return base, False
-    try:
-        return setup_from_dict(parameters, base, f"{log.source} parameters"), True
-    except ParameterError as err:  # a log's parameters are input: report, don't crash
-        raise LogError(f"{log.source}: the parameters stored in the log are invalid: {err}") from None
+    return setup_from_dict(parameters, base, f"{log.source} parameters"), True
 
 
 def _central_derivative(values: np.ndarray, dt: float) -> np.ndarray:
@@ -129,6 +126,14 @@ def prepare_inputs(
     uniform = np.all(np.abs(steps - period) <= RATE_TOLERANCE * period)
     columns = {name: np.asarray(values, dtype=float) for name, values in log.columns.items()}
     if not uniform:
+        from lugretool.logs.align import MAX_ALIGNED_SAMPLES
+
+        count = float(t[-1]) / period  # (a Python float: inf, not an overflow warning, for a tiny period)
+        if not count <= MAX_ALIGNED_SAMPLES:
+            raise LogError(
+                f"{log.source}: {float(t[-1]):g} s on the control period of {period:g} s would be {count:.3g} "
+                f"samples (at most {MAX_ALIGNED_SAMPLES:.0e}): the controller's control_period is wrong"
+            )
         grid = np.arange(0.0, t[-1] + 0.5 * period, period)
         grid = grid[grid <= t[-1]]
         if grid.size < 3:

@@ -30,10 +30,10 @@ class ReplayOutcome:
 def _replay_law(args) -> tuple[ReplayResult, tuple]:
     """Read one log and replay it with one law (one task of :func:`replay_logs`); returns the
     result and the log's notices."""
-    (path, mapping, setup, controller_override, law, law_options, window, use_log, schedule) = args
+    (path, mapping, setup, controller_override, law, law_options, window, use_log, schedule, ignore_crc) = args
     from lugretool.logs import read_log
 
-    log = read_log(path, mapping, required=("position", "position_ref"))
+    log = read_log(path, mapping, required=("position", "position_ref"), ignore_crc=ignore_crc)
     try:
         inputs = prepare_inputs(log, setup, use_log, controller_override, schedule)
         return replay_inputs(inputs, law, window, **law_options), log.notices
@@ -60,6 +60,15 @@ def result_logs(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str
     return [d / results_log_name(law, len(named)) for d in output_directories(paths, out) for law in named]
 
 
+def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
+    """Every file :func:`replay_logs` may write under ``out`` (a ``None`` law: the controller's own)."""
+    from lugretool.report.replayreport import overview_files, replay_files
+
+    named = [law or "own" for law in laws]
+    files = [f for d in output_directories(paths, out) for f in replay_files(d, named)]
+    return files + (overview_files(Path(out)) if len(paths) > 1 else [])
+
+
 def replay_logs(
     paths: Sequence[Path],
     out: Path,
@@ -72,6 +81,7 @@ def replay_logs(
     schedule: tuple[float | None, float | None] | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
+    ignore_crc: bool = False,
     **law_options,
 ) -> ReplayOutcome:
     """Replay each log with each law; write per-log reports and one overview.
@@ -81,7 +91,8 @@ def replay_logs(
     ``scheduler`` (``serial``, the default, in this process; ``local``, a Dask cluster of
     ``workers`` threads here; or ``tcp://HOST:PORT``: see :func:`lugretool.executor.executor`; a
     single task always runs in this process); the outputs are written here. The results are the
-    same on every scheduler.
+    same on every scheduler. ``ignore_crc`` reads MCAP logs past CRC mismatches and damaged
+    records (:func:`lugretool.logs.read_log`).
     """
     if not paths:
         raise UsageError("give at least one log to replay")
@@ -96,7 +107,18 @@ def replay_logs(
     for path in paths:
         for law in law_list:
             tasks.append(
-                (path, mapping, setup, controller_override, law, law_options, window, use_log_parameters, schedule)
+                (
+                    path,
+                    mapping,
+                    setup,
+                    controller_override,
+                    law,
+                    law_options,
+                    window,
+                    use_log_parameters,
+                    schedule,
+                    ignore_crc,
+                )
             )
             names.append(str(path))  # an error about the log names it, whichever law ran
     # a local cluster of threads: it starts at once, where worker processes take seconds
