@@ -7,14 +7,13 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from lugretool._io import inputs_protected
-from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs
+from lugretool.commands._paths import output_directory, output_file, writing
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.monitor.rules import load_rules
 from lugretool.monitor.run import SILENT, MonitorOutcome, MonitorView, monitor_log
 from lugretool.params import ADAPTATION_LAWS, load_setup, preset
-from lugretool.replay import ScheduleError, result_logs
+from lugretool.replay import ScheduleError, output_files
 
 #: exit status of a monitor after which an alarm fired
 ALARM_EXIT = 1
@@ -88,8 +87,7 @@ def monitor_command(
     if alarms_file is not None:
         output_file(alarms_file, "--alarms")
     inputs = [log, plant_file, controller_file, rules_file, mapping_file]
-    refuse_inputs_as_outputs(inputs, [*result_logs([log], out, [law]), alarms_file])
-    with inputs_protected(inputs):
+    with writing(inputs, [*output_files([log], out, [law]), alarms_file]):
         try:
             return monitor_log(
                 log,

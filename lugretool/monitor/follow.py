@@ -220,7 +220,10 @@ class McapFollower:
 
     def _check_crc(self, actual: int, stored: int, what: str) -> None:
         if stored and actual != stored:
-            raise LogError(f"{self.path}: CRC mismatch in the {what} (stored {stored:#010x}, computed {actual:#010x})")
+            raise LogError(
+                f"{self.path}: CRC mismatch in the {what} (stored {stored:#010x}, computed {actual:#010x}); "
+                "lugretool replay --ignore-crc reads the file past it"
+            )
 
     def describe(self) -> str:
         """Where the readable part ends, as ``lugretool logs recover`` says it."""

@@ -28,6 +28,7 @@ import numpy as np
 from lugretool.control import Mode
 from lugretool.errors import LogError
 from lugretool.filters import STATE_SIZE, differentiate, differentiator_coefficients
+from lugretool.logs.align import MAX_ALIGNED_SAMPLES
 from lugretool.model import pneumatics
 from lugretool.monitor.buffers import Growing
 from lugretool.params import Setup
@@ -151,6 +152,12 @@ class LiveInputs:
         if self.tail_t.size == 0:
             return
         limit = self.tail_t[-1]
+        if not float(limit) / self.period <= MAX_ALIGNED_SAMPLES:  # as prepare_inputs refuses it
+            raise LogError(
+                f"{self.source}: {float(limit):g} s on the control period of {self.period:g} s would be "
+                f"{float(limit) / self.period:.3g} samples (at most {MAX_ALIGNED_SAMPLES:.0e}): the controller's "
+                "control_period is wrong"
+            )
         stop = int(limit // self.period) + 2
         grid = np.arange(self.next_grid, max(stop, self.next_grid)) * self.period
         grid = grid[grid <= limit] if final else grid[grid < limit]
