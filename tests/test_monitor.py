@@ -319,6 +319,9 @@ def test_the_command_prints_alarms_and_exits_1(run6, tmp_path):
     assert json.loads(alarms.read_text().splitlines()[0])["rule"] == "gap"
     refused = CliRunner().invoke(app, ["monitor", str(run6), "--out", str(tmp_path / "o2"), "--alarms", str(run6)])
     assert refused.exit_code == 2 and "inputs are never overwritten" in refused.output
+    bag = tmp_path / "bag-to-come"  # rosbag2 has not made it yet: an output inside would join it
+    refused = CliRunner().invoke(app, ["monitor", str(bag), "--out", str(bag / "out")])
+    assert refused.exit_code == 2 and "lies inside the recording" in refused.output
 
 
 def test_the_status_line_is_drawn_on_a_terminal_and_left_out_on_a_pipe():

@@ -86,6 +86,11 @@ def monitor_command(
     out = output_directory(out, "--out")
     if alarms_file is not None:
         output_file(alarms_file, "--alarms")
+    recording = Path(log).absolute()
+    for option, path in (("--out", Path(out)), ("--alarms", alarms_file)):
+        if path is not None and recording in path.absolute().parents:
+            # a rosbag2 directory may not exist yet: an output inside it would become part of it
+            raise UsageError(f"{option} {path} lies inside the recording {log}; choose another output")
     inputs = [log, plant_file, controller_file, rules_file, mapping_file]
     with writing(inputs, [*output_files([log], out, [law]), alarms_file]):
         try:
