@@ -44,6 +44,8 @@ _LAZY: dict[str, tuple[str, str]] = {
     "replay_logs": ("lugretool.replay.run", "replay_logs"),
     "ReplayOutcome": ("lugretool.replay.run", "ReplayOutcome"),
     "ReplayResult": ("lugretool.replay.statistics", "ReplayResult"),
+    "monitor_log": ("lugretool.monitor.run", "monitor_log"),
+    "MonitorOutcome": ("lugretool.monitor.run", "MonitorOutcome"),
     "validate_log": ("lugretool.validate", "validate"),
     "validate_logs": ("lugretool.validate.runs", "validate_logs"),
     "ValidationResult": ("lugretool.validate", "ValidationResult"),
@@ -96,6 +98,8 @@ __all__ = [
     "replay_logs",
     "ReplayOutcome",
     "ReplayResult",
+    "monitor_log",
+    "MonitorOutcome",
     "validate_log",
     "validate_logs",
     "ValidationResult",
@@ -152,6 +156,7 @@ if TYPE_CHECKING:  # what type checkers and editors see
     from lugretool.logs.benchlog import BenchLog
     from lugretool.logs.read import read_log
     from lugretool.logs.write import write_log
+    from lugretool.monitor.run import MonitorOutcome, monitor_log
     from lugretool.params.files import load_setup, preset, save_setup
     from lugretool.params.records import Setup
     from lugretool.progress import Progress

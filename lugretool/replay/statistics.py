@@ -9,6 +9,7 @@ import numpy as np
 
 from lugretool.control import OBSERVER_STATE_SIZE, Mode, controller_vector, initial_observer_state
 from lugretool.errors import LogError
+from lugretool.params import Controller
 from lugretool.replay.inputs import ReplayInputs, measured_friction
 from lugretool.replay.kernel import ESTIMATES, OUTPUTS, controller_for_law, replay_kernel
 from lugretool.replay.schedule import MIN_ADAPTIVE_WINDOWS, MODE_NAMES, mode_runs, phase_windows, statistics_window
@@ -126,6 +127,13 @@ def replay_inputs(
         state,
         out,
     )
+    return replay_result(inputs, controller, out, window)
+
+
+def replay_result(inputs: ReplayInputs, controller: Controller, out: np.ndarray, window: float = 15.0) -> ReplayResult:
+    """The result of the replay kernel's ``out`` (n, 5) over ``inputs`` with ``controller`` (its
+    law already chosen): window and per-mode statistics and drift diagnostics, as
+    :func:`replay_inputs` gives them. Raises ``LogError`` when the observer diverged."""
     if not np.all(np.isfinite(out)):
         first = int(np.nonzero(~np.all(np.isfinite(out), axis=1))[0][0])
         raise LogError(

@@ -145,6 +145,15 @@ def write_replay_report(outcome: Any, out: str | Path) -> list[Path]:
     return files
 
 
+def write_monitor_report(outcome: Any, out: str | Path) -> list[Path]:
+    """Write the outputs of a monitor (a :class:`~lugretool.monitor.MonitorOutcome`) into
+    ``out``: the files :func:`write_replay_report` writes for a replay of the one recording
+    with the same laws, byte for byte. The files are added to ``outcome.files``; returns them."""
+    files = write_replay_outputs(outcome.results, Path(out))
+    outcome.files.extend(files)
+    return files
+
+
 def results_log_name(law: str, laws: int) -> str:
     """The results log of ``law`` among ``laws`` laws replayed on one log."""
     return "results.mcap" if laws == 1 else f"results_{law}.mcap"
