@@ -16,19 +16,48 @@ against the offline replay at the end), :mod:`~lugretool.monitor.rules`,
 and :mod:`~lugretool.monitor.record` (a finished log written out as a recorder writes it).
 """
 
-from lugretool.monitor.live import LiveReplay, LiveStatus
-from lugretool.monitor.rules import Alarm, Rule, load_rules, parse_rules
-from lugretool.monitor.run import SILENT, MonitorOutcome, MonitorView, monitor_log
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+#: public name -> module of this package; imported when first used, so that
+#: ``python -m lugretool.monitor.record`` (a recorder played back) starts without the observer
+_NAMES = {
+    "Alarm": "rules",
+    "LiveReplay": "live",
+    "LiveStatus": "live",
+    "MonitorOutcome": "run",
+    "MonitorView": "run",
+    "Rule": "rules",
+    "SILENT": "run",
+    "load_rules": "rules",
+    "monitor_log": "run",
+    "parse_rules": "rules",
+}
 
 __all__ = [
+    "SILENT",
     "Alarm",
     "LiveReplay",
     "LiveStatus",
     "MonitorOutcome",
     "MonitorView",
     "Rule",
-    "SILENT",
     "load_rules",
     "monitor_log",
     "parse_rules",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _NAMES:
+        raise AttributeError(f"module 'lugretool.monitor' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(f"lugretool.monitor.{_NAMES[name]}"), name)
+
+
+if TYPE_CHECKING:  # what type checkers and editors see
+    from lugretool.monitor.live import LiveReplay, LiveStatus
+    from lugretool.monitor.rules import Alarm, Rule, load_rules, parse_rules
+    from lugretool.monitor.run import SILENT, MonitorOutcome, MonitorView, monitor_log

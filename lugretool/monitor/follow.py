@@ -181,7 +181,7 @@ class McapFollower:
             cut, end = complete_records(self.pending, final)
             if cut:
                 piece = bytes(self.pending[:cut])
-                walk_records(self.scan, piece, str(self.path), ignore_crc=self.ignore_crc)
+                walk_records(self.scan, piece, str(self.path), ignore_crc=self.ignore_crc, base=self.consumed)
                 blocks.extend(self.scan.blocks)
                 self.scan.blocks = []
                 self.chunks = len(self.scan.chunks)

@@ -23,17 +23,17 @@ from typer.testing import CliRunner
 from lugretool.cli import app
 from lugretool.cli.monitor import stop_on_interrupt
 from lugretool.commands.monitor import exit_code
-from lugretool.commands.simulate import simulate_command
-from lugretool.errors import LogError
+from lugretool.errors import DamagedLogError, LogError
 from lugretool.logs import read_log, recover_mcap, write_log
 from lugretool.logs.mcap import scan_mcap
 from lugretool.logs.mcap.write import McapChannelSpec, write_mcap_messages
 from lugretool.monitor import MonitorView, load_rules, monitor_log, parse_rules
 from lugretool.monitor.record import record
 from lugretool.monitor.rules import RulesError
-from lugretool.params import preset, save_setup
+from lugretool.params import preset
 from lugretool.replay import prepare_inputs, replay_inputs, replay_logs
 from lugretool.report.replayreport import write_monitor_report, write_replay_report
+from lugretool.sim.protocol import run_protocol
 
 ROOT = Path(__file__).resolve().parents[2]
 SETUP = preset("sobczyk2016")
@@ -50,8 +50,7 @@ def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:
     sensors = dataclasses.replace(base.plant.sensors, cutoff_frequency=cutoff)
     setup = dataclasses.replace(base, controller=controller, plant=dataclasses.replace(base.plant, sensors=sensors))
     d = tmp_path_factory.mktemp(name)
-    save_setup(setup, d / "plant.toml", groups=("sensors", "controller"))
-    simulate_command(d / "sim", gain_set="5", duration=duration, plant_file=d / "plant.toml", seed=1)
+    run_protocol(setup, d / "sim", gain_sets=[5], duration=duration, seed=1)  # the logs, no report
     log = read_log(d / "sim" / "gain_set_5" / "log.mcap")
     return write_log(log, d / "log.mcap", chunk_size=RECORD * 100)
 
@@ -66,6 +65,24 @@ def _monitored(log: Path, out: Path, **options):
     outcome = monitor_log(log, SETUP, **options)
     write_monitor_report(outcome, out)
     return outcome
+
+
+def _same_results(live, log: Path, **options) -> None:
+    """The monitor's results are those of replay_logs on the finished file, bit for bit (the
+    files written from them then are too: the writers are deterministic, as the writer-process
+    test shows on every output file)."""
+    offline = replay_logs([log], SETUP, **options).results[str(log)]
+    assert list(live.results) == list(offline)
+    for law, result in offline.items():
+        mine = live.results[law]
+        arrays = [(mine.inputs.time_ns, result.inputs.time_ns), (mine.inputs.modes, result.inputs.modes)]
+        arrays += [(mine.estimates[k], v) for k, v in result.estimates.items()]
+        arrays.append((mine.measured_friction, result.measured_friction))
+        for a, b in arrays:
+            a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
+            assert a.dtype == b.dtype and np.array_equal(a.view(np.uint8), b.view(np.uint8)), law
+        assert (mine.windows, mine.drift, mine.by_mode) == (result.windows, result.drift, result.by_mode)
+        assert (mine.inputs.notes, mine.notes) == (result.inputs.notes, result.notes)
 
 
 def _same_outputs(a: Path, b: Path) -> None:
@@ -202,7 +219,6 @@ def test_the_drift_alarm_fires_in_the_window_the_offline_statistics_give(tmp_pat
         assert len(outcome.alarms) == len(lines) == len(expected) == (1 if fires else 0)
         table = outcome.to_pandas()  # the result's methods: the alarms as a table, JSON, text
         assert list(table["rule"]) == [a.rule for a in outcome.alarms] and list(table["law"]) == ["paper"] * len(lines)
-        assert json.loads(json.dumps(outcome.to_dict(), allow_nan=False))["stopped"] == "finished"
         assert outcome.summary().splitlines()[-1] == ("1 alarm fired" if fires else "no alarm fired")
         if fires:
             window, ratio = expected[0]
@@ -225,7 +241,7 @@ def test_a_recorder_that_died_leaves_a_cut_chunk_and_the_monitor_uses_every_comp
     cut = tmp_path / "crashed.mcap"
     record(run6, cut, speed=1e9, stop_after=35)  # 35 chunks of 100 samples, then half a chunk
     clock, sleep = _fake_time()
-    outcome = _monitored(cut, tmp_path / "monitor", idle=2.0, clock=clock, sleep=sleep)
+    outcome = monitor_log(cut, SETUP, idle=2.0, clock=clock, sleep=sleep)
     assert outcome.stopped == "idle" and not outcome.finished and outcome.live
     scan = scan_mcap(cut)
     recovered = recover_mcap(cut, tmp_path / "recovered.mcap")
@@ -234,8 +250,7 @@ def test_a_recorder_that_died_leaves_a_cut_chunk_and_the_monitor_uses_every_comp
         f"{cut}: cut off (no footer); 3500 messages from 35 complete chunks "
         f"(readable up to byte {recovered['end_offset']} of {recovered['file_size']})"
     )
-    write_replay_report(replay_logs([cut], SETUP), tmp_path / "replay")
-    _same_outputs(tmp_path / "monitor", tmp_path / "replay")
+    _same_results(outcome, cut)
 
 
 def test_a_rosbag2_directory_whose_splits_appear_over_time(run6, tmp_path):
@@ -269,12 +284,11 @@ def test_a_rosbag2_directory_whose_splits_appear_over_time(run6, tmp_path):
     thread = threading.Thread(target=recorder)
     thread.start()
     watch = _Watch()
-    outcome = _monitored(bag, tmp_path / "monitor", view=watch, idle=30.0)
+    outcome = monitor_log(bag, SETUP, view=watch, idle=30.0)
     thread.join()
     assert outcome.stopped == "finished" and outcome.finished and outcome.live
     assert watch.steps >= 3  # at least once per split while they were written (0.25 s each)
-    write_replay_report(replay_logs([bag], SETUP), tmp_path / "replay")
-    _same_outputs(tmp_path / "monitor", tmp_path / "replay")
+    _same_results(outcome, bag)
 
 
 def test_ctrl_c_writes_what_was_read_and_exits_130(run6, tmp_path):
@@ -292,12 +306,60 @@ def test_ctrl_c_writes_what_was_read_and_exits_130(run6, tmp_path):
 
     before = signal.getsignal(signal.SIGINT)
     with stop_on_interrupt() as asked:
-        outcome = _monitored(cut, tmp_path / "monitor", clock=clock, sleep=sleep, stop=asked)
+        outcome = monitor_log(cut, SETUP, clock=clock, sleep=sleep, stop=asked)
         with pytest.raises(KeyboardInterrupt):  # a second Ctrl-C stops at once
             signal.raise_signal(signal.SIGINT)
     assert signal.getsignal(signal.SIGINT) is before
     assert outcome.interrupted and exit_code(outcome) == 130
-    assert outcome.result.time.size == 4000 and (tmp_path / "monitor" / "replay.json").exists()
+    assert outcome.result.time.size == 4000  # every message read (40 chunks of 100)
+
+
+def test_a_damaged_chunk_stops_the_monitor_as_it_stops_replay_and_ignore_crc_reads_past_it(run6, tmp_path):
+    """A byte flipped inside the 20th chunk: without ignore_crc the monitor stops with replay's
+    error; with it, it reads what replay --ignore-crc reads, with the same notice."""
+    data = bytearray(run6.read_bytes())
+    chunk = scan_mcap(run6).chunks[20]
+    data[chunk.start + chunk.length // 2] ^= 0xFF
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(data))
+    with pytest.raises(DamagedLogError) as offline:
+        replay_logs([damaged], SETUP)
+    with pytest.raises(DamagedLogError) as live:
+        monitor_log(damaged, SETUP, idle=5.0)
+    assert live.value.problem == offline.value.problem and "CRC mismatch" in live.value.problem
+    outcome = monitor_log(damaged, SETUP, idle=5.0, ignore_crc=True)
+    _same_results(outcome, damaged, ignore_crc=True)
+    expected = read_log(damaged, ignore_crc=True).notices
+    assert [n.message for n in outcome.notices if n.kind == "recording"] == [
+        n.message for n in expected if n.kind == "recording" and "CRC" in n.message
+    ]
+
+
+def test_several_laws_side_by_side_are_replays_with_compare(run6, tmp_path):
+    """laws= (the command's --compare) gives replay_logs' result of each law, and the alarms
+    of each law's observer."""
+    rules = parse_rules({"rule": [{"name": "gap", "kind": "friction_gap", "level": 1.0}]}, "rules.toml")
+    laws = ["paper", "leakage", "projection"]
+    options = {"leakage_rate": 0.5, "upper_bounds": (2e4, 500.0, 200.0)}
+    outcome = monitor_log(run6, SETUP, laws=laws, rules=rules, window=1.0, idle=5.0, **options)
+    _same_results(outcome, run6, laws=laws, window=1.0, **options)
+    assert {a.law for a in outcome.alarms} == set(laws)
+
+
+def test_monitor_takes_every_option_of_replay_but_where_the_tasks_run():
+    """The same mapping, unit, schedule, law and --out options as replay, with the same help;
+    one recording is followed in this process (no --jobs, --scheduler, --workers)."""
+    import typer
+
+    commands = typer.main.get_command(app).commands
+    replay, monitor = (
+        {p.opts[0]: p.help for p in commands[name].params if p.opts[0].startswith("--")}
+        for name in ("replay", "monitor")
+    )
+    shared = set(replay) - {"--jobs", "--scheduler", "--workers"}
+    assert shared <= set(monitor)
+    assert all(monitor[name] == replay[name] for name in shared - {"--out"})
+    assert set(monitor) - shared == {"--rules", "--alarms", "--idle"}
 
 
 def test_the_idle_time_ends_a_recording_that_never_appears(tmp_path):

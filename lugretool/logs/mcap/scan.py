@@ -68,6 +68,8 @@ class _Walker:
         self.ignore_crc = ignore_crc
         self.where = where
         self.top_buf: bytes = b""
+        #: offset in the file of the top-level buffer's first byte (a piece of a growing file)
+        self.base = 0
         self.in_summary = False
         #: where the message indexes after the last chunk end
         self.skip_to = 0
@@ -105,7 +107,8 @@ class _Walker:
                 if ln < MSG_HEAD_SIZE:
                     self._flush(buf, offs, lens)
                     raise LogError(
-                        f"{self.where}: message record at byte {p} is shorter than its {MSG_HEAD_SIZE}-byte header"
+                        f"{self.where}: message record at byte {p + (self.base if top else 0)} is shorter than its "
+                        f"{MSG_HEAD_SIZE}-byte header"
                     )
                 offs.append(c)
                 lens.append(ln)
@@ -122,7 +125,7 @@ class _Walker:
                 stop = self._record(op, buf, c, ce, p, top)
             except Malformed:
                 raise LogError(
-                    f"{self.where}: record with opcode 0x{op:02x} at byte {p} is "
+                    f"{self.where}: record with opcode 0x{op:02x} at byte {p + (self.base if top else 0)} is "
                     f"malformed (a field runs past the record's end)"
                 ) from None
             p = ce
@@ -219,7 +222,7 @@ class _Walker:
         if q + n > ce:
             raise Malformed
         data = memoryview(b)[q : q + n]  # no copy: a compressed chunk is only read
-        where = f"{self.where}: chunk at byte {start}"
+        where = f"{self.where}: chunk at byte {start + self.base}"
         indexed, self.skip_to = index_offsets(b, ce)
         expected = None if indexed is None else len(indexed)
         # chunks are only top-level records (a chunk inside a chunk is damage, found before here)
@@ -377,19 +380,21 @@ def scan_mcap(path: str | Path, *, ignore_crc: bool = False, data: bytes | None 
     return scan
 
 
-def walk_records(scan: McapScan, buf: bytes, where: str, *, ignore_crc: bool = False) -> int:
+def walk_records(scan: McapScan, buf: bytes, where: str, *, ignore_crc: bool = False, base: int = 0) -> int:
     """Parse the top-level records of ``buf`` into ``scan`` as :func:`scan_mcap` walks a file.
 
     ``buf`` is a piece of an MCAP file that starts at a record (after the magic), such as the
     part of a recording in progress that landed since the last call; ``scan`` keeps the
     schemas, channels and metadata between calls, and gets the message blocks and chunks of
     this piece. Returns the offset in ``buf`` after the last complete record (``scan``'s
-    offsets are relative to ``buf``). CRCs are checked, and damage handled, as ``scan_mcap``
+    offsets are relative to ``buf``; errors and warnings name the bytes of the file, ``buf``
+    starting at byte ``base``). CRCs are checked, and damage handled, as ``scan_mcap``
     with ``ignore_crc`` does it (``scan.warnings`` gets what was read past); errors name
     ``where``.
     """
     walker = _Walker(scan, ignore_crc, where)
     walker.top_buf = buf
+    walker.base = base
     return walker.records(buf, 0, len(buf), top=True)
 
 
