@@ -3,6 +3,9 @@
 flushing each, in real time and at 10x, while the monitor follows it in this process.
 
 The monitor's CPU time over the wall time of each run says how much of a core following takes.
+The memory it holds is measured once, with tracemalloc, on the finished 10x recording: the peak
+of the Python and numpy allocations while it follows the file and returns the replay results,
+per sample and per hour of a 1 kHz recording.
 The lag of a chunk is the wall time from the writer's flush of the chunk to the first moment the
 monitor's observer has processed its last sample (both clocks are the system's monotonic
 clock). Printed per speed: median and max over the chunks of each run, the spread over the
@@ -21,16 +24,18 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 LIMITS = {1.0: 1.0, 10.0: 2.0}
 RECORD = 31 + 4 + 8 * 22  # one lugretool CDR sample message: record head, CDR header, 22 float64
 
 
 def _simulated_log(directory: Path, duration: float) -> Path:
-    from lugretool.commands.simulate import simulate_command
     from lugretool.logs import read_log, write_log
+    from lugretool.params import preset
+    from lugretool.sim.protocol import run_protocol
 
-    simulate_command(directory / "sim", gain_set="5", duration=duration, seed=0)
+    run_protocol(preset("sobczyk2016"), directory / "sim", gain_sets=[5], duration=duration, seed=0)
     log = read_log(directory / "sim" / "gain_set_5" / "log.mcap")
     assert len(log.columns) == 22
     return write_log(log, directory / f"log-{duration:g}.mcap", chunk_size=RECORD * 100)
@@ -63,7 +68,7 @@ def _one_run(src: Path, directory: Path, speed: float, idle: float) -> tuple[lis
     watch = Watch()
     wall, cpu = time.perf_counter(), time.process_time()
     try:
-        monitor_log(dst, None, preset("sobczyk2016"), view=watch, idle=idle)
+        monitor_log(dst, preset("sobczyk2016"), view=watch, idle=idle)
     finally:
         writer.wait()
     share = (time.process_time() - cpu) / (time.perf_counter() - wall)
@@ -80,6 +85,32 @@ def _one_run(src: Path, directory: Path, speed: float, idle: float) -> tuple[lis
             break
         lags.append(max(watch.seen[k][0] - f["wall"], 0.0))
     return lags, share
+
+
+def _peak(function: Any) -> tuple[float, Any]:
+    """Peak bytes allocated (tracemalloc) while ``function()`` runs, and what it returned."""
+    import tracemalloc
+
+    tracemalloc.start()
+    try:
+        value = function()
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    return float(peak), value
+
+
+def _memory(path: Path) -> tuple[float, float, int]:
+    """Peak bytes allocated while monitoring the finished recording ``path`` and while
+    replaying it offline, and its samples."""
+    from lugretool.monitor import monitor_log
+    from lugretool.params import preset
+    from lugretool.replay import replay_logs
+
+    setup = preset("sobczyk2016")
+    live, outcome = _peak(lambda: monitor_log(path, setup, idle=1.0))
+    offline, _ = _peak(lambda: replay_logs([path], setup))
+    return live, offline, int(outcome.result.time.size)
 
 
 def main() -> None:
@@ -106,7 +137,13 @@ def main() -> None:
                     f"{maxima[-1] / limit:>12.2f} {share:>11.2f}"
                 )
             summary[speed] = (medians, maxima, limit)
+        peak, offline, samples = _memory(logs[10.0])
         print()
+        for what, value in (("monitor", peak), ("replay of the finished file", offline)):
+            print(
+                f"memory of {what}: peak {value / 1e6:.0f} MB over {samples} samples = "
+                f"{value / samples:.0f} bytes per sample, {value / samples * 3.6e6 / 1e9:.2f} GB per hour at 1 kHz"
+            )
         for speed, (medians, maxima, limit) in summary.items():
             print(
                 f"{speed:g}x real time: median lag {statistics.median(medians):.3f} s (runs {min(medians):.3f}-"
