@@ -45,10 +45,6 @@ class Growing:
         values = np.asarray(values)
         self.reserve(values.shape[0])[...] = values
 
-    def truncate(self, size: int) -> None:
-        """Keep the first ``size`` samples."""
-        self.size = min(self.size, size)
-
     @property
     def last(self) -> Any:
         """The last sample held."""

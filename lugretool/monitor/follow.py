@@ -288,8 +288,6 @@ class BagFollower:
         self.finished = False
         self.clock = clock
         self._still_since: float | None = None
-        #: the files in metadata.yaml's order differ from the order followed
-        self.reordered = False
 
     def _discover(self) -> None:
         if not self.directory.is_dir():
@@ -337,7 +335,6 @@ class BagFollower:
             names = [f.path.name for f in self.files]
             if sorted(listed) == sorted(names):
                 self.finished = True
-                self.reordered = listed != names
         return pieces
 
     def close(self) -> None:

@@ -141,8 +141,6 @@ class LiveReplay:
         self.generation = -1
         self.parameters: dict | None = None
         self.resample = False
-        #: the recording was started over at least once (a decision changed on the way)
-        self.restarts = 0
 
     def add(self, scan: McapScan, blocks: list[MessageBlock], metadata: list) -> None:
         """Take the message blocks of one file (see :meth:`LiveLog.add`)."""
@@ -157,7 +155,6 @@ class LiveReplay:
     def _start(self) -> None:
         """(Re)start the inputs, the kernel and the windows from the first aligned sample."""
         if self.inputs is not None:
-            self.restarts += 1
             self.judged_until = max(self.judged_until, self._judged)
         self.generation = self.log.generation
         self.parameters = self.log.parameters

@@ -81,11 +81,6 @@ class Rule:
     statistic: str = "rms"
     command: float = 1.0
 
-    @property
-    def needs(self) -> tuple[str, ...]:
-        """Channels the rule needs besides position and position_ref."""
-        return {"saturation": ("valve_command",), "friction_gap": ("measured friction",)}.get(self.kind, ())
-
 
 def _number(value: Any, where: str, low: float, high: float = math.inf, low_open: bool = True) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
