@@ -21,6 +21,7 @@ from lugretool.cli.check import check
 from lugretool.cli.console import DEBUG, WarningLines, echo
 from lugretool.cli.identify import identify_app
 from lugretool.cli.logs import logs_app
+from lugretool.cli.monitor import monitor
 from lugretool.cli.params import params_app
 from lugretool.cli.replay import replay
 from lugretool.cli.simulate import simulate
@@ -50,6 +51,7 @@ app.add_typer(
 )
 app.command()(simulate)
 app.command()(replay)
+app.command()(monitor)
 app.command()(validate)
 app.command()(sweep)
 app.command()(check)

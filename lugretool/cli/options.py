@@ -55,6 +55,44 @@ def controller(text: str) -> Any:
     return typer.Option("--controller", help=f"Controller parameter file (TOML): {text}.")
 
 
+# ------------------------------------------------------------------------------ the observer (replay, monitor)
+
+Law = Annotated[
+    str | None,
+    typer.Option(
+        "--law",
+        help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), "
+        "leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation "
+        "while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds.",
+    ),
+]
+Compare = Annotated[
+    str | None, typer.Option("--compare", help="Several laws side by side, e.g. paper,leakage,deadzone.")
+]
+LeakageRate = Annotated[float | None, typer.Option("--leakage-rate", help="Leakage law rate [1/s].")]
+DeadzoneWidth = Annotated[float | None, typer.Option("--deadzone-width", help="Deadzone law width on |s| [m/s].")]
+UpperBounds = Annotated[
+    str | None,
+    typer.Option(
+        "--upper-bounds",
+        help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200.",
+    ),
+]
+Window = Annotated[float, typer.Option("--window", help="Window of the statistics [s].")]
+IgnoreLogParameters = Annotated[
+    bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
+]
+CompensationStart = Annotated[
+    float | None,
+    typer.Option(
+        "--compensation-start",
+        help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel.",
+    ),
+]
+AdaptationStart = Annotated[
+    float | None, typer.Option("--adaptation-start", help="Schedule: adaptation from this time [s].")
+]
+
 # ------------------------------------------------------------------------------ outputs
 
 

@@ -19,36 +19,21 @@ def replay(
     controller: Annotated[Path | None, options.controller("overrides the log's own")] = None,
     plant: Annotated[Path | None, options.plant("area, mass and sensors for logs that carry none")] = None,
     preset: Preset = "sobczyk2016",
-    law: Annotated[
-        str | None,
-        typer.Option(
-            help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds."
-        ),
-    ] = None,
-    compare: Annotated[str | None, typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,
-    leakage_rate: Annotated[float | None, typer.Option(help="Leakage law rate [1/s].")] = None,
-    deadzone_width: Annotated[float | None, typer.Option(help="Deadzone law width on |s| [m/s].")] = None,
-    upper_bounds: Annotated[
-        str | None,
-        typer.Option(help="Projection law upper bounds: sigma0 [N/m], sigma1, sigma2 [N s/m], e.g. 2e4,500,200."),
-    ] = None,
-    window: Annotated[float, typer.Option(help="Window of the statistics [s].")] = 15.0,
+    law: options.Law = None,
+    compare: options.Compare = None,
+    leakage_rate: options.LeakageRate = None,
+    deadzone_width: options.DeadzoneWidth = None,
+    upper_bounds: options.UpperBounds = None,
+    window: options.Window = 15.0,
     map_: Map = None,
     unit: Unit = None,
     mapping: MappingFile = None,
     jobs: Jobs = None,
     scheduler: Annotated[str | None, options.scheduler("logs (one task per log and law)")] = None,
     workers: Workers = None,
-    ignore_log_parameters: Annotated[
-        bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
-    ] = False,
-    compensation_start: Annotated[
-        float | None,
-        typer.Option(
-            help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel."
-        ),
-    ] = None,
-    adaptation_start: Annotated[float | None, typer.Option(help="Schedule: adaptation from this time [s].")] = None,
+    ignore_log_parameters: options.IgnoreLogParameters = False,
+    compensation_start: options.CompensationStart = None,
+    adaptation_start: options.AdaptationStart = None,
     ignore_crc: IgnoreCrc = False,
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the

@@ -23,6 +23,7 @@ _WRITERS = {
     "write_simulation_report": "simreport",
     "write_protocol_report": "simreport",
     "write_replay_report": "replayreport",
+    "write_monitor_report": "replayreport",
     "write_validation_report": "validatereport",
     "write_sweep_report": "sweepreport",
 }
