@@ -57,7 +57,11 @@ def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:
 
 @pytest.fixture(scope="module")
 def run6(tmp_path_factory):
-    return _bench(tmp_path_factory, "run6", 60.0, 6.0)
+    path = _bench(tmp_path_factory, "run6", 60.0, 6.0)
+    # the observer compiled (or loaded from the cache) before a test follows a recording in real
+    # time: a first compile on a cold CI machine outlasts the 1.2 s recording, seen in one poll
+    replay_logs([path], SETUP)
+    return path
 
 
 def _monitored(log: Path, out: Path, **options):
