@@ -320,9 +320,9 @@ def test_valve_dynamic_and_greybox_tasks_on_threads(logs):
     assert alone[0][0] == "ok"
     _error_names(alone[1], "nocommand.mcap", ["short.mcap"])
     _error_names(alone[2], "short.mcap", ["nocommand.mcap"])
-    fs, vs = SETUP.plant.friction.static_friction, SETUP.plant.friction.stribeck_velocity
+    friction = SETUP.plant.friction
     nodrive = _bare(tracking, ("position",), "nodrive.mcap")
-    alone = _on_threads(_log_record, [(tracking, 0, AREA, "auto", vs, fs), (nodrive, 1, AREA, "auto", vs, fs)], 8)
+    alone = _on_threads(_log_record, [(tracking, 0, AREA, "auto", friction), (nodrive, 1, AREA, "auto", friction)], 8)
     assert alone[0][0] == "ok"
     _error_names(alone[1], "nodrive.mcap", [])
     bare = _bare(tracking, ("position", "pressure_1", "pressure_2"), "bare.mcap")  # carries no controller

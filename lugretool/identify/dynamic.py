@@ -13,14 +13,14 @@ bristle stiffness, is worth about a newton: output error keeps the noise where i
 output, and is unbiased. Driving LuGre by the measured motion instead would integrate the
 position noise into the bristle state (the |v| z / g term drains it), biasing sigma0 low.
 
-**Stick segments.** A log is cut where the piston slides (zero-phase filtered speed above
-:data:`SLIP_FRACTION` x vs). Each remaining interval starts the simulation at rest at the
-measured force (sigma0 z = F, v = 0), leaves out its first :data:`BURN_IN` seconds (the
-start-up transient of a state that was not quite at rest), and compares the displacement after
-removing its mean offset: a slide moves the piston by an amount the static map and the force
-noise decide, which must not leak into sigma0 and sigma1. Only intervals in which the force
-loads *and* unloads the bristles (a force reversal with a swing of :data:`MIN_SWING` x Fs) are
-pre-sliding content; a log without any is "not determined".
+**Stick stretches** (:mod:`lugretool.identify.stretches`). A log is cut only where the piston
+slides grossly (further than a few Fs/sigma0); each remaining stretch, whatever the shape of its
+force programme, is simulated continuously from rest at the measured force (sigma0 z = F, v = 0),
+leaves out its first :data:`BURN_IN` seconds (the start-up transient of a state that was not
+quite at rest), and is compared piece by piece: each run of creep or ringing begins a new piece
+whose mean offset is removed, so that the offset the force noise gives a creep cannot leak into
+sigma0 and sigma1. A stretch whose force spans at least :data:`MIN_SWING` x Fs is pre-sliding
+content; a log without any is "not determined".
 """
 
 from __future__ import annotations
@@ -33,7 +33,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, LogError, UsageError
@@ -41,30 +40,24 @@ from lugretool.executor import SERIAL, executor
 from lugretool.identify.inputs import per_log, read_logs
 from lugretool.identify.lsqfit import FitIdentification, LogFit, fit_determined, parameter_lines, refuse_undetermined
 from lugretool.identify.plantfile import base_setup, preset_note, write_fitted_plant
-from lugretool.identify.presliding import BURN_IN, PARAMETERS, DynamicRecord, StickSegment, simulate_segment
+from lugretool.identify.presliding import BURN_IN as BURN_IN  # re-exported
+from lugretool.identify.presliding import PARAMETERS, DynamicRecord, StickSegment, simulate_segment
 from lugretool.identify.presliding import SUBSTEPS as SUBSTEPS  # re-exported
 from lugretool.identify.results import UNITS, Estimate
+from lugretool.identify.stretches import MIN_SWING, SLIP_FRACTION, stick_stretches
 from lugretool.params import Setup
 
-#: the piston slides where its filtered speed exceeds this fraction of the Stribeck velocity
-SLIP_FRACTION = 0.5
-#: shortest stick segment kept, after the burn-in [s]
-MIN_SEGMENT = 0.5
-#: a stick segment is pre-sliding content when its force rises and falls (or falls and rises)
-#: by at least this fraction of the static friction Fs
-MIN_SWING = 0.2
-#: zero-phase low-pass cutoff of the position before differentiation, for the slip detector [Hz]
-SPEED_CUTOFF = 10.0
 #: synthetic draws of the drive's noise that propagate it into the intervals
 INPUT_NOISE_DRAWS = 32
 #: a sample period may differ from the median one by this fraction
 PERIOD_TOLERANCE = 0.01
 
 REMEDY = {
-    "sigma0": "record slow force ramps below break-away with reversals while the piston sticks "
-    "(swings of at least 0.2 Fs; 'lugretool simulate --scenario presliding' shows the programme)",
-    "sigma1": "add force reversals below break-away that are fast enough to ring the bristles "
-    "(ramps of about Fs in 0.5 s, as in the presliding programme)",
+    "sigma0": "record any force programme that loads the bristles by at least 0.2 Fs below break-away "
+    "while the piston sticks (ramps, triangles, steps or sines; 'lugretool simulate --scenario presliding' "
+    "shows one)",
+    "sigma1": "add fast force changes below break-away that ring the bristles (steps of a few tenths of Fs "
+    "in tens of milliseconds, or ramps of about Fs in 0.5 s)",
 }
 
 
@@ -78,7 +71,8 @@ class DynamicIdentification(FitIdentification):
     def summary(self) -> str:
         lines = [f"base: {self.base}", *parameter_lines(self.parameters)]
         used = [s for s in self.segments if s.content]
-        lines.append(f"{len(used)} pre-sliding segment(s) of {len(self.segments)} stick segment(s)")
+        pieces = sum(len(s.pieces(self.records[s.log].period)) for s in used)
+        lines.append(f"{len(used)} pre-sliding stretch(es) of {len(self.segments)} stick stretch(es) ({pieces} pieces)")
         if self.fit is not None:
             lines.append(
                 f"rms residual {1e6 * self.fit.rms_residual:.3g} um, R^2 = {self.fit.r_squared:.6f}, "
@@ -154,51 +148,6 @@ def prepare_record(log: Any, area: float, drive: str = "auto") -> DynamicRecord:
     return DynamicRecord(log.source, period, time, position, p1, p2, force, text, area)
 
 
-def _lowpass(values: np.ndarray, cutoff: float, period: float) -> np.ndarray:
-    nyquist = 0.5 / period
-    if cutoff >= nyquist or values.size < 16:
-        return values.copy()
-    b, a = signal.butter(2, cutoff / nyquist)
-    return signal.filtfilt(b, a, values)
-
-
-def reversal_swing(force: np.ndarray) -> float:
-    """Largest swing of a force that rises then falls, or falls then rises. [N]
-
-    ``min(rise before, fall after)`` over every sample taken as the turning point.
-    """
-    if force.size < 3:
-        return 0.0
-    low_before = np.minimum.accumulate(force)
-    high_before = np.maximum.accumulate(force)
-    low_after = np.minimum.accumulate(force[::-1])[::-1]
-    high_after = np.maximum.accumulate(force[::-1])[::-1]
-    peak = np.minimum(force - low_before, force - low_after)
-    trough = np.minimum(high_before - force, high_after - force)
-    return float(max(peak.max(), trough.max()))
-
-
-def stick_segments(record: DynamicRecord, index: int, stribeck_velocity: float, static_friction: float) -> Any:
-    """The stick segments of one record and whether each is pre-sliding content."""
-    period = record.period
-    speed = np.abs(np.gradient(_lowpass(record.position, SPEED_CUTOFF, period), period))
-    force = _lowpass(record.force, SPEED_CUTOFF, period)
-    moving = speed > SLIP_FRACTION * stribeck_velocity
-    flags = np.concatenate(([True], moving, [True])).astype(np.int8)
-    edges = np.flatnonzero(np.diff(flags))
-    guard = int(round(0.05 / period))  # the slip detector's filter smears a stop over ~ 50 ms
-    burn = int(round(BURN_IN / period))
-    shortest = burn + int(round(MIN_SEGMENT / period))
-    out = []
-    for start, stop in zip(edges[0::2], edges[1::2], strict=True):
-        start, stop = int(start) + (guard if start > 0 else 0), int(stop) - (guard if stop < record.time.size else 0)
-        if stop - start < shortest:
-            continue
-        swing = reversal_swing(force[start + burn : stop])
-        out.append(StickSegment(index, start, stop, swing, swing >= MIN_SWING * static_friction))
-    return out
-
-
 def plant_with(setup: Setup, sigma0: float, sigma1: float) -> Setup:
     """``setup`` with the bench friction's sigma0 [N/m] and sigma1 [N s/m] replaced."""
     friction = dataclasses.replace(setup.plant.friction, sigma0=float(sigma0), sigma1=float(sigma1))
@@ -206,14 +155,12 @@ def plant_with(setup: Setup, sigma0: float, sigma1: float) -> Setup:
 
 
 def segment_residuals(plant_vec: Any, records: Sequence[DynamicRecord], segments: Sequence[StickSegment]) -> np.ndarray:
-    """Measured minus simulated displacement, each segment's mean removed, burn-in left out. [m]"""
+    """Measured minus simulated displacement, each piece's mean removed, burn-in left out. [m]"""
     parts = []
     for seg in segments:
         record = records[seg.log]
-        burn = int(round(BURN_IN / record.period))
-        y = simulate_segment(plant_vec, record, seg)[0]
-        e = record.position[seg.start : seg.stop][burn:] - y[burn:]
-        parts.append(e - e.mean())
+        e = record.position[seg.start : seg.stop] - simulate_segment(plant_vec, record, seg)[0]
+        parts += [e[a:b] - e[a:b].mean() for a, b in seg.pieces(record.period)]
     return np.concatenate(parts) if parts else np.zeros(0)
 
 
@@ -229,9 +176,9 @@ def fit_dynamic_friction(
     used = [s for s in segments if s.content]
     if not used:
         reason = (
-            f"the logs hold no pre-sliding content (no interval in which the piston sticks, speed below "
-            f"{SLIP_FRACTION:g} vs = {SLIP_FRACTION * friction.stribeck_velocity:.3g} m/s, while the force "
-            f"rises and falls by {MIN_SWING:g} Fs = {MIN_SWING * friction.static_friction:.3g} N)"
+            f"the logs hold no pre-sliding content (no stretch between slides, speed below "
+            f"{SLIP_FRACTION:g} vs = {SLIP_FRACTION * friction.stribeck_velocity:.3g} m/s apart from creep, "
+            f"in which the force spans {MIN_SWING:g} Fs = {MIN_SWING * friction.static_friction:.3g} N)"
         )
         nan2 = (math.nan, math.nan)
         return None, [
@@ -242,9 +189,8 @@ def fit_dynamic_friction(
     parts = []
     for seg in used:
         record = records[seg.log]
-        burn = int(round(BURN_IN / record.period))
-        y = record.position[seg.start : seg.stop][burn:]
-        parts.append(y - y.mean())
+        y = record.position[seg.start : seg.stop]
+        parts += [y[a:b] - y[a:b].mean() for a, b in seg.pieces(record.period)]
     data = np.concatenate(parts)
     variance = float(np.mean(data**2))
 
@@ -254,7 +200,9 @@ def fit_dynamic_friction(
     def extra(values: np.ndarray, jac: np.ndarray, free: list[int]) -> np.ndarray:
         return input_noise_covariance(vector._replace(sigma0=values[0], sigma1=values[1]), records, used, jac)
 
-    fit = fit_determined(residual, PARAMETERS, priors, [UNITS[n] for n in PARAMETERS], variance, extra=extra)
+    fit = fit_determined(
+        residual, PARAMETERS, priors, [UNITS[n] for n in PARAMETERS], variance, extra=extra, correlated=True
+    )
     return fit, fit.parameters
 
 
@@ -294,9 +242,9 @@ def input_noise_covariance(
 
 def _log_record(task: Any) -> tuple[DynamicRecord, list[StickSegment]]:
     """The record of one log and its stick segments (one task of :func:`identify_dynamic`)."""
-    log, index, area, drive, stribeck_velocity, static_friction = task
+    log, index, area, drive, friction = task
     record = prepare_record(log, area, drive)
-    return record, stick_segments(record, index, stribeck_velocity, static_friction)
+    return record, stick_stretches(record, index, friction)
 
 
 # ------------------------------------------------------------------------------ library entry
@@ -364,9 +312,7 @@ def identify_dynamic(
         notes += more + preset_note(origin)
         base, base_text = origin.setup, origin.description
         area, friction = base.plant.cylinder.area, base.plant.friction
-        tasks = [
-            (log, i, area, drive, friction.stribeck_velocity, friction.static_friction) for i, log in enumerate(logs)
-        ]
+        tasks = [(log, i, area, drive, friction) for i, log in enumerate(logs)]
         prepared = per_log(ex, _log_record, tasks, names_in)
     records = [record for record, _ in prepared]
     segments = [segment for _, found in prepared for segment in found]

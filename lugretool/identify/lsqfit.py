@@ -272,6 +272,7 @@ def fit_determined(
     prior = np.asarray(priors, float)
     free = list(range(prior.size))
     held: dict[int, Estimate] = {}
+    traces: list[np.ndarray] = []
     while True:
 
         def partial(values: np.ndarray, free: Any = tuple(free)) -> np.ndarray:
@@ -293,6 +294,7 @@ def fit_determined(
         fit = fit_log_parameters(
             partial, [names[i] for i in free], prior[free], [units[i] for i in free], data_variance, **more
         )
+        traces.append(_widened_trace(fit.trace, free, prior, traces))
         undetermined = [i for i, p in zip(free, fit.parameters, strict=True) if not p.identified]
         if not undetermined or len(undetermined) == len(free):
             break
@@ -302,7 +304,20 @@ def fit_determined(
         free = [i for i in free if i not in held]
     by_index = dict(zip(free, fit.parameters, strict=True)) | held
     fit.parameters = [by_index[i] for i in range(prior.size)]
+    fit.trace = np.concatenate(traces)
     return fit
+
+
+def _widened_trace(
+    trace: np.ndarray, free: Sequence[int], prior: np.ndarray, earlier: Sequence[np.ndarray]
+) -> np.ndarray:
+    """One round's trace with a column for every parameter (held ones at their prior), its
+    starts numbered after those of the ``earlier`` rounds."""
+    wide = np.tile(np.r_[0.0, 0.0, 0.0, prior], (trace.shape[0], 1))
+    wide[:, :3] = trace[:, :3]
+    wide[:, 3 + np.asarray(free, int)] = trace[:, 3:]
+    wide[:, 0] += sum(int(t[:, 0].max()) + 1 for t in earlier if t.size)
+    return wide
 
 
 def parameter_lines(parameters: Sequence[Estimate]) -> list[str]:

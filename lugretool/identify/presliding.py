@@ -1,4 +1,4 @@
-"""The pre-sliding model of the dynamic friction fit: stick segments, prepared logs, and the
+"""The pre-sliding model of the dynamic friction fit: stick stretches, prepared logs, and the
 simulated displacement of a segment (docs/model.md, eqs. (1) and (7)-(10))."""
 
 from __future__ import annotations
@@ -15,25 +15,37 @@ BURN_IN = 0.3
 #: RK4 steps of the simulated piston per sample period (at 1 kHz one step stays within 0.2 um
 #: of the simulated bench driven by its true pressures)
 SUBSTEPS = 1
+#: shortest residual piece of a stretch (shorter ones are left out) [s]
+MIN_PIECE = 0.02
 
 
 @dataclass(frozen=True)
 class StickSegment:
-    """A pre-sliding interval of one log: samples ``start .. stop`` (burn-in included)."""
+    """A stick stretch of one log: samples ``start .. stop`` (burn-in included), simulated
+    continuously; ``anchors`` are the samples where a new residual piece (a free offset) begins."""
 
     log: int
     start: int
     stop: int
-    force_swing: float  #: largest reversal swing of the force in it [N]
+    force_range: float  #: range of the (filtered) force in it after the burn-in [N]
     content: bool  #: True when it is pre-sliding content (enters the fit)
+    anchors: tuple[int, ...] = ()
+
+    def pieces(self, period: float) -> list[tuple[int, int]]:
+        """The residual pieces ``(a, b)``, relative to ``start``: after the burn-in, split at the
+        anchors, each at least :data:`MIN_PIECE` long."""
+        bounds = [int(round(BURN_IN / period)), *(a - self.start for a in self.anchors), self.stop - self.start]
+        shortest = max(2, int(round(MIN_PIECE / period)))
+        return [(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b - a >= shortest]
 
     def to_dict(self, period: float) -> dict:
         return {
             "log": self.log,
             "start_s": self.start * period,
             "stop_s": self.stop * period,
-            "force_swing_N": self.force_swing,
+            "force_range_N": self.force_range,
             "content": self.content,
+            "pieces": len(self.pieces(period)),
         }
 
 

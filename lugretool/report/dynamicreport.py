@@ -79,29 +79,32 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
     page.text(f"Logs: {', '.join(Path(s).name for s in result.sources)}. Base: {result.base}.")
     page.text(
         "The piston's displacement is simulated with the plant's LuGre model driven by the measured force "
-        f"({', '.join(sorted({r.drive for r in result.records}))}), from rest in each stick segment; the first "
-        f"{BURN_IN:g} s of a segment and its mean offset are left out of the residual."
+        f"({', '.join(sorted({r.drive for r in result.records}))}), continuously from rest in each stick stretch "
+        f"(the log is cut only at gross slides); the first {BURN_IN:g} s of a stretch are left out, and each "
+        "piece of it (a new one begins at each creep or ringing event) has its own mean offset removed."
     )
     page.heading("Parameters")
     parameter_table(page, result.parameters)
     if result.fit is not None:
         page.text(
             f"rms residual {1e6 * result.fit.rms_residual:.4g} um, R^2 {result.fit.r_squared:.6f}, condition number "
-            f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum plus the noise of the "
-            "measured force propagated through the fit, first order in each value."
+            f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum, s^2 scaled by the "
+            "residuals' integrated autocorrelation time, plus the noise of the measured force propagated through "
+            "the fit, first order in each value."
         )
     for note in result.warnings:
         page.text(f"Note: {note}")
     files: list[Path] = []
-    page.heading("Stick segments")
+    page.heading("Stick stretches")
     page.table(
-        ["log", "start [s]", "stop [s]", "force swing [N]", "pre-sliding content"],
+        ["log", "start [s]", "stop [s]", "force range [N]", "pieces", "pre-sliding content"],
         [
             [
                 Path(result.records[s.log].source).name,
                 f"{s.start * result.records[s.log].period:.3f}",
                 f"{s.stop * result.records[s.log].period:.3f}",
-                f"{s.force_swing:.3g}",
+                f"{s.force_range:.3g}",
+                f"{len(s.pieces(result.records[s.log].period))}",
                 "yes" if s.content else "no",
             ]
             for s in result.segments
@@ -114,19 +117,20 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
         fig, axes = plt.subplots(3, 1, figsize=(10, 8))
         for seg in used:
             record = result.records[seg.log]
-            a, b = seg.start, seg.stop
-            burn = int(round(BURN_IN / record.period))
-            t = record.time[a:b][burn:]
-            y = record.position[a:b][burn:]
-            fitted = simulate_segment(vector, record, seg)[0][burn:]
-            prior = simulate_segment(prior_vector, record, seg)[0][burn:]
-            offset = np.mean(y - fitted)
-            axes[0].plot(t, 1e3 * (y - y.mean()), "k", lw=0.5)
-            axes[0].plot(t, 1e3 * (fitted + offset - y.mean()), "C1", lw=1.0)
-            axes[0].plot(t, 1e3 * (prior + np.mean(y - prior) - y.mean()), "C0--", lw=0.7)
-            axes[1].plot(1e3 * (y - y.mean()), record.force[a:b][burn:], "k", lw=0.3)
-            axes[1].plot(1e3 * (fitted + offset - y.mean()), record.force[a:b][burn:], "C1", lw=0.8)
-            axes[2].plot(t, 1e6 * (y - fitted - offset), "C3", lw=0.4)
+            whole = simulate_segment(vector, record, seg)[0]
+            whole_prior = simulate_segment(prior_vector, record, seg)[0]
+            for a, b in seg.pieces(record.period):
+                a, b = seg.start + a, seg.start + b
+                t, y, force = record.time[a:b], record.position[a:b], record.force[a:b]
+                fitted = whole[a - seg.start : b - seg.start]
+                prior = whole_prior[a - seg.start : b - seg.start]
+                offset = np.mean(y - fitted)
+                axes[0].plot(t, 1e3 * (y - y.mean()), "k", lw=0.5)
+                axes[0].plot(t, 1e3 * (fitted + offset - y.mean()), "C1", lw=1.0)
+                axes[0].plot(t, 1e3 * (prior + np.mean(y - prior) - y.mean()), "C0--", lw=0.7)
+                axes[1].plot(1e3 * (y - y.mean()), force, "k", lw=0.3)
+                axes[1].plot(1e3 * (fitted + offset - y.mean()), force, "C1", lw=0.8)
+                axes[2].plot(t, 1e6 * (y - fitted - offset), "C3", lw=0.4)
         axes[0].set_ylabel("displacement [mm]")
         axes[0].set_xlabel("time [s]")
         axes[0].legend(["measured", "fitted", "prior"], fontsize=8)
@@ -141,9 +145,7 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
         image = save_figure(fig, directory / "dynamic_fit.png")
         files.append(image)
         page.heading("Measured and fitted displacement, hysteresis loops, residuals")
-        page.image(
-            image, "pre-sliding displacement (each segment about its mean), force against displacement, residual"
-        )
+        page.image(image, "pre-sliding displacement (each piece about its mean), force against displacement, residual")
     if result.fit is not None and result.fit.trace.size:
         image = optimizer_trace(result.fit, PARAMETERS, directory / "dynamic_trace.png")
         files.append(image)

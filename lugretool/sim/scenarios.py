@@ -376,19 +376,59 @@ def presliding(
     add([0.0, middle, -middle, 0.0], hold)
     force = np.concatenate(pieces) * static_friction  # [N]
     force_rate = np.concatenate(rates) * static_friction  # [N/s]
-    times = np.arange(force.size) * period
-    references = np.zeros((times.size, 4))
-    references[:, 0] = force / area
-    references[:, 1] = force_rate / area
-    return Scenario(
-        "presliding",
-        times,
-        references,
-        PRESSURE_LOOP,
+    return force_programme(
+        force,
+        area,
+        period,
         position,
         description=(
             f"force ramps of +-{', '.join(f'{a:g}' for a in levels)} Fs and through break-away "
             f"(+-{breakaway:g} Fs), {ramp_time:g} s per Fs, piston free"
         ),
+        force_rate=force_rate,
+    )
+
+
+def force_programme(
+    force: Any,
+    area: float,
+    period: float = 1e-3,
+    position: float = 0.5,
+    description: str = "force programme, piston free",
+    force_rate: Any = None,
+) -> Scenario:
+    """Any force programme on the free piston: the pressure loop makes A (p1 - p2) follow it.
+
+    Parameters
+    ----------
+    force : array_like
+        The force A (p1 - p2) at each control period. [N]
+    area : float
+        Piston area A. [m^2]
+    period : float
+        Control period. [s]
+    position : float
+        Where the piston starts. [m]
+    description : str
+        Text of the run log's scenario description.
+    force_rate : array_like, optional
+        The force's rate, the loop's feed-forward (default: ``numpy.gradient`` of ``force``). [N/s]
+    """
+    force = np.asarray(force, float)
+    if force.ndim != 1 or force.size < 2 or not np.all(np.isfinite(force)):
+        raise UsageError("a force programme must be a finite sequence of at least 2 forces [N]")
+    if not (area > 0.0 and math.isfinite(area)):
+        raise UsageError(f"force programme area {area!r} must be a positive number")
+    rate = np.gradient(force, period) if force_rate is None else np.asarray(force_rate, float)
+    references = np.zeros((force.size, 4))
+    references[:, 0] = force / area
+    references[:, 1] = rate / area
+    return Scenario(
+        "presliding",
+        np.arange(force.size) * period,
+        references,
+        PRESSURE_LOOP,
+        position,
+        description=description,
         reference_columns=("differential_pressure_ref", "", "", ""),
     )

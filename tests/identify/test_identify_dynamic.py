@@ -23,7 +23,7 @@ from lugretool.commands.simulate import simulate_command
 from lugretool.control import plant_vector
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify import determinacy
-from lugretool.identify.dynamic import identify_dynamic, reversal_swing
+from lugretool.identify.dynamic import identify_dynamic
 from lugretool.identify.greybox import identify_greybox, resolve_names, with_values
 from lugretool.logs import read_log
 from lugretool.params import PLANT_GROUPS, load_setup, preset, save_setup
@@ -117,12 +117,6 @@ def test_pressure_driven_motion_matches_solve_ivp():
     np.testing.assert_allclose(out[2], ref.y[2], atol=2e-8)
 
 
-def test_reversal_swing_by_hand():
-    # turning point 8: it rose 8 from 0 and falls 7 to 1 -> 7; the trough at 2 gives only 3
-    assert reversal_swing(np.array([0.0, 5.0, 2.0, 8.0, 1.0])) == 7.0
-    assert reversal_swing(np.array([0.0, 1.0, 2.0, 3.0])) == 0.0  # monotonic: no reversal
-
-
 # ------------------------------------------------------------------------------ identify dynamic
 
 
@@ -153,10 +147,16 @@ def test_dynamic_recovers_sigma0_and_sigma1(tmp_path, sigma0, sigma1, seed):
 
 
 def test_friction_sweep_is_not_determined(tmp_path):
+    """The sweep's stops between plateaus load the bristles (the force swings through +-Fc while
+    the piston sticks): sigma0 comes out (truth 5e4, the preset), but nothing there is fast enough
+    to ring the bristles, so sigma1 is not determined."""
     sweep = DATASETS / "friction-sweep" / "log.mcap"
-    with pytest.raises(IdentificationError, match="not determined: sigma0: the logs hold no pre-sliding content"):
+    with pytest.raises(IdentificationError, match="not determined: sigma1: its 95 % interval") as caught:
         identify_dynamic([sweep], out=tmp_path / "plant.toml")
     assert not (tmp_path / "plant.toml").exists()
+    sigma0, sigma1 = caught.value.result.parameters
+    assert sigma0.identified and sigma0.ci95[0] <= 5e4 <= sigma0.ci95[1]
+    assert not sigma1.identified
     runner = CliRunner()
     res = runner.invoke(app, ["identify", "dynamic", str(sweep), "--out", str(tmp_path / "p.toml")])
     assert res.exit_code == 1
@@ -168,8 +168,8 @@ def test_friction_sweep_is_not_determined(tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert "not determined, prior kept" in res.output
-    assert load_setup(tmp_path / "p.toml").plant.friction.sigma0 == 5e4
-    assert "bristle stiffness (not determined by log.mcap: kept from the base)" in (tmp_path / "p.toml").read_text()
+    assert load_setup(tmp_path / "p.toml").plant.friction.sigma1 == 150.0
+    assert "bristle damping (not determined by log.mcap: kept from the base)" in (tmp_path / "p.toml").read_text()
 
 
 def test_constant_velocity_run_is_not_determined(tmp_path):
