@@ -18,7 +18,7 @@ from scipy import optimize
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
-from lugretool.identify.staticmap import _map_basis, static_map
+from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
 from lugretool.params import Friction
 
 LOSSES = ("linear", "soft_l1", "huber")
@@ -117,7 +117,7 @@ def _free_parameters(
 ) -> tuple[bool, str]:
     """Whether the plateaus can determine the Stribeck hump (vs and Fs), and why not; raises
     when not even Coulomb and viscous friction are."""
-    distinct = np.unique(np.round(speeds, 12)).size
+    distinct = distinct_speeds(speeds)  # +-v of one reference are one speed
     if distinct < 2:
         raise IdentificationError(
             f"{distinct} distinct plateau speed{where}: need at least 2 to separate Coulomb "

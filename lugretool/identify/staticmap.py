@@ -35,3 +35,29 @@ def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
             static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),  # v
         ]
     )
+
+
+#: two plateau speeds |v| closer than this relative difference are one speed [-]
+SPEED_TOLERANCE = 0.1
+
+
+def distinct_speeds(speeds: np.ndarray, rtol: float = SPEED_TOLERANCE) -> int:
+    """Number of distinct plateau speeds |v|: sorted, a new one begins where a speed exceeds the
+    one before by more than ``rtol`` of it (a chain of close speeds is one). [-]
+
+    Plateaus at one reference speed in both directions differ in their mean speeds by the
+    loop's noise only (0.009997 against -0.009994 m/s): counted apart, three reference speeds
+    would look like six, enough for the four map parameters, and the fit would follow the noise
+    along a flat valley of (vs, Fs) with an interval that does not see the valley.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Plateau mean speeds (either sign). [m/s]
+    rtol : float
+        Relative tolerance. [-]
+    """
+    v = np.sort(np.abs(np.asarray(speeds, float)))
+    if v.size == 0:
+        return 0
+    return 1 + int(np.count_nonzero(v[1:] > v[:-1] * (1.0 + rtol)))

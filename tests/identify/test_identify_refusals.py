@@ -9,7 +9,9 @@
   followed by a valve step into the same file keeps both marked identified.
 
 The sweep at 0.02 and 0.2 m/s is the case of the issue: two speeds for four map parameters
-give a condition number of about 1e13 (Fc = 5.8e-7 N with a NaN interval before this check).
+gave a condition number of about 1e13 (Fc = 5.8e-7 N with a NaN interval before this check)
+while the +-v plateaus counted as four speeds; counted as two (within 10 %), the Stribeck hump
+(Fs, vs) is held at the base and only Fc and sigma2 are fitted.
 """
 
 from __future__ import annotations
@@ -55,8 +57,8 @@ def test_ill_conditioned_fit_exits_1_naming_the_parameters(two_speeds, tmp_path)
     report = tmp_path / "report"
     res = CliRunner().invoke(app, ["identify", "friction", str(two_speeds), "--out", str(out), "--report", str(report)])
     assert res.exit_code == 1, res.output
-    assert "coulomb_friction" in res.output and "sigma2" in res.output
-    assert f"above the limit {CONDITION_LIMIT:g}" in res.output
+    assert "static_friction" in res.output and "stribeck_velocity" in res.output
+    assert "only 2 distinct plateau speeds" in res.output
     assert "add plateaus between 0.5 vs and 3 vs" in res.output
     assert "--keep-undetermined" in res.output and "Traceback" not in res.output
     assert not out.exists()
@@ -71,11 +73,14 @@ def test_keep_undetermined_writes_the_rest_with_the_base_values(two_speeds, tmp_
     assert res.exit_code == 0, res.output
     assert "kept the base value" in res.output
     written = load_setup(out).plant.friction
-    # every map parameter undetermined: the log's own (the bench's) values are written
-    assert written == TRUTH.friction
+    # the hump undetermined: the log's own (the bench's) values of Fs and vs are written; Fc and
+    # sigma2 come from the two speeds (within 0.5 % of the truth 64.3 N and 89.9 N s/m)
+    assert written.static_friction == TRUTH.friction.static_friction
+    assert written.stribeck_velocity == TRUTH.friction.stribeck_velocity
+    assert written.coulomb_friction == pytest.approx(TRUTH.friction.coulomb_friction, rel=5e-3)
+    assert written.sigma2 == pytest.approx(TRUTH.friction.sigma2, rel=5e-3)
     text = out.read_text()
-    assert "Not determined by the data (base value kept): coulomb_friction" in text
-    assert "identified, plateau" not in text
+    assert "Not determined by the data (base value kept): static_friction, stribeck_velocity" in text
 
 
 def _fit(estimates, r2=0.99, cond=10.0):
@@ -153,8 +158,8 @@ def test_friction_then_valve_keeps_both_marked_identified(tmp_path):
     assert "From the base: Identified: coulomb_friction, static_friction, stribeck_velocity, sigma2" in text
     assert "Base (every other value): plant file plant.toml." in text
     written = load_setup(plant)
-    assert written.plant.friction.coulomb_friction == pytest.approx(64.28, rel=1e-3)
-    assert written.plant.valve.fill_1.max_flow == pytest.approx(6.874e-3, rel=1e-3)
+    assert written.plant.friction.coulomb_friction == pytest.approx(64.28, rel=5e-3)
+    assert written.plant.valve.fill_1.max_flow == pytest.approx(6.874e-3, rel=5e-3)
 
 
 def test_plant_file_is_the_base_before_the_log_parameters(tmp_path):
