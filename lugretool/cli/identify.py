@@ -69,8 +69,8 @@ def friction(
         str,
         typer.Option(
             help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
-            "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass) to the "
-            "published EMPS recipe; "
+            "dynamics, linear least squares (Coulomb, viscous, offset, mass) to the published EMPS "
+            "recipe, over the rows away from reversals with a pneumatic drive (--min-travel); "
             "levels: one Coulomb level per direction and log, the mean of the friction "
             "samples above and below their mean (Zillen's O-ring method; use with "
             "--drive force+pneumatic)"
@@ -107,6 +107,14 @@ def friction(
     min_speed: Annotated[
         float | None,
         typer.Option(help="slowest plateau / idim sample in m/s (default 1e-3; idim: no limit, as published)"),
+    ] = None,
+    min_travel: Annotated[
+        float | None,
+        typer.Option(
+            help="idim: use rows only from this travel after each velocity reversal, in units of "
+            "Fs/sigma0, and above 2 vs, with Newey-West intervals; 0: every row, as published "
+            "(default 8 with a pneumatic drive, 0 with a force drive)"
+        ),
     ] = None,
     max_variation: Annotated[
         float,
@@ -148,6 +156,7 @@ def friction(
         area=area,
         drive=drive,
         min_speed=min_speed,
+        min_travel=min_travel,
         max_variation=max_variation,
         cutoff=cutoff,
         keep_undetermined=keep_undetermined,

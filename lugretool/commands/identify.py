@@ -101,6 +101,9 @@ def friction_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
     _positive("--min-speed", options.get("min_speed"), "m/s")
     _positive("--cutoff", options.get("cutoff"), "Hz")
     _positive("--max-variation", options.get("max_variation"), "(std / |mean|)")
+    travel = options.get("min_travel")
+    if travel is not None and not (travel >= 0 and math.isfinite(travel)):
+        raise UsageError(f"--min-travel {travel!r} must be a number >= 0 (in units of Fs/sigma0)")
     if options.get("asymmetric") and options.get("offset"):
         raise UsageError(
             "--asymmetric and --offset cannot be combined: the offset is confounded with two Coulomb levels"
@@ -109,7 +112,7 @@ def friction_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
 
     own = {
         k: options.pop(k)
-        for k in ("asymmetric", "offset", "loss", "segments", "min_speed", "max_variation", "cutoff")
+        for k in ("asymmetric", "offset", "loss", "segments", "min_speed", "min_travel", "max_variation", "cutoff")
         if k in options
     }
     options["options"] = friction_options(options.get("method", "plateau"), **own)

@@ -7,8 +7,9 @@ Three procedures, from bench logs in canonical signals, one module each:
   plateau as the mean of eq. (1) solved for it, ``A (p1 - p2) - M a`` (or ``force - M a`` with
   a load cell), and fit the static map
   ``F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v`` to the plateau means;
-- **idim** (inverse dynamics, :mod:`lugretool.identify.idim`): linear least squares over all
-  samples, ``drive = M a + Fv v + Fc sign(v) + offset``;
+- **idim** (inverse dynamics, :mod:`lugretool.identify.idim`): linear least squares,
+  ``drive = M a + Fv v + Fc sign(v) + offset``, over all samples with a force drive (the
+  published recipe), over those away from velocity reversals with a pneumatic one;
 - **levels** (:mod:`lugretool.identify.levels`): one Coulomb level per direction, the mean of
   the friction samples above and below their mean, as in Zillen's O-ring measurements.
 
@@ -122,6 +123,7 @@ class _Options:
     mass: float | None
     drive: str
     min_speed: float | None
+    min_travel: float | None
     min_duration: float
     settle: float
     tolerance: float
@@ -142,6 +144,7 @@ class _Options:
             mass=mass,
             drive=drive,
             min_speed=idim.min_speed if idim is not None else plateau.min_speed,
+            min_travel=idim.min_travel if idim is not None else None,
             min_duration=plateau.min_duration,
             settle=plateau.settle,
             tolerance=plateau.tolerance,
@@ -292,6 +295,7 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
             asymmetric=o.asymmetric,
             cutoff=o.cutoff,
             min_speed=o.min_speed,
+            min_travel=_min_travel(o.min_travel, result.drive),
         )
     except NotAFrictionError as err:
         pressures = all("pressure_1" in g.columns or "pressure_2" in g.columns for g in logs)
@@ -307,6 +311,18 @@ def _idim(result: FrictionIdentification, logs: list, paths: list[str], o: _Opti
     result.mass_identified = o.mass is None
     result.warnings += list(fit.warnings)
     result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))
+
+
+#: default travel after a reversal before idim uses a row, with a pneumatic drive [Fs/sigma0]
+PNEUMATIC_MIN_TRAVEL = 8.0
+
+
+def _min_travel(given: float | None, drive: str) -> float:
+    """idim's ``min_travel``: as given, else :data:`PNEUMATIC_MIN_TRAVEL` when the drive holds
+    the chamber pressures (a pneumatic LuGre axis), else 0 (every row, the published recipe)."""
+    if given is not None:
+        return given
+    return PNEUMATIC_MIN_TRAVEL if "p1 - p2" in drive else 0.0
 
 
 #: method name -> the function that identifies with it

@@ -1,4 +1,4 @@
-"""Inverse-dynamics identification (IDIM-LS): linear least squares over all samples.
+"""Inverse-dynamics identification (IDIM-LS): linear least squares over the samples.
 
 ``drive = M a + Fv v + Fc sign(v) + F0`` to the recipe published with the EMPS benchmark
 (:func:`fit_inverse_dynamics`): Butterworth filter forward and backward, central differences,
@@ -23,6 +23,7 @@ import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.filters.zero_phase import matlab_decimate, published_idim_columns, sample_rate
+from lugretool.identify.covariance import bandwidth, newey_west
 from lugretool.identify.results import UNITS, Estimate, FitResult, t95
 from lugretool.params import Friction
 from lugretool.scores import relative_error
@@ -99,6 +100,7 @@ def fit_inverse_dynamics(
     cutoff: float | None = None,
     decimation: int | None = None,
     min_speed: float | None = None,
+    min_travel: float | None = None,
     order: int = 4,
     border: int = 50,
 ) -> InverseDynamicsFit:
@@ -129,6 +131,13 @@ def fit_inverse_dynamics(
         published 10 at 1 kHz).
     min_speed : float, optional
         Rows slower than this (after decimation) are left out. Default: none, as published. [m/s]
+    min_travel : float, optional
+        Leave out the rows the Coulomb + viscous model does not describe on a LuGre axis: keep a
+        row only if, within :data:`GUARD` decimation steps of it, the filtered position has
+        travelled at least ``min_travel`` x Fs/sigma0 (of ``prior``) since the last reversal of
+        the velocity and the speed is at least :data:`SPEED_FLOOR` x vs; the intervals are then
+        Newey-West (:func:`lugretool.identify.covariance.newey_west`). None or 0: every row and
+        s^2 (X^T X)^-1, as published. [-]
     order : int
         Order of the Butterworth filter (the published 4).
     border : int
@@ -153,6 +162,7 @@ def fit_inverse_dynamics(
         )
     rows_v, rows_a, rows_y = [], [], []
     rows_x: list[np.ndarray] = []
+    rows_keep: list[np.ndarray] = []
     used_cutoff, used_step = math.nan, 1
     for t, y, d in _pieces(time, position, drive):
         rate = sample_rate(t)
@@ -160,7 +170,9 @@ def fit_inverse_dynamics(
         step = max(int(round(rate / fc)), 1) if decimation is None else int(decimation)
         if step < 1:
             raise UsageError(f"decimation {step} must be >= 1")
-        _, v, a, keep = published_idim_columns(y, rate, fc, order, border)
+        q, v, a, keep = published_idim_columns(y, rate, fc, order, border)
+        if min_travel:
+            rows_keep.append(settled_rows(q, v, step, min_travel, prior))
         columns = _columns(v, a, asymmetric, offset)
         rows_x.append(np.column_stack([matlab_decimate(c, step) for c in columns]))
         rows_v.append(matlab_decimate(v, step))
@@ -176,7 +188,66 @@ def fit_inverse_dynamics(
                 f"only {int(fast.sum())} samples faster than {min_speed:g} m/s: the axis barely moves"
             )
         x, v, a, target = x[fast], v[fast], a[fast], target[fast]
-    return _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step)
+    blocks = None
+    if min_travel:
+        settled = np.concatenate(rows_keep)[fast] if min_speed is not None else np.concatenate(rows_keep)
+        if settled.sum() < 20:
+            raise IdentificationError(
+                f"only {int(settled.sum())} samples lie {min_travel:g} Fs/sigma0 of travel after a reversal and above "
+                f"{SPEED_FLOOR:g} vs: the axis never moves far enough in one direction (lower --min-travel)"
+            )
+        blocks = np.cumsum(np.r_[0, np.diff(np.flatnonzero(settled)) > 1])
+        x, v, a, target = x[settled], v[settled], a[settled], target[settled]
+        note = (
+            f"{int(settled.sum())} of {settled.size} rows used: {min_travel:g} Fs/sigma0 = "
+            f"{min_travel * prior.static_friction / prior.sigma0:.3g} m of travel after each velocity reversal and "
+            f"above {SPEED_FLOOR:g} vs (the bristles' transition and the Stribeck hump are no Coulomb + viscous "
+            "friction); Newey-West intervals"
+        )
+    fit = _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step, blocks)
+    return fit if blocks is None else dataclasses.replace(fit, warnings=(note, *fit.warnings))
+
+
+#: reach of the decimation filter, in decimated rows, over which a row must be settled [-]
+GUARD = 4
+#: slowest row kept with ``min_travel``, as a multiple of the prior's Stribeck velocity [-]
+SPEED_FLOOR = 2.0
+
+
+def reversal_travel(position: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """Distance travelled since the last change of sign of the velocity, sample by sample. [m]
+
+    The sum of |position steps|, restarted (at the step into it) at each sample whose velocity
+    sign differs from the one before.
+    """
+    step = np.abs(np.diff(position, prepend=position[0]))
+    total = np.cumsum(step)
+    sign = np.sign(velocity)
+    restart = np.r_[True, sign[1:] != sign[:-1]]
+    return total - np.maximum.accumulate(np.where(restart, total - step, -np.inf))
+
+
+def settled_rows(
+    position: np.ndarray, velocity: np.ndarray, step: int, min_travel: float, prior: Friction
+) -> np.ndarray:
+    """Which decimated rows (``matlab_decimate``'s samples of ``step``) are settled friction.
+
+    LuGre friction equals the static map only once the bristles have crossed over after a
+    reversal (about 2 Fs/sigma0 of travel) and relaxed (a few more; 8 leave less than 0.01 N),
+    and away from the Stribeck hump; the decimation filter spreads each row over
+    :data:`GUARD` rows either side, so the worst sample within that reach decides.
+    """
+    from scipy.ndimage import minimum_filter1d
+
+    width = 2 * GUARD * step + 1
+    travel = minimum_filter1d(reversal_travel(position, velocity), width)
+    speed = minimum_filter1d(np.abs(velocity), width)
+    ok = (travel >= min_travel * prior.static_friction / prior.sigma0) & (
+        speed >= SPEED_FLOOR * prior.stribeck_velocity
+    )
+    n = velocity.size
+    first = step - (step * -(-n // step) - n) - 1  # the samples matlab_decimate keeps
+    return ok[first::step]
 
 
 def _columns(v: np.ndarray, a: np.ndarray, asymmetric: bool, offset: bool) -> list[np.ndarray]:
@@ -204,8 +275,10 @@ def _least_squares_fit(
     asymmetric: Any,
     cutoff: Any,
     decimation: Any,
+    blocks: np.ndarray | None = None,
 ) -> InverseDynamicsFit:
-    """Ordinary least squares on the decimated columns ``x_all`` (acceleration first)."""
+    """Ordinary least squares on the decimated columns ``x_all`` (acceleration first); with
+    ``blocks`` (the contiguous runs of rows kept) a Newey-West covariance."""
     if not (np.any(v > 0) and np.any(v < 0)):
         raise IdentificationError(
             "the axis moves in one direction only: Coulomb friction and "
@@ -232,7 +305,7 @@ def _least_squares_fit(
     n, p = x.shape
     dof = n - p
     s2 = float(res @ res / dof)
-    cov = np.linalg.pinv(x.T @ x) * s2
+    cov = np.linalg.pinv(x.T @ x) * s2 if blocks is None else newey_west(x, res, bandwidth(res), blocks)
     tq = t95(dof)
     norms = np.linalg.norm(x, axis=0)
     sv = np.linalg.svd(x / np.where(norms > 0, norms, 1.0), compute_uv=False)

@@ -73,12 +73,18 @@ class IdimOptions:
         rate, as published). [Hz]
     min_speed : float, optional
         Slowest sample used (default: every sample, as published). [m/s]
+    min_travel : float, optional
+        Rows used only from this travel after each velocity reversal, in units of the base's
+        Fs/sigma0, and above 2 vs, with Newey-West intervals (the LuGre bristles' transition and
+        the Stribeck hump are not Coulomb + viscous friction); 0: every row, as published.
+        Default: 8 when the drive holds the chamber pressures, 0 for a force drive. [-]
     """
 
     asymmetric: bool = False
     offset: bool = False
     cutoff: float | None = None
     min_speed: float | None = None
+    min_travel: float | None = None
 
 
 @dataclass(frozen=True)
