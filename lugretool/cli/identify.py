@@ -113,7 +113,7 @@ def friction(
         typer.Option(
             help="idim: use rows only from this travel after each velocity reversal, in units of "
             "Fs/sigma0, and above 2 vs, with Newey-West intervals; 0: every row, as published "
-            "(default 8 with a pneumatic drive, 0 with a force drive)"
+            "(default 8 with the pneumatic drive A (p1 - p2), else 0)"
         ),
     ] = None,
     max_variation: Annotated[

@@ -318,11 +318,12 @@ PNEUMATIC_MIN_TRAVEL = 8.0
 
 
 def _min_travel(given: float | None, drive: str) -> float:
-    """idim's ``min_travel``: as given, else :data:`PNEUMATIC_MIN_TRAVEL` when the drive holds
-    the chamber pressures (a pneumatic LuGre axis), else 0 (every row, the published recipe)."""
+    """idim's ``min_travel``: as given, else :data:`PNEUMATIC_MIN_TRAVEL` when the piston is
+    driven by its chamber pressures alone (a pneumatic LuGre axis like the base's), else 0
+    (every row, the published recipe: a force drive, or a load cell in series)."""
     if given is not None:
         return given
-    return PNEUMATIC_MIN_TRAVEL if "p1 - p2" in drive else 0.0
+    return PNEUMATIC_MIN_TRAVEL if drive == "A (p1 - p2)" else 0.0
 
 
 #: method name -> the function that identifies with it

@@ -77,7 +77,7 @@ class IdimOptions:
         Rows used only from this travel after each velocity reversal, in units of the base's
         Fs/sigma0, and above 2 vs, with Newey-West intervals (the LuGre bristles' transition and
         the Stribeck hump are not Coulomb + viscous friction); 0: every row, as published.
-        Default: 8 when the drive holds the chamber pressures, 0 for a force drive. [-]
+        Default: 8 when the chamber pressures alone drive the piston, else 0. [-]
     """
 
     asymmetric: bool = False
