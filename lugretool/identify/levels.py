@@ -29,6 +29,12 @@ class CoulombLevels:
     samples_negative: int
     pressure: float  #: mean gauge pressure of the record [Pa]
     source: str = ""
+    #: mean of the settled samples above the mean (:func:`settled_level`) [N]
+    settled_positive: float = math.nan
+    settled_negative: float = math.nan  #: [N]
+    #: 95 % intervals of the settled levels (batch means) [N]
+    positive_ci95: tuple[float, float] = (math.nan, math.nan)
+    negative_ci95: tuple[float, float] = (math.nan, math.nan)
 
     @property
     def coulomb(self) -> float:
@@ -68,6 +74,7 @@ def coulomb_levels(friction: Any, *, drop: int = 15, pressure: Any = None, sourc
     if up.size == 0 or down.size == 0:
         raise IdentificationError(f"{source}: the friction is constant: no motion in two directions")
     p = math.nan if pressure is None else float(np.mean(np.asarray(pressure, float)[drop:]))
+    (sp, ci_p), (sn, ci_n) = settled_level(f, f > mean), settled_level(f, f < mean)
     return CoulombLevels(
         float(up.mean()),
         float(down.mean()),
@@ -77,7 +84,47 @@ def coulomb_levels(friction: Any, *, drop: int = 15, pressure: Any = None, sourc
         int(down.size),
         p,
         source,
+        sp,
+        sn,
+        ci_p,
+        ci_n,
     )
+
+
+#: fraction of each sliding run left out at either end (the reversal transients) [-]
+TRIM = 0.2
+#: shortest sliding run used by :func:`settled_level` [samples]
+MIN_RUN = 50
+#: batches of the batch-means interval
+BATCHES = 10
+
+
+def settled_level(friction: np.ndarray, side: np.ndarray) -> tuple[float, tuple[float, float]]:
+    """The level of one direction from its settled samples, and its 95 % interval. [N]
+
+    Each contiguous run of ``side`` (one sliding stroke) loses :data:`TRIM` of its samples at
+    either end: the reversal transient (bristles crossing over, the Stribeck hump, the loop's
+    overshoot) pulls the mean of all samples towards zero, by about a newton on the simulated
+    bench at 0.1 m/s. The interval is by batch means: the settled samples in :data:`BATCHES`
+    consecutive batches, whose means are nearly independent when a batch is much longer than
+    the friction's correlation time, mean +- t(0.975, B - 1) sd(batch means) / sqrt(B). NaN when
+    no run is :data:`MIN_RUN` samples long.
+    """
+    from scipy import stats
+
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], side.astype(np.int8), [0]))))
+    keep = np.zeros(friction.size, bool)
+    for a, b in zip(edges[0::2], edges[1::2], strict=True):
+        if b - a >= MIN_RUN:
+            cut = int(TRIM * (b - a))
+            keep[a + cut : b - cut] = True
+    x = friction[keep]
+    if x.size < BATCHES * 2:
+        return math.nan, (math.nan, math.nan)
+    means = x[: x.size // BATCHES * BATCHES].reshape(BATCHES, -1).mean(axis=1)
+    half = float(stats.t.ppf(0.975, BATCHES - 1) * means.std(ddof=1) / math.sqrt(BATCHES))
+    level = float(x.mean())
+    return level, (level - half, level + half)
 
 
 def levels_trend(levels: Sequence[CoulombLevels]) -> str:

@@ -74,6 +74,9 @@ class FrictionIdentification(ResultMethods):
         for lv in self.levels:
             lines.append(
                 f"{Path(lv.source).name}: {lv.pressure / 1e5:.3g} bar gauge: +{lv.positive:.4f} N / {lv.negative:.4f} N"
+                f"; settled +{lv.settled_positive:.4f} N (95 % CI {lv.positive_ci95[0]:.4f} .. "
+                f"{lv.positive_ci95[1]:.4f}) / {lv.settled_negative:.4f} N ({lv.negative_ci95[0]:.4f} .. "
+                f"{lv.negative_ci95[1]:.4f})"
             )
         if len(self.levels) > 1:
             lines.append(levels_trend(self.levels))
@@ -87,7 +90,14 @@ class FrictionIdentification(ResultMethods):
 
         if self.levels:
             rows = [
-                {"source": lv.source, "pressure": lv.pressure, "positive": lv.positive, "negative": lv.negative}
+                {
+                    "source": lv.source,
+                    "pressure": lv.pressure,
+                    "positive": lv.positive,
+                    "negative": lv.negative,
+                    "settled_positive": lv.settled_positive,
+                    "settled_negative": lv.settled_negative,
+                }
                 for lv in self.levels
             ]
             return pd.DataFrame(rows)

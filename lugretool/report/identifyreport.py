@@ -323,10 +323,24 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
                 _num(lv.negative, 5),
                 _num(lv.coulomb, 5),
                 _num(lv.offset, 4),
+                f"{_num(lv.settled_positive, 5)} ({_num(lv.positive_ci95[0], 5)} .. {_num(lv.positive_ci95[1], 5)})",
+                f"{_num(lv.settled_negative, 5)} ({_num(lv.negative_ci95[0], 5)} .. {_num(lv.negative_ci95[1], 5)})",
             ]
             for lv in identification.levels
         ]
-        page.table(["log", "pressure [bar g]", "positive [N]", "negative [N]", "mean |Fc| [N]", "offset [N]"], rows)
+        page.table(
+            [
+                "log",
+                "pressure [bar g]",
+                "positive [N]",
+                "negative [N]",
+                "mean |Fc| [N]",
+                "offset [N]",
+                "settled positive, strokes' middle 60 % (95 % CI) [N]",
+                "settled negative (95 % CI) [N]",
+            ],
+            rows,
+        )
         if len(identification.levels) > 1:
             page.text(levels_trend(identification.levels))
         files.append(levels_plot(identification.levels, directory / "levels.png"))
@@ -339,6 +353,10 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
                 "negative": lv.negative,
                 "coulomb": lv.coulomb,
                 "offset": lv.offset,
+                "settled_positive": lv.settled_positive,
+                "settled_negative": lv.settled_negative,
+                "positive_ci95": list(lv.positive_ci95),
+                "negative_ci95": list(lv.negative_ci95),
             }
             for lv in identification.levels
         ]
