@@ -241,7 +241,7 @@ def input_noise_covariance(
 
 
 def _log_record(task: Any) -> tuple[DynamicRecord, list[StickSegment]]:
-    """The record of one log and its stick segments (one task of :func:`identify_dynamic`)."""
+    """The record of one log and its stick stretches (one task of :func:`identify_dynamic`)."""
     log, index, area, drive, friction = task
     record = prepare_record(log, area, drive)
     return record, stick_stretches(record, index, friction)
@@ -288,7 +288,7 @@ def identify_dynamic(
     keep_undetermined : bool
         Write the plant file even when a parameter is not determined (it keeps its prior).
     scheduler : str
-        Where each log is read and prepared (its record and stick segments), one task per log:
+        Where each log is read and prepared (its record and stick stretches), one task per log:
         ``serial`` (the default, in this process), ``local`` or ``tcp://HOST:PORT`` (see
         :func:`lugretool.executor.executor`; one log always runs in this process). The joint
         fit runs here; the result is the same on every scheduler.

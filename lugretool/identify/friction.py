@@ -369,7 +369,7 @@ def identify_friction(
         Channel mapping for :func:`lugretool.logs.read_log` (TOML path, dict, or strings).
     method : str
         ``plateau`` (static map from constant-velocity plateaus, the paper's), ``idim``
-        (inverse dynamics over all samples) or ``levels`` (Coulomb level per direction and log,
+        (inverse dynamics, linear least squares) or ``levels`` (Coulomb level per direction and log,
         Zillen's method; the plant file gets the mean Coulomb level of all logs as Fc, with the
         drive ``force+pneumatic`` unless another is given).
     options : PlateauOptions, IdimOptions or LevelsOptions, optional

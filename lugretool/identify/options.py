@@ -60,7 +60,7 @@ class PlateauOptions:
 
 @dataclass(frozen=True)
 class IdimOptions:
-    """Inverse dynamics, linear least squares over all samples (:mod:`lugretool.identify.idim`).
+    """Inverse dynamics, linear least squares (:mod:`lugretool.identify.idim`).
 
     Parameters
     ----------

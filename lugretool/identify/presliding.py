@@ -10,7 +10,7 @@ import numpy as np
 
 #: the fitted parameters (friction group) and their units
 PARAMETERS = ("sigma0", "sigma1")
-#: samples of each stick segment left out of the residual (start-up transient) [s]
+#: time at the start of each stick stretch left out of the residual (start-up transient) [s]
 BURN_IN = 0.3
 #: RK4 steps of the simulated piston per sample period (at 1 kHz one step stays within 0.2 um
 #: of the simulated bench driven by its true pressures)
@@ -65,7 +65,7 @@ class DynamicRecord:
 
 
 def simulate_segment(plant_vec: Any, record: DynamicRecord, segment: StickSegment) -> np.ndarray:
-    """Simulated (y, v, z) of a stick segment started at rest at the measured force. (3, n)"""
+    """Simulated (y, v, z) of a stick stretch started at rest at the measured force. (3, n)"""
     from lugretool.sim.mechanics import pressure_driven_motion
 
     a, b = segment.start, segment.stop
