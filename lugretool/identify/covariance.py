@@ -30,13 +30,13 @@ def newey_west(x: np.ndarray, residuals: np.ndarray, lags: int, blocks: np.ndarr
     Parameters
     ----------
     x : ndarray
-        Regressors, one row per sample. (n, p)
+        Regressors, one row per sample, shape (n, p). [their units]
     residuals : ndarray
         Least-squares residuals. (n,) [the target's unit]
     lags : int
         Largest lag (0: White's heteroskedasticity-consistent sandwich).
     blocks : ndarray, optional
-        A label per row: lag products are taken only between rows of the same label (rows left
+        A label per row [-]: lag products are taken only between rows of the same label (rows left
         out of a regression split the sequence into blocks).
     """
     x = np.asarray(x, float)

@@ -37,13 +37,15 @@ def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
     )
 
 
-#: two plateau speeds |v| closer than this relative difference are one speed [-]
-SPEED_TOLERANCE = 0.1
+#: a plateau speed |v| within this relative difference of the first speed of a group is in the
+#: group (the two directions of one reference speed differ by the loop's noise, 1e-4 or less;
+#: sweeps space their speeds by 10 % or more) [-]
+SPEED_TOLERANCE = 0.05
 
 
 def distinct_speeds(speeds: np.ndarray, rtol: float = SPEED_TOLERANCE) -> int:
-    """Number of distinct plateau speeds |v|: sorted, a new one begins where a speed exceeds the
-    one before by more than ``rtol`` of it (a chain of close speeds is one). [-]
+    """Number of distinct plateau speeds |v|: sorted, a new group begins at the first speed more
+    than ``rtol`` above the group's first speed (groups do not chain). [-]
 
     Plateaus at one reference speed in both directions differ in their mean speeds by the
     loop's noise only (0.009997 against -0.009994 m/s): counted apart, three reference speeds
@@ -57,7 +59,8 @@ def distinct_speeds(speeds: np.ndarray, rtol: float = SPEED_TOLERANCE) -> int:
     rtol : float
         Relative tolerance. [-]
     """
-    v = np.sort(np.abs(np.asarray(speeds, float)))
-    if v.size == 0:
-        return 0
-    return 1 + int(np.count_nonzero(v[1:] > v[:-1] * (1.0 + rtol)))
+    count, first = 0, -np.inf
+    for v in np.sort(np.abs(np.asarray(speeds, float))):
+        if v > first * (1.0 + rtol):
+            count, first = count + 1, v
+    return count

@@ -21,12 +21,13 @@ from lugretool.identify.staticmap import distinct_speeds
 def test_distinct_speeds_by_hand():
     # +-0.01 with noise-sized differences are one speed; 0.05 and 0.2 one each
     assert distinct_speeds(np.array([0.009997, -0.009994, 0.05001, -0.04998, 0.2, -0.19999])) == 3
-    # 10 % apart is still one (a chain), 12 % apart is two
-    assert distinct_speeds(np.array([0.100, 0.109, 0.118])) == 1
-    assert distinct_speeds(np.array([0.100, 0.112])) == 2
+    # within 5 % of a group's first speed is in the group; groups do not chain
+    assert distinct_speeds(np.array([0.100, 0.104, 0.108, 0.112])) == 2
+    assert distinct_speeds(np.array([0.100, 0.106])) == 2
     assert distinct_speeds(np.array([])) == 0
-    # the default sweep's nine speeds stay nine
+    # the default sweep's nine speeds stay nine, and a dense sweep 9.5 % apart keeps all 30
     assert distinct_speeds(np.array([0.004, 0.008, 0.015, 0.025, 0.04, 0.07, 0.12, 0.2, 0.35])) == 9
+    assert distinct_speeds(np.geomspace(0.01, 0.14, 30)) == 30
 
 
 @pytest.mark.parametrize("speeds", ["0.01,0.05,0.2", "0.01,0.03,0.2"])

@@ -10,7 +10,7 @@
 
 The sweep at 0.02 and 0.2 m/s is the case of the issue: two speeds for four map parameters
 gave a condition number of about 1e13 (Fc = 5.8e-7 N with a NaN interval before this check)
-while the +-v plateaus counted as four speeds; counted as two (within 10 %), the Stribeck hump
+while the +-v plateaus counted as four speeds; counted as two (within 5 %), the Stribeck hump
 (Fs, vs) is held at the base and only Fc and sigma2 are fitted.
 """
 
