@@ -132,8 +132,8 @@ def test_sweep_notebook_answers_its_question():
 
 def test_dynamic_notebook_recovers_the_bristles():
     """05: sigma0 = 3e4 N/m and sigma1 = 300 N s/m of the simulated bench are recovered (within
-    their own 95 % intervals' order: 1 % and 3 %), written to the plant file, and a log without
-    pre-sliding content is refused with the reason."""
+    their own 95 % intervals' order: 1 % and 3 %), written to the plant file, and a log that
+    loads the bristles only slowly (the friction sweep) is refused on sigma1 with the reason."""
     cells = _execute(NOTEBOOKS[4])
     assert "force ramps" in _printed(cells[0])
     found = _printed(cells[1])
@@ -142,4 +142,4 @@ def test_dynamic_notebook_recovers_the_bristles():
     assert sigma0 == pytest.approx(3e4, rel=0.01)
     assert sigma1 == pytest.approx(300.0, rel=0.03)
     assert "'sigma0 = " in found and "'sigma1 = " in found  # the plant file's lines
-    assert _printed(cells[2]).startswith("not determined: sigma0: the logs hold no pre-sliding content")
+    assert _printed(cells[2]).startswith("not determined: sigma1: its 95 % interval")
