@@ -35,3 +35,32 @@ def _map_basis(velocity: np.ndarray, stribeck_velocity: float) -> np.ndarray:
             static_map(velocity, 0.0, 0.0, stribeck_velocity, 1.0),  # v
         ]
     )
+
+
+#: a plateau speed |v| within this relative difference of the first speed of a group is in the
+#: group (the two directions of one reference speed differ by the loop's noise, 1e-4 or less;
+#: sweeps space their speeds by 10 % or more) [-]
+SPEED_TOLERANCE = 0.05
+
+
+def distinct_speeds(speeds: np.ndarray, rtol: float = SPEED_TOLERANCE) -> int:
+    """Number of distinct plateau speeds |v|: sorted, a new group begins at the first speed more
+    than ``rtol`` above the group's first speed (groups do not chain). [-]
+
+    Plateaus at one reference speed in both directions differ in their mean speeds by the
+    loop's noise only (0.009997 against -0.009994 m/s): counted apart, three reference speeds
+    would look like six, enough for the four map parameters, and the fit would follow the noise
+    along a flat valley of (vs, Fs) with an interval that does not see the valley.
+
+    Parameters
+    ----------
+    speeds : array_like
+        Plateau mean speeds (either sign). [m/s]
+    rtol : float
+        Relative tolerance. [-]
+    """
+    count, first = 0, -np.inf
+    for v in np.sort(np.abs(np.asarray(speeds, float))):
+        if v > first * (1.0 + rtol):
+            count, first = count + 1, v
+    return count
