@@ -10,9 +10,11 @@ import sys
 import warnings
 
 # imports that change process-wide state themselves, done before the first snapshot of it
-# (_process_state_restored): distributed sets its loggers' levels, scipy.signal adds warnings filters
+# (_process_state_restored): distributed sets its loggers' levels, scipy.signal and plotly add
+# warnings filters
 import distributed  # noqa: F401
 import numpy as np
+import plotly.offline  # noqa: F401
 import pytest
 import scipy.signal  # noqa: F401
 from threadpoolctl import threadpool_info
