@@ -424,3 +424,32 @@ def valve_command(plant, max_flow, pressure_cubics, command_cubics, position, pr
         plant.supply_pressure,
         plant.atmospheric_pressure,
     )
+
+
+@jit(inline=True)
+def position_pd_command(reference, position, filtered, filtered_previous, period, position_gain, velocity_gain, limit):
+    """Linear position law nu = kp kv (qr - q) - kv (qf - qf_prev) / T, saturated at +-limit.
+
+    The EMPS controller, eq. (6) of Janot, Gautier, Brunot (2019): the position error from the
+    measured position, the velocity from the filtered one (their section 2.2).
+
+    Parameters
+    ----------
+    reference : float
+        Reference position qr. [m]
+    position : float
+        Measured position q. [m]
+    filtered, filtered_previous : float
+        The filtered measured position now and one period before. [m]
+    period : float
+        Control period T. [s]
+    position_gain : float
+        kp. [1/s]
+    velocity_gain : float
+        kv. [V/(m/s)]
+    limit : float
+        Saturation of the command (inf = none). [V]
+    """
+    velocity = (filtered - filtered_previous) / period
+    command = position_gain * velocity_gain * (reference - position) - velocity_gain * velocity
+    return min(max(command, -limit), limit)
