@@ -55,6 +55,18 @@ def controller(text: str) -> Any:
     return typer.Option("--controller", help=f"Controller parameter file (TOML): {text}.")
 
 
+#: the schedule of a closed loop (``replay``, ``validate``): replaces the log's mode channel
+CompensationStart = Annotated[
+    float | None,
+    typer.Option(
+        "--compensation-start",
+        help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel.",
+    ),
+]
+AdaptationStart = Annotated[
+    float | None, typer.Option("--adaptation-start", help="Schedule: adaptation from this time [s].")
+]
+
 # ------------------------------------------------------------------------------ outputs
 
 

@@ -42,13 +42,8 @@ def replay(
     ignore_log_parameters: Annotated[
         bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
     ] = False,
-    compensation_start: Annotated[
-        float | None,
-        typer.Option(
-            help="Schedule: compensation from this time [s]; with --adaptation-start it replaces the log's mode channel."
-        ),
-    ] = None,
-    adaptation_start: Annotated[float | None, typer.Option(help="Schedule: adaptation from this time [s].")] = None,
+    compensation_start: options.CompensationStart = None,
+    adaptation_start: options.AdaptationStart = None,
     ignore_crc: IgnoreCrc = False,
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the

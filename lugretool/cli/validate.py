@@ -43,6 +43,8 @@ def validate(
     noise: Annotated[
         str, typer.Option(help="Closed-loop sensor noise: log (a simulated log's own seed) or off.")
     ] = "log",
+    compensation_start: options.CompensationStart = None,
+    adaptation_start: options.AdaptationStart = None,
     map_: Map = None,
     unit: Unit = None,
     mapping: MappingFile = None,
@@ -67,6 +69,8 @@ def validate(
         friction=friction,
         cutoff=cutoff,
         noise=noise,
+        compensation_start=compensation_start,
+        adaptation_start=adaptation_start,
         mapping=map_ or [],
         units=unit or [],
         mapping_file=mapping,

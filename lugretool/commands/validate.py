@@ -12,6 +12,13 @@ from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
+from lugretool.params.axis import (
+    ForcePlant,
+    is_force_plant_file,
+    is_position_controller_file,
+    load_force_plant,
+    load_position_controller,
+)
 from lugretool.report.validatereport import output_files, write_validation_report
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS
 from lugretool.validate.runs import ValidationOutcome, validate_logs
@@ -30,6 +37,8 @@ def validate_command(
     friction: str = "lugre",
     cutoff: float = DEFAULT_CUTOFF,
     noise: str = "log",
+    compensation_start: float | None = None,
+    adaptation_start: float | None = None,
     mapping: Any = (),
     units: Any = (),
     mapping_file: Path | None = None,
@@ -44,7 +53,10 @@ def validate_command(
     for every level's); ``mapping`` and ``units`` are the ``name=channel`` and ``name=unit``
     strings of the command; ``scheduler`` and ``workers`` (default: a local cluster of the
     machine's cores) choose where each log is validated; ``ignore_crc`` reads damaged MCAP logs
-    past their CRC mismatches.
+    past their CRC mismatches; ``compensation_start`` and ``adaptation_start`` [s] give the
+    closed loop's schedule (either alone is enough). A force-driven plant file
+    (``[drive] kind = "force"``) is validated by :func:`lugretool.validate.axis.validate_axis`,
+    with a position controller file for its closed loop.
     """
     if not logs:
         raise UsageError("give at least one log to validate")
@@ -72,15 +84,39 @@ def validate_command(
         chosen = tuple(part.strip() for part in levels.split(",") if part.strip())
         if not chosen or any(name not in LEVELS for name in chosen):
             raise UsageError(f"--levels {levels!r}: expected a comma-separated subset of {', '.join(LEVELS)}")
+    schedule = None
+    if compensation_start is not None or adaptation_start is not None:
+        for option, value in (("--compensation-start", compensation_start), ("--adaptation-start", adaptation_start)):
+            if value is not None and not (math.isfinite(value) and value >= 0):
+                raise UsageError(f"{option} {value!r} must be a time >= 0 [s]")
+        if compensation_start is not None and adaptation_start is not None and compensation_start > adaptation_start:
+            raise UsageError(
+                f"the schedule needs --compensation-start ({compensation_start:g} s) <= "
+                f"--adaptation-start ({adaptation_start:g} s)"
+            )
+        schedule = (compensation_start, adaptation_start)
     where, size = scheduler_options(scheduler, workers)
     if out is not None:
         out = output_directory(out, "--out")
     inputs = [*logs, plant_file, controller_file, mapping_file]
     with writing(inputs, output_files(logs, out) if out is not None else []):
         base = preset(preset_name)
-        plant = load_setup(plant_file, base=base) if plant_file is not None else base
+        plant: Any = base
+        if plant_file is not None:
+            plant = (
+                load_force_plant(plant_file) if is_force_plant_file(plant_file) else load_setup(plant_file, base=base)
+            )
         plant_label = str(plant_file) if plant_file is not None else f"preset {preset_name}"
-        controller = load_setup(controller_file, base=base).controller if controller_file is not None else None
+        controller: Any = None
+        if controller_file is not None and is_position_controller_file(controller_file):
+            controller = load_position_controller(controller_file)
+        elif controller_file is not None:
+            if isinstance(plant, ForcePlant):
+                raise UsageError(
+                    f"--controller {controller_file}: a force-driven plant needs a position controller "
+                    '([controller] kind = "position_pd")'
+                )
+            controller = load_setup(controller_file, base=base).controller
         outcome = validate_logs(
             [Path(p) for p in logs],
             plant,
@@ -95,6 +131,7 @@ def validate_command(
             friction=friction,
             cutoff=cutoff,
             noise=noise,
+            schedule=schedule,
             scheduler=where,
             workers=size,
             ignore_crc=ignore_crc,

@@ -42,6 +42,7 @@ from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, Executor, executor
 from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
+from lugretool.identify.axisfile import force_plant_of_fit, write_force_plant
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
 from lugretool.identify.inputs import per_log, read_logs
@@ -77,6 +78,7 @@ from lugretool.identify.plantfile import (
 )
 from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log, segments_from_file
 from lugretool.identify.results import Estimate, FitResult
+from lugretool.params.axis import is_force_plant_file, load_force_plant
 
 __all__ = [
     "DRIVES",
@@ -404,7 +406,12 @@ def identify_friction(
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(logs_given), threads=True) as ex:
         logs, notes = read_logs(logs_given, mapping, ex)
-        base, more = base_setup(logs, plant, preset)
+        axis_base, axis_name = None, ""
+        if plant is not None and is_force_plant_file(plant):
+            if method != "idim":
+                raise UsageError(f"{plant} is a force-driven plant file: it is a base for --method idim only")
+            axis_base, axis_name = load_force_plant(plant), f"plant file {Path(plant).name}"
+        base, more = base_setup(logs, None if axis_base is not None else plant, preset)
         notes += more
         setup = base.setup
         cyl = setup.plant.cylinder
@@ -436,13 +443,42 @@ def identify_friction(
             base_record=base,
         )
         IDENTIFIERS[method](result, logs, logs_given, _Options.of(chosen, mass, drive), ex)
+    if method == "idim" and (axis_base is not None or _force_driven(drive, logs, base.kind)):
+        _as_force_driven(result, axis_base, axis_name, mass is not None)
     undetermined = judge(result)
     if undetermined and not keep_undetermined:
         raise UndeterminedError(undetermined, source_names(logs_given), result=result)
     if undetermined:
         keep_priors(result, undetermined)
     apply_geometry(result, mass, area)
-    if out is not None:
+    if out is not None and result.axis is not None:
+        result.files.append(write_force_plant(result.axis, out, *result.axis_file))
+        result.out = Path(out)
+    elif out is not None:
         result.files.append(write_plant(result.setup, out, plant_header(result), plant_file_sources(result)))
         result.out = Path(out)
     return result
+
+
+def _force_driven(drive: str, logs: list, base_kind: str) -> bool:
+    """Whether an idim fit describes a force-driven axis: the drive is the force channel and no
+    plant file or log parameters describe a pneumatic bench."""
+    if base_kind != "preset":
+        return False
+    if drive == "force":
+        return True
+    pressures = any("pressure_1" in g.columns or "pressure_2" in g.columns for g in logs)
+    return drive == "auto" and not pressures and all("force" in g.columns for g in logs)
+
+
+def _as_force_driven(result: FrictionIdentification, base: Any, base_name: str, mass_given: bool) -> None:
+    """Make ``result`` the fit of a force-driven axis: its plant file holds the idim model only."""
+    assert isinstance(result.fit, InverseDynamicsFit)
+    plant_record, sources, header = force_plant_of_fit(result.fit, result.sources, base, base_name, mass_given)
+    result.axis, result.axis_file = plant_record, (sources, header)
+    result.base = base_name or "none (a force-driven fit writes only what it identified)"
+    result.warnings = [w for w in result.warnings if not w.startswith("inverse dynamics identifies Coulomb")]
+    result.warnings.append(
+        "force-driven axis: the plant file holds the idim model, M a = F - Fv v - Fc sign(v) - offset "
+        "(static friction Fs = Fc, no Stribeck peak, no bristle state) and the recipe of the fit"
+    )

@@ -48,6 +48,9 @@ class InverseDynamicsFit(FitResult):
     samples: int
     cutoff: float
     decimation: int
+    #: order of the Butterworth filter and samples dropped at the start of each record
+    order: int = 4
+    border: int = 50
     velocity: np.ndarray
     drive: np.ndarray
     fitted: np.ndarray
@@ -176,7 +179,8 @@ def fit_inverse_dynamics(
                 f"only {int(fast.sum())} samples faster than {min_speed:g} m/s: the axis barely moves"
             )
         x, v, a, target = x[fast], v[fast], a[fast], target[fast]
-    return _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step)
+    fit = _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step)
+    return dataclasses.replace(fit, order=int(order), border=int(border))
 
 
 def _columns(v: np.ndarray, a: np.ndarray, asymmetric: bool, offset: bool) -> list[np.ndarray]:

@@ -50,6 +50,11 @@ class FrictionIdentification(ResultMethods):
     base_record: Base | None = None
     #: whether ``mass`` was identified (idim) rather than given or kept
     mass_identified: bool = False
+    #: the force-driven plant an idim fit of a force-driven axis wrote
+    #: (:class:`lugretool.params.axis.ForcePlant`), else None
+    axis: Any = None
+    #: the per-value sources and the header of that plant file
+    axis_file: tuple[dict[str, str], str] = ({}, "")
 
     @property
     def friction(self) -> Friction:

@@ -63,9 +63,9 @@ class StaticFriction:
 
     GROUP: typing.ClassVar[str] = "friction"
     coulomb_friction: float = _param("N", "Coulomb friction Fc (v > 0, or both directions)")
-    static_friction: float = _param("N", "static friction Fs (= Fc: no Stribeck peak)")
+    static_friction: float = _param("N", "static friction Fs (Fs = Fc: no Stribeck peak)")
     sigma2: float = _param("N s/m", "viscous coefficient Fv (v > 0, or both directions)")
-    stribeck_velocity: float = _param("m/s", "Stribeck velocity vs (no effect when Fs = Fc)", default=0.01)
+    stribeck_velocity: float = _param("m/s", "Stribeck velocity vs (needed only when Fs > Fc)", default=math.nan)
     coulomb_friction_negative: float = _param("N", "Coulomb friction Fc for v < 0", default=math.nan)
     static_friction_negative: float = _param("N", "static friction Fs for v < 0", default=math.nan)
     sigma2_negative: float = _param("N s/m", "viscous coefficient Fv for v < 0", default=math.nan)
@@ -74,7 +74,10 @@ class StaticFriction:
     def __post_init__(self) -> None:
         if self.model != "static":
             raise ParameterError(f"friction.model {self.model!r} must be static for a force-driven plant")
-        _positive(self, "coulomb_friction", "static_friction", "stribeck_velocity")
+        _positive(self, "coulomb_friction", "static_friction")
+        vs = self.stribeck_velocity
+        if not math.isnan(vs):
+            _positive(self, "stribeck_velocity")
         _non_negative(self, "sigma2")
         for name in ("coulomb_friction_negative", "static_friction_negative", "sigma2_negative"):
             value = getattr(self, name)
@@ -89,6 +92,13 @@ class StaticFriction:
             raise ParameterError(
                 f"friction.static_friction_negative {neg_fs:g} N must be >= coulomb_friction_negative {neg_fc:g} N"
             )
+        if math.isnan(vs) and self.has_peak:
+            raise ParameterError("friction.stribeck_velocity is missing: a static friction above Fc needs it")
+
+    @property
+    def has_peak(self) -> bool:
+        """Whether either direction has a Stribeck peak (Fs > Fc)."""
+        return self.static_friction > self.coulomb_friction or self.negative[1] > self.negative[0]
 
     @property
     def asymmetric(self) -> bool:
@@ -293,7 +303,7 @@ def force_plant_to_toml(plant: ForcePlant, sources: dict[str, str] | None = None
     for record in (plant.mechanics, plant.friction, plant.identification):
         if record is not None:
             _emit(lines, record, sources or {})
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n"
 
 
 def save_force_plant(
@@ -311,4 +321,4 @@ def position_controller_to_toml(controller: PositionController, header: str = ""
     if lines:
         lines.append("")
     _emit(lines, controller, {})
-    return "\n".join(lines)
+    return "\n".join(lines) + "\n"

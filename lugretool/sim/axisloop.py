@@ -91,9 +91,9 @@ def axis_loop_kernel(
 def plant_vector(plant: ForcePlant) -> np.ndarray:
     """The kernel's plant tuple of ``plant`` (see :func:`axis_loop_kernel`)."""
     f = plant.friction
-    return np.array(
-        [plant.mechanics.moving_mass, plant.mechanics.force_offset, *f.positive, *f.negative, f.stribeck_velocity]
-    )
+    # without a Stribeck peak vs has no effect: any finite value (NaN would poison 0 x exp(...))
+    vs = f.stribeck_velocity if f.has_peak else 1.0
+    return np.array([plant.mechanics.moving_mass, plant.mechanics.force_offset, *f.positive, *f.negative, vs])
 
 
 @dataclass(frozen=True)

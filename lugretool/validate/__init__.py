@@ -41,6 +41,10 @@ _OPEN_SCENARIOS = ("friction-sweep", "valve-test")
 #: a piston whose position spans less than this is blocked: the inverse model does not apply [m]
 BLOCKED_SPAN = 1e-3
 
+#: channels whose mean is about zero (the tracking error): a fit % or a relative error of them
+#: means nothing, so only their RMSE is given
+ZERO_MEAN_CHANNELS = ("tracking_error",)
+
 UNITS = {
     "force": "N",
     "pressure_1": "Pa",
@@ -106,12 +110,16 @@ class ValidationResult(ResultMethods):
         constant, so no fit can show the prediction is good enough).
 
         ``channels`` restricts the rows to those named ``<level>.<channel>`` or ``<channel>``
-        (every level's); by default every scored channel counts.
+        (every level's); by default every scored channel counts but those of
+        :data:`ZERO_MEAN_CHANNELS`, which have no fit.
         """
         return [
             r
             for r in self.rows()
-            if (channels is None or r["channel"] in channels or f"{r['level']}.{r['channel']}" in channels)
+            if (
+                (channels is None and r["channel"] not in ZERO_MEAN_CHANNELS)
+                or (channels is not None and (r["channel"] in channels or f"{r['level']}.{r['channel']}" in channels))
+            )
             and (math.isnan(r["fit_percent"]) or r["fit_percent"] < min_fit)
         ]
 
@@ -148,9 +156,18 @@ def _missing(columns: Any, names: Any) -> str | None:
     return None
 
 
+def channel_score(channel: str, measured: np.ndarray, predicted: np.ndarray) -> Scores:
+    """The scores of one channel: all four, or the RMSE alone for a channel of
+    :data:`ZERO_MEAN_CHANNELS` (the others are NaN)."""
+    s = score(measured, predicted)
+    if channel in ZERO_MEAN_CHANNELS:
+        return Scores(s.rmse, math.nan, math.nan, math.nan, s.samples)
+    return s
+
+
 def _score_all(level: LevelResult, keep: np.ndarray) -> None:
     for channel, predicted in level.predicted.items():
-        level.scores[channel] = score(level.measured[channel][keep], predicted[keep])
+        level.scores[channel] = channel_score(channel, level.measured[channel][keep], predicted[keep])
 
 
 def _inverse(log: Any, setup: Setup, time: Any, friction: str, cutoff: float) -> LevelResult:
@@ -215,7 +232,9 @@ def _pressure(log: Any, setup: Setup, time: Any) -> LevelResult:
     return level
 
 
-def _closed_loop(log: Any, setup: Setup, time: Any, noise: str, schedule_source: str) -> LevelResult:
+def _closed_loop(
+    log: Any, setup: Setup, time: Any, noise: str, schedule_source: str, given: tuple[float, float] | None = None
+) -> LevelResult:
     from lugretool.validate.closedloop import schedule_from_modes, simulate_recorded_run
 
     level = LevelResult("closed_loop")
@@ -232,7 +251,10 @@ def _closed_loop(log: Any, setup: Setup, time: Any, noise: str, schedule_source:
         seed = int(run["seed"])
     period = setup.controller.control_period
     schedule = None
-    if "mode" in columns:
+    if given is not None:
+        schedule = given
+        level.notes.append(f"Schedule given: compensation {given[0]:g} s, adaptation {given[1]:g} s")
+    elif "mode" in columns:
         schedule = schedule_from_modes(time, np.asarray(columns["mode"]), period)
         level.notes.append(
             f"Schedule from the log's mode channel: compensation {schedule[0]:g} s, adaptation {schedule[1]:g} s"
@@ -266,6 +288,7 @@ def validate(
     cutoff: float = DEFAULT_CUTOFF,
     noise: str = "log",
     schedule_source: str = "controller",
+    schedule: tuple[float, float] | None = None,
 ) -> ValidationResult:
     """Score the plant of ``setup`` on one recorded run.
 
@@ -290,6 +313,9 @@ def validate(
         ``off``. See :mod:`lugretool.validate.closedloop`.
     schedule_source : str
         Where the controller came from, for the notes.
+    schedule : (float, float), optional
+        Compensation and adaptation start [s] of the closed loop; by default the log's mode
+        channel, else the controller's.
 
     Raises
     ------
@@ -327,7 +353,7 @@ def validate(
     runners = {
         "inverse": lambda: _inverse(log, setup, time, friction, cutoff),
         "pressure": lambda: _pressure(log, setup, time),
-        "closed_loop": lambda: _closed_loop(log, setup, time, noise, schedule_source),
+        "closed_loop": lambda: _closed_loop(log, setup, time, noise, schedule_source, schedule),
     }
     results: dict[str, LevelResult] = {}
     for name in wanted:

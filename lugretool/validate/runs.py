@@ -18,7 +18,9 @@ from typing import Any
 
 from lugretool.errors import LogError, LugretoolError, ParameterError, UsageError
 from lugretool.executor import SERIAL, executor
-from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
+from lugretool.params import Controller, Setup, checked_log_parameters, preset, setup_from_dict
+from lugretool.params.axis import ForcePlant, PositionController, is_position_controller_file, load_position_controller
+from lugretool.params.presets import GAIN_SETS
 from lugretool.results import ResultMethods
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
@@ -95,13 +97,36 @@ def validation_setup(
         setup = dataclasses.replace(setup, controller=controller)
         where = controller_label
     elif "controller" in carried:
-        where = "log's parameters"
+        gain_set = ((log.parameters or {}).get("run") or {}).get("gain_set")
+        where = "the log's parameters" + (f" (run gain set {gain_set})" if gain_set is not None else "")
+    elif plant.controller == preset("sobczyk2016").controller:
+        where = f"preset sobczyk2016 (neither the log nor {plant_label} carries one)"
     else:
         where = plant_label
     sources.append(f"controller from {where}")
     for group, what in (("sensors", "sensors"), ("simulation", "simulation settings")):
         sources.append(f"{what} from " + ("the log's parameters" if group in carried else plant_label))
     return setup, sources, where
+
+
+def describe_controller(controller: Any, origin: str, schedule: str = "") -> str:
+    """One line saying which controller (and schedule) a run uses and where it came from, e.g.
+    ``controller: preset sobczyk2016, gain set 1 (the log carries none); schedule 15/30 s``."""
+    if isinstance(controller, PositionController):
+        c = controller
+        return (
+            f"controller: {origin}, linear position law (kp {c.position_gain:g} 1/s, kv {c.velocity_gain:g} V/(m/s), "
+            f"saturation {c.command_limit:g} V, output gain {c.output_gain:.6g} N/V, loop delay {c.loop_delay})"
+        )
+    gains = (controller.sliding_gain, controller.damping_gain)
+    number = next((i + 1 for i, g in enumerate(GAIN_SETS) if g == gains), None)
+    what = f"gain set {number}" if number is not None else "gains"
+    what += f" (lambda {gains[0]:g} 1/s, KD {gains[1]:g} N s/m)"
+    text = f"controller: {origin}, {what}"
+    sched = schedule or (
+        f"schedule {controller.compensation_start:g}/{controller.adaptation_start:g} s (compensation/adaptation start)"
+    )
+    return f"{text}; {sched}"
 
 
 def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
@@ -111,12 +136,54 @@ def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
 
     path, mapping, plant, plant_label, controller, controller_label, options, ignore_crc = task
     log = read_log(path, mapping, required=("position",), ignore_crc=ignore_crc)
+    if isinstance(plant, ForcePlant):
+        from lugretool.validate.axis import validate_axis
+
+        axis_controller = controller if isinstance(controller, PositionController) else None
+        sources = [f"plant from {plant_label} (force-driven)"]
+        sources.append(
+            describe_controller(axis_controller, controller_label)
+            if axis_controller is not None
+            else "controller: none given (a force-driven plant file holds none): no closed loop"
+        )
+        levels = options.get("levels")
+        try:
+            return validate_axis(log, plant, axis_controller, levels=levels), sources, log.notices
+        except LugretoolError as err:
+            err.notices = log.notices
+            raise
+    if isinstance(controller, PositionController):
+        raise UsageError(
+            f"{controller_label} is a position controller of a force-driven axis; {plant_label} is pneumatic"
+        )
     try:
         setup, sources, where = validation_setup(log, plant, plant_label, controller, controller_label)
+        schedule = options.get("schedule")
+        if schedule is not None:
+            c = setup.controller
+            start = c.compensation_start if schedule[0] is None else schedule[0]
+            adapt = max(c.adaptation_start, start) if schedule[1] is None else schedule[1]
+            if adapt < start:
+                raise UsageError(f"the schedule needs compensation start {start:g} s <= adaptation start {adapt:g} s")
+            setup = dataclasses.replace(
+                setup, controller=dataclasses.replace(c, compensation_start=start, adaptation_start=adapt)
+            )
+            options = {**options, "schedule": (start, adapt)}
+        sources = [s for s in sources if not s.startswith("controller from")]
+        sources.insert(1, describe_controller(setup.controller, where, _schedule_text(log, options.get("schedule"))))
+        options = {k: v for k, v in options.items() if k != "schedule" or v is not None}
         return validate(log, setup, schedule_source=f"controller ({where})", **options), sources, log.notices
     except LugretoolError as err:
         err.notices = log.notices  # they may explain it
         raise
+
+
+def _schedule_text(log: Any, schedule: tuple[float, float] | None) -> str:
+    if schedule is not None:
+        return f"schedule {schedule[0]:g}/{schedule[1]:g} s (given: --compensation-start/--adaptation-start)"
+    if "mode" in log.columns:
+        return "schedule from the log's mode channel"
+    return ""
 
 
 def validate_logs(
@@ -134,6 +201,7 @@ def validate_logs(
     friction: str = "lugre",
     cutoff: float = DEFAULT_CUTOFF,
     noise: str = "log",
+    schedule: tuple[float | None, float | None] | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
     ignore_crc: bool = False,
@@ -163,6 +231,9 @@ def validate_logs(
         Channel mapping for :func:`lugretool.logs.read_log`.
     levels, init_window, friction, cutoff, noise
         See :func:`lugretool.validate.validate`.
+    schedule : (float or None, float or None), optional
+        Compensation and adaptation start [s] of the closed loop, replacing the controller's and
+        the log's mode channel (None keeps the controller's value of that one).
     scheduler : str
         ``serial`` (the default: in this process), ``local`` (a Dask cluster on this machine)
         or ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one log always runs in
@@ -177,7 +248,12 @@ def validate_logs(
         from lugretool.params import load_setup
 
         controller_label = controller_label if controller_label != "the given controller" else str(controller)
-        controller = load_setup(controller, base=setup).controller
+        if is_position_controller_file(controller):
+            controller = load_position_controller(controller)
+        else:
+            if isinstance(setup, ForcePlant):
+                raise UsageError(f'{controller} is not a position controller ([controller] kind = "position_pd")')
+            controller = load_setup(controller, base=setup).controller
     if not paths:
         raise UsageError("give at least one log to validate")
     if min_fit is not None and not math.isfinite(min_fit):
@@ -188,7 +264,14 @@ def validate_logs(
     failures: list[str] = []
     all_sources: list[str] = []
     notices: list = []
-    options = {"levels": levels, "init_window": init_window, "friction": friction, "cutoff": cutoff, "noise": noise}
+    options = {
+        "levels": levels,
+        "init_window": init_window,
+        "friction": friction,
+        "cutoff": cutoff,
+        "noise": noise,
+        "schedule": schedule,
+    }
     labels = (plant_label, controller, controller_label)
     tasks = [(path, mapping, plant, *labels, options, ignore_crc) for path in files_in]
     # a local cluster of threads: it starts at once, where worker processes take seconds
