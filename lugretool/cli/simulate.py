@@ -89,6 +89,8 @@ def simulate(
     )
     for finding in summary.findings:
         echo(format_finding(finding))
+    for line in summary.lines:
+        echo(line)
     if summary.report is not None:
         echo(f"report: {summary.report}")
     echo(f"wrote {len(summary.files)} files under {out}")

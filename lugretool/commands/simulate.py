@@ -9,6 +9,7 @@ from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import ParameterError, UsageError
 from lugretool.executor import SERIAL
+from lugretool.params.axis import is_force_plant_file
 from lugretool.params.presets import GAIN_SETS, parse_gain_sets
 from lugretool.progress import Progress
 from lugretool.sim import scenarios
@@ -34,6 +35,56 @@ def _planned_files(out: Path, protocol: bool, numbers: list[int] | None, log_for
     sets = list(numbers) if numbers is not None else list(range(1, len(GAIN_SETS) + 1))
     files = [out / f"gain_set_{n}" / name for n in sets for name in (log_path(out, log_format).name, "metrics.json")]
     return [*files, out / "metrics.json", *protocol_report_files(out, sets)]
+
+
+def _simulate_axis(
+    plant_file: Path,
+    controller_file: Path | None,
+    out: str | Path,
+    scenario: str,
+    duration: float | None,
+    trajectory: str,
+    trajectory_file: Path | None,
+    log_format: str,
+) -> SimulateOutcome:
+    """``simulate --plant <force-driven plant> --controller <position controller>``."""
+    from lugretool.params.axis import is_position_controller_file, load_force_plant, load_position_controller
+    from lugretool.sim.axisrun import simulate_axis_run
+
+    if controller_file is None or not is_position_controller_file(controller_file):
+        raise UsageError(
+            f"--plant {plant_file} is force-driven: give --controller a position controller file "
+            '([controller] kind = "position_pd", e.g. datasets/emps/controller.toml)'
+        )
+    if scenario != "tracking":
+        raise UsageError(f"--scenario {scenario}: a force-driven plant runs the tracking scenario only")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise UsageError(f"--duration {duration:g} s must be a positive number")
+    if trajectory == "csv" and trajectory_file is None:
+        raise UsageError("the csv trajectory needs a --trajectory-file")
+    if log_format not in LOG_FORMATS:
+        raise UsageError(f"unknown --log-format {log_format!r}; expected {', '.join(LOG_FORMATS)}")
+    plant = load_force_plant(plant_file)
+    controller = load_position_controller(controller_file)
+    out = output_directory(out, "--out")
+    planned = [log_path(out, log_format), out / "metrics.json"]
+    with writing([plant_file, controller_file, trajectory_file], planned):
+        files, metrics, _ = simulate_axis_run(
+            plant,
+            controller,
+            out,
+            trajectory=trajectory,
+            duration=duration,
+            trajectory_file=trajectory_file,
+            log_format=log_format,
+            labels=(str(plant_file), str(controller_file)),
+        )
+    finding = (
+        f"force-driven run ({metrics['reference']}, {metrics['duration']:g} s): rms tracking error "
+        f"{1e3 * metrics['rms_error']:.4g} mm, peak {1e3 * metrics['peak_error']:.4g} mm, peak command "
+        f"{metrics['peak_command']:.3g} V; plant {plant_file}, controller {controller_file}"
+    )
+    return SimulateOutcome(None, files, [], {}, lines=[finding])
 
 
 def simulate_command(
@@ -69,6 +120,10 @@ def simulate_command(
     phase of the job in turn: simulating [s], writing the logs, writing the report (the CLI
     draws a bar per phase, and says its status lines, such as a compile notice, in between).
     """
+    if plant_file is not None and is_force_plant_file(plant_file):
+        return _simulate_axis(
+            plant_file, controller_file, out, scenario, duration, trajectory, trajectory_file, log_format
+        )
     setup = load_run_setup(preset_name, plant_file, controller_file)
     if substeps is not None:
         try:

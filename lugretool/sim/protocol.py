@@ -360,6 +360,8 @@ class SimulateOutcome(ResultMethods):
     metrics: dict[int, dict]
     result: SimulationResult | None = None
     protocol: ProtocolOutcome | None = None
+    #: what the terminal says of a run that has no findings (a force-driven run)
+    lines: list[str] = dataclasses.field(default_factory=list)
 
     def summary(self) -> str:
         """The protocol's summary, or the single run's."""
