@@ -76,6 +76,10 @@ def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> d
             key = f"{e.name}_{e.branch}" if e.branch else e.name
             quantities[key] = float(e.value)
         quantities["r_squared"] = float(result.fit.r_squared)
+        if hasattr(result.fit, "relative_error"):  # idim: the benchmark's figure
+            quantities["relative_error"] = float(result.fit.relative_error)
+    if result.axis is not None:
+        quantities["moving_mass"] = float(result.axis.mechanics.moving_mass)
     for level in result.levels:
         stem = Path(level.source).stem
         quantities[f"{stem}.positive"] = float(level.positive)
@@ -183,6 +187,12 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
 def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
     from lugretool.params import load_setup, preset
+    from lugretool.params.axis import (
+        is_force_plant_file,
+        is_position_controller_file,
+        load_force_plant,
+        load_position_controller,
+    )
     from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW
     from lugretool.validate.runs import validate_logs
 
@@ -195,8 +205,18 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
     levels = o.get("levels")
     chosen = tuple(part.strip() for part in levels.split(",") if part.strip()) if levels is not None else None
     default = preset("sobczyk2016")
-    plant = load_setup(files["plant"], base=default) if "plant" in files else default
-    controller = load_setup(files["controller"], base=default).controller if "controller" in files else None
+    plant: Any = default
+    if "plant" in files:
+        plant = (
+            load_force_plant(files["plant"])
+            if is_force_plant_file(files["plant"])
+            else load_setup(files["plant"], base=default)
+        )
+    controller: Any = None
+    if "controller" in files and is_position_controller_file(files["controller"]):
+        controller = load_position_controller(files["controller"])
+    elif "controller" in files:
+        controller = load_setup(files["controller"], base=default).controller
     outcome = validate_logs(
         list(entry.logs),
         plant,
@@ -216,7 +236,8 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         prefix = "" if single else f"{Path(label).stem}."
         for row in result.rows():
             for key in ("rmse", "nrmse", "fit_percent", "relative_error"):
-                quantities[f"{prefix}{row['level']}.{row['channel']}.{key}"] = float(row[key])
+                if math.isfinite(row[key]):  # the tracking error has an RMSE only
+                    quantities[f"{prefix}{row['level']}.{row['channel']}.{key}"] = float(row[key])
     return quantities
 
 
