@@ -15,6 +15,7 @@ from pathlib import Path
 from lugretool.commands.simulate import simulate_command
 from lugretool.logs import read_log, write_log
 from lugretool.params import preset, save_setup
+from lugretool.params.presets import with_gain_set
 
 HERE = Path(__file__).resolve().parent
 CHANNELS = (
@@ -36,15 +37,16 @@ CHANNELS = (
 
 
 def main() -> None:
-    base = preset("sobczyk2016")
+    base = with_gain_set(preset("sobczyk2016"), 5)
     controller = dataclasses.replace(base.controller, compensation_start=4.0, adaptation_start=8.0)
     controller_file = HERE / "controller.toml"
     save_setup(
         dataclasses.replace(base, controller=controller),
         controller_file,
         groups=("controller",),
-        header="Controller of the reference tracking dataset: the sobczyk2016 preset\n"
-        "with the schedule compressed (compensation from 4 s, adaptation from 8 s).",
+        header="Controller of the reference tracking dataset, as the log stores it (its metadata's\n"
+        "controller group): the sobczyk2016 preset with gain set 5 of Table 1 (lambda 90 1/s,\n"
+        "KD 30 N s/m) and the schedule compressed (compensation from 4 s, adaptation from 8 s).",
     )
     with tempfile.TemporaryDirectory() as scratch:
         # 4 RK4 substeps: the default when this dataset was made (now 2)

@@ -97,10 +97,13 @@ def validation_setup(
         setup = dataclasses.replace(setup, controller=controller)
         where = controller_label
     elif "controller" in carried:
-        gain_set = ((log.parameters or {}).get("run") or {}).get("gain_set")
-        where = "the log's parameters" + (f" (run gain set {gain_set})" if gain_set is not None else "")
+        where = "the log's parameters"
     elif plant.controller == preset("sobczyk2016").controller:
-        where = f"preset sobczyk2016 (neither the log nor {plant_label} carries one)"
+        where = "preset sobczyk2016 (" + (
+            "the log carries none)"
+            if plant_label.startswith("preset")
+            else f"neither the log nor {plant_label} carries one)"
+        )
     else:
         where = plant_label
     sources.append(f"controller from {where}")

@@ -55,6 +55,15 @@ def _fits(result):
     return {(r["level"], r["channel"]): r["fit_percent"] for r in result.rows()}
 
 
+def _tracking_rmse_gap(wrong, right):
+    """(RMSE of ``wrong`` - RMSE of ``right``) / std of the measured tracking error: what
+    fit % differences were, for the tracking error, which has an RMSE only (its mean is ~0)."""
+    level = right.levels["closed_loop"]
+    measured = level.measured["tracking_error"][right.time >= right.time[0] + right.init_window]
+    gap = wrong.levels["closed_loop"].scores["tracking_error"].rmse - level.scores["tracking_error"].rmse
+    return gap / np.std(measured)
+
+
 def _setup_for(log, plant):
     from lugretool.validate.runs import validation_setup
 
@@ -80,7 +89,8 @@ def test_a_log_validates_against_the_plant_it_was_simulated_from(simulated_log):
 def test_a_wrong_plant_scores_clearly_lower(simulated_log):
     log = read_log(simulated_log)
     plant = preset("sobczyk2016").plant
-    right = _fits(validate(log, _setup_for(log, plant)))
+    right_result = validate(log, _setup_for(log, plant))
+    right = _fits(right_result)
     f = plant.friction
     heavy = dataclasses.replace(
         plant,
@@ -88,10 +98,14 @@ def test_a_wrong_plant_scores_clearly_lower(simulated_log):
             f, coulomb_friction=1.5 * f.coulomb_friction, static_friction=1.5 * f.static_friction
         ),
     )
-    wrong = _fits(validate(log, _setup_for(log, heavy)))
+    wrong_result = validate(log, _setup_for(log, heavy))
+    wrong = _fits(wrong_result)
     # 50 % more Coulomb and static friction: about 30 N of a +-150 N force
     assert wrong[("inverse", "force")] < right[("inverse", "force")] - 10.0
-    assert wrong[("closed_loop", "tracking_error")] < right[("closed_loop", "tracking_error")] - 10.0
+    # the tracking error has no fit % (its mean is about zero): its RMSE grows by more than a
+    # tenth of the measured error's spread (what a 10-point lower fit was)
+    assert math.isnan(wrong[("closed_loop", "tracking_error")])
+    assert _tracking_rmse_gap(wrong_result, right_result) > 0.1
     # the pressure model does not depend on friction
     assert wrong[("pressure", "pressure_1")] == pytest.approx(right[("pressure", "pressure_1")], abs=1e-9)
     slow = _fits(validate(log, _setup_for(log, _scaled_valve(plant, 0.7))))
@@ -350,17 +364,16 @@ def test_controller_file_and_several_logs(simulated_log, tmp_path):
         assert (tmp_path / "two" / stem / "validation.json").exists()
     assert len(two.results) == 2
     outcome = validate_command([simulated_log], levels="closed_loop")
-    assert "controller from log's parameters" in outcome.sources
+    assert any(s.startswith("controller: the log's parameters, gain set 5") for s in outcome.sources), outcome.sources
     first = next(iter(outcome.results.values()))
     position = first.levels["closed_loop"].predicted["position"]
     same = validate_command([simulated_log], controller_file=same_file, levels="closed_loop")
-    assert f"controller from {same_file}" in same.sources
+    assert any(s.startswith(f"controller: {same_file}, gain set 5") for s in same.sources), same.sources
     np.testing.assert_array_equal(
         next(iter(same.results.values())).levels["closed_loop"].predicted["position"], position
     )
     changed = validate_command([simulated_log], controller_file=other_file, levels="closed_loop")
-    tracking = next(iter(changed.results.values())).levels["closed_loop"].scores["tracking_error"]
-    assert tracking.fit_percent < first.levels["closed_loop"].scores["tracking_error"].fit_percent - 10.0
+    assert _tracking_rmse_gap(next(iter(changed.results.values())), first) > 0.1
 
 
 def test_validation_setup_takes_the_physical_plant_from_the_file(simulated_log, tmp_path):
@@ -375,10 +388,12 @@ def test_validation_setup_takes_the_physical_plant_from_the_file(simulated_log, 
     assert setup.plant.friction.coulomb_friction == 50.0
     assert setup.plant.sensors.cutoff_frequency == log.parameters["sensors"]["cutoff_frequency"] == 60.0
     assert setup.controller.sliding_gain == log.parameters["controller"]["sliding_gain"] == 90.0
-    assert where == "log's parameters" and "sensors from the log's parameters" in sources
+    assert where == "the log's parameters" and "sensors from the log's parameters" in sources
     bare = BenchLog(log.time_ns, dict(log.columns), "bare")  # carries no parameters
     setup, sources, where = validation_setup(bare, plant, "plant.toml", None)
-    assert setup.plant.sensors.cutoff_frequency == 20.0 and where == "plant.toml"
+    assert setup.plant.sensors.cutoff_frequency == 20.0
+    # plant.toml holds no controller: the preset's gain set 1 is used, and the line says so
+    assert where == "preset sobczyk2016 (neither the log nor plant.toml carries one)"
 
 
 def test_inverse_level_prefers_a_force_channel():
