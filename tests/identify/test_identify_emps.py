@@ -25,7 +25,8 @@ from typer.testing import CliRunner
 from lugretool.cli.identify import identify_app
 from lugretool.filters.zero_phase import central_difference, matlab_decimate
 from lugretool.identify.idim import fit_inverse_dynamics
-from lugretool.params import load_setup, preset
+from lugretool.params import preset
+from lugretool.params.axis import load_force_plant
 from lugretool.scores import relative_error
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "emps" / "DATA_EMPS.mat"
@@ -91,10 +92,21 @@ def test_cli_reads_an_emps_csv_with_the_force_driving(emps, tmp_path):
     res = CliRunner().invoke(app, args)
     assert res.exit_code == 0, res.output
     assert "moving mass 95.10" in res.output, res.output
-    written = load_setup(out)
-    # the identified mass is written to the plant file, with Fc and Fv
-    assert written.plant.cylinder.moving_mass == pytest.approx(PUBLISHED["mass"], rel=0.005)
-    assert written.plant.friction.coulomb_friction == pytest.approx(PUBLISHED["coulomb_friction"], rel=0.005)
-    assert written.plant.friction.sigma2 == pytest.approx(PUBLISHED["sigma2"], rel=0.005)
+    # a force-driven axis: the file holds the model idim fitted, and nothing pneumatic
+    written = load_force_plant(out)
+    assert written.mechanics.moving_mass == pytest.approx(PUBLISHED["mass"], rel=0.005)
+    assert written.mechanics.force_offset == pytest.approx(PUBLISHED["offset"], rel=0.005)
+    assert written.friction.coulomb_friction == pytest.approx(PUBLISHED["coulomb_friction"], rel=0.005)
+    assert written.friction.static_friction == written.friction.coulomb_friction  # Coulomb + viscous: no peak
+    assert written.friction.sigma2 == pytest.approx(PUBLISHED["sigma2"], rel=0.005)
+    assert written.identification.relative_error == pytest.approx(4.0834, abs=0.005)
     text = out.read_text()
-    assert "moving_mass = " in text and "identified, idim, 95 % CI" in text.split("moving_mass = ")[1].splitlines()[0]
+    assert "identified, idim, 95 % CI" in text.split("moving_mass = ")[1].splitlines()[0]
+    assert "[cylinder]" not in text and "sigma0" not in text and "stribeck_velocity" not in text
+    # a force-driven base supplies what the fit does not determine (here the offset), and says so
+    again = tmp_path / "again.toml"
+    res = CliRunner().invoke(app, [*args[:-3], "--plant", str(out), "--out", str(again)])
+    assert res.exit_code == 0, res.output
+    rewritten = load_force_plant(again)
+    assert rewritten.mechanics.force_offset == written.mechanics.force_offset
+    assert f"not fitted: from plant file {out.name}" in again.read_text()
