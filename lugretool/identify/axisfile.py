@@ -35,7 +35,7 @@ def force_plant_of_fit(
     asymmetric = ("coulomb_friction", "positive") in values
     branch = "positive" if asymmetric else ""
     fc, fv = values[("coulomb_friction", branch)], values[("sigma2", branch)]
-    friction: dict[str, float] = {
+    friction: dict[str, Any] = {
         "coulomb_friction": float(fc.value),
         "static_friction": float(fc.value),
         "sigma2": float(fv.value),

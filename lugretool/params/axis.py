@@ -313,12 +313,3 @@ def save_force_plant(
     from lugretool._io import atomic_write_text
 
     return atomic_write_text(Path(path), force_plant_to_toml(plant, sources, header))
-
-
-def position_controller_to_toml(controller: PositionController, header: str = "") -> str:
-    """TOML text of a position controller file."""
-    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
-    if lines:
-        lines.append("")
-    _emit(lines, controller, {})
-    return "\n".join(lines) + "\n"

@@ -59,7 +59,8 @@ def simulate_axis_run(
 
     period = controller.control_period
     if duration is None:
-        duration = csv_duration(Path(trajectory_file), period) if trajectory == "csv" else DEFAULT_AXIS_DURATION
+        csv = trajectory == "csv" and trajectory_file is not None
+        duration = csv_duration(Path(str(trajectory_file)), period) if csv else DEFAULT_AXIS_DURATION
     scenario = tracking(duration, period, trajectory, trajectory_file)
     reference = scenario.references[:, 0]
     run = simulate_axis_loop(plant, controller, reference, substeps=substeps, start=float(reference[0]))
@@ -77,8 +78,14 @@ def simulate_axis_run(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _, encoding, float_type = LOG_FORMATS[log_format]
-    kwargs = {"message_encoding": encoding or "cdr", "float_type": float_type} if log_format.startswith("mcap") else {}
-    path = write_log(columns, log_path(out, log_format), parameters, **kwargs)
+    mcap = log_format.startswith("mcap")
+    path = write_log(
+        columns,
+        log_path(out, log_format),
+        parameters,
+        message_encoding=(encoding or "cdr") if mcap else "cdr",
+        float_type=float_type if mcap else "float64",
+    )
     metrics = axis_metrics(run, scenario.description, controller)
     if not all(math.isfinite(v) for v in metrics.values() if isinstance(v, float)):  # pragma: no cover
         raise ValueError("the force-driven run diverged")

@@ -194,7 +194,7 @@ def validate_logs(
     setup: Setup,
     *,
     plant_label: str = "the given plant",
-    controller: str | Path | Controller | None = None,
+    controller: str | Path | Controller | PositionController | None = None,
     controller_label: str = "the given controller",
     min_fit: float | None = None,
     gated: tuple[str, ...] | None = None,

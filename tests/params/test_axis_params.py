@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import math
 import tomllib
+from pathlib import Path
 
+import numpy as np
 import pytest
+import scipy.io
 
 from lugretool.errors import ParameterError
 from lugretool.params import load_setup
@@ -20,7 +23,6 @@ from lugretool.params.axis import (
     is_position_controller_file,
     load_force_plant,
     load_position_controller,
-    position_controller_to_toml,
     save_force_plant,
 )
 
@@ -76,12 +78,17 @@ def test_a_force_driven_plant_file_refuses_pneumatic_groups_and_a_missing_stribe
         load_setup(good)
 
 
-def test_a_position_controller_file_round_trips_and_is_checked(tmp_path):
-    controller = PositionController("position_pd", 160.18, 243.45, 35.15065188248547, 10.0, 1e-3, (0.5, 0.5), 1)
-    path = tmp_path / "controller.toml"
-    path.write_text(position_controller_to_toml(controller))
+def test_the_emps_controller_file_holds_the_rig_gains_and_is_checked():
+    """datasets/emps/controller.toml: kp, kv and gtau as DATA_EMPS.mat stores them, the 10 V of
+    Simulation_EMPS.m and the FIR of section 2.2 (Janot, Gautier, Brunot 2019)."""
+    path = Path(__file__).resolve().parents[2] / "datasets" / "emps" / "controller.toml"
     assert is_position_controller_file(path)
-    assert load_position_controller(path) == controller
+    data = scipy.io.loadmat(Path(__file__).resolve().parents[1] / "data" / "emps" / "DATA_EMPS.mat")
+    stored = {k: float(np.asarray(data[k]).ravel()[0]) for k in ("kp", "kv", "gtau")}
+    expected = PositionController(
+        "position_pd", stored["kp"], stored["kv"], stored["gtau"], 10.0, 1e-3, (0.5, 0.5), loop_delay=1
+    )
+    assert load_position_controller(path) == expected
     with pytest.raises(ParameterError, match="velocity_filter .* sum to 1"):
         PositionController("position_pd", 1.0, 1.0, 1.0, 10.0, 1e-3, (0.5, 0.6))
     with pytest.raises(ParameterError, match="command_limit"):

@@ -113,3 +113,24 @@ def test_an_external_force_acts_as_a_negative_offset(reference):
     same = simulate_axis_loop(shifted, CONTROLLER, reference[:500])
     np.testing.assert_allclose(pushed.position, same.position, rtol=0, atol=1e-15)
     assert np.max(np.abs(pushed.position - simulate_axis_loop(PLANT, CONTROLLER, reference[:500]).position)) > 1e-7
+
+
+def test_simulate_runs_a_force_driven_plant_with_its_controller(tmp_path):
+    from lugretool.commands.simulate import simulate_command
+    from lugretool.errors import UsageError
+    from lugretool.logs import read_log
+    from lugretool.params.axis import save_force_plant
+
+    plant_file = save_force_plant(PLANT, tmp_path / "emps.toml")
+    controller_file = Path(__file__).resolve().parents[2] / "datasets" / "emps" / "controller.toml"
+    outcome = simulate_command(
+        tmp_path / "run", plant_file=plant_file, controller_file=controller_file, trajectory="step", duration=2.0
+    )
+    log = read_log(tmp_path / "run" / "log.mcap")
+    assert {"position", "position_ref", "force"} <= set(log.columns) and len(log) == 2000
+    error = log["position"] - log["position_ref"]
+    # metrics.json and the terminal line come from the same run as the log
+    assert f"rms tracking error {1e3 * np.sqrt(np.mean(error**2)):.4g} mm" in outcome.lines[0]
+    assert np.max(np.abs(log["force"])) <= 10.0 * CONTROLLER.output_gain + 1e-9  # the 10 V saturation
+    with pytest.raises(UsageError, match="give --controller a position controller file"):
+        simulate_command(tmp_path / "bad", plant_file=plant_file)
