@@ -87,7 +87,12 @@ def replay(
         gap = row.get("friction_rms_gap_adaptive")
         if gap is not None:
             echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
-    notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
+    notes = [
+        note
+        for per_law in outcome.results.values()
+        for r in per_law.values()
+        for note in [*(n for n in r.inputs.notes if n.startswith("controller: ")), *r.notes]
+    ]
     for note in dict.fromkeys(notes):
         echo(f"note: {note}")
     echo(f"wrote {len(outcome.files)} files under {out}")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Any
 
 from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
@@ -168,4 +169,26 @@ def simulate_command(
         from lugretool.report.simreport import write_simulation_report
 
         write_simulation_report(outcome, progress)
+        if scenario == "tracking":
+            outcome.lines.append(_controller_line(setup, preset_name, plant_file, controller_file, numbers))
         return outcome
+
+
+def _controller_line(
+    setup: Any, preset_name: str, plant_file: Path | None, controller_file: Path | None, numbers: list[int] | None
+) -> str:
+    """Which controller and schedule the runs used, and where they came from."""
+    from lugretool.params import preset
+
+    if controller_file is not None:
+        origin = str(controller_file)
+    elif setup.controller == preset(preset_name).controller:
+        origin = f"preset {preset_name}" + (f" ({plant_file} holds none)" if plant_file is not None else "")
+    else:
+        origin = str(plant_file)
+    sets = ", ".join(str(n) for n in (numbers or range(1, len(GAIN_SETS) + 1)))
+    c = setup.controller
+    return (
+        f"controller: {origin}, with the lambda and KD of Table 1's gain sets {sets}; "
+        f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
+    )

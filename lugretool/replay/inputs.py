@@ -21,6 +21,7 @@ from lugretool.errors import LogError, UsageError
 from lugretool.filters import differentiate, differentiator_coefficients
 from lugretool.model import pneumatics
 from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
+from lugretool.params.presets import describe_controller
 from lugretool.replay.kernel import ESTIMATES
 from lugretool.replay.schedule import ScheduleError
 
@@ -195,7 +196,24 @@ def prepare_inputs(
         if np.any(bad):
             row = int(np.nonzero(bad)[0][0])
             raise LogError(f"{log.source}: channel {name!r} is not finite at row {row} (t = {t[row]:.6g} s)")
+    schedule_note = next((n for n in notes if n.startswith("schedule")), "")
+    notes.insert(
+        0, describe_controller(setup.controller, _controller_origin(setup, carried, controller_override), schedule_note)
+    )
     return ReplayInputs(log.source, t_ns, t, columns, modes, setup, notes)
+
+
+def _controller_origin(setup: Setup, carried: bool, override: Controller | None) -> str:
+    """Where the controller a replay runs came from, for its notes."""
+    from lugretool.params import preset
+
+    if override is not None:
+        return "the given controller file"
+    if carried:
+        return "the log's parameters"
+    if setup.controller == preset("sobczyk2016").controller:
+        return "preset sobczyk2016 (the log carries none)"
+    return "the plant file"
 
 
 def _first_adaptation(time: np.ndarray, columns: dict[str, np.ndarray]) -> float | None:

@@ -20,7 +20,7 @@ from lugretool.errors import LogError, LugretoolError, ParameterError, UsageErro
 from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, checked_log_parameters, preset, setup_from_dict
 from lugretool.params.axis import ForcePlant, PositionController, is_position_controller_file, load_position_controller
-from lugretool.params.presets import GAIN_SETS
+from lugretool.params.presets import describe_controller
 from lugretool.results import ResultMethods
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
@@ -110,26 +110,6 @@ def validation_setup(
     for group, what in (("sensors", "sensors"), ("simulation", "simulation settings")):
         sources.append(f"{what} from " + ("the log's parameters" if group in carried else plant_label))
     return setup, sources, where
-
-
-def describe_controller(controller: Any, origin: str, schedule: str = "") -> str:
-    """One line saying which controller (and schedule) a run uses and where it came from, e.g.
-    ``controller: preset sobczyk2016, gain set 1 (the log carries none); schedule 15/30 s``."""
-    if isinstance(controller, PositionController):
-        c = controller
-        return (
-            f"controller: {origin}, linear position law (kp {c.position_gain:g} 1/s, kv {c.velocity_gain:g} V/(m/s), "
-            f"saturation {c.command_limit:g} V, output gain {c.output_gain:.6g} N/V, loop delay {c.loop_delay})"
-        )
-    gains = (controller.sliding_gain, controller.damping_gain)
-    number = next((i + 1 for i, g in enumerate(GAIN_SETS) if g == gains), None)
-    what = f"gain set {number}" if number is not None else "gains"
-    what += f" (lambda {gains[0]:g} 1/s, KD {gains[1]:g} N s/m)"
-    text = f"controller: {origin}, {what}"
-    sched = schedule or (
-        f"schedule {controller.compensation_start:g}/{controller.adaptation_start:g} s (compensation/adaptation start)"
-    )
-    return f"{text}; {sched}"
 
 
 def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:

@@ -411,3 +411,27 @@ def test_inverse_level_prefers_a_force_channel():
     # 90 N of force, matched but for the rounding in the derivatives of the ramp
     assert scores.rmse < 1e-4
     assert "the force channel" in result.levels["inverse"].notes[0]
+
+
+def test_validate_says_which_controller_and_schedule_and_takes_the_schedule_options(simulated_log, tmp_path):
+    """Issue 26: the controller and the schedule, and where they came from, in the terminal
+    lines and validation.json; --compensation-start/--adaptation-start replace the mode channel."""
+    outcome = validate_command([simulated_log], levels="closed_loop")
+    line = next(s for s in outcome.sources if s.startswith("controller: "))
+    assert line == (
+        "controller: the log's parameters, gain set 5 (lambda 90 1/s, KD 30 N s/m); schedule from the log's mode channel"
+    )
+    given = validate_command(
+        [simulated_log], levels="closed_loop", compensation_start=2.0, adaptation_start=3.0, out=tmp_path / "v"
+    )
+    line = next(s for s in given.sources if s.startswith("controller: "))
+    assert line.endswith("schedule 2/3 s (given: --compensation-start/--adaptation-start)")
+    level = next(iter(given.results.values())).levels["closed_loop"]
+    assert "Schedule given: compensation 2 s, adaptation 3 s" in level.notes
+    # the loop adapts a second later than the recording did: the prediction differs
+    first = next(iter(outcome.results.values())).levels["closed_loop"]
+    assert np.max(np.abs(level.predicted["sigma0_hat"] - first.predicted["sigma0_hat"])) > 0
+    data = json.loads((tmp_path / "v" / "validation.json").read_text())
+    assert line in data["sources"]
+    with pytest.raises(UsageError, match="--compensation-start"):
+        validate_command([simulated_log], compensation_start=5.0, adaptation_start=3.0)
