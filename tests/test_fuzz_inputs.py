@@ -39,6 +39,7 @@ from lugretool.identify.plantfile import base_setup
 from lugretool.logs import log_info, read_log, write_log
 from lugretool.params import checked_log_parameters, load_setup, preset, setup_to_dict
 from lugretool.replay.inputs import prepare_inputs
+from lugretool.validate import ZERO_MEAN_CHANNELS
 from lugretool.validate.runs import validate_logs, validation_setup
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -196,7 +197,8 @@ def test_plant_files_for_validate(tmp_path, short_log):
             for row in result.rows():
                 fit = row["fit_percent"]
                 assert not math.isinf(row["rmse"]) or math.isinf(fit), row  # an infinite error is never a fit
-                failed = math.isnan(fit) or fit < 0.0
+                # the tracking error has no fit (its mean is about zero) and is not gated by default
+                failed = (math.isnan(fit) or fit < 0.0) and row["channel"] not in ZERO_MEAN_CHANNELS
                 assert failed == any(f"{row['level']} {row['channel']} fit" in line for line in outcome.failures)
     assert validated >= 25  # enough valid plants were scored
     for k in range(12):  # and the command line: one line, exit 0, 1 or 2, no warning printed

@@ -77,6 +77,29 @@ def test_lab_workflow_runs_on_the_shipped_data(workdir):
     assert re.search(r"^sigma1 = .*identified", plant, flags=re.M), plant
 
 
+def test_emps_chain_runs_as_the_readme_says(workdir):
+    """The EMPS walk: identify, validate (inverse and closed loop), simulate, with the figures of
+    its table (published: A. Janot, M. Gautier, M. Brunot, "Data set and reference models of
+    EMPS", 2019: IDIM-LS relative error 4.0834 %, simulated force 5.848 %)."""
+    commands = _commands(_block("### A real axis, end to end: EMPS", "bash", 0))
+    assert [c[0] for c in commands] == ["identify", "validate", "simulate"]
+    runner = CliRunner()
+    outputs = []
+    for args in commands:
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, f"lugretool {' '.join(args)}: {result.output}"
+        outputs.append(result.output)
+    assert "[cylinder]" not in (workdir / "emps.toml").read_text()
+    rows = {
+        tuple(line.split()[1:3]): line.split() for line in outputs[1].splitlines() if line.startswith("log.parquet")
+    }
+    assert float(rows[("inverse", "force")][-1]) == pytest.approx(4.0834, abs=0.005)
+    assert float(rows[("closed_loop", "force")][-1]) == pytest.approx(5.848, abs=0.05)
+    assert float(rows[("closed_loop", "position")][-1]) <= 0.05
+    assert "controller: datasets/emps/controller.toml, linear position law" in outputs[1]
+    assert (workdir / "emps-sim" / "log.mcap").exists() and "rms tracking error" in outputs[2]
+
+
 SEP = "=" * 80
 HEADER = f"{SEP}\nMSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
 TIME = f"{SEP}\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"

@@ -61,7 +61,7 @@ class FrictionIdentification(ResultMethods):
         return self.setup.plant.friction
 
     def summary(self) -> str:
-        lines = [f"base: {self.base} (every value not identified)"]
+        lines = [f"base: {self.base}" if self.axis is not None else f"base: {self.base} (every value not identified)"]
         if self.fit is not None:
             for e in self.fit.estimates:
                 if e.identified:

@@ -419,7 +419,8 @@ def test_validate_says_which_controller_and_schedule_and_takes_the_schedule_opti
     outcome = validate_command([simulated_log], levels="closed_loop")
     line = next(s for s in outcome.sources if s.startswith("controller: "))
     assert line == (
-        "controller: the log's parameters, gain set 5 (lambda 90 1/s, KD 30 N s/m); schedule from the log's mode channel"
+        "controller: the log's parameters, gain set 5 (lambda 90 1/s, KD 30 N s/m); "
+        "schedule from the log's mode channel"
     )
     given = validate_command(
         [simulated_log], levels="closed_loop", compensation_start=2.0, adaptation_start=3.0, out=tmp_path / "v"
