@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -190,11 +191,18 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     page = Page(f"Friction identification ({identification.method})")
     page.text("Logs: " + ", ".join(identification.sources))
-    page.text(
-        f"Values not identified are from {identification.base}. Moving mass "
-        f"{_num(identification.mass)} kg, piston area {_num(identification.area)} m^2, "
-        f"drive force {identification.drive}."
-    )
+    axis = getattr(identification, "axis", None)
+    if axis is not None:  # a force-driven axis: no piston, and nothing taken from a base but what it says
+        page.text(
+            f"Force-driven axis (base: {identification.base}). Moving mass {_num(identification.mass)} kg, "
+            f"drive force {identification.drive}."
+        )
+    else:
+        page.text(
+            f"Values not identified are from {identification.base}. Moving mass "
+            f"{_num(identification.mass)} kg, piston area {_num(identification.area)} m^2, "
+            f"drive force {identification.drive}."
+        )
     files: list[Path] = []
     fit = identification.fit
     data: dict = {
@@ -216,6 +224,13 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
             )
         },
     }
+    if axis is not None:  # the friction the force-driven plant file holds (no bristles, no Stribeck velocity)
+        data["friction"] = {
+            k: v for k, v in dataclasses.asdict(axis.friction).items() if not (isinstance(v, float) and math.isnan(v))
+        }
+        data["mechanics"] = dataclasses.asdict(axis.mechanics)
+        if axis.identification is not None:
+            data["identification"] = dataclasses.asdict(axis.identification)
     if fit is not None:
         page.heading("Estimates")
         rows = []
