@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
 
 from lugretool.errors import UsageError
 from lugretool.params.records import (
@@ -177,25 +176,3 @@ def parse_gain_sets(text: str, name: str = "gain sets") -> list[int] | None:
         if not 1 <= n <= len(GAIN_SETS):
             raise UsageError(f"gain set {n} does not exist; Table 1 has sets 1..{len(GAIN_SETS)}")
     return numbers
-
-
-def describe_controller(controller: Any, origin: str, schedule: str = "") -> str:
-    """One line saying which controller (and schedule) a run uses and where it came from, e.g.
-    ``controller: preset sobczyk2016, gain set 1 (the log carries none); schedule 15/30 s``."""
-    from lugretool.params.axis import PositionController
-
-    if isinstance(controller, PositionController):
-        c = controller
-        return (
-            f"controller: {origin}, linear position law (kp {c.position_gain:g} 1/s, kv {c.velocity_gain:g} V/(m/s), "
-            f"saturation {c.command_limit:g} V, output gain {c.output_gain:.6g} N/V, loop delay {c.loop_delay})"
-        )
-    gains = (controller.sliding_gain, controller.damping_gain)
-    number = next((i + 1 for i, g in enumerate(GAIN_SETS) if g == gains), None)
-    what = f"gain set {number}" if number is not None else "gains"
-    what += f" (lambda {gains[0]:g} 1/s, KD {gains[1]:g} N s/m)"
-    text = f"controller: {origin}, {what}"
-    sched = schedule or (
-        f"schedule {controller.compensation_start:g}/{controller.adaptation_start:g} s (compensation/adaptation start)"
-    )
-    return f"{text}; {sched}"

@@ -21,7 +21,7 @@ from lugretool.errors import LogError, UsageError
 from lugretool.filters import differentiate, differentiator_coefficients
 from lugretool.model import pneumatics
 from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
-from lugretool.params.presets import describe_controller
+from lugretool.params.describe import describe_controller
 from lugretool.replay.kernel import ESTIMATES
 from lugretool.replay.schedule import ScheduleError
 

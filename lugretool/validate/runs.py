@@ -20,7 +20,7 @@ from lugretool.errors import LogError, LugretoolError, ParameterError, UsageErro
 from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, checked_log_parameters, preset, setup_from_dict
 from lugretool.params.axis import ForcePlant, PositionController, is_position_controller_file, load_position_controller
-from lugretool.params.presets import describe_controller
+from lugretool.params.describe import describe_controller
 from lugretool.results import ResultMethods
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
