@@ -82,6 +82,7 @@ Window = Annotated[float, typer.Option("--window", help="Window of the statistic
 IgnoreLogParameters = Annotated[
     bool, typer.Option("--ignore-log-parameters", help="Do not use the parameters a log carries.")
 ]
+#: the schedule of a closed loop (``replay``, ``monitor``, ``validate``): replaces the log's mode channel
 CompensationStart = Annotated[
     float | None,
     typer.Option(

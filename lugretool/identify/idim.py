@@ -49,6 +49,9 @@ class InverseDynamicsFit(FitResult):
     samples: int
     cutoff: float
     decimation: int
+    #: order of the Butterworth filter and samples dropped at the start of each record
+    order: int = 4
+    border: int = 50
     velocity: np.ndarray
     drive: np.ndarray
     fitted: np.ndarray
@@ -205,6 +208,7 @@ def fit_inverse_dynamics(
             "friction); Newey-West intervals"
         )
     fit = _least_squares_fit(x, v, a, target, prior, mass, offset, asymmetric, used_cutoff, used_step, blocks)
+    fit = dataclasses.replace(fit, order=int(order), border=int(border))
     return fit if blocks is None else dataclasses.replace(fit, warnings=(note, *fit.warnings))
 
 

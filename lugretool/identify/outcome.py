@@ -50,13 +50,18 @@ class FrictionIdentification(ResultMethods):
     base_record: Base | None = None
     #: whether ``mass`` was identified (idim) rather than given or kept
     mass_identified: bool = False
+    #: the force-driven plant an idim fit of a force-driven axis wrote
+    #: (:class:`lugretool.params.axis.ForcePlant`), else None
+    axis: Any = None
+    #: the per-value sources and the header of that plant file
+    axis_file: tuple[dict[str, str], str] = ({}, "")
 
     @property
     def friction(self) -> Friction:
         return self.setup.plant.friction
 
     def summary(self) -> str:
-        lines = [f"base: {self.base} (every value not identified)"]
+        lines = [f"base: {self.base}" if self.axis is not None else f"base: {self.base} (every value not identified)"]
         if self.fit is not None:
             for e in self.fit.estimates:
                 if e.identified:
