@@ -118,6 +118,7 @@ def fit_log_parameters(
     max_nfev: int = 60,
     extra_covariance: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     correlated: bool = False,
+    blocks: np.ndarray | None = None,
 ) -> LogFit:
     """Minimize ``sum(residual(values)^2)`` over positive ``values`` from several starts.
 
@@ -140,6 +141,10 @@ def fit_log_parameters(
     correlated : bool
         Scale s^2 by :func:`autocorrelation_time` of the residuals (for residuals that are not
         white by construction, e.g. a closed-loop re-simulation against a record).
+    blocks : int array, optional
+        Block of each residual: the covariance is then :func:`block_covariance`'s (the
+        residuals of different blocks taken as independent, those within one as correlated
+        in any way) with t quantiles of G - 1 degrees of freedom, G the number of blocks.
 
     Raises
     ------
@@ -206,15 +211,20 @@ def fit_log_parameters(
     condition = scaled_condition(jac[:, active]) if active.size else math.nan
     if active.size:
         try:
-            inflation = autocorrelation_time(residuals) if correlated else 1.0
             part = jac[:, active]
-            cov = s2 * inflation * np.linalg.inv(part.T @ part)
+            if blocks is not None:
+                cov, _ = block_covariance(part, residuals, blocks)
+            else:
+                inflation = autocorrelation_time(residuals) if correlated else 1.0
+                cov = s2 * inflation * np.linalg.inv(part.T @ part)
             if extra_covariance is not None and active.size == k:
                 cov = cov + extra_covariance(np.exp(best.x), jac)
             diag = np.diag(cov)
             std_log[active] = np.sqrt(np.where(diag >= 0, diag, np.nan))
         except np.linalg.LinAlgError:
             pass
+    if blocks is not None:
+        dof = max(int(np.unique(blocks).size) - 1, 0)
     t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
     r_squared = 1.0 - float(residuals @ residuals) / (n * data_variance) if data_variance > 0 else math.nan
     values = np.exp(best.x)
@@ -249,6 +259,49 @@ def fit_log_parameters(
         np.asarray(rows, float).reshape(-1, 3 + k),
         summaries,
     )
+
+
+def block_covariance(jacobian: np.ndarray, residuals: np.ndarray, blocks: np.ndarray) -> tuple[np.ndarray, int]:
+    """Cluster-robust covariance of least-squares parameters in jackknife form, and its degrees of freedom.
+
+    Residuals of one block may be correlated in any way, those of different blocks not: the
+    covariance is that of the leave-one-block-out estimates (the CR3 or cluster jackknife
+    sandwich), each to first order, theta - theta_(-g) = (J^T J - J_g^T J_g)^-1 J_g^T r_g, times
+    (G - 1) / G, G the number of blocks, with G - 1 degrees of freedom.
+
+    Parameters
+    ----------
+    jacobian : array (n, k)
+        Jacobian of the residuals at the optimum. [residual unit per parameter unit]
+    residuals : array (n,)
+        Residuals at the optimum. [residual unit]
+    blocks : int array (n,)
+        Block of each residual.
+
+    Returns
+    -------
+    (array (k, k), int)
+        Covariance of the parameters [parameter unit^2] and G - 1.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If J^T J without one of the blocks is singular.
+    """
+    labels, index = np.unique(np.asarray(blocks), return_inverse=True)
+    count, k = labels.size, jacobian.shape[1]
+    scores = np.zeros((count, k))
+    np.add.at(scores, index, jacobian * residuals[:, None])
+    products = np.zeros((count, k, k))
+    for i in range(k):
+        for j in range(i, k):
+            column = np.zeros(count)
+            np.add.at(column, index, jacobian[:, i] * jacobian[:, j])
+            products[:, i, j] = products[:, j, i] = column
+    whole = jacobian.T @ jacobian
+    shifts = np.array([np.linalg.solve(whole - products[g], scores[g]) for g in range(count)]).reshape(count, k)
+    centred = shifts - shifts.mean(axis=0)
+    return (count - 1) / count * centred.T @ centred, count - 1
 
 
 def fit_determined(

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from lugretool._io import atomic_write_text
+from lugretool.errors import LugretoolError
 from lugretool.report.pages import Page
 from lugretool.report.plots import _pyplot, figure_files, save_figure
 
@@ -163,7 +164,7 @@ def greybox_report_files(directory: Path) -> list[Path]:
 
 def write_greybox_report(result: Any, directory: Path) -> list[Path]:
     """Report of :func:`lugretool.identify.greybox.identify_greybox` under ``directory``."""
-    from lugretool.sim.run import simulate
+    from lugretool.identify.prediction import predict
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -171,8 +172,9 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
     page = Page("Grey-box fit of recorded runs")
     page.text(f"Logs: {', '.join(Path(s).name for s in result.sources)}. Base: {result.base}.")
     page.text(
-        "Each run is simulated again, noise-free, with its reference, controller and schedule; residuals are "
-        "weighted by each channel's noise level ("
+        "Each run's plant is driven by its recorded valve command (delayed by the loop delay, "
+        f"{result.delay} control periods), with no controller, over segments of 0.1 s reset to the recorded "
+        "position and pressures; residuals are weighted by each channel's white-noise level ("
         + "; ".join(", ".join(f"{k} {v:.3g}" for k, v in r.scales.items()) for r in result.runs)
         + ")."
     )
@@ -180,33 +182,39 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
     parameter_table(page, result.parameters)
     page.text(
         f"rms weighted residual {result.fit.rms_residual:.4g}, R^2 {result.fit.r_squared:.6f}, condition number "
-        f"{result.fit.condition_number:.4g}. Intervals: s^2 (J^T J)^-1 at the optimum scaled by the residuals' "
-        "autocorrelation time, first order in each value; the re-simulation drifts from the record, so they are "
-        "optimistic."
+        f"{result.fit.condition_number:.4g}. Intervals: cluster (block) jackknife sandwich covariance of the "
+        "prediction-error scores over blocks of 0.5 s, t quantiles of (blocks - 1) degrees of freedom."
     )
+    if len(result.delay_profile) > 1:
+        page.text(
+            "Loop delay profile (weighted sum of squares): "
+            + ", ".join(f"{d}: {v:.6g}" for d, v in sorted(result.delay_profile.items()))
+            + "."
+        )
     for note in result.warnings:
         page.text(f"Note: {note}")
     files: list[Path] = []
+    prior_delay = result.prior.plant.sensors.loop_delay
     for i, run in enumerate(result.runs):
-        fitted = simulate(
-            run.setup.replace(plant=result.setup.plant), run.scenario, noise=False, initial_state=run.initial_state
-        )
-        prior = simulate(
-            run.setup.replace(plant=result.prior.plant), run.scenario, noise=False, initial_state=run.initial_state
-        )
+        fitted = predict(result.setup, run, result.delay)
+        try:
+            prior = predict(result.prior, run, prior_delay)
+        except LugretoolError:  # the prior's prediction may diverge
+            prior = None
         names = list(run.measured)
         fig, axes = plt.subplots(2 * len(names), 1, figsize=(10, 2.2 * 2 * len(names)), sharex=True)
-        t = run.scenario.times
+        t = np.arange(run.command.size) * run.setup.controller.control_period
         for j, name in enumerate(names):
             scale = 1e3 if name == "position" else 1e-5
             unit = "mm" if name == "position" else "bar"
             ax = axes[2 * j]
             ax.plot(t, scale * run.measured[name], "k", lw=0.5, label="measured")
-            ax.plot(t, scale * fitted["true_" + name], "C1", lw=0.8, label="fitted")
-            ax.plot(t, scale * prior["true_" + name], "C0--", lw=0.6, label="prior")
+            ax.plot(t, scale * fitted[name], "C1", lw=0.8, label="fitted")
+            if prior is not None:
+                ax.plot(t, scale * prior[name], "C0--", lw=0.6, label="prior")
             ax.set_ylabel(f"{name} [{unit}]")
             ax.legend(fontsize=7)
-            axes[2 * j + 1].plot(t, scale * (run.measured[name] - fitted["true_" + name]), "C3", lw=0.4)
+            axes[2 * j + 1].plot(t, scale * (run.measured[name] - fitted[name]), "C3", lw=0.4)
             axes[2 * j + 1].set_ylabel(f"residual [{unit}]")
         axes[-1].set_xlabel("time [s]")
         for ax in axes:
@@ -214,9 +222,9 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
         fig.tight_layout()
         image = save_figure(fig, directory / f"greybox_run_{i}.png")
         files.append(image)
-        page.heading(f"{Path(run.source).name}: measured, fitted and prior; residuals")
-        page.image(image, f"{Path(run.source).name}: recorded channels against the re-simulation")
-    if result.fit.trace.size:
+        page.heading(f"{Path(run.source).name}: measured, fitted and prior predictions; residuals")
+        page.image(image, f"{Path(run.source).name}: recorded channels against the 0.1 s segment predictions")
+    if result.fit.trace.size and result.fit.trace.shape[1] == 3 + len(result.names):
         image = optimizer_trace(result.fit, result.names, directory / "greybox_trace.png")
         files.append(image)
         page.heading("Optimizer trace")
