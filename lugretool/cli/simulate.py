@@ -51,6 +51,13 @@ def simulate(
     trajectory_file: Annotated[Path | None, typer.Option(help="CSV with time [s] and position_ref [m].")] = None,
     speeds: Annotated[str | None, typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,
     commands: Annotated[str | None, typer.Option(help="valve-test command magnitudes in (0, 1].")] = None,
+    spool_steps: Annotated[
+        bool,
+        typer.Option(
+            help="valve-test: append the spool block (fast changes between open-valve levels, 20 ms holds, "
+            "4.8 s) that determines the spool's dynamics and the loop delay."
+        ),
+    ] = True,
     substeps: Annotated[
         int | None,
         typer.Option(
@@ -84,6 +91,7 @@ def simulate(
         commands,
         progress=ConsoleProgress(),
         substeps=substeps,
+        spool_steps=spool_steps,
         scheduler=scheduler,
         workers=workers,
     )

@@ -54,6 +54,7 @@ def simulate_command(
     commands: str | None = None,
     progress: Progress | None = None,
     substeps: int | None = None,
+    spool_steps: bool = True,
     scheduler: str | None = None,
     workers: int | None = None,
 ) -> SimulateOutcome:
@@ -106,6 +107,7 @@ def simulate_command(
             trajectory_file=trajectory_file,
             speeds=_floats(speeds, "--speeds") if scenario == "friction-sweep" else None,
             commands=_floats(commands, "--commands") if scenario == "valve-test" else None,
+            spool_steps=spool_steps,
             progress=progress,
             scheduler=where,
             workers=size,

@@ -62,7 +62,7 @@ MAX_DELAY = 10
 #: delay must be worse, after dividing by the residuals' autocorrelation time
 DELAY_CHI2 = 3.84
 #: fewest blocks of the interval's sandwich for an interval
-MIN_BLOCKS = 10
+MIN_BLOCKS = 20
 #: relative change of a parameter that must change the prediction for it to be fitted
 RESPONSE_STEP = 0.01
 

@@ -46,6 +46,7 @@ class PredictionRun:
     blocks: np.ndarray  #: block of each compared sample
     blocked: bool  #: the piston is held (a valve test)
     velocity: float  #: velocity at the first sample [m/s]
+    resets: np.ndarray  #: (3, segments): position [m] and pressures [Pa] each segment starts from
 
     @property
     def size(self) -> int:
@@ -91,7 +92,9 @@ def prepare_prediction(
     cut into segments of ``horizon`` [s], with each channel's noise level as its weight.
 
     A channel whose noise level is zero (a noise-free or a constant record) is weighed by a
-    millionth of its spread; a constant one is left out.
+    millionth of its spread; a constant one is left out. A held piston (``blocked``) stays at
+    the median recorded position (mid-stroke without one) and its position is not compared;
+    missing pressures start every segment at mid pressure.
     """
     period = setup.controller.control_period
     n = int(np.asarray(command).size)
@@ -111,6 +114,15 @@ def prepare_prediction(
             measured[name], scales[name] = values, scale
     position = channels.get("position")
     velocity = 0.0 if blocked or position is None else initial_velocity(position, period)
+    air = setup.plant.air
+    middle = 0.5 * (air.supply_pressure + air.atmospheric_pressure)
+    resets = np.empty((3, starts.size))
+    if position is None:
+        resets[0] = 0.5 * setup.plant.cylinder.stroke
+    else:
+        resets[0] = float(np.median(position)) if blocked else np.asarray(position, float)[starts]
+    for row, name in ((1, "pressure_1"), (2, "pressure_2")):
+        resets[row] = np.asarray(channels[name], float)[starts] if name in channels else middle
     return PredictionRun(
         source,
         setup,
@@ -122,6 +134,7 @@ def prepare_prediction(
         (segment // block_segments)[keep],
         blocked,
         velocity,
+        resets,
     )
 
 
@@ -141,15 +154,6 @@ def predict(plant_setup: Setup, run: PredictionRun, delay: int) -> dict[str, np.
     pv, _, (max_flow, fp, fu), _, _ = kernel_inputs(setup, noise=False)
     n = run.command.size
     out = np.empty((len(PREDICTED), n))
-    middle = 0.5 * (setup.plant.air.supply_pressure + setup.plant.air.atmospheric_pressure)
-
-    def resets(name: str, default: float) -> np.ndarray:
-        values = run.measured.get(name)
-        if values is None:
-            return np.full(run.starts.size, default)
-        return np.ascontiguousarray(values[run.starts])
-
-    y_default = float(run.measured["position"][0]) if "position" in run.measured else 0.5 * setup.plant.cylinder.stroke
     bad = command_driven(
         pv,
         max_flow,
@@ -160,9 +164,9 @@ def predict(plant_setup: Setup, run: PredictionRun, delay: int) -> dict[str, np.
         applied_command(run.command, delay),
         run.blocked,
         run.starts,
-        resets("position", y_default),
-        resets("pressure_1", middle),
-        resets("pressure_2", middle),
+        np.ascontiguousarray(run.resets[0]),
+        np.ascontiguousarray(run.resets[1]),
+        np.ascontiguousarray(run.resets[2]),
         run.velocity,
         out,
     )

@@ -42,6 +42,7 @@ from lugretool.identify.plantfile import (
     source_names,
     write_plant,
 )
+from lugretool.identify.spoolfit import SPOOL_HINT, fit_spool, spool_run, with_spool
 from lugretool.identify.valvefit import (
     CHAMBER,
     FlowSamples,
@@ -265,6 +266,7 @@ class ValveIdentification(ResultMethods):
     warnings: list[str] = field(default_factory=list)
     files: list[Path] = field(default_factory=list)
     out: Path | None = None
+    spool: Any = None  #: :class:`lugretool.identify.spoolfit.SpoolFit`: the spool's dynamics and the delay
 
     @property
     def valve(self) -> Valve:
@@ -281,6 +283,8 @@ class ValveIdentification(ResultMethods):
                 f"{100 * p.rms_relative:.2f} % of qmax, worst {100 * p.worst_relative:.2f} %"
                 f", fu roots in [0, 1]: {root}" + ("" if p.one_root else " (expected exactly one)")
             )
+        if self.spool is not None:
+            lines.append(self.spool.line())
         return "\n".join(lines)
 
     def to_pandas(self) -> Any:
@@ -334,6 +338,30 @@ def _log_flows(task) -> tuple[FlowSamples, list[str]]:
         **options,
     )
     return found, notes
+
+
+def _valve_kind(setup: Setup) -> str:
+    valve = setup.plant.valve
+    if valve.spool_frequency == float("inf"):
+        return "an instant valve"
+    return f"spool {valve.spool_frequency:g} Hz, damping {valve.spool_damping:g}"
+
+
+def _spool(logs: Sequence[Any], setup: Setup) -> Any:
+    """:func:`lugretool.identify.spoolfit.fit_spool` on the logs' pressures and commands."""
+    from lugretool.identify.dynamic import uniform_period
+
+    runs, changes = [], 0
+    for log in logs:
+        period = uniform_period(log.time_s, log.source)
+        own = setup.replace(controller=dataclasses.replace(setup.controller, control_period=period))
+        run = spool_run(log.source, own, log["valve_command"], log["pressure_1"], log["pressure_2"])
+        runs.append(run)
+        changes += int(np.unique(run.blocks).size)
+    if len({r.setup.controller.control_period for r in runs}) > 1:
+        runs = runs[:1]  # the fit runs on one grid
+        changes = int(np.unique(runs[0].blocks).size)
+    return fit_spool(runs, runs[0].setup, changes)
 
 
 @renamed_keywords(plant_file="plant", preset_name="preset")
@@ -423,7 +451,11 @@ def identify_valve(
         valve = dataclasses.replace(valve, **{p.name: getattr(setup.plant.valve, p.name)})
         notes.append(f"valve.{p.name} is not determined ({p.reason}): kept the base values; {VALVE_HINT}")
     new = setup.replace(plant=dataclasses.replace(setup.plant, valve=valve))
-    result = ValveIdentification(logs_given, base_text, new, fit, notes)
+    spool = _spool(logs, new)
+    new = with_spool(new, spool)
+    if not spool.identified:
+        notes.append(f"{spool.line()} ({_valve_kind(setup)}); to determine it, {SPOOL_HINT}")
+    result = ValveIdentification(logs_given, base_text, new, fit, notes, spool=spool)
     if out is not None:
         out = Path(out)
         names = source_names(logs_given)
@@ -437,6 +469,8 @@ def identify_valve(
                     if p.identified
                     else f"not determined by {names}: kept from the base"
                 )
+        for p in spool.parameters if spool.identified else ():
+            changed[p.name] = f"identified, valve, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
         ided = [n for n, p in fit.processes.items() if p.identified]
         kept = [p.name for p in undetermined]
         header = "\n".join(
@@ -445,6 +479,7 @@ def identify_valve(
                 f"Identified: {'valve.' + ', '.join(ided) if ided else 'none'} (max_flow, "
                 "pressure_cubic, command_cubic) from blocked-piston pressure rates.",
                 *([f"Not determined by the data (base value kept): valve.{', '.join(kept)}."] if kept else []),
+                *([f"Identified from fast command steps: {spool.line()[7:]}."] if spool.identified else []),
                 *base_lines(base),
                 f"Base (every other value): {base_text}.",
             ]

@@ -386,6 +386,7 @@ def simulate_bench(
     trajectory_file: Path | None = None,
     speeds: tuple[float, ...] | None = None,
     commands: tuple[float, ...] | None = None,
+    spool_steps: bool = True,
     progress: Progress | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
@@ -397,7 +398,8 @@ def simulate_bench(
     paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
     on the reference of a CSV file (``trajectory_file``, default the file's own duration).
     ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
-    blocked valve through ``commands`` in (0, 1]; for them ``duration`` cuts the programme
+    blocked valve through ``commands`` in (0, 1], then (``spool_steps``) through
+    :func:`lugretool.sim.scenarios.spool_block`; for them ``duration`` cuts the programme
     short. ``progress`` (:class:`lugretool.progress.Progress`) is told each phase of the job.
     ``scheduler`` and ``workers`` choose where the gain sets of ``tracking`` run
     (:func:`run_protocol`); the other scenarios are one run, in this process.
@@ -443,7 +445,11 @@ def simulate_bench(
     elif scenario == "presliding":
         program = scenarios.presliding(setup.plant.friction.static_friction, setup.plant.cylinder.area, period=period)
     else:
-        program = scenarios.valve_test(commands or scenarios.DEFAULT_VALVE_COMMANDS, period=period)
+        program = scenarios.valve_test(
+            commands or scenarios.DEFAULT_VALVE_COMMANDS,
+            period=period,
+            spool_steps=scenarios.DEFAULT_SPOOL_STEPS if spool_steps else (),
+        )
     if duration is not None:
         keep = int(round(duration / period))
         if keep < 2:

@@ -256,13 +256,49 @@ def friction_sweep(
 DEFAULT_VALVE_COMMANDS = (0.12, 0.18, 0.25, 0.35, 0.5, 0.7, 1.0)
 
 
+#: level pairs of the valve test's spool block: each toggled a, b, a, b at + then at -, every
+#: ``spool_hold``; the small pair stays under a rate limit of 25 /s, the large one saturates it
+DEFAULT_SPOOL_STEPS = ((0.3, 0.4), (0.25, 0.55), (0.2, 0.9))
+
+
+def spool_block(period: float, steps: Any = DEFAULT_SPOOL_STEPS, hold: float = 0.02, repeats: int = 8) -> np.ndarray:
+    """Fast command changes between open-valve levels: the spool's dynamics and the loop delay. [-]
+
+    0.2 s closed, then for each level pair (a, b) ``repeats`` times a, b, a, b at + and at -,
+    each held ``hold`` [s], then 0.2 s closed: the pressures stay mid-range while the spool
+    moves ``2 * 4 * repeats`` times per pair (192 changes in 4.8 s by default).
+    """
+    pairs = [(float(a), float(b)) for a, b in steps]
+    if any(not (0 < abs(u) <= 1) for pair in pairs for u in pair):
+        raise UsageError(f"spool-step levels {pairs} must lie in (0, 1]")
+    if not (hold >= period) or repeats < 1:
+        raise UsageError(f"spool steps need a hold of at least one period ({hold!r} s) and repeats >= 1 ({repeats})")
+    m = int(round(hold / period))
+    closed = np.zeros(int(round(0.2 / period)))
+    parts = [closed]
+    for a, b in pairs:
+        for _ in range(repeats):
+            for sign in (1.0, -1.0):
+                parts += [np.full(m, sign * level) for level in (a, b, a, b)]
+    parts.append(closed)
+    return np.concatenate(parts)
+
+
 def valve_test(
-    commands: Any = DEFAULT_VALVE_COMMANDS, period: float = 1e-3, step_time: float = 1.2, position: float = 0.5
+    commands: Any = DEFAULT_VALVE_COMMANDS,
+    period: float = 1e-3,
+    step_time: float = 1.2,
+    position: float = 0.5,
+    spool_steps: Any = DEFAULT_SPOOL_STEPS,
+    spool_hold: float = 0.02,
+    spool_repeats: int = 8,
 ) -> Scenario:
-    """Blocked piston, stepped commands +u then -u for each magnitude: flow identification.
+    """Blocked piston, stepped commands +u then -u for each magnitude: flow identification;
+    then (unless ``spool_steps`` is empty) :func:`spool_block`, for the spool's dynamics.
 
     Each step starts from the pressures the previous one left, so the chambers sweep the whole
-    range between atmosphere and supply at several command magnitudes.
+    range between atmosphere and supply at several command magnitudes. The block comes after the
+    steps, so the steps and their noise draws are those of a test without it.
     """
     commands = [float(u) for u in commands]
     if not commands or any(not (0 < u <= 1) for u in commands):
@@ -274,17 +310,22 @@ def valve_test(
     program = [np.zeros(m // 4)]
     for u in commands:
         program += [np.full(m, u), np.full(m, -u)]
+    steps = list(spool_steps or ())
+    if steps:
+        program.append(spool_block(period, steps, spool_hold, spool_repeats))
     command = np.concatenate(program)
+    check_run_size(command.size, period)
     times = np.arange(command.size) * period
     references = np.zeros((times.size, 4))
     references[:, 0] = command
+    block = f", then {8 * spool_repeats * len(steps)} spool steps held {spool_hold:g} s" if steps else ""
     return Scenario(
         "valve-test",
         times,
         references,
         OPEN_LOOP,
         position,
-        description=f"blocked piston at {position:g} m, command steps +-{commands}",
+        description=f"blocked piston at {position:g} m, command steps +-{commands}{block}",
     )
 
 
