@@ -166,15 +166,16 @@ def test_block_covariance_is_the_leave_one_block_out_jackknife_of_a_linear_fit()
 @pytest.mark.slow
 def test_greybox_interval_coverage(tmp_path):
     """Issue 25 item 5: the 95 % intervals of the spool frequency and sigma1 contain the truth in
-    at least 90 % of 20 seeded repetitions (6 s gain-set-3 runs of the bench above, seeds 1-20,
-    each fitted from 60 Hz and 90 N s/m)."""
+    at least 90 % of 20 seeded repetitions (10 s gain-set-3 runs of the bench above, seeds 1-20,
+    each fitted from 60 Hz and 90 N s/m; 20 blocks of 0.5 s each, the fewest that give an
+    interval)."""
     truth = truth_bench()
     keys, values = ["valve.spool_frequency", "friction.sigma1"], np.array([40.0, 120.0])
     plant = start_plant(tmp_path / "start.toml", keys, [60.0, 90.0])
     inside = np.zeros(2, int)
     seeds = range(1, 21)
     for seed in seeds:
-        run_scenario(truth, scenarios.tracking(duration=6.0), tmp_path / f"s{seed}", seed=seed)
+        run_scenario(truth, scenarios.tracking(duration=10.0), tmp_path / f"s{seed}", seed=seed)
         result = identify_greybox([tmp_path / f"s{seed}" / "log.mcap"], keys, plant=plant, keep_undetermined=True)
         lows = np.array([p.ci95[0] for p in result.parameters])
         highs = np.array([p.ci95[1] for p in result.parameters])
