@@ -47,6 +47,8 @@ class PredictionRun:
     blocked: bool  #: the piston is held (a valve test)
     velocity: float  #: velocity at the first sample [m/s]
     resets: np.ndarray  #: (3, segments): position [m] and pressures [Pa] each segment starts from
+    #: bool (n,): samples whose plant is stepped (elsewhere only the spool moves); None: all
+    active: np.ndarray | None = None
 
     @property
     def size(self) -> int:
@@ -168,6 +170,7 @@ def predict(plant_setup: Setup, run: PredictionRun, delay: int) -> dict[str, np.
         np.ascontiguousarray(run.resets[1]),
         np.ascontiguousarray(run.resets[2]),
         run.velocity,
+        np.ones(n, bool) if run.active is None else run.active,
         out,
     )
     if bad >= 0:

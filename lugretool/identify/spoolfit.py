@@ -134,7 +134,12 @@ def spool_run(source: str, setup: Setup, command: np.ndarray, p1: np.ndarray, p2
         window[k : k + width] = True
     keep = run.keep & window
     owner = np.searchsorted(changes, np.arange(n), side="right") - 1
-    return dataclasses.replace(run, keep=keep, blocks=owner[keep])
+    # the plant is stepped from the reset before each window to its end; elsewhere the spool only
+    active = window.copy()
+    for k in changes:
+        first = run.starts[np.searchsorted(run.starts, k, side="right") - 1]
+        active[first:k] = True
+    return dataclasses.replace(run, keep=keep, blocks=owner[keep], active=active)
 
 
 def _with(setup: Setup, frequency: float, damping: float, delay: int | None = None) -> Setup:

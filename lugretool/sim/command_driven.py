@@ -14,16 +14,64 @@ from __future__ import annotations
 import numpy as np
 
 from lugretool._jit import jit
-from lugretool.model.valve import spool_propagator
-from lugretool.sim.plant import P1, P2, PLANT_STATE_SIZE, SPOOL, V, Y, plant_step
+from lugretool.model.valve import spool_motion, spool_propagator
+from lugretool.sim.plant import (
+    MAX_STEP_EVENTS,
+    P1,
+    P2,
+    PLANT_STATE_SIZE,
+    SPOOL,
+    SPOOL_RATE,
+    V,
+    Y,
+    _spool_kink,
+    plant_step,
+)
 
 #: rows of :func:`command_driven`'s output
 PREDICTED = ("position", "velocity", "pressure_1", "pressure_2", "spool")
 
 
 @jit
+def spool_step(state, plant, command_cubics, command, h, full):
+    """Advance only the spool of the plant ``state`` (7,) by ``h`` [s] under ``command`` [-], as
+    :func:`lugretool.sim.plant.plant_step` moves it (to each kink of its regime, then on), for
+    the samples whose pressures are not compared. ``full`` is the spool propagator of ``h``."""
+    wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
+    if wn <= 0.0:
+        return
+    remaining = h
+    for event in range(MAX_STEP_EVENTS + 1):
+        xs, xr = state[SPOOL], state[SPOOL_RATE]
+        if event < MAX_STEP_EVENTS:
+            factors = full if event == 0 else spool_propagator(remaining, wn, zeta)
+            step, xs_end, xr_end = _spool_kink(command, xs, xr, remaining, factors, wn, zeta, limit, command_cubics)
+        else:
+            step = remaining
+            xs_end, xr_end = spool_motion(command, xs, xr, remaining, wn, zeta, limit)
+        state[SPOOL], state[SPOOL_RATE] = xs_end, xr_end
+        remaining -= step
+        if remaining <= 0.0:
+            return
+
+
+@jit
 def command_driven(
-    plant, max_flow, pressure_cubics, command_cubics, substeps, period, applied, blocked, starts, y0, p10, p20, v0, out
+    plant,
+    max_flow,
+    pressure_cubics,
+    command_cubics,
+    substeps,
+    period,
+    applied,
+    blocked,
+    starts,
+    y0,
+    p10,
+    p20,
+    v0,
+    active,
+    out,
 ):
     """Predict a record sample by sample from its applied command, in segments.
 
@@ -45,6 +93,10 @@ def command_driven(
         Position [m] and chamber pressures [Pa] each segment starts from.
     v0 : float
         Velocity at the first sample. [m/s]
+    active : bool array (n,)
+        Samples whose plant is stepped; over the others only the spool moves
+        (:func:`spool_step`) and the rest of the state is held (not to be compared: a segment
+        that follows restarts from the record).
     out : array (5, n)
         Written with :data:`PREDICTED` at every sample from ``starts[0]`` on (the state at the
         sample's start, before its command acts). [m, m/s, Pa, Pa, -]
@@ -76,6 +128,10 @@ def command_driven(
             out[2, k] = state[P1]
             out[3, k] = state[P2]
             out[4, k] = state[SPOOL]
+            if not active[k]:
+                for _ in range(substeps):
+                    spool_step(state, plant, command_cubics, applied[k], h, full)
+                continue
             for _ in range(substeps):
                 plant_step(state, plant, max_flow, pressure_cubics, command_cubics, applied[k], blocked, h, full, half)
             p1, p2 = state[P1], state[P2]
