@@ -72,10 +72,6 @@ GREYBOX_REMEDY = (
     "(e.g. reversals and stops for friction, fast pressure transients for the valve)"
 )
 
-#: one recorded run prepared for the fit (the command-driven prediction's record)
-GreyboxRun = PredictionRun
-
-
 @dataclass(kw_only=True)
 class GreyboxIdentification(FitIdentification):
     """What :func:`identify_greybox` found (and wrote)."""
@@ -268,14 +264,8 @@ def _delay_estimate(profile: dict[int, float], best: int, tau: float, prior: int
     its interval the delays within that of the best."""
     within = [d for d, c in profile.items() if (c - profile[best]) / tau <= DELAY_CHI2]
     ci = (float(min(within)), float(max(within)))
-    neighbours = [d for d in (best - 1, best + 1) if 0 <= d <= MAX_DELAY]
-    missing = [d for d in neighbours if d not in profile or not math.isfinite(profile[d])]
-    if len(within) > 1 or missing:
-        reason = (
-            f"delays {', '.join(str(d) for d in sorted(within))} fit alike"
-            if len(within) > 1
-            else f"the prediction fails at delay {missing[0]}"
-        )
+    if len(within) > 1:
+        reason = f"delays {', '.join(str(d) for d in sorted(within))} fit alike"
         return Estimate(
             DELAY_KEY, float(prior), unit, ci95=ci, identified=False, reason=reason, prior=prior, fitted=best
         )
@@ -395,6 +385,14 @@ def identify_greybox(
     def evaluate(delay: int, start: np.ndarray) -> LogFit:
         if not free:
             return _plain_fit(residual_at(delay)(priors), variance)
+        if delay != best and DELAY_KEY in keys:  # a neighbour of the best delay: a failure is a poor fit
+            try:
+                return fit_at(delay, start)
+            except IdentificationError:
+                return _plain_fit(np.full(size, np.inf), variance)
+        return fit_at(delay, start)
+
+    def fit_at(delay: int, start: np.ndarray) -> LogFit:
         return fit_determined(
             partial_at(delay),
             free_names,

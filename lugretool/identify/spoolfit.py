@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from lugretool.errors import IdentificationError
 from lugretool.identify.lsqfit import autocorrelation_time, fit_log_parameters
 from lugretool.identify.prediction import PredictionRun, prepare_prediction, safe_residuals
 from lugretool.identify.results import Estimate
@@ -220,18 +221,25 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
             blocks=blocks,
         )
 
-    fits[best] = fit_at(best, [coarse[best][1], START_DAMPING])
+    try:
+        fits[best] = fit_at(best, [coarse[best][1], START_DAMPING])
+    except IdentificationError as err:  # the prediction failed everywhere
+        return refused(str(err))
+    profile = {best: 2.0 * fits[best].cost}
     while True:
         here = [p.fitted for p in fits[best].parameters]
         for d in (best - 1, best + 1):
-            if 0 <= d <= MAX_DELAY and d not in fits:
-                fits[d] = fit_at(d, here)
-        lowest = min(fits, key=lambda d: fits[d].cost)
+            if 0 <= d <= MAX_DELAY and d not in profile:
+                try:
+                    fits[d] = fit_at(d, here)
+                    profile[d] = 2.0 * fits[d].cost
+                except IdentificationError:  # a neighbour whose prediction fails fits worse
+                    profile[d] = math.inf
+        lowest = min(profile, key=lambda d: profile[d])
         if lowest == best:
             break
         best = lowest
     fit = fits[best]
-    profile = {d: 2.0 * f.cost for d, f in fits.items()}
     frequency, damping = fit.parameters
     fitted = {"valve.spool_frequency": frequency.fitted, "valve.spool_damping": damping.fitted, DELAY_KEY: best}
     tau = autocorrelation_time(fit.residuals)
