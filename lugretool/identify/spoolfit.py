@@ -14,6 +14,7 @@ neighbours). The spool is determined only when all of these hold, otherwise the 
 (an instant valve, typically) with a note:
 
 - at least :data:`MIN_CHANGES` fast command changes (:func:`fast_changes`);
+- a spool of the coarse profile predicts them better than an instant valve;
 - both neighbours of the best delay worse by :data:`DELAY_CHI2` (after the residuals'
   autocorrelation time);
 - the frequency's and the damping's intervals pass the rules of every fit
@@ -54,13 +55,13 @@ HORIZON = 0.01
 #: fewest fast changes that can determine the spool
 MIN_CHANGES = 20
 #: largest loop delay profiled [samples]
-MAX_DELAY = 5
+MAX_DELAY = 4
 #: chi-square quantile (95 %, 1 degree of freedom) both neighbours of the best delay must lose by
 DELAY_CHI2 = 3.84
 #: a spool frequency is resolved when its interval's upper end is below this share of the sample rate
 RESOLVABLE = 0.3
 #: frequencies of the coarse profile [Hz]
-COARSE_FREQUENCIES = (10.0, 15.0, 22.0, 33.0, 50.0, 75.0, 110.0, 170.0, 250.0, 400.0)
+COARSE_FREQUENCIES = (10.0, 17.0, 28.0, 45.0, 75.0, 125.0, 210.0, 400.0)
 #: damping of the coarse profile and start of the fit [-]
 START_DAMPING = 0.7
 #: the plant keys of the spool fit
@@ -208,6 +209,10 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
         i = int(np.argmin(costs))
         coarse[d] = (costs[i], COARSE_FREQUENCIES[i])
     best = min(coarse, key=lambda d: coarse[d][0])
+    instant = min(squares(residual_at(d)(np.array([math.inf, START_DAMPING]))) for d in range(MAX_DELAY + 1))
+    if instant <= coarse[best][0]:
+        low, high = COARSE_FREQUENCIES[0], COARSE_FREQUENCIES[-1]
+        return refused(f"an instant valve predicts the pressures as well as a spool of {low:g}-{high:g} Hz")
     fits = {}
 
     def fit_at(d: int, start: Sequence[float]) -> Any:
