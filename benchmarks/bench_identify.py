@@ -5,7 +5,9 @@ command magnitudes cut to 60 s), then times, several times each, the identificat
 log in memory (plateau detection and fit; flow samples and fit) and the whole library call
 (``identify_friction`` / ``identify_valve``: read the MCAP, identify, write the plant file).
 Prints the medians and their ratio to the targets: friction within 1 s, valve within 2 s
-(targets apply to the identification; the read time is shown apart).
+(targets apply to the identification; the read time is shown apart). Last, ``identify_valve``
+on the default valve test of a bench with a 25 Hz spool and a delay of 2 periods (22.4 s: the
+flow steps and the spool block), which adds the spool's fit to the flows'.
 
     python benchmarks/bench_identify.py [--repeats 5]
 """
@@ -13,6 +15,7 @@ Prints the medians and their ratio to the targets: friction within 1 s, valve wi
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import tempfile
 import time
@@ -30,7 +33,7 @@ from lugretool.identify.friction import (
 )
 from lugretool.identify.valve import fit_valve_flows, flow_samples, identify_valve
 from lugretool.logs import read_log
-from lugretool.params import preset
+from lugretool.params import preset, save_setup
 
 EMPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "emps" / "DATA_EMPS.mat"
 FRICTION_TARGET = 1.0  # s, 300 s log at 1 kHz
@@ -58,6 +61,13 @@ def main() -> None:
         commands = ",".join(f"{u:.4g}" for u in np.linspace(0.12, 1.0, 25))
         simulate_command(tmp / "valve", scenario="valve-test", commands=commands, duration=60.0)
         sweep_path, valve_path = tmp / "sweep" / "log.mcap", tmp / "valve" / "log.mcap"
+        spool_plant = tmp / "spool.toml"
+        spooled = dataclasses.replace(setup.plant.valve, spool_frequency=25.0, spool_damping=0.5)
+        delayed = dataclasses.replace(setup.plant.sensors, loop_delay=2)
+        spool_setup = setup.replace(plant=dataclasses.replace(setup.plant, valve=spooled, sensors=delayed))
+        save_setup(spool_setup, spool_plant)
+        simulate_command(tmp / "spool", scenario="valve-test", plant_file=spool_plant, seed=1)
+        spool_path = tmp / "spool" / "log.mcap"
 
         sweep = read_log(sweep_path)
         valve = read_log(valve_path)
@@ -107,6 +117,11 @@ def main() -> None:
             (
                 "identify_valve (read + fit + write)",
                 _median(lambda: identify_valve([valve_path], out=tmp / "v.toml"), args.repeats),
+                None,
+            ),
+            (
+                "identify_valve, flows and spool (22.4 s)",
+                _median(lambda: identify_valve([spool_path], out=tmp / "s.toml"), args.repeats),
                 None,
             ),
         ]
