@@ -252,7 +252,10 @@ def greybox(
     out: OutFile,
     fit: Annotated[
         str,
-        typer.Option(help="plant parameters to fit, by TOML name, comma separated, e.g. sigma0,valve.fill_1.max_flow"),
+        typer.Option(
+            help="plant parameters to fit, by TOML name, comma separated, e.g. sigma0,valve.fill_1.max_flow "
+            "(sensors.loop_delay: profiled over whole periods)"
+        ),
     ],
     mapping: Map = None,
     units: Unit = None,
@@ -269,8 +272,9 @@ def greybox(
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
-    """Fit plant parameters to recorded runs by re-simulating them with their reference,
-    controller and schedule; exit 1 when the data do not determine a parameter."""
+    """Fit plant parameters to recorded runs by predicting them from their recorded valve
+    command (0.1 s segments reset to the record; sensors.loop_delay is profiled); exit 1 when
+    the data do not determine a parameter."""
     from lugretool.commands.identify import greybox_command
 
     result = greybox_command(
