@@ -72,6 +72,7 @@ GREYBOX_REMEDY = (
     "(e.g. reversals and stops for friction, fast pressure transients for the valve)"
 )
 
+
 @dataclass(kw_only=True)
 class GreyboxIdentification(FitIdentification):
     """What :func:`identify_greybox` found (and wrote)."""
