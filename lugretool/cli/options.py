@@ -73,6 +73,16 @@ Report = Annotated[
     Path | None, typer.Option("--report", metavar="DIR", help="Directory for the report (HTML, Markdown, PNG, JSON).")
 ]
 
+Figures = Annotated[
+    str,
+    typer.Option(
+        "--figures",
+        metavar="png|svg|none",
+        help="Static figures beside the report, for papers: png, svg or none. The interactive HTML "
+        "report is always written; the Markdown report shows the static figures.",
+    ),
+]
+
 # ------------------------------------------------------------------------------ where the tasks run
 
 

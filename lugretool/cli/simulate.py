@@ -57,6 +57,7 @@ def simulate(
             help="RK4 steps of the plant per control period (default: the parameter file's simulation.substeps)."
         ),
     ] = None,
+    figures: options.Figures = "none",
 ) -> None:
     """Run the simulated bench: by default the paper's protocol (Table 1's five gain sets,
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
@@ -86,6 +87,7 @@ def simulate(
         substeps=substeps,
         scheduler=scheduler,
         workers=workers,
+        figures=figures,
     )
     for finding in summary.findings:
         echo(format_finding(finding))

@@ -56,6 +56,7 @@ def simulate_command(
     substeps: int | None = None,
     scheduler: str | None = None,
     workers: int | None = None,
+    figures: str = "none",
 ) -> SimulateOutcome:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
 
@@ -68,7 +69,11 @@ def simulate_command(
     comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every
     phase of the job in turn: simulating [s], writing the logs, writing the report (the CLI
     draws a bar per phase, and says its status lines, such as a compile notice, in between).
+    ``figures`` (``--figures``: none, png or svg) adds static figures to the report.
     """
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     setup = load_run_setup(preset_name, plant_file, controller_file)
     if substeps is not None:
         try:
@@ -112,5 +117,5 @@ def simulate_command(
         )
         from lugretool.report.simreport import write_simulation_report
 
-        write_simulation_report(outcome, progress)
+        write_simulation_report(outcome, progress, figures=figures)
         return outcome

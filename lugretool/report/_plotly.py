@@ -211,11 +211,30 @@ def figure_json(figure: dict) -> str:
 # ---------------------------------------------------------------------------- the bundle
 
 
+def _package_file(*parts: str) -> Path:
+    """A file of the installed plotly package, found without importing it: importing plotly
+    adds a process-wide warnings filter (``plotly.tools``), which a report written beside
+    other threads must not do."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("plotly")
+    if spec is None or not spec.submodule_search_locations:
+        raise ModuleNotFoundError("the plotly package is not installed: pip install plotly")
+    return Path(next(iter(spec.submodule_search_locations)), *parts)
+
+
+def plotly_js_version() -> str:
+    """The version of the plotly.js the installed plotly package ships."""
+    text = _package_file("offline", "_plotlyjs_version.py").read_text(encoding="utf-8")
+    for line in text.splitlines():
+        if line.startswith("__plotlyjs_version__"):
+            return line.split("=", 1)[1].strip().strip("'\"")
+    raise ModuleNotFoundError("the plotly package does not state its plotly.js version")
+
+
 def plotly_js() -> tuple[str, str]:
     """(version, source) of the plotly.js that the installed plotly package ships."""
-    from plotly.offline import get_plotlyjs, get_plotlyjs_version
-
-    return get_plotlyjs_version(), get_plotlyjs()
+    return plotly_js_version(), _package_file("package_data", "plotly.min.js").read_text(encoding="utf-8")
 
 
 def _cache_directory() -> Path:
@@ -226,11 +245,9 @@ def _cache_directory() -> Path:
 def _bundle_size() -> int:
     """Size of the plotly package's ``plotly.min.js`` [bytes] (0 if it is not a plain file):
     with the version, it tells a cached pack from one of another build."""
-    import importlib.resources
-
     try:
-        return (importlib.resources.files("plotly") / "package_data" / "plotly.min.js").stat().st_size  # type: ignore[attr-defined]
-    except (OSError, AttributeError, ModuleNotFoundError):
+        return _package_file("package_data", "plotly.min.js").stat().st_size
+    except (OSError, ModuleNotFoundError):
         return 0
 
 
@@ -238,12 +255,10 @@ def _bundle_size() -> int:
 def packed_plotly_js() -> tuple[str, str]:
     """(version, base64 of gzipped plotly.js): read from the cache directory, or packed once
     (about 0.5 s) and stored there; a cache that cannot be written is skipped."""
-    from plotly.offline import get_plotlyjs_version
-
     from lugretool._io import atomic_write_text
     from lugretool.errors import LugretoolError
 
-    version = get_plotlyjs_version()
+    version = plotly_js_version()
     cached = _cache_directory() / f"plotly-{version}-{_bundle_size()}.min.js.gz.b64"
     try:
         text = cached.read_text(encoding="ascii")

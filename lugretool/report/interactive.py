@@ -191,6 +191,9 @@ class InteractivePage:
         self.width = int(width)
         self.columns = _columns(self.width, columns)
         self.blocks: list[tuple[str, Any]] = []
+        #: the directory the HTML page is written to (set by :meth:`write`): static figures are
+        #: linked relative to it
+        self.directory: Path | None = None
 
     # ------------------------------------------------------------------------- blocks
 
@@ -207,6 +210,11 @@ class InteractivePage:
     def image(self, path: str | Path, caption: str) -> None:
         """A static figure (PNG or SVG), embedded in the HTML page, linked from the Markdown."""
         self.blocks.append(("image", (Path(path), caption)))
+
+    def static(self, path: str | Path, caption: str) -> None:
+        """A static figure written beside the page (``--figures png|svg``): linked from the HTML
+        page (not embedded, so the page stays light) and shown in the Markdown."""
+        self.blocks.append(("static", (Path(path), caption)))
 
     def time_panels(
         self, panels: Sequence[Panel], time: Any, *, time_label: str = "time [s]", link: str | None = "time"
@@ -315,6 +323,12 @@ class InteractivePage:
                 parts.append(_table_html(*value))
             elif kind == "image":
                 parts.append(_image_html(*value))
+            elif kind == "static":
+                path, caption = value
+                parts.append(
+                    f"<p class='static'>Static figure: <a href='{html.escape(_relative(path, self.directory))}'>"
+                    f"{html.escape(caption)}</a></p>"
+                )
             elif kind == "figure":
                 figure_id = f"figure-{count}"
                 count += 1
@@ -347,10 +361,9 @@ class InteractivePage:
                 lines.append("|" + "---|" * len(header))
                 lines += ["| " + " | ".join(row) + " |" for row in rows]
                 lines.append("")
-            elif kind == "image":
+            elif kind in ("image", "static"):
                 path, caption = value
-                link = path.relative_to(base).as_posix() if base is not None else path.as_posix()
-                lines += [f"![{caption}]({link})", ""]
+                lines += [f"![{caption}]({_relative(path, base)})", ""]
             elif kind == "figure":
                 lines += [f"*Interactive figure in the HTML report: {value.title}.*", ""]
         return "\n".join(lines)
@@ -365,6 +378,7 @@ class InteractivePage:
         from lugretool.report import _plotly
 
         path = Path(path)
+        self.directory = path.parent
         written = [atomic_write_text(path, self.html(javascript))]
         if javascript == "beside":
             version, source = _plotly.plotly_js()
@@ -373,6 +387,16 @@ class InteractivePage:
             if not (bundle.is_file() and bundle.stat().st_size == len(data)):
                 written.append(atomic_write_text(bundle, source))
         return written
+
+
+def _relative(path: Path, base: str | Path | None) -> str:
+    """``path`` relative to ``base`` where it lies under it, else as given (POSIX separators)."""
+    if base is not None:
+        try:
+            return path.relative_to(base).as_posix()
+        except ValueError:
+            pass
+    return path.as_posix()
 
 
 def _xy_points(trace: Trace, width: int, height: int) -> tuple[Envelope, str]:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
+from contextvars import ContextVar
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -97,6 +100,23 @@ def _layout_bbox(fig: Any) -> Any:
     return fig.get_tightbbox(renderer).padded(pad)
 
 
+#: the format the figures drawn in this context are written in (``png`` or ``svg``); ``None``
+#: lets :func:`save_figure` choose. A context variable, so threads drawing at once do not mix.
+_FORMAT: ContextVar[str | None] = ContextVar("lugretool_figure_format", default=None)
+
+
+@contextlib.contextmanager
+def figure_format(fmt: str) -> Iterator[None]:
+    """Within the block, :func:`save_figure` writes every figure as ``fmt`` (``png`` or ``svg``)."""
+    if fmt not in ("png", "svg"):
+        raise ValueError(f"figure format must be png or svg; got {fmt!r}")
+    token = _FORMAT.set(fmt)
+    try:
+        yield
+    finally:
+        _FORMAT.reset(token)
+
+
 def figure_files(path: Path) -> list[Path]:
     """The files :func:`save_figure` may write for ``path``: its PNG and its SVG."""
     path = Path(path)
@@ -110,7 +130,7 @@ def save_figure(fig: Any, path: Path, vector: bool = False) -> Path:
     :data:`SVG_BUDGET` is written as ``<path>.svg``; otherwise (and by default) as
     ``<path>.png`` at :data:`PNG_DPI`. Each write draws the figure once: its layout comes from
     the ``tight_layout`` its maker ran, and the crop to the drawn artists is measured without
-    a draw.
+    a draw. Within :func:`figure_format`, the figure is written in that format whatever its size.
     """
     import io
 
@@ -122,15 +142,16 @@ def save_figure(fig: Any, path: Path, vector: bool = False) -> Path:
     if isinstance(fig.get_layout_engine(), PlaceHolderLayoutEngine):  # left by tight_layout();
         fig.set_layout_engine(None)  # it would make savefig draw everything twice
     path = Path(path)
+    fmt = _FORMAT.get()
     try:
         bbox = _layout_bbox(fig)
-        if vector and _points(fig) <= SVG_MAX_POINTS:
+        if fmt == "svg" or (fmt is None and vector and _points(fig) <= SVG_MAX_POINTS):
             import matplotlib
 
             buffer = io.BytesIO()
             with matplotlib.rc_context({"svg.fonttype": "none"}):  # text as text: smaller, searchable
                 fig.savefig(buffer, format="svg", bbox_inches=bbox)
-            if buffer.tell() <= SVG_BUDGET:
+            if fmt == "svg" or buffer.tell() <= SVG_BUDGET:
                 target = path.with_suffix(".svg")
                 with atomic_path(target) as temporary:
                     Path(temporary).write_bytes(buffer.getvalue())

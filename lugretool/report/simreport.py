@@ -7,8 +7,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from lugretool.report import plots
-from lugretool.report.pages import Page
+from lugretool.report.interactive import Panel, Trace
+from lugretool.report.reportpage import ReportPage
 from lugretool.sim.findings import verdict
 
 
@@ -16,13 +19,56 @@ def _mm(value: float) -> str:
     return f"{1e3 * value:.2f}"
 
 
-def write_simulation_report(outcome: Any, progress: Any = None) -> list[Path]:
+def protocol_panels(result: Any) -> list[Panel]:
+    """The linked time-series panels of one gain set: position and reference, tracking error,
+    chamber pressures, valve command, the three estimates, and true against estimated friction."""
+    d = result.data
+    return [
+        Panel(
+            "position",
+            "position [m]",
+            [Trace("position", d["position"], "m", "measured"), Trace("reference", d["position_ref"], "m", "reference")],
+        ),
+        Panel("tracking error", "error [mm]", [Trace("error", 1e3 * result.tracking_error, "mm")]),
+        Panel(
+            "chamber pressures",
+            "pressure [bar]",
+            [Trace("p1", d["pressure_1"] / 1e5, "bar"), Trace("p2", d["pressure_2"] / 1e5, "bar")],
+        ),
+        Panel("valve command", "command [1]", [Trace("command", d["valve_command"], "1")], height=110),
+        Panel("sigma0_hat", "sigma0_hat [N/m]", [Trace("sigma0_hat", d["sigma0_hat"], "N/m")], height=90),
+        Panel("sigma1_hat", "sigma1_hat [N s/m]", [Trace("sigma1_hat", d["sigma1_hat"], "N s/m")], height=90),
+        Panel("sigma2_hat", "sigma2_hat [N s/m]", [Trace("sigma2_hat", d["sigma2_hat"], "N s/m")], height=90),
+        Panel(
+            "friction",
+            "friction [N]",
+            [Trace("true", d["true_friction"], "N", "measured"), Trace("estimate", d["friction_hat"], "N", "predicted")],
+        ),
+    ]
+
+
+def _window_panels(metrics: dict, numbers: list[int]) -> tuple[list[Panel], np.ndarray]:
+    """Peak and rms error per window of every gain set (Fig. 5), at the windows' midpoints."""
+    panels = []
+    for key, title in (("peak_error", "peak error per window"), ("rms_error", "rms error per window")):
+        traces = []
+        for n in numbers:
+            rows = metrics[n]["windows"]
+            mid = [0.5 * (r["start"] + r["stop"]) for r in rows]
+            traces.append(Trace(f"set {n}", [1e3 * r[key] for r in rows], "mm", "markers", x=mid))
+        panels.append(Panel(title, f"{key.split('_')[0]} [mm]", traces, height=160))
+    first = metrics[numbers[0]]["windows"]
+    return panels, np.array([0.5 * (r["start"] + r["stop"]) for r in first])
+
+
+def write_simulation_report(outcome: Any, progress: Any = None, figures: str = "none") -> list[Path]:
     """The report of a run of the paper's protocol (a :class:`~lugretool.sim.protocol.SimulateOutcome`
     or :class:`~lugretool.sim.protocol.ProtocolOutcome` with its runs) beside its logs.
 
     Its files are added to ``outcome.files`` and the first (``report.html``) becomes
     ``outcome.report``; ``progress`` (:class:`lugretool.progress.Progress`) is told the phase
-    "writing the report". A single scenario has no report: nothing is written.
+    "writing the report". ``figures`` (``none``, ``png``, ``svg``) adds static figures under
+    ``figures/``. A single scenario has no report: nothing is written.
     """
     from lugretool.progress import SILENT
 
@@ -31,7 +77,9 @@ def write_simulation_report(outcome: Any, progress: Any = None) -> list[Path]:
         return []
     runs = len(protocol.results)
     with (progress or SILENT).phase("writing the report", protocol_figure_count(runs), "figures") as advance:
-        files = write_protocol_report(protocol.results, protocol.metrics, protocol.findings, protocol.out, advance)
+        files = write_protocol_report(
+            protocol.results, protocol.metrics, protocol.findings, protocol.out, advance, figures=figures
+        )
     for target in {id(outcome): outcome, id(protocol): protocol}.values():
         target.files.extend(files)
         target.report = files[0]
@@ -47,27 +95,33 @@ def protocol_report_files(out: Path, numbers: Any) -> list[Path]:
     """Every file :func:`write_protocol_report` may write under ``out`` for the gain sets ``numbers``."""
     figures = Path(out) / "figures"
     names = ["windows", "tracking", "estimates", *(f"command_pressures_{n}" for n in numbers)]
-    return [*Page.files(out), *(f for name in names for f in plots.figure_files(figures / name))]
+    return [*ReportPage.files(out), *(f for name in names for f in plots.figure_files(figures / name))]
 
 
 def write_protocol_report(
-    results: dict, metrics: dict, findings: list[dict], out: Path, progress: Callable[[float], None] | None = None
+    results: dict,
+    metrics: dict,
+    findings: list[dict],
+    out: Path,
+    progress: Callable[[float], None] | None = None,
+    figures: str = "none",
 ) -> list[Path]:
-    """Write ``report.html`` and ``report.md`` with their figures under ``out``; return the paths.
+    """Write ``report.html`` (interactive) and ``report.md`` under ``out``, with static figures
+    under ``out/figures`` if ``figures`` is ``png`` or ``svg``; return the paths.
 
     ``progress`` is called with 1 after each figure and after the pages
     (:func:`protocol_figure_count` calls in all).
     """
     advance = progress or (lambda amount: None)
     out = Path(out)
-    figures = out / "figures"
+    directory = out / "figures"
     numbers = sorted(results)
     labelled = [(f"gain set {n}", results[n]) for n in numbers]
     first = results[numbers[0]]
     setup = first.setup
     c = setup.controller
     title = "the paper's test" if "paper's test" in first.scenario.description else "tracking"
-    page = Page(f"lugretool simulate: adaptive LuGre compensation, {title}")
+    page = ReportPage(f"lugretool simulate: adaptive LuGre compensation, {title}", figures)
     page.text(
         f"Scenario: {first.scenario.description}, {metrics[numbers[0]]['duration']:g} s per gain "
         f"set, control period {1e3 * c.control_period:g} ms, {setup.simulation.substeps} RK4 "
@@ -155,8 +209,11 @@ def write_protocol_report(
         ["set", "basis", "mu0 [1/s]", "mu0 bound [1/s]", "holds", "KD [N s/m]", "KD needed [N s/m]", "holds"], rows
     )
     page.heading("Tracking error and estimates per 15 s window (Figs. 5 and 6)")
-    page.image(
-        plots.window_metrics({f"set {n}": metrics[n]["windows"] for n in numbers}, figures / "windows.png"),
+    panels, mid = _window_panels(metrics, numbers)
+    page.time_panels(panels, mid)
+    page.draw(
+        lambda path: plots.window_metrics({f"set {n}": metrics[n]["windows"] for n in numbers}, path),
+        directory / "windows",
         "peak and rms error per window",
     )
     advance(1)
@@ -186,23 +243,25 @@ def write_protocol_report(
             ],
             rows,
         )
-    page.heading("Tracking, first and last cycles (Fig. 4)")
-    cycle = first.scenario.cycle or math.pi
-    page.image(
-        plots.tracking_cycles(labelled, figures / "tracking.png", period=cycle),
-        f"position, reference and tracking error over the first and the last {cycle:.3g} s",
-    )
-    advance(1)
-    page.heading("Estimates against time")
-    page.image(plots.estimates(labelled, figures / "estimates.png"), "sigma0_hat, sigma1_hat, sigma2_hat")
-    advance(1)
-    page.heading("Command and pressures")
+    page.heading("Runs against time (Figs. 4 and 6, zoom to a window: every gain set follows)")
     for n in numbers:
-        page.image(
-            plots.command_and_pressures(f"gain set {n}", results[n], figures / f"command_pressures_{n}.png"),
+        page.heading(f"Gain set {n}", 3)
+        page.time_panels(protocol_panels(results[n]), results[n].time)
+        page.draw(
+            lambda path, n=n: plots.command_and_pressures(f"gain set {n}", results[n], path),
+            directory / f"command_pressures_{n}",
             f"gain set {n}: valve command (min/max envelope per bin) and chamber pressures, last 10 s",
         )
         advance(1)
-    written = page.write(out)
+    cycle = first.scenario.cycle or math.pi
+    page.draw(
+        lambda path: plots.tracking_cycles(labelled, path, period=cycle),
+        directory / "tracking",
+        f"position, reference and tracking error over the first and the last {cycle:.3g} s",
+    )
+    advance(1)
+    page.draw(lambda path: plots.estimates(labelled, path), directory / "estimates", "sigma0_hat, sigma1_hat, sigma2_hat")
+    advance(1)
+    written = page.write_report(out)
     advance(1)
     return written

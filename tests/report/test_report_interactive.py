@@ -112,8 +112,18 @@ def test_text_is_escaped_and_links_follow_the_key(page):
     assert "| peak | 0.25 |" in md and "*Interactive figure in the HTML report: position; command.*" in md
 
 
+def _plotly_offline():
+    """plotly's own accessors of its bundle (the reference), imported without keeping the
+    warnings filter plotly adds on import."""
+    import warnings
+
+    with warnings.catch_warnings():
+        from plotly import offline
+    return offline
+
+
 def test_inline_bundle_is_plotly_js_itself(page, tmp_path, monkeypatch):
-    from plotly.offline import get_plotlyjs, get_plotlyjs_version
+    get_plotlyjs, get_plotlyjs_version = _plotly_offline().get_plotlyjs, _plotly_offline().get_plotlyjs_version
 
     from lugretool.report import _plotly
 
@@ -135,7 +145,7 @@ def test_inline_bundle_is_plotly_js_itself(page, tmp_path, monkeypatch):
 
 
 def test_bundle_beside_is_written_once(page, tmp_path):
-    from plotly.offline import get_plotlyjs_version
+    get_plotlyjs_version = _plotly_offline().get_plotlyjs_version
 
     p, _, _ = page
     bundle = f"plotly-{get_plotlyjs_version()}.min.js"
@@ -161,15 +171,18 @@ def test_bad_arguments_are_refused():
         p.html(javascript="cdn")  # type: ignore[arg-type]
 
 
-def test_plotting_library_is_imported_only_to_write_a_page():
+def test_writing_a_page_imports_no_plotting_library():
+    """plotly supplies only its plotly.js file: importing it would add a process-wide warnings
+    filter (plotly.tools) and 0.3 s; matplotlib is for the static figures only."""
     code = (
-        "import sys, numpy as np\n"
+        "import sys, warnings, numpy as np\n"
         "import lugretool.report.interactive as i\n"
+        "filters = list(warnings.filters)\n"
         "p = i.InteractivePage('x')\n"
         "p.time_panels([i.Panel('a', 'a [1]', [i.Trace('a', np.zeros(10), '1')])], np.arange(10.0))\n"
-        "print('plotly' in sys.modules)\n"
         "p.html(javascript='beside')\n"
-        "print('plotly' in sys.modules)\n"
+        "p.html()\n"
+        "print('plotly' in sys.modules, 'matplotlib' in sys.modules, warnings.filters == filters)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
-    assert out.stdout.split() == ["False", "True"]
+    assert out.stdout.split() == ["False", "False", "True"]

@@ -193,7 +193,7 @@ def test_smoothed_step_derivatives_are_consistent():
 def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     outcome = run_protocol(setup, tmp_path, gain_sets=[1, 5], duration=32.0, log_format="csv")
     assert outcome.report is None and not (tmp_path / "report.html").exists()  # the library writes no report
-    write_simulation_report(outcome)
+    write_simulation_report(outcome, figures="png")
     assert outcome.report == tmp_path / "report.html"
     summary = json.loads((tmp_path / "metrics.json").read_text())
     assert set(summary["runs"]) == {"1", "5"}
@@ -205,8 +205,12 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     assert window["rms_error"] == pytest.approx(np.sqrt(np.mean(first**2)), rel=1e-12)
     assert window["mean_sigma1_hat"] == pytest.approx(93.1, rel=1e-12)
     html = (tmp_path / "report.html").read_text()
-    assert "Stability conditions (33)" in html and "data:image/" in html
-    assert (tmp_path / "report.md").exists() and len(list((tmp_path / "figures").glob("tracking.*"))) == 1
+    assert "Stability conditions (33)" in html and "data:image/" not in html  # static figures are linked
+    # the interactive figures: the windows, then the 8 linked panels of each gain set
+    assert html.count("data-figure=") == 1 + 2 and html.count("<a href='figures/") == 1 + 2 + 2
+    md = (tmp_path / "report.md").read_text()
+    assert list((tmp_path / "figures").glob("tracking.*")) == [tmp_path / "figures" / "tracking.png"]
+    assert "](figures/tracking.png)" in md and "](figures/command_pressures_5.png)" in md
     assert (tmp_path / "gain_set_5" / "log.csv").exists()
     holds = {f["finding"]: f["holds"] for f in outcome.findings}
     assert isinstance(holds["without compensation, stiction stops the piston short at reversals"], bool)
