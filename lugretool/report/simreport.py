@@ -27,7 +27,10 @@ def protocol_panels(result: Any) -> list[Panel]:
         Panel(
             "position",
             "position [m]",
-            [Trace("position", d["position"], "m", "measured"), Trace("reference", d["position_ref"], "m", "reference")],
+            [
+                Trace("position", d["position"], "m", "measured"),
+                Trace("reference", d["position_ref"], "m", "reference"),
+            ],
         ),
         Panel("tracking error", "error [mm]", [Trace("error", 1e3 * result.tracking_error, "mm")]),
         Panel(
@@ -42,7 +45,10 @@ def protocol_panels(result: Any) -> list[Panel]:
         Panel(
             "friction",
             "friction [N]",
-            [Trace("true", d["true_friction"], "N", "measured"), Trace("estimate", d["friction_hat"], "N", "predicted")],
+            [
+                Trace("true", d["true_friction"], "N", "measured"),
+                Trace("estimate", d["friction_hat"], "N", "predicted"),
+            ],
         ),
     ]
 
@@ -260,7 +266,9 @@ def write_protocol_report(
         f"position, reference and tracking error over the first and the last {cycle:.3g} s",
     )
     advance(1)
-    page.draw(lambda path: plots.estimates(labelled, path), directory / "estimates", "sigma0_hat, sigma1_hat, sigma2_hat")
+    page.draw(
+        lambda path: plots.estimates(labelled, path), directory / "estimates", "sigma0_hat, sigma1_hat, sigma2_hat"
+    )
     advance(1)
     written = page.write_report(out)
     advance(1)
