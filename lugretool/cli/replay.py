@@ -50,6 +50,7 @@ def replay(
     ] = None,
     adaptation_start: Annotated[float | None, typer.Option(help="Schedule: adaptation from this time [s].")] = None,
     ignore_crc: IgnoreCrc = False,
+    figures: options.Figures = "none",
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
@@ -78,6 +79,7 @@ def replay(
         compensation_start=compensation_start,
         adaptation_start=adaptation_start,
         scheduler=scheduler,
+        figures=figures,
         workers=workers,
         ignore_crc=ignore_crc,
     )

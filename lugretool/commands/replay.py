@@ -43,6 +43,7 @@ def replay_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
+    figures: str = "none",
 ) -> ReplayOutcome:
     """Everything ``lugretool replay`` does, from its option values.
 
@@ -53,8 +54,12 @@ def replay_command(
     enough); a log with no schedule of its own that ends before the controller's adaptation
     start is an error naming both options. ``scheduler`` and ``workers`` (default: a local
     cluster of the machine's cores) or their shorthand ``jobs`` choose where each log and law
-    is replayed; ``ignore_crc`` reads damaged MCAP logs past their CRC mismatches.
+    is replayed; ``ignore_crc`` reads damaged MCAP logs past their CRC mismatches. ``figures``
+    (none, png, svg) adds static figures to the reports.
     """
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     setup = preset(preset_name)
     if plant_file is not None:
         setup = load_setup(plant_file, base=setup)
@@ -118,5 +123,5 @@ def replay_command(
             )
             error.notices = err.notices
             raise error from None
-        write_replay_report(outcome, out)
+        write_replay_report(outcome, out, figures)
         return outcome

@@ -36,6 +36,9 @@ STYLES: dict[str, dict] = {
     "markers": {"mode": "markers", "size": 3, "opacity": 0.45, "color": None},
 }
 
+#: dash patterns given in turn to lines that may coincide (the laws of a replay)
+DASHES = ("solid", "dash", "dot", "dashdot", "longdash", "longdashdot")
+
 #: margins of a figure [px]: the legends sit in the right one
 MARGIN = {"l": 72, "r": 200, "t": 16, "b": 44}
 #: height above each time panel for its title, and below it for its tick labels [px]
@@ -94,7 +97,7 @@ def trace_spec(
         "connectgaps": False,
     }
     if style["mode"] == "lines":
-        spec["line"] = {"color": color, "width": style["width"], "dash": style["dash"]}
+        spec["line"] = {"color": color, "width": style["width"], "dash": trace.dash or style["dash"]}
     else:
         spec["marker"] = {"color": color, "size": style["size"]}
     return spec

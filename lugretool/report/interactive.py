@@ -63,6 +63,10 @@ class Trace:
         figure's [s]; in an x-y panel, required, in the panel's ``x_unit``. [unit]
     color : str, optional
         CSS colour instead of the style's.
+    dash : str, optional
+        Dash pattern of a line instead of the style's: ``solid``, ``dot``, ``dash``,
+        ``longdash``, ``dashdot``, ``longdashdot`` or lengths in px such as ``"6px,3px"``; lines
+        that coincide stay apart by their patterns.
     """
 
     name: str
@@ -71,6 +75,7 @@ class Trace:
     style: Style = "line"
     x: Any = None
     color: str | None = None
+    dash: str | None = None
 
     def __post_init__(self) -> None:
         if self.style not in STYLE_NAMES:

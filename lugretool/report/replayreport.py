@@ -10,7 +10,9 @@ import numpy as np
 
 from lugretool._io import write_json
 from lugretool.report import plots
+from lugretool.report.interactive import Panel, Trace, XYPanel
 from lugretool.report.pages import Page
+from lugretool.report.reportpage import ReportPage
 
 ESTIMATES = ("sigma0_hat", "sigma1_hat", "sigma2_hat")
 ADAPTIVE = 2  # the adaptive compensation mode (lugretool.control.Mode.ADAPTIVE)
@@ -84,6 +86,92 @@ def _plot_drift(results: dict, path: Path) -> Path:
     return plots.save_figure(fig, path, vector=True)
 
 
+def mode_name(mode: Any) -> str:
+    """The name of a compensation mode (0, 1, 2: none, fixed, adaptive); other values as given."""
+    from lugretool.control import Mode
+
+    try:
+        return Mode(int(mode)).name.lower()
+    except (TypeError, ValueError):
+        return str(mode)
+
+
+def span(start: float, stop: float) -> str:
+    """A time span as people write it: ``0-2 s`` for 0 to 1.999 s (centiseconds)."""
+    return f"{round(float(start), 2):g}-{round(float(stop), 2):g} s"
+
+
+def coinciding_laws(results: dict) -> list[tuple[str, str]]:
+    """Pairs of laws whose estimates agree to 1e-9 of their scale all along: drawn one over the
+    other, only one would show."""
+    laws = list(results)
+    pairs = []
+    for i, a in enumerate(laws):
+        for b in laws[i + 1 :]:
+            same = True
+            for name in (*ESTIMATES, "friction_hat"):
+                x, y = np.asarray(results[a].estimates[name]), np.asarray(results[b].estimates[name])
+                scale = float(np.nanmax(np.abs(x))) if x.size and np.isfinite(x).any() else 0.0
+                if x.shape != y.shape or not np.allclose(x, y, rtol=0.0, atol=1e-9 * max(scale, 1e-300), equal_nan=True):
+                    same = False
+                    break
+            if same:
+                pairs.append((a, b))
+    return pairs
+
+
+def _law_traces(results: dict, name: str, unit: str) -> list[Trace]:
+    """One trace per law, each with its colour and dash pattern (coinciding laws stay apart)."""
+    from lugretool.report._plotly import DASHES, PALETTE
+
+    return [
+        Trace(law, r.estimates[name], unit, "line", color=PALETTE[i % len(PALETTE)], dash=DASHES[i % len(DASHES)])
+        for i, (law, r) in enumerate(results.items())
+    ]
+
+
+def _interactive(page: ReportPage, results: dict) -> None:
+    """The linked time panels, the friction map and the drift of a replay."""
+    first = next(iter(results.values()))
+    pairs = coinciding_laws(results)
+    if pairs:
+        page.text(
+            "; ".join(f"Laws {a} and {b} coincide" for a, b in pairs)
+            + " (their estimates agree to 1e-9 of their scale): each law has its own colour and dash pattern."
+        )
+    friction = _law_traces(results, "friction_hat", "N")
+    if first.measured_friction is not None:
+        friction.insert(0, Trace("measured A(p1-p2) - M a", first.measured_friction, "N", "measured", color="#888888"))
+    panels = [Panel("friction", "friction [N]", friction, height=190)]
+    panels += [Panel(n, f"{n} [{UNITS[n]}]", _law_traces(results, n, UNITS[n]), height=120) for n in ESTIMATES]
+    page.time_panels(panels, first.time)
+    if first.measured_friction is not None:
+        from lugretool.report._plotly import PALETTE
+
+        adaptive = first.inputs.modes == ADAPTIVE
+        keep = adaptive if np.any(adaptive) else np.ones(first.time.size, dtype=bool)
+        velocity = np.asarray(first.inputs.columns["velocity"])[keep]
+        traces = [Trace("measured", first.measured_friction[keep], "N", "markers", x=velocity, color="#888888")]
+        traces += [
+            Trace(law, r.estimates["friction_hat"][keep], "N", "markers", x=velocity, color=PALETTE[i % len(PALETTE)])
+            for i, (law, r) in enumerate(results.items())
+        ]
+        title = "friction against velocity" + (", adaptive phase" if np.any(adaptive) else "")
+        page.xy_panel(XYPanel(title, "velocity [m/s]", "m/s", "friction [N]", traces))
+    drift = []
+    for name in ESTIMATES:
+        traces = []
+        for law, result in results.items():
+            adaptive_windows = [w for w in result.windows if w.get("mode") == ADAPTIVE]
+            mid = [0.5 * (w["start"] + w["stop"]) for w in adaptive_windows]
+            traces.append(Trace(law, [w[name]["mean"] for w in adaptive_windows], UNITS[name], "markers", x=mid))
+        if any(np.size(t.x) for t in traces):
+            drift.append(Panel(f"adaptive windows: mean of {name}", f"{name} [{UNITS[name]}]", traces, height=110))
+    if drift:
+        page.heading("Drift: window means of the adaptive phase", 3)
+        page.time_panels(drift, np.asarray(drift[0].traces[0].x, dtype=float))
+
+
 def _summary(result: Any) -> dict:
     inputs = result.inputs
     return {
@@ -128,17 +216,18 @@ def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[st
     return files + (overview_files(Path(out)) if len(paths) > 1 else [])
 
 
-def write_replay_report(outcome: Any, out: str | Path) -> list[Path]:
+def write_replay_report(outcome: Any, out: str | Path, figures: str = "none") -> list[Path]:
     """Write the outputs of a replay (a :class:`~lugretool.replay.run.ReplayOutcome`) under ``out``.
 
     With one log they go to ``out``; with several, to ``out/<log stem>/`` each, and
     ``out/overview.md`` / ``overview.json`` compare them. Per log: ``report.html`` /
     ``report.md`` with figures, ``replay.json`` and the results MCAP of each law, on the log's
-    own time stamps. The files are added to ``outcome.files``; returns them.
+    own time stamps. ``figures`` (``none``, ``png``, ``svg``) adds static figures under
+    ``figures/``. The files are added to ``outcome.files``; returns them.
     """
     files: list[Path] = []
     for per_law, target in zip(outcome.results.values(), output_directories(outcome.paths, out), strict=True):
-        files.extend(write_replay_outputs(per_law, target))
+        files.extend(write_replay_outputs(per_law, target, figures))
     if len(outcome.paths) > 1:
         files.extend(write_overview(outcome.overview, Path(out)))
     outcome.files.extend(files)
@@ -155,7 +244,7 @@ def replay_files(out: Path, laws: list[str]) -> list[Path]:
     out = Path(out)
     logs = [out / results_log_name(law, len(laws)) for law in laws]
     figures = [f for name in ("estimates", "friction", "drift") for f in plots.figure_files(out / "figures" / name)]
-    return [*logs, out / "replay.json", *Page.files(out, "report"), *figures]
+    return [*logs, out / "replay.json", *ReportPage.files(out, "report"), *figures]
 
 
 def overview_files(out: Path) -> list[Path]:
@@ -163,13 +252,13 @@ def overview_files(out: Path) -> list[Path]:
     return [Path(out) / "overview.json", *Page.files(out, "overview")]
 
 
-def write_replay_outputs(results: dict, out: Path) -> list[Path]:
-    """Write everything for one log replayed with one or more laws."""
+def write_replay_outputs(results: dict, out: Path, figures: str = "none") -> list[Path]:
+    """Write everything for one log replayed with one or more laws (static figures: ``figures``)."""
     from lugretool.logs import write_log
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    figures = out / "figures"
+    directory = out / "figures"
     files = []
     for law, result in results.items():
         name = results_log_name(law, len(results))
@@ -180,7 +269,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         files.append(write_log(columns, out / name))
     files.append(write_json({law: _summary(r) for law, r in results.items()}, out / "replay.json"))
     first = next(iter(results.values()))
-    page = Page(f"lugretool replay: {Path(first.inputs.source).name}")
+    page = ReportPage(f"lugretool replay: {Path(first.inputs.source).name}", figures)
     page.text(
         f"Log {first.inputs.source}, {first.time.size} samples over "
         f"{first.time[-1]:.4g} s. " + "; ".join(first.inputs.notes + first.notes) + "."
@@ -198,8 +287,8 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
             rows.append(
                 [
                     law,
-                    mode,
-                    f"{entry['start']:.4g}-{entry['stop']:.4g}",
+                    mode_name(mode),
+                    span(entry["start"], entry["stop"]),
                     f"{gap:.4g}" if gap is not None else "n/a",
                     *(f"{entry[f'{name}_change']:+.4g}" for name in ESTIMATES),
                 ]
@@ -208,7 +297,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         [
             "law",
             "mode",
-            "span [s]",
+            "span",
             "rms(friction_hat - measured) [N]",
             "sigma0_hat change [N/m]",
             "sigma1_hat change [N s/m]",
@@ -244,14 +333,14 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         page.heading(f"law {law}", 3)
         rows = []
         for w in result.windows:
-            cells = [f"{w['start']:.4g}-{w['stop']:.4g}", str(w.get("mode", ""))]
+            cells = [span(w["start"], w["stop"]), mode_name(w.get("mode", ""))]
             for name in ESTIMATES:
                 cells.append(f"{w[name]['mean']:.5g} [{w[name]['min']:.4g}, {w[name]['max']:.4g}]")
             cells.append(f"{w['friction_rms_gap']:.3g}" if "friction_rms_gap" in w else "n/a")
             rows.append(cells)
         page.table(
             [
-                "window [s]",
+                "window",
                 "mode",
                 "sigma0_hat mean [min, max]",
                 "sigma1_hat mean [min, max]",
@@ -260,11 +349,12 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
             ],
             rows,
         )
-    page.heading("Plots")
-    page.image(_plot_estimates(results, figures / "estimates.png"), "estimates against time")
-    page.image(_plot_friction(results, figures / "friction.png"), "estimated against measured friction")
-    page.image(_plot_drift(results, figures / "drift.png"), "window means of the adaptive phase: drift")
-    files.extend(page.write(out, stem="report"))
+    page.heading("Against time (zoom to a window: every panel follows)")
+    _interactive(page, results)
+    page.draw(lambda path: _plot_estimates(results, path), directory / "estimates", "estimates against time")
+    page.draw(lambda path: _plot_friction(results, path), directory / "friction", "estimated against measured friction")
+    page.draw(lambda path: _plot_drift(results, path), directory / "drift", "window means of the adaptive phase: drift")
+    files.extend(page.write_report(out, stem="report"))
     return files
 
 

@@ -219,7 +219,7 @@ def test_rig_log_with_the_schedule_adapts_with_short_windows(rig_log, tmp_path):
     assert outcome.overview[0]["friction_rms_gap_adaptive"] == gap
     assert result.by_mode["fixed estimates"]["sigma1_hat_change"] == 0.0
     report = (tmp_path / "report.md").read_text()
-    assert "Per compensation mode" in report and "| paper | adaptive | 8-16 |" in report
+    assert "Per compensation mode" in report and "| paper | adaptive | 8-16 s |" in report
     summary = json.loads((tmp_path / "replay.json").read_text())["paper"]
     assert summary["window"] == 2.0 and summary["friction_rms_gap_adaptive"] == pytest.approx(gap)
 
