@@ -49,6 +49,7 @@ def validate(
     scheduler: Annotated[str | None, options.scheduler("logs")] = None,
     workers: Workers = None,
     ignore_crc: IgnoreCrc = False,
+    figures: options.Figures = "none",
 ) -> int:
     """Score a plant on recorded runs: inverse model (force), pressure model and closed loop,
     each with RMSE, NRMSE, fit % and relative error per channel."""
@@ -73,6 +74,7 @@ def validate(
         scheduler=scheduler,
         workers=workers,
         ignore_crc=ignore_crc,
+        figures=figures,
     )
     warn_notices(outcome.notices)
     echo(outcome.summary())

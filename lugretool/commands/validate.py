@@ -36,6 +36,7 @@ def validate_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
+    figures: str = "none",
 ) -> ValidationOutcome:
     """Everything ``lugretool validate`` does, from its option values.
 
@@ -44,8 +45,11 @@ def validate_command(
     for every level's); ``mapping`` and ``units`` are the ``name=channel`` and ``name=unit``
     strings of the command; ``scheduler`` and ``workers`` (default: a local cluster of the
     machine's cores) choose where each log is validated; ``ignore_crc`` reads damaged MCAP logs
-    past their CRC mismatches.
+    past their CRC mismatches; ``figures`` (none, png, svg) adds static figures to the reports.
     """
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     if not logs:
         raise UsageError("give at least one log to validate")
     if min_fit is not None and not math.isfinite(min_fit):
@@ -100,5 +104,5 @@ def validate_command(
             ignore_crc=ignore_crc,
         )
         if out is not None:
-            write_validation_report(outcome, out)
+            write_validation_report(outcome, out, figures)
         return outcome

@@ -112,7 +112,9 @@ def coinciding_laws(results: dict) -> list[tuple[str, str]]:
             for name in (*ESTIMATES, "friction_hat"):
                 x, y = np.asarray(results[a].estimates[name]), np.asarray(results[b].estimates[name])
                 scale = float(np.nanmax(np.abs(x))) if x.size and np.isfinite(x).any() else 0.0
-                if x.shape != y.shape or not np.allclose(x, y, rtol=0.0, atol=1e-9 * max(scale, 1e-300), equal_nan=True):
+                if x.shape != y.shape or not np.allclose(
+                    x, y, rtol=0.0, atol=1e-9 * max(scale, 1e-300), equal_nan=True
+                ):
                     same = False
                     break
             if same:

@@ -17,7 +17,8 @@ import numpy as np
 
 from lugretool._io import write_json
 from lugretool.report import plots
-from lugretool.report.pages import Page
+from lugretool.report.interactive import Panel, Trace
+from lugretool.report.reportpage import ReportPage
 from lugretool.validate.table import HEADER, TITLES, table_rows
 
 VALIDATION_TOPIC = "/lugretool/validation"
@@ -51,6 +52,31 @@ def _plot_level(result: Any, level: Any, path: Path) -> Path:
     axes[-1, 1].set_xlabel("time [s]")
     fig.tight_layout()
     return plots.save_figure(fig, path)
+
+
+def level_panels(result: Any, level: Any) -> list[Panel]:
+    """Per predicted channel: measured (thin, solid) and predicted (dashed, translucent, on top:
+    the measured line stays visible), then the residual."""
+    panels = []
+    for channel in level.predicted:
+        measured, predicted = np.asarray(level.measured[channel]), np.asarray(level.predicted[channel])
+        unit = _unit(channel)
+        panels.append(
+            Panel(
+                channel,
+                f"{channel} [{unit}]",
+                [Trace("measured", measured, unit, "measured"), Trace("predicted", predicted, unit, "predicted")],
+            )
+        )
+        panels.append(
+            Panel(
+                f"{channel}: residual, measured - predicted",
+                f"residual [{unit}]",
+                [Trace("residual", measured - predicted, unit, color="#d62728")],
+                height=100,
+            )
+        )
+    return panels
 
 
 def _unit(channel: str) -> str:
@@ -121,18 +147,19 @@ def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Pat
     return [Path(out)] if len(stems) == 1 else [Path(out) / stem for stem in stems]
 
 
-def write_validation_report(outcome: Any, out: str | Path) -> list[Path]:
+def write_validation_report(outcome: Any, out: str | Path, figures: str = "none") -> list[Path]:
     """Write the outputs of a validation (a :class:`~lugretool.validate.runs.ValidationOutcome`)
     under ``out``: with one log there, with several under ``out/<log stem>/`` each; per log
     ``validation.json``, ``predictions.mcap`` and ``report.html`` / ``report.md`` with figures.
 
-    The files are added to ``outcome.files`` and ``outcome.out`` becomes ``out``; returns them.
+    ``figures`` (``none``, ``png``, ``svg``) adds static figures under ``figures/``. The files
+    are added to ``outcome.files`` and ``outcome.out`` becomes ``out``; returns them.
     """
     files: list[Path] = []
     targets = output_directories(outcome.paths, out)
     for (label, result), target in zip(outcome.results.items(), targets, strict=True):
         extra = {"sources": outcome.log_sources.get(label, []), "min_fit": outcome.min_fit}
-        files.extend(write_validation_outputs(result, target, extra))
+        files.extend(write_validation_outputs(result, target, extra, figures))
     outcome.files.extend(files)
     outcome.out = Path(out)
     return files
@@ -144,16 +171,17 @@ def validation_files(out: Path) -> list[Path]:
 
     out = Path(out)
     figures = [f for name in LEVELS for f in plots.figure_files(out / "figures" / name)]
-    return [out / "validation.json", out / "predictions.mcap", *Page.files(out, "report"), *figures]
+    return [out / "validation.json", out / "predictions.mcap", *ReportPage.files(out, "report"), *figures]
 
 
-def write_validation_outputs(result: Any, out: Path, extra: dict | None = None) -> list[Path]:
-    """validation.json, predictions.mcap and report.html / report.md with figures, under ``out``."""
+def write_validation_outputs(result: Any, out: Path, extra: dict | None = None, figures: str = "none") -> list[Path]:
+    """validation.json, predictions.mcap and report.html / report.md (static figures: ``figures``),
+    under ``out``."""
     out = Path(out)
-    figures = out / "figures"
+    directory = out / "figures"
     files = [write_json({**result.to_dict(), **(extra or {})}, out / "validation.json")]
     files.append(write_predictions_mcap(result, out / "predictions.mcap"))
-    page = Page(f"lugretool validate: {Path(result.source).name}")
+    page = ReportPage(f"lugretool validate: {Path(result.source).name}", figures)
     text = f"Log {result.source}, {result.time.size} samples over {result.time[-1]:.4g} s. " + "; ".join(result.notes)
     if extra and extra.get("sources"):
         text += ". Parameters: " + "; ".join(extra["sources"])
@@ -169,7 +197,15 @@ def write_validation_outputs(result: Any, out: Path, extra: dict | None = None) 
         if not level.ran:
             page.text(f"Not run: it {level.skipped}.")
             continue
-        page.text("; ".join(level.notes) + ".")
-        page.image(_plot_level(result, level, figures / f"{name}.png"), f"{TITLES[name]}: measured and predicted")
-    files.extend(page.write(out, stem="report"))
+        page.text(
+            "; ".join(level.notes) + f". The first {result.init_window:g} s initialize the prediction. "
+            "Zoom to a window: every panel follows."
+        )
+        page.time_panels(level_panels(result, level), result.time)
+        page.draw(
+            lambda path, level=level: _plot_level(result, level, path),
+            directory / name,
+            f"{TITLES[name]}: measured and predicted",
+        )
+    files.extend(page.write_report(out, stem="report"))
     return files

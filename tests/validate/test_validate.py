@@ -225,7 +225,8 @@ def test_pressure_model_matches_solve_ivp():
 
 def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
     out = tmp_path / "out"
-    done = CliRunner().invoke(app, ["validate", str(simulated_log), "--out", str(out), "--min-fit", "50"])
+    args = ["validate", str(simulated_log), "--out", str(out), "--min-fit", "50", "--figures", "png"]
+    done = CliRunner().invoke(app, args)
     assert done.exit_code == 0, done.output
     assert "closed_loop" in done.stdout and "pressure_1" in done.stdout
     log = read_log(simulated_log)
@@ -245,6 +246,12 @@ def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
     assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
         assert (out / name).stat().st_size > 0
+    # one interactive figure per level that ran, the static one linked from both pages
+    html = (out / "report.html").read_text()
+    assert html.count("data-figure=") == len({level for level, _ in _fits(result)})
+    assert (
+        "<a href='figures/closed_loop.png'>" in html and "](figures/closed_loop.png)" in (out / "report.md").read_text()
+    )
 
 
 def test_min_fit_gate_exits_1_naming_the_channel(simulated_log):
