@@ -124,6 +124,7 @@ def friction(
     plant: _Plant = None,
     preset: Preset = "sobczyk2016",
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -138,6 +139,7 @@ def friction(
         method=method,
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         asymmetric=asymmetric,
@@ -178,6 +180,7 @@ def valve(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -190,6 +193,7 @@ def valve(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         cutoff=cutoff,
@@ -223,6 +227,7 @@ def dynamic(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -235,6 +240,7 @@ def dynamic(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         drive=drive,
@@ -266,6 +272,7 @@ def greybox(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -279,6 +286,7 @@ def greybox(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         controller=controller,
         preset=preset,

@@ -70,7 +70,12 @@ OutFile = Annotated[
     typer.Option("--out", "-o", metavar="FILE", help="Plant parameter file to write (TOML; - for standard output)."),
 ]
 Report = Annotated[
-    Path | None, typer.Option("--report", metavar="DIR", help="Directory for the report (HTML, Markdown, PNG, JSON).")
+    Path | None,
+    typer.Option(
+        "--report",
+        metavar="DIR",
+        help="Directory for the report (interactive HTML, Markdown, JSON; static figures with --figures).",
+    ),
 ]
 
 Figures = Annotated[

@@ -27,7 +27,8 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
     log (or its sidecar), the mapping file or the ``--plant`` or ``--controller`` file; while it
     runs, no atomic write may replace one of those inputs.
 
-    The report is written from the result, or from the ``result`` of the
+    ``figures`` among ``options`` (``--figures``: none, png, svg) says which static figures the
+    report gets. The report is written from the result, or from the ``result`` of the
     :class:`~lugretool.errors.IdentificationError` of a fit that refuses (it shows why);
     ``report_first`` puts its files before the plant file in the result's ``files``.
 
@@ -36,7 +37,10 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
     """
     from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs, writing
 
+    from lugretool.report.reportpage import check_figures
+
     write_report, report_files, report_first = writer
+    figures = check_figures(options.pop("figures", "none"))
     out, directory = options.get("out"), options.pop("report", None)
     if out is not None:
         options["out"] = output_file(out, "--out")
@@ -53,12 +57,12 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
         except IdentificationError as err:
             if directory is None or err.result is None:
                 raise
-            write_report(err.result, directory)
+            write_report(err.result, directory, figures)
             if isinstance(err, UndeterminedError):  # its message says where the report is
                 raise UndeterminedError(err.estimates, err.names, directory, result=err.result) from None
             raise
         if directory is not None:
-            files = write_report(result, directory)
+            files = write_report(result, directory, figures)
             result.files = [*files, *result.files] if report_first else [*result.files, *files]
         return result
 

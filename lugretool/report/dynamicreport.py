@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 
 from lugretool._io import atomic_write_text
-from lugretool.report.pages import Page
+from lugretool.report.interactive import Panel, Trace, XYPanel
 from lugretool.report.plots import _pyplot, figure_files, save_figure
+from lugretool.report.reportpage import ReportPage
 
 
 def _json(data: Any) -> str:
@@ -27,7 +28,7 @@ def _json(data: Any) -> str:
     return json.dumps(clean(data), indent=2, allow_nan=False) + "\n"
 
 
-def parameter_table(page: Page, parameters: Any) -> None:
+def parameter_table(page: ReportPage, parameters: Any) -> None:
     """One row per fitted parameter: value, prior, what the optimizer found, CI, verdict."""
     rows = []
     for p in parameters:
@@ -60,22 +61,72 @@ def optimizer_trace(fit: Any, names: Any, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def trace_panels(fit: Any, names: Any) -> tuple[list[Panel], np.ndarray]:
+    """The optimizer trace: log10 of the cost and each parameter at every residual evaluation,
+    one colour per start."""
+    trace = fit.trace
+    starts = np.unique(trace[:, 0])
+    panels = [
+        Panel(
+            "cost",
+            "log10 cost [1]",
+            [
+                Trace(
+                    f"start {int(k)}",
+                    np.log10(np.maximum(trace[trace[:, 0] == k, 2], 1e-300)),
+                    "1",
+                    "markers",
+                    x=trace[trace[:, 0] == k, 1],
+                )
+                for k in starts
+            ],
+            height=140,
+        )
+    ]
+    for j, name in enumerate(names):
+        panels.append(
+            Panel(
+                name,
+                name,
+                [
+                    Trace(
+                        f"start {int(k)}", trace[trace[:, 0] == k, 3 + j], "1", "markers", x=trace[trace[:, 0] == k, 1]
+                    )
+                    for k in starts
+                ],
+                height=110,
+            )
+        )
+    return panels, trace[:, 1]
+
+
+def _joined(parts: list[np.ndarray], time: bool = False) -> np.ndarray:
+    """``parts`` one after the other with a NaN between each (a gap in the line); for a
+    ``time`` base the gap repeats the previous part's last time, so it stays non-decreasing."""
+    out: list[np.ndarray] = []
+    for part in parts:
+        if out:
+            out.append(np.array([out[-1][-1] if time else np.nan]))
+        out.append(np.asarray(part, dtype=float))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
 def dynamic_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_dynamic_report` may write in ``directory``."""
     directory = Path(directory)
     figures = [f for name in ("dynamic_fit", "dynamic_trace") for f in figure_files(directory / name)]
-    return [*figures, *Page.files(directory, "dynamic"), directory / "dynamic.json"]
+    return [*figures, *ReportPage.files(directory, "dynamic"), directory / "dynamic.json"]
 
 
-def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
-    """Report of :func:`lugretool.identify.dynamic.identify_dynamic` under ``directory``."""
+def write_dynamic_report(result: Any, directory: Path, figures: str = "none") -> list[Path]:
+    """Report of :func:`lugretool.identify.dynamic.identify_dynamic` under ``directory``
+    (static figures: ``figures``, none, png or svg)."""
     from lugretool.control import plant_vector
     from lugretool.identify.presliding import BURN_IN, PARAMETERS, simulate_segment
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    plt = _pyplot()
-    page = Page("Dynamic friction: sigma0 and sigma1 from pre-sliding displacement")
+    page = ReportPage("Dynamic friction: sigma0 and sigma1 from pre-sliding displacement", figures)
     page.text(f"Logs: {', '.join(Path(s).name for s in result.sources)}. Base: {result.base}.")
     page.text(
         "The piston's displacement is simulated with the plant's LuGre model driven by the measured force "
@@ -92,7 +143,6 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
         )
     for note in result.warnings:
         page.text(f"Note: {note}")
-    files: list[Path] = []
     page.heading("Stick segments")
     page.table(
         ["log", "start [s]", "stop [s]", "force swing [N]", "pre-sliding content"],
@@ -111,7 +161,8 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
     if used:
         vector = plant_vector(result.setup.plant)
         prior_vector = plant_vector(result.prior.plant)
-        fig, axes = plt.subplots(3, 1, figsize=(10, 8))
+        # per segment: time [s], measured, fitted, prior displacement about the mean [mm], force [N]
+        curves = []
         for seg in used:
             record = result.records[seg.log]
             a, b = seg.start, seg.stop
@@ -121,54 +172,116 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
             fitted = simulate_segment(vector, record, seg)[0][burn:]
             prior = simulate_segment(prior_vector, record, seg)[0][burn:]
             offset = np.mean(y - fitted)
-            axes[0].plot(t, 1e3 * (y - y.mean()), "k", lw=0.5)
-            axes[0].plot(t, 1e3 * (fitted + offset - y.mean()), "C1", lw=1.0)
-            axes[0].plot(t, 1e3 * (prior + np.mean(y - prior) - y.mean()), "C0--", lw=0.7)
-            axes[1].plot(1e3 * (y - y.mean()), record.force[a:b][burn:], "k", lw=0.3)
-            axes[1].plot(1e3 * (fitted + offset - y.mean()), record.force[a:b][burn:], "C1", lw=0.8)
-            axes[2].plot(t, 1e6 * (y - fitted - offset), "C3", lw=0.4)
-        axes[0].set_ylabel("displacement [mm]")
-        axes[0].set_xlabel("time [s]")
-        axes[0].legend(["measured", "fitted", "prior"], fontsize=8)
-        axes[1].set_xlabel("displacement [mm]")
-        axes[1].set_ylabel("force [N]")
-        axes[1].set_title("force-displacement hysteresis (black measured, orange fitted)", fontsize=9)
-        axes[2].set_ylabel("residual [um]")
-        axes[2].set_xlabel("time [s]")
-        for ax in axes:
-            ax.grid(alpha=0.3)
-        fig.tight_layout()
-        image = save_figure(fig, directory / "dynamic_fit.png")
-        files.append(image)
+            curves.append(
+                (
+                    seg.log,
+                    t,
+                    1e3 * (y - y.mean()),
+                    1e3 * (fitted + offset - y.mean()),
+                    1e3 * (prior + np.mean(y - prior) - y.mean()),
+                    record.force[a:b][burn:],
+                    1e6 * (y - fitted - offset),
+                )
+            )
         page.heading("Measured and fitted displacement, hysteresis loops, residuals")
-        page.image(
-            image, "pre-sliding displacement (each segment about its mean), force against displacement, residual"
+        for log in sorted({c[0] for c in curves}):
+            mine = [c[1:] for c in curves if c[0] == log]
+            t = _joined([c[0] for c in mine], time=True)
+            measured, fitted, prior, force, residual = (_joined([c[k] for c in mine]) for k in range(1, 6))
+            page.text(f"{Path(result.records[log].source).name}: {len(mine)} stick segments.")
+            _segment_figures(page, t, measured, fitted, prior, force, residual)
+        page.draw(
+            lambda path: _dynamic_figure([c[1:] for c in curves], path),
+            directory / "dynamic_fit",
+            "pre-sliding displacement (each segment about its mean), force against displacement, residual",
         )
     if result.fit is not None and result.fit.trace.size:
-        image = optimizer_trace(result.fit, PARAMETERS, directory / "dynamic_trace.png")
-        files.append(image)
         page.heading("Optimizer trace")
-        page.image(image, "cost and parameters at each residual evaluation")
-    files += page.write(directory, "dynamic")
+        page.time_panels(*trace_panels(result.fit, PARAMETERS), time_label="residual evaluation", link=None)
+        page.draw(
+            lambda path: optimizer_trace(result.fit, PARAMETERS, path),
+            directory / "dynamic_trace",
+            "cost and parameters at each residual evaluation",
+        )
+    files = [*page.static_files, *page.write_report(directory, "dynamic")[:2]]
     files.append(atomic_write_text(directory / "dynamic.json", _json(result.to_dict())))
     return files
+
+
+def _segment_figures(
+    page: ReportPage, t: Any, measured: Any, fitted: Any, prior: Any, force: Any, residual: Any
+) -> None:
+    """Displacement and residual against time, and the hysteresis loop, of one log's segments."""
+    page.time_panels(
+        [
+            Panel(
+                "pre-sliding displacement, each segment about its mean",
+                "displacement [mm]",
+                [
+                    Trace("measured", measured, "mm", "measured", color="#333333"),
+                    Trace("prior", prior, "mm", "reference"),
+                    Trace("fitted", fitted, "mm", "predicted"),
+                ],
+                height=200,
+            ),
+            Panel("residual: measured - fitted", "residual [um]", [Trace("residual", residual, "um", color="#d62728")]),
+        ],
+        t,
+        link=None,
+    )
+    page.xy_panel(
+        XYPanel(
+            "force-displacement hysteresis",
+            "displacement [mm]",
+            "mm",
+            "force [N]",
+            [
+                Trace("measured", force, "N", "measured", x=measured, color="#333333"),
+                Trace("fitted", force, "N", "predicted", x=fitted),
+            ],
+        )
+    )
+
+
+def _dynamic_figure(curves: list[tuple], path: Path) -> Path:
+    """The static figure of :func:`write_dynamic_report`."""
+    fig, axes = _pyplot().subplots(3, 1, figsize=(10, 8))
+    for t, measured, fitted, prior, force, residual in curves:
+        axes[0].plot(t, measured, "k", lw=0.5)
+        axes[0].plot(t, fitted, "C1", lw=1.0)
+        axes[0].plot(t, prior, "C0--", lw=0.7)
+        axes[1].plot(measured, force, "k", lw=0.3)
+        axes[1].plot(fitted, force, "C1", lw=0.8)
+        axes[2].plot(t, residual, "C3", lw=0.4)
+    axes[0].set_ylabel("displacement [mm]")
+    axes[0].set_xlabel("time [s]")
+    axes[0].legend(["measured", "fitted", "prior"], fontsize=8)
+    axes[1].set_xlabel("displacement [mm]")
+    axes[1].set_ylabel("force [N]")
+    axes[1].set_title("force-displacement hysteresis (black measured, orange fitted)", fontsize=9)
+    axes[2].set_ylabel("residual [um]")
+    axes[2].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path)
 
 
 def greybox_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_greybox_report` may write in ``directory`` (``greybox_run_*``: one figure per log)."""
     directory = Path(directory)
     figures = [f for name in ("greybox_run_*", "greybox_trace") for f in figure_files(directory / name)]
-    return [*figures, *Page.files(directory, "greybox"), directory / "greybox.json"]
+    return [*figures, *ReportPage.files(directory, "greybox"), directory / "greybox.json"]
 
 
-def write_greybox_report(result: Any, directory: Path) -> list[Path]:
-    """Report of :func:`lugretool.identify.greybox.identify_greybox` under ``directory``."""
+def write_greybox_report(result: Any, directory: Path, figures: str = "none") -> list[Path]:
+    """Report of :func:`lugretool.identify.greybox.identify_greybox` under ``directory``
+    (static figures: ``figures``, none, png or svg)."""
     from lugretool.sim.run import simulate
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    plt = _pyplot()
-    page = Page("Grey-box fit of recorded runs")
+    page = ReportPage("Grey-box fit of recorded runs", figures)
     page.text(f"Logs: {', '.join(Path(s).name for s in result.sources)}. Base: {result.base}.")
     page.text(
         "Each run is simulated again, noise-free, with its reference, controller and schedule; residuals are "
@@ -186,7 +299,6 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
     )
     for note in result.warnings:
         page.text(f"Note: {note}")
-    files: list[Path] = []
     for i, run in enumerate(result.runs):
         fitted = simulate(
             run.setup.replace(plant=result.setup.plant), run.scenario, noise=False, initial_state=run.initial_state
@@ -194,33 +306,70 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
         prior = simulate(
             run.setup.replace(plant=result.prior.plant), run.scenario, noise=False, initial_state=run.initial_state
         )
-        names = list(run.measured)
-        fig, axes = plt.subplots(2 * len(names), 1, figsize=(10, 2.2 * 2 * len(names)), sharex=True)
-        t = run.scenario.times
-        for j, name in enumerate(names):
-            scale = 1e3 if name == "position" else 1e-5
-            unit = "mm" if name == "position" else "bar"
-            ax = axes[2 * j]
-            ax.plot(t, scale * run.measured[name], "k", lw=0.5, label="measured")
-            ax.plot(t, scale * fitted["true_" + name], "C1", lw=0.8, label="fitted")
-            ax.plot(t, scale * prior["true_" + name], "C0--", lw=0.6, label="prior")
-            ax.set_ylabel(f"{name} [{unit}]")
-            ax.legend(fontsize=7)
-            axes[2 * j + 1].plot(t, scale * (run.measured[name] - fitted["true_" + name]), "C3", lw=0.4)
-            axes[2 * j + 1].set_ylabel(f"residual [{unit}]")
-        axes[-1].set_xlabel("time [s]")
-        for ax in axes:
-            ax.grid(alpha=0.3)
-        fig.tight_layout()
-        image = save_figure(fig, directory / f"greybox_run_{i}.png")
-        files.append(image)
         page.heading(f"{Path(run.source).name}: measured, fitted and prior; residuals")
-        page.image(image, f"{Path(run.source).name}: recorded channels against the re-simulation")
+        t = run.scenario.times
+        panels = []
+        for name in run.measured:
+            scale, unit = (1e3, "mm") if name == "position" else (1e-5, "bar")
+            measured, fit_, prior_ = (
+                scale * np.asarray(x) for x in (run.measured[name], fitted["true_" + name], prior["true_" + name])
+            )
+            panels.append(
+                Panel(
+                    name,
+                    f"{name} [{unit}]",
+                    [
+                        Trace("measured", measured, unit, "measured", color="#333333"),
+                        Trace("prior", prior_, unit, "reference"),
+                        Trace("fitted", fit_, unit, "predicted"),
+                    ],
+                )
+            )
+            panels.append(
+                Panel(
+                    f"{name}: residual, measured - fitted",
+                    f"residual [{unit}]",
+                    [Trace("residual", measured - fit_, unit, color="#d62728")],
+                    height=100,
+                )
+            )
+        page.time_panels(panels, t, link=None)
+        page.draw(
+            lambda path, run=run, fitted=fitted, prior=prior: _greybox_figure(run, fitted, prior, path),
+            directory / f"greybox_run_{i}",
+            f"{Path(run.source).name}: recorded channels against the re-simulation",
+        )
     if result.fit.trace.size:
-        image = optimizer_trace(result.fit, result.names, directory / "greybox_trace.png")
-        files.append(image)
         page.heading("Optimizer trace")
-        page.image(image, "cost and parameters at each residual evaluation")
-    files += page.write(directory, "greybox")
+        page.time_panels(*trace_panels(result.fit, result.names), time_label="residual evaluation", link=None)
+        page.draw(
+            lambda path: optimizer_trace(result.fit, result.names, path),
+            directory / "greybox_trace",
+            "cost and parameters at each residual evaluation",
+        )
+    files = [*page.static_files, *page.write_report(directory, "greybox")[:2]]
     files.append(atomic_write_text(directory / "greybox.json", _json(result.to_dict())))
     return files
+
+
+def _greybox_figure(run: Any, fitted: Any, prior: Any, path: Path) -> Path:
+    """The static figure of one run of :func:`write_greybox_report`."""
+    names = list(run.measured)
+    fig, axes = _pyplot().subplots(2 * len(names), 1, figsize=(10, 2.2 * 2 * len(names)), sharex=True)
+    t = run.scenario.times
+    for j, name in enumerate(names):
+        scale = 1e3 if name == "position" else 1e-5
+        unit = "mm" if name == "position" else "bar"
+        ax = axes[2 * j]
+        ax.plot(t, scale * run.measured[name], "k", lw=0.5, label="measured")
+        ax.plot(t, scale * fitted["true_" + name], "C1", lw=0.8, label="fitted")
+        ax.plot(t, scale * prior["true_" + name], "C0--", lw=0.6, label="prior")
+        ax.set_ylabel(f"{name} [{unit}]")
+        ax.legend(fontsize=7)
+        axes[2 * j + 1].plot(t, scale * (run.measured[name] - fitted["true_" + name]), "C3", lw=0.4)
+        axes[2 * j + 1].set_ylabel(f"residual [{unit}]")
+    axes[-1].set_xlabel("time [s]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    return save_figure(fig, path)

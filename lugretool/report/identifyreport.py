@@ -13,8 +13,12 @@ from lugretool.identify.determinacy import CONDITION_LIMIT, R2_LIMIT_REGRESSION
 from lugretool.identify.levels import levels_trend
 from lugretool.identify.mapfit import FrictionFit, static_map
 from lugretool.model.valve import cubic_values
-from lugretool.report.pages import Page
+from lugretool.report.interactive import Panel, Trace, XYPanel
 from lugretool.report.plots import _pyplot, figure_files, save_figure
+from lugretool.report.reportpage import ReportPage
+
+#: colours of the interactive figures (matplotlib's tab10)
+_BLUE, _ORANGE, _GREEN, _RED, _GREY = "#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#888888"
 
 
 def _num(x: float, digits: int = 5) -> str:
@@ -176,19 +180,118 @@ def levels_plot(levels: Any, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def _map_curve(branch: Any, grid: np.ndarray) -> np.ndarray:
+    return (
+        static_map(grid, branch.coulomb_friction, branch.static_friction, branch.stribeck_velocity, branch.sigma2)
+        + branch.offset
+    )
+
+
+def static_map_panel(identification: Any) -> XYPanel:
+    """The interactive friction map: plateau means (or the samples), the fitted map, the prior."""
+    fit = identification.fit
+    prior = identification.prior
+    if not isinstance(fit, FrictionFit):
+        order = np.argsort(fit.velocity)
+        traces = [
+            Trace("friction samples: drive - M a", fit.friction_samples, "N", "markers", x=fit.velocity),
+            Trace(
+                "fitted: Fv v + Fc sign(v)",
+                np.asarray(fit.friction_model)[order],
+                "N",
+                "predicted",
+                x=fit.velocity[order],
+            ),
+        ]
+        return XYPanel("inverse dynamics: friction against velocity", "velocity [m/s]", "m/s", "friction [N]", traces)
+    plateaus = identification.plateaus
+    v = np.array([p.velocity for p in plateaus])
+    traces = [Trace("plateau mean", [p.friction for p in plateaus], "N", "markers", x=v, color=_BLUE)]
+    if identification.rejected:
+        traces.append(
+            Trace(
+                "unsteady plateau (left out)",
+                [p.friction for p in identification.rejected],
+                "N",
+                "markers",
+                x=[p.velocity for p in identification.rejected],
+                color=_GREY,
+            )
+        )
+    vmax = 1.1 * float(np.max(np.abs(v))) if v.size else 1.0
+    for branch in fit.branches:
+        sides = {"positive": (1.0,), "negative": (-1.0,)}.get(branch.branch, (-1.0, 1.0))
+        for sign in sides:
+            grid = np.sort(sign * np.linspace(1e-6, vmax, 400))
+            name = (
+                "fitted map"
+                + ("" if len(fit.branches) == 1 else f" ({branch.branch})")
+                + (" v < 0" if sign < 0 else " v > 0")
+            )
+            traces.append(Trace(name, _map_curve(branch, grid), "N", "predicted", x=grid))
+    for sign in (-1.0, 1.0):
+        grid = np.sort(sign * np.linspace(1e-6, vmax, 400))
+        curve = static_map(grid, prior.coulomb_friction, prior.static_friction, prior.stribeck_velocity, prior.sigma2)
+        traces.append(Trace("prior" + (" v < 0" if sign < 0 else " v > 0"), curve, "N", "reference", x=grid))
+    return XYPanel("static friction map (Fig. 2)", "velocity [m/s]", "m/s", "friction [N]", traces)
+
+
+def residual_panel(identification: Any) -> XYPanel:
+    fit = identification.fit
+    what = "plateau residual" if isinstance(fit, FrictionFit) else "sample residual"
+    return XYPanel(
+        f"{what}s: measured - fitted friction",
+        "velocity [m/s]",
+        "m/s",
+        f"{what} [N]",
+        [Trace(what, fit.residuals, "N", "markers", x=fit.velocity)],
+        height=300,
+    )
+
+
+def sweep_panels(identification: Any) -> list[tuple[str, list[Panel], np.ndarray]]:
+    """Velocity against time of each log, with the plateaus used and left out at their means."""
+    out = []
+    for source, t, v in identification.traces:
+        traces = [Trace("velocity", v, "m/s", "measured", color="#333333")]
+        for plateaus, name, color in (
+            (identification.plateaus, "plateau used", _GREEN),
+            (identification.rejected, "plateau left out", _RED),
+        ):
+            mine = [p for p in plateaus if p.source == source]
+            if mine:
+                mid = [0.5 * (p.t_start + p.t_stop) for p in mine]
+                traces.append(Trace(name, [p.velocity for p in mine], "m/s", "markers", x=mid, color=color))
+        out.append((Path(source).name, [Panel(f"{Path(source).name}: velocity", "velocity [m/s]", traces, 200)], t))
+    return out
+
+
+def levels_panel(levels: Any) -> XYPanel:
+    order = np.argsort([lv.pressure for lv in levels])
+    p = np.array([levels[i].pressure / 1e5 for i in order])
+    traces = [
+        Trace("positive direction", [levels[i].positive for i in order], "N", "line", x=p, color=_BLUE),
+        Trace("negative direction", [levels[i].negative for i in order], "N", "line", x=p, color=_ORANGE),
+    ]
+    return XYPanel(
+        "Coulomb level per direction", "pressure [bar gauge]", "bar", "Coulomb level [N]", traces, height=340
+    )
+
+
 def friction_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_friction_report` may write in ``directory``."""
     directory = Path(directory)
     names = ("static_map", "residuals", "sweep", "levels")
     figures = [f for name in names for f in figure_files(directory / name)]
-    return [*figures, directory / "friction.json", *Page.files(directory, "report")]
+    return [*figures, directory / "friction.json", *ReportPage.files(directory, "report")]
 
 
-def write_friction_report(identification: Any, directory: Path) -> list[Path]:
-    """``report.html``, ``report.md``, ``friction.json`` and the PNGs in ``directory``."""
+def write_friction_report(identification: Any, directory: Path, figures: str = "none") -> list[Path]:
+    """``report.html``, ``report.md``, ``friction.json`` and, with ``figures`` png or svg, the
+    static figures in ``directory``."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    page = Page(f"Friction identification ({identification.method})")
+    page = ReportPage(f"Friction identification ({identification.method})", figures)
     page.text("Logs: " + ", ".join(identification.sources))
     page.text(
         f"Values not identified are from {identification.base}. Moving mass "
@@ -239,7 +342,7 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
             + (f"; relative error 100 ||y - X b|| / ||y|| = {relative:.4f} %." if relative is not None else ".")
         )
         data["fit"] = fit.to_dict()
-        files.append(static_map_plot(identification, directory / "static_map.png"))
+        page.xy_panel(static_map_panel(identification))
         if isinstance(fit, FrictionFit):
             caption = "static friction map: plateau means with spread, fitted curve (solid), prior (dashed)"
         else:
@@ -247,10 +350,11 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
                 "inverse dynamics: decimated friction samples (drive - M a, dots) and the fitted friction "
                 "Fv v + Fc sign(v)" + (" + offset" if fit.offset else "") + " (orange) against velocity"
             )
-        page.image(files[-1], caption)
-        files.append(residual_plot(identification, directory / "residuals.png"))
-        page.image(
-            files[-1],
+        page.draw(lambda path: static_map_plot(identification, path), directory / "static_map", caption)
+        page.xy_panel(residual_panel(identification))
+        page.draw(
+            lambda path: residual_plot(identification, path),
+            directory / "residuals",
             "plateau residuals (measured - fitted friction) against velocity"
             if isinstance(fit, FrictionFit)
             else "sample residuals (measured - modelled drive, decimated) against velocity",
@@ -311,8 +415,14 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
             for p in identification.rejected
         ]
     if identification.traces:
-        files.append(sweep_plot(identification, directory / "sweep.png"))
-        page.image(files[-1], "velocity against time: plateaus used (green) and left out (red)")
+        page.heading("Velocity against time")
+        for _, panels, t in sweep_panels(identification):
+            page.time_panels(panels, t, link=None)
+        page.draw(
+            lambda path: sweep_plot(identification, path),
+            directory / "sweep",
+            "velocity against time: plateaus used (green) and left out (red)",
+        )
     if identification.levels:
         page.heading("Coulomb levels per direction")
         rows = [
@@ -329,8 +439,12 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
         page.table(["log", "pressure [bar g]", "positive [N]", "negative [N]", "mean |Fc| [N]", "offset [N]"], rows)
         if len(identification.levels) > 1:
             page.text(levels_trend(identification.levels))
-        files.append(levels_plot(identification.levels, directory / "levels.png"))
-        page.image(files[-1], "Coulomb level per direction against pressure")
+        page.xy_panel(levels_panel(identification.levels))
+        page.draw(
+            lambda path: levels_plot(identification.levels, path),
+            directory / "levels",
+            "Coulomb level per direction against pressure",
+        )
         data["levels"] = [
             {
                 "source": lv.source,
@@ -347,8 +461,7 @@ def write_friction_report(identification: Any, directory: Path) -> list[Path]:
         for w in identification.warnings:
             page.text(w)
     files.append(write_json(data, directory / "friction.json"))
-    files += page.write(directory, "report")
-    return files
+    return [*page.static_files, *files, *page.write_report(directory, "report")[:2]]
 
 
 # ------------------------------------------------------------------------------ valve
@@ -403,17 +516,64 @@ def valve_plot(identification: Any, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+def valve_panels(identification: Any) -> list[XYPanel]:
+    """Per process: flow against pb, the data per command (points) and the fitted family (lines
+    of the same colour); and fu against |ub|, the cubic and the data's median per command."""
+    from lugretool.report._plotly import PALETTE
+
+    panels = []
+    grid = np.linspace(0.0, 1.0, 200)
+    for name, p in identification.fit.processes.items():
+        fp = np.maximum(cubic_values(p.process.pressure_cubic, grid), 0.0)
+        traces = []
+        for k, level in enumerate(p.commands):
+            color = PALETTE[k % len(PALETTE)]
+            sel = np.abs(np.round(p.command, 3) - level) < 5e-4
+            traces.append(
+                Trace(f"data |ub| = {level:g}", 1e3 * p.flow[sel], "g/s", "markers", x=p.pb[sel], color=color)
+            )
+            fu = max(float(cubic_values(p.process.command_cubic, level)), 0.0)
+            traces.append(
+                Trace(f"fit |ub| = {level:g}", 1e3 * p.process.max_flow * fp * fu, "g/s", "line", x=grid, color=color)
+            )
+        panels.append(
+            XYPanel(f"{name}: qm = qmax fp(pb) fu(|ub|)", "normalized pressure pb [1]", "1", "flow [g/s]", traces)
+        )
+        fps = np.maximum(cubic_values(p.process.pressure_cubic, p.pb), 1e-9)
+        levels = np.array(p.commands)
+        implied = [
+            float(np.median((p.flow / (p.process.max_flow * fps))[np.abs(np.round(p.command, 3) - level) < 5e-4]))
+            for level in levels
+        ]
+        roots = ", ".join(f"{r:.3f}" for r in p.command_roots) or "none"
+        panels.append(
+            XYPanel(
+                f"{name}: fu, real roots in [0, 1]: {roots}",
+                "|ub| [1]",
+                "1",
+                "fu [1]",
+                [
+                    Trace("fu cubic", cubic_values(p.process.command_cubic, grid), "1", "predicted", x=grid),
+                    Trace("data (median per command)", implied, "1", "markers", x=levels, color=_BLUE),
+                ],
+                height=320,
+            )
+        )
+    return panels
+
+
 def valve_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_valve_report` may write in ``directory``."""
     directory = Path(directory)
-    return [*figure_files(directory / "valve_flows"), directory / "valve.json", *Page.files(directory, "report")]
+    return [*figure_files(directory / "valve_flows"), directory / "valve.json", *ReportPage.files(directory, "report")]
 
 
-def write_valve_report(identification: Any, directory: Path) -> list[Path]:
-    """``report.html``, ``report.md``, ``valve.json`` and ``valve_flows.png`` in ``directory``."""
+def write_valve_report(identification: Any, directory: Path, figures: str = "none") -> list[Path]:
+    """``report.html``, ``report.md``, ``valve.json`` and, with ``figures`` png or svg,
+    ``valve_flows.<png|svg>`` in ``directory``."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    page = Page("Valve flow identification")
+    page = ReportPage("Valve flow identification", figures)
     page.text("Logs: " + ", ".join(identification.sources))
     page.text(f"Cylinder, air and command scaling from {identification.base}.")
     rows = []
@@ -460,10 +620,15 @@ def write_valve_report(identification: Any, directory: Path) -> list[Path]:
     ]
     page.heading("Cubics (x^3, x^2, x, 1)")
     page.table(["process", "fp(pb)", "fu(|ub|)"], rows)
-    files = [valve_plot(identification, directory / "valve_flows.png")]
-    page.image(
-        files[0], "flow against normalized pressure per command (data dots, fitted family lines) and fu against |ub|"
+    page.heading("Flows per process")
+    for panel in valve_panels(identification):
+        page.xy_panel(panel)
+    page.draw(
+        lambda path: valve_plot(identification, path),
+        directory / "valve_flows",
+        "flow against normalized pressure per command (data dots, fitted family lines) and fu against |ub|",
     )
+    files: list[Path] = []
     if identification.warnings:
         page.heading("Warnings")
         for w in identification.warnings:
@@ -475,5 +640,4 @@ def write_valve_report(identification: Any, directory: Path) -> list[Path]:
         **identification.fit.to_dict(),
     }
     files.append(write_json(data, directory / "valve.json"))
-    files += page.write(directory, "report")
-    return files
+    return [*page.static_files, *files, *page.write_report(directory, "report")[:2]]

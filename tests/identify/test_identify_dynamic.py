@@ -187,7 +187,9 @@ def test_constant_velocity_run_is_not_determined(tmp_path):
 def test_cli_dynamic_writes_plant_and_report(tmp_path):
     log = presliding_log(tmp_path / "run", preset("sobczyk2016"), 4)
     res = CliRunner().invoke(
-        app, ["identify", "dynamic", str(log), "--out", str(tmp_path / "p.toml"), "--report", str(tmp_path / "rep")]
+        app,
+        ["identify", "dynamic", str(log), "--out", str(tmp_path / "p.toml"), "--report", str(tmp_path / "rep")]
+        + ["--figures", "png"],
     )
     assert res.exit_code == 0, res.output
     assert "sigma0 = " in res.output and "95 % CI" in res.output

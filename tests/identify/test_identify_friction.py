@@ -98,9 +98,12 @@ def test_written_plant_file_keeps_the_rest_of_the_log_parameters(sweep):
 
 def test_report_files(sweep):
     names = {p.name for p in sweep.files}
-    assert {"static_map.png", "residuals.png", "report.html", "report.md", "friction.json"} <= names
+    assert names >= {"report.html", "report.md", "friction.json"}
+    assert not any(n.endswith((".png", ".svg")) for n in names)  # static figures only with --figures
     md = (sweep.out.parent / "report" / "report.md").read_text()
-    assert "95 % CI" in md and "static_map.png" in md
+    assert "95 % CI" in md and "Interactive figure in the HTML report: static friction map (Fig. 2)" in md
+    # the friction map, its residuals and the velocity of the one log
+    assert (sweep.out.parent / "report" / "report.html").read_text().count("data-figure=") == 3
 
 
 def test_identified_plant_simulates(sweep, tmp_path):
@@ -327,7 +330,7 @@ def test_levels_method_through_the_reader(tmp_path):
         area=ZILLEN_AREA,
         out=tmp_path / "z.toml",
     )
-    write_friction_report(r, tmp_path / "report")
+    write_friction_report(r, tmp_path / "report", figures="png")
     for lv in r.levels:
         up, down = UPSTREAM[Path(lv.source).name]
         assert lv.positive == pytest.approx(up, rel=0.05)

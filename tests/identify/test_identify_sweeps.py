@@ -27,7 +27,7 @@ def _sweep(tmp_path_factory, speeds, seed):
     out = tmp_path_factory.mktemp(f"sweep{seed}")
     simulate_command(out / "sim", scenario="friction-sweep", speeds=speeds, seed=seed)
     result = identify_friction([out / "sim" / "log.mcap"], out=out / "plant.toml")
-    result.files += write_friction_report(result, out / "report")
+    result.files += write_friction_report(result, out / "report", figures="svg")
     return result
 
 
@@ -57,9 +57,9 @@ def test_default_sweep_recovers_the_truth(default_sweep):
 
 def test_report_lists_and_plots_what_was_left_out(default_sweep):
     names = {p.name for p in default_sweep.files}
-    assert "sweep.png" in names
+    assert "sweep.svg" in names
     report = next(p for p in default_sweep.files if p.name == "report.md").read_text()
-    assert "Plateaus left out" in report and "velocity ripple" in report and "sweep.png" in report
+    assert "Plateaus left out" in report and "velocity ripple" in report and "](sweep.svg)" in report
 
 
 @pytest.mark.parametrize(

@@ -81,7 +81,9 @@ def test_written_plant_file_and_simulation(identified, tmp_path):
     summary = simulate_command(tmp_path / "sim", scenario="valve-test", plant_file=identified.out, duration=2.0)
     assert summary.result.setup.plant.valve == identified.valve
     report = identified.out.parent / "report"
-    assert (report / "valve_flows.png").exists() and (report / "report.html").exists()
+    assert not (report / "valve_flows.png").exists()  # static figures only with --figures
+    # per process: the flows against pb per command, and fu against |ub|
+    assert (report / "report.html").read_text().count("data-figure=") == 2 * 4
 
 
 def test_alternating_least_squares_is_exact_on_a_separable_flow():
