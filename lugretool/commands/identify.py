@@ -36,7 +36,6 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
     before it writes, and the documented workflow updates one plant file step by step.
     """
     from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs, writing
-
     from lugretool.report.reportpage import check_figures
 
     write_report, report_files, report_first = writer
