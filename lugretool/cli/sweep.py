@@ -23,12 +23,15 @@ def sweep(
     max_runs: Annotated[
         int, typer.Option(help="Most runs the sweep file may ask for; a file that asks for more is refused.")
     ] = 1_000_000,  # lugretool.sweep.spec.MAX_RUNS (not imported here: it loads the simulator)
+    figures: options.Figures = "none",
 ) -> None:
     """Run many simulations (the paper's protocol or a scenario) over parameter values, ranges or
     distributions; write one tidy table of runs and a sensitivity report."""
     from lugretool.commands.sweep import sweep_command
 
-    summary = sweep_command(spec, out, scheduler or "local", workers, max_runs=max_runs, progress=ConsoleProgress())
+    summary = sweep_command(
+        spec, out, scheduler or "local", workers, max_runs=max_runs, progress=ConsoleProgress(), figures=figures
+    )
     for line in summary["answer"]:
         echo(line)
     if summary["diverged"]:

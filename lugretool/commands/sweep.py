@@ -25,22 +25,26 @@ def sweep_command(
     workers: int | None = None,
     max_runs: int | None = None,
     progress: Progress | None = None,
+    figures: str = "none",
 ) -> dict[str, Any]:
     """Everything ``lugretool sweep`` does; returns a summary for the terminal.
 
     ``progress`` (:class:`lugretool.progress.Progress`) is told the estimate, a phase "runs"
     advanced per finished run (the CLI draws a bar) and that the report is written.
     ``max_runs`` (``--max-runs``) is the most runs the file may ask for (default
-    :data:`lugretool.sweep.spec.MAX_RUNS`).
+    :data:`lugretool.sweep.spec.MAX_RUNS`). ``figures`` (none, png, svg) adds static figures
+    to the report.
     """
     from lugretool.commands._paths import output_directory, writing
     from lugretool.commands._scheduler import scheduler_options
     from lugretool.errors import UsageError
+    from lugretool.report.reportpage import check_figures
     from lugretool.report.sweepreport import write_sweep_report
     from lugretool.sweep.run import run_sweep
     from lugretool.sweep.sensitivity import summary_lines
     from lugretool.sweep.spec import MAX_RUNS, RunLimitError, load_spec
 
+    check_figures(figures)
     scheduler, workers = scheduler_options(scheduler, workers)
     limit = MAX_RUNS if max_runs is None else max_runs
     if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
@@ -54,7 +58,7 @@ def sweep_command(
         total = spec.runs
         outcome = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
         (progress or SILENT).status(f"writing the report under {out}")
-        write_sweep_report(outcome, out)
+        write_sweep_report(outcome, out, figures)
     diverged = int((outcome.table["status"] != "ok").sum())
     return {
         "runs": total,

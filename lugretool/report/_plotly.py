@@ -192,6 +192,10 @@ def xy_figure(panel: Any, drawn: list[tuple[np.ndarray, np.ndarray]], columns: i
         "legend": {"x": 1.01, "xanchor": "left", "y": 1, "yanchor": "top"},
     }
     x_hover = f"%{{x:.5g}} {panel.x_unit}"
+    ticks = getattr(panel, "x_ticks", None)
+    if ticks:
+        layout["xaxis"].update(tickmode="array", tickvals=list(range(len(ticks))), ticktext=[_escape(t) for t in ticks])
+        x_hover = f"{_escape(panel.x_label)} level %{{x}}"
     data = [trace_spec(t, x, y, i, "", "legend", x_hover, columns) for i, (t, (x, y)) in _on_top(panel.traces, drawn)]
     return {"data": data, "layout": layout, "config": CONFIG}
 

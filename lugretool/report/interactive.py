@@ -121,6 +121,9 @@ class XYPanel:
         non-decreasing ``x`` decimated like time series, other lines drawn whole.
     width, height : int
         Size of the figure. [px]
+    x_ticks : sequence of str, optional
+        Names of the abscissae 0, 1, 2, ... (the levels of a swept parameter), shown as the
+        axis' tick labels and on hover.
     """
 
     title: str
@@ -130,6 +133,7 @@ class XYPanel:
     traces: Sequence[Trace]
     width: int = 760
     height: int = 440
+    x_ticks: Sequence[str] | None = None
 
 
 @dataclass(frozen=True)

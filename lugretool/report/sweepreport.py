@@ -1,5 +1,5 @@
 """The report of a sweep: the question's answer, and how each metric and finding moves with each
-parameter, as tables and plots (HTML with embedded PNGs, and Markdown)."""
+parameter, as tables and interactive figures (HTML, and Markdown; static figures on request)."""
 
 from __future__ import annotations
 
@@ -8,11 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from lugretool.report.pages import Page
+from lugretool.report.interactive import Trace, XYPanel
 from lugretool.report.plots import _pyplot, figure_files, save_figure
+from lugretool.report.reportpage import ReportPage
 from lugretool.sweep.sensitivity import (
     CONTRIBUTES,
     DECIDES,
+    RELEVANT,
     is_boolean,
     levels,
     metric_columns,
@@ -141,6 +143,49 @@ def target_figure(table: Any, spec: SweepSpec, parameters: list[str], path: Path
     return save_figure(fig, path)
 
 
+def target_panels(table: Any, spec: SweepSpec, parameters: list[str]) -> list[XYPanel]:
+    """Per parameter: the share of runs reaching each target at each of its levels (one
+    page-wide figure each, so that every level's name can be read)."""
+    panels = []
+    for name in parameters:
+        x, ticks = _level_positions(table, name, spec)
+        traces = []
+        for target in spec.targets:
+            if target.metric not in table.columns:
+                continue
+            hit = reached(table, target.metric, target.min, target.max)
+            shares = [100 * hit[x == i].mean() if np.any(x == i) else np.nan for i in range(len(ticks))]
+            traces.append(Trace(target.name, shares, "%", "line", x=np.arange(len(ticks), dtype=float)))
+        if traces:
+            panels.append(XYPanel(f"targets against {name}", name, "", "runs reaching it [%]", traces, 900, 300, ticks))
+    return panels
+
+
+def parameter_panels(table: Any, name: str, metrics: list[str], spec: SweepSpec) -> list[XYPanel]:
+    """Each metric against the levels of ``name``: every run (points) and the level's median
+    (share holding for true/false columns), one small figure per metric."""
+    x, ticks = _level_positions(table, name, spec)
+    positions = np.arange(len(ticks), dtype=float)
+    panels = []
+    for metric in metrics:
+        label, scale = _label(metric)
+        y = numeric(table[metric]) * scale
+        boolean = is_boolean(table[metric])
+        centre = []
+        for i in range(len(ticks)):
+            members = y[(x == i) & np.isfinite(y)]
+            centre.append(np.nan if members.size == 0 else (members.mean() if boolean else np.median(members)))
+        unit = label.split("[")[-1].rstrip("]") if "[" in label else ""
+        traces = [] if boolean else [Trace("run", y, unit, "markers", x=x)]
+        traces.append(
+            Trace(
+                "share holding" if boolean else "median per level", centre, unit, "line", x=positions, color="#333333"
+            )
+        )
+        panels.append(XYPanel(metric, name, "", label, traces, 900, 260, ticks))
+    return panels
+
+
 def _describe_axes(spec: SweepSpec) -> list[list[str]]:
     rows = []
     for axis in spec.grid:
@@ -155,31 +200,33 @@ def sweep_report_files(out: Path) -> list[Path]:
     """Every file :func:`write_sweep_report` may write under ``out`` (``parameter_*``: one figure per parameter)."""
     figures = Path(out) / "figures"
     names = ("targets", "sensitivity", "parameter_*")
-    return [*Page.files(out), *(f for name in names for f in figure_files(figures / name))]
+    return [*ReportPage.files(out), *(f for name in names for f in figure_files(figures / name))]
 
 
-def write_sweep_report(outcome: Any, out: Path | None = None) -> list[Path]:
+def write_sweep_report(outcome: Any, out: Path | None = None, figures: str = "none") -> list[Path]:
     """Write the report of a sweep (a :class:`~lugretool.sweep.run.SweepOutcome`) under ``out``
     (default: beside its table); return the paths.
 
-    The files (``report.html`` and ``report.md`` with their PNGs) are added to
-    ``outcome.files`` and the first becomes ``outcome.report``.
+    The files (``report.html``, ``report.md`` and, with ``figures`` png or svg, the static
+    figures) are added to ``outcome.files`` and the first becomes ``outcome.report``.
     """
     target = Path(out) if out is not None else outcome.out
-    files = sweep_pages(outcome.spec, outcome.table, outcome.sensitivity, outcome.answer, target)
+    files = sweep_pages(outcome.spec, outcome.table, outcome.sensitivity, outcome.answer, target, figures)
     outcome.files.extend(files)
     outcome.report = files[0]
     return files
 
 
-def sweep_pages(spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[dict], out: Path) -> list[Path]:
-    """Write ``report.html`` and ``report.md`` with their PNGs under ``out``; return the paths."""
+def sweep_pages(
+    spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[dict], out: Path, figures: str = "none"
+) -> list[Path]:
+    """Write ``report.html`` and ``report.md`` (static figures: ``figures``) under ``out``; return the paths."""
     out = Path(out)
-    figures = out / "figures"
+    directory = out / "figures"
     parameters = list(spec.swept)
     ok = table[table["status"] == "ok"]
     diverged = len(table) - len(ok)
-    page = Page(f"lugretool sweep: {spec.path.name}")
+    page = ReportPage(f"lugretool sweep: {spec.path.name}", figures)
     if spec.question:
         page.text(f"Question: {spec.question}")
     duration = "default length" if spec.duration is None else f"{spec.duration:g} s"
@@ -212,7 +259,13 @@ def sweep_pages(spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[di
         page.heading(f"{entry['target']}: {entry['criterion']}", 3)
         page.table(["parameter", "level", "runs reaching it [%]"], rows)
     if spec.targets and parameters and len(ok):
-        page.image(target_figure(ok, spec, parameters, figures / "targets.png"), "share of runs reaching each target")
+        for panel in target_panels(ok, spec, parameters):
+            page.xy_panel(panel)
+        page.draw(
+            lambda path: target_figure(ok, spec, parameters, path),
+            directory / "targets",
+            "share of runs reaching each target",
+        )
 
     metrics = metric_columns(ok, parameters)
     varying = [m for m in metrics if _varies(ok, m)]
@@ -223,10 +276,14 @@ def sweep_pages(spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[di
             "Effect: the spread of the metric's per-level median (findings: of the share of runs in "
             "which it holds) over the spread of the metric in the whole sweep; 0 = no effect, 1 = the "
             "parameter alone spans the metric's range. The per-window columns (windows.<k>.*) are in "
-            f"sensitivity.csv. Metrics that did not vary: {len(metrics) - len(varying)}."
+            f"sensitivity.csv. Metrics that did not vary: {len(metrics) - len(varying)}. Inputs a run "
+            "echoes back (the gains of a gain set, the duration) are no metrics and are left out. Rows are "
+            f"ranked by relevance: the effect, scaled down where the level medians differ by less than "
+            f"{RELEVANT:.0%} of their size, so that a tiny difference does not rank high."
         )
-        page.image(
-            effect_heatmap(sensitivity, summary, parameters, figures / "sensitivity.png"),
+        page.draw(
+            lambda path: effect_heatmap(sensitivity, summary, parameters, path),
+            directory / "sensitivity",
             "effect of each parameter on each metric",
         )
         rows = []
@@ -235,21 +292,29 @@ def sweep_pages(spec: SweepSpec, table: Any, sensitivity: Any, verdicts: list[di
                 [
                     row["metric"],
                     row["parameter"],
+                    f"{row['relevance']:.2f}",
                     f"{row['effect']:.2f}",
                     "" if not np.isfinite(row["rank_correlation"]) else f"{row['rank_correlation']:+.2f}",
                     f"{row['lowest']:.4g} at {row['level_of_lowest']}",
                     f"{row['highest']:.4g} at {row['level_of_highest']}",
                 ]
             )
-        rows.sort(key=lambda r: -float(r[2]))
-        page.table(["metric", "parameter", "effect", "rank correlation", "lowest level", "highest level"], rows[:40])
+        rows.sort(key=lambda r: (-float(r[2]), -float(r[3])))
+        page.table(
+            ["metric", "parameter", "relevance", "effect", "rank correlation", "lowest level", "highest level"],
+            rows[:40],
+        )
         plotted = [m for m in HEADLINE if m in summary]
         plotted += [t.metric for t in spec.targets if t.metric in summary and t.metric not in plotted]
         plotted += [m for m in summary if m.startswith("finding.")]
         page.heading("Metrics and findings against each parameter")
         for i, name in enumerate(parameters):
-            page.image(
-                parameter_figure(ok, name, plotted, spec, figures / f"parameter_{i}.png"),
+            page.heading(f"against {name}", 3)
+            for panel in parameter_panels(ok, name, plotted, spec):
+                page.xy_panel(panel)
+            page.draw(
+                lambda path, name=name: parameter_figure(ok, name, plotted, spec, path),
+                directory / f"parameter_{i}",
                 f"metrics against {name}",
             )
-    return page.write(out)
+    return page.write_report(out)

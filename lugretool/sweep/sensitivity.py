@@ -29,13 +29,20 @@ DECIDES = 0.5
 CONTRIBUTES = 0.2
 #: columns of the table that are not metrics
 SETTINGS = ("run", "gain_set", "seed", "status", "message")
+#: columns that echo a run's inputs back (the gains a gain set stands for, the run's length):
+#: they follow the parameters by construction, so they are no metrics either (matched on the
+#: last part of a dotted name, e.g. ``stability.true_parameters.damping_gain``)
+ECHOED = ("sliding_gain", "damping_gain", "observer_gain", "duration", "noise")
+#: a difference between level medians below this share of the metric's size ranks low in the
+#: report whatever its effect: 0.04 s on a 30 s time is no finding
+RELEVANT = 0.05
 
 
 def metric_columns(table: Any, parameters: list[str]) -> list[str]:
     """Numeric and true/false columns of the table that are neither settings nor parameters."""
     out = []
     for column in table.columns:
-        if column in SETTINGS or column in parameters:
+        if column in SETTINGS or column in parameters or column.split(".")[-1] in ECHOED:
             continue
         if is_judgeable(table[column]):
             out.append(column)
@@ -74,7 +81,7 @@ def levels(table: Any, name: str, spec: SweepSpec) -> Any:
         order = []
         for code in sorted(set(codes.dropna().astype(int))):
             members = column[codes == code].astype(float)
-            names[code] = f"{members.min():.3g}..{members.max():.3g}"
+            names[code] = bin_label(float(members.min()), float(members.max()))
             order.append((names[code], float(members.median())))
         return codes.map(names).astype(str), order
     values = list(dict.fromkeys(column.tolist()))
@@ -83,6 +90,26 @@ def levels(table: Any, name: str, spec: SweepSpec) -> Any:
     except TypeError:
         pass
     return column.astype(str), [(str(v), v) for v in values]
+
+
+def bin_label(low: float, high: float) -> str:
+    """``low..high`` with the fewest significant digits (3 at least) that tell the two apart:
+    ``0.000113..0.000113`` becomes ``0.0001126..0.0001134``."""
+    for digits in range(3, 17):
+        a, b = f"{low:.{digits}g}", f"{high:.{digits}g}"
+        if a != b or low == high:
+            return f"{a}..{b}"
+    return f"{low!r}..{high!r}"
+
+
+def relevance(effect: float, low: float, high: float, boolean: bool) -> float:
+    """The effect, scaled down where the level medians differ by less than :data:`RELEVANT` of
+    their size (for shares holding, the effect itself): what the report ranks by."""
+    if boolean:
+        return effect
+    size = max(abs(low), abs(high))
+    relative = abs(high - low) / size if size > 0 else 0.0
+    return effect * min(1.0, relative / RELEVANT)
 
 
 def _rank_correlation(x: np.ndarray, y: np.ndarray) -> float:
@@ -139,6 +166,7 @@ def sensitivity_table(table: Any, parameters: list[str], spec: SweepSpec) -> Any
                     "metric": metric,
                     "parameter": name,
                     "effect": (high[1] - low[1]) / spread,
+                    "relevance": relevance((high[1] - low[1]) / spread, low[1], high[1], boolean),
                     "rank_correlation": _rank_correlation(x, values),
                     "level_of_lowest": low[0],
                     "lowest": low[1],
@@ -151,6 +179,7 @@ def sensitivity_table(table: Any, parameters: list[str], spec: SweepSpec) -> Any
         "metric",
         "parameter",
         "effect",
+        "relevance",
         "rank_correlation",
         "level_of_lowest",
         "lowest",
@@ -251,11 +280,14 @@ def summary_lines(verdicts: list[dict[str, Any]]) -> list[str]:
             continue
         parts = []
         for p in sorted(entry["parameters"], key=lambda p: -p["spread"]):
-            where = (
-                f" (reached at {', '.join(p['reached_at'])})"
-                if p["reached_at"] and p["verdict"] != "no clear effect"
-                else ""
-            )
+            shares = p["levels"]
+            where = ""
+            if shares and p["verdict"] != "no clear effect":
+                low = min(shares, key=lambda s: s["share"])
+                high = max(shares, key=lambda s: s["share"])
+                where = (
+                    f" ({100 * low['share']:.0f} % at {low['level']}, {100 * high['share']:.0f} % at {high['level']})"
+                )
             parts.append(f"{p['parameter']} {p['verdict']}{where}")
         share = entry["share"]
         lines.append(

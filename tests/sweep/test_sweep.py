@@ -19,7 +19,7 @@ from lugretool.sim.protocol import run_metrics
 from lugretool.sim.run import simulate
 from lugretool.sweep.entries import base_setup
 from lugretool.sweep.run import run_one, run_sweep, sweep_table, sweep_tasks
-from lugretool.sweep.sensitivity import answer, sensitivity_table
+from lugretool.sweep.sensitivity import answer, bin_label, metric_columns, sensitivity_table, summary_lines
 from lugretool.sweep.spec import SpecError, load_spec, run_points, setup_for
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "sweeps" / "paper-realism.toml"
@@ -213,7 +213,7 @@ def test_tables_on_disk_read_back_exactly(serial, tmp_path):
     for column in ("peak_error", "estimates.sigma1_hat.final", "sensors.pressure_noise"):
         assert csv[column].tolist() == table[column].tolist()  # %.17g round-trips every double
     assert {p.name for p in serial.files} >= {"runs.parquet", "runs.csv", "sensitivity.csv", "answer.json"}
-    assert (out / "report.html").read_text().count("<img") >= 3
+    assert (out / "report.html").read_text().count("data-figure=") >= 3  # interactive figures
 
 
 def test_bit_identical_on_serial_local_and_a_cluster_address(tiny, serial):
@@ -296,6 +296,29 @@ def test_effect_and_verdicts_on_a_table_made_by_hand(tmp_path):
     assert by_name["friction.sigma1"]["verdict"] == "decides"
     assert by_name["friction.sigma1"]["reached_at"] == ["2.0", "3.0"]
     assert by_name["friction.sigma2"]["verdict"] == "no clear effect"
+    # the answer line gives the shares at the extreme levels, not a list of levels
+    (line,) = summary_lines([entry])
+    assert line == (
+        "big (m >= 4): reached in 67 % of 6 runs; friction.sigma1 decides (0 % at 1.0, 100 % at 2.0); "
+        "friction.sigma2 no clear effect"
+    )
+
+
+def test_echoed_inputs_tiny_differences_and_narrow_bins(tmp_path):
+    """Issue 26: the gains a gain set stands for are inputs, not metrics; a 0.04 s difference on
+    30 s (0.13 %) ranks below a 50 % one of equal effect; narrow Monte Carlo bins stay apart."""
+    spec = load_spec(write(tmp_path, "[grid]\nfriction.sigma1 = [1.0, 2.0]\n"))
+    settings = [{"run": i, "gain_set": 1, "seed": 0, "friction.sigma1": a} for i, a in enumerate((1.0, 2.0))]
+    rows = [{"status": "ok", "message": "", "sliding_gain": 50.0 * a, "t": 30.0 + 0.04 * a, "m": a} for a in (1.0, 2.0)]
+    table = sweep_table(settings, rows)
+    assert metric_columns(table, ["friction.sigma1"]) == ["t", "m"]
+    sens = sensitivity_table(table, ["friction.sigma1"], spec).set_index("metric")
+    assert sens.loc["t", "effect"] == sens.loc["m", "effect"] == 1.0
+    # relevance = effect * min(1, (relative difference) / 5 %): 0.04 / 30.08 / 0.05 for t
+    assert sens.loc["t", "relevance"] == pytest.approx(0.04 / 30.08 / 0.05, rel=1e-12)
+    assert sens.loc["m", "relevance"] == 1.0
+    assert bin_label(0.00011262, 0.00011338) == "0.0001126..0.0001134"
+    assert bin_label(1.0, 2.0) == "1..2"
 
 
 # ---------------------------------------------------------------------------------------------
