@@ -9,7 +9,13 @@ within 10 s warm; its output at most half of the 350 MB the JSON logs took (same
 rate). The CPU time is printed too: on a shared machine it is what an idle one would take. The
 cold first run is measured by ``bench_sim.py``.
 
-    python benchmarks/bench_main_job.py [--repeats 3]
+First it prints the main job against the bare simulation of the same protocol, side by side in
+one warm process, alternating: the five runs simulated in memory (no logs, no report), the
+command's library call (simulation and logs), the protocol report alone, and the whole command
+in a fresh process. Targets: the report within 0.5 s warm, the whole main job within 3 times the
+bare simulation.
+
+    python benchmarks/bench_main_job.py [--repeats 3] [--ratio-only]
 """
 
 from __future__ import annotations
@@ -36,6 +42,54 @@ def run(out: Path, extra: list[str]) -> tuple[float, float]:
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
+#: times, in one warm process: the bare simulation of the protocol, the command's library call
+#: (simulation and the five logs) and the protocol report, alternating; prints medians as JSON
+PHASES = r"""
+import json, statistics, sys, tempfile, time
+from pathlib import Path
+from lugretool.params import preset
+from lugretool.params.presets import with_gain_set
+from lugretool.sim import scenarios
+from lugretool.sim.protocol import simulate_bench
+from lugretool.sim.run import simulate
+from lugretool.report.simreport import write_simulation_report
+setup = preset("sobczyk2016")
+repeats = int(sys.argv[1])
+program = scenarios.tracking(duration=300.0, period=setup.controller.control_period)
+def bare():
+    for n in range(1, 6):
+        simulate(with_gain_set(setup, n), program, seed=0, noise=True)
+times = {"bare": [], "job": [], "report": []}
+with tempfile.TemporaryDirectory() as d:
+    simulate_bench(setup, Path(d) / "warm", gain_sets=[1], duration=1.0)
+    for i in range(repeats):
+        t = time.perf_counter(); bare(); times["bare"].append(time.perf_counter() - t)
+        t = time.perf_counter(); outcome = simulate_bench(setup, Path(d) / f"run{i}")
+        times["job"].append(time.perf_counter() - t)
+        t = time.perf_counter(); write_simulation_report(outcome); times["report"].append(time.perf_counter() - t)
+print(json.dumps({k: statistics.median(v) for k, v in times.items()}))
+"""
+
+
+def main_job_ratio(repeats: int) -> None:
+    """The main job against the bare simulation of its protocol, and the report time."""
+    import json
+
+    done = subprocess.run([sys.executable, "-c", PHASES, str(repeats)], check=True, capture_output=True, text=True)
+    phases = json.loads(done.stdout.strip().splitlines()[-1])
+    with tempfile.TemporaryDirectory() as d:
+        run(Path(d) / "warm-up", ["--gain-set", "1", "--duration", "1"])
+        walls = [run(Path(d) / f"cli{i}", [])[0] for i in range(repeats)]
+    bare, job, report = phases["bare"], phases["job"], phases["report"]
+    command = statistics.median(walls)
+    print(f"main job against the bare simulation of its protocol (5 x 300 s), warm, median of {repeats}")
+    print(f"  bare simulation, in memory          {bare:6.2f} s")
+    print(f"  simulation and five logs            {job:6.2f} s   ({job / bare:4.2f}x the bare simulation)")
+    print(f"  protocol report                     {report:6.2f} s   (target <= 0.5 s)")
+    print(f"  in-process main job (logs, report)  {job + report:6.2f} s   ({(job + report) / bare:4.2f}x)")
+    print(f"  lugretool simulate, fresh process   {command:6.2f} s   ({command / bare:4.2f}x; target <= 3x)")
+
+
 def size(directory: Path) -> int:
     return sum(p.stat().st_size for p in directory.rglob("*") if p.is_file())
 
@@ -43,7 +97,11 @@ def size(directory: Path) -> int:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--ratio-only", action="store_true", help="Only the ratio to the bare simulation.")
     args = parser.parse_args()
+    main_job_ratio(args.repeats)
+    if args.ratio_only:
+        return
     variants = {
         "default (binary MCAP)": [],
         "--log-format mcap-float32": ["--log-format", "mcap-float32"],

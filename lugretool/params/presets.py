@@ -4,6 +4,12 @@
 friction map of its static identification, the controller of its experiments (gain set 1 of
 Table 1) and, for the simulated bench only, an assumed true sigma0 and sigma1 that differ from
 the controller's initial estimates. Each value's source is ``paper`` or ``assumed``.
+
+``sobczyk2016-rig`` is the same bench made rig-like: a finite, rate-limited servovalve spool
+(the class of the paper's FESTO MPYE-5), the noise and quantization of a potentiometer and
+pressure transducers read by a 16/12-bit dSPACE DS1104, a 40 Hz differentiator and one control
+period of computation delay. Only ``valve.spool_*`` and ``sensors`` differ; each changed value's
+source is ``rig-like: <why>``. On it, 3 of the paper's 6 findings hold (docs/model.md section 6).
 """
 
 from __future__ import annotations
@@ -134,7 +140,40 @@ _PAPER |= {
     for c in ("pressure_cubic", "command_cubic")
 }
 
-_PRESETS = {"sobczyk2016": _sobczyk2016}
+#: the values ``sobczyk2016-rig`` changes: dotted key -> (value, why); the why is the source
+_RIG: dict[str, tuple[float | int, str]] = {
+    "valve.spool_frequency": (
+        100.0,
+        "catalog class: a FESTO MPYE-5 small-signal cut-off is of the order of 100 Hz; check the data sheet",
+    ),
+    "valve.spool_damping": (
+        0.7,
+        "assumed: a position-controlled spool without overshoot; 0.4-1.0 moves the peak 5-10 mm",
+    ),
+    "valve.spool_rate_limit": (200.0, "assumed: closed to fully open in about 5 ms, the MPYE switching-time class"),
+    "sensors.position_noise": (1e-4, "assumed: potentiometer at 10 V over 1 m, 1 mV rms of cable and ADC noise"),
+    "sensors.position_resolution": (1.0 / 32768.0, "DS1104 16-bit ADC over +-10 V at 10 V/m"),
+    "sensors.pressure_noise": (1000.0, "assumed: 0.1 % of a 0-10 bar transducer; no finding moves with it"),
+    "sensors.cutoff_frequency": (
+        40.0,
+        "assumed: the paper says only numerical differentiation; 24-60 Hz keep the peak-error finding",
+    ),
+    "sensors.pressure_resolution": (1e6 / 2048.0, "DS1104 12-bit ADC over +-10 V at 1 V/bar"),
+    "sensors.loop_delay": (1, "assumed: DS1104 samples at the 1 ms interrupt, writes the command at the next"),
+}
+
+
+def _sobczyk2016_rig() -> Setup:
+    setup = _sobczyk2016()
+    values = {key.split(".", 1)[1]: value for key, (value, _) in _RIG.items()}
+    valve = dataclasses.replace(setup.plant.valve, **{k: v for k, v in values.items() if k.startswith("spool_")})
+    sensors = dataclasses.replace(
+        setup.plant.sensors, **{k: v for k, v in values.items() if not k.startswith("spool_")}
+    )
+    return dataclasses.replace(setup, plant=dataclasses.replace(setup.plant, valve=valve, sensors=sensors))
+
+
+_PRESETS = {"sobczyk2016": _sobczyk2016, "sobczyk2016-rig": _sobczyk2016_rig}
 NAMES = tuple(_PRESETS)
 
 
@@ -146,8 +185,11 @@ def get(name: str) -> Setup:
 
 
 def sources(name: str) -> dict[str, str]:
+    """Source of each value of preset ``name``: ``paper``, ``assumed`` or, for the values
+    ``sobczyk2016-rig`` changes, ``rig-like: <why>``."""
     setup = get(name)
-    return {key: ("paper" if key in _PAPER else "assumed") for key, _, _ in flatten(setup)}
+    rig = {key: f"rig-like: {why}" for key, (_, why) in _RIG.items()} if name == "sobczyk2016-rig" else {}
+    return {key: rig.get(key, "paper" if key in _PAPER else "assumed") for key, _, _ in flatten(setup)}
 
 
 def with_gain_set(setup: Setup, number: int) -> Setup:

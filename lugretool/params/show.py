@@ -21,7 +21,7 @@ def _text(value: Any) -> str:
 def describe_parameters(file: Path | None = None, preset_name: str = "sobczyk2016") -> str:
     """A table of every parameter: key, value, unit, source.
 
-    For a preset the source is ``paper`` or ``assumed``. For a file it is the preset's source
+    For a preset the source is ``paper``, ``assumed`` or ``rig-like: <why>``. For a file it is the preset's source
     where the file keeps the preset's value, and ``file`` where the value was changed.
     """
     base = preset(preset_name)

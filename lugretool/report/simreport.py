@@ -128,6 +128,10 @@ def write_protocol_report(
     c = setup.controller
     title = "the paper's test" if "paper's test" in first.scenario.description else "tracking"
     page = ReportPage(f"lugretool simulate: adaptive LuGre compensation, {title}", figures)
+    if findings:
+        from lugretool.report.answer import lead
+
+        lead(page, findings, setup)
     page.text(
         f"Scenario: {first.scenario.description}, {metrics[numbers[0]]['duration']:g} s per gain "
         f"set, control period {1e3 * c.control_period:g} ms, {setup.simulation.substeps} RK4 "
@@ -144,7 +148,7 @@ def write_protocol_report(
         page.text(
             "Each finding the paper reports (docs/model.md section 6) with the simulated figure. "
             "The bench is not tuned to agree. A finding is not judged when the run lacks the phase "
-            "of the schedule it needs."
+            "of the schedule it needs. Finding 4 is judged in each phase of the schedule apart."
         )
         page.table(
             ["finding", "paper", "simulated", "holds"],

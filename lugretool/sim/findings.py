@@ -17,13 +17,50 @@ def verdict(finding: dict) -> str:
     return "not judged" if holds is None else ("yes" if holds else "no")
 
 
-def format_finding(finding: dict) -> str:
-    """One line: the finding, the paper's figure, the simulated one and whether it holds (or why
-    it is not judged)."""
-    head = f"{finding['finding']} | paper: {finding['paper']}"
+#: the short name of each finding, for the terminal (the report gives the whole sentence)
+SHORT = {
+    "without compensation, stiction stops the piston short at reversals": "stiction stops the piston short",
+    "compensation with the nominal estimates overcompensates: errors grow": "nominal estimates overcompensate",
+    "with adaptation, the smallest peak error (last window) is the paper's, within 50 %": "adaptive peak 29 mm +-50 %",
+    "largest errors occur at reversals": "largest errors at reversals",
+    "sigma1_hat rises monotonically in every gain set": "sigma1_hat rises",
+    "for gain set 5, sigma2_hat falls to its lower bound 0": "set 5: sigma2_hat falls to 0",
+}
+
+
+def format_finding(finding: dict, width: int = 100) -> str:
+    """One short line (about ``width`` characters at most): the finding's short name, whether it
+    holds, and the simulated figure in brief; the report has the paper's figure and the details."""
+    name = SHORT.get(finding["finding"], finding["finding"])
+    brief = finding.get("brief") or finding["simulated"]
     if finding["holds"] is None:
-        return f"{head} | {finding['simulated']}"
-    return f"{head} | simulated: {finding['simulated']} | holds: {verdict(finding)}"
+        line = f"{name}: {brief}"
+    else:
+        line = f"{name}: {verdict(finding)}, {brief}"
+    return line if len(line) <= width else line[: width - 3].rstrip(" ,;") + "..."
+
+
+def _span_of(fractions: list[float]) -> str:
+    """``60-100`` (percent), or ``100`` when they all agree."""
+    low, high = f"{100 * min(fractions):.0f}", f"{100 * max(fractions):.0f}"
+    return low if low == high else f"{low}-{high}"
+
+
+def reversal_share(result: SimulationResult, where: np.ndarray) -> float | None:
+    """Share of the worst 1 % tracking errors of the samples ``where`` (one phase) that fall
+    where |v_ref| is below half its peak; the phase's first reference cycle (pi s, its
+    transient) is left out. None when less than one cycle remains."""
+    index = np.flatnonzero(where)
+    if index.size == 0:
+        return None
+    t = result.time[index]
+    keep = index[t >= t[0] + np.pi]
+    if keep.size * result.setup.controller.control_period < np.pi:
+        return None
+    speed = np.abs(result["velocity_ref"][keep])
+    error = np.abs(result.tracking_error[keep])
+    worst = error >= np.quantile(error, 0.99)
+    return float(np.mean(speed[worst] < 0.5 * speed.max()))
 
 
 def _not_judged(finding: str, paper: str, why: str) -> dict:
@@ -66,7 +103,10 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
                 "finding": name,
                 "paper": paper,
                 "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
-                f"{1e3 * max(shortfalls):.1f} mm (no-compensation phase)",
+                f"{1e3 * max(shortfalls):.1f} mm (no-compensation phase)"
+                if max(shortfalls) - min(shortfalls) >= 5e-5
+                else f"turning points short by {1e3 * min(shortfalls):.1f} mm (no-compensation phase)",
+                "brief": f"{1e3 * min(shortfalls):.0f}-{1e3 * max(shortfalls):.0f} mm short",
                 "holds": bool(min(shortfalls) > 1e-3),
             }
         )
@@ -87,6 +127,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
                 "finding": name,
                 "paper": paper,
                 "simulated": "; ".join(f"set {n}: {1e3 * a:.1f} -> {1e3 * b:.1f} mm rms" for n, (a, b) in rms.items()),
+                "brief": "fixed/none rms " + ", ".join(f"{b / a:.2f}" for a, b in rms.values()) + " (grows above 1)",
                 "holds": bool(all(b > a for a, b in rms.values())),
             }
         )
@@ -103,35 +144,40 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
                 "finding": name,
                 "paper": paper,
                 "simulated": f"{1e3 * last_peaks[best]:.1f} mm (gain set {best}, last window)",
+                "brief": f"{1e3 * last_peaks[best]:.1f} mm (set {best})",
                 "holds": bool(abs(last_peaks[best] - 0.029) <= 0.5 * 0.029),
             }
         )
     else:
         findings.append(_not_judged(name, paper, "no 15 s window lies in the adaptive phase"))
-    # 4. largest errors at reversals (the start-up transient of the first cycle left out)
-    name, paper = "largest errors occur at reversals", "qualitative (Sec. 5)"
-    at_reversal = []
-    for n in numbers:
-        r = results[n]
-        settled = r.time >= r.time[0] + np.pi
-        if np.count_nonzero(settled) < 100:
-            continue
-        speed = np.abs(r["velocity_ref"][settled])
-        error = np.abs(r.tracking_error[settled])
-        worst = error >= np.quantile(error, 0.99)
-        at_reversal.append(float(np.mean(speed[worst] < 0.5 * speed.max())))
-    if len(at_reversal) == len(numbers):
+    # 4. largest errors at reversals, "with or without compensation": judged in each phase of
+    # the schedule apart (pooled, the uncompensated phase's errors, 10-100 times the others,
+    # would decide alone), each phase's first reference cycle (its transient) left out
+    name, paper = "largest errors occur at reversals", "qualitative (Sec. 5), with or without compensation"
+    by_phase: dict[str, list[float]] = {}
+    for mode, label in ((Mode.NONE, "no compensation"), (Mode.FIXED, "fixed"), (Mode.ADAPTIVE, "adaptive")):
+        shares = []
+        for n in numbers:
+            share = reversal_share(results[n], phase(n, mode))
+            if share is not None:
+                shares.append(share)
+        if len(shares) == len(numbers):
+            by_phase[label] = shares
+    if by_phase:
+        held = [label for label, shares in by_phase.items() if min(shares) > 0.5]
         findings.append(
             {
                 "finding": name,
                 "paper": paper,
-                "simulated": "share of the worst 1 % errors at |v_ref| < half its peak: "
-                + ", ".join(f"{100 * f:.0f} %" for f in at_reversal),
-                "holds": bool(min(at_reversal) > 0.5),
+                "simulated": "share of the worst 1 % errors at |v_ref| < half its peak, per gain set: "
+                + "; ".join(f"{label} " + ", ".join(f"{100 * f:.0f} %" for f in s) for label, s in by_phase.items()),
+                "brief": f"holds in {len(held)} of {len(by_phase)} phases" + (f" ({', '.join(held)})" if held else ""),
+                "phases": {label: min(s) > 0.5 for label, s in by_phase.items()},
+                "holds": len(held) == len(by_phase),
             }
         )
     else:
-        findings.append(_not_judged(name, paper, "the run is shorter than one reference cycle after the start-up"))
+        findings.append(_not_judged(name, paper, "no phase of the schedule lasts two reference cycles"))
     # 5. sigma1_hat rises monotonically in every gain set
     name, paper = "sigma1_hat rises monotonically in every gain set", "monotonic rise (Fig. 6)"
     fractions = [metrics[n]["estimates"]["sigma1_hat"]["rising_window_fraction"] for n in numbers]
@@ -142,6 +188,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
                 "paper": paper,
                 "simulated": "share of adaptive windows whose mean rose over the previous one: "
                 + ", ".join(f"{100 * f:.0f} %" for f in fractions),
+                "brief": f"rises in {_span_of(fractions)} % of adaptive windows",
                 "holds": bool(min(fractions) == 1.0),
             }
         )

@@ -206,6 +206,7 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
     assert window["mean_sigma1_hat"] == pytest.approx(93.1, rel=1e-12)
     html = (tmp_path / "report.html").read_text()
     assert "Stability conditions (33)" in html and "data:image/" not in html  # static figures are linked
+    assert html.index("The answer first") < html.index("Scenario: ")  # the report leads with the answer
     # the interactive figures: the windows, then the 8 linked panels of each gain set
     assert html.count("data-figure=") == 1 + 2 and html.count("<a href='figures/") == 1 + 2 + 2
     md = (tmp_path / "report.md").read_text()
@@ -221,10 +222,8 @@ def test_protocol_writes_logs_metrics_and_report(setup, tmp_path):
             assert holds[name] is None, name
     assert "<td>not judged</td>" in html and "| not judged |" in (tmp_path / "report.md").read_text()
     line = format_finding(next(f for f in outcome.findings if "monotonically" in f["finding"]))
-    assert line == (
-        "sigma1_hat rises monotonically in every gain set | paper: monotonic rise (Fig. 6) | "
-        "not judged: fewer than two 15 s windows lie in the adaptive phase"
-    )
+    assert line == "sigma1_hat rises: not judged: fewer than two 15 s windows lie in the adaptive phase"
+    assert all(len(format_finding(f)) <= 100 for f in outcome.findings)  # the report has the details
     leftovers = [p for p in tmp_path.rglob("*") if p.name.startswith(".")]
     assert not leftovers  # no temporary files left behind
 
