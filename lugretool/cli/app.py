@@ -26,6 +26,7 @@ from lugretool.cli.replay import replay
 from lugretool.cli.simulate import simulate
 from lugretool.cli.sweep import sweep
 from lugretool.cli.validate import validate
+from lugretool.cli.warmup import warmup
 
 app = typer.Typer(
     name="lugretool",
@@ -53,6 +54,7 @@ app.command()(replay)
 app.command()(validate)
 app.command()(sweep)
 app.command()(check)
+app.command()(warmup)
 
 
 def _version(value: bool) -> None:
