@@ -93,3 +93,17 @@ def test_the_commands_it_runs_exist():
     assert warmup.exit_code == 0 and "Compile every numba kernel" in warmup.output
     check = runner.invoke(app, ["check", "--help"])
     assert check.exit_code == 0 and "--junit" in check.output
+
+
+def test_warmup_runs_every_step(tmp_path, monkeypatch):
+    """Each kind of job runs once on its own tiny input and reports ok; then neither the
+    simulator nor replay has anything left to compile."""
+    from lugretool.commands.warmup import warmup_command
+    from lugretool.replay import needs_compile as replay_needs_compile
+    from lugretool.sim.run import needs_compile
+
+    said: list[str] = []
+    steps = warmup_command(said.append)
+    assert [outcome for _, _, outcome in steps] == ["ok"] * len(steps)
+    assert said == [f"compiling {name}" for name, _, _ in steps] and len(steps) == 8
+    assert not needs_compile() and not replay_needs_compile()

@@ -63,12 +63,14 @@ def test_lab_workflow_runs_on_the_shipped_data(workdir):
         result = runner.invoke(app, args)
         assert result.exit_code == 0, f"lugretool {' '.join(args)}: {result.output}"
         outputs.append(result.output)
-    findings = [line for line in outputs[4].splitlines() if "| paper: " in line]
+    from lugretool.sim.findings import SHORT
+
+    findings = [line for line in outputs[4].splitlines() if line.startswith(tuple(f"{n}: " for n in SHORT.values()))]
     # 45 s: one 15 s window per phase judges the first four findings; the monotonic rise needs
     # two adaptive windows and sigma2_hat's fall the paper's 270 s of adaptation
     assert len(findings) == 6
-    assert all(" | holds: " in line for line in findings[:4])
-    assert all(" | not judged: " in line for line in findings[4:])
+    assert all(re.search(r": (yes|no), ", line) for line in findings[:4]), findings
+    assert all(": not judged: " in line for line in findings[4:]), findings
     for path in ("friction.toml", "plant.toml", "sim/report.html", "drift/report.html", "validation/report.html"):
         assert (workdir / path).exists(), path
     # the plant file ends with the bristles identified too (sigma0, sigma1 from the pre-sliding log)

@@ -10,11 +10,14 @@ nothing but itself, and its first screen must not be blank.
 
 from __future__ import annotations
 
+import base64
+import os
 import re
 from pathlib import Path
 
 import pytest
 from browser import pixel_spread
+from test_report_browser import save_small_png
 from typer.testing import CliRunner
 
 from lugretool.cli.app import app
@@ -118,6 +121,22 @@ def test_each_kind_of_report_draws_every_figure(browser, reports, kind):
         assert figure["traces"] >= 1 and figure["drawn"] == figure["traces"], (kind, figure)
     spread, inked = pixel_spread(view.screenshot)
     assert spread > 20 and inked > 0.01, (kind, spread, inked)  # not a blank screen
+    target = os.environ.get("LUGRETOOL_SCREENSHOT")
+    if target and kind == "simulate":  # the README's picture: the first gain set's panels
+        save_small_png(_figure_shot(browser, "figure-1"), Path(target))
+
+
+def _figure_shot(browser, figure: str) -> bytes:
+    """A PNG of one figure of the open page, with its heading."""
+    x, y, width, height = browser.evaluate(
+        f"(() => {{ const r = document.getElementById('{figure}').getBoundingClientRect();"
+        " return [r.left + scrollX, r.top + scrollY - 40, r.width, r.height + 40]; })()"
+    )
+    clip = {"x": x, "y": y, "width": width, "height": min(height, 1000), "scale": 1}
+    shot = browser.call(
+        "Page.captureScreenshot", {"format": "png", "clip": clip, "captureBeyondViewport": True}, page=browser.page
+    )
+    return base64.b64decode(shot["data"])
 
 
 def test_replay_names_the_laws_that_coincide(reports):
