@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Any
 
 from lugretool.errors import UsageError
 from lugretool.params.records import (
@@ -165,7 +166,7 @@ _RIG: dict[str, tuple[float | int, str]] = {
 
 def _sobczyk2016_rig() -> Setup:
     setup = _sobczyk2016()
-    values = {key.split(".", 1)[1]: value for key, (value, _) in _RIG.items()}
+    values: dict[str, Any] = {key.split(".", 1)[1]: value for key, (value, _) in _RIG.items()}
     valve = dataclasses.replace(setup.plant.valve, **{k: v for k, v in values.items() if k.startswith("spool_")})
     sensors = dataclasses.replace(
         setup.plant.sensors, **{k: v for k, v in values.items() if not k.startswith("spool_")}

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -335,7 +336,7 @@ def write_greybox_report(result: Any, directory: Path, figures: str = "none") ->
             )
         page.time_panels(panels, t, link=None)
         page.draw(
-            lambda path, run=run, fitted=fitted, prior=prior: _greybox_figure(run, fitted, prior, path),
+            functools.partial(_greybox_figure, run, fitted, prior),
             directory / f"greybox_run_{i}",
             f"{Path(run.source).name}: recorded channels against the re-simulation",
         )

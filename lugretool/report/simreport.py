@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -258,7 +259,7 @@ def write_protocol_report(
         page.heading(f"Gain set {n}", 3)
         page.time_panels(protocol_panels(results[n]), results[n].time)
         page.draw(
-            lambda path, n=n: plots.command_and_pressures(f"gain set {n}", results[n], path),
+            functools.partial(plots.command_and_pressures, f"gain set {n}", results[n]),
             directory / f"command_pressures_{n}",
             f"gain set {n}: valve command (min/max envelope per bin) and chamber pressures, last 10 s",
         )

@@ -3,6 +3,7 @@ parameter, as tables and interactive figures (HTML, and Markdown; static figures
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 from typing import Any
 
@@ -313,7 +314,7 @@ def sweep_pages(
             for panel in parameter_panels(ok, name, plotted, spec):
                 page.xy_panel(panel)
             page.draw(
-                lambda path, name=name: parameter_figure(ok, name, plotted, spec, path),
+                functools.partial(parameter_figure, ok, name, plotted, spec),
                 directory / f"parameter_{i}",
                 f"metrics against {name}",
             )

@@ -8,6 +8,7 @@ recording's channels of the same name and unit).
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from pathlib import Path
@@ -203,7 +204,7 @@ def write_validation_outputs(result: Any, out: Path, extra: dict | None = None, 
         )
         page.time_panels(level_panels(result, level), result.time)
         page.draw(
-            lambda path, level=level: _plot_level(result, level, path),
+            functools.partial(_plot_level, result, level),
             directory / name,
             f"{TITLES[name]}: measured and predicted",
         )
