@@ -99,13 +99,15 @@ def test_simulate_notebook_prints_its_metrics():
     report = Path(re.search(r"report: (.+)", _printed(cells[0])).group(1).strip())
     assert report.name == "report.html" and report.exists()
     metrics = json.loads((report.parent / "metrics.json").read_text())
-    # one line per finding: "finding | paper: ... | simulated: ... | holds: yes|no", or "| not judged: ..."
+    # one short line per finding: "short name: yes|no, figure", or "short name: not judged: why"
+    from lugretool.sim.findings import SHORT
+
     lines = _printed(cells[1]).splitlines()
     assert len(lines) == len(metrics["findings"])
     for line, finding in zip(lines, metrics["findings"], strict=True):
-        assert line.startswith(f"{finding['finding']} | paper: {finding['paper']} | ")
-        verdict = {True: "| holds: yes", False: "| holds: no", None: "| not judged: "}[finding["holds"]]
-        assert verdict in line
+        verdict = {True: ": yes, ", False: ": no, ", None: ": not judged: "}[finding["holds"]]
+        assert line.startswith(SHORT[finding["finding"]] + verdict), line
+        assert len(line) <= 100
     printed = re.findall(rf"peak\s+{NUMBER} mm\s+rms\s+{NUMBER} mm", _printed(cells[2]))
     windows = [w for run in metrics["runs"].values() for w in run["windows"]]
     assert len(printed) == len(windows) == 2 * 3  # gain sets 1 and 5, three 15 s windows of 45 s

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -260,12 +261,27 @@ def run_protocol(
     metrics = {}
     count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
     with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
-        for n in numbers:
-            metrics[n] = run_metrics(results[n], gain_set=n)
-            directory = out / f"gain_set_{n}"
-            files.append(write_run_log(results[n], log_path(directory, log_format), gain_set=n, log_format=log_format))
-            files.append(write_json(metrics[n], directory / "metrics.json"))
-            advance(1)
+        # the logs on two threads: encoding and compressing release the GIL, so a second core
+        # halves the phase (the metrics are computed meanwhile, in this thread)
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=max(1, min(2, len(numbers), os.cpu_count() or 1))) as pool:
+            logs = {
+                n: pool.submit(
+                    write_run_log,
+                    results[n],
+                    log_path(out / f"gain_set_{n}", log_format),
+                    gain_set=n,
+                    log_format=log_format,
+                )
+                for n in numbers
+            }
+            for n in numbers:
+                metrics[n] = run_metrics(results[n], gain_set=n)
+            for n in numbers:
+                files.append(logs[n].result())
+                files.append(write_json(metrics[n], out / f"gain_set_{n}" / "metrics.json"))
+                advance(1)
     findings = paper_findings(metrics, results) if trajectory == "sine" else []
     files.append(
         write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
