@@ -1,4 +1,5 @@
-"""One headless Chromium for every browser test of the reports (starting it takes seconds)."""
+"""One headless Chromium for the browser tests of the kinds of report (starting it takes seconds);
+test_report_browser.py, whose mouse tests want a browser of their own, starts its own."""
 
 from __future__ import annotations
 
