@@ -27,6 +27,7 @@ from lugretool.cli.replay import replay
 from lugretool.cli.simulate import simulate
 from lugretool.cli.sweep import sweep
 from lugretool.cli.validate import validate
+from lugretool.cli.warmup import warmup
 
 app = typer.Typer(
     name="lugretool",
@@ -55,6 +56,7 @@ app.command()(monitor)
 app.command()(validate)
 app.command()(sweep)
 app.command()(check)
+app.command()(warmup)
 
 
 def _version(value: bool) -> None:

@@ -132,6 +132,7 @@ def friction(
     plant: _Plant = None,
     preset: Preset = "sobczyk2016",
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -146,6 +147,7 @@ def friction(
         method=method,
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         asymmetric=asymmetric,
@@ -187,6 +189,7 @@ def valve(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -199,6 +202,7 @@ def valve(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         cutoff=cutoff,
@@ -232,6 +236,7 @@ def dynamic(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -244,6 +249,7 @@ def dynamic(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         preset=preset,
         drive=drive,
@@ -278,6 +284,7 @@ def greybox(
     preset: Preset = "sobczyk2016",
     keep_undetermined: _KeepUndetermined = False,
     report: Report = None,
+    figures: options.Figures = "none",
     scheduler: _Scheduler = None,
     workers: Workers = None,
 ) -> None:
@@ -292,6 +299,7 @@ def greybox(
         _mapping(mapping_file, mapping, units),
         out=out,
         report=report,
+        figures=figures,
         plant=plant,
         controller=controller,
         preset=preset,

@@ -134,6 +134,7 @@ def monitor(
     compensation_start: options.CompensationStart = None,
     adaptation_start: options.AdaptationStart = None,
     ignore_crc: IgnoreCrc = False,
+    figures: options.Figures = "none",
 ) -> int:
     """Follow a recording while it is being written (MCAP, rosbag2), run replay's observer on
     it live, fire alarms, and write replay's outputs when it ends. Exit codes: 0 no alarm,
@@ -166,6 +167,7 @@ def monitor(
             compensation_start=compensation_start,
             adaptation_start=adaptation_start,
             ignore_crc=ignore_crc,
+            figures=figures,
             view=ConsoleView(sys.stdout, sys.stderr),
             stop=asked,
         )

@@ -109,7 +109,22 @@ OutFile = Annotated[
     typer.Option("--out", "-o", metavar="FILE", help="Plant parameter file to write (TOML; - for standard output)."),
 ]
 Report = Annotated[
-    Path | None, typer.Option("--report", metavar="DIR", help="Directory for the report (HTML, Markdown, PNG, JSON).")
+    Path | None,
+    typer.Option(
+        "--report",
+        metavar="DIR",
+        help="Directory for the report (interactive HTML, Markdown, JSON; static figures with --figures).",
+    ),
+]
+
+Figures = Annotated[
+    str,
+    typer.Option(
+        "--figures",
+        metavar="png|svg|none",
+        help="Static figures beside the report, for papers: png, svg or none. The interactive HTML "
+        "report is always written; the Markdown report shows the static figures.",
+    ),
 ]
 
 # ------------------------------------------------------------------------------ where the tasks run

@@ -35,6 +35,7 @@ def replay(
     compensation_start: options.CompensationStart = None,
     adaptation_start: options.AdaptationStart = None,
     ignore_crc: IgnoreCrc = False,
+    figures: options.Figures = "none",
 ) -> None:
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
@@ -63,6 +64,7 @@ def replay(
         compensation_start=compensation_start,
         adaptation_start=adaptation_start,
         scheduler=scheduler,
+        figures=figures,
         workers=workers,
         ignore_crc=ignore_crc,
     )

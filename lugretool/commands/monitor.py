@@ -54,12 +54,17 @@ def monitor_command(
     compensation_start: float | None = None,
     adaptation_start: float | None = None,
     ignore_crc: bool = False,
+    figures: str = "none",
     view: MonitorView = SILENT,
     stop: Callable[[], bool] = _never,
 ) -> MonitorOutcome:
     """Everything ``lugretool monitor`` does, from its option values (those it shares with
     ``lugretool replay`` mean what they mean there); the outputs are written under ``out``
-    when the recording ends. ``stop`` is asked between polls (the first Ctrl-C)."""
+    when the recording ends. ``stop`` is asked between polls (the first Ctrl-C).
+    ``figures`` (none, png, svg) adds static figures to the report, as replay's."""
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     setup = preset(preset_name)
     if plant_file is not None:
         setup = load_setup(plant_file, base=setup)
@@ -132,7 +137,7 @@ def monitor_command(
             error.notices = err.notices
             raise error from None
         view.phase(f"writing the outputs under {out}")
-        write_monitor_report(outcome, out)
+        write_monitor_report(outcome, out, figures)
         return outcome
 
 

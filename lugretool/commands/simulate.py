@@ -109,6 +109,7 @@ def simulate_command(
     spool_steps: bool = True,
     scheduler: str | None = None,
     workers: int | None = None,
+    figures: str = "none",
 ) -> SimulateOutcome:
     """Everything ``lugretool simulate`` does; returns what it wrote and found.
 
@@ -121,7 +122,11 @@ def simulate_command(
     comma-separated numbers. ``progress`` (:class:`lugretool.progress.Progress`) is told every
     phase of the job in turn: simulating [s], writing the logs, writing the report (the CLI
     draws a bar per phase, and says its status lines, such as a compile notice, in between).
+    ``figures`` (``--figures``: none, png or svg) adds static figures to the report.
     """
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     if plant_file is not None and is_force_plant_file(plant_file):
         return _simulate_axis(
             plant_file, controller_file, out, scenario, duration, trajectory, trajectory_file, log_format
@@ -170,7 +175,7 @@ def simulate_command(
         )
         from lugretool.report.simreport import write_simulation_report
 
-        write_simulation_report(outcome, progress)
+        write_simulation_report(outcome, progress, figures=figures)
         if scenario == "tracking":
             outcome.lines.append(_controller_line(setup, preset_name, plant_file, controller_file, numbers))
         return outcome

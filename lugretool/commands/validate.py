@@ -45,6 +45,7 @@ def validate_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
+    figures: str = "none",
 ) -> ValidationOutcome:
     """Everything ``lugretool validate`` does, from its option values.
 
@@ -56,8 +57,12 @@ def validate_command(
     past their CRC mismatches; ``compensation_start`` and ``adaptation_start`` [s] give the
     closed loop's schedule (either alone is enough). A force-driven plant file
     (``[drive] kind = "force"``) is validated by :func:`lugretool.validate.axis.validate_axis`,
-    with a position controller file for its closed loop.
+    with a position controller file for its closed loop. ``figures`` (none, png,
+    svg) adds static figures to the reports.
     """
+    from lugretool.report.reportpage import check_figures
+
+    check_figures(figures)
     if not logs:
         raise UsageError("give at least one log to validate")
     if min_fit is not None and not math.isfinite(min_fit):
@@ -137,5 +142,5 @@ def validate_command(
             ignore_crc=ignore_crc,
         )
         if out is not None:
-            write_validation_report(outcome, out)
+            write_validation_report(outcome, out, figures)
         return outcome

@@ -36,6 +36,9 @@ STYLES: dict[str, dict] = {
     "markers": {"mode": "markers", "size": 3, "opacity": 0.45, "color": None},
 }
 
+#: dash patterns given in turn to lines that may coincide (the laws of a replay)
+DASHES = ("solid", "dash", "dot", "dashdot", "longdash", "longdashdot")
+
 #: margins of a figure [px]: the legends sit in the right one
 MARGIN = {"l": 72, "r": 200, "t": 16, "b": 44}
 #: height above each time panel for its title, and below it for its tick labels [px]
@@ -94,7 +97,7 @@ def trace_spec(
         "connectgaps": False,
     }
     if style["mode"] == "lines":
-        spec["line"] = {"color": color, "width": style["width"], "dash": style["dash"]}
+        spec["line"] = {"color": color, "width": style["width"], "dash": trace.dash or style["dash"]}
     else:
         spec["marker"] = {"color": color, "size": style["size"]}
     return spec
@@ -189,6 +192,10 @@ def xy_figure(panel: Any, drawn: list[tuple[np.ndarray, np.ndarray]], columns: i
         "legend": {"x": 1.01, "xanchor": "left", "y": 1, "yanchor": "top"},
     }
     x_hover = f"%{{x:.5g}} {panel.x_unit}"
+    ticks = getattr(panel, "x_ticks", None)
+    if ticks:
+        layout["xaxis"].update(tickmode="array", tickvals=list(range(len(ticks))), ticktext=[_escape(t) for t in ticks])
+        x_hover = f"{_escape(panel.x_label)} level %{{x}}"
     data = [trace_spec(t, x, y, i, "", "legend", x_hover, columns) for i, (t, (x, y)) in _on_top(panel.traces, drawn)]
     return {"data": data, "layout": layout, "config": CONFIG}
 
@@ -211,11 +218,30 @@ def figure_json(figure: dict) -> str:
 # ---------------------------------------------------------------------------- the bundle
 
 
+def _package_file(*parts: str) -> Path:
+    """A file of the installed plotly package, found without importing it: importing plotly
+    adds a process-wide warnings filter (``plotly.tools``), which a report written beside
+    other threads must not do."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("plotly")
+    if spec is None or not spec.submodule_search_locations:
+        raise ModuleNotFoundError("the plotly package is not installed: pip install plotly")
+    return Path(next(iter(spec.submodule_search_locations)), *parts)
+
+
+def plotly_js_version() -> str:
+    """The version of the plotly.js the installed plotly package ships."""
+    text = _package_file("offline", "_plotlyjs_version.py").read_text(encoding="utf-8")
+    for line in text.splitlines():
+        if line.startswith("__plotlyjs_version__"):
+            return line.split("=", 1)[1].strip().strip("'\"")
+    raise ModuleNotFoundError("the plotly package does not state its plotly.js version")
+
+
 def plotly_js() -> tuple[str, str]:
     """(version, source) of the plotly.js that the installed plotly package ships."""
-    from plotly.offline import get_plotlyjs, get_plotlyjs_version
-
-    return get_plotlyjs_version(), get_plotlyjs()
+    return plotly_js_version(), _package_file("package_data", "plotly.min.js").read_text(encoding="utf-8")
 
 
 def _cache_directory() -> Path:
@@ -226,11 +252,9 @@ def _cache_directory() -> Path:
 def _bundle_size() -> int:
     """Size of the plotly package's ``plotly.min.js`` [bytes] (0 if it is not a plain file):
     with the version, it tells a cached pack from one of another build."""
-    import importlib.resources
-
     try:
-        return (importlib.resources.files("plotly") / "package_data" / "plotly.min.js").stat().st_size  # type: ignore[attr-defined]
-    except (OSError, AttributeError, ModuleNotFoundError):
+        return _package_file("package_data", "plotly.min.js").stat().st_size
+    except (OSError, ModuleNotFoundError):
         return 0
 
 
@@ -238,12 +262,10 @@ def _bundle_size() -> int:
 def packed_plotly_js() -> tuple[str, str]:
     """(version, base64 of gzipped plotly.js): read from the cache directory, or packed once
     (about 0.5 s) and stored there; a cache that cannot be written is skipped."""
-    from plotly.offline import get_plotlyjs_version
-
     from lugretool._io import atomic_write_text
     from lugretool.errors import LugretoolError
 
-    version = get_plotlyjs_version()
+    version = plotly_js_version()
     cached = _cache_directory() / f"plotly-{version}-{_bundle_size()}.min.js.gz.b64"
     try:
         text = cached.read_text(encoding="ascii")

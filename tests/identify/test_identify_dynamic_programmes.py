@@ -184,6 +184,8 @@ def test_slow_triangles_determine_sigma0_only(logs, tmp_path):
             str(tmp_path / "p.toml"),
             "--report",
             str(tmp_path / "rep"),
+            "--figures",
+            "png",
         ],
     )
     assert res.exit_code == 1, res.output
