@@ -89,7 +89,7 @@ def check(
     """Run every entry of ``manifest`` and compare its quantities with the expectations
     (``allow_outside``: see :func:`load_manifest`). ``progress``
     (:class:`lugretool.progress.Progress`) is told, as status lines, the entry being checked
-    (or, on a cluster, how many run where).
+    (or, on a cluster, how many run where, then the phase "entries", one unit per entry).
 
     ``scheduler`` and ``workers`` choose where the entries run (:func:`lugretool.executor.executor`:
     ``serial`` in this process, the default; ``local`` a Dask cluster on this machine; or a
@@ -112,7 +112,8 @@ def check(
                     runs.append(_entry_outcome(task))
         else:
             say(f"checking {len(tasks)} entries on {scheduler} ...")
-            runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries])
+            with (progress or SILENT).phase("entries", len(tasks), "entries") as advance:
+                runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries], progress=advance)
     for entry, (got, error) in zip(entries, runs, strict=True):
         if got is None:
             outcome.errors[entry.name] = str(error)

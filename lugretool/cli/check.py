@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import ConsoleProgress, reports_errors, to_stdout
+from lugretool.cli.console import ConsoleProgress, announce_compile, reports_errors, to_stdout
 from lugretool.cli.options import Workers
 
 
@@ -38,6 +38,7 @@ def check(
     input."""
     from lugretool.commands.check import check_command
 
+    announce_compile("check")
     summary = check_command(
         manifest,
         junit,

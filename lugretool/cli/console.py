@@ -9,6 +9,7 @@ import functools
 import inspect
 import logging
 import sys
+import time
 import traceback
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any, TypeVar
@@ -117,24 +118,127 @@ class WarningLines(logging.Handler):
 
 
 class ConsoleProgress(Progress):
-    """Each phase of a job as a bar of its own on stderr (its label alone when stderr is not a
-    terminal); status lines between phases."""
+    """Each phase of a job on stderr: a bar redrawn in place on a terminal, else (a pipe, a CI
+    log) the phase's label on a line of its own, then a percent line each time another tenth
+    is done, at most one per ``every`` seconds. A phase of ``total`` 0 is work of unknown size:
+    its label, then how long it took. Status lines go between phases.
+
+    ``tty`` (default: whether stderr is a terminal) and ``clock`` [s] are for tests.
+    """
+
+    #: the bar's width on a terminal [characters]
+    WIDTH = 24
+
+    def __init__(
+        self, tty: bool | None = None, clock: Callable[[], float] = time.monotonic, every: float = 2.0
+    ) -> None:
+        self._tty = tty
+        self._clock = clock
+        self._every = every
 
     def status(self, message: str) -> None:
         say(message)
 
+    def _is_tty(self) -> bool:
+        if self._tty is not None:
+            return self._tty
+        isatty = getattr(sys.stderr, "isatty", None)
+        return bool(isatty and isatty())
+
     @contextlib.contextmanager
     def phase(self, label: str, total: float, unit: str = "") -> Iterator[Callable[[float], None]]:
-        length = max(int(round(total)), 1)
-        done = [0.0]
-        with typer.progressbar(length=length, label=label, file=sys.stderr, show_pos=True) as bar:
+        tty, started = self._is_tty(), self._clock()
+        state = {"done": 0.0, "said": 0, "at": started, "drawn": -1.0}
+        stream = sys.stderr
 
-            def advance(amount: float) -> None:
-                done[0] += amount
-                step = min(int(round(done[0])), length) - bar.pos
-                if step > 0:
-                    bar.update(step)
+        def draw(final: bool = False) -> None:
+            if total <= 0:
+                text = f"{label} ..." + (f" done in {self._clock() - started:.1f} s" if final else "")
+            else:
+                fraction = min(max(state["done"] / total, 0.0), 1.0)
+                filled = int(round(fraction * self.WIDTH))
+                bar = "#" * filled + "-" * (self.WIDTH - filled)
+                text = f"{label} [{bar}] {_count(state['done'], total, unit, pad=True)} {100 * fraction:3.0f}%"
+            stream.write(f"\r{text}\x1b[K" + ("\n" if final else ""))
+            stream.flush()
 
-            yield advance
-            if bar.pos < length:  # the phase is over: show it complete before the next line
-                bar.update(length - bar.pos)
+        def advance(amount: float) -> None:
+            state["done"] += amount
+            now = self._clock()
+            if tty:
+                if now - state["drawn"] >= 0.1:
+                    state["drawn"] = now
+                    draw()
+                return
+            if total <= 0:
+                return
+            tenths = int(10 * min(state["done"] / total, 1.0) + 1e-9)
+            if tenths > state["said"] and now - state["at"] >= self._every:
+                state["said"], state["at"] = tenths, now
+                say(f"{label}: {10 * tenths}% ({_count(state['done'], total, unit)})")
+
+        if tty:
+            draw()
+        else:
+            say(label)
+        yield advance
+        if tty:  # the phase is over: show it complete before the next line
+            state["done"] = max(state["done"], total)
+            draw(final=True)
+        elif total <= 0 or self._clock() - started >= self._every:
+            say(f"{label}: done in {self._clock() - started:.1f} s")
+
+
+def _count(done: float, total: float, unit: str, pad: bool = False) -> str:
+    """``12/300 s``: work done of the total, whole units (``pad``: the done as wide as the total,
+    so that a bar redrawn in place does not move)."""
+    width = len(f"{total:.0f}") if pad else 0
+    return f"{min(done, total):{width}.0f}/{total:.0f}" + (f" {unit}" if unit else "")
+
+
+def needs_compile(command: str) -> bool:
+    """Whether ``command`` (a key of :data:`KERNELS`) will compile numba code first: any of its
+    kernels is neither compiled in this process nor in numba's cache
+    (:func:`lugretool._jit.needs_compile`). The kernels are imported only here, when the
+    command runs."""
+    import importlib
+
+    from lugretool._jit import needs_compile as stale
+
+    kernels = []
+    for path in KERNELS[command]:
+        module, name = path.split(":")
+        kernels.append(getattr(importlib.import_module(module), name))
+    return stale(*kernels)
+
+
+def announce_compile(command: str) -> None:
+    """Say :data:`COMPILING` on stderr before ``command`` when it will compile numba code."""
+    if needs_compile(command):
+        say(COMPILING)
+
+
+_SIMULATOR = ("lugretool.sim.kernel:closed_loop",)
+_REPLAY = ("lugretool.replay.kernel:replay_kernel",)
+_VALIDATE = (
+    "lugretool.validate.inverse:lugre_friction_kernel",
+    "lugretool.validate.pressure:integrate_pressures_kernel",
+    *_SIMULATOR,
+)
+_FRICTION = ("lugretool.identify.staticmap:_map_into",)
+_VALVE = ("lugretool.identify.valve:_flows_into", "lugretool.identify.valvefit:_process_flow_into")
+_DYNAMIC = ("lugretool.sim.mechanics:pressure_driven_motion",)
+
+#: the numba kernels (``module:function``) each command calls first, judged by
+#: :func:`needs_compile`; every command that compiles is here
+KERNELS: dict[str, tuple[str, ...]] = {
+    "simulate": _SIMULATOR,
+    "sweep": _SIMULATOR,
+    "replay": _REPLAY,
+    "validate": _VALIDATE,
+    "identify friction": _FRICTION,
+    "identify valve": _VALVE,
+    "identify dynamic": _DYNAMIC,
+    "identify greybox": _SIMULATOR,
+    "check": tuple(dict.fromkeys((*_FRICTION, *_VALVE, *_DYNAMIC, *_REPLAY, *_VALIDATE))),
+}

@@ -8,7 +8,7 @@ from typing import Annotated, Any
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import echo, reports_errors, say, to_stdout, warn
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, say, to_stdout, warn
 from lugretool.cli.options import Logs, Map, MappingFile, OutFile, Preset, Report, Unit, Workers
 
 identify_app = typer.Typer(
@@ -132,6 +132,7 @@ def friction(
     what data would determine it (--keep-undetermined keeps the base values instead)."""
     from lugretool.commands.identify import friction_command
 
+    announce_compile("identify friction")
     result = friction_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -153,6 +154,7 @@ def friction(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -185,6 +187,7 @@ def valve(
     exit 1 when the data do not determine a process (its qmax interval, or the fit's R^2)."""
     from lugretool.commands.identify import valve_command
 
+    announce_compile("identify valve")
     result = valve_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -199,6 +202,7 @@ def valve(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -230,6 +234,7 @@ def dynamic(
     'simulate --scenario presliding'); exit 1 when the data do not determine them."""
     from lugretool.commands.identify import dynamic_command
 
+    announce_compile("identify dynamic")
     result = dynamic_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -241,6 +246,7 @@ def dynamic(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -273,6 +279,7 @@ def greybox(
     controller and schedule; exit 1 when the data do not determine a parameter."""
     from lugretool.commands.identify import greybox_command
 
+    announce_compile("identify greybox")
     result = greybox_command(
         logs,
         [name for name in fit.split(",") if name.strip()],
@@ -285,5 +292,6 @@ def greybox(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)

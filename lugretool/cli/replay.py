@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import COMPILING, echo, reports_errors, say, warn_notices
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Jobs, Map, MappingFile, Preset, Unit, Workers
 
 
@@ -54,10 +54,8 @@ def replay(
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
     from lugretool.commands.replay import replay_command
-    from lugretool.replay import needs_compile
 
-    if needs_compile():
-        say(COMPILING)
+    announce_compile("replay")
     outcome = replay_command(
         logs,
         out,
@@ -80,6 +78,7 @@ def replay(
         scheduler=scheduler,
         workers=workers,
         ignore_crc=ignore_crc,
+        progress=ConsoleProgress(),
     )
     warn_notices(outcome.notices)
     for row in outcome.overview:

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import COMPILING, ConsoleProgress, echo, reports_errors, say
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors
 from lugretool.cli.options import Jobs, Preset, Workers
 
 
@@ -62,10 +62,8 @@ def simulate(
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
     from lugretool.commands.simulate import simulate_command
     from lugretool.sim.findings import format_finding
-    from lugretool.sim.run import needs_compile
 
-    if needs_compile():
-        say(COMPILING)
+    announce_compile("simulate")
     summary = simulate_command(
         out,
         scenario,

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import ConsoleProgress, echo, reports_errors
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors
 from lugretool.cli.options import Workers
 
 
@@ -28,6 +28,7 @@ def sweep(
     distributions; write one tidy table of runs and a sensitivity report."""
     from lugretool.commands.sweep import sweep_command
 
+    announce_compile("sweep")
     summary = sweep_command(spec, out, scheduler or "local", workers, max_runs=max_runs, progress=ConsoleProgress())
     for line in summary["answer"]:
         echo(line)

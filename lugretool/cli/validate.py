@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import echo, reports_errors, warn_notices
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Logs, Map, MappingFile, Preset, Unit, Workers
 
 
@@ -54,6 +54,7 @@ def validate(
     each with RMSE, NRMSE, fit % and relative error per channel."""
     from lugretool.commands.validate import validate_command
 
+    announce_compile("validate")
     outcome = validate_command(
         logs,
         plant_file=plant,
@@ -73,6 +74,7 @@ def validate(
         scheduler=scheduler,
         workers=workers,
         ignore_crc=ignore_crc,
+        progress=ConsoleProgress(),
     )
     warn_notices(outcome.notices)
     echo(outcome.summary())

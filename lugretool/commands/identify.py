@@ -31,12 +31,17 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
     :class:`~lugretool.errors.IdentificationError` of a fit that refuses (it shows why);
     ``report_first`` puts its files before the plant file in the result's ``files``.
 
+    ``progress`` among ``options`` (:class:`lugretool.progress.Progress`) is told the phases
+    "identifying" and "writing the report", each of unknown size.
+
     ``--out`` may name the ``--plant`` file: identification reads the base plant completely
     before it writes, and the documented workflow updates one plant file step by step.
     """
     from lugretool.commands._paths import output_directory, output_file, refuse_inputs_as_outputs, writing
+    from lugretool.progress import SILENT
 
     write_report, report_files, report_first = writer
+    progress = options.pop("progress", None) or SILENT
     out, directory = options.get("out"), options.pop("report", None)
     if out is not None:
         options["out"] = output_file(out, "--out")
@@ -49,16 +54,19 @@ def _guarded(call: Any, writer: tuple, logs: Any, mapping: Any, *args: Any, **op
     refuse_inputs_as_outputs([options.get("controller")], [options.get("out")])
     with writing(inputs, [options.get("out"), *planned]):
         try:
-            result = call(logs, *args, mapping, **options)
+            with progress.phase("identifying", 0):
+                result = call(logs, *args, mapping, **options)
         except IdentificationError as err:
             if directory is None or err.result is None:
                 raise
-            write_report(err.result, directory)
+            with progress.phase("writing the report", 0):
+                write_report(err.result, directory)
             if isinstance(err, UndeterminedError):  # its message says where the report is
                 raise UndeterminedError(err.estimates, err.names, directory, result=err.result) from None
             raise
         if directory is not None:
-            files = write_report(result, directory)
+            with progress.phase("writing the report", 0):
+                files = write_report(result, directory)
             result.files = [*files, *result.files] if report_first else [*result.files, *files]
         return result
 

@@ -12,6 +12,7 @@ from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import LogError, UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
+from lugretool.progress import SILENT, Progress
 from lugretool.replay import ReplayOutcome, ScheduleError, replay_logs
 from lugretool.report.replayreport import output_files, write_replay_report
 
@@ -43,6 +44,7 @@ def replay_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
+    progress: Progress | None = None,
 ) -> ReplayOutcome:
     """Everything ``lugretool replay`` does, from its option values.
 
@@ -53,7 +55,9 @@ def replay_command(
     enough); a log with no schedule of its own that ends before the controller's adaptation
     start is an error naming both options. ``scheduler`` and ``workers`` (default: a local
     cluster of the machine's cores) or their shorthand ``jobs`` choose where each log and law
-    is replayed; ``ignore_crc`` reads damaged MCAP logs past their CRC mismatches.
+    is replayed; ``ignore_crc`` reads damaged MCAP logs past their CRC mismatches;
+    ``progress`` (:class:`lugretool.progress.Progress`) is told the phases "replaying" (one
+    unit per log and law) and "writing the report".
     """
     setup = preset(preset_name)
     if plant_file is not None:
@@ -109,6 +113,7 @@ def replay_command(
                 leakage_rate=leakage_rate,
                 deadzone_width=deadzone_width,
                 upper_bounds=(bounds[0], bounds[1], bounds[2]) if bounds is not None else None,
+                progress=progress,
             )
         except ScheduleError as err:
             error = LogError(
@@ -118,5 +123,6 @@ def replay_command(
             )
             error.notices = err.notices
             raise error from None
-        write_replay_report(outcome, out)
+        with (progress or SILENT).phase("writing the report", 0):
+            write_replay_report(outcome, out)
         return outcome

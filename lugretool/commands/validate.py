@@ -12,6 +12,7 @@ from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import UsageError
 from lugretool.logs import mapping_from_options
 from lugretool.params import load_setup, preset
+from lugretool.progress import SILENT, Progress
 from lugretool.report.validatereport import output_files, write_validation_report
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS
 from lugretool.validate.runs import ValidationOutcome, validate_logs
@@ -36,6 +37,7 @@ def validate_command(
     scheduler: str | None = None,
     workers: int | None = None,
     ignore_crc: bool = False,
+    progress: Progress | None = None,
 ) -> ValidationOutcome:
     """Everything ``lugretool validate`` does, from its option values.
 
@@ -44,7 +46,8 @@ def validate_command(
     for every level's); ``mapping`` and ``units`` are the ``name=channel`` and ``name=unit``
     strings of the command; ``scheduler`` and ``workers`` (default: a local cluster of the
     machine's cores) choose where each log is validated; ``ignore_crc`` reads damaged MCAP logs
-    past their CRC mismatches.
+    past their CRC mismatches; ``progress`` (:class:`lugretool.progress.Progress`) is told the
+    phase "validating" (one unit per log) and "writing the report".
     """
     if not logs:
         raise UsageError("give at least one log to validate")
@@ -98,7 +101,9 @@ def validate_command(
             scheduler=where,
             workers=size,
             ignore_crc=ignore_crc,
+            progress=progress,
         )
         if out is not None:
-            write_validation_report(outcome, out)
+            with (progress or SILENT).phase("writing the report", 0):
+                write_validation_report(outcome, out)
         return outcome

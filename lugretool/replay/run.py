@@ -15,6 +15,7 @@ from lugretool.control import Mode
 from lugretool.errors import LugretoolError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.params import ADAPTATION_LAWS, Controller, Setup
+from lugretool.progress import SILENT, Progress
 from lugretool.replay.inputs import prepare_inputs
 from lugretool.replay.kernel import ESTIMATES
 from lugretool.replay.schedule import MODE_NAMES
@@ -86,6 +87,7 @@ def replay_logs(
     scheduler: str = SERIAL,
     workers: int | None = None,
     ignore_crc: bool = False,
+    progress: Progress | None = None,
 ) -> ReplayOutcome:
     """Replay each log with each law; return the results and an overview row per log and law.
 
@@ -128,6 +130,8 @@ def replay_logs(
         Worker threads of the local cluster (default: the cores).
     ignore_crc : bool
         Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
+    progress : Progress, optional
+        Told the phase "replaying" of one unit per log and law, advanced as each ends (:mod:`lugretool.progress`).
     """
     paths = [Path(p) for p in logs]
     law_options = {
@@ -167,7 +171,8 @@ def replay_logs(
             names.append(str(path))  # an error about the log names it, whichever law ran
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-        outputs = ex.map(_replay_law, tasks, names=names, keep_errors=True)
+        with (progress or SILENT).phase("replaying", len(tasks), "runs") as advance:
+            outputs = ex.map(_replay_law, tasks, names=names, keep_errors=True, progress=advance)
     results: dict[str, dict[str, ReplayResult]] = {}
     notices: list = []
     for index, path in enumerate(paths):

@@ -19,6 +19,7 @@ from typing import Any
 from lugretool.errors import LogError, LugretoolError, ParameterError, UsageError
 from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, checked_log_parameters, setup_from_dict
+from lugretool.progress import SILENT, Progress
 from lugretool.results import ResultMethods
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
 
@@ -137,6 +138,7 @@ def validate_logs(
     scheduler: str = SERIAL,
     workers: int | None = None,
     ignore_crc: bool = False,
+    progress: Progress | None = None,
 ) -> ValidationOutcome:
     """Validate ``plant`` on each log file and apply the gate ``min_fit``.
 
@@ -171,6 +173,8 @@ def validate_logs(
         Worker threads of the local cluster (default: the cores).
     ignore_crc : bool
         Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
+    progress : Progress, optional
+        Told the phase "validating" of one unit per log, advanced as each ends (:mod:`lugretool.progress`).
     """
     paths, plant = list(logs), setup
     if isinstance(controller, str | Path):
@@ -193,7 +197,8 @@ def validate_logs(
     tasks = [(path, mapping, plant, *labels, options, ignore_crc) for path in files_in]
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-        outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True)
+        with (progress or SILENT).phase("validating", len(tasks), "logs") as advance:
+            outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True, progress=advance)
     for index, (path, (result, sources, found)) in enumerate(zip(files_in, outputs, strict=True)):
         label = str(path) if str(path) not in results else f"{path}#{index + 1}"
         results[label] = result

@@ -1,0 +1,119 @@
+"""The terminal's progress: percent lines on a pipe, one bar redrawn on a terminal, the compile
+notice of every command that compiles numba code.
+
+The clock is a counter advanced by hand, so that the lines are the same on every machine.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+
+from lugretool.cli import console
+from lugretool.cli.console import COMPILING, KERNELS, ConsoleProgress
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_pipe_prints_the_label_then_tenths_at_most_every_two_seconds(capsys):
+    """100 s of simulated time in steps of 5 s, one second of wall time each: a tenth is crossed
+    every 2 steps (2 s), so every tenth is said; the phase took 20 s: its end is said too."""
+    clock = Clock()
+    progress = ConsoleProgress(tty=False, clock=clock, every=2.0)
+    with progress.phase("simulating", 100.0, "s") as advance:
+        for _ in range(20):
+            clock.now += 1.0
+            advance(5.0)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "simulating"
+    assert lines[1] == "simulating: 10% (10/100 s)"
+    assert lines[10] == "simulating: 100% (100/100 s)"
+    assert lines[11:] == ["simulating: done in 20.0 s"]
+
+
+def test_pipe_skips_tenths_that_come_faster_than_the_interval(capsys):
+    """Ten runs each 0.5 s apart: a line at most every 2 s, i.e. every fourth run (40 %, 80 %)."""
+    clock = Clock()
+    progress = ConsoleProgress(tty=False, clock=clock, every=2.0)
+    with progress.phase("runs", 10, "runs") as advance:
+        for _ in range(10):
+            clock.now += 0.5
+            advance(1)
+    assert capsys.readouterr().err.splitlines() == [
+        "runs",
+        "runs: 40% (4/10 runs)",
+        "runs: 80% (8/10 runs)",
+        "runs: done in 5.0 s",
+    ]
+
+
+def test_a_short_phase_on_a_pipe_is_its_label_alone(capsys):
+    with ConsoleProgress(tty=False, clock=Clock()).phase("writing the report", 3, "figures") as advance:
+        advance(3)
+    assert capsys.readouterr().err == "writing the report\n"
+
+
+def test_work_of_unknown_size_says_how_long_it_took(capsys):
+    clock = Clock()
+    with ConsoleProgress(tty=False, clock=clock).phase("identifying", 0):
+        clock.now = 3.25
+    assert capsys.readouterr().err.splitlines() == ["identifying", "identifying: done in 3.2 s"]
+
+
+def test_terminal_bar_shows_done_of_total_with_its_unit(capsys):
+    """The bar is redrawn in place (carriage return, clear to the end of the line) and ends on
+    its own line; a sweep's count reads "88/88 runs", never a bare number before the label."""
+    clock = Clock()
+    progress = ConsoleProgress(tty=True, clock=clock)
+    with progress.phase("runs", 88, "runs") as advance:
+        for _ in range(88):
+            clock.now += 1.0
+            advance(1)
+    err = capsys.readouterr().err
+    frames = err.split("\r")[1:]
+    assert frames[0] == "runs [------------------------]  0/88 runs   0%\x1b[K"
+    assert frames[-1] == "runs [########################] 88/88 runs 100%\x1b[K\n"
+    assert "runs [############------------] 44/88 runs  50%\x1b[K" in frames
+    assert err.count("\n") == 1
+
+
+def test_every_kernel_named_is_a_compiled_function():
+    """Each command's kernels resolve to numba dispatchers (a renamed kernel fails here)."""
+    for command, paths in KERNELS.items():
+        assert paths, command
+        for path in paths:
+            module, name = path.split(":")
+            kernel = getattr(importlib.import_module(module), name)
+            assert hasattr(kernel, "overloads") and hasattr(kernel, "py_func"), (command, path)
+
+
+def test_every_command_that_compiles_is_in_the_table():
+    assert set(KERNELS) == {
+        "simulate",
+        "sweep",
+        "replay",
+        "validate",
+        "check",
+        "identify friction",
+        "identify valve",
+        "identify dynamic",
+        "identify greybox",
+    }
+
+
+@pytest.mark.parametrize("stale", [True, False])
+def test_announce_compile_says_it_exactly_when_a_kernel_would_compile(monkeypatch, capsys, stale):
+    import lugretool._jit
+
+    asked = []
+    monkeypatch.setattr(lugretool._jit, "needs_compile", lambda *kernels: asked.append(len(kernels)) or stale)
+    console.announce_compile("validate")
+    assert asked == [len(KERNELS["validate"])]
+    assert capsys.readouterr().err == (COMPILING + "\n" if stale else "")
