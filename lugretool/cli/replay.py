@@ -91,6 +91,8 @@ def replay(
         gap = row.get("friction_rms_gap_adaptive")
         if gap is not None:
             echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+        else:
+            echo(f"  rms(friction_hat - measured): not computed: {row['friction_rms_gap_missing']}")
     notes = [note for per_law in outcome.results.values() for r in per_law.values() for note in r.notes]
     for note in dict.fromkeys(notes):
         echo(f"note: {note}")

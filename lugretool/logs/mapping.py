@@ -373,12 +373,26 @@ def mapping_from_options(maps: Any = (), units: Any = (), mapping_file: str | Pa
 
             raise UsageError("give either --mapping FILE or --map/--unit options, not both")
         return str(mapping_file)
-    entries = list(maps or [])
+    from lugretool.errors import UsageError
+
+    entries: list[str] = []
+    given: dict[tuple[str, str], str] = {}
+    for text in maps or []:
+        name, equals, value = (part.strip() for part in text.partition("="))
+        if not equals or not name or not value:
+            raise UsageError(f"--map {text!r} must look like name=channel, e.g. position=/joint_states.position[0]")
+        kind = (name, "unit" if is_unit(value) else "channel")  # --map name=unit states its unit
+        if kind in given:
+            raise UsageError(f"--map {name} is given twice: {given[kind]!r} and {text!r}; give one")
+        given[kind] = text
+        entries.append(text)
+    said: dict[str, str] = {}
     for text in units or []:
         name, _, unit = text.partition("=")
         if not name.strip() or not unit.strip():
-            from lugretool.errors import UsageError
-
             raise UsageError(f"--unit {text!r} must look like pressure_1=bar")
+        if name.strip() in said:
+            raise UsageError(f"--unit {name.strip()} is given twice: {said[name.strip()]!r} and {text!r}; give one")
+        said[name.strip()] = text
         entries.append(f"{name.strip()}.unit={unit.strip()}")
     return entries or None

@@ -151,6 +151,10 @@ def read_log(
             f"canonical signals to its channels, e.g. position=<channel> "
             f"(channels: {_channel_list(src)})"
         )
+    # resolve every signal to (stream, path): a channel mapped to nothing in the file is the
+    # error to report, before any signal that is missing because of it
+    resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
+    _unit_only(src, m, user, resolved, path)
     for name in required:
         if name not in m.sources and name != "time":
             raise LogError(
@@ -158,8 +162,6 @@ def read_log(
                 f"source for it (mapped: {', '.join(m.sources)}; channels: "
                 f"{_channel_list(src)})"
             )
-    # resolve every signal to (stream, path)
-    resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
     stream_times: dict[str, np.ndarray] = {}
     for key in dict.fromkeys(s for s, _ in resolved.values()):
         st = src.streams[key]
@@ -243,6 +245,31 @@ def read_log(
         recovered=src.recovered,
     )
     return log
+
+
+def _unit_only(src: Source, m: Mapping, user: Mapping | None, resolved: dict, path: str) -> None:
+    """A unit given for a signal the mapping has no source for applies to the channel of that
+    canonical name (a column ``force``, a topic ``/force`` or ``force`` with one numeric field
+    ``data``); with no such channel it is an error, not a unit silently ignored."""
+    if user is None:
+        return
+    for name in user.units:
+        if name == "time" or name in m.sources:
+            continue
+        for spec in (name, f"/{name}.data", f"{name}.data"):
+            try:
+                resolved[name] = _resolve(src, spec, name)
+            except LogError:
+                continue
+            if src.kind == "mcap":
+                _col(src.streams[resolved[name][0]], resolved[name][1], _where(path, resolved[name][0]))
+            m.sources[name] = spec
+            break
+        else:
+            raise LogError(
+                f"{path}: a unit is given for {name} ({user.units[name]!r}), but no channel is mapped to it "
+                f"and the file has none of that name; map it, e.g. {name}=<channel> (channels: {_channel_list(src)})"
+            )
 
 
 def _col(st: Stream, p: str, where: str) -> np.ndarray:

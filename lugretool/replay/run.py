@@ -194,6 +194,7 @@ def replay_logs(
                 row[f"{name}_monotonic"] = d["monotonic_drift"]
                 row[f"{name}_at_bound"] = d["first_time_at_bound"]
             row["friction_rms_gap_adaptive"] = result.friction_rms_gap_adaptive
+            row["friction_rms_gap_missing"] = result.friction_rms_gap_missing
             row["adaptive_samples"] = result.by_mode.get(MODE_NAMES[Mode.ADAPTIVE], {}).get("samples", 0)
             overview.append(row)
     return ReplayOutcome(results, overview, [], notices, paths)

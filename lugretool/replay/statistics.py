@@ -49,6 +49,18 @@ class ReplayResult(ResultMethods):
         entry = self.by_mode.get(MODE_NAMES[Mode.ADAPTIVE])
         return None if entry is None else entry["friction_rms_gap"]
 
+    @property
+    def friction_rms_gap_missing(self) -> str | None:
+        """Why :attr:`friction_rms_gap_adaptive` is None (None when it is not)."""
+        if self.friction_rms_gap_adaptive is not None:
+            return None
+        if self.measured_friction is None:
+            return (
+                "the log has neither force nor pressure_1 and pressure_2, so no measured friction "
+                "(force - M a, or A (p1 - p2) - M a) to compare with"
+            )
+        return "the run never reaches the adaptive phase"
+
     def to_pandas(self) -> Any:
         import pandas as pd
 

@@ -119,6 +119,16 @@ def test_log_without_pressures_or_velocity_and_at_another_rate(simulated_log, tm
         assert np.all(np.isfinite(values))
     summary = json.loads((tmp_path / "out" / "replay.json").read_text())
     assert "paper" in summary
+    # the headline is absent, and the overview and the command line say why
+    assert result.friction_rms_gap_adaptive is None
+    assert "neither force nor pressure_1 and pressure_2" in outcome.overview[0]["friction_rms_gap_missing"]
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+
+    said = CliRunner().invoke(app, ["replay", str(path), "--out", str(tmp_path / "cli")])
+    assert said.exit_code == 0, said.output
+    assert "rms(friction_hat - measured): not computed: the log has neither force nor" in said.stdout
 
 
 def test_several_logs_in_parallel_with_overview(simulated_log, tmp_path, cluster_address):
