@@ -25,9 +25,11 @@ from lugretool.cli.params import params_app
 from lugretool.cli.replay import replay
 from lugretool.cli.simulate import simulate
 from lugretool.cli.sweep import sweep
+from lugretool.cli.usage import Group
 from lugretool.cli.validate import validate
 
 app = typer.Typer(
+    cls=Group,
     name="lugretool",
     help=(
         "Identify, replay and simulate pneumatic servo positioners with the continuous LuGre "

@@ -10,8 +10,10 @@ import typer
 from lugretool.cli import options
 from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, say, to_stdout, warn
 from lugretool.cli.options import Logs, Map, MappingFile, OutFile, Preset, Report, Unit, Workers
+from lugretool.cli.usage import Group, complete_drive, complete_method
 
 identify_app = typer.Typer(
+    cls=Group,
     help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
     "from bench logs; write a plant parameter file "
     "for 'lugretool simulate --plant'.",
@@ -68,12 +70,13 @@ def friction(
     method: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_method,
             help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
             "dynamics, linear least squares over all samples (Coulomb, viscous, offset, mass) to the "
             "published EMPS recipe; "
             "levels: one Coulomb level per direction and log, the mean of the friction "
             "samples above and below their mean (Zillen's O-ring method; use with "
-            "--drive force+pneumatic)"
+            "--drive force+pneumatic)",
         ),
     ] = "plateau",
     asymmetric: Annotated[
@@ -99,9 +102,10 @@ def friction(
     drive: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_drive,
             help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), "
             "pneumatic, force, force+pneumatic (force + A (p1 - p2), a missing chamber at "
-            "atmosphere)"
+            "atmosphere)",
         ),
     ] = "auto",
     min_speed: Annotated[
@@ -218,7 +222,8 @@ def dynamic(
     drive: Annotated[
         str,
         typer.Option(
-            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force"
+            autocompletion=complete_drive,
+            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force",
         ),
     ] = "auto",
     plant: Annotated[

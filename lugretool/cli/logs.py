@@ -9,8 +9,11 @@ import typer
 
 from lugretool.cli.console import echo, reports_errors, warn, warn_notices
 from lugretool.cli.options import IgnoreCrc, Map, MappingFile
+from lugretool.cli.usage import Group
 
-logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True)
+logs_app = typer.Typer(
+    cls=Group, help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True
+)
 
 
 @logs_app.command("info")

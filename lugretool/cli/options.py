@@ -16,20 +16,25 @@ from typing import Annotated, Any
 
 import typer
 
+from lugretool.cli import usage
+
 # ------------------------------------------------------------------------------ logs and channels
 
-Logs = Annotated[list[Path], typer.Argument(metavar="LOG...", help="Bench logs (CSV/TSV/TXT, Parquet, MCAP).")]
+Logs = Annotated[list[Path], typer.Argument(metavar="LOG", help="Bench logs (CSV/TSV/TXT, Parquet, MCAP).")]
 Map = Annotated[
     list[str] | None,
     typer.Option(
         "--map",
         "-m",
+        metavar="NAME=CHANNEL",
         help="Channel of a signal, name=channel (or name=unit), e.g. position=/joint_states.position[0] (repeatable).",
     ),
 ]
 Unit = Annotated[
     list[str] | None,
-    typer.Option("--unit", help="Unit of a channel, name=unit, e.g. pressure_1=bar_gauge (repeatable)."),
+    typer.Option(
+        "--unit", metavar="NAME=UNIT", help="Unit of a channel, name=unit, e.g. pressure_1=bar_gauge (repeatable)."
+    ),
 ]
 MappingFile = Annotated[Path | None, typer.Option("--mapping", help="TOML mapping file (instead of --map/--unit).")]
 IgnoreCrc = Annotated[
@@ -39,7 +44,12 @@ IgnoreCrc = Annotated[
 # ------------------------------------------------------------------------------ parameters
 
 Preset = Annotated[
-    str, typer.Option("--preset", help="Built-in parameter set for what the files and the logs do not give.")
+    str,
+    typer.Option(
+        "--preset",
+        autocompletion=usage.complete_preset,
+        help="Built-in parameter set for what the files and the logs do not give.",
+    ),
 ]
 
 
@@ -89,7 +99,7 @@ def scheduler_help(what: str, default: str | None = None) -> str:
 
 def scheduler(what: str, default: str = "local") -> Any:
     """``--scheduler`` (``str | None``): where the command's tasks (``what``) run; None is ``default``."""
-    return typer.Option("--scheduler", help=scheduler_help(what, default))
+    return typer.Option("--scheduler", autocompletion=usage.complete_scheduler, help=scheduler_help(what, default))
 
 
 Workers = Annotated[

@@ -9,8 +9,9 @@ import typer
 
 from lugretool.cli.console import echo, reports_errors
 from lugretool.cli.options import Preset
+from lugretool.cli.usage import Group
 
-params_app = typer.Typer(help="Show and write parameter files.", no_args_is_help=True)
+params_app = typer.Typer(cls=Group, help="Show and write parameter files.", no_args_is_help=True)
 
 
 @params_app.command("show")

@@ -10,11 +10,12 @@ import typer
 from lugretool.cli import options
 from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Jobs, Map, MappingFile, Preset, Unit, Workers
+from lugretool.cli.usage import complete_law, complete_laws
 
 
 @reports_errors
 def replay(
-    logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG", help="Bench logs (MCAP, CSV, Parquet) to replay.")],
     out: Annotated[str, options.out_directory("report, replay.json, results MCAP", "replay-out")] = "replay-out",
     controller: Annotated[Path | None, options.controller("overrides the log's own")] = None,
     plant: Annotated[Path | None, options.plant("area, mass and sensors for logs that carry none")] = None,
@@ -22,10 +23,14 @@ def replay(
     law: Annotated[
         str | None,
         typer.Option(
-            help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds."
+            autocompletion=complete_law,
+            help="Adaptation law: paper (eq. 25, estimates >= lower bounds), projection (lower and upper bounds), leakage (sigma-modification toward the nominal values at --leakage-rate), deadzone (no adaptation while |s| < --deadzone-width). Every law but paper also holds the estimates under the upper bounds.",
         ),
     ] = None,
-    compare: Annotated[str | None, typer.Option(help="Several laws side by side, e.g. paper,leakage,deadzone.")] = None,
+    compare: Annotated[
+        str | None,
+        typer.Option(autocompletion=complete_laws, help="Several laws side by side, e.g. paper,leakage,deadzone."),
+    ] = None,
     leakage_rate: Annotated[float | None, typer.Option(help="Leakage law rate [1/s].")] = None,
     deadzone_width: Annotated[float | None, typer.Option(help="Deadzone law width on |s| [m/s].")] = None,
     upper_bounds: Annotated[

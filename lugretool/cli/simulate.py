@@ -10,6 +10,7 @@ import typer
 from lugretool.cli import options
 from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors
 from lugretool.cli.options import Jobs, Preset, Workers
+from lugretool.cli.usage import complete_gain_set, complete_log_format, complete_scenario, complete_trajectory
 
 
 @reports_errors
@@ -18,16 +19,20 @@ def simulate(
     scenario: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_scenario,
             help="tracking (the paper's test), friction-sweep (static map logs for identify "
             "friction), valve-test (blocked piston logs for identify valve) or presliding (force ramps "
-            "below and through break-away for identify dynamic)."
+            "below and through break-away for identify dynamic).",
         ),
     ] = "tracking",
     preset: Preset = "sobczyk2016",
     plant: Annotated[Path | None, options.plant("the simulated bench, e.g. from identify")] = None,
     controller: Annotated[Path | None, options.controller("the controller of the runs")] = None,
     gain_set: Annotated[
-        str, typer.Option(help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5.")
+        str,
+        typer.Option(
+            autocompletion=complete_gain_set, help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5."
+        ),
     ] = "all",
     duration: Annotated[
         float | None,
@@ -41,12 +46,17 @@ def simulate(
     log_format: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_log_format,
             help="Log format: mcap (binary, ROS 2 CDR, every bit), mcap-float32 (the same with "
-            "float32 fields: about half the size, 7 significant digits), mcap-json, csv or parquet."
+            "float32 fields: about half the size, 7 significant digits), mcap-json, csv or parquet.",
         ),
     ] = "mcap",
     trajectory: Annotated[
-        str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
+        str,
+        typer.Option(
+            autocompletion=complete_trajectory,
+            help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.",
+        ),
     ] = "sine",
     trajectory_file: Annotated[Path | None, typer.Option(help="CSV with time [s] and position_ref [m].")] = None,
     speeds: Annotated[str | None, typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,

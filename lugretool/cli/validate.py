@@ -10,6 +10,7 @@ import typer
 from lugretool.cli import options
 from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Logs, Map, MappingFile, Preset, Unit, Workers
+from lugretool.cli.usage import complete_friction_model, complete_levels, complete_noise
 
 
 @reports_errors
@@ -34,14 +35,24 @@ def validate(
     init_window: Annotated[float, typer.Option(help="Seconds at the start of each log left out of the scores.")] = 1.0,
     levels: Annotated[
         str | None,
-        typer.Option(help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for)."),
+        typer.Option(
+            autocompletion=complete_levels,
+            help="Levels to run: inverse,pressure,closed_loop (default: all the log has channels for).",
+        ),
     ] = None,
     friction: Annotated[
-        str, typer.Option(help="Inverse model friction: lugre (dynamic, driven by the velocity) or static (map).")
+        str,
+        typer.Option(
+            autocompletion=complete_friction_model,
+            help="Inverse model friction: lugre (dynamic, driven by the velocity) or static (map).",
+        ),
     ] = "lugre",
     cutoff: Annotated[float, typer.Option(help="Zero-phase low-pass before differentiating the position [Hz].")] = 50.0,
     noise: Annotated[
-        str, typer.Option(help="Closed-loop sensor noise: log (a simulated log's own seed) or off.")
+        str,
+        typer.Option(
+            autocompletion=complete_noise, help="Closed-loop sensor noise: log (a simulated log's own seed) or off."
+        ),
     ] = "log",
     map_: Map = None,
     unit: Unit = None,
