@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn
 from lugretool.cli.options import Jobs, Preset, Workers
 from lugretool.cli.usage import complete_gain_set, complete_log_format, complete_scenario, complete_trajectory
 
@@ -36,7 +36,9 @@ def simulate(
     ] = "all",
     duration: Annotated[
         float | None,
-        typer.Option(help="Simulated seconds per run [s] (tracking: sine 300, step 30, csv the file's own)."),
+        typer.Option(
+            help="Simulated seconds per run [s] (tracking: sine 300, step 15 past the adaptation start, csv the file's own)."
+        ),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
@@ -95,6 +97,8 @@ def simulate(
         scheduler=scheduler,
         workers=workers,
     )
+    for message in summary.warnings:
+        warn(message)
     for finding in summary.findings:
         echo(format_finding(finding))
     if summary.report is not None:

@@ -360,6 +360,8 @@ class SimulateOutcome(ResultMethods):
     metrics: dict[int, dict]
     result: SimulationResult | None = None
     protocol: ProtocolOutcome | None = None
+    #: what the run did not do that the user may expect (a schedule it never reached)
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """The protocol's summary, or the single run's."""
@@ -370,6 +372,25 @@ class SimulateOutcome(ResultMethods):
         """The protocol's table (a row per gain set), or the single run's signals."""
         inner = self.protocol if self.protocol is not None else self.result
         return inner.to_pandas() if inner is not None else super().to_pandas()
+
+
+def step_duration(setup: Setup) -> float:
+    """Default length of a run on smoothed steps: 15 s of adaptation (the controller's
+    ``adaptation_start`` + 15 s), at least 30 s. [s]"""
+    return max(30.0, setup.controller.adaptation_start + 15.0)
+
+
+def _never_adapts(setup: Setup, length: float, given: bool, kind: str) -> tuple[str, ...]:
+    """The warning of a tracking run of ``length`` [s] that ends before adaptation starts."""
+    start = setup.controller.adaptation_start
+    if length > start:
+        return ()
+    source = "as asked" if given else ("the trajectory file's" if kind == "csv" else "the default")
+    return (
+        f"the run lasts {length:g} s ({source}) and adaptation starts at {start:g} s "
+        "(controller.adaptation_start): the estimates never adapt; run it longer, or with a "
+        "controller whose adaptation_start is earlier",
+    )
 
 
 def simulate_bench(
@@ -394,8 +415,10 @@ def simulate_bench(
 
     The ``tracking`` scenario runs the paper's protocol (:func:`run_protocol`) over
     ``gain_sets`` (None: all of Table 1), ``duration`` [s] each: on the
-    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
-    on the reference of a CSV file (``trajectory_file``, default the file's own duration).
+    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default
+    :func:`step_duration`: 15 s past the adaptation start, at least 30 s) or on the reference
+    of a CSV file (``trajectory_file``, default the file's own duration). A run that ends before
+    the controller's adaptation start never adapts: the outcome's ``warnings`` say so.
     ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
     blocked valve through ``commands`` in (0, 1]; for them ``duration`` cuts the programme
     short. ``progress`` (:class:`lugretool.progress.Progress`) is told each phase of the job.
@@ -421,7 +444,7 @@ def simulate_bench(
             assert trajectory_file is not None
             length = scenarios.csv_duration(Path(trajectory_file), period)
         else:
-            length = 300.0 if kind == "sine" else 30.0
+            length = 300.0 if kind == "sine" else step_duration(setup)
         scenarios.check_run_size(length / period, period)  # before any progress starts
         outcome = run_protocol(
             setup,
@@ -437,7 +460,10 @@ def simulate_bench(
             scheduler=scheduler,
             workers=workers,
         )
-        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
+        said = _never_adapts(setup, length, duration is not None, kind)
+        return SimulateOutcome(
+            outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome, warnings=said
+        )
     if scenario == "friction-sweep":
         program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
     elif scenario == "presliding":

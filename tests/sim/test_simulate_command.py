@@ -71,6 +71,25 @@ def test_csv_trajectory_defaults_to_the_files_duration(tmp_path):
     assert result.time.size == 2501 and result.time[-1] == pytest.approx(2.5)
     np.testing.assert_allclose(result["position_ref"][::100], 0.5 + 0.1 * np.sin(t[::10]), atol=1e-6)
     assert summary.report is not None and summary.report.exists()
+    # 2501 samples of 1 ms (2.501 s) end before the preset's adaptation starts (30 s): said, not silent
+    assert summary.warnings == (
+        "the run lasts 2.501 s (the trajectory file's) and adaptation starts at 30 s (controller.adaptation_start): "
+        "the estimates never adapt; run it longer, or with a controller whose adaptation_start is earlier",
+    )
+
+
+def test_step_runs_by_default_into_the_adaptive_phase():
+    """The preset adapts from 30 s: a step run lasts 45 s by default (15 s adapting); a
+    schedule that adapts from 5 s keeps the 30 s floor."""
+    import dataclasses
+
+    from lugretool.params import preset
+    from lugretool.sim.protocol import step_duration
+
+    setup = preset("sobczyk2016")
+    assert setup.controller.adaptation_start == 30.0 and step_duration(setup) == 45.0
+    early = dataclasses.replace(setup, controller=dataclasses.replace(setup.controller, adaptation_start=5.0))
+    assert step_duration(early) == 30.0
 
 
 def test_cli_phases_each_on_their_own_line(tmp_path):
