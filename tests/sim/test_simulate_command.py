@@ -88,7 +88,8 @@ def test_step_runs_by_default_into_the_adaptive_phase():
 
     setup = preset("sobczyk2016")
     assert setup.controller.adaptation_start == 30.0 and step_duration(setup) == 45.0
-    early = dataclasses.replace(setup, controller=dataclasses.replace(setup.controller, adaptation_start=5.0))
+    schedule = {"compensation_start": 2.0, "adaptation_start": 5.0}
+    early = dataclasses.replace(setup, controller=dataclasses.replace(setup.controller, **schedule))
     assert step_duration(early) == 30.0
 
 
