@@ -40,18 +40,18 @@ def _controller_file(path: Path, **changes) -> Path:
 
 
 def test_replay_refuses_an_output_that_is_its_input_through_a_symlink(tmp_path):
-    """`replay DIR/results.mcap --out DIR` would write DIR/results.mcap: here it is a symlink
+    """`replay DIR/results_paper.mcap --out DIR` would write DIR/results_paper.mcap: here it is a symlink
     to a log elsewhere. Exit 2, the log untouched, nothing written."""
     log = tmp_path / "elsewhere.mcap"
     shutil.copy(DATASETS / "tracking" / "log.mcap", log)
     before = log.read_bytes()
     out = tmp_path / "out"
     out.mkdir()
-    (out / "results.mcap").symlink_to(log)
-    result = _run("replay", out / "results.mcap", "--out", out)
+    (out / "results_paper.mcap").symlink_to(log)
+    result = _run("replay", out / "results_paper.mcap", "--out", out)
     assert result.exit_code == 2 and "is the input" in result.output
     assert log.read_bytes() == before
-    assert sorted(p.name for p in out.iterdir()) == ["results.mcap"]
+    assert sorted(p.name for p in out.iterdir()) == ["results_paper.mcap"]
 
 
 def test_check_refuses_reports_onto_its_manifest_or_logs(tmp_path):

@@ -18,15 +18,19 @@ choice rests on the layout:
   PlotJuggler 4 maps the cdr encoding to the ros2msg schema itself). Foxglove's ROS 2 support
   needs nothing installed either, and the stock ``mcap-ros2-support`` decoder reads them.
 
-The message definition is ``lugretool_msgs/msg/Sample``: one float64 field per canonical signal,
-log time = publish time = the sample's time. A sample has no header stamp; viewers plot against
-the log time.
+A message has one float64 (or float32) field per canonical signal, log time = publish time =
+the sample's time. A sample has no header stamp; viewers plot against the log time. Its name is
+one per definition (:func:`schema_name`): ``lugretool_msgs/msg/Sample`` and eight hex digits of
+the definition, so that logs of different fields (a simulated run, a pre-sliding test, a
+converted rig log, replay results) never share a schema name, which Foxglove and PlotJuggler
+would merge; logs of the same fields share one. Files written before carry
+``lugretool_msgs/msg/Sample`` for all of them, and read the same.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -34,6 +38,7 @@ import numpy as np
 from lugretool.errors import LogError
 from lugretool.signals import SIGNALS, UNITS
 
+#: the one schema name of the files lugretool wrote before names were one per definition
 SCHEMA_NAME = "lugretool_msgs/msg/Sample"
 #: the 4-byte CDR encapsulation header: representation CDR_LE, options 0
 CDR_LE_HEADER = bytes([0, 1, 0, 0])
@@ -87,6 +92,39 @@ def sample_msgdef(names: Sequence[str], float_type: str = "float64") -> str:
         comment = f"  # {SIGNALS[n].description} [{UNITS[n]}]" if n in SIGNALS else ""
         lines.append(f"{float_type} {n}{comment}")
     return "\n".join(lines) + "\n"
+
+
+def schema_name(msgdef: str, stem: str = "Sample", package: str = "lugretool_msgs/msg/") -> str:
+    """The name of the message ``msgdef``: ``package``, ``stem`` and the first eight hex digits
+    (upper case, as ROS 2 type names are CamelCase letters and digits) of the definition's
+    SHA-1, e.g. ``lugretool_msgs/msg/Sample3F2A9C1D``: the same definition, the same name."""
+    import hashlib
+
+    return f"{package}{stem}{hashlib.sha1(msgdef.encode()).hexdigest()[:8].upper()}"
+
+
+def nested_msgdef(groups: Mapping[str, Sequence[str]], comment: str, stem: str) -> tuple[str, dict[str, str]]:
+    """A ros2msg definition of one float64 field per channel of each group, the groups as
+    nested messages (``closed_loop.position``): ``groups`` maps a field name to its channels.
+
+    Returns the definition and the name of each group's message. The CDR payload of float64
+    fields is the same flat run of values whether they are nested or not (each aligned to 8
+    bytes from the header), so :func:`fill_samples` writes it as for a flat sample.
+    """
+    subs, names = [], {}
+    for group, channels in groups.items():
+        body = sample_msgdef(list(channels)).split("\n", 1)[1]
+        names[group] = schema_name(body, stem + "".join(part.title() for part in group.split("_")), "lugretool_msgs/")
+        subs.append((names[group], body))
+    lines = [f"# {comment}"]
+    for group in groups:
+        if not _FIELD_NAME.match(group):
+            raise LogError(f"group {group!r} cannot be a ROS 2 message field")
+        lines.append(f"{names[group]} {group}")
+    text = "\n".join(lines) + "\n"
+    for name, body in subs:
+        text += "=" * 80 + f"\nMSG: {name}\n" + body
+    return text, names
 
 
 def payload_size(fields: int, float_type: str = "float64") -> int:

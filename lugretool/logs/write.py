@@ -57,6 +57,8 @@ def write_log(
     chunk_size: int | None = None,
     message_encoding: str = "cdr",
     float_type: str = "float64",
+    topic: str | None = None,
+    stem: str = "Sample",
 ) -> Path:
     """Write ``log``, a BenchLog (or ``{"time": s | "time_ns": ns, <canonical>: values}``), to ``path``;
     the format follows the suffix. ``parameters`` (default: the log's own) travel with the
@@ -65,7 +67,9 @@ def write_log(
     CDR (``message_encoding`` ``"cdr"``, the default) or JSON (``"json"``); CDR fields are
     ``float_type`` float64 (the default, every bit) or float32 (half the bytes, values rounded
     to 7 significant digits). Only MCAP with CDR messages takes float32. ``compression``
-    (``zstd``, ``lz4`` or ``none``) and ``chunk_size`` [B] are those of the MCAP chunks."""
+    (``zstd``, ``lz4`` or ``none``) and ``chunk_size`` [B] are those of the MCAP chunks; ``topic``
+    (default ``/lugretool/samples``) and ``stem`` (the schema name's start, see
+    :func:`lugretool.logs.cdr.schema_name`) are the MCAP channel's."""
     path = Path(path)
     t, cols, own = _columns_of(log)
     params = own if parameters is None else parameters
@@ -84,7 +88,7 @@ def write_log(
 
         write_parquet(t, cols, path, params)
     elif suffix == ".mcap":
-        from lugretool.logs.mcap.samples import DEFAULT_CHUNK_SIZE, write_mcap
+        from lugretool.logs.mcap.samples import DEFAULT_CHUNK_SIZE, SAMPLES_TOPIC, write_mcap
 
         write_mcap(
             t,
@@ -95,6 +99,8 @@ def write_log(
             chunk_size=chunk_size or DEFAULT_CHUNK_SIZE,
             message_encoding=message_encoding,
             float_type=float_type,
+            stem=stem,
+            topic=topic or SAMPLES_TOPIC,
         )
     else:
         raise LogError(f"{path}: cannot write {suffix or '(no suffix)'!r} (supported: {', '.join(WRITERS)})")

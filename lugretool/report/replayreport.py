@@ -122,8 +122,10 @@ def output_directories(paths: Sequence[str | Path], out: str | Path) -> list[Pat
 
 def output_files(paths: Sequence[str | Path], out: str | Path, laws: Sequence[str | None]) -> list[Path]:
     """Every file :func:`write_replay_report` may write under ``out`` (a ``None`` law: the
-    controller's own)."""
-    named = [law or "own" for law in laws]
+    controller's own, known once the log is read: any of them)."""
+    from lugretool.params import ADAPTATION_LAWS
+
+    named = list(dict.fromkeys(name for law in laws for name in ((law,) if law else ADAPTATION_LAWS)))
     files = [f for d in output_directories(paths, out) for f in replay_files(d, named)]
     return files + (overview_files(Path(out)) if len(paths) > 1 else [])
 
@@ -145,9 +147,14 @@ def write_replay_report(outcome: Any, out: str | Path) -> list[Path]:
     return files
 
 
+#: the MCAP topic of the results of a law (``/lugretool/replay/paper``): the results of several
+#: laws, and the log replayed, open side by side in a viewer without merging
+RESULTS_TOPIC = "/lugretool/replay/{law}"
+
+
 def results_log_name(law: str, laws: int) -> str:
-    """The results log of ``law`` among ``laws`` laws replayed on one log."""
-    return "results.mcap" if laws == 1 else f"results_{law}.mcap"
+    """The results log of ``law`` (one name whatever the number of ``laws``: ``results_paper.mcap``)."""
+    return f"results_{law}.mcap"
 
 
 def replay_files(out: Path, laws: list[str]) -> list[Path]:
@@ -177,7 +184,7 @@ def write_replay_outputs(results: dict, out: Path) -> list[Path]:
         if result.measured_friction is not None:
             columns["measured_friction"] = result.measured_friction
         columns["mode"] = result.inputs.modes.astype(float)
-        files.append(write_log(columns, out / name))
+        files.append(write_log(columns, out / name, topic=RESULTS_TOPIC.format(law=law), stem="ReplayResult"))
     files.append(write_json({law: _summary(r) for law, r in results.items()}, out / "replay.json"))
     first = next(iter(results.values()))
     page = Page(f"lugretool replay: {Path(first.inputs.source).name}")

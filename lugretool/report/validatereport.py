@@ -1,14 +1,13 @@
 """Files of a validation: validation.json, a report (HTML, Markdown, PNGs) and a predictions MCAP.
 
-The MCAP holds the predictions on the log's own time stamps, one JSON message per sample on
-the topic :data:`VALIDATION_TOPIC`, one field ``<level>.<channel>`` per predicted channel, so
-that it can be opened beside the recording in Foxglove or PlotJuggler (which overlay the
-recording's channels of the same name and unit).
+The MCAP holds the predictions on the log's own time stamps, one ROS 2 CDR message per sample
+on the topic :data:`VALIDATION_TOPIC`, a nested message per level with one field per predicted
+channel (``closed_loop.position``), so that it can be opened beside the recording in Foxglove
+or PlotJuggler; its schema, profile and metadata are those of lugretool's logs.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,8 @@ from lugretool.report.pages import Page
 from lugretool.validate.table import HEADER, TITLES, table_rows
 
 VALIDATION_TOPIC = "/lugretool/validation"
-SCHEMA_NAME = "lugretool.Validation"
+#: the start of the predictions' schema name (:func:`lugretool.logs.cdr.schema_name`)
+SCHEMA_STEM = "Validation"
 
 
 def _plot_level(result: Any, level: Any, path: Path) -> Path:
@@ -69,39 +69,31 @@ def predictions_columns(result: Any) -> dict[str, np.ndarray]:
 
 
 def write_predictions_mcap(result: Any, path: Path) -> Path:
-    """The predictions on the log's own time stamps, on :data:`VALIDATION_TOPIC`."""
-    from lugretool.logs.atomic import atomic_write_with
-    from lugretool.logs.mcap.samples import McapChannelSpec, json_payloads, write_mcap_messages
+    """The predictions on the log's own time stamps, on :data:`VALIDATION_TOPIC`: ROS 2 CDR
+    messages with a ros2msg schema (profile ros2), as lugretool's logs are, one nested
+    message per level (``closed_loop.position`` is field ``position`` of field ``closed_loop``);
+    the log validated is the ``log`` of the ``lugretool.log`` metadata record."""
+    from lugretool.logs import cdr
+    from lugretool.logs.mcap.samples import write_mcap
 
     columns = predictions_columns(result)
-    units = {}
+    groups: dict[str, list[str]] = {}
     for name in columns:
-        channel = name.split(".")[1]
-        units[name] = _unit(channel)
-    schema = {
-        "title": SCHEMA_NAME,
-        "type": "object",
-        "properties": {name: {"type": ["number", "null"], "unit": unit} for name, unit in units.items()},
+        level, channel = name.split(".", 1)
+        groups.setdefault(level, []).append(channel)
+    msgdef, _ = cdr.nested_msgdef(groups, "lugretool validation: the predictions of each level, SI units", SCHEMA_STEM)
+    flat = {
+        f"{level}__{channel}": columns[f"{level}.{channel}"] for level, names in groups.items() for channel in names
     }
-    spec = McapChannelSpec(
-        topic=VALIDATION_TOPIC,
-        message_encoding="json",
-        schema_name=SCHEMA_NAME,
-        schema_encoding="jsonschema",
-        schema_data=json.dumps(schema, separators=(",", ":")).encode(),
-        metadata={"lugretool.units": json.dumps(units), "lugretool.log": str(result.source)},
-    )
-    times = np.asarray(result.time_ns, dtype=np.int64)
-    payloads = json_payloads(columns, path)
-    atomic_write_with(
+    write_mcap(
+        np.asarray(result.time_ns, dtype=np.int64),
+        flat,
         path,
-        lambda f: write_mcap_messages(
-            f,
-            [spec],
-            channel_ids=np.zeros(times.size, np.int64),
-            log_times=times.astype(np.uint64),
-            payloads=payloads,
-        ),
+        topic=VALIDATION_TOPIC,
+        stem=SCHEMA_STEM,
+        msgdef=msgdef,
+        metadata={"log": str(result.source)},
+        units={name: _unit(name.split(".", 1)[1]) for name in columns},
     )
     return Path(path)
 

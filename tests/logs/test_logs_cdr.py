@@ -9,6 +9,7 @@ write-then-read round trip compared bit for bit, and the stock ``mcap`` reader w
 from __future__ import annotations
 
 import json
+import re
 import struct
 
 import numpy as np
@@ -93,7 +94,8 @@ def test_stock_ros2_decoder_reads_the_same_values(tmp_path):
         assert summary.statistics.message_count == len(t)
         assert len(summary.chunk_indexes) > 1
         (schema,) = summary.schemas.values()
-        assert schema.name == "lugretool_msgs/msg/Sample" and schema.encoding == "ros2msg"
+        assert schema.name == cdr.schema_name(schema.data.decode()) and schema.encoding == "ros2msg"
+        assert re.fullmatch(r"lugretool_msgs/msg/Sample[0-9A-F]{8}", schema.name)
         for _s, _c, m, d in r.iter_decoded_messages(log_time_order=False):
             got.append((m.log_time, m.publish_time, [getattr(d, k) for k in NAMES]))
         meta = {m.name: m.metadata for m in r.iter_metadata()}

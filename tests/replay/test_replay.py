@@ -160,6 +160,12 @@ def test_cli_replay_smoke(simulated_log, tmp_path):
     )
     assert ok.exit_code == 0, ok.output
     assert (tmp_path / "r" / "report.html").exists() and (tmp_path / "r" / "results_deadzone.mcap").exists()
+    # each law on a topic of its own, none on the raw log's: opened together, they do not merge
+    from lugretool.logs import scan_mcap
+
+    topics = {law: scan_mcap(tmp_path / "r" / f"results_{law}.mcap").channels for law in ("paper", "deadzone")}
+    assert [c.topic for c in topics["paper"].values()] == ["/lugretool/replay/paper"]
+    assert [c.topic for c in topics["deadzone"].values()] == ["/lugretool/replay/deadzone"]
     bad = runner.invoke(app, ["replay", str(simulated_log), "--law", "x", "--out", str(tmp_path / "s")])
     assert bad.exit_code == 2 and "unknown adaptation law" in bad.output
     missing = runner.invoke(app, ["replay", str(tmp_path / "none.mcap")])

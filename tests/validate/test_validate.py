@@ -238,11 +238,25 @@ def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
         assert by_channel[(row["level"], row["channel"])]["rmse"] == pytest.approx(row["rmse"], rel=1e-15)
     messages = [m for m in iter_raw_messages(out / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
     assert [m.log_time for m in messages] == log.time_ns.tolist()
-    sample = json.loads(messages[2500].data)
+    # ROS 2 CDR with a ros2msg schema, profile ros2 and metadata, as the logs: one nested message
+    # per level, decoded here by the stock decoder
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
     frame = result.to_pandas()
-    assert sample["closed_loop.position"] == frame["closed_loop.position.predicted"].iloc[2500]
-    assert sample["pressure.pressure_1"] == frame["pressure.pressure_1.predicted"].iloc[2500]
-    assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
+    with open(out / "predictions.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        (schema,) = reader.get_summary().schemas.values()
+        assert schema.encoding == "ros2msg" and schema.name.startswith("lugretool_msgs/msg/Validation")
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["lugretool.log"]["log"] == str(simulated_log)
+        decoded = reader.iter_decoded_messages()
+        sample = next(message for index, (_, _, _, message) in enumerate(decoded) if index == 2500)
+    assert sample.closed_loop.position == frame["closed_loop.position.predicted"].iloc[2500]
+    assert sample.pressure.pressure_1 == frame["pressure.pressure_1.predicted"].iloc[2500]
+    fields = {f"{level}.{channel}" for level in sample.__slots__ for channel in getattr(sample, level).__slots__}
+    assert fields == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
         assert (out / name).stat().st_size > 0
 

@@ -19,7 +19,11 @@ from lugretool.logs.atomic import atomic_write_with
 from lugretool.logs.mcap.write import DEFAULT_CHUNK_SIZE, McapChannelSpec, write_mcap_messages
 from lugretool.signals import SIGNALS, UNITS
 
+#: the topic of a bench log's samples (replay results: ``/lugretool/replay/<law>``; validation
+#: predictions: ``/lugretool/validation``)
 SAMPLES_TOPIC = "/lugretool/samples"
+#: the jsonschema title of files written before names were one per definition (see
+#: :func:`lugretool.logs.cdr.schema_name`)
 SCHEMA_NAME = "lugretool.Sample"
 META_PARAMETERS = "lugretool.parameters"
 META_LOG = "lugretool.log"
@@ -42,7 +46,11 @@ def _json_strings(col: np.ndarray, name: str, path: str | Path) -> list[str]:
     return s
 
 
-def samples_schema(names: Sequence[str]) -> bytes:
+def samples_schema(names: Sequence[str], stem: str = "Sample") -> tuple[str, bytes]:
+    """The jsonschema of a JSON sample of ``names`` and its name, one per definition
+    (``lugretool.Sample`` and eight hex digits of the schema, as for CDR)."""
+    from lugretool.logs.cdr import schema_name
+
     props = {}
     for n in names:
         p: dict = {"type": ["number", "null"]}
@@ -50,7 +58,9 @@ def samples_schema(names: Sequence[str]) -> bytes:
             p["description"] = SIGNALS[n].description
             p["unit"] = UNITS[n]
         props[n] = p
-    return json.dumps({"title": SCHEMA_NAME, "type": "object", "properties": props}, separators=(",", ":")).encode()
+    body = json.dumps(props, separators=(",", ":"), sort_keys=True)
+    name = schema_name(body, stem, "lugretool.")
+    return name, json.dumps({"title": name, "type": "object", "properties": props}, separators=(",", ":")).encode()
 
 
 def json_payloads(columns: dict[str, np.ndarray], path: str | Path = "") -> list[bytes]:
@@ -79,7 +89,12 @@ class SampleMessages:
 
 
 def _json_samples(
-    columns: dict[str, np.ndarray], n: int, topic: str, path: str | Path, float_type: str = "float64"
+    columns: dict[str, np.ndarray],
+    n: int,
+    topic: str,
+    path: str | Path,
+    float_type: str = "float64",
+    stem: str = "Sample",
 ) -> SampleMessages:
     """The samples channel with one compact JSON object per sample and its jsonschema (JSON
     numbers keep every float64 digit; ``float_type`` must be float64)."""
@@ -87,31 +102,43 @@ def _json_samples(
         raise LogError(f"{path}: JSON messages keep float64 values; {float_type} is for the cdr encoding")
     payloads = json_payloads(columns, path) if columns else [b"{}"] * n
     units = {k: UNITS.get(k, "1") for k in columns}
+    name, schema = samples_schema(list(columns), stem)
     ch = McapChannelSpec(
         topic=topic,
         message_encoding="json",
-        schema_name=SCHEMA_NAME,
+        schema_name=name,
         schema_encoding="jsonschema",
-        schema_data=samples_schema(list(columns)),
+        schema_data=schema,
         metadata={"lugretool.units": json.dumps(units)},
     )
     return SampleMessages(ch, payloads=payloads)
 
 
 def _cdr_samples(
-    columns: dict[str, np.ndarray], n: int, topic: str, path: str | Path, float_type: str = "float64"
+    columns: dict[str, np.ndarray],
+    n: int,
+    topic: str,
+    path: str | Path,
+    float_type: str = "float64",
+    stem: str = "Sample",
+    msgdef: str | None = None,
+    units: dict[str, str] | None = None,
 ) -> SampleMessages:
     """The samples channel as ROS 2 CDR messages (every field ``float_type``: float64, or
     float32 for half the bytes at 7 significant digits) with a ros2msg schema, under the
-    ``ros2`` profile (:mod:`lugretool.logs.cdr` says why)."""
+    ``ros2`` profile (:mod:`lugretool.logs.cdr` says why). ``msgdef`` replaces the flat
+    definition by one of the same float64 layout (nested messages:
+    :func:`lugretool.logs.cdr.nested_msgdef`); the schema is named after it with ``stem``;
+    ``units`` replaces the ``lugretool.units`` of the channel (default: each canonical
+    column's SI unit)."""
     if not columns:  # a message needs at least one field: no columns stay JSON
-        return _json_samples(columns, n, topic, path)
+        return _json_samples(columns, n, topic, path, stem=stem)
     from lugretool.logs import cdr
 
     if float_type not in cdr.FLOAT_TYPES:
         raise LogError(f"{path}: float type {float_type!r} (expected {' or '.join(cdr.FLOAT_TYPES)})")
     try:
-        msgdef = cdr.sample_msgdef(list(columns), float_type)
+        msgdef = msgdef or cdr.sample_msgdef(list(columns), float_type)
     except LogError as err:
         raise LogError(f"{path}: {err}") from None
     cols = []
@@ -132,11 +159,11 @@ def _cdr_samples(
                     f"{path}: column {k!r}, sample {i}: {col[i]} is beyond the float32 range (write float64)"
                 )
         cols.append(col)
-    units = {k: UNITS.get(k, "1") for k in columns}
+    units = units or {k: UNITS.get(k, "1") for k in columns}
     ch = McapChannelSpec(
         topic=topic,
         message_encoding="cdr",
-        schema_name=cdr.SCHEMA_NAME,
+        schema_name=cdr.schema_name(msgdef, stem),
         schema_encoding="ros2msg",
         schema_data=msgdef.encode(),
         metadata={"lugretool.units": json.dumps(units)},
@@ -165,13 +192,20 @@ def write_mcap(
     topic: str = SAMPLES_TOPIC,
     message_encoding: str = "cdr",
     float_type: str = "float64",
+    stem: str = "Sample",
+    msgdef: str | None = None,
+    metadata: dict[str, str] | None = None,
+    units: dict[str, str] | None = None,
 ) -> None:
     """One message per sample on ``topic`` (all columns as fields, log time = publish time =
     ``time_ns``), encoded as ``message_encoding`` (:data:`SAMPLE_ENCODERS`): ``"cdr"`` (the
     default) writes ROS 2 CDR messages with a ros2msg schema under the ``ros2`` profile,
     ``"json"`` JSON messages with a jsonschema; ``float_type="float32"`` makes the CDR fields
     float32 (half the bytes, 7 significant digits); zstd chunks, parameters as the metadata record
-    ``lugretool.parameters`` (key ``json``: a JSON string). Written atomically."""
+    ``lugretool.parameters`` (key ``json``: a JSON string). The schema is named ``stem`` and
+    a digest of its definition (:func:`lugretool.logs.cdr.schema_name`); ``msgdef`` (CDR only)
+    replaces the flat definition by a nested one of the same layout, with its ``units``;
+    ``metadata`` is added to the ``lugretool.log`` record. Written atomically."""
     t = np.asarray(time_ns, np.int64)
     if t.size and t.min() < 0:
         raise LogError(f"{path}: MCAP log times are unsigned; time {int(t.min())} ns is negative")
@@ -180,11 +214,14 @@ def write_mcap(
         raise LogError(
             f"{path}: unsupported message encoding {message_encoding!r} (supported: {', '.join(SAMPLE_ENCODERS)})"
         )
-    messages = encoder(columns, len(t), topic, path, float_type)
+    if msgdef is not None and message_encoding != "cdr":
+        raise LogError(f"{path}: a message definition is for cdr messages, not {message_encoding}")
+    extra: dict = {"msgdef": msgdef, "units": units} if msgdef is not None else {}
+    messages = encoder(columns, len(t), topic, path, float_type, stem, **extra)
 
     from lugretool import __version__
 
-    meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time"})]
+    meta = [(META_LOG, {"version": str(__version__), "channel": topic, "time": "log_time", **(metadata or {})})]
     if parameters:
         try:
             meta.append((META_PARAMETERS, {"json": json.dumps(parameters, allow_nan=False)}))
