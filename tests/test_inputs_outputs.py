@@ -137,7 +137,7 @@ def test_simulate_guards_the_report_of_every_tracking_reference(tmp_path):
     [
         (["identify", "friction", str(SWEEP_LOG)], "friction.json"),
         (["identify", "valve", str(VALVE_LOG)], "valve_flows.png"),
-        (["identify", "dynamic", str(SWEEP_LOG)], "dynamic.md"),
+        (["identify", "dynamic", str(SWEEP_LOG)], "report.md"),
         (["identify", "greybox", str(TRACKING), "--fit", "sigma0"], "greybox_run_1.png"),
     ],
 )

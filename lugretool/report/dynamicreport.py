@@ -64,7 +64,7 @@ def dynamic_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_dynamic_report` may write in ``directory``."""
     directory = Path(directory)
     figures = [f for name in ("dynamic_fit", "dynamic_trace") for f in figure_files(directory / name)]
-    return [*figures, *Page.files(directory, "dynamic"), directory / "dynamic.json"]
+    return [*figures, *Page.files(directory, "report"), directory / "dynamic.json"]
 
 
 def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
@@ -149,7 +149,7 @@ def write_dynamic_report(result: Any, directory: Path) -> list[Path]:
         files.append(image)
         page.heading("Optimizer trace")
         page.image(image, "cost and parameters at each residual evaluation")
-    files += page.write(directory, "dynamic")
+    files += page.write(directory, "report")
     files.append(atomic_write_text(directory / "dynamic.json", _json(result.to_dict())))
     return files
 
@@ -158,7 +158,7 @@ def greybox_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_greybox_report` may write in ``directory`` (``greybox_run_*``: one figure per log)."""
     directory = Path(directory)
     figures = [f for name in ("greybox_run_*", "greybox_trace") for f in figure_files(directory / name)]
-    return [*figures, *Page.files(directory, "greybox"), directory / "greybox.json"]
+    return [*figures, *Page.files(directory, "report"), directory / "greybox.json"]
 
 
 def write_greybox_report(result: Any, directory: Path) -> list[Path]:
@@ -221,6 +221,6 @@ def write_greybox_report(result: Any, directory: Path) -> list[Path]:
         files.append(image)
         page.heading("Optimizer trace")
         page.image(image, "cost and parameters at each residual evaluation")
-    files += page.write(directory, "greybox")
+    files += page.write(directory, "report")
     files.append(atomic_write_text(directory / "greybox.json", _json(result.to_dict())))
     return files

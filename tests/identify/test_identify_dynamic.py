@@ -191,7 +191,7 @@ def test_cli_dynamic_writes_plant_and_report(tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert "sigma0 = " in res.output and "95 % CI" in res.output
-    for name in ("dynamic.html", "dynamic.md", "dynamic.json", "dynamic_fit.png", "dynamic_trace.png"):
+    for name in ("report.html", "report.md", "dynamic.json", "dynamic_fit.png", "dynamic_trace.png"):
         assert (tmp_path / "rep" / name).stat().st_size > 0
 
 
@@ -284,7 +284,7 @@ def test_cli_greybox_smoke(tmp_path):
     )
     assert res.exit_code == 0, res.output
     assert "valve.exhaust_2.max_flow = " in res.output
-    assert (tmp_path / "rep" / "greybox.html").stat().st_size > 0
+    assert (tmp_path / "rep" / "report.html").stat().st_size > 0
     res = CliRunner().invoke(
         app, ["identify", "greybox", str(tmp_path / "run" / "log.mcap"), "--fit", "max_flow", "--out", "x.toml"]
     )
