@@ -57,6 +57,11 @@ def convert(
     out = convert_log(src, dst, spec, rate=rate, notices=notices)
     warn_notices(notices)
     echo(f"wrote {out}")
+    from lugretool.logs.csv import params_path
+
+    sidecar = params_path(out)
+    if out.suffix.lower() in (".csv", ".tsv", ".txt") and sidecar.exists():
+        echo(f"wrote {sidecar} (the log's parameters, read back with the CSV)")
 
 
 @logs_app.command("recover")

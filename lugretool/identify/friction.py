@@ -421,7 +421,8 @@ def identify_friction(
             given = [n for n, needed in (("moving mass", needs_mass), ("piston area", needs_area)) if needed]
             notes.append(
                 f"the logs carry no parameters and no plant file is given: the {' and the '.join(given)} "
-                f"come from the {base.description} (M = {cyl.moving_mass:g} kg, A = {cyl.area:g} m^2)"
+                f"{'come' if len(given) > 1 else 'comes'} from the {base.description} "
+                f"(M = {cyl.moving_mass:g} kg, A = {cyl.area:g} m^2)"
             )
         result = FrictionIdentification(
             method,

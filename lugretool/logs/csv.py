@@ -378,9 +378,10 @@ def write_csv(
     time_ns: np.ndarray, columns: dict[str, np.ndarray], path: str | Path, parameters: dict | None = None
 ) -> None:
     """Canonical names with SI units in the header (``position [m]``), comma-separated (tab
-    for ``.tsv``); time in seconds when
-    that round-trips to the nanosecond, else ``time [ns]``; parameters in the sibling
-    ``<name>.params.toml``."""
+    for ``.tsv``); time in seconds when that round-trips to the nanosecond (a simulated log,
+    a recording timed from zero), else ``time [ns]``: a float of seconds keeps 15-16
+    significant digits, which cannot hold the nanoseconds of a stamp since 1970
+    (1.7e18 ns); parameters in the sibling ``<name>.params.toml``."""
     path = Path(path)
     t = np.asarray(time_ns, np.int64)
     ts = t / 1e9

@@ -60,7 +60,19 @@ def log_info(path: str | Path, *, ignore_crc: bool = False) -> dict:
 
 def format_info(info: dict) -> str:
     lines = [f"{info['path']}: {info['format']}"]
-    for k in ("delimiter", "header", "rows", "profile", "library", "chunks", "messages", "finished", "attachments"):
+    keys = (
+        "splits",
+        "delimiter",
+        "header",
+        "rows",
+        "profile",
+        "library",
+        "chunks",
+        "messages",
+        "finished",
+        "attachments",
+    )
+    for k in keys:
         if k in info and info[k] not in ("", None):
             lines.append(f"  {k}: {info[k]}")
     if info.get("metadata"):
@@ -85,7 +97,8 @@ def format_info(info: dict) -> str:
         lines.append("  mapping (from the file):")
         for k, v in info["mapping"].items():
             u = info["mapping_units"].get(k)
-            lines.append(f"    {k} = {v}" + (f" [{u}]" if u else ""))
+            shown = u and not v.endswith(f"[{u}]")  # a header "time [s]" says its unit itself
+            lines.append(f"    {k} = {v}" + (f" [{u}]" if shown else ""))
     else:
         lines.append("  mapping: none (the file does not map itself; give one)")
     if info["parameters"]:

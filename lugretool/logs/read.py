@@ -47,6 +47,11 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
         if is_bag(p):
             return bag_source(p, ignore_crc=ignore_crc)
         raise LogError(f"{p}: is a directory, expected a log file (or a rosbag2 directory with metadata.yaml)")
+    if p.name == "metadata.yaml":
+        from lugretool.logs.rosbag import is_bag
+
+        if is_bag(p.parent):
+            raise LogError(f"{p}: is the metadata of a rosbag2 bag; give the bag's folder, {p.parent}")
     suffix = p.suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:

@@ -68,7 +68,8 @@ def bag_source(directory: str | Path, *, ignore_crc: bool = False) -> Source:
     """Every split file of the bag read and merged: per topic, the messages of all files
     sorted by log time (stable). A topic must keep its encoding and schema across files."""
     directory = Path(directory)
-    scans = [scan_mcap(f, ignore_crc=ignore_crc) for f in bag_files(directory)]
+    files = bag_files(directory)
+    scans = [scan_mcap(f, ignore_crc=ignore_crc) for f in files]
     merged = McapScan(path=str(directory), size=sum(s.size for s in scans))
     last = scans[-1]
     for s in scans:
@@ -111,4 +112,6 @@ def bag_source(directory: str | Path, *, ignore_crc: bool = False) -> Source:
             payloads = [payloads[i] for i in order.tolist()]
             t = t[order]
         channels[key] = ChannelData(merged, first.channel, first.schema, t, payloads)
-    return mcap_source(str(directory), scan=merged, channels=channels)
+    source = mcap_source(str(directory), scan=merged, channels=channels)
+    source.info["splits"] = f"{len(files)} file{'s' if len(files) != 1 else ''} ({', '.join(f.name for f in files)})"
+    return source

@@ -26,6 +26,12 @@ def format_finding(finding: dict) -> str:
     return f"{head} | simulated: {finding['simulated']} | holds: {verdict(finding)}"
 
 
+def _span(low: float, high: float) -> str:
+    """``31.9`` when both ends read the same at one decimal, else ``28.1 to 31.9``."""
+    a, b = f"{low:.1f}", f"{high:.1f}"
+    return a if a == b else f"{a} to {b}"
+
+
 def _not_judged(finding: str, paper: str, why: str) -> dict:
     return {"finding": finding, "paper": paper, "simulated": f"not judged: {why}", "holds": None}
 
@@ -65,8 +71,8 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
             {
                 "finding": name,
                 "paper": paper,
-                "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
-                f"{1e3 * max(shortfalls):.1f} mm (no-compensation phase)",
+                "simulated": f"turning points short by {_span(1e3 * min(shortfalls), 1e3 * max(shortfalls))} mm "
+                "(no-compensation phase)",
                 "holds": bool(min(shortfalls) > 1e-3),
             }
         )
@@ -114,7 +120,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
     for n in numbers:
         r = results[n]
         settled = r.time >= r.time[0] + np.pi
-        if np.count_nonzero(settled) < 100:
+        if np.count_nonzero(settled) * r.setup.controller.control_period < np.pi:  # not one cycle after it
             continue
         speed = np.abs(r["velocity_ref"][settled])
         error = np.abs(r.tracking_error[settled])

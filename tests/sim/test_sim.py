@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -285,3 +286,16 @@ def test_parallel_gain_sets_equal_serial_ones(setup, tmp_path, cluster_address):
         for name in ("position", "valve_command", "sigma1_hat"):
             for other in ("parallel", "threaded"):
                 np.testing.assert_array_equal(runs["serial"].results[number][name], runs[other].results[number][name])
+
+
+def test_a_five_second_run_does_not_judge_the_reversals(setup, tmp_path):
+    """5 s: 1.86 s after the first cycle's start-up (pi s) is not one reference cycle (pi s), so
+    "largest errors at reversals" is not judged (it was judged no); one gain set's shortfall
+    reads as one number, not "31.9 to 31.9 mm"."""
+    outcome = run_protocol(setup, tmp_path, gain_sets=[1], duration=5.0, log_format="csv")
+    by_name = {f["finding"]: f for f in outcome.findings}
+    reversals = by_name["largest errors occur at reversals"]
+    assert reversals["holds"] is None
+    assert reversals["simulated"] == "not judged: the run is shorter than one reference cycle after the start-up"
+    short = by_name["without compensation, stiction stops the piston short at reversals"]["simulated"]
+    assert re.fullmatch(r"turning points short by -?\d+\.\d mm \(no-compensation phase\)", short), short
