@@ -47,8 +47,13 @@ def _mapping(mapping_file: str | Path | None, mapping: Any, units: Any) -> Any:
 def _print(result: Any) -> None:
     """Warnings, the summary and the files written; on stderr when the plant file went to
     standard output (``--out -``), so that it can be piped."""
+    from lugretool.identify.plantfile import Note
+
     for message in result.warnings:
-        warn(message)
+        if isinstance(message, Note):
+            say(f"note: {message}")
+        else:
+            warn(message)
     piped = to_stdout(result.files)
     line = say if piped else echo
     text = result.summary()

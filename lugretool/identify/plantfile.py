@@ -52,12 +52,17 @@ def base_setup(
             carried = (log, params)
     if plant_file is not None:
         path = Path(plant_file)
-        if carried is not None:
-            notes.append(
-                f"the base is the plant file {path.name}; the parameters stored in "
-                f"{Path(carried[0].source).name} are not used"
-            )
         setup = load_setup(path, base=default)  # first: it refuses what is not a readable TOML file
+        if carried is not None:
+            differ = _differences(setup, setup_from_dict(carried[1], default, f"{carried[0].source} parameters"))
+            if differ:
+                shown = ", ".join(differ[:4]) + (f" and {len(differ) - 4} more" if len(differ) > 4 else "")
+                notes.append(
+                    Note(
+                        f"the base is the plant file {path.name}; where it differs from the parameters stored in "
+                        f"{Path(carried[0].source).name} ({shown}), its values are used"
+                    )
+                )
         sources, identified = plant_file_record(path)
         return Base(setup, f"plant file {path.name}", "plant file", sources, identified), notes
     if carried is not None:
@@ -65,6 +70,19 @@ def base_setup(
         setup = setup_from_dict(params, default, f"{log.source} parameters")
         return Base(setup, f"the parameters stored in {Path(log.source).name}", "log"), notes
     return Base(default, f"preset {preset_name}", "preset"), notes
+
+
+class Note(str):
+    """A message about a choice the user made (the plant file over a log's parameters): said as
+    a note, not a warning."""
+
+
+def _differences(first: Setup, second: Setup) -> list[str]:
+    """The dotted keys (``friction.coulomb_friction``) whose values differ between two setups."""
+    from lugretool.params.files import setup_to_dict
+
+    a, b = setup_to_dict(first), setup_to_dict(second)
+    return [f"{group}.{key}" for group in a for key in a[group] if a[group][key] != b[group].get(key)]
 
 
 def preset_note(base: Base) -> list[str]:

@@ -142,9 +142,15 @@ def test_friction_then_valve_keeps_both_marked_identified(tmp_path):
     assert res.exit_code == 0, res.output
     res = runner.invoke(app, ["identify", "valve", str(VALVE), "--plant", str(plant), "--out", str(plant)])
     assert res.exit_code == 0, res.output
-    # one terminal line says which base; the log's own parameters are not used
+    # one terminal line says which base; a note (not a warning) says where the log's own
+    # parameters differ from it: the identified friction
     assert "base: plant file plant.toml" in res.output
-    assert "the base is the plant file plant.toml; the parameters stored in log.mcap are not used" in res.output
+    assert (
+        "note: the base is the plant file plant.toml; where it differs from the parameters stored in log.mcap "
+        "(friction.sigma2, friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity and "
+        "1 more), its values are used"
+    ) in res.stderr
+    assert "warning: the base" not in res.output
     text = plant.read_text()
     lines = {line.split(" = ")[0]: line for line in text.splitlines() if " = " in line}
     assert "(identified, plateau, 95 % CI" in lines["coulomb_friction"]
@@ -195,3 +201,19 @@ def test_wrong_drive_sign_suggests_force_plus_pneumatic(tmp_path):
     assert "not a friction" in res.output and "try --drive force+pneumatic" in res.output
     res = CliRunner().invoke(app, [*args, "--drive", "force+pneumatic", "--offset", "--out", str(tmp_path / "z.toml")])
     assert res.exit_code == 0, res.output
+
+
+def test_a_plant_file_equal_to_the_logs_parameters_gets_no_note(tmp_path):
+    """The plant file holds exactly what the log carries: nothing to say about the choice."""
+    from lugretool.logs import read_log
+    from lugretool.params import checked_log_parameters, preset, save_setup, setup_from_dict
+
+    base = preset("sobczyk2016")
+    own = {k: v for k, v in checked_log_parameters(read_log(VALVE), base).items() if k != "run"}
+    save_setup(setup_from_dict(own, base, "log"), tmp_path / "same.toml")
+    res = CliRunner().invoke(
+        app,
+        ["identify", "valve", str(VALVE), "--plant", str(tmp_path / "same.toml"), "--out", str(tmp_path / "p.toml")],
+    )
+    assert res.exit_code == 0, res.output
+    assert "base: plant file same.toml" in res.output and "the base is the plant file" not in res.output
