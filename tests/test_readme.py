@@ -50,7 +50,10 @@ def test_python_api_example_runs(workdir):
         exec(compile(code, "README.md", "exec"), {})
     text = output.getvalue()
     assert "R^2" in text and "sigma1_hat" in text and "friction_hat" in text
-    assert (workdir / "plant.toml").exists() and (workdir / "replay-out" / "report.html").exists()
+    here = workdir / "api-example"
+    assert (here / "api-plant.toml").exists() and (here / "replay-out" / "report.html").exists()
+    # its own folder and names: nothing of the CLI workflow's (plant.toml, friction.toml) is touched
+    assert sorted(p.name for p in workdir.iterdir()) == ["api-example", "datasets"]
 
 
 def test_lab_workflow_runs_on_the_shipped_data(workdir):
