@@ -53,3 +53,8 @@ _.setups  # lugretool/sweep/runs.py:257
 # PEP 562: the lazy public names of lugretool and lugretool.report
 __getattr__  # lugretool/__init__.py, lugretool/report/__init__.py
 __dir__  # lugretool/__init__.py
+
+# typer reads these of each parameter when it draws the help (lugretool/cli/usage.py sets them per instance)
+_._usage_display_name  # lugretool/cli/usage.py:55
+_._rich_display_name  # lugretool/cli/usage.py:56
+_.help  # lugretool/cli/usage.py:75

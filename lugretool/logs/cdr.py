@@ -38,8 +38,6 @@ import numpy as np
 from lugretool.errors import LogError
 from lugretool.signals import SIGNALS, UNITS
 
-#: the one schema name of the files lugretool wrote before names were one per definition
-SCHEMA_NAME = "lugretool_msgs/msg/Sample"
 #: the 4-byte CDR encapsulation header: representation CDR_LE, options 0
 CDR_LE_HEADER = bytes([0, 1, 0, 0])
 #: MCAP message record head: opcode (1), record length (8), channel id (2), sequence (4),

@@ -22,9 +22,6 @@ from lugretool.signals import SIGNALS, UNITS
 #: the topic of a bench log's samples (replay results: ``/lugretool/replay/<law>``; validation
 #: predictions: ``/lugretool/validation``)
 SAMPLES_TOPIC = "/lugretool/samples"
-#: the jsonschema title of files written before names were one per definition (see
-#: :func:`lugretool.logs.cdr.schema_name`)
-SCHEMA_NAME = "lugretool.Sample"
 META_PARAMETERS = "lugretool.parameters"
 META_LOG = "lugretool.log"
 
