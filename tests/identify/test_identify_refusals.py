@@ -177,7 +177,8 @@ def test_plant_file_is_the_base_before_the_log_parameters(tmp_path):
 def test_geometry_from_the_preset_is_said(tmp_path):
     z = DATASETS / "zillen-oring"
     r = identify_friction([z / "O-ring257_1bar.csv"], z / "mapping.toml", method="levels", out=tmp_path / "z.toml")
-    assert any("come from the preset sobczyk2016" in w and "piston area" in w for w in r.warnings)
+    # one quantity: "the piston area comes from" (it read "come from")
+    assert any("the piston area comes from the preset sobczyk2016" in w for w in r.warnings)
     r = identify_friction(
         [z / "O-ring257_1bar.csv"],
         z / "mapping.toml",
@@ -186,7 +187,7 @@ def test_geometry_from_the_preset_is_said(tmp_path):
         mass=0.2,
         out=tmp_path / "z.toml",
     )
-    assert not any("come from the preset" in w for w in r.warnings)
+    assert not any("from the preset sobczyk2016 (M =" in w for w in r.warnings)
     written = load_setup(tmp_path / "z.toml").plant.cylinder
     assert (written.area, written.moving_mass) == (math.pi * (25.7e-3 / 2) ** 2, 0.2)
 
