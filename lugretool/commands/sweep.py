@@ -53,8 +53,8 @@ def sweep_command(
     with writing([spec_path, spec.parameters], sweep_files(out)):  # before any run
         total = spec.runs
         outcome = run_sweep(spec, out, scheduler=scheduler, workers=workers, progress=progress)
-        (progress or SILENT).status(f"writing the report under {out}")
-        write_sweep_report(outcome, out)
+        with (progress or SILENT).phase(f"writing the report under {out}", 0):
+            write_sweep_report(outcome, out)
     diverged = int((outcome.table["status"] != "ok").sum())
     return {
         "runs": total,
