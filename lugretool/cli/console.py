@@ -181,7 +181,12 @@ class ConsoleProgress(Progress):
             draw()
         else:
             say(label)
-        yield advance
+        try:
+            yield advance
+        except BaseException:
+            if tty:  # end the bar's line: the error is a line of its own
+                stream.write("\n")
+            raise
         if tty:  # the phase is over: show it complete before the next line
             state["done"] = max(state["done"], total)
             draw(final=True)

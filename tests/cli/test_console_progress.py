@@ -117,3 +117,9 @@ def test_announce_compile_says_it_exactly_when_a_kernel_would_compile(monkeypatc
     console.announce_compile("validate")
     assert asked == [len(KERNELS["validate"])]
     assert capsys.readouterr().err == (COMPILING + "\n" if stale else "")
+
+
+def test_an_error_inside_a_phase_ends_the_bars_line(capsys):
+    with pytest.raises(RuntimeError), ConsoleProgress(tty=True, clock=Clock()).phase("replaying", 2, "runs"):
+        raise RuntimeError("bad log")
+    assert capsys.readouterr().err == "\rreplaying [------------------------] 0/2 runs   0%\x1b[K\n"
