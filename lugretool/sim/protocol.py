@@ -70,18 +70,31 @@ def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dic
     return parameters
 
 
+#: the log time of a simulated run's first sample in an MCAP log: 2016-01-01T00:00:00Z (the
+#: paper's year), the same for every run, so that a viewer shows a date rather than 1970 and a
+#: log written twice is the same file; stored as the run's ``start_time``. CSV and Parquet logs
+#: keep their time from 0 s (a CSV keeps ``time [s]``). [ns]
+SIMULATED_START_NS = 1_451_606_400 * 10**9
+SIMULATED_START = "2016-01-01T00:00:00Z"
+
+
 def write_run_log(result: SimulationResult, path: Path, gain_set: int | None = None, log_format: str = "mcap") -> Path:
     """Write a run as a bench log in the canonical signals (format from the suffix; MCAP
-    messages as ``log_format`` says)."""
+    messages as ``log_format`` says; an MCAP log starts at :data:`SIMULATED_START_NS`)."""
     from lugretool.logs import write_log
 
-    columns = {"time": result.time, **result.data}
+    parameters = log_parameters(result, gain_set)
+    columns: dict[str, Any] = {"time": result.time, **result.data}
+    if Path(path).suffix.lower() == ".mcap":
+        stamps = np.rint(np.asarray(result.time, dtype=np.float64) * 1e9).astype(np.int64)
+        columns = {"time_ns": SIMULATED_START_NS + stamps, **result.data}
+        parameters["run"]["start_time"] = SIMULATED_START
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     _, encoding, float_type = LOG_FORMATS[log_format]
     return write_log(
         columns,
         path,
-        parameters=log_parameters(result, gain_set),
+        parameters=parameters,
         message_encoding=encoding or "cdr",
         float_type=float_type,
     )

@@ -299,3 +299,29 @@ def test_a_five_second_run_does_not_judge_the_reversals(setup, tmp_path):
     assert reversals["simulated"] == "not judged: the run is shorter than one reference cycle after the start-up"
     short = by_name["without compensation, stiction stops the piston short at reversals"]["simulated"]
     assert re.fullmatch(r"turning points short by -?\d+\.\d mm \(no-compensation phase\)", short), short
+
+
+def test_simulated_mcap_logs_start_on_a_fixed_date(setup, tmp_path):
+    """An MCAP log of a run starts at 2016-01-01T00:00:00Z (1451606400 s since 1970), stored as
+    the run's start_time; the CSV of the same run keeps its time from 0 s; both hold the same
+    samples at the same times from their start."""
+    import datetime
+
+    from lugretool.logs import read_log
+    from lugretool.sim.protocol import SIMULATED_START_NS
+
+    run_protocol(setup, tmp_path / "m", gain_sets=[1], duration=1.0, log_format="mcap")
+    run_protocol(setup, tmp_path / "c", gain_sets=[1], duration=1.0, log_format="csv")
+    mcap, csv = (
+        read_log(tmp_path / "m" / "gain_set_1" / "log.mcap"),
+        read_log(tmp_path / "c" / "gain_set_1" / "log.csv"),
+    )
+    assert SIMULATED_START_NS == 1_451_606_400_000_000_000
+    start = datetime.datetime.fromtimestamp(mcap.time_ns[0] // 10**9, datetime.UTC)
+    assert (
+        start.isoformat() == "2016-01-01T00:00:00+00:00" == mcap.parameters["run"]["start_time"].replace("Z", "+00:00")
+    )
+    assert csv.time_ns[0] == 0 and "start_time" not in csv.parameters["run"]
+    np.testing.assert_array_equal(mcap.time_ns - mcap.time_ns[0], csv.time_ns)
+    for name in csv.columns:
+        np.testing.assert_array_equal(mcap[name], csv[name])
