@@ -66,14 +66,14 @@ def test_uncached_function_always_needs_compile():
 
 
 def test_cli_announces_compiling_once(tmp_path, monkeypatch):
-    import lugretool.sim.run as run
+    from lugretool.cli import console
 
     runner = CliRunner()
-    monkeypatch.setattr(run, "needs_compile", lambda: True)
+    monkeypatch.setattr(console, "needs_compile", lambda command: True)
     cold = runner.invoke(app, ["simulate", "--gain-set", "1", "--duration", "1", "--out", str(tmp_path / "a")])
     assert cold.exit_code == 0, cold.output
     assert cold.stderr.count(COMPILING) == 1 and COMPILING not in cold.stdout
-    monkeypatch.setattr(run, "needs_compile", lambda: False)
+    monkeypatch.setattr(console, "needs_compile", lambda command: False)
     warm = runner.invoke(app, ["simulate", "--gain-set", "1", "--duration", "1", "--out", str(tmp_path / "b")])
     assert warm.exit_code == 0 and COMPILING not in warm.stderr
     # the default log is binary MCAP (ROS 2 CDR); --log-format mcap-json keeps JSON messages

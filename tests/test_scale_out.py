@@ -333,7 +333,9 @@ def test_a_bad_log_on_a_worker_is_reported_as_in_this_process(sweeps, cluster_ad
     assert outputs["cluster"] == outputs["serial"]
     assert outputs["local"] == outputs["serial"]
     assert "bad.csv" in outputs["serial"] and "Traceback" not in outputs["serial"]
-    assert len(outputs["serial"].strip().splitlines()) == 1
+    # the phase's label, then the one-line error
+    lines = outputs["serial"].strip().splitlines()
+    assert len(lines) == 2 and lines[0] == "identifying" and lines[1].startswith("error: ")
 
 
 def test_the_commands_keep_asyncio_reports_off_the_terminal():

@@ -286,14 +286,15 @@ def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):
     runner = CliRunner()
     done = runner.invoke(app, ["validate", str(path), "--levels", "pressure"])
     assert done.exit_code == 1
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and "valve_command" in lines[0] and str(path) in lines[0]
+    lines = done.stderr.strip().splitlines()  # the phase's label, then the one-line error
+    assert len(lines) == 2 and lines[0] == "validating" and "valve_command" in lines[1] and str(path) in lines[1]
     # no level can run: each reason is named
     with pytest.raises(LogError, match="'pressure_2'.*'valve_command'.*'position_ref'"):
         validate(read_log(path), preset("sobczyk2016"))
     no_position = write_log({"time": time, "pressure_1": np.full(2000, 3e5)}, tmp_path / "y.csv")
     done = runner.invoke(app, ["validate", str(no_position)])
-    assert done.exit_code == 1 and "'position'" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert done.exit_code == 1 and "'position'" in done.stderr
+    assert done.stderr.strip().splitlines()[:-1] == ["validating"]  # the phase's label, then the error
     with pytest.raises(UsageError, match="init window 5 s leaves no samples"):
         validate(read_log(path), preset("sobczyk2016"), init_window=5.0)
 
