@@ -26,10 +26,12 @@ from lugretool.cli.params import params_app
 from lugretool.cli.replay import replay
 from lugretool.cli.simulate import simulate
 from lugretool.cli.sweep import sweep
+from lugretool.cli.usage import Group
 from lugretool.cli.validate import validate
 from lugretool.cli.warmup import warmup
 
 app = typer.Typer(
+    cls=Group,
     name="lugretool",
     help=(
         "Identify, replay and simulate pneumatic servo positioners with the continuous LuGre "

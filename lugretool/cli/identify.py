@@ -8,10 +8,12 @@ from typing import Annotated, Any
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import echo, reports_errors, say, to_stdout, warn
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, say, to_stdout, warn
 from lugretool.cli.options import Logs, Map, MappingFile, OutFile, Preset, Report, Unit, Workers
+from lugretool.cli.usage import Group, complete_drive, complete_method
 
 identify_app = typer.Typer(
+    cls=Group,
     help="Identify friction (static map, sigma0 and sigma1), valve flows and grey-box plant parameters "
     "from bench logs; write a plant parameter file "
     "for 'lugretool simulate --plant'.",
@@ -45,8 +47,13 @@ def _mapping(mapping_file: str | Path | None, mapping: Any, units: Any) -> Any:
 def _print(result: Any) -> None:
     """Warnings, the summary and the files written; on stderr when the plant file went to
     standard output (``--out -``), so that it can be piped."""
+    from lugretool.identify.plantfile import Note
+
     for message in result.warnings:
-        warn(message)
+        if isinstance(message, Note):
+            say(f"note: {message}")
+        else:
+            warn(message)
     piped = to_stdout(result.files)
     line = say if piped else echo
     text = result.summary()
@@ -68,12 +75,13 @@ def friction(
     method: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_method,
             help="plateau: static map from constant-velocity plateaus (the paper's); idim: inverse "
             "dynamics, linear least squares (Coulomb, viscous, offset, mass) to the published EMPS "
             "recipe, over the rows away from reversals with a pneumatic drive (--min-travel); "
             "levels: one Coulomb level per direction and log, the mean of the friction "
             "samples above and below their mean (Zillen's O-ring method; use with "
-            "--drive force+pneumatic)"
+            "--drive force+pneumatic)",
         ),
     ] = "plateau",
     asymmetric: Annotated[
@@ -99,9 +107,10 @@ def friction(
     drive: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_drive,
             help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), "
             "pneumatic, force, force+pneumatic (force + A (p1 - p2), a missing chamber at "
-            "atmosphere)"
+            "atmosphere)",
         ),
     ] = "auto",
     min_speed: Annotated[
@@ -141,6 +150,7 @@ def friction(
     what data would determine it (--keep-undetermined keeps the base values instead)."""
     from lugretool.commands.identify import friction_command
 
+    announce_compile("identify friction")
     result = friction_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -164,6 +174,7 @@ def friction(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -197,6 +208,7 @@ def valve(
     exit 1 when the data do not determine a process (its qmax interval, or the fit's R^2)."""
     from lugretool.commands.identify import valve_command
 
+    announce_compile("identify valve")
     result = valve_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -212,6 +224,7 @@ def valve(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -227,7 +240,8 @@ def dynamic(
     drive: Annotated[
         str,
         typer.Option(
-            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force"
+            autocompletion=complete_drive,
+            help="force driving the piston: auto (force channel if mapped, else A (p1 - p2)), pneumatic, force",
         ),
     ] = "auto",
     plant: Annotated[
@@ -244,6 +258,7 @@ def dynamic(
     'simulate --scenario presliding'); exit 1 when the data do not determine them."""
     from lugretool.commands.identify import dynamic_command
 
+    announce_compile("identify dynamic")
     result = dynamic_command(
         logs,
         _mapping(mapping_file, mapping, units),
@@ -256,6 +271,7 @@ def dynamic(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)
 
@@ -293,6 +309,7 @@ def greybox(
     the data do not determine a parameter."""
     from lugretool.commands.identify import greybox_command
 
+    announce_compile("identify greybox")
     result = greybox_command(
         logs,
         [name for name in fit.split(",") if name.strip()],
@@ -306,5 +323,6 @@ def greybox(
         keep_undetermined=keep_undetermined,
         scheduler=scheduler,
         workers=workers,
+        progress=ConsoleProgress(),
     )
     _print(result)

@@ -9,8 +9,11 @@ import typer
 
 from lugretool.cli.console import echo, reports_errors, warn, warn_notices
 from lugretool.cli.options import IgnoreCrc, Map, MappingFile
+from lugretool.cli.usage import Group
 
-logs_app = typer.Typer(help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True)
+logs_app = typer.Typer(
+    cls=Group, help="Inspect, convert and recover bench logs (CSV, Parquet, MCAP).", no_args_is_help=True
+)
 
 
 @logs_app.command("info")
@@ -54,6 +57,11 @@ def convert(
     out = convert_log(src, dst, spec, rate=rate, notices=notices)
     warn_notices(notices)
     echo(f"wrote {out}")
+    from lugretool.logs.csv import params_path
+
+    sidecar = params_path(out)
+    if out.suffix.lower() in (".csv", ".tsv", ".txt") and sidecar.exists():
+        echo(f"wrote {sidecar} (the log's parameters, read back with the CSV)")
 
 
 @logs_app.command("recover")

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Annotated, Any, TextIO
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import COMPILING, echo, reports_errors, say, warn_notices
+from lugretool.cli.console import announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Map, MappingFile, Preset, Unit
 
 if TYPE_CHECKING:
@@ -140,10 +140,8 @@ def monitor(
     it live, fire alarms, and write replay's outputs when it ends. Exit codes: 0 no alarm,
     1 an alarm fired or bad input, 2 bad usage, 130 Ctrl-C (outputs written)."""
     from lugretool.commands.monitor import exit_code, monitor_command, summary_lines
-    from lugretool.replay import needs_compile
 
-    if needs_compile():
-        say(COMPILING)
+    announce_compile("monitor")
     with stop_on_interrupt() as asked:
         outcome = monitor_command(
             log,

@@ -8,13 +8,13 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import COMPILING, echo, reports_errors, say, warn_notices
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn_notices
 from lugretool.cli.options import IgnoreCrc, Jobs, Map, MappingFile, Preset, Unit, Workers
 
 
 @reports_errors
 def replay(
-    logs: Annotated[list[Path], typer.Argument(help="Bench logs (MCAP, CSV, Parquet) to replay.")],
+    logs: Annotated[list[Path], typer.Argument(metavar="LOG", help="Bench logs (MCAP, CSV, Parquet) to replay.")],
     out: Annotated[str, options.out_directory("report, replay.json, results MCAP", "replay-out")] = "replay-out",
     controller: Annotated[Path | None, options.controller("overrides the log's own")] = None,
     plant: Annotated[Path | None, options.plant("area, mass and sensors for logs that carry none")] = None,
@@ -40,10 +40,8 @@ def replay(
     """Run recorded logs through the adaptive LuGre friction observer and report how the
     estimates sigma0_hat, sigma1_hat, sigma2_hat drift."""
     from lugretool.commands.replay import replay_command
-    from lugretool.replay import needs_compile
 
-    if needs_compile():
-        say(COMPILING)
+    announce_compile("replay")
     outcome = replay_command(
         logs,
         out,
@@ -67,6 +65,7 @@ def replay(
         figures=figures,
         workers=workers,
         ignore_crc=ignore_crc,
+        progress=ConsoleProgress(),
     )
     warn_notices(outcome.notices)
     for row in outcome.overview:
@@ -79,6 +78,8 @@ def replay(
         gap = row.get("friction_rms_gap_adaptive")
         if gap is not None:
             echo(f"  rms(friction_hat - measured) over the adaptive phase: {gap:.4g} N")
+        else:
+            echo(f"  rms(friction_hat - measured): not computed: {row['friction_rms_gap_missing']}")
     notes = [
         note
         for per_law in outcome.results.values()

@@ -8,8 +8,9 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import COMPILING, ConsoleProgress, echo, reports_errors, say
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn
 from lugretool.cli.options import Jobs, Preset, Workers
+from lugretool.cli.usage import complete_gain_set, complete_log_format, complete_scenario, complete_trajectory
 
 
 @reports_errors
@@ -18,20 +19,26 @@ def simulate(
     scenario: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_scenario,
             help="tracking (the paper's test), friction-sweep (static map logs for identify "
             "friction), valve-test (blocked piston logs for identify valve) or presliding (force ramps "
-            "below and through break-away for identify dynamic)."
+            "below and through break-away for identify dynamic).",
         ),
     ] = "tracking",
     preset: Preset = "sobczyk2016",
     plant: Annotated[Path | None, options.plant("the simulated bench, e.g. from identify")] = None,
     controller: Annotated[Path | None, options.controller("the controller of the runs")] = None,
     gain_set: Annotated[
-        str, typer.Option(help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5.")
+        str,
+        typer.Option(
+            autocompletion=complete_gain_set, help="Table 1 gain sets of the tracking scenario: all, or e.g. 1,3,5."
+        ),
     ] = "all",
     duration: Annotated[
         float | None,
-        typer.Option(help="Simulated seconds per run [s] (tracking: sine 300, step 30, csv the file's own)."),
+        typer.Option(
+            help="Simulated seconds per run [s] (tracking: sine 300, step 15 past the adaptation start, csv the file's own)."
+        ),
     ] = None,
     seed: Annotated[int, typer.Option(help="Seed of the sensor noise.")] = 0,
     no_noise: Annotated[bool, typer.Option("--no-noise", help="Ideal sensors: no noise, no quantization.")] = False,
@@ -41,12 +48,17 @@ def simulate(
     log_format: Annotated[
         str,
         typer.Option(
+            autocompletion=complete_log_format,
             help="Log format: mcap (binary, ROS 2 CDR, every bit), mcap-float32 (the same with "
-            "float32 fields: about half the size, 7 significant digits), mcap-json, csv or parquet."
+            "float32 fields: about half the size, 7 significant digits), mcap-json, csv or parquet.",
         ),
     ] = "mcap",
     trajectory: Annotated[
-        str, typer.Option(help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.")
+        str,
+        typer.Option(
+            autocompletion=complete_trajectory,
+            help="Tracking reference: sine (the paper's), step (smoothed) or csv; each with the report.",
+        ),
     ] = "sine",
     trajectory_file: Annotated[Path | None, typer.Option(help="CSV with time [s] and position_ref [m].")] = None,
     speeds: Annotated[str | None, typer.Option(help="friction-sweep speeds [m/s], e.g. 0.01,0.05,0.2.")] = None,
@@ -70,10 +82,8 @@ def simulate(
     300 s each, no compensation / fixed / adaptive schedule) with its report."""
     from lugretool.commands.simulate import simulate_command
     from lugretool.sim.findings import format_finding
-    from lugretool.sim.run import needs_compile
 
-    if needs_compile():
-        say(COMPILING)
+    announce_compile("simulate")
     summary = simulate_command(
         out,
         scenario,
@@ -97,6 +107,8 @@ def simulate(
         workers=workers,
         figures=figures,
     )
+    for message in summary.warnings:
+        warn(message)
     for finding in summary.findings:
         echo(format_finding(finding))
     for line in summary.lines:

@@ -19,6 +19,7 @@ from lugretool.params.axis import (
     load_force_plant,
     load_position_controller,
 )
+from lugretool.progress import SILENT, Progress
 from lugretool.report.validatereport import output_files, write_validation_report
 from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS
 from lugretool.validate.runs import ValidationOutcome, validate_logs
@@ -46,6 +47,7 @@ def validate_command(
     workers: int | None = None,
     ignore_crc: bool = False,
     figures: str = "none",
+    progress: Progress | None = None,
 ) -> ValidationOutcome:
     """Everything ``lugretool validate`` does, from its option values.
 
@@ -58,7 +60,9 @@ def validate_command(
     closed loop's schedule (either alone is enough). A force-driven plant file
     (``[drive] kind = "force"``) is validated by :func:`lugretool.validate.axis.validate_axis`,
     with a position controller file for its closed loop. ``figures`` (none, png,
-    svg) adds static figures to the reports.
+    svg) adds static figures to the reports; ``progress``
+    (:class:`lugretool.progress.Progress`) is told the phase "validating" (one unit per log)
+    and "writing the report".
     """
     from lugretool.report.reportpage import check_figures
 
@@ -140,7 +144,9 @@ def validate_command(
             scheduler=where,
             workers=size,
             ignore_crc=ignore_crc,
+            progress=progress,
         )
         if out is not None:
-            write_validation_report(outcome, out, figures)
+            with (progress or SILENT).phase("writing the report", 0):
+                write_validation_report(outcome, out, figures)
         return outcome

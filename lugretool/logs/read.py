@@ -47,6 +47,11 @@ def open_source(path: str | Path, *, ignore_crc: bool = False) -> Source:
         if is_bag(p):
             return bag_source(p, ignore_crc=ignore_crc)
         raise LogError(f"{p}: is a directory, expected a log file (or a rosbag2 directory with metadata.yaml)")
+    if p.name == "metadata.yaml":
+        from lugretool.logs.rosbag import is_bag
+
+        if is_bag(p.parent):
+            raise LogError(f"{p}: is the metadata of a rosbag2 bag; give the bag's folder, {p.parent}")
     suffix = p.suffix.lower()
     reader = READERS.get(suffix)
     if reader is None:
@@ -214,6 +219,10 @@ def resolve_mapping(
             f"canonical signals to its channels, e.g. position=<channel> "
             f"(channels: {_channel_list(src)})"
         )
+    # resolve every signal to (stream, path): a channel mapped to nothing in the file is the
+    # error to report, before any signal that is missing because of it
+    resolved = {k: _resolve(src, v, k) for k, v in m.sources.items()}
+    _unit_only(src, m, user, resolved, path)
     for name in required:
         if name not in m.sources and name != "time":
             raise LogError(
@@ -221,8 +230,7 @@ def resolve_mapping(
                 f"source for it (mapped: {', '.join(m.sources)}; channels: "
                 f"{_channel_list(src)})"
             )
-    # resolve every signal to (stream, path)
-    return m, {k: _resolve(src, v, k) for k, v in m.sources.items()}
+    return m, resolved
 
 
 def stream_time(src: Source, key: str, m: Mapping, resolved: dict, path: str, rate: float | None = None) -> np.ndarray:
@@ -283,6 +291,31 @@ def align_streams(
     if t_base.size == 0:
         raise LogError(f"{path}: no messages inside the span all mapped channels cover")
     return t_base, {n: align.interpolate(t_base, stream_times[resolved[n][0]], v) for n, v in raw_cols.items()}
+
+
+def _unit_only(src: Source, m: Mapping, user: Mapping | None, resolved: dict, path: str) -> None:
+    """A unit given for a signal the mapping has no source for applies to the channel of that
+    canonical name (a column ``force``, a topic ``/force`` or ``force`` with one numeric field
+    ``data``); with no such channel it is an error, not a unit silently ignored."""
+    if user is None:
+        return
+    for name in user.units:
+        if name == "time" or name in m.sources:
+            continue
+        for spec in (name, f"/{name}.data", f"{name}.data"):
+            try:
+                resolved[name] = _resolve(src, spec, name)
+            except LogError:
+                continue
+            if src.kind == "mcap":
+                _col(src.streams[resolved[name][0]], resolved[name][1], _where(path, resolved[name][0]))
+            m.sources[name] = spec
+            break
+        else:
+            raise LogError(
+                f"{path}: a unit is given for {name} ({user.units[name]!r}), but no channel is mapped to it "
+                f"and the file has none of that name; map it, e.g. {name}=<channel> (channels: {_channel_list(src)})"
+            )
 
 
 def _col(st: Stream, p: str, where: str) -> np.ndarray:

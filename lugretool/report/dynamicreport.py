@@ -123,7 +123,7 @@ def dynamic_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_dynamic_report` may write in ``directory``."""
     directory = Path(directory)
     figures = [f for name in ("dynamic_fit", "dynamic_trace") for f in figure_files(directory / name)]
-    return [*figures, *ReportPage.files(directory, "dynamic"), directory / "dynamic.json"]
+    return [*figures, *ReportPage.files(directory, "report"), directory / "dynamic.json"]
 
 
 def write_dynamic_report(result: Any, directory: Path, figures: str = "none") -> list[Path]:
@@ -216,7 +216,7 @@ def write_dynamic_report(result: Any, directory: Path, figures: str = "none") ->
             directory / "dynamic_trace",
             "cost and parameters at each residual evaluation",
         )
-    files = [*page.static_files, *page.write_report(directory, "dynamic")[:2]]
+    files = [*page.static_files, *page.write_report(directory, "report")[:2]]
     files.append(atomic_write_text(directory / "dynamic.json", _json(result.to_dict())))
     return files
 
@@ -284,7 +284,7 @@ def greybox_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_greybox_report` may write in ``directory`` (``greybox_run_*``: one figure per log)."""
     directory = Path(directory)
     figures = [f for name in ("greybox_run_*", "greybox_trace") for f in figure_files(directory / name)]
-    return [*figures, *ReportPage.files(directory, "greybox"), directory / "greybox.json"]
+    return [*figures, *ReportPage.files(directory, "report"), directory / "greybox.json"]
 
 
 def write_greybox_report(result: Any, directory: Path, figures: str = "none") -> list[Path]:
@@ -358,7 +358,7 @@ def write_greybox_report(result: Any, directory: Path, figures: str = "none") ->
             directory / "greybox_trace",
             "cost and parameters at each residual evaluation",
         )
-    files = [*page.static_files, *page.write_report(directory, "greybox")[:2]]
+    files = [*page.static_files, *page.write_report(directory, "report")[:2]]
     files.append(atomic_write_text(directory / "greybox.json", _json(result.to_dict())))
     return files
 

@@ -63,6 +63,12 @@ def reversal_share(result: SimulationResult, where: np.ndarray) -> float | None:
     return float(np.mean(speed[worst] < 0.5 * speed.max()))
 
 
+def _span(low: float, high: float) -> str:
+    """``31.9`` when both ends read the same at one decimal, else ``28.1 to 31.9``."""
+    a, b = f"{low:.1f}", f"{high:.1f}"
+    return a if a == b else f"{a} to {b}"
+
+
 def _not_judged(finding: str, paper: str, why: str) -> dict:
     return {"finding": finding, "paper": paper, "simulated": f"not judged: {why}", "holds": None}
 
@@ -102,10 +108,8 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
             {
                 "finding": name,
                 "paper": paper,
-                "simulated": f"turning points short by {1e3 * min(shortfalls):.1f} to "
-                f"{1e3 * max(shortfalls):.1f} mm (no-compensation phase)"
-                if max(shortfalls) - min(shortfalls) >= 5e-5
-                else f"turning points short by {1e3 * min(shortfalls):.1f} mm (no-compensation phase)",
+                "simulated": f"turning points short by {_span(1e3 * min(shortfalls), 1e3 * max(shortfalls))} mm "
+                "(no-compensation phase)",
                 "brief": f"{1e3 * min(shortfalls):.0f}-{1e3 * max(shortfalls):.0f} mm short",
                 "holds": bool(min(shortfalls) > 1e-3),
             }

@@ -71,18 +71,31 @@ def log_parameters(result: SimulationResult, gain_set: int | None = None) -> dic
     return parameters
 
 
+#: the log time of a simulated run's first sample in an MCAP log: 2016-01-01T00:00:00Z (the
+#: paper's year), the same for every run, so that a viewer shows a date rather than 1970 and a
+#: log written twice is the same file; stored as the run's ``start_time``. CSV and Parquet logs
+#: keep their time from 0 s (a CSV keeps ``time [s]``). [ns]
+SIMULATED_START_NS = 1_451_606_400 * 10**9
+SIMULATED_START = "2016-01-01T00:00:00Z"
+
+
 def write_run_log(result: SimulationResult, path: Path, gain_set: int | None = None, log_format: str = "mcap") -> Path:
     """Write a run as a bench log in the canonical signals (format from the suffix; MCAP
-    messages as ``log_format`` says)."""
+    messages as ``log_format`` says; an MCAP log starts at :data:`SIMULATED_START_NS`)."""
     from lugretool.logs import write_log
 
-    columns = {"time": result.time, **result.data}
+    parameters = log_parameters(result, gain_set)
+    columns: dict[str, Any] = {"time": result.time, **result.data}
+    if Path(path).suffix.lower() == ".mcap":
+        stamps = np.rint(np.asarray(result.time, dtype=np.float64) * 1e9).astype(np.int64)
+        columns = {"time_ns": SIMULATED_START_NS + stamps, **result.data}
+        parameters["run"]["start_time"] = SIMULATED_START
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     _, encoding, float_type = LOG_FORMATS[log_format]
     return write_log(
         columns,
         path,
-        parameters=log_parameters(result, gain_set),
+        parameters=parameters,
         message_encoding=encoding or "cdr",
         float_type=float_type,
     )
@@ -378,6 +391,8 @@ class SimulateOutcome(ResultMethods):
     protocol: ProtocolOutcome | None = None
     #: what the terminal says of a run that has no findings (a force-driven run)
     lines: list[str] = dataclasses.field(default_factory=list)
+    #: what the run did not do that the user may expect (a schedule it never reached)
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """The protocol's summary, or the single run's."""
@@ -388,6 +403,25 @@ class SimulateOutcome(ResultMethods):
         """The protocol's table (a row per gain set), or the single run's signals."""
         inner = self.protocol if self.protocol is not None else self.result
         return inner.to_pandas() if inner is not None else super().to_pandas()
+
+
+def step_duration(setup: Setup) -> float:
+    """Default length of a run on smoothed steps: 15 s of adaptation (the controller's
+    ``adaptation_start`` + 15 s), at least 30 s. [s]"""
+    return max(30.0, setup.controller.adaptation_start + 15.0)
+
+
+def _never_adapts(setup: Setup, length: float, given: bool, kind: str) -> tuple[str, ...]:
+    """The warning of a tracking run of ``length`` [s] that ends before adaptation starts."""
+    start = setup.controller.adaptation_start
+    if length > start:
+        return ()
+    source = "as asked" if given else ("the trajectory file's" if kind == "csv" else "the default")
+    return (
+        f"the run lasts {length:g} s ({source}) and adaptation starts at {start:g} s "
+        "(controller.adaptation_start): the estimates never adapt; run it longer, or with a "
+        "controller whose adaptation_start is earlier",
+    )
 
 
 def simulate_bench(
@@ -413,8 +447,10 @@ def simulate_bench(
 
     The ``tracking`` scenario runs the paper's protocol (:func:`run_protocol`) over
     ``gain_sets`` (None: all of Table 1), ``duration`` [s] each: on the
-    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default 30 s) or
-    on the reference of a CSV file (``trajectory_file``, default the file's own duration).
+    paper's sine (default 300 s), on smoothed steps (``trajectory="step"``, default
+    :func:`step_duration`: 15 s past the adaptation start, at least 30 s) or on the reference
+    of a CSV file (``trajectory_file``, default the file's own duration). A run that ends before
+    the controller's adaptation start never adapts: the outcome's ``warnings`` say so.
     ``friction-sweep`` holds the piston at ``speeds`` [m/s] and ``valve-test`` steps the
     blocked valve through ``commands`` in (0, 1], then (``spool_steps``) through
     :func:`lugretool.sim.scenarios.spool_block`; for them ``duration`` cuts the programme
@@ -441,7 +477,7 @@ def simulate_bench(
             assert trajectory_file is not None
             length = scenarios.csv_duration(Path(trajectory_file), period)
         else:
-            length = 300.0 if kind == "sine" else 30.0
+            length = 300.0 if kind == "sine" else step_duration(setup)
         scenarios.check_run_size(length / period, period)  # before any progress starts
         outcome = run_protocol(
             setup,
@@ -457,7 +493,10 @@ def simulate_bench(
             scheduler=scheduler,
             workers=workers,
         )
-        return SimulateOutcome(outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome)
+        said = _never_adapts(setup, length, duration is not None, kind)
+        return SimulateOutcome(
+            outcome.report, outcome.files, outcome.findings, outcome.metrics, protocol=outcome, warnings=said
+        )
     if scenario == "friction-sweep":
         program = scenarios.friction_sweep(speeds or scenarios.DEFAULT_SWEEP_SPEEDS, period=period)
     elif scenario == "presliding":

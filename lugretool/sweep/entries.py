@@ -128,14 +128,24 @@ def number(value: Any, where: str) -> float:
     return float(value)
 
 
+def _in_toml_range(value: Any, where: str) -> None:
+    """TOML's integers are 64-bit; a larger one (Python's reader accepts it) would overflow
+    every table the runs are written to."""
+    if isinstance(value, int) and not isinstance(value, bool) and not -(2**63) <= value < 2**63:
+        raise SpecError(f"{where}: {value} is outside the 64-bit integers of TOML")
+
+
 def grid_entry(value: Any, where: str) -> tuple[int, Any]:
     """``(count, entry)`` of a grid axis: its number of values, counted without making them, and
     what :func:`grid_values` makes them from (checked here)."""
     if isinstance(value, list):
         if not value:
             raise SpecError(f"{where} needs at least one value")
+        for v in value:
+            _in_toml_range(v, where)
         return len(value), tuple(value)
     if not isinstance(value, dict):
+        _in_toml_range(value, where)
         return 1, (value,)
     if "distribution" in value:
         raise SpecError(f"{where} is a distribution; distributions belong in [monte_carlo]")

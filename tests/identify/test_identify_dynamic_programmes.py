@@ -192,7 +192,7 @@ def test_slow_triangles_determine_sigma0_only(logs, tmp_path):
     assert "not determined: sigma1" in res.output and "sigma0:" not in res.output
     assert "Traceback" not in res.output
     assert not (tmp_path / "p.toml").exists()
-    for name in ("dynamic.html", "dynamic.md", "dynamic.json", "dynamic_fit.png", "dynamic_trace.png"):
+    for name in ("report.html", "report.md", "dynamic.json", "dynamic_fit.png", "dynamic_trace.png"):
         assert (tmp_path / "rep" / name).stat().st_size > 0
 
 

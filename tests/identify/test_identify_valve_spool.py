@@ -62,7 +62,7 @@ def test_valve_spool_from_the_block_programme(tmp_path, instant_plant):
     written = load_setup(out)
     assert written.plant.valve.spool_frequency == f.value
     assert written.plant.sensors.loop_delay == delay
-    assert "valve.spool_frequency" not in " ".join(result.warnings)
+    assert not any("spool dynamics not determined" in w for w in result.warnings)
 
 
 def test_valve_spool_not_determined_on_slow_steps(tmp_path, instant_plant):

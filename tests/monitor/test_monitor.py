@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[2]
 SETUP = preset("sobczyk2016")
 #: one message of lugretool's CDR samples (22 float64 fields): 31-byte record head, CDR header
 RECORD = 31 + 4 + 8 * 22
-OUTPUTS = ("replay.json", "results.mcap", "report.md", "report.html")
+OUTPUTS = ("replay.json", "results_paper.mcap", "report.md", "report.html")
 
 
 def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:

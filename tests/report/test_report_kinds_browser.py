@@ -72,12 +72,12 @@ def _commands(out: Path) -> dict[str, tuple[list[str], Path]]:
         "identify dynamic": (
             [*identify, "dynamic", str(out / "presliding" / "log.mcap"), "--out", str(out / "d.toml")]
             + ["--report", str(out / "dynamic"), *serial],
-            out / "dynamic" / "dynamic.html",
+            out / "dynamic" / "report.html",
         ),
         "identify greybox": (
             [*identify, "greybox", tracking, "--fit", "sigma0", "--out", str(out / "g.toml")]
             + ["--report", str(out / "greybox"), *serial],
-            out / "greybox" / "greybox.html",
+            out / "greybox" / "report.html",
         ),
         "sweep": (
             ["sweep", str(out / "sweep.toml"), "--out", str(out / "sweep"), *serial],

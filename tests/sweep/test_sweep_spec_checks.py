@@ -239,7 +239,12 @@ def test_a_record_built_for_a_run_is_the_record_its_class_builds(setup):
             "[run]\nseed = 18446744073709551616\n[grid]\ngain_set = [1]",
             r"\[run\] seed must be an integer in 0..9223372036854775807",
         ),
-        ("[grid]\nseed = [0, 18446744073709551616]", r"run 1: seed must be an integer in 0..9223372036854775807"),
+        # past TOML's 64-bit integers: refused as the file is read, before the runs are made
+        ("[grid]\nseed = [0, 18446744073709551616]", r"\[grid\] seed: 18446744073709551616 is outside the 64-bit"),
+        (
+            "[grid]\nsensors.cutoff_frequency = 18446744073709551616",
+            r"\[grid\] sensors.cutoff_frequency: 18446744073709551616 is outside the 64-bit",
+        ),
         (
             "[monte_carlo]\nseed = -1\nsamples = 1\n"
             "friction.sigma1 = { distribution = 'uniform', low = 1.0, high = 2.0 }",

@@ -253,11 +253,25 @@ def test_cli_writes_report_json_and_predictions_mcap(simulated_log, tmp_path):
         assert by_channel[(row["level"], row["channel"])]["rmse"] == pytest.approx(row["rmse"], rel=1e-15)
     messages = [m for m in iter_raw_messages(out / "predictions.mcap") if m.topic == VALIDATION_TOPIC]
     assert [m.log_time for m in messages] == log.time_ns.tolist()
-    sample = json.loads(messages[2500].data)
+    # ROS 2 CDR with a ros2msg schema, profile ros2 and metadata, as the logs: one nested message
+    # per level, decoded here by the stock decoder
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
     frame = result.to_pandas()
-    assert sample["closed_loop.position"] == frame["closed_loop.position.predicted"].iloc[2500]
-    assert sample["pressure.pressure_1"] == frame["pressure.pressure_1.predicted"].iloc[2500]
-    assert set(sample) == {f"{level}.{channel}" for level, channel in _fits(result)}
+    with open(out / "predictions.mcap", "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == "ros2"
+        (schema,) = reader.get_summary().schemas.values()
+        assert schema.encoding == "ros2msg" and schema.name.startswith("lugretool_msgs/msg/Validation")
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert meta["lugretool.log"]["log"] == str(simulated_log)
+        decoded = reader.iter_decoded_messages()
+        sample = next(message for index, (_, _, _, message) in enumerate(decoded) if index == 2500)
+    assert sample.closed_loop.position == frame["closed_loop.position.predicted"].iloc[2500]
+    assert sample.pressure.pressure_1 == frame["pressure.pressure_1.predicted"].iloc[2500]
+    fields = {f"{level}.{channel}" for level in sample.__slots__ for channel in getattr(sample, level).__slots__}
+    assert fields == {f"{level}.{channel}" for level, channel in _fits(result)}
     for name in ("report.html", "report.md", "figures/closed_loop.png"):
         assert (out / name).stat().st_size > 0
     # one interactive figure per level that ran, the static one linked from both pages
@@ -293,14 +307,15 @@ def test_missing_channel_is_a_one_line_error_naming_it(tmp_path):
     runner = CliRunner()
     done = runner.invoke(app, ["validate", str(path), "--levels", "pressure"])
     assert done.exit_code == 1
-    lines = done.stderr.strip().splitlines()
-    assert len(lines) == 1 and "valve_command" in lines[0] and str(path) in lines[0]
+    lines = done.stderr.strip().splitlines()  # the phase's label, then the one-line error
+    assert len(lines) == 2 and lines[0] == "validating" and "valve_command" in lines[1] and str(path) in lines[1]
     # no level can run: each reason is named
     with pytest.raises(LogError, match="'pressure_2'.*'valve_command'.*'position_ref'"):
         validate(read_log(path), preset("sobczyk2016"))
     no_position = write_log({"time": time, "pressure_1": np.full(2000, 3e5)}, tmp_path / "y.csv")
     done = runner.invoke(app, ["validate", str(no_position)])
-    assert done.exit_code == 1 and "'position'" in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert done.exit_code == 1 and "'position'" in done.stderr
+    assert done.stderr.strip().splitlines()[:-1] == ["validating"]  # the phase's label, then the error
     with pytest.raises(UsageError, match="init window 5 s leaves no samples"):
         validate(read_log(path), preset("sobczyk2016"), init_window=5.0)
 
