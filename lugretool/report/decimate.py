@@ -285,7 +285,8 @@ def thin_scatter(x, y, width: int, height: int, cell: float = 3.0) -> Envelope:
         lo, hi = float(v.min()), float(v.max())
         if hi <= lo:
             return np.zeros(v.size, dtype=np.int64)
-        return np.minimum(((v - lo) * (count / (hi - lo))).astype(np.int64), count - 1)
+        # the share of the span first: count / (hi - lo) overflows on a span of a few subnormals
+        return np.minimum(((v - lo) / (hi - lo) * count).astype(np.int64), count - 1)
 
     key = bins(fx, nx) * ny + bins(fy, ny)
     first = np.unique(key, return_index=True)[1]
