@@ -216,9 +216,7 @@ def test_thin_scatter_keeps_a_point_in_every_occupied_cell(values, width, height
         def b(v, ref, count):
             lo, hi = ref.min(), ref.max()
             return (
-                np.zeros(v.size, int)
-                if hi <= lo
-                else np.minimum(((v - lo) / (hi - lo) * count).astype(int), count - 1)
+                np.zeros(v.size, int) if hi <= lo else np.minimum(((v - lo) / (hi - lo) * count).astype(int), count - 1)
             )
 
         return set(zip(b(vx, x, nx).tolist(), b(vy, y, ny).tolist(), strict=True))
