@@ -155,6 +155,9 @@ def simulate_command(
     out = output_directory(out, "--out")
     inputs = [plant_file, controller_file, trajectory_file]
     with writing(inputs, _planned_files(out, scenario == "tracking", numbers, log_format)):
+        provenance = None
+        if scenario == "tracking":
+            provenance = _controller_line(setup, preset_name, plant_file, controller_file, numbers)
         outcome = simulate_bench(
             setup,
             out,
@@ -172,12 +175,13 @@ def simulate_command(
             progress=progress,
             scheduler=where,
             workers=size,
+            provenance=provenance,
         )
         from lugretool.report.simreport import write_simulation_report
 
         write_simulation_report(outcome, progress, figures=figures)
-        if scenario == "tracking":
-            outcome.lines.append(_controller_line(setup, preset_name, plant_file, controller_file, numbers))
+        if provenance is not None:
+            outcome.lines.append(provenance)
         return outcome
 
 

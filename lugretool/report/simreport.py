@@ -85,7 +85,13 @@ def write_simulation_report(outcome: Any, progress: Any = None, figures: str = "
     runs = len(protocol.results)
     with (progress or SILENT).phase("writing the report", protocol_figure_count(runs), "figures") as advance:
         files = write_protocol_report(
-            protocol.results, protocol.metrics, protocol.findings, protocol.out, advance, figures=figures
+            protocol.results,
+            protocol.metrics,
+            protocol.findings,
+            protocol.out,
+            advance,
+            figures=figures,
+            provenance=getattr(protocol, "provenance", None),
         )
     for target in {id(outcome): outcome, id(protocol): protocol}.values():
         target.files.extend(files)
@@ -112,9 +118,11 @@ def write_protocol_report(
     out: Path,
     progress: Callable[[float], None] | None = None,
     figures: str = "none",
+    provenance: str | None = None,
 ) -> list[Path]:
     """Write ``report.html`` (interactive) and ``report.md`` under ``out``, with static figures
-    under ``out/figures`` if ``figures`` is ``png`` or ``svg``; return the paths.
+    under ``out/figures`` if ``figures`` is ``png`` or ``svg``; return the paths. ``provenance``
+    says which controller and schedule the runs used and where they came from.
 
     ``progress`` is called with 1 after each figure and after the pages
     (:func:`protocol_figure_count` calls in all).
@@ -144,6 +152,8 @@ def write_protocol_report(
         f"{c.friction.sigma0:g} N/m, sigma1 {c.friction.sigma1:g} N s/m, sigma2 "
         f"{c.friction.sigma2:g} N s/m."
     )
+    if provenance is not None:
+        page.text(provenance[0].upper() + provenance[1:] + ".")
     page.heading("Findings of the paper, simulated")
     if findings:
         page.text(

@@ -179,6 +179,8 @@ class ProtocolOutcome(ResultMethods):
     files: list[Path]
     #: the directory of the logs
     out: Path | None = None
+    #: which controller and schedule the runs used and where they came from (a line)
+    provenance: str | None = None
 
     def summary(self) -> str:
         """The peak and rms error of each gain set, then each finding of the paper."""
@@ -227,6 +229,7 @@ def run_protocol(
     trajectory_file: Path | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
+    provenance: str | None = None,
 ) -> ProtocolOutcome:
     """Run the paper's tracking test for ``gain_sets`` (default all of Table 1) on the bench of
     ``setup`` and write its logs under ``out``.
@@ -244,7 +247,9 @@ def run_protocol(
     Each gain set is one task on ``scheduler``: ``serial`` (the default; in this process, with
     progress per simulated chunk), ``local`` (a Dask cluster of ``workers`` threads of this process) or
     ``tcp://HOST:PORT`` (see :func:`lugretool.executor.executor`; one gain set always runs in
-    this process). The results are the same on every scheduler.
+    this process). The results are the same on every scheduler. ``provenance``, the line that
+    says which controller and schedule the runs used and where they came from, goes into
+    ``<out>/metrics.json`` as ``controller``.
     """
     progress = progress or SILENT
     if log_format not in LOG_FORMATS:
@@ -296,10 +301,11 @@ def run_protocol(
                 files.append(write_json(metrics[n], out / f"gain_set_{n}" / "metrics.json"))
                 advance(1)
     findings = paper_findings(metrics, results) if trajectory == "sine" else []
-    files.append(
-        write_json({"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}, out / "metrics.json")
-    )
-    return ProtocolOutcome(results, metrics, findings, None, files, out)
+    summary = {"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}
+    if provenance is not None:
+        summary["controller"] = provenance
+    files.append(write_json(summary, out / "metrics.json"))
+    return ProtocolOutcome(results, metrics, findings, None, files, out, provenance)
 
 
 def run_scenario(
@@ -442,6 +448,7 @@ def simulate_bench(
     progress: Progress | None = None,
     scheduler: str = SERIAL,
     workers: int | None = None,
+    provenance: str | None = None,
 ) -> SimulateOutcome:
     """Run a scenario on the simulated bench of ``setup`` and write its files under ``out``.
 
@@ -492,6 +499,7 @@ def simulate_bench(
             trajectory_file=trajectory_file,
             scheduler=scheduler,
             workers=workers,
+            provenance=provenance,
         )
         said = _never_adapts(setup, length, duration is not None, kind)
         return SimulateOutcome(

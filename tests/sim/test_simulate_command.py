@@ -105,3 +105,22 @@ def test_cli_phases_each_on_their_own_line(tmp_path):
     assert result.exit_code == 0, result.output
     lines = result.stderr.splitlines()
     assert lines[:3] == ["simulating", "writing 1 log (csv)", "writing the report"]
+
+
+def test_the_controller_and_schedule_are_named_in_the_terminal_report_and_json(tmp_path):
+    """The preset's gain set and schedule, with where they came from, said in all three places
+    (the run carries no controller file: the preset's, sobczyk2016's 15/30 s schedule)."""
+    from typer.testing import CliRunner
+
+    from lugretool.cli import app
+
+    out = tmp_path / "sim"
+    res = CliRunner().invoke(app, ["simulate", "--gain-set", "2", "--duration", "1", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    line = (
+        "controller: preset sobczyk2016, with the lambda and KD of Table 1's gain sets 2; "
+        "schedule 15/30 s (compensation/adaptation start)"
+    )
+    assert line in res.stdout.splitlines()
+    assert json.loads((out / "metrics.json").read_text())["controller"] == line
+    assert "Controller: preset sobczyk2016, with the lambda and KD" in (out / "report.md").read_text()
