@@ -188,7 +188,8 @@ def test_the_listed_files_are_the_files_written(tmp_path):
     from lugretool.commands.simulate import _planned_files
     from lugretool.commands.sweep import sweep_files
     from lugretool.report.dynamicreport import dynamic_report_files, greybox_report_files
-    from lugretool.report.identifyreport import friction_report_files, valve_report_files
+    from lugretool.report.identifyreport import friction_report_files
+    from lugretool.report.valvereport import valve_report_files
     from lugretool.report.replayreport import output_files as replay_files
     from lugretool.report.validatereport import output_files as validate_files
 

@@ -146,7 +146,7 @@ def valve_command(logs: list[Path], mapping: Any, **options: Any) -> Any:
     ``options`` are the keyword arguments of :func:`lugretool.identify.valve.identify_valve`.
     """
     from lugretool.identify.valve import identify_valve
-    from lugretool.report.identifyreport import valve_report_files, write_valve_report
+    from lugretool.report.valvereport import valve_report_files, write_valve_report
 
     _positive("--cutoff", options.get("cutoff"), "Hz")
     _positive("--max-motion", options.get("max_motion"), "m")

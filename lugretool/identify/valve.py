@@ -384,7 +384,7 @@ def identify_valve(
 ) -> ValveIdentification:
     """Identify the valve flows from blocked-piston logs and write a plant parameter file.
 
-    The report is written by :func:`lugretool.report.identifyreport.write_valve_report` from
+    The report is written by :func:`lugretool.report.valvereport.write_valve_report` from
     the returned result.
 
     ``logs`` are the bench logs, ``mapping`` their channel mapping

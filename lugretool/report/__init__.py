@@ -17,7 +17,7 @@ from typing import Any
 #: public name -> module of this package
 _WRITERS = {
     "write_friction_report": "identifyreport",
-    "write_valve_report": "identifyreport",
+    "write_valve_report": "valvereport",
     "write_dynamic_report": "dynamicreport",
     "write_greybox_report": "dynamicreport",
     "write_simulation_report": "simreport",

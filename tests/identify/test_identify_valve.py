@@ -26,7 +26,7 @@ from lugretool.identify.valvefit import _fit_process, max_flow_interval
 from lugretool.logs import read_log
 from lugretool.model.valve import PROCESSES
 from lugretool.params import load_setup, preset
-from lugretool.report.identifyreport import write_valve_report
+from lugretool.report.valvereport import write_valve_report
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets"
 VALVE = DATASETS / "valve-test" / "log.mcap"
