@@ -236,7 +236,7 @@ def lugretool_page(results: dict, path: Path) -> None:
 
 def static_page(results: dict, path: Path) -> None:
     from lugretool.sim.findings import paper_findings
-    from lugretool.sim.protocol import run_metrics
+    from lugretool.sim.runmetrics import run_metrics
 
     metrics = {n: run_metrics(r, gain_set=n) for n, r in results.items()}
     from lugretool.report.simreport import write_protocol_report

@@ -189,9 +189,9 @@ def test_the_listed_files_are_the_files_written(tmp_path):
     from lugretool.commands.sweep import sweep_files
     from lugretool.report.dynamicreport import dynamic_report_files, greybox_report_files
     from lugretool.report.identifyreport import friction_report_files
-    from lugretool.report.valvereport import valve_report_files
     from lugretool.report.replayreport import output_files as replay_files
     from lugretool.report.validatereport import output_files as validate_files
+    from lugretool.report.valvereport import valve_report_files
 
     s = tmp_path / "sim"
     sim = ["simulate", "--out", str(s), "--gain-set", "1,2", "--duration", "1.5", "--log-format", "csv"]

@@ -87,7 +87,7 @@ def _flatten(prefix: str, value: Any, row: dict[str, Any]) -> None:
 def metrics_row(result: Any, gain_set: int) -> dict[str, Any]:
     """Every metric of a run's report as flat columns, with the paper's findings."""
     from lugretool.sim.findings import paper_findings
-    from lugretool.sim.protocol import run_metrics, scenario_metrics
+    from lugretool.sim.runmetrics import run_metrics, scenario_metrics
 
     row: dict[str, Any] = {}
     if result.scenario.name != "tracking":

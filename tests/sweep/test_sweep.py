@@ -15,8 +15,8 @@ from lugretool.executor import executor
 from lugretool.params.presets import GAIN_SETS
 from lugretool.report.sweepreport import write_sweep_report
 from lugretool.sim import scenarios
-from lugretool.sim.protocol import run_metrics
 from lugretool.sim.run import simulate
+from lugretool.sim.runmetrics import run_metrics
 from lugretool.sweep.entries import base_setup
 from lugretool.sweep.run import run_one, run_sweep, sweep_table, sweep_tasks
 from lugretool.sweep.sensitivity import answer, bin_label, metric_columns, sensitivity_table, summary_lines
