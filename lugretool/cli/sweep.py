@@ -35,6 +35,7 @@ def sweep(
     )
     for line in summary["answer"]:
         echo(line)
+    echo(summary["controller"])
     if summary["diverged"]:
         echo(f"{summary['diverged']} of {summary['runs']} runs diverged (status column of runs.csv)")
     echo(f"report: {summary['report']}")

@@ -331,6 +331,22 @@ def test_cli_sweep_serial(tmp_path):
     assert result.exit_code == 0, result.output
     assert "small error (peak_error <= 1): reached in 100 % of 4 runs" in result.output
     assert (tmp_path / "out" / "runs.csv").read_text().count("\n") == 5  # header and 4 runs
+    # the file names no preset, so sobczyk2016's controller and 15/30 s schedule, its gain sets swept
+    assert (
+        "controller: preset sobczyk2016, with Table 1's lambda and KD of each run's gain set (swept); "
+        "schedule 15/30 s (compensation/adaptation start)"
+    ) in result.output.splitlines()
+
+
+def test_the_sweep_names_the_swept_controller_values(tmp_path):
+    from lugretool.commands.sweep import controller_line
+
+    text = TINY.replace("gain_set = [1, 5]", "controller.adaptation_start = [20.0, 25.0]")
+    spec = load_spec(write(tmp_path, text.replace("[run]", "[run]\ngain_set = 3")))
+    assert controller_line(spec) == (
+        "controller: preset sobczyk2016, with the lambda and KD of Table 1's gain set 3; "
+        "schedule 15/30 s (compensation/adaptation start); swept per run: controller.adaptation_start"
+    )
 
 
 def test_cli_bad_spec_is_one_line_and_exit_1(tmp_path):
