@@ -8,11 +8,10 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from lugretool.commands._paths import output_directory, output_file, writing
-from lugretool.errors import LogError, UsageError
-from lugretool.logs import mapping_from_options
+from lugretool.commands.replay import observer_options, schedule_error
+from lugretool.errors import UsageError
 from lugretool.monitor.rules import load_rules
 from lugretool.monitor.run import SILENT, MonitorOutcome, MonitorView, monitor_log
-from lugretool.params import load_setup, preset
 from lugretool.replay import ScheduleError
 from lugretool.report.replayreport import output_files, write_monitor_report
 
@@ -20,11 +19,6 @@ from lugretool.report.replayreport import output_files, write_monitor_report
 ALARM_EXIT = 1
 #: exit status after Ctrl-C (the outputs of what was read are written)
 INTERRUPTED_EXIT = 130
-
-
-def _nonnegative(value: float | None, option: str, unit: str) -> None:
-    if value is not None and not (math.isfinite(value) and value >= 0):
-        raise UsageError(f"{option} {value:g} {unit} must be a finite number >= 0")
 
 
 def _never() -> bool:
@@ -65,38 +59,24 @@ def monitor_command(
     from lugretool.report.reportpage import check_figures
 
     check_figures(figures)
-    setup = preset(preset_name)
-    if plant_file is not None:
-        setup = load_setup(plant_file, base=setup)
-    override = load_setup(controller_file, base=setup).controller if controller_file else None
-    if law is not None and compare is not None:
-        raise UsageError("give either --law or --compare, not both")
-    laws = [part.strip() for part in compare.split(",") if part.strip()] if compare else ([law] if law else None)
-    bounds = None
-    if upper_bounds is not None:
-        try:
-            bounds = tuple(float(part) for part in upper_bounds.split(","))
-        except ValueError:
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers") from None
-        if len(bounds) != 3 or any(math.isnan(b) for b in bounds):
-            raise UsageError(f"--upper-bounds {upper_bounds!r} must be three numbers")
-    _nonnegative(leakage_rate, "--leakage-rate", "1/s")
-    _nonnegative(deadzone_width, "--deadzone-width", "m/s")
-    _nonnegative(compensation_start, "--compensation-start", "s")
-    _nonnegative(adaptation_start, "--adaptation-start", "s")
-    if compensation_start is not None and adaptation_start is not None and compensation_start > adaptation_start:
-        raise UsageError(
-            f"the schedule needs --compensation-start ({compensation_start:g} s) <= "
-            f"--adaptation-start ({adaptation_start:g} s)"
-        )
-    schedule = None
-    if compensation_start is not None or adaptation_start is not None:
-        schedule = (compensation_start, adaptation_start)
-    if not (math.isfinite(window) and window > 0):
-        raise UsageError(f"--window {window:g} s must be > 0")
+    o = observer_options(
+        preset_name,
+        plant_file,
+        controller_file,
+        law,
+        compare,
+        leakage_rate,
+        deadzone_width,
+        upper_bounds,
+        window,
+        mapping,
+        units,
+        mapping_file,
+        compensation_start,
+        adaptation_start,
+    )
     if idle is not None and not (math.isfinite(idle) and idle > 0):
         raise UsageError(f"--idle {idle:g} s must be a finite number > 0")
-    mapping_spec = mapping_from_options(mapping, units, mapping_file)
     rules = load_rules(rules_file) if rules_file is not None else []
     out = output_directory(out, "--out")
     if alarms_file is not None:
@@ -107,20 +87,20 @@ def monitor_command(
             # a rosbag2 directory may not exist yet: an output inside it would become part of it
             raise UsageError(f"{option} {path} lies inside the recording {log}; choose another output")
     inputs = [log, plant_file, controller_file, rules_file, mapping_file]
-    with writing(inputs, [*output_files([log], out, laws or [None]), alarms_file]):
+    with writing(inputs, [*output_files([log], out, o.laws or [None]), alarms_file]):
         try:
             outcome = monitor_log(
                 log,
-                setup,
-                laws=laws,
-                controller=override,
-                mapping=mapping_spec,
+                o.setup,
+                laws=o.laws,
+                controller=o.controller,
+                mapping=o.mapping,
                 window=window,
                 use_log_parameters=use_log_parameters,
-                schedule=schedule,
+                schedule=o.schedule,
                 leakage_rate=leakage_rate,
                 deadzone_width=deadzone_width,
-                upper_bounds=(bounds[0], bounds[1], bounds[2]) if bounds is not None else None,
+                upper_bounds=o.upper_bounds,
                 ignore_crc=ignore_crc,
                 rules=rules,
                 alarms=alarms_file,
@@ -129,13 +109,7 @@ def monitor_command(
                 stop=stop,
             )
         except ScheduleError as err:
-            error = LogError(
-                f"{err.source}: the recording spans {err.duration:.4g} s and ends before adaptation starts at "
-                f"{err.adaptation_start:g} s, so it would never adapt (it has no mode channel); give the schedule "
-                "of the run with --compensation-start and --adaptation-start [s]"
-            )
-            error.notices = err.notices
-            raise error from None
+            raise schedule_error(err, "recording") from None
         view.phase(f"writing the outputs under {out}")
         write_monitor_report(outcome, out, figures)
         return outcome
