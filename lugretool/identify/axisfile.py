@@ -101,3 +101,27 @@ def force_plant_of_fit(
 def write_force_plant(plant: ForcePlant, out: str | Path, sources: dict[str, str], header: str) -> Path:
     """Write the force-driven plant file ``out`` atomically."""
     return save_force_plant(plant, out, sources, header)
+
+
+def is_force_driven_fit(drive: str, logs: list, base_kind: str) -> bool:
+    """Whether an idim fit describes a force-driven axis: the drive is the force channel and no
+    plant file or log parameters describe a pneumatic bench."""
+    if base_kind != "preset":
+        return False
+    if drive == "force":
+        return True
+    pressures = any("pressure_1" in g.columns or "pressure_2" in g.columns for g in logs)
+    return drive == "auto" and not pressures and all("force" in g.columns for g in logs)
+
+
+def as_force_driven(result: Any, base: Any, base_name: str, mass_given: bool) -> None:
+    """Make ``result`` the fit of a force-driven axis: its plant file holds the idim model only."""
+    assert isinstance(result.fit, InverseDynamicsFit)
+    plant_record, sources, header = force_plant_of_fit(result.fit, result.sources, base, base_name, mass_given)
+    result.axis, result.axis_file = plant_record, (sources, header)
+    result.base = base_name or "none (a force-driven fit writes only what it identified)"
+    result.warnings = [w for w in result.warnings if not w.startswith("inverse dynamics identifies Coulomb")]
+    result.warnings.append(
+        "force-driven axis: the plant file holds the idim model, M a = F - Fv v - Fc sign(v) - offset "
+        "(static friction Fs = Fc, no Stribeck peak, no bristle state) and the recipe of the fit"
+    )

@@ -43,7 +43,7 @@ from lugretool._compat import renamed_keywords
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.executor import SERIAL, Executor, executor
 from lugretool.filters.zero_phase import sample_rate, zero_phase_derivatives, zero_phase_lowpass
-from lugretool.identify.axisfile import force_plant_of_fit, write_force_plant
+from lugretool.identify.axisfile import as_force_driven, is_force_driven_fit, write_force_plant
 from lugretool.identify.drive import DRIVES, check_drive, drive_force
 from lugretool.identify.idim import InverseDynamicsFit, NotAFrictionError, fit_inverse_dynamics
 from lugretool.identify.inputs import per_log, read_logs
@@ -461,8 +461,8 @@ def identify_friction(
             base_record=base,
         )
         IDENTIFIERS[method](result, logs, logs_given, _Options.of(chosen, mass, drive), ex)
-    if method == "idim" and (axis_base is not None or _force_driven(drive, logs, base.kind)):
-        _as_force_driven(result, axis_base, axis_name, mass is not None)
+    if method == "idim" and (axis_base is not None or is_force_driven_fit(drive, logs, base.kind)):
+        as_force_driven(result, axis_base, axis_name, mass is not None)
     undetermined = judge(result)
     if undetermined and not keep_undetermined:
         raise UndeterminedError(undetermined, source_names(logs_given), result=result)
@@ -476,27 +476,3 @@ def identify_friction(
         result.files.append(write_plant(result.setup, out, plant_header(result), plant_file_sources(result)))
         result.out = Path(out)
     return result
-
-
-def _force_driven(drive: str, logs: list, base_kind: str) -> bool:
-    """Whether an idim fit describes a force-driven axis: the drive is the force channel and no
-    plant file or log parameters describe a pneumatic bench."""
-    if base_kind != "preset":
-        return False
-    if drive == "force":
-        return True
-    pressures = any("pressure_1" in g.columns or "pressure_2" in g.columns for g in logs)
-    return drive == "auto" and not pressures and all("force" in g.columns for g in logs)
-
-
-def _as_force_driven(result: FrictionIdentification, base: Any, base_name: str, mass_given: bool) -> None:
-    """Make ``result`` the fit of a force-driven axis: its plant file holds the idim model only."""
-    assert isinstance(result.fit, InverseDynamicsFit)
-    plant_record, sources, header = force_plant_of_fit(result.fit, result.sources, base, base_name, mass_given)
-    result.axis, result.axis_file = plant_record, (sources, header)
-    result.base = base_name or "none (a force-driven fit writes only what it identified)"
-    result.warnings = [w for w in result.warnings if not w.startswith("inverse dynamics identifies Coulomb")]
-    result.warnings.append(
-        "force-driven axis: the plant file holds the idim model, M a = F - Fv v - Fc sign(v) - offset "
-        "(static friction Fs = Fc, no Stribeck peak, no bristle state) and the recipe of the fit"
-    )
