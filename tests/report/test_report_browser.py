@@ -28,41 +28,10 @@ import pytest
 from browser import Browser, pixel_spread
 
 from lugretool.report.interactive import InteractivePage, Panel, Trace, XYPanel
+from lugretool.report.simreport import protocol_panels  # the panels the protocol report draws
 
 DURATION = 40.0  # [s] no compensation until 15 s, fixed estimates until 30 s, then adaptation
 GAIN_SETS = (1, 3)
-
-
-def protocol_panels(result) -> list[Panel]:
-    d = result.data
-    return [
-        Panel(
-            "position",
-            "position [m]",
-            [
-                Trace("position", d["position"], "m", "measured"),
-                Trace("reference", d["position_ref"], "m", "reference"),
-            ],
-        ),
-        Panel("tracking error", "error [mm]", [Trace("error", 1e3 * result.tracking_error, "mm")]),
-        Panel(
-            "chamber pressures",
-            "pressure [bar]",
-            [Trace("p1", d["pressure_1"] / 1e5, "bar"), Trace("p2", d["pressure_2"] / 1e5, "bar")],
-        ),
-        Panel("valve command", "command [1]", [Trace("command", d["valve_command"], "1")], height=110),
-        Panel("sigma0_hat", "sigma0_hat [N/m]", [Trace("sigma0_hat", d["sigma0_hat"], "N/m")], height=90),
-        Panel("sigma1_hat", "sigma1_hat [N s/m]", [Trace("sigma1_hat", d["sigma1_hat"], "N s/m")], height=90),
-        Panel("sigma2_hat", "sigma2_hat [N s/m]", [Trace("sigma2_hat", d["sigma2_hat"], "N s/m")], height=90),
-        Panel(
-            "friction",
-            "friction [N]",
-            [
-                Trace("true", d["true_friction"], "N", "measured"),
-                Trace("estimate", d["friction_hat"], "N", "predicted"),
-            ],
-        ),
-    ]
 
 
 @pytest.fixture(scope="module")
