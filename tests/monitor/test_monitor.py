@@ -58,9 +58,10 @@ def _bench(tmp_path_factory, name: str, cutoff: float, duration: float) -> Path:
 @pytest.fixture(scope="module")
 def run6(tmp_path_factory):
     path = _bench(tmp_path_factory, "run6", 60.0, 6.0)
-    # the observer compiled (or loaded from the cache) before a test follows a recording in real
-    # time: a first compile on a cold CI machine outlasts the 1.2 s recording, seen in one poll
-    replay_logs([path], SETUP)
+    # the live path compiled (or loaded from the cache) before a test follows a recording in real
+    # time: on a cold CI machine a first compile (the observer, the differentiator carrying its
+    # state) outlasts the 1.2 s recording, which is then seen in one or two polls
+    monitor_log(path, SETUP)
     return path
 
 
