@@ -42,7 +42,7 @@ from lugretool.identify.plantfile import (
     source_names,
     write_plant,
 )
-from lugretool.identify.spoolfit import SPOOL_HINT, fit_spool, spool_run, with_spool
+from lugretool.identify.spoolfit import RATE_HINT, SPOOL_HINT, fit_spool, spool_runs, with_spool
 from lugretool.identify.valvefit import (
     CHAMBER,
     FlowSamples,
@@ -351,17 +351,19 @@ def _spool(logs: Sequence[Any], setup: Setup) -> Any:
     """:func:`lugretool.identify.spoolfit.fit_spool` on the logs' pressures and commands."""
     from lugretool.identify.dynamic import uniform_period
 
-    runs, changes = [], 0
+    per_log_runs = []
     for log in logs:
         period = uniform_period(log.time_s, log.source)
         own = setup.replace(controller=dataclasses.replace(setup.controller, control_period=period))
-        run = spool_run(log.source, own, log["valve_command"], log["pressure_1"], log["pressure_2"])
-        runs.append(run)
-        changes += int(np.unique(run.blocks).size)
-    if len({r.setup.controller.control_period for r in runs}) > 1:
-        runs = runs[:1]  # the fit runs on one grid
-        changes = int(np.unique(runs[0].blocks).size)
-    return fit_spool(runs, runs[0].setup, changes)
+        per_log_runs.append(
+            (own, spool_runs(log.source, own, log["valve_command"], log["pressure_1"], log["pressure_2"]))
+        )
+    periods = {own.controller.control_period for own, _ in per_log_runs}
+    # the fit runs on one grid
+    chosen = per_log_runs if len(periods) == 1 else per_log_runs[:1]
+    runs = [run for _, pieces in chosen for run in pieces]
+    changes = sum(int(np.unique(run.blocks).size) for run in runs)
+    return fit_spool(runs, chosen[0][0], changes)
 
 
 @renamed_keywords(plant_file="plant", preset_name="preset")
@@ -455,6 +457,13 @@ def identify_valve(
     new = with_spool(new, spool)
     if not spool.identified:
         notes.append(f"{spool.line()} ({_valve_kind(setup)}); to determine it, {SPOOL_HINT}")
+    else:
+        notes += [
+            f"{p.name} is not determined ({p.reason}): kept the base's {p.value:.4g} {p.unit}; to determine it, "
+            f"{RATE_HINT}"
+            for p in spool.parameters
+            if not p.identified
+        ]
     result = ValveIdentification(logs_given, base_text, new, fit, notes, spool=spool)
     if out is not None:
         out = Path(out)
@@ -470,6 +479,8 @@ def identify_valve(
                     else f"not determined by {names}: kept from the base"
                 )
         for p in spool.parameters if spool.identified else ():
+            if not p.identified:
+                continue  # the rate limit the steps do not reach: the base's
             changed[p.name] = f"identified, valve, 95 % CI {p.ci95[0]:.4g}..{p.ci95[1]:.4g}, from {names}"
         ided = [n for n, p in fit.processes.items() if p.identified]
         kept = [p.name for p in undetermined]
