@@ -288,6 +288,21 @@ def block_covariance(jacobian: np.ndarray, residuals: np.ndarray, blocks: np.nda
     numpy.linalg.LinAlgError
         If J^T J without one of the blocks is singular.
     """
+    shifts = block_shifts(jacobian, residuals, blocks)
+    count = shifts.shape[0]
+    centred = shifts - shifts.mean(axis=0)
+    return (count - 1) / count * centred.T @ centred, count - 1
+
+
+def block_shifts(jacobian: np.ndarray, residuals: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """The one-step leave-one-block-out shifts theta - theta_(-g) of :func:`block_covariance`,
+    one row per block (in the order of ``np.unique(blocks)``). [parameter unit]
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If J^T J without one of the blocks is singular.
+    """
     labels, index = np.unique(np.asarray(blocks), return_inverse=True)
     count, k = labels.size, jacobian.shape[1]
     scores = np.zeros((count, k))
@@ -299,9 +314,7 @@ def block_covariance(jacobian: np.ndarray, residuals: np.ndarray, blocks: np.nda
             np.add.at(column, index, jacobian[:, i] * jacobian[:, j])
             products[:, i, j] = products[:, j, i] = column
     whole = jacobian.T @ jacobian
-    shifts = np.array([np.linalg.solve(whole - products[g], scores[g]) for g in range(count)]).reshape(count, k)
-    centred = shifts - shifts.mean(axis=0)
-    return (count - 1) / count * centred.T @ centred, count - 1
+    return np.array([np.linalg.solve(whole - products[g], scores[g]) for g in range(count)]).reshape(count, k)
 
 
 def fit_determined(

@@ -34,10 +34,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy import stats
 
 from lugretool._jit import jit
 from lugretool.errors import IdentificationError
-from lugretool.identify.lsqfit import autocorrelation_time, fit_log_parameters
+from lugretool.identify.determinacy import undetermined_reason
+from lugretool.identify.lsqfit import LogFit, autocorrelation_time, block_shifts, fit_log_parameters
 from lugretool.identify.prediction import PredictionRun, prepare_prediction, safe_residuals
 from lugretool.identify.results import Estimate
 from lugretool.model.valve import spool_motion
@@ -343,7 +345,7 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
         return refused(f"an instant valve predicts the pressures as well as a spool of {low:g}-{high:g} Hz")
 
     def fit_at(d: int, start: Sequence[float], limit: float | None) -> Any:
-        return fit_log_parameters(
+        fit = fit_log_parameters(
             residual_at(d, limit),
             list(SPOOL_KEYS) + ([LIMIT_KEY] if limit is None else []),
             list(start),
@@ -352,6 +354,8 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
             starts=[start],
             blocks=blocks,
         )
+        fit.parameters = effective_intervals(fit, blocks)
+        return fit
 
     def delay_profile(best: int, start: Sequence[float], limit: float | None) -> _Profile:
         """Fits at ``best`` and its neighbours until the best delay beats both."""
@@ -424,6 +428,43 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
     return SpoolFit(
         [frequency, damping, limit_estimate, dataclasses.replace(delay, fitted=best)], changes, True, "", profile
     )
+
+
+def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
+    """The parameters of ``fit`` with their block-jackknife intervals (:func:`block_shifts`) on t
+    quantiles of each parameter's own effective degrees of freedom, then judged again
+    (:func:`~lugretool.identify.determinacy.undetermined_reason`).
+
+    The jackknife variance is a sum of the squared leave-one-block-out shifts a_g; when a few
+    windows carry a parameter (the small steps the rate limit does not hold carry the
+    frequency), that sum has fewer degrees of freedom than G - 1: Satterthwaite's
+    (sum a_g)^2 / sum a_g^2 [1]_.
+
+    References
+    ----------
+    .. [1] Bell and McCaffrey (2002), Bias reduction in standard errors for linear regression
+       with multi-stage samples. Survey Methodology 28(2), 169-181.
+    """
+    try:
+        shifts = block_shifts(fit.jacobian, fit.residuals, blocks)
+    except np.linalg.LinAlgError:
+        return fit.parameters
+    count = shifts.shape[0]
+    out = []
+    for j, p in enumerate(fit.parameters):
+        a = (shifts[:, j] - shifts[:, j].mean()) ** 2
+        dof = float(a.sum() ** 2 / np.sum(a**2)) if a.sum() > 0 else math.nan
+        t = float(stats.t.ppf(0.975, min(dof, count - 1))) if dof > 0 else math.nan
+        std = p.fitted * math.sqrt((count - 1) / count * a.sum())
+        ci = (p.fitted - t * std, p.fitted + t * std)
+        reason = undetermined_reason(
+            p.fitted, ci, unit=p.unit, condition_number=fit.condition_number, r_squared=fit.r_squared
+        )
+        value = p.fitted if reason is None else p.prior
+        out.append(
+            dataclasses.replace(p, value=value, std_error=std, ci95=ci, identified=reason is None, reason=reason or "")
+        )
+    return out
 
 
 def _thinned(run: PredictionRun, every: int) -> PredictionRun:
