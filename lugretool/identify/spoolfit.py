@@ -154,6 +154,7 @@ def spool_runs(source: str, setup: Setup, command: np.ndarray, p1: np.ndarray, p
     period = setup.controller.control_period
     air = setup.plant.air
     span = air.supply_pressure - air.atmospheric_pressure
+    command, p1, p2 = (np.asarray(x, float) for x in (command, p1, p2))
     changes = fast_changes(command, [(p - air.atmospheric_pressure) / span for p in (p1, p2)], period)
     width = max(2, int(round(WINDOW / period)))
     runs = []

@@ -1,9 +1,11 @@
 """identify valve: the spool's dynamics and the loop delay from the valve test's spool block.
 
-A truth unlike the preset's (an instant valve, no delay): 25 Hz, damping 0.5, 2 periods; the
-acceptance of issue 25 is the bandwidth within 10 % (the research runs of the method saw 0.1 %
-at 25 Hz and at 40 Hz). A programme without fast command changes and the shipped
-instant-valve log keep the base with a note.
+A truth unlike the preset's (an instant valve, no delay): 25 Hz, damping 0.5, 2 periods, and a
+rate limit of 150 /s that the block's steps do not reach (they drive a 25 Hz spool at about
+104 /s): the limit is not determined and the plant file keeps the base's; the acceptance of
+issue 25 is the bandwidth within 10 % (the research runs of the method saw 0.1 % at 25 Hz and at
+40 Hz). A programme without fast command changes and the shipped instant-valve log keep the base
+with a note. The rate limit the steps do reach: test_identify_valve_rate_limit.py.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets"
-KEYS = ["valve.spool_frequency", "valve.spool_damping", "sensors.loop_delay"]
+KEYS = ["valve.spool_frequency", "valve.spool_damping", "sensors.loop_delay", "valve.spool_rate_limit"]
 
 
 @pytest.fixture(scope="module")
@@ -50,24 +52,28 @@ def test_valve_test_appends_the_spool_block_after_the_steps():
 
 def test_valve_spool_from_the_block_programme(tmp_path, instant_plant):
     frequency, damping, delay = 25.0, 0.5, 2
-    truth = with_values(preset("sobczyk2016"), KEYS, [frequency, damping, delay])
+    truth = with_values(preset("sobczyk2016"), KEYS, [frequency, damping, delay, 150.0])
     run_scenario(truth, scenarios.valve_test(), tmp_path / "run", seed=1)
     out = tmp_path / "plant.toml"
     result = identify_valve([tmp_path / "run" / "log.mcap"], plant=instant_plant, out=out)
     assert result.spool.identified, result.spool.reason
-    f, z, d = result.spool.parameters
+    f, z, limit, d = result.spool.parameters
     assert f.value == pytest.approx(frequency, rel=0.10)
     assert z.value == pytest.approx(damping, rel=0.10)
     assert d.value == delay
+    assert not limit.identified and "no step reaches a rate limit" in limit.reason
+    assert limit.value == float("inf")  # the base's (none)
     written = load_setup(out)
     assert written.plant.valve.spool_frequency == f.value
     assert written.plant.sensors.loop_delay == delay
+    assert written.plant.valve.spool_rate_limit == float("inf")
     assert not any("spool dynamics not determined" in w for w in result.warnings)
+    assert any(w.startswith("valve.spool_rate_limit is not determined") for w in result.warnings)
 
 
 def test_valve_spool_not_determined_on_slow_steps(tmp_path, instant_plant):
     """Every step of the programme low-passed at 2 Hz: no fast change, the base is kept."""
-    truth = with_values(preset("sobczyk2016"), KEYS, [25.0, 0.5, 2])
+    truth = with_values(preset("sobczyk2016"), KEYS, [25.0, 0.5, 2, 150.0])
     program = scenarios.valve_test(spool_steps=())
     b, a = signal.butter(2, 2.0 * 2 * 1e-3)
     references = program.references.copy()
