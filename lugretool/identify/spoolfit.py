@@ -81,6 +81,8 @@ LIMIT_SHARES = (0.15, 0.3, 0.5, 0.75)
 SETTLE = 0.2
 #: the coarse profile compares every this many windows
 COARSE_EVERY = 4
+#: a coarse limit whose misfit is below this share of the coarse misfit at the base's limit is fitted first
+LIMIT_FIRST = 0.5
 #: substeps per sample of the free spool whose fastest speed sets those limits
 SPEED_SUBSTEPS = 10
 
@@ -377,32 +379,44 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
             best = lowest
 
     start = min(coarse, key=lambda d: coarse[d][0])
-    try:  # frequency, damping and delay at the base's limit
-        chosen = delay_profile(start, [coarse[start][1], START_DAMPING], base_limit)
-    except IdentificationError as err:  # the prediction failed everywhere
-        return refused(str(err))
-    # then a limit the steps reach, fitted jointly when the best of the coarse profile's or
-    # one at the fitted spool (shares of its fastest speed without a limit) beats the fit at the
-    # base's limit by the margin of the delay's rule
-    held = chosen.fits[chosen.best]
-    f0, z0 = (p.fitted for p in held.parameters)
-    top = fastest_speed(runs, f0, z0, chosen.best)
-    tau = autocorrelation_time(held.residuals)
-    starts = [(chosen.best, [f0, z0, share * top]) for share in LIMIT_SHARES if share * top < base_limit]
-    if math.isfinite(limited[3]):
-        starts.append((limited[1], [limited[2], START_DAMPING, limited[3]]))
-    trials = [squares(residual_at(d, x[2])(np.array(x[:2]))) for d, x in starts]
-    gain = (2.0 * held.cost - min(trials, default=math.inf)) / tau
-    limit_estimate = kept(LIMIT_KEY, f"no step reaches a rate limit: {_not_reached(top)}")
-    if gain > DELAY_CHI2:
-        d0, x0 = starts[int(np.argmin(trials))]
+    chosen, tried = None, False
+    limit_estimate = kept(LIMIT_KEY, "")
+    if math.isfinite(limited[3]) and limited[0] < LIMIT_FIRST * coarse[start][0]:
+        # a limit the steps reach halves the coarse misfit: fitted first
+        tried = True
         try:
-            joint = delay_profile(d0, x0, None)
-            limit_estimate = _judge_limit(joint, chosen, runs, fit_at, base_limit)
+            joint = delay_profile(limited[1], [limited[2], START_DAMPING, limited[3]], None)
+            limit_estimate = _judge_limit(joint, None, runs, fit_at, base_limit)
         except IdentificationError as err:
             limit_estimate = kept(LIMIT_KEY, str(err))
         if limit_estimate.identified:
             chosen = joint
+    if chosen is None:
+        try:  # frequency, damping and delay at the base's limit
+            chosen = delay_profile(start, [coarse[start][1], START_DAMPING], base_limit)
+        except IdentificationError as err:  # the prediction failed everywhere
+            return refused(str(err))
+        held = chosen.fits[chosen.best]
+        f0, z0 = (p.fitted for p in held.parameters)
+        top = fastest_speed(runs, f0, z0, chosen.best)
+        if not tried:
+            limit_estimate = kept(LIMIT_KEY, f"no step reaches a rate limit: {_not_reached(top)}")
+            # a limit the steps reach, fitted jointly when the coarse profile's best or one at the
+            # fitted spool (shares of its fastest speed without one) beats the fit at the base's
+            # limit by the margin of the delay's rule
+            starts = [(chosen.best, [f0, z0, share * top]) for share in LIMIT_SHARES if share * top < base_limit]
+            if math.isfinite(limited[3]):
+                starts.append((limited[1], [limited[2], START_DAMPING, limited[3]]))
+            trials = [squares(residual_at(d, x[2])(np.array(x[:2]))) for d, x in starts]
+            if (2.0 * held.cost - min(trials, default=math.inf)) / autocorrelation_time(held.residuals) > DELAY_CHI2:
+                d0, x0 = starts[int(np.argmin(trials))]
+                try:
+                    joint = delay_profile(d0, x0, None)
+                    limit_estimate = _judge_limit(joint, chosen, runs, fit_at, base_limit)
+                except IdentificationError as err:
+                    limit_estimate = kept(LIMIT_KEY, str(err))
+                if limit_estimate.identified:
+                    chosen = joint
     fit, best, profile = chosen.fits[chosen.best], chosen.best, chosen.profile
     frequency, damping = fit.parameters[:2]
     fitted = {"valve.spool_frequency": frequency.fitted, "valve.spool_damping": damping.fitted, DELAY_KEY: best}
@@ -484,7 +498,7 @@ def _not_reached(top: float) -> str:
 
 
 def _judge_limit(
-    joint: _Profile, held: _Profile, runs: Sequence[PredictionRun], fit_at: Any, base_limit: float
+    joint: _Profile, held: _Profile | None, runs: Sequence[PredictionRun], fit_at: Any, base_limit: float
 ) -> Estimate:
     """The rate limit of the ``joint`` fit at its best delay, determined when the fit at the
     base's limit (``held``; inf: none) at that delay is worse by :data:`DELAY_CHI2` after the
@@ -492,7 +506,7 @@ def _judge_limit(
     spool without a limit reaches in the windows."""
     fit = joint.fits[joint.best]
     frequency, damping, limit = fit.parameters
-    if joint.best in held.profile:
+    if held is not None and joint.best in held.profile:
         other = 0.5 * held.profile[joint.best]
     else:
         try:
