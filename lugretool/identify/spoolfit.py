@@ -8,12 +8,29 @@ simulator's own plant step, piston held) with the fitted flows, over segments of
 Only the samples within :data:`WINDOW` after each fast command change are compared, where the
 spool's lag and the loop delay dominate; each window is one block of the interval's sandwich.
 
-The loop delay is profiled over 0..:data:`MAX_DELAY` (a coarse profile over the frequency at
-damping 0.7 for each delay, then the frequency and damping fitted at the best delay and its
-neighbours). The spool is determined only when all of these hold, otherwise the base is kept
-(an instant valve, typically) with a note:
+The loop delay is profiled over 0..:data:`MAX_DELAY`: a coarse profile over the frequency at
+damping 0.7 for each delay (every :data:`COARSE_EVERY`-th window), with the base's rate limit
+and with limits at :data:`LIMIT_SHARES` of the fastest speed a spool without one reaches after
+the changes (:func:`~lugretool.identify.spoolsteps.fastest_speed`); then the frequency and
+damping (and the limit) fitted at the best delay and its neighbours until the best beats both.
 
-- at least :data:`MIN_CHANGES` fast command changes (:func:`fast_changes`);
+The rate limit (``valve.spool_rate_limit``, normalized stroke per second) is fitted jointly
+with the frequency and the damping when a limit the steps reach fits better than the base's:
+first, when a coarse one halves the coarse misfit (:data:`LIMIT_FIRST`), else when the best
+coarse one, or one at shares of the fitted spool's fastest speed, beats the fit at the base's
+limit by :data:`DELAY_CHI2` after the residuals' autocorrelation time. It is determined only
+when the joint fit beats the fit at the base's limit (same delay) by that margin, and its
+interval passes the rules of every fit and lies below the fastest speed of the steps. Else the
+base's is kept (a limit no step reaches changes no prediction) and frequency, damping and
+delay are those of the profile at the base's limit.
+
+The intervals are the block jackknife's (one block per window) on t quantiles of each
+parameter's own effective degrees of freedom (:func:`effective_intervals`). The spool is
+determined only when all of these hold, otherwise the base is kept (an instant valve,
+typically) with a note:
+
+- at least :data:`MIN_CHANGES` fast command changes
+  (:func:`~lugretool.identify.spoolsteps.fast_changes`);
 - a spool of the coarse profile predicts them better than an instant valve;
 - both neighbours of the best delay worse by :data:`DELAY_CHI2` (after the residuals'
   autocorrelation time);
@@ -36,26 +53,14 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from lugretool._jit import jit
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
 from lugretool.identify.lsqfit import LogFit, autocorrelation_time, block_shifts, fit_log_parameters
-from lugretool.identify.prediction import PredictionRun, prepare_prediction, safe_residuals
+from lugretool.identify.prediction import PredictionRun, safe_residuals
 from lugretool.identify.results import Estimate
-from lugretool.model.valve import spool_motion
+from lugretool.identify.spoolsteps import HORIZON, WINDOW, fast_changes, fastest_speed, spool_runs, thinned
 from lugretool.params import Setup
 
-#: a command change at least this large within one sample is a fast change [-]
-FAST_CHANGE = 0.02
-#: ... when the command then holds (within :data:`HOLD_TOLERANCE`) this long [s]
-HOLD = 0.02
-HOLD_TOLERANCE = 0.005
-#: ... and both chambers' normalized pressures lie within this range at the change
-PRESSURE_RANGE = (0.03, 0.97)
-#: samples compared after each fast change [s]
-WINDOW = 0.03
-#: segment length: pressures reset to the record this often [s]
-HORIZON = 0.01
 #: fewest fast changes that can determine the spool
 MIN_CHANGES = 20
 #: largest loop delay profiled [samples]
@@ -77,14 +82,10 @@ ALL_KEYS = (*SPOOL_KEYS, LIMIT_KEY, DELAY_KEY)
 #: rate limits of the coarse profile, as shares of the fastest speed a spool without a limit
 #: reaches after the fast changes [-]
 LIMIT_SHARES = (0.15, 0.3, 0.5, 0.75)
-#: a piece of a valve test starts this long before a fast change the command held still for as long [s]
-SETTLE = 0.2
 #: the coarse profile compares every this many windows
 COARSE_EVERY = 4
 #: a coarse limit whose misfit is below this share of the coarse misfit at the base's limit is fitted first
 LIMIT_FIRST = 0.5
-#: substeps per sample of the free spool whose fastest speed sets those limits
-SPEED_SUBSTEPS = 10
 
 #: what data determine the spool's dynamics
 SPOOL_HINT = (
@@ -126,136 +127,20 @@ class SpoolFit:
         return text
 
 
-def fast_changes(command: np.ndarray, pressures: Sequence[np.ndarray], period: float) -> np.ndarray:
-    """Samples at which the command jumps by :data:`FAST_CHANGE` or more within one sample and then
-    holds :data:`HOLD`, both normalized pressures (``pressures``, [-]) within
-    :data:`PRESSURE_RANGE`."""
-    u = np.asarray(command, float)
-    hold = max(1, int(round(HOLD / period)))
-    jumps = np.flatnonzero(np.abs(np.diff(u)) >= FAST_CHANGE) + 1
-    low, high = PRESSURE_RANGE
-    kept = []
-    for k in jumps:
-        if k + hold > u.size or np.max(np.abs(u[k : k + hold] - u[k])) > HOLD_TOLERANCE:
-            continue
-        if all(low <= p[k] <= high for p in pressures):
-            kept.append(k)
-    return np.asarray(kept, dtype=np.int64)
-
-
-def spool_runs(source: str, setup: Setup, command: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> list[PredictionRun]:
-    """A valve test prepared for :func:`fit_spool`: segments of :data:`HORIZON`, the windows
-    after each fast change compared, one block each.
-
-    The record is cut into pieces (:func:`pieces`) that start :data:`SETTLE` before a fast
-    change the command held still for at least as long, and end with the last window before
-    the next such change; the rest of the record (long holds) is left out. The prediction
-    starts each piece's spool at rest at zero: over the held command it settles where the
-    valve's did.
-    """
-    period = setup.controller.control_period
-    air = setup.plant.air
-    span = air.supply_pressure - air.atmospheric_pressure
-    command, p1, p2 = (np.asarray(x, float) for x in (command, p1, p2))
-    changes = fast_changes(command, [(p - air.atmospheric_pressure) / span for p in (p1, p2)], period)
-    width = max(2, int(round(WINDOW / period)))
-    runs = []
-    for first, stop in pieces(command, changes, width, period):
-        inside = changes[(changes >= first) & (changes < stop)] - first
-        run = prepare_prediction(
-            source,
-            setup,
-            command[first:stop],
-            {"pressure_1": p1[first:stop], "pressure_2": p2[first:stop]},
-            blocked=True,
-            horizon=HORIZON,
-        )
-        n = run.command.size
-        window = np.zeros(n, bool)
-        for k in inside:
-            window[k : k + width] = True
-        keep = run.keep & window
-        owner = np.searchsorted(inside, np.arange(n), side="right") - 1
-        # the plant is stepped from the reset before each window to its end; elsewhere the spool only
-        active = window.copy()
-        for k in inside:
-            start = run.starts[np.searchsorted(run.starts, k, side="right") - 1]
-            active[start:k] = True
-        runs.append(dataclasses.replace(run, keep=keep, blocks=owner[keep], active=active))
-    return runs
-
-
-def pieces(command: np.ndarray, changes: np.ndarray, width: int, period: float) -> list[tuple[int, int]]:
-    """The pieces (first sample, end) of a record for :func:`spool_runs`.
-
-    A piece starts :data:`SETTLE` [s] before the end of a hold of the command at least that
-    long (the spool is at rest at its end), the latest one before a fast change, and ends
-    ``width`` samples after the last change before the next such start; with no such hold
-    before it, a change belongs to the piece before (or the first piece starts at the record's
-    start).
-    """
-    u = np.asarray(command, float)
-    m = max(1, int(round(SETTLE / period)))
-    bounds = np.concatenate([[0], np.flatnonzero(np.diff(u)) + 1, [u.size]])
-    ends = bounds[1:][np.diff(bounds) >= m]  # ends of the holds of at least SETTLE
-    out: list[tuple[int, int]] = []
-    for k in (int(c) for c in changes):
-        i = int(np.searchsorted(ends, k, side="right")) - 1
-        start = int(ends[i]) - m if i >= 0 else -1
-        if not out:
-            out.append((max(start, 0), k + width))
-        elif start >= out[-1][1]:
-            out.append((start, k + width))
-        else:  # the spool carries on from the piece before
-            out[-1] = (out[-1][0], k + width)
-    return [(a, min(b, u.size)) for a, b in out]
-
-
 def _with(
     setup: Setup, frequency: float, damping: float, delay: int | None = None, limit: float | None = None
 ) -> Setup:
-    changes = {"spool_frequency": float(frequency), "spool_damping": float(damping)}
-    if limit is not None:
-        changes["spool_rate_limit"] = float(limit)
-    plant = dataclasses.replace(setup.plant, valve=dataclasses.replace(setup.plant.valve, **changes))
+    valve = setup.plant.valve
+    valve = dataclasses.replace(
+        valve,
+        spool_frequency=float(frequency),
+        spool_damping=float(damping),
+        spool_rate_limit=valve.spool_rate_limit if limit is None else float(limit),
+    )
+    plant = dataclasses.replace(setup.plant, valve=valve)
     if delay is not None:
         plant = dataclasses.replace(plant, sensors=dataclasses.replace(plant.sensors, loop_delay=int(delay)))
     return setup.replace(plant=plant)
-
-
-@jit
-def _free_speeds(
-    applied: np.ndarray, period: float, substeps: int, natural_frequency: float, damping_ratio: float, out: np.ndarray
-) -> None:
-    """The fastest |xs'| [1/s] within each sample of a spool without a rate limit driven by
-    ``applied`` [-] (the simulator's :func:`~lugretool.model.valve.spool_motion`, ``substeps``
-    per ``period`` [s]), from rest at the first command; wn [rad/s], zeta [1]."""
-    h = period / substeps
-    xs = min(max(applied[0], -1.0), 1.0)
-    xr = 0.0
-    for k in range(applied.size):
-        top = 0.0
-        for _ in range(substeps):
-            xs, xr = spool_motion(applied[k], xs, xr, h, natural_frequency, damping_ratio, math.inf)
-            top = max(top, abs(xr))
-        out[k] = top
-
-
-def fastest_speed(runs: Sequence[PredictionRun], frequency: float, damping: float, delay: int) -> float:
-    """The fastest speed a spool of ``frequency`` [Hz] and ``damping`` [1] without a rate limit
-    reaches in the compared windows of ``runs`` under their commands delayed by ``delay``
-    [samples]: a rate limit above it is not seen. [1/s]"""
-    from lugretool.sim.command_driven import applied_command
-
-    top = 0.0
-    for run in runs:
-        applied = np.ascontiguousarray(applied_command(run.command, delay))
-        speeds = np.empty(applied.size)
-        period = run.setup.controller.control_period
-        _free_speeds(applied, period, SPEED_SUBSTEPS, 2.0 * math.pi * frequency, damping, speeds)
-        if np.any(run.keep):
-            top = max(top, float(np.max(speeds[run.keep])))
-    return top
 
 
 @dataclass
@@ -269,14 +154,8 @@ class _Profile:
 
 def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit:
     """The spool's frequency, damping and rate limit and the loop delay of ``setup`` (its fitted
-    flows) from the valve tests ``runs`` (:func:`spool_runs`) with ``changes`` fast changes in all.
-
-    The rate limit is fitted jointly with the frequency and the damping when the coarse profile
-    prefers a limit the steps reach; it is determined only when a spool without a limit (the
-    same profile with the limit off) fits worse by :data:`DELAY_CHI2` after the residuals'
-    autocorrelation time and its interval lies below the fastest speed the steps drive a
-    spool without a limit to. Otherwise it keeps the base's, and frequency, damping and delay
-    are those of the profile with the base's limit held.
+    flows) from the valve tests ``runs`` (:func:`~lugretool.identify.spoolsteps.spool_runs`) with
+    ``changes`` fast changes in all (the steps of the method: the module's docstring).
     """
     prior = setup.plant
     units = {"valve.spool_frequency": "Hz", "valve.spool_damping": "1", LIMIT_KEY: "1/s", DELAY_KEY: "periods"}
@@ -322,7 +201,7 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
     def squares(r: np.ndarray) -> float:
         return float(r @ r) if np.all(np.isfinite(r)) else math.inf
 
-    coarse_runs = [_thinned(r, COARSE_EVERY) for r in runs]
+    coarse_runs = [thinned(r, COARSE_EVERY) for r in runs]
 
     def cost(delay: int, frequency: float, limit: float) -> float:
         trial = _with(setup, frequency, START_DAMPING, limit=limit)
@@ -482,14 +361,6 @@ def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
     return out
 
 
-def _thinned(run: PredictionRun, every: int) -> PredictionRun:
-    """``run`` comparing every ``every``-th of its windows (blocks) only, the plant stepped only there."""
-    dropped = np.zeros(run.command.size, bool)
-    dropped[run.keep] = run.blocks % every != 0
-    active = None if run.active is None else run.active & ~dropped
-    return dataclasses.replace(run, keep=run.keep & ~dropped, blocks=run.blocks[run.blocks % every == 0], active=active)
-
-
 def _not_reached(top: float) -> str:
     return (
         f"the steps drive the fitted spool without a limit at up to {top:.4g} /s, and a limit above that "
@@ -547,3 +418,15 @@ def with_spool(setup: Setup, fit: SpoolFit) -> Setup:
         int(values[DELAY_KEY]),
         limit.value if limit.identified else None,
     )
+
+
+__all__ = [
+    "HORIZON",
+    "WINDOW",
+    "SpoolFit",
+    "effective_intervals",
+    "fast_changes",
+    "fit_spool",
+    "spool_runs",
+    "with_spool",
+]
