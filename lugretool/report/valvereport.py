@@ -112,6 +112,17 @@ def valve_panels(identification: Any) -> list[XYPanel]:
     return panels
 
 
+def spool_rows(spool: Any) -> list[list[str]]:
+    """One row per spool parameter of a :class:`lugretool.identify.spoolfit.SpoolFit`: name,
+    value written, 95 % interval, verdict (identified, or not determined and why)."""
+    rows = []
+    for p in spool.parameters:
+        interval = f"{p.ci95[0]:.5g}..{p.ci95[1]:.5g}" if p.identified else "-"
+        verdict = "identified" if p.identified else f"not determined ({p.reason}): the base's kept"
+        rows.append([p.name, f"{p.value:.5g}", p.unit, interval, verdict])
+    return rows
+
+
 def valve_report_files(directory: Path) -> list[Path]:
     """Every file :func:`write_valve_report` may write in ``directory``."""
     directory = Path(directory)
@@ -170,6 +181,14 @@ def write_valve_report(identification: Any, directory: Path, figures: str = "non
     ]
     page.heading("Cubics (x^3, x^2, x, 1)")
     page.table(["process", "fp(pb)", "fu(|ub|)"], rows)
+    spool = identification.spool
+    if spool is not None:
+        page.heading("Spool dynamics and loop delay")
+        page.text(
+            f"From {spool.changes} fast command changes: "
+            + ("determined." if spool.identified else f"not determined ({spool.reason}); the base's kept.")
+        )
+        page.table(["parameter", "value", "unit", "95 % CI", "verdict"], spool_rows(spool))
     page.heading("Flows per process")
     for panel in valve_panels(identification):
         page.xy_panel(panel)
@@ -189,5 +208,12 @@ def write_valve_report(identification: Any, directory: Path, figures: str = "non
         "warnings": identification.warnings,
         **identification.fit.to_dict(),
     }
+    if spool is not None:
+        data["spool"] = {
+            "identified": spool.identified,
+            "reason": spool.reason,
+            "changes": spool.changes,
+            "parameters": [p.to_dict() for p in spool.parameters],
+        }
     files.append(write_json(data, directory / "valve.json"))
     return [*page.static_files, *files, *page.write_report(directory, "report")[:2]]

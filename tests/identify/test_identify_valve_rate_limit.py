@@ -12,6 +12,7 @@ the ramp).
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from lugretool.identify.greybox import with_values
 from lugretool.identify.spoolfit import fit_spool, spool_runs
 from lugretool.identify.valve import identify_valve
 from lugretool.params import PLANT_GROUPS, load_setup, preset, save_setup
+from lugretool.report.valvereport import write_valve_report
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 from lugretool.sim.run import simulate
@@ -49,6 +51,12 @@ def test_valve_rate_limit_from_the_valve_test(tmp_path):
         line.startswith("spool_rate_limit = ") and "(identified, valve" in line for line in out.read_text().splitlines()
     )
     assert not any("rate_limit is not determined" in w for w in result.warnings)
+    write_valve_report(result, tmp_path / "report")
+    page = (tmp_path / "report" / "report.md").read_text()
+    row = next(line for line in page.splitlines() if "valve.spool_rate_limit" in line)
+    assert f"{fitted[2].value:.5g}" in row and "identified" in row and "not determined" not in row
+    spool = json.loads((tmp_path / "report" / "valve.json").read_text())["spool"]
+    assert spool["identified"] and [p["name"] for p in spool["parameters"]] == KEYS
 
 
 @pytest.mark.slow

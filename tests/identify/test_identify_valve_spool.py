@@ -21,6 +21,7 @@ from lugretool.identify.greybox import with_values
 from lugretool.identify.spoolfit import MIN_CHANGES, fast_changes
 from lugretool.identify.valve import identify_valve
 from lugretool.params import PLANT_GROUPS, load_setup, preset, save_setup
+from lugretool.report.valvereport import spool_rows
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
 
@@ -69,6 +70,10 @@ def test_valve_spool_from_the_block_programme(tmp_path, instant_plant):
     assert written.plant.valve.spool_rate_limit == float("inf")
     assert not any("spool dynamics not determined" in w for w in result.warnings)
     assert any(w.startswith("valve.spool_rate_limit is not determined") for w in result.warnings)
+    rows = {row[0]: row for row in spool_rows(result.spool)}  # the valve report's table
+    assert rows["valve.spool_rate_limit"][1:4] == ["inf", "1/s", "-"]
+    assert rows["valve.spool_rate_limit"][4].startswith("not determined (no step reaches a rate limit")
+    assert rows["valve.spool_frequency"][4] == "identified"
 
 
 def test_valve_spool_not_determined_on_slow_steps(tmp_path, instant_plant):
