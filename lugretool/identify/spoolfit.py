@@ -96,7 +96,7 @@ SPOOL_HINT = (
 #: what data determine the spool's rate limit
 RATE_HINT = (
     "record command steps large enough that the spool would move faster than the limit (the valve-test "
-    "block's largest steps, +0.9 to -0.2, drive a 40 Hz spool at about 150 /s)"
+    "block's largest steps, +0.9 to -0.2, drive a 40 Hz spool of damping 0.7 at about 130 /s)"
 )
 
 
