@@ -7,7 +7,9 @@ log in memory (plateau detection and fit; flow samples and fit) and the whole li
 Prints the medians and their ratio to the targets: friction within 1 s, valve within 2 s
 (targets apply to the identification; the read time is shown apart). Last, ``identify_valve``
 on the default valve test of a bench with a 25 Hz spool and a delay of 2 periods (22.4 s: the
-flow steps and the spool block), which adds the spool's fit to the flows'.
+flow steps and the spool block), which adds the spool's fit to the flows', and beside it that of
+a 55 Hz spool limited to 30 /s (delay 1), whose rate limit is fitted jointly. IDIM on the EMPS
+data runs with every row (the published recipe) and with the row mask (``min_travel``).
 
     python benchmarks/bench_identify.py [--repeats 5]
 """
@@ -26,6 +28,7 @@ import scipy.io
 
 from lugretool.commands.simulate import simulate_command
 from lugretool.identify.friction import (
+    PNEUMATIC_MIN_TRAVEL,
     fit_inverse_dynamics,
     fit_static_friction,
     identify_friction,
@@ -38,6 +41,7 @@ from lugretool.params import preset, save_setup
 EMPS = Path(__file__).resolve().parents[1] / "tests" / "data" / "emps" / "DATA_EMPS.mat"
 FRICTION_TARGET = 1.0  # s, 300 s log at 1 kHz
 VALVE_TARGET = 2.0  # s, 60 s test
+MIN_TRAVEL = PNEUMATIC_MIN_TRAVEL  # [Fs/sigma0] the row mask idim uses on a pneumatic drive
 
 
 def _median(fn, repeats: int) -> float:
@@ -68,6 +72,11 @@ def main() -> None:
         save_setup(spool_setup, spool_plant)
         simulate_command(tmp / "spool", scenario="valve-test", plant_file=spool_plant, seed=1)
         spool_path = tmp / "spool" / "log.mcap"
+        limited = dataclasses.replace(spooled, spool_frequency=55.0, spool_rate_limit=30.0)
+        delayed_1 = dataclasses.replace(delayed, loop_delay=1)
+        save_setup(setup.replace(plant=dataclasses.replace(setup.plant, valve=limited, sensors=delayed_1)), spool_plant)
+        simulate_command(tmp / "limited", scenario="valve-test", plant_file=spool_plant, seed=1)
+        limited_path = tmp / "limited" / "log.mcap"
 
         sweep = read_log(sweep_path)
         valve = read_log(valve_path)
@@ -99,12 +108,16 @@ def main() -> None:
         def idim_emps():
             fit_inverse_dynamics(*emps_args, prior=setup.plant.friction, offset=True)
 
+        def idim_emps_masked():
+            fit_inverse_dynamics(*emps_args, prior=setup.plant.friction, offset=True, min_travel=MIN_TRAVEL)
+
         friction_in_memory()  # compile the jitted helpers once
         valve_in_memory()
         rows = [
             ("friction, 300 s log in memory", _median(friction_in_memory, args.repeats), FRICTION_TARGET),
             ("valve, 60 s test in memory", _median(valve_in_memory, args.repeats), VALVE_TARGET),
             ("idim, EMPS 24.8 s at 1 kHz (published recipe)", _median(idim_emps, args.repeats), None),
+            (f"idim, EMPS, row mask (min_travel {MIN_TRAVEL:g})", _median(idim_emps_masked, args.repeats), None),
             ("read 300 s MCAP", _median(lambda: read_log(sweep_path), args.repeats), None),
             ("read 60 s MCAP", _median(lambda: read_log(valve_path), args.repeats), None),
             (
@@ -122,6 +135,11 @@ def main() -> None:
             (
                 "identify_valve, flows and spool (22.4 s)",
                 _median(lambda: identify_valve([spool_path], out=tmp / "s.toml"), args.repeats),
+                None,
+            ),
+            (
+                "identify_valve, ... and rate limit (22.4 s)",
+                _median(lambda: identify_valve([limited_path], out=tmp / "l.toml"), args.repeats),
                 None,
             ),
         ]
