@@ -217,12 +217,12 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
         coarse[d] = (costs[i], COARSE_FREQUENCIES[i])
         for f in COARSE_FREQUENCIES:
             top = fastest_speed(coarse_runs, f, START_DAMPING, d)
-            for limit in (share * top for share in LIMIT_SHARES if share * top < base_limit):
+            for limit in (share * top for share in LIMIT_SHARES if 0.0 < share * top < base_limit):
                 c = cost(d, f, limit)
                 if c < limited[0]:
                     limited = (c, d, f, limit)
     instant = min(cost(d, math.inf, base_limit) for d in range(MAX_DELAY + 1))
-    if instant <= min(c for c, _ in coarse.values()):
+    if instant <= min(limited[0], *(c for c, _ in coarse.values())):
         low, high = COARSE_FREQUENCIES[0], COARSE_FREQUENCIES[-1]
         return refused(f"an instant valve predicts the pressures as well as a spool of {low:g}-{high:g} Hz")
 
@@ -283,7 +283,7 @@ def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit
             # a limit the steps reach, fitted jointly when the coarse profile's best or one at the
             # fitted spool (shares of its fastest speed without one) beats the fit at the base's
             # limit by the margin of the delay's rule
-            starts = [(chosen.best, [f0, z0, share * top]) for share in LIMIT_SHARES if share * top < base_limit]
+            starts = [(chosen.best, [f0, z0, share * top]) for share in LIMIT_SHARES if 0.0 < share * top < base_limit]
             if math.isfinite(limited[3]):
                 starts.append((limited[1], [limited[2], START_DAMPING, limited[3]]))
             trials = [squares(residual_at(d, x[2])(np.array(x[:2]))) for d, x in starts]
