@@ -25,7 +25,9 @@ def test_valve_interval_coverage():
     """At least 18 of 20 seeds (500-519) inside, per process (a true 95 % interval passes with
     probability 0.92)."""
     setup = preset("sobczyk2016")
-    program = scenarios.valve_test()
+    # the flow steps alone: the spool block after them changes neither their noise draws nor the
+    # flow samples (the guard leaves its 20 ms holds out), only the simulation's length
+    program = scenarios.valve_test(spool_steps=())
     hits: dict[str, int] = {}
     for seed in range(500, 520):
         run = simulate(setup, program, seed=seed)
