@@ -58,6 +58,12 @@ __all__ = [
 
 def run_entry(entry: Entry, manifest: Path) -> dict[str, Any]:
     """The quantities an entry's operation produced (outputs go to a scratch directory)."""
+    return _run_entry(entry, manifest)[0]
+
+
+def _run_entry(entry: Entry, manifest: Path) -> tuple[dict[str, Any], list[str]]:
+    """:func:`run_entry`'s quantities, and the lines saying which controller and schedule the
+    entry ran and where they came from (none for identification)."""
     where = f"{manifest} entry {entry.name!r}"
     for log in entry.logs:
         if not log.exists():
@@ -66,16 +72,17 @@ def run_entry(entry: Entry, manifest: Path) -> dict[str, Any]:
         return _RUNNERS[entry.operation](entry, Path(scratch), where, manifest.parent)
 
 
-def _entry_outcome(task: tuple[Entry, Path]) -> tuple[dict[str, Any] | None, str | None]:
-    """:func:`run_entry`, with a user error returned as its message: a broken entry is reported
+def _entry_outcome(task: tuple[Entry, Path]) -> tuple[dict[str, Any] | None, str | None, list[str]]:
+    """:func:`_run_entry`, with a user error returned as its message: a broken entry is reported
     and the others still run (on any scheduler)."""
     entry, manifest = task
     try:
-        return run_entry(entry, manifest), None
+        got, provenance = _run_entry(entry, manifest)
+        return got, None, provenance
     except DamagedLogError as err:  # (a manifest has no way to read past damage)
-        return None, f"entry {entry.name!r}: {err.problem}"
+        return None, f"entry {entry.name!r}: {err.problem}", []
     except LugretoolError as err:
-        return None, f"entry {entry.name!r}: {err}"
+        return None, f"entry {entry.name!r}: {err}", []
 
 
 def check(
@@ -90,6 +97,8 @@ def check(
     (``allow_outside``: see :func:`load_manifest`). ``progress``
     (:class:`lugretool.progress.Progress`) is told, as status lines, the entry being checked
     (or, on a cluster, how many run where, then the phase "entries", one unit per entry).
+    The outcome says, per entry that ran a controller, which one and which schedule, and
+    where they came from (:attr:`CheckOutcome.provenance`).
 
     ``scheduler`` and ``workers`` choose where the entries run (:func:`lugretool.executor.executor`:
     ``serial`` in this process, the default; ``local`` a Dask cluster on this machine; or a
@@ -114,7 +123,9 @@ def check(
             say(f"checking {len(tasks)} entries on {scheduler} ...")
             with (progress or SILENT).phase("entries", len(tasks), "entries") as advance:
                 runs = ex.map(_entry_outcome, tasks, names=[entry.name for entry in entries], progress=advance)
-    for entry, (got, error) in zip(entries, runs, strict=True):
+    for entry, (got, error, provenance) in zip(entries, runs, strict=True):
+        if provenance:
+            outcome.provenance[entry.name] = provenance
         if got is None:
             outcome.errors[entry.name] = str(error)
             continue

@@ -69,6 +69,9 @@ class CheckOutcome(ResultMethods):
     verdicts: list[Verdict] = field(default_factory=list)
     results: dict[str, dict[str, Any]] = field(default_factory=dict)
     errors: dict[str, str] = field(default_factory=dict)
+    #: per entry that ran a controller (replay, simulate, validate): which controller and
+    #: schedule, and where they came from (:mod:`lugretool.params.describe`)
+    provenance: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def exit_code(self) -> int:
@@ -77,8 +80,8 @@ class CheckOutcome(ResultMethods):
         return 0 if all(v.passed for v in self.verdicts) else 1
 
     def summary(self) -> str:
-        """The table ``lugretool check`` prints: a row per quantity and per broken entry, and a
-        line of totals."""
+        """The table ``lugretool check`` prints: a row per quantity and per broken entry, the
+        controller and schedule of each entry that ran one, and a line of totals."""
         outcome = self
 
         def show(value: Any) -> Any:
@@ -95,6 +98,7 @@ class CheckOutcome(ResultMethods):
             rows.append((name, "-", "-", "-", "-", "ERROR"))
         widths = [max(len(r[i]) for r in rows) for i in range(6)]
         lines = ["  ".join(cell.ljust(widths[i]) for i, cell in enumerate(row)).rstrip() for row in rows]
+        lines.extend(f"{name}: {line}" for name, entry in outcome.provenance.items() for line in entry)
         lines.extend(f"error: {message}" for message in outcome.errors.values())
         failed = sum(not v.passed for v in outcome.verdicts)
         total = len(outcome.verdicts)

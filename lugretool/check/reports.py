@@ -15,7 +15,8 @@ def format_table(outcome: CheckOutcome) -> str:
 
 
 def junit_xml(outcome: CheckOutcome, manifest: Path) -> str:
-    """JUnit XML: one testsuite, one testcase per quantity (and per broken entry)."""
+    """JUnit XML: one testsuite, one testcase per quantity (and per broken entry); the suite's
+    properties name each entry's controller and schedule (:attr:`CheckOutcome.provenance`)."""
     failures = sum(not v.passed for v in outcome.verdicts)
     suite = ET.Element(
         "testsuite",
@@ -25,6 +26,11 @@ def junit_xml(outcome: CheckOutcome, manifest: Path) -> str:
         errors=str(len(outcome.errors)),
         skipped="0",
     )
+    if outcome.provenance:  # which controller and schedule each entry ran
+        properties = ET.SubElement(suite, "properties")
+        for name, lines in outcome.provenance.items():
+            for line in lines:
+                ET.SubElement(properties, "property", name=name, value=line)
     for v in outcome.verdicts:
         case = ET.SubElement(suite, "testcase", classname=v.entry, name=v.quantity)
         if not v.passed:
@@ -39,9 +45,12 @@ def junit_xml(outcome: CheckOutcome, manifest: Path) -> str:
 
 
 def json_report(outcome: CheckOutcome) -> dict:
+    """The JSON report: exit code, verdicts, errors, every entry's quantities and, per entry
+    that ran a controller, which one and which schedule (``provenance``)."""
     return {
         "exit_code": outcome.exit_code,
         "verdicts": [dataclasses.asdict(v) for v in outcome.verdicts],
         "errors": outcome.errors,
         "results": outcome.results,
+        "provenance": outcome.provenance,
     }

@@ -1,5 +1,6 @@
-"""The operations a manifest entry can run (identify, replay, simulate) and the quantities each
-gives, with the entry's options checked by name and type."""
+"""The operations a manifest entry can run (identify, replay, simulate, validate): the quantities
+each gives, with the entry's options checked by name and type, and which controller and schedule
+it ran (the lines of :mod:`lugretool.params.describe`; none for identification)."""
 
 from __future__ import annotations
 
@@ -56,7 +57,11 @@ def _check_options(options: dict, allowed: set[str], where: str) -> None:
         raise ManifestError(f"{where}: unknown option {extra[0]!r}; expected any of {', '.join(sorted(allowed))}")
 
 
-def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+#: what an operation gives: its quantities, and one line per controller and schedule it ran
+Run = tuple[dict[str, Any], list[str]]
+
+
+def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> Run:
     from lugretool.identify.friction import identify_friction
     from lugretool.identify.options import friction_options
 
@@ -89,10 +94,10 @@ def _identify_friction(entry: Entry, scratch: Path, where: str, base: Path) -> d
         quantities["friction_rises_with_pressure"] = bool(
             all(b.coulomb > a.coulomb for a, b in zip(ordered[:-1], ordered[1:], strict=True))
         )
-    return quantities
+    return quantities, []
 
 
-def _identify_valve(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+def _identify_valve(entry: Entry, scratch: Path, where: str, base: Path) -> Run:
     from lugretool.identify.valve import identify_valve
 
     _check_options(entry.options, {"map", "mapping"}, where)
@@ -102,10 +107,10 @@ def _identify_valve(entry: Entry, scratch: Path, where: str, base: Path) -> dict
         quantities[f"{name}.max_flow"] = float(p.process.max_flow)
         quantities[f"{name}.rms_relative"] = float(p.rms_relative)
         quantities[f"{name}.one_root"] = bool(p.one_root)
-    return quantities
+    return quantities, []
 
 
-def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> Run:
     from lugretool.params import preset
     from lugretool.replay import replay_logs
 
@@ -128,10 +133,12 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         **extras,
     )
     quantities: dict[str, Any] = {}
+    lines: list[str] = []
     single = len(outcome.results) == 1
     for label, per_law in outcome.results.items():
         for result in per_law.values():
             prefix = "" if single else f"{Path(label).stem}."
+            lines += _per_log(label, single, (n for n in result.inputs.notes if n.startswith("controller: ")))
             for name, d in result.drift.items():
                 quantities[f"{prefix}{name}_final"] = d["final"]
                 quantities[f"{prefix}{name}_monotonic"] = d["monotonic_drift"]
@@ -139,10 +146,11 @@ def _replay(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
             # is the transient of the uncompensated start and says nothing about the adaptation
             if result.friction_rms_gap_adaptive is not None:
                 quantities[f"{prefix}friction_rms_gap_adaptive"] = result.friction_rms_gap_adaptive
-    return quantities
+    return quantities, list(dict.fromkeys(lines))
 
 
-def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> Run:
+    from lugretool.params.describe import describe_gain_sets
     from lugretool.params.presets import parse_gain_sets
     from lugretool.sim.protocol import load_run_setup, simulate_bench
 
@@ -156,8 +164,10 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         name = _option(o, key, str, None, where)
         files[key] = base / name if name is not None else None
     gain_sets = parse_gain_sets(str(o.get("gain_set", "all")), f"{where}: option gain_set")
+    setup = load_run_setup("sobczyk2016", files["plant"], files["controller"])
+    line = describe_gain_sets(setup, "sobczyk2016", files["plant"], files["controller"], gain_sets)
     summary = simulate_bench(
-        load_run_setup("sobczyk2016", files["plant"], files["controller"]),
+        setup,
         scratch,
         scenario=o.get("scenario", "tracking"),
         gain_sets=gain_sets,
@@ -181,10 +191,10 @@ def _simulate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         key = "finding." + re.sub(r"[^a-z0-9]+", "_", finding["finding"].lower()).strip("_")[:60]
         if finding["holds"] is not None:  # None: the run is too short to judge the finding
             quantities[key] = finding["holds"]
-    return quantities
+    return quantities, [line]
 
 
-def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
+def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> Run:
     """Scores ``<level>.<channel>.<score>`` (``<log stem>.`` first with several logs)."""
     from lugretool.params import load_setup, preset
     from lugretool.params.axis import (
@@ -231,14 +241,21 @@ def _validate(entry: Entry, scratch: Path, where: str, base: Path) -> dict:
         noise=str(o.get("noise", "log")),
     )
     quantities: dict[str, Any] = {}
+    lines: list[str] = []
     single = len(outcome.results) == 1
     for label, result in outcome.results.items():
         prefix = "" if single else f"{Path(label).stem}."
+        lines += _per_log(label, single, (s for s in outcome.log_sources[label] if s.startswith("controller: ")))
         for row in result.rows():
             for key in ("rmse", "nrmse", "fit_percent", "relative_error"):
                 if math.isfinite(row[key]):  # the tracking error has an RMSE only
                     quantities[f"{prefix}{row['level']}.{row['channel']}.{key}"] = float(row[key])
-    return quantities
+    return quantities, list(dict.fromkeys(lines))
+
+
+def _per_log(label: str, single: bool, lines: Any) -> list[str]:
+    """``lines`` of one log, named by the log when the entry has several."""
+    return [line if single else f"{Path(label).name}: {line}" for line in lines]
 
 
 def _mapping(entry: Entry, where: str, base: Path) -> Any:

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
 
 from lugretool.commands._paths import output_directory, writing
 from lugretool.commands._scheduler import scheduler_options
 from lugretool.errors import ParameterError, UsageError
 from lugretool.executor import SERIAL
 from lugretool.params.axis import is_force_plant_file
+from lugretool.params.describe import describe_gain_sets
 from lugretool.params.presets import GAIN_SETS, parse_gain_sets
 from lugretool.progress import Progress
 from lugretool.sim import scenarios
@@ -157,7 +157,7 @@ def simulate_command(
     with writing(inputs, _planned_files(out, scenario == "tracking", numbers, log_format)):
         provenance = None
         if scenario == "tracking":
-            provenance = _controller_line(setup, preset_name, plant_file, controller_file, numbers)
+            provenance = describe_gain_sets(setup, preset_name, plant_file, controller_file, numbers)
         outcome = simulate_bench(
             setup,
             out,
@@ -183,23 +183,3 @@ def simulate_command(
         if provenance is not None:
             outcome.lines.append(provenance)
         return outcome
-
-
-def _controller_line(
-    setup: Any, preset_name: str, plant_file: Path | None, controller_file: Path | None, numbers: list[int] | None
-) -> str:
-    """Which controller and schedule the runs used, and where they came from."""
-    from lugretool.params import preset
-
-    if controller_file is not None:
-        origin = str(controller_file)
-    elif setup.controller == preset(preset_name).controller:
-        origin = f"preset {preset_name}" + (f" ({plant_file} holds none)" if plant_file is not None else "")
-    else:
-        origin = str(plant_file)
-    sets = ", ".join(str(n) for n in (numbers or range(1, len(GAIN_SETS) + 1)))
-    c = setup.controller
-    return (
-        f"controller: {origin}, with the lambda and KD of Table 1's gain sets {sets}; "
-        f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
-    )

@@ -1,11 +1,13 @@
 """One line per controller a run uses: which law, which gains, which schedule, and where they came
-from (``validate``, ``replay``, ``simulate`` print it, and their JSON and reports carry it)."""
+from (``validate``, ``replay``, ``simulate`` and ``check`` print it, and their JSON and reports carry it)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 from lugretool.params.axis import PositionController
+from lugretool.params.files import preset
 from lugretool.params.presets import GAIN_SETS
 
 
@@ -27,3 +29,28 @@ def describe_controller(controller: Any, origin: str, schedule: str = "") -> str
         f"schedule {controller.compensation_start:g}/{controller.adaptation_start:g} s (compensation/adaptation start)"
     )
     return f"{text}; {sched}"
+
+
+def describe_gain_sets(
+    setup: Any,
+    preset_name: str,
+    plant_file: Any = None,
+    controller_file: Any = None,
+    numbers: Sequence[int] | None = None,
+) -> str:
+    """The line of a simulation of Table 1's gain sets ``numbers`` (None: all): which controller
+    and schedule its runs use and where they came from (``simulate``, and ``check``'s simulate
+    entries). ``plant_file`` and ``controller_file`` are the parameter files read over the preset
+    ``preset_name``, if any."""
+    if controller_file is not None:
+        origin = str(controller_file)
+    elif setup.controller == preset(preset_name).controller:
+        origin = f"preset {preset_name}" + (f" ({plant_file} holds none)" if plant_file is not None else "")
+    else:
+        origin = str(plant_file)
+    sets = ", ".join(str(n) for n in (numbers or range(1, len(GAIN_SETS) + 1)))
+    c = setup.controller
+    return (
+        f"controller: {origin}, with the lambda and KD of Table 1's gain sets {sets}; "
+        f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
+    )
