@@ -18,25 +18,6 @@ def sweep_files(out: Path) -> list[Path]:
     return [*(Path(out) / name for name in TABLE_FILES), *sweep_report_files(out)]
 
 
-def controller_line(spec: Any) -> str:
-    """Which controller and schedule the sweep's runs start from, and where they came from
-    (the swept controller values and gain sets vary them run by run)."""
-    from lugretool.sweep.entries import base_setup
-
-    c = base_setup(spec).controller
-    origin = f"preset {spec.preset}" + (f" with {spec.parameters}" if spec.parameters is not None else "")
-    if "gain_set" in spec.swept:
-        gains = "Table 1's lambda and KD of each run's gain set (swept)"
-    else:
-        gains = f"the lambda and KD of Table 1's gain set {spec.gain_set}"
-    line = (
-        f"controller: {origin}, with {gains}; "
-        f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
-    )
-    swept = [name for name in spec.swept if name.startswith("controller.")]
-    return line + (f"; swept per run: {', '.join(swept)}" if swept else "")
-
-
 def sweep_command(
     spec_path: Path,
     out: Path,
@@ -59,6 +40,7 @@ def sweep_command(
     from lugretool.errors import UsageError
     from lugretool.report.reportpage import check_figures
     from lugretool.report.sweepreport import write_sweep_report
+    from lugretool.sweep.entries import controller_provenance
     from lugretool.sweep.run import run_sweep
     from lugretool.sweep.sensitivity import summary_lines
     from lugretool.sweep.spec import MAX_RUNS, RunLimitError, load_spec
@@ -80,7 +62,7 @@ def sweep_command(
             write_sweep_report(outcome, out, figures)
     diverged = int((outcome.table["status"] != "ok").sum())
     return {
-        "controller": controller_line(spec),
+        "controller": controller_provenance(spec)["line"],
         "runs": total,
         "diverged": diverged,
         "question": spec.question,

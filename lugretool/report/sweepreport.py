@@ -12,6 +12,7 @@ import numpy as np
 from lugretool.report.interactive import Trace, XYPanel
 from lugretool.report.plots import _pyplot, figure_files, save_figure
 from lugretool.report.reportpage import ReportPage
+from lugretool.sweep.entries import controller_provenance
 from lugretool.sweep.sensitivity import (
     CONTRIBUTES,
     DECIDES,
@@ -237,6 +238,8 @@ def sweep_pages(
         + f", sensor noise {'on' if spec.noise else 'off'}); {diverged} diverged and are left out of the "
         "statistics. Each run is one row of runs.parquet / runs.csv."
     )
+    line = controller_provenance(spec)["line"]  # which controller and schedule, and what the sweep varies of it
+    page.text(line[0].upper() + line[1:] + ".")
     page.table(["parameter", "swept as", "values"], _describe_axes(spec))
 
     page.heading("Answer")

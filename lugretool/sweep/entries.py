@@ -272,6 +272,43 @@ def base_setup(spec: SweepSpec) -> Setup:
     return setup
 
 
+def controller_provenance(spec: SweepSpec) -> dict[str, Any]:
+    """Which controller and schedule the sweep's runs start from and where they came from, and
+    which controller values the sweep varies run by run (the terminal, the report and
+    ``answer.json`` say it): ``line``, the sentence; ``origin``; ``gain_set``, Table 1's gain set
+    of every run (``"swept"`` when the sweep varies it) with its ``sliding_gain`` [1/s] and
+    ``damping_gain`` [N s/m] (None when swept); ``compensation_start`` and ``adaptation_start``
+    [s] of the base; ``swept``, the swept names that change the controller (``gain_set``,
+    ``controller.*``)."""
+    from lugretool.params.presets import GAIN_SETS
+
+    c = base_setup(spec).controller
+    origin = f"preset {spec.preset}" + (f" with {spec.parameters}" if spec.parameters is not None else "")
+    swept_sets = "gain_set" in spec.swept
+    if swept_sets:
+        gains = "Table 1's lambda and KD of each run's gain set (swept)"
+    else:
+        gains = f"the lambda and KD of Table 1's gain set {spec.gain_set}"
+    line = (
+        f"controller: {origin}, with {gains}; "
+        f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
+    )
+    controller_values = [name for name in spec.swept if name.startswith("controller.")]
+    if controller_values:
+        line += f"; swept per run: {', '.join(controller_values)}"
+    lam, kd = (None, None) if swept_sets else GAIN_SETS[spec.gain_set - 1]
+    return {
+        "line": line,
+        "origin": origin,
+        "gain_set": "swept" if swept_sets else spec.gain_set,
+        "sliding_gain": lam,
+        "damping_gain": kd,
+        "compensation_start": c.compensation_start,
+        "adaptation_start": c.adaptation_start,
+        "swept": (["gain_set"] if swept_sets else []) + controller_values,
+    }
+
+
 def draws(spec: SweepSpec) -> dict[str, np.ndarray]:
     """The Monte Carlo samples of each distribution: drawn from
     ``numpy.random.default_rng(monte_carlo.seed)``, one parameter after another in file order."""

@@ -22,7 +22,7 @@ from lugretool.errors import SimulationError
 from lugretool.params import Setup
 from lugretool.progress import SILENT, Progress
 from lugretool.results import ResultMethods
-from lugretool.sweep.entries import base_setup
+from lugretool.sweep.entries import base_setup, controller_provenance
 from lugretool.sweep.runs import Runs, build_scenario, setup_of
 from lugretool.sweep.spec import SweepSpec
 
@@ -209,7 +209,8 @@ class SweepOutcome(ResultMethods):
         return "\n".join([f"{len(self.table)} runs, {diverged} diverged", *summary_lines(self.answer)])
 
     def to_dict(self) -> dict[str, Any]:
-        """The sweep file's settings, the runs (one dict per row), the sensitivity and the answer."""
+        """The sweep file's settings, the runs (one dict per row), the sensitivity, the answer and
+        the controller the runs start from (:func:`lugretool.sweep.entries.controller_provenance`)."""
         from lugretool._io import json_safe
         from lugretool.results import plain
 
@@ -222,6 +223,7 @@ class SweepOutcome(ResultMethods):
                     if self.sensitivity is not None
                     else [],
                     "answer": plain(self.answer),
+                    "controller": plain(controller_provenance(self.spec)),
                     "files": [str(f) for f in self.files],
                     "report": None if self.report is None else str(self.report),
                 }

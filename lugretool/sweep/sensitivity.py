@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from lugretool.sweep.entries import controller_provenance
 from lugretool.sweep.spec import SweepSpec
 
 BINS = 5
@@ -298,7 +299,9 @@ def summary_lines(verdicts: list[dict[str, Any]]) -> list[str]:
 
 
 def answer_json(spec: SweepSpec, verdicts: list[dict[str, Any]]) -> str:
-    """``answer.json``: the question, each target's verdicts and the one-line summaries."""
+    """``answer.json``: the question, which controller and schedule the runs start from and what
+    the sweep varies of it (:func:`lugretool.sweep.entries.controller_provenance`), each
+    target's verdicts and the one-line summaries."""
 
     def safe(value: Any) -> Any:
         if isinstance(value, float) and not math.isfinite(value):
@@ -309,5 +312,10 @@ def answer_json(spec: SweepSpec, verdicts: list[dict[str, Any]]) -> str:
             return [safe(v) for v in value]
         return value
 
-    data = {"question": spec.question, "targets": verdicts, "summary": summary_lines(verdicts)}
+    data = {
+        "question": spec.question,
+        "controller": controller_provenance(spec),
+        "targets": verdicts,
+        "summary": summary_lines(verdicts),
+    }
     return json.dumps(safe(data), indent=2, allow_nan=False) + "\n"

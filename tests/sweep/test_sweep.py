@@ -339,14 +339,38 @@ def test_cli_sweep_serial(tmp_path):
 
 
 def test_the_sweep_names_the_swept_controller_values(tmp_path):
-    from lugretool.commands.sweep import controller_line
+    from lugretool.sweep.entries import controller_provenance
 
     text = TINY.replace("gain_set = [1, 5]", "controller.adaptation_start = [20.0, 25.0]")
     spec = load_spec(write(tmp_path, text.replace("[run]", "[run]\ngain_set = 3")))
-    assert controller_line(spec) == (
+    assert controller_provenance(spec)["line"] == (
         "controller: preset sobczyk2016, with the lambda and KD of Table 1's gain set 3; "
         "schedule 15/30 s (compensation/adaptation start); swept per run: controller.adaptation_start"
     )
+
+
+def test_answer_json_and_report_say_the_controller_and_what_is_swept(serial):
+    import html
+    import json
+
+    # TINY names no preset nor parameter file: sobczyk2016's controller (15/30 s schedule), its
+    # gain sets swept (1 and 5), no controller value swept
+    answer_file = next(f for f in serial.files if f.name == "answer.json")
+    assert json.loads(answer_file.read_text())["controller"] == {
+        "line": "controller: preset sobczyk2016, with Table 1's lambda and KD of each run's gain set (swept); "
+        "schedule 15/30 s (compensation/adaptation start)",
+        "origin": "preset sobczyk2016",
+        "gain_set": "swept",
+        "sliding_gain": None,
+        "damping_gain": None,
+        "compensation_start": 15.0,
+        "adaptation_start": 30.0,
+        "swept": ["gain_set"],
+    }
+    assert serial.to_dict()["controller"]["swept"] == ["gain_set"]
+    said = "Controller: preset sobczyk2016, with Table 1's lambda and KD of each run's gain set (swept)"
+    assert said in (serial.out / "report.md").read_text(encoding="utf-8")
+    assert html.escape(said) in (serial.out / "report.html").read_text(encoding="utf-8")
 
 
 def test_cli_bad_spec_is_one_line_and_exit_1(tmp_path):
