@@ -12,13 +12,21 @@ overlap: a job ends one before it starts the next or says a status line.
 The CLI passes one that draws a bar per phase on stderr; the default, :data:`SILENT`, does
 nothing, so library calls stay silent. :func:`within` makes the phases of a job that runs inside
 a phase of another (the runs of a protocol inside its one "simulating" phase) advance that
-phase.
+phase. :func:`follow` runs a job on a thread of its own and draws its progress from the thread
+that called it: the job's code only puts each increment on a queue, so that code meant for
+worker threads (which must not write to the terminal) can still show how far it is.
 """
 
 from __future__ import annotations
 
 import contextlib
+import contextvars
+import queue
+import threading
 from collections.abc import Callable, Iterator
+from typing import Any, TypeVar
+
+T = TypeVar("T")
 
 #: what a phase's context manager yields: called with each increment of work done [unit of the phase]
 Advance = Callable[[float], None]
@@ -69,3 +77,40 @@ def within(advance: Advance, parent: Progress | None = None) -> Progress:
     advance that phase (through ``advance``) instead of opening their own; its status lines go
     to ``parent``."""
     return _Within(advance, parent or SILENT)
+
+
+#: how often the thread that follows a job looks whether it ended [s]
+_POLL = 0.05
+
+
+def follow(job: Callable[[Advance], T], progress: Progress, label: str, total: float, unit: str = "") -> T:
+    """Run ``job(advance)`` on a thread of its own while this thread shows its progress: the phase
+    ``label`` of ``total`` units of ``progress``, advanced by each increment the job reports.
+
+    The job's ``advance`` only puts the increment on a thread-safe queue (no I/O, no state of
+    the process): this thread takes them off and advances the phase, so that only the calling
+    (main) thread writes to the terminal. The job's result is returned, and its exception
+    raised, here; the progress shown changes nothing in the result.
+    """
+    increments: queue.SimpleQueue[float] = queue.SimpleQueue()
+    outcome: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            outcome["value"] = job(increments.put)
+        except BaseException as err:  # raised on the calling thread
+            outcome["error"] = err
+
+    context = contextvars.copy_context()  # (the command's context variables, as on this thread)
+    thread = threading.Thread(target=context.run, args=(run,), name=f"lugretool: {label}", daemon=True)
+    with progress.phase(label, total, unit) as advance:
+        thread.start()
+        while thread.is_alive():
+            with contextlib.suppress(queue.Empty):
+                advance(increments.get(timeout=_POLL))
+        thread.join()
+        while not increments.empty():  # (what it reported as it ended)
+            advance(increments.get())
+        if "error" in outcome:
+            raise outcome["error"]
+    return outcome["value"]

@@ -8,6 +8,7 @@ import contextvars
 import functools
 import inspect
 import logging
+import math
 import sys
 import time
 import traceback
@@ -195,10 +196,11 @@ class ConsoleProgress(Progress):
 
 
 def _count(done: float, total: float, unit: str, pad: bool = False) -> str:
-    """``12/300 s``: work done of the total, whole units (``pad``: the done as wide as the total,
-    so that a bar redrawn in place does not move)."""
+    """``12/300 s``: work done of the total, whole units done (``pad``: the done as wide as the
+    total, so that a bar redrawn in place does not move)."""
     width = len(f"{total:.0f}") if pad else 0
-    return f"{min(done, total):{width}.0f}/{total:.0f}" + (f" {unit}" if unit else "")
+    whole = math.floor(min(done, total) + 1e-9)  # (3.6 of 4 steps is 3 done)
+    return f"{whole:{width}d}/{total:.0f}" + (f" {unit}" if unit else "")
 
 
 def needs_compile(command: str) -> bool:

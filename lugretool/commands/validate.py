@@ -61,8 +61,8 @@ def validate_command(
     (``[drive] kind = "force"``) is validated by :func:`lugretool.validate.axis.validate_axis`,
     with a position controller file for its closed loop. ``figures`` (none, png,
     svg) adds static figures to the reports; ``progress``
-    (:class:`lugretool.progress.Progress`) is told the phase "validating" (one unit per log)
-    and "writing the report".
+    (:class:`lugretool.progress.Progress`) is told the phase "validating" (one unit per log;
+    one log: its steps, :func:`lugretool.validate.runs.validate_logs`) and "writing the report".
     """
     from lugretool.report.reportpage import check_figures
 

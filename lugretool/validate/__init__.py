@@ -28,6 +28,7 @@ import numpy as np
 
 from lugretool.errors import LogError, UsageError
 from lugretool.params import Setup
+from lugretool.progress import Advance
 from lugretool.results import ResultMethods
 from lugretool.scores import Scores, score
 
@@ -233,7 +234,13 @@ def _pressure(log: Any, setup: Setup, time: Any) -> LevelResult:
 
 
 def _closed_loop(
-    log: Any, setup: Setup, time: Any, noise: str, schedule_source: str, given: tuple[float, float] | None = None
+    log: Any,
+    setup: Setup,
+    time: Any,
+    noise: str,
+    schedule_source: str,
+    given: tuple[float, float] | None = None,
+    advance: Advance | None = None,
 ) -> LevelResult:
     from lugretool.validate.closedloop import schedule_from_modes, simulate_recorded_run
 
@@ -265,7 +272,7 @@ def _closed_loop(
             f"Schedule from the {schedule_source}: compensation {c.compensation_start:g} s, "
             f"adaptation {c.adaptation_start:g} s"
         )
-    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule, log.source)
+    _, signals, notes = simulate_recorded_run(setup, time, columns, seed, schedule, log.source, advance)
     level.notes.extend(notes)
     level.measured["position"] = np.asarray(columns["position"])
     level.predicted["position"] = signals["position"]
@@ -289,6 +296,7 @@ def validate(
     noise: str = "log",
     schedule_source: str = "controller",
     schedule: tuple[float, float] | None = None,
+    advance: Advance | None = None,
 ) -> ValidationResult:
     """Score the plant of ``setup`` on one recorded run.
 
@@ -316,6 +324,10 @@ def validate(
     schedule : (float, float), optional
         Compensation and adaptation start [s] of the closed loop; by default the log's mode
         channel, else the controller's.
+    advance : callable, optional
+        Told each level's share of the work as it is done: 1 per level, the closed loop's in
+        parts as its simulation advances. It is called on the thread that validates, so it
+        only records them (:func:`lugretool.progress.follow`).
 
     Raises
     ------
@@ -353,7 +365,7 @@ def validate(
     runners = {
         "inverse": lambda: _inverse(log, setup, time, friction, cutoff),
         "pressure": lambda: _pressure(log, setup, time),
-        "closed_loop": lambda: _closed_loop(log, setup, time, noise, schedule_source, schedule),
+        "closed_loop": lambda: _closed_loop(log, setup, time, noise, schedule_source, schedule, advance),
     }
     results: dict[str, LevelResult] = {}
     for name in wanted:
@@ -370,6 +382,8 @@ def validate(
         elif levels is not None:
             raise LogError(f"{log.source}: the {name} level {level.skipped}")
         results[name] = level
+        if advance is not None and (name != "closed_loop" or not level.ran):  # (the loop said its own)
+            advance(1.0)
     if not any(level.ran for level in results.values()):
         reasons = "; ".join(f"the {name} level {level.skipped}" for name, level in results.items())
         raise LogError(f"{log.source}: no validation level can run: {reasons}")

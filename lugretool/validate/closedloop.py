@@ -25,6 +25,7 @@ import numpy as np
 
 from lugretool.errors import LogError
 from lugretool.params import Setup
+from lugretool.progress import Advance, within
 from lugretool.sim.kernel import CASCADE
 from lugretool.sim.run import SimulationResult, simulate
 from lugretool.sim.scenarios import Scenario
@@ -69,6 +70,7 @@ def simulate_recorded_run(
     seed: int | None,
     schedule: tuple[float, float] | None,
     source: str = "",
+    advance: Advance | None = None,
 ) -> tuple[SimulationResult, dict[str, np.ndarray], list[str]]:
     """Re-simulate a recorded run; return the simulation and its signals on ``time``.
 
@@ -88,6 +90,8 @@ def simulate_recorded_run(
         Compensation and adaptation start [s]; None keeps the controller's.
     source : str
         Name of the log, for error messages.
+    advance : callable, optional
+        Told the share of the simulation done as it advances (1 in all).
     """
     notes: list[str] = []
     if schedule is not None:
@@ -127,7 +131,9 @@ def simulate_recorded_run(
         float(np.clip(start, 0.0, setup.plant.cylinder.stroke)),
         description="recorded reference",
     )
-    result = simulate(setup, scenario, seed=0 if seed is None else seed, noise=seed is not None)
+    span = grid.size * period  # the phase "simulating" of simulate [s]
+    progress = None if advance is None else within(lambda seconds: advance(seconds / span))
+    result = simulate(setup, scenario, seed=0 if seed is None else seed, noise=seed is not None, progress=progress)
     notes.append(f"sensor noise of the recording's seed {seed}" if seed is not None else "ideal sensors (no noise)")
     signals = {name: result[name] for name in result.data}
     if not on_grid:

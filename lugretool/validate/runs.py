@@ -21,9 +21,9 @@ from lugretool.executor import SERIAL, executor
 from lugretool.params import Controller, Setup, checked_log_parameters, preset, setup_from_dict
 from lugretool.params.axis import ForcePlant, PositionController, is_position_controller_file, load_position_controller
 from lugretool.params.describe import describe_controller
-from lugretool.progress import SILENT, Progress
+from lugretool.progress import SILENT, Advance, Progress, follow
 from lugretool.results import ResultMethods
-from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, ValidationResult, validate
+from lugretool.validate import DEFAULT_CUTOFF, DEFAULT_INIT_WINDOW, LEVELS, ValidationResult, validate
 
 
 @dataclass
@@ -115,11 +115,15 @@ def validation_setup(
 
 def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
     """Read one log and validate the plant on it (one task of :func:`validate_logs`); returns the
-    result, where its parameters came from and the log's notices."""
+    result, where its parameters came from and the log's notices. The task's last item, when
+    not None, is told 1 when the log is read and then each level's share of work done
+    (:func:`validate`; it only records them: :func:`lugretool.progress.follow`)."""
     from lugretool.logs import read_log
 
-    path, mapping, plant, plant_label, controller, controller_label, options, ignore_crc = task
+    path, mapping, plant, plant_label, controller, controller_label, options, ignore_crc, advance = task
     log = read_log(path, mapping, required=("position",), ignore_crc=ignore_crc)
+    if advance is not None:
+        advance(1.0)
     if isinstance(plant, ForcePlant):
         from lugretool.validate.axis import validate_axis
 
@@ -156,7 +160,8 @@ def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
         sources = [s for s in sources if not s.startswith("controller from")]
         sources.insert(1, describe_controller(setup.controller, where, _schedule_text(log, options.get("schedule"))))
         options = {k: v for k, v in options.items() if k != "schedule" or v is not None}
-        return validate(log, setup, schedule_source=f"controller ({where})", **options), sources, log.notices
+        result = validate(log, setup, schedule_source=f"controller ({where})", advance=advance, **options)
+        return result, sources, log.notices
     except LugretoolError as err:
         err.notices = log.notices  # they may explain it
         raise
@@ -228,7 +233,10 @@ def validate_logs(
     ignore_crc : bool
         Read MCAP logs past CRC mismatches and damaged records (:func:`lugretool.logs.read_log`).
     progress : Progress, optional
-        Told the phase "validating" of one unit per log, advanced as each ends (:mod:`lugretool.progress`).
+        Told the phase "validating" of one unit per log, advanced as each ends
+        (:mod:`lugretool.progress`); for one log, the phase "validating" of its steps (reading
+        it, then each level, the closed loop as its simulation advances), the validation on a
+        thread of its own (:func:`lugretool.progress.follow`).
     """
     paths, plant = list(logs), setup
     if isinstance(controller, str | Path):
@@ -260,11 +268,20 @@ def validate_logs(
         "schedule": schedule,
     }
     labels = (plant_label, controller, controller_label)
-    tasks = [(path, mapping, plant, *labels, options, ignore_crc) for path in files_in]
+    tasks = [(path, mapping, plant, *labels, options, ignore_crc, None) for path in files_in]
+    names = [str(p) for p in files_in]
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-        with (progress or SILENT).phase("validating", len(tasks), "logs") as advance:
-            outputs = ex.map(_validate_one, tasks, names=[str(p) for p in files_in], keep_errors=True, progress=advance)
+        if progress is not None and len(tasks) == 1:  # one log: its steps (the docstring)
+            steps = 1 + len(levels or LEVELS)
+
+            def one(advance: Advance) -> list:
+                return ex.map(_validate_one, [(*tasks[0][:-1], advance)], names=names, keep_errors=True)
+
+            outputs = follow(one, progress, "validating", steps, "steps")
+        else:
+            with (progress or SILENT).phase("validating", len(tasks), "logs") as advance:
+                outputs = ex.map(_validate_one, tasks, names=names, keep_errors=True, progress=advance)
     for index, (path, (result, sources, found)) in enumerate(zip(files_in, outputs, strict=True)):
         label = str(path) if str(path) not in results else f"{path}#{index + 1}"
         results[label] = result
