@@ -115,12 +115,13 @@ def validation_setup(
 
 def _validate_one(task: Any) -> tuple[ValidationResult, list[str], tuple]:
     """Read one log and validate the plant on it (one task of :func:`validate_logs`); returns the
-    result, where its parameters came from and the log's notices. The task's last item, when
-    not None, is told 1 when the log is read and then each level's share of work done
+    result, where its parameters came from and the log's notices. An optional ninth item of the
+    task is told 1 when the log is read and then each level's share of work done
     (:func:`validate`; it only records them: :func:`lugretool.progress.follow`)."""
     from lugretool.logs import read_log
 
-    path, mapping, plant, plant_label, controller, controller_label, options, ignore_crc, advance = task
+    path, mapping, plant, plant_label, controller, controller_label, options, ignore_crc, *told = task
+    advance = told[0] if told else None
     log = read_log(path, mapping, required=("position",), ignore_crc=ignore_crc)
     if advance is not None:
         advance(1.0)
@@ -268,7 +269,7 @@ def validate_logs(
         "schedule": schedule,
     }
     labels = (plant_label, controller, controller_label)
-    tasks = [(path, mapping, plant, *labels, options, ignore_crc, None) for path in files_in]
+    tasks = [(path, mapping, plant, *labels, options, ignore_crc) for path in files_in]
     names = [str(p) for p in files_in]
     # a local cluster of threads: it starts at once, where worker processes take seconds
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
@@ -276,7 +277,7 @@ def validate_logs(
             steps = 1 + len(levels or LEVELS)
 
             def one(advance: Advance) -> list:
-                return ex.map(_validate_one, [(*tasks[0][:-1], advance)], names=names, keep_errors=True)
+                return ex.map(_validate_one, [(*tasks[0], advance)], names=names, keep_errors=True)
 
             outputs = follow(one, progress, "validating", steps, "steps")
         else:
