@@ -69,6 +69,12 @@ def _span(low: float, high: float) -> str:
     return a if a == b else f"{a} to {b}"
 
 
+def _whole_span(low: float, high: float) -> str:
+    """``32`` when both ends round to the same whole number, else ``28-32``."""
+    a, b = f"{low:.0f}", f"{high:.0f}"
+    return a if a == b else f"{a}-{b}"
+
+
 def _not_judged(finding: str, paper: str, why: str) -> dict:
     return {"finding": finding, "paper": paper, "simulated": f"not judged: {why}", "holds": None}
 
@@ -110,7 +116,7 @@ def paper_findings(metrics: dict[int, dict], results: dict[int, SimulationResult
                 "paper": paper,
                 "simulated": f"turning points short by {_span(1e3 * min(shortfalls), 1e3 * max(shortfalls))} mm "
                 "(no-compensation phase)",
-                "brief": f"{1e3 * min(shortfalls):.0f}-{1e3 * max(shortfalls):.0f} mm short",
+                "brief": f"{_whole_span(1e3 * min(shortfalls), 1e3 * max(shortfalls))} mm short",
                 "holds": bool(min(shortfalls) > 1e-3),
             }
         )

@@ -329,3 +329,11 @@ def test_simulated_mcap_logs_start_on_a_fixed_date(setup, tmp_path):
     np.testing.assert_array_equal(mcap.time_ns - mcap.time_ns[0], csv.time_ns)
     for name in csv.columns:
         np.testing.assert_array_equal(mcap[name], csv[name])
+
+
+def test_a_span_whose_ends_round_alike_reads_as_one_number():
+    """The stiction finding's brief read "32-32 mm short" when every gain set fell 32 mm short."""
+    from lugretool.sim.findings import _whole_span
+
+    assert _whole_span(31.6, 32.4) == "32"
+    assert _whole_span(28.2, 31.9) == "28-32"
