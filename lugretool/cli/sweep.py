@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from lugretool.cli import options
-from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors
+from lugretool.cli.console import ConsoleProgress, announce_compile, echo, reports_errors, warn
 from lugretool.cli.options import Workers
 
 
@@ -33,6 +33,8 @@ def sweep(
     summary = sweep_command(
         spec, out, scheduler or "local", workers, max_runs=max_runs, progress=ConsoleProgress(), figures=figures
     )
+    for line in summary["warnings"]:
+        warn(line)
     for line in summary["answer"]:
         echo(line)
     echo(summary["controller"])

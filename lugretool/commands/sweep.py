@@ -69,4 +69,5 @@ def sweep_command(
         "answer": summary_lines(outcome.answer),
         "report": outcome.report,
         "files": outcome.files,
+        "warnings": outcome.warnings,
     }

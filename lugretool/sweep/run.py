@@ -122,6 +122,28 @@ def run_one(task: RunTask) -> dict[str, Any]:
     return {"status": "ok", "message": "", **metrics_row(result, task.gain_set)}
 
 
+def never_adapting(spec: SweepSpec, tasks: list[RunTask]) -> tuple[str, ...]:
+    """The warning of a tracking sweep some of whose runs end before their controller's
+    ``adaptation_start``: their estimates never adapt, so their adaptive metrics say nothing."""
+    if spec.scenario != "tracking":
+        return ()
+    controllers = {id(t.parts[5]): t.parts[5] for t in tasks}  # runs share their records
+    lengths = {
+        id(c): build_scenario(spec.scenario, spec.duration, c.control_period).times.size * c.control_period
+        for c in controllers.values()
+    }
+    late = [t for t in tasks if lengths[id(t.parts[5])] <= t.parts[5].adaptation_start]
+    if not late:
+        return ()
+    start = min(t.parts[5].adaptation_start for t in late)
+    length = max(lengths[id(t.parts[5])] for t in late)
+    return (
+        f"{len(late)} of {len(tasks)} runs last {length:g} s or less and start adapting at "
+        f"{start:g} s or later (controller.adaptation_start): their estimates never adapt; "
+        "give [run] duration past the adaptation start",
+    )
+
+
 def sweep_tasks(spec: SweepSpec) -> tuple[list[RunTask], list[dict[str, Any]]]:
     """The runs of ``spec`` as tasks, and the settings columns of each run's row (the setups
     built per parameter group, :class:`~lugretool.sweep.runs.Runs`)."""
@@ -200,6 +222,8 @@ class SweepOutcome(ResultMethods):
     sensitivity: Any = None
     #: the directory of the table
     out: Path | None = None
+    #: what the runs' settings make of the answer, said before it (:func:`never_adapting`)
+    warnings: tuple[str, ...] = ()
 
     def summary(self) -> str:
         """How many runs, how many diverged, and the answer to the sweep's question."""
@@ -273,6 +297,7 @@ def run_sweep(
     progress = progress or SILENT
     check_scheduler(scheduler, workers)
     tasks, settings = sweep_tasks(spec)
+    warnings = never_adapting(spec, tasks)
     warm_up(spec)
     # the runs' time is in the GIL-free simulator: a local cluster of threads (executor docstring)
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
@@ -287,4 +312,4 @@ def run_sweep(
     files.append(atomic_write_text(out / "sensitivity.csv", sensitivity.to_csv(index=False, float_format="%.6g")))
     verdicts = answer(table, parameters, spec)
     files.append(atomic_write_text(out / "answer.json", answer_json(spec, verdicts)))
-    return SweepOutcome(spec, table, files, verdicts, None, sensitivity, out)
+    return SweepOutcome(spec, table, files, verdicts, None, sensitivity, out, warnings)

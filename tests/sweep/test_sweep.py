@@ -331,6 +331,7 @@ def test_cli_sweep_serial(tmp_path):
     assert result.exit_code == 0, result.output
     assert "small error (peak_error <= 1): reached in 100 % of 4 runs" in result.output
     assert (tmp_path / "out" / "runs.csv").read_text().count("\n") == 5  # header and 4 runs
+    assert "warning: 4 of 4 runs last 2 s or less and start adapting at 30 s or later" in result.output
     # the file names no preset, so sobczyk2016's controller and 15/30 s schedule, its gain sets swept
     assert (
         "controller: preset sobczyk2016, with Table 1's lambda and KD of each run's gain set (swept); "
@@ -404,3 +405,20 @@ def test_a_parameter_file_under_the_preset_relative_to_the_spec(tmp_path):
     missing = write(tmp_path, "[run]\nparameters = 'nope.toml'\n[grid]\nseed = [0]\n", "missing.toml")
     with pytest.raises(SpecError, match=r"missing.toml \[run\]: .*nope.toml: cannot read parameter file"):
         load_spec(missing)
+
+
+def test_runs_that_end_before_adaptation_are_named(tiny, serial, tmp_path):
+    """TINY's runs last 2 s; the preset starts adapting at 30 s, so none of them adapts."""
+    from lugretool.sweep.run import never_adapting
+
+    runs = len(serial.table)
+    assert serial.warnings == (
+        f"{runs} of {runs} runs last 2 s or less and start adapting at 30 s or later "
+        "(controller.adaptation_start): their estimates never adapt; give [run] duration past the adaptation start",
+    )
+    early = "[run]\nduration = 2.0\n[grid]\ncontroller.compensation_start = [0.5]\n"
+    spec = load_spec(write(tmp_path, early + "controller.adaptation_start = [1.0, 2.0, 30.0]\n"))
+    (line,) = never_adapting(spec, sweep_tasks(spec)[0])
+    assert line.startswith("2 of 3 runs last 2 s or less and start adapting at 2 s or later")
+    spec = load_spec(write(tmp_path, early + "controller.adaptation_start = [1.0, 1.5]\n"))
+    assert never_adapting(spec, sweep_tasks(spec)[0]) == ()
