@@ -48,9 +48,10 @@ def describe_gain_sets(
         origin = f"preset {preset_name}" + (f" ({plant_file} holds none)" if plant_file is not None else "")
     else:
         origin = str(plant_file)
-    sets = ", ".join(str(n) for n in (numbers or range(1, len(GAIN_SETS) + 1)))
+    chosen = list(numbers or range(1, len(GAIN_SETS) + 1))
+    sets = ("gain set " if len(chosen) == 1 else "gain sets ") + ", ".join(str(n) for n in chosen)
     c = setup.controller
     return (
-        f"controller: {origin}, with the lambda and KD of Table 1's gain sets {sets}; "
+        f"controller: {origin}, with the lambda and KD of Table 1's {sets}; "
         f"schedule {c.compensation_start:g}/{c.adaptation_start:g} s (compensation/adaptation start)"
     )

@@ -52,7 +52,7 @@ def test_each_entry_names_its_controller_and_schedule(tmp_path):
         "tracking replay": [logged],
         "tracking simulation": [
             f"controller: {tmp_path / 'tracking' / 'controller.toml'}, with the lambda and KD of Table 1's gain "
-            "sets 5; schedule 4/8 s (compensation/adaptation start)"
+            "set 5; schedule 4/8 s (compensation/adaptation start)"
         ],
         "tracking closed loop with ideal sensors": [logged],
     }

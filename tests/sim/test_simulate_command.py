@@ -118,7 +118,7 @@ def test_the_controller_and_schedule_are_named_in_the_terminal_report_and_json(t
     res = CliRunner().invoke(app, ["simulate", "--gain-set", "2", "--duration", "1", "--out", str(out)])
     assert res.exit_code == 0, res.output
     line = (
-        "controller: preset sobczyk2016, with the lambda and KD of Table 1's gain sets 2; "
+        "controller: preset sobczyk2016, with the lambda and KD of Table 1's gain set 2; "
         "schedule 15/30 s (compensation/adaptation start)"
     )
     assert line in res.stdout.splitlines()
