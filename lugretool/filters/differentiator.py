@@ -20,7 +20,6 @@ import functools
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from lugretool._jit import jit
 
@@ -75,6 +74,8 @@ def _coefficients(kind: str, sample_period: float, cutoff_frequency: float, damp
     augmented[:2, :2] = a
     augmented[:2, 2] = b
     augmented[2, 3] = 1.0
+    from scipy.linalg import expm
+
     phi = expm(augmented * sample_period)
     coefficients[_KIND] = LOWPASS
     coefficients[_A00 : _A11 + 1] = phi[:2, :2].ravel()

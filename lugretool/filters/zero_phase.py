@@ -16,7 +16,6 @@ Two recipes:
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from lugretool.errors import IdentificationError
 
@@ -44,6 +43,8 @@ def zero_phase_lowpass(values: np.ndarray, cutoff: float, rate: float, order: in
     order : int
         Order of the Butterworth filter (the effective order is twice this).
     """
+    from scipy import signal
+
     values = np.asarray(values, float)
     wn = min(cutoff / (0.5 * rate), 0.45)
     sos = signal.butter(order, wn, output="sos")
@@ -104,6 +105,8 @@ def butterworth_filtfilt(values: np.ndarray, cutoff: float, rate: float, order: 
         raise IdentificationError(
             f"filter cutoff {cutoff:g} Hz must lie between 0 and the Nyquist frequency {nyquist:g} Hz"
         )
+    from scipy import signal
+
     b, a = signal.butter(order, cutoff / nyquist)
     y = np.asarray(values, float)
     padlen = 3 * (max(len(a), len(b)) - 1)
@@ -128,6 +131,8 @@ def matlab_decimate(values: np.ndarray, factor: int) -> np.ndarray:
         raise IdentificationError(f"decimation factor {factor} must be >= 1")
     if r == 1:
         return y.copy()
+    from scipy import signal
+
     sos = signal.cheby1(8, 0.05, 0.8 / r, output="sos")  # sections: stable for any factor
     padlen = 3 * 8
     if y.size <= padlen:

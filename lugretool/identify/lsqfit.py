@@ -19,11 +19,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy import optimize, stats
 
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
-from lugretool.identify.results import Estimate
+from lugretool.identify.results import Estimate, t95
 from lugretool.params import Setup
 from lugretool.results import ResultMethods, estimates_frame
 
@@ -172,6 +171,8 @@ def fit_log_parameters(
             return np.full(r.size, 1e10)  # keeps the optimizer away without a NaN
         return r
 
+    from scipy import optimize
+
     best = None
     summaries = []
     for i, start in enumerate(starts):
@@ -225,7 +226,7 @@ def fit_log_parameters(
             pass
     if blocks is not None:
         dof = max(int(np.unique(blocks).size) - 1, 0)
-    t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
+    t = t95(dof)
     r_squared = 1.0 - float(residuals @ residuals) / (n * data_variance) if data_variance > 0 else math.nan
     values = np.exp(best.x)
     params = []

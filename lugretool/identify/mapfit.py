@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
@@ -326,6 +325,8 @@ def _fit_branch(
 
 
 def _least_squares(residual: Callable, theta0: np.ndarray, bounds: Any, loss: str, scale: float) -> Any:
+    from scipy import optimize
+
     return optimize.least_squares(
         residual,
         theta0,

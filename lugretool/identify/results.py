@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from lugretool.identify.determinacy import R2_LIMIT_REGRESSION, undetermined_reason
 from lugretool.params import Friction
@@ -118,8 +117,16 @@ class FitResult:
 
 
 def t95(dof: int) -> float:
-    """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom."""
-    return float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
+    """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom.
+
+    ``scipy.special.stdtrit`` is what ``scipy.stats.t.ppf`` evaluates, without importing
+    ``scipy.stats`` (about 1 s).
+    """
+    if dof <= 0:
+        return math.nan
+    from scipy.special import stdtrit
+
+    return float(stdtrit(dof, 0.975))
 
 
 def scaled_condition(jacobian: np.ndarray, scale: np.ndarray) -> float:

@@ -17,7 +17,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
 from lugretool.identify.presliding import BURN_IN, DynamicRecord, StickSegment
 
@@ -41,6 +40,8 @@ def lowpass(values: np.ndarray, cutoff: float, period: float) -> np.ndarray:
     nyquist = 0.5 / period
     if cutoff >= nyquist or values.size < 16:
         return values.copy()
+    from scipy import signal
+
     b, a = signal.butter(2, cutoff / nyquist)
     return signal.filtfilt(b, a, values)
 

@@ -13,13 +13,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from lugretool._jit import jit
 from lugretool.control import valve_arrays
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import R2_LIMIT_REGRESSION, undetermined_reason
 from lugretool.identify.lsqfit import autocorrelation_time
+from lugretool.identify.results import t95
 from lugretool.model.valve import PROCESSES, cubic_values
 from lugretool.model.valve import process_flow as _process_flow
 from lugretool.params import Valve, ValveProcess
@@ -223,7 +223,7 @@ def max_flow_interval(pb, command, flow, cp, cu) -> tuple[float, float]:
     grad = jac[top]
     var = float(grad @ np.linalg.pinv(jac.T @ jac) @ grad) * s2
     qmax = float(gp[top] * hu[top])
-    half = float(stats.t.ppf(0.975, dof)) * math.sqrt(max(var, 0.0))
+    half = t95(dof) * math.sqrt(max(var, 0.0))
     return (qmax - half, qmax + half)
 
 

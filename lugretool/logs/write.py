@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,13 +19,9 @@ WRITERS = (".csv", ".tsv", ".txt", ".parquet", ".mcap")
 def _columns_of(obj: Any) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     if isinstance(obj, BenchLog):
         return obj.time_ns, dict(obj.columns), dict(obj.parameters)
-    try:
-        import pandas as pd
-
-        if isinstance(obj, pd.DataFrame):
-            obj = {str(c): obj[c].to_numpy() for c in obj.columns}
-    except ImportError:  # pragma: no cover
-        pass
+    pd = sys.modules.get("pandas")  # a DataFrame exists only once pandas is imported: not imported here
+    if pd is not None and isinstance(obj, pd.DataFrame):
+        obj = {str(c): obj[c].to_numpy() for c in obj.columns}
     if not isinstance(obj, dict):
         raise LogError(f"write_log: expected a BenchLog, a dict of columns or a DataFrame, got {type(obj).__name__}")
     cols = dict(obj)

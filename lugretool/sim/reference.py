@@ -13,7 +13,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from lugretool.control import plant_vector, valve_arrays
 from lugretool.errors import SimulationError
@@ -42,6 +41,8 @@ def reference_trajectory(
         y [m], v [m/s], p1 [Pa], p2 [Pa], z [m] (and spool position [-], rate [1/s], else 0)
         at t = 0.
     """
+    from scipy.integrate import solve_ivp
+
     pv = plant_vector(setup.plant)
     max_flow, fp, fu = valve_arrays(setup.plant.valve)
     period = setup.controller.control_period

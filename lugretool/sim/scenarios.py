@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.linalg import expm
 
 from lugretool.errors import UsageError
 from lugretool.sim.kernel import CASCADE, N_COLUMNS, OPEN_LOOP, PRESSURE_LOOP, VELOCITY_PI
@@ -104,6 +103,8 @@ def smoothed_steps(times: Any, levels: Any, hold_time: Any, bandwidth: Any, star
     (the paper asks a reference with bounded jerk). Exact discretization for the piecewise
     constant step input; the four filter states are position and its first three derivatives.
     """
+    from scipy.linalg import expm
+
     levels = np.asarray(levels, dtype=float)
     w = float(bandwidth)
     a = np.zeros((4, 4))

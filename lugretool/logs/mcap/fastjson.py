@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import re
+import sys
 
 import numpy as np
 
@@ -113,11 +115,35 @@ def _flat_json_rows(payloads: list[bytes], template: bytes) -> bytes | None:
     return out[:written].tobytes()
 
 
+#: above this many values pandas' C parser (about 3x quicker per value than numpy's) pays for its
+#: import (about 0.5 s); below it numpy parses the values (both round-trip repr floats exactly)
+_PANDAS_VALUES = 1_000_000
+#: a ``null`` that is not a whole value (``-null``, ``1null``): not a number
+_PARTIAL_NULL = re.compile(rb"[^,\n]null|null[^,\n]")
+
+
 def _parse_rows(body: bytes, n: int, m: int) -> np.ndarray | None:
     """``n`` lines of ``m`` comma-separated numbers (``null`` = NaN) -> (n, m) float64, or
-    None if any field is not a number. pandas' C parser round-trips repr floats exactly."""
+    None if any field is not a number. Both parsers used (numpy's ``loadtxt`` for small logs,
+    pandas' C parser for large ones, or when pandas is loaded anyway) round-trip repr floats
+    exactly."""
     import io
 
+    if _PARTIAL_NULL.search(body) is not None:
+        return None
+    if n * m <= _PANDAS_VALUES and "pandas" not in sys.modules:
+        try:
+            values = np.loadtxt(
+                io.BytesIO(body.replace(b"null", b"nan")),
+                delimiter=",",
+                dtype=np.float64,
+                comments=None,
+                ndmin=2,
+                encoding=None,
+            )
+        except ValueError:
+            return None
+        return values if values.shape == (n, m) else None
     import pandas as pd
 
     try:
