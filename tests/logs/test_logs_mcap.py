@@ -430,6 +430,25 @@ def test_json_bulk_path_is_bit_exact_on_awkward_floats(tmp_path):
     assert got.view(np.int64).tolist() == x.view(np.int64).tolist()
 
 
+
+@pytest.mark.parametrize("pandas_values", [10**12, 0], ids=["numpy", "pandas"])
+def test_json_value_parsers_are_bit_exact_and_refuse_what_is_not_a_number(monkeypatch, pandas_values):
+    """The rows of the bulk JSON path parse by numpy (small logs) or pandas (large ones, or
+    pandas loaded): both give every bit of repr floats and NaN for null, and None (the generic
+    path) for a field that is not a number."""
+    from lugretool.logs.mcap import fastjson
+
+    monkeypatch.setattr(fastjson, "_PANDAS_VALUES", pandas_values)
+    rng = np.random.default_rng(12)
+    x = (rng.standard_normal(600) * 10.0 ** rng.integers(-300, 300, 600)).tolist()
+    x[:5] = [5e-324, -0.0, 1.7976931348623157e308, 0.1 + 0.2, 3.0]
+    body = "".join(f"{x[i]!r},{x[i + 1]!r},null\n" for i in range(0, len(x), 2)).encode().replace(b"3.0,", b"3,")
+    values = fastjson._parse_rows(body, len(x) // 2, 3)
+    assert values[:, :2].ravel().view(np.int64).tolist() == np.array(x).view(np.int64).tolist()
+    assert np.isnan(values[:, 2]).all()
+    for bad in (b"1,-null\n", b"1,nullnull\n", b"1,1e\n", b"1,1.2.3\n", b"1,2\n3\n"):
+        assert fastjson._parse_rows(bad, bad.count(b"\n"), 2) is None, bad
+
 SEP = "=" * 80
 FLUID_PRESSURE = (
     "std_msgs/Header header\nfloat64 fluid_pressure\nfloat64 variance\n"
