@@ -223,30 +223,65 @@ def announce_compile(command: str) -> None:
         say(COMPILING)
 
 
-_SIMULATOR = ("lugretool.sim.kernel:closed_loop",)
+_SIMULATOR = ("lugretool.sim.kernel:closed_loop", "lugretool.model.valve:_cubic_into", "lugretool.metrics:_s2_over_2g")
+_FORCES = ("lugretool.model.pneumatics:pneumatic_force", "lugretool.model.pneumatics:measured_friction")
 _REPLAY = ("lugretool.replay.kernel:replay_kernel",)
 _VALIDATE = (
     "lugretool.validate.inverse:lugre_friction_kernel",
     "lugretool.validate.pressure:integrate_pressures_kernel",
-    *_SIMULATOR,
+    "lugretool.sim.kernel:closed_loop",
 )
 _FRICTION = ("lugretool.identify.staticmap:_map_into",)
-_VALVE = ("lugretool.identify.valve:_flows_into", "lugretool.identify.valvefit:_process_flow_into")
+_VALVE = (
+    "lugretool.identify.valve:_flows_into",
+    "lugretool.identify.valve:_normalized_into",
+    "lugretool.identify.valvefit:_process_flow_into",
+)
 _DYNAMIC = ("lugretool.sim.mechanics:pressure_driven_motion",)
 _PREDICTION = ("lugretool.sim.command_driven:command_driven",)
 _AXIS = ("lugretool.sim.axisloop:axis_loop_kernel",)
+#: what reading a log may compile: MCAP message indexes, flat JSON messages, a CSV's line numbers
+_READ = (
+    "lugretool.logs.mcap.index:walk_indexes",
+    "lugretool.logs.mcap.fastjson:_flat_json_kernel",
+    "lugretool.logs.csv:_scan_lines",
+)
+_REPORT = ("lugretool.report.decimate:envelope_indices",)
+_DERIVED = ("lugretool.filters.differentiator:_differentiate_series",)
+_STATIC = ("lugretool.validate.inverse:static_friction_kernel",)
 
-#: the numba kernels (``module:function``) each command calls first, judged by
+#: the numba kernels (``module:function``) each command calls on every run, judged by
 #: :func:`needs_compile`; every command that compiles is here
 KERNELS: dict[str, tuple[str, ...]] = {
     "simulate": _SIMULATOR,
     "sweep": _SIMULATOR,
     "replay": _REPLAY,
     "monitor": _REPLAY,
-    "validate": (*_VALIDATE, *_AXIS),
+    "validate": _VALIDATE,
     "identify friction": _FRICTION,
-    "identify valve": (*_VALVE, *_PREDICTION),
+    "identify valve": _VALVE,
     "identify dynamic": _DYNAMIC,
     "identify greybox": _PREDICTION,
-    "check": tuple(dict.fromkeys((*_FRICTION, *_VALVE, *_PREDICTION, *_DYNAMIC, *_REPLAY, *_VALIDATE, *_AXIS))),
+    "check": tuple(dict.fromkeys((*_FRICTION, *_VALVE, *_REPLAY, *_VALIDATE))),
+}
+
+#: the kernels a command reaches only on some inputs: the log readers' (by format), the report's
+#: decimation of long lines, velocities derived from positions, the static map, a force-driven
+#: axis, the spool fit's prediction. Not judged for the announcement (a kernel that a run may
+#: never reach would announce a compile on every run); ``lugretool warmup`` compiles them.
+#: Together with :data:`KERNELS`, every top-level compiled function of the package (one that no
+#: compiled function calls) is named (``tests/cli/test_console_progress.py`` walks the modules).
+INPUT_KERNELS: dict[str, tuple[str, ...]] = {
+    "simulate": (*_REPORT, *_AXIS),
+    "sweep": _REPORT,
+    "replay": (*_READ, *_FORCES, *_DERIVED, *_REPORT),
+    "monitor": (*_READ, *_FORCES, *_DERIVED),
+    "validate": (*_READ, *_SIMULATOR, *_STATIC, *_AXIS, *_REPORT),
+    "identify friction": (*_READ, *_FORCES),
+    "identify valve": (*_READ, "lugretool.model.valve:_cubic_into", *_PREDICTION),
+    "identify dynamic": _READ,
+    "identify greybox": _READ,
+    "check": tuple(
+        dict.fromkeys((*_READ, *_SIMULATOR, *_FORCES, *_DERIVED, *_REPORT, *_STATIC, *_AXIS, *_PREDICTION, *_DYNAMIC))
+    ),
 }

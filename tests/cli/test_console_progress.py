@@ -7,11 +7,14 @@ The clock is a counter advanced by hand, so that the lines are the same on every
 from __future__ import annotations
 
 import importlib
+import pkgutil
+import types
 
 import pytest
 
+import lugretool
 from lugretool.cli import console
-from lugretool.cli.console import COMPILING, KERNELS, ConsoleProgress
+from lugretool.cli.console import COMPILING, INPUT_KERNELS, KERNELS, ConsoleProgress
 
 
 class Clock:
@@ -86,12 +89,53 @@ def test_terminal_bar_shows_done_of_total_with_its_unit(capsys):
 
 def test_every_kernel_named_is_a_compiled_function():
     """Each command's kernels resolve to numba dispatchers (a renamed kernel fails here)."""
-    for command, paths in KERNELS.items():
+    for command, paths in [*KERNELS.items(), *INPUT_KERNELS.items()]:
         assert paths, command
         for path in paths:
             module, name = path.split(":")
             kernel = getattr(importlib.import_module(module), name)
             assert hasattr(kernel, "overloads") and hasattr(kernel, "py_func"), (command, path)
+
+
+def _is_dispatcher(value: object) -> bool:
+    return hasattr(value, "py_func") and hasattr(value, "overloads")
+
+
+def _calls(function: types.FunctionType) -> set[str]:
+    """The compiled functions (``module:name``) that ``function``'s code names, directly or
+    through a module (``lugre.stribeck_curve``), nested functions included."""
+    found, names, codes = set(), set(), [function.__code__]
+    while codes:
+        code = codes.pop()
+        names.update(code.co_names)
+        codes.extend(c for c in code.co_consts if isinstance(c, types.CodeType))
+    scope = function.__globals__
+    for name in names:
+        value = scope.get(name)
+        candidates = [getattr(value, n, None) for n in names] if isinstance(value, types.ModuleType) else [value]
+        found.update(f"{c.py_func.__module__}:{c.py_func.__name__}" for c in candidates if _is_dispatcher(c))
+    return found
+
+
+def test_the_tables_name_every_top_level_compiled_function():
+    """Every cached compiled function of the package that no compiled function calls (it is
+    called from Python: a kernel) is named in KERNELS or INPUT_KERNELS, so that ``warmup`` and
+    the compile notice know it: a new kernel without an entry fails here. Its callees compile
+    with it."""
+    compiled = {}
+    for info in pkgutil.walk_packages(lugretool.__path__, "lugretool."):
+        module = importlib.import_module(info.name)
+        for value in vars(module).values():
+            if _is_dispatcher(value) and value.py_func.__module__ == info.name:
+                compiled[f"{info.name}:{value.py_func.__name__}"] = value
+    assert len(compiled) > 50  # the walk found the model, the kernels and their parts
+    called = set().union(*(_calls(d.py_func) for d in compiled.values()))
+    assert "lugretool.model.lugre:stribeck_curve" in called and "lugretool.sim.plant:plant_step" in called
+    named = {path for paths in [*KERNELS.values(), *INPUT_KERNELS.values()] for path in paths}
+    top_level = {key for key in compiled if key not in called}
+    assert top_level - named == set()
+    assert named <= set(compiled)
+    assert all(compiled[key]._cache.__class__.__name__ == "FunctionCache" for key in top_level)  # cache=True
 
 
 def test_every_command_that_compiles_is_in_the_table():
@@ -107,6 +151,7 @@ def test_every_command_that_compiles_is_in_the_table():
         "identify dynamic",
         "identify greybox",
     }
+    assert set(INPUT_KERNELS) == set(KERNELS)
 
 
 @pytest.mark.parametrize("stale", [True, False])

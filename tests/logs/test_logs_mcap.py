@@ -430,7 +430,6 @@ def test_json_bulk_path_is_bit_exact_on_awkward_floats(tmp_path):
     assert got.view(np.int64).tolist() == x.view(np.int64).tolist()
 
 
-
 @pytest.mark.parametrize("pandas_values", [10**12, 0], ids=["numpy", "pandas"])
 def test_json_value_parsers_are_bit_exact_and_refuse_what_is_not_a_number(monkeypatch, pandas_values):
     """The rows of the bulk JSON path parse by numpy (small logs) or pandas (large ones, or
@@ -448,6 +447,7 @@ def test_json_value_parsers_are_bit_exact_and_refuse_what_is_not_a_number(monkey
     assert np.isnan(values[:, 2]).all()
     for bad in (b"1,-null\n", b"1,nullnull\n", b"1,1e\n", b"1,1.2.3\n", b"1,2\n3\n"):
         assert fastjson._parse_rows(bad, bad.count(b"\n"), 2) is None, bad
+
 
 SEP = "=" * 80
 FLUID_PRESSURE = (
