@@ -115,3 +115,19 @@ def test_warmup_runs_every_step(tmp_path, monkeypatch):
     named = {path for paths in [*KERNELS.values(), *INPUT_KERNELS.values()] for path in paths}
     kernels = {path: getattr(importlib.import_module(path.split(":")[0]), path.split(":")[1]) for path in named}
     assert [path for path, kernel in sorted(kernels.items()) if not kernel.overloads] == []
+
+
+def test_warmup_names_a_kernel_it_left_uncompiled(monkeypatch):
+    """A kernel of the tables that no step compiled into the cache is named in a warning (its
+    first real run would compile it); none, no warning."""
+    import lugretool._jit
+    import lugretool.commands.warmup
+
+    monkeypatch.setattr(lugretool.commands.warmup, "warmup_command", lambda say: [("replay", 0.5, "ok")])
+    stale = {"replay_kernel"}
+    monkeypatch.setattr(lugretool._jit, "needs_compile", lambda kernel: kernel.py_func.__name__ in stale)
+    result = CliRunner().invoke(app, ["warmup"])
+    assert result.exit_code == 0 and "replay: 0.5 s" in result.output
+    assert "warning: not compiled into the cache: lugretool.replay.kernel:replay_kernel\n" in result.output
+    stale.clear()
+    assert "warning" not in CliRunner().invoke(app, ["warmup"]).output

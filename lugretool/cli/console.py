@@ -223,7 +223,7 @@ def announce_compile(command: str) -> None:
         say(COMPILING)
 
 
-_SIMULATOR = ("lugretool.sim.kernel:closed_loop", "lugretool.model.valve:_cubic_into", "lugretool.metrics:_s2_over_2g")
+_SIMULATOR = ("lugretool.sim.kernel:closed_loop", "lugretool.metrics:_s2_over_2g")
 _FORCES = ("lugretool.model.pneumatics:pneumatic_force", "lugretool.model.pneumatics:measured_friction")
 _REPLAY = ("lugretool.replay.kernel:replay_kernel",)
 _VALIDATE = (
@@ -278,7 +278,7 @@ INPUT_KERNELS: dict[str, tuple[str, ...]] = {
     "monitor": (*_READ, *_FORCES, *_DERIVED),
     "validate": (*_READ, *_SIMULATOR, *_STATIC, *_AXIS, *_REPORT),
     "identify friction": (*_READ, *_FORCES),
-    "identify valve": (*_READ, "lugretool.model.valve:_cubic_into", *_PREDICTION),
+    "identify valve": (*_READ, *_PREDICTION),
     "identify dynamic": _READ,
     "identify greybox": _READ,
     "check": tuple(

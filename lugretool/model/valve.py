@@ -30,18 +30,16 @@ def cubic(coefficients, x):
     return ((coefficients[0] * x + coefficients[1]) * x + coefficients[2]) * x + coefficients[3]
 
 
-@jit
-def _cubic_into(coefficients, x, out):
-    for i in range(x.size):
-        out[i] = cubic(coefficients, x[i])
-
-
 def cubic_values(coefficients, x) -> np.ndarray:
-    """:func:`cubic` (coefficients of x^3, x^2, x, 1) over an array ``x``."""
+    """:func:`cubic` (coefficients of x^3, x^2, x, 1) over an array ``x``.
+
+    The plain Python version of :func:`cubic` evaluated on the whole array by numpy: the same
+    operations in the same order as the compiled one, so the same bits, without loading (or,
+    on a first run, compiling) a kernel for what numpy does in microseconds.
+    """
     c = np.ascontiguousarray(coefficients, dtype=np.float64)
     values = np.ascontiguousarray(np.atleast_1d(x), dtype=np.float64).ravel()
-    out = np.empty_like(values)
-    _cubic_into(c, values, out)
+    out = np.asarray(getattr(cubic, "py_func", cubic)(c, values), dtype=np.float64)  # no py_func without the JIT
     return out.reshape(np.shape(x))
 
 

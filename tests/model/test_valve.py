@@ -413,3 +413,27 @@ def test_cubic_row_equals_cubic_of_the_row(valve_arrays):
             assert valve.cubic_row(cc, k, x) == valve.cubic(cc[k], x)
             c = cc[k]
             assert valve.cubic_row_slope(cc, k, x) == (3.0 * c[0] * x + 2.0 * c[1]) * x + c[2]
+
+
+def test_cubic_values_are_the_compiled_cubic_bit_for_bit():
+    """``cubic_values`` evaluates the plain Python ``cubic`` on the whole array (numpy); every
+    value is the compiled ``cubic``'s, bit for bit, over the preset's coefficients and wide
+    random ones, and the shape of ``x`` is kept (a scalar gives a 0-d array)."""
+    import numba
+
+    @numba.njit
+    def compiled(coefficients, x, out):
+        for i in range(x.size):
+            out[i] = cubic(coefficients, x[i])
+
+    rng = np.random.default_rng(5)
+    x = rng.uniform(-1.5, 1.5, 2000)
+    for c in [
+        np.array([0.0, -1.16, 1.95, 0.21]),
+        *(rng.normal(size=4) * 10.0 ** rng.integers(-4, 4, 4) for _ in range(20)),
+    ]:
+        expected = np.empty_like(x)
+        compiled(c, x, expected)
+        assert valve.cubic_values(c, x).view(np.int64).tolist() == expected.view(np.int64).tolist()
+    assert valve.cubic_values(c, 0.5).shape == () and float(valve.cubic_values(c, 0.5)) == cubic(c, 0.5)
+    assert valve.cubic_values(c, x.reshape(40, 50)).shape == (40, 50)
