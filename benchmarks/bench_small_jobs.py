@@ -26,7 +26,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DATASETS = ROOT / "datasets"
 TARGET = 1.5  # [s]
-LUGRETOOL = [sys.executable, "-c", "from lugretool.cli import main; main()"]
+#: ``-P``: the lugretool of PYTHONPATH or the installed one, not one the working directory holds
+LUGRETOOL = [sys.executable, "-P", "-c", "from lugretool.cli import main; main()"]
 
 
 def jobs(out: Path) -> dict[str, list[str]]:
