@@ -132,7 +132,9 @@ def test_the_tables_name_every_top_level_compiled_function():
     called = set().union(*(_calls(d.py_func) for d in compiled.values()))
     assert "lugretool.model.lugre:stribeck_curve" in called and "lugretool.sim.plant:plant_step" in called
     named = {path for paths in [*KERNELS.values(), *INPUT_KERNELS.values()] for path in paths}
-    top_level = {key for key in compiled if key not in called}
+    # the cubic is evaluated from Python by numpy, through its plain version (cubic_values)
+    python_only = {"lugretool.model.valve:cubic"}
+    top_level = {key for key in compiled if key not in called} - python_only
     assert top_level - named == set()
     assert named <= set(compiled)
     assert all(compiled[key]._cache.__class__.__name__ == "FunctionCache" for key in top_level)  # cache=True
