@@ -241,6 +241,8 @@ _VALVE = (
 )
 _DYNAMIC = ("lugretool.sim.mechanics:pressure_driven_motion",)
 _PREDICTION = ("lugretool.sim.command_driven:command_driven",)
+#: the spool's free speeds under a valve test's steps (whether they reach the rate limit)
+_SPOOL_STEPS = ("lugretool.identify.spoolsteps:_free_speeds",)
 _AXIS = ("lugretool.sim.axisloop:axis_loop_kernel",)
 #: what reading a log may compile: MCAP message indexes, flat JSON messages, a CSV's line numbers
 _READ = (
@@ -280,10 +282,23 @@ INPUT_KERNELS: dict[str, tuple[str, ...]] = {
     "monitor": (*_READ, *_FORCES, *_DERIVED),
     "validate": (*_READ, *_SIMULATOR, *_STATIC, *_AXIS, *_REPORT),
     "identify friction": (*_READ, *_FORCES),
-    "identify valve": (*_READ, *_PREDICTION),
+    "identify valve": (*_READ, *_PREDICTION, *_SPOOL_STEPS),
     "identify dynamic": _READ,
     "identify greybox": _READ,
     "check": tuple(
-        dict.fromkeys((*_READ, *_SIMULATOR, *_FORCES, *_DERIVED, *_REPORT, *_STATIC, *_AXIS, *_PREDICTION, *_DYNAMIC))
+        dict.fromkeys(
+            (
+                *_READ,
+                *_SIMULATOR,
+                *_FORCES,
+                *_DERIVED,
+                *_REPORT,
+                *_STATIC,
+                *_AXIS,
+                *_PREDICTION,
+                *_SPOOL_STEPS,
+                *_DYNAMIC,
+            )
+        )
     ),
 }
