@@ -51,7 +51,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
@@ -339,6 +338,8 @@ def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
     .. [1] Bell and McCaffrey (2002), Bias reduction in standard errors for linear regression
        with multi-stage samples. Survey Methodology 28(2), 169-181.
     """
+    from scipy.special import stdtrit  # what scipy.stats.t.ppf evaluates, without scipy.stats
+
     try:
         shifts = block_shifts(fit.jacobian, fit.residuals, blocks)
     except np.linalg.LinAlgError:
@@ -348,7 +349,7 @@ def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
     for j, p in enumerate(fit.parameters):
         a = (shifts[:, j] - shifts[:, j].mean()) ** 2
         dof = float(a.sum() ** 2 / np.sum(a**2)) if a.sum() > 0 else math.nan
-        t = float(stats.t.ppf(0.975, min(dof, count - 1))) if dof > 0 else math.nan
+        t = float(stdtrit(min(dof, count - 1), 0.975)) if dof > 0 else math.nan
         std = p.fitted * math.sqrt((count - 1) / count * a.sum())
         ci = (p.fitted - t * std, p.fitted + t * std)
         reason = undetermined_reason(
