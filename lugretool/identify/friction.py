@@ -79,6 +79,7 @@ from lugretool.identify.plantfile import (
 )
 from lugretool.identify.plateau import Plateau, detect_plateaus, friction_outliers, plateaus_of_log, segments_from_file
 from lugretool.identify.results import Estimate, FitResult
+from lugretool.identify.ripple import fit_plateau_map
 from lugretool.params.axis import is_force_plant_file, load_force_plant
 
 __all__ = [
@@ -257,9 +258,12 @@ def _plateau(result: FrictionIdentification, logs: list, paths: list[str], o: _O
             f"than {min_speed:g} m/s): hold constant speeds in both directions, or give the "
             f"plateaus as segments"
         )
-    v = np.array([p.velocity for p in result.plateaus])
-    f = np.array([p.friction for p in result.plateaus])
-    fit = fit_static_friction(v, f, prior=prior, asymmetric=o.asymmetric, offset=o.offset, loss=o.loss)
+    fit, result.plateaus, slow = fit_plateau_map(
+        result.plateaus, prior=prior, asymmetric=o.asymmetric, offset=o.offset, loss=o.loss
+    )
+    if slow:
+        result.rejected += slow
+        result.warnings.append(f"left out {len(slow)} plateau(s) slower than 0.5 vs: {slow[0].reason}")
     result.fit = fit
     result.warnings += list(fit.warnings)
     result.setup = setup.replace(plant=dataclasses.replace(setup.plant, friction=fit.friction))

@@ -17,6 +17,8 @@ import numpy as np
 from scipy import optimize
 
 from lugretool.errors import IdentificationError, UsageError
+from lugretool.identify.determinacy import interval_reason
+from lugretool.identify.mapprofile import StribeckProfile, stribeck_hint, stribeck_profile
 from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
 from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
 from lugretool.params import Friction
@@ -65,6 +67,9 @@ class FrictionFit(FitResult):
     friction_data: np.ndarray
     residuals: np.ndarray
     loss: str
+    #: subtracted from each plateau's friction before the fit (the velocity ripple, see
+    #: :func:`lugretool.identify.ripple.fit_plateau_map`; empty: none) [N]
+    ripple_correction: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def _extra(self) -> dict[str, Any]:
         return {"loss": self.loss}
@@ -208,10 +213,11 @@ def _branch_estimates(
     branch: str,
     where: str,
     notes: list[str],
+    profile: StribeckProfile | None = None,
 ) -> tuple[list[Estimate], tuple[float, float, float, float, float]]:
-    """Estimates with 95 % intervals from the covariance; vs (and Fs) fall back on the prior
-    when the plateaus do not determine them. Returns the estimates and (Fc, Fs - Fc, vs,
-    sigma2, offset) of the map to use."""
+    """Estimates with 95 % intervals: Fc and sigma2 from the covariance, vs and Fs from the
+    ``profile``; vs (and Fs) fall back on the prior when the plateaus do not determine them.
+    Returns the estimates and (Fc, Fs - Fc, vs, sigma2, offset) of the map to use."""
     prior = par.prior
     fc, dfs, vs, s2, off = par.unpack(theta)
     t = t95(dof)
@@ -235,7 +241,11 @@ def _branch_estimates(
         var_fs = cov[i, i] + cov[k, k] + 2 * cov[i, k]
         hump_zero = dfs <= 1e-9 * max(fc, 1.0)
         vs_se = se("stribeck_velocity")
-        vs_ok = not hump_zero and vs >= 0.5 * speeds.min() / STRIBECK_REACH and math.isfinite(vs_se) and t * vs_se < vs
+        assert profile is not None
+        vs_why = interval_reason(vs, profile.stribeck_ci95, "m/s")
+        if vs < 0.5 * speeds.min() / STRIBECK_REACH:
+            vs_why = f"the fitted value {vs:.4g} m/s lies below the slowest plateau"
+        vs_ok = not hump_zero and vs_why is None
         if hump_zero:
             notes.append(
                 f"the plateaus show no Stribeck hump{where} (Fs = Fc fits best): "
@@ -245,19 +255,16 @@ def _branch_estimates(
         elif not vs_ok:
             notes.append(
                 f"the fitted Stribeck velocity vs = {vs:.4g} m/s{where} is not "
-                f"determined by the plateaus (95 % interval wider than the value, or "
-                f"below the slowest plateau {speeds.min():.4g} m/s); kept the prior "
+                f"determined by the plateaus ({vs_why}); kept the prior "
                 f"vs = {prior.stribeck_velocity:g} m/s"
             )
         add("static_friction", fc + dfs, math.sqrt(var_fs) if var_fs >= 0 else math.nan)
+        est[-1] = dataclasses.replace(est[-1], ci95=profile.static_ci95)
         add("stribeck_velocity", vs if vs_ok else prior.stribeck_velocity, vs_se, vs_ok)
-        if not vs_ok:
-            why = (
-                "the plateaus show no Stribeck hump (Fs = Fc fits best)"
-                if hump_zero
-                else f"the fitted value {vs:.4g} m/s has a 95 % interval wider than itself, or lies "
-                f"below the slowest plateau"
-            )
+        if vs_ok:
+            est[-1] = dataclasses.replace(est[-1], ci95=profile.stribeck_ci95)
+        else:
+            why = "the plateaus show no Stribeck hump (Fs = Fc fits best)" if hump_zero else str(vs_why)
             est[-1] = dataclasses.replace(est[-1], reason=why, hint=stribeck_hint(prior.stribeck_velocity))
         if not vs_ok:
             vs = prior.stribeck_velocity
@@ -319,7 +326,8 @@ def _fit_branch(
     result = _least_squares(residual, theta0, (lower, upper), loss, scale)
     theta = result.x
     cov, dof = _covariance(result.jac, residual(theta), v.size, theta.size)
-    est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes)
+    profile = stribeck_profile(v, f, theta.size, offset) if free_hump else None
+    est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes, profile)
     fitted = static_map(v, fc, fc + dfs, vs, s2) + off
     fit = BranchFit(branch, fc, fc + dfs, vs, s2, tuple(est), v, f, fitted, off)
     return fit, result.jac, np.abs(theta)
@@ -390,8 +398,10 @@ def fit_static_friction(
         F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v   (+ F0)
 
     fitted with Fs - Fc >= 0, Fc >= 0, sigma2 >= 0 by :func:`scipy.optimize.least_squares`,
-    started from a variable-projection grid over vs. Intervals are ``t(0.975, n - p)`` times
-    the standard errors of ``s^2 (J^T J)^-1``. A Stribeck hump is only seen by plateaus slower
+    started from a variable-projection grid over vs. The intervals of Fc and sigma2 (and the
+    offset) are ``t(0.975, n - p)`` times the standard errors of ``s^2 (J^T J)^-1``; those of vs
+    and Fs are profile-likelihood intervals (:func:`lugretool.identify.mapprofile.stribeck_profile`),
+    their standard errors still the Jacobian's. A Stribeck hump is only seen by plateaus slower
     than about 2 vs; without any, vs and Fs keep the prior values. The condition number is that
     of the Jacobian with its columns scaled by the parameter values (relative sensitivity).
 
@@ -475,22 +485,6 @@ def fit_static_friction(
         offset=off,
         warnings=tuple(notes),
     )
-
-
-def stribeck_hint(stribeck_velocity: float) -> str:
-    """What data determine Fs and vs: plateaus around the Stribeck velocity."""
-    lo, hi = 0.5 * stribeck_velocity, 3.0 * stribeck_velocity
-    return (
-        f"add plateaus between 0.5 vs and 3 vs ({lo:.3g}..{hi:.3g} m/s for vs = {stribeck_velocity:g} m/s) "
-        f"in both directions"
-    )
-
-
-#: what data determine each parameter of the map (Fs and vs: :func:`stribeck_hint`)
-MAP_HINTS = {
-    "coulomb_friction": "add steady plateaus in both directions, slow and fast",
-    "sigma2": "add plateaus over a wider speed range (the viscous slope needs fast ones, up to the top speed)",
-}
 
 
 def check_loss(loss: str) -> None:

@@ -15,7 +15,8 @@ import numpy as np
 from lugretool.errors import IdentificationError
 from lugretool.identify.idim import InverseDynamicsFit
 from lugretool.identify.levels import CoulombLevels, levels_trend
-from lugretool.identify.mapfit import MAP_HINTS, MAP_PARAMETERS, FrictionFit, stribeck_hint
+from lugretool.identify.mapfit import MAP_PARAMETERS, FrictionFit
+from lugretool.identify.mapprofile import MAP_HINTS, stribeck_hint
 from lugretool.identify.plantfile import Base, base_lines, plant_sources, source_names
 from lugretool.identify.plateau import Plateau
 from lugretool.identify.results import Estimate, FitResult, judged

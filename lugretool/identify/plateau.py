@@ -35,10 +35,39 @@ class Plateau:
     source: str = ""
     #: why it was left out of the fit ("" when it was used)
     reason: str = ""
+    #: equal-probability quantiles of the complementary velocity (:func:`complementary_velocity`),
+    #: :data:`RIPPLE_QUANTILES` of them; empty when only the mean is known [m/s]
+    ripple: tuple[float, ...] = ()
 
     @property
     def samples(self) -> int:
         return self.stop - self.start
+
+
+#: equal-probability quantiles of its velocity a plateau keeps for the ripple-averaged map
+#: (:func:`lugretool.identify.staticmap.ripple_map`; on the bench their mean of it is within
+#: 1e-4 N of the mean over all samples) [-]
+RIPPLE_QUANTILES = 32
+
+
+def complementary_velocity(velocity: Any, force: Any, mass: float, cutoff: float, rate: float) -> np.ndarray:
+    """The velocity of one plateau with its ripple above the filter's cutoff restored. [m/s]
+
+    ``LP(v) + (1 - LP)(integral of (drive - mean drive) / M)``: the zero-phase low-pass LP of the
+    identification's derivatives (``cutoff`` [Hz], the one ``velocity`` was filtered by) keeps
+    the slow part of the measured velocity [m/s]; above the cutoff the velocity is the integral
+    of the drive's acceleration (``force`` [N] over the mass ``mass`` [kg]), since the friction
+    of slow bristles does not follow the ripple. ``rate`` is the sample rate [Hz].
+    """
+    v = np.asarray(velocity, float)
+    drive = np.asarray(force, float)
+    integral = np.cumsum(drive - drive.mean()) / (rate * mass)
+    return v + integral - zero_phase_lowpass(integral, cutoff, rate)
+
+
+def ripple_quantiles(samples: Any, count: int = RIPPLE_QUANTILES) -> tuple[float, ...]:
+    """Midpoints of ``count`` equal-probability bins of a plateau's velocity samples. [m/s]"""
+    return tuple(float(q) for q in np.quantile(np.asarray(samples, float), (np.arange(count) + 0.5) / count))
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -176,6 +205,7 @@ def plateaus_of_log(
                     f"{log.source}: segment {t0:g}-{t1:g} s holds fewer than 3 samples (the log spans 0-{t[-1]:g} s)"
                 )
             spans.append((i0, i1))
+    rate = sample_rate(t)
     out = []
     for s, e in spans:
         plateau = Plateau(
@@ -189,6 +219,7 @@ def plateaus_of_log(
             float(friction[s:e].std()),
             float(np.sqrt(np.mean(a[s:e] ** 2))),
             log.source,
+            ripple=ripple_quantiles(complementary_velocity(v[s:e], force[s:e], mass, cutoff, rate)),
         )
         ripple = plateau.velocity_std / abs(plateau.velocity)
         if segments is None and ripple > max_variation:

@@ -1,0 +1,123 @@
+"""The velocity ripple of a plateau and the static map fitted to ripple-corrected plateau friction.
+
+A velocity loop holds a plateau's mean speed, not every sample of it: on the simulated bench the
+sensor noise drives a ripple of about 1.5 mm/s above 20 Hz, 12 % of the speed at 0.012 m/s.
+Slow bristles (relaxation rate ``|v|/g``, 8 1/s at 0.012 m/s) do not follow it, and the mean
+LuGre friction of such a plateau lies about 0.1 N below the static map at its mean speed; with
+as many distinct speeds as map parameters that bias passes straight into Fs and vs (docs/model.md,
+"plateau map"). Here each plateau keeps the distribution of its velocity (:func:`~lugretool.identify.plateau.ripple_quantiles`
+of :func:`~lugretool.identify.plateau.complementary_velocity`), and its friction is corrected by the difference between the
+ripple-averaged map (:func:`lugretool.identify.staticmap.ripple_map`) and the map at its mean
+speed, both at the fitted parameters, before the map is fitted again (:func:`fit_plateau_map`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from lugretool.errors import IdentificationError
+from lugretool.identify.mapfit import STRIBECK_REACH, FrictionFit, fit_static_friction
+from lugretool.identify.plateau import RIPPLE_QUANTILES, Plateau
+from lugretool.identify.staticmap import distinct_speeds, ripple_map, static_map
+from lugretool.params import Friction
+
+#: passes of "correct the plateau friction at the fitted map, fit the map again"; the correction
+#: changes by less than 1e-4 N after the second on the bench [-]
+RIPPLE_PASSES = 3
+
+#: plateaus slower than this many fitted Stribeck velocities are left out: at 0.4 vs (ripple
+#: 19 % of the speed) even the exact velocity leaves a bias of 0.03-0.07 N in the
+#: ripple-averaged map (the bristles start to follow the ripple's slow part) [-]
+SLOW_PLATEAU = 0.5
+
+
+def ripple_correction(plateaus: list[Plateau], friction: Friction) -> np.ndarray:
+    """Ripple-averaged map minus the map at the mean speed, per plateau, at ``friction``'s map. [N]
+
+    A plateau without velocity quantiles (given as a mean only) gets no correction.
+    """
+    rows = np.array(
+        [p.ripple if len(p.ripple) == RIPPLE_QUANTILES else (p.velocity,) * RIPPLE_QUANTILES for p in plateaus]
+    )
+    args = (friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+    return ripple_map(rows, *args, sigma0=friction.sigma0) - static_map(rows.mean(axis=1), *args)
+
+
+def _corrected_fit(plateaus: list[Plateau], prior: Friction, options: dict) -> tuple[FrictionFit, np.ndarray]:
+    v = np.array([p.velocity for p in plateaus])
+    f = np.array([p.friction for p in plateaus])
+    fit = fit_static_friction(v, f, prior=prior, **options)
+    correction = np.zeros_like(f)
+    for _ in range(RIPPLE_PASSES):
+        correction = ripple_correction(plateaus, fit.friction)
+        fit = fit_static_friction(v, f - correction, prior=prior, **options)
+    return fit, correction
+
+
+def fit_plateau_map(
+    plateaus: list[Plateau],
+    *,
+    prior: Friction,
+    asymmetric: bool = False,
+    offset: bool = False,
+    loss: str = "linear",
+) -> tuple[FrictionFit, list[Plateau], list[Plateau]]:
+    """The static map fitted to the plateaus' friction corrected for their velocity ripple.
+
+    The correction (:func:`ripple_correction`) is evaluated at the map fitted in the previous
+    pass (:data:`RIPPLE_PASSES`, starting from the uncorrected plateaus); it is data held fixed
+    in each fit, so its own uncertainty (second order) is not in the intervals. When the fit
+    determines vs, plateaus slower than :data:`SLOW_PLATEAU` vs are left out if the others still
+    hold four distinct speeds, one of them slower than 2 vs; otherwise they stay, with a warning.
+
+    Parameters
+    ----------
+    plateaus : list of Plateau
+        The plateaus, with their velocity quantiles (``ripple``).
+    prior : Friction
+        See :func:`lugretool.identify.mapfit.fit_static_friction`.
+    asymmetric, offset : bool
+        See :func:`~lugretool.identify.mapfit.fit_static_friction`.
+    loss : str
+        See :func:`~lugretool.identify.mapfit.fit_static_friction`.
+
+    Returns
+    -------
+    (FrictionFit, list of Plateau, list of Plateau)
+        The fit (its ``ripple_correction`` per plateau fitted [N]), the plateaus fitted, and
+        those left out as too slow (with their reason).
+    """
+    options = {"asymmetric": asymmetric, "offset": offset, "loss": loss}
+    fit, correction = _corrected_fit(plateaus, prior, options)
+    vs = next((e for e in fit.estimates if e.name == "stribeck_velocity"), None)
+    notes: list[str] = []
+    left_out: list[Plateau] = []
+    if vs is not None and vs.identified:
+        stribeck = fit.friction.stribeck_velocity
+        limit = SLOW_PLATEAU * stribeck
+        slow = [abs(p.velocity) < limit for p in plateaus]
+        rest = [p for p, s in zip(plateaus, slow, strict=True) if not s]
+        speeds = np.array([abs(p.velocity) for p in rest])
+        if any(slow) and distinct_speeds(speeds) >= 4 and np.any(speeds < STRIBECK_REACH * stribeck):
+            try:
+                fit, correction = _corrected_fit(rest, prior, options)
+            except IdentificationError:
+                pass
+            else:
+                reason = (
+                    f"slower than {SLOW_PLATEAU:g} vs = {limit:.4g} m/s, where the friction of the "
+                    f"velocity ripple is not the ripple-averaged map"
+                )
+                left_out = [dataclasses.replace(p, reason=reason) for p, s in zip(plateaus, slow, strict=True) if s]
+                plateaus = rest
+        elif any(slow):
+            notes.append(
+                f"kept {sum(slow)} plateau(s) slower than {SLOW_PLATEAU:g} vs = {limit:.4g} m/s: without them "
+                f"the others do not determine the Stribeck hump; their friction may be biased by the velocity "
+                f"ripple beyond the intervals"
+            )
+    fit = dataclasses.replace(fit, ripple_correction=correction, warnings=fit.warnings + tuple(notes))
+    return fit, list(plateaus), left_out
