@@ -4,17 +4,18 @@ A velocity loop holds a plateau's mean speed, not every sample of it: on the sim
 sensor noise drives a ripple of about 1.5 mm/s above 20 Hz, 12 % of the speed at 0.012 m/s.
 Slow bristles (relaxation rate ``|v|/g``, 8 1/s at 0.012 m/s) do not follow it, and the mean
 LuGre friction of such a plateau lies about 0.1 N below the static map at its mean speed; with
-as many distinct speeds as map parameters that bias passes straight into Fs and vs (docs/model.md,
-"plateau map"). Here each plateau keeps the distribution of its velocity (:func:`~lugretool.identify.plateau.ripple_quantiles`
-of :func:`~lugretool.identify.plateau.complementary_velocity`), and its friction is corrected by the difference between the
-ripple-averaged map (:func:`lugretool.identify.staticmap.ripple_map`) and the map at its mean
-speed, both at the fitted parameters, before the map is fitted again (:func:`fit_plateau_map`).
+as many distinct speeds as map parameters that bias passes straight into Fs and vs
+(docs/model.md, "plateau map"). Here each plateau keeps the distribution of its velocity
+(:func:`~lugretool.identify.plateau.ripple_quantiles` of
+:func:`~lugretool.identify.plateau.complementary_velocity`), and its friction is corrected by
+the difference between the ripple-averaged map (:func:`lugretool.identify.staticmap.ripple_map`)
+and the map at its mean speed, both at the fitted parameters, before the map is fitted again
+(:func:`fit_plateau_map`).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any
 
 import numpy as np
 

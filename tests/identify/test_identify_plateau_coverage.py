@@ -1,0 +1,98 @@
+"""The plateau map's intervals: the ripple-averaged map, the profile of vs, and their coverage.
+
+The bench (sobczyk2016, LuGre friction, sensor noise) runs the shipped sweep's speeds
+(+-0.012, 0.025, 0.2, 0.35 m/s, 34 s); the truth is the preset's map, Fc 64.3 N, Fs 75 N,
+vs 0.02 m/s, sigma2 89.9 N s/m (docs/model.md section 3). Its velocity loop holds each
+plateau with a noise-driven ripple of about 1.5 mm/s, 12 % of the speed at 0.012 m/s, which
+the bristles do not follow: the plateau friction is the ripple-averaged map, 0.1 N below the
+map at the mean speed (docs/model.md, "plateau map"). Without that correction Fs and vs covered
+the truth in 0 and 10 of 20 seeds.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from lugretool.identify.determinacy import interval_reason
+from lugretool.identify.mapfit import MAP_PARAMETERS
+from lugretool.identify.mapprofile import MAP_HINTS, stribeck_profile
+from lugretool.identify.plateau import friction_outliers, plateaus_of_log
+from lugretool.identify.results import judged
+from lugretool.identify.ripple import fit_plateau_map
+from lugretool.identify.staticmap import ripple_map, static_map
+from lugretool.logs.benchlog import BenchLog
+from lugretool.params import preset
+from lugretool.sim import scenarios
+from lugretool.sim.run import simulate
+
+# a map other than the preset's: Fc 55 N, Fs 90 N, vs 0.03 m/s, sigma2 70 N s/m
+OTHER = (55.0, 90.0, 0.03, 70.0)
+
+
+def test_ripple_map_by_hand():
+    fc, fs, vs, s2 = OTHER
+    # two velocities, 0.01 and 0.03 m/s, with the bristles steady over both: the mean of
+    # zd = v - |v| z / g(v) vanishes, so sigma0 z = mean(v) / mean(|v| / s(v)), s the Stribeck curve
+    s_slow, s_fast = fc + (fs - fc) * math.exp(-1 / 9), fc + (fs - fc) * math.exp(-1)
+    expected = 0.02 / (0.5 * (0.01 / s_slow + 0.03 / s_fast)) + s2 * 0.02
+    assert ripple_map([[0.01, 0.03]], *OTHER, sigma0=4e4)[0] == pytest.approx(expected, rel=1e-14)
+    # sigma0 cancels; one velocity (no ripple) is the static map, in both directions
+    assert ripple_map([[0.01, 0.03]], *OTHER, sigma0=1.0)[0] == pytest.approx(expected, rel=1e-14)
+    v = np.array([-0.2, -0.02, 0.005, 0.04])
+    np.testing.assert_allclose(ripple_map(v[:, None].repeat(3, axis=1), *OTHER), static_map(v, *OTHER), rtol=1e-14)
+    # a symmetric ripple lowers the mean friction below the map at the mean speed (|v|/g is convex)
+    assert expected < static_map(np.array([0.02]), *OTHER)[0]
+
+
+def test_profile_of_exact_map_data_is_the_truth():
+    fc, fs, vs, s2 = OTHER
+    v = np.array([0.015, 0.03, 0.05, 0.1, 0.3])
+    v = np.r_[v, -v]
+    profile = stribeck_profile(v, static_map(v, *OTHER), 4)
+    lo, hi = profile.stribeck_ci95
+    assert lo <= vs <= hi and hi - lo < 1e-6 * vs
+    lo, hi = profile.static_ci95
+    assert lo - 1e-6 <= fs <= hi + 1e-6 and hi - lo < 1e-5
+
+
+def test_profile_of_three_speeds_does_not_determine_vs():
+    # three |v| for four parameters: a valley of (vs, Fs) the data cannot tell apart
+    rng = np.random.default_rng(5)
+    v = np.array([0.01, 0.05, 0.2, -0.01, -0.05, -0.2])
+    profile = stribeck_profile(v, static_map(v, *OTHER) + 0.01 * rng.standard_normal(6), 4)
+    # measured: vs 0.00037..0.061 m/s around 0.03, Fs over hundreds of newtons
+    assert "wider than the value" in interval_reason(0.03, profile.stribeck_ci95)
+    assert interval_reason(90.0, profile.static_ci95) is not None
+
+
+def _sweep_log(setup, seed):
+    run = simulate(setup, scenarios.friction_sweep((0.012, 0.025, 0.2, 0.35)), seed=seed)
+    columns = {k: run.data[k] for k in ("position", "pressure_1", "pressure_2")}
+    return BenchLog(time_ns=np.round(run.time * 1e9).astype(np.int64), columns=columns, source=f"seed {seed}")
+
+
+@pytest.mark.slow
+def test_plateau_map_interval_coverage():
+    """Fc, Fs and vs cover the truth in at least 18 of 20 seeds (740-759); a true 95 % interval
+    passes that with probability 0.92. Measured: 0.95, 0.90, 1.00 (sigma2, whose interval is not
+    claimed here: 0.80, see docs/model.md)."""
+    setup = preset("sobczyk2016")
+    plant, truth = setup.plant, setup.plant.friction
+    hits = dict.fromkeys(MAP_PARAMETERS, 0)
+    for seed in range(740, 760):
+        plateaus = plateaus_of_log(
+            _sweep_log(setup, seed),
+            mass=plant.cylinder.moving_mass,
+            area=plant.cylinder.area,
+            atmospheric_pressure=plant.air.atmospheric_pressure,
+        )
+        fit, kept, slow = fit_plateau_map(friction_outliers(plateaus, truth)[0], prior=truth)
+        assert len(kept) == 8 and not slow  # 0.012 m/s is 0.6 vs
+        for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
+            assert e.identified, e
+            hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
+    claimed = {k: hits[k] for k in ("coulomb_friction", "static_friction", "stribeck_velocity")}
+    assert min(claimed.values()) >= 18, hits
