@@ -48,11 +48,15 @@ def test_default_sweep_recovers_the_truth(default_sweep):
     _within_acceptance(r.friction)
     assert all(e.identified for e in r.fit.estimates)
     # the plateaus at 4 mm/s and below have stick-slip: their velocity ripple (7-22 % of the
-    # mean) is above the 6 % limit; every one left out says why
-    assert len(r.rejected) >= 2
-    assert all(abs(p.velocity) < 0.005 for p in r.rejected)
-    assert all("velocity ripple" in p.reason and "limit 6 %" in p.reason for p in r.rejected)
-    assert all(abs(p.velocity) > 0.005 for p in r.plateaus)
+    # mean) is above the 6 % limit; those at 8 mm/s (0.4 vs) are steady but slower than 0.5 vs,
+    # where the ripple-averaged map leaves a bias (docs/model.md, "plateau map"); every one left
+    # out says why
+    stick = [p for p in r.rejected if "velocity ripple" in p.reason]
+    slow = [p for p in r.rejected if "slower than 0.5 vs" in p.reason]
+    assert len(stick) >= 2 and len(stick) + len(slow) == len(r.rejected)
+    assert all(abs(p.velocity) < 0.005 and "limit 6 %" in p.reason for p in stick)
+    assert sorted(round(p.velocity, 3) for p in slow) == [-0.008, 0.008]
+    assert all(abs(p.velocity) > 0.01 for p in r.plateaus)
 
 
 def test_report_lists_and_plots_what_was_left_out(default_sweep):
