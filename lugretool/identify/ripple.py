@@ -109,8 +109,7 @@ def fit_plateau_map(
                 pass
             else:
                 reason = (
-                    f"slower than {SLOW_PLATEAU:g} vs = {limit:.4g} m/s, where the ripple-averaged map "
-                    f"leaves a bias"
+                    f"slower than {SLOW_PLATEAU:g} vs = {limit:.4g} m/s, where the ripple-averaged map leaves a bias"
                 )
                 left_out = [dataclasses.replace(p, reason=reason) for p, s in zip(plateaus, slow, strict=True) if s]
                 plateaus = rest

@@ -75,6 +75,8 @@ def test_other_sweeps_recover_the_truth(tmp_path_factory, speeds, seed):
     _within_acceptance(r.friction)
     assert r.rejected  # 3 and 4 mm/s stick-slip
     assert all(abs(p.velocity) < 0.005 for p in r.rejected)
+    if "0.008" in speeds:  # 0.4 vs, but without it three speeds would be left for the hump
+        assert any(w.startswith("kept 2 plateau(s) slower than 0.5 vs") for w in r.warnings), r.warnings
 
 
 def _plateau(v, f):
