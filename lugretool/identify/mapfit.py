@@ -14,12 +14,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy import optimize
+from scipy import optimize, stats
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.determinacy import interval_reason
 from lugretool.identify.mapprofile import StribeckProfile, stribeck_hint, stribeck_profile
-from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
+from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition
 from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
 from lugretool.params import Friction
 
@@ -30,6 +30,12 @@ MAP_PARAMETERS = ("coulomb_friction", "static_friction", "stribeck_velocity", "s
 
 #: a Stribeck hump is only seen by plateaus slower than this many Stribeck velocities
 STRIBECK_REACH = 2.0
+
+#: the variance of a plateau's mean friction falls as its duration T to this power: the mean of
+#: ``M a`` over a plateau is ``M (v_end - v_start) / T``, and the velocity's error at the two ends
+#: outweighs the noise that averages out as 1/T (batch means of the plateau samples grow with
+#: the number of batches; docs/model.md, "plateau map") [-]
+PLATEAU_VARIANCE = 2.0
 
 
 # ------------------------------------------------------------------------------ results
@@ -193,21 +199,42 @@ def _start_values(v: np.ndarray, f: np.ndarray, par: _Parametrization) -> np.nda
     return np.array(list(coef0))
 
 
-def _covariance(jac: np.ndarray, res: np.ndarray, n: int, p: int) -> tuple[np.ndarray, int]:
-    """s^2 (J^T J)^-1 of a least-squares fit and its degrees of freedom."""
+def _covariance(
+    jac: np.ndarray, res: np.ndarray, n: int, p: int, duration: np.ndarray | None = None
+) -> tuple[np.ndarray, float]:
+    """Covariance of a least-squares fit and its (effective) degrees of freedom.
+
+    Without ``duration``: ``s^2 (J^T J)^-1`` on ``n - p``. With the plateaus' durations [s]:
+    the sandwich ``(J^T J)^-1 J^T V J (J^T J)^-1`` of the unweighted fit for plateau-mean
+    variances ``V = s^2 diag(D)``, ``D ~ 1 / T^2`` (:data:`PLATEAU_VARIANCE`). The scale is
+    ``s^2 = r^T D^-1 r / tr(Q)``, ``Q = D^-1/2 (I - H) D (I - H) D^-1/2`` (unbiased for the
+    residuals ``r`` of the unweighted fit, hat matrix ``H``); its Satterthwaite degrees of
+    freedom ``tr(Q)^2 / tr(Q^2)`` are the t quantile's.
+    """
     dof = n - p
-    sigma2_res = float(np.sum(res**2) / dof) if dof > 0 else math.nan
+    if dof <= 0:
+        return np.full((p, p), math.nan), float(dof)
     try:
-        cov = np.linalg.pinv(jac.T @ jac) * sigma2_res
+        inverse = np.linalg.pinv(jac.T @ jac)
     except np.linalg.LinAlgError:  # pragma: no cover - pinv of a finite matrix converges
-        cov = np.full((p, p), math.nan)
-    return cov, dof
+        return np.full((p, p), math.nan), float(dof)
+    if duration is None:
+        return inverse * float(np.sum(res**2) / dof), float(dof)
+    d = np.asarray(duration, float) ** -PLATEAU_VARIANCE
+    d = d / d.mean()
+    residual_maker = np.eye(n) - jac @ inverse @ jac.T
+    # covariance of the standardized residuals r / sqrt(D), over s^2
+    root = np.sqrt(d)
+    q = (residual_maker / root[:, None]) @ (d[:, None] * residual_maker) / root[None, :]
+    scale = float(np.sum(res**2 / d) / np.trace(q))
+    sandwich = inverse @ (jac.T @ (d[:, None] * jac)) @ inverse
+    return sandwich * scale, float(np.trace(q) ** 2 / np.trace(q @ q))
 
 
 def _branch_estimates(
     theta: np.ndarray,
     cov: np.ndarray,
-    dof: int,
+    dof: float,
     par: _Parametrization,
     speeds: np.ndarray,
     branch: str,
@@ -220,7 +247,7 @@ def _branch_estimates(
     Returns the estimates and (Fc, Fs - Fc, vs, sigma2, offset) of the map to use."""
     prior = par.prior
     fc, dfs, vs, s2, off = par.unpack(theta)
-    t = t95(dof)
+    t = float(stats.t.ppf(0.975, dof)) if dof > 0 else math.nan
     index = {n: i for i, n in enumerate(par.names)}
     tag = "" if branch == "both" else branch
 
@@ -307,6 +334,7 @@ def _fit_branch(
     loss: str,
     f_scale: float | None,
     notes: list[str],
+    duration: np.ndarray | None = None,
 ) -> tuple[BranchFit, np.ndarray, np.ndarray]:
     """Fit one branch; returns the fit, the Jacobian of the free parameters and their scale."""
     speeds = np.abs(v)
@@ -325,7 +353,7 @@ def _fit_branch(
     scale = f_scale if f_scale is not None else max(float(np.std(f - np.sign(v) * np.median(np.abs(f)))), 1e-3)
     result = _least_squares(residual, theta0, (lower, upper), loss, scale)
     theta = result.x
-    cov, dof = _covariance(result.jac, residual(theta), v.size, theta.size)
+    cov, dof = _covariance(result.jac, residual(theta), v.size, theta.size, duration)
     profile = stribeck_profile(v, f, theta.size, offset) if free_hump else None
     est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes, profile)
     fitted = static_map(v, fc, fc + dfs, vs, s2) + off
@@ -361,6 +389,7 @@ def fit_static_friction(
     offset: bool = False,
     loss: str = "linear",
     f_scale: float | None = None,
+    duration: Any = None,
 ) -> FrictionFit:
     """Fit the static friction map to steady-state (velocity, friction) pairs.
 
@@ -385,6 +414,10 @@ def fit_static_friction(
     f_scale : float, optional
         Residual scale of the robust losses (default: the spread of the data about the mean
         Coulomb level). [N]
+    duration : array, optional
+        Duration of each plateau; given, the intervals of Fc and sigma2 (and the offset) are
+        those of plateau means whose variance falls as ``1 / duration^2``, not of one pooled
+        residual variance (see Notes). [s]
 
     Returns
     -------
@@ -399,7 +432,9 @@ def fit_static_friction(
 
     fitted with Fs - Fc >= 0, Fc >= 0, sigma2 >= 0 by :func:`scipy.optimize.least_squares`,
     started from a variable-projection grid over vs. The intervals of Fc and sigma2 (and the
-    offset) are ``t(0.975, n - p)`` times the standard errors of ``s^2 (J^T J)^-1``; those of vs
+    offset) are ``t(0.975, n - p)`` times the standard errors of ``s^2 (J^T J)^-1``; with
+    ``duration``, of the heteroscedastic sandwich of :func:`_covariance` (the estimates are the
+    same), on its Satterthwaite degrees of freedom. Those of vs
     and Fs are profile-likelihood intervals (:func:`lugretool.identify.mapprofile.stribeck_profile`),
     their standard errors still the Jacobian's. A Stribeck hump is only seen by plateaus slower
     than about 2 vs; without any, vs and Fs keep the prior values. The condition number is that
@@ -428,6 +463,12 @@ def fit_static_friction(
         )
     moving = v != 0.0
     v, f = v[moving], f[moving]
+    t_plateau = None
+    if duration is not None:
+        t_plateau = np.asarray(duration, float).ravel()
+        if t_plateau.shape != moving.shape or not np.all(np.isfinite(t_plateau) & (t_plateau > 0)):
+            raise IdentificationError(f"duration must hold {moving.size} positive numbers, one per plateau [s]")
+        t_plateau = t_plateau[moving]
     positive, negative = v > 0, v < 0
     if not positive.any() or not negative.any():
         side = "positive" if positive.any() else "negative"
@@ -438,8 +479,9 @@ def fit_static_friction(
         )
     notes: list[str] = []
     if asymmetric:
-        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes)
-        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes)
+        tp, tn = (None, None) if t_plateau is None else (t_plateau[positive], t_plateau[negative])
+        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes, tp)
+        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes, tn)
         branches: tuple[BranchFit, ...] = (fp, fn)
         est = fp.estimates + fn.estimates
         cond = max(scaled_condition(jp, sp), scaled_condition(jn, sn))
@@ -451,7 +493,7 @@ def fit_static_friction(
         fitted[positive], fitted[negative] = fp.fitted, fn.fitted
         off = 0.0
     else:
-        fb, jb, sb = _fit_branch(v, f, prior, "both", offset, loss, f_scale, notes)
+        fb, jb, sb = _fit_branch(v, f, prior, "both", offset, loss, f_scale, notes, t_plateau)
         branches = (fb,)
         est = fb.estimates
         cond = scaled_condition(jb, sb)

@@ -52,9 +52,11 @@ def _corrected_fit(plateaus: list[Plateau], prior: Friction, options: dict) -> t
     f = np.array([p.friction for p in plateaus])
     fit = fit_static_friction(v, f, prior=prior, **options)
     correction = np.zeros_like(f)
+    # a segment given as one sample lasts one sample's time, not zero
+    duration = np.array([max(p.t_stop - p.t_start, 1e-9) for p in plateaus])
     for _ in range(RIPPLE_PASSES):
         correction = ripple_correction(plateaus, fit.friction)
-        fit = fit_static_friction(v, f - correction, prior=prior, **options)
+        fit = fit_static_friction(v, f - correction, prior=prior, duration=duration, **options)
     return fit, correction
 
 

@@ -76,9 +76,11 @@ def _sweep_log(setup, seed):
 
 @pytest.mark.slow
 def test_plateau_map_interval_coverage():
-    """Fc, Fs and vs cover the truth in at least 18 of 20 seeds (740-759); a true 95 % interval
-    passes that with probability 0.92. Measured: 0.95, 0.90, 1.00 (sigma2, whose interval is not
-    claimed here: 0.80, see docs/model.md)."""
+    """Fc, Fs, vs and sigma2 cover the truth in at least 18 of 20 seeds (740-759); a true 95 %
+    interval passes that with probability 0.92. Measured: 0.95, 0.90, 0.95, 0.95 (seeds 900-919:
+    0.95, 0.90, 1.00, 0.95). sigma2's interval is the sandwich for plateau means whose variance
+    falls as 1/T^2 (docs/model.md, "plateau map"); with one pooled residual variance it covered
+    0.80 on seeds 900-919."""
     setup = preset("sobczyk2016")
     plant, truth = setup.plant, setup.plant.friction
     hits = dict.fromkeys(MAP_PARAMETERS, 0)
@@ -94,5 +96,4 @@ def test_plateau_map_interval_coverage():
         for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
             assert e.identified, e
             hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
-    claimed = {k: hits[k] for k in ("coulomb_friction", "static_friction", "stribeck_velocity")}
-    assert min(claimed.values()) >= 18, hits
+    assert min(hits.values()) >= 18, hits
