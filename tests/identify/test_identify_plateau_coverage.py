@@ -16,8 +16,9 @@ import math
 import numpy as np
 import pytest
 
+from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import interval_reason
-from lugretool.identify.mapfit import MAP_PARAMETERS
+from lugretool.identify.mapfit import MAP_PARAMETERS, fit_static_friction
 from lugretool.identify.mapprofile import MAP_HINTS, stribeck_profile
 from lugretool.identify.plateau import friction_outliers, plateaus_of_log
 from lugretool.identify.results import judged
@@ -97,3 +98,35 @@ def test_plateau_map_interval_coverage():
             assert e.identified, e
             hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
     assert min(hits.values()) >= 18, hits
+
+
+def test_equal_plateau_durations_give_the_pooled_intervals():
+    # D = I: Q = I - H, tr(Q) = tr(Q^2) = n - p, so the sandwich is s^2 (J^T J)^-1 on n - p dof;
+    # the durations' scale cancels (D is normalized to mean 1)
+    rng = np.random.default_rng(3)
+    v = np.array([0.015, 0.03, 0.05, 0.1, 0.3])
+    v = np.r_[v, -v]
+    f = static_map(v, *OTHER) + 0.01 * rng.standard_normal(v.size)
+    pooled = fit_static_friction(v, f, prior=preset("sobczyk2016").plant.friction)
+    equal = fit_static_friction(v, f, prior=preset("sobczyk2016").plant.friction, duration=np.full(v.size, 7.0))
+    for a, b in zip(pooled.estimates, equal.estimates, strict=True):
+        assert a.value == b.value
+        np.testing.assert_allclose(b.ci95, a.ci95, rtol=1e-9)
+
+
+def test_plateau_durations_weight_the_variance_not_the_estimates():
+    # the two plateaus at +-0.3 m/s last a third of the others: their means are taken 9 times as
+    # noisy, so sigma2 (which they carry) gets a wider interval; the estimates stay those of the
+    # unweighted fit
+    rng = np.random.default_rng(4)
+    v = np.array([0.015, 0.03, 0.05, 0.1, 0.3])
+    v = np.r_[v, -v]
+    f = static_map(v, *OTHER) + 0.01 * rng.standard_normal(v.size)
+    prior = preset("sobczyk2016").plant.friction
+    pooled = {e.name: e for e in fit_static_friction(v, f, prior=prior).estimates}
+    duration = np.where(np.abs(v) > 0.2, 1.0, 3.0)
+    weighted = {e.name: e for e in fit_static_friction(v, f, prior=prior, duration=duration).estimates}
+    assert weighted["sigma2"].value == pooled["sigma2"].value
+    assert weighted["sigma2"].std_error > pooled["sigma2"].std_error
+    with pytest.raises(IdentificationError, match="duration must hold 10 positive numbers"):
+        fit_static_friction(v, f, prior=prior, duration=np.r_[duration[:-1], 0.0])
