@@ -18,6 +18,7 @@ from scipy import optimize, stats
 
 from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.determinacy import interval_reason
+from lugretool.identify.mapcovariance import map_covariance
 from lugretool.identify.mapprofile import StribeckProfile, stribeck_hint, stribeck_profile
 from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition
 from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
@@ -30,12 +31,6 @@ MAP_PARAMETERS = ("coulomb_friction", "static_friction", "stribeck_velocity", "s
 
 #: a Stribeck hump is only seen by plateaus slower than this many Stribeck velocities
 STRIBECK_REACH = 2.0
-
-#: the variance of a plateau's mean friction falls as its duration T to this power: the mean of
-#: ``M a`` over a plateau is ``M (v_end - v_start) / T``, and the velocity's error at the two ends
-#: outweighs the noise that averages out as 1/T (batch means of the plateau samples grow with
-#: the number of batches; docs/model.md, "plateau map") [-]
-PLATEAU_VARIANCE = 2.0
 
 
 # ------------------------------------------------------------------------------ results
@@ -64,7 +59,7 @@ class FrictionFit(FitResult):
     ``friction`` is the :class:`~lugretool.params.Friction` record the model takes: the fitted
     Fc, Fs, vs and sigma2 (the mean of both branches when fitted separately), with sigma0,
     sigma1, kv and the model kind of the prior. ``estimates`` lists every parameter with its
-    95 % interval from the Jacobian; ``r_squared`` and ``condition_number`` (of the Jacobian
+    95 % interval (see :func:`fit_static_friction`); ``r_squared`` and ``condition_number`` (of the Jacobian
     with columns scaled by the parameter values) describe the fit.
     """
 
@@ -199,38 +194,6 @@ def _start_values(v: np.ndarray, f: np.ndarray, par: _Parametrization) -> np.nda
     return np.array(list(coef0))
 
 
-def _covariance(
-    jac: np.ndarray, res: np.ndarray, n: int, p: int, duration: np.ndarray | None = None
-) -> tuple[np.ndarray, float]:
-    """Covariance of a least-squares fit and its (effective) degrees of freedom.
-
-    Without ``duration``: ``s^2 (J^T J)^-1`` on ``n - p``. With the plateaus' durations [s]:
-    the sandwich ``(J^T J)^-1 J^T V J (J^T J)^-1`` of the unweighted fit for plateau-mean
-    variances ``V = s^2 diag(D)``, ``D ~ 1 / T^2`` (:data:`PLATEAU_VARIANCE`). The scale is
-    ``s^2 = r^T D^-1 r / tr(Q)``, ``Q = D^-1/2 (I - H) D (I - H) D^-1/2`` (unbiased for the
-    residuals ``r`` of the unweighted fit, hat matrix ``H``); its Satterthwaite degrees of
-    freedom ``tr(Q)^2 / tr(Q^2)`` are the t quantile's.
-    """
-    dof = n - p
-    if dof <= 0:
-        return np.full((p, p), math.nan), float(dof)
-    try:
-        inverse = np.linalg.pinv(jac.T @ jac)
-    except np.linalg.LinAlgError:  # pragma: no cover - pinv of a finite matrix converges
-        return np.full((p, p), math.nan), float(dof)
-    if duration is None:
-        return inverse * float(np.sum(res**2) / dof), float(dof)
-    d = np.asarray(duration, float) ** -PLATEAU_VARIANCE
-    d = d / d.mean()
-    residual_maker = np.eye(n) - jac @ inverse @ jac.T
-    # covariance of the standardized residuals r / sqrt(D), over s^2
-    root = np.sqrt(d)
-    q = (residual_maker / root[:, None]) @ (d[:, None] * residual_maker) / root[None, :]
-    scale = float(np.sum(res**2 / d) / np.trace(q))
-    sandwich = inverse @ (jac.T @ (d[:, None] * jac)) @ inverse
-    return sandwich * scale, float(np.trace(q) ** 2 / np.trace(q @ q))
-
-
 def _branch_estimates(
     theta: np.ndarray,
     cov: np.ndarray,
@@ -353,7 +316,7 @@ def _fit_branch(
     scale = f_scale if f_scale is not None else max(float(np.std(f - np.sign(v) * np.median(np.abs(f)))), 1e-3)
     result = _least_squares(residual, theta0, (lower, upper), loss, scale)
     theta = result.x
-    cov, dof = _covariance(result.jac, residual(theta), v.size, theta.size, duration)
+    cov, dof = map_covariance(result.jac, residual(theta), v.size, theta.size, duration)
     profile = stribeck_profile(v, f, theta.size, offset) if free_hump else None
     est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes, profile)
     fitted = static_map(v, fc, fc + dfs, vs, s2) + off
@@ -433,7 +396,8 @@ def fit_static_friction(
     fitted with Fs - Fc >= 0, Fc >= 0, sigma2 >= 0 by :func:`scipy.optimize.least_squares`,
     started from a variable-projection grid over vs. The intervals of Fc and sigma2 (and the
     offset) are ``t(0.975, n - p)`` times the standard errors of ``s^2 (J^T J)^-1``; with
-    ``duration``, of the heteroscedastic sandwich of :func:`_covariance` (the estimates are the
+    ``duration``, of the heteroscedastic sandwich of
+    :func:`~lugretool.identify.mapcovariance.map_covariance` (the estimates are the
     same), on its Satterthwaite degrees of freedom. Those of vs
     and Fs are profile-likelihood intervals (:func:`lugretool.identify.mapprofile.stribeck_profile`),
     their standard errors still the Jacobian's. A Stribeck hump is only seen by plateaus slower
