@@ -72,7 +72,9 @@ def fit_plateau_map(
 
     The correction (:func:`ripple_correction`) is evaluated at the map fitted in the previous
     pass (:data:`RIPPLE_PASSES`, starting from the uncorrected plateaus); it is data held fixed
-    in each fit, so its own uncertainty (second order) is not in the intervals. When the fit
+    in each fit, so its own uncertainty (second order) is not in the intervals. The fit gets
+    the plateaus' durations: the intervals of Fc and sigma2 allow for the shorter (fast) plateaus
+    being noisier (:func:`lugretool.identify.mapcovariance.map_covariance`). When the fit
     determines vs, plateaus slower than :data:`SLOW_PLATEAU` vs are left out if the others still
     hold four distinct speeds, one of them slower than 2 vs; otherwise they stay, with a warning.
 
