@@ -16,7 +16,10 @@ from typing import Any
 import numpy as np
 
 from lugretool.errors import IdentificationError, UsageError
-from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
+from lugretool.identify.determinacy import interval_reason
+from lugretool.identify.mapcovariance import map_covariance
+from lugretool.identify.mapprofile import StribeckProfile, stribeck_hint, stribeck_profile
+from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition
 from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
 from lugretool.params import Friction
 
@@ -55,7 +58,7 @@ class FrictionFit(FitResult):
     ``friction`` is the :class:`~lugretool.params.Friction` record the model takes: the fitted
     Fc, Fs, vs and sigma2 (the mean of both branches when fitted separately), with sigma0,
     sigma1, kv and the model kind of the prior. ``estimates`` lists every parameter with its
-    95 % interval from the Jacobian; ``r_squared`` and ``condition_number`` (of the Jacobian
+    95 % interval (see :func:`fit_static_friction`); ``r_squared`` and ``condition_number`` (of the Jacobian
     with columns scaled by the parameter values) describe the fit.
     """
 
@@ -64,6 +67,9 @@ class FrictionFit(FitResult):
     friction_data: np.ndarray
     residuals: np.ndarray
     loss: str
+    #: subtracted from each plateau's friction before the fit (the velocity ripple, see
+    #: :func:`lugretool.identify.ripple.fit_plateau_map`; empty: none) [N]
+    ripple_correction: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
 
     def _extra(self) -> dict[str, Any]:
         return {"loss": self.loss}
@@ -187,33 +193,25 @@ def _start_values(v: np.ndarray, f: np.ndarray, par: _Parametrization) -> np.nda
     return np.array(list(coef0))
 
 
-def _covariance(jac: np.ndarray, res: np.ndarray, n: int, p: int) -> tuple[np.ndarray, int]:
-    """s^2 (J^T J)^-1 of a least-squares fit and its degrees of freedom."""
-    dof = n - p
-    sigma2_res = float(np.sum(res**2) / dof) if dof > 0 else math.nan
-    try:
-        cov = np.linalg.pinv(jac.T @ jac) * sigma2_res
-    except np.linalg.LinAlgError:  # pragma: no cover - pinv of a finite matrix converges
-        cov = np.full((p, p), math.nan)
-    return cov, dof
-
-
 def _branch_estimates(
     theta: np.ndarray,
     cov: np.ndarray,
-    dof: int,
+    dof: float,
     par: _Parametrization,
     speeds: np.ndarray,
     branch: str,
     where: str,
     notes: list[str],
+    profile: StribeckProfile | None = None,
 ) -> tuple[list[Estimate], tuple[float, float, float, float, float]]:
-    """Estimates with 95 % intervals from the covariance; vs (and Fs) fall back on the prior
-    when the plateaus do not determine them. Returns the estimates and (Fc, Fs - Fc, vs,
-    sigma2, offset) of the map to use."""
+    """Estimates with 95 % intervals: Fc and sigma2 from the covariance, vs and Fs from the
+    ``profile``; vs (and Fs) fall back on the prior when the plateaus do not determine them.
+    Returns the estimates and (Fc, Fs - Fc, vs, sigma2, offset) of the map to use."""
     prior = par.prior
     fc, dfs, vs, s2, off = par.unpack(theta)
-    t = t95(dof)
+    from scipy.special import stdtrit  # what scipy.stats.t.ppf evaluates, without scipy.stats
+
+    t = float(stdtrit(dof, 0.975)) if dof > 0 else math.nan
     index = {n: i for i, n in enumerate(par.names)}
     tag = "" if branch == "both" else branch
 
@@ -234,7 +232,11 @@ def _branch_estimates(
         var_fs = cov[i, i] + cov[k, k] + 2 * cov[i, k]
         hump_zero = dfs <= 1e-9 * max(fc, 1.0)
         vs_se = se("stribeck_velocity")
-        vs_ok = not hump_zero and vs >= 0.5 * speeds.min() / STRIBECK_REACH and math.isfinite(vs_se) and t * vs_se < vs
+        assert profile is not None
+        vs_why = interval_reason(vs, profile.stribeck_ci95, "m/s")
+        if vs < 0.5 * speeds.min() / STRIBECK_REACH:
+            vs_why = f"the fitted value {vs:.4g} m/s lies below the slowest plateau"
+        vs_ok = not hump_zero and vs_why is None
         if hump_zero:
             notes.append(
                 f"the plateaus show no Stribeck hump{where} (Fs = Fc fits best): "
@@ -244,19 +246,16 @@ def _branch_estimates(
         elif not vs_ok:
             notes.append(
                 f"the fitted Stribeck velocity vs = {vs:.4g} m/s{where} is not "
-                f"determined by the plateaus (95 % interval wider than the value, or "
-                f"below the slowest plateau {speeds.min():.4g} m/s); kept the prior "
+                f"determined by the plateaus ({vs_why}); kept the prior "
                 f"vs = {prior.stribeck_velocity:g} m/s"
             )
         add("static_friction", fc + dfs, math.sqrt(var_fs) if var_fs >= 0 else math.nan)
+        est[-1] = dataclasses.replace(est[-1], ci95=profile.static_ci95)
         add("stribeck_velocity", vs if vs_ok else prior.stribeck_velocity, vs_se, vs_ok)
-        if not vs_ok:
-            why = (
-                "the plateaus show no Stribeck hump (Fs = Fc fits best)"
-                if hump_zero
-                else f"the fitted value {vs:.4g} m/s has a 95 % interval wider than itself, or lies "
-                f"below the slowest plateau"
-            )
+        if vs_ok:
+            est[-1] = dataclasses.replace(est[-1], ci95=profile.stribeck_ci95)
+        else:
+            why = "the plateaus show no Stribeck hump (Fs = Fc fits best)" if hump_zero else str(vs_why)
             est[-1] = dataclasses.replace(est[-1], reason=why, hint=stribeck_hint(prior.stribeck_velocity))
         if not vs_ok:
             vs = prior.stribeck_velocity
@@ -299,6 +298,7 @@ def _fit_branch(
     loss: str,
     f_scale: float | None,
     notes: list[str],
+    duration: np.ndarray | None = None,
 ) -> tuple[BranchFit, np.ndarray, np.ndarray]:
     """Fit one branch; returns the fit, the Jacobian of the free parameters and their scale."""
     speeds = np.abs(v)
@@ -317,8 +317,9 @@ def _fit_branch(
     scale = f_scale if f_scale is not None else max(float(np.std(f - np.sign(v) * np.median(np.abs(f)))), 1e-3)
     result = _least_squares(residual, theta0, (lower, upper), loss, scale)
     theta = result.x
-    cov, dof = _covariance(result.jac, residual(theta), v.size, theta.size)
-    est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes)
+    cov, dof = map_covariance(result.jac, residual(theta), v.size, theta.size, duration)
+    profile = stribeck_profile(v, f, theta.size, offset) if free_hump else None
+    est, (fc, dfs, vs, s2, off) = _branch_estimates(theta, cov, dof, par, speeds, branch, where, notes, profile)
     fitted = static_map(v, fc, fc + dfs, vs, s2) + off
     fit = BranchFit(branch, fc, fc + dfs, vs, s2, tuple(est), v, f, fitted, off)
     return fit, result.jac, np.abs(theta)
@@ -354,6 +355,7 @@ def fit_static_friction(
     offset: bool = False,
     loss: str = "linear",
     f_scale: float | None = None,
+    duration: Any = None,
 ) -> FrictionFit:
     """Fit the static friction map to steady-state (velocity, friction) pairs.
 
@@ -378,6 +380,10 @@ def fit_static_friction(
     f_scale : float, optional
         Residual scale of the robust losses (default: the spread of the data about the mean
         Coulomb level). [N]
+    duration : array, optional
+        Duration of each plateau; given, the intervals of Fc and sigma2 (and the offset) are
+        those of plateau means whose variance falls as ``1 / duration^2``, not of one pooled
+        residual variance (see Notes). [s]
 
     Returns
     -------
@@ -391,8 +397,13 @@ def fit_static_friction(
         F(v) = sign(v) (Fc + (Fs - Fc) exp(-(v/vs)^2)) + sigma2 v   (+ F0)
 
     fitted with Fs - Fc >= 0, Fc >= 0, sigma2 >= 0 by :func:`scipy.optimize.least_squares`,
-    started from a variable-projection grid over vs. Intervals are ``t(0.975, n - p)`` times
-    the standard errors of ``s^2 (J^T J)^-1``. A Stribeck hump is only seen by plateaus slower
+    started from a variable-projection grid over vs. The intervals of Fc and sigma2 (and the
+    offset) are ``t(0.975, n - p)`` times the standard errors of ``s^2 (J^T J)^-1``; with
+    ``duration``, of the heteroscedastic sandwich of
+    :func:`~lugretool.identify.mapcovariance.map_covariance` (the estimates are the
+    same), on its Satterthwaite degrees of freedom. Those of vs
+    and Fs are profile-likelihood intervals (:func:`lugretool.identify.mapprofile.stribeck_profile`),
+    their standard errors still the Jacobian's. A Stribeck hump is only seen by plateaus slower
     than about 2 vs; without any, vs and Fs keep the prior values. The condition number is that
     of the Jacobian with its columns scaled by the parameter values (relative sensitivity).
 
@@ -419,6 +430,12 @@ def fit_static_friction(
         )
     moving = v != 0.0
     v, f = v[moving], f[moving]
+    t_plateau = None
+    if duration is not None:
+        t_plateau = np.asarray(duration, float).ravel()
+        if t_plateau.shape != moving.shape or not np.all(np.isfinite(t_plateau) & (t_plateau > 0)):
+            raise IdentificationError(f"duration must hold {moving.size} positive numbers, one per plateau [s]")
+        t_plateau = t_plateau[moving]
     positive, negative = v > 0, v < 0
     if not positive.any() or not negative.any():
         side = "positive" if positive.any() else "negative"
@@ -429,8 +446,9 @@ def fit_static_friction(
         )
     notes: list[str] = []
     if asymmetric:
-        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes)
-        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes)
+        tp, tn = (None, None) if t_plateau is None else (t_plateau[positive], t_plateau[negative])
+        fp, jp, sp = _fit_branch(v[positive], f[positive], prior, "positive", False, loss, f_scale, notes, tp)
+        fn, jn, sn = _fit_branch(v[negative], f[negative], prior, "negative", False, loss, f_scale, notes, tn)
         branches: tuple[BranchFit, ...] = (fp, fn)
         est = fp.estimates + fn.estimates
         cond = max(scaled_condition(jp, sp), scaled_condition(jn, sn))
@@ -442,7 +460,7 @@ def fit_static_friction(
         fitted[positive], fitted[negative] = fp.fitted, fn.fitted
         off = 0.0
     else:
-        fb, jb, sb = _fit_branch(v, f, prior, "both", offset, loss, f_scale, notes)
+        fb, jb, sb = _fit_branch(v, f, prior, "both", offset, loss, f_scale, notes, t_plateau)
         branches = (fb,)
         est = fb.estimates
         cond = scaled_condition(jb, sb)
@@ -476,22 +494,6 @@ def fit_static_friction(
         offset=off,
         warnings=tuple(notes),
     )
-
-
-def stribeck_hint(stribeck_velocity: float) -> str:
-    """What data determine Fs and vs: plateaus around the Stribeck velocity."""
-    lo, hi = 0.5 * stribeck_velocity, 3.0 * stribeck_velocity
-    return (
-        f"add plateaus between 0.5 vs and 3 vs ({lo:.3g}..{hi:.3g} m/s for vs = {stribeck_velocity:g} m/s) "
-        f"in both directions"
-    )
-
-
-#: what data determine each parameter of the map (Fs and vs: :func:`stribeck_hint`)
-MAP_HINTS = {
-    "coulomb_friction": "add steady plateaus in both directions, slow and fast",
-    "sigma2": "add plateaus over a wider speed range (the viscous slope needs fast ones, up to the top speed)",
-}
 
 
 def check_loss(loss: str) -> None:
