@@ -233,7 +233,7 @@ _VALIDATE = (
     "lugretool.validate.pressure:integrate_pressures_kernel",
     "lugretool.sim.kernel:closed_loop",
 )
-_FRICTION = ("lugretool.identify.staticmap:_map_into",)
+_FRICTION = ("lugretool.identify.staticmap:_map_into", "lugretool.identify.staticmap:_ripple_map_into")
 _VALVE = (
     "lugretool.identify.valve:_flows_into",
     "lugretool.identify.valve:_normalized_into",
