@@ -32,6 +32,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from lugretool._staged import current as current_staged
 from lugretool.errors import LugretoolError, UsageError
 
 #: identities of the files the running command reads (see :func:`inputs_protected`)
@@ -71,9 +72,21 @@ def _refuse_inputs(path: Path) -> None:
         raise UsageError(f"refusing to write {path}: it is an input of this command (inputs are never overwritten)")
 
 
+#: serializes the read of the umask where it must be set to be read (it is process-wide)
+_UMASK_LOCK = threading.Lock()
+
+
 def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
+    """The process's umask, read without changing it where the system says it (Linux's
+    ``/proc/self/status``): setting and restoring it from two threads at once could leave it 0."""
+    with contextlib.suppress(OSError, ValueError):
+        with open("/proc/self/status", encoding="ascii", errors="replace") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    with _UMASK_LOCK:
+        mask = os.umask(0)
+        os.umask(mask)
     return mask
 
 
@@ -141,9 +154,10 @@ def cleanup_on_signal() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _cleaned_on_signal(temporary: Path) -> Iterator[None]:
+def _cleaned_on_signal(temporary: Path, keep: bool = False) -> Iterator[None]:
     """While the block runs, ``temporary`` is among the files :func:`cleanup_on_signal` removes
-    (when a scope is active)."""
+    (when a scope is active); with ``keep``, also after a block that succeeded (a staged write:
+    its commit or discard takes it out)."""
     live = _LIVE
     if live is None:
         yield
@@ -151,7 +165,10 @@ def _cleaned_on_signal(temporary: Path) -> Iterator[None]:
     live.add(temporary)
     try:
         yield
-    finally:
+    except BaseException:
+        live.discard(temporary)
+        raise
+    if not keep:
         live.discard(temporary)
 
 
@@ -273,12 +290,16 @@ def atomic_path(path: Path, error: type[LugretoolError] = LugretoolError) -> Ite
     else:
         handle, temporary = _temporary_beside(target, error)
     os.close(handle)
-    with _cleaned_on_signal(temporary):
+    staged = None if through else current_staged()
+    live = _LIVE
+    with _cleaned_on_signal(temporary, keep=staged is not None):
         try:
             yield temporary
             if through:
                 _write_through(temporary, path, error)
                 temporary.unlink()
+            elif staged is not None:  # renamed by Staged.commit (lugretool._staged)
+                staged.add(temporary, target, path, error, live)
             else:
                 os.replace(temporary, target)
         except OSError as err:

@@ -7,9 +7,11 @@ from the outcome by :func:`lugretool.report.simreport.write_protocol_report`.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import dataclasses
 import math
-import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,8 +19,9 @@ from typing import Any
 import numpy as np
 
 from lugretool._io import json_safe, write_json
+from lugretool._staged import Staged
 from lugretool.errors import UsageError
-from lugretool.executor import SERIAL, check_scheduler, executor, task_threads
+from lugretool.executor import SERIAL, available_cores, check_scheduler, executor, task_threads
 from lugretool.params import Setup, load_setup, preset, setup_to_dict
 from lugretool.params.presets import GAIN_SETS, with_gain_set
 from lugretool.progress import SILENT, Advance, Progress, within
@@ -184,52 +187,94 @@ def run_protocol(
     out = Path(out)
     tasks = [(setup, n, duration, seed, noise, trajectory, trajectory_file) for n in numbers]
     results: dict[int, SimulationResult] = {}
-    with progress.phase("simulating", duration * len(numbers), "s") as advance:
-        with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
-            if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk, errors as they are
-                with task_threads():
-                    for task in tasks:
-                        number, result = _simulate_gain_set(task, advance)
-                        results[number] = result
-            else:
-                compile_simulator(setup)  # once, here, not by each worker
-                names = [f"gain set {n}" for n in numbers]
-                outputs = ex.map(
-                    _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)
-                )
-                for number, result in outputs:
-                    results[number] = result
-    files: list[Path] = []
-    metrics = {}
-    count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
-    with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
-        # the logs on two threads: encoding and compressing release the GIL, so a second core
-        # halves the phase (the metrics are computed meanwhile, in this thread)
-        from concurrent.futures import ThreadPoolExecutor
-
-        with ThreadPoolExecutor(max_workers=max(1, min(2, len(numbers), os.cpu_count() or 1))) as pool:
-            logs = {
-                n: pool.submit(
-                    write_run_log,
-                    results[n],
-                    log_path(out / f"gain_set_{n}", log_format),
-                    gain_set=n,
-                    log_format=log_format,
-                )
-                for n in numbers
-            }
+    written: dict[int, Future] = {}
+    existed = {n: (out / f"gain_set_{n}").exists() for n in numbers}
+    # each gain set's log and metrics are written on a thread while the next one simulates
+    # (the kernel, zstd and numpy's copies release the GIL), staged: they are put in place
+    # only once every run has succeeded (see _write_gain_set)
+    with ThreadPoolExecutor(max_workers=_writer_threads(len(numbers), scheduler == SERIAL)) as pool:
+        try:
+            with progress.phase("simulating", duration * len(numbers), "s") as advance:
+                with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
+                    if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk
+                        with task_threads():
+                            for task in tasks:
+                                number, result = _simulate_gain_set(task, advance)
+                                results[number] = result
+                                written[number] = _submit(pool, result, number, out, log_format)
+                    else:
+                        compile_simulator(setup)  # once, here, not by each worker
+                        names = [f"gain set {n}" for n in numbers]
+                        outputs = ex.map(
+                            _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)
+                        )
+                        for number, result in outputs:
+                            results[number] = result
+                            written[number] = _submit(pool, result, number, out, log_format)
+            count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
+            done = {}
+            with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
+                for n in numbers:
+                    done[n] = written[n].result()
+                    advance(1)
             for n in numbers:
-                metrics[n] = run_metrics(results[n], gain_set=n)
-            for n in numbers:
-                files.append(logs[n].result())
-                files.append(write_json(metrics[n], out / f"gain_set_{n}" / "metrics.json"))
-                advance(1)
+                done[n][2].commit()
+            files = [path for n in numbers for path in done[n][0]]
+            metrics = {n: done[n][1] for n in numbers}
+        except BaseException:
+            _discard(written, out, existed)
+            raise
     findings = paper_findings(metrics, results) if trajectory == "sine" else []
     summary = {"runs": {str(n): metrics[n] for n in numbers}, "findings": findings}
     if provenance is not None:
         summary["controller"] = provenance
     files.append(write_json(summary, out / "metrics.json"))
     return ProtocolOutcome(results, metrics, findings, None, files, out, provenance)
+
+
+def _writer_threads(logs: int, beside: bool) -> int:
+    """Threads that write logs at once: at most two, and one per core beside the simulating one
+    when they run ``beside`` the simulation (each log also compresses its chunks on a few
+    threads, :mod:`lugretool.logs.mcap.threads`)."""
+    return max(1, min(logs, 2, available_cores() - int(beside)))
+
+
+def _write_gain_set(
+    result: SimulationResult, number: int, out: Path, log_format: str
+) -> tuple[list[Path], dict, Staged]:
+    """Write gain set ``number``'s log and ``metrics.json`` under ``out``, staged (renamed into
+    place by the caller's :meth:`Staged.commit`); return the two paths, the metrics and the
+    staged files (a CSV log's parameter file too). The
+    bytes depend on the run only, not on the thread or on what runs beside it."""
+    staged = Staged()
+    with staged.active():
+        directory = out / f"gain_set_{number}"
+        log = write_run_log(result, log_path(directory, log_format), gain_set=number, log_format=log_format)
+        metrics = run_metrics(result, gain_set=number)
+        files = [log, write_json(metrics, directory / "metrics.json")]
+    return files, metrics, staged
+
+
+def _submit(pool: ThreadPoolExecutor, result: SimulationResult, number: int, out: Path, log_format: str) -> Future:
+    """Start writing gain set ``number``'s files on ``pool``, in a copy of this thread's context
+    (the inputs the command protects, :func:`lugretool._io.inputs_protected`, stay protected)."""
+    context = contextvars.copy_context()
+    return pool.submit(context.run, _write_gain_set, result, number, out, log_format)
+
+
+def _discard(written: dict[int, Future], out: Path, existed: dict[int, bool]) -> None:
+    """After a failure: stop the writes not started, wait for the others and remove what they
+    staged, and the gain-set directories the run created (when empty)."""
+    for future in written.values():
+        future.cancel()
+    for future in written.values():
+        if not future.cancelled():
+            with contextlib.suppress(BaseException):
+                future.result()[2].discard()
+    for n, was in existed.items():
+        if not was:
+            with contextlib.suppress(OSError):
+                (out / f"gain_set_{n}").rmdir()
 
 
 def run_scenario(
