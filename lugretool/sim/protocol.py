@@ -177,6 +177,11 @@ def run_protocol(
     this process). The results are the same on every scheduler. ``provenance``, the line that
     says which controller and schedule the runs used and where they came from, goes into
     ``<out>/metrics.json`` as ``controller``.
+
+    Each gain set's log and metrics are written on a thread as soon as it has run, while the
+    next one simulates, byte for byte what writing them one after the other gives; they are put
+    in place (renamed over their paths) only once every gain set has run and been written, so a
+    run that fails leaves ``out`` as it was (:mod:`lugretool._staged`).
     """
     progress = progress or SILENT
     if log_format not in LOG_FORMATS:
