@@ -197,7 +197,7 @@ def run_protocol(
     # each gain set's log and metrics are written on a thread while the next one simulates
     # (the kernel, zstd and numpy's copies release the GIL), staged: they are put in place
     # only once every run has succeeded (see _write_gain_set)
-    with ThreadPoolExecutor(max_workers=_writer_threads(len(numbers), scheduler == SERIAL)) as pool:
+    with ThreadPoolExecutor(max_workers=_writer_threads(len(numbers))) as pool:
         try:
             with progress.phase("simulating", duration * len(numbers), "s") as advance:
                 with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
@@ -206,7 +206,9 @@ def run_protocol(
                             for task in tasks:
                                 number, result = _simulate_gain_set(task, advance)
                                 results[number] = result
-                                written[number] = _submit(pool, result, number, out, log_format)
+                                # one coding thread while the next gain set simulates beside it
+                                limit = 1 if number != numbers[-1] else None
+                                written[number] = _submit(pool, result, number, out, log_format, limit)
                     else:
                         compile_simulator(setup)  # once, here, not by each worker
                         names = [f"gain set {n}" for n in numbers]
@@ -215,7 +217,7 @@ def run_protocol(
                         )
                         for number, result in outputs:
                             results[number] = result
-                            written[number] = _submit(pool, result, number, out, log_format)
+                            written[number] = _submit(pool, result, number, out, log_format, None)
             count = f"{len(numbers)} log{'s' if len(numbers) != 1 else ''}"
             done = {}
             with progress.phase(f"writing {count} ({log_format})", len(numbers), "logs") as advance:
@@ -237,22 +239,25 @@ def run_protocol(
     return ProtocolOutcome(results, metrics, findings, None, files, out, provenance)
 
 
-def _writer_threads(logs: int, beside: bool) -> int:
-    """Threads that write logs at once: at most two, and one per core beside the simulating one
-    when they run ``beside`` the simulation (each log also compresses its chunks on a few
-    threads, :mod:`lugretool.logs.mcap.threads`)."""
-    return max(1, min(logs, 2, available_cores() - int(beside)))
+def _writer_threads(logs: int) -> int:
+    """Threads that write logs at once (at most two); each log also compresses its chunks on a
+    few threads (:mod:`lugretool.logs.mcap.threads`), on one while the next gain set simulates,
+    so that the simulation keeps a core to itself."""
+    return max(1, min(logs, 2, available_cores()))
 
 
 def _write_gain_set(
-    result: SimulationResult, number: int, out: Path, log_format: str
+    result: SimulationResult, number: int, out: Path, log_format: str, limit: int | None = None
 ) -> tuple[list[Path], dict, Staged]:
     """Write gain set ``number``'s log and ``metrics.json`` under ``out``, staged (renamed into
     place by the caller's :meth:`Staged.commit`); return the two paths, the metrics and the
-    staged files (a CSV log's parameter file too). The
-    bytes depend on the run only, not on the thread or on what runs beside it."""
+    staged files (a CSV log's parameter file too). ``limit``: the most threads its chunks are
+    compressed on (:func:`lugretool.logs.mcap.threads.coding_threads`). The bytes depend on the
+    run only, not on the threads or on what runs beside them."""
+    from lugretool.logs.mcap.threads import coding_threads
+
     staged = Staged()
-    with staged.active():
+    with staged.active(), coding_threads(limit):
         directory = out / f"gain_set_{number}"
         log = write_run_log(result, log_path(directory, log_format), gain_set=number, log_format=log_format)
         metrics = run_metrics(result, gain_set=number)
@@ -260,11 +265,13 @@ def _write_gain_set(
     return files, metrics, staged
 
 
-def _submit(pool: ThreadPoolExecutor, result: SimulationResult, number: int, out: Path, log_format: str) -> Future:
+def _submit(
+    pool: ThreadPoolExecutor, result: SimulationResult, number: int, out: Path, log_format: str, limit: int | None
+) -> Future:
     """Start writing gain set ``number``'s files on ``pool``, in a copy of this thread's context
     (the inputs the command protects, :func:`lugretool._io.inputs_protected`, stay protected)."""
     context = contextvars.copy_context()
-    return pool.submit(context.run, _write_gain_set, result, number, out, log_format)
+    return pool.submit(context.run, _write_gain_set, result, number, out, log_format, limit)
 
 
 def _discard(written: dict[int, Future], out: Path, existed: dict[int, bool]) -> None:

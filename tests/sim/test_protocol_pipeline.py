@@ -27,7 +27,8 @@ def setup():
 
 @pytest.mark.parametrize("log_format", list(DURATIONS))
 def test_overlapped_logs_are_byte_identical_to_sequential_ones(setup, tmp_path, log_format):
-    """Round trip against the writers called one log at a time, in this thread, after the runs."""
+    """Round trip against the writers called one log at a time, in this thread, after the runs
+    (gain sets 1 and 3 compress on one thread while the next simulates, 5 on all cores)."""
     outcome = run_protocol(
         setup, tmp_path / "overlapped", gain_sets=GAIN_SETS, duration=DURATIONS[log_format], log_format=log_format
     )

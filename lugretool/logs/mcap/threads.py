@@ -8,9 +8,11 @@ codes in the calling thread.
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import threading
 import zlib
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
@@ -18,11 +20,28 @@ from typing import Any
 MAX_THREADS = 4
 
 
+#: the most threads the running thread's writes code chunks on (None: as many as worth it); see
+#: :func:`coding_threads`
+_LIMIT: contextvars.ContextVar[int | None] = contextvars.ContextVar("coding_threads", default=None)
+
+
 def thread_count(chunks: int) -> int:
     """Threads worth starting for ``chunks`` independent chunks (1: code them inline)."""
     from lugretool.executor import available_cores
 
-    return max(1, min(MAX_THREADS, available_cores(), chunks))
+    limit = _LIMIT.get()
+    return max(1, min(MAX_THREADS, available_cores(), chunks, limit or MAX_THREADS))
+
+
+@contextlib.contextmanager
+def coding_threads(limit: int | None) -> Iterator[None]:
+    """Code the chunks of the block's writes on at most ``limit`` threads (None: no limit), e.g.
+    one while a simulation uses another core. The bytes written are the same for any limit."""
+    token = _LIMIT.set(limit)
+    try:
+        yield
+    finally:
+        _LIMIT.reset(token)
 
 
 def compressor_factory(compression: str) -> Callable[[], Callable[[bytes | memoryview], bytes | memoryview]]:
