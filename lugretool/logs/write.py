@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -16,11 +15,17 @@ from lugretool.signals import SIGNALS
 WRITERS = (".csv", ".tsv", ".txt", ".parquet", ".mcap")
 
 
+def _is_dataframe(obj: Any) -> bool:
+    """Whether ``obj`` is a pandas DataFrame, judged by its class: pandas is not imported here,
+    and ``sys.modules`` may hold a pandas that another thread is still importing (a log written
+    on a worker thread while the caller imports pandas saw a module without ``DataFrame``)."""
+    return any(c.__name__ == "DataFrame" and c.__module__.split(".")[0] == "pandas" for c in type(obj).__mro__)
+
+
 def _columns_of(obj: Any) -> tuple[np.ndarray, dict[str, np.ndarray], dict]:
     if isinstance(obj, BenchLog):
         return obj.time_ns, dict(obj.columns), dict(obj.parameters)
-    pd = sys.modules.get("pandas")  # a DataFrame exists only once pandas is imported: not imported here
-    if pd is not None and isinstance(obj, pd.DataFrame):
+    if _is_dataframe(obj):
         obj = {str(c): obj[c].to_numpy() for c in obj.columns}
     if not isinstance(obj, dict):
         raise LogError(f"write_log: expected a BenchLog, a dict of columns or a DataFrame, got {type(obj).__name__}")

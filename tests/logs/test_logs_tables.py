@@ -258,3 +258,24 @@ def test_values_beyond_the_float_range_after_conversion_are_errors(tmp_path, tex
     path.write_text(text)
     with pytest.raises(LogError, match=match):
         read_log(path)
+
+
+def test_a_pandas_still_being_imported_does_not_break_writing(tmp_path, monkeypatch):
+    """A protocol writes its logs on a thread while the caller may be importing pandas: the
+    writer then found ``sys.modules["pandas"]`` without ``DataFrame`` and failed with
+    AttributeError (seen in the simulate notebook). Its columns are read by their class now."""
+    import sys
+    import types
+
+    import pandas as pd
+
+    t, cols = _log_columns(50, seed=6)
+    monkeypatch.setitem(sys.modules, "pandas", types.ModuleType("pandas"))  # partially initialised
+    write_log({"time_ns": t, **cols}, tmp_path / "dict.mcap")
+    monkeypatch.undo()
+    frame = pd.DataFrame({"time_ns": t, **cols})
+    write_log(frame, tmp_path / "frame.mcap")
+    for name in ("dict.mcap", "frame.mcap"):
+        log = read_log(tmp_path / name)
+        assert log.time_ns.tolist() == t.tolist()
+        assert all(np.array_equal(log[k], v, equal_nan=True) for k, v in cols.items())
