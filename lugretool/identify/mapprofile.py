@@ -7,6 +7,8 @@ vs apart (three speeds for four parameters, no plateau near the hump), which the
 interval of the best fit does not see: the profile interval holds every vs whose least sum of
 squares stays below ``SSE_min (1 + F(0.95; 1, n - p) / (n - p))``, and Fs is read along the
 profile inside it. :func:`lugretool.identify.determinacy.interval_reason` then judges both.
+:func:`model_error_spread` and :func:`widened` add a bounded error of the plateau friction
+(the ripple correction's, :func:`lugretool.identify.ripple.ripple_model_error`) to both.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lugretool.identify.staticmap import _map_basis
+from lugretool.identify.staticmap import SPEED_TOLERANCE, _map_basis
 
 #: points of the coarse vs grid, geometric from 1/50 of the slowest speed to 10 times the fastest
 PROFILE_POINTS = 120
@@ -126,3 +128,56 @@ MAP_HINTS = {
     "coulomb_friction": "add steady plateaus in both directions, slow and fast",
     "sigma2": "add plateaus over a wider speed range (the viscous slope needs fast ones, up to the top speed)",
 }
+
+
+def _best(v: np.ndarray, f: np.ndarray, near: float, offset: bool) -> tuple[float, float]:
+    """(vs [m/s], Fs [N]) at the least sum of squares of the profile within a factor 2 of ``near``."""
+    from scipy import optimize
+
+    best = optimize.minimize_scalar(
+        lambda x: _sse(v, f, math.exp(x), offset)[0],
+        bounds=(math.log(near / 2.0), math.log(near * 2.0)),
+        method="bounded",
+        options={"xatol": 1e-10},
+    )
+    coef = _sse(v, f, math.exp(best.x), offset)[1]
+    return math.exp(best.x), float(coef[0] + coef[1])
+
+
+def model_error_spread(
+    v: np.ndarray, f: np.ndarray, bound: np.ndarray, stribeck_velocity: float, offset: bool = False
+) -> tuple[float, float]:
+    """Standard uncertainties of vs [m/s] and Fs [N] from a bounded error of the plateau friction.
+
+    Each plateau's friction magnitude may be off by up to ``bound`` [N]; the bound is taken as a
+    rectangular distribution (standard uncertainty ``bound / sqrt(3)``), one per distinct speed
+    (both directions of a speed together, the speeds independent). The sensitivity of the
+    profile's best (vs, Fs) to each speed's bound is a refit with that speed's friction moved
+    by its bound.
+    """
+    speeds = np.abs(v)
+    vs0, fs0 = _best(v, f, stribeck_velocity, offset)
+    var_vs = var_fs = 0.0
+    group_start = -math.inf
+    for s in np.sort(speeds):
+        if s <= group_start * (1.0 + SPEED_TOLERANCE):
+            continue
+        group_start = s
+        moved = (speeds >= s) & (speeds <= s * (1.0 + SPEED_TOLERANCE)) & (bound > 0)
+        if moved.any():
+            vs_k, fs_k = _best(v, f + np.where(moved, np.sign(v) * bound, 0.0), vs0, offset)
+            var_vs += (vs_k - vs0) ** 2
+            var_fs += (fs_k - fs0) ** 2
+    return math.sqrt(var_vs / 3.0), math.sqrt(var_fs / 3.0)
+
+
+def widened(ci: tuple[float, float], value: float, standard: float) -> tuple[float, float]:
+    """A 95 % interval about ``value`` with a standard uncertainty added in quadrature on each side.
+
+    The added term has infinite degrees of freedom: its 95 % half-width is 1.96 ``standard``.
+    """
+    from scipy.special import ndtri
+
+    extra = float(ndtri(0.975)) * standard
+    lo, hi = ci
+    return value - math.hypot(value - lo, extra), value + math.hypot(hi - value, extra)

@@ -16,11 +16,13 @@ and the map at its mean speed, both at the fitted parameters, before the map is 
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
 from lugretool.errors import IdentificationError
 from lugretool.identify.mapfit import STRIBECK_REACH, FrictionFit, fit_static_friction
+from lugretool.identify.mapprofile import model_error_spread, widened
 from lugretool.identify.plateau import RIPPLE_QUANTILES, Plateau
 from lugretool.identify.staticmap import distinct_speeds, ripple_map, static_map
 from lugretool.params import Friction
@@ -47,6 +49,56 @@ def ripple_correction(plateaus: list[Plateau], friction: Friction) -> np.ndarray
     return ripple_map(rows, *args, sigma0=friction.sigma0) - static_map(rows.mean(axis=1), *args)
 
 
+#: lowest frequency of the restored ripple: the cutoff of the derivatives' filter, above which
+#: :func:`~lugretool.identify.plateau.complementary_velocity` restores it
+#: (:func:`~lugretool.identify.plateau.plateaus_of_log`'s default) [Hz]
+RIPPLE_FREQUENCY = 20.0
+
+
+def ripple_model_error(plateaus: list[Plateau], friction: Friction) -> np.ndarray:
+    """Bound of the ripple correction's own error, per plateau, at ``friction``'s map. [N]
+
+    :func:`ripple_correction` holds the bristle deflection steady over the plateau. Linearised,
+    the deflection relaxes at ``lambda = sigma0 |v| / g(v)`` and follows a ripple of angular
+    frequency ``w`` by at most ``lambda / w`` of the way to the quasi-static response, whose mean
+    friction is the static map averaged over the ripple. The bound is that fraction, at the
+    ripple's lowest frequency (:data:`RIPPLE_FREQUENCY`), of the difference between the two
+    means (docs/model.md, "plateau map"). A plateau without velocity quantiles gets 0.
+    """
+    rows = np.array(
+        [p.ripple if len(p.ripple) == RIPPLE_QUANTILES else (p.velocity,) * RIPPLE_QUANTILES for p in plateaus]
+    )
+    args = (friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+    following = static_map(rows.ravel(), *args).reshape(rows.shape).mean(axis=1)
+    steady = ripple_map(rows, *args, sigma0=friction.sigma0)
+    speed = np.abs(rows.mean(axis=1))
+    g = np.abs(static_map(speed, *args)) - friction.sigma2 * speed
+    fraction = np.minimum(friction.sigma0 * speed / g / (2.0 * math.pi * RIPPLE_FREQUENCY), 1.0)
+    return fraction * np.abs(following - steady)
+
+
+def _with_model_error(fit: FrictionFit, plateaus: list[Plateau], offset: bool) -> FrictionFit:
+    """The fit with the ripple correction's error bound (:func:`ripple_model_error`) in the
+    intervals of vs and Fs (:func:`~lugretool.identify.mapprofile.model_error_spread`)."""
+    v_all = np.array([p.velocity for p in plateaus])
+    bound = ripple_model_error(plateaus, fit.friction)[v_all != 0.0]
+    v_all = v_all[v_all != 0.0]
+    estimates = list(fit.estimates)
+    for branch in fit.branches:
+        mask = np.ones(v_all.size, bool) if branch.branch == "both" else np.sign(v_all) == np.sign(branch.velocity[0])
+        tag = "" if branch.branch == "both" else branch.branch
+        found = {e.name: i for i, e in enumerate(estimates) if e.branch == tag}
+        vs_i, fs_i = found.get("stribeck_velocity"), found.get("static_friction")
+        if vs_i is None or fs_i is None or not estimates[vs_i].identified:
+            continue
+        u_vs, u_fs = model_error_spread(branch.velocity, branch.friction, bound[mask], branch.stribeck_velocity, offset)
+        for i, u in ((vs_i, u_vs), (fs_i, u_fs)):
+            e = estimates[i]
+            if all(math.isfinite(x) for x in e.ci95):
+                estimates[i] = dataclasses.replace(e, ci95=widened(e.ci95, e.value, u))
+    return dataclasses.replace(fit, estimates=tuple(estimates))
+
+
 def _corrected_fit(plateaus: list[Plateau], prior: Friction, options: dict) -> tuple[FrictionFit, np.ndarray]:
     v = np.array([p.velocity for p in plateaus])
     f = np.array([p.friction for p in plateaus])
@@ -71,8 +123,9 @@ def fit_plateau_map(
     """The static map fitted to the plateaus' friction corrected for their velocity ripple.
 
     The correction (:func:`ripple_correction`) is evaluated at the map fitted in the previous
-    pass (:data:`RIPPLE_PASSES`, starting from the uncorrected plateaus); it is data held fixed
-    in each fit, so its own uncertainty (second order) is not in the intervals. The fit gets
+    pass (:data:`RIPPLE_PASSES`, starting from the uncorrected plateaus) and held fixed in each
+    fit; the bound of its own error (:func:`ripple_model_error`) is added to the intervals of vs
+    and Fs. The fit gets
     the plateaus' durations: the intervals of Fc and sigma2 allow for the shorter (fast) plateaus
     being noisier (:func:`lugretool.identify.mapcovariance.map_covariance`). When the fit
     determines vs, plateaus slower than :data:`SLOW_PLATEAU` vs are left out if the others still
@@ -123,5 +176,6 @@ def fit_plateau_map(
                 f"the others do not determine the Stribeck hump; their friction may be biased by the velocity "
                 f"ripple beyond the intervals"
             )
+    fit = _with_model_error(fit, list(plateaus), offset)
     fit = dataclasses.replace(fit, ripple_correction=correction, warnings=fit.warnings + tuple(notes))
     return fit, list(plateaus), left_out

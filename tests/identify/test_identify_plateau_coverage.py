@@ -69,34 +69,51 @@ def test_profile_of_three_speeds_does_not_determine_vs():
     assert interval_reason(90.0, profile.static_ci95) is not None
 
 
-def _sweep_log(setup, seed):
-    run = simulate(setup, scenarios.friction_sweep((0.012, 0.025, 0.2, 0.35)), seed=seed)
+def _sweep_log(setup, seed, speeds=(0.012, 0.025, 0.2, 0.35)):
+    run = simulate(setup, scenarios.friction_sweep(speeds), seed=seed)
     columns = {k: run.data[k] for k in ("position", "pressure_1", "pressure_2")}
     return BenchLog(time_ns=np.round(run.time * 1e9).astype(np.int64), columns=columns, source=f"seed {seed}")
+
+
+def _coverage(speeds, kept_plateaus, slow_plateaus):
+    """Seeds 740-759 whose 95 % interval contains the truth, per map parameter."""
+    setup = preset("sobczyk2016")
+    plant, truth = setup.plant, setup.plant.friction
+    hits = dict.fromkeys(MAP_PARAMETERS, 0)
+    for seed in range(740, 760):
+        plateaus = plateaus_of_log(
+            _sweep_log(setup, seed, speeds),
+            mass=plant.cylinder.moving_mass,
+            area=plant.cylinder.area,
+            atmospheric_pressure=plant.air.atmospheric_pressure,
+        )
+        fit, kept, slow = fit_plateau_map(friction_outliers(plateaus, truth)[0], prior=truth)
+        assert len(kept) == kept_plateaus and all(abs(p.velocity) < 0.5 * truth.stribeck_velocity for p in slow)
+        assert slow_plateaus is None or len(slow) == slow_plateaus
+        for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
+            assert e.identified, e
+            hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
+    return hits
 
 
 @pytest.mark.slow
 def test_plateau_map_interval_coverage():
     """Fc, Fs, vs and sigma2 cover the truth in at least 18 of 20 seeds (740-759); a true 95 %
     interval passes that with probability 0.92. Measured: 0.95, 0.90, 0.95, 0.95 (seeds 900-919:
-    0.95, 0.90, 1.00, 0.95). sigma2's interval is the sandwich for plateau means whose variance
+    0.95, 0.95, 1.00, 0.95). sigma2's interval is the sandwich for plateau means whose variance
     falls as 1/T^2 (docs/model.md, "plateau map"); with one pooled residual variance it covered
     0.80 on seeds 900-919."""
-    setup = preset("sobczyk2016")
-    plant, truth = setup.plant, setup.plant.friction
-    hits = dict.fromkeys(MAP_PARAMETERS, 0)
-    for seed in range(740, 760):
-        plateaus = plateaus_of_log(
-            _sweep_log(setup, seed),
-            mass=plant.cylinder.moving_mass,
-            area=plant.cylinder.area,
-            atmospheric_pressure=plant.air.atmospheric_pressure,
-        )
-        fit, kept, slow = fit_plateau_map(friction_outliers(plateaus, truth)[0], prior=truth)
-        assert len(kept) == 8 and not slow  # 0.012 m/s is 0.6 vs
-        for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
-            assert e.identified, e
-            hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
+    hits = _coverage((0.012, 0.025, 0.2, 0.35), 8, 0)  # 0.012 m/s is 0.6 vs: kept
+    assert min(hits.values()) >= 18, hits
+
+
+@pytest.mark.slow
+def test_plateau_map_interval_coverage_default_sweep():
+    """The same on the default nine speeds (4 mm/s to 0.35 m/s; 0.004 and 0.008 m/s are slower
+    than 0.5 vs and left out). Measured: 1.00, 1.00, 0.95, 1.00 (seeds 900-919: 1.00, 0.95,
+    0.95, 1.00). Fs keeps a bias of +0.008-0.012 N (sd 0.013 N) from the ripple correction's own
+    error at 0.015 m/s; without that error's bound in its interval Fs covered 0.75 (0.80)."""
+    hits = _coverage(scenarios.DEFAULT_SWEEP_SPEEDS, 14, None)  # some 0.004 m/s plateaus are outliers
     assert min(hits.values()) >= 18, hits
 
 
