@@ -19,7 +19,7 @@ from lugretool.errors import IdentificationError, UsageError
 from lugretool.identify.determinacy import interval_reason
 from lugretool.identify.mapcovariance import map_covariance
 from lugretool.identify.mapprofile import StribeckProfile, stribeck_hint, stribeck_profile
-from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition
+from lugretool.identify.results import UNITS, Estimate, FitResult, scaled_condition, t95
 from lugretool.identify.staticmap import _map_basis, distinct_speeds, static_map
 from lugretool.params import Friction
 
@@ -209,9 +209,7 @@ def _branch_estimates(
     Returns the estimates and (Fc, Fs - Fc, vs, sigma2, offset) of the map to use."""
     prior = par.prior
     fc, dfs, vs, s2, off = par.unpack(theta)
-    from scipy.special import stdtrit  # what scipy.stats.t.ppf evaluates, without scipy.stats
-
-    t = float(stdtrit(dof, 0.975)) if dof > 0 else math.nan
+    t = t95(dof)
     index = {n: i for i, n in enumerate(par.names)}
     tag = "" if branch == "both" else branch
 

@@ -116,7 +116,7 @@ class FitResult:
         }
 
 
-def t95(dof: int) -> float:
+def t95(dof: float) -> float:
     """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom.
 
     ``scipy.special.stdtrit`` is what ``scipy.stats.t.ppf`` evaluates, without importing

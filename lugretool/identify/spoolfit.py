@@ -56,7 +56,7 @@ from lugretool.errors import IdentificationError
 from lugretool.identify.determinacy import undetermined_reason
 from lugretool.identify.lsqfit import LogFit, autocorrelation_time, block_shifts, fit_log_parameters
 from lugretool.identify.prediction import PredictionRun, safe_residuals
-from lugretool.identify.results import Estimate
+from lugretool.identify.results import Estimate, t95
 from lugretool.identify.spoolsteps import HORIZON, WINDOW, fast_changes, fastest_speed, spool_runs, thinned
 from lugretool.params import Setup
 
@@ -338,8 +338,6 @@ def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
     .. [1] Bell and McCaffrey (2002), Bias reduction in standard errors for linear regression
        with multi-stage samples. Survey Methodology 28(2), 169-181.
     """
-    from scipy.special import stdtrit  # what scipy.stats.t.ppf evaluates, without scipy.stats
-
     try:
         shifts = block_shifts(fit.jacobian, fit.residuals, blocks)
     except np.linalg.LinAlgError:
@@ -349,7 +347,7 @@ def effective_intervals(fit: LogFit, blocks: np.ndarray) -> list[Estimate]:
     for j, p in enumerate(fit.parameters):
         a = (shifts[:, j] - shifts[:, j].mean()) ** 2
         dof = float(a.sum() ** 2 / np.sum(a**2)) if a.sum() > 0 else math.nan
-        t = float(stdtrit(min(dof, count - 1), 0.975)) if dof > 0 else math.nan
+        t = t95(min(dof, count - 1)) if dof > 0 else math.nan
         std = p.fitted * math.sqrt((count - 1) / count * a.sum())
         ci = (p.fitted - t * std, p.fitted + t * std)
         reason = undetermined_reason(
