@@ -5,8 +5,9 @@ valve test are predicted from its recorded command (:mod:`lugretool.identify.pre
 simulator's own plant step, piston held) with the fitted flows, over segments of
 :data:`HORIZON`, reset to the recorded pressures: over a short horizon the flows' small error
 (a fraction of a percent of qmax) does not integrate into kPa, and the spool's lag does show.
-Only the samples within :data:`WINDOW` after each fast command change are compared, where the
-spool's lag and the loop delay dominate; each window is one block of the interval's sandwich.
+Only the samples within :data:`WINDOW` after each fast command change, and the windows of a
+fast command sweep (:func:`~lugretool.identify.spoolsteps.sweep_windows`), are compared, where
+the spool's lag and the loop delay dominate; each window is one block of the interval's sandwich.
 
 The loop delay is profiled over 0..:data:`MAX_DELAY`: a coarse profile over the frequency at
 damping 0.7 for each delay (every :data:`COARSE_EVERY`-th window), with the base's rate limit

@@ -2,7 +2,9 @@
 fit (:mod:`lugretool.identify.spoolfit`) compares around them.
 
 A fast change (:func:`fast_changes`) is a command jump the spool's lag and the loop delay
-show in the pressures; the :data:`WINDOW` after each one is compared, over segments of
+show in the pressures; so is a stretch of a sweep (:func:`sweep_windows`: a chirp, sines or
+fast ramps) whose command moves fast at frequencies near the spool's. The :data:`WINDOW` after
+each one is compared, over segments of
 :data:`HORIZON` reset to the recorded pressures. A record is cut into pieces (:func:`pieces`)
 around them so that long holds cost no prediction, and the coarse profile compares a share
 of the windows (:func:`thinned`). :func:`fastest_speed` is the speed a spool without a rate
@@ -35,6 +37,11 @@ WINDOW = 0.03
 HORIZON = 0.01
 #: a piece of a valve test starts this long before a fast change the command held still for as long [s]
 SETTLE = 0.2
+#: a sweep window's command moves at least this fast (root mean square rate) [1/s]
+SWEEP_RATE = 5.0
+#: ... at this frequency or above (root mean square acceleration over rate, over 2 pi): the
+#: coarse profile's lowest spool frequency is 10 Hz [Hz]
+SWEEP_FREQUENCY = 12.0
 #: substeps per sample of the free spool of :func:`fastest_speed`
 SPEED_SUBSTEPS = 10
 
@@ -56,9 +63,31 @@ def fast_changes(command: np.ndarray, pressures: Sequence[np.ndarray], period: f
     return np.asarray(kept, dtype=np.int64)
 
 
+def sweep_windows(command: np.ndarray, pressures: Sequence[np.ndarray], period: float) -> np.ndarray:
+    """First samples of the consecutive windows of :data:`WINDOW` in which the command moves at
+    every sample, at a root mean square rate of :data:`SWEEP_RATE` or more and at
+    :data:`SWEEP_FREQUENCY` or above, with both normalized pressures (``pressures``, [-]) within
+    :data:`PRESSURE_RANGE` throughout. A held command (steps) has none."""
+    u = np.asarray(command, float)
+    width = max(2, int(round(WINDOW / period)))
+    low, high = PRESSURE_RANGE
+    inside = np.logical_and.reduce([(p >= low) & (p <= high) for p in pressures])
+    kept = []
+    for k in range(1, u.size - width - 1, width):
+        rate = np.diff(u[k - 1 : k + width + 1]) / period  # the rates into and out of each sample
+        if np.any(rate == 0.0) or not np.all(inside[k : k + width]):
+            continue
+        acceleration = np.diff(rate) / period
+        rms_rate = math.sqrt(float(np.mean(rate[1:] ** 2)))
+        frequency = math.sqrt(float(np.mean(acceleration**2))) / rms_rate / (2.0 * math.pi)
+        if rms_rate >= SWEEP_RATE and frequency >= SWEEP_FREQUENCY:
+            kept.append(k)
+    return np.asarray(kept, dtype=np.int64)
+
+
 def spool_runs(source: str, setup: Setup, command: np.ndarray, p1: np.ndarray, p2: np.ndarray) -> list[PredictionRun]:
     """A valve test prepared for :func:`fit_spool`: segments of :data:`HORIZON`, the windows
-    after each fast change compared, one block each.
+    after each fast change and the sweep windows (:func:`sweep_windows`) compared, one block each.
 
     The record is cut into pieces (:func:`pieces`) that start :data:`SETTLE` before a fast
     change the command held still for at least as long, and end with the last window before
@@ -70,8 +99,13 @@ def spool_runs(source: str, setup: Setup, command: np.ndarray, p1: np.ndarray, p
     air = setup.plant.air
     span = air.supply_pressure - air.atmospheric_pressure
     command, p1, p2 = (np.asarray(x, float) for x in (command, p1, p2))
-    changes = fast_changes(command, [(p - air.atmospheric_pressure) / span for p in (p1, p2)], period)
+    normalized = [(p - air.atmospheric_pressure) / span for p in (p1, p2)]
+    changes = fast_changes(command, normalized, period)
     width = max(2, int(round(WINDOW / period)))
+    sweeps = sweep_windows(command, normalized, period)
+    if sweeps.size:  # those that no step's window overlaps
+        near = np.searchsorted(changes, sweeps + width) - np.searchsorted(changes, sweeps - width, side="right")
+        changes = np.union1d(changes, sweeps[near == 0])
     runs = []
     for first, stop in pieces(command, changes, width, period):
         inside = changes[(changes >= first) & (changes < stop)] - first
