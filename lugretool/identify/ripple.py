@@ -37,15 +37,21 @@ RIPPLE_PASSES = 3
 SLOW_PLATEAU = 0.5
 
 
+def _rows_and_map(plateaus: list[Plateau], friction: Friction) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+    """The plateaus' velocity quantiles, a row each (a plateau given as its mean only: that speed
+    throughout), and the static map's (Fc, Fs, vs, sigma2) of ``friction``."""
+    rows = np.array(
+        [p.ripple if len(p.ripple) == RIPPLE_QUANTILES else (p.velocity,) * RIPPLE_QUANTILES for p in plateaus]
+    )
+    return rows, (friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+
+
 def ripple_correction(plateaus: list[Plateau], friction: Friction) -> np.ndarray:
     """Ripple-averaged map minus the map at the mean speed, per plateau, at ``friction``'s map. [N]
 
     A plateau without velocity quantiles (given as a mean only) gets no correction.
     """
-    rows = np.array(
-        [p.ripple if len(p.ripple) == RIPPLE_QUANTILES else (p.velocity,) * RIPPLE_QUANTILES for p in plateaus]
-    )
-    args = (friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+    rows, args = _rows_and_map(plateaus, friction)
     return ripple_map(rows, *args, sigma0=friction.sigma0) - static_map(rows.mean(axis=1), *args)
 
 
@@ -65,10 +71,7 @@ def ripple_model_error(plateaus: list[Plateau], friction: Friction) -> np.ndarra
     ripple's lowest frequency (:data:`RIPPLE_FREQUENCY`), of the difference between the two
     means (docs/model.md, "plateau map"). A plateau without velocity quantiles gets 0.
     """
-    rows = np.array(
-        [p.ripple if len(p.ripple) == RIPPLE_QUANTILES else (p.velocity,) * RIPPLE_QUANTILES for p in plateaus]
-    )
-    args = (friction.coulomb_friction, friction.static_friction, friction.stribeck_velocity, friction.sigma2)
+    rows, args = _rows_and_map(plateaus, friction)
     following = static_map(rows.ravel(), *args).reshape(rows.shape).mean(axis=1)
     steady = ripple_map(rows, *args, sigma0=friction.sigma0)
     speed = np.abs(rows.mean(axis=1))
