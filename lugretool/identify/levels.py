@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from lugretool.errors import IdentificationError
+from lugretool.identify.results import t95
 
 
 @dataclass(frozen=True)
@@ -110,8 +111,6 @@ def settled_level(friction: np.ndarray, side: np.ndarray) -> tuple[float, tuple[
     the friction's correlation time, mean +- t(0.975, B - 1) sd(batch means) / sqrt(B). NaN when
     no run is :data:`MIN_RUN` samples long.
     """
-    from scipy import stats
-
     edges = np.flatnonzero(np.diff(np.concatenate(([0], side.astype(np.int8), [0]))))
     keep = np.zeros(friction.size, bool)
     for a, b in zip(edges[0::2], edges[1::2], strict=True):
@@ -122,7 +121,7 @@ def settled_level(friction: np.ndarray, side: np.ndarray) -> tuple[float, tuple[
     if x.size < BATCHES * 2:
         return math.nan, (math.nan, math.nan)
     means = x[: x.size // BATCHES * BATCHES].reshape(BATCHES, -1).mean(axis=1)
-    half = float(stats.t.ppf(0.975, BATCHES - 1) * means.std(ddof=1) / math.sqrt(BATCHES))
+    half = float(t95(BATCHES - 1) * means.std(ddof=1) / math.sqrt(BATCHES))
     level = float(x.mean())
     return level, (level - half, level + half)
 

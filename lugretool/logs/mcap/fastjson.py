@@ -129,7 +129,8 @@ def _parse_rows(body: bytes, n: int, m: int) -> np.ndarray | None:
     exactly."""
     import io
 
-    if _PARTIAL_NULL.search(body) is not None:
+    # the regex scans every byte (0.1 s on a 3.5 MB body); most logs hold no null at all
+    if b"null" in body and _PARTIAL_NULL.search(body) is not None:
         return None
     if n * m <= _PANDAS_VALUES and "pandas" not in sys.modules:
         try:
