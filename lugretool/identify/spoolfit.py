@@ -58,7 +58,15 @@ from lugretool.identify.determinacy import undetermined_reason
 from lugretool.identify.lsqfit import LogFit, autocorrelation_time, block_shifts, fit_log_parameters
 from lugretool.identify.prediction import PredictionRun, safe_residuals
 from lugretool.identify.results import Estimate, t95
-from lugretool.identify.spoolsteps import HORIZON, WINDOW, fast_changes, fastest_speed, spool_runs, thinned
+from lugretool.identify.spoolsteps import (
+    HORIZON,
+    SWEEP_FREQUENCY,
+    WINDOW,
+    fast_changes,
+    fastest_speed,
+    spool_runs,
+    thinned,
+)
 from lugretool.params import Setup
 
 #: fewest fast changes that can determine the spool
@@ -89,8 +97,9 @@ LIMIT_FIRST = 0.5
 
 #: what data determine the spool's dynamics
 SPOOL_HINT = (
-    "record fast command steps between open-valve levels with the pressures mid-range (lugretool simulate "
-    "--scenario valve-test appends such a block: 192 steps held 20 ms)"
+    f"record fast command steps, or a command sweep (chirp) above {SWEEP_FREQUENCY:g} Hz, between open-valve "
+    "levels with the pressures mid-range (lugretool simulate --scenario valve-test appends such a block: 192 "
+    "steps held 20 ms)"
 )
 
 #: what data determine the spool's rate limit

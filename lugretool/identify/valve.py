@@ -490,7 +490,7 @@ def identify_valve(
                 f"Identified: {'valve.' + ', '.join(ided) if ided else 'none'} (max_flow, "
                 "pressure_cubic, command_cubic) from blocked-piston pressure rates.",
                 *([f"Not determined by the data (base value kept): valve.{', '.join(kept)}."] if kept else []),
-                *([f"Identified from fast command steps: {spool.line()[7:]}."] if spool.identified else []),
+                *([f"Identified from fast command changes: {spool.line()[7:]}."] if spool.identified else []),
                 *base_lines(base),
                 f"Base (every other value): {base_text}.",
             ]
