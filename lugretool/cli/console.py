@@ -253,6 +253,10 @@ _READ = (
 _REPORT = ("lugretool.report.decimate:envelope_indices",)
 _DERIVED = ("lugretool.filters.differentiator:_differentiate_series",)
 _STATIC = ("lugretool.validate.inverse:static_friction_kernel",)
+#: the zero-phase low-passes of identification and validation: sections, and polynomials (the
+#: EMPS recipe, the dynamic fit's slip detector)
+_SECTIONS = ("lugretool.filters.iir:_sos_filter",)
+_POLYNOMIALS = ("lugretool.filters.iir:_linear_filter",)
 
 #: the numba kernels (``module:function``) each command calls on every run, judged by
 #: :func:`needs_compile`; every command that compiles is here
@@ -263,10 +267,10 @@ KERNELS: dict[str, tuple[str, ...]] = {
     "monitor": _REPLAY,
     "validate": _VALIDATE,
     "identify friction": _FRICTION,
-    "identify valve": _VALVE,
+    "identify valve": (*_VALVE, *_SECTIONS),
     "identify dynamic": _DYNAMIC,
     "identify greybox": _PREDICTION,
-    "check": tuple(dict.fromkeys((*_FRICTION, *_VALVE, *_REPLAY, *_VALIDATE))),
+    "check": tuple(dict.fromkeys((*_FRICTION, *_VALVE, *_SECTIONS, *_REPLAY, *_VALIDATE))),
 }
 
 #: the kernels a command reaches only on some inputs: the log readers' (by format), the report's
@@ -280,10 +284,10 @@ INPUT_KERNELS: dict[str, tuple[str, ...]] = {
     "sweep": _REPORT,
     "replay": (*_READ, *_FORCES, *_DERIVED, *_REPORT),
     "monitor": (*_READ, *_FORCES, *_DERIVED),
-    "validate": (*_READ, *_SIMULATOR, *_STATIC, *_AXIS, *_REPORT),
-    "identify friction": (*_READ, *_FORCES),
+    "validate": (*_READ, *_SIMULATOR, *_STATIC, *_AXIS, *_REPORT, *_SECTIONS, *_POLYNOMIALS),
+    "identify friction": (*_READ, *_FORCES, *_SECTIONS, *_POLYNOMIALS),
     "identify valve": (*_READ, *_PREDICTION, *_SPOOL_STEPS),
-    "identify dynamic": _READ,
+    "identify dynamic": (*_READ, *_POLYNOMIALS),
     "identify greybox": _READ,
     "check": tuple(
         dict.fromkeys(
@@ -298,6 +302,7 @@ INPUT_KERNELS: dict[str, tuple[str, ...]] = {
                 *_PREDICTION,
                 *_SPOOL_STEPS,
                 *_DYNAMIC,
+                *_POLYNOMIALS,
             )
         )
     ),

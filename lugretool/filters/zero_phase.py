@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 
 from lugretool.errors import IdentificationError
+from lugretool.filters.iir import filtfilt, sosfiltfilt
+from lugretool.filters.iir_design import butterworth_polynomials, butterworth_sections, chebyshev1_sections
 
 
 def sample_rate(time: np.ndarray) -> float:
@@ -43,15 +45,13 @@ def zero_phase_lowpass(values: np.ndarray, cutoff: float, rate: float, order: in
     order : int
         Order of the Butterworth filter (the effective order is twice this).
     """
-    from scipy import signal
-
     values = np.asarray(values, float)
     wn = min(cutoff / (0.5 * rate), 0.45)
-    sos = signal.butter(order, wn, output="sos")
+    sos = butterworth_sections(order, wn)
     padlen = min(3 * (2 * order + 1) * 4, values.size - 1)
     if values.size < 4:
         return values.copy()
-    return signal.sosfiltfilt(sos, values, padlen=padlen)
+    return sosfiltfilt(sos, values, padlen=padlen)
 
 
 def zero_phase_derivatives(
@@ -105,14 +105,12 @@ def butterworth_filtfilt(values: np.ndarray, cutoff: float, rate: float, order: 
         raise IdentificationError(
             f"filter cutoff {cutoff:g} Hz must lie between 0 and the Nyquist frequency {nyquist:g} Hz"
         )
-    from scipy import signal
-
-    b, a = signal.butter(order, cutoff / nyquist)
+    b, a = butterworth_polynomials(order, cutoff / nyquist)
     y = np.asarray(values, float)
     padlen = 3 * (max(len(a), len(b)) - 1)
     if y.size <= padlen:
         raise IdentificationError(f"{y.size} samples are too few for the filter (need more than {padlen})")
-    return signal.filtfilt(b, a, y, padlen=padlen)
+    return filtfilt(b, a, y, padlen=padlen)
 
 
 def matlab_decimate(values: np.ndarray, factor: int) -> np.ndarray:
@@ -131,13 +129,11 @@ def matlab_decimate(values: np.ndarray, factor: int) -> np.ndarray:
         raise IdentificationError(f"decimation factor {factor} must be >= 1")
     if r == 1:
         return y.copy()
-    from scipy import signal
-
-    sos = signal.cheby1(8, 0.05, 0.8 / r, output="sos")  # sections: stable for any factor
+    sos = chebyshev1_sections(8, 0.05, 0.8 / r)  # sections: stable for any factor
     padlen = 3 * 8
     if y.size <= padlen:
         raise IdentificationError(f"{y.size} samples are too few to decimate by {r} (need more than {padlen})")
-    filtered = signal.sosfiltfilt(sos, y, padlen=padlen)
+    filtered = sosfiltfilt(sos, y, padlen=padlen)
     n = y.size
     first = r - (r * -(-n // r) - n) - 1  # 0-based
     return filtered[first::r]

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from lugretool.filters.iir import filtfilt
+from lugretool.filters.iir_design import butterworth_polynomials
 from lugretool.identify.presliding import BURN_IN, DynamicRecord, StickSegment
 
 #: the piston moves where its filtered speed exceeds this fraction of the Stribeck velocity
@@ -40,10 +42,8 @@ def lowpass(values: np.ndarray, cutoff: float, period: float) -> np.ndarray:
     nyquist = 0.5 / period
     if cutoff >= nyquist or values.size < 16:
         return values.copy()
-    from scipy import signal
-
-    b, a = signal.butter(2, cutoff / nyquist)
-    return signal.filtfilt(b, a, values)
+    b, a = butterworth_polynomials(2, cutoff / nyquist)
+    return filtfilt(b, a, values)
 
 
 def motion_runs(record: DynamicRecord, stribeck_velocity: float) -> tuple[np.ndarray, list[tuple[int, int]]]:
