@@ -37,7 +37,7 @@ from lugretool._jit import jit
 
 
 @jit
-def _sos_filter(sections: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+def _sos_filter(sections: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Run ``x`` through the ``sections`` in cascade into ``out``; ``state`` ``(n, 2)`` holds
     each section's two delays and is left at their final values."""
     n_sections = sections.shape[0]
@@ -52,7 +52,7 @@ def _sos_filter(sections: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.
 
 
 @jit
-def _linear_filter(b: np.ndarray, a: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
+def _linear_filter(b: np.ndarray, a: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Run ``x`` through ``b, a`` (same length ``m + 1``, ``a[0] = 1``) into ``out``;
     ``state`` (``m`` delays) is left at its final values."""
     taps = b.size
@@ -128,9 +128,7 @@ def _normalized(b: np.ndarray, a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.ascontiguousarray(b), np.ascontiguousarray(a)
 
 
-def lfilter(
-    b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Filter ``x`` once, forward, by the transfer function ``b(z) / a(z)``.
 
     Parameters

@@ -1,6 +1,8 @@
 """What a small job imports: the command line's start, and the modules of the small jobs
 (``simulate``, ``identify friction|valve``, ``replay`` and their report writers), leave the
 data and plotting stack unimported; each library imports it inside the function that needs it.
+``identify friction`` and ``identify valve``, run on the shipped logs, import neither
+``scipy.signal`` nor ``scipy.stats``.
 
 Measured in a fresh interpreter (this test process has imported everything long ago). Numba
 imports ``scipy`` itself (its own dependency check), so the top-level ``scipy`` package is
@@ -74,6 +76,44 @@ def test_the_command_line_starts_without_numpy_or_numba():
     imported = _imported("lugretool.cli.app")
     assert "typer" in imported and "lugretool.cli.simulate" in imported
     assert {"numpy", "numba", "scipy", *HEAVY} & imported == set()
+
+
+JOBS = """
+import json, sys
+from lugretool import _cache
+from lugretool.cli.app import app
+_cache.configure_cache()
+for args in json.loads(sys.argv[1]):
+    app(args, standalone_mode=False)
+print(json.dumps(sorted(sys.modules)))
+"""
+
+DATASETS = Path(__file__).resolve().parents[2] / "datasets"
+
+
+def test_identify_friction_and_valve_on_the_shipped_logs_leave_scipy_signal_and_stats_out(tmp_path):
+    """Run, not only imported: both identifications, one after the other in one fresh process,
+    filter with lugretool's own IIR filters (no ``scipy.signal``, whose import is about a
+    second) and take Student's t from ``scipy.special`` (no ``scipy.stats``). The fits do use
+    ``scipy.optimize``; numba's loading of a cached kernel imports ``scipy.linalg``."""
+    jobs = [
+        ["identify", "friction", str(DATASETS / "friction-sweep" / "log.mcap"), "-o", str(tmp_path / "f.toml")],
+        ["identify", "valve", str(DATASETS / "valve-test" / "log.mcap"), "-o", str(tmp_path / "v.toml")],
+    ]
+    root = str(Path(__file__).resolve().parents[2])
+    done = subprocess.run(
+        [sys.executable, "-c", JOBS, json.dumps(jobs)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+        env={"PYTHONPATH": root, "PATH": ""},
+        cwd=tmp_path,
+    )
+    imported = set(json.loads(done.stdout.splitlines()[-1]))
+    assert (tmp_path / "f.toml").is_file() and (tmp_path / "v.toml").is_file()
+    assert {"lugretool.filters.iir", "lugretool.identify.mapfit", "scipy.optimize"} <= imported
+    assert sorted(m for m in imported if m.startswith(("scipy.signal", "scipy.stats"))) == []
 
 
 def test_small_jobs_import_no_data_or_plotting_stack():

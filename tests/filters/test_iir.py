@@ -61,7 +61,9 @@ def test_chebyshev1_of_matlab_decimate_equals_scipy():
             b_ref, a_ref = signal.cheby1(order, ripple, 0.25)
             assert_array_equal(b, b_ref)
             assert_array_equal(a, a_ref)
-            assert_array_equal(chebyshev1_sections(order, ripple, 0.25), signal.cheby1(order, ripple, 0.25, output="sos"))
+            assert_array_equal(
+                chebyshev1_sections(order, ripple, 0.25), signal.cheby1(order, ripple, 0.25, output="sos")
+            )
 
 
 def test_designs_have_the_gains_of_their_definitions():
