@@ -91,7 +91,7 @@ def sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None) -> tup
     Parameters
     ----------
     sos : array (n, 6)
-        Second-order sections ``[b0, b1, b2, 1, a1, a2]``.
+        Second-order sections ``[b0, b1, b2, 1, a1, a2]``. [-]
     x : array
         Samples, in any unit. [unit of the samples]
     zi : array (n, 2), optional
@@ -102,7 +102,8 @@ def sosfilt(sos: np.ndarray, x: np.ndarray, zi: np.ndarray | None = None) -> tup
     y : array
         Filtered samples. [unit of the samples]
     zf : array (n, 2)
-        Final delays (the ``zi`` that continues the filter on the next samples).
+        Final delays (the ``zi`` that continues the filter on the next samples). [unit of the
+        samples]
     """
     sections = _sections(sos)
     values = _signal(x)
@@ -134,7 +135,7 @@ def lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray | None =
     Parameters
     ----------
     b, a : array
-        Numerator and denominator, highest power of ``z`` first (``a[0] != 0``).
+        Numerator and denominator, highest power of ``z`` first (``a[0] != 0``). [-]
     x : array
         Samples, in any unit. [unit of the samples]
     zi : array, optional
@@ -145,7 +146,7 @@ def lfilter(b: np.ndarray, a: np.ndarray, x: np.ndarray, zi: np.ndarray | None =
     y : array
         Filtered samples. [unit of the samples]
     zf : array
-        Final delays.
+        Final delays. [unit of the samples]
 
     Notes
     -----
@@ -222,7 +223,7 @@ def sosfiltfilt(sos: np.ndarray, x: np.ndarray, padlen: int | None = None) -> np
     Parameters
     ----------
     sos : array (n, 6)
-        Second-order sections ``[b0, b1, b2, 1, a1, a2]``.
+        Second-order sections ``[b0, b1, b2, 1, a1, a2]``. [-]
     x : array
         Samples on a uniform grid, in any unit; more than ``padlen`` of them. [unit of the samples]
     padlen : int, optional
@@ -254,7 +255,7 @@ def filtfilt(b: np.ndarray, a: np.ndarray, x: np.ndarray, padlen: int | None = N
     Parameters
     ----------
     b, a : array
-        Numerator and denominator, highest power of ``z`` first.
+        Numerator and denominator, highest power of ``z`` first. [-]
     x : array
         Samples on a uniform grid, in any unit; more than ``padlen`` of them. [unit of the samples]
     padlen : int, optional
