@@ -152,3 +152,27 @@ def test_bad_arguments_raise():
         sosfiltfilt(butterworth_sections(2, 0.1), np.ones(12), padlen=12)
     with pytest.raises(ValueError, match="shape"):
         sosfilt(np.ones((2, 5)), np.ones(12))
+
+
+def test_the_call_sites_give_what_their_scipy_recipes_gave():
+    """Each filter of identification against the scipy.signal calls it replaced, on one noisy
+    ramp-and-hold position of 1 kHz (the shipped logs' rate)."""
+    from lugretool.filters.zero_phase import butterworth_filtfilt, matlab_decimate, zero_phase_lowpass
+    from lugretool.identify.stretches import lowpass
+
+    rng = np.random.default_rng(27)
+    t = np.arange(3001) * 1e-3
+    x = np.minimum(t, 1.2) * 0.1 + 1e-5 * rng.standard_normal(t.size)
+    for order, cutoff in ((2, 5.0), (2, 300.0), (3, 20.0)):
+        wn = min(cutoff / 500.0, 0.45)
+        padlen = 3 * (2 * order + 1) * 4
+        want = signal.sosfiltfilt(signal.butter(order, wn, output="sos"), x, padlen=padlen)
+        assert_array_equal(zero_phase_lowpass(x, cutoff, 1000.0, order), want)
+    b, a = signal.butter(4, 30.0 / 500.0)
+    assert_array_equal(butterworth_filtfilt(x, 30.0, 1000.0, 4), signal.filtfilt(b, a, x, padlen=12))
+    for r in (3, 10, 25):
+        want = signal.sosfiltfilt(signal.cheby1(8, 0.05, 0.8 / r, output="sos"), x, padlen=24)
+        first = r - (r * -(-x.size // r) - x.size) - 1
+        assert_array_equal(matlab_decimate(x, r), want[first::r])
+    b, a = signal.butter(2, 10.0 / 500.0)
+    assert_array_equal(lowpass(x, 10.0, 1e-3), signal.filtfilt(b, a, x))
