@@ -17,11 +17,13 @@ import pytest
 from scipy import signal
 
 from lugretool.identify.greybox import with_values
+from lugretool.identify.spoolfit import fit_spool, spool_runs
 from lugretool.identify.spoolsteps import WINDOW, sweep_windows
 from lugretool.identify.valve import identify_valve
 from lugretool.params import PLANT_GROUPS, load_setup, preset, save_setup
 from lugretool.sim import scenarios
 from lugretool.sim.protocol import run_scenario
+from lugretool.sim.run import simulate
 
 KEYS = ["valve.spool_frequency", "valve.spool_damping", "sensors.loop_delay", "valve.spool_rate_limit"]
 PERIOD = 1e-3
@@ -94,3 +96,32 @@ def test_valve_spool_not_determined_on_a_slow_chirp(fits):
     written = load_setup(plant)
     assert written.plant.valve.spool_frequency == float("inf")
     assert written.plant.sensors.loop_delay == 0
+
+
+@pytest.mark.slow
+def test_sweep_interval_coverage():
+    """At least 18 of 20 seeds (700-719) inside the 95 % intervals of frequency and damping, the
+    delay (an integer, profiled) exact in all 20 (a true 95 % interval passes 18/20 with
+    probability 0.92).
+
+    Short logs: the chirp alone, 0.3 from 15 to 60 Hz in 0.7 s (23 windows of 30 ms), simulated
+    from the valve test's mid pressures on the truth above, fitted from the preset's instant valve
+    without delay. Measured when written: 19 and 20 of 20 inside, the delay exact 20 times.
+    """
+    truth = with_values(preset("sobczyk2016"), KEYS, [45.0, 0.6, 1, float("inf")])
+    base = with_values(preset("sobczyk2016"), KEYS, [float("inf"), 0.7, 0, float("inf")])
+    duration = 0.7
+    t = np.arange(0.0, duration, PERIOD)
+    references = np.zeros((t.size, 4))
+    references[:, 0] = 0.3 * np.sin(2.0 * np.pi * (15.0 * t + (60.0 - 15.0) * t**2 / (2.0 * duration)))
+    program = dataclasses.replace(scenarios.valve_test(), times=t.copy(), references=references)
+    hits, exact = np.zeros(2, int), 0
+    for seed in range(700, 720):
+        d = simulate(truth, program, seed=seed).data
+        runs = spool_runs("sweep", base, d["valve_command"], d["pressure_1"], d["pressure_2"])
+        fit = fit_spool(runs, base, sum(int(np.unique(r.blocks).size) for r in runs))
+        assert fit.identified, (seed, fit.reason)
+        frequency, damping, _, delay = fit.parameters
+        hits += [p.identified and p.ci95[0] <= true <= p.ci95[1] for p, true in ((frequency, 45.0), (damping, 0.6))]
+        exact += delay.value == 1
+    assert np.all(hits >= 18) and exact == 20, (hits, exact)
