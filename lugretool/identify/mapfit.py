@@ -32,9 +32,6 @@ MAP_PARAMETERS = ("coulomb_friction", "static_friction", "stribeck_velocity", "s
 STRIBECK_REACH = 2.0
 
 
-# ------------------------------------------------------------------------------ results
-
-
 @dataclass(frozen=True)
 class BranchFit:
     """Fit of one branch (``both``, ``positive`` or ``negative``) of the static map."""
@@ -73,9 +70,6 @@ class FrictionFit(FitResult):
 
     def _extra(self) -> dict[str, Any]:
         return {"loss": self.loss}
-
-
-# ------------------------------------------------------------------------------ one branch
 
 
 @dataclass(frozen=True)
@@ -205,8 +199,9 @@ def _branch_estimates(
     profile: StribeckProfile | None = None,
 ) -> tuple[list[Estimate], tuple[float, float, float, float, float]]:
     """Estimates with 95 % intervals: Fc and sigma2 from the covariance, vs and Fs from the
-    ``profile``; vs (and Fs) fall back on the prior when the plateaus do not determine them.
-    Returns the estimates and (Fc, Fs - Fc, vs, sigma2, offset) of the map to use."""
+    ``profile``; vs (and Fs) fall back on the prior when the plateaus do not determine them (none
+    is determined by as many plateaus as parameters). Returns the estimates and (Fc, Fs - Fc, vs,
+    sigma2, offset) of the map to use."""
     prior = par.prior
     fc, dfs, vs, s2, off = par.unpack(theta)
     t = t95(dof)
@@ -218,10 +213,12 @@ def _branch_estimates(
         return float(math.sqrt(cov[i, i])) if cov[i, i] >= 0 else math.nan
 
     est: list[Estimate] = []
+    no_dof = f"{speeds.size} plateaus{where} for {theta.size} parameters: no residual left" if dof <= 0 else ""
 
     def add(name: str, value: Any, std: Any, identified: bool = True) -> None:
+        identified = identified and not no_dof
         ci = (value - t * std, value + t * std) if identified else (math.nan, math.nan)
-        est.append(Estimate(name, value, UNITS[name], std if identified else math.nan, ci, identified, tag))
+        est.append(Estimate(name, value, UNITS[name], std if identified else math.nan, ci, identified, tag, no_dof))
 
     add("coulomb_friction", fc, se("coulomb_friction"))
     if par.free_hump:
@@ -231,7 +228,7 @@ def _branch_estimates(
         hump_zero = dfs <= 1e-9 * max(fc, 1.0)
         vs_se = se("stribeck_velocity")
         assert profile is not None
-        vs_why = interval_reason(vs, profile.stribeck_ci95, "m/s")
+        vs_why = no_dof or interval_reason(vs, profile.stribeck_ci95, "m/s")
         if vs < 0.5 * speeds.min() / STRIBECK_REACH:
             vs_why = f"the fitted value {vs:.4g} m/s lies below the slowest plateau"
         vs_ok = not hump_zero and vs_why is None
@@ -339,9 +336,6 @@ def _least_squares(residual: Callable, theta0: np.ndarray, bounds: Any, loss: st
         gtol=1e-12,
         max_nfev=2000,
     )
-
-
-# ------------------------------------------------------------------------------ the map fit
 
 
 def fit_static_friction(

@@ -75,8 +75,10 @@ def _sweep_log(setup, seed, speeds=(0.012, 0.025, 0.2, 0.35)):
     return BenchLog(time_ns=np.round(run.time * 1e9).astype(np.int64), columns=columns, source=f"seed {seed}")
 
 
-def _coverage(speeds, kept_plateaus, slow_plateaus):
-    """Seeds 740-759 whose 95 % interval contains the truth, per map parameter."""
+def _coverage(speeds, kept_plateaus, slow_plateaus, branches=None):
+    """Seeds 740-759 whose 95 % interval contains the truth, per map parameter; with a dict
+    ``branches``, also those of the per-direction fit (``--asymmetric``) of the same plateaus, per
+    (parameter, branch), counted into it."""
     setup = preset("sobczyk2016")
     plant, truth = setup.plant, setup.plant.friction
     hits = dict.fromkeys(MAP_PARAMETERS, 0)
@@ -93,6 +95,12 @@ def _coverage(speeds, kept_plateaus, slow_plateaus):
         for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
             assert e.identified, e
             hits[e.name] += e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1]
+        if branches is not None:
+            fit = fit_plateau_map(friction_outliers(plateaus, truth)[0], prior=truth, asymmetric=True)[0]
+            for e in judged(fit, MAP_PARAMETERS, MAP_HINTS):
+                assert e.identified and e.branch in ("positive", "negative"), e
+                key = (e.name, e.branch)
+                branches[key] = branches.get(key, 0) + (e.ci95[0] <= getattr(truth, e.name) <= e.ci95[1])
     return hits
 
 
@@ -110,11 +118,18 @@ def test_plateau_map_interval_coverage():
 @pytest.mark.slow
 def test_plateau_map_interval_coverage_default_sweep():
     """The same on the default nine speeds (4 mm/s to 0.35 m/s; 0.004 and 0.008 m/s are slower
-    than 0.5 vs and left out). Measured: 1.00, 1.00, 0.95, 1.00 (seeds 900-919: 1.00, 0.95,
-    0.95, 1.00). Fs keeps a bias of +0.008-0.012 N (sd 0.013 N) from the ripple correction's own
-    error at 0.015 m/s; without that error's bound in its interval Fs covered 0.75 (0.80)."""
-    hits = _coverage(scenarios.DEFAULT_SWEEP_SPEEDS, 14, None)  # some 0.004 m/s plateaus are outliers
+    than 0.5 vs and left out), and the per-direction fit of the same plateaus. Measured: 1.00,
+    1.00, 0.95, 1.00 (seeds 900-919: 1.00, 0.95, 0.95, 1.00). Fs keeps a bias of +0.008-0.012 N
+    (sd 0.013 N) from the ripple correction's own error at 0.015 m/s; without that error's bound
+    in its interval Fs covered 0.75 (0.80)."""
+    branches: dict[tuple[str, str], int] = {}
+    hits = _coverage(scenarios.DEFAULT_SWEEP_SPEEDS, 14, None, branches)  # some 0.004 m/s plateaus are outliers
     assert min(hits.values()) >= 18, hits
+    # the per-direction fit, seven plateaus per branch for four parameters (3 residual degrees of
+    # freedom): each of its eight intervals covers at least 17 of 20 (a true 95 % interval does with
+    # probability 0.98), 148 of the 160 together. Measured: 17-20 each, 152 in all (vs negative 17);
+    # seeds 900-919 and 1000-1019: 18-20 each, 157 and 154 (over the 60, every one 0.93-1.00).
+    assert len(branches) == 8 and min(branches.values()) >= 17 and sum(branches.values()) >= 148, branches
 
 
 def test_equal_plateau_durations_give_the_pooled_intervals():
@@ -147,3 +162,15 @@ def test_plateau_durations_weight_the_variance_not_the_estimates():
     assert weighted["sigma2"].std_error > pooled["sigma2"].std_error
     with pytest.raises(IdentificationError, match="duration must hold 10 positive numbers"):
         fit_static_friction(v, f, prior=prior, duration=np.r_[duration[:-1], 0.0])
+
+
+def test_per_direction_fit_of_four_speeds_says_no_residual_is_left():
+    # four speeds per branch for Fc, Fs, vs and sigma2: the map passes through every plateau, so
+    # no interval can be had and nothing is determined (the shipped four-speed sweep with --asymmetric)
+    v = np.array([0.012, 0.025, 0.2, 0.35])
+    v = np.r_[v, -v]
+    fit = fit_static_friction(v, static_map(v, *OTHER), prior=preset("sobczyk2016").plant.friction, asymmetric=True)
+    estimates = judged(fit, MAP_PARAMETERS, MAP_HINTS)
+    assert len(estimates) == 8 and not any(e.identified for e in estimates)
+    for e in estimates:
+        assert e.reason == f"4 plateaus ({e.branch} branch) for 4 parameters: no residual left", e
