@@ -4,9 +4,9 @@ With a cold numba cache the first :func:`lugretool.sim.run.simulate` compiles th
 and numba compiles one function at a time (a global lock). Its two largest parts are
 independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the cascade
 controller (:func:`lugretool.control.controller_step`), about 3 s and 2 s of a 7 s compile.
-So while this process compiles the plant's step (and the sensors' small functions), a second
-Python process compiles the controllers (the cascade's, the velocity and pressure loops') into
-the shared cache; the closed loop then loads them from the cache instead of compiling them.
+So while this process compiles the plant's step, a second Python process compiles the
+controllers (the cascade's, the velocity and pressure loops') and the sensors' small functions
+into the shared cache; the closed loop then loads them from the cache instead of compiling them.
 
 Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
 (the second process hands its result over through it) and this process may use two cores.
@@ -44,36 +44,38 @@ def _sample_inputs() -> Any:
 
 def compile_controller() -> None:
     """Compile the controllers of the closed loop for its argument types (into numba's cache):
-    :func:`lugretool.control.controller_step` and the identification loops' commands. The
-    second process's work."""
+    :func:`lugretool.control.controller_step`, the identification loops' commands and the
+    sensors' small functions. The second process's work."""
     from lugretool.control import controller_step, initial_observer_state
-    from lugretool.sim.kernel import velocity_loop_command
+    from lugretool.filters import STATE_SIZE, differentiate_step
+    from lugretool.sim.kernel import _finite_state, _quantize, velocity_loop_command
+    from lugretool.sim.plant import PLANT_STATE_SIZE
     from lugretool.sim.pressure_loop import pressure_loop_command
 
-    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), _, _) = _sample_inputs()
+    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), filt, _) = _sample_inputs()
     state = initial_observer_state(setup.controller)
     mode = np.int64(0)
     controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode, *([0.0] * 9))
     gains = np.zeros(2)
     velocity_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, gains, *([0.0] * 7))
     pressure_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, *([0.0] * 6))
+    # the sensors' functions: the closed loop needs them only after both shares are done, and
+    # the plant's step is the larger share
+    _finite_state(np.zeros(PLANT_STATE_SIZE), plant)
+    _quantize(0.0, 0.0)
+    differentiate_step(np.zeros(STATE_SIZE), filt, 0.0)
 
 
 def compile_plant_step() -> None:
-    """Compile :func:`lugretool.sim.plant.plant_step` and the closed loop's sensor functions for
-    its argument types: this process's share."""
-    from lugretool.filters import STATE_SIZE, differentiate_step
+    """Compile :func:`lugretool.sim.plant.plant_step` for the closed loop's argument types: this
+    process's share."""
     from lugretool.sim.inputs import initial_plant_state
-    from lugretool.sim.kernel import _finite_state, _quantize
     from lugretool.sim.plant import plant_step
 
-    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), filt, _) = _sample_inputs()
+    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _, _) = _sample_inputs()
     state = initial_plant_state(setup, 0.5)
     factors = (1.0, 1.0, 0.0)  # unused by the instant valve
     plant_step(state, plant, max_flow, pressure_cubics, command_cubics, 0.0, False, 1e-4, factors, factors)
-    _finite_state(state, plant)
-    _quantize(0.0, 0.0)
-    differentiate_step(np.zeros(STATE_SIZE), filt, 0.0)
 
 
 def worth_splitting() -> bool:

@@ -77,8 +77,8 @@ OK, DIVERGED = 0, 1
 
 @jit
 def _quantize(value, step):
-    if step > 0.0:
-        return step * np.round(value / step)
+    if step > 0.0:  # np.rint: np.round's rounding (half to even), without its decimals to compile
+        return step * np.rint(value / step)
     return value
 
 

@@ -21,7 +21,7 @@ from lugretool.model.valve import (
     spool_rates,
     spool_regime,
 )
-from lugretool.sim.rk4 import rk4_update
+from lugretool.sim.rk4 import rk4_sum_update
 
 #: plant state layout, in the order of the state array
 PLANT_STATE = ("y", "v", "p1", "p2", "z", "spool", "spool_rate")
@@ -75,7 +75,7 @@ def pressure_rates(plant, max_flow, pressure_cubics, command_cubics, opening, po
     )
 
 
-@jit  # not inlined: rk4_step calls it four times, and inlining each copy doubled the cold compile
+@jit  # not inlined: inlined into rk4_step (even at its one call site) its compile took 3x longer
 def plant_rates(plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xs_rate):
     """Right-hand side of the plant, eqs. (1)-(3) and (7)-(10), and of the spool
     (:func:`lugretool.model.valve.spool_rates`) when ``plant.spool_omega > 0``. Returns the
@@ -109,61 +109,43 @@ def rk4_step(state, plant, max_flow, pressure_cubics, command_cubics, command, b
     flows are a known function of time, which RK4 integrates to its full order."""
     y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
     xs, xr = state[SPOOL], state[SPOOL_RATE]
-    # stages unpacked by hand: indexing tuples in a loop is slow in numba
-    a1, b1, c1, d1, e1, _, _ = plant_rates(
+    # one call site of plant_rates, not four: the stages are a loop (each call site compiles
+    # its own copy of the call). The first stage is at the state itself; stage k > 1 is at the
+    # state plus c_k times the rates of stage k - 1 (c = h/2, h/2, h), at the opening ``xo``,
+    # and adds its rates, weighted 2, 2, 1, to the sums, which are then the rk4_update's
+    # k1 + 2 k2 + 2 k3 + k4, summed in the same order
+    a, b, c, d, e, _, _ = plant_rates(
         plant, max_flow, pressure_cubics, command_cubics, command, blocked, y, v, p1, p2, z, xs, xr
     )
+    sa, sb, sc, sd, se = a, b, c, d, e
     hh = 0.5 * h
-    a2, b2, c2, d2, e2, _, _ = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + hh * a1,
-        v + hh * b1,
-        p1 + hh * c1,
-        p2 + hh * d1,
-        z + hh * e1,
-        xs_mid,
-        xr,
-    )
-    a3, b3, c3, d3, e3, _, _ = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + hh * a2,
-        v + hh * b2,
-        p1 + hh * c2,
-        p2 + hh * d2,
-        z + hh * e2,
-        xs_mid,
-        xr,
-    )
-    a4, b4, c4, d4, e4, _, _ = plant_rates(
-        plant,
-        max_flow,
-        pressure_cubics,
-        command_cubics,
-        command,
-        blocked,
-        y + h * a3,
-        v + h * b3,
-        p1 + h * c3,
-        p2 + h * d3,
-        z + h * e3,
-        xs_end,
-        xr,
-    )
-    y = rk4_update(y, h, a1, a2, a3, a4)
-    v = rk4_update(v, h, b1, b2, b3, b4)
-    state[P1] = rk4_update(p1, h, c1, c2, c3, c4)
-    state[P2] = rk4_update(p2, h, d1, d2, d3, d4)
-    state[Z] = rk4_update(z, h, e1, e2, e3, e4)
+    for stage in range(3):
+        step, xo, weight = (hh, xs_mid, 2.0) if stage < 2 else (h, xs_end, 1.0)
+        a, b, c, d, e, _, _ = plant_rates(
+            plant,
+            max_flow,
+            pressure_cubics,
+            command_cubics,
+            command,
+            blocked,
+            y + step * a,
+            v + step * b,
+            p1 + step * c,
+            p2 + step * d,
+            z + step * e,
+            xo,
+            xr,
+        )
+        sa += weight * a
+        sb += weight * b
+        sc += weight * c
+        sd += weight * d
+        se += weight * e
+    y = rk4_sum_update(y, h, sa)
+    v = rk4_sum_update(v, h, sb)
+    state[P1] = rk4_sum_update(p1, h, sc)
+    state[P2] = rk4_sum_update(p2, h, sd)
+    state[Z] = rk4_sum_update(z, h, se)
     if plant.spool_omega > 0.0:
         state[SPOOL] = xs_end
         state[SPOOL_RATE] = xr_end
