@@ -84,7 +84,7 @@ def command_factor(process, command_magnitude, command_coefficients):
     return max(cubic_row(command_coefficients, process, command_magnitude), 0.0)
 
 
-@jit(inline=True)
+@jit  # not inlined: chamber_flows calls it twice, and each inlined copy cost 0.2 s of compile
 def process_flow(
     process,
     pressure,
@@ -183,7 +183,7 @@ def chamber_flows(
     return sign * q1, -sign * q2
 
 
-@jit(inline=True)
+@jit  # not inlined: command_for_demand calls it at three places, each inlined copy cost 0.3 s of compile
 def _paired_flow_sum(x, weight_a, process_a, weight_b, process_b, command_coefficients):
     """a max(fuA(x), 0) + b max(fuB(x), 0) and its slope in x."""
     fa = cubic_row(command_coefficients, process_a, x)
@@ -387,7 +387,7 @@ def spool_regime(
     return code
 
 
-@jit(inline=True)
+@jit  # not inlined: compiled once for its four callers in the simulator (LLVM inlines it)
 def spool_propagator(duration, natural_frequency, damping_ratio):
     """The factors of the spool's free motion over ``duration`` [s] (:func:`spool_advance`):
     exp(-zeta wn t), and the cosine and the sine over wd of the damped frequency wd t (zeta < 1),
