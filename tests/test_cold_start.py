@@ -145,23 +145,17 @@ COLD_RUN = textwrap.dedent(
     """
 )
 #: compiled by the second process and loaded from the cache by the closed loop
-SECOND = (
-    "controller_step",
-    "velocity_loop_command",
-    "pressure_loop_command",
-    "_finite_state",
-    "_quantize",
-    "differentiate_step",
-)
+SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command", "differentiate_step")
 #: compiled by this process before the closed loop
-FIRST = ("plant_step",)
+FIRST = ("plant_step", "_finite_state", "_quantize")
 
 
 @pytest.mark.parametrize("second_process", ["working", "broken"])
 def test_cold_compile_hands_the_controllers_over_through_the_cache(tmp_path, second_process):
     """A fresh process with an empty numba cache: on two cores the controllers are compiled by a
-    second process (with the sensors' functions) and the closed loop loads them from the cache (one
-    cache hit each) while this one compiles the plant's step, once; with one core, or when
+    second process (with the differentiator) and the closed loop loads them from the cache (one
+    cache hit each) while this one compiles the plant's step and the sensors' other functions,
+    each once; with one core, or when
     the second process fails, the closed loop compiles them itself. Either way the run is the one
     a warm process makes."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))

@@ -5,8 +5,8 @@ and numba compiles one function at a time (a global lock). Its two largest parts
 independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the cascade
 controller (:func:`lugretool.control.controller_step`), about 3 s and 2 s of a 7 s compile.
 So while this process compiles the plant's step, a second Python process compiles the
-controllers (the cascade's, the velocity and pressure loops') and the sensors' small functions
-into the shared cache; the closed loop then loads them from the cache instead of compiling them.
+controllers (the cascade's, the velocity and pressure loops') and the differentiator into the
+shared cache; the closed loop then loads them from the cache instead of compiling them.
 
 Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
 (the second process hands its result over through it) and this process may use two cores.
@@ -34,12 +34,17 @@ _CONTROLLER_CODE = (
 
 
 def _sample_inputs() -> Any:
-    """The kernel's inputs for the preset bench: the types the closed loop calls with."""
+    """The kernel's inputs for the preset bench (:func:`lugretool.sim.inputs.kernel_inputs`):
+    the types the closed loop calls with. The differentiator's coefficients have the same type
+    whatever its kind, and the backward one's need no scipy (0.2 s of the second process's start)."""
+    from lugretool.control import controller_vector, plant_vector, valve_arrays
+    from lugretool.filters import differentiator_coefficients
     from lugretool.params import preset
-    from lugretool.sim.inputs import kernel_inputs
 
     setup = preset("sobczyk2016")
-    return setup, kernel_inputs(setup, True)
+    plant, controller = setup.plant, setup.controller
+    filt = differentiator_coefficients("backward", controller.control_period)
+    return setup, (plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt)
 
 
 def compile_controller() -> None:
@@ -48,34 +53,34 @@ def compile_controller() -> None:
     sensors' small functions. The second process's work."""
     from lugretool.control import controller_step, initial_observer_state
     from lugretool.filters import STATE_SIZE, differentiate_step
-    from lugretool.sim.kernel import _finite_state, _quantize, velocity_loop_command
-    from lugretool.sim.plant import PLANT_STATE_SIZE
+    from lugretool.sim.kernel import velocity_loop_command
     from lugretool.sim.pressure_loop import pressure_loop_command
 
-    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), filt, _) = _sample_inputs()
+    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), filt) = _sample_inputs()
     state = initial_observer_state(setup.controller)
     mode = np.int64(0)
     controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode, *([0.0] * 9))
     gains = np.zeros(2)
     velocity_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, gains, *([0.0] * 7))
     pressure_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, *([0.0] * 6))
-    # the sensors' functions: the closed loop needs them only after both shares are done, and
-    # the plant's step is the larger share
-    _finite_state(np.zeros(PLANT_STATE_SIZE), plant)
-    _quantize(0.0, 0.0)
+    # the differentiator too: the closed loop needs the sensors' functions only once both
+    # shares are done, and it balances them
     differentiate_step(np.zeros(STATE_SIZE), filt, 0.0)
 
 
 def compile_plant_step() -> None:
-    """Compile :func:`lugretool.sim.plant.plant_step` for the closed loop's argument types: this
-    process's share."""
+    """Compile :func:`lugretool.sim.plant.plant_step` and the sensors' finiteness check and
+    quantizer for the closed loop's argument types: this process's share."""
     from lugretool.sim.inputs import initial_plant_state
+    from lugretool.sim.kernel import _finite_state, _quantize
     from lugretool.sim.plant import plant_step
 
-    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _, _) = _sample_inputs()
+    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _) = _sample_inputs()
     state = initial_plant_state(setup, 0.5)
     factors = (1.0, 1.0, 0.0)  # unused by the instant valve
     plant_step(state, plant, max_flow, pressure_cubics, command_cubics, 0.0, False, 1e-4, factors, factors)
+    _finite_state(state, plant)
+    _quantize(0.0, 0.0)
 
 
 def worth_splitting() -> bool:
