@@ -62,7 +62,7 @@ def normalized_pressure(pressure, supply_pressure, atmospheric_pressure):
     return min(max(pb, 0.0), 1.0)
 
 
-@jit(inline=True)
+@jit  # not inlined: the flow inversion calls it twice, and each inlined copy cost 0.1 s of compile
 def pressure_factor(process, pressure, pressure_coefficients, supply_pressure, atmospheric_pressure):
     """fp(pb) of one process, zero once its source is exhausted. [-]
 
