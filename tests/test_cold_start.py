@@ -128,7 +128,7 @@ COLD_RUN = textwrap.dedent(
     from lugretool.filters import differentiate_step
     from lugretool.params import preset
     from lugretool.sim import scenarios
-    from lugretool.sim.kernel import _finite_state, _quantize, velocity_loop_command
+    from lugretool.sim.kernel import _finite_state, _quantize, _true_friction, velocity_loop_command
     from lugretool.sim.plant import plant_step
     from lugretool.sim.pressure_loop import pressure_loop_command
     from lugretool.sim.run import simulate
@@ -140,14 +140,14 @@ COLD_RUN = textwrap.dedent(
     np.save(sys.argv[2], result["true_position"])
     print(available_cores(), splits)
     for f in (controller_step, velocity_loop_command, pressure_loop_command,
-              plant_step, _finite_state, _quantize, differentiate_step):
+              plant_step, _finite_state, _quantize, _true_friction, differentiate_step):
         print(f.py_func.__name__, sum(f.stats.cache_hits.values()), len(f.overloads))
     """
 )
 #: compiled by the second process and loaded from the cache by the closed loop
 SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command", "differentiate_step")
 #: compiled by this process before the closed loop
-FIRST = ("plant_step", "_finite_state", "_quantize")
+FIRST = ("plant_step", "_finite_state", "_quantize", "_true_friction")
 
 
 @pytest.mark.parametrize("second_process", ["working", "broken"])

@@ -69,10 +69,11 @@ def compile_controller() -> None:
 
 
 def compile_plant_step() -> None:
-    """Compile :func:`lugretool.sim.plant.plant_step` and the sensors' finiteness check and
-    quantizer for the closed loop's argument types: this process's share."""
+    """Compile :func:`lugretool.sim.plant.plant_step`, the sensors' finiteness check and
+    quantizer and the recorded true friction for the closed loop's argument types: this
+    process's share."""
     from lugretool.sim.inputs import initial_plant_state
-    from lugretool.sim.kernel import _finite_state, _quantize
+    from lugretool.sim.kernel import _finite_state, _quantize, _true_friction
     from lugretool.sim.plant import plant_step
 
     setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _) = _sample_inputs()
@@ -81,6 +82,7 @@ def compile_plant_step() -> None:
     plant_step(state, plant, max_flow, pressure_cubics, command_cubics, 0.0, False, 1e-4, factors, factors)
     _finite_state(state, plant)
     _quantize(0.0, 0.0)
+    _true_friction(plant, 0.0, 0.0)
 
 
 def worth_splitting() -> bool:

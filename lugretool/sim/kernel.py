@@ -91,6 +91,14 @@ def _finite_state(state, plant):
     return 0.0 <= state[P1] <= upper and 0.0 <= state[P2] <= upper
 
 
+@jit  # not inlined: compiled beside the plant's step, before the closed loop's own compile
+def _true_friction(plant, velocity, z):
+    """The bench's true friction force at ``velocity`` [m/s] and bristle deflection ``z`` [m]
+    (:func:`lugretool.sim.plant.friction_force`). [N]"""
+    force, _ = friction_force(plant, velocity, z)
+    return force
+
+
 @jit
 def velocity_loop_command(
     plant,
@@ -282,7 +290,7 @@ def closed_loop(
         else:
             command = min(max(references[k, 0], -1.0), 1.0)
             friction_hat = 0.0
-        true_friction, _ = friction_force(plant, plant_state[V], plant_state[Z])
+        true_friction = _true_friction(plant, plant_state[V], plant_state[Z])
         out[COL_POSITION, offset + k] = position
         out[COL_VELOCITY, offset + k] = velocity
         out[COL_ACCELERATION, offset + k] = acceleration

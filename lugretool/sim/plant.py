@@ -35,7 +35,7 @@ SPOOL_RATE = PLANT_STATE.index("spool_rate")
 PLANT_STATE_SIZE = len(PLANT_STATE)
 
 
-@jit  # not inlined: compiled once for the plant's rates and the closed loop (LLVM inlines it)
+@jit(inline=True)
 def friction_force(plant, velocity, z):
     """True friction force and bristle rate of the bench's model. [N], [m/s]"""
     rate = z_rate(
