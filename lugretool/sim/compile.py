@@ -3,10 +3,10 @@
 With a cold numba cache the first :func:`lugretool.sim.run.simulate` compiles the closed loop,
 and numba compiles one function at a time (a global lock). Its two largest parts are
 independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the cascade
-controller (:func:`lugretool.control.controller_step`), about 3 s and 2 s of a 7 s compile.
-So while this process compiles the plant's step, a second Python process compiles the
-controllers (the cascade's, the velocity and pressure loops') and the differentiator into the
-shared cache; the closed loop then loads them from the cache instead of compiling them.
+controller (:func:`lugretool.control.controller_step`), about 4 s and 2.5 s of a 10 s compile.
+So while this process compiles the plant's step (and a few small functions of the closed
+loop), a second Python process compiles the controllers (the cascade's, the velocity and
+pressure loops') and the differentiator into the shared cache; the closed loop then loads them from the cache instead of compiling them.
 
 Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
 (the second process hands its result over through it) and this process may use two cores.
