@@ -6,7 +6,8 @@ independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the c
 controller (:func:`lugretool.control.controller_step`), about 4 s and 2.5 s of a 10 s compile.
 So while this process compiles the plant's step (and a few small functions of the closed
 loop), a second Python process compiles the controllers (the cascade's, the velocity and
-pressure loops') and the differentiator into the shared cache; the closed loop then loads them from the cache instead of compiling them.
+pressure loops') and the differentiator into the shared cache; the closed loop then loads
+them from the cache instead of compiling them.
 
 Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
 (the second process hands its result over through it) and this process may use two cores.
