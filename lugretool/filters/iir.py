@@ -31,6 +31,8 @@ The polynomial form of order ``m`` has ``m`` states: ``y = s[0] + b[0] x``,
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from lugretool._jit import jit
@@ -167,22 +169,13 @@ def lfilter_zi(b: np.ndarray, a: np.ndarray) -> np.ndarray:
     """The delays of ``b, a`` in steady state under a unit constant input (its step response's
     end): the solution of ``(I - A^T) zi = b[1:] - a[1:] b[0]``, ``A`` the companion matrix
     of ``a`` (``a``, ``b`` first divided by ``a[0]``). [-]"""
-    b = np.atleast_1d(np.asarray(b, dtype=np.float64))
     a = np.atleast_1d(np.asarray(a, dtype=np.float64))
     while a.shape[0] > 1 and a[0] == 0.0:
         a = a[1:]
-    if a.size < 1 or a[0] == 0.0:
-        raise ValueError("the denominator needs a nonzero coefficient")
-    if a[0] != 1.0:
-        b = b / a[0]
-        a = a / a[0]
-    n = max(a.shape[0], b.shape[0])
-    if a.shape[0] < n:
-        a = np.concatenate((a, np.zeros(n - a.shape[0])))
-    elif b.shape[0] < n:
-        b = np.concatenate((b, np.zeros(n - b.shape[0])))
+    b, a = _normalized(b, a)  # a[0] = 1 from here on
+    n = b.size
     companion = np.zeros((n - 1, n - 1))
-    companion[0, :] = -a[1:] / (1.0 * a[0:1])
+    companion[0, :] = -a[1:]
     companion[np.arange(1, n - 1), np.arange(0, n - 2)] = 1
     return np.linalg.solve(np.eye(n - 1) - companion.T, b[1:] - a[1:] * b[0])
 
@@ -217,6 +210,18 @@ def _padded(x: np.ndarray, padlen: int) -> np.ndarray:
     return _odd_extension(x, padlen)
 
 
+def _forward_backward(
+    run: Callable[[np.ndarray, np.ndarray], np.ndarray], zi: np.ndarray, x: np.ndarray, padlen: int
+) -> np.ndarray:
+    """``run`` (one forward pass from given delays) over the odd extension of ``x``, then over its
+    output reversed, each pass from the steady-state delays ``zi`` scaled by its first sample;
+    the extension cut off again."""
+    extended = _padded(x, padlen)
+    forward = run(extended, zi * extended[0:1])
+    y = run(forward[::-1], zi * forward[-1:])[::-1]
+    return y[padlen:-padlen].copy() if padlen > 0 else y.copy()
+
+
 def sosfiltfilt(sos: np.ndarray, x: np.ndarray, padlen: int | None = None) -> np.ndarray:
     """Filter ``x`` forward and backward by the sections ``sos`` (zero phase, squared gain).
 
@@ -241,12 +246,7 @@ def sosfiltfilt(sos: np.ndarray, x: np.ndarray, padlen: int | None = None) -> np
         taps = 2 * sections.shape[0] + 1
         taps -= min(int((sections[:, 2] == 0).sum()), int((sections[:, 5] == 0).sum()))
         padlen = 3 * taps
-    extended = _padded(values, padlen)
-    zi = sosfilt_zi(sections)
-    forward, _ = sosfilt(sections, extended, zi * extended[0:1])
-    backward, _ = sosfilt(sections, forward[::-1], zi * forward[-1:])
-    y = backward[::-1]
-    return y[padlen:-padlen].copy() if padlen > 0 else y.copy()
+    return _forward_backward(lambda x, zi: sosfilt(sections, x, zi)[0], sosfilt_zi(sections), values, padlen)
 
 
 def filtfilt(b: np.ndarray, a: np.ndarray, x: np.ndarray, padlen: int | None = None) -> np.ndarray:
@@ -271,9 +271,4 @@ def filtfilt(b: np.ndarray, a: np.ndarray, x: np.ndarray, padlen: int | None = N
     a = np.atleast_1d(np.asarray(a, dtype=np.float64))
     if padlen is None:
         padlen = 3 * max(len(a), len(b))
-    extended = _padded(values, padlen)
-    zi = lfilter_zi(b, a)
-    forward, _ = lfilter(b, a, extended, zi * extended[0:1])
-    backward, _ = lfilter(b, a, forward[::-1], zi * forward[-1:])
-    y = backward[::-1]
-    return y[padlen:-padlen].copy() if padlen > 0 else y.copy()
+    return _forward_backward(lambda x, zi: lfilter(b, a, x, zi)[0], lfilter_zi(b, a), values, padlen)
