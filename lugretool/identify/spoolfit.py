@@ -161,11 +161,13 @@ class _Profile:
     profile: dict[int, float]
 
 
-def fit_spool(runs: list[PredictionRun], setup: Setup, changes: int) -> SpoolFit:
+def fit_spool(runs: list[PredictionRun], setup: Setup) -> SpoolFit:
     """The spool's frequency, damping and rate limit and the loop delay of ``setup`` (its fitted
-    flows) from the valve tests ``runs`` (:func:`~lugretool.identify.spoolsteps.spool_runs`) with
-    ``changes`` fast changes in all (the steps of the method: the module's docstring).
+    flows) from the valve tests ``runs`` (:func:`~lugretool.identify.spoolsteps.spool_runs`),
+    whose blocks (one per fast change or sweep window) count as the fast changes (the steps of
+    the method: the module's docstring).
     """
+    changes = sum(int(np.unique(run.blocks).size) for run in runs)
     prior = setup.plant
     units = {"valve.spool_frequency": "Hz", "valve.spool_damping": "1", LIMIT_KEY: "1/s", DELAY_KEY: "periods"}
     priors = {

@@ -362,8 +362,7 @@ def _spool(logs: Sequence[Any], setup: Setup) -> Any:
     # the fit runs on one grid
     chosen = per_log_runs if len(periods) == 1 else per_log_runs[:1]
     runs = [run for _, pieces in chosen for run in pieces]
-    changes = sum(int(np.unique(run.blocks).size) for run in runs)
-    return fit_spool(runs, chosen[0][0], changes)
+    return fit_spool(runs, chosen[0][0])
 
 
 @renamed_keywords(plant_file="plant", preset_name="preset")

@@ -83,7 +83,7 @@ def test_spool_interval_coverage():
     for seed in range(600, 620):
         d = simulate(truth, program, seed=seed).data
         runs = spool_runs("block", base, d["valve_command"], d["pressure_1"], d["pressure_2"])
-        fit = fit_spool(runs, base, sum(int(np.unique(r.blocks).size) for r in runs))
+        fit = fit_spool(runs, base)
         assert fit.identified, (seed, fit.reason)
         *fitted, delay = fit.parameters
         hits += [p.identified and p.ci95[0] <= true <= p.ci95[1] for p, true in zip(fitted, TRUTH, strict=True)]

@@ -119,7 +119,7 @@ def test_sweep_interval_coverage():
     for seed in range(700, 720):
         d = simulate(truth, program, seed=seed).data
         runs = spool_runs("sweep", base, d["valve_command"], d["pressure_1"], d["pressure_2"])
-        fit = fit_spool(runs, base, sum(int(np.unique(r.blocks).size) for r in runs))
+        fit = fit_spool(runs, base)
         assert fit.identified, (seed, fit.reason)
         frequency, damping, _, delay = fit.parameters
         hits += [p.identified and p.ci95[0] <= true <= p.ci95[1] for p, true in ((frequency, 45.0), (damping, 0.6))]
