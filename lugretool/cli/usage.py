@@ -18,6 +18,9 @@ from typing import Any
 import typer
 from typer.core import TyperArgument, TyperGroup, TyperOption
 
+from lugretool.cli.coercion import install as _install_plain
+from lugretool.cli.coercion import plain_coercion
+
 #: shells with a completion script (typer's); tcsh has none
 SHELLS = ("bash", "zsh", "fish", "powershell", "pwsh")
 _COMPLETION_OPTIONS = ("--show-completion", "--install-completion")
@@ -59,15 +62,16 @@ def plain_metavars(command: Any) -> Any:
 
 
 class Group(TyperGroup):
-    """A typer group whose commands show plain metavars and whose completion options take the
-    shell to print or install the script of."""
+    """A typer group whose commands show plain metavars, convert their values without pydantic
+    where that is plain (:func:`lugretool.cli.coercion.plain_coercion`) and whose completion
+    options take the shell to print or install the script of."""
 
     def get_command(self, ctx: Any, cmd_name: str) -> Any:
-        return plain_metavars(super().get_command(ctx, cmd_name))
+        return plain_coercion(plain_metavars(super().get_command(ctx, cmd_name)))
 
     def get_params(self, ctx: Any) -> list[Any]:
         plain_metavars(self)
-        params = super().get_params(ctx)
+        params = _install_plain(super().get_params(ctx))
         for param in params:
             if not isinstance(param, TyperOption):
                 continue

@@ -95,7 +95,9 @@ def test_identify_friction_and_valve_on_the_shipped_logs_leave_scipy_signal_and_
     """Run, not only imported: both identifications, one after the other in one fresh process,
     filter with lugretool's own IIR filters (no ``scipy.signal``, whose import is about a
     second) and take Student's t from ``scipy.special`` (no ``scipy.stats``). The fits do use
-    ``scipy.optimize``; numba's loading of a cached kernel imports ``scipy.linalg``."""
+    ``scipy.optimize``; numba's loading of a cached kernel imports ``scipy.linalg``. The command
+    line converts their options without pydantic (:mod:`lugretool.cli.coercion`: its import and
+    typer's adapters cost about 0.3 s)."""
     jobs = [
         ["identify", "friction", str(DATASETS / "friction-sweep" / "log.mcap"), "-o", str(tmp_path / "f.toml")],
         ["identify", "valve", str(DATASETS / "valve-test" / "log.mcap"), "-o", str(tmp_path / "v.toml")],
@@ -113,7 +115,7 @@ def test_identify_friction_and_valve_on_the_shipped_logs_leave_scipy_signal_and_
     imported = set(json.loads(done.stdout.splitlines()[-1]))
     assert (tmp_path / "f.toml").is_file() and (tmp_path / "v.toml").is_file()
     assert {"lugretool.filters.iir", "lugretool.identify.mapfit", "scipy.optimize"} <= imported
-    assert sorted(m for m in imported if m.startswith(("scipy.signal", "scipy.stats"))) == []
+    assert sorted(m for m in imported if m.startswith(("scipy.signal", "scipy.stats", "pydantic"))) == []
 
 
 def test_small_jobs_import_no_data_or_plotting_stack():
