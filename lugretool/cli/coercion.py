@@ -45,7 +45,10 @@ def _plain_path(value: Any, descriptor: Any, param: Any, ctx: Any) -> Any:
         value = Path(value)
     if not isinstance(value, Path):
         return _UNSURE
-    return coerce_cli_path(value, descriptor.parameter_info, path_type=Path, param=param, ctx=ctx)
+    try:
+        return coerce_cli_path(value, descriptor.parameter_info, path_type=Path, param=param, ctx=ctx)
+    except TypeError:  # a typer whose path check is called otherwise: its own conversion
+        return _UNSURE
 
 
 def _plain_scalar(kind: Any, value: Any, descriptor: Any, param: Any, ctx: Any) -> Any:
@@ -138,7 +141,10 @@ def install(params: list[Any]) -> list[Any]:
             and descriptor.file_annotation is None
             and _is_plain(descriptor.parameter_info)
         ):
-            param._runtime_param = PlainRuntimeParam(
-                parameter_info=descriptor.parameter_info, annotation=annotation, descriptor=descriptor
-            )
+            try:
+                param._runtime_param = PlainRuntimeParam(
+                    parameter_info=descriptor.parameter_info, annotation=annotation, descriptor=descriptor
+                )
+            except TypeError:  # a typer whose runtime parameters take other fields: left as it is
+                return params
     return params
