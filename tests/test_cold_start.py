@@ -133,8 +133,12 @@ COLD_RUN = textwrap.dedent(
     from lugretool.sim.pressure_loop import pressure_loop_command
     from lugretool.sim.run import simulate
 
+    def broken(claims):
+        raise SystemExit(3)
+
     if sys.argv[1] == "broken":
-        split._CONTROLLER_CODE = "raise SystemExit(3)"
+        split._SECOND_CODE = "raise SystemExit(3)"
+        split.compile_second = broken
     splits = split.worth_splitting()
     result = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
     np.save(sys.argv[2], result["true_position"])
@@ -145,19 +149,21 @@ COLD_RUN = textwrap.dedent(
     """
 )
 #: compiled by the second process and loaded from the cache by the closed loop
-SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command", "differentiate_step")
+SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command")
 #: compiled by this process before the closed loop
-FIRST = ("plant_step", "_finite_state", "_quantize", "_true_friction")
+FIRST = ("plant_step", "_quantize")
+#: compiled by whichever process gets to them first (:func:`lugretool.sim.compile._walk`)
+EITHER = ("_finite_state", "_true_friction", "differentiate_step")
 
 
 @pytest.mark.parametrize("second_process", ["working", "broken"])
 def test_cold_compile_hands_the_controllers_over_through_the_cache(tmp_path, second_process):
     """A fresh process with an empty numba cache: on two cores the controllers are compiled by a
-    second process (with the differentiator) and the closed loop loads them from the cache (one
-    cache hit each) while this one compiles the plant's step and the sensors' other functions,
-    each once; with one core, or when
-    the second process fails, the closed loop compiles them itself. Either way the run is the one
-    a warm process makes."""
+    second process (on Linux a fork of this one) and the closed loop loads them from the
+    cache (one cache hit each) while this one compiles the plant's step, the sensors' other
+    functions going to whichever is first, each once; with one core, or when the second process
+    fails, the closed loop compiles them itself. Either way the run is the one a warm process
+    makes."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     script = tmp_path / "cold.py"
     script.write_text(COLD_RUN)
@@ -174,13 +180,80 @@ def test_cold_compile_hands_the_controllers_over_through_the_cache(tmp_path, sec
     assert splits == str(int(cores) >= 2)
     handed_over = splits == "True" and second_process == "working"
     counts = {name: (int(hits), int(overloads)) for name, hits, overloads in (row.split() for row in rows)}
-    assert sorted(counts) == sorted(SECOND + FIRST)
+    assert sorted(counts) == sorted(SECOND + FIRST + EITHER)
     for name in SECOND:
         assert counts[name] == (1 if handed_over else 0, 1), name  # loaded or compiled, once
     for name in FIRST:
         assert counts[name] == (0, 1), name  # compiled once, for the closed loop's types
+    for name in EITHER:
+        assert counts[name] in ((0, 1), (1, 1)) if handed_over else counts[name] == (0, 1), name
     warm = simulate(preset("sobczyk2016"), scenarios.tracking(duration=0.5), seed=4)
     assert np.load(tmp_path / "y.npy").tolist() == warm["true_position"].tolist()
+
+
+def test_a_fresh_second_process_compiles_the_parts_left_to_it(tmp_path):
+    """Where it cannot fork, the second process is a fresh Python (:data:`_SECOND_CODE`): given
+    a claims directory where every part but the small quantizer is taken, it compiles that one
+    alone into the cache."""
+    from lugretool.sim import compile as split
+
+    claims = tmp_path / "claims"
+    claims.mkdir()
+    for name in split.ORDER[1:]:
+        (claims / name).mkdir()
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    code = split._SECOND_CODE.format(parent=split._PACKAGE_PARENT)
+    subprocess.run([sys.executable, "-c", code, str(claims)], env=env, timeout=120, check=True)
+    indexes = sorted(path.name.split("-")[0] for path in (tmp_path / "cache").rglob("*.nbi"))
+    assert split.ORDER[0] == "_quantize" and indexes == ["kernel._quantize"]
+    assert (claims / "_quantize").is_dir()
+
+
+def _share_out(claims: str, ahead: str) -> tuple[list[str], list[str], list[str]]:
+    """Both walks of :func:`lugretool.sim.compile._walk` over ``claims`` with parts that only
+    record their name: ``ahead`` "second" runs the second process's walk first, entirely;
+    "first" runs this process's whole walk while the second is at its first part. Returns the
+    parts compiled, in order, and each walk's."""
+    from lugretool.sim import compile as split
+
+    first = tuple(name for name in split.ORDER if name not in split.SECOND_ONLY)
+    compiled: list[str] = []
+    mine: list[str] = []
+
+    def part(name: str, second: bool):
+        def compile_() -> None:
+            compiled.append(name)
+            if second and ahead == "first" and name == split.ORDER[-1]:
+                mine.extend(split._walk(first, claims, parts(False)))
+
+        return compile_
+
+    def parts(second: bool):
+        return {name: part(name, second) for name in split.ORDER}
+
+    if ahead == "second":
+        theirs = split._walk(split.ORDER[::-1], claims, parts(True))
+        mine.extend(split._walk(first, claims, parts(False)))
+    else:
+        theirs = split._walk(split.ORDER[::-1], claims, parts(True))
+    return compiled, mine, theirs
+
+
+@pytest.mark.parametrize("ahead", ["first", "second"])
+def test_parts_are_shared_out_once_whatever_the_interleaving(tmp_path, ahead):
+    """The two processes' walks over :data:`lugretool.sim.compile.ORDER` from either end compile
+    every part once between them, however far one is ahead: the second process's walk stops at
+    its first part until this process's walk has ended, or goes first entirely."""
+    from lugretool.sim import compile as split
+
+    compiled, mine, theirs = _share_out(str(tmp_path), ahead)
+    assert sorted(compiled) == sorted(split.ORDER)  # each once
+    assert set(mine).isdisjoint(theirs) and set(mine) | set(theirs) == set(split.ORDER)
+    if ahead == "first":  # all it may take; the second process's are the controller and its loops
+        assert mine == [name for name in split.ORDER if name not in split.SECOND_ONLY]
+        assert sorted(theirs) == sorted(split.SECOND_ONLY)
+    else:
+        assert mine == [] and theirs == list(split.ORDER[::-1])
 
 
 def test_no_second_process_without_the_jit(tmp_path):

@@ -1,24 +1,41 @@
 """The simulator's first compile, spread over two processes.
 
 With a cold numba cache the first :func:`lugretool.sim.run.simulate` compiles the closed loop,
-and numba compiles one function at a time (a global lock). Its two largest parts are
-independent: the plant's step (:func:`lugretool.sim.plant.plant_step`) and the cascade
-controller (:func:`lugretool.control.controller_step`), about 4 s and 2.5 s of a 10 s compile.
-So while this process compiles the plant's step (and a few small functions of the closed
-loop), a second Python process compiles the controllers (the cascade's, the velocity and
-pressure loops') and the differentiator into the shared cache; the closed loop then loads
-them from the cache instead of compiling them.
+and numba compiles one function at a time (a global lock). Most of it is independent parts:
+the plant's step (:func:`lugretool.sim.plant.plant_step`, about 3 s), the cascade controller
+(:func:`lugretool.control.controller_step`, about 2.5 s) with the velocity and pressure loops
+that reuse its valve inversion, and small functions of the sensors (about 1 s). So a second
+process compiles some of them into the shared cache while this one compiles the others, and the
+closed loop then loads them from the cache instead of compiling them (numba loads a callee from
+its cache when it has an entry there, else compiles it: the same code either way).
 
-Only when it can pay: the closed loop and the controller need compiling, numba's cache is on
-(the second process hands its result over through it) and this process may use two cores.
-Whatever goes wrong in the second process (it is killed after :data:`TIMEOUT_SECONDS`), the
-closed loop compiles the controller itself, as it would without it: the results are the same.
+The parts are shared out as they go ("work stealing", :func:`_walk`): this process takes them
+from the front of :data:`ORDER` (the plant's step first), the second from the back (the
+controller first, then the loops that need its parts), each claiming a part before compiling
+it, so that none is compiled twice and whichever process is ahead takes the small ones in
+between: the outcome is the same whatever the interleaving, only the time varies. Numba writes
+its cache files to a temporary name and renames them, so a file is never read half-written.
+
+The second process is a fork of this one where it can be (Linux, one thread: it starts at once,
+with everything imported), else a fresh Python process (about 0.9 s of imports before it
+compiles). Only when it can pay: the closed loop and the controller need compiling, numba's
+cache is on (the second process hands its result over through it) and this process may use two
+cores. Whatever goes wrong in the second process (it is killed after :data:`TIMEOUT_SECONDS`),
+the closed loop compiles what is missing itself, as it would without it: the results are the
+same.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
+import signal
 import subprocess
 import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,11 +43,31 @@ import numpy as np
 
 #: the second process is given this long [s]; a compile that long is not worth waiting for
 TIMEOUT_SECONDS = 120.0
+#: how often this process looks whether the forked second one has ended, once its own part is done [s]
+_POLL = 0.005
+
+#: the closed loop's independent parts, in the order this process takes them (the second one
+#: takes them from the end); the velocity and pressure loops come after the controller, whose
+#: parts they call, so that only the process that compiled it takes them. The first is tiny:
+#: before a fork this process compiles it, which sets numba's compiler up (0.6 s of numba's
+#: first compile in a process) for both
+ORDER = (
+    "_quantize",
+    "plant_step",
+    "_finite_state",
+    "_true_friction",
+    "differentiate_step",
+    "pressure_loop_command",
+    "velocity_loop_command",
+    "controller_step",
+)
+#: the parts this process leaves to the second one whatever happens (they need the controller's)
+SECOND_ONLY = ("pressure_loop_command", "velocity_loop_command", "controller_step")
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])
-_CONTROLLER_CODE = (
-    "import sys; sys.path.insert(0, {parent!r}); from lugretool.sim.compile import compile_controller;"
-    " compile_controller()"
+_SECOND_CODE = (
+    "import os, sys; sys.path.insert(0, {parent!r}); from lugretool.sim.compile import compile_second;"
+    " compile_second(sys.argv[1]); os._exit(0)"  # (no interpreter teardown to wait for)
 )
 
 
@@ -48,42 +85,59 @@ def _sample_inputs() -> Any:
     return setup, (plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt)
 
 
-def compile_controller() -> None:
-    """Compile the controllers of the closed loop for its argument types (into numba's cache):
-    :func:`lugretool.control.controller_step`, the identification loops' commands and the
-    sensors' small functions. The second process's work."""
+def compile_parts() -> dict[str, Callable[[], object]]:
+    """Each part of :data:`ORDER`: a call that compiles it for the closed loop's argument types
+    (the preset's instant valve: the plant's step without the spool's path)."""
     from lugretool.control import controller_step, initial_observer_state
     from lugretool.filters import STATE_SIZE, differentiate_step
-    from lugretool.sim.kernel import velocity_loop_command
+    from lugretool.sim.inputs import initial_plant_state
+    from lugretool.sim.kernel import _finite_state, _quantize, _true_friction, velocity_loop_command
+    from lugretool.sim.plant import plant_step
     from lugretool.sim.pressure_loop import pressure_loop_command
 
-    setup, (plant, ctrl, (max_flow, pressure_cubics, command_cubics), filt) = _sample_inputs()
-    state = initial_observer_state(setup.controller)
-    mode = np.int64(0)
-    controller_step(state, plant, ctrl, max_flow, pressure_cubics, command_cubics, mode, *([0.0] * 9))
-    gains = np.zeros(2)
-    velocity_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, gains, *([0.0] * 7))
-    pressure_loop_command(plant, ctrl, max_flow, pressure_cubics, command_cubics, *([0.0] * 6))
-    # the differentiator too: the closed loop needs the sensors' functions only once both
-    # shares are done, and it balances them
-    differentiate_step(np.zeros(STATE_SIZE), filt, 0.0)
-
-
-def compile_plant_step() -> None:
-    """Compile :func:`lugretool.sim.plant.plant_step`, the sensors' finiteness check and
-    quantizer and the recorded true friction for the closed loop's argument types: this
-    process's share."""
-    from lugretool.sim.inputs import initial_plant_state
-    from lugretool.sim.kernel import _finite_state, _quantize, _true_friction
-    from lugretool.sim.plant import plant_step
-
-    setup, (plant, _, (max_flow, pressure_cubics, command_cubics), _) = _sample_inputs()
+    setup, (plant, ctrl, (max_flow, fp, fu), filt) = _sample_inputs()
     state = initial_plant_state(setup, 0.5)
-    factors = (1.0, 1.0, 0.0)  # unused by the instant valve
-    plant_step(state, plant, max_flow, pressure_cubics, command_cubics, 0.0, False, 1e-4, factors, factors)
-    _finite_state(state, plant)
-    _quantize(0.0, 0.0)
-    _true_friction(plant, 0.0, 0.0)
+    return {
+        "plant_step": lambda: plant_step(state, plant, max_flow, fp, fu, 0.0, False, 1e-4, None, None),
+        "_finite_state": lambda: _finite_state(state, plant),
+        "_quantize": lambda: _quantize(0.0, 0.0),
+        "_true_friction": lambda: _true_friction(plant, 0.0, 0.0),
+        "differentiate_step": lambda: differentiate_step(np.zeros(STATE_SIZE), filt, 0.0),
+        "pressure_loop_command": lambda: pressure_loop_command(plant, ctrl, max_flow, fp, fu, *([0.0] * 6)),
+        "velocity_loop_command": lambda: velocity_loop_command(
+            plant, ctrl, max_flow, fp, fu, np.zeros(2), *([0.0] * 7)
+        ),
+        "controller_step": lambda: controller_step(
+            initial_observer_state(setup.controller), plant, ctrl, max_flow, fp, fu, np.int64(0), *([0.0] * 9)
+        ),
+    }
+
+
+def _walk(order: tuple[str, ...], claims: str, parts: dict[str, Callable[[], object]]) -> list[str]:
+    """Compile the parts named in ``order`` that the other process has not claimed, each after
+    claiming it (a directory of its name under ``claims``: made by one process only). Returns
+    the parts compiled here."""
+    done = []
+    for name in order:
+        try:
+            os.mkdir(os.path.join(claims, name))
+        except FileExistsError:  # the other process has it
+            continue
+        parts[name]()
+        done.append(name)
+    return done
+
+
+def compile_second(claims: str) -> None:
+    """The second process's share: the parts of :data:`ORDER` from the back that this process
+    has not claimed (the controller first), claimed in the directory ``claims``."""
+    _walk(ORDER[::-1], claims, compile_parts())
+
+
+def compile_first(claims: str, parts: dict[str, Callable[[], object]]) -> None:
+    """This process's share: the parts of :data:`ORDER` from the front (the plant's step first)
+    that the second process has not claimed, except :data:`SECOND_ONLY`."""
+    _walk(tuple(name for name in ORDER if name not in SECOND_ONLY), claims, parts)
 
 
 def worth_splitting() -> bool:
@@ -107,23 +161,73 @@ def worth_splitting() -> bool:
     )
 
 
+def _can_fork() -> bool:
+    """Whether the second process can be a fork of this one: on Linux, from a process of one
+    thread (a fork keeps only the calling thread, and a lock another one held stays held)."""
+    return sys.platform.startswith("linux") and threading.active_count() == 1
+
+
+def _fork_second(claims: str) -> int:
+    """Fork the second process (:func:`compile_second`); returns its pid. The child writes
+    nothing but numba's cache and leaves with ``os._exit``: nothing of this process's (open
+    files, exit handlers) runs in it."""
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child (its exit status is the test's)
+        code = 1
+        try:
+            quiet = os.open(os.devnull, os.O_RDWR)
+            for fd in (0, 1, 2):
+                os.dup2(quiet, fd)
+            compile_second(claims)
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
+
+
+def _wait_forked(pid: int, timeout: float) -> None:
+    """Wait for the forked second process ``pid`` to end, killing it after ``timeout`` [s]."""
+    deadline = time.monotonic() + timeout
+    while os.waitpid(pid, os.WNOHANG) == (0, 0):
+        if time.monotonic() > deadline:
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
+            return
+        time.sleep(_POLL)
+
+
 def compile_closed_loop() -> bool:
-    """Before a cold closed loop's first call: compile the controller in a second process while
-    this one compiles the plant's step. Returns whether it did (else it does nothing)."""
+    """Before a cold closed loop's first call: compile its parts in two processes (see the module
+    docstring). Returns whether it did (else it does nothing)."""
     if not worth_splitting():
         return False
-    second = subprocess.Popen(
-        [sys.executable, "-c", _CONTROLLER_CODE.format(parent=_PACKAGE_PARENT)],
-        stdin=subprocess.DEVNULL,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+    claims = tempfile.mkdtemp(prefix="lugretool-compile-")
+    parts = compile_parts()
     try:
-        compile_plant_step()
+        if _can_fork():
+            _walk(ORDER[:1], claims, parts)  # numba's compiler set up, for the fork too
+            pid = _fork_second(claims)
+            try:
+                compile_first(claims, parts)
+            except BaseException:  # (an interrupt: the second process's work is not wanted)
+                _wait_forked(pid, 0.0)
+                raise
+            _wait_forked(pid, TIMEOUT_SECONDS)
+        else:
+            second = subprocess.Popen(
+                [sys.executable, "-c", _SECOND_CODE.format(parent=_PACKAGE_PARENT), claims],
+                stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
+            try:
+                compile_first(claims, parts)
+            finally:
+                try:
+                    second.wait(timeout=TIMEOUT_SECONDS)
+                except subprocess.TimeoutExpired:
+                    second.kill()
+                    second.wait()
     finally:
-        try:
-            second.wait(timeout=TIMEOUT_SECONDS)
-        except subprocess.TimeoutExpired:
-            second.kill()
-            second.wait()
+        shutil.rmtree(claims, ignore_errors=True)
     return True

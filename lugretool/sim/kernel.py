@@ -14,6 +14,7 @@ from lugretool.control import (
     SIGMA1_HAT,
     SIGMA2_HAT,
     Z_HAT,
+    PlantVector,
     controller_step,
     pressure_demand,
     scheduled_mode,
@@ -73,6 +74,22 @@ COL_MODE = COLUMNS.index("mode")
 
 #: kernel status codes
 OK, DIVERGED = 0, 1
+
+#: the spool's propagators of a substep and of half of one: (decay, cosine, sine) each
+SpoolFactors = tuple[tuple[float, float, float], tuple[float, float, float]]
+
+
+def spool_factors(plant: PlantVector, control_period: float, substeps: int) -> SpoolFactors | None:
+    """The closed loop's ``spool_factors`` for the plant vector ``plant``, ``substeps`` RK4 steps
+    per ``control_period`` [s]: None with the instant valve, else the spool's propagators of a
+    substep and of half of one (:func:`lugretool.model.valve.spool_propagator`)."""
+    if not plant.spool_omega > 0.0:
+        return None
+    h = control_period / substeps
+    return (
+        spool_propagator(h, plant.spool_omega, plant.spool_damping),
+        spool_propagator(0.5 * h, plant.spool_omega, plant.spool_damping),
+    )
 
 
 @jit
@@ -155,6 +172,7 @@ def closed_loop(
     kind,
     pi_gains,
     substeps,
+    spool_factors,
     position_noise,
     position_resolution,
     pressure_noise,
@@ -191,6 +209,11 @@ def closed_loop(
         Compensation mode per sample; a negative entry means "use the schedule".
     noise : array (n, 3)
         Standard normal draws for position, pressure 1 and pressure 2 noise. [1]
+    spool_factors : None or tuple
+        ``None`` with the instant valve (``plant.spool_omega == 0``): the kernel then compiles
+        without the spool's path (numba drops the branches on it, a quarter of the cold compile).
+        Else :func:`lugretool.model.valve.spool_propagator` of a substep and of half of one
+        (:func:`spool_factors`).
     pressure_resolution : float
         ADC quantization step of both pressure channels (0 = none). [Pa]
     delay : int
@@ -213,11 +236,12 @@ def closed_loop(
     n = times.shape[0]
     period = ctrl.control_period
     h = period / substeps
-    # the spool's free motion over a whole substep and half of one, the same every substep
-    full = half = (1.0, 1.0, 0.0)  # unused with the instant valve
-    if plant.spool_omega > 0.0:
-        full = spool_propagator(h, plant.spool_omega, plant.spool_damping)
-        half = spool_propagator(0.5 * h, plant.spool_omega, plant.spool_damping)
+    # the spool's free motion over a whole substep and half of one, the same every substep; the
+    # instant valve's None is a type of its own, so numba compiles only one of these branches
+    if spool_factors is None:
+        full = half = None
+    else:
+        full, half = spool_factors
     integral = loop_state[0]
     blocked = kind == OPEN_LOOP
     for k in range(n):

@@ -223,7 +223,9 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
 
     ``full`` and ``half`` are :func:`lugretool.model.valve.spool_propagator` of ``h`` and
     ``h / 2``: the simulator's step is fixed, so it computes them once (any values with the
-    instant valve).
+    instant valve). ``None`` for both says the valve is instant: numba then drops the spool's
+    branches when it compiles the step (``full is not None`` is known from the type), a third
+    less to compile, the same arithmetic.
     """
     remaining = h
     wn, zeta, limit = plant.spool_omega, plant.spool_damping, plant.spool_rate_limit
@@ -232,7 +234,7 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
         y, v, p1, p2, z = state[Y], state[V], state[P1], state[P2], state[Z]
         xs, xr = state[SPOOL], state[SPOOL_RATE]
         xs_mid = xs_end = xr_end = 0.0
-        if wn > 0.0:
+        if full is not None and wn > 0.0:
             whole = event == 0  # the whole substep, whose spool factors are given
             if event < MAX_STEP_EVENTS:
                 step, xs_end, xr_end = _spool_kink(
@@ -261,7 +263,7 @@ def plant_step(state, plant, max_flow, pressure_cubics, command_cubics, command,
             if attempt > 0:
                 state[Y], state[V], state[P1], state[P2], state[Z] = y, v, p1, p2, z
                 state[SPOOL], state[SPOOL_RATE] = xs, xr
-                if wn > 0.0:
+                if full is not None and wn > 0.0:
                     xs_mid, _ = spool_motion(command, xs, xr, 0.5 * trial, wn, zeta, limit)
                     xs_end, xr_end = spool_motion(command, xs, xr, trial, wn, zeta, limit)
             rk4_step(

@@ -30,6 +30,7 @@ from lugretool.sim.kernel import (
     N_COLUMNS,
     VELOCITY_PI,
     closed_loop,
+    spool_factors,
 )
 from lugretool.sim.scenarios import Scenario, tracking
 
@@ -242,6 +243,7 @@ def simulate(
     gains = np.array(scenario.pi_gains, dtype=float)
     # the velocity loop is the mechanical law with lambda = 0 and KD = kp (kernel docstring)
     velocity_cv = cv._replace(sliding_gain=0.0, damping_gain=float(gains[0]))
+    spool = spool_factors(pv, period, setup.simulation.substeps)
     if needs_compile():
         from lugretool.sim.compile import compile_closed_loop
 
@@ -262,6 +264,7 @@ def simulate(
                 scenario.kind,
                 gains,
                 setup.simulation.substeps,
+                spool,
                 pos_noise,
                 resolution,
                 p_noise,
