@@ -38,7 +38,7 @@ _.to_pandas  # lugretool/sim/run.py:62
 _.to_pandas  # lugretool/validate/__init__.py:124
 
 # run by name: in the second compile process (sim/compile.py) and as the solve_ivp reference of the tests and benchmarks
-compile_controller  # lugretool/sim/compile.py:44
+compile_second  # lugretool/sim/compile.py
 reference_trajectory  # lugretool/sim/reference.py:23
 
 # the interactive report pages (lugretool.report.interactive), the foundation the next reports build on

@@ -97,21 +97,26 @@ def test_the_commands_it_runs_exist():
 
 def test_warmup_runs_every_step(tmp_path, monkeypatch):
     """Each kind of job runs once on its own tiny input and reports ok; then neither the
-    simulator nor replay has anything left to compile, and every kernel of the command line's
+    simulator (for either kind of valve) nor replay has anything left to compile, and every kernel of the command line's
     tables (every top-level compiled function, tests/cli/test_console_progress.py) is compiled
     for the types the commands call it with, loaded in this process."""
     import importlib
 
+    from numba import types
+
     from lugretool.cli.console import INPUT_KERNELS, KERNELS
     from lugretool.commands.warmup import warmup_command
     from lugretool.replay import needs_compile as replay_needs_compile
+    from lugretool.sim.kernel import closed_loop
     from lugretool.sim.run import needs_compile
 
     said: list[str] = []
     steps = warmup_command(said.append)
     assert [outcome for _, _, outcome in steps] == ["ok"] * len(steps)
-    assert said == [f"compiling {name}" for name, _, _ in steps] and len(steps) == 13
+    assert said == [f"compiling {name}" for name, _, _ in steps] and len(steps) == 14
     assert not needs_compile() and not replay_needs_compile()
+    # the simulator for both kinds of valve: the instant one (no spool factors) and the spool's
+    assert sorted(isinstance(sig[10], types.NoneType) for sig in closed_loop.signatures) == [False, True]
     named = {path for paths in [*KERNELS.values(), *INPUT_KERNELS.values()] for path in paths}
     kernels = {path: getattr(importlib.import_module(path.split(":")[0]), path.split(":")[1]) for path in named}
     assert [path for path, kernel in sorted(kernels.items()) if not kernel.overloads] == []

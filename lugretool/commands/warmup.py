@@ -3,11 +3,12 @@
 A fresh install compiles its numba kernels on first use (about 30 s for ``check``). ``warmup``
 runs each kind of job once on a tiny input of its own, in a temporary directory, so that every
 kernel the commands use is compiled and cached: the simulator's three loops (tracking,
-velocity and pressure), the log writers and readers (MCAP and CSV), replay (with velocities
-recorded and derived), the three validation levels, the valve, friction, dynamic and grey-box
-identifications (the grey-box and spool fits' command-driven plant), the force-driven axis
-(its loop and its validation) and the report's decimation: every kernel of
-:data:`lugretool.cli.console.KERNELS` and :data:`~lugretool.cli.console.INPUT_KERNELS`.
+velocity and pressure; with the instant valve and with the spool's dynamics), the log writers
+and readers (MCAP and CSV), replay (with velocities recorded and derived), the three validation
+levels, the valve, friction, dynamic and grey-box identifications (the grey-box and spool fits'
+command-driven plant), the force-driven axis (its loop and its validation) and the report's
+decimation: every kernel of :data:`lugretool.cli.console.KERNELS` and
+:data:`~lugretool.cli.console.INPUT_KERNELS`.
 The cache goes where the command line puts it (``NUMBA_CACHE_DIR``, or beside the sources, or
 ``~/.cache/lugretool/numba``: :func:`lugretool._cache.configure_cache`); run it as the user
 and with the environment that will run the commands.
@@ -43,6 +44,11 @@ def _steps(work: Path) -> list[tuple[str, Callable[[], Any]]]:
         return run
 
     tracking = work / "tracking" / "gain_set_1" / "log.mcap"
+
+    def spool() -> Any:
+        from lugretool.sim.run import compile_simulator
+
+        return compile_simulator(preset("sobczyk2016-rig"))
 
     def replay() -> Any:
         from lugretool.commands.replay import replay_command
@@ -121,6 +127,7 @@ def _steps(work: Path) -> list[tuple[str, Callable[[], Any]]]:
         ("the simulator (velocity loop)", simulate("friction-sweep", None)),
         ("the simulator (pressure loop)", simulate("presliding", 1.0)),  # pre-sliding for identify dynamic
         ("the simulator (valve test)", simulate("valve-test", None)),
+        ("the simulator with the spool's dynamics", spool),  # its own compile (sim.kernel.spool_factors)
         ("replay", replay),
         ("replay of a CSV log without velocities", csv_replay),
         ("validation", validate),

@@ -16,13 +16,14 @@ it, so that none is compiled twice and whichever process is ahead takes the smal
 between: the outcome is the same whatever the interleaving, only the time varies. Numba writes
 its cache files to a temporary name and renames them, so a file is never read half-written.
 
-The second process is a fork of this one where it can be (Linux, one thread: it starts at once,
-with everything imported), else a fresh Python process (about 0.9 s of imports before it
-compiles). Only when it can pay: the closed loop and the controller need compiling, numba's
-cache is on (the second process hands its result over through it) and this process may use two
-cores. Whatever goes wrong in the second process (it is killed after :data:`TIMEOUT_SECONDS`),
-the closed loop compiles what is missing itself, as it would without it: the results are the
-same.
+The second process is a fork of this one where it can be (Linux, a process of one thread): it
+starts compiling at once, with everything imported and numba's compiler set up; else a fresh
+Python process, about 0.9 s of imports and set-up before it compiles. Only when it can pay: the
+closed loop and the controller need compiling, numba's cache is on (the second process hands its
+result over through it) and this process may use two cores. Whatever goes wrong in the second
+process (it is killed after :data:`TIMEOUT_SECONDS`), the closed loop compiles what is missing
+itself, as it would without it (a part the second process claimed but never wrote included):
+the results are the same.
 """
 
 from __future__ import annotations
@@ -141,8 +142,8 @@ def compile_first(claims: str, parts: dict[str, Callable[[], object]]) -> None:
 
 
 def worth_splitting() -> bool:
-    """Whether :func:`compile_closed_loop` would run the controller's compile in a second
-    process (see the module docstring)."""
+    """Whether :func:`compile_closed_loop` would share the compile with a second process (see
+    the module docstring)."""
     import numba
 
     from lugretool import _jit
@@ -201,7 +202,10 @@ def compile_closed_loop() -> bool:
     docstring). Returns whether it did (else it does nothing)."""
     if not worth_splitting():
         return False
-    claims = tempfile.mkdtemp(prefix="lugretool-compile-")
+    try:
+        claims = tempfile.mkdtemp(prefix="lugretool-compile-")
+    except OSError:  # no temporary directory: the closed loop compiles it all
+        return False
     parts = compile_parts()
     try:
         if _can_fork():
