@@ -149,21 +149,21 @@ COLD_RUN = textwrap.dedent(
     """
 )
 #: compiled by the second process and loaded from the cache by the closed loop
-SECOND = ("controller_step", "velocity_loop_command", "pressure_loop_command")
+SECOND = ("controller_step",)
 #: compiled by this process before the closed loop
 FIRST = ("plant_step", "_quantize")
 #: compiled by whichever process gets to them first (:func:`lugretool.sim.compile._walk`)
-EITHER = ("_finite_state", "_true_friction", "differentiate_step")
+EITHER = ("_finite_state", "_true_friction", "differentiate_step", "velocity_loop_command", "pressure_loop_command")
 
 
 @pytest.mark.parametrize("second_process", ["working", "broken"])
 def test_cold_compile_hands_the_controllers_over_through_the_cache(tmp_path, second_process):
-    """A fresh process with an empty numba cache: on two cores the controllers are compiled by a
-    second process (on Linux a fork of this one) and the closed loop loads them from the
-    cache (one cache hit each) while this one compiles the plant's step, the sensors' other
-    functions going to whichever is first, each once; with one core, or when the second process
-    fails, the closed loop compiles them itself. Either way the run is the one a warm process
-    makes."""
+    """A fresh process with an empty numba cache: on two cores the controller is compiled by a
+    second process (on Linux a fork of this one) and the closed loop loads it from the cache
+    (one cache hit) while this one compiles the plant's step, the sensors' other functions and
+    the velocity and pressure loops going to whichever is first, each once; with one core, or
+    when the second process fails, the closed loop compiles them itself. Either way the run is
+    the one a warm process makes."""
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     script = tmp_path / "cold.py"
     script.write_text(COLD_RUN)
@@ -209,51 +209,55 @@ def test_a_fresh_second_process_compiles_the_parts_left_to_it(tmp_path):
     assert (claims / "_quantize").is_dir()
 
 
-def _share_out(claims: str, ahead: str) -> tuple[list[str], list[str], list[str]]:
-    """Both walks of :func:`lugretool.sim.compile._walk` over ``claims`` with parts that only
-    record their name: ``ahead`` "second" runs the second process's walk first, entirely;
-    "first" runs this process's whole walk while the second is at its first part. Returns the
-    parts compiled, in order, and each walk's."""
+def _share_out(claims: str, trigger: str | None) -> tuple[list[str], list[str], list[str]]:
+    """Both walks of :mod:`lugretool.sim.compile` over ``claims`` with parts that only record
+    their name: this process's whole share runs while the second process compiles its part
+    ``trigger`` (its second process given as ended: it does not wait), or after the second
+    one's whole walk (``trigger`` None). Returns the parts compiled, in order, and each share."""
     from lugretool.sim import compile as split
 
-    first = tuple(name for name in split.ORDER if name not in split.SECOND_ONLY)
     compiled: list[str] = []
     mine: list[str] = []
 
     def part(name: str, second: bool):
         def compile_() -> None:
             compiled.append(name)
-            if second and ahead == "first" and name == split.ORDER[-1]:
-                mine.extend(split._walk(first, claims, parts(False)))
+            if second and name == trigger:
+                mine.extend(split.compile_first(claims, parts(False), lambda: False))
 
         return compile_
 
     def parts(second: bool):
         return {name: part(name, second) for name in split.ORDER}
 
-    if ahead == "second":
-        theirs = split._walk(split.ORDER[::-1], claims, parts(True))
-        mine.extend(split._walk(first, claims, parts(False)))
-    else:
-        theirs = split._walk(split.ORDER[::-1], claims, parts(True))
+    theirs = split._walk(split.ORDER[::-1], claims, parts(True))
+    if trigger is None:
+        mine.extend(split.compile_first(claims, parts(False), lambda: True))  # (all done: no wait)
     return compiled, mine, theirs
 
 
-@pytest.mark.parametrize("ahead", ["first", "second"])
-def test_parts_are_shared_out_once_whatever_the_interleaving(tmp_path, ahead):
+@pytest.mark.parametrize("trigger", ["controller_step", "velocity_loop_command", None])
+def test_parts_are_shared_out_once_whatever_the_interleaving(tmp_path, trigger):
     """The two processes' walks over :data:`lugretool.sim.compile.ORDER` from either end compile
-    every part once between them, however far one is ahead: the second process's walk stops at
-    its first part until this process's walk has ended, or goes first entirely."""
+    every part once between them, however far one is ahead: this process's walk while the
+    second one compiles the controller (it takes no loop: they call the controller's parts), or
+    once the controller is done (it takes the loop the second one has not reached), or after the
+    second one's whole walk (nothing left)."""
     from lugretool.sim import compile as split
 
-    compiled, mine, theirs = _share_out(str(tmp_path), ahead)
+    compiled, mine, theirs = _share_out(str(tmp_path), trigger)
     assert sorted(compiled) == sorted(split.ORDER)  # each once
     assert set(mine).isdisjoint(theirs) and set(mine) | set(theirs) == set(split.ORDER)
-    if ahead == "first":  # all it may take; the second process's are the controller and its loops
-        assert mine == [name for name in split.ORDER if name not in split.SECOND_ONLY]
-        assert sorted(theirs) == sorted(split.SECOND_ONLY)
+    front = [name for name in split.ORDER if name not in (*split.AFTER_CONTROLLER, split.CONTROLLER)]
+    if trigger == "controller_step":
+        assert mine == front and theirs == ["controller_step", "velocity_loop_command", "pressure_loop_command"]
+    elif trigger == "velocity_loop_command":
+        assert mine == [*front, "pressure_loop_command"] and theirs == ["controller_step", "velocity_loop_command"]
     else:
         assert mine == [] and theirs == list(split.ORDER[::-1])
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(
+        [*split.ORDER, *(name + split.DONE for name in split.ORDER)]
+    )
 
 
 def test_no_second_process_without_the_jit(tmp_path):

@@ -11,9 +11,10 @@ its cache when it has an entry there, else compiles it: the same code either way
 
 The parts are shared out as they go ("work stealing", :func:`_walk`): this process takes them
 from the front of :data:`ORDER` (the plant's step first), the second from the back (the
-controller first, then the loops that need its parts), each claiming a part before compiling
-it, so that none is compiled twice and whichever process is ahead takes the small ones in
-between: the outcome is the same whatever the interleaving, only the time varies. Numba writes
+controller first, then the loops that call its parts, which this process takes too once the
+controller is done), each claiming a part before compiling it, so that none is compiled twice
+and whichever process is ahead takes the parts in between: the outcome is the same whatever the
+interleaving, only the time varies. Numba writes
 its cache files to a temporary name and renames them, so a file is never read half-written.
 
 The second process is a fork of this one where it can be (Linux, a process of one thread): it
@@ -48,10 +49,10 @@ TIMEOUT_SECONDS = 120.0
 _POLL = 0.005
 
 #: the closed loop's independent parts, in the order this process takes them (the second one
-#: takes them from the end); the velocity and pressure loops come after the controller, whose
-#: parts they call, so that only the process that compiled it takes them. The first is tiny:
-#: before a fork this process compiles it, which sets numba's compiler up (0.6 s of numba's
-#: first compile in a process) for both
+#: takes them from the end). The velocity and pressure loops come after the controller, whose
+#: parts they call: this process takes one only once the controller is in the cache. The first
+#: is tiny: before a fork this process compiles it, which sets numba's compiler up (0.6 s of
+#: numba's first compile in a process) for both
 ORDER = (
     "_quantize",
     "plant_step",
@@ -62,8 +63,12 @@ ORDER = (
     "velocity_loop_command",
     "controller_step",
 )
-#: the parts this process leaves to the second one whatever happens (they need the controller's)
-SECOND_ONLY = ("pressure_loop_command", "velocity_loop_command", "controller_step")
+#: the parts that call the controller's: this process takes them only once it is compiled
+AFTER_CONTROLLER = ("pressure_loop_command", "velocity_loop_command")
+#: the part this process leaves to the second one
+CONTROLLER = "controller_step"
+#: the mark of a part compiled (into the cache), beside its claim
+DONE = ".done"
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])
 _SECOND_CODE = (
@@ -116,8 +121,8 @@ def compile_parts() -> dict[str, Callable[[], object]]:
 
 def _walk(order: tuple[str, ...], claims: str, parts: dict[str, Callable[[], object]]) -> list[str]:
     """Compile the parts named in ``order`` that the other process has not claimed, each after
-    claiming it (a directory of its name under ``claims``: made by one process only). Returns
-    the parts compiled here."""
+    claiming it (a directory of its name under ``claims``: made by one process only), and
+    marking it done after (the name and :data:`DONE`). Returns the parts compiled here."""
     done = []
     for name in order:
         try:
@@ -125,6 +130,7 @@ def _walk(order: tuple[str, ...], claims: str, parts: dict[str, Callable[[], obj
         except FileExistsError:  # the other process has it
             continue
         parts[name]()
+        os.mkdir(os.path.join(claims, name + DONE))
         done.append(name)
     return done
 
@@ -135,10 +141,18 @@ def compile_second(claims: str) -> None:
     _walk(ORDER[::-1], claims, compile_parts())
 
 
-def compile_first(claims: str, parts: dict[str, Callable[[], object]]) -> None:
+def compile_first(claims: str, parts: dict[str, Callable[[], object]], alive: Callable[[], bool]) -> list[str]:
     """This process's share: the parts of :data:`ORDER` from the front (the plant's step first)
-    that the second process has not claimed, except :data:`SECOND_ONLY`."""
-    _walk(tuple(name for name in ORDER if name not in SECOND_ONLY), claims, parts)
+    that the second process has not claimed, then, once the second one has compiled the
+    controller (while it is ``alive()``), those of :data:`AFTER_CONTROLLER` it has not claimed
+    (else their callees would be compiled twice). Returns the parts compiled here."""
+    done = _walk(tuple(name for name in ORDER if name not in (*AFTER_CONTROLLER, CONTROLLER)), claims, parts)
+    controller = os.path.join(claims, CONTROLLER + DONE)
+    while not os.path.isdir(controller) and alive():
+        time.sleep(_POLL)
+    if os.path.isdir(controller):
+        done += _walk(AFTER_CONTROLLER, claims, parts)
+    return done
 
 
 def worth_splitting() -> bool:
@@ -186,6 +200,11 @@ def _fork_second(claims: str) -> int:
     return pid
 
 
+def _running(pid: int) -> bool:
+    """Whether the forked second process ``pid`` runs still (without reaping it)."""
+    return os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is None
+
+
 def _wait_forked(pid: int, timeout: float) -> None:
     """Wait for the forked second process ``pid`` to end, killing it after ``timeout`` [s]."""
     deadline = time.monotonic() + timeout
@@ -212,7 +231,7 @@ def compile_closed_loop() -> bool:
             _walk(ORDER[:1], claims, parts)  # numba's compiler set up, for the fork too
             pid = _fork_second(claims)
             try:
-                compile_first(claims, parts)
+                compile_first(claims, parts, lambda: _running(pid))
             except BaseException:  # (an interrupt: the second process's work is not wanted)
                 _wait_forked(pid, 0.0)
                 raise
@@ -225,7 +244,7 @@ def compile_closed_loop() -> bool:
                 stderr=subprocess.DEVNULL,
             )
             try:
-                compile_first(claims, parts)
+                compile_first(claims, parts, lambda: second.poll() is None)
             finally:
                 try:
                     second.wait(timeout=TIMEOUT_SECONDS)
