@@ -211,7 +211,7 @@ def closed_loop(
         Standard normal draws for position, pressure 1 and pressure 2 noise. [1]
     spool_factors : None or tuple
         ``None`` with the instant valve (``plant.spool_omega == 0``): the kernel then compiles
-        without the spool's path (numba drops the branches on it, a quarter of the cold compile).
+        without the spool's path (numba drops the branches on it: about 1.5 s less to compile).
         Else :func:`lugretool.model.valve.spool_propagator` of a substep and of half of one
         (:func:`spool_factors`).
     pressure_resolution : float
