@@ -97,3 +97,24 @@ def needs_compile(*dispatchers: object) -> bool:
         except Exception:  # an unreadable index is recompiled by numba as well
             return True
     return False
+
+
+def needs_compile_for(dispatcher: Any, *args: object) -> bool:
+    """Whether calling the jitted function ``dispatcher`` with ``args`` will compile first: no
+    code for the argument types these make, neither in this process nor in numba's cache (where
+    :func:`needs_compile` asks for any code of the function: a function compiled for one set of
+    types compiles again for another)."""
+    try:
+        types = tuple(dispatcher.typeof_pyval(arg) for arg in args)
+    except Exception:  # a value numba cannot type: the call would fail itself
+        return True
+    if types in dispatcher.overloads:
+        return False
+    cache: Any = getattr(dispatcher, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
+    if cache is None or cache_file is None:
+        return True
+    try:
+        return cache._index_key(types, dispatcher.targetctx.codegen()) not in cache_file._load_index()
+    except Exception:  # an unreadable index is recompiled by numba as well
+        return True

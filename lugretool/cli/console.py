@@ -136,9 +136,15 @@ class ConsoleProgress(Progress):
         self._tty = tty
         self._clock = clock
         self._every = every
+        self._bar: Callable[[], None] | None = None  # redraws the open phase's bar on a terminal
 
     def status(self, message: str) -> None:
+        if self._bar is None:
+            say(message)
+            return
+        sys.stderr.write("\r\x1b[K")  # a line of its own above the bar, which is drawn again
         say(message)
+        self._bar()
 
     def _is_tty(self) -> bool:
         if self._tty is not None:
@@ -180,6 +186,7 @@ class ConsoleProgress(Progress):
 
         if tty:
             draw()
+            self._bar = draw
         else:
             say(label)
         try:
@@ -188,6 +195,8 @@ class ConsoleProgress(Progress):
             if tty:  # end the bar's line: the error is a line of its own
                 stream.write("\n")
             raise
+        finally:
+            self._bar = None
         if tty:  # the phase is over: show it complete before the next line
             state["done"] = max(state["done"], total)
             draw(final=True)

@@ -131,14 +131,14 @@ class ProtocolOutcome(ResultMethods):
         return pd.DataFrame(rows)
 
 
-def _simulate_gain_set(args: Any, advance: Advance | None = None) -> Any:
+def _simulate_gain_set(args: Any, advance: Advance | None = None, progress: Progress | None = None) -> Any:
     """One gain set of the protocol (one task of :func:`run_protocol`); ``advance`` is the open
-    phase the run's simulated seconds go to."""
+    phase of ``progress`` the run's simulated seconds go to (its status lines to ``progress``)."""
     setup, number, duration, seed, noise, trajectory, trajectory_file = args
     scenario = scenarios.tracking(
         duration=duration, period=setup.controller.control_period, trajectory=trajectory, csv_path=trajectory_file
     )
-    progress = within(advance) if advance is not None else None
+    progress = within(advance, progress) if advance is not None else None
     return number, simulate(with_gain_set(setup, number), scenario, seed=seed, noise=noise, progress=progress)
 
 
@@ -204,13 +204,13 @@ def run_protocol(
                     if ex.scheduler == SERIAL:  # in this process: progress per simulated chunk
                         with task_threads():
                             for task in tasks:
-                                number, result = _simulate_gain_set(task, advance)
+                                number, result = _simulate_gain_set(task, advance, progress)
                                 results[number] = result
                                 # one coding thread while the next gain set simulates beside it
                                 limit = 1 if number != numbers[-1] else None
                                 written[number] = _submit(pool, result, number, out, log_format, limit)
                     else:
-                        compile_simulator(setup)  # once, here, not by each worker
+                        compile_simulator(setup, progress)  # once, here, not by each worker
                         names = [f"gain set {n}" for n in numbers]
                         outputs = ex.map(
                             _simulate_gain_set, tasks, names=names, progress=lambda count: advance(count * duration)

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from lugretool._jit import needs_compile_for
 from lugretool.control import (
     initial_observer_state,
 )
@@ -163,6 +164,11 @@ def _check_spool_step(setup: Setup, omega: float) -> None:
         )
 
 
+#: said before a run that compiles the closed loop for other types than those it has code for
+#: (the spool's dynamics after the instant valve's, or the other way round)
+COMPILING_VARIANT = "compiling the model for {} (first run only)"
+
+
 def needs_compile() -> bool:
     """Whether the next :func:`simulate` compiles the simulator first (a cold numba cache)."""
     from lugretool._jit import needs_compile as _needs_compile
@@ -244,44 +250,54 @@ def simulate(
     # the velocity loop is the mechanical law with lambda = 0 and KD = kp (kernel docstring)
     velocity_cv = cv._replace(sliding_gain=0.0, damping_gain=float(gains[0]))
     spool = spool_factors(pv, period, setup.simulation.substeps)
+
+    def arguments(start: int, stop: int) -> tuple[Any, ...]:
+        """The closed loop's arguments for the samples ``start:stop``."""
+        return (
+            pv,
+            cv,
+            velocity_cv,
+            max_flow,
+            fp,
+            fu,
+            filt,
+            scenario.kind,
+            gains,
+            setup.simulation.substeps,
+            spool,
+            pos_noise,
+            resolution,
+            p_noise,
+            p_resolution,
+            delay,
+            times[start:stop],
+            scenario.references[start:stop],
+            modes[start:stop],
+            draws[start:stop],
+            plant_state,
+            observer_state,
+            filter_state,
+            loop_state,
+            delay_buffer,
+            out,
+            start,
+        )
+
+    chunk = max(1, int(round(CHUNK_SECONDS / period)))
     if needs_compile():
         from lugretool.sim.compile import compile_closed_loop
 
         compile_closed_loop()  # on two cores where it can
+    elif needs_compile_for(closed_loop, *arguments(0, min(chunk, n))):
+        # compiled for other types (the instant valve's), not these: the command line, which
+        # asks for any code of the closed loop, has not said it
+        kind = "the valve's spool dynamics" if spool is not None else "an instant valve"
+        (progress or SILENT).status(COMPILING_VARIANT.format(kind))
     done = 0.0  # simulated time reported so far [s]
     with (progress or SILENT).phase("simulating", n * period, "s") as advance:
-        chunk = max(1, int(round(CHUNK_SECONDS / period)))
         for start in range(0, n, chunk):
             stop = min(start + chunk, n)
-            status, index = closed_loop(
-                pv,
-                cv,
-                velocity_cv,
-                max_flow,
-                fp,
-                fu,
-                filt,
-                scenario.kind,
-                gains,
-                setup.simulation.substeps,
-                spool,
-                pos_noise,
-                resolution,
-                p_noise,
-                p_resolution,
-                delay,
-                times[start:stop],
-                scenario.references[start:stop],
-                modes[start:stop],
-                draws[start:stop],
-                plant_state,
-                observer_state,
-                filter_state,
-                loop_state,
-                delay_buffer,
-                out,
-                start,
-            )
+            status, index = closed_loop(*arguments(start, stop))
             if status == DIVERGED:
                 _check_estimates(out, start, start + index, times, setup)  # the cause, when it was the observer
                 k = start + index
@@ -306,13 +322,28 @@ def simulate(
     return SimulationResult(setup=setup, scenario=scenario, seed=seed, noise=noise, time=times.copy(), data=data)
 
 
-def compile_simulator(setup: Setup) -> None:
+def compile_simulator(setup: Setup, progress: Progress | None = None) -> None:
     """Compile the simulator here (or load it from numba's cache) for the types ``setup`` gives,
     by simulating three control periods: before tasks run it on a cluster, so that its threads
     find it compiled and its processes load it from the shared cache, instead of each of them
-    compiling it."""
+    compiling it. ``progress`` hears the status line of a compile for other types than those
+    compiled (:data:`COMPILING_VARIANT`)."""
     period = setup.controller.control_period
-    simulate(setup, tracking(duration=3 * period, period=period), noise=False)
+    simulate(setup, tracking(duration=3 * period, period=period), noise=False, progress=_status_only(progress))
+
+
+def _status_only(progress: Progress | None) -> Progress:
+    """``progress``'s status lines without its phases (the three periods of a compile are not a
+    phase of the job)."""
+    if progress is None:
+        return SILENT
+    parent = progress
+
+    class StatusOnly(Progress):
+        def status(self, message: str) -> None:
+            parent.status(message)
+
+    return StatusOnly()
 
 
 def replace_substeps(setup: Setup, substeps: int) -> Setup:

@@ -183,13 +183,13 @@ def estimate_line(runs: int, simulated: float, workers: int, scheduler: str) -> 
     )
 
 
-def warm_up(spec: SweepSpec) -> None:
+def warm_up(spec: SweepSpec, progress: Progress | None = None) -> None:
     """Compile (or load from numba's cache) the simulator in this process before workers start,
     so that worker processes load the compiled code from the shared cache instead of each
-    compiling it."""
+    compiling it; ``progress`` hears a compile for the other valve model than the one compiled."""
     from lugretool.sim.run import compile_simulator
 
-    compile_simulator(base_setup(spec))
+    compile_simulator(base_setup(spec), progress)
 
 
 def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]) -> Any:
@@ -298,7 +298,7 @@ def run_sweep(
     check_scheduler(scheduler, workers)
     tasks, settings = sweep_tasks(spec)
     warnings = never_adapting(spec, tasks)
-    warm_up(spec)
+    warm_up(spec, progress)
     # the runs' time is in the GIL-free simulator: a local cluster of threads (executor docstring)
     with executor(scheduler, workers, tasks=len(tasks), threads=True) as ex:
         progress.status(estimate_line(len(tasks), Runs.of(spec).simulated, ex.workers, ex.scheduler))

@@ -171,3 +171,22 @@ def test_an_error_inside_a_phase_ends_the_bars_line(capsys):
     with pytest.raises(RuntimeError), ConsoleProgress(tty=True, clock=Clock()).phase("replaying", 2, "runs"):
         raise RuntimeError("bad log")
     assert capsys.readouterr().err == "\rreplaying [------------------------] 0/2 runs   0%\x1b[K\n"
+
+
+def test_a_status_line_inside_a_phase_goes_above_the_bar(capsys):
+    """A status said while a bar is drawn (a compile the simulator announces from inside its
+    phase) clears the bar's line, is a line of its own, and the bar is drawn again below it;
+    after the phase, status lines are plain lines."""
+    clock = Clock()
+    progress = ConsoleProgress(tty=True, clock=clock)
+    with progress.phase("simulating", 4, "s") as advance:
+        clock.now += 1.0
+        advance(1)
+        progress.status("compiling the model for the valve's spool dynamics (first run only)")
+    progress.status("wrote 1 file")
+    err = capsys.readouterr().err
+    bar_0 = "\rsimulating [------------------------] 0/4 s   0%\x1b[K"
+    bar_1 = "\rsimulating [######------------------] 1/4 s  25%\x1b[K"
+    said = "\r\x1b[Kcompiling the model for the valve's spool dynamics (first run only)\n"
+    final = "\rsimulating [########################] 4/4 s 100%\x1b[K\n"
+    assert err == bar_0 + bar_1 + said + bar_1 + final + "wrote 1 file\n"

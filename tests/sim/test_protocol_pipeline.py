@@ -67,11 +67,11 @@ def test_a_failing_gain_set_leaves_the_output_as_it_was(setup, tmp_path, monkeyp
             staged.set()
         return done
 
-    def simulate(task, advance=None):
+    def simulate(task, advance=None, progress=None):
         if task[1] == 3:
             assert staged.wait(60)
             raise SimulationError("gain set 3 diverged (a failure made by the test)")
-        return real_simulate(task, advance)
+        return real_simulate(task, advance, progress)
 
     monkeypatch.setattr(protocol, "_write_gain_set", write)
     monkeypatch.setattr(protocol, "_simulate_gain_set", simulate)
