@@ -267,3 +267,26 @@ def test_no_second_process_without_the_jit(tmp_path):
     code = "import lugretool.sim.compile as c, lugretool.sim.run as r; print(r.needs_compile(), c.worth_splitting())"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120, check=True)
     assert out.stdout.split() == ["True", "False"]
+
+
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="os.fork exists on POSIX only (the fork path is Linux's)")
+def test_the_forked_second_process_ends_at_once_on_sigterm(tmp_path, monkeypatch):
+    """The fork inherits this process's signal handlers (the command line's remove its partial
+    outputs, then raise): the child resets them, so SIGTERM ends it with the default action
+    (killed by the signal), never through a handler of this process (which would end it with
+    status 1 by way of its ``finally``)."""
+    import signal
+    import time
+
+    from lugretool.sim import compile as compile_module
+
+    monkeypatch.setattr(compile_module, "compile_second", lambda claims: time.sleep(30))
+    previous = signal.signal(signal.SIGTERM, lambda number, frame: (_ for _ in ()).throw(RuntimeError("handler")))
+    try:
+        pid = compile_module._fork_second(str(tmp_path))
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    time.sleep(0.2)  # the child has reset its handlers
+    os.kill(pid, signal.SIGTERM)
+    _, status = os.waitpid(pid, 0)
+    assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM

@@ -185,11 +185,15 @@ def _can_fork() -> bool:
 def _fork_second(claims: str) -> int:
     """Fork the second process (:func:`compile_second`); returns its pid. The child writes
     nothing but numba's cache and leaves with ``os._exit``: nothing of this process's (open
-    files, exit handlers) runs in it."""
+    files, exit handlers, signal handlers: the command line's remove its partial outputs) runs
+    in it, and Ctrl-C or SIGTERM end it at once."""
     pid = os.fork()
     if pid == 0:  # pragma: no cover - the child (its exit status is the test's)
         code = 1
         try:
+            for number in (signal.SIGINT, signal.SIGTERM):
+                if signal.getsignal(number) != signal.SIG_IGN:  # (an ignored one stays ignored)
+                    signal.signal(number, signal.SIG_DFL)
             quiet = os.open(os.devnull, os.O_RDWR)
             for fd in (0, 1, 2):
                 os.dup2(quiet, fd)
