@@ -10,6 +10,7 @@ run, so that ``--help`` stays quick.
 from __future__ import annotations
 
 import contextlib
+import gc
 import logging
 from collections.abc import Iterator
 from typing import Annotated
@@ -116,9 +117,16 @@ def main() -> None:
 
     asyncio's logger stays at critical for the rest of the process: a Dask future collected at
     exit would otherwise be reported on the terminal (see :func:`_command_scope`).
+
+    Once the app is done, the process only ends: :func:`gc.freeze` keeps the interpreter's
+    shutdown from walking, collection after collection, the heap numba's compiler leaves (0.25-0.3
+    s of a small job's 1.5 s). Every output is closed by then; the memory goes back at exit.
     """
     from lugretool import _cache
 
     _cache.configure_cache()
     logging.getLogger("asyncio").setLevel(logging.CRITICAL)
-    app()
+    try:
+        app()
+    finally:
+        gc.freeze()
