@@ -118,13 +118,17 @@ def main() -> None:
     asyncio's logger stays at critical for the rest of the process: a Dask future collected at
     exit would otherwise be reported on the terminal (see :func:`_command_scope`).
 
-    Once the app is done, the process only ends: :func:`gc.freeze` keeps the interpreter's
-    shutdown from walking, collection after collection, the heap numba's compiler leaves (0.25-0.3
-    s of a small job's 1.5 s). Every output is closed by then; the memory goes back at exit.
+    The garbage collector looks for cycles every 50 000 allocations instead of 700: importing
+    numba and loading its kernels allocates some 10^5 objects that live as long as the process,
+    which the default walked 150-280 times (0.1-0.17 s of a small job; 0.05 s now). Once the app
+    is done, the process only ends: :func:`gc.freeze` keeps the interpreter's shutdown from
+    walking, collection after collection, the heap numba's compiler leaves (0.25-0.3 s). Every
+    output is closed by then; the memory goes back at exit.
     """
     from lugretool import _cache
 
     _cache.configure_cache()
+    gc.set_threshold(50_000, *gc.get_threshold()[1:])
     logging.getLogger("asyncio").setLevel(logging.CRITICAL)
     try:
         app()
