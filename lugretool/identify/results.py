@@ -119,14 +119,67 @@ class FitResult:
 def t95(dof: float) -> float:
     """Two-sided 95 % quantile of Student's t with ``dof`` degrees of freedom.
 
-    ``scipy.special.stdtrit`` is what ``scipy.stats.t.ppf`` evaluates, without importing
-    ``scipy.stats`` (about 1 s).
+    For a whole number of degrees of freedom (every fit's n - p) lugretool's own
+    :func:`_t975_whole`, without importing ``scipy.special`` (0.05-0.1 s of a small job); else
+    ``scipy.special.stdtrit``, what ``scipy.stats.t.ppf`` evaluates, without ``scipy.stats``.
     """
     if dof <= 0:
         return math.nan
+    if float(dof).is_integer() and dof < 2**31:
+        return _t975_whole(int(dof))
     from scipy.special import stdtrit
 
     return float(stdtrit(dof, 0.975))
+
+
+#: the standard normal's 97.5 % quantile
+_Z975 = 1.959963984540054
+
+
+def _t975_whole(dof: int) -> float:
+    """Student's t 97.5 % quantile for a whole ``dof`` >= 1, within 1e-13 of scipy's.
+
+    Below 1000 degrees of freedom: Newton's iteration on the probability of |T| <= t, which is a
+    finite sum for whole ``dof`` (Abramowitz & Stegun 26.7.3 and 26.7.4), from Fisher's first
+    correction to the normal quantile. From 1000 on: the Cornish-Fisher expansion of the quantile
+    in 1/dof to the fourth order (Abramowitz & Stegun 26.7.5), whose next term is below 1e-15.
+    """
+    z, n = _Z975, float(dof)
+    if dof >= 1000:
+        return (
+            z
+            + (z**3 + z) / (4 * n)
+            + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * n**2)
+            + (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * n**3)
+            + (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / (92160 * n**4)
+        )
+    t = {1: 12.7, 2: 4.3}.get(dof, z + (z**3 + z) / (4 * n))
+    log_density = math.lgamma((n + 1) / 2) - math.lgamma(n / 2) - 0.5 * math.log(n * math.pi)
+    for _ in range(60):
+        density = math.exp(log_density - (n + 1) / 2 * math.log1p(t * t / n))
+        step = (_central_probability(t, dof) - 0.95) / (2.0 * density)
+        t -= step
+        if abs(step) <= 1e-15 * t:
+            break
+    return t
+
+
+def _central_probability(t: float, dof: int) -> float:
+    """P(|T| <= t) of Student's t with a whole ``dof`` (Abramowitz & Stegun 26.7.3, 26.7.4)."""
+    theta = math.atan(t / math.sqrt(dof))
+    cos2, sin = math.cos(theta) ** 2, math.sin(theta)
+    term = total = 1.0
+    if dof % 2 == 0:
+        for k in range(1, dof // 2):
+            term *= cos2 * (2 * k - 1) / (2 * k)
+            total += term
+        return sin * total
+    if dof == 1:
+        return 2.0 * theta / math.pi
+    for k in range(1, (dof - 1) // 2):
+        term *= cos2 * (2 * k) / (2 * k + 1)
+        total += term
+    return 2.0 / math.pi * (theta + sin * math.cos(theta) * total)
 
 
 def scaled_condition(jacobian: np.ndarray, scale: np.ndarray) -> float:

@@ -85,7 +85,7 @@ from lugretool.cli.app import app
 _cache.configure_cache()
 for args in json.loads(sys.argv[1]):
     app(args, standalone_mode=False)
-print(json.dumps(sorted(sys.modules)))
+    print(json.dumps(sorted(sys.modules)))
 """
 
 DATASETS = Path(__file__).resolve().parents[2] / "datasets"
@@ -97,10 +97,11 @@ def test_identify_friction_and_valve_on_the_shipped_logs_leave_scipy_signal_and_
     second) and take Student's t from ``scipy.special`` (no ``scipy.stats``). The fits do use
     ``scipy.optimize``; numba's loading of a cached kernel imports ``scipy.linalg``. The command
     line converts their options without pydantic (:mod:`lugretool.cli.coercion`: its import and
-    typer's adapters cost about 0.3 s)."""
+    typer's adapters cost about 0.3 s). The valve fit, run first, takes its t quantile from
+    lugretool (whole degrees of freedom) and leaves ``scipy.special`` out too."""
     jobs = [
-        ["identify", "friction", str(DATASETS / "friction-sweep" / "log.mcap"), "-o", str(tmp_path / "f.toml")],
         ["identify", "valve", str(DATASETS / "valve-test" / "log.mcap"), "-o", str(tmp_path / "v.toml")],
+        ["identify", "friction", str(DATASETS / "friction-sweep" / "log.mcap"), "-o", str(tmp_path / "f.toml")],
     ]
     root = str(Path(__file__).resolve().parents[2])
     done = subprocess.run(
@@ -112,8 +113,9 @@ def test_identify_friction_and_valve_on_the_shipped_logs_leave_scipy_signal_and_
         env={"PYTHONPATH": root, "PATH": ""},
         cwd=tmp_path,
     )
-    imported = set(json.loads(done.stdout.splitlines()[-1]))
+    after_valve, imported = (set(json.loads(line)) for line in done.stdout.splitlines() if line.startswith('["'))
     assert (tmp_path / "f.toml").is_file() and (tmp_path / "v.toml").is_file()
+    assert sorted(m for m in after_valve if m.startswith(("scipy.special", "scipy.optimize"))) == []
     assert {"lugretool.filters.iir", "lugretool.identify.mapfit", "scipy.optimize"} <= imported
     assert sorted(m for m in imported if m.startswith(("scipy.signal", "scipy.stats", "pydantic"))) == []
 
