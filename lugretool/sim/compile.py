@@ -71,9 +71,11 @@ CONTROLLER = "controller_step"
 DONE = ".done"
 
 _PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])
+#: (a process of its own: it collects cycles as rarely as the command line does, numba's compile
+#: allocating millions of short-lived objects, and has no interpreter teardown to wait for)
 _SECOND_CODE = (
-    "import os, sys; sys.path.insert(0, {parent!r}); from lugretool.sim.compile import compile_second;"
-    " compile_second(sys.argv[1]); os._exit(0)"  # (no interpreter teardown to wait for)
+    "import gc, os, sys; gc.set_threshold(50_000, 10, 10); sys.path.insert(0, {parent!r});"
+    " from lugretool.sim.compile import compile_second; compile_second(sys.argv[1]); os._exit(0)"
 )
 
 
