@@ -22,7 +22,7 @@ from lugretool.errors import SimulationError
 from lugretool.params import Setup
 from lugretool.progress import SILENT, Progress
 from lugretool.results import ResultMethods
-from lugretool.sweep.entries import base_setup, controller_provenance
+from lugretool.sweep.entries import controller_provenance
 from lugretool.sweep.runs import Runs, build_scenario, setup_of
 from lugretool.sweep.spec import SweepSpec
 
@@ -186,10 +186,24 @@ def estimate_line(runs: int, simulated: float, workers: int, scheduler: str) -> 
 def warm_up(spec: SweepSpec, progress: Progress | None = None) -> None:
     """Compile (or load from numba's cache) the simulator in this process before workers start,
     so that worker processes load the compiled code from the shared cache instead of each
-    compiling it; ``progress`` hears a compile for the other valve model than the one compiled."""
+    compiling it: once for each valve model the runs have (the instant valve, the spool's
+    dynamics: two signatures of the closed loop), with the first run of each. ``progress``
+    hears a compile of a signature other than those compiled."""
+    from lugretool.errors import LugretoolError
+    from lugretool.params import PLANT_GROUPS
     from lugretool.sim.run import compile_simulator
 
-    compile_simulator(base_setup(spec), progress)
+    valve = PLANT_GROUPS.index("valve")
+    first: dict[bool, tuple] = {}  # spool dynamics or not -> the first run's records
+    for parts in Runs.of(spec).parts():
+        first.setdefault(math.isfinite(parts[valve].spool_frequency), parts)
+        if len(first) == 2:
+            break
+    for parts in first.values():
+        try:
+            compile_simulator(setup_of(parts), progress)
+        except LugretoolError:  # that run reports its own error; a worker compiles it then
+            pass
 
 
 def sweep_table(settings: list[dict[str, Any]], rows: list[dict[str, Any]]) -> Any:

@@ -390,3 +390,23 @@ def test_spec_files_that_are_not_small_regular_toml_are_one_line_errors(tmp_path
             load_spec(path)
         assert str(path) in str(info.value) and "\n" not in str(info.value) and len(str(info.value)) < 400
         one_line_error(sweep(path, "--out", tmp_path / "out", "--scheduler", "serial"))
+
+
+def test_the_warm_up_compiles_both_valve_models_when_the_runs_have_both(tmp_path, monkeypatch):
+    """A sweep over the spool's frequency with the instant valve among its values needs both
+    signatures of the closed loop: both are compiled before the workers start (once each, with
+    the first run of each); a sweep of spool valves only needs the spool's."""
+    from lugretool.sweep import run as sweep_run
+
+    compiled = []
+    monkeypatch.setattr(
+        "lugretool.sim.run.compile_simulator",
+        lambda setup, progress=None: compiled.append(setup.plant.valve.spool_frequency),
+    )
+    mixed = load_spec(write(tmp_path, "[grid]\nvalve.spool_frequency = [inf, 100.0, 50.0]\nseed = [0, 1]\n"))
+    sweep_run.warm_up(mixed)
+    assert compiled == [np.inf, 100.0]
+    compiled.clear()
+    spool_only = load_spec(write(tmp_path, "[grid]\nvalve.spool_frequency = [100.0, 50.0]\n", name="spool.toml"))
+    sweep_run.warm_up(spool_only)
+    assert compiled == [100.0]  # not the base setup's instant valve: no run has it
