@@ -133,7 +133,7 @@ COLD_RUN = textwrap.dedent(
     from lugretool.sim.pressure_loop import pressure_loop_command
     from lugretool.sim.run import simulate
 
-    def broken(claims):
+    def broken(claims, spool=False):
         raise SystemExit(3)
 
     if sys.argv[1] == "broken":
@@ -203,7 +203,7 @@ def test_a_fresh_second_process_compiles_the_parts_left_to_it(tmp_path):
         (claims / name).mkdir()
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     code = split._SECOND_CODE.format(parent=split._PACKAGE_PARENT)
-    subprocess.run([sys.executable, "-c", code, str(claims)], env=env, timeout=120, check=True)
+    subprocess.run([sys.executable, "-c", code, str(claims), "instant"], env=env, timeout=120, check=True)
     indexes = sorted(path.name.split("-")[0] for path in (tmp_path / "cache").rglob("*.nbi"))
     assert split.ORDER[0] == "_quantize" and indexes == ["kernel._quantize"]
     assert (claims / "_quantize").is_dir()
@@ -280,7 +280,7 @@ def test_the_forked_second_process_ends_at_once_on_sigterm(tmp_path, monkeypatch
 
     from lugretool.sim import compile as compile_module
 
-    monkeypatch.setattr(compile_module, "compile_second", lambda claims: time.sleep(30))
+    monkeypatch.setattr(compile_module, "compile_second", lambda claims, spool=False: time.sleep(30))
     previous = signal.signal(signal.SIGTERM, lambda number, frame: (_ for _ in ()).throw(RuntimeError("handler")))
     try:
         pid = compile_module._fork_second(str(tmp_path))
@@ -290,3 +290,22 @@ def test_the_forked_second_process_ends_at_once_on_sigterm(tmp_path, monkeypatch
     os.kill(pid, signal.SIGTERM)
     _, status = os.waitpid(pid, 0)
     assert os.WIFSIGNALED(status) and os.WTERMSIG(status) == signal.SIGTERM
+
+
+@pytest.mark.parametrize("spool", [False, True])
+def test_the_split_compiles_the_plant_step_of_the_run_s_valve_model(spool):
+    """A cold run with the spool's dynamics has the split compile the plant's step with the
+    spool's path (the propagators' type the closed loop passes on), not the instant valve's,
+    which that run would not use; and the other way round."""
+    from numba import typeof
+
+    from lugretool.control import plant_vector
+    from lugretool.sim import compile as split
+    from lugretool.sim.kernel import spool_factors
+    from lugretool.sim.plant import plant_step
+
+    split.compile_parts(spool)["plant_step"]()
+    rig = preset("sobczyk2016-rig")  # a 100 Hz spool
+    factors = spool_factors(plant_vector(rig.plant), rig.controller.control_period, rig.simulation.substeps)
+    passed = typeof(factors[0]) if spool else typeof(None)  # what the closed loop hands the step
+    assert any(tuple(signature[-2:]) == (passed, passed) for signature in plant_step.overloads)

@@ -75,7 +75,8 @@ _PACKAGE_PARENT = str(Path(__file__).resolve().parents[2])
 #: allocating millions of short-lived objects, and has no interpreter teardown to wait for)
 _SECOND_CODE = (
     "import gc, os, sys; gc.set_threshold(50_000, 10, 10); sys.path.insert(0, {parent!r});"
-    " from lugretool.sim.compile import compile_second; compile_second(sys.argv[1]); os._exit(0)"
+    " from lugretool.sim.compile import compile_second; compile_second(sys.argv[1], sys.argv[2] == 'spool');"
+    " os._exit(0)"
 )
 
 
@@ -93,9 +94,11 @@ def _sample_inputs() -> Any:
     return setup, (plant_vector(plant), controller_vector(controller), valve_arrays(plant.valve), filt)
 
 
-def compile_parts() -> dict[str, Callable[[], object]]:
-    """Each part of :data:`ORDER`: a call that compiles it for the closed loop's argument types
-    (the preset's instant valve: the plant's step without the spool's path)."""
+def compile_parts(spool: bool = False) -> dict[str, Callable[[], object]]:
+    """Each part of :data:`ORDER`: a call that compiles it for the closed loop's argument types:
+    the plant's step without the spool's path (the instant valve: ``None`` for its propagators),
+    or with it (``spool``: a tuple of three floats for each, which type the closed loop passes
+    on). The values do not matter, only their types."""
     from lugretool.control import controller_step, initial_observer_state
     from lugretool.filters import STATE_SIZE, differentiate_step
     from lugretool.sim.inputs import initial_plant_state
@@ -105,8 +108,9 @@ def compile_parts() -> dict[str, Callable[[], object]]:
 
     setup, (plant, ctrl, (max_flow, fp, fu), filt) = _sample_inputs()
     state = initial_plant_state(setup, 0.5)
+    factors = ((1.0, 1.0, 0.0), (1.0, 1.0, 0.0)) if spool else (None, None)
     return {
-        "plant_step": lambda: plant_step(state, plant, max_flow, fp, fu, 0.0, False, 1e-4, None, None),
+        "plant_step": lambda: plant_step(state, plant, max_flow, fp, fu, 0.0, False, 1e-4, *factors),
         "_finite_state": lambda: _finite_state(state, plant),
         "_quantize": lambda: _quantize(0.0, 0.0),
         "_true_friction": lambda: _true_friction(plant, 0.0, 0.0),
@@ -137,10 +141,11 @@ def _walk(order: tuple[str, ...], claims: str, parts: dict[str, Callable[[], obj
     return done
 
 
-def compile_second(claims: str) -> None:
+def compile_second(claims: str, spool: bool = False) -> None:
     """The second process's share: the parts of :data:`ORDER` from the back that this process
-    has not claimed (the controller first), claimed in the directory ``claims``."""
-    _walk(ORDER[::-1], claims, compile_parts())
+    has not claimed (the controller first), claimed in the directory ``claims``; ``spool``: as
+    :func:`compile_parts`."""
+    _walk(ORDER[::-1], claims, compile_parts(spool))
 
 
 def compile_first(claims: str, parts: dict[str, Callable[[], object]], alive: Callable[[], bool]) -> list[str]:
@@ -184,7 +189,7 @@ def _can_fork() -> bool:
     return sys.platform.startswith("linux") and threading.active_count() == 1
 
 
-def _fork_second(claims: str) -> int:
+def _fork_second(claims: str, spool: bool = False) -> int:
     """Fork the second process (:func:`compile_second`); returns its pid. The child writes
     nothing but numba's cache and leaves with ``os._exit``: nothing of this process's (open
     files, exit handlers, signal handlers: the command line's remove its partial outputs) runs
@@ -199,7 +204,7 @@ def _fork_second(claims: str) -> int:
             quiet = os.open(os.devnull, os.O_RDWR)
             for fd in (0, 1, 2):
                 os.dup2(quiet, fd)
-            compile_second(claims)
+            compile_second(claims, spool)
             code = 0
         finally:
             os._exit(code)
@@ -222,20 +227,21 @@ def _wait_forked(pid: int, timeout: float) -> None:
         time.sleep(_POLL)
 
 
-def compile_closed_loop() -> bool:
+def compile_closed_loop(spool: bool = False) -> bool:
     """Before a cold closed loop's first call: compile its parts in two processes (see the module
-    docstring). Returns whether it did (else it does nothing)."""
+    docstring), with the plant's step for the instant valve or, ``spool``, for the spool's
+    dynamics (:func:`compile_parts`). Returns whether it did (else it does nothing)."""
     if not worth_splitting():
         return False
     try:
         claims = tempfile.mkdtemp(prefix="lugretool-compile-")
     except OSError:  # no temporary directory: the closed loop compiles it all
         return False
-    parts = compile_parts()
+    parts = compile_parts(spool)
     try:
         if _can_fork():
             _walk(ORDER[:1], claims, parts)  # numba's compiler set up, for the fork too
-            pid = _fork_second(claims)
+            pid = _fork_second(claims, spool)
             try:
                 compile_first(claims, parts, lambda: _running(pid))
             except BaseException:  # (an interrupt: the second process's work is not wanted)
@@ -243,8 +249,9 @@ def compile_closed_loop() -> bool:
                 raise
             _wait_forked(pid, TIMEOUT_SECONDS)
         else:
+            model = "spool" if spool else "instant"
             second = subprocess.Popen(
-                [sys.executable, "-c", _SECOND_CODE.format(parent=_PACKAGE_PARENT), claims],
+                [sys.executable, "-c", _SECOND_CODE.format(parent=_PACKAGE_PARENT), claims, model],
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,

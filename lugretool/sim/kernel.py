@@ -75,16 +75,18 @@ COL_MODE = COLUMNS.index("mode")
 #: kernel status codes
 OK, DIVERGED = 0, 1
 
-#: the spool's propagators of a substep and of half of one: (decay, cosine, sine) each
-SpoolFactors = tuple[tuple[float, float, float], tuple[float, float, float]]
+#: the spool's propagator, (decay, cosine, sine), of a substep and of half of one; both None
+#: with the instant valve
+SpoolFactors = tuple[tuple[float, float, float], tuple[float, float, float]] | tuple[None, None]
 
 
-def spool_factors(plant: PlantVector, control_period: float, substeps: int) -> SpoolFactors | None:
-    """The closed loop's ``spool_factors`` for the plant vector ``plant``, ``substeps`` RK4 steps
-    per ``control_period`` [s]: None with the instant valve, else the spool's propagators of a
-    substep and of half of one (:func:`lugretool.model.valve.spool_propagator`)."""
+def spool_factors(plant: PlantVector, control_period: float, substeps: int) -> SpoolFactors:
+    """The closed loop's ``spool_full`` and ``spool_half`` for the plant vector ``plant``,
+    ``substeps`` RK4 steps per ``control_period`` [s]: (None, None) with the instant valve, else
+    the spool's propagators of a substep and of half of one
+    (:func:`lugretool.model.valve.spool_propagator`)."""
     if not plant.spool_omega > 0.0:
-        return None
+        return None, None
     h = control_period / substeps
     return (
         spool_propagator(h, plant.spool_omega, plant.spool_damping),
@@ -172,7 +174,8 @@ def closed_loop(
     kind,
     pi_gains,
     substeps,
-    spool_factors,
+    spool_full,
+    spool_half,
     position_noise,
     position_resolution,
     pressure_noise,
@@ -209,11 +212,13 @@ def closed_loop(
         Compensation mode per sample; a negative entry means "use the schedule".
     noise : array (n, 3)
         Standard normal draws for position, pressure 1 and pressure 2 noise. [1]
-    spool_factors : None or tuple
-        ``None`` with the instant valve (``plant.spool_omega == 0``): the kernel then compiles
-        without the spool's path (numba drops the branches on it: about 1.5 s less to compile).
-        Else :func:`lugretool.model.valve.spool_propagator` of a substep and of half of one
-        (:func:`spool_factors`).
+    spool_full, spool_half : None or tuple
+        Both ``None`` with the instant valve (``plant.spool_omega == 0``): the kernel then
+        compiles without the spool's path (numba drops the branches on a None argument: about
+        1.5 s less to compile). Else :func:`lugretool.model.valve.spool_propagator` of a substep
+        and of half of one (:func:`spool_factors`), handed to the plant's step as they are (two
+        arguments, not one pair unpacked here: a branch on a pair that may be None would make
+        them optional, and the plant's step would compile for that type too).
     pressure_resolution : float
         ADC quantization step of both pressure channels (0 = none). [Pa]
     delay : int
@@ -236,12 +241,6 @@ def closed_loop(
     n = times.shape[0]
     period = ctrl.control_period
     h = period / substeps
-    # the spool's free motion over a whole substep and half of one, the same every substep; the
-    # instant valve's None is a type of its own, so numba compiles only one of these branches
-    if spool_factors is None:
-        full = half = None
-    else:
-        full, half = spool_factors
     integral = loop_state[0]
     blocked = kind == OPEN_LOOP
     for k in range(n):
@@ -335,7 +334,18 @@ def closed_loop(
             applied = delay_buffer[slot]
             delay_buffer[slot] = command
         for _ in range(substeps):
-            plant_step(plant_state, plant, max_flow, pressure_cubics, command_cubics, applied, blocked, h, full, half)
+            plant_step(
+                plant_state,
+                plant,
+                max_flow,
+                pressure_cubics,
+                command_cubics,
+                applied,
+                blocked,
+                h,
+                spool_full,
+                spool_half,
+            )
     loop_state[0] = integral
     if not _finite_state(plant_state, plant):
         return DIVERGED, n

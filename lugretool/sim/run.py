@@ -264,7 +264,7 @@ def simulate(
             scenario.kind,
             gains,
             setup.simulation.substeps,
-            spool,
+            *spool,
             pos_noise,
             resolution,
             p_noise,
@@ -287,11 +287,11 @@ def simulate(
     if needs_compile():
         from lugretool.sim.compile import compile_closed_loop
 
-        compile_closed_loop()  # on two cores where it can
+        compile_closed_loop(spool[0] is not None)  # on two cores where it can, for this valve model
     elif needs_compile_for(closed_loop, *arguments(0, min(chunk, n))):
         # compiled for other types (the instant valve's), not these: the command line, which
         # asks for any code of the closed loop, has not said it
-        kind = "the valve's spool dynamics" if spool is not None else "an instant valve"
+        kind = "the valve's spool dynamics" if spool[0] is not None else "an instant valve"
         (progress or SILENT).status(COMPILING_VARIANT.format(kind))
     done = 0.0  # simulated time reported so far [s]
     with (progress or SILENT).phase("simulating", n * period, "s") as advance:

@@ -37,7 +37,7 @@ def _short_run(setup, progress, monkeypatch, cold_for_these_types):
     asked = []
 
     def stale(kernel, *args):
-        asked.append(args[10])  # the spool's propagators: None for the instant valve
+        asked.append(args[10])  # the spool's propagator of a substep: None for the instant valve
         return cold_for_these_types
 
     monkeypatch.setattr(run, "needs_compile", lambda: False)

@@ -17,7 +17,7 @@ from lugretool.sim.plant import V, Y, plant_step
 def test_instant_valve_step_is_the_spool_capable_step_to_the_last_bit():
     setup = preset("sobczyk2016")
     plant, _, arrays, _, _ = kernel_inputs(setup, noise=False)
-    assert plant.spool_omega == 0.0 and spool_factors(plant, 1e-3, 2) is None
+    assert plant.spool_omega == 0.0 and spool_factors(plant, 1e-3, 2) == (None, None)
     factors = (1.0, 1.0, 0.0)  # what the spool-capable step is given with the instant valve
     rng = np.random.default_rng(27)
     reversals = stops = 0
