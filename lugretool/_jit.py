@@ -78,6 +78,18 @@ def jit(function: F | None = None, *, inline: bool = False) -> F | Callable[[F],
     return compile_(function)
 
 
+def _cache_index(dispatcher: Any) -> dict | None:
+    """The entries of ``dispatcher``'s numba cache index ({} when missing, stale or from another
+    numba), or None when caching is off or the index is unreadable (numba recompiles then too)."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    if cache_file is None:  # caching is off: every process compiles
+        return None
+    try:
+        return cache_file._load_index()
+    except Exception:
+        return None
+
+
 def needs_compile(*dispatchers: object) -> bool:
     """Whether calling any of ``dispatchers`` (jitted functions) will compile first.
 
@@ -85,18 +97,9 @@ def needs_compile(*dispatchers: object) -> bool:
     index (same source stamp and numba version), does not compile. A caller that wants to
     announce a slow first run asks this before the call.
     """
-    for dispatcher in dispatchers:
-        if getattr(dispatcher, "overloads", None):
-            continue
-        cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
-        if cache_file is None:  # caching is off: every process compiles
-            return True
-        try:
-            if not cache_file._load_index():  # {} when missing, stale or from another numba
-                return True
-        except Exception:  # an unreadable index is recompiled by numba as well
-            return True
-    return False
+    return any(
+        not getattr(dispatcher, "overloads", None) and not _cache_index(dispatcher) for dispatcher in dispatchers
+    )
 
 
 def needs_compile_for(dispatcher: Any, *args: object) -> bool:
@@ -110,11 +113,5 @@ def needs_compile_for(dispatcher: Any, *args: object) -> bool:
         return True
     if types in dispatcher.overloads:
         return False
-    cache: Any = getattr(dispatcher, "_cache", None)
-    cache_file = getattr(cache, "_cache_file", None)
-    if cache is None or cache_file is None:
-        return True
-    try:
-        return cache._index_key(types, dispatcher.targetctx.codegen()) not in cache_file._load_index()
-    except Exception:  # an unreadable index is recompiled by numba as well
-        return True
+    index = _cache_index(dispatcher)
+    return index is None or dispatcher._cache._index_key(types, dispatcher.targetctx.codegen()) not in index
